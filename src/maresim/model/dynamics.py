@@ -1,0 +1,113 @@
+"""The force terms of eq. (4): Coriolis-centripetal, damping and restoring, as kernels on plain arrays.
+
+(M_RB + M_A) v_r_dot = -(C_RB(v_r) + C_A(v_r) + D_V(v_r)) v_r - g(eta) + P f_p
+
+- C_RB in the parametrisation that does not depend on linear velocity (Fossen 2021, eq. 3.63), so that
+  eq. (4) holds in the relative velocity for a constant irrotational current (PAPER_NOTES);
+- C_A from M_A (Fossen 2021, eq. 6.43): the Munk moment comes from here and is not added again;
+- D_V: linear and quadratic diagonal damping plus body lift -Y_uv |u| v, -Z_uw |u| w;
+- g(eta) from W, B, r_g, r_b (Fossen 2021, eq. 4.6).
+
+The kernels read the packed parameter vector of :mod:`maresim.model.packed` and return the vectors
+C v_r, D v_r and g directly; the ``*_matrix`` functions build the matrices themselves, for tests and
+for the controllers' reduced models.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiled import kernel
+from .packed import (
+    ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, INERTIA, LIFT, LINEAR_DAMPING, MASS,
+    QUADRATIC_DAMPING, WEIGHT,
+)
+
+
+@kernel
+def coriolis_vector(nu, params, out):
+    """out = (C_RB(nu) + C_A(nu)) nu, at nu = ``nu[0:6]``."""
+    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    mass = params[MASS]
+    xg, yg, zg = params[CENTER_OF_GRAVITY], params[CENTER_OF_GRAVITY + 1], params[CENTER_OF_GRAVITY + 2]
+    # omega x v, and omega x (r_g x omega)
+    wv0 = q * w - r * v
+    wv1 = r * u - p * w
+    wv2 = p * v - q * u
+    rw0 = yg * r - zg * q
+    rw1 = zg * p - xg * r
+    rw2 = xg * q - yg * p
+    wrw0 = q * rw2 - r * rw1
+    wrw1 = r * rw0 - p * rw2
+    wrw2 = p * rw1 - q * rw0
+    # I omega
+    i0 = params[INERTIA + 0] * p + params[INERTIA + 1] * q + params[INERTIA + 2] * r
+    i1 = params[INERTIA + 3] * p + params[INERTIA + 4] * q + params[INERTIA + 5] * r
+    i2 = params[INERTIA + 6] * p + params[INERTIA + 7] * q + params[INERTIA + 8] * r
+    # a = M_A nu, using out as scratch
+    for row in range(6):
+        total = 0.0
+        for col in range(6):
+            total += params[ADDED_MASS + 6 * row + col] * nu[col]
+        out[row] = total
+    a0, a1, a2, a3, a4, a5 = out[0], out[1], out[2], out[3], out[4], out[5]
+    # rigid body: [m w x v - m w x (r_g x w) ; m r_g x (w x v) + w x (I w)]
+    # added mass: [-a_lin x w ; -a_lin x v - a_ang x w], a_lin = (a0, a1, a2), a_ang = (a3, a4, a5)
+    out[0] = mass * (wv0 - wrw0) - (a1 * r - a2 * q)
+    out[1] = mass * (wv1 - wrw1) - (a2 * p - a0 * r)
+    out[2] = mass * (wv2 - wrw2) - (a0 * q - a1 * p)
+    out[3] = mass * (yg * wv2 - zg * wv1) + (q * i2 - r * i1) - (a1 * w - a2 * v) - (a4 * r - a5 * q)
+    out[4] = mass * (zg * wv0 - xg * wv2) + (r * i0 - p * i2) - (a2 * u - a0 * w) - (a5 * p - a3 * r)
+    out[5] = mass * (xg * wv1 - yg * wv0) + (p * i1 - q * i0) - (a0 * v - a1 * u) - (a3 * q - a4 * p)
+
+
+@kernel
+def damping_vector(nu, params, out):
+    """out = D_V(nu) nu; every term is minus a non-positive derivative times a square, so nu^T out >= 0."""
+    for i in range(6):
+        out[i] = -(params[LINEAR_DAMPING + i] + params[QUADRATIC_DAMPING + i] * abs(nu[i])) * nu[i]
+    speed = abs(nu[0])
+    out[1] -= params[LIFT] * speed * nu[1]
+    out[2] -= params[LIFT + 1] * speed * nu[2]
+
+
+@kernel
+def restoring_vector(cphi, sphi, cth, sth, params, out):
+    """out = g(eta) (Fossen 2021, eq. 4.6) from the cosines and sines of roll and pitch; z is down."""
+    weight, buoyancy = params[WEIGHT], params[BUOYANCY]
+    net = weight - buoyancy
+    mx = params[CENTER_OF_GRAVITY] * weight - params[CENTER_OF_BUOYANCY] * buoyancy
+    my = params[CENTER_OF_GRAVITY + 1] * weight - params[CENTER_OF_BUOYANCY + 1] * buoyancy
+    mz = params[CENTER_OF_GRAVITY + 2] * weight - params[CENTER_OF_BUOYANCY + 2] * buoyancy
+    out[0] = net * sth
+    out[1] = -net * cth * sphi
+    out[2] = -net * cth * cphi
+    out[3] = -my * cth * cphi + mz * cth * sphi
+    out[4] = mz * sth + mx * cth * cphi
+    out[5] = -mx * cth * sphi - my * sth
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def rigid_body_coriolis_matrix(nu: np.ndarray, mass: float, r_g: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """C_RB(nu), independent of the linear velocity (Fossen 2021, eq. 3.63); skew-symmetric."""
+    omega = np.asarray(nu[3:])
+    s_omega, s_rg = _skew(omega), _skew(np.asarray(r_g))
+    matrix = np.zeros((6, 6))
+    matrix[:3, :3] = mass * s_omega
+    matrix[:3, 3:] = -mass * s_omega @ s_rg
+    matrix[3:, :3] = mass * s_rg @ s_omega
+    matrix[3:, 3:] = -_skew(np.asarray(inertia) @ omega)
+    return matrix
+
+
+def added_mass_coriolis_matrix(nu: np.ndarray, added_mass: np.ndarray) -> np.ndarray:
+    """C_A(nu) (Fossen 2021, eq. 6.43); skew-symmetric, carries the Munk moment."""
+    a = np.asarray(added_mass) @ np.asarray(nu)
+    matrix = np.zeros((6, 6))
+    matrix[:3, 3:] = -_skew(a[:3])
+    matrix[3:, :3] = -_skew(a[:3])
+    matrix[3:, 3:] = -_skew(a[3:])
+    return matrix

@@ -1,0 +1,73 @@
+"""Kinematics of eq. (2)-(3): zyx Euler angles, the body-to-earth rotation J and the rate matrix T.
+
+J = Rz(psi) Ry(theta) Rx(phi) (PAPER_NOTES: eq. 3 prints the factors in another order); the Euler
+rates are [phi_dot, theta_dot, psi_dot] = T(phi, theta) [p, q, r] (Fossen 2021, eq. 2.29), singular at
+theta = +-90 deg. Kernels work on plain arrays and write into given outputs (no allocation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ..compiled import kernel
+
+
+@kernel
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """J(phi, theta, psi): body-to-earth rotation, zyx convention."""
+    cphi, sphi = np.cos(phi), np.sin(phi)
+    cth, sth = np.cos(theta), np.sin(theta)
+    cpsi, spsi = np.cos(psi), np.sin(psi)
+    rotation = np.empty((3, 3))
+    rotation[0, 0] = cpsi * cth
+    rotation[0, 1] = -spsi * cphi + cpsi * sth * sphi
+    rotation[0, 2] = spsi * sphi + cpsi * cphi * sth
+    rotation[1, 0] = spsi * cth
+    rotation[1, 1] = cpsi * cphi + sphi * sth * spsi
+    rotation[1, 2] = -cpsi * sphi + sth * spsi * cphi
+    rotation[2, 0] = -sth
+    rotation[2, 1] = cth * sphi
+    rotation[2, 2] = cth * cphi
+    return rotation
+
+
+@kernel
+def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
+    """T(phi, theta) with [phi_dot, theta_dot, psi_dot] = T [p, q, r]."""
+    cphi, sphi = np.cos(phi), np.sin(phi)
+    cth, tth = np.cos(theta), np.tan(theta)
+    rates = np.empty((3, 3))
+    rates[0, 0] = 1.0
+    rates[0, 1] = sphi * tth
+    rates[0, 2] = cphi * tth
+    rates[1, 0] = 0.0
+    rates[1, 1] = cphi
+    rates[1, 2] = -sphi
+    rates[2, 0] = 0.0
+    rates[2, 1] = sphi / cth
+    rates[2, 2] = cphi / cth
+    return rates
+
+
+@kernel
+def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
+    """eta_dot = [J v_r(1:3) + v_f ; T v_r(4:6)] from the attitude's cosines and sines.
+
+    The current v_f enters the position only (PAPER_NOTES).
+    """
+    u, v, w, p, q, r = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
+    out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w + current[0]
+    out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w + current[1]
+    out[2] = -sth * u + cth * sphi * v + cth * cphi * w + current[2]
+    q_sphi_r_cphi = q * sphi + r * cphi
+    out[3] = p + q_sphi_r_cphi * sth / cth
+    out[4] = q * cphi - r * sphi
+    out[5] = q_sphi_r_cphi / cth
+
+
+@kernel
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    wrapped = np.fmod(angle + np.pi, 2.0 * np.pi)
+    if wrapped <= 0.0:
+        wrapped += 2.0 * np.pi
+    return wrapped - np.pi
