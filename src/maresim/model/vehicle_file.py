@@ -100,12 +100,10 @@ def physical_problems(vehicle: Vehicle) -> list[str]:
 def _thruster_problems(vehicle: Vehicle) -> list[str]:
     problems: list[str] = []
     names = [t.name for t in vehicle.thrusters]
-    for expected in THRUSTER_NAMES:
-        count = names.count(expected)
-        if count != 1:
-            problems.append(
-                f"thrusters: {count} thrusters named {expected!r}; need exactly one each of {', '.join(THRUSTER_NAMES)}"
-            )
+    if sorted(names) != sorted(THRUSTER_NAMES):
+        problems.append(
+            f"thrusters: the names are {', '.join(names)}; need exactly one each of {', '.join(THRUSTER_NAMES)}"
+        )
     for index, thruster in enumerate(vehicle.thrusters):
         norm = float(np.linalg.norm(thruster.direction))
         if norm == 0.0:

@@ -1,0 +1,101 @@
+"""Benchmarks of the compiled plant: figures to print, never assertions (machines are noisy).
+
+``run_benchmarks`` measures the compilation (or cache load) time, microseconds per RK4 plant step in
+a bare compiled loop, and the wall time of a 600 s open-loop run at the default step, logged at the
+default control period.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from .compiled import kernel
+from .model.current import CurrentProfile
+from .model.packed import pack_vehicle
+from .model.plant import STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
+from .model.vehicle_file import load_vehicle
+from .sim.integrator import PlantSettings
+from .sim.openloop import piecewise_thrust, run_thrust_schedule
+
+
+@kernel
+def _step_loop(steps, h, state, thrust, params, current_times, current_velocities):
+    work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
+    efficiency = np.ones(4)
+    next_state = np.empty(STATE_SIZE)
+    for k in range(steps):
+        rk4_step(k * h, h, state, thrust, efficiency, current_times, current_velocities, params, work, next_state)
+        state[:] = next_state
+    return state
+
+
+def machine_description() -> str:
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, numba {numba.__version__}, numpy {np.__version__}")
+
+
+def cache_is_warm() -> bool:
+    """Whether numba's on-disk cache already holds the benchmarked kernels (checked before the first call)."""
+    from .sim import openloop
+
+    def cached(module_file: str, pattern: str) -> bool:
+        folder = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else Path(module_file).parent / "__pycache__"
+        return folder.exists() and any(folder.rglob(pattern))
+
+    return cached(openloop.__file__, "openloop._fly_schedule-*.nbi") and cached(__file__, "bench._step_loop-*.nbi")
+
+
+def _best_of(repeats: int, action) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        action()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
+    """Measure the plant; returns the figures by name (times in seconds unless the name says otherwise)."""
+    warm = cache_is_warm()
+    vehicle = load_vehicle("mares")
+    params = pack_vehicle(vehicle)
+    settings = PlantSettings()
+    current = CurrentProfile.constant((0.2, 0.3, 0.0))
+    commands = piecewise_thrust([(0.0, (3.0, 3.0, 1.0, 1.0))], 600.0, settings.control_period)
+    start = initial_state(position=(0.0, 0.0, 10.0))
+    thrust = np.array([3.0, 3.0, 1.0, 1.0])
+
+    began = time.perf_counter()
+    _step_loop(1, settings.step, start.copy(), thrust, params, current.times, current.velocities)
+    run_thrust_schedule(params, commands[:1], start=start, current=current, settings=settings)
+    compile_seconds = time.perf_counter() - began
+
+    steps = 200_000
+    loop_seconds = _best_of(repeats, lambda: _step_loop(steps, settings.step, start.copy(), thrust, params,
+                                                        current.times, current.velocities))
+    run_seconds = _best_of(repeats, lambda: run_thrust_schedule(params, commands, start=start, current=current,
+                                                                settings=settings))
+    plant_steps = int(round(600.0 / settings.step))
+    return {
+        "machine": machine_description(),
+        "cache_warm": warm,
+        "compile_or_load_seconds": compile_seconds,
+        "rk4_step_microseconds": loop_seconds / steps * 1e6,
+        "open_loop_600s_seconds": run_seconds,
+        "open_loop_step_microseconds": run_seconds / plant_steps * 1e6,
+        "open_loop_real_time_factor": 600.0 / run_seconds,
+    }
