@@ -14,6 +14,16 @@ from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
 
 
+def _time_panel(axis, t: np.ndarray, series: dict[str, np.ndarray], ylabel: str, title: str) -> None:
+    for label, values in series.items():
+        axis.plot(t, values, label=label)
+    axis.set_xlabel("t (s)")
+    axis.set_ylabel(ylabel)
+    axis.set_title(title)
+    axis.legend(loc="best")
+    axis.grid(True, alpha=0.3)
+
+
 def plot_open_loop(log: TickLog, max_force: np.ndarray, title: str, path: Path) -> Path:
     """Write a 2 x 3 panel PNG of an open-loop run and return its path."""
     t = log.t
@@ -39,33 +49,13 @@ def plot_open_loop(log: TickLog, max_force: np.ndarray, title: str, path: Path) 
     depth.set_title("depth (axis points down)")
     depth.grid(True, alpha=0.3)
 
-    attitude = axes[0, 2]
-    for name, label in (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw")):
-        values = np.degrees(np.unwrap(log[name])) if name == "psi" else np.degrees(log[name])
-        attitude.plot(t, values, label=label)
-    attitude.set_xlabel("t (s)")
-    attitude.set_ylabel("angle (deg)")
-    attitude.set_title("attitude (yaw unwrapped)")
-    attitude.legend(loc="best")
-    attitude.grid(True, alpha=0.3)
-
-    speeds = axes[1, 0]
-    for name in ("u", "v", "w"):
-        speeds.plot(t, log[name], label=name)
-    speeds.set_xlabel("t (s)")
-    speeds.set_ylabel("velocity relative to water (m/s)")
-    speeds.set_title("linear velocities")
-    speeds.legend(loc="best")
-    speeds.grid(True, alpha=0.3)
-
-    rates = axes[1, 1]
-    for name in ("p", "q", "r"):
-        rates.plot(t, np.degrees(log[name]), label=name)
-    rates.set_xlabel("t (s)")
-    rates.set_ylabel("angular rate (deg/s)")
-    rates.set_title("angular rates")
-    rates.legend(loc="best")
-    rates.grid(True, alpha=0.3)
+    yaw = np.degrees(np.unwrap(log["psi"]))
+    _time_panel(axes[0, 2], t, {"roll": np.degrees(log["phi"]), "pitch": np.degrees(log["theta"]), "yaw": yaw},
+                "angle (deg)", "attitude (yaw unwrapped)")
+    _time_panel(axes[1, 0], t, {name: log[name] for name in ("u", "v", "w")},
+                "velocity relative to water (m/s)", "linear velocities")
+    _time_panel(axes[1, 1], t, {name: np.degrees(log[name]) for name in ("p", "q", "r")},
+                "angular rate (deg/s)", "angular rates")
 
     thrust = axes[1, 2]
     for index, name in enumerate(THRUSTER_NAMES):
