@@ -1,4 +1,8 @@
-"""The tick log: one row per controller tick, numeric columns, SI units and radians."""
+"""The tick log: one row per controller tick, SI units and radians.
+
+Columns are float64; a categorical column (a mode, a guidance phase) holds integer codes whose labels
+are given in ``categories`` and written as strings to Parquet and CSV.
+"""
 
 from __future__ import annotations
 
@@ -10,14 +14,21 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class TickLog:
-    """Named float columns over a (rows x columns) array; ``log["u"]`` gives one column."""
+    """Named float columns over a (rows x columns) array; ``log["u"]`` gives one column.
+
+    ``categories`` maps a column name to the labels of its codes (code k means ``labels[k]``).
+    """
 
     columns: tuple[str, ...]
     data: np.ndarray
+    categories: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.data.ndim != 2 or self.data.shape[1] != len(self.columns):
             raise ValueError(f"log data of shape {self.data.shape} does not match {len(self.columns)} columns")
+        unknown = set(self.categories) - set(self.columns)
+        if unknown:
+            raise ValueError(f"categories name columns the log does not have: {sorted(unknown)}")
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -32,10 +43,21 @@ class TickLog:
     def t(self) -> np.ndarray:
         return self["t"]
 
+    def labels(self, name: str) -> np.ndarray:
+        """A categorical column as an array of its labels (strings)."""
+        return np.asarray(self.categories[name], dtype=object)[self[name].astype(np.int64)]
+
     def to_arrow(self):
         import pyarrow as pa
 
-        return pa.table({name: self.data[:, i] for i, name in enumerate(self.columns)})
+        arrays = {}
+        for i, name in enumerate(self.columns):
+            if name in self.categories:
+                codes = pa.array(self.data[:, i].astype(np.int32))
+                arrays[name] = pa.DictionaryArray.from_arrays(codes, pa.array(self.categories[name]))
+            else:
+                arrays[name] = self.data[:, i]
+        return pa.table(arrays)
 
     def write_parquet(self, path: Path) -> Path:
         import pyarrow.parquet as pq
@@ -44,5 +66,10 @@ class TickLog:
         return path
 
     def write_csv(self, path: Path) -> Path:
-        np.savetxt(path, self.data, delimiter=",", header=",".join(self.columns), comments="")
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        table = self.to_arrow()
+        schema = pa.schema([(f.name, pa.string() if f.name in self.categories else f.type) for f in table.schema])
+        pcsv.write_csv(table.cast(schema), path)
         return path
