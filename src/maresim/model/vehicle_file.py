@@ -19,12 +19,23 @@ from .vehicle import THRUSTER_NAMES, Vehicle, mass_matrix, thrust_allocation_mat
 #: Tolerance on |d| = 1 for a thruster direction, and on the symmetry of matrices (relative).
 UNIT_TOLERANCE = 1e-6
 SYMMETRY_TOLERANCE = 1e-9
+#: A vehicle file's controller gains live beside it, named ``<vehicle>.gains.toml``.
+GAINS_SUFFIX = ".gains.toml"
 
 
 def builtin_vehicles() -> dict[str, Path]:
     """The vehicle files shipped with maresim, by name (``mares`` is the default)."""
     folder = resources.files("maresim.model") / "data"
-    return {Path(str(entry)).stem: Path(str(entry)) for entry in folder.iterdir() if str(entry).endswith(".toml")}
+    return {
+        Path(str(entry)).stem: Path(str(entry))
+        for entry in folder.iterdir()
+        if str(entry).endswith(".toml") and not str(entry).endswith(GAINS_SUFFIX)
+    }
+
+
+def gains_path_for(vehicle_path: Path) -> Path:
+    """The controller gains file of a vehicle file: ``mares.toml`` -> ``mares.gains.toml`` beside it."""
+    return vehicle_path.with_name(vehicle_path.stem + GAINS_SUFFIX)
 
 
 def resolve_vehicle_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:

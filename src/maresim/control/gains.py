@@ -1,0 +1,189 @@
+"""Controller gains per vehicle (``<vehicle>.gains.toml``), and the controller vector the kernels read.
+
+The paper gives no gains, saturations, thresholds or rates; they live in one file beside each vehicle
+file. :func:`pack_controller` joins them with the reduced nominal models of section III (M and P^+
+restricted to the vertical (u, w, q) and horizontal (u, v, r) subsystems) into one flat vector, for
+the same reason as the packed vehicle: compiled code reads one array, with the offsets below.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field
+from pydantic.dataclasses import dataclass
+
+from ..model.vehicle import Vehicle, mass_matrix, thrust_allocation_matrix
+from ..validation import RECORD_CONFIG, Real, Vector3, read_toml, validate_into
+
+Positive = Annotated[Real, Field(gt=0)]
+NonNegative = Annotated[Real, Field(ge=0)]
+_record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
+
+#: Reduced models of section III: state indices into nu, and thruster indices into f_p.
+VERTICAL_DOF = (0, 2, 4)  # u, w, q
+HORIZONTAL_DOF = (0, 1, 5)  # u, v, r
+VERTICAL_THRUSTERS = (2, 3)  # fore, aft
+HORIZONTAL_THRUSTERS = (0, 1)  # port, starboard
+
+
+@_record
+class Loop:
+    control_period: Positive
+
+
+@_record
+class VerticalVelocityGains:
+    k_e: Positive
+    max_error_w: Positive
+    max_error_q: Positive
+
+
+@_record
+class HorizontalVelocityGains:
+    k_e: Positive
+    max_error_u: Positive
+    max_error_r: Positive
+
+
+@_record
+class DepthPIGains:
+    K_pz: NonNegative
+    K_iz: NonNegative
+    max_error_z: Positive
+    max_w_ref: Positive
+
+
+@_record
+class PitchPIGains:
+    K_ptheta: NonNegative
+    K_itheta: NonNegative
+    max_error_theta: Positive
+    max_q_ref: Positive
+
+
+@_record
+class BacksteppingGains:
+    k_e: Positive
+    k_alpha2: Positive
+    delta: Vector3
+    max_error_z: Positive
+    max_error_theta: Positive
+
+
+@_record
+class HeadingGains:
+    K_psi: Positive
+    max_r_ref: Positive
+
+
+@_record
+class PathGains:
+    """Line (eq. 39-45) or circle (eq. 51-57) following, at ``reference_speed``; scaled by eq. (50)."""
+
+    reference_speed: Positive
+    K_psi: Positive
+    K_pd: NonNegative
+    K_id: NonNegative
+    max_integral_term: NonNegative
+    proximity_distance: Positive
+    approach_distance: Positive
+
+
+@_record
+class GotoGains:
+    K_psi: Positive
+    K_px: NonNegative
+    K_ix: NonNegative
+    K_pv: NonNegative
+    K_py: NonNegative
+    K_iy: NonNegative
+    max_hold_speed: Positive
+    proximity_distance: Positive
+    approach_distance: Positive
+
+
+@_record
+class Gains:
+    loop: Loop
+    velocity_vertical: VerticalVelocityGains
+    velocity_horizontal: HorizontalVelocityGains
+    depth_pi: DepthPIGains
+    pitch_pi: PitchPIGains
+    depth_backstepping: BacksteppingGains
+    heading: HeadingGains
+    line: PathGains
+    circle: PathGains
+    goto: GotoGains
+
+
+def load_gains(path: Path) -> Gains:
+    """Read and validate a gains file; hysteresis needs approach_distance > proximity_distance."""
+    from ..errors import InputError
+
+    gains = validate_into(Gains, read_toml(path), source=str(path))
+    problems = []
+    for section in ("line", "circle", "goto"):
+        part = getattr(gains, section)
+        if part.approach_distance <= part.proximity_distance:
+            problems.append(f"{section}.approach_distance = {part.approach_distance!r}: must exceed "
+                            f"{section}.proximity_distance = {part.proximity_distance!r} (hysteresis)")
+    if problems:
+        raise InputError(problems, source=str(path))
+    return gains
+
+
+# Offsets into the controller vector.
+CONTROL_PERIOD = 0
+VV_K_E, VV_MAX_W, VV_MAX_Q = 1, 2, 3
+VH_K_E, VH_MAX_U, VH_MAX_R = 4, 5, 6
+DZ_KP, DZ_KI, DZ_MAX_ERROR, DZ_MAX_W = 7, 8, 9, 10
+PT_KP, PT_KI, PT_MAX_ERROR, PT_MAX_Q = 11, 12, 13, 14
+BS_K_E, BS_K_ALPHA2, BS_DELTA, BS_MAX_Z, BS_MAX_THETA = 15, 16, 17, 20, 21
+HEADING_K_PSI, MAX_R_REF = 22, 23
+LINE, CIRCLE = 24, 31  # each a block of PathGains, at these relative offsets:
+PATH_SPEED, PATH_K_PSI, PATH_K_PD, PATH_K_ID, PATH_MAX_INTEGRAL, PATH_PROXIMITY, PATH_APPROACH = range(7)
+GOTO_K_PSI, GOTO_K_PX, GOTO_K_IX, GOTO_K_PV, GOTO_K_PY, GOTO_K_IY = 38, 39, 40, 41, 42, 43
+GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, GOTO_APPROACH = 44, 45, 46
+M_VERTICAL, M_HORIZONTAL = 47, 56  # 3 x 3 each, row-major
+PINV_VERTICAL, PINV_HORIZONTAL = 65, 71  # 2 x 3 each, row-major
+CONTROLLER_SIZE = 77
+
+
+def reduced_model(vehicle: Vehicle, dof: tuple[int, ...], thrusters: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """M and P^+ of a reduced subsystem (rows and columns ``dof`` of eq. 4, thruster columns ``thrusters``)."""
+    index = np.array(dof)
+    reduced_mass = mass_matrix(vehicle)[np.ix_(index, index)]
+    allocation = thrust_allocation_matrix(vehicle.thrusters_in_order())[np.ix_(index, np.array(thrusters))]
+    return reduced_mass, np.linalg.pinv(allocation)
+
+
+def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
+    """The controller vector: gains of ``gains`` and the reduced nominal models of ``vehicle``."""
+    ctrl = np.zeros(CONTROLLER_SIZE)
+    ctrl[CONTROL_PERIOD] = gains.loop.control_period
+    vv, vh = gains.velocity_vertical, gains.velocity_horizontal
+    ctrl[VV_K_E:VV_MAX_Q + 1] = [vv.k_e, vv.max_error_w, vv.max_error_q]
+    ctrl[VH_K_E:VH_MAX_R + 1] = [vh.k_e, vh.max_error_u, vh.max_error_r]
+    dz, pt, bs = gains.depth_pi, gains.pitch_pi, gains.depth_backstepping
+    ctrl[DZ_KP:DZ_MAX_W + 1] = [dz.K_pz, dz.K_iz, dz.max_error_z, dz.max_w_ref]
+    ctrl[PT_KP:PT_MAX_Q + 1] = [pt.K_ptheta, pt.K_itheta, pt.max_error_theta, pt.max_q_ref]
+    ctrl[BS_K_E], ctrl[BS_K_ALPHA2] = bs.k_e, bs.k_alpha2
+    ctrl[BS_DELTA:BS_DELTA + 3] = bs.delta
+    ctrl[BS_MAX_Z], ctrl[BS_MAX_THETA] = bs.max_error_z, bs.max_error_theta
+    ctrl[HEADING_K_PSI], ctrl[MAX_R_REF] = gains.heading.K_psi, gains.heading.max_r_ref
+    for offset, path in ((LINE, gains.line), (CIRCLE, gains.circle)):
+        ctrl[offset:offset + 7] = [path.reference_speed, path.K_psi, path.K_pd, path.K_id, path.max_integral_term,
+                                   path.proximity_distance, path.approach_distance]
+    g = gains.goto
+    ctrl[GOTO_K_PSI:GOTO_APPROACH + 1] = [g.K_psi, g.K_px, g.K_ix, g.K_pv, g.K_py, g.K_iy, g.max_hold_speed,
+                                          g.proximity_distance, g.approach_distance]
+    vertical_mass, vertical_pinv = reduced_model(vehicle, VERTICAL_DOF, VERTICAL_THRUSTERS)
+    horizontal_mass, horizontal_pinv = reduced_model(vehicle, HORIZONTAL_DOF, HORIZONTAL_THRUSTERS)
+    ctrl[M_VERTICAL:M_VERTICAL + 9] = vertical_mass.ravel()
+    ctrl[M_HORIZONTAL:M_HORIZONTAL + 9] = horizontal_mass.ravel()
+    ctrl[PINV_VERTICAL:PINV_VERTICAL + 6] = vertical_pinv.ravel()
+    ctrl[PINV_HORIZONTAL:PINV_HORIZONTAL + 6] = horizontal_pinv.ravel()
+    return ctrl

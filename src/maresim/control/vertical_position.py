@@ -1,0 +1,87 @@
+"""Vertical position control of section III.C: controller 2 (PI outer loops, eq. 34-38) and
+controller 1 (backstepping, eq. 15-33).
+
+Controller 2 turns depth and pitch errors into the references (w_ref, q_ref) of the vertical velocity
+controller. Anti-windup (eq. 38, PAPER_NOTES): the integral is held at zero while |e| > e_max and
+restarts from zero once the error is back inside; the proportional term uses the error clipped to
+e_max. Controller 1 gives the fore and aft thrust directly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiled import kernel
+from ..model.kinematics import wrap_angle
+from .gains import (
+    BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
+    PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q,
+)
+from .velocity import clip, reduced_model_thrust
+
+
+@kernel
+def pi_with_anti_windup(error, integral, kp, ki, max_error, dt):
+    """One tick of -K_p e - K_i int(e) dt with eq. (38); returns (output, new integral)."""
+    if abs(error) > max_error:
+        integral = 0.0
+    else:
+        integral += error * dt
+    return -kp * clip(error, max_error) - ki * integral, integral
+
+
+@kernel
+def depth_reference(z, z_ref, theta, integral, dt, ctrl):
+    """w_ref of eq. (36) from e_z = (z - z_ref) / cos(theta) (eq. 34); returns (w_ref, new integral)."""
+    error = (z - z_ref) / np.cos(theta)
+    output, integral = pi_with_anti_windup(error, integral, ctrl[DZ_KP], ctrl[DZ_KI], ctrl[DZ_MAX_ERROR], dt)
+    return clip(output, ctrl[DZ_MAX_W]), integral
+
+
+@kernel
+def pitch_reference(theta, theta_ref, integral, dt, ctrl):
+    """q_ref of eq. (37) from e_theta = theta - theta_ref (eq. 35, wrapped); returns (q_ref, new integral)."""
+    error = wrap_angle(theta - theta_ref)
+    output, integral = pi_with_anti_windup(error, integral, ctrl[PT_KP], ctrl[PT_KI], ctrl[PT_MAX_ERROR], dt)
+    return clip(output, ctrl[PT_MAX_Q]), integral
+
+
+@kernel
+def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, vehicle, ctrl, work, out):
+    """Fore and aft thrust (out, 2) of eq. (32) on the reduced (u, w, q) model; returns V_2 of eq. (29).
+
+    With R(theta) of eq. (16), e = R^T [0, z - z_ref, theta - theta_ref] (eq. 19, errors clipped),
+    eta_ref_dot = [x_dot, 0, 0] for constant references (eq. 20), eta_ref_ddot keeps only its S R v_r
+    part (PAPER_NOTES), and delta is constant.
+    """
+    acceleration, extra = work[4], work[5]
+    k_e, k_alpha = ctrl[BS_K_E], ctrl[BS_K_ALPHA2]
+    c, s = np.cos(theta), np.sin(theta)
+    u, w, q = nu[0], nu[2], nu[4]
+    error_z = clip(z - z_ref, ctrl[BS_MAX_Z])
+    error_theta = clip(wrap_angle(theta - theta_ref), ctrl[BS_MAX_THETA])
+    e0, e1, e2 = -s * error_z, c * error_z, error_theta  # e = R^T (eta - eta_ref)
+    x_dot = c * u + s * w  # eta_dot = R v_r
+    z_dot = -s * u + c * w
+    # R^T eta_ref_dot, with eta_ref_dot = [x_dot, 0, 0]
+    r0, r1 = c * x_dot, s * x_dot
+    # -S R^T eta_ref_dot + R^T eta_ref_ddot - k_e (-S e + R^T (eta_dot - eta_ref_dot)), S = [[0, q, 0], [-q, 0, 0], 0]
+    ref_ddot = q * z_dot
+    acceleration[0] = -q * r1 + c * ref_ddot - k_e * (-q * e1 + (-s * z_dot))
+    acceleration[1] = q * r0 + s * ref_ddot - k_e * (q * e0 + c * z_dot)
+    acceleration[2] = -k_e * q
+    # alpha_2 = v_r - R^T eta_ref_dot + k_e e - delta (eq. 26, 28)
+    a0 = u - r0 + k_e * e0 - ctrl[BS_DELTA]
+    a1 = w - r1 + k_e * e1 - ctrl[BS_DELTA + 1]
+    a2 = q + k_e * e2 - ctrl[BS_DELTA + 2]
+    extra[0] = -e0 - k_alpha * a0
+    extra[1] = -e1 - k_alpha * a1
+    extra[2] = -e2 - k_alpha * a2
+    reduced_model_thrust(nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
+                         vehicle, ctrl, work, out)
+    kinetic = 0.0
+    alpha = (a0, a1, a2)
+    for row in range(3):
+        for col in range(3):
+            kinetic += alpha[row] * ctrl[M_VERTICAL + 3 * row + col] * alpha[col]
+    return 0.5 * (e0 * e0 + e1 * e1 + e2 * e2) + 0.5 * kinetic

@@ -1,0 +1,47 @@
+"""Go to a point and hold it (section III.F, eq. 58-64).
+
+- approach (eq. 58-59): head for the target at the leg's speed;
+- proximity (eq. 60-64): with the position error in the body frame (e_xB, e_yB) = J^T (p - p_ref)
+  and e_vf the current across the body (eq. 60, from the navigation state's current):
+  u_ref = -K_px e_xB - K_ix int(e_xB), r_ref = -K_pv e_vf - K_py e_yB - K_iy int(e_yB).
+  The current term dominates, so the nose turns into the current (psi ~ atan2(v_fy, v_fx) + pi).
+Integrals are reset whenever the approach controller takes over, and bounded in their contribution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiled import kernel
+from ..control.gains import (
+    GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV, GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED,
+    GOTO_PROXIMITY, MAX_R_REF,
+)
+from ..control.velocity import clip
+from . import APPROACH
+from .heading import heading_rate_reference
+from .switching import bounded_integral, next_phase
+
+
+@kernel
+def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integral_x, integral_y, dt, ctrl):
+    """One tick of go-to-and-hold; returns (u_ref, r_ref, psi_ref, distance, phase, integral_x, integral_y)."""
+    distance = np.hypot(xt - x, yt - y)
+    new_phase = next_phase(phase, distance, ctrl[GOTO_PROXIMITY], ctrl[GOTO_APPROACH])
+    if new_phase == APPROACH:
+        psi_ref = np.arctan2(yt - y, xt - x)
+        rate = heading_rate_reference(psi, psi_ref, ctrl[GOTO_K_PSI], ctrl)
+        return speed, rate, psi_ref, distance, new_phase, 0.0, 0.0
+    c, s = np.cos(psi), np.sin(psi)
+    dx, dy = x - xt, y - yt
+    error_x = c * dx + s * dy
+    error_y = -s * dx + c * dy
+    current_across = -s * current_x + c * current_y
+    max_speed = ctrl[GOTO_MAX_HOLD_SPEED]
+    integral_x = bounded_integral(integral_x, error_x, dt, ctrl[GOTO_K_IX], max_speed)
+    integral_y = bounded_integral(integral_y, error_y, dt, ctrl[GOTO_K_IY], ctrl[MAX_R_REF])
+    u_ref = clip(-ctrl[GOTO_K_PX] * error_x - ctrl[GOTO_K_IX] * integral_x, max_speed)
+    r_ref = clip(-ctrl[GOTO_K_PV] * current_across - ctrl[GOTO_K_PY] * error_y - ctrl[GOTO_K_IY] * integral_y,
+                 ctrl[MAX_R_REF])
+    psi_ref = np.arctan2(current_y, current_x) + np.pi
+    return u_ref, r_ref, psi_ref, distance, new_phase, integral_x, integral_y

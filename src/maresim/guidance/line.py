@@ -1,0 +1,64 @@
+"""Line following (section III.D, eq. 39-45) with the corrections of PAPER_NOTES.
+
+e_d = -(x - x1) sin(psi_l) + (y - y1) cos(psi_l) is the signed cross-track distance (positive to the
+right of the line, looking from point 1 to point 2); psi_l = atan2(y2 - y1, x2 - x1).
+- approach (eq. 40-42): head for the line at right angles, psi_p = psi_l - sign(e_d) pi/2;
+- proximity (eq. 44-45): r_ref = -K_psi e_psi - K_pd e_d - K_id int(e_d) dt, the integral active
+  throughout proximity, reset on every switch to approach, and bounded in its contribution.
+Gains are scaled with the speed by eq. (50): K_psi and K_pd by u / u_1, K_id by (u / u_1)^2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiled import kernel
+from ..control.gains import (
+    PATH_APPROACH, PATH_K_ID, PATH_K_PD, PATH_K_PSI, PATH_MAX_INTEGRAL, PATH_PROXIMITY, PATH_SPEED,
+)
+from ..control.gains import LINE as LINE_GAINS
+from ..control.gains import MAX_R_REF
+from ..control.velocity import clip
+from ..model.kinematics import wrap_angle
+from . import APPROACH
+from .heading import heading_rate_reference
+from .switching import bounded_integral, next_phase
+
+
+@kernel
+def line_errors(x, y, x1, y1, x2, y2):
+    """(e_d, along-track distance from point 1, line length, psi_l)."""
+    psi_line = np.arctan2(y2 - y1, x2 - x1)
+    c, s = np.cos(psi_line), np.sin(psi_line)
+    dx, dy = x - x1, y - y1
+    return -dx * s + dy * c, dx * c + dy * s, np.hypot(x2 - x1, y2 - y1), psi_line
+
+
+@kernel
+def path_following_rate(psi, psi_path, cross_track, speed, integral, dt, ctrl, block):
+    """The proximity law of eq. (45)/(57) with eq. (50) scaling; returns (r_ref, new integral).
+
+    ``block`` is the offset of the gains block (line or circle).
+    """
+    ratio = speed / ctrl[block + PATH_SPEED]
+    k_psi = ratio * ctrl[block + PATH_K_PSI]
+    k_pd = ratio * ctrl[block + PATH_K_PD]
+    k_id = ratio * ratio * ctrl[block + PATH_K_ID]
+    integral = bounded_integral(integral, cross_track, dt, k_id, ratio * ctrl[block + PATH_MAX_INTEGRAL])
+    rate = -k_psi * wrap_angle(psi - psi_path) - k_pd * cross_track - k_id * integral
+    return clip(rate, ctrl[MAX_R_REF]), integral
+
+
+@kernel
+def line_guidance(x, y, psi, x1, y1, x2, y2, speed, phase, integral, dt, ctrl):
+    """One tick of line following; returns (r_ref, psi_ref, e_d, along, length, phase, integral)."""
+    cross_track, along, length, psi_line = line_errors(x, y, x1, y1, x2, y2)
+    new_phase = next_phase(phase, cross_track, ctrl[LINE_GAINS + PATH_PROXIMITY], ctrl[LINE_GAINS + PATH_APPROACH])
+    ratio = speed / ctrl[LINE_GAINS + PATH_SPEED]
+    if new_phase == APPROACH:
+        integral = 0.0
+        psi_ref = psi_line - np.sign(cross_track) * 0.5 * np.pi
+        from_heading = heading_rate_reference(psi, psi_ref, ratio * ctrl[LINE_GAINS + PATH_K_PSI], ctrl)
+        return from_heading, psi_ref, cross_track, along, length, new_phase, integral
+    rate, integral = path_following_rate(psi, psi_line, cross_track, speed, integral, dt, ctrl, LINE_GAINS)
+    return rate, psi_line, cross_track, along, length, new_phase, integral
