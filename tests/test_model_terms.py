@@ -94,11 +94,11 @@ def test_rotation_follows_zyx_order():
 def test_restoring_vanishes_upright_and_rights_the_vehicle(mares):
     params = pack_vehicle(mares)
     out = np.empty(6)
-    restoring_vector(1.0, 0.0, 1.0, 0.0, params, out)
+    restoring_vector(10.0, 1.0, 0.0, 1.0, 0.0, params, out)
     # g enters eq. (4) with a minus sign: the force -g = (0, 0, -3) N is B - W pushing up (z is down)
     assert np.allclose(out, [0, 0, 3.0, 0, 0, 0], atol=1e-12)
     theta = np.radians(10.0)
-    restoring_vector(1.0, 0.0, np.cos(theta), np.sin(theta), params, out)
+    restoring_vector(10.0, 1.0, 0.0, np.cos(theta), np.sin(theta), params, out)
     weight = mares.rigid_body.weight
     assert out[4] == pytest.approx(0.02 * weight * np.sin(theta), rel=1e-12)  # -g_5 < 0: nose pushed back down
 
@@ -120,3 +120,12 @@ def test_allocation_matrix_of_mares(mares):
                                                 (-7.0, -7.0 + 2 * np.pi), (0.25, 0.25)])
 def test_wrap_angle(angle_in, expected):
     assert wrap_angle(angle_in) == pytest.approx(expected, abs=1e-12)
+
+
+def test_buoyancy_fades_as_the_hull_leaves_the_water(mares):
+    params = pack_vehicle(mares)
+    out = np.empty(6)
+    buoyancy, weight = mares.rigid_body.buoyancy, mares.rigid_body.weight
+    for depth, fraction in ((0.1, 1.0), (0.0, 0.5), (-0.05, 0.25), (-0.2, 0.0)):
+        restoring_vector(depth, 1.0, 0.0, 1.0, 0.0, params, out)
+        assert out[2] == pytest.approx(-(weight - fraction * buoyancy), rel=1e-12)

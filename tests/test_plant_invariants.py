@@ -24,7 +24,7 @@ def kinetic_energy(vehicle, log):
 
 
 def test_kinetic_energy_is_conserved_without_damping_and_restoring(conservative_mares):
-    start = initial_state(velocity=(0.1, 0.1, 0.1), angular_rate=(0.1, 0.1, 0.1))  # tumbles, |pitch| < 70 deg
+    start = initial_state(position=(0.0, 0.0, 50.0), velocity=(0.1, 0.1, 0.1), angular_rate=(0.1, 0.1, 0.1))
     log = run_thrust_schedule(conservative_mares, np.zeros((1000, 4)), start=start)  # 100 s at 0.01 s
     energy = kinetic_energy(conservative_mares, log)
     assert log.t[-1] == pytest.approx(100.0)

@@ -27,7 +27,7 @@ def clip(value, limit):
 
 
 @kernel
-def reduced_model_thrust(nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acceleration, extra, mass_offset, pinv_offset,
+def reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acceleration, extra, mass_offset, pinv_offset,
                          vehicle, ctrl, work, out):
     """out (2) = P^+ [(C + D) nu + g + M a + extra] on the reduced model of indices (dof0, dof1, dof2).
 
@@ -43,7 +43,7 @@ def reduced_model_thrust(nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acceleratio
     reduced[dof0], reduced[dof1], reduced[dof2] = nu[dof0], nu[dof1], nu[dof2]
     coriolis_vector(reduced, vehicle, coriolis)
     damping_vector(reduced, vehicle, damping)
-    restoring_vector(cphi, sphi, cth, sth, vehicle, restoring)
+    restoring_vector(depth, cphi, sphi, cth, sth, vehicle, restoring)
     f0 = 0.0
     f1 = 0.0
     for row in range(3):
@@ -58,7 +58,7 @@ def reduced_model_thrust(nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acceleratio
 
 
 @kernel
-def vertical_velocity_control(nu, cphi, sphi, cth, sth, w_ref, q_ref, control_w, vehicle, ctrl, work, out):
+def vertical_velocity_control(depth, nu, cphi, sphi, cth, sth, w_ref, q_ref, control_w, vehicle, ctrl, work, out):
     """Fore and aft thrust (out, 2) for the references (w_ref, q_ref), eq. (12); returns V.
 
     With ``control_w`` false the heave error is left out (pitch-only control): e = [0, 0, q - q_ref].
@@ -71,13 +71,13 @@ def vertical_velocity_control(nu, cphi, sphi, cth, sth, w_ref, q_ref, control_w,
     acceleration[1] = -k_e * clip(raw_w, ctrl[VV_MAX_W])
     acceleration[2] = -k_e * clip(raw_q, ctrl[VV_MAX_Q])
     extra[0], extra[1], extra[2] = 0.0, 0.0, 0.0
-    reduced_model_thrust(nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
+    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
                          vehicle, ctrl, work, out)
     return 0.5 * (raw_w * raw_w + raw_q * raw_q)
 
 
 @kernel
-def horizontal_velocity_control(nu, cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, out):
+def horizontal_velocity_control(depth, nu, cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, out):
     """Port and starboard thrust (out, 2) for the references (u_ref, r_ref), eq. (14); returns V."""
     acceleration, extra = work[4], work[5]
     raw_u = nu[0] - u_ref
@@ -87,6 +87,6 @@ def horizontal_velocity_control(nu, cphi, sphi, cth, sth, u_ref, r_ref, vehicle,
     acceleration[1] = 0.0
     acceleration[2] = -k_e * clip(raw_r, ctrl[VH_MAX_R])
     extra[0], extra[1], extra[2] = 0.0, 0.0, 0.0
-    reduced_model_thrust(nu, cphi, sphi, cth, sth, 0, 1, 5, acceleration, extra, M_HORIZONTAL, PINV_HORIZONTAL,
+    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 1, 5, acceleration, extra, M_HORIZONTAL, PINV_HORIZONTAL,
                          vehicle, ctrl, work, out)
     return 0.5 * (raw_u * raw_u + raw_r * raw_r)

@@ -77,7 +77,7 @@ def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, ve
     extra[0] = -e0 - k_alpha * a0
     extra[1] = -e1 - k_alpha * a1
     extra[2] = -e2 - k_alpha * a2
-    reduced_model_thrust(nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
+    reduced_model_thrust(z, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
                          vehicle, ctrl, work, out)
     kinetic = 0.0
     alpha = (a0, a1, a2)

@@ -6,7 +6,9 @@
   eq. (4) holds in the relative velocity for a constant irrotational current (PAPER_NOTES);
 - C_A from M_A (Fossen 2021, eq. 6.43): the Munk moment comes from here and is not added again;
 - D_V: linear and quadratic diagonal damping plus body lift -Y_uv |u| v, -Z_uw |u| w;
-- g(eta) from W, B, r_g, r_b (Fossen 2021, eq. 4.6).
+- g(eta) from W, B, r_g, r_b (Fossen 2021, eq. 4.6), with B reduced near the surface: the submerged
+  fraction of the hull falls linearly from 1 when the CB is half a diameter deep to 0 when it is half
+  a diameter above the water (a simple hydrostatic surface; the paper's missions stay submerged).
 
 The kernels read the packed parameter vector of :mod:`maresim.model.packed` and return the vectors
 C v_r, D v_r and g directly; the ``*_matrix`` functions build the matrices themselves, for tests and
@@ -19,7 +21,7 @@ import numpy as np
 
 from ..compiled import kernel
 from .packed import (
-    ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, INERTIA, LIFT, LINEAR_DAMPING, MASS,
+    ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, DIAMETER, INERTIA, LIFT, LINEAR_DAMPING, MASS,
     QUADRATIC_DAMPING, WEIGHT,
 )
 
@@ -72,9 +74,16 @@ def damping_vector(nu, params, out):
 
 
 @kernel
-def restoring_vector(cphi, sphi, cth, sth, params, out):
-    """out = g(eta) (Fossen 2021, eq. 4.6) from the cosines and sines of roll and pitch; z is down."""
-    weight, buoyancy = params[WEIGHT], params[BUOYANCY]
+def submerged_fraction(depth, diameter):
+    """Fraction of the buoyancy acting with the CB at ``depth`` (1 below half a diameter, 0 above -half)."""
+    return min(max(depth / diameter + 0.5, 0.0), 1.0)
+
+
+@kernel
+def restoring_vector(depth, cphi, sphi, cth, sth, params, out):
+    """out = g(eta) (Fossen 2021, eq. 4.6) from depth and the cosines and sines of roll and pitch; z is down."""
+    weight = params[WEIGHT]
+    buoyancy = params[BUOYANCY] * submerged_fraction(depth, params[DIAMETER])
     net = weight - buoyancy
     mx = params[CENTER_OF_GRAVITY] * weight - params[CENTER_OF_BUOYANCY] * buoyancy
     my = params[CENTER_OF_GRAVITY + 1] * weight - params[CENTER_OF_BUOYANCY + 1] * buoyancy

@@ -25,7 +25,8 @@ LIFT = 102  # Y_uv, Z_uw (2)
 ALLOCATION = 104  # P (6 x 4)
 MAX_FORCE = 128  # per thruster (4)
 TIME_CONSTANT = 132  # per thruster (4)
-SIZE = 136
+DIAMETER = 136  # hull diameter (m), for the surface
+SIZE = 137
 
 
 def pack_vehicle(vehicle: Vehicle) -> np.ndarray:
@@ -52,6 +53,7 @@ def pack_vehicle(vehicle: Vehicle) -> np.ndarray:
     params[ALLOCATION:ALLOCATION + 24] = thrust_allocation_matrix(thrusters).ravel()
     params[MAX_FORCE:MAX_FORCE + 4] = [t.max_force for t in thrusters]
     params[TIME_CONSTANT:TIME_CONSTANT + 4] = [t.time_constant for t in thrusters]
+    params[DIAMETER] = vehicle.vehicle.diameter
     return params
 
 

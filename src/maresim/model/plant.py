@@ -63,7 +63,7 @@ def state_derivative(t, state, saturated_thrust, efficiency, current_times, curr
     thrust_response(state[12:16], saturated_thrust, params, out[12:16], forces[6:10])
     coriolis_vector(nu, params, coriolis)
     damping_vector(nu, params, damping)
-    restoring_vector(cphi, sphi, cth, sth, params, restoring)
+    restoring_vector(state[2], cphi, sphi, cth, sth, params, restoring)
     for row in range(6):
         tau = 0.0
         for k in range(4):

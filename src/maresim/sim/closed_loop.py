@@ -154,7 +154,7 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         w_ref = leg[L.W_REF] if mode == L.V_HEAVE else np.nan
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
     row[C_W_REF], row[C_Q_REF] = w_ref, q_ref
-    row[C_VV] = vertical_velocity_control(nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref, q_ref,
+    row[C_VV] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref, q_ref,
                                           mode != L.V_PITCH, vehicle, ctrl, work, out)
 
 
@@ -170,7 +170,7 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
     commands[2], commands[3] = pair[0], pair[1]
     u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row)
     row[C_U_REF], row[C_R_REF] = u_ref, r_ref
-    row[C_VH] = horizontal_velocity_control(state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
+    row[C_VH] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
 
 
