@@ -11,12 +11,16 @@ from maresim.sim.integrator import PlantSettings
 from maresim.sim.openloop import piecewise_thrust, run_thrust_schedule
 
 
+#: Deep enough that the surface plays no part.
+DEEP = initial_state(position=(0.0, 0.0, 10.0))
+
+
 def test_non_finite_state_stops_with_quantity_time_and_last_value(symmetric_mares):
     """A 5 s step makes RK4 unstable on the quadratic damping; the run stops before any NaN is logged."""
     settings = PlantSettings(step=5.0, control_period=5.0)
     with pytest.raises(NonFiniteStateError) as caught:
         run_thrust_schedule(symmetric_mares, piecewise_thrust([(0.0, [21.5, 21.5, 0.0, 0.0])], 100.0, 5.0),
-                            start=initial_state(velocity=(1.4, 0.0, 0.0)), settings=settings)
+                            start=initial_state(position=(0.0, 0.0, 10.0), velocity=(1.4, 0.0, 0.0)), settings=settings)
     error = caught.value
     assert error.time > 0
     assert str(error).startswith(f"the simulation stopped at t = {error.time:.3f} s: u (surge velocity) became "

@@ -11,21 +11,25 @@ from maresim.sim.integrator import PlantSettings
 from maresim.sim.openloop import ThrusterEvent, efficiency_schedule, piecewise_thrust, run_thrust_schedule
 
 
+#: Deep enough that the surface plays no part.
+DEEP = initial_state(position=(0.0, 0.0, 10.0))
+
+
 def test_steady_surge_at_full_thrust(symmetric_mares):
     """19 u^2 + 1.66 u = 43 N gives 1.46 m/s (with the CG at the CB: the real MARES pitches away open loop)."""
-    log = run_thrust_schedule(symmetric_mares, piecewise_thrust([(0.0, [21.5, 21.5, 0.0, 0.0])], 300.0, 0.1))
+    log = run_thrust_schedule(symmetric_mares, piecewise_thrust([(0.0, [21.5, 21.5, 0.0, 0.0])], 300.0, 0.1), start=DEEP)
     assert log["u"][-1] == pytest.approx(1.46, abs=0.05)
     assert abs(log["u"][-1] - log["u"][-101]) < 1e-6  # steady over the last 10 s
 
 
 def test_terminal_heave_at_full_vertical_thrust(neutral_mares):
-    log = run_thrust_schedule(neutral_mares, piecewise_thrust([(0.0, [0.0, 0.0, 21.5, 21.5])], 120.0, 0.1))
+    log = run_thrust_schedule(neutral_mares, piecewise_thrust([(0.0, [0.0, 0.0, 21.5, 21.5])], 120.0, 0.1), start=DEEP)
     assert log["w"][-1] == pytest.approx(0.56, abs=0.03)
     assert np.abs(log["theta"]).max() < 1e-12  # equal fore and aft thrust: no pitch
 
 
 def test_command_beyond_the_limit_is_applied_clamped_and_logged_as_commanded(neutral_mares):
-    log = run_thrust_schedule(neutral_mares, piecewise_thrust([(0.0, [30.0, -50.0, 21.0, -22.0])], 5.0, 0.1))
+    log = run_thrust_schedule(neutral_mares, piecewise_thrust([(0.0, [30.0, -50.0, 21.0, -22.0])], 5.0, 0.1), start=DEEP)
     assert np.all(log["f_port_cmd"] == 30.0) and np.all(log["f_port"] == 21.5)
     assert np.all(log["f_starboard_cmd"] == -50.0) and np.all(log["f_starboard"] == -21.5)
     assert np.all(log["f_fore"] == 21.0) and np.all(log["f_aft"] == -21.5)
@@ -36,15 +40,15 @@ def test_dead_thruster_gives_no_force(neutral_mares):
     efficiency = efficiency_schedule([ThrusterEvent(time=0.0, thruster="fore", efficiency=0.0),
                                       ThrusterEvent(time=0.0, thruster="aft", efficiency=0.0)], ticks, 0.1)
     commands = piecewise_thrust([(0.0, [0.0, 0.0, 21.5, 21.5])], 30.0, 0.1)
-    log = run_thrust_schedule(neutral_mares, commands, efficiency=efficiency)
+    log = run_thrust_schedule(neutral_mares, commands, efficiency=efficiency, start=DEEP)
     assert np.all(log["f_fore"] == 0.0) and np.all(log["f_fore_cmd"] == 21.5)
-    assert np.abs(log["z"]).max() == 0.0 and np.abs(log["w"]).max() == 0.0
+    assert np.abs(log["z"] - 10.0).max() == 0.0 and np.abs(log["w"]).max() == 0.0
 
 
 def test_thruster_failure_takes_effect_at_its_time(neutral_mares):
     efficiency = efficiency_schedule([ThrusterEvent(time=10.0, thruster="port", efficiency=0.5)], 200, 0.1)
     log = run_thrust_schedule(neutral_mares, piecewise_thrust([(0.0, [10.0, 10.0, 0.0, 0.0])], 20.0, 0.1),
-                              efficiency=efficiency)
+                              efficiency=efficiency, start=DEEP)
     before, after = log.t < 10.0 - 1e-9, log.t >= 10.0 - 1e-9
     assert np.all(log["f_port"][before] == 10.0) and np.all(log["f_port"][after] == 5.0)
     assert log["r"][after][-1] < -1e-3  # the weaker port thruster turns the vehicle to port (r < 0)
@@ -55,7 +59,7 @@ def test_lag_reaches_63_percent_of_a_step_in_one_time_constant(time_constant):
     vehicle = load_vehicle("mares", overrides={f"thrusters[{i}].time_constant": time_constant for i in range(4)})
     settings = PlantSettings(step=0.01, control_period=0.01)
     log = run_thrust_schedule(vehicle, piecewise_thrust([(0.0, [10.0, 10.0, 0.0, 0.0])], 3 * time_constant, 0.01),
-                              settings=settings)
+                              settings=settings, start=DEEP)
     at_tau = int(round(time_constant / 0.01))
     assert log["f_port"][at_tau] / 10.0 == pytest.approx(1.0 - np.exp(-1.0), abs=0.02)
     assert log["f_port"][at_tau] / 10.0 == pytest.approx(0.632, abs=0.02)
