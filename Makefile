@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/maresim demo --out runs/demo
+	$(BIN)/maresim run --out runs/tour
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

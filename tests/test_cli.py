@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pyarrow.parquet as pq
 from typer.testing import CliRunner
 
@@ -12,7 +14,7 @@ runner = CliRunner()
 
 
 def test_demo_writes_log_and_figure(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path / "demo")])
+    result = runner.invoke(app, ["openloop", "--out", str(tmp_path / "demo")])
     assert result.exit_code == 0, result.output
     table = pq.read_table(tmp_path / "demo" / "log.parquet")
     assert table.num_rows == int(DEMO_DURATION / 0.1) + 1
@@ -25,12 +27,40 @@ def test_demo_writes_log_and_figure(tmp_path):
 
 
 def test_demo_with_an_unknown_vehicle_exits_2_with_the_reason(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--vehicle", "nautilus"])
+    result = runner.invoke(app, ["openloop", "--out", str(tmp_path), "--vehicle", "nautilus"])
     assert result.exit_code == 2
     assert "maresim: unknown vehicle 'nautilus': not a built-in vehicle (mares, remus100) and no such file" in result.output
 
 
 def test_demo_flies_the_second_vehicle_too(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--vehicle", "remus100"])
+    result = runner.invoke(app, ["openloop", "--out", str(tmp_path), "--vehicle", "remus100"])
     assert result.exit_code == 0, result.output
     assert pq.read_table(tmp_path / "log.parquet").num_rows == 1501
+
+
+def test_run_flies_a_mission_and_writes_log_summary_and_plots(tmp_path):
+    import json
+
+    mission = Path(__file__).parents[1] / "missions" / "paper" / "station.toml"
+    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path), "--csv"])
+    assert result.exit_code == 0, result.output
+    assert "paper-station: completed at t = 450.0 s" in result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["legs"][0]["end_condition_met"] is True
+    assert summary["legs"][0]["hold_rms"] < 0.15
+    table = pq.read_table(tmp_path / "log.parquet")
+    assert table.num_rows == 45001
+    assert table.column("guidance_phase").to_pylist()[-2] == "proximity"  # the last row is the final state
+    assert (tmp_path / "log.csv").read_text().splitlines()[0].startswith('"t","leg","horizontal_mode"')
+    for name in ("plan", "depth_pitch", "speeds", "thrusts", "lyapunov"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_run_with_an_invalid_mission_exits_2_before_flying(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((Path(__file__).parents[1] / "missions" / "paper" / "circle.toml").read_text()
+                   .replace("radius = 5.0", "radius = -5.0"))
+    result = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert "legs[0].horizontal.radius = -5.0: must be > 0" in result.output
+    assert not (tmp_path / "out").exists()

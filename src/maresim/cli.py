@@ -19,12 +19,46 @@ def _fail(message: str, code: int) -> None:
 
 
 @app.command()
-def demo(
-    out: Path = typer.Option(Path("runs/demo"), "--out", help="Folder for log.parquet and openloop.png."),
+def run(
+    mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
+    seed: int = typer.Option(None, "--seed", help="Override the mission's seed."),
+    csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
+    verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
+) -> None:
+    """Fly a mission and write log.parquet, summary.json and the plots."""
+    from .mission.loading import load_mission
+    from .missions import DEFAULT_MISSION
+    from .sim.mission_run import fly, write_outputs
+
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
+    try:
+        loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
+    except InputError as exc:
+        _fail(str(exc), 2)
+    out_dir = out or Path("runs") / loaded.mission.name
+    try:
+        result = fly(loaded)
+    except SimulationError as exc:
+        if exc.partial is not None:
+            write_outputs(exc.partial, out_dir, plots=False)
+            _fail(f"{exc}\nwhat was flown is in {out_dir}", 1)
+        _fail(str(exc), 1)
+    written = write_outputs(result, out_dir, csv=csv)
+    typer.echo(f"{loaded.mission.name}: {result.status} at t = {result.log.t[-1]:.1f} s; wrote {len(written)} files "
+               f"into {out_dir}")
+    for leg in result.legs:
+        ended = "end condition met" if leg.end_condition_met else "not finished"
+        typer.echo(f"  leg {leg.index} {leg.name!r}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
+
+
+@app.command()
+def openloop(
+    out: Path = typer.Option(Path("runs/openloop"), "--out", help="Folder for log.parquet and openloop.png."),
     vehicle: str = typer.Option("mares", help="A built-in vehicle name or a vehicle file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
 ) -> None:
-    """Fly the open-loop demonstration (thrust steps in surge, yaw and heave) and plot it."""
+    """Fly the plant open loop on thrust steps in surge, yaw and heave, and plot it."""
     from .demo import run_open_loop_demo
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
@@ -37,6 +71,19 @@ def demo(
     x, y, z = result.final_position
     typer.echo(f"wrote {result.log_path} ({result.rows} rows) and {result.figure_path}")
     typer.echo(f"final position: x = {x:.2f} m, y = {y:.2f} m, depth = {z:.2f} m")
+
+
+@app.command()
+def validate(file: Path = typer.Argument(..., help="The mission file to check.")) -> None:
+    """Check a mission file (types, ranges, vehicles) without running it."""
+    from .mission.loading import load_mission
+
+    try:
+        loaded = load_mission(file)
+    except InputError as exc:
+        _fail(str(exc), 2)
+    legs = len(loaded.mission.legs)
+    typer.echo(f"{file}: valid ({legs} leg{'' if legs == 1 else 's'}, vehicle {loaded.vehicle.name})")
 
 
 @app.command()

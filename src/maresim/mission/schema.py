@@ -1,0 +1,246 @@
+"""The records of a mission file: where the vehicle starts, the water, the plant's truth and the legs.
+
+One frozen record per table of the file (see ``docs/missions.md``). Unknown keys are refused. The
+records only check what the types and fixed bounds can say; the rules that need the vehicle (its
+rated depth and top speed) or look across fields (a line of zero length, ``arrived`` on a circle leg)
+are checked by :mod:`maresim.mission.loading`.
+
+Units: metres, seconds, m/s and rad/s; angles a person types are in degrees and say so (``_deg``).
+Positions are in the NED earth frame (x north, y east, z depth); velocities of the vehicle are
+relative to the water, in the body frame.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import AfterValidator, BeforeValidator, Field, Strict
+from pydantic.dataclasses import dataclass
+
+from ..validation import RECORD_CONFIG, Real, Vector2, Vector3
+
+_record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
+
+Positive = Annotated[Real, Field(gt=0)]
+
+
+def _whole_number(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError("must be a whole number")
+    return value
+
+
+def _not_blank(value: str) -> str:
+    if not value.strip():
+        raise ValueError("must not be empty")
+    return value
+
+
+def _folder_name(value: str) -> str:
+    _not_blank(value)
+    if "/" in value or "\\" in value or value.strip() in (".", ".."):
+        raise ValueError("must not contain '/' or '\\' nor be '.' or '..' (it names the output folder)")
+    return value
+
+
+#: An integer (TOML integer); booleans and floats are refused.
+WholeNumber = Annotated[int, BeforeValidator(_whole_number)]
+#: A string with something in it besides spaces.
+Text = Annotated[str, AfterValidator(_not_blank)]
+#: true or false, nothing else (no 1, no "yes").
+Flag = Annotated[bool, Strict()]
+
+@_record
+class Start:
+    """The state at t = 0: position (x north, y east, z depth; m), attitude (deg), velocity (m/s)."""
+
+    position: Vector3
+    attitude_deg: Vector3
+    velocity: Vector3 = (0.0, 0.0, 0.0)
+
+
+@_record
+class Current:
+    """A constant ocean current, earth frame (north, east, down; m/s)."""
+
+    velocity: Vector3
+
+
+@_record
+class Scale:
+    """Relative factors on groups of the plant's parameters (1 = as in the vehicle file).
+
+    The fields are the groups of :data:`maresim.model.perturbation.SCALE_GROUPS`, in that order.
+
+    ``thrust`` multiplies the force every thruster delivers; it is applied by the runner, not by
+    :func:`maresim.model.perturbation.scaled_vehicle`.
+    """
+
+    mass: Positive = 1.0
+    inertia: Positive = 1.0
+    added_mass: Positive = 1.0
+    linear_damping: Positive = 1.0
+    quadratic_damping: Positive = 1.0
+    lift: Positive = 1.0
+    buoyancy: Positive = 1.0
+    thrust: Positive = 1.0
+
+
+@_record
+class Plant:
+    """The water's truth: its own vehicle file (default: the mission's) and scale factors on top."""
+
+    vehicle: Text | None = None
+    scale: Scale = Scale()
+
+
+# --- vertical parts --------------------------------------------------------------------------------
+
+
+@_record
+class VerticalVelocity:
+    """Direct references for the vertical velocity controller: heave w (m/s) and pitch rate q (rad/s)."""
+
+    mode: Literal["velocity"] = "velocity"
+    w: Real
+    q: Real
+
+
+@_record
+class VerticalHeave:
+    """Heave at w (m/s, positive down) with the pitch held at pitch_deg."""
+
+    mode: Literal["heave"] = "heave"
+    w: Real
+    pitch_deg: Real = 0.0
+
+
+@_record
+class VerticalDepth:
+    """Hold a depth (m) and a pitch (deg) with the PI controller (the default) or backstepping."""
+
+    mode: Literal["depth"] = "depth"
+    depth: Real
+    pitch_deg: Real = 0.0
+    controller: Literal["pi", "backstepping"] = "pi"
+
+
+@_record
+class VerticalPitch:
+    """Control the pitch only (deg); the depth is left free."""
+
+    mode: Literal["pitch"] = "pitch"
+    pitch_deg: Real
+
+
+#: The vertical part of a leg, told apart by its ``mode``.
+Vertical = Annotated[
+    Union[VerticalVelocity, VerticalHeave, VerticalDepth, VerticalPitch], Field(discriminator="mode")
+]
+VERTICAL_MODES = ("velocity", "heave", "depth", "pitch")
+
+
+# --- horizontal parts ------------------------------------------------------------------------------
+
+
+@_record
+class HorizontalVelocity:
+    """Direct references for the horizontal velocity controller: surge u (m/s) and yaw rate r (rad/s)."""
+
+    mode: Literal["velocity"] = "velocity"
+    u: Real = 0.0
+    r: Real = 0.0
+
+
+@_record
+class HorizontalHeading:
+    """Hold a heading (deg, 0 = north, 90 = east) at surge speed u (m/s)."""
+
+    mode: Literal["heading"] = "heading"
+    heading_deg: Real
+    u: Real
+
+
+@_record
+class HorizontalLine:
+    """Follow the straight line from ``start`` to ``end`` (x north, y east; m) at surge speed u (m/s)."""
+
+    mode: Literal["line"] = "line"
+    start: Vector2
+    end: Vector2
+    u: Real
+
+
+@_record
+class HorizontalCircle:
+    """Follow a circle (centre x, y and radius in m), counter-clockwise or clockwise seen from above."""
+
+    mode: Literal["circle"] = "circle"
+    center: Vector2
+    radius: Positive
+    direction: Literal["ccw", "cw"] = "ccw"
+    u: Real
+    law: Literal["paper", "feedforward"] = "paper"
+
+
+@_record
+class HorizontalGoto:
+    """Go to ``target`` (x, y; m) at surge speed u, then hold it; arrived within ``tolerance`` (m)."""
+
+    mode: Literal["goto"] = "goto"
+    target: Vector2
+    u: Real
+    tolerance: Positive = 2.0
+
+
+#: The horizontal part of a leg, told apart by its ``mode``.
+Horizontal = Annotated[
+    Union[HorizontalVelocity, HorizontalHeading, HorizontalLine, HorizontalCircle, HorizontalGoto],
+    Field(discriminator="mode"),
+]
+HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
+
+
+# --- legs and the mission --------------------------------------------------------------------------
+
+
+@_record
+class Until:
+    """When a leg ends: the first condition met. With none, the leg lasts until ``max_time``.
+
+    ``time`` is in seconds since the leg began; ``depth`` (m) ends the leg when the vehicle reaches
+    it; ``arrived`` belongs to line and goto legs, ``laps`` to circle legs.
+    """
+
+    time: Positive | None = None
+    depth: Real | None = None
+    arrived: Flag | None = None
+    laps: Positive | None = None
+
+
+@_record
+class Leg:
+    """One leg: a vertical and a horizontal manoeuvre flown together, and when to stop.
+
+    A missing vertical part holds the depth the leg starts at; a missing horizontal part is
+    ``velocity`` with u = r = 0.
+    """
+
+    name: Text
+    vertical: Vertical | None = None
+    horizontal: Horizontal | None = None
+    until: Until = Until()
+
+
+@_record
+class Mission:
+    """A whole mission file."""
+
+    name: Annotated[str, AfterValidator(_folder_name)]
+    vehicle: Text = "mares"
+    seed: Annotated[WholeNumber, Field(ge=0)]
+    max_time: Positive
+    start: Start
+    current: Current | None = None
+    plant: Plant | None = None
+    legs: tuple[Leg, ...]

@@ -1,0 +1,5 @@
+"""Missions shipped with maresim: ``default.toml`` is the tour that ``maresim run`` flies with no file."""
+
+from pathlib import Path
+
+DEFAULT_MISSION = Path(__file__).with_name("default.toml")

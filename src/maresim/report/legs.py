@@ -1,0 +1,61 @@
+"""What the report layer knows of a mission leg: its modes, its geometry and when it ran.
+
+The report layer knows no physics and no mission file: the simulation hands it one ``LegInfo`` per leg
+flown, next to the tick log, and the metrics and figures are computed from the two alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+#: Labels of the ``vertical_mode`` log column (code k means ``VERTICAL_MODES[k]``).
+VERTICAL_MODES = ("velocity", "heave", "depth", "pitch")
+#: Labels of the ``horizontal_mode`` log column.
+HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
+#: Labels of the ``guidance_phase`` log column.
+GUIDANCE_PHASES = ("none", "approach", "proximity")
+#: Tolerance of a goto target when the leg's geometry gives none (m), as in the mission format.
+DEFAULT_GOTO_TOLERANCE = 2.0
+
+
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class LegInfo:
+    """One leg as flown.
+
+    ``index`` is the value of the log's ``leg`` column during the leg. ``geometry`` holds, in the
+    earth frame (x north, y east, metres): for a line ``{"start": (x, y), "end": (x, y)}``; for a circle
+    ``{"center": (x, y), "radius": r, "direction": "ccw" | "cw"}`` (counter-clockwise as seen on a
+    north-up map); for a goto ``{"target": (x, y), "tolerance": d}``; otherwise ``{}``. ``until`` is
+    the leg's end conditions as given (``{"time": 300.0}``, ``{"laps": 3}``, ...). ``start_time`` and
+    ``end_time`` are in seconds of the log's ``t``; ``end_condition_met`` is False when the leg was cut
+    short (by ``max_time`` or a safety rule).
+    """
+
+    index: int
+    name: str
+    vertical_mode: str
+    horizontal_mode: str
+    geometry: dict
+    until: dict
+    start_time: float
+    end_time: float
+    end_condition_met: bool
+
+    def __post_init__(self) -> None:
+        if self.vertical_mode not in VERTICAL_MODES:
+            raise ValueError(f"leg {self.index} ({self.name}): vertical_mode = {self.vertical_mode!r}: "
+                             f"must be one of {', '.join(VERTICAL_MODES)}")
+        if self.horizontal_mode not in HORIZONTAL_MODES:
+            raise ValueError(f"leg {self.index} ({self.name}): horizontal_mode = {self.horizontal_mode!r}: "
+                             f"must be one of {', '.join(HORIZONTAL_MODES)}")
+
+    @property
+    def duration(self) -> float:
+        return float(self.end_time) - float(self.start_time)
+
+
+def leg_mask(leg_column: np.ndarray, leg: LegInfo) -> np.ndarray:
+    """The ticks of ``leg``: the rows whose ``leg`` column equals its index."""
+    return np.asarray(leg_column) == leg.index

@@ -1,0 +1,318 @@
+"""The figures of a flown mission, from its tick log and leg descriptions: the plots a person looks at first.
+
+``write_mission_figures`` writes five PNGs into a folder:
+
+- ``plan.png``: the path in plan view (east to the right, north up, equal scale), coloured by leg, with
+  every leg's geometry drawn in the leg's colour (a line with its direction arrow, a circle with its
+  direction arrow, a goto target with its tolerance circle), start and end marked, and the current;
+- ``depth_pitch.png``: depth against z_ref (the depth axis points down) and pitch against theta_ref (deg);
+- ``speeds.png``: u, w against u_ref, w_ref (m/s) and q, r against q_ref, r_ref (deg/s);
+- ``thrusts.png``: the applied thrust of each thruster, the commanded one dotted, its limits dashed;
+- ``lyapunov.png``: V_vertical and V_horizontal on a log scale.
+
+The time plots mark the start of every leg with a vertical line labelled with the leg's name. The
+``*_figure`` functions build one figure each (a ``matplotlib.figure.Figure`` outside pyplot, so nothing
+global is left open) for callers who want to show or restyle it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
+from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa: E402
+
+from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
+from ..sim.log import TickLog  # noqa: E402
+from .legs import DEFAULT_GOTO_TOLERANCE, LegInfo, leg_mask  # noqa: E402
+
+#: Values of V at or below this are drawn at it, so that V = 0 keeps its place on the log axis.
+LYAPUNOV_FLOOR = 1e-12
+DPI = 110
+#: Time series longer than twice this are drawn through ``envelope`` (a 100 Hz log of an hour has 360,000
+#: ticks, far more than a figure has pixels).
+ENVELOPE_BINS = 2000
+#: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
+GEOMETRY_COLOR = "0.15"
+FIGURE_NAMES = ("plan.png", "depth_pitch.png", "speeds.png", "thrusts.png", "lyapunov.png")
+
+
+def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, values)`` thinned for drawing: of every one of ``bins`` equal runs of samples, its minimum and
+    maximum, in time order, so that peaks (a saturated command, a spike of V) survive. A run with no finite
+    value keeps one NaN sample, so gaps stay gaps. Series of up to ``2 * bins`` samples are returned as
+    they are."""
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    n = values.size
+    if n <= 2 * bins:
+        return t, values
+    run = -(-n // bins)
+    padded = np.full(run * bins, np.nan)
+    padded[:n] = values
+    blocks = padded.reshape(bins, run)
+    missing = np.isnan(blocks)
+    empty = missing.all(axis=1)
+    lowest = np.where(missing, np.inf, blocks).argmin(axis=1)
+    highest = np.where(missing, -np.inf, blocks).argmax(axis=1)
+    base = run * np.arange(bins)
+    keep = np.concatenate([base[~empty] + lowest[~empty], base[~empty] + highest[~empty], base[empty]])
+    keep = np.unique(keep[keep < n])
+    return t[keep], values[keep]
+
+
+def _plot_series(axis, t: np.ndarray, values: np.ndarray, **style):
+    return axis.plot(*envelope(t, values), **style)[0]
+
+
+def leg_color(index: int):
+    """The colour of leg ``index`` in every figure."""
+    return matplotlib.colormaps["tab10"](int(index) % 10)
+
+
+def _legend_label(leg: LegInfo) -> str:
+    return f"{leg.index}: {leg.name} ({leg.horizontal_mode}/{leg.vertical_mode})"
+
+
+def _mark_legs(axis, legs: Sequence[LegInfo], *, names: bool) -> None:
+    """A vertical line at the start of every leg, with the leg's name written along it if ``names``."""
+    on_top = blended_transform_factory(axis.transData, axis.transAxes)
+    for leg in legs:
+        axis.axvline(leg.start_time, color="0.45", linewidth=0.8, linestyle="-", zorder=0.5)
+        if names:
+            axis.text(leg.start_time, 0.98, f" {leg.name}", transform=on_top, rotation=90, va="top",
+                      ha="right", fontsize=8, color="0.25", clip_on=True,
+                      bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 1.0})
+
+
+def _finish_time_axis(axis, ylabel: str, title: str | None = None) -> None:
+    axis.set_ylabel(ylabel)
+    if title:
+        axis.set_title(title, fontsize=10)
+    axis.grid(True, alpha=0.3)
+    if axis.get_legend_handles_labels()[0]:
+        axis.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, borderaxespad=0.0)
+
+
+def _new_figure(rows: int, height: float, title: str):
+    figure = Figure(figsize=(12, height), constrained_layout=True)
+    axes = figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    figure.suptitle(title)
+    axes[-1].set_xlabel("t (s)")
+    return figure, axes
+
+
+# --- plan view -----------------------------------------------------------------------------------------
+
+def _draw_line(axis, geometry: dict, color) -> None:
+    (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
+    axis.plot([y1, y2], [x1, x2], linestyle="--", color=GEOMETRY_COLOR, linewidth=1.0, zorder=2.5)
+    axis.plot([y1], [x1], marker="o", markersize=4, color=GEOMETRY_COLOR, zorder=2.5)
+    head, tail = 0.6, 0.4
+    axis.add_patch(FancyArrowPatch((y1 + tail * (y2 - y1), x1 + tail * (x2 - x1)),
+                                   (y1 + head * (y2 - y1), x1 + head * (x2 - x1)),
+                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
+                                   edgecolor=GEOMETRY_COLOR, linewidth=1.0, zorder=4))
+
+
+def _draw_circle(axis, geometry: dict, color) -> None:
+    (cx, cy), radius = geometry["center"], float(geometry["radius"])
+    axis.add_patch(Circle((cy, cx), radius, fill=False, linestyle="--", edgecolor=GEOMETRY_COLOR, linewidth=1.0,
+                          zorder=2.5))
+    axis.plot([cy], [cx], marker="+", markersize=10, color=GEOMETRY_COLOR, zorder=2.5)
+    # A short arrow along the circle at its northern point; on the map, ccw turns towards the west there.
+    half = 0.25
+    sense = -1.0 if geometry.get("direction", "ccw") == "cw" else 1.0
+    a, b = np.pi / 2 - sense * half, np.pi / 2 + sense * half
+    axis.add_patch(FancyArrowPatch((cy + radius * np.cos(a), cx + radius * np.sin(a)),
+                                   (cy + radius * np.cos(b), cx + radius * np.sin(b)),
+                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
+                                   edgecolor=GEOMETRY_COLOR, linewidth=1.0, zorder=4,
+                                   connectionstyle=f"arc3,rad={-0.1 * sense}"))
+
+
+def _draw_goto(axis, geometry: dict, color) -> None:
+    tx, ty = geometry["target"]
+    tolerance = float(geometry.get("tolerance", DEFAULT_GOTO_TOLERANCE))
+    axis.plot([ty], [tx], marker="X", markersize=10, color=color, markeredgecolor=GEOMETRY_COLOR,
+              linestyle="none", zorder=4)
+    axis.add_patch(Circle((ty, tx), tolerance, fill=False, linestyle=":", edgecolor=GEOMETRY_COLOR, linewidth=1.2,
+                          zorder=2.5))
+
+
+_GEOMETRY_DRAWERS = {"line": _draw_line, "circle": _draw_circle, "goto": _draw_goto}
+
+
+def _draw_current(axis, current: tuple[float, float, float]) -> Line2D | None:
+    """An arrow of fixed length in the upper left of the plot along the current; its legend handle."""
+    north, east = float(current[0]), float(current[1])
+    speed = float(np.hypot(north, east))
+    if not np.isfinite(speed) or speed <= 0.0:
+        return None
+    half = 18.0  # points
+    dx, dy = half * east / speed, half * north / speed
+    figure = axis.figure
+    centre = (0.09, 0.88)
+    axis.annotate("", xy=centre, xycoords=offset_copy(axis.transAxes, figure, x=dx, y=dy, units="points"),
+                  xytext=centre, textcoords=offset_copy(axis.transAxes, figure, x=-dx, y=-dy, units="points"),
+                  arrowprops={"arrowstyle": "-|>", "color": "tab:cyan", "linewidth": 2.5, "mutation_scale": 20})
+    axis.annotate("current", xy=centre, xycoords="axes fraction", xytext=(0.0, -half - 4.0),
+                  textcoords="offset points", ha="center", va="top", fontsize=8, color="tab:cyan")
+    toward = float(np.degrees(np.arctan2(east, north))) % 360.0
+    return Line2D([], [], color="tab:cyan", marker=r"$\rightarrow$", markersize=14, linestyle="none",
+                  label=f"current {speed:.2f} m/s, toward {toward:.0f} deg")
+
+
+def plan_figure(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+                title: str) -> Figure:
+    """The plan view: path by leg, every leg's geometry, start, end and current."""
+    figure = Figure(figsize=(11, 8.5), constrained_layout=True)
+    axis = figure.subplots()
+    figure.suptitle(title)
+    x, y = log["x"], log["y"]
+    if len(log):
+        axis.plot(y, x, color="0.75", linewidth=1.0, zorder=1)  # ticks outside any leg stay visible
+    leg_column = log["leg"]
+    for leg in legs:
+        color = leg_color(leg.index)
+        rows = np.flatnonzero(leg_mask(leg_column, leg))
+        if rows.size and rows[-1] + 1 < len(log):
+            rows = np.append(rows, rows[-1] + 1)  # join the next leg's first point: no gap in the path
+        axis.plot(y[rows], x[rows], color=color, linewidth=1.8, label=_legend_label(leg), zorder=2)
+        drawer = _GEOMETRY_DRAWERS.get(leg.horizontal_mode)
+        if drawer is not None and leg.geometry:
+            drawer(axis, leg.geometry, color)
+    if len(log):
+        axis.plot(y[0], x[0], "o", color="tab:green", markeredgecolor="black", markersize=9, label="start",
+                  zorder=3)
+        axis.plot(y[-1], x[-1], "s", color="tab:red", markeredgecolor="black", markersize=9, label="end",
+                  zorder=3)
+    handles, labels = axis.get_legend_handles_labels()
+    current_handle = _draw_current(axis, current)
+    if current_handle is not None:
+        handles.append(current_handle)
+        labels.append(current_handle.get_label())
+    handles.append(Line2D([], [], color=GEOMETRY_COLOR, linestyle="--", linewidth=1.0))
+    labels.append("planned geometry (line, circle, goto tolerance)")
+    axis.set_xlabel("east y (m)")
+    axis.set_ylabel("north x (m)")
+    axis.set_title("plan view (north up)", fontsize=10)
+    axis.set_aspect("equal", adjustable="datalim")
+    axis.grid(True, alpha=0.3)
+    axis.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    return figure
+
+
+# --- time plots -----------------------------------------------------------------------------------------
+
+def _measured_and_reference(axis, t, measured, reference, name: str, reference_name: str) -> None:
+    _plot_series(axis, t, measured, color="tab:blue", linewidth=1.3, label=name)
+    _plot_series(axis, t, reference, color="black", linestyle="--", linewidth=1.0, label=reference_name)
+
+
+def depth_pitch_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+    """Depth against z_ref (axis pointing down) and pitch against theta_ref in degrees."""
+    figure, (depth, pitch) = _new_figure(2, 7.5, title)
+    t = log.t
+    _measured_and_reference(depth, t, log["z"], log["z_ref"], "depth z", "z_ref")
+    depth.invert_yaxis()
+    _mark_legs(depth, legs, names=True)
+    _finish_time_axis(depth, "depth z (m), axis points down", "depth")
+    _measured_and_reference(pitch, t, np.degrees(log["theta"]), np.degrees(log["theta_ref"]), "pitch theta",
+                            "theta_ref")
+    _mark_legs(pitch, legs, names=False)
+    _finish_time_axis(pitch, "pitch (deg)", "pitch")
+    return figure
+
+
+def speeds_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+    """u, w (m/s) and q, r (deg/s) relative to the water, each against its reference."""
+    figure, axes = _new_figure(4, 10.5, title)
+    t = log.t
+    panels = (("u", "surge u (m/s)", 1.0), ("w", "heave w (m/s)", 1.0),
+              ("q", "pitch rate q (deg/s)", np.degrees(1.0)), ("r", "yaw rate r (deg/s)", np.degrees(1.0)))
+    for number, (axis, (name, ylabel, scale)) in enumerate(zip(axes, panels)):
+        _measured_and_reference(axis, t, scale * log[name], scale * log[f"{name}_ref"], name, f"{name}_ref")
+        _mark_legs(axis, legs, names=number == 0)
+        _finish_time_axis(axis, ylabel)
+    axes[0].set_title("velocities relative to the water against their references (dashed)", fontsize=10)
+    return figure
+
+
+def thrusts_figure(log: TickLog, legs: Sequence[LegInfo], *, max_force: np.ndarray, title: str) -> Figure:
+    """Applied thrust per thruster, the commanded thrust dotted, the limits +-max_force dashed."""
+    max_force = np.asarray(max_force, dtype=float).reshape(-1)
+    if max_force.size != len(THRUSTER_NAMES):
+        raise ValueError(f"max_force has {max_force.size} entries: must have one per thruster "
+                         f"({', '.join(THRUSTER_NAMES)})")
+    figure, axes = _new_figure(len(THRUSTER_NAMES), 10.5, title)
+    t = log.t
+    colors = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
+    for number, (axis, name, limit, color) in enumerate(zip(axes, THRUSTER_NAMES, max_force, colors)):
+        applied, commanded = log[f"f_{name}"], log[f"f_{name}_cmd"]
+        _plot_series(axis, t, applied, color=color, linewidth=1.3, label=f"{name} applied")
+        _plot_series(axis, t, commanded, color=color, linestyle=":", linewidth=1.3, label=f"{name} commanded")
+        for sign in (-1.0, 1.0):
+            axis.axhline(sign * limit, color="black", linestyle="--", linewidth=0.8,
+                         label=f"limit \u00b1{limit:g} N" if sign > 0 else None)
+        values = np.abs(np.concatenate([applied, commanded]))
+        values = values[np.isfinite(values)]
+        largest = float(values.max()) if values.size else 0.0
+        reach = min(max(1.15 * limit, 1.05 * largest), 3.0 * limit) if limit > 0 else max(1.05 * largest, 1.0)
+        axis.set_ylim(-reach, reach)
+        _mark_legs(axis, legs, names=number == 0)
+        _finish_time_axis(axis, f"{name} (N)")
+    axes[0].set_title("thrust: applied solid, commanded dotted (axis at most 3x the limit)", fontsize=10)
+    return figure
+
+
+def lyapunov_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+    """V_vertical and V_horizontal on a log scale; V <= LYAPUNOV_FLOOR is drawn at the floor, NaN is a gap."""
+    figure, (axis,) = _new_figure(1, 5.5, title)
+    t = log.t
+    highest = 0.0
+    for name, color in (("V_vertical", "tab:blue"), ("V_horizontal", "tab:orange")):
+        values = np.asarray(log[name], dtype=float)
+        shown = np.where(np.isfinite(values), np.maximum(values, LYAPUNOV_FLOOR), np.nan)
+        _plot_series(axis, t, shown, color=color, linewidth=1.2, label=name)
+        finite = shown[np.isfinite(shown)]
+        if finite.size:
+            highest = max(highest, float(finite.max()))
+    axis.set_yscale("log")
+    axis.set_ylim(LYAPUNOV_FLOOR / 3.0, max(10.0 * highest, 1.0))
+    _mark_legs(axis, legs, names=True)
+    _finish_time_axis(axis, r"$V = \frac{1}{2}\,e^{T} e$ (log scale)",
+                      f"Lyapunov functions of the velocity controllers (values <= {LYAPUNOV_FLOOR:g} drawn "
+                      f"at {LYAPUNOV_FLOOR:g})")
+    return figure
+
+
+def write_mission_figures(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+                          max_force: np.ndarray, title: str, out_dir: Path) -> list[Path]:
+    """Write plan.png, depth_pitch.png, speeds.png, thrusts.png and lyapunov.png into ``out_dir``.
+
+    ``current`` is the earth-frame current (north, east, down; m/s) drawn on the plan view, ``max_force``
+    the limit of each thruster in the order port, starboard, fore, aft (N). Returns the paths written,
+    in the order above.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figures = (
+        plan_figure(log, legs, current=current, title=title),
+        depth_pitch_figure(log, legs, title=title),
+        speeds_figure(log, legs, title=title),
+        thrusts_figure(log, legs, max_force=max_force, title=title),
+        lyapunov_figure(log, legs, title=title),
+    )
+    paths = []
+    for name, figure in zip(FIGURE_NAMES, figures):
+        path = out_dir / name
+        figure.savefig(path, dpi=DPI)
+        paths.append(path)
+    return paths

@@ -1,0 +1,267 @@
+"""The mission figures: every file written and a PNG, the plan view drawing each leg's geometry."""
+
+from __future__ import annotations
+
+import warnings
+
+import matplotlib.image
+import numpy as np
+import pytest
+from matplotlib.patches import Circle, FancyArrowPatch
+
+from maresim.report.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
+from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_FLOOR, depth_pitch_figure, envelope,
+                                            leg_color, lyapunov_figure, plan_figure, thrusts_figure,
+                                            write_mission_figures)
+from maresim.sim.log import TickLog
+
+THRUSTERS = ("port", "starboard", "fore", "aft")
+COLUMNS = (
+    "t", "leg", "horizontal_mode", "vertical_mode", "x", "y", "z", "phi", "theta", "psi",
+    "u", "v", "w", "p", "q", "r", "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
+    "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
+    *(f"f_{name}" for name in THRUSTERS), *(f"f_{name}_cmd" for name in THRUSTERS),
+)
+MAX_FORCE = np.full(4, 21.5)
+CURRENT = (0.2, 0.3, 0.0)
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+DT = 0.5
+
+
+def _log(columns: dict[str, np.ndarray], n: int) -> TickLog:
+    data = np.zeros((n, len(COLUMNS)))
+    for index, name in enumerate(COLUMNS):
+        if name in columns:
+            data[:, index] = columns[name]
+        elif name.endswith("_ref") or name == "cross_track":
+            data[:, index] = np.nan
+    categories = {"horizontal_mode": HORIZONTAL_MODES, "vertical_mode": VERTICAL_MODES,
+                  "guidance_phase": GUIDANCE_PHASES}
+    return TickLog(columns=COLUMNS, data=data, categories=categories)
+
+
+LEG_PLAN = (  # name, vertical, horizontal, geometry, duration (s)
+    ("dive", "heave", "velocity", {}, 20.0),
+    ("line", "depth", "line", {"start": (0.0, 50.0), "end": (200.0, 50.0)}, 120.0),
+    ("circle", "depth", "circle", {"center": (225.0, 50.0), "radius": 5.0, "direction": "cw"}, 120.0),
+    ("hold", "pitch", "goto", {"target": (250.0, 80.0), "tolerance": 2.0}, 100.0),
+    ("home", "depth", "heading", {}, 40.0),
+    ("surface", "velocity", "velocity", {}, 20.0),
+)
+
+
+def tour() -> tuple[TickLog, list[LegInfo]]:
+    """A made-up tour of every horizontal mode: plausible shapes, no physics."""
+    legs, pieces, start = [], [], 0.0
+    for index, (name, vertical, horizontal, geometry, duration) in enumerate(LEG_PLAN):
+        t = start + DT * np.arange(int(duration / DT))
+        s = (t - start) / duration
+        piece = {"t": t, "leg": np.full(t.size, float(index)),
+                 "horizontal_mode": np.full(t.size, float(HORIZONTAL_MODES.index(horizontal))),
+                 "vertical_mode": np.full(t.size, float(VERTICAL_MODES.index(vertical)))}
+        if horizontal == "line":
+            piece.update(x=200.0 * s, y=50.0 + 10.0 * np.exp(-8.0 * s), cross_track=10.0 * np.exp(-8.0 * s),
+                         guidance_phase=np.where(s < 0.3, 1.0, 2.0), u_ref=0.5)
+        elif horizontal == "circle":
+            angle = -2.0 * np.pi * 2.0 * s
+            piece.update(x=225.0 + 5.5 * np.sin(angle), y=50.0 + 5.5 * np.cos(angle), cross_track=0.5,
+                         guidance_phase=2.0, r_ref=-0.1)
+        elif horizontal == "goto":
+            approach = np.minimum(s / 0.4, 1.0)
+            piece.update(x=230.0 + 20.0 * approach + 0.3 * np.sin(t), y=55.0 + 25.0 * approach,
+                         cross_track=np.hypot(20.0, 25.0) * (1 - approach), guidance_phase=np.where(s < 0.4, 1.0, 2.0))
+        elif horizontal == "heading":
+            piece.update(x=250.0 - 100.0 * s, y=80.0 - 80.0 * s, psi_ref=-2.4)
+        else:
+            piece.update(x=np.zeros(t.size) if index == 0 else np.full(t.size, 150.0),
+                         y=np.zeros(t.size) if index == 0 else np.zeros(t.size), u_ref=0.0, r_ref=0.0)
+        if vertical == "heave":
+            piece.update(z=1.5 * s, w_ref=0.5, theta_ref=0.0)
+        elif vertical == "depth":
+            piece.update(z=5.0 - 3.5 * np.exp(-t + start), z_ref=5.0, theta_ref=0.0, theta=0.01 * np.sin(t))
+        elif vertical == "pitch":
+            piece.update(z=5.0, theta_ref=np.radians(10.0), theta=np.radians(10.0) * (1 - np.exp(-(t - start))))
+        else:
+            piece.update(z=5.0 * (1 - s), w_ref=-0.25, q_ref=0.0)
+        piece.update(u=0.5 + 0.01 * np.sin(t), w=0.1 * np.cos(t), q=0.01 * np.sin(t), r=0.02 * np.cos(t),
+                     V_vertical=np.where(s < 0.5, np.exp(-t + start), 0.0),  # exactly zero later: log axis test
+                     V_horizontal=np.where(s > 0.9, np.nan, 0.1 * np.exp(-(t - start) / 10.0)))
+        for k, thruster in enumerate(THRUSTERS):
+            commanded = 25.0 * np.sin(0.05 * t + k)  # beyond the 21.5 N limit at times
+            piece[f"f_{thruster}_cmd"] = commanded
+            piece[f"f_{thruster}"] = np.clip(commanded, -21.5, 21.5)
+        pieces.append(piece)
+        legs.append(LegInfo(index=index, name=name, vertical_mode=vertical, horizontal_mode=horizontal,
+                            geometry=geometry, until={"time": duration}, start_time=float(t[0]),
+                            end_time=float(t[-1]), end_condition_met=True))
+        start += duration
+    n = sum(piece["t"].size for piece in pieces)
+    columns = {name: np.concatenate([np.broadcast_to(piece.get(name, np.nan if name.endswith("_ref") else 0.0),
+                                                     piece["t"].shape) for piece in pieces]) for name in COLUMNS}
+    return _log(columns, n), legs
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return tour()
+
+
+def test_every_figure_is_written_as_a_png(mission, tmp_path):
+    log, legs = mission
+    out = tmp_path / "run" / "figures"  # created if missing
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no log-axis or layout warnings either
+        paths = write_mission_figures(log, legs, current=CURRENT, max_force=MAX_FORCE, title="tour", out_dir=out)
+    assert [path.name for path in paths] == list(FIGURE_NAMES)
+    assert [path.name for path in paths] == ["plan.png", "depth_pitch.png", "speeds.png", "thrusts.png",
+                                             "lyapunov.png"]
+    for path in paths:
+        assert path.parent == out and path.is_file()
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+        height, width = matplotlib.image.imread(path).shape[:2]
+        assert width >= 800 and height >= 500
+
+
+def test_the_plan_view_draws_every_legs_geometry(mission):
+    log, legs = mission
+    axis = plan_figure(log, legs, current=CURRENT, title="tour").axes[0]
+    circles = [patch for patch in axis.patches if isinstance(patch, Circle)]
+    arrows = [patch for patch in axis.patches if isinstance(patch, FancyArrowPatch)]
+    assert sorted((c.center, c.radius) for c in circles) == [((50.0, 225.0), 5.0), ((80.0, 250.0), 2.0)]
+    assert len(arrows) == 2  # the line's direction and the circle's
+    ends = [np.array(arrow._posA_posB) for arrow in arrows]  # (tail, head) in data (east, north)
+    line_arrow = next(end for end in ends if abs(end[1, 0] - end[0, 0]) < 1e-9)  # the one along east = 50
+    assert line_arrow[0, 0] == 50.0 and line_arrow[1, 1] > line_arrow[0, 1]  # mid-line, pointing north
+    assert 0.0 < line_arrow[0, 1] < line_arrow[1, 1] < 200.0
+    segments = [(tuple(line.get_xdata()), tuple(line.get_ydata())) for line in axis.lines]
+    assert ((50.0, 50.0), (0.0, 200.0)) in segments  # the line from (0, 50) to (200, 50), east horizontal
+    assert ((80.0,), (250.0,)) in segments  # the goto target
+    labels = axis.get_legend().get_texts()
+    texts = [text.get_text() for text in labels]
+    assert all(any(leg.name in text for text in texts) for leg in legs)
+    assert "start" in texts and "end" in texts
+    assert any("current 0.36 m/s" in text for text in texts)
+    assert axis.get_xlabel() == "east y (m)" and axis.get_ylabel() == "north x (m)"
+    assert axis.get_aspect() == 1.0
+
+
+def test_the_path_is_coloured_by_leg(mission):
+    log, legs = mission
+    axis = plan_figure(log, legs, current=CURRENT, title="tour").axes[0]
+    by_label = {line.get_label(): line for line in axis.lines}
+    for leg in legs:
+        line = next(line for label, line in by_label.items() if label.startswith(f"{leg.index}: {leg.name}"))
+        assert line.get_color() == leg_color(leg.index)
+        rows = log["leg"] == leg.index
+        assert line.get_xdata()[0] == log["y"][rows][0] and line.get_ydata()[0] == log["x"][rows][0]
+
+
+def test_the_circle_arrow_follows_the_direction():
+    t = np.arange(10.0)
+    log = _log({"t": t}, t.size)
+    for direction, sign in (("ccw", -1.0), ("cw", 1.0)):
+        leg = LegInfo(index=0, name="c", vertical_mode="depth", horizontal_mode="circle",
+                      geometry={"center": (0.0, 0.0), "radius": 10.0, "direction": direction}, until={},
+                      start_time=0.0, end_time=9.0, end_condition_met=False)
+        axis = plan_figure(log, [leg], current=(0.0, 0.0, 0.0), title="c").axes[0]
+        arrow, = [patch for patch in axis.patches if isinstance(patch, FancyArrowPatch)]
+        posA, posB = arrow._posA_posB
+        assert np.sign(posB[0] - posA[0]) == sign  # at the north point, ccw on the map heads west
+
+
+def test_no_current_no_current_arrow(mission):
+    log, legs = mission
+    axis = plan_figure(log, legs, current=(0.0, 0.0, 0.0), title="still water").axes[0]
+    assert not any("current" in text.get_text() for text in axis.get_legend().get_texts())
+    assert not any("current" in text.get_text() for text in axis.texts)
+
+
+@pytest.mark.parametrize("mode", HORIZONTAL_MODES)
+def test_every_horizontal_mode_is_accepted(mode, tmp_path):
+    geometry = {"line": {"start": (0.0, 0.0), "end": (0.0, 30.0)},
+                "circle": {"center": (5.0, 5.0), "radius": 3.0, "direction": "ccw"},
+                "goto": {"target": (10.0, -4.0)}}.get(mode, {})  # goto without tolerance: the default 2 m
+    t = np.arange(0.0, 30.0, 0.5)
+    log = _log({"t": t, "x": np.sin(t), "y": t, "z": 1.0, "V_vertical": 0.5, "V_horizontal": 0.2}, t.size)
+    leg = LegInfo(index=0, name=mode, vertical_mode="depth", horizontal_mode=mode, geometry=geometry,
+                  until={}, start_time=0.0, end_time=float(t[-1]), end_condition_met=True)
+    paths = write_mission_figures(log, [leg], current=(0.0, 0.5, 0.0), max_force=MAX_FORCE, title=mode,
+                                  out_dir=tmp_path)
+    assert all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
+    axis = plan_figure(log, [leg], current=(0.0, 0.5, 0.0), title=mode).axes[0]
+    expected_circles = {"circle": 1, "goto": 1}.get(mode, 0)
+    assert sum(isinstance(patch, Circle) for patch in axis.patches) == expected_circles
+    if mode == "goto":
+        assert next(p for p in axis.patches if isinstance(p, Circle)).radius == 2.0
+
+
+def test_depth_points_down_and_every_leg_is_marked_and_named(mission):
+    log, legs = mission
+    depth, pitch = depth_pitch_figure(log, legs, title="tour").axes
+    bottom, top = depth.get_ylim()
+    assert bottom > top  # depth grows downwards
+    names = [text.get_text().strip() for text in depth.texts]
+    assert names == [leg.name for leg in legs]
+    boundaries = [line.get_xdata()[0] for line in depth.lines if line.get_linestyle() == "-"
+                  and line.get_label().startswith("_")]
+    assert [leg.start_time for leg in legs] == boundaries
+    plotted = next(line for line in pitch.lines if line.get_label() == "theta_ref")
+    assert np.nanmax(plotted.get_ydata()) == pytest.approx(10.0)  # degrees
+
+
+def test_thrust_limits_are_marked_per_thruster(mission):
+    log, legs = mission
+    limits = np.array([21.5, 20.0, 15.0, 10.0])
+    figure = thrusts_figure(log, legs, max_force=limits, title="tour")
+    assert len(figure.axes) == 4
+    for axis, limit in zip(figure.axes, limits):
+        levels = sorted(line.get_ydata()[0] for line in axis.lines if line.get_linestyle() == "--")
+        assert levels == [-limit, limit]
+        assert axis.get_ylim()[1] >= 1.15 * limit
+    with pytest.raises(ValueError, match="max_force has 2 entries"):
+        thrusts_figure(log, legs, max_force=np.ones(2), title="x")
+
+
+def test_lyapunov_zero_and_nan_do_not_break_the_log_axis(mission):
+    log, legs = mission
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figure = lyapunov_figure(log, legs, title="tour")
+        figure.canvas.draw()
+    axis = figure.axes[0]
+    assert axis.get_yscale() == "log"
+    low, high = axis.get_ylim()
+    assert 0.0 < low < LYAPUNOV_FLOOR and np.isfinite(high) and high >= 1.0
+    vertical = next(line for line in axis.lines if line.get_label() == "V_vertical").get_ydata()
+    assert np.nanmin(vertical) == LYAPUNOV_FLOOR  # zeros drawn at the floor
+    horizontal = next(line for line in axis.lines if line.get_label() == "V_horizontal").get_ydata()
+    assert np.isnan(horizontal).sum() == np.isnan(log["V_horizontal"]).sum() > 0  # NaN stays a gap
+
+
+def test_all_nan_and_empty_logs_still_give_every_figure(tmp_path):
+    t = np.arange(0.0, 5.0, 0.5)
+    nan_log = _log({"t": t, **{name: np.nan for name in ("x", "y", "z", "theta", "V_vertical", "V_horizontal")}},
+                   t.size)
+    leg = LegInfo(index=0, name="blank", vertical_mode="velocity", horizontal_mode="velocity", geometry={},
+                  until={}, start_time=0.0, end_time=4.5, end_condition_met=False)
+    empty = _log({}, 0)
+    for name, log in (("nan", nan_log), ("empty", empty)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            paths = write_mission_figures(log, [leg], current=CURRENT, max_force=MAX_FORCE, title=name,
+                                          out_dir=tmp_path / name)
+        assert len(paths) == 5 and all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
+
+
+def test_long_series_are_thinned_keeping_peaks_and_gaps():
+    t = 0.01 * np.arange(100_000)
+    values = np.sin(t)
+    values[12_345] = 30.0    # a one-tick spike
+    values[50_000:50_500] = np.nan  # a 5 s gap
+    thin_t, thin = envelope(t, values, bins=1000)
+    assert thin.size <= 2000 and np.all(np.diff(thin_t) > 0)
+    assert np.nanmax(thin) == 30.0 and thin_t[np.nanargmax(thin)] == t[12_345]
+    assert np.nanmin(thin) == np.nanmin(values)
+    assert np.isnan(thin).any() and not np.isnan(thin[thin_t < 499.0]).any()
+    short_t, short = envelope(t[:1500], values[:1500], bins=1000)
+    assert short.size == 1500  # short series are drawn as they are

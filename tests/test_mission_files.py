@@ -1,0 +1,407 @@
+"""Mission files: the example validates; broken ones are refused with the key, the value and the rule."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from pydantic import ValidationError
+from typer.testing import CliRunner
+
+from maresim.cli import app
+from maresim.errors import InputError
+from maresim.mission import load_mission, mission_from_dict
+from maresim.mission.schema import (
+    HorizontalCircle,
+    HorizontalGoto,
+    HorizontalLine,
+    HorizontalVelocity,
+    Leg,
+    Scale,
+    Until,
+    VerticalDepth,
+    VerticalHeave,
+    VerticalPitch,
+)
+from maresim.validation import read_toml
+
+ROOT = Path(__file__).parents[1]
+VALID_TOUR = Path(__file__).parent / "fixtures/missions/valid_tour.toml"
+TOUR_TEXT = VALID_TOUR.read_text()
+MARES_TEXT = (ROOT / "src/maresim/model/data/mares.toml").read_text()
+ALL_LEGS = TOUR_TEXT[TOUR_TEXT.index("[[legs]]"):]
+
+runner = CliRunner()
+
+# (case, text replaced in valid_tour.toml, replacement, the message after "<file>: ");
+# "{dir}" in a message stands for the folder of the mission file.
+INVALID = [
+    ("unknown_top_level_key", "seed = 1 ", 'seed = 1\ncolour = "red" ',
+     "colour: unknown key (allowed here: name, vehicle, seed, max_time, start, current, plant, legs)"),
+    ("unknown_key_in_leg", 'name = "circle"', 'name = "circle"\nspeed = 3',
+     "legs[2].speed: unknown key (allowed here: name, vertical, horizontal, until)"),
+    ("unknown_key_in_horizontal_part", "radius = 5.0", "radius = 5.0, speed = 1",
+     "legs[2].horizontal.speed: unknown key (allowed here: mode, center, radius, direction, u, law)"),
+    ("key_of_another_mode", 'mode = "pitch", pitch_deg', 'mode = "pitch", depth = 3, pitch_deg',
+     "legs[3].vertical.depth: unknown key (allowed here: mode, pitch_deg)"),
+    ("unknown_until_key", "until = { laps = 3 }", "until = { laps = 3, distance = 4 }",
+     "legs[2].until.distance: unknown key (allowed here: time, depth, arrived, laps)"),
+    ("unknown_current_key", "velocity = [0.2, 0.3, 0.0]", 'velocity = [0.2, 0.3, 0.0]\nkind = "gauss"',
+     "current.kind: unknown key (allowed here: velocity)"),
+    ("seed_not_a_number", "seed = 1 ", 'seed = "one" ',
+     "seed = 'one': must be a whole number"),
+    ("seed_fractional", "seed = 1 ", "seed = 1.5 ",
+     "seed = 1.5: must be a whole number"),
+    ("seed_negative", "seed = 1 ", "seed = -1 ",
+     "seed = -1: must be >= 0"),
+    ("radius_not_a_number", "radius = 5.0", 'radius = "big"',
+     "legs[2].horizontal.radius = 'big': must be a number"),
+    ("until_not_a_table", "until = { time = 300.0 }", "until = 300.0",
+     "legs[3].until = 300.0: must be a table"),
+    ("vertical_not_a_table", 'vertical = { mode = "pitch", pitch_deg = 0.0 }', 'vertical = "pitch"',
+     "legs[3].vertical = 'pitch': must be a table"),
+    ("arrived_not_a_flag", "until = { arrived = true }", "until = { arrived = 1 }",
+     "legs[1].until.arrived = 1: must be true or false"),
+    ("end_not_a_point", "end = [200.0, 50.0]", "end = [0.0, 50.0, 3.0]",
+     "legs[1].horizontal.end = [0.0, 50.0, 3.0]: must be a list of 2 numbers"),
+    ("missing_seed", "seed = 1 ", "",
+     "seed: missing (required)"),
+    ("missing_leg_name", 'name = "dive"\n', "",
+     "legs[0].name: missing (required)"),
+    ("missing_line_end", ", end = [200.0, 50.0]", "",
+     "legs[1].horizontal.end: missing (required)"),
+    ("missing_mode", 'mode = "heave", ', "",
+     "legs[0].vertical.mode: missing (required: one of 'velocity', 'heave', 'depth', 'pitch')"),
+    ("unknown_vertical_mode", 'mode = "heave"', 'mode = "hover"',
+     "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch'"),
+    ("unknown_horizontal_mode", 'mode = "goto"', 'mode = "station"',
+     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto'"),
+    ("unknown_circle_direction", 'direction = "ccw"', 'direction = "left"',
+     "legs[2].horizontal.direction = 'left': must be one of 'ccw' or 'cw'"),
+    ("unknown_depth_controller", 'controller = "pi"', 'controller = "pid"',
+     "legs[1].vertical.controller = 'pid': must be one of 'pi' or 'backstepping'"),
+    ("depth_beyond_rating", "depth = 25.0 }", "depth = 125.0 }",
+     "legs[2].vertical.depth = 125.0: must be in [0, 100] m (from the surface to the rated depth of MARES)"),
+    ("negative_depth", "depth = 25.0 }", "depth = -1.0 }",
+     "legs[2].vertical.depth = -1.0: must be in [0, 100] m (from the surface to the rated depth of MARES)"),
+    ("start_above_the_surface", "position = [0.0, 0.0, 0.0]", "position = [0.0, 0.0, -2.0]",
+     "start.position[2] = -2.0: must be in [0, 100] m (from the surface to the rated depth of MARES)"),
+    ("until_depth_beyond_rating", "until = { depth = 1.5 }", "until = { depth = 101 }",
+     "legs[0].until.depth = 101.0: must be in [0, 100] m (from the surface to the rated depth of MARES)"),
+    ("speed_zero", "u = 0.5 }\nuntil = { arrived", "u = 0.0 }\nuntil = { arrived",
+     "legs[1].horizontal.u = 0.0: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)"),
+    ("speed_negative", "target = [50.0, 30.0], u = 0.5", "target = [50.0, 30.0], u = -0.5",
+     "legs[3].horizontal.u = -0.5: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)"),
+    ("speed_above_top_speed", "u = 0.8 }", "u = 1.5 }",
+     "legs[2].horizontal.u = 1.5: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)"),
+    ("velocity_mode_too_fast", 'mode = "velocity", u = 0.0', 'mode = "velocity", u = -2.0',
+     "legs[0].horizontal.u = -2.0: must be in [-1.46, 1.46] m/s (|u| up to the top speed of MARES)"),
+    ("radius_zero", "radius = 5.0", "radius = 0.0",
+     "legs[2].horizontal.radius = 0.0: must be > 0"),
+    ("radius_negative", "radius = 5.0", "radius = -5.0",
+     "legs[2].horizontal.radius = -5.0: must be > 0"),
+    ("tolerance_zero", "target = [50.0, 30.0], u = 0.5", "target = [50.0, 30.0], u = 0.5, tolerance = 0",
+     "legs[3].horizontal.tolerance = 0: must be > 0"),
+    ("zero_length_line", "end = [200.0, 50.0]", "end = [0.0, 50.0]",
+     "legs[1].horizontal.end = [0.0, 50.0]: must differ from start (a line needs two distinct points)"),
+    ("no_legs", ALL_LEGS, "",
+     "legs: missing (required)"),
+    ("unknown_vehicle", 'vehicle = "mares"', 'vehicle = "nautilus"',
+     "vehicle: unknown vehicle 'nautilus': not a built-in vehicle (mares, remus100) and no such file "
+     "(looked for {dir}/nautilus)"),
+    ("unknown_plant_vehicle", "[plant]", '[plant]\nvehicle = "my_real_mares.toml"',
+     "plant.vehicle: unknown vehicle 'my_real_mares.toml': not a built-in vehicle (mares, remus100) and no such "
+     "file (looked for {dir}/my_real_mares.toml)"),
+    ("arrived_on_a_circle_leg", "until = { laps = 3 }", "until = { laps = 3, arrived = true }",
+     "legs[2].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' (this leg's is 'circle')"),
+    ("arrived_without_horizontal_part", 'horizontal = { mode = "velocity", u = 0.0, r = 0.0 }\n'
+     "until = { depth = 1.5 }", "until = { depth = 1.5, arrived = true }",
+     "legs[0].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' (this leg has none)"),
+    ("laps_on_a_line_leg", "until = { arrived = true }", "until = { arrived = true, laps = 2 }",
+     "legs[1].until.laps = 2.0: only for a leg whose horizontal mode is 'circle' (this leg's is 'line')"),
+    ("laps_zero", "until = { laps = 3 }", "until = { laps = 0 }",
+     "legs[2].until.laps = 0: must be > 0"),
+    ("time_zero", "until = { time = 300.0 }", "until = { time = 0.0 }",
+     "legs[3].until.time = 0.0: must be > 0"),
+    ("unknown_scale_group", "added_mass = 0.8", "added_mass = 0.8, drag = 1.2",
+     "plant.scale.drag: unknown key (allowed here: mass, inertia, added_mass, linear_damping, quadratic_damping, "
+     "lift, buoyancy, thrust)"),
+    ("scale_zero", "added_mass = 0.8", "added_mass = 0.0",
+     "plant.scale.added_mass = 0.0: must be > 0"),
+    ("scale_negative", "linear_damping = 1.3", "linear_damping = -1.3",
+     "plant.scale.linear_damping = -1.3: must be > 0"),
+    ("scale_nan", "added_mass = 0.8", "added_mass = nan",
+     "plant.scale.added_mass = nan: must be a finite number (not nan or inf)"),
+    ("max_time_infinite", "max_time = 900.0", "max_time = inf",
+     "max_time = inf: must be a finite number (not nan or inf)"),
+    ("max_time_zero", "max_time = 900.0", "max_time = 0.0",
+     "max_time = 0.0: must be > 0"),
+    ("current_nan", "velocity = [0.2, 0.3, 0.0]", "velocity = [0.2, nan, 0.0]",
+     "current.velocity = [0.2, nan, 0.0]: must be a finite number (not nan or inf)"),
+    ("pitch_singular", "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 90.0, 0.0]",
+     "start.attitude_deg[1] = 90.0: must be in (-90, 90) deg (the Euler angles are singular at +-90 deg)"),
+    ("name_is_a_path", 'name = "paper-circle"', 'name = "runs/x"',
+     "name = 'runs/x': must not contain '/' or '\\' nor be '.' or '..' (it names the output folder)"),
+    ("leg_name_empty", 'name = "dive"', 'name = " "',
+     "legs[0].name = ' ': must not be empty"),
+    ("toml_syntax", "max_time = 900.0", "max_time = = 900.0",
+     "not valid TOML: Invalid value (at line 6, column 12)"),
+]
+
+
+def write_case(folder: Path, case: str, old: str, new: str) -> Path:
+    assert old in TOUR_TEXT, f"case {case}: the text to replace is not in valid_tour.toml"
+    path = folder / f"{case}.toml"
+    path.write_text(TOUR_TEXT.replace(old, new, 1))
+    return path
+
+
+def test_enough_invalid_cases_are_pinned():
+    assert len(INVALID) >= 18
+    assert len({case[0] for case in INVALID}) == len(INVALID)
+
+
+@pytest.mark.parametrize("case, old, new, message", INVALID, ids=[case[0] for case in INVALID])
+def test_invalid_mission_is_refused_with_its_message(tmp_path, case, old, new, message):
+    path = write_case(tmp_path, case, old, new)
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert str(caught.value) == f"{path}: {message.format(dir=tmp_path)}"
+    assert caught.value.source == str(path)
+
+
+@pytest.mark.parametrize("case, old, new, message", INVALID, ids=[case[0] for case in INVALID])
+def test_validate_command_exits_2_with_the_message(tmp_path, case, old, new, message):
+    path = write_case(tmp_path, case, old, new)
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2
+    assert result.stderr == f"maresim: {path}: {message.format(dir=tmp_path)}\n"
+    assert result.stdout == ""
+
+
+def test_validate_command_accepts_the_example():
+    result = runner.invoke(app, ["validate", str(VALID_TOUR)])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"{VALID_TOUR}: valid (4 legs, vehicle MARES)\n"
+
+
+def test_validate_command_counts_a_single_leg(tmp_path):
+    path = write_case(tmp_path, "one_leg", ALL_LEGS, ALL_LEGS[: ALL_LEGS.index("[[legs]]", 1)])
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"{path}: valid (1 leg, vehicle MARES)\n"
+
+
+def test_validate_command_on_a_missing_file_exits_2(tmp_path):
+    result = runner.invoke(app, ["validate", str(tmp_path / "nowhere.toml")])
+    assert result.exit_code == 2
+    assert result.stderr == f"maresim: {tmp_path / 'nowhere.toml'}: file not found\n"
+
+
+def test_the_example_loads_with_its_values_and_defaults(mares):
+    loaded = load_mission(VALID_TOUR)
+    mission = loaded.mission
+    assert loaded.path == VALID_TOUR
+    assert (mission.name, mission.vehicle, mission.seed, mission.max_time) == ("paper-circle", "mares", 1, 900.0)
+    assert mission.current.velocity == (0.2, 0.3, 0.0)
+    assert [leg.name for leg in mission.legs] == ["dive", "line", "circle", "hold"]
+    dive, line, circle, hold = mission.legs
+    assert dive.vertical == VerticalHeave(w=0.5, pitch_deg=0.0)
+    assert dive.horizontal == HorizontalVelocity(u=0.0, r=0.0)
+    assert dive.until == Until(depth=1.5)
+    assert line.vertical == VerticalDepth(depth=5.0, controller="pi")
+    assert line.horizontal == HorizontalLine(start=(0.0, 50.0), end=(200.0, 50.0), u=0.5)
+    assert line.until.arrived is True
+    assert circle.vertical.pitch_deg == 0.0 and circle.vertical.controller == "pi"  # the defaults
+    assert circle.horizontal == HorizontalCircle(center=(25.0, 0.0), radius=5.0, direction="ccw", u=0.8)
+    assert circle.horizontal.law == "paper"
+    assert circle.until.laps == 3.0
+    assert hold.vertical == VerticalPitch(pitch_deg=0.0)
+    assert hold.horizontal == HorizontalGoto(target=(50.0, 30.0), u=0.5, tolerance=2.0)
+    assert hold.until == Until(time=300.0)
+    assert mission.plant.vehicle is None
+    assert mission.plant.scale == Scale(linear_damping=1.3, quadratic_damping=1.3, added_mass=0.8)
+
+
+def test_the_plant_is_the_nominal_vehicle_scaled(mares):
+    loaded = load_mission(VALID_TOUR)
+    assert loaded.vehicle == mares
+    assert loaded.plant_vehicle != mares
+    assert loaded.plant_vehicle.damping.linear.Y_v == pytest.approx(1.3 * mares.damping.linear.Y_v)
+    assert loaded.plant_vehicle.damping.quadratic.N_rr == pytest.approx(1.3 * mares.damping.quadratic.N_rr)
+    assert loaded.plant_vehicle.added_mass.Z_wdot == pytest.approx(0.8 * mares.added_mass.Z_wdot)
+    assert loaded.plant_vehicle.damping.lift == mares.damping.lift
+    assert loaded.plant_vehicle.rigid_body == mares.rigid_body
+    assert loaded.thrust_scale == 1.0
+
+
+def test_without_a_plant_table_the_plant_is_the_nominal_vehicle(tmp_path, mares):
+    path = write_case(tmp_path, "no_plant", TOUR_TEXT[TOUR_TEXT.index("[plant]"):TOUR_TEXT.index("[[legs]]")], "")
+    loaded = load_mission(path)
+    assert loaded.mission.plant is None
+    assert loaded.plant_vehicle == loaded.vehicle == mares
+    assert loaded.thrust_scale == 1.0
+
+
+def test_thrust_scale_is_handed_to_the_runner_not_to_the_vehicle(tmp_path, mares):
+    path = write_case(tmp_path, "weak", "added_mass = 0.8", "added_mass = 0.8, thrust = 0.7")
+    loaded = load_mission(path)
+    assert loaded.thrust_scale == 0.7
+    assert loaded.plant_vehicle.thrusters == mares.thrusters
+
+
+def test_optional_parts_take_their_defaults(tmp_path):
+    path = tmp_path / "minimal.toml"
+    path.write_text(
+        'name = "minimal"\nseed = 0\nmax_time = 10\n[start]\nposition = [0, 0, 2]\nattitude_deg = [0, 0, 0]\n'
+        '[[legs]]\nname = "drift"\n'
+    )
+    loaded = load_mission(path)
+    mission = loaded.mission
+    assert mission.vehicle == "mares" and mission.current is None and mission.plant is None
+    assert mission.start.velocity == (0.0, 0.0, 0.0)
+    assert mission.max_time == 10.0 and isinstance(mission.max_time, float)
+    assert mission.legs == (Leg(name="drift"),)
+    assert mission.legs[0].vertical is None and mission.legs[0].horizontal is None
+    assert mission.legs[0].until == Until()
+
+
+def test_type_problems_are_reported_together(tmp_path):
+    text = TOUR_TEXT.replace("seed = 1 ", 'seed = "one" ').replace("radius = 5.0", "radius = -5.0")
+    path = tmp_path / "two.toml"
+    path.write_text(text.replace('mode = "heave"', 'mode = "hover"'))
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert caught.value.problems == [
+        "seed = 'one': must be a whole number",
+        "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch'",
+        "legs[2].horizontal.radius = -5.0: must be > 0",
+    ]
+    assert str(caught.value).startswith(f"{path}: 3 problems:\n  - seed = 'one'")
+
+
+def test_range_problems_are_reported_together(tmp_path):
+    text = TOUR_TEXT.replace("depth = 25.0 }", "depth = 125.0 }").replace("u = 0.8 }", "u = 2.0 }")
+    path = tmp_path / "three.toml"
+    path.write_text(text.replace("end = [200.0, 50.0]", "end = [0.0, 50.0]"))
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert caught.value.problems == [
+        "legs[1].horizontal.end = [0.0, 50.0]: must differ from start (a line needs two distinct points)",
+        "legs[2].vertical.depth = 125.0: must be in [0, 100] m (from the surface to the rated depth of MARES)",
+        "legs[2].horizontal.u = 2.0: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)",
+    ]
+
+
+def test_an_empty_list_of_legs_is_refused():
+    with pytest.raises(InputError) as caught:
+        load_mission(VALID_TOUR, overrides={"legs": []})
+    assert str(caught.value) == f"{VALID_TOUR}: legs = []: must list at least one leg"
+
+
+def test_overrides_change_only_their_values():
+    base = load_mission(VALID_TOUR).mission
+    changed = load_mission(VALID_TOUR, overrides={"seed": 3, "legs[1].horizontal.u": 0.75}).mission
+    assert changed.seed == 3 and base.seed == 1
+    assert changed.legs[1].horizontal.u == 0.75
+    assert changed.legs[1].horizontal.start == base.legs[1].horizontal.start
+    assert changed.legs[0] == base.legs[0] and changed.legs[2:] == base.legs[2:]
+    assert changed.start == base.start and changed.plant == base.plant
+
+
+def test_an_override_is_checked_like_the_file():
+    with pytest.raises(InputError) as caught:
+        load_mission(VALID_TOUR, overrides={"legs[2].horizontal.u": 1.6})
+    assert str(caught.value) == (
+        f"{VALID_TOUR}: legs[2].horizontal.u = 1.6: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)"
+    )
+
+
+def test_an_override_of_a_key_not_in_the_file_is_refused():
+    with pytest.raises(InputError) as caught:
+        load_mission(VALID_TOUR, overrides={"legs[9].name": "extra"})
+    assert str(caught.value) == f"{VALID_TOUR}: override 'legs[9].name': legs[9] does not exist in the file"
+
+
+def copy_vehicle(path: Path, name: str, rated_depth: float = 100.0) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = MARES_TEXT.replace('name = "MARES"', f'name = "{name}"', 1)
+    path.write_text(text.replace("rated_depth = 100.0 ", f"rated_depth = {rated_depth} ", 1))
+    return path
+
+
+def test_vehicle_paths_are_relative_to_the_mission_file(tmp_path, monkeypatch):
+    copy_vehicle(tmp_path / "vehicles/shallow.toml", "SHALLOW", rated_depth=30.0)
+    copy_vehicle(tmp_path / "missions/truth.toml", "TRUTH")
+    mission_dir = tmp_path / "missions"
+    text = TOUR_TEXT.replace('vehicle = "mares"', 'vehicle = "../vehicles/shallow.toml"')
+    path = mission_dir / "relative.toml"
+    path.write_text(text.replace("[plant]", '[plant]\nvehicle = "truth.toml"'))
+    monkeypatch.chdir(tmp_path / "vehicles")  # neither name resolves from the working directory
+    loaded = load_mission(path)
+    assert loaded.vehicle.name == "SHALLOW" and loaded.vehicle.limits.rated_depth == 30.0
+    assert loaded.plant_vehicle.name == "TRUTH"
+    mares_truth = read_toml(mission_dir / "truth.toml")
+    assert loaded.plant_vehicle.damping.linear.X_u == pytest.approx(1.3 * mares_truth["damping"]["linear"]["X_u"])
+
+
+def test_the_limits_are_those_of_the_missions_vehicle(tmp_path):
+    copy_vehicle(tmp_path / "shallow.toml", "SHALLOW", rated_depth=20.0)
+    path = write_case(tmp_path, "too_deep", 'vehicle = "mares"', 'vehicle = "shallow.toml"')
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert caught.value.problems == [
+        "legs[2].vertical.depth = 25.0: must be in [0, 20] m (from the surface to the rated depth of SHALLOW)"
+    ]
+
+
+def test_a_broken_vehicle_file_is_named_with_its_problem(tmp_path):
+    broken = tmp_path / "broken.toml"
+    broken.write_text(MARES_TEXT.replace("mass = 32.2 ", "mass = -32.2 ", 1))
+    path = write_case(tmp_path, "broken_vehicle", 'vehicle = "mares"', 'vehicle = "broken.toml"')
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert str(caught.value) == (
+        f"{path}: vehicle = 'broken.toml': the vehicle file {broken} is invalid: rigid_body.mass = -32.2: must be > 0"
+    )
+
+
+def test_a_scale_that_breaks_the_plant_is_refused(tmp_path):
+    path = write_case(tmp_path, "heavy", "added_mass = 0.8", "added_mass = 0.8, mass = 100.0")
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    (problem,) = caught.value.problems
+    assert problem.startswith(
+        "plant.scale: the scaled plant breaks a vehicle rule: rigid_body.mass and added_mass: "
+        "the mass matrix M = M_RB + M_A is not positive definite"
+    )
+
+
+def test_mission_from_dict_matches_the_file():
+    data = read_toml(VALID_TOUR)
+    loaded = mission_from_dict(data, source="tour", base_dir=VALID_TOUR.parent)
+    assert loaded.path is None
+    assert loaded.mission == load_mission(VALID_TOUR).mission
+    data["legs"][2]["horizontal"]["radius"] = 0
+    with pytest.raises(InputError) as caught:
+        mission_from_dict(data, source="tour", base_dir=None)
+    assert str(caught.value) == "tour: legs[2].horizontal.radius = 0: must be > 0"
+
+
+def test_records_take_their_mode_tag_by_default():
+    assert VerticalDepth(depth=5.0).mode == "depth"
+    assert HorizontalGoto(target=(1.0, 2.0), u=0.5).mode == "goto"
+    with pytest.raises(ValidationError, match="Input should be 'depth'"):
+        VerticalDepth(depth=5.0, mode="pitch")
+
+
+#: The paper's missions and the built-in default mission, whichever exist.
+SHIPPED = sorted(
+    path for folder in (ROOT / "missions", ROOT / "src/maresim/missions") for path in folder.rglob("*.toml")
+)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[str(p.relative_to(ROOT)) for p in SHIPPED])
+def test_every_shipped_mission_validates(path):
+    loaded = load_mission(path)
+    assert loaded.mission.legs

@@ -1,0 +1,234 @@
+"""The experiments of section IV flown on the true state: the acceptance figures of the controllers.
+
+Thresholds are the issue's pass figures; the measured values (in comments) show the margin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from maresim.mission.loading import load_mission, mission_from_dict
+from maresim.mission.schema import Current
+from maresim.sim.mission_run import fly
+
+PAPER = Path(__file__).parents[1] / "missions" / "paper"
+THRUSTERS = ("port", "starboard", "fore", "aft")
+MODEL_ERROR = {"plant": {"scale": {"linear_damping": 1.3, "quadratic_damping": 1.3, "added_mass": 0.8}}}
+
+
+def run(name: str, overrides: dict | None = None, current=None, model_error: bool = False):
+    loaded = load_mission(PAPER / name, overrides=overrides)
+    if current is not None:
+        loaded = dataclasses.replace(loaded, mission=dataclasses.replace(loaded.mission, current=Current(velocity=current)))
+    if model_error:
+        data = tomllib.loads((PAPER / name).read_text())
+        loaded = mission_from_dict({**data, **MODEL_ERROR}, source=str(PAPER / name), base_dir=PAPER)
+    return fly(loaded)
+
+
+def saturated_fraction(result, mask=None) -> float:
+    commands = np.column_stack([result.log[f"f_{name}_cmd"] for name in THRUSTERS])
+    commands = commands if mask is None else commands[mask]
+    return float(np.mean(np.any(np.abs(commands) > result.max_force + 1e-9, axis=1)))
+
+
+def vertical_figures(result) -> dict:
+    log, legs = result.log, result.legs
+    t, z = log.t, log["z"]
+    switch = legs[1].start_time
+    after = np.where(t >= switch)[0]
+    outside = after[np.abs(z[after] - 1.5) > 0.05]
+    steady = t >= switch + 10.0
+    pitch_error = np.degrees(log["theta"] - log["theta_ref"])
+    settle, final_error = [], []
+    for leg in legs[2:]:
+        inside = (t >= leg.start_time) & (t < leg.end_time)
+        since = t[inside] - leg.start_time
+        late = np.where(np.abs(pitch_error[inside]) > 0.5)[0]
+        settle.append(since[late[-1] + 1] if len(late) else 0.0)
+        final_error.append(np.abs(pitch_error[inside][since >= 25.0]).max())
+    return {
+        "dive_time": legs[0].end_time,
+        "overshoot": float((z[after] - 1.5).max()),
+        "settle_5cm": float(t[outside[-1] + 1] - switch) if len(outside) else 0.0,
+        "depth_rms": float(np.sqrt(np.mean((z[steady] - 1.5) ** 2))),
+        "depth_max": float(np.abs(z[steady] - 1.5).max()),
+        "pitch_settle": settle,
+        "pitch_final_error": final_error,
+    }
+
+
+@pytest.fixture(scope="module")
+def vertical():
+    return run("vertical.toml")
+
+
+def test_vertical_controller_2(vertical):
+    figures = vertical_figures(vertical)
+    assert vertical.status == "completed"
+    assert figures["dive_time"] <= 5.0  # 3.35 s
+    assert figures["overshoot"] <= 0.2  # 0.173 m
+    assert figures["settle_5cm"] <= 3.0  # 2.1 s
+    assert figures["depth_rms"] <= 0.01 and figures["depth_max"] <= 0.02  # 0.0023, 0.0093 m
+    step_sizes = [10.0, 20.0, 20.0, 10.0]  # 0 -> 10 -> -10 -> 10 -> 0 deg
+    for size, settle in zip(step_sizes, figures["pitch_settle"]):
+        assert settle <= (7.0 if size == 10.0 else 12.0)  # 5.3, 5.9, 5.9, 5.3 s
+    assert max(figures["pitch_final_error"]) <= 0.2  # 0.05 deg
+
+
+def test_vertical_saturation_only_in_the_dive(vertical):
+    switch = vertical.legs[1].start_time
+    assert saturated_fraction(vertical, vertical.log.t >= switch) <= 0.05  # 0.0
+    assert saturated_fraction(vertical, vertical.log.t < switch) < 0.2  # 0.078 of the dive
+
+
+def test_vertical_controller_1_backstepping():
+    overrides = {f"legs[{i}].vertical.controller": "backstepping" for i in range(1, 6)}
+    result = run("vertical.toml", overrides)
+    figures = vertical_figures(result)
+    assert result.status == "completed"
+    assert figures["overshoot"] <= 1.0  # 0.58 m
+    assert figures["depth_rms"] <= 0.25  # 0.033 m
+
+
+def _velocity_step(vertical, horizontal):
+    data = dict(name="step", vehicle="mares", seed=1, max_time=15.0,
+                start=dict(position=[0.0, 0.0, 10.0], attitude_deg=[0.0, 0.0, 0.0]),
+                legs=[dict(name="step", vertical=vertical, horizontal=horizontal)])
+    return fly(mission_from_dict(data, source="step", base_dir=None)).log
+
+
+@pytest.mark.parametrize("vertical, horizontal, column, k_e", [
+    (dict(mode="velocity", w=0.1, q=0.02), dict(mode="velocity", u=0.0, r=0.0), "V_vertical", 2.0),
+    (dict(mode="velocity", w=0.0, q=0.0), dict(mode="velocity", u=0.3, r=0.05), "V_horizontal", 1.0),
+])
+def test_lyapunov_function_decays_as_designed(vertical, horizontal, column, k_e):
+    log = _velocity_step(vertical, horizontal)
+    lyapunov, t = log[column][:-1], log.t[:-1]
+    assert np.diff(lyapunov).max() <= 1e-9  # 1e-12
+    alive = lyapunov > 1e-6 * lyapunov[0]
+    ratio = lyapunov[alive] / (lyapunov[0] * np.exp(-2.0 * k_e * t[alive]))
+    assert ratio.min() >= 0.8 and ratio.max() <= 1.2  # 0.92-1.04 vertical, 0.97-1.00 horizontal
+    assert t[alive][-1] > 3.0  # the comparison covered the decay
+
+
+def line_figures(result) -> tuple[float, float, float, np.ndarray]:
+    cross, t = result.log["cross_track"][:-1], result.log.t[:-1]
+    outside = np.where(np.abs(cross) > 1.0)[0]
+    converged = t[outside[-1] + 1]
+    steady = t >= converged + 100.0
+    return converged, float(np.sqrt(np.mean(cross[steady] ** 2))), float(np.abs(cross[steady]).max()), cross
+
+
+@pytest.mark.parametrize("current", [(0.0, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, -0.2, 0.0)])
+def test_line_following(current):
+    result = run("line.toml", current=current)
+    converged, rms, largest, _ = line_figures(result)
+    assert result.status == "completed"
+    assert converged <= 200.0  # 120, 97, 170 s
+    assert rms <= 0.05 and largest <= 0.1  # below 1e-3 m
+    assert saturated_fraction(result) <= 0.05
+
+
+def _rotated(angle_deg: float, current):
+    """line.toml with its start, line and current turned by angle about the origin."""
+    turn = np.radians(angle_deg)
+    rotate = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    start, end = rotate @ [0.0, 50.0], rotate @ [300.0, 50.0]
+    c = rotate @ np.asarray(current[:2])
+    overrides = {"start.attitude_deg": [0.0, 0.0, angle_deg],
+                 "legs[0].horizontal.start": [float(v) for v in start],
+                 "legs[0].horizontal.end": [float(v) for v in end]}
+    return run("line.toml", overrides, current=(float(c[0]), float(c[1]), 0.0))
+
+
+@pytest.mark.parametrize("angle", [180.0, 90.0])
+def test_line_turned_south_or_east_flies_the_same(angle):
+    current = (0.0, 0.2, 0.0)
+    reference = line_figures(run("line.toml", current=current))[3]
+    turned = line_figures(_rotated(angle, current))[3]
+    count = min(len(reference), len(turned))
+    assert np.nanmax(np.abs(turned[:count] - reference[:count])) <= 0.01
+
+
+def test_line_speeds_give_the_same_path_in_space():
+    """Fig. 17: with eq. (50) scaling the cross-track curves against distance travelled nearly coincide."""
+    grid = np.linspace(0.0, 250.0, 501)
+    curves = []
+    for speed in ("0.50", "0.75", "1.00"):
+        result = run(f"line_speeds/line_u{speed}.toml")
+        log = result.log
+        travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(log["x"]), np.diff(log["y"])))])
+        curves.append(np.interp(grid, travelled[:-1], np.nan_to_num(log["cross_track"][:-1])))
+        assert result.status == "completed"
+    spread = np.max(curves, axis=0) - np.min(curves, axis=0)
+    assert spread.max() <= 1.2  # 0.80 m
+
+
+def circle_figures(result):
+    log = result.log
+    phase, radial, z = log["guidance_phase"][:-1], log["cross_track"][:-1], log["z"][:-1]
+    first = int(np.argmax(phase == 2))
+    return (float(np.sqrt(np.mean(radial[first:] ** 2))), float(np.abs(radial[first:]).max()),
+            float(np.mean(phase[first:] == 2)), float(np.sqrt(np.mean((z[first:] - 25.0) ** 2))))
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.8])
+@pytest.mark.parametrize("direction", ["ccw", "cw"])
+def test_circle_paper_law(speed, direction):
+    result = run("circle.toml", {"legs[0].horizontal.u": speed, "legs[0].horizontal.direction": direction})
+    rms, largest, in_proximity, depth_rms = circle_figures(result)
+    assert rms <= 3.5 and largest <= 7.0  # 1.62-1.69 m, 3.4-3.8 m
+    assert depth_rms <= 0.01  # 0.0011 m
+    assert in_proximity >= 0.9  # 1.0
+
+
+@pytest.mark.parametrize("direction", ["ccw", "cw"])
+def test_circle_improved_law(direction):
+    result = run("circle.toml", {"legs[0].horizontal.law": "feedforward", "legs[0].horizontal.direction": direction})
+    rms, largest, _, _ = circle_figures(result)
+    assert rms <= 1.0 and largest <= 2.5  # 0.57-0.60 m, 2.0 m (the entry into proximity)
+
+
+def station_figures(result):
+    log = result.log
+    t = log.t
+    reached = t[int(np.argmax(log["guidance_phase"] == 2))]
+    holding = t >= reached + 60.0
+    distance = np.hypot(log["x"] - 50.0, log["y"] - 30.0)[holding]
+    into_current = np.arctan2(0.3, 0.2) + np.pi
+    heading_error = np.degrees(np.angle(np.exp(1j * (log["psi"][holding] - into_current))))
+    return reached, distance, heading_error
+
+
+def test_station_keeping_in_a_current():
+    result = run("station.toml")
+    reached, distance, heading_error = station_figures(result)
+    assert reached <= 100.0  # 74 s
+    assert np.sqrt(np.mean(distance ** 2)) <= 0.15  # 0.029 m
+    assert np.percentile(distance, 95) <= 0.25  # 0.078 m
+    assert abs(heading_error.mean()) <= 2.0  # 0.04 deg
+    assert saturated_fraction(result) <= 0.05
+
+
+def test_missions_survive_model_error():
+    """Plant damping x1.3 and added mass x0.8 against the nominal controllers: figures within 3x."""
+    vertical = vertical_figures(run("vertical.toml", model_error=True))
+    assert vertical["overshoot"] <= 0.6 and vertical["depth_rms"] <= 0.03
+    line = run("line.toml", model_error=True)
+    converged, rms, largest, _ = line_figures(line)
+    assert line.status == "completed" and converged <= 600.0 and rms <= 0.15 and largest <= 0.3
+    rms, largest, in_proximity, depth_rms = circle_figures(run("circle.toml", model_error=True))
+    assert rms <= 10.5 and largest <= 21.0 and depth_rms <= 0.03
+    _, distance, heading_error = station_figures(run("station.toml", model_error=True))
+    assert np.sqrt(np.mean(distance ** 2)) <= 0.45 and abs(heading_error.mean()) <= 6.0
+
+
+def test_same_mission_same_log():
+    first, second = run("circle.toml"), run("circle.toml")
+    assert np.array_equal(first.log.data, second.log.data, equal_nan=True)
