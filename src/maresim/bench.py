@@ -1,8 +1,8 @@
 """Benchmarks of the compiled plant: figures to print, never assertions (machines are noisy).
 
 ``run_benchmarks`` measures the compilation (or cache load) time, microseconds per RK4 plant step in
-a bare compiled loop, and the wall time of a 600 s open-loop run at the default step, logged at the
-default control period.
+a bare compiled loop, the wall time of a 600 s open-loop run at the default step, logged at the
+default control period, and the closed loop of the built-in tour mission (controllers at 100 Hz).
 """
 
 from __future__ import annotations
@@ -90,6 +90,13 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
     run_seconds = _best_of(repeats, lambda: run_thrust_schedule(params, commands, start=start, current=current,
                                                                 settings=settings))
     plant_steps = int(round(600.0 / settings.step))
+    from .mission.loading import load_mission
+    from .missions import DEFAULT_MISSION
+    from .sim.mission_run import fly
+
+    tour = load_mission(DEFAULT_MISSION)
+    flown = fly(tour)
+    tour_seconds = _best_of(repeats, lambda: fly(tour))
     return {
         "machine": machine_description(),
         "cache_warm": warm,
@@ -98,4 +105,7 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
         "open_loop_600s_seconds": run_seconds,
         "open_loop_step_microseconds": run_seconds / plant_steps * 1e6,
         "open_loop_real_time_factor": 600.0 / run_seconds,
+        "tour_simulated_seconds": float(flown.log.t[-1]),
+        "tour_closed_loop_seconds": tour_seconds,
+        "tour_real_time_factor": float(flown.log.t[-1]) / tour_seconds,
     }

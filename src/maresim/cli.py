@@ -100,6 +100,9 @@ def bench(repeats: int = typer.Option(5, min=1, help="Repetitions; the best is r
                f"   (target <= 50 ms)")
     typer.echo(f"  = {figures['open_loop_step_microseconds']:.3f} us per step, "
                f"{figures['open_loop_real_time_factor']:,.0f} x real time")
+    typer.echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s simulated at 100 Hz): "
+               f"{figures['tour_closed_loop_seconds'] * 1e3:.0f} ms = {figures['tour_real_time_factor']:,.0f} x real time"
+               f"   (target >= 1,000 x)")
 
 
 if __name__ == "__main__":
