@@ -46,13 +46,13 @@ def coriolis_vector(nu, params, out):
     i0 = params[INERTIA + 0] * p + params[INERTIA + 1] * q + params[INERTIA + 2] * r
     i1 = params[INERTIA + 3] * p + params[INERTIA + 4] * q + params[INERTIA + 5] * r
     i2 = params[INERTIA + 6] * p + params[INERTIA + 7] * q + params[INERTIA + 8] * r
-    # a = M_A nu, using out as scratch
-    for row in range(6):
-        total = 0.0
-        for col in range(6):
-            total += params[ADDED_MASS + 6 * row + col] * nu[col]
-        out[row] = total
-    a0, a1, a2, a3, a4, a5 = out[0], out[1], out[2], out[3], out[4], out[5]
+    # a = M_A nu, for the M_A of a vehicle file: diagonal plus the (v, r) and (w, q) couplings
+    a0 = params[ADDED_MASS + 0] * u
+    a1 = params[ADDED_MASS + 7] * v + params[ADDED_MASS + 11] * r
+    a2 = params[ADDED_MASS + 14] * w + params[ADDED_MASS + 16] * q
+    a3 = params[ADDED_MASS + 21] * p
+    a4 = params[ADDED_MASS + 26] * w + params[ADDED_MASS + 28] * q
+    a5 = params[ADDED_MASS + 31] * v + params[ADDED_MASS + 35] * r
     # rigid body: [m w x v - m w x (r_g x w) ; m r_g x (w x v) + w x (I w)]
     # added mass: [-a_lin x w ; -a_lin x v - a_ang x w], a_lin = (a0, a1, a2), a_ang = (a3, a4, a5)
     out[0] = mass * (wv0 - wrw0) - (a1 * r - a2 * q)
