@@ -166,6 +166,7 @@ def test_line_speeds_give_the_same_path_in_space():
         travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(log["x"]), np.diff(log["y"])))])
         curves.append(np.interp(grid, travelled[:-1], np.nan_to_num(log["cross_track"][:-1])))
         assert result.status == "completed"
+        assert saturated_fraction(result) <= 0.05  # 0.0, 0.003, 0.041
     spread = np.max(curves, axis=0) - np.min(curves, axis=0)
     assert spread.max() <= 1.2  # 0.80 m
 
@@ -186,6 +187,8 @@ def test_circle_paper_law(speed, direction):
     assert rms <= 3.5 and largest <= 7.0  # 1.62-1.69 m, 3.4-3.8 m
     assert depth_rms <= 0.01  # 0.0011 m
     assert in_proximity >= 0.9  # 1.0
+    if speed == 0.5:  # the mission as shipped; at 0.8 m/s the turn asks for more yaw moment than the
+        assert saturated_fraction(result) <= 0.05  # stern pair has (0.0 here; 28-29 % at 0.8 m/s)
 
 
 @pytest.mark.parametrize("direction", ["ccw", "cw"])
