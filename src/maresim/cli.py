@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 import typer
@@ -11,6 +12,32 @@ from .errors import InputError, SimulationError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="maresim: simulation and control of the MARES autonomous underwater vehicle.")
+
+
+class _Stages:
+    """A progress bar over the stages of a run, shown only on a terminal."""
+
+    def __init__(self, labels: list[str]) -> None:
+        self.labels = labels
+        self.done = 0
+        self.bar = None
+        if sys.stderr.isatty():
+            self.bar = typer.progressbar(length=len(labels), label=labels[0], file=sys.stderr, show_eta=False)
+            self.bar.__enter__()
+            self.bar.render_progress()
+
+    def advance(self) -> None:
+        self.done += 1
+        if self.bar is not None:
+            if self.done < len(self.labels):
+                self.bar.label = self.labels[self.done]
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.update(len(self.labels) - self.done)
+            self.bar.__exit__(None, None, None)
+            self.bar = None
 
 
 def _fail(message: str, code: int) -> None:
@@ -29,7 +56,7 @@ def run(
     """Fly a mission and write log.parquet, summary.json and the plots."""
     from .mission.loading import load_mission
     from .missions import DEFAULT_MISSION
-    from .sim.mission_run import fly, write_outputs
+    from .sim.mission_run import fly, write_figures, write_outputs, write_results
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
@@ -37,14 +64,20 @@ def run(
     except InputError as exc:
         _fail(str(exc), 2)
     out_dir = out or Path("runs") / loaded.mission.name
+    stages = _Stages(["flying", "writing the log and summary", "drawing the plots"])
     try:
         result = fly(loaded)
     except SimulationError as exc:
+        stages.close()
         if exc.partial is not None:
             write_outputs(exc.partial, out_dir, plots=False)
             _fail(f"{exc}\nwhat was flown is in {out_dir}", 1)
         _fail(str(exc), 1)
-    written = write_outputs(result, out_dir, csv=csv)
+    stages.advance()
+    written = write_results(result, out_dir, csv=csv)
+    stages.advance()
+    written += write_figures(result, out_dir)
+    stages.close()
     typer.echo(f"{loaded.mission.name}: {result.status} at t = {result.log.t[-1]:.1f} s; wrote {len(written)} files "
                f"into {out_dir}")
     for leg in result.legs:

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..control.gains import load_gains, pack_controller
-from ..errors import SimulationError
 from ..guidance import PHASE_NAMES
 from ..mission.loading import LoadedMission
 from ..mission.schema import (
@@ -32,6 +32,7 @@ from .integrator import PlantSettings, stop_error
 from .log import TickLog
 
 STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit"}
+logger = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -143,6 +144,8 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
     log = np.full((ticks, LOG_WIDTH), np.nan)
     leg_times = np.full((len(mission.legs), 3), np.nan)
     empty = np.zeros(0)
+    logger.info("flying %s: %d legs, %d ticks at most, control period %g s", mission.name, len(mission.legs), ticks,
+                settings.control_period)
     rows, status, index, stop_time = fly_mission(
         state, legs, nominal, plant, controller, loaded.thrust_scale, empty, empty, empty, current.times,
         current.velocities, settings.step, settings.steps_per_tick, mission.max_time, settings.pitch_limit, log,
@@ -177,10 +180,8 @@ def summary_of(result: MissionResult) -> dict:
     return mission_summary(result.log, result.legs, result.max_force, extra=extra)
 
 
-def write_outputs(result: MissionResult, out_dir: Path, *, csv: bool = False, plots: bool = True) -> list[Path]:
-    """Write log.parquet (and log.csv), summary.json and the figures into ``out_dir``."""
-    from ..report.mission_figures import write_mission_figures
-
+def write_results(result: MissionResult, out_dir: Path, *, csv: bool = False) -> list[Path]:
+    """Write log.parquet (and log.csv) and summary.json into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [result.log.write_parquet(out_dir / "log.parquet")]
     if csv:
@@ -188,11 +189,22 @@ def write_outputs(result: MissionResult, out_dir: Path, *, csv: bool = False, pl
     summary_path = out_dir / "summary.json"
     summary_path.write_text(json.dumps(summary_of(result), indent=2, allow_nan=False))
     written.append(summary_path)
-    if plots:
-        title = f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"
-        written.extend(write_mission_figures(result.log, result.legs, current=result.current,
-                                             max_force=result.max_force, title=title, out_dir=out_dir))
     return written
 
 
-__all__ = ["MissionResult", "fly", "leg_row", "summary_of", "write_outputs", "SimulationError"]
+def write_figures(result: MissionResult, out_dir: Path) -> list[Path]:
+    """Write the mission's PNG figures into ``out_dir``."""
+    from ..report.mission_figures import write_mission_figures
+
+    title = f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"
+    return write_mission_figures(result.log, result.legs, current=result.current, max_force=result.max_force,
+                                 title=title, out_dir=out_dir)
+
+
+def write_outputs(result: MissionResult, out_dir: Path, *, csv: bool = False, plots: bool = True) -> list[Path]:
+    """Write log, summary and (with ``plots``) the figures into ``out_dir``."""
+    written = write_results(result, out_dir, csv=csv)
+    return written + (write_figures(result, out_dir) if plots else [])
+
+
+__all__ = ["MissionResult", "fly", "leg_row", "summary_of", "write_results", "write_figures", "write_outputs"]
