@@ -10,12 +10,9 @@ import dataclasses
 
 import numpy as np
 
-#: Labels of the ``vertical_mode`` log column (code k means ``VERTICAL_MODES[k]``).
-VERTICAL_MODES = ("velocity", "heave", "depth", "pitch")
-#: Labels of the ``horizontal_mode`` log column.
-HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
-#: Labels of the ``guidance_phase`` log column.
-GUIDANCE_PHASES = ("none", "approach", "proximity")
+from ..guidance import PHASE_NAMES as GUIDANCE_PHASES  # labels of the guidance_phase column
+from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES  # labels of the mode columns
+
 #: Tolerance of a goto target when the leg's geometry gives none (m), as in the mission format.
 DEFAULT_GOTO_TOLERANCE = 2.0
 

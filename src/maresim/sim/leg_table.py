@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-VERTICAL_MODES = ("velocity", "heave", "depth", "pitch")
-HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
-V_VELOCITY, V_HEAVE, V_DEPTH, V_PITCH = range(4)
-H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO = range(5)
+from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
+
+# Mode codes: positions in the mission format's mode tuples.
+V_VELOCITY, V_HEAVE, V_DEPTH, V_PITCH = (VERTICAL_MODES.index(m) for m in ("velocity", "heave", "depth", "pitch"))
+H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO = (
+    HORIZONTAL_MODES.index(m) for m in ("velocity", "heading", "line", "circle", "goto")
+)
 DEPTH_CONTROLLERS = ("pi", "backstepping")
 CIRCLE_LAWS = ("paper", "feedforward")
 CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
