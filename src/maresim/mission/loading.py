@@ -127,7 +127,39 @@ def mission_problems(mission: Mission, vehicle: Vehicle | None) -> list[str]:
         problems.append("legs = []: must list at least one leg")
     for index, leg in enumerate(mission.legs):
         problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle))
+    problems.extend(_environment_problems(mission, vehicle))
     return [problem for problem in problems if problem]
+
+
+def _window_problem(key: str, start: float, end: float) -> str | None:
+    if end <= start:
+        return f"{key} = [{start!r}, {end!r}]: the end must come after the start"
+    return None
+
+
+def _environment_problems(mission: Mission, vehicle: Vehicle | None) -> list[str | None]:
+    """Positioning windows and outlier sizes, the safety depth, and faults within the mission."""
+    problems: list[str | None] = []
+    positioning = mission.positioning
+    if positioning is not None:
+        for index, (start, end) in enumerate(positioning.outages):
+            problems.append(_window_problem(f"positioning.outages[{index}]", start, end))
+        low, high = positioning.outlier_size
+        if not 0.0 < low <= high:
+            problems.append(f"positioning.outlier_size = [{low!r}, {high!r}]: must be [min, max] with 0 < min <= max (m)")
+    max_depth = mission.safety.max_depth
+    if vehicle is not None and max_depth is not None and max_depth > vehicle.limits.rated_depth:
+        problems.append(f"safety.max_depth = {max_depth!r}: must be in (0, {vehicle.limits.rated_depth:g}] m "
+                        f"(up to the rated depth of {vehicle.name})")
+    for index, fault in enumerate(mission.faults):
+        key = f"faults[{index}]"
+        if fault.kind == "positioning_outage":
+            problems.append(_window_problem(key, fault.start, fault.end))
+            if positioning is None:
+                problems.append(f"{key}.kind = 'positioning_outage': the mission has no [positioning] section")
+        elif fault.time >= mission.max_time:
+            problems.append(f"{key}.time = {fault.time!r}: must be < max_time = {mission.max_time!r} s")
+    return problems
 
 
 def _depth_problem(key: str, depth: float, vehicle: Vehicle) -> str | None:

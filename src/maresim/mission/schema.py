@@ -201,6 +201,124 @@ Horizontal = Annotated[
 HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
 
 
+# --- sensing, estimation, safety and faults (section IV's environment) -----------------------------
+
+Probability = Annotated[Real, Field(ge=0.0, lt=1.0)]
+NonNegative = Annotated[Real, Field(ge=0.0)]
+Efficiency = Annotated[Real, Field(ge=0.0, le=1.0)]
+ThrusterName = Literal["port", "starboard", "fore", "aft"]
+
+
+@_record
+class Positioning:
+    """Acoustic positioning: horizontal fixes at ``rate_hz`` with Gaussian error ``sigma`` per axis (m).
+
+    A fix describes the position ``latency`` s before it arrives. ``dropout`` is the probability that
+    a fix is lost; ``outages`` are [start, end] windows (s) with no fixes; a fix is wild with
+    probability ``outlier_probability``, off by a distance drawn uniformly in ``outlier_size`` (m)
+    in a random direction.
+    """
+
+    rate_hz: Positive = 0.5
+    sigma: NonNegative = 1.5
+    latency: NonNegative = 0.0
+    dropout: Probability = 0.0
+    outages: tuple[Vector2, ...] = ()
+    outlier_probability: Probability = 0.0
+    outlier_size: Vector2 = (50.0, 700.0)
+
+
+@_record
+class DepthSensor:
+    """Depth gauge: exact by default; Gaussian noise ``sigma`` (m) and a constant ``bias`` (m)."""
+
+    sigma: NonNegative = 0.0
+    bias: Real = 0.0
+
+
+@_record
+class AttitudeSensor:
+    """Roll, pitch and yaw: exact by default; noise and bias in degrees, the same on each angle."""
+
+    sigma_deg: NonNegative = 0.0
+    bias_deg: Real = 0.0
+
+
+@_record
+class RateSensor:
+    """Angular rates p, q, r: exact by default; noise and bias in deg/s."""
+
+    sigma_deg_s: NonNegative = 0.0
+    bias_deg_s: Real = 0.0
+
+
+@_record
+class VelocitySensor:
+    """A DVL-like velocity sensor (off by default): body-frame u, v relative to the water or the ground."""
+
+    enabled: Flag = False
+    reference: Literal["water", "ground"] = "water"
+    rate_hz: Positive = 1.0
+    sigma: NonNegative = 0.02
+
+
+@_record
+class Sensors:
+    depth: DepthSensor = DepthSensor()
+    attitude: AttitudeSensor = AttitudeSensor()
+    rates: RateSensor = RateSensor()
+    velocity: VelocitySensor = VelocitySensor()
+
+
+@_record
+class Estimator:
+    """The Kalman filter between fixes (see maresim.navigation.kalman): tuning and gate.
+
+    ``position_noise`` (m/s/sqrt(Hz)) and ``current_noise`` (m/s^2/sqrt(Hz)) are the process noise
+    densities of the position and the current; ``initial_sigma`` (m) and ``initial_current_sigma``
+    (m/s) the uncertainty at the start; a fix whose normalised innovation exceeds ``gate`` is rejected.
+    """
+
+    position_noise: Positive = 0.05
+    current_noise: Positive = 0.002
+    initial_sigma: Positive = 2.0
+    initial_current_sigma: Positive = 0.3
+    gate: Positive = 4.0
+
+
+@_record
+class Safety:
+    """The supervisor's limits: ``max_depth`` (m; default the vehicle's rated depth), the largest
+    position uncertainty (1 sigma, m), what a thruster fault does, and the safe action on abort."""
+
+    max_depth: Positive | None = None
+    max_position_sigma: Positive = 20.0
+    on_fault: Literal["abort", "continue"] = "continue"
+    action: Literal["float", "surface"] = "float"
+
+
+@_record
+class ThrusterFault:
+    """From ``time`` (s) on, ``thruster`` delivers ``efficiency`` (0 to 1) of its force."""
+
+    kind: Literal["thruster"] = "thruster"
+    time: NonNegative
+    thruster: ThrusterName
+    efficiency: Efficiency
+
+
+@_record
+class OutageFault:
+    """No positioning fixes from ``start`` to ``end`` (s)."""
+
+    kind: Literal["positioning_outage"] = "positioning_outage"
+    start: NonNegative
+    end: Positive
+
+
+Fault = Annotated[Union[ThrusterFault, OutageFault], Field(discriminator="kind")]
+
+
 # --- legs and the mission --------------------------------------------------------------------------
 
 
@@ -243,4 +361,9 @@ class Mission:
     start: Start
     current: Current | None = None
     plant: Plant | None = None
+    positioning: Positioning | None = None
+    sensors: Sensors = Sensors()
+    estimator: Estimator = Estimator()
+    safety: Safety = Safety()
+    faults: tuple[Fault, ...] = ()
     legs: tuple[Leg, ...]
