@@ -60,10 +60,22 @@ class Start:
 
 
 @_record
+class CurrentVariation:
+    """A slowly varying current: speed and direction each a first-order Gauss-Markov process about the
+    mean, with stationary standard deviations ``speed_sigma`` (m/s) and ``direction_sigma_deg`` and
+    correlation time ``time_constant`` (s)."""
+
+    speed_sigma: Annotated[Real, Field(ge=0.0)]
+    direction_sigma_deg: Annotated[Real, Field(ge=0.0)]
+    time_constant: Positive
+
+
+@_record
 class Current:
-    """A constant ocean current, earth frame (north, east, down; m/s)."""
+    """The ocean current, earth frame (north, east, down; m/s): constant, or varying about ``velocity``."""
 
     velocity: Vector3
+    variation: CurrentVariation | None = None
 
 
 @_record
@@ -279,8 +291,8 @@ class Estimator:
     (m/s) the uncertainty at the start; a fix whose normalised innovation exceeds ``gate`` is rejected.
     """
 
-    position_noise: Positive = 0.05
-    current_noise: Positive = 0.002
+    position_noise: Positive = 0.005
+    current_noise: Positive = 0.0005
     initial_sigma: Positive = 2.0
     initial_current_sigma: Positive = 0.3
     gate: Positive = 4.0

@@ -24,9 +24,14 @@ from ..guidance.line import line_errors, line_guidance
 from ..model.current import current_at
 from ..model.kinematics import wrap_angle
 from ..model.packed import MAX_FORCE, TIME_CONSTANT
-from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
+from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, rk4_step
+from ..navigation.kalman import kf_initialise, kf_predict, kf_update_current, kf_update_position
+from ..sensing.draws import (
+    FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED,
+    FIX_VALID_TICK,
+)
 from . import leg_table as L
-from .integrator import FINISHED, RUNNING, advance_control_period
+from .integrator import RUNNING, advance_control_period
 
 LOG_COLUMNS = (
     "t", "leg", "horizontal_mode", "vertical_mode",
@@ -36,6 +41,8 @@ LOG_COLUMNS = (
     "f_port", "f_starboard", "f_fore", "f_aft",
     "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd",
     "current_x", "current_y",
+    "x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
+    "fix_x", "fix_y", "fix_status", "fix_innovation", "supervisor",
 )
 _INDEX = {name: i for i, name in enumerate(LOG_COLUMNS)}
 C_T, C_LEG, C_HMODE, C_VMODE, C_X = _INDEX["t"], _INDEX["leg"], _INDEX["horizontal_mode"], _INDEX["vertical_mode"], _INDEX["x"]
@@ -43,6 +50,8 @@ C_U_REF, C_W_REF, C_Q_REF, C_R_REF = _INDEX["u_ref"], _INDEX["w_ref"], _INDEX["q
 C_PSI_REF, C_Z_REF, C_THETA_REF = _INDEX["psi_ref"], _INDEX["z_ref"], _INDEX["theta_ref"]
 C_CROSS, C_PHASE, C_VV, C_VH = _INDEX["cross_track"], _INDEX["guidance_phase"], _INDEX["V_vertical"], _INDEX["V_horizontal"]
 C_F, C_F_CMD, C_CURRENT = _INDEX["f_port"], _INDEX["f_port_cmd"], _INDEX["current_x"]
+C_X_EST, C_FIX_X, C_FIX_STATUS = _INDEX["x_est"], _INDEX["fix_x"], _INDEX["fix_status"]
+C_FIX_INNOVATION, C_SUPERVISOR = _INDEX["fix_innovation"], _INDEX["supervisor"]
 LOG_WIDTH = len(LOG_COLUMNS)
 
 # The controller memory of the active leg.
@@ -51,7 +60,21 @@ M_PHASE, M_LEG_START, M_START_DEPTH, M_LAPS, M_PREVIOUS_ANGLE, M_PROXIMITY_REACH
 MEMORY_SIZE = 12
 
 # Why a run stopped, besides the integrator's codes.
-COMPLETED, TIME_LIMIT = 10, 11
+COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
+
+# The supervisor's verdicts, as logged in the supervisor column.
+SUPERVISOR_NAMES = ("normal", "depth limit", "position uncertainty", "thruster fault")
+SAFE, DEPTH_LIMIT, UNCERTAIN, THRUSTER_FAULT = 0, 1, 2, 3
+#: After an abort the loop flies the safe action until the vehicle is this shallow (m), or SAFE_DURATION.
+SURFACED_DEPTH = 0.3
+
+# The run's settings vector.
+S_STEP, S_STEPS, S_MAX_TIME, S_PITCH_LIMIT, S_THRUST_SCALE = 0, 1, 2, 3, 4
+S_POSITIONING, S_FIX_SIGMA, S_GATE, S_POSITION_NOISE, S_CURRENT_NOISE = 5, 6, 7, 8, 9
+S_INITIAL_SIGMA, S_INITIAL_CURRENT_SIGMA, S_LATENCY_TICKS, S_MAX_SIGMA, S_MAX_DEPTH = 10, 11, 12, 13, 14
+S_ABORT_ON_FAULT, S_SAFE_SURFACE, S_VELOCITY_GROUND, S_VELOCITY_SIGMA, S_SAFE_DURATION = 15, 16, 17, 18, 19
+S_INITIAL_ERROR_X, S_INITIAL_ERROR_Y = 20, 21
+SETTINGS_SIZE = 22
 
 
 @kernel
@@ -175,16 +198,19 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
 
 
 @kernel
-def _apply_faults(t, fault_times, fault_thrusters, fault_values, next_fault, efficiency):
-    while next_fault < fault_times.shape[0] and fault_times[next_fault] <= t + 1e-9:
-        efficiency[int(fault_thrusters[next_fault])] = fault_values[next_fault]
+def _apply_faults(t, faults, next_fault, efficiency):
+    """Apply the thruster faults (time, thruster, efficiency) due by t; returns (next index, any applied)."""
+    applied = False
+    while next_fault < faults.shape[0] and faults[next_fault, 0] <= t + 1e-9:
+        efficiency[int(faults[next_fault, 1])] = faults[next_fault, 2]
         next_fault += 1
-    return next_fault
+        applied = True
+    return next_fault, applied
 
 
 @kernel
 def _log_final_state(row, t, leg_index, leg, state):
-    for i in range(LOG_WIDTH):
+    for i in range(C_X_EST):
         row[i] = np.nan
     row[C_T], row[C_LEG] = t, leg_index
     row[C_HMODE], row[C_VMODE], row[C_PHASE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE], NO_PHASE
@@ -193,54 +219,215 @@ def _log_final_state(row, t, leg_index, leg, state):
 
 
 @kernel
-def fly_mission(state, legs, vehicle, plant, ctrl, thrust_scale, fault_times, fault_thrusters, fault_values,
-                current_times, current_velocities, step, steps, max_time, pitch_limit, log, leg_times):
-    """Fly every leg from ``state``; returns (rows, status, bad index, stop time).
+def _measure(state, tick, instruments, nav):
+    """nav[2:6] and nav[9:12]: depth, attitude and rates as the instruments read them."""
+    nav[2] = state[2]
+    for i in range(3):
+        nav[3 + i] = state[3 + i]
+        nav[9 + i] = state[9 + i]
+    if instruments.shape[0] > 0:
+        nav[2] += instruments[tick, 0]
+        for i in range(3):
+            nav[3 + i] += instruments[tick, 1 + i]
+            nav[9 + i] += instruments[tick, 4 + i]
+
+
+@kernel
+def _water_velocity_earth(nav):
+    """(north, east) velocity through the water from the body velocity nav[6:9] and attitude nav[3:6]."""
+    cphi, sphi = np.cos(nav[3]), np.sin(nav[3])
+    cth, sth = np.cos(nav[4]), np.sin(nav[4])
+    cpsi, spsi = np.cos(nav[5]), np.sin(nav[5])
+    u, v, w = nav[6], nav[7], nav[8]
+    north = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w
+    east = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w
+    return north, east
+
+
+@kernel
+def _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covariance, history_state, history_cov,
+                   history_input, settings, period, row):
+    """Apply every fix arriving at ``tick`` (at its time of validity, replaying since); logs the last one."""
+    size = history_state.shape[0]
+    while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
+        fix = fixes[next_fix]
+        next_fix += 1
+        if fix[FIX_LOST_FLAG] == 1.0:
+            row[C_FIX_STATUS] = FIX_LOST
+            continue
+        valid = int(fix[FIX_VALID_TICK])
+        slot = valid % size
+        fix_x = truth_history[slot, 0] + fix[FIX_NOISE_X]
+        fix_y = truth_history[slot, 1] + fix[FIX_NOISE_Y]
+        if valid < tick:  # rewind to the time of validity
+            filter_state[:] = history_state[slot]
+            covariance[:, :] = history_cov[slot]
+        accepted, innovation = kf_update_position(filter_state, covariance, fix_x, fix_y, settings[S_FIX_SIGMA],
+                                                  settings[S_GATE])
+        for past in range(valid, tick):  # replay the predictions since then
+            history_state[past % size] = filter_state
+            history_cov[past % size] = covariance
+            kf_predict(filter_state, covariance, history_input[past % size, 0], history_input[past % size, 1],
+                       period, settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE])
+        row[C_FIX_X], row[C_FIX_X + 1] = fix_x, fix_y
+        row[C_FIX_STATUS] = FIX_ACCEPTED if accepted else FIX_REJECTED
+        row[C_FIX_INNOVATION] = innovation
+    return next_fix
+
+
+@kernel
+def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands):
+    """The safe action after an abort: all thrust off, or surface at 0.3 m/s with what still works."""
+    for k in range(4):
+        commands[k] = 0.0
+    if settings[S_SAFE_SURFACE] == 1.0:
+        cphi, sphi = np.cos(nav[3]), np.sin(nav[3])
+        cth, sth = np.cos(nav[4]), np.sin(nav[4])
+        pair = work[6]
+        q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], 0.0, memory[M_INT_THETA], period, ctrl)
+        vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, -0.3, q_ref, True, vehicle, ctrl, work,
+                                  pair)
+        commands[2], commands[3] = pair[0], pair[1]
+        horizontal_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, 0.0, vehicle, ctrl, work, pair)
+        commands[0], commands[1] = pair[0], pair[1]
+
+
+@kernel
+def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples,
+                current_times, current_velocities, log, leg_times):
+    """Fly every leg from ``state``; returns (rows, status, bad index, stop time, supervisor verdict).
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
     end and whether its end condition was met (NaN for legs never started). Status is COMPLETED
-    (every leg ended by its condition), TIME_LIMIT, or an integrator code (non-finite, pitch).
+    (every leg ended by its condition), TIME_LIMIT, ABORTED (by the supervisor), or an integrator
+    code (non-finite, pitch).
     """
+    step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
-    ticks = int(np.floor(max_time / period + 1e-9))
+    ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
+    positioning = settings[S_POSITIONING] == 1.0
     work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
     control_work = np.zeros((8, 6))
     memory = np.zeros(MEMORY_SIZE)
     current = np.zeros(3)
+    nav_current = np.zeros(3)
     commands = np.zeros(4)
     applied = np.zeros(4)
     saturated = np.zeros(4)
     next_state = np.empty(STATE_SIZE)
+    nav = np.zeros(STATE_SIZE)
+    model_state = np.zeros(STATE_SIZE)
+    model_next = np.zeros(STATE_SIZE)
+    zero_current_times = np.zeros(1)
+    zero_current = np.zeros((1, 3))
     fault_efficiency = np.ones(4)
     efficiency = np.ones(4)
+    unit_efficiency = np.ones(4)
+    water_north, water_east = 0.0, 0.0
+    history = int(settings[S_LATENCY_TICKS]) + 2
+    truth_history = np.zeros((history, 2))
+    filter_state = np.zeros(4)
+    covariance = np.zeros((4, 4))
+    history_state = np.zeros((history, 4))
+    history_cov = np.zeros((history, 4, 4))
+    history_input = np.zeros((history, 2))
+    kf_initialise(filter_state, covariance, state[0] + settings[S_INITIAL_ERROR_X],
+                  state[1] + settings[S_INITIAL_ERROR_Y], settings[S_INITIAL_SIGMA],
+                  settings[S_INITIAL_CURRENT_SIGMA])
+    for i in range(12):
+        model_state[i] = state[i]
     next_fault = 0
+    next_fix = 0
+    next_velocity = 0
+    verdict = SAFE
+    abort_time = 0.0
     leg_index = 0
     start_leg(0.0, state, memory)
     leg_times[0, 0] = 0.0
     for tick in range(ticks + 1):
         t = tick * period
-        leg = legs[leg_index]
-        while leg_is_over(t, state, leg, memory):
-            leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 1.0
-            leg_index += 1
-            if leg_index == legs.shape[0]:
-                _log_final_state(log[tick], t, leg_index - 1, legs[leg_index - 1], state)
-                return tick + 1, COMPLETED, -1, t
-            start_leg(t, state, memory)
-            leg_times[leg_index, 0] = t
-            leg = legs[leg_index]
-        current_at(t, current_times, current_velocities, current)
         row = log[tick]
+        for i in range(C_X_EST, LOG_WIDTH):
+            row[i] = np.nan
+        row[C_FIX_STATUS] = FIX_NONE
+        current_at(t, current_times, current_velocities, current)
+        next_fault, fault_now = _apply_faults(t, faults, next_fault, fault_efficiency)
+        # navigation state: what the vehicle knows
+        _measure(state, tick, instruments, nav)
+        if positioning:
+            truth_history[tick % history, 0], truth_history[tick % history, 1] = state[0], state[1]
+            history_state[tick % history] = filter_state
+            history_cov[tick % history] = covariance
+            next_fix = _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covariance, history_state,
+                                      history_cov, history_input, settings, period, row)
+            for i in range(3):
+                nav[6 + i] = model_state[6 + i]
+            while next_velocity < velocity_samples.shape[0] and velocity_samples[next_velocity, 0] <= tick:
+                sample = velocity_samples[next_velocity]
+                next_velocity += 1
+                if settings[S_VELOCITY_GROUND] == 1.0:  # ground-referenced: a measurement of the current
+                    ground_north, ground_east = _water_velocity_earth(state)
+                    water_north, water_east = _water_velocity_earth(nav)
+                    kf_update_current(filter_state, covariance, ground_north + current[0] + sample[1] - water_north,
+                                      ground_east + current[1] + sample[2] - water_east, settings[S_VELOCITY_SIGMA])
+                else:  # water-referenced: the body velocity through the water
+                    model_state[6], model_state[7] = state[6] + sample[1], state[7] + sample[2]
+                    nav[6], nav[7] = model_state[6], model_state[7]
+            nav[0], nav[1] = filter_state[0], filter_state[1]
+            nav_current[0], nav_current[1] = filter_state[2], filter_state[3]
+            water_north, water_east = _water_velocity_earth(nav)
+            row[C_X_EST], row[C_X_EST + 1] = filter_state[0], filter_state[1]
+            row[C_X_EST + 2], row[C_X_EST + 3] = water_north + filter_state[2], water_east + filter_state[3]
+            row[C_X_EST + 4], row[C_X_EST + 5] = filter_state[2], filter_state[3]
+            row[C_X_EST + 6], row[C_X_EST + 7] = np.sqrt(covariance[0, 0]), np.sqrt(covariance[1, 1])
+        else:
+            nav[0], nav[1] = state[0], state[1]
+            for i in range(3):
+                nav[6 + i] = state[6 + i]
+                nav_current[i] = current[i]
+        # supervisor
+        if verdict == SAFE:
+            if nav[2] > settings[S_MAX_DEPTH]:
+                verdict = DEPTH_LIMIT
+            elif positioning and max(covariance[0, 0], covariance[1, 1]) > settings[S_MAX_SIGMA] ** 2:
+                verdict = UNCERTAIN
+            elif fault_now and settings[S_ABORT_ON_FAULT] == 1.0:
+                verdict = THRUSTER_FAULT
+            if verdict != SAFE:
+                abort_time = t
+                leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 0.0
+                memory[M_INT_THETA] = 0.0
+        elif nav[2] <= SURFACED_DEPTH or t - abort_time >= settings[S_SAFE_DURATION]:
+            _log_final_state(row, t, leg_index, legs[leg_index], state)
+            row[C_SUPERVISOR] = verdict
+            return tick + 1, ABORTED, -1, t, verdict
+        leg = legs[leg_index]
+        if verdict == SAFE:
+            while leg_is_over(t, nav, leg, memory):
+                leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 1.0
+                leg_index += 1
+                if leg_index == legs.shape[0]:
+                    _log_final_state(row, t, leg_index - 1, legs[leg_index - 1], state)
+                    row[C_SUPERVISOR] = SAFE
+                    return tick + 1, COMPLETED, -1, t, SAFE
+                start_leg(t, nav, memory)
+                leg_times[leg_index, 0] = t
+                leg = legs[leg_index]
         row[C_T], row[C_LEG] = t, leg_index
         row[C_HMODE], row[C_VMODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
+        row[C_SUPERVISOR] = verdict
         for i in range(12):
             row[C_X + i] = state[i]
-        control_tick(t, state, leg, memory, current, period, vehicle, ctrl, control_work, row, commands)
+        if verdict == SAFE:
+            control_tick(t, nav, leg, memory, nav_current, period, vehicle, ctrl, control_work, row, commands)
+        else:
+            for i in range(C_U_REF, C_VH + 1):
+                row[i] = np.nan
+            _safe_commands(nav, settings, memory, period, vehicle, ctrl, control_work, commands)
         applied[0], applied[1] = allocate_pair(commands[0], commands[1], plant[MAX_FORCE])
         applied[2], applied[3] = allocate_pair(commands[2], commands[3], plant[MAX_FORCE + 2])
-        next_fault = _apply_faults(t, fault_times, fault_thrusters, fault_values, next_fault, fault_efficiency)
         for k in range(4):
-            efficiency[k] = thrust_scale * fault_efficiency[k]
+            efficiency[k] = settings[S_THRUST_SCALE] * fault_efficiency[k]
             limit = plant[MAX_FORCE + k]
             delivered = state[12 + k] if plant[TIME_CONSTANT + k] > 0.0 else min(max(applied[k], -limit), limit)
             row[C_F + k] = efficiency[k] * delivered
@@ -249,12 +436,24 @@ def fly_mission(state, legs, vehicle, plant, ctrl, thrust_scale, fault_times, fa
         if tick == ticks:
             break
         status, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
-                                                  current_velocities, plant, pitch_limit, saturated, work,
-                                                  next_state)
+                                                  current_velocities, plant, settings[S_PITCH_LIMIT], saturated,
+                                                  work, next_state)
         if status != RUNNING:
-            return tick + 1, status, index, t + k * step
+            return tick + 1, status, index, t + k * step, verdict
+        if positioning:  # the estimator's own model of the velocity through the water, and its prediction
+            for i in range(6):
+                model_state[i] = nav[i]
+            for i in range(3, 6):
+                model_state[6 + i] = nav[6 + i]
+            for i in range(4):
+                model_state[12 + i] = applied[i]
+            rk4_step(t, period, model_state, applied, unit_efficiency, zero_current_times, zero_current, vehicle, work,
+                     model_next)
+            for i in range(6):
+                model_state[6 + i] = model_next[6 + i]
+            history_input[tick % history, 0], history_input[tick % history, 1] = water_north, water_east
+            kf_predict(filter_state, covariance, water_north, water_east, period, settings[S_POSITION_NOISE],
+                       settings[S_CURRENT_NOISE])
     leg_times[leg_index, 1] = ticks * period
-    return ticks + 1, TIME_LIMIT, -1, ticks * period
+    return ticks + 1, TIME_LIMIT, -1, ticks * period, verdict
 
-
-__all__ = ["LOG_COLUMNS", "fly_mission", "COMPLETED", "TIME_LIMIT", "FINISHED"]

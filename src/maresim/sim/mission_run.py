@@ -24,14 +24,19 @@ from ..mission.schema import (
 from ..model.current import CurrentProfile
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
+from ..model.vehicle import THRUSTER_NAMES
 from ..model.vehicle_file import gains_path_for, resolve_vehicle_path
 from ..report.legs import LegInfo
+from ..sensing.draws import FIX_STATUS_NAMES, SensorDraws, draw_sensors, sensor_streams
 from . import leg_table as L
-from .closed_loop import COMPLETED, LOG_COLUMNS, LOG_WIDTH, TIME_LIMIT, fly_mission
+from . import closed_loop as C
+from .closed_loop import ABORTED, COMPLETED, LOG_COLUMNS, LOG_WIDTH, SUPERVISOR_NAMES, TIME_LIMIT, fly_mission
 from .integrator import PlantSettings, stop_error
 from .log import TickLog
 
-STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit"}
+STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
+#: How long the safe action may last after an abort before the run ends (s).
+SAFE_ACTION_DURATION = 300.0
 logger = logging.getLogger(__name__)
 
 
@@ -125,6 +130,51 @@ def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
     )
 
 
+def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:
+    """The settings vector of :func:`~maresim.sim.closed_loop.fly_mission`."""
+    mission = loaded.mission
+    values = np.zeros(C.SETTINGS_SIZE)
+    values[C.S_STEP], values[C.S_STEPS] = settings.step, settings.steps_per_tick
+    values[C.S_MAX_TIME], values[C.S_PITCH_LIMIT] = mission.max_time, settings.pitch_limit
+    values[C.S_THRUST_SCALE] = loaded.thrust_scale
+    if mission.positioning is not None:
+        values[C.S_POSITIONING], values[C.S_FIX_SIGMA] = 1.0, max(mission.positioning.sigma, 1e-6)
+    estimator = mission.estimator
+    values[C.S_GATE], values[C.S_POSITION_NOISE] = estimator.gate, estimator.position_noise
+    values[C.S_CURRENT_NOISE], values[C.S_INITIAL_SIGMA] = estimator.current_noise, estimator.initial_sigma
+    values[C.S_INITIAL_CURRENT_SIGMA], values[C.S_LATENCY_TICKS] = estimator.initial_current_sigma, draws.latency_ticks
+    safety = mission.safety
+    values[C.S_MAX_SIGMA] = safety.max_position_sigma
+    values[C.S_MAX_DEPTH] = safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth
+    values[C.S_ABORT_ON_FAULT] = 1.0 if safety.on_fault == "abort" else 0.0
+    values[C.S_SAFE_SURFACE] = 1.0 if safety.action == "surface" else 0.0
+    velocity = mission.sensors.velocity
+    values[C.S_VELOCITY_GROUND], values[C.S_VELOCITY_SIGMA] = float(velocity.reference == "ground"), velocity.sigma
+    values[C.S_SAFE_DURATION] = SAFE_ACTION_DURATION
+    values[C.S_INITIAL_ERROR_X], values[C.S_INITIAL_ERROR_Y] = draws.initial_error
+    return values
+
+
+def current_profile(mission, duration: float) -> CurrentProfile:
+    """The mission's current: constant, or Gauss-Markov about its velocity (own seeded stream)."""
+    if mission.current is None:
+        return CurrentProfile.constant()
+    variation = mission.current.variation
+    if variation is None:
+        return CurrentProfile.constant(mission.current.velocity)
+    return CurrentProfile.gauss_markov(
+        mean_velocity=mission.current.velocity, speed_sigma=variation.speed_sigma,
+        direction_sigma_deg=variation.direction_sigma_deg, time_constant=variation.time_constant,
+        duration=duration, rng=sensor_streams(mission.seed)["current"],
+    )
+
+
+def fault_table(mission) -> np.ndarray:
+    """Thruster faults as rows (time, thruster index, efficiency), in time order."""
+    rows = [(f.time, THRUSTER_NAMES.index(f.thruster), f.efficiency) for f in mission.faults if f.kind == "thruster"]
+    return np.array(sorted(rows), dtype=float).reshape(-1, 3)
+
+
 def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> MissionResult:
     """Fly ``loaded``; a run stopped by the integrator raises SimulationError with the result as ``partial``."""
     mission = loaded.mission
@@ -137,22 +187,22 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
     controller = pack_controller(loaded.vehicle, gains)
     legs = np.array([leg_row(leg) for leg in mission.legs])
     current_velocity = tuple(mission.current.velocity) if mission.current is not None else (0.0, 0.0, 0.0)
-    current = CurrentProfile.constant(current_velocity)
+    current = current_profile(mission, mission.max_time)
     start = mission.start
     state = initial_state(position=start.position, attitude=np.radians(start.attitude_deg), velocity=start.velocity)
     ticks = int(math.floor(mission.max_time / settings.control_period + 1e-9)) + 1
+    draws = draw_sensors(mission, mission.max_time, settings.control_period)
     log = np.full((ticks, LOG_WIDTH), np.nan)
     leg_times = np.full((len(mission.legs), 3), np.nan)
-    empty = np.zeros(0)
     logger.info("flying %s: %d legs, %d ticks at most, control period %g s", mission.name, len(mission.legs), ticks,
                 settings.control_period)
-    rows, status, index, stop_time = fly_mission(
-        state, legs, nominal, plant, controller, loaded.thrust_scale, empty, empty, empty, current.times,
-        current.velocities, settings.step, settings.steps_per_tick, mission.max_time, settings.pitch_limit, log,
-        leg_times,
+    rows, status, index, stop_time, verdict = fly_mission(
+        state, legs, nominal, plant, controller, loop_settings(loaded, settings, draws), fault_table(mission),
+        draws.fixes, draws.instruments, draws.velocity, current.times, current.velocities, log, leg_times,
     )
     tick_log = TickLog(columns=LOG_COLUMNS, data=log[:rows], categories={
         "horizontal_mode": L.HORIZONTAL_MODES, "vertical_mode": L.VERTICAL_MODES, "guidance_phase": PHASE_NAMES,
+        "fix_status": FIX_STATUS_NAMES, "supervisor": SUPERVISOR_NAMES,
     })
     flown = [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(mission.legs) if not np.isnan(leg_times[i, 0])]
     if status not in STATUS_NAMES:
@@ -162,7 +212,10 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
         partial = MissionResult(loaded, tick_log, flown, "failed", None, current_velocity, max_force(plant))
         error = stop_error(status, index, stop_time, state, settings, partial=partial)
         raise error
-    return MissionResult(loaded, tick_log, flown, STATUS_NAMES[status], None, current_velocity, max_force(plant))
+    message = None
+    if status == ABORTED:
+        message = f"aborted by the supervisor at t = {stop_time:.2f} s: {SUPERVISOR_NAMES[verdict]}"
+    return MissionResult(loaded, tick_log, flown, STATUS_NAMES[status], message, current_velocity, max_force(plant))
 
 
 def summary_of(result: MissionResult) -> dict:
