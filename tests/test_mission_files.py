@@ -12,13 +12,23 @@ from maresim.cli import app
 from maresim.errors import InputError
 from maresim.mission import load_mission, mission_from_dict
 from maresim.mission.schema import (
+    AttitudeSensor,
+    DepthSensor,
+    Estimator,
     HorizontalCircle,
     HorizontalGoto,
     HorizontalLine,
     HorizontalVelocity,
     Leg,
+    OutageFault,
+    Positioning,
+    RateSensor,
+    Safety,
     Scale,
+    Sensors,
+    ThrusterFault,
     Until,
+    VelocitySensor,
     VerticalDepth,
     VerticalHeave,
     VerticalPitch,
@@ -30,6 +40,9 @@ VALID_TOUR = Path(__file__).parent / "fixtures/missions/valid_tour.toml"
 TOUR_TEXT = VALID_TOUR.read_text()
 MARES_TEXT = (ROOT / "src/maresim/model/data/mares.toml").read_text()
 ALL_LEGS = TOUR_TEXT[TOUR_TEXT.index("[[legs]]"):]
+VALID_FAULTS = Path(__file__).parent / "fixtures/missions/valid_faults.toml"
+FAULTS_TEXT = VALID_FAULTS.read_text()
+POSITIONING_SECTION = FAULTS_TEXT[FAULTS_TEXT.index("[positioning]"):FAULTS_TEXT.index("[sensors.depth]")]
 
 runner = CliRunner()
 
@@ -47,7 +60,7 @@ INVALID = [
     ("unknown_until_key", "until = { laps = 3 }", "until = { laps = 3, distance = 4 }",
      "legs[2].until.distance: unknown key (allowed here: time, depth, arrived, laps)"),
     ("unknown_current_key", "velocity = [0.2, 0.3, 0.0]", 'velocity = [0.2, 0.3, 0.0]\nkind = "gauss"',
-     "current.kind: unknown key (allowed here: velocity)"),
+     "current.kind: unknown key (allowed here: velocity, variation)"),
     ("seed_not_a_number", "seed = 1 ", 'seed = "one" ',
      "seed = 'one': must be a whole number"),
     ("seed_fractional", "seed = 1 ", "seed = 1.5 ",
@@ -149,30 +162,140 @@ INVALID = [
 ]
 
 
-def write_case(folder: Path, case: str, old: str, new: str) -> Path:
-    assert old in TOUR_TEXT, f"case {case}: the text to replace is not in valid_tour.toml"
+# The same, with the text replaced in valid_faults.toml: positioning, sensors, estimator, safety, faults.
+INVALID_ENVIRONMENT = [
+    ("unknown_positioning_key", "[positioning]", "[positioning]\nfrequency_hz = 0.5",
+     "positioning.frequency_hz: unknown key (allowed here: rate_hz, sigma, latency, dropout, outages, "
+     "outlier_probability, outlier_size)"),
+    ("unknown_depth_sensor_key", "[sensors.depth]", "[sensors.depth]\noffset = 0.1",
+     "sensors.depth.offset: unknown key (allowed here: sigma, bias)"),
+    ("unknown_sensor", "[sensors.rates]", "[sensors.gyro]",
+     "sensors.gyro: unknown key (allowed here: depth, attitude, rates, velocity)"),
+    ("unknown_estimator_key", "gate = 4.0", 'gate = 4.0\nfilter = "ukf"',
+     "estimator.filter: unknown key (allowed here: position_noise, current_noise, initial_sigma, "
+     "initial_current_sigma, gate)"),
+    ("unknown_safety_key", "[safety]", "[safety]\nmin_altitude = 2.0",
+     "safety.min_altitude: unknown key (allowed here: max_depth, max_position_sigma, on_fault, action)"),
+    ("rate_hz_not_a_number", "rate_hz = 0.5 ", 'rate_hz = "fast" ',
+     "positioning.rate_hz = 'fast': must be a number"),
+    ("rate_hz_zero", "rate_hz = 0.5 ", "rate_hz = 0.0 ",
+     "positioning.rate_hz = 0.0: must be > 0"),
+    ("velocity_rate_hz_negative", "rate_hz = 2.0", "rate_hz = -2.0",
+     "sensors.velocity.rate_hz = -2.0: must be > 0"),
+    ("dropout_one", "dropout = 0.3 ", "dropout = 1.0 ",
+     "positioning.dropout = 1.0: must be < 1.0"),
+    ("dropout_negative", "dropout = 0.3 ", "dropout = -0.1 ",
+     "positioning.dropout = -0.1: must be >= 0.0"),
+    ("outlier_probability_one", "outlier_probability = 0.05", "outlier_probability = 1",
+     "positioning.outlier_probability = 1: must be < 1.0"),
+    ("positioning_sigma_negative", "sigma = 1.5 ", "sigma = -1.5 ",
+     "positioning.sigma = -1.5: must be >= 0.0"),
+    ("depth_sigma_negative", "sigma = 0.05 ", "sigma = -0.05 ",
+     "sensors.depth.sigma = -0.05: must be >= 0.0"),
+    ("latency_negative", "latency = 1.0 ", "latency = -1.0 ",
+     "positioning.latency = -1.0: must be >= 0.0"),
+    ("attitude_sigma_not_a_number", "sigma_deg = 0.2", 'sigma_deg = "0.2"',
+     "sensors.attitude.sigma_deg = '0.2': must be a number"),
+    ("outage_end_before_start", "outages = [[200.0, 320.0]]", "outages = [[320.0, 200.0]]",
+     "positioning.outages[0] = [320.0, 200.0]: the end must come after the start"),
+    ("outage_of_no_length", "outages = [[200.0, 320.0]]", "outages = [[30.0, 40.0], [200.0, 200.0]]",
+     "positioning.outages[1] = [200.0, 200.0]: the end must come after the start"),
+    ("outage_before_the_mission", "outages = [[200.0, 320.0]]", "outages = [[-20.0, 20.0]]",
+     "positioning.outages[0] = [-20.0, 20.0]: must start at 0 s or later"),
+    ("outage_after_max_time", "outages = [[200.0, 320.0]]", "outages = [[600.0, 700.0]]",
+     "positioning.outages[0] = [600.0, 700.0]: must start before max_time = 600.0 s"),
+    ("outage_not_a_window", "outages = [[200.0, 320.0]]", "outages = [[200.0, 320.0, 400.0]]",
+     "positioning.outages[0] = [200.0, 320.0, 400.0]: must be a list of 2 numbers"),
+    ("outlier_size_min_above_max", "outlier_size = [50.0, 700.0]", "outlier_size = [700.0, 50.0]",
+     "positioning.outlier_size = [700.0, 50.0]: must be [min, max] with 0 < min <= max (m)"),
+    ("outlier_size_zero", "outlier_size = [50.0, 700.0]", "outlier_size = [0.0, 700.0]",
+     "positioning.outlier_size = [0.0, 700.0]: must be [min, max] with 0 < min <= max (m)"),
+    ("gate_zero", "gate = 4.0", "gate = 0.0",
+     "estimator.gate = 0.0: must be > 0"),
+    ("velocity_reference_air", 'reference = "ground"', 'reference = "air"',
+     "sensors.velocity.reference = 'air': must be one of 'water' or 'ground'"),
+    ("velocity_enabled_not_a_flag", "enabled = true", "enabled = 1",
+     "sensors.velocity.enabled = 1: must be true or false"),
+    ("safety_depth_beyond_rating", "max_depth = 30.0 ", "max_depth = 150.0 ",
+     "safety.max_depth = 150.0: must be in (0, 100] m (up to the rated depth of MARES)"),
+    ("safety_depth_zero", "max_depth = 30.0 ", "max_depth = 0.0 ",
+     "safety.max_depth = 0.0: must be > 0"),
+    ("max_position_sigma_negative", "max_position_sigma = 15.0", "max_position_sigma = -15.0",
+     "safety.max_position_sigma = -15.0: must be > 0"),
+    ("on_fault_unknown", 'on_fault = "abort"', 'on_fault = "explode"',
+     "safety.on_fault = 'explode': must be one of 'abort' or 'continue'"),
+    ("safe_action_unknown", 'action = "surface"', 'action = "sink"',
+     "safety.action = 'sink': must be one of 'float' or 'surface'"),
+    ("fault_at_max_time", "time = 400.0 ", "time = 600.0 ",
+     "faults[0].time = 600.0: must be < max_time = 600.0 s"),
+    ("fault_beyond_max_time", "time = 400.0 ", "time = 750.0 ",
+     "faults[0].time = 750.0: must be < max_time = 600.0 s"),
+    ("outage_fault_end_before_start", "end = 160.0", "end = 90.0",
+     "faults[1].end = 90.0: must be > start = 100.0 s"),
+    ("outage_fault_after_max_time", "start = 100.0\nend = 160.0", "start = 650.0\nend = 700.0",
+     "faults[1].start = 650.0: must be < max_time = 600.0 s"),
+    ("outage_fault_without_positioning", POSITIONING_SECTION, "",
+     "faults[1].kind = 'positioning_outage': the mission has no [positioning] section"),
+]
+
+# Cases in valid_faults.toml whose message the type pass gets wrong today: maresim.mission.loading
+# (_tag, _mission_error) knows only ``mode`` as the key that tells the records of a union apart,
+# so within [[faults]] (told apart by ``kind``) the tag stays in the key path
+# ("faults[0].thruster.efficiency"), an unknown key gets no list of the allowed ones, and an
+# unknown kind reads "faults[0].mode = None: must be one of ". The messages pinned here are the
+# ones the format promises; strict, so that the marks come off when loading.py is fixed.
+INVALID_FAULT_PARTS = [
+    ("unknown_fault_kind", 'kind = "thruster"', 'kind = "battery"',
+     "faults[0].kind = 'battery': must be one of 'thruster', 'positioning_outage'"),
+    ("missing_fault_kind", 'kind = "thruster"\n', "",
+     "faults[0].kind: missing (required: one of 'thruster', 'positioning_outage')"),
+    ("unknown_thruster", 'thruster = "port"', 'thruster = "bow"',
+     "faults[0].thruster = 'bow': must be one of 'port', 'starboard', 'fore' or 'aft'"),
+    ("efficiency_above_one", "efficiency = 0.0 ", "efficiency = 1.5 ",
+     "faults[0].efficiency = 1.5: must be <= 1.0"),
+    ("efficiency_negative", "efficiency = 0.0 ", "efficiency = -0.5 ",
+     "faults[0].efficiency = -0.5: must be >= 0.0"),
+    ("fault_time_negative", "time = 400.0 ", "time = -1.0 ",
+     "faults[0].time = -1.0: must be >= 0.0"),
+    ("key_of_another_fault_kind", 'thruster = "port"', 'thruster = "port"\nstart = 3.0',
+     "faults[0].start: unknown key (allowed here: kind, time, thruster, efficiency)"),
+]
+
+#: Every invalid case: (text it is made from, case, old, new, message).
+CASES = (
+    [pytest.param(TOUR_TEXT, *case, id=case[0]) for case in INVALID]
+    + [pytest.param(FAULTS_TEXT, *case, id=case[0]) for case in INVALID_ENVIRONMENT]
+    + [pytest.param(FAULTS_TEXT, *case, id=case[0]) for case in INVALID_FAULT_PARTS]
+)
+
+
+def write_case(folder: Path, case: str, old: str, new: str, text: str = TOUR_TEXT) -> Path:
+    base = "valid_tour.toml" if text is TOUR_TEXT else "valid_faults.toml"
+    assert old in text, f"case {case}: the text to replace is not in {base}"
     path = folder / f"{case}.toml"
-    path.write_text(TOUR_TEXT.replace(old, new, 1))
+    path.write_text(text.replace(old, new, 1))
     return path
 
 
 def test_enough_invalid_cases_are_pinned():
     assert len(INVALID) >= 18
-    assert len({case[0] for case in INVALID}) == len(INVALID)
+    assert len(INVALID_ENVIRONMENT) + len(INVALID_FAULT_PARTS) >= 14
+    names = [case[0] for case in INVALID + INVALID_ENVIRONMENT + INVALID_FAULT_PARTS]
+    assert len(set(names)) == len(names)
 
 
-@pytest.mark.parametrize("case, old, new, message", INVALID, ids=[case[0] for case in INVALID])
-def test_invalid_mission_is_refused_with_its_message(tmp_path, case, old, new, message):
-    path = write_case(tmp_path, case, old, new)
+@pytest.mark.parametrize("text, case, old, new, message", CASES)
+def test_invalid_mission_is_refused_with_its_message(tmp_path, text, case, old, new, message):
+    path = write_case(tmp_path, case, old, new, text)
     with pytest.raises(InputError) as caught:
         load_mission(path)
     assert str(caught.value) == f"{path}: {message.format(dir=tmp_path)}"
     assert caught.value.source == str(path)
 
 
-@pytest.mark.parametrize("case, old, new, message", INVALID, ids=[case[0] for case in INVALID])
-def test_validate_command_exits_2_with_the_message(tmp_path, case, old, new, message):
-    path = write_case(tmp_path, case, old, new)
+@pytest.mark.parametrize("text, case, old, new, message", CASES)
+def test_validate_command_exits_2_with_the_message(tmp_path, text, case, old, new, message):
+    path = write_case(tmp_path, case, old, new, text)
     result = runner.invoke(app, ["validate", str(path)])
     assert result.exit_code == 2
     assert result.stderr == f"maresim: {path}: {message.format(dir=tmp_path)}\n"
@@ -264,6 +387,93 @@ def test_optional_parts_take_their_defaults(tmp_path):
     assert mission.legs == (Leg(name="drift"),)
     assert mission.legs[0].vertical is None and mission.legs[0].horizontal is None
     assert mission.legs[0].until == Until()
+
+
+def test_the_faults_example_loads_with_its_values():
+    mission = load_mission(VALID_FAULTS).mission
+    assert (mission.name, mission.seed, mission.max_time) == ("line-with-faults", 7, 600.0)
+    assert mission.positioning == Positioning(
+        rate_hz=0.5, sigma=1.5, latency=1.0, dropout=0.3, outages=((200.0, 320.0),),
+        outlier_probability=0.05, outlier_size=(50.0, 700.0),
+    )
+    assert mission.positioning.dropout == 0.3
+    assert mission.positioning.outages[0] == (200.0, 320.0)
+    assert mission.sensors == Sensors(
+        depth=DepthSensor(sigma=0.05, bias=0.02),
+        attitude=AttitudeSensor(sigma_deg=0.2, bias_deg=0.0),
+        rates=RateSensor(sigma_deg_s=0.1, bias_deg_s=0.0),
+        velocity=VelocitySensor(enabled=True, reference="ground", rate_hz=2.0, sigma=0.03),
+    )
+    assert mission.estimator == Estimator(
+        position_noise=0.05, current_noise=0.002, initial_sigma=3.0, initial_current_sigma=0.3, gate=4.0
+    )
+    assert mission.safety == Safety(max_depth=30.0, max_position_sigma=15.0, on_fault="abort", action="surface")
+    thruster, outage = mission.faults
+    assert thruster == ThrusterFault(time=400.0, thruster="port", efficiency=0.0)
+    assert (thruster.kind, mission.faults[0].efficiency) == ("thruster", 0.0)
+    assert outage == OutageFault(start=100.0, end=160.0) and outage.kind == "positioning_outage"
+    assert [leg.name for leg in mission.legs] == ["dive", "line"]
+
+
+def test_validate_command_accepts_the_faults_example():
+    result = runner.invoke(app, ["validate", str(VALID_FAULTS)])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"{VALID_FAULTS}: valid (2 legs, vehicle MARES)\n"
+
+
+def test_without_the_new_sections_the_world_is_the_papers(tmp_path):
+    """No [positioning]: control on the true position; exact sensors, no DVL, no faults, never abort."""
+    mission = load_mission(VALID_TOUR).mission
+    assert mission.positioning is None
+    assert mission.sensors == Sensors()
+    assert mission.sensors.depth == DepthSensor(sigma=0.0, bias=0.0)
+    assert mission.sensors.velocity.enabled is False and mission.sensors.velocity.reference == "water"
+    assert mission.estimator == Estimator()
+    assert mission.safety == Safety(max_depth=None, max_position_sigma=20.0, on_fault="continue", action="float")
+    assert mission.faults == ()
+    path = write_case(tmp_path, "bare_positioning", "[[legs]]", "[positioning]\n\n[[legs]]")
+    positioning = load_mission(path).mission.positioning
+    assert positioning == Positioning(rate_hz=0.5, sigma=1.5, latency=0.0, dropout=0.0, outages=(),
+                                      outlier_probability=0.0, outlier_size=(50.0, 700.0))
+
+
+def test_environment_problems_are_reported_together(tmp_path):
+    text = FAULTS_TEXT.replace("outlier_size = [50.0, 700.0]", "outlier_size = [700.0, 50.0]")
+    text = text.replace("max_depth = 30.0 ", "max_depth = 101.0 ").replace("time = 400.0 ", "time = 600.0 ")
+    path = tmp_path / "three.toml"
+    path.write_text(text.replace("end = 160.0", "end = 100.0"))
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert caught.value.problems == [
+        "positioning.outlier_size = [700.0, 50.0]: must be [min, max] with 0 < min <= max (m)",
+        "safety.max_depth = 101.0: must be in (0, 100] m (up to the rated depth of MARES)",
+        "faults[0].time = 600.0: must be < max_time = 600.0 s",
+        "faults[1].end = 100.0: must be > start = 100.0 s",
+    ]
+
+
+def test_the_safety_depth_is_checked_against_the_missions_vehicle(tmp_path):
+    copy_vehicle(tmp_path / "shallow.toml", "SHALLOW", rated_depth=20.0)
+    text = FAULTS_TEXT.replace('vehicle = "mares"', 'vehicle = "shallow.toml"')
+    path = tmp_path / "shallow_safety.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as caught:
+        load_mission(path)
+    assert caught.value.problems == [
+        "safety.max_depth = 30.0: must be in (0, 20] m (up to the rated depth of SHALLOW)"
+    ]
+
+
+def test_the_faults_example_of_the_documentation_validates(tmp_path):
+    text = (ROOT / "docs/missions.md").read_text()
+    blocks = [block[: block.index("```")] for block in text.split("```toml\n")[1:]]
+    (example,) = [block for block in blocks if "[[faults]]" in block]
+    path = tmp_path / "doc_example.toml"
+    path.write_text(example)
+    mission = load_mission(path).mission
+    assert mission.positioning.dropout == 0.3 and mission.positioning.outages == ((120.0, 240.0),)
+    assert mission.safety.on_fault == "abort"
+    assert mission.faults == (ThrusterFault(time=300.0, thruster="port", efficiency=0.0),)
 
 
 def test_type_problems_are_reported_together(tmp_path):

@@ -138,12 +138,22 @@ def _window_problem(key: str, start: float, end: float) -> str | None:
 
 
 def _environment_problems(mission: Mission, vehicle: Vehicle | None) -> list[str | None]:
-    """Positioning windows and outlier sizes, the safety depth, and faults within the mission."""
+    """Positioning windows and outlier sizes, the safety depth, and faults within the mission.
+
+    A window or a fault must begin within the mission (at or after 0 s, before ``max_time``); a
+    window may run past ``max_time``.
+    """
     problems: list[str | None] = []
+    max_time = mission.max_time
     positioning = mission.positioning
     if positioning is not None:
         for index, (start, end) in enumerate(positioning.outages):
-            problems.append(_window_problem(f"positioning.outages[{index}]", start, end))
+            key = f"positioning.outages[{index}]"
+            problems.append(_window_problem(key, start, end))
+            if start < 0.0:
+                problems.append(f"{key} = [{start!r}, {end!r}]: must start at 0 s or later")
+            elif start >= max_time:
+                problems.append(f"{key} = [{start!r}, {end!r}]: must start before max_time = {max_time!r} s")
         low, high = positioning.outlier_size
         if not 0.0 < low <= high:
             problems.append(f"positioning.outlier_size = [{low!r}, {high!r}]: must be [min, max] with 0 < min <= max (m)")
@@ -154,11 +164,15 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None) -> list[str
     for index, fault in enumerate(mission.faults):
         key = f"faults[{index}]"
         if fault.kind == "positioning_outage":
-            problems.append(_window_problem(key, fault.start, fault.end))
+            # A fault is a table with start and end keys, not a [start, end] list: name the key.
+            if fault.end <= fault.start:
+                problems.append(f"{key}.end = {fault.end!r}: must be > start = {fault.start!r} s")
+            if fault.start >= max_time:
+                problems.append(f"{key}.start = {fault.start!r}: must be < max_time = {max_time!r} s")
             if positioning is None:
                 problems.append(f"{key}.kind = 'positioning_outage': the mission has no [positioning] section")
-        elif fault.time >= mission.max_time:
-            problems.append(f"{key}.time = {fault.time!r}: must be < max_time = {mission.max_time!r} s")
+        elif fault.time >= max_time:
+            problems.append(f"{key}.time = {fault.time!r}: must be < max_time = {max_time!r} s")
     return problems
 
 
@@ -241,9 +255,25 @@ def _records_in(annotation: Any) -> list[type]:
     return [annotation] if dataclasses.is_dataclass(annotation) else []
 
 
+#: The keys that tell the records of a union apart: ``mode`` for leg parts, ``kind`` for faults.
+TAG_KEYS = ("mode", "kind")
+
+
+def _tag_key(records: typing.Iterable[type]) -> str:
+    for record in records:
+        names = {f.name for f in dataclasses.fields(record)}
+        for tag_key in TAG_KEYS:
+            if tag_key in names:
+                return tag_key
+    return "mode"
+
+
 def _tag(record: type) -> str | None:
     fields = {f.name: f for f in dataclasses.fields(record)}
-    return fields["mode"].default if "mode" in fields else None
+    for tag_key in TAG_KEYS:
+        if tag_key in fields:
+            return fields[tag_key].default
+    return None
 
 
 def _follow(loc: tuple[Any, ...]) -> tuple[list[Any], list[type]]:
@@ -287,11 +317,12 @@ def _mission_error(error: dict[str, Any]) -> str:
     key_parts, records = _follow(loc)
     key = format_key_path(key_parts)
     modes = _quoted(tag for tag in map(_tag, records) if tag is not None)
+    tag_key = _tag_key(records)
     if kind == "union_tag_invalid":
-        given = error["input"].get("mode") if isinstance(error.get("input"), dict) else error.get("input")
-        return f"{key}.mode = {describe_value(given)}: must be one of {modes}"
+        given = error["input"].get(tag_key) if isinstance(error.get("input"), dict) else error.get("input")
+        return f"{key}.{tag_key} = {describe_value(given)}: must be one of {modes}"
     if kind == "union_tag_not_found":
-        return f"{key}.mode: missing (required: one of {modes})"
+        return f"{key}.{tag_key}: missing (required: one of {modes})"
     if kind == "model_attributes_type":
         return f"{key} = {describe_value(error.get('input'))}: must be a table"
     return _describe({**error, "loc": tuple(key_parts)}, Mission)

@@ -28,7 +28,7 @@ from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, rk4_step
 from ..navigation.kalman import kf_initialise, kf_predict, kf_update_current, kf_update_position
 from ..sensing.draws import (
     FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED,
-    FIX_VALID_TICK,
+    FIX_OUTLIER_FLAG, FIX_VALID_TICK,
 )
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
@@ -42,7 +42,7 @@ LOG_COLUMNS = (
     "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd",
     "current_x", "current_y",
     "x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
-    "fix_x", "fix_y", "fix_status", "fix_innovation", "supervisor",
+    "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier", "supervisor",
 )
 _INDEX = {name: i for i, name in enumerate(LOG_COLUMNS)}
 C_T, C_LEG, C_HMODE, C_VMODE, C_X = _INDEX["t"], _INDEX["leg"], _INDEX["horizontal_mode"], _INDEX["vertical_mode"], _INDEX["x"]
@@ -51,7 +51,7 @@ C_PSI_REF, C_Z_REF, C_THETA_REF = _INDEX["psi_ref"], _INDEX["z_ref"], _INDEX["th
 C_CROSS, C_PHASE, C_VV, C_VH = _INDEX["cross_track"], _INDEX["guidance_phase"], _INDEX["V_vertical"], _INDEX["V_horizontal"]
 C_F, C_F_CMD, C_CURRENT = _INDEX["f_port"], _INDEX["f_port_cmd"], _INDEX["current_x"]
 C_X_EST, C_FIX_X, C_FIX_STATUS = _INDEX["x_est"], _INDEX["fix_x"], _INDEX["fix_status"]
-C_FIX_INNOVATION, C_SUPERVISOR = _INDEX["fix_innovation"], _INDEX["supervisor"]
+C_FIX_INNOVATION, C_FIX_OUTLIER, C_SUPERVISOR = _INDEX["fix_innovation"], _INDEX["fix_outlier"], _INDEX["supervisor"]
 LOG_WIDTH = len(LOG_COLUMNS)
 
 # The controller memory of the active leg.
@@ -272,6 +272,7 @@ def _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covarianc
         row[C_FIX_X], row[C_FIX_X + 1] = fix_x, fix_y
         row[C_FIX_STATUS] = FIX_ACCEPTED if accepted else FIX_REJECTED
         row[C_FIX_INNOVATION] = innovation
+        row[C_FIX_OUTLIER] = fix[FIX_OUTLIER_FLAG]
     return next_fix
 
 
