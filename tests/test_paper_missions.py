@@ -1,6 +1,7 @@
 """The experiments of section IV flown on the true state: the acceptance figures of the controllers.
 
-Thresholds are the issue's pass figures; the measured values (in comments) show the margin.
+Thresholds are the issue's pass figures; the measured values (in comments) show the margin. The figures
+are measured by maresim.report.experiments, as `maresim reproduce` measures them for its report.
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ import pytest
 
 from maresim.mission.loading import load_mission, mission_from_dict
 from maresim.mission.schema import Current
+from maresim.report.experiments import (circle_figures, cross_track_along_path, largest_spread, line_figures,
+                                        saturated_fraction, station_figures, vertical_figures)
 from maresim.sim.mission_run import fly
 
 PAPER = Path(__file__).parents[1] / "missions" / "paper"
-THRUSTERS = ("port", "starboard", "fore", "aft")
 MODEL_ERROR = {"plant": {"scale": {"linear_damping": 1.3, "quadratic_damping": 1.3, "added_mass": 0.8}}}
 
 
@@ -29,38 +31,6 @@ def run(name: str, overrides: dict | None = None, current=None, model_error: boo
         data = tomllib.loads((PAPER / name).read_text())
         loaded = mission_from_dict({**data, **MODEL_ERROR}, source=str(PAPER / name), base_dir=PAPER)
     return fly(loaded)
-
-
-def saturated_fraction(result, mask=None) -> float:
-    commands = np.column_stack([result.log[f"f_{name}_cmd"] for name in THRUSTERS])
-    commands = commands if mask is None else commands[mask]
-    return float(np.mean(np.any(np.abs(commands) > result.max_force + 1e-9, axis=1)))
-
-
-def vertical_figures(result) -> dict:
-    log, legs = result.log, result.legs
-    t, z = log.t, log["z"]
-    switch = legs[1].start_time
-    after = np.where(t >= switch)[0]
-    outside = after[np.abs(z[after] - 1.5) > 0.05]
-    steady = t >= switch + 10.0
-    pitch_error = np.degrees(log["theta"] - log["theta_ref"])
-    settle, final_error = [], []
-    for leg in legs[2:]:
-        inside = (t >= leg.start_time) & (t < leg.end_time)
-        since = t[inside] - leg.start_time
-        late = np.where(np.abs(pitch_error[inside]) > 0.5)[0]
-        settle.append(since[late[-1] + 1] if len(late) else 0.0)
-        final_error.append(np.abs(pitch_error[inside][since >= 25.0]).max())
-    return {
-        "dive_time": legs[0].end_time,
-        "overshoot": float((z[after] - 1.5).max()),
-        "settle_5cm": float(t[outside[-1] + 1] - switch) if len(outside) else 0.0,
-        "depth_rms": float(np.sqrt(np.mean((z[steady] - 1.5) ** 2))),
-        "depth_max": float(np.abs(z[steady] - 1.5).max()),
-        "pitch_settle": settle,
-        "pitch_final_error": final_error,
-    }
 
 
 @pytest.fixture(scope="module")
@@ -117,14 +87,6 @@ def test_lyapunov_function_decays_as_designed(vertical, horizontal, column, k_e)
     assert t[alive][-1] > 3.0  # the comparison covered the decay
 
 
-def line_figures(result) -> tuple[float, float, float, np.ndarray]:
-    cross, t = result.log["cross_track"][:-1], result.log.t[:-1]
-    outside = np.where(np.abs(cross) > 1.0)[0]
-    converged = t[outside[-1] + 1]
-    steady = t >= converged + 100.0
-    return converged, float(np.sqrt(np.mean(cross[steady] ** 2))), float(np.abs(cross[steady]).max()), cross
-
-
 @pytest.mark.parametrize("current", [(0.0, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, -0.2, 0.0)])
 def test_line_following(current):
     result = run("line.toml", current=current)
@@ -158,25 +120,14 @@ def test_line_turned_south_or_east_flies_the_same(angle):
 
 def test_line_speeds_give_the_same_path_in_space():
     """Fig. 17: with eq. (50) scaling the cross-track curves against distance travelled nearly coincide."""
-    grid = np.linspace(0.0, 250.0, 501)
     curves = []
     for speed in ("0.50", "0.75", "1.00"):
         result = run(f"line_speeds/line_u{speed}.toml")
-        log = result.log
-        travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(log["x"]), np.diff(log["y"])))])
-        curves.append(np.interp(grid, travelled[:-1], np.nan_to_num(log["cross_track"][:-1])))
+        curves.append(cross_track_along_path(result))
         assert result.status == "completed"
         assert saturated_fraction(result) <= 0.05  # 0.0, 0.003, 0.041
-    spread = np.max(curves, axis=0) - np.min(curves, axis=0)
+    spread = largest_spread(curves)
     assert spread.max() <= 1.2  # 0.80 m
-
-
-def circle_figures(result):
-    log = result.log
-    phase, radial, z = log["guidance_phase"][:-1], log["cross_track"][:-1], log["z"][:-1]
-    first = int(np.argmax(phase == 2))
-    return (float(np.sqrt(np.mean(radial[first:] ** 2))), float(np.abs(radial[first:]).max()),
-            float(np.mean(phase[first:] == 2)), float(np.sqrt(np.mean((z[first:] - 25.0) ** 2))))
 
 
 @pytest.mark.parametrize("speed", [0.5, 0.8])
@@ -196,17 +147,6 @@ def test_circle_improved_law(direction):
     result = run("circle.toml", {"legs[0].horizontal.law": "feedforward", "legs[0].horizontal.direction": direction})
     rms, largest, _, _ = circle_figures(result)
     assert rms <= 1.0 and largest <= 2.5  # 0.57-0.60 m, 2.0 m (the entry into proximity)
-
-
-def station_figures(result):
-    log = result.log
-    t = log.t
-    reached = t[int(np.argmax(log["guidance_phase"] == 2))]
-    holding = t >= reached + 60.0
-    distance = np.hypot(log["x"] - 50.0, log["y"] - 30.0)[holding]
-    into_current = np.arctan2(0.3, 0.2) + np.pi
-    heading_error = np.degrees(np.angle(np.exp(1j * (log["psi"][holding] - into_current))))
-    return reached, distance, heading_error
 
 
 def test_station_keeping_in_a_current():

@@ -83,6 +83,8 @@ def run(
     for leg in result.legs:
         ended = "end condition met" if leg.end_condition_met else "not finished"
         typer.echo(f"  leg {leg.index} {leg.name!r}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
+    if result.status == "aborted":
+        _fail(result.message or "the mission was aborted by the supervisor", 3)
 
 
 @app.command()

@@ -261,6 +261,8 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
     if leg.horizontal_mode in ("line", "circle", "goto"):
         proximity = log["guidance_phase"][mask] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
         cross_track = log["cross_track"][mask]
+        if _estimated(log, mask):  # the controllers' cross_track is on the estimate: judge on the truth
+            cross_track = true_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
         if leg.horizontal_mode == "line":
             figures.update(_line_figures(t, cross_track, proximity, start))
         elif leg.horizontal_mode == "circle":
@@ -269,7 +271,64 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
         else:
             figures.update(_goto_figures(t, log["x"][mask], log["y"][mask], cross_track, proximity,
                                          leg.geometry, start))
+    if _estimated(log, mask):
+        figures.update(navigation_figures(log, mask))
     return figures
+
+
+def _estimated(log: TickLog, mask: np.ndarray) -> bool:
+    """Whether the leg was flown on estimates (acoustic positioning configured)."""
+    return "x_est" in log.columns and bool(np.any(np.isfinite(log["x_est"][mask])))
+
+
+def true_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
+    """The path error of the true position: signed distance to the line, distance to the circle minus its
+    radius, or distance to the target; the logged (controller's) error where the geometry is missing.
+
+    With acoustic positioning the controllers' cross_track is measured on the estimate; accuracy is
+    judged on the truth.
+    """
+    geometry = leg.geometry
+    if leg.horizontal_mode == "line" and "start" in geometry and "end" in geometry:
+        (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
+        heading = np.arctan2(y2 - y1, x2 - x1)
+        return -(x - x1) * np.sin(heading) + (y - y1) * np.cos(heading)
+    if leg.horizontal_mode == "circle" and "center" in geometry and "radius" in geometry:
+        return np.hypot(x - geometry["center"][0], y - geometry["center"][1]) - geometry["radius"]
+    if leg.horizontal_mode == "goto" and "target" in geometry:
+        return np.hypot(x - geometry["target"][0], y - geometry["target"][1])
+    return logged
+
+
+def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
+    """Estimator and positioning figures of a leg: the RMS of the true estimation error, and the fixes.
+
+    ``fixes_accepted_fraction`` is over the fixes received (accepted or rejected); lost fixes are
+    counted apart. ``outliers_rejected_fraction`` is over the wild fixes received, and
+    ``good_fixes_rejected_fraction`` over the others.
+    """
+    error = np.hypot(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask])
+    status = log.labels("fix_status")[mask] if "fix_status" in log.categories else None
+    figures: dict = {"estimation_error_rms": _rms(error[np.isfinite(error)])}
+    if status is None:
+        return figures
+    accepted, rejected, lost = status == "accepted", status == "rejected", status == "lost"
+    outlier = log["fix_outlier"][mask] == 1.0
+    received = accepted | rejected
+    figures.update({
+        "fixes_received": int(np.count_nonzero(received)),
+        "fixes_lost": int(np.count_nonzero(lost)),
+        "fixes_accepted_fraction": _fraction(accepted, received),
+        "outliers_received": int(np.count_nonzero(received & outlier)),
+        "outliers_rejected_fraction": _fraction(rejected & outlier, received & outlier),
+        "good_fixes_rejected_fraction": _fraction(rejected & ~outlier, received & ~outlier),
+    })
+    return figures
+
+
+def _fraction(part: np.ndarray, whole: np.ndarray) -> float | None:
+    count = np.count_nonzero(whole)
+    return float(np.count_nonzero(part & whole)) / count if count else None
 
 
 def to_json_ready(value):

@@ -227,6 +227,7 @@ def summary_of(result: MissionResult) -> dict:
         "vehicle": result.mission.vehicle.name,
         "status": result.status,
         "message": result.message,
+        "supervisor": result.log.labels("supervisor")[-1] if len(result.log) else "normal",
         "duration": float(result.log.t[-1]) if len(result.log) else 0.0,
         "current": list(result.current),
     }

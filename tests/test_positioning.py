@@ -1,0 +1,139 @@
+"""Flying on acoustic fixes (section IV): estimator, faults of the positioning, and control on the estimate.
+
+Positioning as in the paper (0.5 Hz, sigma 1.5 m) unless a test says otherwise; figures on the true
+state, on every one of three seeds. Measured values are in the comments.
+"""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from maresim.mission.loading import mission_from_dict
+from maresim.missions import PAPER_MISSIONS
+from maresim.sim.mission_run import fly
+
+SEEDS = (1, 2, 3)
+PAPER_POSITIONING = {"rate_hz": 0.5, "sigma": 1.5}
+INTO_CURRENT = np.arctan2(0.3, 0.2) + np.pi
+
+
+def fly_paper(name: str, seed: int, positioning: dict | None = None, **sections):
+    data = tomllib.loads((PAPER_MISSIONS / name).read_text())
+    data["seed"] = seed
+    data["positioning"] = {**PAPER_POSITIONING, **(positioning or {})}
+    data.update(sections)
+    return fly(mission_from_dict(data, source=name, base_dir=PAPER_MISSIONS))
+
+
+def line_tracking(result, start=(0.0, 50.0), end=(300.0, 50.0)):
+    """(time within 2 m for good, true cross-track RMS and max from then on)."""
+    log = result.log
+    heading = np.arctan2(end[1] - start[1], end[0] - start[0])
+    cross = -(log["x"] - start[0]) * np.sin(heading) + (log["y"] - start[1]) * np.cos(heading)
+    outside = np.where(np.abs(cross) > 2.0)[0]
+    settled = int(outside[-1]) + 1 if len(outside) else 0
+    after = cross[settled:]
+    return float(log.t[settled]), float(np.sqrt(np.mean(after ** 2))), float(np.abs(after).max())
+
+
+def estimation_error(result):
+    log = result.log
+    return np.hypot(log["x_est"] - log["x"], log["y_est"] - log["y"])
+
+
+@pytest.fixture(scope="module")
+def lines():
+    return {seed: fly_paper("line.toml", seed) for seed in SEEDS}
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_line_on_acoustic_fixes(lines, seed):
+    settled, rms, largest = line_tracking(lines[seed])
+    assert lines[seed].status == "completed"
+    assert settled <= 170.0  # 100-118 s
+    assert rms <= 1.0 and largest <= 2.5  # 0.32-0.47 m, 2.0 m
+
+
+def _turned_line(seed: int, angle_deg: float):
+    turn = np.radians(angle_deg)
+    rotate = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    start, end = rotate @ [0.0, 50.0], rotate @ [300.0, 50.0]
+    legs = [{"name": "line", "vertical": {"mode": "depth", "depth": 2.0},
+             "horizontal": {"mode": "line", "start": start.tolist(), "end": end.tolist(), "u": 0.5},
+             "until": {"arrived": True}}]
+    result = fly_paper("line.toml", seed, legs=legs, start={"position": [0.0, 0.0, 2.0],
+                                                            "attitude_deg": [0.0, 0.0, angle_deg]})
+    return line_tracking(result, tuple(start), tuple(end))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("angle", [180.0, 90.0])  # due south; x1 = x2 (due east)
+def test_turned_lines_on_acoustic_fixes(seed, angle):
+    settled, rms, largest = _turned_line(seed, angle)
+    assert settled <= 170.0 and rms <= 1.0 and largest <= 2.5
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_station_keeping_on_acoustic_fixes(seed):
+    log = fly_paper("station.toml", seed).log
+    reached = log.t[int(np.argmax(log["guidance_phase"] == 2))]
+    holding = log.t >= reached + 60.0
+    distance = np.hypot(log["x"] - 50.0, log["y"] - 30.0)[holding]
+    heading_error = np.degrees(np.angle(np.exp(1j * (log["psi"][holding] - INTO_CURRENT))))
+    assert np.sqrt(np.mean(distance ** 2)) <= 1.2  # 0.57-0.64 m
+    assert np.percentile(distance, 95) <= 2.0 and distance.max() <= 3.0  # 0.90-1.03 m, 1.0-1.3 m
+    assert abs(heading_error.mean()) <= 3.0 and np.abs(heading_error).max() <= 25.0  # 0.05-0.37, 12-18 deg
+
+
+def _circle_errors(result):
+    log = result.log
+    first = int(np.argmax(log["guidance_phase"] == 2))
+    radial = np.hypot(log["x"] - 25.0, log["y"])[first:] - 5.0
+    return float(np.sqrt(np.mean(radial ** 2))), float(np.abs(radial).max())
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("law, rms_limit, max_limit", [("paper", 3.5, 7.0), ("feedforward", 1.5, 3.5)])
+def test_circle_on_acoustic_fixes(seed, law, rms_limit, max_limit):
+    legs = [{"name": "circle", "vertical": {"mode": "depth", "depth": 25.0},
+             "horizontal": {"mode": "circle", "center": [25.0, 0.0], "radius": 5.0, "u": 0.5, "law": law},
+             "until": {"laps": 6}}]
+    rms, largest = _circle_errors(fly_paper("circle.toml", seed, legs=legs))
+    assert rms <= rms_limit and largest <= max_limit  # paper 1.71-1.76 / 3.8-4.3 m; improved 0.63-0.70 / 2.0-2.3 m
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_estimator_accuracy(lines, seed):
+    log = lines[seed].log
+    error = estimation_error(lines[seed])
+    after = (log.t >= 60.0) & np.isfinite(error)
+    assert np.sqrt(np.mean(error[after] ** 2)) <= 1.0  # 0.29-0.43 m
+    station = fly_paper("station.toml", seed).log  # in the paper's current of [0.2, 0.3] m/s
+    current_error = np.hypot(station["current_x_est"] - station["current_x"],
+                             station["current_y_est"] - station["current_y"])
+    settled = (station.t >= 120.0) & np.isfinite(current_error)
+    assert current_error[settled].max() <= 0.03  # 0.0075-0.0146 m/s
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_estimator_consistency_in_a_varying_current(seed):
+    """The true position lies in the filter's own 2-sigma ellipse in 80-95 % of the ticks (86.5 % ideal).
+
+    Consistency is checked where the filter's model is the truth's: a current that varies as a
+    Gauss-Markov process, with the current process noise matched to it. In the paper's constant
+    current the default filter is conservative (measured 84-99 % inside).
+    """
+    legs = [{"name": "hold", "vertical": {"mode": "pitch", "pitch_deg": 0.0},
+             "horizontal": {"mode": "goto", "target": [50.0, 30.0], "u": 0.5}}]
+    current = {"velocity": [0.2, 0.3, 0.0],
+               "variation": {"speed_sigma": 0.05, "direction_sigma_deg": 10.0, "time_constant": 300.0}}
+    log = fly_paper("station.toml", seed, max_time=1200.0, legs=legs, current=current,
+                    estimator={"position_noise": 0.005, "current_noise": 0.004}).log
+    after = (log.t >= 60.0) & np.isfinite(log["x_est"])
+    normalised = (((log["x_est"] - log["x"]) / log["sigma_x"]) ** 2
+                  + ((log["y_est"] - log["y"]) / log["sigma_y"]) ** 2)[after]
+    inside = np.mean(normalised <= 4.0)
+    assert 0.80 <= inside <= 0.95  # 0.835-0.885 on seeds 1-5
