@@ -64,3 +64,21 @@ def test_run_with_an_invalid_mission_exits_2_before_flying(tmp_path):
     assert result.exit_code == 2
     assert "legs[0].horizontal.radius = -5.0: must be > 0" in result.output
     assert not (tmp_path / "out").exists()
+
+
+def test_run_aborted_by_a_fault_exits_3_and_keeps_the_log(tmp_path):
+    import json
+
+    text = (Path(__file__).parents[1] / "missions" / "paper" / "line.toml").read_text()
+    text = text.replace("[[legs]]", '[positioning]\nrate_hz = 0.5\nsigma = 1.5\n\n[safety]\non_fault = "abort"\n\n'
+                        '[[faults]]\nkind = "thruster"\ntime = 150.0\nthruster = "starboard"\nefficiency = 0.0\n\n'
+                        '[[legs]]', 1)
+    mission = tmp_path / "fault.toml"
+    mission.write_text(text)
+    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 3
+    assert "maresim: aborted by the supervisor at t = 150.00 s: thruster fault" in result.output
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "aborted" and summary["supervisor"] == "thruster fault"
+    assert summary["legs"][0]["end_condition_met"] is False and summary["legs"][0]["fixes_received"] > 50
+    assert pq.read_table(tmp_path / "out" / "log.parquet").num_rows > 15001

@@ -137,3 +137,90 @@ def test_estimator_consistency_in_a_varying_current(seed):
                   + ((log["y_est"] - log["y"]) / log["sigma_y"]) ** 2)[after]
     inside = np.mean(normalised <= 4.0)
     assert 0.80 <= inside <= 0.95  # 0.835-0.885 on seeds 1-5
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_outliers_are_rejected_without_harming_the_tracking(lines, seed):
+    wild = fly_paper("line.toml", seed, positioning={"outlier_probability": 0.05, "outlier_size": [50.0, 700.0]})
+    log = wild.log
+    status, outlier = log.labels("fix_status"), log["fix_outlier"] == 1.0
+    received = (status == "accepted") | (status == "rejected")
+    assert np.count_nonzero(received & outlier) >= 10  # 19-21 wild fixes per run
+    assert np.mean(status[received & outlier] == "rejected") >= 0.99  # 1.0
+    assert np.mean(status[received & ~outlier] == "rejected") <= 0.05  # 0.0
+    assert line_tracking(wild)[1] <= 1.2 * line_tracking(lines[seed])[1]  # ratio 0.96-1.03
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_dropout_and_latency(lines, seed):
+    reference = line_tracking(lines[seed])[1]
+    assert line_tracking(fly_paper("line.toml", seed, positioning={"dropout": 0.3}))[1] <= 1.5 * reference  # 1.05-1.25
+    assert line_tracking(fly_paper("line.toml", seed, positioning={"latency": 1.0}))[1] <= 1.2 * reference  # 1.00-1.01
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_outage_of_120_s_during_a_line(seed):
+    outage = (200.0, 320.0)
+    result = fly_paper("line.toml", seed, positioning={"outages": [list(outage)]})
+    log = result.log
+    during = (log.t >= outage[0]) & (log.t < outage[1])
+    sigma = np.hypot(log["sigma_x"], log["sigma_y"])[during]
+    assert np.all(np.diff(sigma) > 0.0)  # grows monotonically without fixes
+    error_x, error_y = (log["x_est"] - log["x"])[during], (log["y_est"] - log["y"])[during]
+    within = (np.abs(error_x) <= 3.0 * log["sigma_x"][during]) & (np.abs(error_y) <= 3.0 * log["sigma_y"][during])
+    assert np.mean(within) >= 0.99
+    cross = np.abs(log["y"] - 50.0)
+    after = log.t >= outage[1]
+    outside = np.where(cross[after] > 2.0)[0]
+    back = log.t[after][outside[-1] + 1] - outage[1] if len(outside) else 0.0
+    assert back <= 60.0
+
+
+FAULT_LEGS = [{"name": "line", "vertical": {"mode": "depth", "depth": 2.0},
+               "horizontal": {"mode": "line", "start": [0.0, 50.0], "end": [300.0, 50.0], "u": 0.5},
+               "until": {"arrived": True}}]
+
+
+def test_thruster_failure_with_abort_ends_safely():
+    result = fly_paper("line.toml", 1, safety={"on_fault": "abort"},
+                       faults=[{"kind": "thruster", "time": 200.0, "thruster": "port", "efficiency": 0.0}])
+    log = result.log
+    verdict = log.labels("supervisor")
+    aborted = np.where(verdict != "normal")[0]
+    assert result.status == "aborted" and "thruster fault" in result.message
+    assert log.t[aborted[0]] - 200.0 <= 0.01 + 1e-9  # within one control period
+    assert set(verdict[aborted]) == {"thruster fault"}
+    depth = log["z"][aborted]
+    assert depth[-1] <= 0.3 and depth[-1] < depth[0] - 1.0  # the positively buoyant vehicle rose
+    assert np.all(log["f_port_cmd"][aborted[:-1]] == 0.0)  # safe action: thrust off
+    state = np.column_stack([log[name] for name in ("x", "y", "z", "u", "w")])
+    assert np.all(np.isfinite(state)) and np.allclose(np.diff(log.t), 0.01)  # the log is complete
+
+
+def test_thruster_failure_with_continue_degrades_but_completes():
+    result = fly_paper("line.toml", 1, faults=[{"kind": "thruster", "time": 200.0, "thruster": "port",
+                                                "efficiency": 0.5}])
+    assert result.status in ("completed", "time_limit")
+    assert set(result.log.labels("supervisor")) == {"normal"}
+    settled, rms, _ = line_tracking(result)
+    assert np.isfinite(rms)
+
+
+def test_exceeding_the_safety_depth_ends_the_mission():
+    data = tomllib.loads((PAPER_MISSIONS / "vertical.toml").read_text())
+    data["safety"] = {"max_depth": 1.0}
+    result = fly(mission_from_dict(data, source="vertical", base_dir=PAPER_MISSIONS))
+    log = result.log
+    first = int(np.argmax(log.labels("supervisor") == "depth limit"))
+    assert result.status == "aborted" and "depth limit" in result.message
+    assert log["z"][first] > 1.0 and log["z"][first - 1] <= 1.0  # the first tick beyond the limit
+    assert log["z"][-1] <= 0.3  # floated up
+
+
+def test_same_seed_same_log_and_other_seeds_other_noise():
+    first = fly_paper("station.toml", 7, positioning={"dropout": 0.2, "outlier_probability": 0.05}).log
+    again = fly_paper("station.toml", 7, positioning={"dropout": 0.2, "outlier_probability": 0.05}).log
+    other = fly_paper("station.toml", 8, positioning={"dropout": 0.2, "outlier_probability": 0.05}).log
+    assert np.array_equal(first.data, again.data, equal_nan=True)
+    fixes = np.isfinite(first["fix_x"]) & np.isfinite(other["fix_x"])
+    assert fixes.sum() > 50 and not np.allclose(first["fix_x"][fixes], other["fix_x"][fixes])

@@ -122,6 +122,31 @@ def validate(file: Path = typer.Argument(..., help="The mission file to check.")
 
 
 @app.command()
+def reproduce(
+    out: Path = typer.Option(Path("runs/reproduce"), "--out", help="Folder for report.html and the PNGs."),
+    verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
+) -> None:
+    """Fly the paper's experiments (section IV) on the true state and with acoustic positioning; write
+    report.html (self-contained) and the figures."""
+    from .report.reproduce import reproduce as reproduce_experiments
+
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
+    try:
+        outcome = reproduce_experiments(out)
+    except InputError as exc:
+        _fail(str(exc), 2)
+    except SimulationError as exc:
+        _fail(str(exc), 1)
+    typer.echo(f"wrote {outcome.report} and {len(outcome.figures)} figures into {outcome.out_dir} "
+               f"({len(outcome.flights)} runs, {outcome.seconds:.1f} s)")
+    typer.echo(f"  estimator in the loop: {'yes' if outcome.estimator_in_loop else 'no'}")
+    for anchor, table in outcome.tables.items():
+        typer.echo(f"  {table.caption}: {len(table.rows)} figures")
+    if outcome.failures:
+        _fail("runs stopped by the integrator (reported up to that point):\n  " + "\n  ".join(outcome.failures), 1)
+
+
+@app.command()
 def bench(repeats: int = typer.Option(5, min=1, help="Repetitions; the best is reported.")) -> None:
     """Time the compiled plant and print the figures."""
     from .bench import run_benchmarks

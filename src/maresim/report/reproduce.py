@@ -48,6 +48,8 @@ VARIANT_LABELS = {
     "true_state": "true state",
     "positioning": "acoustic positioning (0.5 Hz, \u03c3 = 1.5 m)",
 }
+#: Short names for panel titles.
+VARIANT_SHORT = {"true_state": "true state", "positioning": "acoustic positioning"}
 VARIANT_STYLES = {
     "true_state": {"color": "tab:blue", "linestyle": "-"},
     "positioning": {"color": "tab:orange", "linestyle": "--"},
@@ -186,14 +188,17 @@ def _draw_path(axis, flown: MissionResult, variant: str, *, north_right: bool = 
     chosen = chosen[_thinned(chosen.size)]
     style = dict(VARIANT_STYLES[variant])
     axis.plot(*_plan_coordinates(log["x"][chosen], log["y"][chosen], north_right), linewidth=1.4,
-              label=label or f"{VARIANT_LABELS[variant]}: true path", **style)
+              label=label or "true path", **style)
     axis.plot(*_plan_coordinates(log["x"][chosen[:1]], log["y"][chosen[:1]], north_right), "o",
               color=style["color"], markeredgecolor="black", markersize=6)
 
 
-def _draw_positioning(axis, flown: MissionResult, *, north_right: bool = False,
-                      rows: np.ndarray | None = None) -> bool:
-    """The estimate and the acoustic fixes of a run, when its log has them; whether anything was drawn."""
+def _draw_positioning(axis, flown: MissionResult, *, north_right: bool = False, rows: np.ndarray | None = None,
+                      frame: tuple[Sequence[float], float] | None = None) -> bool:
+    """The estimate and the acoustic fixes of a run, when its log has them; whether anything was drawn.
+
+    With ``frame`` = ((x, y), half width) the legend counts the fixes inside that square as well.
+    """
     log = flown.log
     mask = np.ones(len(log), dtype=bool) if rows is None else np.asarray(rows, dtype=bool)
     drawn = False
@@ -206,10 +211,15 @@ def _draw_positioning(axis, flown: MissionResult, *, north_right: bool = False,
             drawn = True
     for status, points in ex.fixes(log, mask).items():
         rejected = status in ("rejected", "outlier")
+        count = f"{len(points)}"
+        if frame is not None:
+            (cx, cy), half = frame
+            inside = np.count_nonzero((np.abs(points[:, 0] - cx) <= half) & (np.abs(points[:, 1] - cy) <= half))
+            count = f"{inside} of {len(points)} in the frame"
+        label = f"acoustic fixes ({count})" if status == "fix" else f"acoustic fixes, {status} ({count})"
         axis.plot(*_plan_coordinates(points[:, 0], points[:, 1], north_right), "x" if rejected else ".",
                   color="tab:red" if rejected else "0.15", markersize=5 if rejected else 3.5, linestyle="none",
-                  label=f"acoustic fixes ({status}, {len(points)})" if status != "fix" else f"acoustic fixes ({len(points)})",
-                  zorder=3)
+                  label=label, zorder=3)
         drawn = True
     return drawn
 
@@ -245,15 +255,15 @@ def vertical_figure(flights: Flights) -> Figure:
         for axis in (depth, pitch):
             axis.axvline(leg.start_time, color="0.6", linewidth=0.7, zorder=0.5)
     depth.invert_yaxis()
-    _finish(depth, None, "depth z (m), axis points down", "fig. 13: depth", legend="lower right")
+    _finish(depth, None, "depth z (m), axis points down", "fig. 13: depth", legend="upper right")
     _finish(pitch, "t (s)", "pitch \u03b8 (deg)", "fig. 14: pitch (grey lines: the leg switches)",
-            legend="upper right")
+            legend="lower left")
     return figure
 
 
 def line_plan_figure(flights: Flights) -> Figure:
     """Fig. 15: the line followed in plan view, north to the right, one panel per variant."""
-    figure = _new_figure(11, 6.4, "Experiment B (fig. 15): following the line y = 50 m at u = 0.5 m/s")
+    figure = _new_figure(11, 5.4, "Experiment B (fig. 15): following the line y = 50 m at u = 0.5 m/s")
     axes = figure.subplots(2, 1, sharex=True, sharey=True)
     for axis, (variant, flown) in zip(axes, _both(flights, "line")):
         geometry = _line_geometry(flown)
@@ -262,22 +272,30 @@ def line_plan_figure(flights: Flights) -> Figure:
                   **GEOMETRY_STYLE)
         _draw_positioning(axis, flown, north_right=True)
         _draw_path(axis, flown, variant, north_right=True)
-        _setup_plan(axis, True, f"{VARIANT_LABELS[variant]} (map turned: north to the right)", "box")
+        _setup_plan(axis, True, f"{VARIANT_SHORT[variant]} (map turned: north to the right, east down)", "box")
         axis.legend(loc="lower right", fontsize=8)
     return figure
 
 
 def line_speed_figure(flights: Flights) -> Figure:
-    """Fig. 16: the forward velocity u against u_ref while approaching and following the line."""
+    """Fig. 16: the forward velocity u against u_ref, the start and the whole run; with the estimator,
+    also its speed over ground (the paper differentiates the position)."""
     figure = _new_figure(11, 4.2, "Experiment B (fig. 16): forward velocity u during the line following")
-    axis = figure.subplots()
-    for variant, flown in _both(flights, "line"):
-        log = flown.log
-        _plot_time(axis, log.t, log["u"], linewidth=1.3, label=f"u, {VARIANT_LABELS[variant]}",
-                   **VARIANT_STYLES[variant])
-    log = flights["line", "true_state"].log
-    _plot_time(axis, log.t, log["u_ref"], label="reference u_ref", **REFERENCE_STYLE)
-    _finish(axis, "t (s)", "u (m/s), relative to the water", legend="lower right")
+    axes = figure.subplots(1, 2, gridspec_kw={"width_ratios": [1, 2]})
+    start_window = 30.0
+    for axis in axes:
+        for variant, flown in _both(flights, "line"):
+            log = flown.log
+            _plot_time(axis, log.t, log["u"], linewidth=1.3, label=f"u, {VARIANT_SHORT[variant]}",
+                       **VARIANT_STYLES[variant])
+            if all(name in log.columns for name in ("vx_est", "vy_est")) and ex.has_estimate(log):
+                _plot_time(axis, log.t, np.hypot(log["vx_est"], log["vy_est"]), color="tab:purple",
+                           linewidth=0.8, alpha=0.8, label=f"speed over ground, estimated ({VARIANT_SHORT[variant]})")
+        log = flights["line", "true_state"].log
+        _plot_time(axis, log.t, log["u_ref"], label="reference u_ref", **REFERENCE_STYLE)
+    axes[0].set_xlim(0.0, start_window)
+    _finish(axes[0], "t (s)", "u (m/s), relative to the water", f"the first {start_window:g} s", legend=None)
+    _finish(axes[1], "t (s)", "", "the whole run", legend="lower right")
     return figure
 
 
@@ -303,7 +321,7 @@ def line_speeds_figure(flights: Flights) -> Figure:
 
 def circle_plan_figure(flights: Flights) -> Figure:
     """Fig. 18: the circle of radius 5 m about (25, 0) m in the current, plan view per variant."""
-    figure = _new_figure(11, 6.0, "Experiment C (fig. 18): circle r = 5 m about (25, 0) m, current [0.2, 0.3] m/s")
+    figure = _new_figure(10, 5.6, "Experiment C (fig. 18): circle r = 5 m about (25, 0) m, current [0.2, 0.3] m/s")
     axes = figure.subplots(1, 2, sharex=True, sharey=True)
     for axis, (variant, flown) in zip(axes, _both(flights, "circle")):
         geometry = _circle_geometry(flown)
@@ -312,8 +330,8 @@ def circle_plan_figure(flights: Flights) -> Figure:
         axis.plot([yc], [xc], "+", color="0.2", markersize=10)
         _draw_positioning(axis, flown)
         _draw_path(axis, flown, variant)
-        _setup_plan(axis, False, VARIANT_LABELS[variant], "box")
-        axis.legend(loc="lower left", fontsize=8)
+        _setup_plan(axis, False, VARIANT_SHORT[variant], "box")
+        axis.legend(loc="lower left", fontsize=7)
     return figure
 
 
@@ -328,20 +346,20 @@ def station_plan_figure(flights: Flights) -> Figure:
     overview, *zooms = figure.subplots(1, 3)
     target = _goto_geometry(flights["station", "true_state"])["target"]
     for variant, flown in _both(flights, "station"):
-        _draw_path(overview, flown, variant)
+        _draw_path(overview, flown, variant, label=VARIANT_SHORT[variant])
     overview.plot([target[1]], [target[0]], "X", color="black", markersize=9, label="target")
-    _setup_plan(overview, False, "the whole run")
-    overview.legend(loc="upper left", fontsize=8)
+    _setup_plan(overview, False, "the whole run, true paths")
+    overview.legend(loc="lower right", fontsize=8)
     for axis, (variant, flown) in zip(zooms, _both(flights, "station")):
         rows = _hold_rows(flown)
-        _draw_positioning(axis, flown, rows=rows)
-        _draw_path(axis, flown, variant, rows=rows, label="true path")
-        axis.plot([target[1]], [target[0]], "X", color="black", markersize=9, label="target", zorder=4)
         reach = ex.distance_to(flown.log, target)[rows]
         radius = max(float(reach.max()) * 1.2 if reach.size else 1.0, 0.05)
+        _draw_positioning(axis, flown, rows=rows, frame=(target, radius))
+        _draw_path(axis, flown, variant, rows=rows, label="true path")
+        axis.plot([target[1]], [target[0]], "X", color="black", markersize=9, label="target", zorder=4)
         axis.set_xlim(target[1] - radius, target[1] + radius)
         axis.set_ylim(target[0] - radius, target[0] + radius)
-        _setup_plan(axis, False, f"the hold, {VARIANT_LABELS[variant]}", "box")
+        _setup_plan(axis, False, f"the hold, {VARIANT_SHORT[variant]}", "box")
         axis.legend(loc="upper left", fontsize=7)
     return figure
 
@@ -365,7 +383,7 @@ def station_time_figure(flights: Flights) -> Figure:
             distance.axvline(reached + ex.HOLD_AFTER, color=style["color"], linewidth=0.7, linestyle=":")
     distance.set_yscale("log")
     _finish(distance, None, "distance to target (m), log", "true distance to the target (dotted: the hold "
-            "is measured from here)", legend="upper right")
+            "is measured from here; below 1 mm drawn at 1 mm)", legend="upper right")
     _finish(heading, None, "\u03c8 \u2212 into-current (deg)", "heading from facing into the current, "
             "after reaching proximity", legend="upper right")
     depth.invert_yaxis()

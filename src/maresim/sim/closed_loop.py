@@ -424,6 +424,7 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
         else:
             for i in range(C_U_REF, C_VH + 1):
                 row[i] = np.nan
+            row[C_PHASE] = NO_PHASE
             _safe_commands(nav, settings, memory, period, vehicle, ctrl, control_work, commands)
         applied[0], applied[1] = allocate_pair(commands[0], commands[1], plant[MAX_FORCE])
         applied[2], applied[3] = allocate_pair(commands[2], commands[3], plant[MAX_FORCE + 2])
