@@ -140,8 +140,6 @@ def reproduce(
     typer.echo(f"wrote {outcome.report} and {len(outcome.figures)} figures into {outcome.out_dir} "
                f"({len(outcome.flights)} runs, {outcome.seconds:.1f} s)")
     typer.echo(f"  estimator in the loop: {'yes' if outcome.estimator_in_loop else 'no'}")
-    for anchor, table in outcome.tables.items():
-        typer.echo(f"  {table.caption}: {len(table.rows)} figures")
     if outcome.failures:
         _fail("runs stopped by the integrator (reported up to that point):\n  " + "\n  ".join(outcome.failures), 1)
 

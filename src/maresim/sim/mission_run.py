@@ -214,7 +214,9 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
         raise error
     message = None
     if status == ABORTED:
-        message = f"aborted by the supervisor at t = {stop_time:.2f} s: {SUPERVISOR_NAMES[verdict]}"
+        abort_time = flown[-1].end_time
+        message = (f"aborted by the supervisor at t = {abort_time:.2f} s: {SUPERVISOR_NAMES[verdict]}; the safe action "
+                   f"({mission.safety.action}) ran until t = {stop_time:.2f} s")
     return MissionResult(loaded, tick_log, flown, STATUS_NAMES[status], message, current_velocity, max_force(plant))
 
 
