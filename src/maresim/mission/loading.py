@@ -22,6 +22,7 @@ from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import load_vehicle, resolve_vehicle_path
+from ..report.metrics import REQUIREMENT_METRICS
 from ..validation import _describe, apply_overrides, format_key_path, read_toml
 from .schema import Leg, Mission
 
@@ -128,6 +129,9 @@ def mission_problems(mission: Mission, vehicle: Vehicle | None) -> list[str]:
     for index, leg in enumerate(mission.legs):
         problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle))
     problems.extend(_environment_problems(mission, vehicle))
+    for name, bound in mission.requirements.items():
+        if name not in REQUIREMENT_METRICS:
+            problems.append(f"requirements.{name} = {bound!r}: unknown figure; allowed: {', '.join(REQUIREMENT_METRICS)}")
     return [problem for problem in problems if problem]
 
 

@@ -378,4 +378,5 @@ class Mission:
     estimator: Estimator = Estimator()
     safety: Safety = Safety()
     faults: tuple[Fault, ...] = ()
+    requirements: dict[str, Annotated[Real, Field(ge=0.0)]] = Field(default_factory=dict)
     legs: tuple[Leg, ...]

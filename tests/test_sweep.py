@@ -1,0 +1,88 @@
+"""Monte Carlo sweeps: the same runs on any executor, run k alone equal to row k, resume after a kill."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from maresim.campaign.sweep import PARTS_FOLDER, SweepPlan, run_sweep, sweep_run
+from maresim.errors import InputError
+from maresim.missions import PAPER_MISSIONS
+from maresim.sim.mission_run import fly, summary_of
+
+STATION = PAPER_MISSIONS / "station.toml"
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), out, jobs=2)
+    return outcome, pq.read_table(out / "runs.parquet")
+
+
+def test_local_sweep_writes_one_row_per_run(local_sweep):
+    outcome, table = local_sweep
+    assert outcome.runs == 20 and outcome.failed == 0
+    assert table.column("index").to_pylist() == list(range(20))
+    assert len(set(table.column("seed").to_pylist())) == 20  # every run its own seed
+    assert set(table.column("status").to_pylist()) == {"completed"}
+    hold = np.asarray(table.column("leg0.hold_rms").to_pylist())
+    assert np.all(hold < 0.15)  # the true-state hold of the station mission (0.03 m)
+    assert (outcome.out_dir / "sweep.json").exists() and (outcome.out_dir / "paths.png").exists()
+
+
+def test_dask_local_cluster_gives_the_same_table(local_sweep, tmp_path):
+    run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), tmp_path, scheduler="local")
+    assert pq.read_table(tmp_path / "runs.parquet").equals(local_sweep[1])
+
+
+@pytest.mark.parametrize("index", [0, 13])
+def test_run_alone_equals_its_row(local_sweep, index):
+    plan = SweepPlan(mission_path=STATION, runs=20, seed=11)
+    seed, values, loaded = sweep_run(plan, index)
+    summary = summary_of(fly(loaded))
+    row = local_sweep[1].slice(index, 1).to_pylist()[0]
+    assert row["seed"] == seed and values == {}
+    for name, value in summary["legs"][0].items():
+        if isinstance(value, float):
+            assert row[f"leg0.{name}"] == value
+
+
+def test_a_run_outside_the_sweep_is_refused():
+    with pytest.raises(InputError, match=r"sweep run = 20: must be in \[0, 19\] \(the sweep has 20 runs\)"):
+        sweep_run(SweepPlan(mission_path=STATION, runs=20, seed=11), 20)
+
+
+def test_an_existing_sweep_is_not_overwritten(local_sweep):
+    with pytest.raises(InputError, match="already holds a sweep; use --resume"):
+        run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), local_sweep[0].out_dir, jobs=1)
+
+
+def test_killed_sweep_resumes_to_the_same_table(tmp_path):
+    runs, seed = 24, 3
+    whole = tmp_path / "whole"
+    run_sweep(SweepPlan(mission_path=STATION, runs=runs, seed=seed), whole, jobs=2)
+    killed = tmp_path / "killed"
+    script = textwrap.dedent(f"""
+        from pathlib import Path
+        from maresim.campaign.sweep import SweepPlan, run_sweep
+        run_sweep(SweepPlan(mission_path=Path({str(STATION)!r}), runs={runs}, seed={seed}), Path({str(killed)!r}), jobs=1)
+    """)
+    process = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline and not list((killed / PARTS_FOLDER).glob("part-*.parquet")):
+        time.sleep(0.05)
+    process.kill()
+    process.wait()
+    assert not (killed / "runs.parquet").exists()  # killed before the end
+    done = len(list((killed / PARTS_FOLDER).glob("part-*.parquet")))
+    assert done >= 1
+    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=runs, seed=seed), killed, jobs=2, resume=True)
+    assert outcome.computed < runs  # only the missing runs were flown
+    assert pq.read_table(killed / "runs.parquet").equals(pq.read_table(whole / "runs.parquet"))
