@@ -22,9 +22,8 @@ from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import load_vehicle, resolve_vehicle_path
-from ..report.metrics import REQUIREMENT_METRICS
 from ..validation import _describe, apply_overrides, format_key_path, read_toml
-from .schema import Leg, Mission
+from .schema import REQUIREMENT_METRICS, Leg, Mission
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
 GUIDED_MODES = ("heading", "line", "circle", "goto")
