@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -97,6 +100,7 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
     tour = load_mission(DEFAULT_MISSION)
     flown = fly(tour)
     tour_seconds = _best_of(repeats, lambda: fly(tour))
+    interpreted = interpreted_real_time_factor()
     return {
         "machine": machine_description(),
         "cache_warm": warm,
@@ -108,4 +112,55 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
         "tour_simulated_seconds": float(flown.log.t[-1]),
         "tour_closed_loop_seconds": tour_seconds,
         "tour_real_time_factor": float(flown.log.t[-1]) / tour_seconds,
+        "tour_positioning": tour.mission.positioning is not None,
+        "interpreted_real_time_factor": interpreted,
+        "run_command_seconds": run_command_seconds(),
     }
+
+
+#: Simulated seconds of the tour flown with compilation off (the same code, run by the interpreter).
+INTERPRETED_SECONDS = 20.0
+
+
+def interpreted_real_time_factor() -> float:
+    """Real-time factor of the same closed loop run by the Python interpreter (numba's JIT disabled).
+
+    It is the plain-numpy loop of the same model and controllers: the kernels' own source, each array
+    operation done by numpy, timed in a subprocess over the first INTERPRETED_SECONDS of the tour.
+    """
+    script = (
+        "import time\n"
+        "from maresim.mission.loading import load_mission\n"
+        "from maresim.missions import DEFAULT_MISSION\n"
+        "from maresim.sim.mission_run import fly\n"
+        f"loaded = load_mission(DEFAULT_MISSION, overrides={{'max_time': {INTERPRETED_SECONDS}}})\n"
+        "start = time.perf_counter(); fly(loaded); print(time.perf_counter() - start)\n"
+    )
+    environment = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    output = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True,
+                            check=True).stdout
+    return INTERPRETED_SECONDS / float(output.strip().splitlines()[-1])
+
+
+def run_command_seconds() -> float:
+    """Wall time of ``maresim run`` of the default mission, plots included, in a fresh process."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "maresim.cli", "run", "--out", folder], capture_output=True, check=True)
+        return time.perf_counter() - start
+
+
+def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
+    """Wall time and peak memory of a sweep of ``runs`` runs of the default mission on every core."""
+    import resource
+
+    from .campaign.sweep import SweepPlan, run_sweep
+    from .missions import DEFAULT_MISSION
+
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        run_sweep(SweepPlan(mission_path=DEFAULT_MISSION, runs=runs, seed=1), Path(folder), jobs=jobs)
+        wall = time.perf_counter() - start
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return {"sweep_runs": runs, "sweep_seconds": wall, "sweep_peak_mib_main": own, "sweep_peak_mib_worker": workers}

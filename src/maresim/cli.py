@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -145,9 +146,12 @@ def reproduce(
 
 
 @app.command()
-def bench(repeats: int = typer.Option(5, min=1, help="Repetitions; the best is reported.")) -> None:
-    """Time the compiled plant and print the figures."""
-    from .bench import run_benchmarks
+def bench(
+    repeats: int = typer.Option(5, min=1, help="Repetitions; the best is reported."),
+    sweep_runs: int = typer.Option(0, min=0, help="Also time a sweep of this many runs of the default mission."),
+) -> None:
+    """Time the compiled plant, the closed loop, maresim run and (optionally) a sweep; print the figures."""
+    from .bench import run_benchmarks, run_sweep_benchmark
 
     figures = run_benchmarks(repeats=repeats)
     typer.echo(f"machine: {figures['machine']}")
@@ -158,9 +162,21 @@ def bench(repeats: int = typer.Option(5, min=1, help="Repetitions; the best is r
                f"   (target <= 50 ms)")
     typer.echo(f"  = {figures['open_loop_step_microseconds']:.3f} us per step, "
                f"{figures['open_loop_real_time_factor']:,.0f} x real time")
-    typer.echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s simulated at 100 Hz): "
+    positioning = "acoustic positioning on" if figures["tour_positioning"] else "true state"
+    typer.echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s at 100 Hz, {positioning}): "
                f"{figures['tour_closed_loop_seconds'] * 1e3:.0f} ms = {figures['tour_real_time_factor']:,.0f} x real time"
-               f"   (target >= 1,000 x)")
+               f"   (target >= 5,000 x)")
+    ratio = figures["tour_real_time_factor"] / figures["interpreted_real_time_factor"]
+    typer.echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
+               f"real time; compiled / interpreted = {ratio:,.0f}")
+    typer.echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
+               f"   (target <= 3 s)")
+    if sweep_runs:
+        sweep = run_sweep_benchmark(sweep_runs)
+        typer.echo(f"sweep of {sweep_runs} runs of the default mission on {os.cpu_count()} cores: "
+                   f"{sweep['sweep_seconds']:.1f} s wall ({sweep['sweep_seconds'] / sweep_runs * 1e3:.0f} ms per run); "
+                   f"peak memory {sweep['sweep_peak_mib_main']:.0f} MiB main, {sweep['sweep_peak_mib_worker']:.0f} MiB "
+                   f"largest worker   (targets: 1,000 runs <= 120 s, <= 1 GiB)")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,8 @@ PAPER_FILES = {
     "station": "station.toml",
 }
 LINE_SPEEDS = {"line_u0.50": 0.50, "line_u0.75": 0.75, "line_u1.00": 1.00}
+#: Fig. 17: by this distance travelled (m) every speed has joined the line (about 60 m in).
+ON_THE_LINE = 100.0
 SPEED_COLORS = {"line_u0.50": "tab:blue", "line_u0.75": "tab:green", "line_u1.00": "tab:red"}
 DEFAULT_OUT = Path("runs/reproduce")
 REPORT_NAME = "report.html"
@@ -304,16 +306,19 @@ def line_speeds_figure(flights: Flights) -> Figure:
     figure = _new_figure(12, 4.6, "Fig. 17: cross-track error against distance travelled, gains scaled by eq. (50)")
     axes = figure.subplots(1, 3)
     grid = ex.LINE_SPEEDS_GRID
+    highest = 0.0
     for axis, variant in zip(axes[:2], VARIANTS):
         curves = []
         for key, speed in LINE_SPEEDS.items():
             curve = ex.cross_track_along_path(flights[key, variant], grid)
             curves.append(curve)
             axis.plot(grid, curve, color=SPEED_COLORS[key], linewidth=1.3, label=f"u = {speed:.2f} m/s")
-        _finish(axis, "distance travelled (m)", "cross-track error e_d (m)", VARIANT_LABELS[variant],
+        _finish(axis, "distance travelled (m)", "cross-track error e_d (m)", VARIANT_SHORT[variant],
                 legend="lower right")
-        axes[2].plot(grid, ex.largest_spread(curves), linewidth=1.3, label=VARIANT_LABELS[variant],
-                     **VARIANT_STYLES[variant])
+        spread = ex.largest_spread(curves)
+        highest = max(highest, float(spread.max()))
+        axes[2].plot(grid, spread, linewidth=1.3, label=VARIANT_SHORT[variant], **VARIANT_STYLES[variant])
+    axes[2].set_ylim(0.0, 1.3 * highest if highest > 0 else 1.0)  # room for the legend above the curves
     _finish(axes[2], "distance travelled (m)", "largest minus smallest (m)", "spread between the three curves",
             legend="upper right")
     return figure
@@ -441,7 +446,7 @@ def _table(caption: str, rows: list[list[str]]) -> Table:
                                      + ("on the true state (no [positioning])" if variant == "true_state"
                                         else "with [positioning] rate_hz = 0.5, sigma = 1.5 added")
                                      for variant in VARIANTS)
-            + ". Every figure is measured on the true state. \u2014: undefined (never reached).")
+            + ". Every figure is measured on the true state. \u2014: undefined (never reached) or not logged.")
     return Table(caption=caption, columns=_columns(), rows=rows, note=note)
 
 
@@ -518,6 +523,8 @@ def line_speeds_table(flights: Flights) -> Table:
              lambda v: float(spreads[v].max()), 3),
         _row("where it is largest: distance travelled (m)", lambda v: float(grid[int(np.argmax(spreads[v]))]), 1),
         _row("mean spread over the grid (m)", lambda v: float(spreads[v].mean()), 3),
+        _row(f"largest spread beyond {ON_THE_LINE:g} m travelled, on the line (m)",
+             lambda v: float(spreads[v][grid >= ON_THE_LINE].max()), 3),
     ]
     for key, speed in LINE_SPEEDS.items():
         figures = {variant: ex.line_figures(flights[key, variant]) for variant in VARIANTS}
@@ -728,13 +735,16 @@ def _intro(estimator_in_loop: bool, failures: Sequence[str]) -> list[str]:
     return paragraphs
 
 
-def reproduce(out_dir: Path = DEFAULT_OUT) -> Reproduction:
-    """Fly the paper's experiments in both variants and write the PNGs and ``report.html`` into ``out_dir``."""
+def write_report(flights: Flights, out_dir: Path, *, failures: Sequence[str] = (),
+                 flown_seconds: float = math.nan) -> Reproduction:
+    """Draw the figures of every experiment and write them and ``report.html`` into ``out_dir``.
+
+    ``flights`` holds a run per (mission key of ``PAPER_FILES``, variant of ``VARIANTS``);
+    ``failures`` and ``flown_seconds`` (the time the runs took) are reported in the header.
+    """
     started = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    flights, failures = fly_experiments()
-    flown_seconds = time.perf_counter() - started
     estimator_in_loop = any(ex.has_estimate(flights[key, "positioning"].log) for key in PAPER_FILES)
     sections, figures, tables = [], [], {}
     for experiment in EXPERIMENTS:
@@ -748,19 +758,26 @@ def reproduce(out_dir: Path = DEFAULT_OUT) -> Reproduction:
         tables[experiment.anchor] = table
         sections.append(Section(experiment.anchor, experiment.title, experiment.paragraphs, images, [table]))
     now = datetime.datetime.now(datetime.timezone.utc)
+    flown = f", flown in {flown_seconds:.1f} s" if math.isfinite(flown_seconds) else ""
     header = [
         ("maresim", _version()),
         ("date", now.strftime("%Y-%m-%d %H:%M UTC")),
         ("machine", _machine()),
-        ("runs", f"{len(flights)} ({len(PAPER_FILES)} missions \u00d7 {len(VARIANTS)} variants), flown in "
-                 f"{flown_seconds:.1f} s"),
+        ("runs", f"{len(flights)} ({len(PAPER_FILES)} missions \u00d7 {len(VARIANTS)} variants){flown}"),
         ("variants", "; ".join(VARIANT_LABELS[variant] for variant in VARIANTS)),
         ("estimator in the loop", "yes" if estimator_in_loop else "no (the positioning runs logged no estimate)"),
     ]
     report = write_html(out_dir / REPORT_NAME, "MARES control: the experiments of section IV reproduced", header,
                         _intro(estimator_in_loop, failures), sections)
-    return Reproduction(out_dir, report, figures, tables, dict(flights), estimator_in_loop, failures,
-                        time.perf_counter() - started)
+    seconds = time.perf_counter() - started + (flown_seconds if math.isfinite(flown_seconds) else 0.0)
+    return Reproduction(out_dir, report, figures, tables, dict(flights), estimator_in_loop, list(failures), seconds)
+
+
+def reproduce(out_dir: Path = DEFAULT_OUT) -> Reproduction:
+    """Fly the paper's experiments in both variants and write the PNGs and ``report.html`` into ``out_dir``."""
+    started = time.perf_counter()
+    flights, failures = fly_experiments()
+    return write_report(flights, out_dir, failures=failures, flown_seconds=time.perf_counter() - started)
 
 
 __all__ = [
@@ -768,4 +785,5 @@ __all__ = [
     "VARIANT_LABELS", "circle_plan_figure", "circle_table", "fly_experiments", "line_plan_figure",
     "line_speed_figure", "line_speeds_figure", "line_speeds_table", "line_table", "paper_mission", "reproduce",
     "station_plan_figure", "station_table", "station_time_figure", "vertical_figure", "vertical_table",
+    "write_report",
 ]

@@ -24,7 +24,7 @@ from ..guidance.line import line_errors, line_guidance
 from ..model.current import current_at
 from ..model.kinematics import wrap_angle
 from ..model.packed import MAX_FORCE, TIME_CONSTANT
-from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, rk4_step
+from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
 from ..navigation.kalman import kf_initialise, kf_predict, kf_update_current, kf_update_position
 from ..sensing.draws import (
     FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED,
@@ -318,7 +318,7 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
     next_state = np.empty(STATE_SIZE)
     nav = np.zeros(STATE_SIZE)
     model_state = np.zeros(STATE_SIZE)
-    model_next = np.zeros(STATE_SIZE)
+    model_rate = np.zeros(STATE_SIZE)
     zero_current_times = np.zeros(1)
     zero_current = np.zeros((1, 3))
     fault_efficiency = np.ones(4)
@@ -449,10 +449,12 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
                 model_state[6 + i] = nav[6 + i]
             for i in range(4):
                 model_state[12 + i] = applied[i]
-            rk4_step(t, period, model_state, applied, unit_efficiency, zero_current_times, zero_current, vehicle, work,
-                     model_next)
+            # one explicit Euler step of eq. (4) on the nominal model: the velocity's time constants are
+            # seconds, the control period 0.01 s
+            state_derivative(t, model_state, applied, unit_efficiency, zero_current_times, zero_current, vehicle,
+                             work, model_rate)
             for i in range(6):
-                model_state[6 + i] = model_next[6 + i]
+                model_state[6 + i] += period * model_rate[6 + i]
             history_input[tick % history, 0], history_input[tick % history, 1] = water_north, water_east
             kf_predict(filter_state, covariance, water_north, water_east, period, settings[S_POSITION_NOISE],
                        settings[S_CURRENT_NOISE])

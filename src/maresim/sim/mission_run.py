@@ -192,7 +192,7 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
     state = initial_state(position=start.position, attitude=np.radians(start.attitude_deg), velocity=start.velocity)
     ticks = int(math.floor(mission.max_time / settings.control_period + 1e-9)) + 1
     draws = draw_sensors(mission, mission.max_time, settings.control_period)
-    log = np.full((ticks, LOG_WIDTH), np.nan)
+    log = np.empty((ticks, LOG_WIDTH))  # the loop writes every column of every row it keeps
     leg_times = np.full((len(mission.legs), 3), np.nan)
     logger.info("flying %s: %d legs, %d ticks at most, control period %g s", mission.name, len(mission.legs), ticks,
                 settings.control_period)

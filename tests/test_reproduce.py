@@ -1,0 +1,228 @@
+"""maresim reproduce: one self-contained report of section IV's experiments, checked in a real headless browser."""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import json
+import struct
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from maresim.cli import app
+from maresim.report import experiments as ex
+from maresim.report import reproduce as rp
+from maresim.sim.log import TickLog
+
+CHROMIUM = Path("/usr/bin/chromium")
+WINDOW = (1200, 3000)
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+SECTIONS = ("experiment-A", "experiment-B", "fig-17", "experiment-C", "experiment-D")
+#: What the positioning sensor and the estimator add to the log.
+ESTIMATOR_COLUMNS = {"x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
+                     "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"}
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    return rp.reproduce(tmp_path_factory.mktemp("reproduce"))
+
+
+class _Page(HTMLParser):
+    """Every tag with its attributes, and which section each image and table is in."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: list[tuple[str, dict]] = []
+        self.section: str | None = None
+        self.images: dict[str | None, int] = {}
+        self.tables: dict[str | None, int] = {}
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        self.tags.append((tag, attributes))
+        if tag == "section":
+            self.section = attributes.get("id")
+        elif tag == "img":
+            self.images[self.section] = self.images.get(self.section, 0) + 1
+        elif tag == "table":
+            self.tables[self.section] = self.tables.get(self.section, 0) + 1
+
+    def handle_endtag(self, tag):
+        if tag == "section":
+            self.section = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _page(path: Path) -> _Page:
+    page = _Page()
+    page.feed(path.read_text(encoding="utf-8"))
+    return page
+
+
+def _png_size(png: bytes) -> tuple[int, int]:
+    """(width, height) from the PNG's IHDR chunk."""
+    assert png.startswith(PNG_SIGNATURE)
+    return struct.unpack(">II", png[16:24])
+
+
+def test_report_and_figures_are_written(reproduction):
+    assert reproduction.report == reproduction.out_dir / "report.html" and reproduction.report.is_file()
+    names = [path.name for path in reproduction.figures]
+    assert names == [name for experiment in rp.EXPERIMENTS for name, _, _ in experiment.figures]
+    for path in reproduction.figures:
+        png = path.read_bytes()
+        assert png.startswith(PNG_SIGNATURE) and len(png) > 20_000, path
+    assert {(key, variant) for key in rp.PAPER_FILES for variant in rp.VARIANTS} == set(reproduction.flights)
+    assert not reproduction.failures
+    assert all(flown.status == "completed" for flown in reproduction.flights.values())
+
+
+def test_report_is_self_contained(reproduction):
+    text = reproduction.report.read_text(encoding="utf-8")
+    assert "http://" not in text and "https://" not in text
+    assert "url(" not in text and "@import" not in text
+    page = _page(reproduction.report)
+    assert not [tag for tag, _ in page.tags if tag in ("script", "link", "iframe", "object", "embed")]
+    images = [attributes for tag, attributes in page.tags if tag == "img"]
+    assert len(images) == len(reproduction.figures)
+    for attributes, path in zip(images, reproduction.figures):
+        source = attributes["src"]
+        assert source.startswith("data:image/png;base64,")
+        assert base64.b64decode(source.split(",", 1)[1]) == path.read_bytes()  # the PNG as written
+        assert attributes.get("alt")
+    for tag, attributes in page.tags:
+        assert tag == "img" or "src" not in attributes
+        assert attributes.get("href", "#").startswith("#")  # only links within the page
+
+
+def test_report_has_a_header_and_per_experiment_text_figures_and_a_table(reproduction):
+    page = _page(reproduction.report)
+    sections = [attributes["id"] for tag, attributes in page.tags if tag == "section"]
+    assert sections == list(SECTIONS)
+    for section in SECTIONS:
+        assert page.images.get(section, 0) >= 1 and page.tables.get(section, 0) == 1, section
+    text = " ".join(page.text)
+    for label in ("maresim", "date", "machine", "estimator in the loop"):
+        assert label in text
+    assert rp._version() in text and "UTC" in text
+    for variant in rp.VARIANTS:  # every table's columns name the variants
+        assert text.count(rp.VARIANT_LABELS[variant]) >= len(SECTIONS)
+
+
+def test_tables_measure_every_figure_on_the_true_state(reproduction):
+    assert list(reproduction.tables) == list(SECTIONS)
+    for table in reproduction.tables.values():
+        assert table.columns[1:] == [rp.VARIANT_LABELS[variant] for variant in rp.VARIANTS]
+        assert "Columns:" in table.note
+        for label, true_state, positioning in table.rows:
+            if not label.startswith(("position estimate", "acoustic fixes")):
+                assert true_state != "\u2014", (table.caption, label)
+    vertical = ex.vertical_figures(reproduction.flights["vertical", "true_state"])
+    rows = {row[0]: row for row in reproduction.tables["experiment-A"].rows}
+    assert rows["time to reach 1.5 m in the dive at w = 0.5 m/s (s)"][1] == f"{vertical['dive_time']:.2f}"
+
+
+def _without(flown, columns: set[str]):
+    log = flown.log
+    keep = [index for index, name in enumerate(log.columns) if name not in columns]
+    names = tuple(log.columns[index] for index in keep)
+    categories = {name: labels for name, labels in log.categories.items() if name in names}
+    return dataclasses.replace(flown, log=TickLog(columns=names, data=log.data[:, keep], categories=categories))
+
+
+def _labels(figure) -> list[str]:
+    return [line.get_label() for axis in figure.axes for line in axis.get_lines()]
+
+
+def test_plan_views_draw_the_fixes_when_the_log_has_them(reproduction):
+    flights = reproduction.flights
+    logged = "fix_x" in flights["line", "positioning"].log.columns
+    drawn = [label for label in _labels(rp.line_plan_figure(flights)) if label.startswith("acoustic fixes")]
+    assert bool(drawn) == logged
+    if logged:
+        fixes = ex.fixes(flights["line", "positioning"].log)
+        assert sum(len(points) for points in fixes.values()) > 100  # 0.5 Hz over about 700 s
+        assert "estimate" in _labels(rp.line_plan_figure(flights))
+        without_status = _without(flights["line", "positioning"], {"fix_status"})
+        assert list(ex.fixes(without_status.log)) == ["fix"]  # fixes without a status are drawn all alike
+
+
+def test_report_without_estimator_columns_is_written_all_the_same(reproduction, tmp_path):
+    flights = {key: _without(flown, ESTIMATOR_COLUMNS) for key, flown in reproduction.flights.items()}
+    written = rp.write_report(flights, tmp_path)
+    assert not written.estimator_in_loop
+    labels = _labels(rp.circle_plan_figure(flights))
+    assert not any(label.startswith(("acoustic fixes", "estimate")) for label in labels)
+    for table in written.tables.values():
+        assert not any(row[0].startswith("position estimate") for row in table.rows)
+    assert "logged no estimate" in written.report.read_text(encoding="utf-8")
+    assert [path.name for path in written.figures] == [path.name for path in reproduction.figures]
+
+
+def test_cli_reproduce_prints_where_it_wrote(reproduction, monkeypatch):
+    asked = []
+
+    def fake(out_dir):
+        asked.append(out_dir)
+        return reproduction
+
+    monkeypatch.setattr(rp, "reproduce", fake)
+    result = CliRunner().invoke(app, ["reproduce", "--out", str(reproduction.out_dir)])
+    assert result.exit_code == 0, result.output
+    assert asked == [reproduction.out_dir]
+    assert f"wrote {reproduction.report} and {len(reproduction.figures)} figures" in result.output
+    assert CliRunner().invoke(app, ["reproduce", "--help"]).exit_code == 0
+
+
+def _chromium(*arguments: str, profile: Path) -> subprocess.CompletedProcess:
+    command = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               f"--user-data-dir={profile}", *arguments]
+    return subprocess.run(command, capture_output=True, text=True, timeout=180, check=False)
+
+
+#: Added to a copy of the report for the browser test only: lists each image's natural size once loaded.
+IMAGE_PROBE = """<script>window.addEventListener("load", function () {
+  var out = document.createElement("pre"); out.id = "image-probe";
+  out.textContent = JSON.stringify(Array.prototype.map.call(document.images, function (image) {
+    return [image.complete, image.naturalWidth, image.naturalHeight]; }));
+  document.body.appendChild(out); });</script>"""
+
+
+def test_a_real_browser_renders_the_report(reproduction, tmp_path):
+    if not CHROMIUM.exists():
+        pytest.skip("chromium is not installed: apt-get install chromium")
+    report = reproduction.report
+    screenshot = tmp_path / "report.png"
+    shot = _chromium(f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--screenshot={screenshot}", report.as_uri(),
+                     profile=tmp_path / "profile-screenshot")
+    assert shot.returncode == 0 and screenshot.is_file(), shot.stderr[-2000:]
+    png = screenshot.read_bytes()
+    assert _png_size(png) == WINDOW
+    pixels = matplotlib.image.imread(screenshot)[..., :3]
+    background = pixels[-1, -1]
+    assert np.mean(np.any(np.abs(pixels - background) > 0.05, axis=-1)) > 0.05  # not a blank page
+    assert pixels.std() > 0.05
+
+    probed = tmp_path / "probed.html"
+    probed.write_text(report.read_text(encoding="utf-8").replace("</body>", IMAGE_PROBE + "</body>"),
+                      encoding="utf-8")
+    dump = _chromium("--virtual-time-budget=10000", "--dump-dom", probed.as_uri(), profile=tmp_path / "profile-dom")
+    assert dump.returncode == 0, dump.stderr[-2000:]
+    for section in SECTIONS:
+        assert f'id="{section}"' in dump.stdout
+    start = dump.stdout.index('<pre id="image-probe">') + len('<pre id="image-probe">')
+    loaded = json.loads(dump.stdout[start:dump.stdout.index("</pre>", start)])
+    expected = [_png_size(path.read_bytes()) for path in reproduction.figures]
+    assert [(width, height) for _, width, height in loaded] == expected
+    assert all(complete for complete, _, _ in loaded)
