@@ -86,3 +86,55 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path):
     outcome = run_sweep(SweepPlan(mission_path=STATION, runs=runs, seed=seed), killed, jobs=2, resume=True)
     assert outcome.computed < runs  # only the missing runs were flown
     assert pq.read_table(killed / "runs.parquet").equals(pq.read_table(whole / "runs.parquet"))
+
+
+def _station_with(tmp_path, extra: str):
+    mission = tmp_path / "station.toml"
+    mission.write_text(STATION.read_text().replace("[[legs]]", extra + "\n[[legs]]", 1))
+    return mission
+
+
+def test_runs_made_to_fail_are_recorded_with_their_reasons(tmp_path):
+    mission = _station_with(tmp_path, '[safety]\non_fault = "abort"\n')
+    dispersion = tmp_path / "dead.toml"
+    dispersion.write_text('[parameters]\n"thrusters.port.efficiency" = { distribution = "choice", '
+                          'values = [1.0, 0.0], weights = [0.5, 0.5] }\n')
+    outcome = run_sweep(SweepPlan(mission_path=mission, runs=12, seed=2, dispersion_path=dispersion),
+                        tmp_path / "out", jobs=2)
+    table = pq.read_table(tmp_path / "out" / "runs.parquet").to_pylist()
+    dead = [row for row in table if row["dispersed.thrusters.port.efficiency"] == 0.0]
+    alive = [row for row in table if row["dispersed.thrusters.port.efficiency"] == 1.0]
+    assert outcome.runs == 12 and dead and alive
+    assert all(row["status"] == "aborted" and "thruster fault" in row["reason"] for row in dead)
+    assert all(row["status"] == "completed" and row["leg0.hold_rms"] < 0.15 for row in alive)
+    summary = (tmp_path / "out" / "sweep.json").read_text()
+    assert '"aborted": %d' % len(dead) in summary
+
+
+def test_cli_sweep_run_alone_equals_its_row(local_sweep, tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from maresim.cli import app
+
+    result = CliRunner().invoke(app, ["run", str(STATION), "--sweep-run", "3", "--runs", "20", "--seed", "11",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    alone = json.loads((tmp_path / "summary.json").read_text())["legs"][0]
+    row = local_sweep[1].slice(3, 1).to_pylist()[0]
+    assert alone["hold_rms"] == row["leg0.hold_rms"] and alone["time_to_proximity"] == row["leg0.time_to_proximity"]
+
+
+def test_cli_refuses_an_invalid_dispersion_file(tmp_path):
+    from typer.testing import CliRunner
+
+    from maresim.cli import app
+
+    dispersion = tmp_path / "bad.toml"
+    dispersion.write_text('[parameters]\n"current.speed" = { distribution = "uniform", low = 0.5, high = 0.2 }\n')
+    result = CliRunner().invoke(app, ["sweep", str(STATION), "--runs", "4", "--disperse", str(dispersion),
+                                      "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert f"maresim: {dispersion}: parameters.current.speed.high = 0.2: must be >= low = 0.5" in result.output
+    assert not (tmp_path / "out" / "runs.parquet").exists()

@@ -50,8 +50,11 @@ def _fail(message: str, code: int) -> None:
 def run(
     mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
-    seed: int = typer.Option(None, "--seed", help="Override the mission's seed."),
+    seed: int = typer.Option(None, "--seed", help="Override the mission's seed (with --sweep-run: the sweep's seed)."),
     csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
+    sweep_run: int = typer.Option(None, "--sweep-run", help="Fly run K of a sweep alone (with --runs, --seed, --disperse)."),
+    runs: int = typer.Option(None, "--runs", help="With --sweep-run: the sweep's number of runs."),
+    disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
 ) -> None:
     """Fly a mission and write log.parquet, summary.json and the plots."""
@@ -61,7 +64,18 @@ def run(
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
-        loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
+        if sweep_run is not None:
+            from .campaign.sweep import SweepPlan, sweep_run as flown_alone
+
+            if runs is None:
+                raise InputError(["--sweep-run needs --runs (the sweep's number of runs)"])
+            plan = SweepPlan(mission_path=mission or DEFAULT_MISSION, runs=runs, seed=seed or 0,
+                             dispersion_path=disperse)
+            _, _, loaded = flown_alone(plan, sweep_run)
+        else:
+            if runs is not None or disperse is not None:
+                raise InputError(["--runs and --disperse belong to --sweep-run"])
+            loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
     except InputError as exc:
         _fail(str(exc), 2)
     out_dir = out or Path("runs") / loaded.mission.name
@@ -86,6 +100,65 @@ def run(
         typer.echo(f"  leg {leg.index} {leg.name!r}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
+
+
+@app.command()
+def sweep(
+    mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
+    runs: int = typer.Option(..., "--runs", min=1, help="Number of runs."),
+    seed: int = typer.Option(0, "--seed", min=0, help="The sweep's seed: run k uses SeedSequence(seed).spawn(runs)[k]."),
+    disperse: Path = typer.Option(None, "--disperse", help="Dispersion file (TOML) of the dispersed parameters."),
+    jobs: int = typer.Option(None, "--jobs", min=1, help="Local worker processes (default: every core)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local' to start one."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>-sweep)."),
+    resume: bool = typer.Option(False, "--resume", help="Complete an interrupted sweep: fly only the missing runs."),
+) -> None:
+    """Fly a Monte Carlo sweep; write runs.parquet, sweep.json and the plots."""
+    from .campaign.sweep import SweepPlan, run_sweep
+    from .mission.loading import load_mission
+    from .missions import DEFAULT_MISSION
+
+    path = mission or DEFAULT_MISSION
+    try:
+        plan = SweepPlan(mission_path=path, runs=runs, seed=seed, dispersion_path=disperse)
+        out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-sweep"
+        bar = _SweepProgress(runs) if sys.stderr.isatty() else None
+        outcome = run_sweep(plan, out_dir, jobs=jobs, scheduler=scheduler, resume=resume,
+                            progress=bar.update if bar else None)
+        if bar:
+            bar.close()
+    except InputError as exc:
+        _fail(str(exc), 2)
+    import json
+
+    summary = json.loads((out_dir / "sweep.json").read_text())
+    rate = summary["pass_rate"]
+    typer.echo(f"{summary['mission']}: {outcome.runs} runs ({outcome.computed} flown now, {outcome.failed} failed) "
+               f"into {out_dir}; status {summary['status']}; pass rate "
+               f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} against {summary['requirements'] or 'no requirements'}")
+
+
+class _SweepProgress:
+    """A progress bar with the rate and the time left, on a terminal only."""
+
+    def __init__(self, runs: int) -> None:
+        import time
+
+        self.started = time.monotonic()
+        self.shown = 0
+        self.bar = typer.progressbar(length=runs, label="runs", file=sys.stderr, show_eta=True, show_pos=True)
+        self.bar.__enter__()
+
+    def update(self, done: int, total: int) -> None:
+        import time
+
+        elapsed = max(time.monotonic() - self.started, 1e-9)
+        self.bar.label = f"runs ({done / elapsed:.1f}/s)"
+        self.bar.update(done - self.shown)
+        self.shown = done
+
+    def close(self) -> None:
+        self.bar.__exit__(None, None, None)
 
 
 @app.command()

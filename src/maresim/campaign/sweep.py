@@ -99,12 +99,13 @@ def _thinned_path(log) -> np.ndarray:
 def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tuple[dict, np.ndarray | None]:
     """Fly run ``index``; a run that fails is a row with its status and reason, never an exception."""
     from ..sim.mission_run import fly, summary_of
+    from .dispersion import column_name
 
     row: dict = {"index": index}
     try:
         mission_seed, values, loaded = sweep_run(plan, index, base, dispersion)
         row["seed"] = mission_seed
-        row.update({f"dispersed.{name}": float(value) for name, value in values.items()})
+        row.update({f"dispersed.{column_name(name)}": float(value) for name, value in values.items()})
         result = fly(loaded)
         summary = summary_of(result)
         row["status"] = result.status
