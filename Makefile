@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench bench-readme clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/maresim bench
+
+# Regenerate the README's benchmark table (about four minutes: it includes a sweep of 1,000 runs).
+bench-readme: $(STAMP)
+	$(BIN)/maresim bench --sweep-runs 1000 --readme README.md
 
 clean:
 	rm -rf $(VENV) runs build dist src/*.egg-info

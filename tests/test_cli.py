@@ -82,3 +82,21 @@ def test_run_aborted_by_a_fault_exits_3_and_keeps_the_log(tmp_path):
     assert summary["status"] == "aborted" and summary["supervisor"] == "thruster fault"
     assert summary["legs"][0]["end_condition_met"] is False and summary["legs"][0]["fixes_received"] > 50
     assert pq.read_table(tmp_path / "out" / "log.parquet").num_rows > 15001
+
+
+def test_benchmark_table_replaces_only_its_block(tmp_path):
+    from maresim.bench import README_END, README_START, markdown_table, write_readme_table
+
+    figures = {"machine": "test machine", "rk4_step_microseconds": 0.8, "open_loop_600s_seconds": 0.049,
+               "tour_simulated_seconds": 582.0, "tour_real_time_factor": 4200.0, "interpreted_real_time_factor": 30.0,
+               "run_command_seconds": 2.9}
+    readme = tmp_path / "README.md"
+    readme.write_text(f"before\n{README_START}\nold\n{README_END}\nafter\n")
+    table = markdown_table(figures, {"sweep_runs": 1000, "sweep_seconds": 99.0, "sweep_peak_mib_main": 300.0,
+                                     "sweep_peak_mib_worker": 380.0}, "maresim bench", "2026-12-12")
+    write_readme_table(readme, table)
+    text = readme.read_text()
+    assert text.startswith("before\n") and text.endswith("\nafter\n") and "old" not in text
+    assert "| closed loop, default mission (582 s, acoustic positioning on) | 4,200 x real time | >= 5,000 x |" in text
+    assert "| sweep of 1,000 runs of the default mission | 99 s | <= 120 s for 1,000 |" in text
+    assert "Measured on 2026-12-12 with `maresim bench` on: test machine." in text

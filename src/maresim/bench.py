@@ -164,3 +164,38 @@ def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     return {"sweep_runs": runs, "sweep_seconds": wall, "sweep_peak_mib_main": own, "sweep_peak_mib_worker": workers}
+
+
+README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
+
+
+def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -> str:
+    """The benchmark figures as the README's table (machine, command and date above it)."""
+    rows = [
+        ("RK4 plant step, bare compiled loop", f"{figures['rk4_step_microseconds']:.2f} us", "<= 2 us"),
+        ("600 s open-loop run (60,000 plant steps)", f"{figures['open_loop_600s_seconds'] * 1e3:.1f} ms", "<= 50 ms"),
+        (f"closed loop, default mission ({figures['tour_simulated_seconds']:.0f} s, acoustic positioning on)",
+         f"{figures['tour_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
+        ("the same loop interpreted (numba off)", f"{figures['interpreted_real_time_factor']:,.0f} x real time",
+         "(reference)"),
+        ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 3 s"),
+    ]
+    if sweep:
+        rows.append((f"sweep of {sweep['sweep_runs']:,} runs of the default mission",
+                     f"{sweep['sweep_seconds']:.0f} s", "<= 120 s for 1,000"))
+        rows.append(("peak memory of that sweep (main process / largest worker)",
+                     f"{sweep['sweep_peak_mib_main']:.0f} / {sweep['sweep_peak_mib_worker']:.0f} MiB", "<= 1 GiB"))
+    lines = [README_START, "", f"Measured on {date} with `{command}` on: {figures['machine']}.", "",
+             "| what | measured | target |", "|---|---|---|"]
+    lines += [f"| {what} | {value} | {target} |" for what, value, target in rows]
+    return "\n".join(lines + ["", README_END])
+
+
+def write_readme_table(readme: Path, table: str) -> None:
+    """Replace the text between the benchmark markers of ``readme`` with ``table``."""
+    text = readme.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{readme} has no {README_START} ... {README_END} block to replace")
+    before, rest = text.split(README_START, 1)
+    after = rest.split(README_END, 1)[1]
+    readme.write_text(before + table + after)

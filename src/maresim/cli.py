@@ -222,6 +222,7 @@ def reproduce(
 def bench(
     repeats: int = typer.Option(5, min=1, help="Repetitions; the best is reported."),
     sweep_runs: int = typer.Option(0, min=0, help="Also time a sweep of this many runs of the default mission."),
+    readme: Path = typer.Option(None, "--readme", help="Write the figures as the benchmark table of this README."),
 ) -> None:
     """Time the compiled plant, the closed loop, maresim run and (optionally) a sweep; print the figures."""
     from .bench import run_benchmarks, run_sweep_benchmark
@@ -244,12 +245,21 @@ def bench(
                f"real time; compiled / interpreted = {ratio:,.0f}")
     typer.echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
                f"   (target <= 3 s)")
+    sweep = None
     if sweep_runs:
         sweep = run_sweep_benchmark(sweep_runs)
         typer.echo(f"sweep of {sweep_runs} runs of the default mission on {os.cpu_count()} cores: "
                    f"{sweep['sweep_seconds']:.1f} s wall ({sweep['sweep_seconds'] / sweep_runs * 1e3:.0f} ms per run); "
                    f"peak memory {sweep['sweep_peak_mib_main']:.0f} MiB main, {sweep['sweep_peak_mib_worker']:.0f} MiB "
                    f"largest worker   (targets: 1,000 runs <= 120 s, <= 1 GiB)")
+    if readme is not None:
+        import datetime
+
+        from .bench import markdown_table, write_readme_table
+
+        command = f"maresim bench --repeats {repeats}" + (f" --sweep-runs {sweep_runs}" if sweep_runs else "")
+        write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
+        typer.echo(f"wrote the benchmark table into {readme}")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ global is left open) for callers who want to show or restyle it.
 
 from __future__ import annotations
 
+import os
+
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -321,16 +323,41 @@ def write_mission_figures(log: TickLog, legs: Sequence[LegInfo], *, current: tup
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    figures = (
-        plan_figure(log, legs, current=current, title=title),
-        depth_pitch_figure(log, legs, title=title),
-        speeds_figure(log, legs, title=title),
-        thrusts_figure(log, legs, max_force=max_force, title=title),
-        lyapunov_figure(log, legs, title=title),
+    builders = (
+        lambda: plan_figure(log, legs, current=current, title=title),
+        lambda: depth_pitch_figure(log, legs, title=title),
+        lambda: speeds_figure(log, legs, title=title),
+        lambda: thrusts_figure(log, legs, max_force=max_force, title=title),
+        lambda: lyapunov_figure(log, legs, title=title),
     )
-    paths = []
-    for name, figure in zip(FIGURE_NAMES, figures):
-        path = out_dir / name
-        figure.savefig(path, dpi=DPI)
-        paths.append(path)
+    paths = [out_dir / name for name in FIGURE_NAMES]
+    jobs = [lambda build=build, path=path: build().savefig(path, dpi=DPI) for build, path in zip(builders, paths)]
+    _run_in_two_processes(jobs)
     return paths
+
+
+def _run_in_two_processes(jobs: Sequence) -> None:
+    """Run ``jobs`` split between this process and a forked child (drawing is CPU-bound and GIL-bound).
+
+    Where fork is not available, or the child fails, the jobs run here; nothing is lost either way.
+    """
+    if not hasattr(os, "fork") or len(jobs) < 2:
+        for job in jobs:
+            job()
+        return
+    mine, theirs = list(jobs[0::2]), list(jobs[1::2])
+    child = os.fork()
+    if child == 0:  # the child draws its share and leaves at once, without running the parent's cleanup
+        code = 0
+        try:
+            for job in theirs:
+                job()
+        except BaseException:
+            code = 1
+        os._exit(code)
+    for job in mine:
+        job()
+    _, status = os.waitpid(child, 0)
+    if status != 0:
+        for job in theirs:
+            job()
