@@ -59,9 +59,10 @@ def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
     out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w + current[1]
     out[2] = -sth * u + cth * sphi * v + cth * cphi * w + current[2]
     q_sphi_r_cphi = q * sphi + r * cphi
-    out[3] = p + q_sphi_r_cphi * sth / cth
+    inverse_cth = 1.0 / cth
+    out[3] = p + q_sphi_r_cphi * sth * inverse_cth
     out[4] = q * cphi - r * sphi
-    out[5] = q_sphi_r_cphi / cth
+    out[5] = q_sphi_r_cphi * inverse_cth
 
 
 @kernel

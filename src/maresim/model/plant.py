@@ -85,7 +85,7 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
     """
     k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
     scratch = work[0:4]
-    n = state.shape[0]
+    n = STATE_SIZE
     state_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, scratch, k1)
     for i in range(n):
         stage[i] = state[i] + 0.5 * h * k1[i]
