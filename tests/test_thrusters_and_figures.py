@@ -16,10 +16,15 @@ DEEP = initial_state(position=(0.0, 0.0, 10.0))
 
 
 def test_steady_surge_at_full_thrust(symmetric_mares):
-    """19 u^2 + 1.66 u = 43 N gives 1.46 m/s (with the CG at the CB: the real MARES pitches away open loop)."""
-    log = run_thrust_schedule(symmetric_mares, piecewise_thrust([(0.0, [21.5, 21.5, 0.0, 0.0])], 300.0, 0.1), start=DEEP)
+    """19 u^2 + 1.66 u = 43 N gives 1.46 m/s (with the CG at the CB: the real MARES pitches away open loop).
+
+    60 s: steady after about 20 s, and short of the time in which the yaw instability (Munk moment)
+    grows round-off asymmetries of the two stern thrusters into a turn.
+    """
+    log = run_thrust_schedule(symmetric_mares, piecewise_thrust([(0.0, [21.5, 21.5, 0.0, 0.0])], 60.0, 0.1), start=DEEP)
     assert log["u"][-1] == pytest.approx(1.46, abs=0.05)
     assert abs(log["u"][-1] - log["u"][-101]) < 1e-6  # steady over the last 10 s
+    assert np.abs(log["r"]).max() < 1e-6  # still pure surge
 
 
 def test_terminal_heave_at_full_vertical_thrust(neutral_mares):

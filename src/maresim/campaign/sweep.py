@@ -142,6 +142,11 @@ def _write_part(folder: Path, batch: list[tuple[dict, np.ndarray | None]]) -> No
     import pyarrow.parquet as pq
 
     folder.mkdir(parents=True, exist_ok=True)
+    for row, path in batch:  # paths first: a part on disk implies its paths are whole
+        if path is not None:
+            temporary = folder / f".path-{row['index']:07d}.tmp.npy"
+            np.save(temporary, path)
+            os.replace(temporary, folder / f"path-{row['index']:07d}.npy")
     first = min(row["index"] for row, _ in batch)
     rows = [row for row, _ in batch]
     columns = sorted({key for row in rows for key in row})
@@ -149,9 +154,6 @@ def _write_part(folder: Path, batch: list[tuple[dict, np.ndarray | None]]) -> No
     temporary = folder / f".part-{first:07d}.tmp"
     pq.write_table(table, temporary)
     os.replace(temporary, folder / f"part-{first:07d}.parquet")
-    for row, path in batch:
-        if path is not None:
-            np.save(folder / f"path-{row['index']:07d}.npy", path)
 
 
 def completed_indices(out_dir: Path) -> set[int]:
@@ -194,6 +196,8 @@ def merge_parts(out_dir: Path, plan: SweepPlan):
         os.replace(path, paths_folder / path.name)
     for part in parts:
         part.unlink()
+    for leftover in parts_folder.glob(".*.tmp*") if parts_folder.exists() else []:
+        leftover.unlink()  # a write the kill interrupted; its run is flown again
     if parts_folder.exists() and not any(parts_folder.iterdir()):
         parts_folder.rmdir()
     return table

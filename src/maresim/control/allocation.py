@@ -8,10 +8,10 @@ limit) and c gets what is left: |c| <= f_max - |d|.
 
 from __future__ import annotations
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 
 
-@kernel
+@inline_kernel
 def allocate_pair(a, b, limit):
     """(a, b) brought within +-limit, keeping a - b where possible; returns the new (a, b)."""
     common = 0.5 * (a + b)

@@ -13,20 +13,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 from ..model.dynamics import coriolis_vector, damping_vector, restoring_vector
 from .gains import (
     M_HORIZONTAL, M_VERTICAL, PINV_HORIZONTAL, PINV_VERTICAL, VH_K_E, VH_MAX_R, VH_MAX_U, VV_K_E, VV_MAX_Q, VV_MAX_W,
 )
 
 
-@kernel
+@inline_kernel
 def clip(value, limit):
     """value limited to [-limit, limit]."""
     return min(max(value, -limit), limit)
 
 
-@kernel
+@inline_kernel
 def reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acceleration, extra, mass_offset, pinv_offset,
                          vehicle, ctrl, work, out):
     """out (2) = P^+ [(C + D) nu + g + M a + extra] on the reduced model of indices (dof0, dof1, dof2).
@@ -57,7 +57,7 @@ def reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, dof0, dof1, dof2, acce
     out[1] = f1
 
 
-@kernel
+@inline_kernel
 def vertical_velocity_control(depth, nu, cphi, sphi, cth, sth, w_ref, q_ref, control_w, vehicle, ctrl, work, out):
     """Fore and aft thrust (out, 2) for the references (w_ref, q_ref), eq. (12); returns V.
 
@@ -76,7 +76,7 @@ def vertical_velocity_control(depth, nu, cphi, sphi, cth, sth, w_ref, q_ref, con
     return 0.5 * (raw_w * raw_w + raw_q * raw_q)
 
 
-@kernel
+@inline_kernel
 def horizontal_velocity_control(depth, nu, cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, out):
     """Port and starboard thrust (out, 2) for the references (u_ref, r_ref), eq. (14); returns V."""
     acceleration, extra = work[4], work[5]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 from ..model.kinematics import wrap_angle
 from .gains import (
     BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
@@ -20,7 +20,7 @@ from .gains import (
 from .velocity import clip, reduced_model_thrust
 
 
-@kernel
+@inline_kernel
 def pi_with_anti_windup(error, integral, kp, ki, max_error, dt):
     """One tick of -K_p e - K_i int(e) dt with eq. (38); returns (output, new integral)."""
     if abs(error) > max_error:
@@ -30,7 +30,7 @@ def pi_with_anti_windup(error, integral, kp, ki, max_error, dt):
     return -kp * clip(error, max_error) - ki * integral, integral
 
 
-@kernel
+@inline_kernel
 def depth_reference(z, z_ref, theta, integral, dt, ctrl):
     """w_ref of eq. (36) from e_z = (z - z_ref) / cos(theta) (eq. 34); returns (w_ref, new integral)."""
     error = (z - z_ref) / np.cos(theta)
@@ -38,7 +38,7 @@ def depth_reference(z, z_ref, theta, integral, dt, ctrl):
     return clip(output, ctrl[DZ_MAX_W]), integral
 
 
-@kernel
+@inline_kernel
 def pitch_reference(theta, theta_ref, integral, dt, ctrl):
     """q_ref of eq. (37) from e_theta = theta - theta_ref (eq. 35, wrapped); returns (q_ref, new integral)."""
     error = wrap_angle(theta - theta_ref)
@@ -46,7 +46,7 @@ def pitch_reference(theta, theta_ref, integral, dt, ctrl):
     return clip(output, ctrl[PT_MAX_Q]), integral
 
 
-@kernel
+@inline_kernel
 def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, vehicle, ctrl, work, out):
     """Fore and aft thrust (out, 2) of eq. (32) on the reduced (u, w, q) model; returns V_2 of eq. (29).
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 from . import APPROACH, PROXIMITY
 
 
-@kernel
+@inline_kernel
 def next_phase(phase, distance, proximity_distance, approach_distance):
     """Proximity once |distance| < proximity_distance; approach again once it exceeds approach_distance."""
     if phase == PROXIMITY:
@@ -14,7 +14,7 @@ def next_phase(phase, distance, proximity_distance, approach_distance):
     return PROXIMITY if abs(distance) < proximity_distance else APPROACH
 
 
-@kernel
+@inline_kernel
 def bounded_integral(integral, error, dt, gain, bound):
     """integral + error dt, limited so that |gain * integral| <= bound."""
     integral += error * dt

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from ..compiled import kernel
+from ..compiled import inline_kernel
 
 
 @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
@@ -64,7 +64,7 @@ class CurrentProfile:
         return cls(times=times, velocities=velocities)
 
 
-@kernel
+@inline_kernel
 def current_at(t: float, times: np.ndarray, velocities: np.ndarray, out: np.ndarray) -> None:
     """out = the current at time t, linear between samples and held beyond the ends."""
     count = times.shape[0]

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 from .packed import (
     ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, DIAMETER, INERTIA, LIFT, LINEAR_DAMPING, MASS,
     QUADRATIC_DAMPING, WEIGHT,
 )
 
 
-@kernel
+@inline_kernel
 def coriolis_vector(nu, params, out):
     """out = (C_RB(nu) + C_A(nu)) nu, at nu = ``nu[0:6]``."""
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
@@ -63,7 +63,7 @@ def coriolis_vector(nu, params, out):
     out[5] = mass * (xg * wv1 - yg * wv0) + (p * i1 - q * i0) - (a0 * v - a1 * u) - (a3 * q - a4 * p)
 
 
-@kernel
+@inline_kernel
 def damping_vector(nu, params, out):
     """out = D_V(nu) nu; every term is minus a non-positive derivative times a square, so nu^T out >= 0."""
     for i in range(6):
@@ -73,13 +73,13 @@ def damping_vector(nu, params, out):
     out[2] -= params[LIFT + 1] * speed * nu[2]
 
 
-@kernel
+@inline_kernel
 def submerged_fraction(depth, diameter):
     """Fraction of the buoyancy acting with the CB at ``depth`` (1 below half a diameter, 0 above -half)."""
     return min(max(depth / diameter + 0.5, 0.0), 1.0)
 
 
-@kernel
+@inline_kernel
 def restoring_vector(depth, cphi, sphi, cth, sth, params, out):
     """out = g(eta) (Fossen 2021, eq. 4.6) from depth and the cosines and sines of roll and pitch; z is down."""
     weight = params[WEIGHT]

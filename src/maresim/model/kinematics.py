@@ -8,10 +8,10 @@ theta = +-90 deg. Kernels work on plain arrays and write into given outputs (no 
 from __future__ import annotations
 
 import numpy as np
-from ..compiled import kernel
+from ..compiled import inline_kernel
 
 
-@kernel
+@inline_kernel
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """J(phi, theta, psi): body-to-earth rotation, zyx convention."""
     cphi, sphi = np.cos(phi), np.sin(phi)
@@ -30,7 +30,7 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     return rotation
 
 
-@kernel
+@inline_kernel
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """T(phi, theta) with [phi_dot, theta_dot, psi_dot] = T [p, q, r]."""
     cphi, sphi = np.cos(phi), np.sin(phi)
@@ -48,7 +48,7 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return rates
 
 
-@kernel
+@inline_kernel
 def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
     """eta_dot = [J v_r(1:3) + v_f ; T v_r(4:6)] from the attitude's cosines and sines.
 
@@ -65,7 +65,7 @@ def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
     out[5] = q_sphi_r_cphi * inverse_cth
 
 
-@kernel
+@inline_kernel
 def wrap_angle(angle: float) -> float:
     """Wrap an angle to (-pi, pi]."""
     wrapped = np.fmod(angle + np.pi, 2.0 * np.pi)

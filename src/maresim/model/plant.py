@@ -9,7 +9,7 @@ thrust command and the efficiencies are held constant (they change only at contr
 from __future__ import annotations
 
 import numpy as np
-from ..compiled import kernel
+from ..compiled import inline_kernel, kernel
 
 from .current import current_at
 from .dynamics import coriolis_vector, damping_vector, restoring_vector
@@ -41,7 +41,7 @@ def initial_state(position=(0.0, 0.0, 0.0), attitude=(0.0, 0.0, 0.0), velocity=(
     return np.concatenate([position, attitude, velocity, angular_rate, thrust]).astype(float)
 
 
-@kernel
+@inline_kernel
 def state_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, params,
                      work, out):
     """out = d(state)/dt: eq. (4) solved for v_r_dot, the kinematics, and the thrust lag.
@@ -85,22 +85,21 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
     """
     k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
     scratch = work[0:4]
-    n = STATE_SIZE
     state_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, scratch, k1)
-    for i in range(n):
+    for i in range(STATE_SIZE):
         stage[i] = state[i] + 0.5 * h * k1[i]
     state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
                      scratch, k2)
-    for i in range(n):
+    for i in range(STATE_SIZE):
         stage[i] = state[i] + 0.5 * h * k2[i]
     state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
                      scratch, k3)
-    for i in range(n):
+    for i in range(STATE_SIZE):
         stage[i] = state[i] + h * k3[i]
     state_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
                      scratch, k4)
     sixth = h / 6.0
-    for i in range(n):
+    for i in range(STATE_SIZE):
         out[i] = state[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     for k in range(4):
         if params[TIME_CONSTANT + k] <= 0.0:

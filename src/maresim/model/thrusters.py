@@ -8,11 +8,11 @@ dead thruster. The allocation matrix P itself is built in :mod:`maresim.model.ve
 
 from __future__ import annotations
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 from .packed import MAX_FORCE, TIME_CONSTANT
 
 
-@kernel
+@inline_kernel
 def saturate(commands, params, out):
     """out = commands clipped to [-max_force, max_force], thruster by thruster."""
     for i in range(4):
@@ -20,7 +20,7 @@ def saturate(commands, params, out):
         out[i] = min(max(commands[i], -limit), limit)
 
 
-@kernel
+@inline_kernel
 def thrust_response(thrust_state, saturated, params, rate_out, force_out):
     """Rate of the thrust state and the force it gives (before efficiency), thruster by thruster."""
     for i in range(4):

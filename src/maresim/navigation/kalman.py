@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel
 
 
-@kernel
+@inline_kernel
 def kf_initialise(state, covariance, x, y, position_sigma, current_sigma):
     state[0], state[1], state[2], state[3] = x, y, 0.0, 0.0
     for i in range(4):
@@ -33,7 +33,7 @@ def kf_initialise(state, covariance, x, y, position_sigma, current_sigma):
     covariance[2, 2] = covariance[3, 3] = current_sigma * current_sigma
 
 
-@kernel
+@inline_kernel
 def kf_predict(state, covariance, water_x, water_y, dt, position_noise, current_noise):
     """One prediction step of dt with the velocity through the water (earth frame)."""
     state[0] += dt * (water_x + state[2])
@@ -53,7 +53,7 @@ def kf_predict(state, covariance, water_x, water_y, dt, position_noise, current_
     covariance[3, 3] += q_current
 
 
-@kernel
+@inline_kernel
 def _update(state, covariance, first, innovation_x, innovation_y, variance, gate):
     """Update with a measurement of state[first:first+2]; returns (accepted, normalised innovation)."""
     a = covariance[first, first] + variance
@@ -84,13 +84,13 @@ def _update(state, covariance, first, innovation_x, innovation_y, variance, gate
     return True, distance
 
 
-@kernel
+@inline_kernel
 def kf_update_position(state, covariance, fix_x, fix_y, sigma, gate):
     """Update with an acoustic fix (sigma per axis); returns (accepted, normalised innovation)."""
     return _update(state, covariance, 0, fix_x - state[0], fix_y - state[1], sigma * sigma, gate)
 
 
-@kernel
+@inline_kernel
 def kf_update_current(state, covariance, current_x, current_y, sigma):
     """Update with a measurement of the current (ground velocity minus velocity through the water)."""
     return _update(state, covariance, 2, current_x - state[2], current_y - state[3], sigma * sigma, np.inf)
