@@ -57,3 +57,16 @@ def test_heading_hold_turns_the_short_way_and_holds(start_deg, target_deg, expec
     assert np.sign(first_turn[np.abs(first_turn) > 1e-3][0]) == expected_sign
     error = np.degrees(np.angle(np.exp(1j * (log["psi"] - np.radians(target_deg)))))
     assert np.abs(error[log.t >= 40.0]).max() <= 0.5
+
+
+def test_depth_loop_gives_way_to_a_large_pitch_error():
+    from maresim.control.gains import PT_PRIORITY_ERROR, load_gains, pack_controller
+    from maresim.control.vertical_position import depth_reference
+    from maresim.model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
+
+    ctrl = pack_controller(load_vehicle("mares"), load_gains(gains_path_for(resolve_vehicle_path("mares"))))
+    assert ctrl[PT_PRIORITY_ERROR] == pytest.approx(np.radians(30.0))
+    w_ref, integral = depth_reference(5.0, 10.0, np.radians(45.0), 0.0, 0.2, 0.01, ctrl)
+    assert w_ref == 0.0 and integral == 0.2  # no heave demand, integral held
+    w_ref, _ = depth_reference(5.0, 10.0, np.radians(20.0), 0.0, 0.0, 0.01, ctrl)
+    assert w_ref == pytest.approx(0.5)  # within the priority error: eq. (36), clipped to max_w_ref

@@ -138,3 +138,16 @@ def test_cli_refuses_an_invalid_dispersion_file(tmp_path):
     assert result.exit_code == 2
     assert f"maresim: {dispersion}: parameters.current.speed.high = 0.2: must be >= low = 0.5" in result.output
     assert not (tmp_path / "out" / "runs.parquet").exists()
+
+
+def test_the_run_that_pitched_away_now_completes(tmp_path):
+    """Run 5 of 8 (seed 4) of the example dispersion on the tour: Z_wdot x1.27 and less heave damping made
+    the Munk moment outgrow the pitch control while the depth loop asked for full heave, and pitch ran to
+    89 deg. With the depth loop giving way beyond 30 deg of pitch error it completes."""
+    from maresim.campaign.dispersion import example_path
+    from maresim.missions import DEFAULT_MISSION
+
+    plan = SweepPlan(mission_path=DEFAULT_MISSION, runs=8, seed=4, dispersion_path=example_path())
+    result = fly(sweep_run(plan, 5)[2])
+    assert result.status == "completed"
+    assert np.degrees(np.abs(result.log["theta"])).max() < 40.0  # 32.7 deg

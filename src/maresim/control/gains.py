@@ -58,10 +58,14 @@ class DepthPIGains:
 
 @_record
 class PitchPIGains:
+    """Pitch PI (eq. 37-38). Beyond ``priority_error_deg`` of pitch error the depth loop asks for no
+    heave (w_ref = 0), so that the Munk moment, which grows with u w, cannot keep the pitch away."""
+
     K_ptheta: NonNegative
     K_itheta: NonNegative
     max_error_theta: Positive
     max_q_ref: Positive
+    priority_error_deg: Annotated[Real, Field(gt=0, le=90)]
 
 
 @_record
@@ -149,7 +153,8 @@ GOTO_K_PSI, GOTO_K_PX, GOTO_K_IX, GOTO_K_PV, GOTO_K_PY, GOTO_K_IY = 38, 39, 40, 
 GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, GOTO_APPROACH = 44, 45, 46
 M_VERTICAL, M_HORIZONTAL = 47, 56  # 3 x 3 each, row-major
 PINV_VERTICAL, PINV_HORIZONTAL = 65, 71  # 2 x 3 each, row-major
-CONTROLLER_SIZE = 77
+PT_PRIORITY_ERROR = 77  # rad
+CONTROLLER_SIZE = 78
 
 
 def reduced_model(vehicle: Vehicle, dof: tuple[int, ...], thrusters: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -170,6 +175,7 @@ def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
     dz, pt, bs = gains.depth_pi, gains.pitch_pi, gains.depth_backstepping
     ctrl[DZ_KP:DZ_MAX_W + 1] = [dz.K_pz, dz.K_iz, dz.max_error_z, dz.max_w_ref]
     ctrl[PT_KP:PT_MAX_Q + 1] = [pt.K_ptheta, pt.K_itheta, pt.max_error_theta, pt.max_q_ref]
+    ctrl[PT_PRIORITY_ERROR] = np.radians(pt.priority_error_deg)
     ctrl[BS_K_E], ctrl[BS_K_ALPHA2] = bs.k_e, bs.k_alpha2
     ctrl[BS_DELTA:BS_DELTA + 3] = bs.delta
     ctrl[BS_MAX_Z], ctrl[BS_MAX_THETA] = bs.max_error_z, bs.max_error_theta

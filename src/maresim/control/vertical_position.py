@@ -15,7 +15,7 @@ from ..compiled import inline_kernel
 from ..model.kinematics import wrap_angle
 from .gains import (
     BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
-    PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q,
+    PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q, PT_PRIORITY_ERROR,
 )
 from .velocity import clip, reduced_model_thrust
 
@@ -31,8 +31,14 @@ def pi_with_anti_windup(error, integral, kp, ki, max_error, dt):
 
 
 @inline_kernel
-def depth_reference(z, z_ref, theta, integral, dt, ctrl):
-    """w_ref of eq. (36) from e_z = (z - z_ref) / cos(theta) (eq. 34); returns (w_ref, new integral)."""
+def depth_reference(z, z_ref, theta, theta_ref, integral, dt, ctrl):
+    """w_ref of eq. (36) from e_z = (z - z_ref) / cos(theta) (eq. 34); returns (w_ref, new integral).
+
+    While the pitch error exceeds the gains' priority error, w_ref is 0 and the integral is held: the
+    pitch comes first (an addition to the paper; a heave demand at high pitch feeds the Munk moment).
+    """
+    if abs(wrap_angle(theta - theta_ref)) > ctrl[PT_PRIORITY_ERROR]:
+        return 0.0, integral
     error = (z - z_ref) / np.cos(theta)
     output, integral = pi_with_anti_windup(error, integral, ctrl[DZ_KP], ctrl[DZ_KI], ctrl[DZ_MAX_ERROR], dt)
     return clip(output, ctrl[DZ_MAX_W]), integral

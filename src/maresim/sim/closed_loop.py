@@ -168,7 +168,7 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
             row[C_VV] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle, ctrl,
                                             work, out)
             return
-        w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, memory[M_INT_Z], dt, ctrl)
+        w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, leg[L.PITCH], memory[M_INT_Z], dt, ctrl)
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
     elif mode == L.V_VELOCITY:
         w_ref, q_ref = leg[L.W_REF], leg[L.Q_REF]
