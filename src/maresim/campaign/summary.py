@@ -13,8 +13,16 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..mission.loading import LoadedMission  # noqa: E402
 
-#: Statuses of a run that flew its mission to the end (a supervisor abort or a failure does not pass).
-FLOWN = ("completed", "time_limit")
+#: Scatter panels per row of pass_fail.png.
+PANELS_PER_ROW = 4
+
+
+def flown_statuses(loaded: LoadedMission) -> tuple[str, ...]:
+    """Statuses of a run that flew its mission to the end: completed, or ended by max_time when the
+    last leg has no end condition (it lasts to max_time by design). An abort or a failure never passes."""
+    until = loaded.mission.legs[-1].until
+    open_ended = all(value is None for value in (until.time, until.depth, until.arrived, until.laps))
+    return ("completed", "time_limit") if open_ended else ("completed",)
 
 
 def _statistics(values: np.ndarray) -> dict:
@@ -31,10 +39,10 @@ def requirement_columns(columns: list[str], name: str) -> list[str]:
     return [column for column in columns if column.startswith("leg") and column.endswith(f".{name}")]
 
 
-def passes(table, requirements: dict[str, float]) -> np.ndarray:
+def passes(table, requirements: dict[str, float], flown: tuple[str, ...]) -> np.ndarray:
     """Per run: flown to the end, and every leg's required figure present and within its bound."""
     status = np.asarray(table.column("status").to_pylist())
-    passed = np.isin(status, FLOWN)
+    passed = np.isin(status, flown)
     for name, bound in requirements.items():
         for column in requirement_columns(table.column_names, name):
             values = np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
@@ -46,7 +54,7 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path) -> Pa
     """Write sweep.json and the plots for the merged runs table."""
     requirements = dict(loaded.mission.requirements)
     status = table.column("status").to_pylist()
-    passed = passes(table, requirements)
+    passed = passes(table, requirements, flown_statuses(loaded))
     numeric = [name for name in table.column_names if name not in ("index", "seed", "status", "reason")]
     summary = {
         "mission": loaded.mission.name,
@@ -96,15 +104,19 @@ def write_sweep_figures(table, requirements: dict[str, float], passed: np.ndarra
     if dispersed and required:
         _, column = required[0]
         metric = np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
-        figure = Figure(figsize=(4.2 * len(dispersed), 3.6), constrained_layout=True)
+        columns_count = min(PANELS_PER_ROW, len(dispersed))
+        rows_count = -(-len(dispersed) // columns_count)
+        figure = Figure(figsize=(4.2 * columns_count, 3.3 * rows_count), constrained_layout=True)
+        figure.suptitle(f"{column} against each dispersed value (green: pass, red: fail)")
         for i, name in enumerate(dispersed):
-            axis = figure.add_subplot(1, len(dispersed), i + 1)
+            axis = figure.add_subplot(rows_count, columns_count, i + 1)
             values = np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
             axis.scatter(values[passed], metric[passed], s=10, color="tab:green", label="pass")
             axis.scatter(values[~passed], metric[~passed], s=14, color="tab:red", marker="x", label="fail")
-            axis.set_xlabel(name.removeprefix("dispersed."))
-            axis.set_ylabel(column)
-            axis.legend(fontsize=8)
+            axis.set_xlabel(name.removeprefix("dispersed."), fontsize=8)
+            axis.set_ylabel(column, fontsize=8)
+            if i == 0:
+                axis.legend(fontsize=8)
         written.append(out_dir / "pass_fail.png")
         figure.savefig(written[-1], dpi=100)
     paths = sorted((out_dir / "paths").glob("path-*.npy")) if (out_dir / "paths").exists() else []
