@@ -151,3 +151,17 @@ def test_the_run_that_pitched_away_now_completes(tmp_path):
     result = fly(sweep_run(plan, 5)[2])
     assert result.status == "completed"
     assert np.degrees(np.abs(result.log["theta"])).max() < 40.0  # 32.7 deg
+
+
+def test_a_run_passes_only_when_it_flew_its_legs_to_their_end():
+    import pyarrow as pa
+
+    from maresim.campaign.summary import flown_statuses, passes
+    from maresim.mission.loading import load_mission
+
+    station = load_mission(STATION)  # its only leg ends by time: time_limit means unfinished
+    assert flown_statuses(station) == ("completed",)
+    table = pa.table({"status": ["completed", "time_limit", "aborted", "completed"],
+                      "leg0.hold_rms": [0.1, 0.1, 0.1, 2.0]})
+    assert passes(table, {"hold_rms": 1.2}, flown_statuses(station)).tolist() == [True, False, False, False]
+    assert passes(table, {}, ("completed", "time_limit")).tolist() == [True, True, False, True]
