@@ -121,3 +121,11 @@ def test_mares_numbers_are_those_of_the_model_notes(mares):
     assert mares.damping.quadratic.X_uu == -19.0
     assert mares.limits.rated_depth == 100.0
     assert all(t.max_force == 21.5 for t in mares.thrusters)
+
+
+def test_a_folder_is_refused_as_a_vehicle_file(tmp_path):
+    folder = tmp_path / "mares.toml"
+    folder.mkdir()
+    with pytest.raises(InputError) as caught:
+        load_vehicle(folder)
+    assert str(caught.value) == f"{folder}: is a folder, not a vehicle file"

@@ -60,13 +60,18 @@ Vector2 = Annotated[tuple[float, float], BeforeValidator(_vector_of(2))]
 Matrix3 = Annotated[tuple[tuple[float, float, float], ...], BeforeValidator(_matrix3)]
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Read a TOML file; a missing file or a syntax error is an :class:`InputError`."""
+def read_toml(path: Path, kind: str = "TOML file") -> dict[str, Any]:
+    """Read a TOML file (a ``kind`` of file, for messages); a missing file, a folder, text that is not
+    UTF-8 or a syntax error is an :class:`InputError`."""
+    if Path(path).is_dir():
+        raise InputError([f"is a folder, not a {kind}"], source=str(path))
     try:
         with open(path, "rb") as handle:
             return tomllib.load(handle)
     except FileNotFoundError:
         raise InputError(["file not found"], source=str(path)) from None
+    except UnicodeDecodeError:
+        raise InputError(["not valid TOML: the file is not UTF-8 text"], source=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError([f"not valid TOML: {exc}"], source=str(path)) from None
 

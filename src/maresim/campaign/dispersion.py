@@ -258,14 +258,7 @@ def column_name(path: str) -> str:
 def load_dispersion(path: str | Path) -> Dispersion:
     """Read and validate a dispersion file; every problem is listed in one :class:`InputError`."""
     path = Path(path)
-    source = str(path)
-    if path.is_dir():
-        raise InputError(["is a folder, not a dispersion file"], source=source)
-    try:
-        data = read_toml(path)
-    except UnicodeDecodeError:
-        raise InputError(["not valid TOML: the file is not UTF-8 text"], source=source) from None
-    return dispersion_from_dict(data, source=source)
+    return dispersion_from_dict(read_toml(path, kind="dispersion file"), source=str(path))
 
 
 _DISTRIBUTION_FIELDS = {name: _fields(record) for name, record in DISTRIBUTIONS.items()}
@@ -450,7 +443,7 @@ def check_against(dispersion: Dispersion, loaded: LoadedMission) -> None:
                 continue
             if plant_data is None:
                 plant_path = _plant_file(loaded)
-                plant_data = read_toml(plant_path)
+                plant_data = read_toml(plant_path, kind="vehicle file")
             _, missing = _file_value(plant_data, parts)
             if missing is not None:
                 problems.append(f"{key}: the plant vehicle file {plant_path} of the mission {mission_source} "
@@ -563,7 +556,7 @@ def apply(loaded: LoadedMission, values: dict[str, float]) -> LoadedMission:
 def _dispersed_plant(loaded: LoadedMission, factors: dict[str, float], source: str) -> Any:
     """The plant vehicle: the file's values times the factors, then the mission's ``[plant] scale``."""
     plant_path = _plant_file(loaded)
-    data = read_toml(plant_path)
+    data = read_toml(plant_path, kind="vehicle file")
     drawn = _drawn({f"plant.{key}": value for key, value in factors.items()})
     overrides: dict[str, float] = {}
     problems: list[str] = []

@@ -127,7 +127,7 @@ def load_gains(path: Path) -> Gains:
     """Read and validate a gains file; hysteresis needs approach_distance > proximity_distance."""
     from ..errors import InputError
 
-    gains = validate_into(Gains, read_toml(path), source=str(path))
+    gains = validate_into(Gains, read_toml(path, kind="gains file"), source=str(path))
     problems = []
     for section in ("line", "circle", "goto"):
         part = getattr(gains, section)

@@ -56,13 +56,7 @@ def load_mission(path: str | Path, overrides: dict[str, Any] | None = None) -> L
     """
     path = Path(path)
     source = str(path)
-    if path.is_dir():
-        raise InputError(["is a folder, not a mission file"], source=source)
-    try:
-        data = read_toml(path)
-    except UnicodeDecodeError:
-        raise InputError(["not valid TOML: the file is not UTF-8 text"], source=source) from None
-    data = apply_overrides(data, overrides, source=source)
+    data = apply_overrides(read_toml(path, kind="mission file"), overrides, source=source)
     loaded = mission_from_dict(data, source=source, base_dir=path.parent)
     return dataclasses.replace(loaded, path=path)
 

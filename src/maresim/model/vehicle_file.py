@@ -59,7 +59,7 @@ def load_vehicle(
 ) -> Vehicle:
     """Load and validate a vehicle file; ``overrides`` maps key paths (``"rigid_body.mass"``) to values."""
     path = resolve_vehicle_path(name_or_path, relative_to)
-    data = apply_overrides(read_toml(path), overrides, source=str(path))
+    data = apply_overrides(read_toml(path, kind="vehicle file"), overrides, source=str(path))
     return vehicle_from_dict(data, source=str(path))
 
 
