@@ -171,7 +171,8 @@ _PYDANTIC_RULES = {
 }
 
 
-def _describe(error: dict[str, Any], root: type) -> str:
+def describe_error(error: dict[str, Any], root: type) -> str:
+    """One pydantic error as ``key.path = value: rule`` (or ``key.path: unknown key (allowed here: ...)``)."""
     loc = tuple(error["loc"])
     kind = error["type"]
     key = format_key_path([p for p in loc if not (isinstance(p, str) and p.startswith("function-"))])
@@ -204,5 +205,5 @@ def validate_into(record_type: type[T], data: dict[str, Any], source: str) -> T:
     try:
         return TypeAdapter(record_type).validate_python(data)
     except ValidationError as exc:
-        problems = [_describe(err, record_type) for err in exc.errors(include_url=False)]
+        problems = [describe_error(err, record_type) for err in exc.errors(include_url=False)]
         raise InputError(problems, source=source) from None

@@ -22,7 +22,7 @@ from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import load_vehicle, resolve_vehicle_path
-from ..validation import _describe, apply_overrides, format_key_path, read_toml
+from ..validation import describe_error, apply_overrides, format_key_path, read_toml
 from .schema import REQUIREMENT_METRICS, Leg, Mission
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
@@ -322,4 +322,4 @@ def _mission_error(error: dict[str, Any]) -> str:
         return f"{key}.{tag_key}: missing (required: one of {modes})"
     if kind == "model_attributes_type":
         return f"{key} = {describe_value(error.get('input'))}: must be a table"
-    return _describe({**error, "loc": tuple(key_parts)}, Mission)
+    return describe_error({**error, "loc": tuple(key_parts)}, Mission)
