@@ -24,6 +24,7 @@ from .packed import (
     ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, DIAMETER, INERTIA, LIFT, LINEAR_DAMPING, MASS,
     QUADRATIC_DAMPING, WEIGHT,
 )
+from .vehicle import skew
 
 
 @inline_kernel
@@ -96,19 +97,15 @@ def restoring_vector(depth, cphi, sphi, cth, sth, params, out):
     out[5] = -mx * cth * sphi - my * sth
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def rigid_body_coriolis_matrix(nu: np.ndarray, mass: float, r_g: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """C_RB(nu), independent of the linear velocity (Fossen 2021, eq. 3.63); skew-symmetric."""
     omega = np.asarray(nu[3:])
-    s_omega, s_rg = _skew(omega), _skew(np.asarray(r_g))
+    s_omega, s_rg = skew(omega), skew(np.asarray(r_g))
     matrix = np.zeros((6, 6))
     matrix[:3, :3] = mass * s_omega
     matrix[:3, 3:] = -mass * s_omega @ s_rg
     matrix[3:, :3] = mass * s_rg @ s_omega
-    matrix[3:, 3:] = -_skew(np.asarray(inertia) @ omega)
+    matrix[3:, 3:] = -skew(np.asarray(inertia) @ omega)
     return matrix
 
 
@@ -116,7 +113,7 @@ def added_mass_coriolis_matrix(nu: np.ndarray, added_mass: np.ndarray) -> np.nda
     """C_A(nu) (Fossen 2021, eq. 6.43); skew-symmetric, carries the Munk moment."""
     a = np.asarray(added_mass) @ np.asarray(nu)
     matrix = np.zeros((6, 6))
-    matrix[:3, 3:] = -_skew(a[:3])
-    matrix[3:, :3] = -_skew(a[:3])
-    matrix[3:, 3:] = -_skew(a[3:])
+    matrix[:3, 3:] = -skew(a[:3])
+    matrix[3:, :3] = -skew(a[:3])
+    matrix[3:, 3:] = -skew(a[3:])
     return matrix

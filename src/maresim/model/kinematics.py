@@ -49,15 +49,26 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
 
 
 @inline_kernel
+def body_to_earth(cphi, sphi, cth, sth, cpsi, spsi, u, v, w):
+    """J (u, v, w): a body-frame vector in the earth frame (north, east, down), from the attitude's
+    cosines and sines."""
+    north = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w
+    east = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w
+    down = -sth * u + cth * sphi * v + cth * cphi * w
+    return north, east, down
+
+
+@inline_kernel
 def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
     """eta_dot = [J v_r(1:3) + v_f ; T v_r(4:6)] from the attitude's cosines and sines.
 
     The current v_f enters the position only (PAPER_NOTES).
     """
     u, v, w, p, q, r = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
-    out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w + current[0]
-    out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w + current[1]
-    out[2] = -sth * u + cth * sphi * v + cth * cphi * w + current[2]
+    north, east, down = body_to_earth(cphi, sphi, cth, sth, cpsi, spsi, u, v, w)
+    out[0] = north + current[0]
+    out[1] = east + current[1]
+    out[2] = down + current[2]
     q_sphi_r_cphi = q * sphi + r * cphi
     inverse_cth = 1.0 / cth
     out[3] = p + q_sphi_r_cphi * sth * inverse_cth

@@ -22,7 +22,7 @@ from ..guidance.goto import goto_guidance
 from ..guidance.heading import heading_hold
 from ..guidance.line import line_errors, line_guidance
 from ..model.current import current_at
-from ..model.kinematics import wrap_angle
+from ..model.kinematics import body_to_earth, wrap_angle
 from ..model.packed import MAX_FORCE, TIME_CONSTANT
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
 from ..navigation.kalman import kf_initialise, kf_predict, kf_update_current, kf_update_position
@@ -233,14 +233,11 @@ def _measure(state, tick, instruments, nav):
 
 
 @kernel
-def _water_velocity_earth(nav):
-    """(north, east) velocity through the water from the body velocity nav[6:9] and attitude nav[3:6]."""
-    cphi, sphi = np.cos(nav[3]), np.sin(nav[3])
-    cth, sth = np.cos(nav[4]), np.sin(nav[4])
-    cpsi, spsi = np.cos(nav[5]), np.sin(nav[5])
-    u, v, w = nav[6], nav[7], nav[8]
-    north = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w
-    east = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w
+def _water_velocity_earth(attitude_and_velocity):
+    """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]."""
+    a = attitude_and_velocity
+    north, east, _ = body_to_earth(np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4]), np.cos(a[5]),
+                                   np.sin(a[5]), a[6], a[7], a[8])
     return north, east
 
 
