@@ -13,6 +13,7 @@ import pytest
 
 from maresim.mission.loading import mission_from_dict
 from maresim.missions import PAPER_MISSIONS
+from maresim.report.experiments import true_path_error
 from maresim.sim.mission_run import fly
 
 SEEDS = (1, 2, 3)
@@ -28,11 +29,10 @@ def fly_paper(name: str, seed: int, positioning: dict | None = None, **sections)
     return fly(mission_from_dict(data, source=name, base_dir=PAPER_MISSIONS))
 
 
-def line_tracking(result, start=(0.0, 50.0), end=(300.0, 50.0)):
+def line_tracking(result):
     """(time within 2 m for good, true cross-track RMS and max from then on)."""
     log = result.log
-    heading = np.arctan2(end[1] - start[1], end[0] - start[0])
-    cross = -(log["x"] - start[0]) * np.sin(heading) + (log["y"] - start[1]) * np.cos(heading)
+    cross = true_path_error(log, result.legs)[:-1]  # the last row is the final state
     outside = np.where(np.abs(cross) > 2.0)[0]
     settled = int(outside[-1]) + 1 if len(outside) else 0
     after = cross[settled:]
@@ -66,7 +66,7 @@ def _turned_line(seed: int, angle_deg: float):
              "until": {"arrived": True}}]
     result = fly_paper("line.toml", seed, legs=legs, start={"position": [0.0, 0.0, 2.0],
                                                             "attitude_deg": [0.0, 0.0, angle_deg]})
-    return line_tracking(result, tuple(start), tuple(end))
+    return line_tracking(result)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -91,7 +91,7 @@ def test_station_keeping_on_acoustic_fixes(seed):
 def _circle_errors(result):
     log = result.log
     first = int(np.argmax(log["guidance_phase"] == 2))
-    radial = np.hypot(log["x"] - 25.0, log["y"])[first:] - 5.0
+    radial = true_path_error(log, result.legs)[first:-1]
     return float(np.sqrt(np.mean(radial ** 2))), float(np.abs(radial).max())
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..sim.log import TickLog
 from .legs import GUIDANCE_PHASES, LegInfo, leg_mask
+from .metrics import leg_path_error, wrap_angles
 from .metrics import saturated_fraction as _saturated_fraction
 
 #: Depth band of experiment A: the depth is settled once |z - z_ref| stays within it (m).
@@ -50,10 +51,6 @@ def _proximity(log: TickLog) -> np.ndarray:
     return log["guidance_phase"] == labels.index("proximity")
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * np.asarray(angle, dtype=float)))
-
-
 def saturated_fraction(flown, mask: np.ndarray | None = None) -> float:
     """The fraction of the ticks (in ``mask``, or all) in which a commanded thrust exceeds its limit."""
     log = flown.log
@@ -71,20 +68,9 @@ def true_path_error(log: TickLog, legs: Sequence[LegInfo]) -> np.ndarray:
     On a run flown on the true state this equals the log's column.
     """
     error = np.array(log["cross_track"], dtype=float)
-    x, y = log["x"], log["y"]
     for leg in legs:
         rows = leg_mask(log["leg"], leg) & np.isfinite(error)
-        geometry = leg.geometry
-        if leg.horizontal_mode == "line" and geometry:
-            (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
-            psi_line = np.arctan2(y2 - y1, x2 - x1)
-            error[rows] = -(x[rows] - x1) * np.sin(psi_line) + (y[rows] - y1) * np.cos(psi_line)
-        elif leg.horizontal_mode == "circle" and geometry:
-            (xc, yc), radius = geometry["center"], float(geometry["radius"])
-            error[rows] = np.hypot(xc - x[rows], yc - y[rows]) - radius
-        elif leg.horizontal_mode == "goto" and geometry:
-            xt, yt = geometry["target"]
-            error[rows] = np.hypot(xt - x[rows], yt - y[rows])
+        error[rows] = leg_path_error(log["x"][rows], log["y"][rows], leg, error[rows])
     return error
 
 
@@ -272,7 +258,7 @@ def station_figures(flown) -> StationFigures:
     target = next(leg.geometry["target"] for leg in flown.legs if leg.horizontal_mode == "goto")
     holding = t >= reached + HOLD_AFTER  # all False when never reached (NaN)
     distance = distance_to(log, target)[holding]
-    heading_error = np.degrees(_wrap(log["psi"][holding] - into_current_heading(log)[holding]))
+    heading_error = np.degrees(wrap_angles(log["psi"][holding] - into_current_heading(log)[holding]))
     return StationFigures(reached, distance, heading_error)
 
 

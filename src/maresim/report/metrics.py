@@ -96,7 +96,8 @@ def _settles(flags: np.ndarray) -> int | None:
     return int(misses[-1]) + 1 if misses.size else 0
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
+def wrap_angles(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi), element by element."""
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
@@ -159,7 +160,7 @@ def _depth_figures(t: np.ndarray, z: np.ndarray, z_ref: np.ndarray, start: float
 
 
 def _pitch_figures(t: np.ndarray, theta: np.ndarray, theta_ref: np.ndarray, start: float) -> dict:
-    error = _wrap(theta - theta_ref)
+    error = wrap_angles(theta - theta_ref)
     window = error[np.isfinite(error) & (t >= start + SETTLING_TIME)]
     rms, worst = _rms(window), _max_abs(window)
     return {
@@ -263,7 +264,7 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
         proximity = log["guidance_phase"][mask] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
         cross_track = log["cross_track"][mask]
         if _estimated(log, mask):  # the controllers' cross_track is on the estimate: judge on the truth
-            cross_track = true_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
+            cross_track = leg_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
         if leg.horizontal_mode == "line":
             figures.update(_line_figures(t, cross_track, proximity, start))
         elif leg.horizontal_mode == "circle":
@@ -282,7 +283,7 @@ def _estimated(log: TickLog, mask: np.ndarray) -> bool:
     return "x_est" in log.columns and bool(np.any(np.isfinite(log["x_est"][mask])))
 
 
-def true_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
+def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
     """The path error of the true position: signed distance to the line, distance to the circle minus its
     radius, or distance to the target; the logged (controller's) error where the geometry is missing.
 
