@@ -197,13 +197,27 @@ def test_thruster_failure_with_abort_ends_safely():
     assert np.all(np.isfinite(state)) and np.allclose(np.diff(log.t), 0.01)  # the log is complete
 
 
-def test_thruster_failure_with_continue_degrades_but_completes():
-    result = fly_paper("line.toml", 1, faults=[{"kind": "thruster", "time": 200.0, "thruster": "port",
-                                                "efficiency": 0.5}])
-    assert result.status in ("completed", "time_limit")
-    assert set(result.log.labels("supervisor")) == {"normal"}
-    settled, rms, _ = line_tracking(result)
-    assert np.isfinite(rms)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_thruster_failure_with_continue_is_flown_and_reported_honestly(seed):
+    """A dead port thruster at 200 s, on_fault = "continue": the vehicle can no longer make way and stalls.
+
+    The estimator's model still believes in the commanded thrust, drifts, and has every fix gated out
+    until it re-initialises; afterwards it follows the truth again, so the line is not 'arrived' by a
+    runaway estimate (it was, before the re-initialisation existed).
+    """
+    from maresim.sim.mission_run import summary_of
+
+    result = fly_paper("line.toml", seed, faults=[{"kind": "thruster", "time": 200.0, "thruster": "port",
+                                                   "efficiency": 0.0}])
+    log = result.log
+    leg = summary_of(result)["legs"][0]
+    assert result.status == "time_limit" and not leg["end_condition_met"]  # stalled near x = 55 m
+    assert set(log.labels("supervisor")) == {"normal"}
+    assert leg["estimator_resets"] >= 1  # 1 on each seed
+    error = estimation_error(result)
+    after = (log.t >= 260.0) & np.isfinite(error)
+    assert np.sqrt(np.mean(error[after] ** 2)) <= 1.5  # 0.82-0.91 m
+    assert log["x"][-1] < 60.0 and abs(log["x_est"][-2] - log["x"][-2]) < 3.0
 
 
 def test_exceeding_the_safety_depth_ends_the_mission():

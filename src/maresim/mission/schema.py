@@ -288,7 +288,8 @@ class Estimator:
 
     ``position_noise`` (m/s/sqrt(Hz)) and ``current_noise`` (m/s^2/sqrt(Hz)) are the process noise
     densities of the position and the current; ``initial_sigma`` (m) and ``initial_current_sigma``
-    (m/s) the uncertainty at the start; a fix whose normalised innovation exceeds ``gate`` is rejected.
+    (m/s) the uncertainty at the start; a fix whose normalised innovation exceeds ``gate`` is rejected,
+    and after ``max_rejections`` rejections in a row the next fix re-initialises the filter.
     """
 
     position_noise: Positive = 0.005
@@ -296,6 +297,7 @@ class Estimator:
     initial_sigma: Positive = 2.0
     initial_current_sigma: Positive = 0.3
     gate: Positive = 4.0
+    max_rejections: Annotated[WholeNumber, Field(ge=1)] = 5
 
 
 @_record

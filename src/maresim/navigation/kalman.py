@@ -14,6 +14,12 @@ a good fix does so about 3 times in 10,000) is rejected. A fix that arrives late
 time of validity and the filter replays the predictions since then (latency-aware update). The
 covariance grows during outages, by the process noise. The current estimate feeds eq. (60) and the
 ground velocity estimate is v_water + c.
+
+A gate alone can lock a filter out for good: when the model's velocity is wrong (a thruster that has
+failed, a bad model) the estimate drifts, every fix then falls beyond the gate and none can bring it
+back. So after ``max_rejections`` rejections in a row the filter is re-initialised on the next fix
+(:func:`kf_reset`): position from the fix, the current's uncertainty back to its initial value. Five
+wild fixes in a row happen about 3 times in 10 million at 5 % outliers.
 """
 
 from __future__ import annotations
@@ -30,6 +36,18 @@ def kf_initialise(state, covariance, x, y, position_sigma, current_sigma):
         for j in range(4):
             covariance[i, j] = 0.0
     covariance[0, 0] = covariance[1, 1] = position_sigma * position_sigma
+    covariance[2, 2] = covariance[3, 3] = current_sigma * current_sigma
+
+
+@inline_kernel
+def kf_reset(state, covariance, fix_x, fix_y, fix_sigma, current_sigma):
+    """Re-initialise on a fix: position from it (variance fix_sigma^2), the current estimate kept but its
+    variance back to current_sigma^2, no correlations."""
+    state[0], state[1] = fix_x, fix_y
+    for i in range(4):
+        for j in range(4):
+            covariance[i, j] = 0.0
+    covariance[0, 0] = covariance[1, 1] = fix_sigma * fix_sigma
     covariance[2, 2] = covariance[3, 3] = current_sigma * current_sigma
 
 

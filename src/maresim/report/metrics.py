@@ -305,8 +305,8 @@ def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarra
 def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
     """Estimator and positioning figures of a leg: the RMS of the true estimation error, and the fixes.
 
-    ``fixes_accepted_fraction`` is over the fixes received (accepted or rejected); lost fixes are
-    counted apart. ``outliers_rejected_fraction`` is over the wild fixes received, and
+    ``fixes_accepted_fraction`` is over the fixes received (accepted, rejected, or resetting the filter
+    after too many rejections: ``estimator_resets``); lost fixes are counted apart. ``outliers_rejected_fraction`` is over the wild fixes received, and
     ``good_fixes_rejected_fraction`` over the others.
     """
     error = np.hypot(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask])
@@ -315,11 +315,13 @@ def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
     if status is None:
         return figures
     accepted, rejected, lost = status == "accepted", status == "rejected", status == "lost"
+    reset = status == "reset"
     outlier = log["fix_outlier"][mask] == 1.0
-    received = accepted | rejected
+    received = accepted | rejected | reset
     figures.update({
         "fixes_received": int(np.count_nonzero(received)),
         "fixes_lost": int(np.count_nonzero(lost)),
+        "estimator_resets": int(np.count_nonzero(reset)),
         "fixes_accepted_fraction": _fraction(accepted, received),
         "outliers_received": int(np.count_nonzero(received & outlier)),
         "outliers_rejected_fraction": _fraction(rejected & outlier, received & outlier),

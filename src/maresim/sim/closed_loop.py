@@ -25,9 +25,9 @@ from ..model.current import current_at
 from ..model.kinematics import body_to_earth, wrap_angle
 from ..model.packed import MAX_FORCE, TIME_CONSTANT
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
-from ..navigation.kalman import kf_initialise, kf_predict, kf_update_current, kf_update_position
+from ..navigation.kalman import kf_initialise, kf_predict, kf_reset, kf_update_current, kf_update_position
 from ..sensing.draws import (
-    FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED,
+    FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED, FIX_RESET,
     FIX_OUTLIER_FLAG, FIX_VALID_TICK,
 )
 from . import leg_table as L
@@ -73,8 +73,8 @@ S_STEP, S_STEPS, S_MAX_TIME, S_PITCH_LIMIT, S_THRUST_SCALE = 0, 1, 2, 3, 4
 S_POSITIONING, S_FIX_SIGMA, S_GATE, S_POSITION_NOISE, S_CURRENT_NOISE = 5, 6, 7, 8, 9
 S_INITIAL_SIGMA, S_INITIAL_CURRENT_SIGMA, S_LATENCY_TICKS, S_MAX_SIGMA, S_MAX_DEPTH = 10, 11, 12, 13, 14
 S_ABORT_ON_FAULT, S_SAFE_SURFACE, S_VELOCITY_GROUND, S_VELOCITY_SIGMA, S_SAFE_DURATION = 15, 16, 17, 18, 19
-S_INITIAL_ERROR_X, S_INITIAL_ERROR_Y = 20, 21
-SETTINGS_SIZE = 22
+S_INITIAL_ERROR_X, S_INITIAL_ERROR_Y, S_MAX_REJECTIONS = 20, 21, 22
+SETTINGS_SIZE = 23
 
 
 @kernel
@@ -242,9 +242,12 @@ def _water_velocity_earth(attitude_and_velocity):
 
 
 @kernel
-def _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covariance, history_state, history_cov,
-                   history_input, settings, period, row):
-    """Apply every fix arriving at ``tick`` (at its time of validity, replaying since); logs the last one."""
+def _process_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
+                   history_cov, history_input, settings, period, row):
+    """Apply every fix arriving at ``tick`` (at its time of validity, replaying since); logs the last one.
+
+    Returns (next fix, rejections in a row); after max_rejections in a row the next fix resets the filter.
+    """
     size = history_state.shape[0]
     while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
         fix = fixes[next_fix]
@@ -261,16 +264,21 @@ def _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covarianc
             covariance[:, :] = history_cov[slot]
         accepted, innovation = kf_update_position(filter_state, covariance, fix_x, fix_y, settings[S_FIX_SIGMA],
                                                   settings[S_GATE])
+        status = FIX_ACCEPTED if accepted else FIX_REJECTED
+        rejections = 0 if accepted else rejections + 1
+        if rejections > settings[S_MAX_REJECTIONS]:
+            kf_reset(filter_state, covariance, fix_x, fix_y, settings[S_FIX_SIGMA], settings[S_INITIAL_CURRENT_SIGMA])
+            status, rejections = FIX_RESET, 0
         for past in range(valid, tick):  # replay the predictions since then
             history_state[past % size] = filter_state
             history_cov[past % size] = covariance
             kf_predict(filter_state, covariance, history_input[past % size, 0], history_input[past % size, 1],
                        period, settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE])
         row[C_FIX_X], row[C_FIX_X + 1] = fix_x, fix_y
-        row[C_FIX_STATUS] = FIX_ACCEPTED if accepted else FIX_REJECTED
+        row[C_FIX_STATUS] = status
         row[C_FIX_INNOVATION] = innovation
         row[C_FIX_OUTLIER] = fix[FIX_OUTLIER_FLAG]
-    return next_fix
+    return next_fix, rejections
 
 
 @kernel
@@ -336,6 +344,7 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
         model_state[i] = state[i]
     next_fault = 0
     next_fix = 0
+    rejections = 0
     next_velocity = 0
     verdict = SAFE
     abort_time = 0.0
@@ -356,8 +365,9 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
             truth_history[tick % history, 0], truth_history[tick % history, 1] = state[0], state[1]
             history_state[tick % history] = filter_state
             history_cov[tick % history] = covariance
-            next_fix = _process_fixes(tick, fixes, next_fix, truth_history, filter_state, covariance, history_state,
-                                      history_cov, history_input, settings, period, row)
+            next_fix, rejections = _process_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state,
+                                                  covariance, history_state, history_cov, history_input, settings,
+                                                  period, row)
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
             while next_velocity < velocity_samples.shape[0] and velocity_samples[next_velocity, 0] <= tick:

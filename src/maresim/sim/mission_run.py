@@ -152,6 +152,7 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
     values[C.S_VELOCITY_GROUND], values[C.S_VELOCITY_SIGMA] = float(velocity.reference == "ground"), velocity.sigma
     values[C.S_SAFE_DURATION] = SAFE_ACTION_DURATION
     values[C.S_INITIAL_ERROR_X], values[C.S_INITIAL_ERROR_Y] = draws.initial_error
+    values[C.S_MAX_REJECTIONS] = estimator.max_rejections
     return values
 
 
