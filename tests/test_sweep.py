@@ -165,3 +165,18 @@ def test_a_run_passes_only_when_it_flew_its_legs_to_their_end():
                       "leg0.hold_rms": [0.1, 0.1, 0.1, 2.0]})
     assert passes(table, {"hold_rms": 1.2}, flown_statuses(station)).tolist() == [True, False, False, False]
     assert passes(table, {}, ("completed", "time_limit")).tolist() == [True, True, False, True]
+
+
+def test_an_unexpected_error_in_a_run_is_recorded_not_raised(monkeypatch):
+    import maresim.sim.mission_run as mission_run
+    from maresim.campaign.sweep import fly_run
+    from maresim.mission.loading import load_mission
+
+    def broken(loaded):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(mission_run, "fly", broken)
+    plan = SweepPlan(mission_path=STATION, runs=2, seed=1)
+    row, path = fly_run(plan, 1, load_mission(STATION), None)
+    assert row["status"] == "failed" and path is None
+    assert row["reason"].startswith("ZeroDivisionError: division by zero (at test_sweep.py:")

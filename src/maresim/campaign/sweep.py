@@ -118,7 +118,8 @@ def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tup
     except Exception as exc:  # a run must never end the sweep; its reason is kept
         row.setdefault("seed", -1)
         row["status"] = "failed"
-        row["reason"] = f"{type(exc).__name__}: {exc} ({traceback.format_exc(limit=3).splitlines()[-2].strip()})"
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        row["reason"] = f"{type(exc).__name__}: {exc} (at {Path(where.filename).name}:{where.lineno})"
     return row, None
 
 
