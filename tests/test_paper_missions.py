@@ -54,7 +54,7 @@ def test_vertical_controller_2(vertical):
 def test_vertical_saturation_only_in_the_dive(vertical):
     switch = vertical.legs[1].start_time
     assert saturated_fraction(vertical, vertical.log.t >= switch) <= 0.05  # 0.0
-    assert saturated_fraction(vertical, vertical.log.t < switch) < 0.2  # 0.078 of the dive
+    assert saturated_fraction(vertical, vertical.log.t < switch) <= 0.1  # 0.078 of the dive
 
 
 def test_vertical_controller_1_backstepping():

@@ -24,6 +24,7 @@ from .log import TickLog
 COMMAND_COLUMNS = tuple(f"f_{name}_cmd" for name in THRUSTER_NAMES)
 APPLIED_COLUMNS = tuple(f"f_{name}" for name in THRUSTER_NAMES)
 COLUMNS = ("t",) + STATE_NAMES + COMMAND_COLUMNS + APPLIED_COLUMNS
+FIRST_COMMAND, FIRST_APPLIED = COLUMNS.index(COMMAND_COLUMNS[0]), COLUMNS.index(APPLIED_COLUMNS[0])
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -66,9 +67,9 @@ def _write_row(log, row, t, state, commands, efficiency, params):
         log[row, 1 + i] = state[i]
     for k in range(4):
         limit = params[MAX_FORCE + k]
-        log[row, 17 + k] = commands[k]
+        log[row, FIRST_COMMAND + k] = commands[k]
         force = state[12 + k] if params[TIME_CONSTANT + k] > 0.0 else min(max(commands[k], -limit), limit)
-        log[row, 21 + k] = efficiency[k] * force
+        log[row, FIRST_APPLIED + k] = efficiency[k] * force
 
 
 @kernel
