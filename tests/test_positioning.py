@@ -238,3 +238,73 @@ def test_same_seed_same_log_and_other_seeds_other_noise():
     assert np.array_equal(first.data, again.data, equal_nan=True)
     fixes = np.isfinite(first["fix_x"]) & np.isfinite(other["fix_x"])
     assert fixes.sum() > 50 and not np.allclose(first["fix_x"][fixes], other["fix_x"][fixes])
+
+
+def signed_laps(x: np.ndarray, y: np.ndarray, center, direction: str) -> float:
+    """Revolutions about ``center`` in ``direction`` ("ccw" on a north-up map), from the true track.
+
+    Written here from the geometry alone: in NED (x north, y east) the angle atan2(y, x) grows clockwise
+    on a north-up map, so counter-clockwise laps are its decrease.
+    """
+    angle = np.unwrap(np.arctan2(y - center[1], x - center[0]))
+    clockwise = (angle[-1] - angle[0]) / (2.0 * np.pi)
+    return float(-clockwise if direction == "ccw" else clockwise)
+
+
+@pytest.mark.parametrize("seed, direction", [(1, "ccw"), (2, "cw"), (3, "ccw")])
+def test_laps_on_acoustic_fixes_are_the_laps_flown(seed, direction):
+    """`until.laps = 6` on fixes ends after six true laps in the asked direction.
+
+    Catches a lap counter that adds the size of every jump of the estimate (it ended after 5.36-5.41
+    true laps), and one that counts against the direction. Measured 5.995-6.000 true laps after the
+    first proximity tick (seeds 1-3).
+    """
+    center = (25.0, 0.0)
+    legs = [{"name": "circle", "vertical": {"mode": "depth", "depth": 25.0},
+             "horizontal": {"mode": "circle", "center": list(center), "radius": 5.0, "u": 0.5,
+                            "direction": direction},
+             "until": {"laps": 6}}]
+    result = fly_paper("circle.toml", seed, legs=legs)
+    log = result.log
+    assert result.status == "completed"
+    proximity = np.argmax(log.labels("guidance_phase") == "proximity")
+    laps = signed_laps(log["x"][proximity:], log["y"][proximity:], center, direction)
+    assert 5.9 <= laps <= 6.1
+
+
+TOO_DEEP = """
+name = "too-deep"
+seed = 1
+max_time = 120.0
+[start]
+position = [0.0, 0.0, 0.0]
+attitude_deg = [0.0, 0.0, 0.0]
+[safety]
+max_depth = 30.0
+[[legs]]
+name = "dive"
+vertical = { mode = "heave", w = 0.5 }
+until = { depth = 40.0 }
+"""
+
+
+def test_an_abort_stays_an_abort_when_max_time_ends_the_safe_action(tmp_path):
+    """A depth-limit abort whose float-up is cut short by max_time is reported as aborted, exit 3.
+
+    Catches the run reported as status "time_limit" (exit 0, a sweep pass) with the leg's end time
+    moved to max_time: the abort must keep the time it happened.
+    """
+    from typer.testing import CliRunner
+
+    from maresim.cli import app
+
+    result = fly(mission_from_dict(tomllib.loads(TOO_DEEP), source="too-deep", base_dir=None))
+    log = result.log
+    aborted = np.flatnonzero(log.labels("supervisor") != "normal")
+    assert result.status == "aborted" and "depth limit" in result.message
+    assert log["z"][aborted[0]] > 30.0 >= log["z"][aborted[0] - 1]
+    assert result.legs[0].end_time == pytest.approx(log.t[aborted[0]], abs=1e-9)
+    assert log.t[-1] == pytest.approx(120.0) and log["z"][-1] > 0.3  # max_time came before the surface
+    path = tmp_path / "too_deep.toml"
+    path.write_text(TOO_DEEP)
+    assert CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "out")]).exit_code == 3

@@ -107,9 +107,12 @@ def leg_is_over(t, state, leg, memory):
 
 @kernel
 def _count_laps(state, leg, memory):
+    """Laps flown in the leg's direction: the signed angle about the centre, so that the jumps of an
+    estimate back and forth cancel instead of adding up. The NED angle atan2(y, x) grows clockwise on a
+    north-up map, so a ccw circle (direction +1) turns it down."""
     angle = np.arctan2(state[1] - leg[L.POINT_Y], state[0] - leg[L.POINT_X])
     if not np.isnan(memory[M_PREVIOUS_ANGLE]):
-        memory[M_LAPS] += abs(wrap_angle(angle - memory[M_PREVIOUS_ANGLE])) / (2.0 * np.pi)
+        memory[M_LAPS] -= leg[L.DIRECTION] * wrap_angle(angle - memory[M_PREVIOUS_ANGLE]) / (2.0 * np.pi)
     memory[M_PREVIOUS_ANGLE] = angle
 
 
@@ -465,6 +468,8 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
             history_input[tick % history, 0], history_input[tick % history, 1] = water_north, water_east
             kf_predict(filter_state, covariance, water_north, water_east, period, settings[S_POSITION_NOISE],
                        settings[S_CURRENT_NOISE])
+    if verdict != SAFE:  # max_time came during the safe action: still an abort, ended at abort_time
+        return ticks + 1, ABORTED, -1, ticks * period, verdict
     leg_times[leg_index, 1] = ticks * period
     return ticks + 1, TIME_LIMIT, -1, ticks * period, verdict
 
