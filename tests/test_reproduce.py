@@ -226,3 +226,40 @@ def test_a_real_browser_renders_the_report(reproduction, tmp_path):
     expected = [_png_size(path.read_bytes()) for path in reproduction.figures]
     assert [(width, height) for _, width, height in loaded] == expected
     assert all(complete for complete, _, _ in loaded)
+
+
+@pytest.fixture(scope="module")
+def line_flights():
+    """Only the line missions (fig. 15), both variants: cheaper than the whole reproduction."""
+    flights, failures = rp.fly_experiments(("line",))
+    assert not failures
+    return flights
+
+
+def test_fig15_east_axis_points_down_in_both_panels(line_flights):
+    """Fig. 15 turns the map (north right, east down): each of its two shared-y panels must show the y
+    (east) axis inverted. Catches the mirrored plot where each panel inverted the shared axis once and
+    the two inversions cancelled."""
+    figure = rp.line_plan_figure(line_flights)
+    panels = [axis for axis in figure.axes if axis.get_xlabel() == "north x (m)"]
+    assert len(panels) == 2
+    for axis in panels:
+        assert axis.yaxis_inverted(), axis.get_title()
+        bottom, top = axis.get_ylim()
+        assert bottom > top  # drawn the same way: east grows downwards
+    # the line y = 50 m of the mission file sits where the east axis puts 50 m
+    line = next(line for line in panels[0].get_lines() if line.get_label() == "the line")
+    assert set(np.round(line.get_ydata(), 6)) == {50.0}
+
+
+def test_north_up_plan_views_are_not_inverted(line_flights):
+    """A north-up plan view (east right, north up) must not invert its y axis, even on shared axes."""
+    figure = rp.Figure()
+    axes = figure.subplots(1, 2, sharex=True, sharey=True)
+    for axis in axes:
+        rp._setup_plan(axis, False, "north up", "box")
+    assert not any(axis.yaxis_inverted() for axis in axes)
+    turned = rp.Figure().subplots(1, 3, sharey=True)
+    for axis in turned:
+        rp._setup_plan(axis, True, "turned", "box")
+    assert all(axis.yaxis_inverted() for axis in turned)  # an odd number of shared panels as well

@@ -14,6 +14,8 @@ import html
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..output_folder import write_atomic
+
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 STYLE = """
@@ -154,11 +156,9 @@ def render_html(title: str, header: Sequence[tuple[str, str]], intro: Sequence[s
 
 def write_html(path: Path, title: str, header: Sequence[tuple[str, str]], intro: Sequence[str],
                sections: Sequence[Section]) -> Path:
-    """Write :func:`render_html`'s page to ``path`` (UTF-8) and return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(render_html(title, header, intro, sections), encoding="utf-8")
-    return path
+    """Write :func:`render_html`'s page to ``path`` (UTF-8, atomically, into an existing folder); the path."""
+    page = render_html(title, header, intro, sections).encode("utf-8")
+    return write_atomic(path, lambda file: file.write(page))
 
 
 __all__ = ["Image", "Section", "Table", "png_data_uri", "render_html", "write_html"]

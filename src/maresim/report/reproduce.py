@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import io
 import math
 import time
 import tomllib
@@ -34,6 +35,7 @@ from matplotlib.patches import Circle  # noqa: E402
 from ..errors import SimulationError  # noqa: E402
 from ..mission.loading import LoadedMission, mission_from_dict  # noqa: E402
 from ..missions import PAPER_MISSIONS  # noqa: E402
+from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.mission_run import MissionResult, fly  # noqa: E402
 from . import experiments as ex  # noqa: E402
 from .html_report import Image, Section, Table, write_html  # noqa: E402
@@ -171,7 +173,9 @@ def _setup_plan(axis, north_right: bool, title: str, adjustable: str = "datalim"
     if north_right:
         axis.set_xlabel("north x (m)")
         axis.set_ylabel("east y (m), axis points down")
-        axis.invert_yaxis()  # north right and east down: the map turned, not mirrored
+        # North right and east down: the map turned, not mirrored. Set, not toggled: panels sharing their
+        # y axis would otherwise each invert it and the inversions cancel.
+        axis.yaxis.set_inverted(True)
     else:
         axis.set_xlabel("east y (m)")
         axis.set_ylabel("north x (m)")
@@ -735,49 +739,54 @@ def _intro(estimator_in_loop: bool, failures: Sequence[str]) -> list[str]:
     return paragraphs
 
 
-def write_report(flights: Flights, out_dir: Path, *, failures: Sequence[str] = (),
+def write_report(flights: Flights, out_dir: Path | OutputFolder, *, failures: Sequence[str] = (),
                  flown_seconds: float = math.nan) -> Reproduction:
     """Draw the figures of every experiment and write them and ``report.html`` into ``out_dir``.
 
     ``flights`` holds a run per (mission key of ``PAPER_FILES``, variant of ``VARIANTS``);
-    ``failures`` and ``flown_seconds`` (the time the runs took) are reported in the header.
+    ``failures`` and ``flown_seconds`` (the time the runs took) are reported in the header. The previous
+    report.html is removed first and the new one written last, each file atomically, so that a report
+    in the folder always has every figure beside it.
     """
     started = time.perf_counter()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    estimator_in_loop = any(ex.has_estimate(flights[key, "positioning"].log) for key in PAPER_FILES)
-    sections, figures, tables = [], [], {}
-    for experiment in EXPERIMENTS:
-        images = []
-        for name, build, caption in experiment.figures:
-            path = out_dir / name
-            build(flights).savefig(path, dpi=DPI)
-            figures.append(path)
-            images.append(Image.from_file(path, alt=f"{experiment.title}: {name}", caption=caption))
-        table = experiment.table(flights)
-        tables[experiment.anchor] = table
-        sections.append(Section(experiment.anchor, experiment.title, experiment.paragraphs, images, [table]))
-    now = datetime.datetime.now(datetime.timezone.utc)
-    flown = f", flown in {flown_seconds:.1f} s" if math.isfinite(flown_seconds) else ""
-    header = [
-        ("maresim", _version()),
-        ("date", now.strftime("%Y-%m-%d %H:%M UTC")),
-        ("machine", _machine()),
-        ("runs", f"{len(flights)} ({len(PAPER_FILES)} missions \u00d7 {len(VARIANTS)} variants){flown}"),
-        ("variants", "; ".join(VARIANT_LABELS[variant] for variant in VARIANTS)),
-        ("estimator in the loop", "yes" if estimator_in_loop else "no (the positioning runs logged no estimate)"),
-    ]
-    report = write_html(out_dir / REPORT_NAME, "MARES control: the experiments of section IV reproduced", header,
-                        _intro(estimator_in_loop, failures), sections)
+    with using(out_dir) as folder:
+        folder.remove([REPORT_NAME])
+        estimator_in_loop = any(ex.has_estimate(flights[key, "positioning"].log) for key in PAPER_FILES)
+        sections, figures, tables = [], [], {}
+        for experiment in EXPERIMENTS:
+            images = []
+            for name, build, caption in experiment.figures:
+                buffer = io.BytesIO()
+                build(flights).savefig(buffer, dpi=DPI, format="png")
+                figures.append(folder.write_bytes(name, buffer.getvalue()))
+                images.append(Image(buffer.getvalue(), alt=f"{experiment.title}: {name}", caption=caption))
+            table = experiment.table(flights)
+            tables[experiment.anchor] = table
+            sections.append(Section(experiment.anchor, experiment.title, experiment.paragraphs, images, [table]))
+        now = datetime.datetime.now(datetime.timezone.utc)
+        flown = f", flown in {flown_seconds:.1f} s" if math.isfinite(flown_seconds) else ""
+        header = [
+            ("maresim", _version()),
+            ("date", now.strftime("%Y-%m-%d %H:%M UTC")),
+            ("machine", _machine()),
+            ("runs", f"{len(flights)} ({len(PAPER_FILES)} missions \u00d7 {len(VARIANTS)} variants){flown}"),
+            ("variants", "; ".join(VARIANT_LABELS[variant] for variant in VARIANTS)),
+            ("estimator in the loop", "yes" if estimator_in_loop else "no (the positioning runs logged no estimate)"),
+        ]
+        report = write_html(folder.file(REPORT_NAME), "MARES control: the experiments of section IV reproduced",
+                            header, _intro(estimator_in_loop, failures), sections)
     seconds = time.perf_counter() - started + (flown_seconds if math.isfinite(flown_seconds) else 0.0)
-    return Reproduction(out_dir, report, figures, tables, dict(flights), estimator_in_loop, list(failures), seconds)
+    return Reproduction(folder.path, report, figures, tables, dict(flights), estimator_in_loop, list(failures),
+                        seconds)
 
 
-def reproduce(out_dir: Path = DEFAULT_OUT) -> Reproduction:
-    """Fly the paper's experiments in both variants and write the PNGs and ``report.html`` into ``out_dir``."""
-    started = time.perf_counter()
-    flights, failures = fly_experiments()
-    return write_report(flights, out_dir, failures=failures, flown_seconds=time.perf_counter() - started)
+def reproduce(out_dir: Path | OutputFolder = DEFAULT_OUT) -> Reproduction:
+    """Fly the paper's experiments in both variants and write the PNGs and ``report.html`` into ``out_dir``
+    (checked and locked before anything flies)."""
+    with using(out_dir) as folder:
+        started = time.perf_counter()
+        flights, failures = fly_experiments()
+        return write_report(flights, folder, failures=failures, flown_seconds=time.perf_counter() - started)
 
 
 __all__ = [
