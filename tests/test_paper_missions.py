@@ -18,6 +18,7 @@ from maresim.mission.schema import Current
 from maresim.report.experiments import (circle_figures, cross_track_along_path, largest_spread, line_figures,
                                         saturated_fraction, station_figures, vertical_figures)
 from maresim.sim.mission_run import fly
+from truth import signed_laps
 
 PAPER = Path(__file__).parents[1] / "missions" / "paper"
 MODEL_ERROR = {"plant": {"scale": {"linear_damping": 1.3, "quadratic_damping": 1.3, "added_mass": 0.8}}}
@@ -159,17 +160,45 @@ def test_station_keeping_in_a_current():
     assert saturated_fraction(result) <= 0.05
 
 
+def _proximity_after_first(result) -> float:
+    """Fraction of the control ticks in proximity from the first one on (the last row is the final state)."""
+    phase = result.log.labels("guidance_phase")[:-1]
+    return float(np.mean(phase[np.argmax(phase == "proximity"):] == "proximity"))
+
+
 def test_missions_survive_model_error():
-    """Plant damping x1.3 and added mass x0.8 against the nominal controllers: figures within 3x."""
-    vertical = vertical_figures(run("vertical.toml", model_error=True))
-    assert vertical["overshoot"] <= 0.6 and vertical["depth_rms"] <= 0.03
+    """Plant damping x1.3 and added mass x0.8 against the nominal controllers; every figure about 3x the measured.
+
+    Catches a controller that quietly leans on the plant's true parameters (the figures would not move)
+    or loses the manoeuvre under model error: each run's status and proximity are asserted, not only its
+    accuracy. The circle is the honest exception: the paper's law loses proximity a fifth of the time and
+    flies 4.3 of its 6 laps by max_time (the lap count is signed, so wandering in approach adds nothing).
+    """
+    vertical_run = run("vertical.toml", model_error=True)
+    vertical = vertical_figures(vertical_run)
+    assert vertical_run.status == "completed"
+    assert vertical["overshoot"] <= 0.37 and vertical["depth_rms"] <= 0.005  # 0.124 m, 0.0016 m
+    assert max(vertical["pitch_final_error"]) <= 0.17 and max(vertical["pitch_settle"]) <= 19.0  # 0.056 deg, 6.3 s
     line = run("line.toml", model_error=True)
     converged, rms, largest, _ = line_figures(line)
-    assert line.status == "completed" and converged <= 600.0 and rms <= 0.15 and largest <= 0.3
-    rms, largest, in_proximity, depth_rms = circle_figures(run("circle.toml", model_error=True))
-    assert rms <= 10.5 and largest <= 21.0 and depth_rms <= 0.03
-    _, distance, heading_error = station_figures(run("station.toml", model_error=True))
-    assert np.sqrt(np.mean(distance ** 2)) <= 0.45 and abs(heading_error.mean()) <= 6.0
+    assert line.status == "completed" and _proximity_after_first(line) == 1.0
+    assert converged <= 400.0 and rms <= 0.0008 and largest <= 0.0083  # 133 s, 0.00026 m, 0.0028 m
+    circle = run("circle.toml", model_error=True)
+    rms, largest, in_proximity, depth_rms = circle_figures(circle)
+    assert circle.status == "time_limit" and 3.5 <= circle_laps_flown(circle) < 6.0  # 4.33 laps
+    assert in_proximity >= 0.7 and _proximity_after_first(circle) >= 0.7  # 0.793
+    assert rms <= 6.7 and largest <= 16.0 and depth_rms <= 0.0005  # 2.22 m, 5.39 m, 0.00016 m
+    station = run("station.toml", model_error=True)
+    reached, distance, heading_error = station_figures(station)
+    assert station.status == "completed" and _proximity_after_first(station) == 1.0
+    assert reached <= 250.0 and abs(heading_error.mean()) <= 0.11  # 82.6 s, 0.037 deg
+    assert np.sqrt(np.mean(distance ** 2)) <= 0.084 and np.percentile(distance, 95) <= 0.22  # 0.028, 0.075 m
+
+
+def circle_laps_flown(result) -> float:
+    leg = result.legs[0]
+    log = result.log
+    return signed_laps(log["x"][:-1], log["y"][:-1], leg.geometry["center"], leg.geometry["direction"])
 
 
 def test_same_mission_same_log():

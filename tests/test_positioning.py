@@ -15,6 +15,7 @@ from maresim.mission.loading import mission_from_dict
 from maresim.missions import PAPER_MISSIONS
 from maresim.report.experiments import true_path_error
 from maresim.sim.mission_run import fly
+from truth import signed_laps
 
 SEEDS = (1, 2, 3)
 PAPER_POSITIONING = {"rate_hz": 0.5, "sigma": 1.5}
@@ -238,17 +239,6 @@ def test_same_seed_same_log_and_other_seeds_other_noise():
     assert np.array_equal(first.data, again.data, equal_nan=True)
     fixes = np.isfinite(first["fix_x"]) & np.isfinite(other["fix_x"])
     assert fixes.sum() > 50 and not np.allclose(first["fix_x"][fixes], other["fix_x"][fixes])
-
-
-def signed_laps(x: np.ndarray, y: np.ndarray, center, direction: str) -> float:
-    """Revolutions about ``center`` in ``direction`` ("ccw" on a north-up map), from the true track.
-
-    Written here from the geometry alone: in NED (x north, y east) the angle atan2(y, x) grows clockwise
-    on a north-up map, so counter-clockwise laps are its decrease.
-    """
-    angle = np.unwrap(np.arctan2(y - center[1], x - center[0]))
-    clockwise = (angle[-1] - angle[0]) / (2.0 * np.pi)
-    return float(-clockwise if direction == "ccw" else clockwise)
 
 
 @pytest.mark.parametrize("seed, direction", [(1, "ccw"), (2, "cw"), (3, "ccw")])
