@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import json
+import os
 import struct
 import subprocess
 from html.parser import HTMLParser
@@ -200,7 +201,11 @@ IMAGE_PROBE = """<script>window.addEventListener("load", function () {
 
 
 def test_a_real_browser_renders_the_report(reproduction, tmp_path):
+    """Catches a report a browser cannot show (broken embedding, missing images). Under CI (CI=true) a
+    missing Chromium is a failure, not a skip: .ci/run installs it, so its absence there is a broken step."""
     if not CHROMIUM.exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail("CI=true but chromium is not installed (.ci/run installs it: apt-get install chromium)")
         pytest.skip("chromium is not installed: apt-get install chromium")
     report = reproduction.report
     screenshot = tmp_path / "report.png"
