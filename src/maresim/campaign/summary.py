@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import matplotlib
@@ -12,9 +13,15 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..mission.loading import LoadedMission  # noqa: E402
+from ..output_folder import OutputFolder, using  # noqa: E402
+from .sweep import BASE_COLUMNS, JUDGED_COLUMNS, PATHS_FOLDER, SUMMARY_FILE  # noqa: E402
 
-#: Scatter panels per row of pass_fail.png.
+#: Scatter panels per row of pass_fail.png (each requirement starts a new row).
 PANELS_PER_ROW = 4
+#: Columns of runs.parquet that are not figures (no statistics).
+LABEL_COLUMNS = BASE_COLUMNS + JUDGED_COLUMNS
+#: Figures shown when the mission has no requirements.
+HEADLINE_FIGURES = ("cross_track_rms", "radial_rms", "hold_rms", "depth_rms")
 
 
 def flown_statuses(loaded: LoadedMission) -> tuple[str, ...]:
@@ -25,37 +32,78 @@ def flown_statuses(loaded: LoadedMission) -> tuple[str, ...]:
     return ("completed", "time_limit") if open_ended else ("completed",)
 
 
+def _moments(finite: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """Mean, standard deviation and 5/50/95th percentiles of finite values, without overflow."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mean, std, percentiles = finite.mean(), finite.std(), np.percentile(finite, [5, 50, 95])
+        if np.isfinite(mean) and np.isfinite(std) and np.all(np.isfinite(percentiles)):
+            return float(mean), float(std), percentiles
+    # sums, squares or differences overflowed (values near 1e308): the same figures on the values
+    # scaled into [-1, 1], where none can, scaled back (each is at most the largest magnitude)
+    scale = float(np.abs(finite).max())
+    scaled = finite / scale
+    return float(scaled.mean() * scale), float(scaled.std() * scale), np.percentile(scaled, [5, 50, 95]) * scale
+
+
 def _statistics(values: np.ndarray) -> dict:
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return {"count": 0}
-    percentiles = np.percentile(finite, [5, 50, 95])
-    return {"count": int(finite.size), "mean": float(finite.mean()), "std": float(finite.std()),
+    mean, std, percentiles = _moments(finite)
+    return {"count": int(finite.size), "mean": mean, "std": std,
             "min": float(finite.min()), "p5": float(percentiles[0]), "p50": float(percentiles[1]),
             "p95": float(percentiles[2]), "max": float(finite.max())}
+
+
+def json_safe(value):
+    """``value`` with every non-finite float replaced by None (JSON has no NaN or infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(item) for item in value]
+    return value
 
 
 def requirement_columns(columns: list[str], name: str) -> list[str]:
     return [column for column in columns if column.startswith("leg") and column.endswith(f".{name}")]
 
 
+def _floats(table, column: str) -> np.ndarray:
+    return np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
+
+
+def met(table, name: str, bound: float) -> np.ndarray:
+    """Per run: every leg's figure ``name`` present (finite) and within ``bound``."""
+    within = np.ones(table.num_rows, dtype=bool)
+    for column in requirement_columns(table.column_names, name):
+        values = _floats(table, column)
+        within &= np.isfinite(values) & (values <= bound)
+    return within
+
+
+def judge(table, requirements: dict[str, float], flown: tuple[str, ...]) -> tuple[np.ndarray, list[str]]:
+    """Per run: whether it passed (flown to its end and every requirement met), and the requirements it
+    did not meet, comma-separated in the mission's order ('' when none)."""
+    status = np.asarray(table.column("status").to_pylist(), dtype=object)
+    unmet = {name: ~met(table, name, bound) for name, bound in requirements.items()}
+    failed = [",".join(name for name, missed in unmet.items() if missed[row]) for row in range(table.num_rows)]
+    passed = np.isin(status, flown) & np.array([not names for names in failed], dtype=bool)
+    return passed, failed
+
+
 def passes(table, requirements: dict[str, float], flown: tuple[str, ...]) -> np.ndarray:
     """Per run: flown to the end, and every leg's required figure present and within its bound."""
-    status = np.asarray(table.column("status").to_pylist())
-    passed = np.isin(status, flown)
-    for name, bound in requirements.items():
-        for column in requirement_columns(table.column_names, name):
-            values = np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
-            passed &= np.isfinite(values) & (values <= bound)
-    return passed
+    return judge(table, requirements, flown)[0]
 
 
-def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path) -> Path:
-    """Write sweep.json and the plots for the merged runs table."""
+def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | OutputFolder) -> Path:
+    """Write sweep.json and the plots for the merged runs table (judged: it has the ``passed`` column)."""
     requirements = dict(loaded.mission.requirements)
     status = table.column("status").to_pylist()
-    passed = passes(table, requirements, flown_statuses(loaded))
-    numeric = [name for name in table.column_names if name not in ("index", "seed", "status", "reason")]
+    passed = np.asarray(table.column("passed").to_pylist(), dtype=bool)
+    numeric = [name for name in table.column_names if name not in LABEL_COLUMNS]
     summary = {
         "mission": loaded.mission.name,
         "runs": table.num_rows,
@@ -67,70 +115,118 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path) -> Pa
         "failures": [{"index": index, "reason": reason} for index, state, reason in
                      zip(table.column("index").to_pylist(), status, table.column("reason").to_pylist())
                      if state == "failed"][:50],
-        "statistics": {name: _statistics(np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float))
-                       for name in numeric},
+        "statistics": {name: _statistics(_floats(table, name)) for name in numeric},
     }
-    path = out_dir / "sweep.json"
-    path.write_text(json.dumps(summary, indent=2, allow_nan=False))
-    write_sweep_figures(table, requirements, passed, out_dir)
+    with using(out_dir) as folder:
+        path = folder.write_text(SUMMARY_FILE, json.dumps(json_safe(summary), indent=2, allow_nan=False))
+        write_sweep_figures(table, requirements, passed, folder)
     return path
 
 
-def write_sweep_figures(table, requirements: dict[str, float], passed: np.ndarray, out_dir: Path) -> list[Path]:
-    """distributions.png (each required figure), pass_fail.png (against each dispersed value), paths.png."""
-    columns = table.column_names
-    required = [(name, column) for name in requirements for column in requirement_columns(columns, name)]
-    if not required:  # no requirements: show the headline figures that exist
-        headline = ("cross_track_rms", "radial_rms", "hold_rms", "depth_rms")
-        required = [(name, column) for name in headline for column in requirement_columns(columns, name)][:4]
-    written = []
-    if required:
-        figure = Figure(figsize=(4.5 * len(required), 3.6), constrained_layout=True)
-        for i, (name, column) in enumerate(required):
-            axis = figure.add_subplot(1, len(required), i + 1)
-            values = np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
-            values = values[np.isfinite(values)]
-            if values.size:
-                axis.hist(values, bins=min(30, max(5, values.size // 5)), color="tab:blue", alpha=0.8)
+def worst(table, name: str) -> np.ndarray:
+    """Per run: the largest of its legs' figures ``name``, the one that decides the requirement (NaN when
+    no leg has a value)."""
+    columns = requirement_columns(table.column_names, name)
+    if not columns:
+        return np.full(table.num_rows, np.nan)
+    return np.fmax.reduce(np.vstack([_floats(table, column) for column in columns]), axis=0)
+
+
+def _spans(values: np.ndarray) -> bool:
+    """Whether finite values can be drawn on one axis (their range must be a finite float itself)."""
+    finite = values[np.isfinite(values)]
+    with np.errstate(over="ignore"):
+        return finite.size > 0 and bool(np.isfinite(finite.max() - finite.min()))
+
+
+def _shown_figures(table, requirements: dict[str, float]) -> list[str]:
+    """The figures the plots show: every requirement the runs report, else the headline figures."""
+    shown = [name for name in requirements if requirement_columns(table.column_names, name)]
+    return shown or [name for name in HEADLINE_FIGURES if requirement_columns(table.column_names, name)]
+
+
+def distributions_figure(table, requirements: dict[str, float]) -> Figure | None:
+    """A histogram of every leg's value of each shown figure, with its requirement's bound."""
+    required = [(name, column) for name in _shown_figures(table, requirements)
+                for column in requirement_columns(table.column_names, name)]
+    if not required:
+        return None
+    figure = Figure(figsize=(4.5 * len(required), 3.6), constrained_layout=True)
+    for i, (name, column) in enumerate(required):
+        axis = figure.add_subplot(1, len(required), i + 1)
+        values = _floats(table, column)
+        values = values[np.isfinite(values)]
+        if _spans(values):
+            axis.hist(values, bins=min(30, max(5, values.size // 5)), color="tab:blue", alpha=0.8)
+        elif values.size:
+            axis.text(0.5, 0.5, "values too far apart to draw", ha="center", transform=axis.transAxes)
+        if name in requirements:
+            axis.axvline(requirements[name], color="tab:red", linestyle="--", label=f"requirement {requirements[name]:g}")
+            axis.legend(fontsize=8)
+        axis.set_title(column, fontsize=9)
+        axis.set_xlabel(name)
+        axis.set_ylabel("runs")
+    return figure
+
+
+def pass_fail_figure(table, requirements: dict[str, float], passed: np.ndarray) -> Figure | None:
+    """For each shown figure (every requirement), a block of panels: the run's worst leg against each
+    dispersed value, green when the run passed, red when not, the bound dashed."""
+    dispersed = [name for name in table.column_names if name.startswith("dispersed.")]
+    shown = _shown_figures(table, requirements)
+    if not dispersed or not shown:
+        return None
+    per_row = min(PANELS_PER_ROW, len(dispersed))
+    rows_each = -(-len(dispersed) // per_row)
+    figure = Figure(figsize=(4.2 * per_row, 3.3 * rows_each * len(shown)), constrained_layout=True)
+    figure.suptitle("each requirement's worst leg against each dispersed value "
+                    "(green: the run passed, red: it did not; dashed: the bound)")
+    for block, name in enumerate(shown):
+        metric = worst(table, name)
+        label = f"{name} (worst leg)"
+        for i, column in enumerate(dispersed):
+            axis = figure.add_subplot(rows_each * len(shown), per_row, block * rows_each * per_row + i + 1)
+            values = _floats(table, column)
+            if _spans(values) and (_spans(metric) or not np.isfinite(metric).any()):
+                axis.scatter(values[passed], metric[passed], s=10, color="tab:green", label="pass")
+                axis.scatter(values[~passed], metric[~passed], s=14, color="tab:red", marker="x", label="fail")
+            else:
+                axis.text(0.5, 0.5, "values too far apart to draw", ha="center", transform=axis.transAxes)
             if name in requirements:
-                axis.axvline(requirements[name], color="tab:red", linestyle="--", label=f"requirement {requirements[name]:g}")
-                axis.legend(fontsize=8)
-            axis.set_title(column, fontsize=9)
-            axis.set_xlabel(name)
-            axis.set_ylabel("runs")
-        written.append(out_dir / "distributions.png")
-        figure.savefig(written[-1], dpi=100)
-    dispersed = [name for name in columns if name.startswith("dispersed.")]
-    if dispersed and required:
-        _, column = required[0]
-        metric = np.asarray(table.column(column).to_numpy(zero_copy_only=False), dtype=float)
-        columns_count = min(PANELS_PER_ROW, len(dispersed))
-        rows_count = -(-len(dispersed) // columns_count)
-        figure = Figure(figsize=(4.2 * columns_count, 3.3 * rows_count), constrained_layout=True)
-        figure.suptitle(f"{column} against each dispersed value (green: pass, red: fail)")
-        for i, name in enumerate(dispersed):
-            axis = figure.add_subplot(rows_count, columns_count, i + 1)
-            values = np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
-            axis.scatter(values[passed], metric[passed], s=10, color="tab:green", label="pass")
-            axis.scatter(values[~passed], metric[~passed], s=14, color="tab:red", marker="x", label="fail")
-            axis.set_xlabel(name.removeprefix("dispersed."), fontsize=8)
-            axis.set_ylabel(column, fontsize=8)
+                axis.axhline(requirements[name], color="tab:red", linestyle="--", linewidth=0.8)
+            axis.set_xlabel(column.removeprefix("dispersed."), fontsize=8)
+            axis.set_ylabel(label, fontsize=8)
             if i == 0:
-                axis.legend(fontsize=8)
-        written.append(out_dir / "pass_fail.png")
-        figure.savefig(written[-1], dpi=100)
-    paths = sorted((out_dir / "paths").glob("path-*.npy")) if (out_dir / "paths").exists() else []
-    if paths:
-        figure = Figure(figsize=(7, 7), constrained_layout=True)
-        axis = figure.add_subplot(1, 1, 1)
-        for path in paths:
-            xy = np.load(path)
-            axis.plot(xy[:, 1], xy[:, 0], linewidth=0.8, alpha=0.6)
-        axis.set_xlabel("east y (m)")
-        axis.set_ylabel("north x (m)")
-        axis.set_title(f"plan view of {len(paths)} runs")
-        axis.set_aspect("equal", adjustable="datalim")
-        axis.grid(True, alpha=0.3)
-        written.append(out_dir / "paths.png")
-        figure.savefig(written[-1], dpi=100)
-    return written
+                bound = f" <= {requirements[name]:g}" if name in requirements else ""
+                axis.set_title(f"{name}{bound}", fontsize=10, loc="left")
+    return figure
+
+
+def paths_figure(paths: list[Path]) -> Figure | None:
+    """The plan views of the runs that kept their paths."""
+    if not paths:
+        return None
+    figure = Figure(figsize=(7, 7), constrained_layout=True)
+    axis = figure.add_subplot(1, 1, 1)
+    for path in paths:
+        xy = np.load(path)
+        axis.plot(xy[:, 1], xy[:, 0], linewidth=0.8, alpha=0.6)
+    axis.set_xlabel("east y (m)")
+    axis.set_ylabel("north x (m)")
+    axis.set_title(f"plan view of {len(paths)} runs")
+    axis.set_aspect("equal", adjustable="datalim")
+    axis.grid(True, alpha=0.3)
+    return figure
+
+
+def write_sweep_figures(table, requirements: dict[str, float], passed: np.ndarray,
+                        out_dir: Path | OutputFolder) -> list[Path]:
+    """distributions.png (each required figure), pass_fail.png (against each dispersed value), paths.png."""
+    with using(out_dir) as folder:
+        paths_folder = folder.path / PATHS_FOLDER
+        paths = sorted(paths_folder.glob("path-*.npy")) if paths_folder.is_dir() else []
+        figures = {"distributions.png": distributions_figure(table, requirements),
+                   "pass_fail.png": pass_fail_figure(table, requirements, passed),
+                   "paths.png": paths_figure(paths)}
+        return [folder.write(name, lambda file, figure=figure: figure.savefig(file, format="png", dpi=100))
+                for name, figure in figures.items() if figure is not None]

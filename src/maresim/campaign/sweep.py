@@ -1,38 +1,69 @@
 """Monte Carlo sweeps: N seeded runs of a mission, dispersed, on local processes or a Dask cluster.
 
-Run k of a sweep with seed S takes the k-th child of ``numpy.random.SeedSequence(S).spawn(N)``; that
-child gives both the run's mission seed (every sensor stream of the run) and the generator that draws
-its dispersed values. So run k is the same alone (``maresim run --sweep-run k``) as inside the sweep,
-on any number of workers, in any order.
+Run k of a sweep with seed S takes the k-th child of ``numpy.random.SeedSequence(S).spawn(N)``,
+built directly as ``SeedSequence(S, spawn_key=(k,))`` (the same child, in O(1)); that child gives
+both the run's mission seed (every sensor stream of the run) and the generator that draws its
+dispersed values. So run k is the same alone (``maresim run --sweep-run k``) as inside the sweep, on
+any number of workers, in any order.
 
-Results stream to disk: every finished batch of rows is written as its own Parquet part (written
-to a temporary name, then renamed, so a part is whole or absent). An interrupted sweep keeps every
-part; ``resume`` computes only the missing runs. At the end the parts are merged into
-``runs.parquet``, one row per run sorted by index, and the parts are removed.
+The output folder is locked for the whole sweep (:mod:`maresim.output_folder`). The plan (seed,
+runs, the SHA-256 of the mission and dispersion files) is recorded in ``sweep.plan.json`` before the
+first run, and ``resume`` refuses a plan that differs. Results stream to disk: every finished batch
+of rows is written atomically as its own Parquet part, so a part is whole or absent. An interrupted
+sweep keeps every part; ``resume`` computes only the missing runs. At the end the parts are merged
+into ``runs.parquet``, one row per run sorted by index, and then removed; rows of a part that
+``runs.parquet`` already holds are dropped, so a merge interrupted at any point can be repeated.
 """
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
+import hashlib
+import itertools
+import json
 import math
 import os
+import re
+import signal
+import socket
+import threading
 import traceback
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MaresimError
+from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission, load_mission
+from ..output_folder import OutputFolder, using, write_atomic
 
-#: Columns every row has, before the dispersed values and the metrics.
+#: Columns every row has, before the dispersed values and the metrics; the last two are derived
+#: from the whole row and the mission's requirements when the parts are merged.
 BASE_COLUMNS = ("index", "seed", "status", "reason")
+JUDGED_COLUMNS = ("passed", "failed_requirements")
 #: How many runs a worker task flies before it hands its rows back.
 BATCH_SIZE = 8
+#: Batches handed to the executor ahead of the results, per worker (bounds the memory of huge sweeps).
+BATCHES_AHEAD = 2
 #: Path samples kept per run for the overlay plot, and how many runs keep theirs.
 PATH_POINTS, PATH_RUNS = 200, 40
-PARTS_FOLDER = "runs.parts"
+#: Limits, with their reasons in docs/campaigns.md.
+MAX_RUNS = 1_000_000
+JOBS_PER_CORE = 4
+HANDSHAKE_TIMEOUT = 10.0
+#: What a sweep folder holds.
+RUNS_FILE, PLAN_FILE, SUMMARY_FILE = "runs.parquet", "sweep.plan.json", "sweep.json"
+PARTS_FOLDER, PATHS_FOLDER = "runs.parts", "paths"
+LOCAL_SCHEDULER = "local"
+_SCHEDULER_FORM = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
+                             r":(?P<port>[0-9]{1,5})")
+
+
+class SweepStopped(MaresimError):
+    """The sweep was stopped from outside (a signal); the parts written so far are kept for ``resume``."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -46,8 +77,8 @@ class SweepPlan:
 
     def __post_init__(self) -> None:
         problems = []
-        if self.runs < 1:
-            problems.append(f"runs = {self.runs!r}: must be >= 1")
+        if not 1 <= self.runs <= MAX_RUNS:
+            problems.append(f"runs = {self.runs!r}: must be in [1, {MAX_RUNS}]")
         if self.seed < 0:
             problems.append(f"seed = {self.seed!r}: must be >= 0")
         if problems:
@@ -55,9 +86,10 @@ class SweepPlan:
 
 
 def run_seed_sequence(plan: SweepPlan, index: int) -> np.random.SeedSequence:
+    """Child ``index`` of ``SeedSequence(plan.seed).spawn(plan.runs)``, without spawning the others."""
     if not 0 <= index < plan.runs:
         raise InputError([f"sweep run = {index!r}: must be in [0, {plan.runs - 1}] (the sweep has {plan.runs} runs)"])
-    return np.random.SeedSequence(plan.seed).spawn(plan.runs)[index]
+    return np.random.SeedSequence(plan.seed, spawn_key=(index,))
 
 
 def sweep_run(plan: SweepPlan, index: int, base: LoadedMission | None = None, dispersion=None):
@@ -134,104 +166,315 @@ def fly_batch(plan: SweepPlan, indices: list[int]) -> list[tuple[dict, np.ndarra
     return [fly_run(plan, index, base, dispersion) for index in indices]
 
 
-def _batches(indices: list[int], size: int) -> list[list[int]]:
-    return [indices[i:i + size] for i in range(0, len(indices), size)]
+def _batches(indices: Iterable[int], size: int) -> Iterator[list[int]]:
+    """The indices in lists of ``size``, drawn lazily (a sweep of a million runs builds no list of them)."""
+    indices = iter(indices)
+    while batch := list(itertools.islice(indices, size)):
+        yield batch
 
 
-def _write_part(folder: Path, batch: list[tuple[dict, np.ndarray | None]]) -> None:
+# --- the plan record -------------------------------------------------------------------------------
+
+
+def _file_record(path: Path) -> dict:
+    return {"path": str(Path(path).resolve()), "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+
+
+def plan_record(plan: SweepPlan) -> dict:
+    """What ``sweep.plan.json`` holds: seed, runs, and the path and SHA-256 of each input file."""
+    return {"seed": plan.seed, "runs": plan.runs, "mission": _file_record(plan.mission_path),
+            "dispersion": _file_record(plan.dispersion_path) if plan.dispersion_path is not None else None}
+
+
+def _file_difference(name: str, option: str, recorded: dict | None, now: dict | None) -> str | None:
+    if recorded is None and now is None:
+        return None
+    if recorded is None:
+        return f"{name}: this sweep was started without one, {option} is {now['path']}"
+    if now is None:
+        return f"{name}: this sweep was started with {recorded['path']}, {option} is not given"
+    if recorded["sha256"] == now["sha256"]:
+        return None  # the same bytes, wherever they are now
+    if recorded["path"] == now["path"]:
+        return (f"{name}: {now['path']} has changed since this sweep was started "
+                f"(SHA-256 {recorded['sha256'][:12]}... then, {now['sha256'][:12]}... now)")
+    return (f"{name}: this sweep was started with {recorded['path']} (SHA-256 {recorded['sha256'][:12]}...), "
+            f"{option} is {now['path']} (SHA-256 {now['sha256'][:12]}...)")
+
+
+def plan_differences(recorded: dict, now: dict) -> list[str]:
+    """What differs between the recorded plan and this one, one line each (empty: the same plan)."""
+    problems = [f"{key}: this sweep was started with {recorded[key]}, {option} is {now[key]}"
+                for key, option in (("seed", "--seed"), ("runs", "--runs")) if recorded[key] != now[key]]
+    for key, option in (("mission", "the mission file"), ("dispersion", "--disperse")):
+        problem = _file_difference(key, option, recorded[key], now[key])
+        if problem:
+            problems.append(problem)
+    return problems
+
+
+def _recorded_plan(path: Path) -> dict:
+    try:
+        recorded = json.loads(path.read_text(encoding="utf-8"))
+        for key in ("seed", "runs", "mission", "dispersion"):
+            recorded[key]  # noqa: B018 (a missing key is a damaged record)
+        return recorded
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        raise InputError([f"is not a readable plan record ({type(exc).__name__}: {exc}); "
+                          f"the sweep cannot be resumed safely: choose another --out"], source=str(path)) from None
+
+
+def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool) -> None:
+    """Refuse a folder holding a sweep (without ``resume``) or a different plan (with it); record the plan."""
+    path = folder.path
+    held = [name for name in (RUNS_FILE, PARTS_FOLDER) if (path / name).exists()]
+    record = plan_record(plan)
+    if (path / PLAN_FILE).exists() or held:
+        if not resume:
+            raise InputError([f"{path} already holds a sweep; use --resume to complete it or choose another --out"])
+        if not (path / PLAN_FILE).exists():
+            raise InputError([f"{path} holds {' and '.join(held)} but no {PLAN_FILE} (a sweep of an older maresim?): "
+                              f"its plan cannot be checked, so it is not resumed; choose another --out"])
+        problems = plan_differences(_recorded_plan(path / PLAN_FILE), record)
+        if problems:
+            raise InputError(problems, source=f"{path}: --resume of another plan")
+        return
+    folder.write_text(PLAN_FILE, json.dumps(record, indent=2) + "\n")
+
+
+# --- parts and the merge ---------------------------------------------------------------------------
+
+
+def _write_part(parts: Path, batch: list[tuple[dict, np.ndarray | None]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    folder.mkdir(parents=True, exist_ok=True)
     for row, path in batch:  # paths first: a part on disk implies its paths are whole
         if path is not None:
-            temporary = folder / f".path-{row['index']:07d}.tmp.npy"
-            np.save(temporary, path)
-            os.replace(temporary, folder / f"path-{row['index']:07d}.npy")
+            write_atomic(parts / f"path-{row['index']:07d}.npy", lambda file, path=path: np.save(file, path))
     first = min(row["index"] for row, _ in batch)
     rows = [row for row, _ in batch]
     columns = sorted({key for row in rows for key in row})
     table = pa.table({name: [row.get(name) for row in rows] for name in columns})
-    temporary = folder / f".part-{first:07d}.tmp"
-    pq.write_table(table, temporary)
-    os.replace(temporary, folder / f"part-{first:07d}.parquet")
+    write_atomic(parts / f"part-{first:07d}.parquet", lambda file: pq.write_table(table, file))
+
+
+def _part_files(out_dir: Path) -> list[Path]:
+    parts = out_dir / PARTS_FOLDER
+    return sorted(parts.glob("part-*.parquet")) if parts.is_dir() else []
+
+
+def _read_table(path: Path, columns: list[str] | None = None):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path, columns=columns)
+    except (OSError, pa.ArrowException) as exc:
+        raise MaresimError(f"{path}: not a readable Parquet file ({exc}); remove it to fly its runs again "
+                           f"with --resume") from None
 
 
 def completed_indices(out_dir: Path) -> set[int]:
     """Indices already in runs.parquet or in its parts (what ``resume`` skips)."""
-    import pyarrow.parquet as pq
-
     done: set[int] = set()
-    if (out_dir / "runs.parquet").exists():
-        done.update(pq.read_table(out_dir / "runs.parquet", columns=["index"]).column("index").to_pylist())
-    for part in sorted((out_dir / PARTS_FOLDER).glob("part-*.parquet")) if (out_dir / PARTS_FOLDER).exists() else []:
-        done.update(pq.read_table(part, columns=["index"]).column("index").to_pylist())
+    tables = [out_dir / RUNS_FILE] if (out_dir / RUNS_FILE).exists() else []
+    for path in tables + _part_files(out_dir):
+        done.update(_read_table(path, columns=["index"]).column("index").to_pylist())
     return done
 
 
-def merge_parts(out_dir: Path, plan: SweepPlan):
-    """Merge runs.parquet and the parts into runs.parquet (sorted by index); returns the table."""
+def _ordered(table):
+    names = table.column_names
+    ordered = [name for name in BASE_COLUMNS + JUDGED_COLUMNS if name in names]
+    ordered += sorted(name for name in names if name.startswith("dispersed."))
+    ordered += sorted(name for name in names if name not in ordered)
+    return table.select(ordered)
+
+
+def merge_parts(folder: OutputFolder, loaded: LoadedMission):
+    """Merge runs.parquet and the parts into runs.parquet (sorted by index, judged against the mission's
+    requirements); returns the table. Repeating it after an interruption at any point is harmless."""
     import pyarrow as pa
+    import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    tables = []
-    if (out_dir / "runs.parquet").exists():
-        tables.append(pq.read_table(out_dir / "runs.parquet"))
-    parts_folder = out_dir / PARTS_FOLDER
-    parts = sorted(parts_folder.glob("part-*.parquet")) if parts_folder.exists() else []
-    tables.extend(pq.read_table(part) for part in parts)
-    table = pa.concat_tables(tables, promote_options="default")
-    table = table.sort_by("index")
+    from .summary import flown_statuses, judge
+
+    out_dir = folder.path
+    tables = [_read_table(out_dir / RUNS_FILE)] if (out_dir / RUNS_FILE).exists() else []
+    merged = set(tables[0].column("index").to_pylist()) if tables else set()
+    parts = _part_files(out_dir)
+    for part in parts:  # rows a previous merge already wrote (it was stopped before removing the parts)
+        table = _read_table(part)
+        tables.append(table.filter(pc.invert(pc.is_in(table.column("index"), value_set=pa.array(sorted(merged),
+                                                                                              type=pa.int64())))))
+    table = pa.concat_tables(tables, promote_options="default").sort_by("index")
     indices = table.column("index").to_pylist()
     if len(indices) != len(set(indices)):
-        raise MaresimError(f"{out_dir}: runs.parquet and its parts hold some runs twice")
-    ordered = [name for name in BASE_COLUMNS if name in table.column_names]
-    ordered += sorted(name for name in table.column_names if name.startswith("dispersed."))
-    ordered += sorted(name for name in table.column_names if name not in ordered)
-    table = table.select(ordered)
-    pq.write_table(table, out_dir / ".runs.parquet.tmp")
-    os.replace(out_dir / ".runs.parquet.tmp", out_dir / "runs.parquet")
-    paths_folder = out_dir / "paths"
-    paths_folder.mkdir(exist_ok=True)
-    for path in parts_folder.glob("path-*.npy") if parts_folder.exists() else []:
-        os.replace(path, paths_folder / path.name)
-    for part in parts:
-        part.unlink()
-    for leftover in parts_folder.glob(".*.tmp*") if parts_folder.exists() else []:
-        leftover.unlink()  # a write the kill interrupted; its run is flown again
-    if parts_folder.exists() and not any(parts_folder.iterdir()):
-        parts_folder.rmdir()
+        raise MaresimError(f"{out_dir}: two parts of {PARTS_FOLDER} hold the same runs; remove one of them")
+    table = table.drop_columns([name for name in JUDGED_COLUMNS if name in table.column_names])
+    passed, failed = judge(table, dict(loaded.mission.requirements), flown_statuses(loaded))
+    table = _ordered(table.append_column("passed", pa.array(passed, type=pa.bool_()))
+                     .append_column("failed_requirements", pa.array(failed, type=pa.string())))
+    folder.write(RUNS_FILE, lambda file: pq.write_table(table, file))
+    if parts or (out_dir / PARTS_FOLDER).is_dir():
+        paths = folder.subfolder(PATHS_FOLDER)
+        for path in (out_dir / PARTS_FOLDER).glob("path-*.npy"):
+            os.replace(path, paths / path.name)
+        for part in parts:
+            part.unlink()
+        if not any((out_dir / PARTS_FOLDER).iterdir()):
+            (out_dir / PARTS_FOLDER).rmdir()
     return table
 
 
-def _local(plan: SweepPlan, batches: list[list[int]], jobs: int) -> Iterator[list]:
-    if jobs == 1:
+# --- executors -------------------------------------------------------------------------------------
+
+
+def _worker_start() -> None:
+    """In a worker process: die on SIGTERM (the sweep stops its workers with it, and a fork inherits
+    the CLI's handler) and leave Ctrl-C to the main process, which then stops the workers."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's processes now; ProcessPoolExecutor has no public way to before Python 3.14."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
+
+
+def _local(plan: SweepPlan, batches: Iterator[list[int]], workers: int) -> Iterator[list]:
+    if workers == 1:
         for batch in batches:
             yield fly_batch(plan, batch)
         return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(fly_batch, plan, batch) for batch in batches]
-        for future in as_completed(futures):
-            yield future.result()
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start)
+    pending: set = set()
+    try:
+        pending = {pool.submit(fly_batch, plan, batch) for batch in itertools.islice(batches, BATCHES_AHEAD * workers)}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                rows = future.result()
+                pending.update(pool.submit(fly_batch, plan, batch) for batch in itertools.islice(batches, 1))
+                yield rows
+    except BrokenProcessPool:
+        raise MaresimError("a worker process of the sweep died (killed from outside, or out of memory); "
+                           "the runs written so far are kept: --resume flies the rest") from None
+    finally:
+        if pending:  # stopped early (a signal, an error, the consumer gone): no worker may outlive the sweep
+            _stop_workers(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(plan: SweepPlan, batches: list[list[int]], scheduler: str) -> Iterator[list]:
-    from distributed import Client, LocalCluster, as_completed as dask_completed
+def check_scheduler(address: str) -> tuple[str, int] | None:
+    """(host, port) of a ``tcp://HOST:PORT`` address, None for 'local'; any other form is an InputError."""
+    if address == LOCAL_SCHEDULER:
+        return None
+    match = _SCHEDULER_FORM.fullmatch(address)
+    if match is None or not 1 <= int(match["port"]) <= 65535:
+        raise InputError([f"scheduler = {describe_value(address)}: must be 'local' or tcp://HOST:PORT with PORT in "
+                          f"[1, 65535], for example tcp://10.0.0.5:8786"])
+    return match["host"].strip("[]"), int(match["port"])
+
+
+async def _identity(address: str, timeout: float):
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=2 * timeout)  # the deadline is the caller's wait_for
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def probe_scheduler(address: str, timeout: float = HANDSHAKE_TIMEOUT) -> None:
+    """Refuse (InputError) a scheduler that cannot be reached, or does not answer as a Dask scheduler
+    within ``timeout`` seconds in all. The deadline is ours: Dask alone waits forever on a silent peer."""
+    host, port = check_scheduler(address)
+    where = f"scheduler = {address!r}"
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise InputError([f"{where}: cannot be reached ({exc.strerror or type(exc).__name__})"]) from None
+    answer: dict = {}
+
+    def ask() -> None:
+        try:
+            answer["identity"] = asyncio.run(asyncio.wait_for(_identity(address, timeout), timeout))
+        except BaseException as exc:  # garbage can fail anywhere in Dask's reader (a 3 EiB frame...)
+            answer["error"] = exc
+
+    asker = threading.Thread(target=ask, name="maresim-scheduler-probe", daemon=True)
+    asker.start()
+    asker.join(timeout + 1.0)  # the margin lets wait_for report first
+    error = answer.get("error")
+    if asker.is_alive() or isinstance(error, (TimeoutError, asyncio.TimeoutError)):
+        raise InputError([f"{where}: no answer as a Dask scheduler within {timeout:g} s"])
+    identity = answer.get("identity")
+    if error is not None or not isinstance(identity, dict) or identity.get("type") != "Scheduler":
+        what = type(error).__name__ if error is not None else f"it answered {describe_value(identity)}"
+        raise InputError([f"{where}: something answers there, but not a Dask scheduler ({what})"])
+
+
+def _dask(plan: SweepPlan, batches: Iterator[list[int]], scheduler: str, workers: int,
+          timeout: float) -> Iterator[list]:
+    from distributed import Client, LocalCluster, as_completed
 
     cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout="10s")
     try:
-        futures = [client.submit(fly_batch, plan, batch, pure=False) for batch in batches]
-        for future in dask_completed(futures):
-            yield future.result()
+        if scheduler == LOCAL_SCHEDULER:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler, timeout=f"{timeout}s")
+            workers = max(1, sum(client.nthreads().values()))
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise MaresimError(f"scheduler = {scheduler!r}: lost before the sweep began ({exc})") from None
+    outstanding: set = set()  # a future dropped once read lets the cluster free its result
+    try:
+        futures = as_completed(loop=client.loop)
+
+        def submit(batch: list[int]) -> None:
+            future = client.submit(fly_batch, plan, batch, pure=False)
+            outstanding.add(future)
+            futures.add(future)
+
+        for batch in itertools.islice(batches, BATCHES_AHEAD * workers):
+            submit(batch)
+        for future in futures:
+            rows = future.result()
+            outstanding.discard(future)
+            for batch in itertools.islice(batches, 1):
+                submit(batch)
+            yield rows
     finally:
+        if outstanding:
+            client.cancel(list(outstanding))
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+# --- the sweep -------------------------------------------------------------------------------------
+
+
+def available_cores() -> int:
+    return os.cpu_count() or 1
+
+
+def max_jobs() -> int:
+    """The most local worker processes a sweep may ask for: JOBS_PER_CORE per core of this machine."""
+    return JOBS_PER_CORE * available_cores()
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -243,36 +486,58 @@ class SweepOutcome:
     table_path: Path
 
 
-def run_sweep(plan: SweepPlan, out_dir: Path, *, jobs: int | None = None, scheduler: str | None = None,
-              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> SweepOutcome:
-    """Fly every run of ``plan`` not yet done and write runs.parquet, sweep.json and the plots."""
+def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None = None, scheduler: str | None = None,
+              resume: bool = False, progress: Callable[[int, int], None] | None = None,
+              handshake_timeout: float = HANDSHAKE_TIMEOUT) -> SweepOutcome:
+    """Fly every run of ``plan`` not yet done and write runs.parquet, sweep.json and the plots.
+
+    ``progress(done, total)`` is called before the first run and after each part is on disk (a hook:
+    an exception it raises stops the sweep there, keeping the parts). Whatever ends the sweep early
+    (an exception, a signal handler raising :class:`SweepStopped`), no worker process outlives it.
+    """
     from .summary import write_sweep_summary
 
+    problems = []
+    if jobs is not None and not 1 <= jobs <= max_jobs():
+        problems.append(f"jobs = {jobs!r}: must be in [1, {max_jobs()}] ({JOBS_PER_CORE} per core; "
+                        f"this machine has {available_cores()})")
+    if jobs is not None and scheduler is not None and scheduler != LOCAL_SCHEDULER:
+        problems.append(f"jobs = {jobs!r}: a Dask cluster (scheduler = {scheduler!r}) runs its own workers; "
+                        f"jobs applies to local processes and to --scheduler local")
+    if problems:
+        raise InputError(problems, source="sweep")
+    remote = scheduler is not None and check_scheduler(scheduler) is not None
     base = load_mission(plan.mission_path)  # invalid input is refused before anything runs
     if plan.dispersion_path is not None:
         from .dispersion import check_against, load_dispersion
 
         check_against(load_dispersion(plan.dispersion_path), base)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if not resume and ((out_dir / "runs.parquet").exists() or (out_dir / PARTS_FOLDER).exists()):
-        raise InputError([f"{out_dir} already holds a sweep; use --resume to complete it or choose another --out"])
-    done = completed_indices(out_dir) if resume else set()
-    missing = [index for index in range(plan.runs) if index not in done]
-    workers = jobs or os.cpu_count() or 1
-    batch_size = max(1, min(BATCH_SIZE, math.ceil(len(missing) / (4 * workers)) if missing else 1))
-    batches = _batches(missing, batch_size)
-    source: Iterable[list] = _dask(plan, batches, scheduler) if scheduler else _local(plan, batches, workers)
-    finished = 0
-    failed = 0
-    if progress:
-        progress(0, len(missing))
-    for batch in source:
-        _write_part(out_dir / PARTS_FOLDER, batch)
-        finished += len(batch)
-        failed += sum(1 for row, _ in batch if row["status"] == "failed")
-        if progress:
-            progress(finished, len(missing))
-    table = merge_parts(out_dir, plan)
-    write_sweep_summary(table, base, plan, out_dir)
-    return SweepOutcome(out_dir=out_dir, runs=table.num_rows, computed=finished, failed=failed,
-                        table_path=out_dir / "runs.parquet")
+    if remote:
+        probe_scheduler(scheduler, handshake_timeout)
+    with using(out_dir) as folder:
+        _check_folder(folder, plan, resume)
+        done = completed_indices(folder.path) if resume else set()
+        missing = plan.runs - len(done)
+        requested = jobs or available_cores()
+        batch_size = max(1, min(BATCH_SIZE, math.ceil(missing / (4 * requested)))) if missing else 1
+        workers = max(1, min(requested, math.ceil(missing / batch_size)))  # never more workers than batches
+        batches = _batches((index for index in range(plan.runs) if index not in done), batch_size)
+        source = (_dask(plan, batches, scheduler, workers, handshake_timeout) if scheduler
+                  else _local(plan, batches, workers))
+        finished = failed = 0
+        try:
+            if progress:
+                progress(0, missing)
+            parts = folder.subfolder(PARTS_FOLDER) if missing else None
+            for batch in source:
+                _write_part(parts, batch)
+                finished += len(batch)
+                failed += sum(1 for row, _ in batch if row["status"] == "failed")
+                if progress:
+                    progress(finished, missing)
+        finally:
+            source.close()  # now, not when the traceback lets go of this frame: the workers end here
+        table = merge_parts(folder, base)
+        write_sweep_summary(table, base, plan, folder)
+        return SweepOutcome(out_dir=folder.path, runs=table.num_rows, computed=finished, failed=failed,
+                            table_path=folder.path / RUNS_FILE)
