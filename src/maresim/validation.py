@@ -1,23 +1,30 @@
 """Validation at the file boundary: TOML reading, typed fields, overrides and plain-language errors.
 
-Every input file (vehicle, mission, dispersion) is read into a ``dict`` by :func:`read_toml`,
+Every input file (vehicle, gains, mission, dispersion) is read into a ``dict`` by :func:`read_toml`,
 optionally changed by :func:`apply_overrides`, and validated into frozen pydantic dataclasses by
 :func:`validate_into`. Problems become one :class:`~maresim.errors.InputError` that lists each
-problem as ``key.path = value: rule``.
+problem as ``key.path = value: rule``. The limits on files and the plausible ranges shared by the
+file kinds are declared here and explained in ``docs/limits.md``.
 """
 
 from __future__ import annotations
 
+import ast
+import codecs
 import copy
 import dataclasses
+import errno
 import math
+import os
 import re
+import stat
 import tomllib
 import typing
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
-from pydantic import BeforeValidator, ConfigDict, TypeAdapter, ValidationError
+import numpy as np
+from pydantic import AfterValidator, BeforeValidator, ConfigDict, TypeAdapter, ValidationError
 
 from .errors import InputError, describe_value
 
@@ -25,6 +32,18 @@ T = TypeVar("T")
 
 #: Configuration shared by every file-backed parameter record: unknown keys are errors.
 RECORD_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+#: The largest input file read (bytes). The shipped files are a few kB; anything near this is a log,
+#: a device or a generated mistake, and is refused before it is read.
+MAX_FILE_BYTES = 1 << 20
+#: The deepest nesting of tables, arrays and dotted keys accepted. The shipped files nest 3 deep; the
+#: TOML reader recurses on arrays and inline tables and is quadratic in the parts of a dotted key.
+MAX_NESTING = 64
+
+#: Plausible bounds shared by vehicle, gains and mission files (reasons in docs/limits.md).
+SPEED_LIMIT = 20.0  # m/s: no AUV goes faster through the water
+DISTANCE_LIMIT = 100_000.0  # m: a mission's points lie within 100 km of its origin
+DEPTH_LIMIT = 11_000.0  # m: the deepest ocean
 
 
 def _finite_number(value: Any) -> float:
@@ -60,20 +79,237 @@ Vector2 = Annotated[tuple[float, float], BeforeValidator(_vector_of(2))]
 Matrix3 = Annotated[tuple[tuple[float, float, float], ...], BeforeValidator(_matrix3)]
 
 
-def read_toml(path: Path, kind: str = "TOML file") -> dict[str, Any]:
-    """Read a TOML file (a ``kind`` of file, for messages); a missing file, a folder, text that is not
-    UTF-8 or a syntax error is an :class:`InputError`."""
-    if Path(path).is_dir():
-        raise InputError([f"is a folder, not a {kind}"], source=str(path))
+def not_blank(value: str) -> str:
+    if not value.strip():
+        raise ValueError("must not be empty")
+    return value
+
+
+#: A string with something in it besides spaces.
+Text = Annotated[str, AfterValidator(not_blank)]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Range:
+    """A plausible interval of a quantity: bounds, unit, and why (the reasons are in docs/limits.md)."""
+
+    low: float
+    high: float
+    unit: str
+    why: str
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return bool(above and below)  # NaN is in no range
+
+    def __str__(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        return (f"{'(' if self.low_open else '['}{self.low:,g}, {self.high:,g}{')' if self.high_open else ']'}"
+                f"{unit}")
+
+    def problem(self, key: str, value: float) -> str | None:
+        """``key = value: must be in [low, high] unit (why)``, or None when ``value`` is in the range."""
+        return None if value in self else f"{key} = {value!r}: must be in {self} ({self.why})"
+
+
+# --- reading a TOML file ---------------------------------------------------------------------------
+
+_FILE_TYPES = (
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _read_bounded(path: Path, kind: str) -> bytes:
+    """The bytes of a regular file of at most MAX_FILE_BYTES, refusing anything else before reading.
+
+    The file is opened without blocking (a FIFO with no writer would otherwise hang), checked with
+    fstat, and read up to one byte past the limit (files like those of /proc report a size of 0).
+    """
+    source = str(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        with open(path, "rb") as handle:
-            return tomllib.load(handle)
+        handle = os.open(path, flags)
     except FileNotFoundError:
-        raise InputError(["file not found"], source=str(path)) from None
-    except UnicodeDecodeError:
-        raise InputError(["not valid TOML: the file is not UTF-8 text"], source=str(path)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError([f"not valid TOML: {exc}"], source=str(path)) from None
+        if os.path.islink(path):
+            raise InputError([f"is a symbolic link to a missing file ({os.readlink(path)})"], source=source) from None
+        raise InputError(["file not found"], source=source) from None
+    except IsADirectoryError:
+        raise InputError([f"is a folder, not a {kind}"], source=source) from None
+    except ValueError:  # a NUL character in the path
+        raise InputError(["cannot be opened: the path contains a NUL character"], source=source) from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(["is a symbolic link loop (following it never reaches a file)"], source=source) from None
+        raise InputError([f"cannot be opened: {(exc.strerror or str(exc)).lower()}"], source=source) from None
+    try:
+        info = os.fstat(handle)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputError([f"is a folder, not a {kind}"], source=source)
+        if not stat.S_ISREG(info.st_mode):
+            what = next((name for test, name in _FILE_TYPES if test(info.st_mode)), "not a regular file")
+            raise InputError([f"is {what}: a {kind} must be a regular file"], source=source)
+        too_big = f"a {kind} may be at most {MAX_FILE_BYTES:,} bytes (1 MiB; see docs/limits.md)"
+        if info.st_size > MAX_FILE_BYTES:
+            raise InputError([f"is {info.st_size:,} bytes: {too_big}"], source=source)
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(handle, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > MAX_FILE_BYTES:
+            raise InputError([f"is more than {MAX_FILE_BYTES:,} bytes: {too_big}"], source=source)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise InputError([f"cannot be read: {(exc.strerror or str(exc)).lower()}"], source=source) from None
+    finally:
+        os.close(handle)
+
+
+def _decode(raw: bytes, source: str) -> str:
+    """UTF-8 text; a leading byte-order mark is accepted (Windows editors write one) and dropped."""
+    if raw.startswith(codecs.BOM_UTF8):
+        raw = raw[len(codecs.BOM_UTF8):]
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise InputError([f"not valid TOML: the file is not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line})"],
+                         source=source) from None
+
+
+# Strings and comments, so that brackets and dots inside them are not counted. A string is matched
+# with its opening quote in a group (kept as a one-character placeholder); a comment has no group.
+_STRINGS_AND_COMMENTS = re.compile(
+    r'(")""(?:[^"\\]|\\[\s\S]|"(?!""))*+"""(?:""?)?'  # multi-line basic (it may end in up to 2 more quotes)
+    r"|(')''[\s\S]*?'''(?:''?)?"  # multi-line literal
+    r'|(")(?:[^"\\\n]|\\.)*+"'  # basic
+    r"|(')[^'\n]*+'"  # literal
+    r"|#[^\n]*+"  # comment
+)
+# A chain of dots between key parts (``a.b.c`` has two; a float has one).
+_DOTTED = re.compile(r"\.(?:[ \t]*+[^\s.\[\]{}=,#]++[ \t]*+\.)*+")
+_BRACKETS = re.compile(r"[\[\]{}]")
+
+
+def _too_deep(what: str, line: int | None = None) -> str:
+    where = f" (line {line})" if line is not None else ""
+    return (f"{what}{where}: at most {MAX_NESTING} levels of tables, arrays and dotted keys are accepted "
+            f"(see docs/limits.md)")
+
+
+def _nesting_problem(text: str) -> str | None:
+    """Arrays and inline tables nested, or key parts chained, deeper than MAX_NESTING, from the raw text.
+
+    A scan, not a parse: strings and comments are blanked by one regular expression, brackets and
+    braces counted with numpy, dot chains found by another expression; a hostile file is refused in
+    milliseconds, before tomllib (recursive on arrays, quadratic on dotted keys) sees it.
+    """
+    stripped = _STRINGS_AND_COMMENTS.sub(r"\1\2\3\4", text)
+    codes = np.frombuffer(stripped.encode("utf-8", "surrogatepass"), dtype=np.uint8)
+    opens = (codes == ord("[")) | (codes == ord("{"))
+    closes = (codes == ord("]")) | (codes == ord("}"))
+    depth = np.cumsum(opens.astype(np.int64) - closes.astype(np.int64))
+    deepest = int(depth.max()) if depth.size else 0
+    if deepest > MAX_NESTING:
+        return _too_deep(f"arrays or tables are nested {deepest:,} deep", _line_of_depth(text, MAX_NESTING + 1))
+    longest = max((chain.count(".") for chain in _DOTTED.findall(stripped) if len(chain) > MAX_NESTING), default=0)
+    if longest + 1 > MAX_NESTING:
+        return _too_deep(f"a key has {longest + 1:,} dotted parts")
+    return None
+
+
+def _line_of_depth(text: str, depth: int) -> int | None:
+    """The line where the bracket depth first reaches ``depth`` (only when refusing: slower, exact lines)."""
+    stripped = _STRINGS_AND_COMMENTS.sub(lambda m: "" if m.group(0)[0] == "#" else "x" + "\n" * m.group(0).count("\n"),
+                                         text)
+    level = 0
+    for match in _BRACKETS.finditer(stripped):
+        level += 1 if match.group(0) in "[{" else -1
+        if level >= depth:
+            return stripped.count("\n", 0, match.start()) + 1
+    return None
+
+
+def _data_depth(data: Any) -> int:
+    """How deep tables and arrays nest in parsed data (the top-level table is level 0), without recursion."""
+    deepest = 0
+    stack = [(data, 0)]
+    while stack and deepest <= MAX_NESTING:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((child, level + 1) for child in children if isinstance(child, (dict, list)))
+    return deepest
+
+
+_POSITION = re.compile(r"\(at line (\d+), column \d+\)|\(at end of document\)")
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')"""
+_KEY = rf"{_KEY_PART}(?:[ \t]*\.[ \t]*{_KEY_PART})*"
+_KEY_LINE = re.compile(rf"[ \t]*({_KEY})[ \t]*=")
+_HEADER_LINE = re.compile(rf"[ \t]*(\[\[?)[ \t]*({_KEY})[ \t]*\]")
+
+
+def _toml_problem(exc: tomllib.TOMLDecodeError, text: str) -> str:
+    """tomllib's message, with the key named where tomllib only says "Cannot overwrite a value".
+
+    tomllib gives the position where the second value ends; the key is taken from the text of the
+    statement that ends there (the nearest line above it that assigns a key), its table from the
+    nearest table header above that.
+    """
+    message = str(exc)
+    if message.startswith("Cannot declare ("):
+        declared, _, rest = message[len("Cannot declare "):].partition(" twice")
+        try:
+            parts = ast.literal_eval(declared)
+        except (SyntaxError, ValueError):
+            return message
+        return f"the table [{'.'.join(parts)}] is declared twice{rest}"
+    if not message.startswith("Cannot overwrite a value"):
+        return message
+    lines = text.splitlines()
+    position = _POSITION.search(message)
+    line = int(position.group(1)) if position and position.group(1) else len(lines)
+    header = _HEADER_LINE.match(lines[line - 1]) if 0 < line <= len(lines) else None
+    if header:
+        return f"the key {header.group(2)!r} is given twice (line {line} declares a table where it already has a value)"
+    for index in range(min(line, len(lines)) - 1, -1, -1):
+        key = _KEY_LINE.match(lines[index])
+        if key:
+            table = next((m for m in map(_HEADER_LINE.match, reversed(lines[:index])) if m), None)
+            where = f" in {table.group(1)}{table.group(2)}{']' * len(table.group(1))}" if table else ""
+            return f"the key {key.group(1)!r} is given twice{where} (line {index + 1})"
+    return message
+
+
+def read_toml(path: Path, kind: str = "TOML file") -> dict[str, Any]:
+    """Read a TOML file (a ``kind`` of file, for messages) within the limits of docs/limits.md.
+
+    A missing file, a folder, a FIFO or device, a symbolic link loop, a file above MAX_FILE_BYTES,
+    text that is not UTF-8, nesting deeper than MAX_NESTING or a syntax error is an :class:`InputError`.
+    """
+    source = str(path)
+    text = _decode(_read_bounded(Path(path), kind), source)
+    problem = _nesting_problem(text)
+    if problem is None:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError([f"not valid TOML: {_toml_problem(exc, text)}"], source=source) from None
+        except RecursionError:  # the scan should have refused it first; never let it escape
+            problem = _too_deep("nesting too deep to read")
+        else:
+            if _data_depth(data) <= MAX_NESTING:
+                return data
+            problem = _too_deep(f"tables and arrays are nested more than {MAX_NESTING} deep")
+    raise InputError([problem], source=source)
 
 
 _PATH_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")

@@ -8,6 +8,8 @@ the same reason as the packed vehicle: compiled code reads one array, with the o
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -15,8 +17,13 @@ import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
-from ..model.vehicle import Vehicle, mass_matrix, thrust_allocation_matrix
-from ..validation import RECORD_CONFIG, Real, Vector3, read_toml, validate_into
+from ..errors import InputError
+from ..model.vehicle import (
+    HORIZONTAL_PAIR, THRUSTER_NAMES, VERTICAL_PAIR, Vehicle, mass_matrix, thrust_allocation_matrix,
+)
+from ..validation import (
+    DEPTH_LIMIT, DISTANCE_LIMIT, RECORD_CONFIG, SPEED_LIMIT, Range, Real, Vector3, read_toml, validate_into,
+)
 
 Positive = Annotated[Real, Field(gt=0)]
 NonNegative = Annotated[Real, Field(ge=0)]
@@ -25,8 +32,8 @@ _record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
 #: Reduced models of section III: state indices into nu, and thruster indices into f_p.
 VERTICAL_DOF = (0, 2, 4)  # u, w, q
 HORIZONTAL_DOF = (0, 1, 5)  # u, v, r
-VERTICAL_THRUSTERS = (2, 3)  # fore, aft
-HORIZONTAL_THRUSTERS = (0, 1)  # port, starboard
+VERTICAL_THRUSTERS = tuple(THRUSTER_NAMES.index(name) for name in VERTICAL_PAIR)  # fore, aft
+HORIZONTAL_THRUSTERS = tuple(THRUSTER_NAMES.index(name) for name in HORIZONTAL_PAIR)  # port, starboard
 
 
 @_record
@@ -123,20 +130,54 @@ class Gains:
     goto: GotoGains
 
 
-def load_gains(path: Path) -> Gains:
-    """Read and validate a gains file; hysteresis needs approach_distance > proximity_distance."""
-    from ..errors import InputError
+#: Plausible ranges of the gains file (reasons in docs/limits.md), checked once the types pass.
+CONTROL_PERIOD_RANGE = Range(0.001, 1.0, "s", "the loops must run faster than the vehicle moves, and a "
+                             "shorter period only multiplies the ticks")
+_SATURATIONS = {
+    **dict.fromkeys(("max_error_w", "max_error_u", "max_w_ref", "max_hold_speed", "reference_speed"),
+                    Range(0.0, SPEED_LIMIT, "m/s", "a speed no AUV reaches", low_open=True)),
+    **dict.fromkeys(("max_error_q", "max_error_r", "max_q_ref", "max_r_ref"),
+                    Range(0.0, math.pi, "rad/s", "at most half a turn per second", low_open=True)),
+    "max_integral_term": Range(0.0, math.pi, "rad/s", "at most half a turn per second"),
+    "max_error_theta": Range(0.0, math.pi / 2, "rad", "a pitch error of at most 90 deg", low_open=True),
+    "max_error_z": Range(0.0, DEPTH_LIMIT, "m", "a depth error within the deepest ocean", low_open=True),
+    **dict.fromkeys(("proximity_distance", "approach_distance"),
+                    Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)),
+}
+#: Gains in 1/s: above 1 / control period a loop would remove more than its whole error in one tick,
+#: and the sampled loop overshoots every tick.
+RATE_GAINS = ("k_e", "K_pz", "K_ptheta", "K_psi", "K_px")
 
+
+def load_gains(path: Path) -> Gains:
+    """Read and validate a gains file: types, unknown keys, signs, plausible ranges, and hysteresis
+    (approach_distance > proximity_distance)."""
     gains = validate_into(Gains, read_toml(path, kind="gains file"), source=str(path))
-    problems = []
+    problems = gains_problems(gains)
+    if problems:
+        raise InputError(problems, source=str(path))
+    return gains
+
+
+def gains_problems(gains: Gains) -> list[str]:
+    """The rules the types cannot state: plausible ranges, rate gains within the control rate, hysteresis."""
+    period = gains.loop.control_period
+    problems = [CONTROL_PERIOD_RANGE.problem("loop.control_period", period)]
+    for section in dataclasses.fields(gains):
+        part = getattr(gains, section.name)
+        for field in dataclasses.fields(part):
+            key, value = f"{section.name}.{field.name}", getattr(part, field.name)
+            if field.name in _SATURATIONS:
+                problems.append(_SATURATIONS[field.name].problem(key, value))
+            elif field.name in RATE_GAINS and value * period > 1.0:
+                problems.append(f"{key} = {value!r}: must be at most 1 / loop.control_period = {1.0 / period:g} 1/s "
+                                f"(a larger gain removes more than the whole error in one control period)")
     for section in ("line", "circle", "goto"):
         part = getattr(gains, section)
         if part.approach_distance <= part.proximity_distance:
             problems.append(f"{section}.approach_distance = {part.approach_distance!r}: must exceed "
                             f"{section}.proximity_distance = {part.proximity_distance!r} (hysteresis)")
-    if problems:
-        raise InputError(problems, source=str(path))
-    return gains
+    return [problem for problem in problems if problem]
 
 
 # Offsets into the controller vector.

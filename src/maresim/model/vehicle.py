@@ -13,13 +13,17 @@ import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
-from ..validation import RECORD_CONFIG, Matrix3, Real, Vector3
+from ..validation import RECORD_CONFIG, Matrix3, Real, Text, Vector3
 
 #: Gravitational acceleration (m/s^2).
 GRAVITY = 9.81
 
 #: The four thrusters every vehicle has, in the order of the thrust vector f_p.
 THRUSTER_NAMES = ("port", "starboard", "fore", "aft")
+#: The pairs of section III and the axes each pair controls (indices into nu = [u v w p q r]): the
+#: stern pair surge and yaw, the vertical pair heave and pitch.
+HORIZONTAL_PAIR, HORIZONTAL_AXES = ("port", "starboard"), (0, 5)
+VERTICAL_PAIR, VERTICAL_AXES = ("fore", "aft"), (2, 4)
 
 Positive = Annotated[Real, Field(gt=0)]
 NonNegative = Annotated[Real, Field(ge=0)]
@@ -33,7 +37,7 @@ _record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
 class Description:
     """What the vehicle is and where its numbers come from."""
 
-    name: str
+    name: Text
     notes: str
     length: Positive
     diameter: Positive
