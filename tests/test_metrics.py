@@ -13,33 +13,17 @@ from maresim.report.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODE
 from maresim.report.metrics import (CONVERGENCE_DISTANCE, DEPTH_TOLERANCE, HOLD_SETTLING_TIME, SETTLING_TIME,
                                     leg_metrics, mission_summary)
 from maresim.sim.log import TickLog
+from synthetic import tick_log
 
-THRUSTERS = ("port", "starboard", "fore", "aft")
-COLUMNS = (
-    "t", "leg", "horizontal_mode", "vertical_mode", "x", "y", "z", "phi", "theta", "psi",
-    "u", "v", "w", "p", "q", "r", "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
-    "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
-    *(f"f_{name}" for name in THRUSTERS), *(f"f_{name}_cmd" for name in THRUSTERS),
-)
-NAN_BY_DEFAULT = {"u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref", "cross_track"}
 MAX_FORCE = np.full(4, 21.5)
 DT = 0.125  # exact in binary: tick times and thresholds compare without rounding surprises
 APPROACH, PROXIMITY = 1.0, 2.0
 
 
 def make_log(t, **values) -> TickLog:
-    """A tick log with the closed-loop columns (and one extra); unset references NaN, the rest zero."""
+    """A tick log in the loop's layout with ``values`` set; unset references NaN, the rest zero."""
     t = np.asarray(t, dtype=float)
-    columns = (*COLUMNS, "extra_column")
-    data = np.zeros((t.size, len(columns)))
-    for index, name in enumerate(columns):
-        data[:, index] = np.nan if name in NAN_BY_DEFAULT else 0.0
-    data[:, 0] = t
-    for name, value in values.items():
-        data[:, columns.index(name)] = value
-    categories = {"horizontal_mode": HORIZONTAL_MODES, "vertical_mode": VERTICAL_MODES,
-                  "guidance_phase": GUIDANCE_PHASES}
-    return TickLog(columns=columns, data=data, categories=categories)
+    return tick_log(t.size, {"t": t, **values})
 
 
 def make_leg(t, *, vertical="velocity", horizontal="velocity", geometry=None, index=0, name="leg") -> LegInfo:

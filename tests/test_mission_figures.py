@@ -14,14 +14,9 @@ from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_FLOOR, depth_
                                             leg_color, lyapunov_figure, plan_figure, thrusts_figure,
                                             write_mission_figures)
 from maresim.sim.log import TickLog
+from synthetic import NAN_UNLESS_SET, tick_log
 
 THRUSTERS = ("port", "starboard", "fore", "aft")
-COLUMNS = (
-    "t", "leg", "horizontal_mode", "vertical_mode", "x", "y", "z", "phi", "theta", "psi",
-    "u", "v", "w", "p", "q", "r", "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
-    "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
-    *(f"f_{name}" for name in THRUSTERS), *(f"f_{name}_cmd" for name in THRUSTERS),
-)
 MAX_FORCE = np.full(4, 21.5)
 CURRENT = (0.2, 0.3, 0.0)
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -29,15 +24,7 @@ DT = 0.5
 
 
 def _log(columns: dict[str, np.ndarray], n: int) -> TickLog:
-    data = np.zeros((n, len(COLUMNS)))
-    for index, name in enumerate(COLUMNS):
-        if name in columns:
-            data[:, index] = columns[name]
-        elif name.endswith("_ref") or name == "cross_track":
-            data[:, index] = np.nan
-    categories = {"horizontal_mode": HORIZONTAL_MODES, "vertical_mode": VERTICAL_MODES,
-                  "guidance_phase": GUIDANCE_PHASES}
-    return TickLog(columns=COLUMNS, data=data, categories=categories)
+    return tick_log(n, columns)
 
 
 LEG_PLAN = (  # name, vertical, horizontal, geometry, duration (s)
@@ -96,8 +83,9 @@ def tour() -> tuple[TickLog, list[LegInfo]]:
                             end_time=float(t[-1]), end_condition_met=True))
         start += duration
     n = sum(piece["t"].size for piece in pieces)
-    columns = {name: np.concatenate([np.broadcast_to(piece.get(name, np.nan if name.endswith("_ref") else 0.0),
-                                                     piece["t"].shape) for piece in pieces]) for name in COLUMNS}
+    names = {name for piece in pieces for name in piece}
+    columns = {name: np.concatenate([np.broadcast_to(piece.get(name, np.nan if name in NAN_UNLESS_SET else 0.0),
+                                                     piece["t"].shape) for piece in pieces]) for name in names}
     return _log(columns, n), legs
 
 

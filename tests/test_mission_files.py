@@ -238,12 +238,9 @@ INVALID_ENVIRONMENT = [
      "faults[1].kind = 'positioning_outage': the mission has no [positioning] section"),
 ]
 
-# Cases in valid_faults.toml whose message the type pass gets wrong today: maresim.mission.loading
-# (_tag, _mission_error) knows only ``mode`` as the key that tells the records of a union apart,
-# so within [[faults]] (told apart by ``kind``) the tag stays in the key path
-# ("faults[0].thruster.efficiency"), an unknown key gets no list of the allowed ones, and an
-# unknown kind reads "faults[0].mode = None: must be one of ". The messages pinned here are the
-# ones the format promises; strict, so that the marks come off when loading.py is fixed.
+# Faults are told apart by ``kind`` (leg parts by ``mode``): the key path of a message must not carry
+# the union's tag ("faults[0].thruster.efficiency"), an unknown key lists the allowed ones, and an
+# unknown kind names the kinds there are.
 INVALID_FAULT_PARTS = [
     ("unknown_fault_kind", 'kind = "thruster"', 'kind = "battery"',
      "faults[0].kind = 'battery': must be one of 'thruster', 'positioning_outage'"),

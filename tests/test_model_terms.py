@@ -58,7 +58,7 @@ def test_damping_dissipates(name, nu):
 
 
 def test_munk_moment_is_destabilising_in_pitch(mares):
-    """With u > 0 and w > 0 the Munk moment (X_udot - Z_wdot) u w pitches the nose up (PAPER_NOTES)."""
+    """With u > 0 and w > 0 the Munk moment (X_udot - Z_wdot) u w pitches the nose up (docs/conventions.md)."""
     nu = np.array([1.0, 0.0, 0.2, 0.0, 0.0, 0.0])
     out = np.empty(6)
     coriolis_vector(nu, pack_vehicle(mares), out)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import dataclasses
 import json
 import os
 import struct
@@ -19,15 +18,11 @@ from typer.testing import CliRunner
 from maresim.cli import app
 from maresim.report import experiments as ex
 from maresim.report import reproduce as rp
-from maresim.sim.log import TickLog
 
 CHROMIUM = Path("/usr/bin/chromium")
 WINDOW = (1200, 3000)
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SECTIONS = ("experiment-A", "experiment-B", "fig-17", "experiment-C", "experiment-D")
-#: What the positioning sensor and the estimator add to the log.
-ESTIMATOR_COLUMNS = {"x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
-                     "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"}
 
 
 @pytest.fixture(scope="module")
@@ -133,33 +128,28 @@ def test_tables_measure_every_figure_on_the_true_state(reproduction):
     assert rows["time to reach 1.5 m in the dive at w = 0.5 m/s (s)"][1] == f"{vertical['dive_time']:.2f}"
 
 
-def _without(flown, columns: set[str]):
-    log = flown.log
-    keep = [index for index, name in enumerate(log.columns) if name not in columns]
-    names = tuple(log.columns[index] for index in keep)
-    categories = {name: labels for name, labels in log.categories.items() if name in names}
-    return dataclasses.replace(flown, log=TickLog(columns=names, data=log.data[:, keep], categories=categories))
+def _no_estimate(flights):
+    """The flights with the true-state runs in the positioning slots: a report where no run flew on fixes."""
+    return {(key, variant): flights[key, "true_state"] for key, variant in flights}
 
 
 def _labels(figure) -> list[str]:
     return [line.get_label() for axis in figure.axes for line in axis.get_lines()]
 
 
-def test_plan_views_draw_the_fixes_when_the_log_has_them(reproduction):
+def test_plan_views_draw_the_fixes_and_the_estimate(reproduction):
+    """Catches a plan view that leaves out the fixes or the estimate the controllers flew on."""
     flights = reproduction.flights
-    logged = "fix_x" in flights["line", "positioning"].log.columns
     drawn = [label for label in _labels(rp.line_plan_figure(flights)) if label.startswith("acoustic fixes")]
-    assert bool(drawn) == logged
-    if logged:
-        fixes = ex.fixes(flights["line", "positioning"].log)
-        assert sum(len(points) for points in fixes.values()) > 100  # 0.5 Hz over about 700 s
-        assert "estimate" in _labels(rp.line_plan_figure(flights))
-        without_status = _without(flights["line", "positioning"], {"fix_status"})
-        assert list(ex.fixes(without_status.log)) == ["fix"]  # fixes without a status are drawn all alike
+    assert drawn
+    fixes = ex.fixes(flights["line", "positioning"].log)
+    assert sum(len(points) for points in fixes.values()) > 100  # 0.5 Hz over about 700 s
+    assert "estimate" in _labels(rp.line_plan_figure(flights))
 
 
-def test_report_without_estimator_columns_is_written_all_the_same(reproduction, tmp_path):
-    flights = {key: _without(flown, ESTIMATOR_COLUMNS) for key, flown in reproduction.flights.items()}
+def test_report_of_runs_without_an_estimate_is_written_all_the_same(reproduction, tmp_path):
+    """Catches a report that breaks, or draws and tabulates an estimate, when no run logged one."""
+    flights = _no_estimate(reproduction.flights)
     written = rp.write_report(flights, tmp_path)
     assert not written.estimator_in_loop
     labels = _labels(rp.circle_plan_figure(flights))

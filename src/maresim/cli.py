@@ -1,4 +1,5 @@
-"""The command line: ``maresim demo`` and ``maresim bench``. Thin: parse, call the library, print."""
+"""The command line: run, validate, sweep, reproduce, openloop and bench. Thin: parse, call the library,
+print, and choose the exit status."""
 
 from __future__ import annotations
 

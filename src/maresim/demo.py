@@ -1,7 +1,7 @@
 """The open-loop demonstration: MARES flown on thrust steps in surge, yaw and heave, with no controller.
 
 It shows the plant as it is: slightly positively buoyant, and open-loop unstable in yaw and pitch at
-speed (the Munk moment of a finless hull, PAPER_NOTES), which is what the controllers of section III
+speed (the Munk moment of a finless hull, docs/conventions.md), which is what the controllers of section III
 are for.
 """
 

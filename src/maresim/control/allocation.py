@@ -2,7 +2,7 @@
 
 For a pair (a, b) the common mode c = (a + b) / 2 is surge (stern pair) or heave (vertical pair) and the
 differential mode d = (a - b) / 2 is yaw or pitch. Clipping each thruster on its own loses the
-differential exactly when the common mode saturates (PAPER_NOTES); here d is kept (clipped to the
+differential exactly when the common mode saturates (docs/conventions.md); here d is kept (clipped to the
 limit) and c gets what is left: |c| <= f_max - |d|.
 """
 

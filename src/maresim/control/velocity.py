@@ -1,7 +1,7 @@
 """The Lyapunov velocity controllers of section III.A (vertical, eq. 5-13) and III.B (horizontal, eq. 14).
 
 On a reduced model (rows and columns ``dof`` of eq. 4, the rest of nu set to zero) with the
-controllers' nominal parameters, eq. (12) with v_ref_dot = 0 (PAPER_NOTES):
+controllers' nominal parameters, eq. (12) with v_ref_dot = 0 (docs/conventions.md):
 
     f_p = P^+ [ (C(nu) + D(nu)) nu + g(eta) - k_e M e ],   e = v_r - v_ref,
 

@@ -2,7 +2,7 @@
 controller 1 (backstepping, eq. 15-33).
 
 Controller 2 turns depth and pitch errors into the references (w_ref, q_ref) of the vertical velocity
-controller. Anti-windup (eq. 38, PAPER_NOTES): the integral is held at zero while |e| > e_max and
+controller. Anti-windup (eq. 38, docs/conventions.md): the integral is held at zero while |e| > e_max and
 restarts from zero once the error is back inside; the proportional term uses the error clipped to
 e_max. Controller 1 gives the fore and aft thrust directly.
 """
@@ -58,7 +58,7 @@ def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, ve
 
     With R(theta) of eq. (16), e = R^T [0, z - z_ref, theta - theta_ref] (eq. 19, errors clipped),
     eta_ref_dot = [x_dot, 0, 0] for constant references (eq. 20), eta_ref_ddot keeps only its S R v_r
-    part (PAPER_NOTES), and delta is constant.
+    part (docs/conventions.md), and delta is constant.
     """
     acceleration, extra = work[4], work[5]
     k_e, k_alpha = ctrl[BS_K_E], ctrl[BS_K_ALPHA2]

@@ -1,7 +1,7 @@
 """Circle following (section III.E, eq. 51-57), with the paper's law and an improved one.
 
 Radial error d - r_c, with d the distance to the centre; e_d of eq. (56) is it signed by the
-direction (ccw +1, cw -1). The bearing to the centre is atan2(y_c - y, x_c - x) (PAPER_NOTES).
+direction (ccw +1, cw -1). The bearing to the centre is atan2(y_c - y, x_c - x) (docs/conventions.md).
 - approach (eq. 52-54): head for the centre from outside, away from it from inside;
 - proximity (eq. 55-57): the course bearing +- pi/2 (ccw: +, as seen on a north-up map) with the
   law of eq. (57), gains scaled by eq. (50);
@@ -22,7 +22,9 @@ from .heading import heading_rate_reference
 from .line import path_following_rate
 from .switching import next_phase
 
-PAPER_LAW, FEEDFORWARD_LAW = 0, 1
+#: The circle laws a leg may name (``law``); a leg table stores the position in this tuple.
+CIRCLE_LAWS = ("paper", "feedforward")
+FEEDFORWARD_LAW = CIRCLE_LAWS.index("feedforward")
 #: Largest crab angle the improved law asks for (sin of it), for currents close to the speed.
 MAX_CRAB_SINE = 0.9
 

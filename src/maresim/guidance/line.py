@@ -1,4 +1,4 @@
-"""Line following (section III.D, eq. 39-45) with the corrections of PAPER_NOTES.
+"""Line following (section III.D, eq. 39-45) with the readings of docs/conventions.md.
 
 e_d = -(x - x1) sin(psi_l) + (y - y1) cos(psi_l) is the signed cross-track distance (positive to the
 right of the line, looking from point 1 to point 2); psi_l = atan2(y2 - y1, x2 - x1).

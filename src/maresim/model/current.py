@@ -1,6 +1,6 @@
 """Ocean current in the earth frame: constant, or slowly varying (first-order Gauss-Markov).
 
-The current is irrotational and enters the kinematics through the relative velocity (PAPER_NOTES):
+The current is irrotational and enters the kinematics through the relative velocity (docs/conventions.md):
 eta_dot(1:3) = J v_r(1:3) + v_f. A profile is a table of (time, velocity) samples that the kernels
 interpolate linearly; a constant current is a one-row table. A varying current's acceleration is
 neglected in the dynamics, as the paper neglects fluid acceleration (for a neutrally buoyant body

@@ -3,7 +3,7 @@
 (M_RB + M_A) v_r_dot = -(C_RB(v_r) + C_A(v_r) + D_V(v_r)) v_r - g(eta) + P f_p
 
 - C_RB in the parametrisation that does not depend on linear velocity (Fossen 2021, eq. 3.63), so that
-  eq. (4) holds in the relative velocity for a constant irrotational current (PAPER_NOTES);
+  eq. (4) holds in the relative velocity for a constant irrotational current (docs/conventions.md);
 - C_A from M_A (Fossen 2021, eq. 6.43): the Munk moment comes from here and is not added again;
 - D_V: linear and quadratic diagonal damping plus body lift -Y_uv |u| v, -Z_uw |u| w;
 - g(eta) from W, B, r_g, r_b (Fossen 2021, eq. 4.6), with B reduced near the surface: the submerged

@@ -1,6 +1,6 @@
 """Kinematics of eq. (2)-(3): zyx Euler angles, the body-to-earth rotation J and the rate matrix T.
 
-J = Rz(psi) Ry(theta) Rx(phi) (PAPER_NOTES: eq. 3 prints the factors in another order); the Euler
+J = Rz(psi) Ry(theta) Rx(phi) (docs/conventions.md: eq. 3 prints the factors in another order); the Euler
 rates are [phi_dot, theta_dot, psi_dot] = T(phi, theta) [p, q, r] (Fossen 2021, eq. 2.29), singular at
 theta = +-90 deg. Kernels work on plain arrays and write into given outputs (no allocation).
 """
@@ -62,7 +62,7 @@ def body_to_earth(cphi, sphi, cth, sth, cpsi, spsi, u, v, w):
 def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
     """eta_dot = [J v_r(1:3) + v_f ; T v_r(4:6)] from the attitude's cosines and sines.
 
-    The current v_f enters the position only (PAPER_NOTES).
+    The current v_f enters the position only (docs/conventions.md).
     """
     u, v, w, p, q, r = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
     north, east, down = body_to_earth(cphi, sphi, cth, sth, cpsi, spsi, u, v, w)

@@ -59,7 +59,3 @@ def pack_vehicle(vehicle: Vehicle) -> np.ndarray:
 
 def max_force(params: np.ndarray) -> np.ndarray:
     return params[MAX_FORCE:MAX_FORCE + 4]
-
-
-def allocation(params: np.ndarray) -> np.ndarray:
-    return params[ALLOCATION:ALLOCATION + 24].reshape(6, 4)

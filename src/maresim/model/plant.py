@@ -18,9 +18,6 @@ from .packed import ALLOCATION, MASS_INVERSE, TIME_CONSTANT
 from .thrusters import thrust_response
 
 STATE_SIZE = 16
-ETA = slice(0, 6)
-NU = slice(6, 12)
-THRUST = slice(12, 16)
 STATE_NAMES = (
     "x", "y", "z", "phi", "theta", "psi",
     "u", "v", "w", "p", "q", "r",

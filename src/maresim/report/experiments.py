@@ -264,15 +264,8 @@ def station_figures(flown) -> StationFigures:
 
 # --- the estimator, when the log has it ------------------------------------------------------------
 
-#: Columns the log gains when positioning and the estimator fly in the loop.
-ESTIMATE_COLUMNS = ("x_est", "y_est", "sigma_x", "sigma_y")
-FIX_COLUMNS = ("fix_x", "fix_y")
-
-
 def has_estimate(log: TickLog) -> bool:
-    """Whether the log carries an estimate of the position (x_est, y_est with a value somewhere)."""
-    if not all(name in log.columns for name in ("x_est", "y_est")):
-        return False
+    """Whether the run flew on an estimate: positioning on, so x_est and y_est hold values (NaN otherwise)."""
     return bool(np.any(np.isfinite(log["x_est"]) & np.isfinite(log["y_est"])))
 
 
@@ -286,19 +279,12 @@ def estimate_error_rms(log: TickLog, after: float = 0.0) -> float:
 
 
 def fixes(log: TickLog, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The acoustic fixes in the log (in the ticks of ``mask``), as ``{status: (n, 2) array of (x, y)}``.
-
-    With a ``fix_status`` column the statuses are its labels (accepted, rejected, ...); without one,
-    every fix is ``"fix"``. Empty when the log has no fix columns.
-    """
-    if not all(name in log.columns for name in FIX_COLUMNS):
-        return {}
+    """The acoustic fixes in the log (in the ticks of ``mask``), as ``{status: (n, 2) array of (x, y)}``,
+    keyed by the labels of ``fix_status`` (accepted, rejected, ...). Empty when no fix arrived."""
     x, y = log["fix_x"], log["fix_y"]
     arrived = np.isfinite(x) & np.isfinite(y)
     if mask is not None:
         arrived &= np.asarray(mask, dtype=bool)
-    if "fix_status" not in log.columns or "fix_status" not in log.categories:
-        return {"fix": np.column_stack([x[arrived], y[arrived]])} if arrived.any() else {}
     codes = log["fix_status"]
     groups = {}
     for code, label in enumerate(log.categories["fix_status"]):

@@ -280,7 +280,7 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
 
 def _estimated(log: TickLog, mask: np.ndarray) -> bool:
     """Whether the leg was flown on estimates (acoustic positioning configured)."""
-    return "x_est" in log.columns and bool(np.any(np.isfinite(log["x_est"][mask])))
+    return bool(np.any(np.isfinite(log["x_est"][mask])))
 
 
 def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
@@ -306,14 +306,13 @@ def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
     """Estimator and positioning figures of a leg: the RMS of the true estimation error, and the fixes.
 
     ``fixes_accepted_fraction`` is over the fixes received (accepted, rejected, or resetting the filter
-    after too many rejections: ``estimator_resets``); lost fixes are counted apart. ``outliers_rejected_fraction`` is over the wild fixes received, and
-    ``good_fixes_rejected_fraction`` over the others.
+    after too many rejections: ``estimator_resets``); lost fixes are counted apart.
+    ``outliers_rejected_fraction`` is over the wild fixes received, and ``good_fixes_rejected_fraction``
+    over the others.
     """
     error = np.hypot(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask])
-    status = log.labels("fix_status")[mask] if "fix_status" in log.categories else None
+    status = log.labels("fix_status")[mask]
     figures: dict = {"estimation_error_rms": _rms(error[np.isfinite(error)])}
-    if status is None:
-        return figures
     accepted, rejected, lost = status == "accepted", status == "rejected", status == "lost"
     reset = status == "reset"
     outlier = log["fix_outlier"][mask] == 1.0

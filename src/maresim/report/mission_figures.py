@@ -173,19 +173,18 @@ def _draw_current(axis, current: tuple[float, float, float]) -> Line2D | None:
 
 def _draw_fixes(axis, log: TickLog) -> None:
     """Acoustic fixes (accepted: grey dots; rejected: red crosses, when on the map) and the estimate."""
-    if "fix_x" not in log.columns or not np.any(np.isfinite(log["fix_x"])):
+    if not np.any(np.isfinite(log["fix_x"])):
         return
-    status = log.labels("fix_status") if "fix_status" in log.categories else None
+    status = log.labels("fix_status")
     fixes = np.isfinite(log["fix_x"])
-    accepted = fixes & (status == "accepted") if status is not None else fixes
+    accepted = fixes & (status == "accepted")
     axis.plot(log["y_est"], log["x_est"], color="black", linewidth=0.6, linestyle=":", label="estimate", zorder=2)
     axis.scatter(log["fix_y"][accepted], log["fix_x"][accepted], s=6, color="0.45", label="fixes accepted", zorder=2)
-    if status is not None:
-        rejected = fixes & (status == "rejected")
-        if np.any(rejected):
-            keep = rejected & (np.hypot(log["fix_x"] - log["x"], log["fix_y"] - log["y"]) < 30.0)
-            axis.scatter(log["fix_y"][keep], log["fix_x"][keep], s=18, marker="x", color="tab:red",
-                         label=f"fixes rejected ({np.count_nonzero(rejected)}; shown within 30 m)", zorder=2)
+    rejected = fixes & (status == "rejected")
+    if np.any(rejected):
+        keep = rejected & (np.hypot(log["fix_x"] - log["x"], log["fix_y"] - log["y"]) < 30.0)
+        axis.scatter(log["fix_y"][keep], log["fix_x"][keep], s=18, marker="x", color="tab:red",
+                     label=f"fixes rejected ({np.count_nonzero(rejected)}; shown within 30 m)", zorder=2)
 
 
 def plan_figure(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],

@@ -294,7 +294,7 @@ def line_speed_figure(flights: Flights) -> Figure:
             log = flown.log
             _plot_time(axis, log.t, log["u"], linewidth=1.3, label=f"u, {VARIANT_SHORT[variant]}",
                        **VARIANT_STYLES[variant])
-            if all(name in log.columns for name in ("vx_est", "vy_est")) and ex.has_estimate(log):
+            if ex.has_estimate(log):
                 _plot_time(axis, log.t, np.hypot(log["vx_est"], log["vy_est"]), color="tab:purple",
                            linewidth=0.8, alpha=0.8, label=f"speed over ground, estimated ({VARIANT_SHORT[variant]})")
         log = flights["line", "true_state"].log

@@ -16,11 +16,12 @@ from ..compiled import kernel
 from ..control.allocation import allocate_pair
 from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
 from ..control.vertical_position import backstepping_thrust, depth_reference, pitch_reference
-from ..guidance import APPROACH, NO_PHASE, PROXIMITY
+from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES, PROXIMITY
 from ..guidance.circle import circle_guidance
 from ..guidance.goto import goto_guidance
 from ..guidance.heading import heading_hold
 from ..guidance.line import line_errors, line_guidance
+from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
 from ..model.current import current_at
 from ..model.kinematics import body_to_earth, wrap_angle
 from ..model.packed import MAX_FORCE, TIME_CONSTANT
@@ -28,7 +29,7 @@ from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
 from ..navigation.kalman import kf_initialise, kf_predict, kf_reset, kf_update_current, kf_update_position
 from ..sensing.draws import (
     FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED, FIX_RESET,
-    FIX_OUTLIER_FLAG, FIX_VALID_TICK,
+    FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK,
 )
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
@@ -65,6 +66,11 @@ COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
 # The supervisor's verdicts, as logged in the supervisor column.
 SUPERVISOR_NAMES = ("normal", "depth limit", "position uncertainty", "thruster fault")
 SAFE, DEPTH_LIMIT, UNCERTAIN, THRUSTER_FAULT = 0, 1, 2, 3
+#: The categorical columns of the log and the labels of their codes (code k is labels[k]).
+LOG_CATEGORIES = {
+    "horizontal_mode": HORIZONTAL_MODES, "vertical_mode": VERTICAL_MODES, "guidance_phase": PHASE_NAMES,
+    "fix_status": FIX_STATUS_NAMES, "supervisor": SUPERVISOR_NAMES,
+}
 #: After an abort the loop flies the safe action until the vehicle is this shallow (m), or SAFE_DURATION.
 SURFACED_DEPTH = 0.3
 

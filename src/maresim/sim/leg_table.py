@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..guidance.circle import CIRCLE_LAWS  # noqa: F401  (the leg table's codes of the circle laws)
 from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
 
 # Mode codes: positions in the mission format's mode tuples.
@@ -10,7 +11,6 @@ H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO = (
     HORIZONTAL_MODES.index(m) for m in ("velocity", "heading", "line", "circle", "goto")
 )
 DEPTH_CONTROLLERS = ("pi", "backstepping")
-CIRCLE_LAWS = ("paper", "feedforward")
 CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
 
 # Columns of a leg row.

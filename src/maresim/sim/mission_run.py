@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from ..control.gains import load_gains, pack_controller
-from ..guidance import PHASE_NAMES
 from ..mission.loading import LoadedMission
 from ..mission.schema import (
     HorizontalCircle, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg, VerticalDepth,
@@ -26,8 +25,9 @@ from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..model.vehicle import THRUSTER_NAMES
 from ..model.vehicle_file import gains_path_for, resolve_vehicle_path
+from ..output_folder import OutputFolder, using
 from ..report.legs import LegInfo
-from ..sensing.draws import FIX_STATUS_NAMES, SensorDraws, draw_sensors, sensor_streams
+from ..sensing.draws import SensorDraws, draw_sensors, sensor_streams
 from . import leg_table as L
 from . import closed_loop as C
 from .closed_loop import ABORTED, COMPLETED, LOG_COLUMNS, LOG_WIDTH, SUPERVISOR_NAMES, TIME_LIMIT, fly_mission
@@ -201,10 +201,7 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
         state, legs, nominal, plant, controller, loop_settings(loaded, settings, draws), fault_table(mission),
         draws.fixes, draws.instruments, draws.velocity, current.times, current.velocities, log, leg_times,
     )
-    tick_log = TickLog(columns=LOG_COLUMNS, data=log[:rows], categories={
-        "horizontal_mode": L.HORIZONTAL_MODES, "vertical_mode": L.VERTICAL_MODES, "guidance_phase": PHASE_NAMES,
-        "fix_status": FIX_STATUS_NAMES, "supervisor": SUPERVISOR_NAMES,
-    })
+    tick_log = TickLog(columns=LOG_COLUMNS, data=log[:rows], categories=C.LOG_CATEGORIES)
     flown = [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(mission.legs) if not np.isnan(leg_times[i, 0])]
     if status not in STATUS_NAMES:
         for info_index, info in enumerate(flown):
