@@ -40,6 +40,10 @@ class NonFiniteStateError(SimulationError):
     """A state variable became NaN or infinite; the run stopped at its last finite state."""
 
 
+class DivergedStateError(SimulationError):
+    """A state variable jumped within one plant step further than any motion explains (the dynamics blew up)."""
+
+
 class PitchSingularityError(SimulationError):
     """Pitch came within the set margin of +-90 deg, where the Euler-angle rates are singular."""
 
