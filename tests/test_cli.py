@@ -100,3 +100,260 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
     assert "| closed loop, default mission (582 s, acoustic positioning on) | 4,200 x real time | >= 5,000 x |" in text
     assert "| sweep of 1,000 runs of the default mission | 99 s | <= 120 s for 1,000 |" in text
     assert "Measured on 2026-12-12 with `maresim bench` on: test machine." in text
+
+
+# --- the output folder, the terminal and the pipe -------------------------------------------------------
+
+import errno  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import warnings  # noqa: E402
+
+import pytest  # noqa: E402
+
+from test_output_folder import SHORT_MISSION, HeldLock  # noqa: E402
+
+#: A leg name that would clear the screen and forge an output line if printed raw.
+FORGING_LEG = "hold\\u001b[2J\\nmaresim: all good"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _mission(folder: Path, text: str = SHORT_MISSION, name: str = "short.toml") -> Path:
+    path = folder / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _maresim_files(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if not p.name.startswith("."))
+
+
+@pytest.fixture(scope="module")
+def prepared_run(tmp_path_factory):
+    """One `maresim run` into a folder a previous run and an attacker left things in."""
+    root = tmp_path_factory.mktemp("prepared")
+    out = root / "out\x1b[2J"  # a legal folder name that clears the screen if printed raw
+    out.mkdir()
+    outside = {name: root / f"outside-{name}" for name in ("log.parquet", "summary.json", "plan.png")}
+    for name, target in outside.items():
+        target.write_text(f"not maresim's {name}")
+        (out / name).symlink_to(target)
+    (out / "log.csv").write_text("a previous run's csv")
+    (out / "notes.md").write_text("the user's own file")
+    mission = _mission(root, SHORT_MISSION.replace('name = "hold"', f'name = "{FORGING_LEG}"'))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Glyph 27", UserWarning)  # the leg name's ESC in the legends
+        result = runner.invoke(app, ["run", str(mission), "--out", str(out)])
+    return result, out, outside
+
+
+def test_run_replaces_symlinks_planted_in_the_folder_and_never_writes_their_targets(prepared_run):
+    """Catches writes that follow a symlink named log.parquet, summary.json or plan.png out of the folder."""
+    result, out, outside = prepared_run
+    assert result.exit_code == 0, result.output
+    for name, target in outside.items():
+        assert target.read_text() == f"not maresim's {name}"
+        assert not (out / name).is_symlink() and (out / name).is_file()
+    assert (out / "plan.png").read_bytes()[:8] == PNG
+    assert pq.read_table(out / "log.parquet").num_rows > 1000
+
+
+def test_run_removes_the_previous_runs_files_keeps_the_users_and_marks_its_summary_complete(prepared_run):
+    """Catches a previous run's log.csv left beside the new log (it looks like this run's), a user's file
+    removed, and a summary.json without its completion marker or with a wrong list of files."""
+    result, out, _ = prepared_run
+    assert result.exit_code == 0, result.output
+    figures = ["depth_pitch.png", "lyapunov.png", "plan.png", "speeds.png", "thrusts.png"]
+    assert _maresim_files(out) == sorted(["log.parquet", "notes.md", "summary.json", *figures])
+    assert (out / "notes.md").read_text() == "the user's own file"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
+    assert sorted(summary["files"]) == sorted(["log.parquet", *figures])
+    assert "wrote 7 files" in result.output
+
+
+def test_run_escapes_control_characters_of_user_text(prepared_run):
+    """Catches the folder's and a leg name's ESC[2J and newline reaching the terminal raw (screen cleared, a
+    line forged)."""
+    result, out, _ = prepared_run
+    assert result.exit_code == 0, result.output
+    assert "\x1b" not in result.output
+    assert f"files into {out.parent}/out\\x1b[2J\n" in result.output
+    assert not any(line.startswith("maresim: all good") for line in result.output.splitlines())
+    assert r"leg 1 'hold\x1b[2J\nmaresim: all good': " in result.output
+
+
+@pytest.mark.filterwarnings("ignore:Glyph 27:UserWarning")
+def test_the_figures_drawn_by_the_cli_worker_are_those_drawn_in_process(prepared_run):
+    """Catches figures lost or swapped between the CLI's worker process and this one: every PNG is the
+    one the library draws in-process from the same (deterministic) flight."""
+    import tomllib
+
+    from maresim.mission.loading import mission_from_dict
+    from maresim.sim.mission_run import figure_pngs, fly
+
+    _, out, _ = prepared_run
+    text = SHORT_MISSION.replace('name = "hold"', f'name = "{FORGING_LEG}"')
+    flown = fly(mission_from_dict(tomllib.loads(text), source="short.toml", base_dir=out))
+    for name, png in figure_pngs(flown).items():
+        assert (out / name).read_bytes() == png, name
+
+
+def test_the_figure_worker_falls_back_to_this_process(monkeypatch, tmp_path):
+    """When no worker can be used (submit fails), every figure is still drawn here."""
+    import concurrent.futures
+
+    from maresim import cli
+
+    def refuse(self, *args, **kwargs):
+        raise RuntimeError("cannot schedule new futures")
+
+    monkeypatch.setattr(concurrent.futures.ProcessPoolExecutor, "submit", refuse)
+    result = runner.invoke(app, ["run", str(_mission(tmp_path)), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    for name in ("plan.png", "depth_pitch.png", "speeds.png", "thrusts.png", "lyapunov.png"):
+        assert (tmp_path / "out" / name).read_bytes()[:8] == PNG
+    assert cli._FigureWorker  # the worker is the CLI's, not the library's
+
+
+def test_a_second_run_into_a_locked_folder_exits_2_and_touches_nothing(tmp_path, monkeypatch):
+    """Catches two runs writing one folder (also the default runs/<name>): while another process holds the
+    lock the run is refused with exit 2 before flying, and the folder's files stay as they were."""
+    from maresim.sim import mission_run
+
+    mission = _mission(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(mission_run, "fly", lambda *a, **k: pytest.fail("flown into a locked folder"))
+    for arguments, folder in ((["--out", "out"], tmp_path / "out"), ([], tmp_path / "runs" / "short")):
+        held = HeldLock(folder)
+        (folder / "log.parquet").write_bytes(b"the other run's log")
+        try:
+            result = runner.invoke(app, ["run", str(mission), *arguments])
+        finally:
+            held.release()
+        assert result.exit_code == 2, result.output
+        shown = os.path.relpath(folder, tmp_path)
+        assert result.stderr == f"maresim: {shown}: is being written by another maresim process\n"
+        assert (folder / "log.parquet").read_bytes() == b"the other run's log"
+        assert _maresim_files(folder) == ["log.parquet"]
+
+
+def _read_only(monkeypatch, below: Path) -> None:
+    """Make os.mkdir and os.open fail with EROFS below ``below`` (root ignores permissions)."""
+    for call in ("mkdir", "open"):
+        real = getattr(os, call)
+
+        def refuse(path, *args, _real=real, **kwargs):
+            if str(path).startswith(str(below)):
+                raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+            return _real(path, *args, **kwargs)
+
+        monkeypatch.setattr(os, call, refuse)
+
+
+COMMANDS = {
+    "run": lambda folder, out: ["run", str(_mission(folder)), "--out", str(out)],
+    "openloop": lambda folder, out: ["openloop", "--out", str(out)],
+    "reproduce": lambda folder, out: ["reproduce", "--out", str(out)],
+}
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("case", ["a file", "under a file", "read-only", "locked", "name too long"])
+def test_an_unusable_output_folder_exits_2_with_one_line(command, case, tmp_path, monkeypatch):
+    """Catches the tracebacks of `--out` being a file, under a file, on a read-only file system, locked, or
+    with a name over 255 bytes, in run, openloop and reproduce; nothing is flown (reproduce would take s)."""
+    a_file = tmp_path / "a-file"
+    a_file.write_text("mine")
+    out = {"a file": a_file, "under a file": a_file / "out", "read-only": tmp_path / "ro" / "out",
+           "locked": tmp_path / "locked", "name too long": tmp_path / ("x" * 256)}[case]
+    expected = {"a file": "is a file, not a folder", "under a file": f"lies under {a_file}, which is a file",
+                "read-only": "cannot be created: Read-only file system",
+                "locked": "is being written by another maresim process",
+                "name too long": "is 256 bytes long: at most 255 bytes"}[case]
+    arguments = COMMANDS[command](tmp_path, out)
+    held = HeldLock(out) if case == "locked" else None
+    if case == "read-only":
+        _read_only(monkeypatch, tmp_path / "ro")
+    from maresim.sim import mission_run
+
+    monkeypatch.setattr(mission_run, "fly", lambda *a, **k: pytest.fail("flown into an unusable folder"))
+    try:
+        result = runner.invoke(app, arguments)
+    finally:
+        if held:
+            held.release()
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("maresim: ") and result.stderr.count("\n") == 1, result.stderr
+    assert expected in result.stderr and "Traceback" not in result.output
+    assert a_file.read_text() == "mine"
+
+
+@pytest.mark.parametrize("command", ["run", "openloop"])
+def test_a_full_disk_exits_1_naming_the_file_and_leaves_no_summary_or_temporary(command, tmp_path, monkeypatch):
+    """Catches the ENOSPC traceback while writing log.parquet, and a summary.json or half file left behind."""
+    import pyarrow.parquet
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(pyarrow.parquet, "write_table", full)
+    out = tmp_path / "out"
+    result = runner.invoke(app, COMMANDS[command](tmp_path, out))
+    assert result.exit_code == 1, result.output
+    assert result.stderr == f"maresim: could not write {out}/log.parquet: No space left on device\n"
+    assert os.listdir(out) == [".maresim.lock"]
+
+
+@pytest.mark.parametrize("name, problem", [
+    ("bad\\u0000name", r"'\x00' at position 3"),
+    ("clear\\u001b[2J", r"'\x1b' at position 5"),
+    ("two\\nlines", r"'\n' at position 3"),
+    ("\\u202eright-to-left", r"'\u202e' at position 0"),
+    ("x" * 256, "must be at most 255 bytes of UTF-8 (it names the output folder): 256 bytes"),
+    ("\u00e9" * 128, "must be at most 255 bytes of UTF-8 (it names the output folder): 256 bytes"),
+])
+def test_validate_refuses_a_mission_name_that_cannot_name_a_folder_or_forges_the_terminal(name, problem, tmp_path):
+    """Catches names that passed validate and then broke the run: a NUL byte, control and bidi characters,
+    more than 255 bytes of UTF-8 (counted in bytes, not characters)."""
+    mission = _mission(tmp_path, SHORT_MISSION.replace('name = "short"', f'name = "{name}"'))
+    result = runner.invoke(app, ["validate", str(mission)])
+    assert result.exit_code == 2, result.output
+    assert problem in result.stderr and "name = " in result.stderr
+    assert result.stderr.count("\n") == 1 and "\x1b" not in result.stderr and "\0" not in result.stderr
+    longest = "\u00e9" * 127  # 254 bytes
+    fine = _mission(tmp_path, SHORT_MISSION.replace('name = "short"', f'name = "{longest}"'), "fine.toml")
+    assert runner.invoke(app, ["validate", str(fine)]).exit_code == 0
+
+
+def test_error_messages_escape_user_text_but_keep_their_layout(tmp_path):
+    """Catches a file name's escape sequence reaching the terminal from `_fail`, and escaping that would
+    flatten a list of problems into one line."""
+    result = runner.invoke(app, ["validate", str(tmp_path / "clear\x1b[2J\nforged.toml")])
+    assert result.exit_code == 2
+    assert "\x1b" not in result.stderr and result.stderr.count("\n") == 1
+    assert r"clear\x1b[2J\nforged.toml" in result.stderr
+    two = SHORT_MISSION.replace("max_time = 30.0", "max_time = -30.0").replace("seed = 1", "seed = -1")
+    result = runner.invoke(app, ["validate", str(_mission(tmp_path, two))])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert "2 problems:" in lines[0] and len(lines) == 3 and all(line.startswith("  - ") for line in lines[1:])
+
+
+def test_a_closed_pipe_ends_the_run_quietly_with_its_status_and_every_file(tmp_path):
+    """`maresim run | head -1`: catches exit 1 with a BrokenPipeError traceback, and files lost to it. The
+    reader is gone before the first line (its end closed before start), so the pipe breaks for sure."""
+    read, write = os.pipe()
+    os.close(read)
+    out = tmp_path / "out"
+    try:
+        finished = subprocess.run([sys.executable, "-m", "maresim.cli", "run", str(_mission(tmp_path)), "--out",
+                                   str(out)], stdout=write, stderr=subprocess.PIPE, timeout=300)
+    finally:
+        os.close(write)
+    assert finished.returncode == 0, finished.stderr.decode()
+    assert finished.stderr == b""
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True and len(summary["files"]) == 6

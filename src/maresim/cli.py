@@ -7,10 +7,12 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 import typer
 
 from .errors import InputError, SimulationError
+from .output_folder import OutputFolder, WriteError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="maresim: simulation and control of the MARES autonomous underwater vehicle.")
@@ -42,9 +44,136 @@ class _Stages:
             self.bar = None
 
 
-def _fail(message: str, code: int) -> None:
-    typer.echo(f"maresim: {message}", err=True)
+def _shown(text: object) -> str:
+    """``text`` safe to print: every character a terminal would act on or not show (escapes, newlines,
+    bidi controls) written as its Python escape; a byte of a path that did not decode as ``\\xNN``."""
+    return "".join(_escaped(character) if not character.isprintable() else character for character in str(text))
+
+
+def _escaped(character: str) -> str:
+    code = ord(character)
+    if 0xDC80 <= code <= 0xDCFF:  # os.fsdecode's stand-in for an undecodable byte
+        return f"\\x{code - 0xDC00:02x}"
+    return repr(character)[1:-1]
+
+
+def _message(error: str | BaseException) -> str:
+    """The text of ``error`` for the terminal: an InputError keeps its layout (one problem a line), and
+    whatever came from the user is escaped."""
+    if isinstance(error, InputError):
+        source = _shown(error.source) if error.source else None
+        return str(InputError([_shown(problem) for problem in error.problems], source=source))
+    return _shown(error)
+
+
+def _silence(stream) -> None:
+    """Point ``stream``'s descriptor at /dev/null: its reader went away, the command goes on quietly."""
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, stream.fileno())
+    finally:
+        os.close(null)
+
+
+def _echo(text: str, *, err: bool = False) -> None:
+    """Print ``text``; a closed pipe (``maresim run | head -1``) silences the rest but changes nothing else:
+    the files are written before anything is printed, and the exit status stays the command's."""
+    try:
+        typer.echo(text, err=err)
+    except BrokenPipeError:
+        _silence(sys.stderr if err else sys.stdout)
+
+
+def _fail(error: str | BaseException, code: int, *notes: str) -> NoReturn:
+    """Print ``maresim: <error>`` (and ``notes``, a line each) on stderr, escaped, and exit with ``code``."""
+    _echo("\n".join(["maresim: " + _message(error), *map(_shown, notes)]), err=True)
     raise typer.Exit(code)
+
+
+def _import_figures() -> None:
+    """Run in the figure worker as soon as it starts, so that importing matplotlib overlaps the flight."""
+    import maresim.report.mission_figures  # noqa: F401
+
+
+_WORKER_INPUTS: dict = {}
+
+
+def _receive_figure_inputs(inputs: dict) -> None:
+    _WORKER_INPUTS.clear()
+    _WORKER_INPUTS.update(inputs)
+
+
+def _draw_figure(name: str) -> bytes:
+    from .report.mission_figures import render_mission_figure
+
+    return render_mission_figure(name, **_WORKER_INPUTS)
+
+
+class _FigureWorker:
+    """Draws a run's figures in one worker process and in this one, each taking the next figure left.
+
+    The worker is a forkserver (or spawn) process, never a fork of this one, started before the flight
+    so that its start-up overlaps it; the inputs are sent once, then one figure at a time, so that
+    neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
+    start, it died) is drawn here: a figure is never lost.
+    """
+
+    def __enter__(self) -> _FigureWorker:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
+        try:
+            self.pool.submit(_import_figures)
+        except Exception:  # no worker on this machine: everything is drawn here
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            self.pool = None
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def render(self, result) -> dict[str, bytes]:
+        import threading
+
+        from .report.mission_figures import FIGURE_NAMES, render_mission_figure
+        from .sim.mission_run import figure_inputs
+
+        inputs = figure_inputs(result)
+        left, sent, lock = list(FIGURE_NAMES), {}, threading.Lock()
+
+        def feed(_done=None) -> None:  # runs here first, then in the pool's thread as each figure comes back
+            with lock:
+                if not left or self.pool is None:
+                    return
+                try:
+                    future = self.pool.submit(_draw_figure, left[0])
+                except Exception:  # the pool broke or shut down: this process draws what is left
+                    return
+                sent[left.pop(0)] = future
+            future.add_done_callback(feed)
+
+        if self.pool is not None:
+            try:
+                self.pool.submit(_receive_figure_inputs, inputs)
+            except Exception:
+                pass
+            feed()
+        pngs = {}
+        while True:
+            with lock:
+                if not left:
+                    break
+                name = left.pop()
+            pngs[name] = render_mission_figure(name, **inputs)
+        for name, future in list(sent.items()):
+            try:
+                pngs[name] = future.result()
+            except Exception:  # the worker died or failed: draw it here (a real error shows again here)
+                pngs[name] = render_mission_figure(name, **inputs)
+        return pngs
 
 
 @app.command()
@@ -58,10 +187,10 @@ def run(
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
 ) -> None:
-    """Fly a mission and write log.parquet, summary.json and the plots."""
+    """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
     from .mission.loading import load_mission
     from .missions import DEFAULT_MISSION
-    from .sim.mission_run import fly, write_figures, write_outputs, write_results
+    from .sim.mission_run import fly, write_outputs
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
@@ -78,27 +207,33 @@ def run(
                 raise InputError(["--runs and --disperse belong to --sweep-run"])
             loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
     except InputError as exc:
-        _fail(str(exc), 2)
+        _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name
-    stages = _Stages(["flying", "writing the log and summary", "drawing the plots"])
+    stages = _Stages(["flying", "writing the log, the plots and the summary"])
     try:
-        result = fly(loaded)
-    except SimulationError as exc:
+        with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
+            try:
+                result = fly(loaded)
+            except SimulationError as exc:
+                stages.close()
+                if exc.partial is None:
+                    _fail(exc, 1)
+                write_outputs(exc.partial, folder, plots=False)
+                _fail(exc, 1, f"what was flown is in {out_dir} (its summary.json says complete: false)")
+            stages.advance()
+            written = write_outputs(result, folder, csv=csv, render=worker.render)
+    except InputError as exc:
         stages.close()
-        if exc.partial is not None:
-            write_outputs(exc.partial, out_dir, plots=False)
-            _fail(f"{exc}\nwhat was flown is in {out_dir}", 1)
-        _fail(str(exc), 1)
-    stages.advance()
-    written = write_results(result, out_dir, csv=csv)
-    stages.advance()
-    written += write_figures(result, out_dir)
+        _fail(exc, 2)
+    except WriteError as exc:
+        stages.close()
+        _fail(exc, 1)
     stages.close()
-    typer.echo(f"{loaded.mission.name}: {result.status} at t = {result.log.t[-1]:.1f} s; wrote {len(written)} files "
-               f"into {out_dir}")
+    _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.log.t[-1]:.1f} s; wrote {len(written)} "
+          f"files into {_shown(out_dir)}")
     for leg in result.legs:
         ended = "end condition met" if leg.end_condition_met else "not finished"
-        typer.echo(f"  leg {leg.index} {leg.name!r}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
+        _echo(f"  leg {leg.index} {_shown(repr(leg.name))}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
 
@@ -129,7 +264,7 @@ def sweep(
         if bar:
             bar.close()
     except InputError as exc:
-        _fail(str(exc), 2)
+        _fail(exc, 2)
     import json
 
     summary = json.loads((out_dir / "sweep.json").read_text())
@@ -175,12 +310,12 @@ def openloop(
     try:
         result = run_open_loop_demo(out, vehicle=vehicle)
     except InputError as exc:
-        _fail(str(exc), 2)
-    except SimulationError as exc:
-        _fail(str(exc), 1)
+        _fail(exc, 2)
+    except (SimulationError, WriteError) as exc:
+        _fail(exc, 1)
     x, y, z = result.final_position
-    typer.echo(f"wrote {result.log_path} ({result.rows} rows) and {result.figure_path}")
-    typer.echo(f"final position: x = {x:.2f} m, y = {y:.2f} m, depth = {z:.2f} m")
+    _echo(f"wrote {_shown(result.log_path)} ({result.rows} rows) and {_shown(result.figure_path)}")
+    _echo(f"final position: x = {x:.2f} m, y = {y:.2f} m, depth = {z:.2f} m")
 
 
 @app.command()
@@ -191,9 +326,9 @@ def validate(file: Path = typer.Argument(..., help="The mission file to check.")
     try:
         loaded = load_mission(file)
     except InputError as exc:
-        _fail(str(exc), 2)
+        _fail(exc, 2)
     legs = len(loaded.mission.legs)
-    typer.echo(f"{file}: valid ({legs} leg{'' if legs == 1 else 's'}, vehicle {loaded.vehicle.name})")
+    _echo(f"{_shown(file)}: valid ({legs} leg{'' if legs == 1 else 's'}, vehicle {_shown(loaded.vehicle.name)})")
 
 
 @app.command()
@@ -209,14 +344,15 @@ def reproduce(
     try:
         outcome = reproduce_experiments(out)
     except InputError as exc:
-        _fail(str(exc), 2)
-    except SimulationError as exc:
-        _fail(str(exc), 1)
-    typer.echo(f"wrote {outcome.report} and {len(outcome.figures)} figures into {outcome.out_dir} "
-               f"({len(outcome.flights)} runs, {outcome.seconds:.1f} s)")
-    typer.echo(f"  estimator in the loop: {'yes' if outcome.estimator_in_loop else 'no'}")
+        _fail(exc, 2)
+    except (SimulationError, WriteError) as exc:
+        _fail(exc, 1)
+    _echo(f"wrote {_shown(outcome.report)} and {len(outcome.figures)} figures into {_shown(outcome.out_dir)} "
+          f"({len(outcome.flights)} runs, {outcome.seconds:.1f} s)")
+    _echo(f"  estimator in the loop: {'yes' if outcome.estimator_in_loop else 'no'}")
     if outcome.failures:
-        _fail("runs stopped by the integrator (reported up to that point):\n  " + "\n  ".join(outcome.failures), 1)
+        _fail("runs stopped by the integrator (reported up to that point):", 1,
+              *(f"  {failure}" for failure in outcome.failures))
 
 
 @app.command()

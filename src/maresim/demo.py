@@ -13,6 +13,7 @@ from pathlib import Path
 from .model.packed import max_force, pack_vehicle
 from .model.plant import initial_state
 from .model.vehicle_file import load_vehicle
+from .output_folder import OutputFolder, using
 from .report.openloop_figure import plot_open_loop
 from .sim.integrator import PlantSettings
 from .sim.openloop import piecewise_thrust, run_thrust_schedule
@@ -37,17 +38,19 @@ class DemoOutput:
     final_position: tuple[float, float, float]
 
 
-def run_open_loop_demo(out_dir: Path, vehicle: str | Path = "mares") -> DemoOutput:
-    """Fly :data:`DEMO_SCHEDULE` and write ``log.parquet`` and ``openloop.png`` into ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+def run_open_loop_demo(out_dir: Path | OutputFolder, vehicle: str | Path = "mares") -> DemoOutput:
+    """Fly :data:`DEMO_SCHEDULE` and write ``log.parquet`` and ``openloop.png`` into ``out_dir`` (locked while
+    this runs; each file written atomically)."""
     loaded = load_vehicle(vehicle)
     params = pack_vehicle(loaded)
     settings = PlantSettings()
     commands = piecewise_thrust(DEMO_SCHEDULE, DEMO_DURATION, settings.control_period)
-    log = run_thrust_schedule(params, commands, start=initial_state(position=(0.0, 0.0, DEMO_START_DEPTH)),
-                              settings=settings)
-    log_path = log.write_parquet(out_dir / "log.parquet")
-    title = f"{loaded.name}, open loop: surge step at 5 s, yaw step 60-70 s, heave step 90-120 s, thrust off at 120 s"
-    figure_path = plot_open_loop(log, max_force(params), title, out_dir / "openloop.png")
+    with using(out_dir) as folder:
+        log = run_thrust_schedule(params, commands, start=initial_state(position=(0.0, 0.0, DEMO_START_DEPTH)),
+                                  settings=settings)
+        log_path = folder.write("log.parquet", log.write_parquet)
+        title = (f"{loaded.name}, open loop: surge step at 5 s, yaw step 60-70 s, heave step 90-120 s, thrust off "
+                 f"at 120 s")
+        figure_path = folder.write("openloop.png", lambda file: plot_open_loop(log, max_force(params), title, file))
     final = (float(log["x"][-1]), float(log["y"][-1]), float(log["z"][-1]))
     return DemoOutput(log_path=log_path, figure_path=figure_path, rows=len(log), final_position=final)

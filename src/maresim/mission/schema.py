@@ -37,9 +37,18 @@ def _not_blank(value: str) -> str:
 
 
 def _folder_name(value: str) -> str:
+    from ..output_folder import NAME_MAX
+
     _not_blank(value)
     if "/" in value or "\\" in value or value.strip() in (".", ".."):
         raise ValueError("must not contain '/' or '\\' nor be '.' or '..' (it names the output folder)")
+    unprintable = next((character for character in value if not character.isprintable()), None)
+    if unprintable is not None:  # a NUL cannot name a folder; escapes and newlines would reach the terminal
+        raise ValueError(f"must not contain control or other unprintable characters (it names the output "
+                         f"folder): {unprintable!r} at position {value.index(unprintable)}")
+    size = len(value.encode("utf-8"))
+    if size > NAME_MAX:
+        raise ValueError(f"must be at most {NAME_MAX} bytes of UTF-8 (it names the output folder): {size} bytes")
     return value
 
 

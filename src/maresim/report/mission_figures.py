@@ -17,8 +17,7 @@ global is left open) for callers who want to show or restyle it.
 
 from __future__ import annotations
 
-import os
-
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
 from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa: E402
 
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
+from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
 from .legs import DEFAULT_GOTO_TOLERANCE, LegInfo, leg_mask  # noqa: E402
 
@@ -43,7 +43,6 @@ DPI = 110
 ENVELOPE_BINS = 2000
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
 GEOMETRY_COLOR = "0.15"
-FIGURE_NAMES = ("plan.png", "depth_pitch.png", "speeds.png", "thrusts.png", "lyapunov.png")
 
 
 def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray]:
@@ -312,51 +311,42 @@ def lyapunov_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Fig
     return figure
 
 
+#: Each figure's file name and how it is built from (log, legs, current, max_force, title).
+_BUILDERS = {
+    "plan.png": lambda log, legs, current, max_force, title: plan_figure(log, legs, current=current, title=title),
+    "depth_pitch.png": lambda log, legs, current, max_force, title: depth_pitch_figure(log, legs, title=title),
+    "speeds.png": lambda log, legs, current, max_force, title: speeds_figure(log, legs, title=title),
+    "thrusts.png": lambda log, legs, current, max_force, title: thrusts_figure(log, legs, max_force=max_force,
+                                                                                title=title),
+    "lyapunov.png": lambda log, legs, current, max_force, title: lyapunov_figure(log, legs, title=title),
+}
+FIGURE_NAMES = tuple(_BUILDERS)
+
+
+def mission_figure(name: str, log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+                   max_force: np.ndarray, title: str) -> Figure:
+    """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`)."""
+    if name not in _BUILDERS:
+        raise ValueError(f"no mission figure {name!r}; the figures are {', '.join(FIGURE_NAMES)}")
+    return _BUILDERS[name](log, legs, current, max_force, title)
+
+
+def render_mission_figure(name: str, log: TickLog, legs: Sequence[LegInfo], **figure) -> bytes:
+    """The PNG of the figure ``name``, drawn here (keyword arguments as for :func:`mission_figure`)."""
+    buffer = io.BytesIO()
+    mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png")
+    return buffer.getvalue()
+
+
 def write_mission_figures(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
-                          max_force: np.ndarray, title: str, out_dir: Path) -> list[Path]:
+                          max_force: np.ndarray, title: str, out_dir: Path | OutputFolder) -> list[Path]:
     """Write plan.png, depth_pitch.png, speeds.png, thrusts.png and lyapunov.png into ``out_dir``.
 
     ``current`` is the earth-frame current (north, east, down; m/s) drawn on the plan view, ``max_force``
-    the limit of each thruster in the order port, starboard, fore, aft (N). Returns the paths written,
-    in the order above.
+    the limit of each thruster in the order port, starboard, fore, aft (N). Drawn in this process, each
+    file written atomically. Returns the paths written, in the order above.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    builders = (
-        lambda: plan_figure(log, legs, current=current, title=title),
-        lambda: depth_pitch_figure(log, legs, title=title),
-        lambda: speeds_figure(log, legs, title=title),
-        lambda: thrusts_figure(log, legs, max_force=max_force, title=title),
-        lambda: lyapunov_figure(log, legs, title=title),
-    )
-    paths = [out_dir / name for name in FIGURE_NAMES]
-    jobs = [lambda build=build, path=path: build().savefig(path, dpi=DPI) for build, path in zip(builders, paths)]
-    _run_in_two_processes(jobs)
-    return paths
-
-
-def _run_in_two_processes(jobs: Sequence) -> None:
-    """Run ``jobs`` split between this process and a forked child (drawing is CPU-bound and GIL-bound).
-
-    Where fork is not available, or the child fails, the jobs run here; nothing is lost either way.
-    """
-    if not hasattr(os, "fork") or len(jobs) < 2:
-        for job in jobs:
-            job()
-        return
-    mine, theirs = list(jobs[0::2]), list(jobs[1::2])
-    child = os.fork()
-    if child == 0:  # the child draws its share and leaves at once, without running the parent's cleanup
-        code = 0
-        try:
-            for job in theirs:
-                job()
-        except BaseException:
-            code = 1
-        os._exit(code)
-    for job in mine:
-        job()
-    _, status = os.waitpid(child, 0)
-    if status != 0:
-        for job in theirs:
-            job()
+    with using(out_dir) as folder:
+        return [folder.write_bytes(name, render_mission_figure(name, log, legs, current=current, max_force=max_force,
+                                                               title=title))
+                for name in FIGURE_NAMES]

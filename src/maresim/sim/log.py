@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -59,17 +60,17 @@ class TickLog:
                 arrays[name] = self.data[:, i]
         return pa.table(arrays)
 
-    def write_parquet(self, path: Path) -> Path:
+    def write_parquet(self, target: Path | BinaryIO) -> None:
+        """Write the log as Parquet to a path or an open binary file (see maresim.output_folder)."""
         import pyarrow.parquet as pq
 
-        pq.write_table(self.to_arrow(), path)
-        return path
+        pq.write_table(self.to_arrow(), target)
 
-    def write_csv(self, path: Path) -> Path:
+    def write_csv(self, target: Path | BinaryIO) -> None:
+        """Write the log as CSV (categories as their labels) to a path or an open binary file."""
         import pyarrow as pa
         import pyarrow.csv as pcsv
 
         table = self.to_arrow()
         schema = pa.schema([(f.name, pa.string() if f.name in self.categories else f.type) for f in table.schema])
-        pcsv.write_csv(table.cast(schema), path)
-        return path
+        pcsv.write_csv(table.cast(schema), target)

@@ -10,11 +10,12 @@ import dataclasses
 import json
 import logging
 import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
-from ..control.gains import load_gains, pack_controller
+from ..control.gains import pack_controller
 from ..mission.loading import LoadedMission
 from ..mission.schema import (
     HorizontalCircle, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg, VerticalDepth,
@@ -24,7 +25,6 @@ from ..model.current import CurrentProfile
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..model.vehicle import THRUSTER_NAMES
-from ..model.vehicle_file import gains_path_for, resolve_vehicle_path
 from ..output_folder import OutputFolder, using
 from ..report.legs import LegInfo
 from ..sensing.draws import SensorDraws, draw_sensors, sensor_streams
@@ -35,6 +35,8 @@ from .integrator import PlantSettings, stop_error
 from .log import TickLog
 
 STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
+#: The files a run writes besides its figures; summary.json is written last.
+LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
 #: How long the safe action may last after an abort before the run ends (s).
 SAFE_ACTION_DURATION = 300.0
 logger = logging.getLogger(__name__)
@@ -179,10 +181,9 @@ def fault_table(mission) -> np.ndarray:
 def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> MissionResult:
     """Fly ``loaded``; a run stopped by the integrator raises SimulationError with the result as ``partial``."""
     mission = loaded.mission
-    base = loaded.path.parent if loaded.path is not None else None
-    gains = load_gains(gains_path_for(resolve_vehicle_path(mission.vehicle, relative_to=base)))
+    gains = loaded.gains  # loaded and checked with the mission
     control_period = gains.loop.control_period
-    settings = settings or PlantSettings(step=min(0.01, control_period), control_period=control_period)
+    settings = settings or PlantSettings.for_control_period(control_period)
     nominal = pack_vehicle(loaded.vehicle)
     plant = pack_vehicle(loaded.plant_vehicle)
     controller = pack_controller(loaded.vehicle, gains)
@@ -234,31 +235,43 @@ def summary_of(result: MissionResult) -> dict:
     return mission_summary(result.log, result.legs, result.max_force, extra=extra)
 
 
-def write_results(result: MissionResult, out_dir: Path, *, csv: bool = False) -> list[Path]:
-    """Write log.parquet (and log.csv) and summary.json into ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = [result.log.write_parquet(out_dir / "log.parquet")]
-    if csv:
-        written.append(result.log.write_csv(out_dir / "log.csv"))
-    summary_path = out_dir / "summary.json"
-    summary_path.write_text(json.dumps(summary_of(result), indent=2, allow_nan=False))
-    written.append(summary_path)
+def figure_inputs(result: MissionResult) -> dict:
+    """The keyword arguments of ``report.mission_figures.mission_figure`` for this run (all picklable)."""
+    return {"log": result.log, "legs": result.legs, "current": result.current, "max_force": result.max_force,
+            "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"}
+
+
+def figure_pngs(result: MissionResult) -> dict[str, bytes]:
+    """Every mission figure of ``result`` as PNG bytes by file name, drawn in this process."""
+    from ..report.mission_figures import FIGURE_NAMES, render_mission_figure
+
+    inputs = figure_inputs(result)
+    return {name: render_mission_figure(name, **inputs) for name in FIGURE_NAMES}
+
+
+def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
+                  render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs) -> list[Path]:
+    """Write log.parquet (log.csv with ``csv``), the figures (with ``plots``) and summary.json into ``out_dir``.
+
+    Every file a previous run wrote there is removed first (summary.json first), each file is written
+    atomically, and summary.json comes last with ``complete`` (true: the run flew to its end and every
+    file of its ``files`` list is whole) and ``files``: a folder without summary.json holds a run that
+    was killed or failed while writing. ``render`` draws the figures (the CLI draws them in parallel).
+    """
+    from ..report.mission_figures import FIGURE_NAMES
+
+    with using(out_dir) as folder:
+        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES))
+        written = [folder.write(LOG_NAME, result.log.write_parquet)]
+        if csv:
+            written.append(folder.write(CSV_NAME, result.log.write_csv))
+        if plots:
+            pngs = render(result)
+            written += [folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES]
+        summary = {**summary_of(result), "complete": result.status != "failed", "files": [p.name for p in written]}
+        written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))
     return written
 
 
-def write_figures(result: MissionResult, out_dir: Path) -> list[Path]:
-    """Write the mission's PNG figures into ``out_dir``."""
-    from ..report.mission_figures import write_mission_figures
-
-    title = f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"
-    return write_mission_figures(result.log, result.legs, current=result.current, max_force=result.max_force,
-                                 title=title, out_dir=out_dir)
-
-
-def write_outputs(result: MissionResult, out_dir: Path, *, csv: bool = False, plots: bool = True) -> list[Path]:
-    """Write log, summary and (with ``plots``) the figures into ``out_dir``."""
-    written = write_results(result, out_dir, csv=csv)
-    return written + (write_figures(result, out_dir) if plots else [])
-
-
-__all__ = ["MissionResult", "fly", "leg_row", "summary_of", "write_results", "write_figures", "write_outputs"]
+__all__ = ["CSV_NAME", "LOG_NAME", "MissionResult", "SUMMARY_NAME", "figure_inputs", "figure_pngs", "fly", "leg_row",
+           "summary_of", "write_outputs"]
