@@ -39,6 +39,7 @@ ROOT = Path(__file__).parents[1]
 VALID_TOUR = Path(__file__).parent / "fixtures/missions/valid_tour.toml"
 TOUR_TEXT = VALID_TOUR.read_text()
 MARES_TEXT = (ROOT / "src/maresim/model/data/mares.toml").read_text()
+MARES_GAINS_TEXT = (ROOT / "src/maresim/model/data/mares.gains.toml").read_text()
 ALL_LEGS = TOUR_TEXT[TOUR_TEXT.index("[[legs]]"):]
 VALID_FAULTS = Path(__file__).parent / "fixtures/missions/valid_faults.toml"
 FAULTS_TEXT = VALID_FAULTS.read_text()
@@ -116,7 +117,8 @@ INVALID = [
     ("tolerance_zero", "target = [50.0, 30.0], u = 0.5", "target = [50.0, 30.0], u = 0.5, tolerance = 0",
      "legs[3].horizontal.tolerance = 0: must be > 0"),
     ("zero_length_line", "end = [200.0, 50.0]", "end = [0.0, 50.0]",
-     "legs[1].horizontal.end = [0.0, 50.0]: must differ from start (a line needs two distinct points)"),
+     "legs[1].horizontal.end = [0.0, 50.0]: must be at least 0.1 m from start = [0.0, 50.0] (a line needs two "
+     "distinct points; this one is 0 m long)"),
     ("no_legs", ALL_LEGS, "",
      "legs: missing (required)"),
     ("unknown_vehicle", 'vehicle = "mares"', 'vehicle = "nautilus"',
@@ -152,7 +154,8 @@ INVALID = [
     ("current_nan", "velocity = [0.2, 0.3, 0.0]", "velocity = [0.2, nan, 0.0]",
      "current.velocity = [0.2, nan, 0.0]: must be a finite number (not nan or inf)"),
     ("pitch_singular", "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 90.0, 0.0]",
-     "start.attitude_deg[1] = 90.0: must be in (-90, 90) deg (the Euler angles are singular at +-90 deg)"),
+     "start.attitude_deg[1] = 90.0: must be in (-89, 89) deg (the simulation stops within 1 deg of +-90 deg, "
+     "where the Euler angles are singular)"),
     ("name_is_a_path", 'name = "paper-circle"', 'name = "runs/x"',
      "name = 'runs/x': must not contain '/' or '\\' nor be '.' or '..' (it names the output folder)"),
     ("leg_name_empty", 'name = "dive"', 'name = " "',
@@ -494,7 +497,8 @@ def test_range_problems_are_reported_together(tmp_path):
     with pytest.raises(InputError) as caught:
         load_mission(path)
     assert caught.value.problems == [
-        "legs[1].horizontal.end = [0.0, 50.0]: must differ from start (a line needs two distinct points)",
+        "legs[1].horizontal.end = [0.0, 50.0]: must be at least 0.1 m from start = [0.0, 50.0] (a line needs two "
+        "distinct points; this one is 0 m long)",
         "legs[2].vertical.depth = 125.0: must be in [0, 100] m (from the surface to the rated depth of MARES)",
         "legs[2].horizontal.u = 2.0: must be in (0, 1.46] m/s (above 0, up to the top speed of MARES)",
     ]
@@ -530,10 +534,13 @@ def test_an_override_of_a_key_not_in_the_file_is_refused():
     assert str(caught.value) == f"{VALID_TOUR}: override 'legs[9].name': legs[9] does not exist in the file"
 
 
-def copy_vehicle(path: Path, name: str, rated_depth: float = 100.0) -> Path:
+def copy_vehicle(path: Path, name: str, rated_depth: float = 100.0, gains: str | None = MARES_GAINS_TEXT) -> Path:
+    """A copy of mares.toml named ``name``, with ``gains`` as its gains file beside it (none if None)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     text = MARES_TEXT.replace('name = "MARES"', f'name = "{name}"', 1)
     path.write_text(text.replace("rated_depth = 100.0 ", f"rated_depth = {rated_depth} ", 1))
+    if gains is not None:
+        path.with_name(path.stem + ".gains.toml").write_text(gains)
     return path
 
 
@@ -565,6 +572,7 @@ def test_the_limits_are_those_of_the_missions_vehicle(tmp_path):
 def test_a_broken_vehicle_file_is_named_with_its_problem(tmp_path):
     broken = tmp_path / "broken.toml"
     broken.write_text(MARES_TEXT.replace("mass = 32.2 ", "mass = -32.2 ", 1))
+    (tmp_path / "broken.gains.toml").write_text(MARES_GAINS_TEXT)
     path = write_case(tmp_path, "broken_vehicle", 'vehicle = "mares"', 'vehicle = "broken.toml"')
     with pytest.raises(InputError) as caught:
         load_mission(path)

@@ -1,16 +1,21 @@
 """Reading mission files: TOML, overrides, types, the rules that need the vehicle, and the two vehicles.
 
 :func:`load_mission` reads a file; :func:`mission_from_dict` takes its contents as a dict. Both give
-a :class:`LoadedMission` with the controllers' nominal vehicle and the plant's vehicle (perturbed by
-``[plant]``), or raise one :class:`~maresim.errors.InputError` listing every problem found, each as
-``key.path = value: rule``. Checking happens in two passes: the types first (unknown keys, wrong
-types, missing fields, fixed bounds); if they pass, the vehicles are loaded and the rules that need
-them, or look across fields, are checked together.
+a :class:`LoadedMission` with the controllers' nominal vehicle and its gains and the plant's vehicle
+(perturbed by ``[plant]``), or raise one :class:`~maresim.errors.InputError` listing every problem
+found, each as ``key.path = value: rule``. Checking happens in two passes: the types first (unknown
+keys, wrong types, missing fields, fixed bounds, the length of the lists); if they pass, the vehicles
+and the gains are loaded and the rules that need them, look across fields, or bound a quantity to
+its plausible range are checked together, and so is the memory the run would need. The limits are
+explained in ``docs/limits.md``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
+import re
 import typing
 from pathlib import Path
 from types import UnionType
@@ -18,27 +23,205 @@ from typing import Annotated, Any
 
 from pydantic import TypeAdapter, ValidationError
 
+from ..control.gains import Gains, load_gains
 from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
-from ..model.vehicle_file import load_vehicle, resolve_vehicle_path
-from ..validation import describe_error, apply_overrides, format_key_path, read_toml
+from ..model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
+from ..sensing import draws
+from ..sim.integrator import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
+from ..validation import (
+    DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
+)
 from .schema import REQUIREMENT_METRICS, Leg, Mission
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
 GUIDED_MODES = ("heading", "line", "circle", "goto")
 #: Horizontal modes whose leg can end with ``until.arrived``.
 ARRIVING_MODES = ("line", "goto")
+#: What a leg without a vertical or horizontal part flies (see :class:`~maresim.mission.schema.Leg`).
+DEFAULT_VERTICAL_MODE, DEFAULT_HORIZONTAL_MODE = "depth", "velocity"
+
+# --- what a leg reports ----------------------------------------------------------------------------
+
+#: Entries of every leg's summary (maresim.report.metrics.leg_metrics).
+EVERY_LEG_ENTRIES = ("name", "index", "vertical_mode", "horizontal_mode", "start_time", "end_time", "duration",
+                     "end_condition_met", "ticks", "saturated_fraction")
+#: The figures a leg adds by what it flies: (the part of the leg, its modes, the figures).
+MODE_FIGURES = (
+    ("vertical", ("depth",), ("depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth", "time_to_depth_settled")),
+    ("vertical", ("depth", "heave", "pitch"), ("pitch_rms", "pitch_max_abs", "pitch_rms_deg", "pitch_max_abs_deg")),
+    ("horizontal", ("line",), ("time_to_converge", "cross_track_rms", "cross_track_max", "time_to_proximity",
+                               "proximity_fraction")),
+    ("horizontal", ("circle",), ("time_to_proximity", "radial_rms", "radial_max", "proximity_fraction", "laps")),
+    ("horizontal", ("goto",), ("time_to_proximity", "hold_rms", "hold_p95", "hold_max")),
+)
+#: The figures every leg of a mission with a ``[positioning]`` section adds (it flies on estimates).
+POSITIONING_FIGURES = ("estimation_error_rms", "fixes_received", "fixes_lost", "estimator_resets",
+                       "fixes_accepted_fraction", "outliers_received", "outliers_rejected_fraction",
+                       "good_fixes_rejected_fraction")
+
+
+def leg_modes(leg: Leg) -> tuple[str, str]:
+    """The vertical and horizontal modes a leg flies, a missing part being its default."""
+    vertical = DEFAULT_VERTICAL_MODE if leg.vertical is None else leg.vertical.mode
+    return vertical, DEFAULT_HORIZONTAL_MODE if leg.horizontal is None else leg.horizontal.mode
+
+
+def leg_entries(vertical_mode: str, horizontal_mode: str, positioning: bool) -> tuple[str, ...]:
+    """The entries of the summary of a leg flying these modes, in a mission with or without positioning."""
+    modes = {"vertical": vertical_mode, "horizontal": horizontal_mode}
+    entries = list(EVERY_LEG_ENTRIES)
+    for part, part_modes, figures in MODE_FIGURES:
+        if modes[part] in part_modes:
+            entries.extend(figure for figure in figures if figure not in entries)
+    return tuple(entries) + (POSITIONING_FIGURES if positioning else ())
+
+
+def _reported_by(figure: str) -> str:
+    """Which legs report ``figure``, in words."""
+    if figure in EVERY_LEG_ENTRIES:
+        return "every leg"
+    if figure in POSITIONING_FIGURES:
+        return "every leg of a mission with a [positioning] section"
+    kinds = [f"{part} mode is {' or '.join(map(repr, modes))}" for part, modes, figures in MODE_FIGURES
+             if figure in figures]
+    return "legs whose " + " or whose ".join(kinds)
+
+
+def _legs_text(legs: typing.Sequence[Leg], shown: int = 5) -> str:
+    text = ", ".join(f"{leg.name!r} ({'/'.join(leg_modes(leg))})" for leg in legs[:shown])
+    return text + (f" and {len(legs) - shown} more" if len(legs) > shown else "")
+
+
+def _requirement_problems(mission: Mission) -> list[str]:
+    """Requirements of unknown figures, and of figures no leg reports (they would pass every run)."""
+    reported = {entry for leg in mission.legs
+                for entry in leg_entries(*leg_modes(leg), positioning=mission.positioning is not None)}
+    problems = []
+    for name, bound in mission.requirements.items():
+        if name not in REQUIREMENT_METRICS:
+            problems.append(f"requirements.{name} = {bound!r}: unknown figure; allowed: {', '.join(REQUIREMENT_METRICS)}")
+        elif mission.legs and name not in reported:
+            positioning = "" if mission.positioning is not None else "; this mission has no [positioning] section"
+            problems.append(
+                f"requirements.{name} = {bound!r}: no leg of this mission reports {name}, so every run would pass it "
+                f"unchecked; it is reported by {_reported_by(name)} (the legs here, vertical/horizontal: "
+                f"{_legs_text(mission.legs)}{positioning})"
+            )
+    return problems
+
+
+# --- limits on what a run may ask for --------------------------------------------------------------
+
+#: At most this many legs, positioning outages and faults (the plots draw every leg; see docs/limits.md).
+MAX_LIST_LENGTH = 10_000
+#: The memory a run may ask for by default (bytes), unless MARESIM_MEMORY_LIMIT or ``memory_limit`` says.
+DEFAULT_MEMORY_LIMIT = 4 * 1024 ** 3
+MEMORY_LIMIT_VARIABLE = "MARESIM_MEMORY_LIMIT"
+_UNITS = {"": 1, "B": 1, "KiB": 1024, "MiB": 1024 ** 2, "GiB": 1024 ** 3, "TiB": 1024 ** 4}
+#: Floats per tick of latency in the estimator's history (maresim.sim.closed_loop.fly_mission): the true
+#: position (2), the filter's state (4) and covariance (4 x 4), and the water velocity (2).
+LATENCY_HISTORY_WIDTH = 2 + 4 + 16 + 2
+#: Floats per sample of a varying current (maresim.model.current.CurrentProfile): time and velocity.
+CURRENT_WIDTH = 1 + 3
+
+
+def resolve_memory_limit(value: int | None = None) -> int:
+    """The limit in bytes: ``value``, else MARESIM_MEMORY_LIMIT (e.g. ``8GiB``), else DEFAULT_MEMORY_LIMIT."""
+    if value is not None:
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise InputError([f"memory_limit = {value!r}: must be a whole number of bytes > 0"])
+        return value
+    text = os.environ.get(MEMORY_LIMIT_VARIABLE)
+    if text is None:
+        return DEFAULT_MEMORY_LIMIT
+    match = re.fullmatch(r"\s*(\d+(?:\.\d*)?)\s*(B|KiB|MiB|GiB|TiB)?\s*", text)
+    limit = int(float(match.group(1)) * _UNITS[match.group(2) or ""]) if match else 0
+    if limit <= 0:
+        raise InputError([f"{MEMORY_LIMIT_VARIABLE} = {text!r}: must be a size > 0 in bytes, or with a unit "
+                          f"B, KiB, MiB, GiB or TiB (for example 8GiB)"], source="environment")
+    return limit
+
+
+def bytes_text(size: float) -> str:
+    """``size`` bytes for a person: 3.7 TiB, 512 MiB."""
+    if not math.isfinite(size):
+        return "more memory than a float can count"
+    for unit in ("TiB", "GiB", "MiB", "KiB"):
+        if size >= _UNITS[unit]:
+            return f"{size / _UNITS[unit]:,.1f} {unit}"
+    return f"{size:.0f} B"
+
+
+def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, Any, str, float]]:
+    """What a run allocates before it flies: (the mission key that drives it, its value, what, bytes),
+    largest first.
+
+    The log (a row of LOG_WIDTH floats per tick), the sensor tables of maresim.sensing.draws, the
+    varying current's samples and the estimator's latency history. Sensor rates count up to the
+    control rate (a higher one is refused on its own). Computed in floats, so that an absurd
+    max_time gives an absurd figure, not an overflow.
+    """
+    from ..sim.closed_loop import LOG_WIDTH  # compiled module: imported when first needed
+
+    max_time = mission.max_time
+    ratio = max_time / control_period
+    ticks = float(draws.tick_count(max_time, control_period)) if ratio < 1e18 else ratio
+    parts = [("max_time", max_time, f"the log: {ticks:,.0f} rows of {LOG_WIDTH} columns", ticks * LOG_WIDTH * 8)]
+    sensors = mission.sensors
+    if any((sensors.depth.sigma, sensors.depth.bias, sensors.attitude.sigma_deg, sensors.attitude.bias_deg,
+            sensors.rates.sigma_deg_s, sensors.rates.bias_deg_s)):
+        parts.append(("max_time", max_time, "the instruments' noise", ticks * draws.INSTRUMENT_WIDTH * 8))
+    if mission.current is not None and mission.current.variation is not None:
+        parts.append(("max_time", max_time, "the varying current", (math.ceil(max_time) + 2.0) * CURRENT_WIDTH * 8))
+    positioning = mission.positioning
+    if positioning is not None:
+        fixes = math.floor(max_time * min(positioning.rate_hz, 1.0 / control_period))
+        parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * draws.FIX_WIDTH * 8.0))
+        latency = min(positioning.latency / control_period, ticks)
+        parts.append(("positioning.latency", positioning.latency, "the estimator's latency history",
+                      (round(latency) + 2.0) * LATENCY_HISTORY_WIDTH * 8))
+    if sensors.velocity.enabled:
+        rate = sensors.velocity.rate_hz
+        samples = math.floor(max_time * min(rate, 1.0 / control_period))
+        parts.append(("sensors.velocity.rate_hz", rate, f"{samples:,.0f} velocity samples",
+                      samples * draws.VELOCITY_WIDTH * 8.0))
+    return sorted(parts, key=lambda part: -part[3])
+
+
+def _memory_problem(mission: Mission, control_period: float, limit: int) -> str | None:
+    parts = memory_needed(mission, control_period)
+    total = sum(size for *_, size in parts)
+    if total <= limit:
+        return None
+    key, value, what, _ = parts[0]
+    return (f"{key} = {value!r}: the run would need {bytes_text(total)} of memory, mostly for {what} at a control "
+            f"period of {control_period:g} s; the limit is {bytes_text(limit)} ({MEMORY_LIMIT_VARIABLE} raises it; "
+            f"see docs/limits.md)")
+
+
+def _length_problems(data: dict[str, Any]) -> list[str]:
+    """Lists longer than MAX_LIST_LENGTH, refused before their entries are validated one by one."""
+    positioning = data.get("positioning")
+    lists = {"legs": data.get("legs"), "faults": data.get("faults"),
+             "positioning.outages": positioning.get("outages") if isinstance(positioning, dict) else None}
+    return [f"{key}: {len(value):,} entries; at most {MAX_LIST_LENGTH:,} are accepted (see docs/limits.md)"
+            for key, value in lists.items() if isinstance(value, (list, tuple)) and len(value) > MAX_LIST_LENGTH]
+
+
+# --- loading ---------------------------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
 class LoadedMission:
-    """A validated mission with the vehicles it flies.
+    """A validated mission with the vehicles it flies and the controllers' gains.
 
-    ``vehicle`` is the controllers' nominal model; ``plant_vehicle`` is the water's truth (the
-    ``[plant]`` vehicle, or the nominal one, scaled by ``[plant] scale``); ``thrust_scale`` is the
-    factor the runner applies to every delivered thrust (``plant.scale.thrust``, 1 without a plant).
-    ``path`` is the mission file as given (None for a mission built from a dict).
+    ``vehicle`` is the controllers' nominal model and ``gains`` its gains file; ``plant_vehicle`` is
+    the water's truth (the ``[plant]`` vehicle, or the nominal one, scaled by ``[plant] scale``);
+    ``thrust_scale`` is the factor the runner applies to every delivered thrust
+    (``plant.scale.thrust``, 1 without a plant). ``path`` is the mission file as given (None for a
+    mission built from a dict).
     """
 
     mission: Mission
@@ -46,85 +229,155 @@ class LoadedMission:
     vehicle: Vehicle
     plant_vehicle: Vehicle
     thrust_scale: float
+    gains: Gains
 
 
-def load_mission(path: str | Path, overrides: dict[str, Any] | None = None) -> LoadedMission:
+def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
+                 memory_limit: int | None = None) -> LoadedMission:
     """Read, override and validate a mission file; vehicle paths in it are relative to its folder.
 
     ``overrides`` maps key paths to values, e.g. ``{"seed": 3, "legs[1].horizontal.u": 0.75}``;
-    each key must exist in the file.
+    each key must exist in the file. ``memory_limit`` (bytes) bounds the memory the run may ask for
+    (default: MARESIM_MEMORY_LIMIT, else 4 GiB).
     """
     path = Path(path)
     source = str(path)
     data = apply_overrides(read_toml(path, kind="mission file"), overrides, source=source)
-    loaded = mission_from_dict(data, source=source, base_dir=path.parent)
+    loaded = mission_from_dict(data, source=source, base_dir=path.parent, memory_limit=memory_limit)
     return dataclasses.replace(loaded, path=path)
 
 
-def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None) -> LoadedMission:
+def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, *,
+                      memory_limit: int | None = None) -> LoadedMission:
     """Validate a mission given as a nested dict; ``base_dir`` anchors relative vehicle paths.
 
     ``source`` names the mission in messages. With ``base_dir`` None, relative vehicle paths are
-    taken from the working directory.
+    taken from the working directory. ``memory_limit`` as for :func:`load_mission`.
     """
+    limit = resolve_memory_limit(memory_limit)
+    too_long = _length_problems(data) if isinstance(data, dict) else []
+    if too_long:
+        raise InputError(too_long, source=source)
     mission = validate_mission(data, source)
     problems: list[str] = []
-    vehicle = _vehicle_for("vehicle", mission.vehicle, base_dir, problems)
+    vehicle, vehicle_path = _vehicle_for("vehicle", mission.vehicle, base_dir, problems)
+    gains = _gains_for(mission.vehicle, vehicle_path, problems) if vehicle_path is not None else None
     plant = mission.plant
     plant_base = vehicle
     if plant is not None and plant.vehicle is not None:
-        plant_base = _vehicle_for("plant.vehicle", plant.vehicle, base_dir, problems)
-    problems.extend(mission_problems(mission, vehicle))
+        plant_base, _ = _vehicle_for("plant.vehicle", plant.vehicle, base_dir, problems)
+    problems.extend(mission_problems(mission, vehicle, gains))
+    if gains is not None:
+        problems.append(_memory_problem(mission, gains.loop.control_period, limit))
     plant_vehicle = plant_base
     if plant is not None and plant_base is not None:
         try:
             plant_vehicle = scaled_vehicle(plant_base, plant.scale)
         except InputError as exc:
             problems.extend(f"plant.scale: the scaled plant breaks a vehicle rule: {p}" for p in exc.problems)
+    problems = [problem for problem in problems if problem]
     if problems:
         raise InputError(problems, source=source)
-    assert vehicle is not None and plant_vehicle is not None
+    assert vehicle is not None and plant_vehicle is not None and gains is not None
     return LoadedMission(
         mission=mission,
         path=None,
         vehicle=vehicle,
         plant_vehicle=plant_vehicle,
         thrust_scale=plant.scale.thrust if plant is not None else 1.0,
+        gains=gains,
     )
 
 
-def _vehicle_for(key: str, name: str, base_dir: Path | None, problems: list[str]) -> Vehicle | None:
-    """Load the vehicle a mission names, or add the reason it cannot be loaded to ``problems``."""
+def _vehicle_for(key: str, name: str, base_dir: Path | None, problems: list[str]) -> tuple[Vehicle | None, Path | None]:
+    """Load the vehicle a mission names (and say where its file is), or add the reason to ``problems``."""
     try:
-        resolve_vehicle_path(name, relative_to=base_dir)
+        path = resolve_vehicle_path(name, relative_to=base_dir)
     except InputError as exc:
         looked = Path(name) if base_dir is None or Path(name).is_absolute() else base_dir / name
         problems.extend(f"{key}: {p} (looked for {looked})" for p in exc.problems)
-        return None
+        return None, None
     try:
-        return load_vehicle(name, relative_to=base_dir)
+        return load_vehicle(path), path
     except InputError as exc:
         problems.extend(f"{key} = {name!r}: the vehicle file {exc.source} is invalid: {p}" for p in exc.problems)
+        return None, path
+
+
+def _gains_for(name: str, vehicle_path: Path, problems: list[str]) -> Gains | None:
+    """Load the gains file beside a vehicle file, or add the reason it cannot be used to ``problems``."""
+    path = gains_path_for(vehicle_path)
+    if not os.path.lexists(path):
+        problems.append(f"vehicle = {name!r}: the controller gains file is missing: looked for {path} (every vehicle "
+                        f"file needs its <vehicle>.gains.toml beside it)")
         return None
+    try:
+        gains = load_gains(path)
+    except InputError as exc:
+        problems.extend(f"vehicle = {name!r}: the gains file {exc.source} is invalid: {p}" for p in exc.problems)
+        return None
+    period = gains.loop.control_period
+    try:
+        PlantSettings.for_control_period(period)
+    except InputError:
+        problems.append(f"vehicle = {name!r}: the gains file {path} is invalid: loop.control_period = {period!r}: "
+                        f"must be a whole number of plant steps of {PLANT_STEP:g} s (or shorter than one step)")
+        return None
+    return gains
 
 
 # --- the semantic rules ----------------------------------------------------------------------------
 
+#: Plausible ranges of a mission's quantities (reasons in docs/limits.md), checked once the types pass.
+COORDINATE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within 100 km of the mission's origin")
+CURRENT_SPEED = Range(0.0, 5.0, "m/s", "faster than the strongest tidal races")
+LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following
+RADIUS = Range(1.0, 10_000.0, "m", "a circle the vehicle can fly and the 100 km of a mission can hold")
+TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
+PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
+              f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
+              low_open=True, high_open=True)
+ROLL = Range(-180.0, 180.0, "deg", "an angle, once round")
+HEADING = Range(-360.0, 360.0, "deg", "an angle, at most once round either way")
+TURN_RATE = Range(-1.0, 1.0, "rad/s", "57 deg/s; no AUV turns or pitches faster")
+START_SPEED = Range(-SPEED_LIMIT, SPEED_LIMIT, "m/s", "no AUV is faster through the water")
+FIX_SIGMA = Range(0.0, 1000.0, "m", "acoustic positioning off by more than 1 km is no positioning")
+OUTLIER_SIZE = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
+SENSOR_ERRORS = (  # (key, plausible range) of each sensor's noise and bias
+    ("sensors.depth.sigma", Range(0.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
+    ("sensors.depth.bias", Range(-100.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
+    ("sensors.attitude.sigma_deg", Range(0.0, 90.0, "deg", "an attitude off by more than 90 deg is no reading")),
+    ("sensors.attitude.bias_deg", Range(-90.0, 90.0, "deg", "an attitude off by more than 90 deg is no reading")),
+    ("sensors.rates.sigma_deg_s", Range(0.0, 180.0, "deg/s", "a gyro off by half a turn per second is broken")),
+    ("sensors.rates.bias_deg_s", Range(-180.0, 180.0, "deg/s", "a gyro off by half a turn per second is broken")),
+    ("sensors.velocity.sigma", Range(0.0, SPEED_LIMIT, "m/s", "noise above any AUV's speed")),
+)
 
-def mission_problems(mission: Mission, vehicle: Vehicle | None) -> list[str]:
-    """The rules the types cannot state. Without a vehicle, the rules that need its limits are skipped."""
+
+def _attribute(record: Any, dotted: str) -> Any:
+    for name in dotted.split("."):
+        record = getattr(record, name)
+    return record
+
+
+def mission_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | None = None) -> list[str]:
+    """The rules the types cannot state. Without a vehicle (or its gains), the rules that need its limits
+    (or the control period) are skipped."""
     problems: list[str | None] = []
+    start = mission.start
     if vehicle is not None:
-        problems.append(_depth_problem("start.position[2]", mission.start.position[2], vehicle))
-    problems.append(_pitch_problem("start.attitude_deg[1]", mission.start.attitude_deg[1]))
+        problems.append(_depth_problem("start.position[2]", start.position[2], vehicle))
+    problems.extend(COORDINATE.problem(f"start.position[{i}]", start.position[i]) for i in (0, 1))
+    problems.append(ROLL.problem("start.attitude_deg[0]", start.attitude_deg[0]))
+    problems.append(PITCH.problem("start.attitude_deg[1]", start.attitude_deg[1]))
+    problems.append(HEADING.problem("start.attitude_deg[2]", start.attitude_deg[2]))
+    problems.extend(START_SPEED.problem(f"start.velocity[{i}]", start.velocity[i]) for i in range(3))
     if not mission.legs:
         problems.append("legs = []: must list at least one leg")
     for index, leg in enumerate(mission.legs):
         problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle))
-    problems.extend(_environment_problems(mission, vehicle))
-    for name, bound in mission.requirements.items():
-        if name not in REQUIREMENT_METRICS:
-            problems.append(f"requirements.{name} = {bound!r}: unknown figure; allowed: {', '.join(REQUIREMENT_METRICS)}")
+    problems.extend(_environment_problems(mission, vehicle, gains))
+    problems.extend(_requirement_problems(mission))
     return [problem for problem in problems if problem]
 
 
@@ -134,14 +387,33 @@ def _window_problem(key: str, start: float, end: float) -> str | None:
     return None
 
 
-def _environment_problems(mission: Mission, vehicle: Vehicle | None) -> list[str | None]:
-    """Positioning windows and outlier sizes, the safety depth, and faults within the mission.
+def _sample_rate_problem(key: str, rate: float, gains: Gains | None) -> str | None:
+    if gains is None:
+        return None
+    period = gains.loop.control_period
+    return Range(0.0, 1.0 / period, "Hz", f"at most one sample per control period of {period:g} s",
+                 low_open=True).problem(key, rate)
+
+
+def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | None) -> list[str | None]:
+    """The current, positioning windows, rates and errors, the sensors, the safety depth, and faults within
+    the mission.
 
     A window or a fault must begin within the mission (at or after 0 s, before ``max_time``); a
     window may run past ``max_time``.
     """
     problems: list[str | None] = []
     max_time = mission.max_time
+    current = mission.current
+    if current is not None:
+        speed = math.hypot(*current.velocity)
+        if speed not in CURRENT_SPEED:
+            problems.append(f"current.velocity = {list(current.velocity)}: its speed {speed:.6g} m/s must be in "
+                            f"{CURRENT_SPEED} ({CURRENT_SPEED.why})")
+        if current.variation is not None:
+            problems.append(CURRENT_SPEED.problem("current.variation.speed_sigma", current.variation.speed_sigma))
+            problems.append(Range(0.0, 180.0, "deg", "at most half a turn").problem(
+                "current.variation.direction_sigma_deg", current.variation.direction_sigma_deg))
     positioning = mission.positioning
     if positioning is not None:
         for index, (start, end) in enumerate(positioning.outages):
@@ -154,6 +426,15 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None) -> list[str
         low, high = positioning.outlier_size
         if not 0.0 < low <= high:
             problems.append(f"positioning.outlier_size = [{low!r}, {high!r}]: must be [min, max] with 0 < min <= max (m)")
+        else:
+            problems.append(OUTLIER_SIZE.problem("positioning.outlier_size[1]", high))
+        problems.append(_sample_rate_problem("positioning.rate_hz", positioning.rate_hz, gains))
+        problems.append(FIX_SIGMA.problem("positioning.sigma", positioning.sigma))
+        if positioning.latency >= max_time:
+            problems.append(f"positioning.latency = {positioning.latency!r}: must be < max_time = {max_time!r} s "
+                            f"(no fix would arrive before the end)")
+    problems.append(_sample_rate_problem("sensors.velocity.rate_hz", mission.sensors.velocity.rate_hz, gains))
+    problems.extend(allowed.problem(key, _attribute(mission, key)) for key, allowed in SENSOR_ERRORS)
     max_depth = mission.safety.max_depth
     if vehicle is not None and max_depth is not None and max_depth > vehicle.limits.rated_depth:
         problems.append(f"safety.max_depth = {max_depth!r}: must be in (0, {vehicle.limits.rated_depth:g}] m "
@@ -183,23 +464,26 @@ def _depth_problem(key: str, depth: float, vehicle: Vehicle) -> str | None:
     )
 
 
-def _pitch_problem(key: str, pitch_deg: float) -> str | None:
-    if -90.0 < pitch_deg < 90.0:
-        return None
-    return f"{key} = {pitch_deg!r}: must be in (-90, 90) deg (the Euler angles are singular at +-90 deg)"
+def _point_problems(key: str, point: tuple[float, ...]) -> list[str | None]:
+    return [COORDINATE.problem(f"{key}[{i}]", value) for i, value in enumerate(point)]
 
 
 def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | None]:
     problems: list[str | None] = []
     vertical, horizontal, until = leg.vertical, leg.horizontal, leg.until
+    top = vehicle.limits.top_speed if vehicle is not None else None
     if vertical is not None:
         if vertical.mode == "depth" and vehicle is not None:
             problems.append(_depth_problem(f"{key}.vertical.depth", vertical.depth, vehicle))
         if vertical.mode in ("heave", "depth", "pitch"):
-            problems.append(_pitch_problem(f"{key}.vertical.pitch_deg", vertical.pitch_deg))
+            problems.append(PITCH.problem(f"{key}.vertical.pitch_deg", vertical.pitch_deg))
+        if vertical.mode in ("heave", "velocity") and top is not None and abs(vertical.w) > top:
+            problems.append(f"{key}.vertical.w = {vertical.w!r}: must be in [-{top:g}, {top:g}] m/s "
+                            f"(|w| up to the top speed of {vehicle.name})")
+        if vertical.mode == "velocity":
+            problems.append(TURN_RATE.problem(f"{key}.vertical.q", vertical.q))
     mode = horizontal.mode if horizontal is not None else None
     if horizontal is not None and vehicle is not None:
-        top = vehicle.limits.top_speed
         if mode in GUIDED_MODES and not 0.0 < horizontal.u <= top:
             problems.append(
                 f"{key}.horizontal.u = {horizontal.u!r}: must be in (0, {top:g}] m/s "
@@ -210,11 +494,25 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | Non
                 f"{key}.horizontal.u = {horizontal.u!r}: must be in [-{top:g}, {top:g}] m/s "
                 f"(|u| up to the top speed of {vehicle.name})"
             )
-    if mode == "line" and horizontal.start == horizontal.end:
-        problems.append(
-            f"{key}.horizontal.end = {list(horizontal.end)}: must differ from start "
-            f"(a line needs two distinct points)"
-        )
+    if mode == "velocity":
+        problems.append(TURN_RATE.problem(f"{key}.horizontal.r", horizontal.r))
+    elif mode == "heading":
+        problems.append(HEADING.problem(f"{key}.horizontal.heading_deg", horizontal.heading_deg))
+    elif mode == "line":
+        problems.extend(_point_problems(f"{key}.horizontal.start", horizontal.start))
+        problems.extend(_point_problems(f"{key}.horizontal.end", horizontal.end))
+        length = math.dist(horizontal.start, horizontal.end)
+        if length < LINE_LENGTH:
+            problems.append(
+                f"{key}.horizontal.end = {list(horizontal.end)}: must be at least {LINE_LENGTH:g} m from start = "
+                f"{list(horizontal.start)} (a line needs two distinct points; this one is {length:g} m long)"
+            )
+    elif mode == "circle":
+        problems.extend(_point_problems(f"{key}.horizontal.center", horizontal.center))
+        problems.append(RADIUS.problem(f"{key}.horizontal.radius", horizontal.radius))
+    elif mode == "goto":
+        problems.extend(_point_problems(f"{key}.horizontal.target", horizontal.target))
+        problems.append(TOLERANCE.problem(f"{key}.horizontal.tolerance", horizontal.tolerance))
     if until.depth is not None and vehicle is not None:
         problems.append(_depth_problem(f"{key}.until.depth", until.depth, vehicle))
     this_mode = f"this leg's is {mode!r}" if mode is not None else "this leg has none"

@@ -27,6 +27,8 @@ FIX_WIDTH = 6
 
 # Columns of the instrument noise table (one row per tick): depth, roll, pitch, yaw, p, q, r.
 INSTRUMENT_WIDTH = 7
+# Columns of the velocity sensor's table: tick, noise on u, noise on v.
+VELOCITY_WIDTH = 3
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -36,7 +38,7 @@ class SensorDraws:
     fixes: np.ndarray  # (n, FIX_WIDTH)
     latency_ticks: int
     instruments: np.ndarray  # (ticks, 7) or (0, 7) when every instrument is exact
-    velocity: np.ndarray  # (n, 3): tick, noise on u, noise on v; (0, 3) when off
+    velocity: np.ndarray  # (n, VELOCITY_WIDTH): tick, noise on u, noise on v; none when off
     initial_error: tuple[float, float]  # error of the estimator's initial position (the start fix), m
 
 
@@ -51,6 +53,22 @@ def _in_windows(times: np.ndarray, windows) -> np.ndarray:
     return inside
 
 
+def tick_count(duration: float, period: float) -> int:
+    """Control ticks of a run of ``duration`` s, the one at t = 0 and the last included."""
+    return int(math.floor(duration / period + 1e-9)) + 1
+
+
+def sample_count(duration: float, rate_hz: float) -> int:
+    """Samples of a sensor at ``rate_hz`` in ``duration`` s (the first one period after the start)."""
+    return int(math.floor(duration * rate_hz))
+
+
+def latency_ticks(positioning: Positioning, duration: float, period: float) -> int:
+    """The latency in ticks, at most the run's ticks: a later fix never arrives, and the estimator's
+    history (one row per tick of latency) need not reach further back than the run."""
+    return min(int(round(positioning.latency / period)), tick_count(duration, period))
+
+
 def draw_fixes(positioning: Positioning, outages, duration: float, period: float,
                rng: np.random.Generator) -> tuple[np.ndarray, int]:
     """The fix table: fix k is taken at k / rate_hz and arrives ``latency`` later (both on ticks).
@@ -58,9 +76,9 @@ def draw_fixes(positioning: Positioning, outages, duration: float, period: float
     Its error is Gaussian (sigma per axis), or an outlier's offset; it is lost with probability
     ``dropout`` or inside an outage window (``outages`` of the section and the mission's faults).
     """
-    count = int(math.floor(duration * positioning.rate_hz))
+    count = sample_count(duration, positioning.rate_hz)
     taken = np.arange(1, count + 1) / positioning.rate_hz
-    latency_ticks = int(round(positioning.latency / period))
+    latency = latency_ticks(positioning, duration, period)
     noise = rng.standard_normal((count, 2)) * positioning.sigma
     lost = rng.random(count) < positioning.dropout
     outlier = rng.random(count) < positioning.outlier_probability
@@ -71,11 +89,11 @@ def draw_fixes(positioning: Positioning, outages, duration: float, period: float
     lost |= _in_windows(taken, outages)
     table = np.zeros((count, FIX_WIDTH))
     table[:, FIX_VALID_TICK] = np.round(taken / period)
-    table[:, FIX_ARRIVAL_TICK] = table[:, FIX_VALID_TICK] + latency_ticks
+    table[:, FIX_ARRIVAL_TICK] = table[:, FIX_VALID_TICK] + latency
     table[:, FIX_NOISE_X], table[:, FIX_NOISE_Y] = noise[:, 0], noise[:, 1]
     table[:, FIX_LOST_FLAG] = lost
     table[:, FIX_OUTLIER_FLAG] = outlier
-    return table, latency_ticks
+    return table, latency
 
 
 def draw_instruments(sensors: Sensors, ticks: int, streams: dict[str, np.random.Generator]) -> np.ndarray:
@@ -94,9 +112,9 @@ def draw_velocity(sensors: Sensors, duration: float, period: float, rng: np.rand
     """Samples of the velocity sensor: (tick, noise on u, noise on v); none when it is off."""
     sensor = sensors.velocity
     if not sensor.enabled:
-        return np.zeros((0, 3))
-    count = int(math.floor(duration * sensor.rate_hz))
-    table = np.zeros((count, 3))
+        return np.zeros((0, VELOCITY_WIDTH))
+    count = sample_count(duration, sensor.rate_hz)
+    table = np.zeros((count, VELOCITY_WIDTH))
     table[:, 0] = np.round(np.arange(1, count + 1) / sensor.rate_hz / period)
     table[:, 1:] = sensor.sigma * rng.standard_normal((count, 2))
     return table
@@ -106,7 +124,7 @@ def draw_sensors(mission, duration: float, period: float) -> SensorDraws:
     """All sensor tables of a mission (``mission`` is a validated :class:`~maresim.mission.schema.Mission`)."""
     streams = sensor_streams(mission.seed)
     initial_error = (0.0, 0.0)
-    ticks = int(math.floor(duration / period + 1e-9)) + 1
+    ticks = tick_count(duration, period)
     if mission.positioning is None:
         fixes, latency = np.zeros((0, FIX_WIDTH)), 0
     else:
