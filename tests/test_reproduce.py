@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import errno
 import json
 import os
 import struct
@@ -258,3 +259,35 @@ def test_north_up_plan_views_are_not_inverted(line_flights):
     for axis in turned:
         rp._setup_plan(axis, True, "turned", "box")
     assert all(axis.yaxis_inverted() for axis in turned)  # an odd number of shared panels as well
+
+
+class _FullDisk:
+    """A file whose every write fails as on a full disk."""
+
+    def __init__(self, file) -> None:
+        self.file = file
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.file.close()
+
+    def write(self, data) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_reproduce_on_a_full_disk_exits_1_naming_the_file_and_leaves_no_report(reproduction, tmp_path, monkeypatch):
+    """Catches the ENOSPC traceback of `maresim reproduce`, a report.html left beside missing figures, and
+    stray temporary files."""
+    real_fdopen = os.fdopen
+    monkeypatch.setattr(rp, "fly_experiments", lambda: (reproduction.flights, []))
+    monkeypatch.setattr(os, "fdopen", lambda fd, *args, **kwargs: _FullDisk(real_fdopen(fd, *args, **kwargs)))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.html").write_text("the previous report")
+    result = CliRunner().invoke(app, ["reproduce", "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    first = rp.EXPERIMENTS[0].figures[0][0]
+    assert result.stderr == f"maresim: could not write {out / first}: No space left on device\n"
+    assert os.listdir(out) == [".maresim.lock"]
