@@ -122,6 +122,10 @@ class _FigureWorker:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        self.pool = None
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        if cores < 2:
+            return self  # one core: a second process would only add its start-up
         method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
         self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
         try:
