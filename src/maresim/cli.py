@@ -245,60 +245,83 @@ def run(
 @app.command()
 def sweep(
     mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
-    runs: int = typer.Option(..., "--runs", min=1, help="Number of runs."),
-    seed: int = typer.Option(0, "--seed", min=0, help="The sweep's seed: run k uses SeedSequence(seed).spawn(runs)[k]."),
+    runs: int = typer.Option(..., "--runs", help="Number of runs (at most the limit in docs/campaigns.md)."),
+    seed: int = typer.Option(0, "--seed", help="The sweep's seed: run k uses SeedSequence(seed).spawn(runs)[k]."),
     disperse: Path = typer.Option(None, "--disperse", help="Dispersion file (TOML) of the dispersed parameters."),
-    jobs: int = typer.Option(None, "--jobs", min=1, help="Local worker processes (default: every core)."),
+    jobs: int = typer.Option(None, "--jobs", help="Local worker processes (default: every core; at most 4 per core)."),
     scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local' to start one."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>-sweep)."),
     resume: bool = typer.Option(False, "--resume", help="Complete an interrupted sweep: fly only the missing runs."),
 ) -> None:
-    """Fly a Monte Carlo sweep; write runs.parquet, sweep.json and the plots."""
-    from .campaign.sweep import SweepPlan, run_sweep
+    """Fly a Monte Carlo sweep; write runs.parquet, sweep.json and the plots. SIGTERM stops it (exit 143),
+    keeping what was written for --resume."""
+    import json
+    import signal
+    import threading
+
+    from .campaign.sweep import SUMMARY_FILE, SweepPlan, SweepStopped, run_sweep
+    from .errors import MaresimError
     from .mission.loading import load_mission
     from .missions import DEFAULT_MISSION
 
+    def stop(signum, frame) -> NoReturn:  # raised where the sweep is; run_sweep then ends its workers
+        raise SweepStopped(f"stopped by {signal.Signals(signum).name}")
+
     path = mission or DEFAULT_MISSION
+    out_dir = out
     try:
-        plan = SweepPlan(mission_path=path, runs=runs, seed=seed, dispersion_path=disperse)
-        out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-sweep"
-        bar = _SweepProgress(runs) if sys.stderr.isatty() else None
-        outcome = run_sweep(plan, out_dir, jobs=jobs, scheduler=scheduler, resume=resume,
-                            progress=bar.update if bar else None)
-        if bar:
-            bar.close()
+        bar = _SweepProgress() if sys.stderr.isatty() else None
+        handled = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, stop) if handled else None
+        try:
+            plan = SweepPlan(mission_path=path, runs=runs, seed=seed, dispersion_path=disperse)
+            out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-sweep"
+            outcome = run_sweep(plan, out_dir, jobs=jobs, scheduler=scheduler, resume=resume,
+                                progress=bar.update if bar else None)
+        finally:
+            if handled:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+            if bar:
+                bar.close()
     except InputError as exc:
         _fail(exc, 2)
-    import json
-
-    summary = json.loads((out_dir / "sweep.json").read_text())
+    except SweepStopped as exc:
+        _fail(f"sweep {exc}; the runs written so far are kept in {out_dir}: --resume flies the rest", 143)
+    except MaresimError as exc:
+        _fail(exc, 1)
+    summary = json.loads((out_dir / SUMMARY_FILE).read_text())
     rate = summary["pass_rate"]
-    typer.echo(f"{summary['mission']}: {outcome.runs} runs ({outcome.computed} flown now, {outcome.failed} failed) "
-               f"into {out_dir}; status {summary['status']}; pass rate "
-               f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} against {summary['requirements'] or 'no requirements'}")
+    _echo(f"{summary['mission']}: {outcome.runs} runs ({outcome.computed} flown now, {outcome.failed} failed) "
+          f"into {out_dir}; status {summary['status']}; pass rate "
+          f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} against {summary['requirements'] or 'no requirements'}")
 
 
 class _SweepProgress:
-    """A progress bar with the rate and the time left, on a terminal only."""
+    """A progress bar over the runs still to fly, with the rate and the time left; on a terminal only."""
 
-    def __init__(self, runs: int) -> None:
+    def __init__(self) -> None:
         import time
 
         self.started = time.monotonic()
         self.shown = 0
-        self.bar = typer.progressbar(length=runs, label="runs", file=sys.stderr, show_eta=True, show_pos=True)
-        self.bar.__enter__()
+        self.bar = None
 
     def update(self, done: int, total: int) -> None:
         import time
 
+        if self.bar is None:  # the total is known at the first call: on --resume, only the missing runs
+            self.bar = typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_eta=True,
+                                         show_pos=True)
+            self.bar.__enter__()
         elapsed = max(time.monotonic() - self.started, 1e-9)
         self.bar.label = f"runs ({done / elapsed:.1f}/s)"
         self.bar.update(done - self.shown)
         self.shown = done
 
     def close(self) -> None:
-        self.bar.__exit__(None, None, None)
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
 
 
 @app.command()
