@@ -11,6 +11,7 @@ import pytest
 
 from maresim.control import gains as G
 from maresim.control.gains import load_gains, pack_controller
+from maresim.layout import Layout
 from maresim.model import packed as P
 from maresim.model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
 from maresim.sim import closed_loop as C
@@ -38,9 +39,9 @@ LEG_WIDTHS = {name: 1 for name in (
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
-    "C_F": ("f_port", "f_starboard", "f_fore", "f_aft"),
-    "C_F_CMD": ("f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
-    "C_CURRENT": ("current_x", "current_y"),
+    "C_F_PORT": ("f_port", "f_starboard", "f_fore", "f_aft"),
+    "C_F_PORT_CMD": ("f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
+    "C_CURRENT_X": ("current_x", "current_y"),
     "C_X_EST": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
     "C_FIX_X": ("fix_x", "fix_y"),
 }
@@ -134,12 +135,25 @@ def test_packs_write_every_slot_exactly_once(monkeypatch, name):
     """pack_vehicle and pack_controller set each slot once: none left unset (NaN), none set twice.
 
     Catches a field the pack forgets (the kernels would read a default 0 or garbage) and two fields
-    packed over each other.
+    packed over each other. The vehicle goes through Layout.pack, which checks that itself.
     """
     vehicle = load_vehicle(name)
     gains = load_gains(gains_path_for(resolve_vehicle_path(name)))
-    monkeypatch.setattr(P, "np", _RecordingNumpy())
+    assert np.all(np.isfinite(P.pack_vehicle(vehicle)))
     monkeypatch.setattr(G, "np", _RecordingNumpy())
-    for packed in (P.pack_vehicle(vehicle), pack_controller(vehicle, gains)):
-        assert np.all(np.isfinite(np.asarray(packed))), np.flatnonzero(~np.isfinite(np.asarray(packed)))
-        assert np.all(packed.writes == 1), np.flatnonzero(packed.writes != 1)
+    packed = pack_controller(vehicle, gains)
+    assert np.all(np.isfinite(np.asarray(packed))), np.flatnonzero(~np.isfinite(np.asarray(packed)))
+    assert np.all(packed.writes == 1), np.flatnonzero(packed.writes != 1)
+
+
+def test_layout_pack_takes_every_field_once_at_its_width():
+    """Catches a pack that accepts a forgotten field, a misspelt one, or a value of the wrong size."""
+    layout = Layout("demo", A=1, B=3)
+    assert layout.pack(A=1.0, B=[2.0, 3.0, 4.0]).tolist() == [1.0, 2.0, 3.0, 4.0]
+    assert layout.offsets == {"A": 0, "B": 1} and layout.size == 4
+    for values, message in ((dict(A=1.0), "missing fields \\['B'\\]"),
+                            (dict(A=1.0, B=[1, 2, 3], C=0.0), "unknown fields \\['C'\\]"),
+                            (dict(A=1.0, B=[1, 2]), "B has 2 values, its width is 3")):
+        with pytest.raises(ValueError, match=message):
+            layout.pack(**values)
+    assert layout.view(layout.pack(A=5.0, B=[1, 2, 3]))["A"] == 5.0

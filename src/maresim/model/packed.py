@@ -1,32 +1,39 @@
 """The vehicle packed into one float64 vector for the compiled kernels, and the layout of that vector.
 
 Compiled code reads parameters from a single flat array: passing a tuple of arrays costs a reference
-count per member on every call, which dominated the plant step. Offsets below are compile-time
-constants; matrices are stored row-major.
+count per member on every call, which dominated the plant step. The layout is declared once
+(:data:`VEHICLE`); its offsets are module constants the kernels compile in.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..layout import Layout
 from .vehicle import Vehicle, added_mass_matrix, mass_matrix, thrust_allocation_matrix
 
-MASS = 0  # m (kg)
-WEIGHT = 1  # W = m g (N)
-BUOYANCY = 2  # B (N)
-CENTER_OF_GRAVITY = 3  # r_g (3)
-CENTER_OF_BUOYANCY = 6  # r_b (3)
-INERTIA = 9  # I about the origin (3 x 3)
-ADDED_MASS = 18  # M_A (6 x 6)
-MASS_INVERSE = 54  # (M_RB + M_A)^-1 (6 x 6)
-LINEAR_DAMPING = 90  # X_u ... N_r (6)
-QUADRATIC_DAMPING = 96  # X_u|u| ... N_r|r| (6)
-LIFT = 102  # Y_uv, Z_uw (2)
-ALLOCATION = 104  # P (6 x 4)
-MAX_FORCE = 128  # per thruster (4)
-TIME_CONSTANT = 132  # per thruster (4)
-DIAMETER = 136  # hull diameter (m), for the surface
-SIZE = 137
+#: The vehicle vector: scalars in SI units, vectors in body axes, matrices row-major, thrusters in the
+#: order port, starboard, fore, aft.
+VEHICLE = Layout(
+    "vehicle",
+    MASS=1,  # m (kg)
+    WEIGHT=1,  # W = m g (N)
+    BUOYANCY=1,  # B (N)
+    CENTER_OF_GRAVITY=3,  # r_g (m)
+    CENTER_OF_BUOYANCY=3,  # r_b (m)
+    INERTIA=9,  # I about the origin (3 x 3)
+    ADDED_MASS=36,  # M_A (6 x 6)
+    MASS_INVERSE=36,  # (M_RB + M_A)^-1 (6 x 6)
+    LINEAR_DAMPING=6,  # X_u ... N_r
+    QUADRATIC_DAMPING=6,  # X_u|u| ... N_r|r|
+    LIFT=2,  # Y_uv, Z_uw
+    ALLOCATION=24,  # P (6 x 4)
+    MAX_FORCE=4,  # per thruster (N)
+    TIME_CONSTANT=4,  # per thruster (s)
+    DIAMETER=1,  # hull diameter (m), for the surface
+)
+globals().update(VEHICLE.offsets)  # MASS, WEIGHT, ...: the offsets, as constants the kernels compile in
+SIZE = VEHICLE.size
 
 
 def pack_vehicle(vehicle: Vehicle) -> np.ndarray:
@@ -36,26 +43,19 @@ def pack_vehicle(vehicle: Vehicle) -> np.ndarray:
     quadratic = vehicle.damping.quadratic
     lift = vehicle.damping.lift
     thrusters = vehicle.thrusters_in_order()
-    params = np.zeros(SIZE)
-    params[MASS] = body.mass
-    params[WEIGHT] = body.weight
-    params[BUOYANCY] = body.buoyancy
-    params[CENTER_OF_GRAVITY:CENTER_OF_GRAVITY + 3] = body.center_of_gravity
-    params[CENTER_OF_BUOYANCY:CENTER_OF_BUOYANCY + 3] = body.center_of_buoyancy
-    params[INERTIA:INERTIA + 9] = np.asarray(body.inertia).ravel()
-    params[ADDED_MASS:ADDED_MASS + 36] = added_mass_matrix(vehicle.added_mass).ravel()
-    params[MASS_INVERSE:MASS_INVERSE + 36] = np.linalg.inv(mass_matrix(vehicle)).ravel()
-    params[LINEAR_DAMPING:LINEAR_DAMPING + 6] = [linear.X_u, linear.Y_v, linear.Z_w, linear.K_p, linear.M_q, linear.N_r]
-    params[QUADRATIC_DAMPING:QUADRATIC_DAMPING + 6] = [
-        quadratic.X_uu, quadratic.Y_vv, quadratic.Z_ww, quadratic.K_pp, quadratic.M_qq, quadratic.N_rr,
-    ]
-    params[LIFT:LIFT + 2] = [lift.Y_uv, lift.Z_uw]
-    params[ALLOCATION:ALLOCATION + 24] = thrust_allocation_matrix(thrusters).ravel()
-    params[MAX_FORCE:MAX_FORCE + 4] = [t.max_force for t in thrusters]
-    params[TIME_CONSTANT:TIME_CONSTANT + 4] = [t.time_constant for t in thrusters]
-    params[DIAMETER] = vehicle.vehicle.diameter
-    return params
+    return VEHICLE.pack(
+        MASS=body.mass, WEIGHT=body.weight, BUOYANCY=body.buoyancy,
+        CENTER_OF_GRAVITY=body.center_of_gravity, CENTER_OF_BUOYANCY=body.center_of_buoyancy, INERTIA=body.inertia,
+        ADDED_MASS=added_mass_matrix(vehicle.added_mass), MASS_INVERSE=np.linalg.inv(mass_matrix(vehicle)),
+        LINEAR_DAMPING=[linear.X_u, linear.Y_v, linear.Z_w, linear.K_p, linear.M_q, linear.N_r],
+        QUADRATIC_DAMPING=[quadratic.X_uu, quadratic.Y_vv, quadratic.Z_ww, quadratic.K_pp, quadratic.M_qq,
+                           quadratic.N_rr],
+        LIFT=[lift.Y_uv, lift.Z_uw], ALLOCATION=thrust_allocation_matrix(thrusters),
+        MAX_FORCE=[t.max_force for t in thrusters], TIME_CONSTANT=[t.time_constant for t in thrusters],
+        DIAMETER=vehicle.vehicle.diameter,
+    )
 
 
 def max_force(params: np.ndarray) -> np.ndarray:
-    return params[MAX_FORCE:MAX_FORCE + 4]
+    """The thrusters' saturation forces (N) of a packed vehicle."""
+    return params[VEHICLE.slice("MAX_FORCE")]

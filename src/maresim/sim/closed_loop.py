@@ -31,6 +31,7 @@ from ..sensing.draws import (
     FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED, FIX_RESET,
     FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK,
 )
+from ..layout import Layout, columns_layout
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
@@ -45,20 +46,18 @@ LOG_COLUMNS = (
     "x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
     "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier", "supervisor",
 )
-_INDEX = {name: i for i, name in enumerate(LOG_COLUMNS)}
-C_T, C_LEG, C_HMODE, C_VMODE, C_X = _INDEX["t"], _INDEX["leg"], _INDEX["horizontal_mode"], _INDEX["vertical_mode"], _INDEX["x"]
-C_U_REF, C_W_REF, C_Q_REF, C_R_REF = _INDEX["u_ref"], _INDEX["w_ref"], _INDEX["q_ref"], _INDEX["r_ref"]
-C_PSI_REF, C_Z_REF, C_THETA_REF = _INDEX["psi_ref"], _INDEX["z_ref"], _INDEX["theta_ref"]
-C_CROSS, C_PHASE, C_VV, C_VH = _INDEX["cross_track"], _INDEX["guidance_phase"], _INDEX["V_vertical"], _INDEX["V_horizontal"]
-C_F, C_F_CMD, C_CURRENT = _INDEX["f_port"], _INDEX["f_port_cmd"], _INDEX["current_x"]
-C_X_EST, C_FIX_X, C_FIX_STATUS = _INDEX["x_est"], _INDEX["fix_x"], _INDEX["fix_status"]
-C_FIX_INNOVATION, C_FIX_OUTLIER, C_SUPERVISOR = _INDEX["fix_innovation"], _INDEX["fix_outlier"], _INDEX["supervisor"]
+#: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets.
+LOG_ROW = columns_layout("log", LOG_COLUMNS, "C_")
+globals().update(LOG_ROW.offsets)
 LOG_WIDTH = len(LOG_COLUMNS)
 
-# The controller memory of the active leg.
-M_INT_Z, M_INT_THETA, M_INT_PATH, M_INT_X, M_INT_Y = 0, 1, 2, 3, 4
-M_PHASE, M_LEG_START, M_START_DEPTH, M_LAPS, M_PREVIOUS_ANGLE, M_PROXIMITY_REACHED, M_ARRIVED = 5, 6, 7, 8, 9, 10, 11
-MEMORY_SIZE = 12
+#: The controller memory of the active leg (integrals, phase, lap count), cleared when a leg starts.
+MEMORY = Layout(
+    "memory", M_INT_Z=1, M_INT_THETA=1, M_INT_PATH=1, M_INT_X=1, M_INT_Y=1, M_PHASE=1, M_LEG_START=1,
+    M_START_DEPTH=1, M_LAPS=1, M_PREVIOUS_ANGLE=1, M_PROXIMITY_REACHED=1, M_ARRIVED=1,
+)
+globals().update(MEMORY.offsets)
+MEMORY_SIZE = MEMORY.size
 
 # Why a run stopped, besides the integrator's codes.
 COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
@@ -74,13 +73,16 @@ LOG_CATEGORIES = {
 #: After an abort the loop flies the safe action until the vehicle is this shallow (m), or SAFE_DURATION.
 SURFACED_DEPTH = 0.3
 
-# The run's settings vector.
-S_STEP, S_STEPS, S_MAX_TIME, S_PITCH_LIMIT, S_THRUST_SCALE = 0, 1, 2, 3, 4
-S_POSITIONING, S_FIX_SIGMA, S_GATE, S_POSITION_NOISE, S_CURRENT_NOISE = 5, 6, 7, 8, 9
-S_INITIAL_SIGMA, S_INITIAL_CURRENT_SIGMA, S_LATENCY_TICKS, S_MAX_SIGMA, S_MAX_DEPTH = 10, 11, 12, 13, 14
-S_ABORT_ON_FAULT, S_SAFE_SURFACE, S_VELOCITY_GROUND, S_VELOCITY_SIGMA, S_SAFE_DURATION = 15, 16, 17, 18, 19
-S_INITIAL_ERROR_X, S_INITIAL_ERROR_Y, S_MAX_REJECTIONS = 20, 21, 22
-SETTINGS_SIZE = 23
+#: The run's settings vector (see maresim.sim.mission_run.loop_settings).
+SETTINGS = Layout(
+    "settings", S_STEP=1, S_STEPS=1, S_MAX_TIME=1, S_PITCH_LIMIT=1, S_THRUST_SCALE=1,
+    S_POSITIONING=1, S_FIX_SIGMA=1, S_GATE=1, S_POSITION_NOISE=1, S_CURRENT_NOISE=1,
+    S_INITIAL_SIGMA=1, S_INITIAL_CURRENT_SIGMA=1, S_LATENCY_TICKS=1, S_MAX_SIGMA=1, S_MAX_DEPTH=1,
+    S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_VELOCITY_SIGMA=1, S_SAFE_DURATION=1,
+    S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1, S_MAX_REJECTIONS=1,
+)
+globals().update(SETTINGS.offsets)
+SETTINGS_SIZE = SETTINGS.size
 
 
 @kernel
@@ -128,7 +130,7 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
     x, y, psi = state[0], state[1], state[5]
     mode = int(leg[L.HORIZONTAL_MODE])
     speed = leg[L.SPEED]
-    row[C_PHASE] = NO_PHASE
+    row[C_GUIDANCE_PHASE] = NO_PHASE
     if mode == L.H_VELOCITY:
         return speed, leg[L.YAW_RATE]
     if mode == L.H_HEADING:
@@ -141,7 +143,7 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
         memory[M_PHASE], memory[M_INT_PATH] = phase, integral
         if along >= length:
             memory[M_ARRIVED] = 1.0
-        row[C_PSI_REF], row[C_CROSS], row[C_PHASE] = psi_ref, cross, phase
+        row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, cross, phase
         return speed, rate
     if mode == L.H_CIRCLE:
         rate, psi_ref, radial, phase, integral = circle_guidance(
@@ -152,7 +154,7 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
             memory[M_PROXIMITY_REACHED] = 1.0
         if memory[M_PROXIMITY_REACHED] == 1.0:
             _count_laps(state, leg, memory)
-        row[C_PSI_REF], row[C_CROSS], row[C_PHASE] = psi_ref, radial, phase
+        row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, radial, phase
         return speed, rate
     u_ref, rate, psi_ref, distance, phase, integral_x, integral_y = goto_guidance(
         x, y, psi, leg[L.POINT_X], leg[L.POINT_Y], speed, current[0], current[1], memory[M_PHASE],
@@ -160,7 +162,7 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
     memory[M_PHASE], memory[M_INT_X], memory[M_INT_Y] = phase, integral_x, integral_y
     if distance <= leg[L.TOLERANCE]:
         memory[M_ARRIVED] = 1.0
-    row[C_PSI_REF], row[C_CROSS], row[C_PHASE] = psi_ref, distance, phase
+    row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, distance, phase
     return u_ref, rate
 
 
@@ -174,7 +176,7 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         depth = leg[L.DEPTH] if not np.isnan(leg[L.DEPTH]) else memory[M_START_DEPTH]
         row[C_Z_REF], row[C_THETA_REF] = depth, leg[L.PITCH]
         if leg[L.DEPTH_CONTROLLER] == 1.0:
-            row[C_VV] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle, ctrl,
+            row[C_V_VERTICAL] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle, ctrl,
                                             work, out)
             return
         w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, leg[L.PITCH], memory[M_INT_Z], dt, ctrl)
@@ -186,14 +188,14 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         w_ref = leg[L.W_REF] if mode == L.V_HEAVE else np.nan
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
     row[C_W_REF], row[C_Q_REF] = w_ref, q_ref
-    row[C_VV] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref, q_ref,
+    row[C_V_VERTICAL] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref, q_ref,
                                           mode != L.V_PITCH, vehicle, ctrl, work, out)
 
 
 @kernel
 def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, commands):
     """Thrust commands (4, before allocation) for one tick; fills the references of ``row``."""
-    for i in range(C_U_REF, C_PHASE + 1):
+    for i in range(C_U_REF, C_GUIDANCE_PHASE + 1):
         row[i] = np.nan
     cphi, sphi = np.cos(state[3]), np.sin(state[3])
     cth, sth = np.cos(state[4]), np.sin(state[4])
@@ -202,7 +204,7 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
     commands[2], commands[3] = pair[0], pair[1]
     u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row)
     row[C_U_REF], row[C_R_REF] = u_ref, r_ref
-    row[C_VH] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
+    row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
 
 
@@ -222,7 +224,7 @@ def _log_final_state(row, t, leg_index, leg, state):
     for i in range(C_X_EST):
         row[i] = np.nan
     row[C_T], row[C_LEG] = t, leg_index
-    row[C_HMODE], row[C_VMODE], row[C_PHASE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE], NO_PHASE
+    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE], row[C_GUIDANCE_PHASE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE], NO_PHASE
     for i in range(12):
         row[C_X + i] = state[i]
 
@@ -431,16 +433,16 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
                 leg_times[leg_index, 0] = t
                 leg = legs[leg_index]
         row[C_T], row[C_LEG] = t, leg_index
-        row[C_HMODE], row[C_VMODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
+        row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
         row[C_SUPERVISOR] = verdict
         for i in range(12):
             row[C_X + i] = state[i]
         if verdict == SAFE:
             control_tick(t, nav, leg, memory, nav_current, period, vehicle, ctrl, control_work, row, commands)
         else:
-            for i in range(C_U_REF, C_VH + 1):
+            for i in range(C_U_REF, C_V_HORIZONTAL + 1):
                 row[i] = np.nan
-            row[C_PHASE] = NO_PHASE
+            row[C_GUIDANCE_PHASE] = NO_PHASE
             _safe_commands(nav, settings, memory, period, vehicle, ctrl, control_work, commands)
         applied[0], applied[1] = allocate_pair(commands[0], commands[1], plant[MAX_FORCE])
         applied[2], applied[3] = allocate_pair(commands[2], commands[3], plant[MAX_FORCE + 2])
@@ -448,9 +450,9 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
             efficiency[k] = settings[S_THRUST_SCALE] * fault_efficiency[k]
             limit = plant[MAX_FORCE + k]
             delivered = state[12 + k] if plant[TIME_CONSTANT + k] > 0.0 else min(max(applied[k], -limit), limit)
-            row[C_F + k] = efficiency[k] * delivered
-            row[C_F_CMD + k] = commands[k]
-        row[C_CURRENT], row[C_CURRENT + 1] = current[0], current[1]
+            row[C_F_PORT + k] = efficiency[k] * delivered
+            row[C_F_PORT_CMD + k] = commands[k]
+        row[C_CURRENT_X], row[C_CURRENT_X + 1] = current[0], current[1]
         if tick == ticks:
             break
         status, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,

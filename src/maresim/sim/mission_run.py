@@ -135,27 +135,22 @@ def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
 def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:
     """The settings vector of :func:`~maresim.sim.closed_loop.fly_mission`."""
     mission = loaded.mission
-    values = np.zeros(C.SETTINGS_SIZE)
-    values[C.S_STEP], values[C.S_STEPS] = settings.step, settings.steps_per_tick
-    values[C.S_MAX_TIME], values[C.S_PITCH_LIMIT] = mission.max_time, settings.pitch_limit
-    values[C.S_THRUST_SCALE] = loaded.thrust_scale
-    if mission.positioning is not None:
-        values[C.S_POSITIONING], values[C.S_FIX_SIGMA] = 1.0, max(mission.positioning.sigma, 1e-6)
-    estimator = mission.estimator
-    values[C.S_GATE], values[C.S_POSITION_NOISE] = estimator.gate, estimator.position_noise
-    values[C.S_CURRENT_NOISE], values[C.S_INITIAL_SIGMA] = estimator.current_noise, estimator.initial_sigma
-    values[C.S_INITIAL_CURRENT_SIGMA], values[C.S_LATENCY_TICKS] = estimator.initial_current_sigma, draws.latency_ticks
-    safety = mission.safety
-    values[C.S_MAX_SIGMA] = safety.max_position_sigma
-    values[C.S_MAX_DEPTH] = safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth
-    values[C.S_ABORT_ON_FAULT] = 1.0 if safety.on_fault == "abort" else 0.0
-    values[C.S_SAFE_SURFACE] = 1.0 if safety.action == "surface" else 0.0
+    positioning, estimator, safety = mission.positioning, mission.estimator, mission.safety
     velocity = mission.sensors.velocity
-    values[C.S_VELOCITY_GROUND], values[C.S_VELOCITY_SIGMA] = float(velocity.reference == "ground"), velocity.sigma
-    values[C.S_SAFE_DURATION] = SAFE_ACTION_DURATION
-    values[C.S_INITIAL_ERROR_X], values[C.S_INITIAL_ERROR_Y] = draws.initial_error
-    values[C.S_MAX_REJECTIONS] = estimator.max_rejections
-    return values
+    return C.SETTINGS.pack(
+        S_STEP=settings.step, S_STEPS=settings.steps_per_tick, S_MAX_TIME=mission.max_time,
+        S_PITCH_LIMIT=settings.pitch_limit, S_THRUST_SCALE=loaded.thrust_scale,
+        S_POSITIONING=float(positioning is not None),
+        S_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
+        S_GATE=estimator.gate, S_POSITION_NOISE=estimator.position_noise, S_CURRENT_NOISE=estimator.current_noise,
+        S_INITIAL_SIGMA=estimator.initial_sigma, S_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
+        S_LATENCY_TICKS=draws.latency_ticks, S_MAX_SIGMA=safety.max_position_sigma,
+        S_MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
+        S_ABORT_ON_FAULT=float(safety.on_fault == "abort"), S_SAFE_SURFACE=float(safety.action == "surface"),
+        S_VELOCITY_GROUND=float(velocity.reference == "ground"), S_VELOCITY_SIGMA=velocity.sigma,
+        S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
+        S_INITIAL_ERROR_Y=draws.initial_error[1], S_MAX_REJECTIONS=estimator.max_rejections,
+    )
 
 
 def current_profile(mission, duration: float) -> CurrentProfile:

@@ -1,0 +1,74 @@
+"""Declared layouts of the packed float vectors the compiled kernels read.
+
+The kernels read their parameters, memory and log rows as flat float64 arrays at compile-time
+offsets. A :class:`Layout` declares the fields of one such vector once, by name and width, in order;
+the offsets, the size and the names of the columns are generated from the declaration, so nobody
+types an offset. ``Layout.offsets`` gives module-level integer constants (numba reads those as
+compile-time constants), :meth:`Layout.pack` builds a vector and checks that every field is given
+exactly once with its width, and :meth:`Layout.view` reads one back by name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+
+class Layout:
+    """The fields of a packed vector, in order: ``Layout("vehicle", MASS=1, INERTIA=9, ...)``.
+
+    Field names are the names of the module constants that hold their offsets (upper case); a width
+    is the number of consecutive slots the field takes (a 3x3 matrix: 9, row-major).
+    """
+
+    def __init__(self, name: str, /, **widths: int) -> None:
+        self.name = name
+        self.widths: dict[str, int] = {}
+        self.offsets: dict[str, int] = {}
+        offset = 0
+        for field, width in widths.items():
+            if not field.isupper() or not isinstance(width, int) or width < 1:
+                raise ValueError(f"layout {name}: field {field!r} needs an upper-case name and a width >= 1")
+            self.widths[field], self.offsets[field] = width, offset
+            offset += width
+        self.size = offset
+
+    def __repr__(self) -> str:
+        return f"Layout({self.name!r}, {self.size} slots, {len(self.widths)} fields)"
+
+    def slice(self, field: str) -> slice:
+        """The slots of ``field``."""
+        return slice(self.offsets[field], self.offsets[field] + self.widths[field])
+
+    def pack(self, **values: Any) -> np.ndarray:
+        """A vector with every field set from ``values`` (numbers, or sequences of the field's width).
+
+        Every field must be given exactly once: a missing or unknown name, or a value of the wrong
+        width, is a ValueError naming it.
+        """
+        missing = [field for field in self.widths if field not in values]
+        unknown = [field for field in values if field not in self.widths]
+        if missing or unknown:
+            raise ValueError(f"layout {self.name}: missing fields {missing}, unknown fields {unknown}")
+        vector = np.empty(self.size)
+        for field, value in values.items():
+            flat = np.asarray(value, dtype=float).ravel()
+            if flat.size != self.widths[field]:
+                raise ValueError(f"layout {self.name}: {field} has {flat.size} values, its width is "
+                                 f"{self.widths[field]}")
+            vector[self.slice(field)] = flat
+        return vector
+
+    def view(self, vector: np.ndarray) -> Mapping[str, float | np.ndarray]:
+        """The fields of ``vector`` by name: a float for a field of width 1, an array view otherwise."""
+        if vector.shape[-1] != self.size:
+            raise ValueError(f"layout {self.name}: a vector of {vector.shape[-1]} slots, the layout has {self.size}")
+        return {field: (float(vector[self.offsets[field]]) if width == 1 else vector[self.slice(field)])
+                for field, width in self.widths.items()}
+
+
+def columns_layout(name: str, columns: tuple[str, ...], prefix: str) -> Layout:
+    """A layout of one slot per named column (a log row): field ``prefix + COLUMN`` for each column."""
+    return Layout(name, **{prefix + column.upper(): 1 for column in columns})
