@@ -228,6 +228,8 @@ def test_a_server_that_says_nothing_is_refused_at_our_deadline(tmp_path, server)
         run_sweep(SweepPlan(mission_path=SHORT, runs=2, seed=1), tmp_path / "out", scheduler=address,
                   handshake_timeout=0.5)
     assert not (tmp_path / "out").exists()
+    # the attempt was cancelled at the deadline, not abandoned still waiting in the background
+    assert [thread for thread in threading.enumerate() if thread.name.startswith("maresim-scheduler")] == []
 
 
 def test_a_real_scheduler_passes_the_check_and_flies_the_same_rows(short_sweep, tmp_path):

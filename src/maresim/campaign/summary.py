@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import matplotlib
@@ -53,17 +52,6 @@ def _statistics(values: np.ndarray) -> dict:
     return {"count": int(finite.size), "mean": mean, "std": std,
             "min": float(finite.min()), "p5": float(percentiles[0]), "p50": float(percentiles[1]),
             "p95": float(percentiles[2]), "max": float(finite.max())}
-
-
-def json_safe(value):
-    """``value`` with every non-finite float replaced by None (JSON has no NaN or infinity)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {key: json_safe(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(item) for item in value]
-    return value
 
 
 def requirement_columns(columns: list[str], name: str) -> list[str]:
@@ -118,7 +106,7 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | Outp
         "statistics": {name: _statistics(_floats(table, name)) for name in numeric},
     }
     with using(out_dir) as folder:
-        path = folder.write_text(SUMMARY_FILE, json.dumps(json_safe(summary), indent=2, allow_nan=False))
+        path = folder.write_text(SUMMARY_FILE, json.dumps(summary, indent=2, allow_nan=False))
         write_sweep_figures(table, requirements, passed, folder)
     return path
 
