@@ -160,7 +160,8 @@ def load_gains(path: Path) -> Gains:
 
 
 def gains_problems(gains: Gains) -> list[str]:
-    """The rules the types cannot state: plausible ranges, rate gains within the control rate, hysteresis."""
+    """The rules the types cannot state: plausible ranges, rate gains within the control rate (when the
+    control period is plausible), hysteresis."""
     period = gains.loop.control_period
     problems = [CONTROL_PERIOD_RANGE.problem("loop.control_period", period)]
     for section in dataclasses.fields(gains):
@@ -169,7 +170,7 @@ def gains_problems(gains: Gains) -> list[str]:
             key, value = f"{section.name}.{field.name}", getattr(part, field.name)
             if field.name in _SATURATIONS:
                 problems.append(_SATURATIONS[field.name].problem(key, value))
-            elif field.name in RATE_GAINS and value * period > 1.0:
+            elif field.name in RATE_GAINS and period in CONTROL_PERIOD_RANGE and value * period > 1.0:
                 problems.append(f"{key} = {value!r}: must be at most 1 / loop.control_period = {1.0 / period:g} 1/s "
                                 f"(a larger gain removes more than the whole error in one control period)")
     for section in ("line", "circle", "goto"):
