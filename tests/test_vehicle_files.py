@@ -12,6 +12,9 @@ from maresim.model.vehicle import mass_matrix
 from maresim.model.vehicle_file import builtin_vehicles, load_vehicle
 
 MARES_TEXT = (Path(__file__).parents[1] / "src/maresim/model/data/mares.toml").read_text()
+#: The inertia matrix as mares.toml writes it (three rows on their own lines).
+_INERTIA_AT = MARES_TEXT.index("inertia = [") + len("inertia = ")
+INERTIA = MARES_TEXT[_INERTIA_AT:MARES_TEXT.index("\n]", _INERTIA_AT) + 2]
 
 # (case, text replaced in mares.toml, replacement, the message after "<file>: ")
 INVALID = [
@@ -62,6 +65,41 @@ INVALID = [
      "limits.rated_depth = -5.0: must be > 0"),
     ("toml_syntax", "mass = 32.2 ", "mass = = 32.2 ",
      "not valid TOML: Invalid value (at line 20, column 8)"),
+    # physically absurd numbers, once accepted (a vehicle that cannot move "completed" its mission)
+    ("empty_name", 'name = "MARES"', 'name = ""',
+     "vehicle.name = '': must not be empty"),
+    ("mass_absurdly_small", "mass = 32.2 ", "mass = 1e-300 ",
+     "rigid_body.mass = 1e-300: must be in [0.1, 100,000] kg (from a hand-launched AUV to the largest UUV)"),
+    ("length_absurd", "length = 1.5 ", "length = 1e-300 ",
+     "vehicle.length = 1e-300: must be in [0.1, 100] m (from a hand-launched AUV to the largest UUV)"),
+    ("diameter_absurd", "diameter = 0.20 ", "diameter = 1e300 ",
+     "vehicle.diameter = 1e+300: must be in [0.01, 20] m (from a hand-launched AUV to the largest UUV)"),
+    ("max_force_absurdly_small", "max_force = 21.5                 # N, saturation in both directions",
+     "max_force = 1e-300",
+     "thrusters[0].max_force = 1e-300: must be in [0.01, 100,000] N (below 0.01 N a thruster cannot move even the "
+     "smallest AUV)"),
+    ("lag_absurd", "time_constant = 0.0              # s, first-order lag", "time_constant = 1e6 #",
+     "thrusters[0].time_constant = 1000000.0: must be in [0, 10] s (a thruster responds within seconds)"),
+    ("top_speed_absurd", "top_speed = 1.46 ", "top_speed = 1e300 ",
+     "limits.top_speed = 1e+300: must be in (0, 20] m/s (no AUV is faster through the water)"),
+    ("rated_depth_absurd", "rated_depth = 100.0 ", "rated_depth = 1e308 ",
+     "limits.rated_depth = 1e+308: must be in (0, 11,000] m (down to the deepest ocean)"),
+    ("net_buoyancy_beyond_the_weight", "net_buoyancy = 3.0 ", "net_buoyancy = 400.0 ",
+     "rigid_body.net_buoyancy = 400.0: must be in [-315.882, 315.882] N (B - W within the weight m g: neither "
+     "weightless in water nor displacing twice its weight)"),
+    ("center_of_buoyancy_outside", "center_of_buoyancy = [0.0, 0.0, 0.0]", "center_of_buoyancy = [0.0, 0.0, -5.0]",
+     "rigid_body.center_of_buoyancy = [0.0, 0.0, -5.0]: must lie within the vehicle's length (1.5 m) of the body "
+     "origin (the centre of buoyancy)"),
+    ("thruster_outside", "position = [-0.70, 0.10, 0.0]", "position = [-70.0, 0.10, 0.0]",
+     "thrusters[1].position = [-70.0, 0.1, 0.0]: must lie within the vehicle's length (1.5 m) of the body origin "
+     "(the centre of buoyancy)"),
+    ("inertia_of_no_body", "[0.0, 0.0, 3.7],", "[0.0, 0.0, 8.0],",
+     "rigid_body.inertia = [[0.13, 0.0, 0.0], [0.0, 3.7, 0.0], [0.0, 0.0, 8.0]]: its principal moments 0.13, 3.7, 8 "
+     "kg m^2 break I1 + I2 >= I3, which the inertia of every real body obeys"),
+    ("inertia_too_large", INERTIA, "[[80.0, 0.0, 0.0], [0.0, 80.0, 0.0], [0.0, 0.0, 80.0]]",
+     "rigid_body.inertia = [[80.0, 0.0, 0.0], [0.0, 80.0, 0.0], [0.0, 0.0, 80.0]]: its largest principal moment 80 "
+     "kg m^2 exceeds mass x (length^2 + diameter^2) = 73.74 kg m^2 (no part of the vehicle is that far from the "
+     "origin)"),
 ]
 
 
@@ -129,3 +167,41 @@ def test_a_folder_is_refused_as_a_vehicle_file(tmp_path):
     with pytest.raises(InputError) as caught:
         load_vehicle(folder)
     assert str(caught.value) == f"{folder}: is a folder, not a vehicle file"
+
+
+def test_a_vehicle_that_cannot_push_is_refused_on_every_thruster(tmp_path):
+    """max_force = 1e-300 on all four: the mission "completed" with a vehicle that never moved."""
+    path = tmp_path / "weak.toml"
+    path.write_text(MARES_TEXT.replace("max_force = 21.5", "max_force = 1e-300"))
+    with pytest.raises(InputError) as caught:
+        load_vehicle(path)
+    assert caught.value.problems == [
+        f"thrusters[{i}].max_force = 1e-300: must be in [0.01, 100,000] N (below 0.01 N a thruster cannot move even "
+        f"the smallest AUV)" for i in range(4)]
+
+
+@pytest.mark.parametrize("old, new, pair", [
+    ("position = [-0.70, -0.10, 0.0]", "position = [-0.70, 0.10, 0.0]", "port and starboard cannot control surge and "
+     "yaw independently (their allocation on those axes, [[1.0, 1.0], [-0.1, -0.1]], is singular)"),
+    ("position = [-0.50, 0.0, 0.0]", "position = [0.50, 0.0, 0.0]", "fore and aft cannot control heave and pitch "
+     "independently (their allocation on those axes, [[1.0, 1.0], [-0.5, -0.5]], is singular)"),
+], ids=["stern_pair_on_one_line", "vertical_pair_at_one_point"])
+def test_a_thruster_pair_that_cannot_control_its_axes_is_refused(tmp_path, old, new, pair):
+    """The controllers steer yaw with the stern pair's difference and pitch with the vertical pair's; two
+    thrusters at one place give no difference. The closed form: the columns [d; r x d] of the pair coincide."""
+    path = tmp_path / "blind.toml"
+    path.write_text(MARES_TEXT.replace(old, new, 1))
+    with pytest.raises(InputError) as caught:
+        load_vehicle(path)
+    assert caught.value.problems == [
+        "thrusters: the allocation matrix P has rank 3, need 4 (some thrusters push the same way from the same line)",
+        f"thrusters: {pair}: the controllers need both",
+    ]
+
+
+def test_the_shipped_vehicles_are_plausible_and_controllable():
+    """Every number of mares and remus100 within its range, both pairs controllable: no rule refuses them."""
+    from maresim.model.vehicle_file import physical_problems
+
+    for name in builtin_vehicles():
+        assert physical_problems(load_vehicle(name)) == []
