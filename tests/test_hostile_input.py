@@ -397,7 +397,7 @@ INVALID_GAINS = [
      "depth_pi.K_pz = 500.0: must be at most 1 / loop.control_period = 100 1/s (a larger gain removes more than the "
      "whole error in one control period)"),
     ("saturation_absurd", "max_w_ref = 0.5 ", "max_w_ref = 1e300 ",
-     "depth_pi.max_w_ref = 1e+300: must be in (0, 20] m/s (a speed no AUV reaches)"),
+     "depth_pi.max_w_ref = 1e+300: must be in (0, 20] m/s (no AUV is faster through the water)"),
     ("no_hysteresis", "approach_distance = 8.0 ", "approach_distance = 5.0 ",
      "line.approach_distance = 5.0: must exceed line.proximity_distance = 5.0 (hysteresis)"),
 ]

@@ -12,6 +12,8 @@ from maresim.cli import app
 from maresim.errors import InputError
 from maresim.mission import load_mission, mission_from_dict
 from maresim.mission.schema import (
+    HORIZONTAL_MODES,
+    VERTICAL_MODES,
     AttitudeSensor,
     DepthSensor,
     Estimator,
@@ -162,6 +164,54 @@ INVALID = [
      "legs[0].name = ' ': must not be empty"),
     ("toml_syntax", "max_time = 900.0", "max_time = = 900.0",
      "not valid TOML: Invalid value (at line 6, column 12)"),
+    # physically absurd values, once accepted and reported as a success
+    ("current_absurd", "velocity = [0.2, 0.3, 0.0]", "velocity = [1e300, 0.3, 0.0]",
+     "current.velocity = [1e+300, 0.3, 0.0]: its speed 1e+300 m/s must be in [0, 5] m/s (the strongest tidal "
+     "currents reach about 5 m/s)"),
+    ("start_far_away", "position = [0.0, 0.0, 0.0]", "position = [1e300, 0.0, 0.0]",
+     "start.position[0] = 1e+300: must be in [-100,000, 100,000] m (within 100 km of the mission's origin)"),
+    ("start_yaw_absurd", "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 0.0, 1e300]",
+     "start.attitude_deg[2] = 1e+300: must be in [-360, 360] deg (at most one turn either way)"),
+    ("start_pitch_in_the_margin", "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [0.0, 89.5, 0.0]",
+     "start.attitude_deg[1] = 89.5: must be in (-89, 89) deg (the simulation stops within 1 deg of +-90 deg, "
+     "where the Euler angles are singular)"),
+    ("start_velocity_absurd", "velocity = [0.0, 0.0, 0.0]", "velocity = [0.0, 1e300, 0.0]",
+     "start.velocity[1] = 1e+300: must be in [-20, 20] m/s (no AUV is faster through the water)"),
+    ("line_of_no_length", "end = [200.0, 50.0]", "end = [1e-300, 50.0]",
+     "legs[1].horizontal.end = [1e-300, 50.0]: must be at least 0.1 m from start = [0.0, 50.0] (a line needs two "
+     "distinct points; this one is 1e-300 m long)"),
+    ("line_end_far_away", "end = [200.0, 50.0]", "end = [200.0, -2e5]",
+     "legs[1].horizontal.end[1] = -200000.0: must be in [-100,000, 100,000] m (within 100 km of the mission's "
+     "origin)"),
+    ("radius_absurdly_small", "radius = 5.0", "radius = 1e-300",
+     "legs[2].horizontal.radius = 1e-300: must be in [1, 10,000] m (from a turn the vehicle can fly to a circle "
+     "within the 100 km of a mission)"),
+    ("radius_absurdly_large", "radius = 5.0", "radius = 1e300",
+     "legs[2].horizontal.radius = 1e+300: must be in [1, 10,000] m (from a turn the vehicle can fly to a circle "
+     "within the 100 km of a mission)"),
+    ("target_far_away", "target = [50.0, 30.0]", "target = [1e300, 30.0]",
+     "legs[3].horizontal.target[0] = 1e+300: must be in [-100,000, 100,000] m (within 100 km of the mission's "
+     "origin)"),
+    ("tolerance_absurd", "target = [50.0, 30.0], u = 0.5", "target = [50.0, 30.0], u = 0.5, tolerance = 1e-300",
+     "legs[3].horizontal.tolerance = 1e-300: must be in [0.1, 10,000] m (from a tenth of a metre to the largest "
+     "circle)"),
+    ("yaw_rate_absurd", 'mode = "velocity", u = 0.0, r = 0.0', 'mode = "velocity", u = 0.0, r = 1e300',
+     "legs[0].horizontal.r = 1e+300: must be in [-1, 1] rad/s (57 deg/s; no AUV turns or pitches faster)"),
+    ("heave_absurd", 'mode = "heave", w = 0.5', 'mode = "heave", w = 1e300',
+     "legs[0].vertical.w = 1e+300: must be in [-1.46, 1.46] m/s (|w| up to the top speed of MARES)"),
+    ("pitch_reference_in_the_margin", 'mode = "pitch", pitch_deg = 0.0', 'mode = "pitch", pitch_deg = -89.0',
+     "legs[3].vertical.pitch_deg = -89.0: must be in (-89, 89) deg (the simulation stops within 1 deg of +-90 deg, "
+     "where the Euler angles are singular)"),
+    ("requirement_no_leg_reports", "[plant]", "[requirements]\nestimation_error_rms = 1.0\n\n[plant]",
+     "requirements.estimation_error_rms = 1.0: no leg of this mission reports estimation_error_rms, so every run "
+     "would pass it unchecked; it is reported by every leg of a mission with a [positioning] section (the legs "
+     "here, vertical/horizontal: 'dive' (heave/velocity), 'line' (depth/line), 'circle' (depth/circle), 'hold' "
+     "(pitch/goto); this mission has no [positioning] section)"),
+    ("requirement_unknown", "[plant]", "[requirements]\ncross_trak_rms = 1.0\n\n[plant]",
+     "requirements.cross_trak_rms = 1.0: unknown figure; allowed: depth_rms, depth_max_abs, depth_overshoot, "
+     "time_to_depth, time_to_depth_settled, pitch_rms, pitch_max_abs, pitch_rms_deg, pitch_max_abs_deg, "
+     "time_to_converge, cross_track_rms, cross_track_max, time_to_proximity, radial_rms, radial_max, hold_rms, "
+     "hold_p95, hold_max, saturated_fraction, estimation_error_rms, good_fixes_rejected_fraction"),
 ]
 
 
@@ -239,6 +289,28 @@ INVALID_ENVIRONMENT = [
      "faults[1].start = 650.0: must be < max_time = 600.0 s"),
     ("outage_fault_without_positioning", POSITIONING_SECTION, "",
      "faults[1].kind = 'positioning_outage': the mission has no [positioning] section"),
+    ("fix_sigma_absurd", "sigma = 1.5 ", "sigma = 1e300 ",
+     "positioning.sigma = 1e+300: must be in [0, 1,000] m (acoustic positioning off by more than 1 km is no "
+     "positioning)"),
+    ("outliers_absurd", "outlier_size = [50.0, 700.0]", "outlier_size = [50.0, 1e300]",
+     "positioning.outlier_size[1] = 1e+300: must be in (0, 100,000] m (within the 100 km of a mission)"),
+    ("depth_bias_absurd", "bias = 0.02 ", "bias = -1e300 ",
+     "sensors.depth.bias = -1e+300: must be in [-100, 100] m (a depth gauge off by more than 100 m is broken)"),
+    ("attitude_noise_absurd", "sigma_deg = 0.2", "sigma_deg = 1e300",
+     "sensors.attitude.sigma_deg = 1e+300: must be in [0, 90] deg (an attitude off by more than 90 deg is no "
+     "reading)"),
+    ("gyro_bias_absurd", "bias_deg_s = 0.0", "bias_deg_s = 1e300",
+     "sensors.rates.bias_deg_s = 1e+300: must be in [-180, 180] deg/s (a gyro off by half a turn per second is "
+     "broken)"),
+    ("dvl_noise_absurd", "sigma = 0.03 ", "sigma = 1e300 ",
+     "sensors.velocity.sigma = 1e+300: must be in [0, 20] m/s (noise above any AUV's speed)"),
+    ("current_varying_absurdly", "velocity = [0.1, 0.2, 0.0]",
+     "velocity = [0.1, 0.2, 0.0]\nvariation = { speed_sigma = 1e300, direction_sigma_deg = 5.0, time_constant = 60.0 }",
+     "current.variation.speed_sigma = 1e+300: must be in [0, 5] m/s (the strongest tidal currents reach about 5 m/s)"),
+    ("requirement_of_a_mode_not_flown", "[[legs]]", "[requirements]\nhold_rms = 1.0\n\n[[legs]]",
+     "requirements.hold_rms = 1.0: no leg of this mission reports hold_rms, so every run would pass it unchecked; "
+     "it is reported by legs whose horizontal mode is 'goto' (the legs here, vertical/horizontal: 'dive' "
+     "(heave/velocity), 'line' (depth/line))"),
 ]
 
 # Faults are told apart by ``kind`` (leg parts by ``mode``): the key path of a message must not carry
@@ -620,3 +692,67 @@ SHIPPED = sorted(
 def test_every_shipped_mission_validates(path):
     loaded = load_mission(path)
     assert loaded.mission.legs
+
+
+#: A short mission that flies every vertical and every horizontal mode (and a leg with neither part).
+EVERY_MODE = """
+name = "every-mode"
+seed = 2
+max_time = 200.0
+[start]
+position = [0.0, 0.0, 3.0]
+attitude_deg = [0.0, 0.0, 0.0]
+[[legs]]
+name = "velocity"
+vertical = { mode = "velocity", w = 0.1, q = 0.0 }
+horizontal = { mode = "velocity", u = 0.3, r = 0.0 }
+until = { time = 5.0 }
+[[legs]]
+name = "heave and heading"
+vertical = { mode = "heave", w = 0.1 }
+horizontal = { mode = "heading", heading_deg = 45.0, u = 0.5 }
+until = { time = 15.0 }
+[[legs]]
+name = "depth and line"
+vertical = { mode = "depth", depth = 4.0 }
+horizontal = { mode = "line", start = [0.0, 0.0], end = [30.0, 10.0], u = 0.6 }
+until = { time = 20.0 }
+[[legs]]
+name = "pitch and circle"
+vertical = { mode = "pitch", pitch_deg = 0.0 }
+horizontal = { mode = "circle", center = [30.0, 20.0], radius = 8.0, u = 0.6 }
+until = { time = 20.0 }
+[[legs]]
+name = "hold and goto"
+horizontal = { mode = "goto", target = [20.0, 20.0], u = 0.6 }
+until = { time = 80.0 }
+[[legs]]
+name = "drift"
+until = { time = 5.0 }
+"""
+
+
+@pytest.mark.parametrize("positioning", [False, True], ids=["true_state", "on_fixes"])
+def test_the_declared_figures_of_each_leg_are_those_its_summary_has(tmp_path, positioning):
+    """The requirement check relies on leg_entries (what a leg of given modes reports): compared here with
+    the summaries of a real flight of every mode, on the true state and on fixes. A misspelt figure, or
+    a mode whose figures the derivation gets wrong, fails here; every requirement a sweep can check is a
+    figure some flown leg has."""
+    from maresim.mission.loading import leg_entries, leg_modes
+    from maresim.mission.schema import REQUIREMENT_METRICS
+    from maresim.sim.mission_run import fly, summary_of
+
+    path = tmp_path / "every_mode.toml"
+    path.write_text(EVERY_MODE.replace("[[legs]]", "[positioning]\n[[legs]]", 1) if positioning else EVERY_MODE)
+    loaded = load_mission(path)
+    summary = summary_of(fly(loaded))
+    assert [leg["name"] for leg in summary["legs"]] == [leg.name for leg in loaded.mission.legs]
+    flown = set()
+    for leg, figures in zip(loaded.mission.legs, summary["legs"]):
+        assert (figures["vertical_mode"], figures["horizontal_mode"]) == leg_modes(leg)
+        assert sorted(leg_entries(*leg_modes(leg), positioning=positioning)) == sorted(figures), leg.name
+        flown |= set(figures)
+    modes = {leg_modes(leg) for leg in loaded.mission.legs}
+    assert {v for v, _ in modes} == set(VERTICAL_MODES) and {h for _, h in modes} == set(HORIZONTAL_MODES)
+    if positioning:
+        assert set(REQUIREMENT_METRICS) <= flown

@@ -135,7 +135,7 @@ CONTROL_PERIOD_RANGE = Range(0.001, 1.0, "s", "the loops must run faster than th
                              "shorter period only multiplies the ticks")
 _SATURATIONS = {
     **dict.fromkeys(("max_error_w", "max_error_u", "max_w_ref", "max_hold_speed", "reference_speed"),
-                    Range(0.0, SPEED_LIMIT, "m/s", "a speed no AUV reaches", low_open=True)),
+                    Range(0.0, SPEED_LIMIT, "m/s", "no AUV is faster through the water", low_open=True)),
     **dict.fromkeys(("max_error_q", "max_error_r", "max_q_ref", "max_r_ref"),
                     Range(0.0, math.pi, "rad/s", "at most half a turn per second", low_open=True)),
     "max_integral_term": Range(0.0, math.pi, "rad/s", "at most half a turn per second"),

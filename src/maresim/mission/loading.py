@@ -330,15 +330,15 @@ def _gains_for(name: str, vehicle_path: Path, problems: list[str]) -> Gains | No
 
 #: Plausible ranges of a mission's quantities (reasons in docs/limits.md), checked once the types pass.
 COORDINATE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within 100 km of the mission's origin")
-CURRENT_SPEED = Range(0.0, 5.0, "m/s", "faster than the strongest tidal races")
+CURRENT_SPEED = Range(0.0, 5.0, "m/s", "the strongest tidal currents reach about 5 m/s")
 LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following
-RADIUS = Range(1.0, 10_000.0, "m", "a circle the vehicle can fly and the 100 km of a mission can hold")
+RADIUS = Range(1.0, 10_000.0, "m", "from a turn the vehicle can fly to a circle within the 100 km of a mission")
 TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
 PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
               f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
               low_open=True, high_open=True)
-ROLL = Range(-180.0, 180.0, "deg", "an angle, once round")
-HEADING = Range(-360.0, 360.0, "deg", "an angle, at most once round either way")
+ROLL = Range(-180.0, 180.0, "deg", "one turn")
+HEADING = Range(-360.0, 360.0, "deg", "at most one turn either way")
 TURN_RATE = Range(-1.0, 1.0, "rad/s", "57 deg/s; no AUV turns or pitches faster")
 START_SPEED = Range(-SPEED_LIMIT, SPEED_LIMIT, "m/s", "no AUV is faster through the water")
 FIX_SIGMA = Range(0.0, 1000.0, "m", "acoustic positioning off by more than 1 km is no positioning")
