@@ -294,20 +294,37 @@ def test_a_sweep_never_starts_more_workers_than_runs(tmp_path):
 # --- SIGTERM ---------------------------------------------------------------------------------------
 
 
-def test_sigterm_stops_the_workers_keeps_the_parts_and_exits_143(tmp_path):
+@pytest.fixture(scope="module")
+def station_whole(tmp_path_factory):
+    """The table of a whole sweep of 20 runs (seed 11) of experiment D, the sweep the signal tests cut."""
+    out = tmp_path_factory.mktemp("whole")
+    run_sweep(STATION_PLAN, out, jobs=2)
+    return pq.read_table(out / RUNS_FILE)
+
+
+STATION_PLAN = SweepPlan(mission_path=STATION, runs=20, seed=11)
+
+
+def _sweep_in_a_process(out: Path) -> tuple[subprocess.Popen, set[int]]:
+    """``maresim sweep`` of STATION_PLAN on 2 jobs in a process of its own, once its first part is on disk
+    (polled, with a bound): the process and its workers then."""
+    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "sweep", str(STATION), "--runs", "20",
+                                "--seed", "11", "--jobs", "2", "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + PATIENCE  # a bound on the wait only; nothing is timed
+    while not list((out / PARTS_FOLDER).glob("part-*.parquet")):
+        assert process.poll() is None and time.monotonic() < deadline, "no part was written"
+        time.sleep(0.02)
+    return process, _children(process.pid)
+
+
+def test_sigterm_stops_the_workers_keeps_the_parts_and_exits_143(station_whole, tmp_path):
     """SIGTERM orphaned the sweep's workers (alive a minute later). Now: exit 143, one line, no worker
     left, the parts kept, and --resume completes the table of a whole sweep."""
     from maresim.campaign.sweep import completed_indices
 
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "sweep", str(STATION), "--runs", "20",
-                                "--seed", "11", "--jobs", "2", "--out", str(out)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + PATIENCE  # a bound on the wait only; nothing is timed
-    while not list((out / PARTS_FOLDER).glob("part-*.parquet")) and process.poll() is None:
-        assert time.monotonic() < deadline, "no part was written"
-        time.sleep(0.02)
-    workers = _children(process.pid)
+    process, workers = _sweep_in_a_process(out)
     process.send_signal(signal.SIGTERM)
     stdout, stderr = process.communicate(timeout=PATIENCE)
     assert process.returncode == 143, (stdout, stderr)
@@ -316,11 +333,28 @@ def test_sigterm_stops_the_workers_keeps_the_parts_and_exits_143(tmp_path):
     assert stderr == f"maresim: sweep stopped by SIGTERM; the runs written so far are kept in {out}: --resume flies the rest\n"
     kept = completed_indices(out)
     assert 1 <= len(kept) < 20 and not (out / RUNS_FILE).exists()
-    whole = tmp_path / "whole"
-    run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), whole, jobs=2)
-    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), out, jobs=2, resume=True)
+    outcome = run_sweep(STATION_PLAN, out, jobs=2, resume=True)
     assert outcome.computed == 20 - len(kept)
-    assert pq.read_table(out / RUNS_FILE).equals(pq.read_table(whole / RUNS_FILE))
+    assert pq.read_table(out / RUNS_FILE).equals(station_whole)
+
+
+def test_a_sigkilled_sweep_leaves_no_worker_holding_its_folder(station_whole, tmp_path):
+    """A SIGKILL cannot be handled: the workers idled on forever, holding the folder's lock they had
+    inherited, so every --resume was refused ('being written by another maresim process'). Now they die
+    with the main process, and --resume completes the table."""
+    out = tmp_path / "out"
+    process, workers = _sweep_in_a_process(out)
+    process.kill()
+    process.wait(PATIENCE)  # not communicate(): an orphaned worker would hold the pipes open
+    process.stdout.close()
+    process.stderr.close()
+    deadline = time.monotonic() + PATIENCE  # the kernel signals them as the main process dies; a bound only
+    while any(_alive(pid) for pid in workers):
+        assert time.monotonic() < deadline, f"workers {sorted(pid for pid in workers if _alive(pid))} outlived the sweep"
+        time.sleep(0.02)
+    assert len(workers) == 2
+    run_sweep(STATION_PLAN, out, jobs=2, resume=True)
+    assert pq.read_table(out / RUNS_FILE).equals(station_whole)
 
 
 # --- the output folder -----------------------------------------------------------------------------
