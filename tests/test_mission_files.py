@@ -756,3 +756,68 @@ def test_the_declared_figures_of_each_leg_are_those_its_summary_has(tmp_path, po
     assert {v for v, _ in modes} == set(VERTICAL_MODES) and {h for _, h in modes} == set(HORIZONTAL_MODES)
     if positioning:
         assert set(REQUIREMENT_METRICS) <= flown
+
+
+def _fields_of(record: type, seen: set[type]) -> set[str]:
+    """Every field name of a record and of the records its fields hold."""
+    import dataclasses
+    import typing
+
+    from maresim.mission.loading import _records_in
+
+    names: set[str] = set()
+    if record in seen:
+        return names
+    seen.add(record)
+    hints = typing.get_type_hints(record, include_extras=True)
+    for field in dataclasses.fields(record):
+        names.add(field.name)
+        for inner in _records_in(hints[field.name]):
+            names |= _fields_of(inner, seen)
+    return names
+
+
+def test_the_documentation_covers_every_field_and_section():
+    """docs/missions.md names every key of the format (walked from the records, so a new one must be
+    documented), the [requirements] and [current] variation sections, every figure a requirement may
+    bound, the shipped tour's real path, and links docs/limits.md."""
+    from maresim.mission.schema import REQUIREMENT_METRICS, Mission
+
+    text = (ROOT / "docs/missions.md").read_text()
+    keys = _fields_of(Mission, set())
+    assert {"variation", "speed_sigma", "requirements", "max_rejections"} <= keys
+    written = [(f"`{key}", f"`[{key}", f"`[[{key}", f".{key}]`") for key in sorted(keys)]  # a key, or a table
+    assert not [forms[0][1:] for forms in written if not any(form in text for form in forms)]
+    assert not [figure for figure in REQUIREMENT_METRICS if f"`{figure}`" not in text]
+    assert "## `[requirements]`" in text and "`variation`" in text and "The current is constant over the run." not in text
+    assert "missions/tour.toml" not in text and "src/maresim/missions/default.toml" in text
+    assert (ROOT / "src/maresim/missions/default.toml").is_file() and "docs/limits.md" in text
+
+
+def test_the_limits_page_gives_every_declared_limit():
+    """Every plausible range declared for missions, vehicles and gains, and the limits on files, lists and
+    memory, appear in docs/limits.md as the messages write them."""
+    from maresim.control import gains
+    from maresim.mission import loading
+    from maresim.model import vehicle_file
+    from maresim.validation import MAX_FILE_BYTES, MAX_NESTING, Range
+
+    def ranges(value):
+        if isinstance(value, Range):
+            yield value
+        elif isinstance(value, dict):
+            for item in value.values():
+                yield from ranges(item)
+        elif isinstance(value, tuple):
+            for item in value:
+                yield from ranges(item)
+
+    declared = [found for module in (loading, vehicle_file, gains) for value in vars(module).values()
+                for found in ranges(value)]
+    assert len(declared) >= 30
+    text = (ROOT / "docs/limits.md").read_text()
+    assert not sorted({str(found) for found in declared if str(found) not in text})
+    for figure in (f"{MAX_FILE_BYTES:,} bytes", f"{MAX_NESTING} levels", f"{loading.MAX_LIST_LENGTH:,} entries",
+                   "4 GiB", loading.MEMORY_LIMIT_VARIABLE, f"{loading.LINE_LENGTH:g} m", "(-89, 89) deg"):
+        assert figure in text, figure
+    assert loading.DEFAULT_MEMORY_LIMIT == 4 * 1024 ** 3
