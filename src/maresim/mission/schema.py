@@ -17,7 +17,8 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import AfterValidator, BeforeValidator, Field, Strict
 from pydantic.dataclasses import dataclass
 
-from ..validation import RECORD_CONFIG, Real, Vector2, Vector3
+from ..validation import RECORD_CONFIG, Real, Text, Vector2, Vector3
+from ..validation import not_blank as _not_blank
 
 _record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
 
@@ -27,12 +28,6 @@ Positive = Annotated[Real, Field(gt=0)]
 def _whole_number(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError("must be a whole number")
-    return value
-
-
-def _not_blank(value: str) -> str:
-    if not value.strip():
-        raise ValueError("must not be empty")
     return value
 
 
@@ -54,8 +49,6 @@ def _folder_name(value: str) -> str:
 
 #: An integer (TOML integer); booleans and floats are refused.
 WholeNumber = Annotated[int, BeforeValidator(_whole_number)]
-#: A string with something in it besides spaces.
-Text = Annotated[str, AfterValidator(_not_blank)]
 #: true or false, nothing else (no 1, no "yes").
 Flag = Annotated[bool, Strict()]
 
@@ -343,7 +336,8 @@ Fault = Annotated[Union[ThrusterFault, OutageFault], Field(discriminator="kind")
 
 
 #: Figures of the run summary (maresim.report.metrics) that ``[requirements]`` may bound from above (a run passes when every leg that
-#: reports one stays at or below its bound).
+#: reports one stays at or below its bound). Which legs report which figure is declared in maresim.mission.loading
+#: (MODE_FIGURES): a bound that no leg of a mission reports is refused there.
 REQUIREMENT_METRICS = (
     "depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth", "time_to_depth_settled",
     "pitch_rms", "pitch_max_abs", "pitch_rms_deg", "pitch_max_abs_deg",
