@@ -355,21 +355,21 @@ def test_a_mission_of_too_many_legs_is_refused_before_its_legs_are_checked(monke
     """200,000 one-tick legs took 335 s, 96 % of it drawing the plots leg by leg."""
     data = tomllib.loads(TOUR_TEXT)
     data["legs"] = [data["legs"][0]] * 200_000
-    data["positioning"] = {"outages": [[1.0, 2.0]] * 10_001}
+    data["positioning"] = {"outages": [[1.0, 2.0]] * 1_001}
     monkeypatch.setattr(loading, "validate_mission", lambda *args: pytest.fail("the legs were validated"))
     with pytest.raises(InputError) as caught:
         mission_from_dict(data, source="many", base_dir=None)
     assert caught.value.problems == [
-        "legs: 200,000 entries; at most 10,000 are accepted (see docs/limits.md)",
-        "positioning.outages: 10,001 entries; at most 10,000 are accepted (see docs/limits.md)",
+        "legs: 200,000 entries; at most 1,000 are accepted (see docs/limits.md)",
+        "positioning.outages: 1,001 entries; at most 1,000 are accepted (see docs/limits.md)",
     ]
 
 
-def test_ten_thousand_legs_are_accepted():
+def test_a_thousand_legs_are_accepted():
     data = tomllib.loads(TOUR_TEXT)
-    data["legs"] = [{"name": f"leg {i}", "until": {"time": 0.01}} for i in range(10_000)]
+    data["legs"] = [{"name": f"leg {i}", "until": {"time": 0.01}} for i in range(1_000)]
     data["max_time"] = 200.0
-    assert len(mission_from_dict(data, source="many", base_dir=None).mission.legs) == 10_000
+    assert len(mission_from_dict(data, source="many", base_dir=None).mission.legs) == 1_000
 
 
 # --- the gains file -----------------------------------------------------------------------------------

@@ -114,8 +114,9 @@ def _requirement_problems(mission: Mission) -> list[str]:
 
 # --- limits on what a run may ask for --------------------------------------------------------------
 
-#: At most this many legs, positioning outages and faults (the plots draw every leg; see docs/limits.md).
-MAX_LIST_LENGTH = 10_000
+#: At most this many legs, positioning outages and faults: `maresim run` draws every leg, and took 17 s for
+#: 1,000 one-tick legs, 200 s for 10,000 (see docs/limits.md).
+MAX_LIST_LENGTH = 1_000
 #: The memory a run may ask for by default (bytes), unless MARESIM_MEMORY_LIMIT or ``memory_limit`` says.
 DEFAULT_MEMORY_LIMIT = 4 * 1024 ** 3
 MEMORY_LIMIT_VARIABLE = "MARESIM_MEMORY_LIMIT"
