@@ -267,12 +267,12 @@ def problems_of(path: Path, **kwargs) -> list[str]:
 
 def test_a_run_asking_for_terabytes_is_refused_at_validation(tmp_path):
     """max_time = 1e9 asked numpy for 37 TiB and died with a traceback. 1e11 + 1 rows of 51 columns of
-    8 bytes are 4.08e13 bytes, 37.1 TiB."""
+    8 bytes are 4.08e13 bytes, 37.1 TiB; with the 4 working copies of the outputs, 185.5 TiB."""
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 1e9")
     assert problems_of(path) == [
-        "max_time = 1000000000.0: the run would need 37.1 TiB of memory, mostly for the log: 100,000,000,001 rows "
-        "of 51 columns at a control period of 0.01 s; the limit is 4.0 GiB (MARESIM_MEMORY_LIMIT raises it; see "
-        "docs/limits.md)"]
+        "max_time = 1000000000.0: the run would need 185.5 TiB of memory, mostly for the log: 100,000,000,001 rows "
+        "of 51 columns, and 4 working copies of it while the outputs are written at a control period of 0.01 s; "
+        "the limit is 4.0 GiB (MARESIM_MEMORY_LIMIT raises it; see docs/limits.md)"]
 
 
 def test_the_largest_finite_max_time_is_refused_without_overflowing(tmp_path):
@@ -285,8 +285,8 @@ def test_the_memory_limit_comes_from_the_environment_or_the_argument(tmp_path, m
     """A 2.3-day mission reached 9.8 GB: refused at the default 4 GiB, accepted when the limit is raised."""
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 198720.0")
     (problem,) = problems_of(path)
-    assert problem.startswith("max_time = 198720.0: the run would need 7.6 GiB of memory")
-    monkeypatch.setenv("MARESIM_MEMORY_LIMIT", "8GiB")
+    assert problem.startswith("max_time = 198720.0: the run would need 37.8 GiB of memory")
+    monkeypatch.setenv("MARESIM_MEMORY_LIMIT", "38GiB")
     assert load_mission(path).mission.max_time == 198720.0
     assert problems_of(path, memory_limit=4 * 1024 ** 3)[0].startswith("max_time = 198720.0")
     monkeypatch.setenv("MARESIM_MEMORY_LIMIT", "lots")
@@ -306,8 +306,8 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
     drawn = draw_sensors(mission, mission.max_time, 0.01)
     profile = current_profile(mission, mission.max_time)
     rows = tick_count(mission.max_time, 0.01)
-    actual = {
-        "the log": rows * len(fly(loaded).log.columns) * 8,
+    actual = {  # the log, and 4 copies for the outputs (measured: maresim run peaked at 4.5-5.5 times the flight's)
+        "the log": 5 * rows * len(fly(loaded).log.columns) * 8,
         "the instruments' noise": drawn.instruments.nbytes,
         "the varying current": profile.times.nbytes + profile.velocities.nbytes,
         "fixes": drawn.fixes.nbytes,
@@ -322,7 +322,7 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
 def test_the_shipped_missions_need_little_memory():
     estimate = sum(size for *_, size in memory_needed(load_mission(ROOT / "src/maresim/missions/default.toml").mission,
                                                       0.01))
-    assert 20 * 2 ** 20 < estimate < 40 * 2 ** 20  # 700 s: 70,001 rows of 51 columns and the fixes
+    assert 100 * 2 ** 20 < estimate < 200 * 2 ** 20  # 700 s: 70,001 rows of 51 columns, 5 times, and the fixes
 
 
 @pytest.mark.parametrize("old, new, message", [

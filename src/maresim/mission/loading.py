@@ -155,12 +155,18 @@ def bytes_text(size: float) -> str:
     return f"{size:.0f} B"
 
 
+#: Working copies of the log that writing a run's outputs holds at its peak (the Arrow table, the
+#: Parquet writer's buffers, the summary's per-leg arrays, the figures): measured, `maresim run` peaked
+#: at 4.5-5.5 times the flight's own allocation (one- and three-hour runs on fixes).
+OUTPUT_COPIES = 4
+
+
 def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, Any, str, float]]:
     """What a run allocates before it flies: (the mission key that drives it, its value, what, bytes),
     largest first.
 
-    The log (a row of LOG_WIDTH floats per tick), the sensor tables of maresim.sensing.draws, the
-    varying current's samples and the estimator's latency history. Sensor rates count up to the
+    The log (a row of LOG_WIDTH floats per tick) and the working copies its outputs take, the sensor
+    tables of maresim.sensing.draws, the varying current's samples and the estimator's latency history. Sensor rates count up to the
     control rate (a higher one is refused on its own). Computed in floats, so that an absurd
     max_time gives an absurd figure, not an overflow.
     """
@@ -169,7 +175,8 @@ def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, An
     max_time = mission.max_time
     ratio = max_time / control_period
     ticks = float(draws.tick_count(max_time, control_period)) if ratio < 1e18 else ratio
-    parts = [("max_time", max_time, f"the log: {ticks:,.0f} rows of {LOG_WIDTH} columns", ticks * LOG_WIDTH * 8)]
+    parts = [("max_time", max_time, f"the log: {ticks:,.0f} rows of {LOG_WIDTH} columns, and {OUTPUT_COPIES} "
+              "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * ticks * LOG_WIDTH * 8)]
     sensors = mission.sensors
     if any((sensors.depth.sigma, sensors.depth.bias, sensors.attitude.sigma_deg, sensors.attitude.bias_deg,
             sensors.rates.sigma_deg_s, sensors.rates.bias_deg_s)):
