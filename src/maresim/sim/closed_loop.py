@@ -193,7 +193,7 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
 
 
 @kernel
-def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, commands):
+def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, commands, external):
     """Thrust commands (4, before allocation) for one tick; fills the references of ``row``."""
     for i in range(C_U_REF, C_GUIDANCE_PHASE + 1):
         row[i] = np.nan
@@ -309,60 +309,121 @@ def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands)
         commands[0], commands[1] = pair[0], pair[1]
 
 
-@kernel
+#: Columns of a row of the estimator's latency history (see RUN_HISTORY_WIDTH): the true position at the
+#: tick, the filter's state and covariance before it, and the water velocity it was predicted with.
+HISTORY = Layout("history", H_TRUTH=2, H_STATE=4, H_COVARIANCE=16, H_INPUT=2)
+globals().update(HISTORY.offsets)
+HISTORY_WIDTH = HISTORY.size
+
+#: What a run carries from one call of run_ticks to the next: where it is, how it stands, and every
+#: block's memory. Python reads it through Simulation; the kernels through views.
+RUN = Layout(
+    "run",
+    R_TICK=1,  # the next tick to fly
+    R_STATUS=1,  # RUNNING, then COMPLETED, TIME_LIMIT, ABORTED or an integrator code
+    R_ROWS=1,  # log rows written
+    R_BAD_INDEX=1,  # the state index an integrator failure names (-1 otherwise)
+    R_STOP_TIME=1,  # when the run ended (s)
+    R_LEG=1,  # the active leg
+    R_VERDICT=1,  # the supervisor's verdict (SAFE until an abort)
+    R_ABORT_TIME=1,
+    R_NEXT_FAULT=1, R_NEXT_FIX=1, R_REJECTIONS=1, R_NEXT_VELOCITY=1,
+    R_WATER_NORTH=1, R_WATER_EAST=1,  # the estimator's water velocity of the last prediction
+    R_EXTERNAL=8,  # external legs: u_ref, r_ref, w_ref, q_ref, then the four thrusts
+    R_MEMORY=MEMORY_SIZE, R_CURRENT=3, R_NAV_CURRENT=3, R_COMMANDS=4, R_APPLIED=4, R_SATURATED=4,
+    R_NEXT_STATE=STATE_SIZE, R_NAV=STATE_SIZE, R_MODEL_STATE=STATE_SIZE, R_MODEL_RATE=STATE_SIZE,
+    R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4, R_FILTER=4, R_COVARIANCE=16,
+    R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
+    R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
+)
+globals().update(RUN.offsets)
+#: The run has not ended yet (R_STATUS).
+RUN_GOING = RUNNING
+
+
+def new_run(settings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The run vector and the latency history (a row per tick of latency, and two) a run needs; the
+    history is stored column block by column block (HISTORY), so that each block is a contiguous table."""
+    return np.zeros(RUN.size), np.zeros((int(settings[S_LATENCY_TICKS]) + 2) * HISTORY_WIDTH)
+
+
 def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples,
                 current_times, current_velocities, log, leg_times):
-    """Fly every leg from ``state``; returns (rows, status, bad index, stop time, supervisor verdict).
+    """Fly every leg from ``state`` in one call; returns (rows, status, bad index, stop time, verdict)."""
+    run, history = new_run(settings)
+    start_run(state, settings, run, history, leg_times)
+    run_ticks(0, log.shape[0], state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments,
+              velocity_samples, current_times, current_velocities, log, leg_times, run, history)
+    return int(run[R_ROWS]), int(run[R_STATUS]), int(run[R_BAD_INDEX]), run[R_STOP_TIME], int(run[R_VERDICT])
+
+
+@kernel
+def start_run(state, settings, run, history, leg_times):
+    """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg."""
+    for i in range(run.shape[0]):
+        run[i] = 0.0
+    for i in range(history.shape[0]):
+        history[i] = 0.0
+    run[R_STATUS], run[R_BAD_INDEX], run[R_VERDICT] = RUN_GOING, -1.0, SAFE
+    for k in range(4):
+        run[R_FAULT_EFFICIENCY + k], run[R_EFFICIENCY + k], run[R_UNIT_EFFICIENCY + k] = 1.0, 1.0, 1.0
+    covariance = run[R_COVARIANCE:R_COVARIANCE + 16].reshape((4, 4))
+    kf_initialise(run[R_FILTER:R_FILTER + 4], covariance, state[0] + settings[S_INITIAL_ERROR_X],
+                  state[1] + settings[S_INITIAL_ERROR_Y], settings[S_INITIAL_SIGMA],
+                  settings[S_INITIAL_CURRENT_SIGMA])
+    for i in range(12):
+        run[R_MODEL_STATE + i] = state[i]
+    start_leg(0.0, state, run[R_MEMORY:R_MEMORY + MEMORY_SIZE])
+    leg_times[0, 0] = 0.0
+
+
+@kernel
+def run_ticks(first, count, state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples,
+              current_times, current_velocities, log, leg_times, run, history):
+    """Fly ticks ``first`` .. ``first + count - 1`` of a run set up by start_run (or fewer, if it ends).
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
-    end and whether its end condition was met (NaN for legs never started). Status is COMPLETED
-    (every leg ended by its condition), TIME_LIMIT, ABORTED (by the supervisor), or an integrator
-    code (non-finite, pitch).
+    end and whether its end condition was met (NaN for legs never started). When the run ends,
+    ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
+    the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
     """
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
     positioning = settings[S_POSITIONING] == 1.0
-    work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
-    control_work = np.zeros((8, 6))
-    memory = np.zeros(MEMORY_SIZE)
-    current = np.zeros(3)
-    nav_current = np.zeros(3)
-    commands = np.zeros(4)
-    applied = np.zeros(4)
-    saturated = np.zeros(4)
-    next_state = np.empty(STATE_SIZE)
-    nav = np.zeros(STATE_SIZE)
-    model_state = np.zeros(STATE_SIZE)
-    model_rate = np.zeros(STATE_SIZE)
-    zero_current_times = np.zeros(1)
-    zero_current = np.zeros((1, 3))
-    fault_efficiency = np.ones(4)
-    efficiency = np.ones(4)
-    unit_efficiency = np.ones(4)
-    water_north, water_east = 0.0, 0.0
-    history = int(settings[S_LATENCY_TICKS]) + 2
-    truth_history = np.zeros((history, 2))
-    filter_state = np.zeros(4)
-    covariance = np.zeros((4, 4))
-    history_state = np.zeros((history, 4))
-    history_cov = np.zeros((history, 4, 4))
-    history_input = np.zeros((history, 2))
-    kf_initialise(filter_state, covariance, state[0] + settings[S_INITIAL_ERROR_X],
-                  state[1] + settings[S_INITIAL_ERROR_Y], settings[S_INITIAL_SIGMA],
-                  settings[S_INITIAL_CURRENT_SIGMA])
-    for i in range(12):
-        model_state[i] = state[i]
-    next_fault = 0
-    next_fix = 0
-    rejections = 0
-    next_velocity = 0
-    verdict = SAFE
-    abort_time = 0.0
-    leg_index = 0
-    start_leg(0.0, state, memory)
-    leg_times[0, 0] = 0.0
-    for tick in range(ticks + 1):
+    work = run[R_WORK:R_WORK + WORKSPACE_ROWS * STATE_SIZE].reshape((WORKSPACE_ROWS, STATE_SIZE))
+    control_work = run[R_CONTROL_WORK:R_CONTROL_WORK + 48].reshape((8, 6))
+    memory = run[R_MEMORY:R_MEMORY + MEMORY_SIZE]
+    current = run[R_CURRENT:R_CURRENT + 3]
+    nav_current = run[R_NAV_CURRENT:R_NAV_CURRENT + 3]
+    commands = run[R_COMMANDS:R_COMMANDS + 4]
+    applied = run[R_APPLIED:R_APPLIED + 4]
+    saturated = run[R_SATURATED:R_SATURATED + 4]
+    next_state = run[R_NEXT_STATE:R_NEXT_STATE + STATE_SIZE]
+    nav = run[R_NAV:R_NAV + STATE_SIZE]
+    model_state = run[R_MODEL_STATE:R_MODEL_STATE + STATE_SIZE]
+    model_rate = run[R_MODEL_RATE:R_MODEL_RATE + STATE_SIZE]
+    zero_current_times = run[R_ZERO_CURRENT_TIMES:R_ZERO_CURRENT_TIMES + 1]
+    zero_current = run[R_ZERO_CURRENT:R_ZERO_CURRENT + 3].reshape((1, 3))
+    fault_efficiency = run[R_FAULT_EFFICIENCY:R_FAULT_EFFICIENCY + 4]
+    efficiency = run[R_EFFICIENCY:R_EFFICIENCY + 4]
+    unit_efficiency = run[R_UNIT_EFFICIENCY:R_UNIT_EFFICIENCY + 4]
+    external = run[R_EXTERNAL:R_EXTERNAL + 8]
+    filter_state = run[R_FILTER:R_FILTER + 4]
+    covariance = run[R_COVARIANCE:R_COVARIANCE + 16].reshape((4, 4))
+    h = history.shape[0] // HISTORY_WIDTH
+    truth_history = history[H_TRUTH * h:(H_TRUTH + 2) * h].reshape((h, 2))
+    history_state = history[H_STATE * h:(H_STATE + 4) * h].reshape((h, 4))
+    history_cov = history[H_COVARIANCE * h:(H_COVARIANCE + 16) * h].reshape((h, 4, 4))
+    history_input = history[H_INPUT * h:(H_INPUT + 2) * h].reshape((h, 2))
+    water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
+    next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
+    rejections, next_velocity = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY])
+    verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
+    status, rows, bad_index, stop_time = RUN_GOING, 0, -1, 0.0
+    last = min(first + count, ticks + 1)
+    tick = first
+    while tick < last:
         t = tick * period
         row = log[tick]
         for i in range(C_X_EST, LOG_WIDTH):
@@ -373,9 +434,9 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
         # navigation state: what the vehicle knows
         _measure(state, tick, instruments, nav)
         if positioning:
-            truth_history[tick % history, 0], truth_history[tick % history, 1] = state[0], state[1]
-            history_state[tick % history] = filter_state
-            history_cov[tick % history] = covariance
+            truth_history[tick % h, 0], truth_history[tick % h, 1] = state[0], state[1]
+            history_state[tick % h] = filter_state
+            history_cov[tick % h] = covariance
             next_fix, rejections = _process_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state,
                                                   covariance, history_state, history_cov, history_input, settings,
                                                   period, row)
@@ -419,26 +480,34 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
         elif nav[2] <= SURFACED_DEPTH or t - abort_time >= settings[S_SAFE_DURATION]:
             _log_final_state(row, t, leg_index, legs[leg_index], state)
             row[C_SUPERVISOR] = verdict
-            return tick + 1, ABORTED, -1, t, verdict
+            status, rows, stop_time = ABORTED, tick + 1, t
+            break
         leg = legs[leg_index]
         if verdict == SAFE:
+            finished = False
             while leg_is_over(t, nav, leg, memory):
                 leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 1.0
                 leg_index += 1
                 if leg_index == legs.shape[0]:
                     _log_final_state(row, t, leg_index - 1, legs[leg_index - 1], state)
                     row[C_SUPERVISOR] = SAFE
-                    return tick + 1, COMPLETED, -1, t, SAFE
+                    finished = True
+                    break
                 start_leg(t, nav, memory)
                 leg_times[leg_index, 0] = t
                 leg = legs[leg_index]
+            if finished:
+                leg_index -= 1
+                status, rows, stop_time = COMPLETED, tick + 1, t
+                break
         row[C_T], row[C_LEG] = t, leg_index
         row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
         row[C_SUPERVISOR] = verdict
         for i in range(12):
             row[C_X + i] = state[i]
         if verdict == SAFE:
-            control_tick(t, nav, leg, memory, nav_current, period, vehicle, ctrl, control_work, row, commands)
+            control_tick(t, nav, leg, memory, nav_current, period, vehicle, ctrl, control_work, row, commands,
+                         external)
         else:
             for i in range(C_U_REF, C_V_HORIZONTAL + 1):
                 row[i] = np.nan
@@ -454,12 +523,19 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
             row[C_F_PORT_CMD + k] = commands[k]
         row[C_CURRENT_X], row[C_CURRENT_X + 1] = current[0], current[1]
         if tick == ticks:
+            if verdict != SAFE:  # max_time came during the safe action: still an abort, ended at abort_time
+                status = ABORTED
+            else:
+                leg_times[leg_index, 1] = ticks * period
+                status = TIME_LIMIT
+            rows, stop_time = ticks + 1, ticks * period
             break
-        status, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
-                                                  current_velocities, plant, settings[S_PITCH_LIMIT], saturated,
-                                                  work, next_state)
-        if status != RUNNING:
-            return tick + 1, status, index, t + k * step, verdict
+        integrator, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
+                                                      current_velocities, plant, settings[S_PITCH_LIMIT], saturated,
+                                                      work, next_state)
+        if integrator != RUNNING:
+            status, rows, bad_index, stop_time = integrator, tick + 1, index, t + k * step
+            break
         if positioning:  # the estimator's own model of the velocity through the water, and its prediction
             for i in range(6):
                 model_state[i] = nav[i]
@@ -473,11 +549,16 @@ def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, inst
                              work, model_rate)
             for i in range(6):
                 model_state[6 + i] += period * model_rate[6 + i]
-            history_input[tick % history, 0], history_input[tick % history, 1] = water_north, water_east
+            history_input[tick % h, 0], history_input[tick % h, 1] = water_north, water_east
             kf_predict(filter_state, covariance, water_north, water_east, period, settings[S_POSITION_NOISE],
                        settings[S_CURRENT_NOISE])
-    if verdict != SAFE:  # max_time came during the safe action: still an abort, ended at abort_time
-        return ticks + 1, ABORTED, -1, ticks * period, verdict
-    leg_times[leg_index, 1] = ticks * period
-    return ticks + 1, TIME_LIMIT, -1, ticks * period, verdict
-
+        tick += 1
+    run[R_TICK] = tick + 1 if status != RUN_GOING else tick
+    run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
+    run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
+    run[R_REJECTIONS], run[R_NEXT_VELOCITY] = rejections, next_velocity
+    run[R_VERDICT], run[R_ABORT_TIME], run[R_LEG] = verdict, abort_time, leg_index
+    if status != RUN_GOING:
+        run[R_STATUS], run[R_ROWS], run[R_BAD_INDEX], run[R_STOP_TIME] = status, rows, bad_index, stop_time
+    else:
+        run[R_ROWS] = tick
