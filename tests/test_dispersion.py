@@ -59,7 +59,8 @@ INVALID = [
      "plant.<section>.<key> for the sections rigid_body (mass, net_buoyancy), added_mass, damping.linear, "
      "damping.quadratic and damping.lift, plant.thrusters[<i>].max_force, plant.thrusters[<i>].time_constant, "
      "positioning.sigma, positioning.dropout, start.x, start.y, start.heading_deg, "
-     "thrusters.<port|starboard|fore|aft>.efficiency)"),
+     "thrusters.<port|starboard|fore|aft>.efficiency, "
+     "gains.<section>.<key> for the numbers of the gains file but loop.control_period)"),
     ("unknown_top_level_key",
      'seed = 3\n[parameters]\n"start.x" = { distribution = "normal", mean = 0.0, std = 1.0 }\n',
      "seed: unknown key (allowed here: parameters)"),

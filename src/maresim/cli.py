@@ -18,6 +18,20 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="maresim: simulation and control of the MARES autonomous underwater vehicle.")
 
 
+def _print_version(asked: bool) -> None:
+    if asked:
+        from . import __version__
+
+        _echo(f"maresim {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                          help="Print maresim's version and exit.")) -> None:
+    """maresim: simulation and control of the MARES autonomous underwater vehicle."""
+
+
 class _Stages:
     """A progress bar over the stages of a run, shown only on a terminal."""
 
@@ -186,15 +200,17 @@ def run(
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
     seed: int = typer.Option(None, "--seed", help="Override the mission's seed (with --sweep-run: the sweep's seed)."),
     csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
+    gains: Path = typer.Option(None, "--gains", help="A TOML file of gains overrides ([line] K_pd = 0.2), over the mission's [gains]."),
     sweep_run: int = typer.Option(None, "--sweep-run", help="Fly run K of a sweep alone (with --runs, --seed, --disperse)."),
     runs: int = typer.Option(None, "--runs", help="With --sweep-run: the sweep's number of runs."),
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
 ) -> None:
     """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
-    from .mission.loading import load_mission
+    from .mission.loading import load_mission, overridden
     from .missions import DEFAULT_MISSION
     from .sim.mission_run import fly, write_outputs
+    from .validation import read_toml
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
@@ -203,6 +219,9 @@ def run(
 
             if runs is None:
                 raise InputError(["--sweep-run needs --runs (the sweep's number of runs)"])
+            if gains is not None:
+                raise InputError(["--gains does not combine with --sweep-run (a sweep flies the mission's own "
+                                  "[gains]; put the overrides there)"])
             plan = SweepPlan(mission_path=mission or DEFAULT_MISSION, runs=runs, seed=seed or 0,
                              dispersion_path=disperse)
             _, _, loaded = flown_alone(plan, sweep_run)
@@ -210,6 +229,9 @@ def run(
             if runs is not None or disperse is not None:
                 raise InputError(["--runs and --disperse belong to --sweep-run"])
             loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
+            if gains is not None:
+                loaded = overridden(loaded, gains=read_toml(gains, kind="gains overrides file"),
+                                    source=f"{loaded.path} with the gains of {gains}")
     except InputError as exc:
         _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name

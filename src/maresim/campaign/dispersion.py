@@ -7,6 +7,7 @@ parameter paths and whose values are distributions::
     "current.speed" = { distribution = "uniform", low = 0.0, high = 0.3 }
     "plant.damping.quadratic.X_uu" = { distribution = "normal", mean = 1.0, std = 0.1 }
     "thrusters.port.efficiency" = { distribution = "choice", values = [1.0, 0.5], weights = [0.9, 0.1] }
+    "gains.line.K_pd" = { distribution = "uniform", low = 0.5, high = 1.5 }
 
 The life of a dispersion in a sweep:
 
@@ -34,8 +35,9 @@ import numpy as np
 from pydantic import BeforeValidator, Field
 from pydantic.dataclasses import dataclass as record_dataclass
 
+from ..control.gains import GAINS_KEY, scalar_gains
 from ..errors import InputError, describe_value
-from ..mission.loading import LoadedMission, mission_from_dict
+from ..mission.loading import LoadedMission, revalidated
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import THRUSTER_NAMES, AddedMass, BodyLift, LinearDamping, QuadraticDamping
 from ..model.vehicle_file import resolve_vehicle_path, vehicle_from_dict
@@ -185,6 +187,11 @@ PLANT_KEYS: dict[str, tuple[str, ...]] = {
     "thrusters[<i>]": ("max_force", "time_constant"),
 }
 _POSITIVE_PLANT_KEYS = ("rigid_body.mass", "thrusters[<i>].max_force")
+#: Sections of the gains file a dispersion may not scale, and why.
+UNDISPERSED_GAINS = {"loop": "the control period is not a gain: it sets the ticks and must be a whole number of "
+                             "plant steps"}
+#: The gains a dispersion may scale, ``{section: {key: whether it must stay > 0}}``.
+GAIN_KEYS = {section: keys for section, keys in scalar_gains().items() if section not in UNDISPERSED_GAINS}
 
 #: The forms of the allowed parameter paths, as the messages list them.
 PARAMETER_FORMS = (
@@ -192,8 +199,22 @@ PARAMETER_FORMS = (
     "plant.<section>.<key> for the sections rigid_body (mass, net_buoyancy), added_mass, damping.linear, "
     "damping.quadratic and damping.lift, plant.thrusters[<i>].max_force, plant.thrusters[<i>].time_constant, "
     "positioning.sigma, positioning.dropout, start.x, start.y, start.heading_deg, "
-    f"thrusters.<{'|'.join(THRUSTER_NAMES)}>.efficiency"
+    f"thrusters.<{'|'.join(THRUSTER_NAMES)}>.efficiency, "
+    f"{GAINS_KEY}.<section>.<key> for the numbers of the gains file but loop.control_period"
 )
+
+
+def _gain_parameter(path: str) -> tuple[_Range | None, str | None]:
+    """The range of a ``gains.<section>.<key>`` factor, or (None, why the path is not one)."""
+    section, _, key = path[len(GAINS_KEY) + 1:].partition(".")
+    if section in UNDISPERSED_GAINS:
+        return None, f"cannot be dispersed ({UNDISPERSED_GAINS[section]})"
+    if section not in GAIN_KEYS:
+        return None, f"unknown gains section {section!r} (allowed: {GAINS_KEY}.<{'|'.join(GAIN_KEYS)}>.<key>)"
+    if key not in GAIN_KEYS[section]:
+        return None, (f"{key!r} is not a gain the dispersion can scale "
+                      f"(allowed in {GAINS_KEY}.{section}: {', '.join(GAIN_KEYS[section])})")
+    return (_POSITIVE_FACTOR if GAIN_KEYS[section][key] else _FACTOR), None
 
 
 def _plant_parts(path: str) -> tuple[list[str | int] | None, str | None]:
@@ -235,6 +256,8 @@ def _parameter(path: str) -> tuple[_Range | None, str | None]:
             return None, section
         general = f"{section}.{parts[-1]}"
         return (_POSITIVE_FACTOR if general in _POSITIVE_PLANT_KEYS else _FACTOR), None
+    if path.startswith(f"{GAINS_KEY}."):
+        return _gain_parameter(path)
     pieces = path.split(".")
     if len(pieces) == 3 and pieces[0] == "thrusters" and pieces[2] == "efficiency":
         if pieces[1] in THRUSTER_NAMES:
@@ -497,11 +520,12 @@ def _checked_values(loaded: LoadedMission, values: dict[str, Any]) -> list[str]:
 def apply(loaded: LoadedMission, values: dict[str, float]) -> LoadedMission:
     """A new mission with the dispersed ``values`` (path -> value) applied, validated again.
 
-    The mission is rebuilt from its fields with :func:`~maresim.mission.loading.mission_from_dict`
+    The mission is rebuilt from its fields with :func:`~maresim.mission.loading.revalidated`
     (relative vehicle paths against the mission file's folder, or the working directory for a
     mission without a file); plant factors multiply the values of the plant's vehicle file, then the
-    mission's ``[plant] scale`` applies on top. The controllers' vehicle is never changed. A value
-    that breaks a rule raises :class:`InputError` naming the parameter and the value.
+    mission's ``[plant] scale`` applies on top. The controllers' vehicle is never changed; gains factors
+    multiply the gains the mission flies (its gains file with its ``[gains]`` table). A value that
+    breaks a rule raises :class:`InputError` naming the parameter and the value.
     """
     source = f"{_mission_source(loaded)} with dispersed values"
     problems = _checked_values(loaded, values)
@@ -539,13 +563,16 @@ def apply(loaded: LoadedMission, values: dict[str, float]) -> LoadedMission:
         if pieces[0] == "thrusters" and value < 1.0:  # a healthy thruster (1.0) is no fault
             faults.append({"kind": "thruster", "time": 0.0, "thruster": pieces[1], "efficiency": value})
     data["faults"] = faults
+    for path, factor in values.items():
+        if path.startswith(f"{GAINS_KEY}."):
+            section, key = path[len(GAINS_KEY) + 1:].split(".")
+            data[GAINS_KEY].setdefault(section, {})[key] = getattr(getattr(loaded.gains, section), key) * factor
 
     mission_values = {path: value for path, value in values.items() if not path.startswith("plant.")}
     try:
-        rebuilt = mission_from_dict(data, source=source, base_dir=_base_dir(loaded))
+        rebuilt = revalidated(loaded, data, source)
     except InputError as exc:
         raise InputError([f"with {_drawn(mission_values)}: {p}" for p in exc.problems], source=source) from None
-    rebuilt = dataclasses.replace(rebuilt, path=loaded.path)
 
     factors = {path[len("plant."):]: value for path, value in values.items() if path.startswith("plant.")}
     if factors:

@@ -517,6 +517,12 @@ def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None
     if problems:
         raise InputError(problems, source="sweep")
     remote = scheduler is not None and check_scheduler(scheduler) is not None
+    if scheduler is not None:
+        try:
+            import distributed  # noqa: F401  (the extra maresim[dask])
+        except ImportError:
+            raise InputError([f"scheduler = {scheduler!r}: needs Dask, which is not installed: pip install "
+                              f"'maresim[dask]'"], source="sweep") from None
     base = load_mission(plan.mission_path)  # invalid input is refused before anything runs
     if plan.dispersion_path is not None:
         from .dispersion import check_against, load_dispersion

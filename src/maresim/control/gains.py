@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
+import annotated_types
 import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass
 
-from ..errors import InputError
+from ..errors import InputError, describe_value
 from ..model.vehicle import (
     HORIZONTAL_PAIR, THRUSTER_NAMES, VERTICAL_PAIR, Vehicle, mass_matrix, thrust_allocation_matrix,
 )
@@ -179,6 +182,65 @@ def gains_problems(gains: Gains) -> list[str]:
             problems.append(f"{section}.approach_distance = {part.approach_distance!r}: must exceed "
                             f"{section}.proximity_distance = {part.proximity_distance!r} (hysteresis)")
     return [problem for problem in problems if problem]
+
+
+# --- overrides: a mission's [gains] table, `maresim run --gains`, maresim.fly(gains=...) -------------
+
+#: Where gains overrides live in a mission (its ``[gains]`` table) and how their keys are named in
+#: messages and dispersion files: ``gains.<section>.<key>``.
+GAINS_KEY = "gains"
+
+
+def merged_overrides(*layers: Any) -> dict[str, Any]:
+    """Gains overrides layered section by section ({section: {key: value}}); a later layer wins a key.
+
+    A layer that is not a table is an InputError; a section that is not a table replaces the one
+    before it, to be refused by :func:`override_gains` with its key.
+    """
+    merged: dict[str, Any] = {}
+    for layer in layers:
+        if not isinstance(layer, Mapping):
+            raise InputError([f"{GAINS_KEY} = {describe_value(layer)}: must be a table of sections of the gains file, "
+                              f"such as {{'line': {{'K_pd': 0.2}}}}"])
+        for section, entries in layer.items():
+            before = merged.get(section)
+            if isinstance(before, Mapping) and isinstance(entries, Mapping):
+                merged[section] = {**before, **entries}
+            else:
+                merged[section] = dict(entries) if isinstance(entries, Mapping) else entries
+    return merged
+
+
+def override_gains(gains: Gains, overrides: Mapping[str, Any]) -> Gains:
+    """``gains`` with the entries of ``overrides`` ({section: {key: value}}, the gains file's structure)
+    replaced, validated exactly like a gains file; problems name their keys ``gains.<section>.<key>``."""
+    data: dict[str, Any] = dataclasses.asdict(gains)
+    for section, entries in merged_overrides(overrides).items():
+        if isinstance(data.get(section), dict) and isinstance(entries, dict):
+            data[section].update(entries)
+        else:  # an unknown section, or not a table: refused below as the file would be
+            data[section] = entries
+    try:
+        result = validate_into(Gains, data, source="")
+        problems = gains_problems(result)
+    except InputError as exc:
+        problems = exc.problems
+    if problems:
+        raise InputError([f"{GAINS_KEY}.{problem}" for problem in problems])
+    return result
+
+
+def scalar_gains() -> dict[str, dict[str, bool]]:
+    """Every number of the gains file, ``{section: {key: whether it must be > 0 (else >= 0)}}``, read from
+    the records' types (vectors such as ``depth_backstepping.delta`` are not numbers)."""
+    found: dict[str, dict[str, bool]] = {}
+    for section, record in typing.get_type_hints(Gains).items():
+        for name, hint in typing.get_type_hints(record, include_extras=True).items():
+            base, *extras = typing.get_args(hint) or (hint,)
+            if base is float:
+                bounds = [bound for extra in extras for bound in getattr(extra, "metadata", ())]
+                found.setdefault(section, {})[name] = any(isinstance(bound, annotated_types.Gt) for bound in bounds)
+    return found
 
 
 # Offsets into the controller vector.

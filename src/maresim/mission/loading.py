@@ -23,7 +23,7 @@ from typing import Annotated, Any
 
 from pydantic import TypeAdapter, ValidationError
 
-from ..control.gains import Gains, load_gains
+from ..control.gains import GAINS_KEY, Gains, load_gains, merged_overrides, override_gains
 from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
@@ -269,7 +269,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
     mission = validate_mission(data, source)
     problems: list[str] = []
     vehicle, vehicle_path = _vehicle_for("vehicle", mission.vehicle, base_dir, problems)
-    gains = _gains_for(mission.vehicle, vehicle_path, problems) if vehicle_path is not None else None
+    gains = _gains_for(mission.vehicle, vehicle_path, mission.gains, problems) if vehicle_path is not None else None
     plant = mission.plant
     plant_base = vehicle
     if plant is not None and plant.vehicle is not None:
@@ -312,8 +312,9 @@ def _vehicle_for(key: str, name: str, base_dir: Path | None, problems: list[str]
         return None, path
 
 
-def _gains_for(name: str, vehicle_path: Path, problems: list[str]) -> Gains | None:
-    """Load the gains file beside a vehicle file, or add the reason it cannot be used to ``problems``."""
+def _gains_for(name: str, vehicle_path: Path, overrides: dict[str, Any], problems: list[str]) -> Gains | None:
+    """Load the gains file beside a vehicle file with the mission's ``[gains]`` overrides applied, or add
+    the reason it cannot be used to ``problems``."""
     path = gains_path_for(vehicle_path)
     if not os.path.lexists(path):
         problems.append(f"vehicle = {name!r}: the controller gains file is missing: looked for {path} (every vehicle "
@@ -324,14 +325,43 @@ def _gains_for(name: str, vehicle_path: Path, problems: list[str]) -> Gains | No
     except InputError as exc:
         problems.extend(f"vehicle = {name!r}: the gains file {exc.source} is invalid: {p}" for p in exc.problems)
         return None
+    if overrides:
+        try:
+            gains = override_gains(gains, overrides)
+        except InputError as exc:
+            problems.extend(exc.problems)
+            return None
     period = gains.loop.control_period
     try:
         PlantSettings.for_control_period(period)
     except InputError:
-        problems.append(f"vehicle = {name!r}: the gains file {path} is invalid: loop.control_period = {period!r}: "
-                        f"must be a whole number of plant steps of {PLANT_STEP:g} s (or shorter than one step)")
+        where = (f"{GAINS_KEY}.loop.control_period" if "control_period" in overrides.get("loop", {})
+                 else f"vehicle = {name!r}: the gains file {path} is invalid: loop.control_period")
+        problems.append(f"{where} = {period!r}: must be a whole number of plant steps of {PLANT_STEP:g} s (or shorter "
+                        f"than one step)")
         return None
     return gains
+
+
+def revalidated(loaded: LoadedMission, data: dict[str, Any], source: str) -> LoadedMission:
+    """The mission ``data`` (``loaded``'s fields as a dict, changed) validated from scratch as ``loaded``
+    was: relative vehicle paths against its file's folder (or the working directory), keeping its path."""
+    base_dir = loaded.path.parent if loaded.path is not None else None
+    return dataclasses.replace(mission_from_dict(data, source=source, base_dir=base_dir), path=loaded.path)
+
+
+def overridden(loaded: LoadedMission, *, seed: Any = None, gains: Any = None, source: str) -> LoadedMission:
+    """``loaded`` with its seed replaced and ``gains`` layered over its ``[gains]`` table, validated again
+    (``source`` names the result in messages); None leaves either as it is."""
+    data = dataclasses.asdict(loaded.mission)
+    if seed is not None:
+        data["seed"] = seed
+    if gains is not None:
+        try:
+            data[GAINS_KEY] = merged_overrides(data[GAINS_KEY], gains)
+        except InputError as exc:
+            raise InputError(exc.problems, source=source) from None
+    return revalidated(loaded, data, source)
 
 
 # --- the semantic rules ----------------------------------------------------------------------------

@@ -395,4 +395,7 @@ class Mission:
     safety: Safety = Safety()
     faults: tuple[Fault, ...] = ()
     requirements: dict[str, Annotated[Real, Field(ge=0.0)]] = Field(default_factory=dict)
+    #: Overrides of the vehicle's gains file, ``{section: {key: value}}``; checked against that file by
+    #: maresim.mission.loading (maresim.control.gains.override_gains).
+    gains: dict[str, dict[str, Any]] = Field(default_factory=dict)
     legs: tuple[Leg, ...]

@@ -1,0 +1,117 @@
+"""maresim's Python API: load a mission, fly it with a seed and gains of your choice, read the flight as
+pandas, and save it as ``maresim run`` does (docs/api.md).
+
+It wraps :mod:`maresim.mission.loading` (the same validation and errors) and
+:func:`maresim.sim.mission_run.fly`; nothing here prints, forks or exits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import InputError, SimulationError, describe_value
+from .mission.loading import LoadedMission, mission_from_dict, overridden
+from .mission.loading import load_mission as _load_file
+from .output_folder import OutputFolder
+from .sim import mission_run
+from .sim.log_units import LOG_UNITS
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from .report.legs import LegInfo
+
+#: How a mission given as a dict is named in messages.
+DICT_SOURCE = "mission (dict)"
+
+
+def load_mission(mission: str | os.PathLike[str] | Mapping[str, Any]) -> LoadedMission:
+    """A validated mission from a mission file's path, or from a dict with the file's structure
+    (relative vehicle paths then from the working directory). Bad input raises
+    :class:`~maresim.errors.InputError` listing every problem, as ``maresim validate`` does."""
+    if isinstance(mission, (str, os.PathLike)):
+        return _load_file(Path(mission))
+    if isinstance(mission, Mapping):
+        return mission_from_dict(dict(mission), source=DICT_SOURCE, base_dir=None)
+    raise InputError([f"mission = {describe_value(mission)}: must be the path of a mission file or a dict with "
+                      f"its structure"])
+
+
+def fly(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *, seed: int | None = None,
+        gains: Mapping[str, Any] | None = None) -> FlightResult:
+    """Fly ``mission`` (loaded, or as :func:`load_mission` takes it) and return the flight.
+
+    ``seed`` replaces the mission's seed (as ``maresim run --seed``); ``gains`` ({section: {key:
+    value}}, the gains file's structure) is layered over the mission's ``[gains]``; the result is
+    validated again (InputError naming e.g. ``gains.line.K_pd``). A run the integrator stops raises
+    :class:`~maresim.errors.SimulationError` whose ``partial`` is the :class:`FlightResult` up to then.
+    """
+    loaded = mission if isinstance(mission, LoadedMission) else load_mission(mission)
+    if seed is not None or gains is not None:
+        named = loaded.path if loaded.path is not None else f"mission {loaded.mission.name!r}"
+        loaded = overridden(loaded, seed=seed, gains=gains, source=f"{named} with the overrides of fly()")
+    try:
+        return FlightResult(mission_run.fly(loaded))
+    except SimulationError as exc:
+        if isinstance(exc.partial, mission_run.MissionResult):
+            exc.partial = FlightResult(exc.partial)
+        raise
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FlightResult:
+    """One flight: its log as a DataFrame, its summary, how it ended; ``run`` is the runner's result."""
+
+    run: mission_run.MissionResult
+
+    @property
+    def mission(self) -> LoadedMission:
+        """The mission as flown (seed and gains included)."""
+        return self.run.mission
+
+    @property
+    def status(self) -> str:
+        """``completed``, ``time_limit``, ``aborted`` (by the supervisor), or ``failed`` (a SimulationError's partial)."""
+        return self.run.status
+
+    @property
+    def message(self) -> str | None:
+        """Why an aborted run ended, else None."""
+        return self.run.message
+
+    @property
+    def legs(self) -> list[LegInfo]:
+        """The legs flown, in order, with their times and whether their end condition was met."""
+        return self.run.legs
+
+    @functools.cached_property
+    def log(self) -> pd.DataFrame:
+        """One row per control tick, the columns of log.parquet; categorical columns as pandas
+        categoricals with their labels; ``attrs["units"]`` maps every column to its unit."""
+        import pandas as pd
+
+        log = self.run.log
+        columns = {name: (pd.Categorical.from_codes(log[name].astype("int64"), categories=list(log.categories[name]))
+                          if name in log.categories else log[name]) for name in log.columns}
+        frame = pd.DataFrame(columns)
+        frame.attrs["units"] = {name: LOG_UNITS[name] for name in log.columns}
+        return frame
+
+    @functools.cached_property
+    def summary(self) -> dict[str, Any]:
+        """summary.json's contents but ``complete`` and ``files``, which describe a written folder."""
+        return mission_run.summary_of(self.run)
+
+    def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:
+        """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;
+        log.csv with ``csv``; no figures for a failed run, as the command); return the files written."""
+        target = folder if isinstance(folder, OutputFolder) else Path(folder)
+        return mission_run.write_outputs(self.run, target, csv=csv, plots=self.status != "failed")
+
+
+__all__ = ["FlightResult", "fly", "load_mission"]
