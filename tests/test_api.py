@@ -119,6 +119,41 @@ def test_save_writes_what_maresim_run_writes(flown, tmp_path):
     assert [leg.name for leg in flown.legs] == [leg["name"] for leg in line_data()["legs"]]
 
 
+FLIP = """name = "flip"
+seed = 1
+max_time = 30.0
+
+[start]
+position = [0.0, 0.0, 5.0]
+attitude_deg = [0.0, 80.0, 0.0]
+
+[[legs]]
+name = "up"
+vertical = { mode = "velocity", w = 0.0, q = 1.0 }
+"""
+
+
+def test_a_run_the_integrator_stops_keeps_a_partial_result_that_saves_like_the_command(tmp_path):
+    """Pitching up at 1 rad/s from 80 deg reaches the 89 deg margin within a second: SimulationError,
+    whose partial is a FlightResult ('failed', the log up to then) that saves what `maresim run` keeps
+    (log and summary.json with complete false, no figures)."""
+    from maresim.errors import SimulationError
+
+    mission = tmp_path / "flip.toml"
+    mission.write_text(FLIP)
+    with pytest.raises(SimulationError) as caught:
+        maresim.fly(mission)
+    partial = caught.value.partial
+    assert isinstance(partial, maresim.FlightResult) and partial.status == "failed"
+    assert 0.0 < partial.log.t.iloc[-1] < 1.0 and np.degrees(partial.log.theta.iloc[-1]) > 85.0
+    partial.save(tmp_path / "api")
+    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "cli")])
+    assert result.exit_code == 1
+    names = [sorted(p.name for p in (tmp_path / side).iterdir() if not p.name.startswith(".")) for side in ("api", "cli")]
+    assert names[0] == names[1] == ["log.parquet", "summary.json"]
+    assert json.loads((tmp_path / "api" / "summary.json").read_text())["complete"] is False
+
+
 def test_load_mission_takes_a_dict_with_the_files_validation():
     """A dict is checked like the file: the same problems for the same mistake; anything else is refused."""
     with pytest.raises(InputError) as from_dict:
