@@ -35,7 +35,7 @@ CONTROLLER_WIDTHS = {
 LEG_WIDTHS = {name: 1 for name in (
     "VERTICAL_MODE", "DEPTH_CONTROLLER", "HORIZONTAL_MODE", "CIRCLE_LAW", "W_REF", "Q_REF", "DEPTH", "PITCH",
     "SPEED", "YAW_RATE", "HEADING", "POINT_X", "POINT_Y", "END_X", "END_Y", "RADIUS", "DIRECTION", "TOLERANCE",
-    "UNTIL_TIME", "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS")}
+    "UNTIL_TIME", "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS", "VERTICAL_THRUST", "HORIZONTAL_THRUST")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),

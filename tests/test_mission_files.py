@@ -87,11 +87,11 @@ INVALID = [
     ("missing_line_end", ", end = [200.0, 50.0]", "",
      "legs[1].horizontal.end: missing (required)"),
     ("missing_mode", 'mode = "heave", ', "",
-     "legs[0].vertical.mode: missing (required: one of 'velocity', 'heave', 'depth', 'pitch')"),
+     "legs[0].vertical.mode: missing (required: one of 'velocity', 'heave', 'depth', 'pitch', 'external')"),
     ("unknown_vertical_mode", 'mode = "heave"', 'mode = "hover"',
-     "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch'"),
+     "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external'"),
     ("unknown_horizontal_mode", 'mode = "goto"', 'mode = "station"',
-     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto'"),
+     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto', 'external'"),
     ("unknown_circle_direction", 'direction = "ccw"', 'direction = "left"',
      "legs[2].horizontal.direction = 'left': must be one of 'ccw' or 'cw'"),
     ("unknown_depth_controller", 'controller = "pi"', 'controller = "pid"',
@@ -556,7 +556,7 @@ def test_type_problems_are_reported_together(tmp_path):
         load_mission(path)
     assert caught.value.problems == [
         "seed = 'one': must be a whole number",
-        "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch'",
+        "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external'",
         "legs[2].horizontal.radius = -5.0: must be > 0",
     ]
     assert str(caught.value).startswith(f"{path}: 3 problems:\n  - seed = 'one'")
@@ -728,6 +728,11 @@ horizontal = { mode = "goto", target = [20.0, 20.0], u = 0.6 }
 until = { time = 80.0 }
 [[legs]]
 name = "drift"
+until = { time = 5.0 }
+[[legs]]
+name = "external"
+vertical = { mode = "external" }
+horizontal = { mode = "external", control = "thrust" }
 until = { time = 5.0 }
 """
 

@@ -6,7 +6,7 @@ The Python API (docs/api.md)::
     r = maresim.fly(maresim.load_mission("missions/paper/line.toml"), seed=3, gains={"line": {"K_pd": 0.2}})
     r.log, r.summary, r.status, r.save("runs/x")
 
-``load_mission``, ``fly`` and ``FlightResult`` are imported on first use, so that ``import maresim``
+``load_mission``, ``fly``, ``Simulation`` and ``FlightResult`` are imported on first use, so that ``import maresim``
 (and the command line) does not load the compiled simulation before it is needed.
 """
 
@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING, Any
 __version__ = _version("maresim")
 
 if TYPE_CHECKING:
-    from .api import FlightResult, fly, load_mission
+    from .api import FlightResult, Simulation, fly, load_mission
 
-_API = ("FlightResult", "fly", "load_mission")
+_API = ("FlightResult", "Simulation", "fly", "load_mission")
 
 
 def __getattr__(name: str) -> Any:
@@ -36,4 +36,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_API])
 
 
-__all__ = ["FlightResult", "__version__", "fly", "load_mission"]
+__all__ = ["FlightResult", "Simulation", "__version__", "fly", "load_mission"]

@@ -1,8 +1,8 @@
 """maresim's Python API: load a mission, fly it with a seed and gains of your choice, read the flight as
 pandas, and save it as ``maresim run`` does (docs/api.md).
 
-It wraps :mod:`maresim.mission.loading` (the same validation and errors) and
-:func:`maresim.sim.mission_run.fly`; nothing here prints, forks or exits.
+It wraps :mod:`maresim.mission.loading` (the same validation and errors), :func:`maresim.sim.mission_run.fly`
+and :class:`maresim.sim.simulation.Simulation`; nothing here prints, forks or exits.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from .mission.loading import load_mission as _load_file
 from .output_folder import OutputFolder
 from .sim import mission_run
 from .sim.log_units import LOG_UNITS
+from .sim.simulation import Simulation as _Simulation
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -51,16 +52,40 @@ def fly(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *, 
     validated again (InputError naming e.g. ``gains.line.K_pd``). A run the integrator stops raises
     :class:`~maresim.errors.SimulationError` whose ``partial`` is the :class:`FlightResult` up to then.
     """
+    return _flight(lambda: mission_run.fly(_prepared(mission, seed, gains, "fly()")))
+
+
+def _prepared(mission, seed: int | None, gains: Mapping[str, Any] | None, caller: str) -> LoadedMission:
+    """``mission`` loaded, with the seed and gains overrides of ``caller`` applied and validated."""
     loaded = mission if isinstance(mission, LoadedMission) else load_mission(mission)
     if seed is not None or gains is not None:
         named = loaded.path if loaded.path is not None else f"mission {loaded.mission.name!r}"
-        loaded = overridden(loaded, seed=seed, gains=gains, source=f"{named} with the overrides of fly()")
+        loaded = overridden(loaded, seed=seed, gains=gains, source=f"{named} with the overrides of {caller}")
+    return loaded
+
+
+def _flight(run) -> FlightResult:
+    """The FlightResult of ``run()``; a SimulationError's partial result becomes one too."""
     try:
-        return FlightResult(mission_run.fly(loaded))
+        return FlightResult(run())
     except SimulationError as exc:
         if isinstance(exc.partial, mission_run.MissionResult):
             exc.partial = FlightResult(exc.partial)
         raise
+
+
+class Simulation(_Simulation):
+    """A mission flown a control period at a time (docs/api.md): ``step()``, ``state``, ``done``,
+    ``set_references`` and ``set_thrust`` for its external legs, and ``result()``, a FlightResult as
+    :func:`fly` returns. ``mission``, ``seed`` and ``gains`` as :func:`fly` takes them."""
+
+    def __init__(self, mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *,
+                 seed: int | None = None, gains: Mapping[str, Any] | None = None) -> None:
+        super().__init__(_prepared(mission, seed, gains, "Simulation()"))
+
+    def result(self) -> FlightResult:
+        """The flight so far (status "running" before the end), as fly() returns it."""
+        return _flight(super().result)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -76,7 +101,8 @@ class FlightResult:
 
     @property
     def status(self) -> str:
-        """``completed``, ``time_limit``, ``aborted`` (by the supervisor), or ``failed`` (a SimulationError's partial)."""
+        """``completed``, ``time_limit``, ``aborted`` (by the supervisor), ``failed`` (a SimulationError's
+        partial), or ``running`` (a Simulation's result before its end)."""
         return self.run.status
 
     @property
@@ -114,4 +140,4 @@ class FlightResult:
         return mission_run.write_outputs(self.run, target, csv=csv, plots=self.status != "failed")
 
 
-__all__ = ["FlightResult", "fly", "load_mission"]
+__all__ = ["FlightResult", "Simulation", "fly", "load_mission"]

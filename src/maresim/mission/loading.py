@@ -121,9 +121,6 @@ MAX_LIST_LENGTH = 1_000
 DEFAULT_MEMORY_LIMIT = 4 * 1024 ** 3
 MEMORY_LIMIT_VARIABLE = "MARESIM_MEMORY_LIMIT"
 _UNITS = {"": 1, "B": 1, "KiB": 1024, "MiB": 1024 ** 2, "GiB": 1024 ** 3, "TiB": 1024 ** 4}
-#: Floats per tick of latency in the estimator's history (maresim.sim.closed_loop.fly_mission): the true
-#: position (2), the filter's state (4) and covariance (4 x 4), and the water velocity (2).
-LATENCY_HISTORY_WIDTH = 2 + 4 + 16 + 2
 #: Floats per sample of a varying current (maresim.model.current.CurrentProfile): time and velocity.
 CURRENT_WIDTH = 1 + 3
 
@@ -170,7 +167,7 @@ def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, An
     control rate (a higher one is refused on its own). Computed in floats, so that an absurd
     max_time gives an absurd figure, not an overflow.
     """
-    from ..sim.closed_loop import LOG_WIDTH  # compiled module: imported when first needed
+    from ..sim.closed_loop import HISTORY_WIDTH, LOG_WIDTH  # compiled module: imported when first needed
 
     max_time = mission.max_time
     ratio = max_time / control_period
@@ -189,7 +186,7 @@ def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, An
         parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * draws.FIX_WIDTH * 8.0))
         latency = min(positioning.latency / control_period, ticks)
         parts.append(("positioning.latency", positioning.latency, "the estimator's latency history",
-                      (round(latency) + 2.0) * LATENCY_HISTORY_WIDTH * 8))
+                      (round(latency) + 2.0) * HISTORY_WIDTH * 8))
     if sensors.velocity.enabled:
         rate = sensors.velocity.rate_hz
         samples = math.floor(max_time * min(rate, 1.0 / control_period))

@@ -147,11 +147,25 @@ class VerticalPitch:
     pitch_deg: Real
 
 
+#: Who drives an external part: its velocity references (tracked by the paper's velocity controllers),
+#: or its pair of thrusters directly.
+ExternalControl = Literal["velocity", "thrust"]
+
+
+@_record
+class VerticalExternal:
+    """References from the caller of a Simulation: w and q (``set_references``), or the fore and aft
+    thrusts with ``control = "thrust"`` (``set_thrust``)."""
+
+    mode: Literal["external"] = "external"
+    control: ExternalControl = "velocity"
+
+
 #: The vertical part of a leg, told apart by its ``mode``.
 Vertical = Annotated[
-    Union[VerticalVelocity, VerticalHeave, VerticalDepth, VerticalPitch], Field(discriminator="mode")
+    Union[VerticalVelocity, VerticalHeave, VerticalDepth, VerticalPitch, VerticalExternal], Field(discriminator="mode")
 ]
-VERTICAL_MODES = ("velocity", "heave", "depth", "pitch")
+VERTICAL_MODES = ("velocity", "heave", "depth", "pitch", "external")
 
 
 # --- horizontal parts ------------------------------------------------------------------------------
@@ -207,12 +221,21 @@ class HorizontalGoto:
     tolerance: Positive = 2.0
 
 
+@_record
+class HorizontalExternal:
+    """References from the caller of a Simulation: u and r (``set_references``), or the port and
+    starboard thrusts with ``control = "thrust"`` (``set_thrust``)."""
+
+    mode: Literal["external"] = "external"
+    control: ExternalControl = "velocity"
+
+
 #: The horizontal part of a leg, told apart by its ``mode``.
 Horizontal = Annotated[
-    Union[HorizontalVelocity, HorizontalHeading, HorizontalLine, HorizontalCircle, HorizontalGoto],
+    Union[HorizontalVelocity, HorizontalHeading, HorizontalLine, HorizontalCircle, HorizontalGoto, HorizontalExternal],
     Field(discriminator="mode"),
 ]
-HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto")
+HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto", "external")
 
 
 # --- sensing, estimation, safety and faults (section IV's environment) -----------------------------

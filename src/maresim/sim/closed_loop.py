@@ -24,12 +24,13 @@ from ..guidance.line import line_errors, line_guidance
 from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
 from ..model.current import current_at
 from ..model.kinematics import body_to_earth, wrap_angle
-from ..model.packed import MAX_FORCE, TIME_CONSTANT
+from ..control.gains import CONTROLLER_SIZE
+from ..model.packed import MAX_FORCE, TIME_CONSTANT, VEHICLE
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
 from ..navigation.kalman import kf_initialise, kf_predict, kf_reset, kf_update_current, kf_update_position
 from ..sensing.draws import (
     FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED, FIX_RESET,
-    FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK,
+    FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH,
 )
 from ..layout import Layout, columns_layout
 from . import leg_table as L
@@ -125,7 +126,7 @@ def _count_laps(state, leg, memory):
 
 
 @kernel
-def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
+def horizontal_references(t, state, leg, memory, current, dt, ctrl, row, external):
     """(u_ref, r_ref) of the leg's horizontal mode; logs psi_ref, cross_track and the phase into ``row``."""
     x, y, psi = state[0], state[1], state[5]
     mode = int(leg[L.HORIZONTAL_MODE])
@@ -133,6 +134,8 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
     row[C_GUIDANCE_PHASE] = NO_PHASE
     if mode == L.H_VELOCITY:
         return speed, leg[L.YAW_RATE]
+    if mode == L.H_EXTERNAL:
+        return external[E_U], external[E_R]
     if mode == L.H_HEADING:
         row[C_PSI_REF] = leg[L.HEADING]
         return speed, heading_hold(psi, leg[L.HEADING], ctrl)
@@ -167,7 +170,7 @@ def horizontal_references(t, state, leg, memory, current, dt, ctrl, row):
 
 
 @kernel
-def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, out):
+def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, out, external):
     """Fore and aft thrust of the leg's vertical mode (out, 2); logs its references and V into ``row``."""
     nu = state[6:12]
     mode = int(leg[L.VERTICAL_MODE])
@@ -183,6 +186,12 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
     elif mode == L.V_VELOCITY:
         w_ref, q_ref = leg[L.W_REF], leg[L.Q_REF]
+    elif mode == L.V_EXTERNAL:
+        if leg[L.VERTICAL_THRUST] == 1.0:  # the caller's fore and aft thrusts
+            out[0], out[1] = external[E_THRUST + 2], external[E_THRUST + 3]
+            row[C_V_VERTICAL] = np.nan
+            return
+        w_ref, q_ref = external[E_W], external[E_Q]
     else:  # heave or pitch: pitch held by its PI loop
         row[C_THETA_REF] = leg[L.PITCH]
         w_ref = leg[L.W_REF] if mode == L.V_HEAVE else np.nan
@@ -200,9 +209,13 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
     cphi, sphi = np.cos(state[3]), np.sin(state[3])
     cth, sth = np.cos(state[4]), np.sin(state[4])
     pair = work[6]
-    vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, pair)
+    vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, pair, external)
     commands[2], commands[3] = pair[0], pair[1]
-    u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row)
+    if leg[L.HORIZONTAL_THRUST] == 1.0:  # an external part with the caller's port and starboard thrusts
+        commands[0], commands[1] = external[E_THRUST], external[E_THRUST + 1]
+        row[C_GUIDANCE_PHASE], row[C_V_HORIZONTAL] = NO_PHASE, np.nan
+        return
+    u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row, external)
     row[C_U_REF], row[C_R_REF] = u_ref, r_ref
     row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
@@ -315,6 +328,11 @@ HISTORY = Layout("history", H_TRUTH=2, H_STATE=4, H_COVARIANCE=16, H_INPUT=2)
 globals().update(HISTORY.offsets)
 HISTORY_WIDTH = HISTORY.size
 
+#: What the caller of a Simulation sets for the external parts of a leg: velocity references, or thrusts
+#: (port, starboard, fore, aft; N).
+EXTERNAL = Layout("external", E_U=1, E_R=1, E_W=1, E_Q=1, E_THRUST=4)
+globals().update(EXTERNAL.offsets)
+
 #: What a run carries from one call of run_ticks to the next: where it is, how it stands, and every
 #: block's memory. Python reads it through Simulation; the kernels through views.
 RUN = Layout(
@@ -329,32 +347,28 @@ RUN = Layout(
     R_ABORT_TIME=1,
     R_NEXT_FAULT=1, R_NEXT_FIX=1, R_REJECTIONS=1, R_NEXT_VELOCITY=1,
     R_WATER_NORTH=1, R_WATER_EAST=1,  # the estimator's water velocity of the last prediction
-    R_EXTERNAL=8,  # external legs: u_ref, r_ref, w_ref, q_ref, then the four thrusts
+    R_EXTERNAL=8,  # what the caller sets for external legs (EXTERNAL)
     R_MEMORY=MEMORY_SIZE, R_CURRENT=3, R_NAV_CURRENT=3, R_COMMANDS=4, R_APPLIED=4, R_SATURATED=4,
     R_NEXT_STATE=STATE_SIZE, R_NAV=STATE_SIZE, R_MODEL_STATE=STATE_SIZE, R_MODEL_RATE=STATE_SIZE,
     R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4, R_FILTER=4, R_COVARIANCE=16,
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
+    R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
 )
 globals().update(RUN.offsets)
 #: The run has not ended yet (R_STATUS).
 RUN_GOING = RUNNING
+#: As ``first`` of run_ticks: the run's next tick (R_TICK).
+FROM_WHERE_IT_IS = -1
+#: The parts of ``params`` (pack_inputs): the nominal and the plant vehicle, the gains, the settings.
+VEHICLE_SIZE = VEHICLE.size
+PARAMS_SIZES = (VEHICLE_SIZE, VEHICLE_SIZE, CONTROLLER_SIZE, SETTINGS_SIZE)
 
 
 def new_run(settings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The run vector and the latency history (a row per tick of latency, and two) a run needs; the
     history is stored column block by column block (HISTORY), so that each block is a contiguous table."""
     return np.zeros(RUN.size), np.zeros((int(settings[S_LATENCY_TICKS]) + 2) * HISTORY_WIDTH)
-
-
-def fly_mission(state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples,
-                current_times, current_velocities, log, leg_times):
-    """Fly every leg from ``state`` in one call; returns (rows, status, bad index, stop time, verdict)."""
-    run, history = new_run(settings)
-    start_run(state, settings, run, history, leg_times)
-    run_ticks(0, log.shape[0], state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments,
-              velocity_samples, current_times, current_velocities, log, leg_times, run, history)
-    return int(run[R_ROWS]), int(run[R_STATUS]), int(run[R_BAD_INDEX]), run[R_STOP_TIME], int(run[R_VERDICT])
 
 
 @kernel
@@ -375,18 +389,61 @@ def start_run(state, settings, run, history, leg_times):
         run[R_MODEL_STATE + i] = state[i]
     start_leg(0.0, state, run[R_MEMORY:R_MEMORY + MEMORY_SIZE])
     leg_times[0, 0] = 0.0
+    _snapshot(run, state, 0.0)
 
 
 @kernel
-def run_ticks(first, count, state, legs, vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples,
-              current_times, current_velocities, log, leg_times, run, history):
-    """Fly ticks ``first`` .. ``first + count - 1`` of a run set up by start_run (or fewer, if it ends).
+def _snapshot(run, state, t):
+    """R_SNAPSHOT: what Simulation.state shows, in one block (one read from Python)."""
+    run[R_SNAPSHOT] = t
+    for i in range(12):
+        run[R_SNAPSHOT + 1 + i] = state[i]
+    for i in range(20):  # the filter's state and covariance follow each other in RUN
+        run[R_SNAPSHOT + 13 + i] = run[R_FILTER + i]
+
+
+def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
+                current_velocities) -> tuple[np.ndarray, np.ndarray]:
+    """The constant inputs of a run as two vectors (``params``: the vehicles, gains and settings;
+    ``tables``: a header of (offset, rows) per table, then the tables row-major, in TABLES order), so that
+    a call of run_ticks unboxes few arrays: Simulation.step calls it every control period."""
+    parts = (vehicle, plant, ctrl, settings)
+    assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
+    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities)
+    header, offset = [], 2 * len(tables)
+    for table in tables:
+        header += [offset, table.shape[0]]
+        offset += table.size
+    return np.concatenate(parts), np.concatenate([np.array(header, dtype=float),
+                                                 *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
+
+
+@kernel
+def _table(tables, index, width):
+    start, rows = int(tables[2 * index]), int(tables[2 * index + 1])
+    return tables[start:start + rows * width].reshape((rows, width))
+
+
+@kernel
+def run_ticks(first, count, state, params, tables, legs, log, leg_times, run, history):
+    """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
+    start_run, or fewer if it ends; ``params`` and ``tables`` as pack_inputs makes them.
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
     end and whether its end condition was met (NaN for legs never started). When the run ends,
     ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
     the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
     """
+    vehicle = params[0:VEHICLE_SIZE]
+    plant = params[VEHICLE_SIZE:2 * VEHICLE_SIZE]
+    ctrl = params[2 * VEHICLE_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE]
+    settings = params[2 * VEHICLE_SIZE + CONTROLLER_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE]
+    faults = _table(tables, 0, 3)
+    fixes = _table(tables, 1, FIX_WIDTH)
+    instruments = _table(tables, 2, INSTRUMENT_WIDTH)
+    velocity_samples = _table(tables, 3, VELOCITY_WIDTH)
+    current_times = tables[int(tables[8]):int(tables[8]) + int(tables[9])]  # table 4: a column of times
+    current_velocities = _table(tables, 5, 3)
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
@@ -421,8 +478,8 @@ def run_ticks(first, count, state, legs, vehicle, plant, ctrl, settings, faults,
     rejections, next_velocity = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY])
     verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
     status, rows, bad_index, stop_time = RUN_GOING, 0, -1, 0.0
-    last = min(first + count, ticks + 1)
-    tick = first
+    tick = int(run[R_TICK]) if first == FROM_WHERE_IT_IS else first
+    last = min(tick + count, ticks + 1)
     while tick < last:
         t = tick * period
         row = log[tick]
@@ -554,6 +611,7 @@ def run_ticks(first, count, state, legs, vehicle, plant, ctrl, settings, faults,
                        settings[S_CURRENT_NOISE])
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
+    _snapshot(run, state, run[R_TICK] * period)
     run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
     run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
     run[R_REJECTIONS], run[R_NEXT_VELOCITY] = rejections, next_velocity

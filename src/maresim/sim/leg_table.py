@@ -7,9 +7,11 @@ from ..layout import Layout
 from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
 
 # Mode codes: positions in the mission format's mode tuples.
-V_VELOCITY, V_HEAVE, V_DEPTH, V_PITCH = (VERTICAL_MODES.index(m) for m in ("velocity", "heave", "depth", "pitch"))
-H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO = (
-    HORIZONTAL_MODES.index(m) for m in ("velocity", "heading", "line", "circle", "goto")
+V_VELOCITY, V_HEAVE, V_DEPTH, V_PITCH, V_EXTERNAL = (
+    VERTICAL_MODES.index(m) for m in ("velocity", "heave", "depth", "pitch", "external")
+)
+H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO, H_EXTERNAL = (
+    HORIZONTAL_MODES.index(m) for m in ("velocity", "heading", "line", "circle", "goto", "external")
 )
 DEPTH_CONTROLLERS = ("pi", "backstepping")
 CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
@@ -37,6 +39,8 @@ LEG = Layout(
     UNTIL_DEPTH=1,  # m
     UNTIL_ARRIVED=1,  # 1 when set
     UNTIL_LAPS=1,
+    VERTICAL_THRUST=1,  # 1: an external vertical part sets the fore and aft thrusts itself
+    HORIZONTAL_THRUST=1,  # 1: an external horizontal part sets the port and starboard thrusts itself
 )
 globals().update(LEG.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
 LEG_WIDTH = LEG.size

@@ -1,7 +1,8 @@
 """Flying a validated mission: leg table, compiled closed loop, and the result (log, legs, summary).
 
 Python prepares the arrays (packed nominal and plant vehicles, controller vector, leg table, current)
-and reads the result; the loop over ticks runs in :func:`maresim.sim.closed_loop.fly_mission`.
+and reads the result; the loop over ticks runs in :func:`maresim.sim.closed_loop.run_ticks`, driven by a
+:class:`maresim.sim.simulation.Simulation`.
 """
 
 from __future__ import annotations
@@ -15,26 +16,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.gains import pack_controller
 from ..mission.loading import LoadedMission
 from ..mission.schema import (
-    HorizontalCircle, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg, VerticalDepth,
-    VerticalHeave, VerticalPitch, VerticalVelocity,
+    HorizontalCircle, HorizontalExternal, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg,
+    VerticalDepth, VerticalExternal, VerticalHeave, VerticalPitch, VerticalVelocity,
 )
 from ..model.current import CurrentProfile
-from ..model.packed import max_force, pack_vehicle
-from ..model.plant import initial_state
 from ..model.vehicle import THRUSTER_NAMES
 from ..output_folder import OutputFolder, using
 from ..report.legs import LegInfo
-from ..sensing.draws import SensorDraws, draw_sensors, sensor_streams
+from ..sensing.draws import SensorDraws, sensor_streams
 from . import leg_table as L
 from . import closed_loop as C
-from .closed_loop import ABORTED, COMPLETED, LOG_COLUMNS, LOG_WIDTH, SUPERVISOR_NAMES, TIME_LIMIT, fly_mission
+from .closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
 from .integrator import PlantSettings, stop_error
 from .log import TickLog
 
 STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
+#: The status of the result of a Simulation that has not ended.
+RUNNING_STATUS = "running"
 #: The files a run writes besides its figures; summary.json is written last.
 LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
 #: How long the safe action may last after an abort before the run ends (s).
@@ -67,6 +67,8 @@ def _vertical_row(row: np.ndarray, vertical) -> None:
         row[L.DEPTH_CONTROLLER] = L.DEPTH_CONTROLLERS.index(vertical.controller)
     elif isinstance(vertical, VerticalPitch):
         row[L.VERTICAL_MODE], row[L.PITCH] = L.V_PITCH, math.radians(vertical.pitch_deg)
+    elif isinstance(vertical, VerticalExternal):
+        row[L.VERTICAL_MODE], row[L.VERTICAL_THRUST] = L.V_EXTERNAL, float(vertical.control == "thrust")
     else:
         raise TypeError(f"unknown vertical part {vertical!r}")
 
@@ -92,6 +94,8 @@ def _horizontal_row(row: np.ndarray, horizontal) -> None:
         row[L.HORIZONTAL_MODE], row[L.SPEED] = L.H_GOTO, horizontal.u
         row[L.POINT_X], row[L.POINT_Y] = horizontal.target
         row[L.TOLERANCE] = horizontal.tolerance
+    elif isinstance(horizontal, HorizontalExternal):
+        row[L.HORIZONTAL_MODE], row[L.HORIZONTAL_THRUST] = L.H_EXTERNAL, float(horizontal.control == "thrust")
     else:
         raise TypeError(f"unknown horizontal part {horizontal!r}")
 
@@ -133,7 +137,7 @@ def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
 
 
 def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:
-    """The settings vector of :func:`~maresim.sim.closed_loop.fly_mission`."""
+    """The settings vector of :func:`~maresim.sim.closed_loop.run_ticks`."""
     mission = loaded.mission
     positioning, estimator, safety = mission.positioning, mission.estimator, mission.safety
     velocity = mission.sensors.velocity
@@ -174,44 +178,38 @@ def fault_table(mission) -> np.ndarray:
 
 
 def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> MissionResult:
-    """Fly ``loaded``; a run stopped by the integrator raises SimulationError with the result as ``partial``."""
+    """Fly ``loaded`` to its end in one compiled call; a run stopped by the integrator raises
+    SimulationError with the result as ``partial``. The same as stepping a Simulation to its end."""
+    from .simulation import Simulation
+
+    simulation = Simulation(loaded, settings=settings)
+    logger.info("flying %s: %d legs, %d ticks at most, control period %g s", loaded.mission.name,
+                len(loaded.mission.legs), simulation.ticks, simulation.control_period)
+    return simulation.run().result()
+
+
+def result_of(simulation) -> MissionResult:
+    """The result of a Simulation as flown so far (status "running" before its end)."""
+    loaded = simulation.loaded
     mission = loaded.mission
-    gains = loaded.gains  # loaded and checked with the mission
-    control_period = gains.loop.control_period
-    settings = settings or PlantSettings.for_control_period(control_period)
-    nominal = pack_vehicle(loaded.vehicle)
-    plant = pack_vehicle(loaded.plant_vehicle)
-    controller = pack_controller(loaded.vehicle, gains)
-    legs = np.array([leg_row(leg) for leg in mission.legs])
+    log, leg_times, status, index, stop_time, verdict = simulation._flown()
     current_velocity = tuple(mission.current.velocity) if mission.current is not None else (0.0, 0.0, 0.0)
-    current = current_profile(mission, mission.max_time)
-    start = mission.start
-    state = initial_state(position=start.position, attitude=np.radians(start.attitude_deg), velocity=start.velocity)
-    ticks = int(math.floor(mission.max_time / settings.control_period + 1e-9)) + 1
-    draws = draw_sensors(mission, mission.max_time, settings.control_period)
-    log = np.empty((ticks, LOG_WIDTH))  # the loop writes every column of every row it keeps
-    leg_times = np.full((len(mission.legs), 3), np.nan)
-    logger.info("flying %s: %d legs, %d ticks at most, control period %g s", mission.name, len(mission.legs), ticks,
-                settings.control_period)
-    rows, status, index, stop_time, verdict = fly_mission(
-        state, legs, nominal, plant, controller, loop_settings(loaded, settings, draws), fault_table(mission),
-        draws.fixes, draws.instruments, draws.velocity, current.times, current.velocities, log, leg_times,
-    )
-    tick_log = TickLog(columns=LOG_COLUMNS, data=log[:rows], categories=C.LOG_CATEGORIES)
     flown = [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(mission.legs) if not np.isnan(leg_times[i, 0])]
-    if status not in STATUS_NAMES:
-        for info_index, info in enumerate(flown):
-            if math.isnan(info.end_time):
-                flown[info_index] = dataclasses.replace(info, end_time=stop_time)
-        partial = MissionResult(loaded, tick_log, flown, "failed", None, current_velocity, max_force(plant))
-        error = stop_error(status, index, stop_time, state, settings, partial=partial)
-        raise error
+    ended = status in STATUS_NAMES
+    if not ended:  # still running, or stopped by the integrator: the active leg ends where the run is
+        flown = [info if not math.isnan(info.end_time) else dataclasses.replace(info, end_time=stop_time)
+                 for info in flown]
+    if status == C.RUN_GOING:
+        return MissionResult(loaded, log, flown, RUNNING_STATUS, None, current_velocity, simulation.max_force)
+    if not ended:
+        partial = MissionResult(loaded, log, flown, "failed", None, current_velocity, simulation.max_force)
+        raise stop_error(status, index, stop_time, simulation._state, simulation.plant_settings, partial=partial)
     message = None
     if status == ABORTED:
         abort_time = flown[-1].end_time
         message = (f"aborted by the supervisor at t = {abort_time:.2f} s: {SUPERVISOR_NAMES[verdict]}; the safe action "
                    f"({mission.safety.action}) ran until t = {stop_time:.2f} s")
-    return MissionResult(loaded, tick_log, flown, STATUS_NAMES[status], message, current_velocity, max_force(plant))
+    return MissionResult(loaded, log, flown, STATUS_NAMES[status], message, current_velocity, simulation.max_force)
 
 
 def summary_of(result: MissionResult) -> dict:

@@ -1,0 +1,214 @@
+"""A mission flown a control period at a time: the steppable form of :func:`maresim.sim.mission_run.fly`.
+
+A :class:`Simulation` holds the packed inputs of a run (vehicles, gains, legs, sensor draws, current) and
+its state between ticks (the plant's state, the run vector of :data:`maresim.sim.closed_loop.RUN` and
+the latency history). :meth:`Simulation.step` flies one or more control periods in one compiled call of
+``run_ticks``; ``fly`` is the same with every tick in one call, so the two give the same log bit for bit.
+
+Legs whose vertical or horizontal part has ``mode = "external"`` take their references from the caller:
+``set_references(u=..., r=..., w=..., q=...)`` (tracked by the paper's velocity controllers, eq. 12) or,
+with ``control = "thrust"``, ``set_thrust([port, starboard, fore, aft])``. Both hold until set again;
+they start at zero.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import InputError, MaresimError
+from ..mission.loading import LoadedMission
+from ..model.packed import max_force, pack_vehicle
+from ..model.plant import initial_state
+from ..sensing.draws import draw_sensors
+from . import closed_loop as C
+from .integrator import PlantSettings
+from .log import TickLog
+
+#: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
+STATE_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+#: The estimator's named fields (positioning on), and where each is read from the run vector.
+ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
+#: The references an external part takes, by name, and their slot in the run's external block.
+REFERENCE_SLOTS = {"u": C.E_U, "r": C.E_R, "w": C.E_W, "q": C.E_Q}
+
+
+class SimulationState(tuple):
+    """The state at time ``t``: the true pose and velocity (``x`` ... ``r``, SI units and radians) and,
+    with positioning on, the navigation estimate (``x_est``, ``y_est``, ``current_x_est``,
+    ``current_y_est``, ``sigma_x``, ``sigma_y``). A snapshot (a tuple of floats): later steps leave it as
+    it is. Asking for an estimate of a mission without positioning is an AttributeError."""
+
+    __slots__ = ()
+
+    def _covariance_sigma(self, diagonal: int) -> float:
+        if len(self) == _TRUTH_END:
+            raise AttributeError(f"{'sigma_x' if diagonal == 0 else 'sigma_y'}: this mission has no [positioning]; "
+                                 f"its controllers read the true state")
+        return math.sqrt(self[_TRUTH_END + 4 + diagonal])
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{name}={getattr(self, name):.4g}" for name in ("t", *STATE_FIELDS))
+        return f"SimulationState({fields})"
+
+
+def _estimate_field(name: str, index: int) -> property:
+    def read(self: SimulationState) -> float:
+        if len(self) == _TRUTH_END:
+            raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true state")
+        return self[index]
+
+    return property(read, doc=f"estimated {name}")
+
+
+#: Where the fields sit in a SimulationState: t, the true state, then the filter's state and covariance.
+_TRUTH_END = 1 + len(STATE_FIELDS)
+SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
+for _index, _name in enumerate(STATE_FIELDS):
+    setattr(SimulationState, _name, property(operator.itemgetter(1 + _index), doc=f"true {_name}"))
+for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
+    setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
+SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
+SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
+_E_U, _E_R, _E_W, _E_Q = C.E_U, C.E_R, C.E_W, C.E_Q
+_R_STATUS, _R_TICK, _RUN_GOING = C.R_STATUS, C.R_TICK, C.RUN_GOING
+
+
+def _finite(name: str, value) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(value):
+        raise InputError([f"{name} = {value!r}: must be a finite number"], source="set_references")
+    return value
+
+
+def _compiled_entry(kernel, args):
+    """The compiled entry point of ``kernel`` for ``args``' types: calling it skips numba's dispatch by
+    type (about 0.4 us a call, a tenth of a step). The dispatcher itself where numba offers no such entry."""
+    import numba
+
+    kernel(C.FROM_WHERE_IT_IS, 0, *args)  # compiles (or loads) the version for these types
+    try:
+        return kernel.overloads[tuple(numba.typeof(value) for value in (C.FROM_WHERE_IT_IS, 0, *args))].entry_point
+    except (AttributeError, KeyError):
+        return kernel
+
+
+class Simulation:
+    """A mission ready to fly: ``step()`` advances it one control period (or ``ticks`` of them).
+
+    ``loaded`` is a validated mission (:func:`maresim.mission.loading.load_mission`); its seed fixes every
+    random stream, so the same mission gives the same log however it is stepped.
+    """
+
+    def __init__(self, loaded: LoadedMission, *, settings: PlantSettings | None = None) -> None:
+        from .mission_run import current_profile, fault_table, leg_row, loop_settings
+
+        mission = loaded.mission
+        control_period = loaded.gains.loop.control_period
+        self.loaded = loaded
+        self.plant_settings = settings or PlantSettings.for_control_period(control_period)
+        self.control_period = self.plant_settings.control_period
+        nominal, plant = pack_vehicle(loaded.vehicle), pack_vehicle(loaded.plant_vehicle)
+        self.max_force = max_force(plant)
+        from ..control.gains import pack_controller
+
+        controller = pack_controller(loaded.vehicle, loaded.gains)
+        legs = np.array([leg_row(leg) for leg in mission.legs])
+        current = current_profile(mission, mission.max_time)
+        start = mission.start
+        self._state = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
+                                    velocity=start.velocity)
+        ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
+        draws = draw_sensors(mission, mission.max_time, self.control_period)
+        self._log = np.empty((ticks, C.LOG_WIDTH))  # the loop writes every column of every row it keeps
+        self._leg_times = np.full((len(mission.legs), 3), np.nan)
+        settings_vector = loop_settings(loaded, self.plant_settings, draws)
+        self._run, history = C.new_run(settings_vector)
+        C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
+        params, tables = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
+                                       draws.instruments, draws.velocity, current.times, current.velocities)
+        self._args = (self._state, params, tables, legs, self._log, self._leg_times, self._run, history)
+        self._external = self._run[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
+        self._positioning = mission.positioning is not None
+        shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else 1 + len(STATE_FIELDS)
+        self._snapshot = self._run[C.R_SNAPSHOT:C.R_SNAPSHOT + shown]  # a view: run_ticks refreshes it
+        self.ticks = ticks
+        self._run_ticks = _compiled_entry(C.run_ticks, self._args)
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has ended (every leg done, max_time, an abort, or a stopped integrator)."""
+        return self._run.item(_R_STATUS) != _RUN_GOING
+
+    @property
+    def t(self) -> float:
+        """The time of the next tick (s)."""
+        return float(self._run[C.R_TICK]) * self.control_period
+
+    @property
+    def state(self) -> SimulationState:
+        """A snapshot of the state at the next tick (see SimulationState)."""
+        return SimulationState(self._snapshot.tolist())
+
+    @property
+    def leg(self) -> int:
+        """The index of the active leg."""
+        return int(self._run[C.R_LEG])
+
+    def set_references(self, *, u: float | None = None, r: float | None = None, w: float | None = None,
+                       q: float | None = None) -> None:
+        """References for the external parts of the legs: surge u (m/s), yaw rate r (rad/s), heave w (m/s),
+        pitch rate q (rad/s), each held until set again. Those not given keep their value."""
+        external = self._external  # a float is checked in place: this runs every tick of a user's loop
+        if u is not None:
+            external[_E_U] = u if type(u) is float and u - u == 0.0 else _finite("u", u)
+        if r is not None:
+            external[_E_R] = r if type(r) is float and r - r == 0.0 else _finite("r", r)
+        if w is not None:
+            external[_E_W] = w if type(w) is float and w - w == 0.0 else _finite("w", w)
+        if q is not None:
+            external[_E_Q] = q if type(q) is float and q - q == 0.0 else _finite("q", q)
+
+    def set_thrust(self, thrusts: Sequence[float]) -> None:
+        """Thrusts (N) of port, starboard, fore, aft for the external parts with ``control = "thrust"``;
+        the allocation and the thrusters' limits apply as to any command."""
+        values = np.asarray(thrusts, dtype=float)
+        if values.shape != (4,) or not np.all(np.isfinite(values)):
+            raise InputError([f"thrusts = {thrusts!r}: must be 4 finite numbers (port, starboard, fore, aft; N)"],
+                             source="set_thrust")
+        self._external[C.E_THRUST:C.E_THRUST + 4] = values
+
+    def step(self, ticks: int = 1) -> None:
+        """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call."""
+        if self._run.item(_R_STATUS) != _RUN_GOING:
+            raise MaresimError("the simulation has ended; read sim.result()")
+        self._run_ticks(C.FROM_WHERE_IT_IS, ticks, *self._args)
+
+    def run(self) -> Simulation:
+        """Fly every tick left, in one compiled call."""
+        if not self.done:
+            self._run_ticks(C.FROM_WHERE_IT_IS, self.ticks, *self._args)
+        return self
+
+    def result(self):
+        """What was flown, as :func:`maresim.sim.mission_run.fly` returns it (the same type and contents);
+        before the end, the run so far with status "running". A run the integrator stopped raises its
+        SimulationError with the result up to then as ``partial``, as fly does."""
+        from .mission_run import result_of
+
+        return result_of(self)
+
+    # the run as flown so far, for result_of
+    def _flown(self) -> tuple[TickLog, np.ndarray, int, int, float, int]:
+        run = self._run
+        rows = int(run[C.R_ROWS])
+        log = TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
+        status = int(run[C.R_STATUS])
+        stop_time = run[C.R_STOP_TIME] if status != C.RUN_GOING else (rows - 1) * self.control_period
+        return log, self._leg_times, status, int(run[C.R_BAD_INDEX]), stop_time, int(run[C.R_VERDICT])
+
+
+__all__ = ["Simulation", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]
