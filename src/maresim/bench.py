@@ -100,6 +100,7 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
     tour = load_mission(DEFAULT_MISSION)
     flown = fly(tour)
     tour_seconds = _best_of(repeats, lambda: fly(tour))
+    step_seconds = _best_of(repeats, lambda: step_loop(tour))
     interpreted = interpreted_real_time_factor()
     return {
         "machine": machine_description(),
@@ -113,9 +114,22 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
         "tour_closed_loop_seconds": tour_seconds,
         "tour_real_time_factor": float(flown.log.t[-1]) / tour_seconds,
         "tour_positioning": tour.mission.positioning is not None,
+        "step_loop_real_time_factor": float(flown.log.t[-1]) / step_seconds,
         "interpreted_real_time_factor": interpreted,
         "run_command_seconds": run_command_seconds(),
     }
+
+
+def step_loop(loaded) -> None:
+    """The tour flown from Python a control period at a time, as a user's own controller would drive it:
+    read the state, set references (the tour's legs are not external: they cost the call, no more), step."""
+    from .sim.simulation import Simulation
+
+    simulation = Simulation(loaded)
+    while not simulation.done:
+        state = simulation.state
+        simulation.set_references(u=0.6, r=-0.5 * state.psi)
+        simulation.step()
 
 
 #: Simulated seconds of the tour flown with compilation off (the same code, run by the interpreter).
@@ -176,6 +190,8 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
         ("600 s open-loop run (60,000 plant steps)", f"{figures['open_loop_600s_seconds'] * 1e3:.1f} ms", "<= 50 ms"),
         (f"closed loop, default mission ({figures['tour_simulated_seconds']:.0f} s, acoustic positioning on)",
          f"{figures['tour_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
+        ("the same run stepped from Python (`Simulation`: state, set_references, step each tick)",
+         f"{figures['step_loop_real_time_factor']:,.0f} x real time", ">= 2,000 x"),
         ("the same loop interpreted (numba off)", f"{figures['interpreted_real_time_factor']:,.0f} x real time",
          "(reference)"),
         ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 3 s"),

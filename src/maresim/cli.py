@@ -426,6 +426,8 @@ def bench(
     typer.echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s at 100 Hz, {positioning}): "
                f"{figures['tour_closed_loop_seconds'] * 1e3:.0f} ms = {figures['tour_real_time_factor']:,.0f} x real time"
                f"   (target >= 5,000 x)")
+    typer.echo(f"  the same run stepped from Python (Simulation: state, set_references, step each tick): "
+               f"{figures['step_loop_real_time_factor']:,.0f} x real time   (target >= 2,000 x)")
     ratio = figures["tour_real_time_factor"] / figures["interpreted_real_time_factor"]
     typer.echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
                f"real time; compiled / interpreted = {ratio:,.0f}")
