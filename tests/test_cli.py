@@ -89,7 +89,7 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
 
     figures = {"machine": "test machine", "rk4_step_microseconds": 0.8, "open_loop_600s_seconds": 0.049,
                "tour_simulated_seconds": 582.0, "tour_real_time_factor": 4200.0, "interpreted_real_time_factor": 30.0,
-               "run_command_seconds": 2.9}
+               "step_loop_real_time_factor": 1500.0, "run_command_seconds": 2.9}
     readme = tmp_path / "README.md"
     readme.write_text(f"before\n{README_START}\nold\n{README_END}\nafter\n")
     table = markdown_table(figures, {"sweep_runs": 1000, "sweep_seconds": 99.0, "sweep_peak_mib_main": 300.0,
@@ -99,6 +99,8 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
     assert text.startswith("before\n") and text.endswith("\nafter\n") and "old" not in text
     assert "| closed loop, default mission (582 s, acoustic positioning on) | 4,200 x real time | >= 5,000 x |" in text
     assert "| sweep of 1,000 runs of the default mission | 99 s | <= 120 s for 1,000 |" in text
+    assert ("| the same run stepped from Python (`Simulation`: state, set_references, step each tick) | 1,500 x real "
+            "time | >= 2,000 x |") in text
     assert "Measured on 2026-12-12 with `maresim bench` on: test machine." in text
 
 
