@@ -29,7 +29,7 @@ from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
 from ..sensing import draws
-from ..sim.integrator import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
+from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (
     DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
 )
@@ -167,7 +167,7 @@ def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, An
     control rate (a higher one is refused on its own). Computed in floats, so that an absurd
     max_time gives an absurd figure, not an overflow.
     """
-    from ..sim.closed_loop import HISTORY_WIDTH, LOG_WIDTH  # compiled module: imported when first needed
+    from ..sim.tables import HISTORY_WIDTH, LOG_WIDTH
 
     max_time = mission.max_time
     ratio = max_time / control_period

@@ -33,24 +33,14 @@ from ..sensing.draws import (
     FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH,
 )
 from ..layout import Layout, columns_layout
+from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH  # noqa: F401  (re-exported)
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
-LOG_COLUMNS = (
-    "t", "leg", "horizontal_mode", "vertical_mode",
-    "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
-    "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
-    "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
-    "f_port", "f_starboard", "f_fore", "f_aft",
-    "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd",
-    "current_x", "current_y",
-    "x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
-    "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier", "supervisor",
-)
 #: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets.
 LOG_ROW = columns_layout("log", LOG_COLUMNS, "C_")
 globals().update(LOG_ROW.offsets)
-LOG_WIDTH = len(LOG_COLUMNS)
+globals().update(HISTORY.offsets)
 
 #: The controller memory of the active leg (integrals, phase, lap count), cleared when a leg starts.
 MEMORY = Layout(
@@ -322,11 +312,6 @@ def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands)
         commands[0], commands[1] = pair[0], pair[1]
 
 
-#: Columns of a row of the estimator's latency history (see RUN_HISTORY_WIDTH): the true position at the
-#: tick, the filter's state and covariance before it, and the water velocity it was predicted with.
-HISTORY = Layout("history", H_TRUTH=2, H_STATE=4, H_COVARIANCE=16, H_INPUT=2)
-globals().update(HISTORY.offsets)
-HISTORY_WIDTH = HISTORY.size
 
 #: What the caller of a Simulation sets for the external parts of a leg: velocity references, or thrusts
 #: (port, starboard, fore, aft; N).
