@@ -169,8 +169,8 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         depth = leg[L.DEPTH] if not np.isnan(leg[L.DEPTH]) else memory[M_START_DEPTH]
         row[C_Z_REF], row[C_THETA_REF] = depth, leg[L.PITCH]
         if leg[L.DEPTH_CONTROLLER] == 1.0:
-            row[C_V_VERTICAL] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle, ctrl,
-                                            work, out)
+            row[C_V_VERTICAL] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle,
+                                                    ctrl, work, out)
             return
         w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, leg[L.PITCH], memory[M_INT_Z], dt, ctrl)
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
@@ -187,8 +187,8 @@ def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth,
         w_ref = leg[L.W_REF] if mode == L.V_HEAVE else np.nan
         q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
     row[C_W_REF], row[C_Q_REF] = w_ref, q_ref
-    row[C_V_VERTICAL] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref, q_ref,
-                                          mode != L.V_PITCH, vehicle, ctrl, work, out)
+    row[C_V_VERTICAL] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref,
+                                                  q_ref, mode != L.V_PITCH, vehicle, ctrl, work, out)
 
 
 @kernel
@@ -207,7 +207,8 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
         return
     u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row, external)
     row[C_U_REF], row[C_R_REF] = u_ref, r_ref
-    row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref, vehicle, ctrl, work, pair)
+    row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref,
+                                                      vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
 
 
@@ -227,7 +228,8 @@ def _log_final_state(row, t, leg_index, leg, state):
     for i in range(C_X_EST):
         row[i] = np.nan
     row[C_T], row[C_LEG] = t, leg_index
-    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE], row[C_GUIDANCE_PHASE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE], NO_PHASE
+    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
+    row[C_GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
         row[C_X + i] = state[i]
 

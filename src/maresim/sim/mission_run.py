@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loading import LoadedMission
+from ..mission.loading import LoadedMission, leg_modes
 from ..mission.schema import (
     HorizontalCircle, HorizontalExternal, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg,
     VerticalDepth, VerticalExternal, VerticalHeave, VerticalPitch, VerticalVelocity,
@@ -114,6 +114,7 @@ def leg_row(leg: Leg) -> np.ndarray:
 
 
 def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
+    vertical_mode, horizontal_mode = leg_modes(leg)  # a missing part is its mode's default
     horizontal = leg.horizontal
     geometry: dict = {}
     if isinstance(horizontal, HorizontalLine):
@@ -126,8 +127,8 @@ def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
     return LegInfo(
         index=index,
         name=leg.name,
-        vertical_mode="depth" if leg.vertical is None else leg.vertical.mode,
-        horizontal_mode="velocity" if horizontal is None else horizontal.mode,
+        vertical_mode=vertical_mode,
+        horizontal_mode=horizontal_mode,
         geometry=geometry,
         until=until,
         start_time=float(times[0]),

@@ -19,13 +19,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..control.gains import pack_controller
 from ..errors import InputError, MaresimError
 from ..mission.loading import LoadedMission
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..sensing.draws import draw_sensors
 from . import closed_loop as C
-from .integrator import PlantSettings
+from .plant_settings import PlantSettings
 from .log import TickLog
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
@@ -113,8 +114,6 @@ class Simulation:
         self.control_period = self.plant_settings.control_period
         nominal, plant = pack_vehicle(loaded.vehicle), pack_vehicle(loaded.plant_vehicle)
         self.max_force = max_force(plant)
-        from ..control.gains import pack_controller
-
         controller = pack_controller(loaded.vehicle, loaded.gains)
         legs = np.array([leg_row(leg) for leg in mission.legs])
         current = current_profile(mission, mission.max_time)
