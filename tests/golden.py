@@ -60,7 +60,7 @@ def log_digest(log) -> str:
 
 
 def compute_digests() -> dict[str, str]:
-    from maresim.sim.mission_run import fly
+    from maresim.flight.mission_run import fly
 
     return {f"{mission_key(path)}:{variant}": log_digest(fly(variant_mission(path, variant)).log)
             for path in shipped_missions() for variant in VARIANTS}

@@ -194,7 +194,7 @@ def test_the_figures_drawn_by_the_cli_worker_are_those_drawn_in_process(prepared
     import tomllib
 
     from maresim.mission.loading import mission_from_dict
-    from maresim.sim.mission_run import figure_pngs, fly
+    from maresim.flight.mission_run import figure_pngs, fly
 
     _, out, _ = prepared_run
     text = SHORT_MISSION.replace('name = "hold"', f'name = "{FORGING_LEG}"')
@@ -223,7 +223,7 @@ def test_the_figure_worker_falls_back_to_this_process(monkeypatch, tmp_path):
 def test_a_second_run_into_a_locked_folder_exits_2_and_touches_nothing(tmp_path, monkeypatch):
     """Catches two runs writing one folder (also the default runs/<name>): while another process holds the
     lock the run is refused with exit 2 before flying, and the folder's files stay as they were."""
-    from maresim.sim import mission_run
+    from maresim.flight import mission_run
 
     mission = _mission(tmp_path)
     monkeypatch.chdir(tmp_path)
@@ -279,7 +279,7 @@ def test_an_unusable_output_folder_exits_2_with_one_line(command, case, tmp_path
     held = HeldLock(out) if case == "locked" else None
     if case == "read-only":
         _read_only(monkeypatch, tmp_path / "ro")
-    from maresim.sim import mission_run
+    from maresim.flight import mission_run
 
     monkeypatch.setattr(mission_run, "fly", lambda *a, **k: pytest.fail("flown into an unusable folder"))
     try:

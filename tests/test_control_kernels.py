@@ -10,7 +10,7 @@ from maresim.control.vertical_position import pi_with_anti_windup
 from maresim.guidance import APPROACH, PROXIMITY
 from maresim.guidance.switching import bounded_integral, next_phase
 from maresim.mission.loading import mission_from_dict
-from maresim.sim.mission_run import fly
+from maresim.flight.mission_run import fly
 
 
 def test_allocation_keeps_the_differential_and_gives_up_the_common_mode():

@@ -16,7 +16,7 @@ import pytest
 from golden import PAPER_POSITIONING, mission_key, shipped_missions, variant_mission
 from maresim.mission.loading import mission_from_dict
 from maresim.missions import PAPER_MISSIONS
-from maresim.sim.mission_run import fly
+from maresim.flight.mission_run import fly
 from truth import signed_laps
 
 SEEDS = (1, 2, 3)

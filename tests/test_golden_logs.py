@@ -12,7 +12,7 @@ import json
 import pytest
 
 from golden import GOLDEN_FILE, VARIANTS, log_digest, mission_key, shipped_missions, variant_mission
-from maresim.sim.mission_run import fly
+from maresim.flight.mission_run import fly
 
 GOLDEN = json.loads(GOLDEN_FILE.read_text())
 CASES = [(path, variant) for path in shipped_missions() for variant in VARIANTS]

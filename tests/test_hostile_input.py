@@ -22,7 +22,7 @@ from maresim.mission import load_mission, mission_from_dict
 from maresim.mission import loading
 from maresim.mission.loading import memory_needed, validate_mission
 from maresim.sensing.draws import draw_sensors, tick_count
-from maresim.sim.mission_run import current_profile, fly
+from maresim.flight.mission_run import current_profile, fly
 from maresim.validation import MAX_FILE_BYTES, MAX_NESTING, read_toml
 
 ROOT = Path(__file__).parents[1]

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from maresim.report.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
+from maresim.sim.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
 from maresim.report.metrics import (CONVERGENCE_DISTANCE, DEPTH_TOLERANCE, HOLD_SETTLING_TIME, SETTLING_TIME,
                                     leg_metrics, mission_summary)
 from maresim.sim.log import TickLog

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.patches import Circle, FancyArrowPatch
 
-from maresim.report.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
+from maresim.sim.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
 from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_FLOOR, depth_pitch_figure, envelope,
                                             leg_color, lyapunov_figure, plan_figure, thrusts_figure,
                                             write_mission_figures)

@@ -745,7 +745,7 @@ def test_the_declared_figures_of_each_leg_are_those_its_summary_has(tmp_path, po
     figure some flown leg has."""
     from maresim.mission.loading import leg_entries, leg_modes
     from maresim.mission.schema import REQUIREMENT_METRICS
-    from maresim.sim.mission_run import fly, summary_of
+    from maresim.flight.mission_run import fly, summary_of
 
     path = tmp_path / "every_mode.toml"
     path.write_text(EVERY_MODE.replace("[[legs]]", "[positioning]\n[[legs]]", 1) if positioning else EVERY_MODE)

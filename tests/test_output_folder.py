@@ -67,7 +67,7 @@ def _free(folder: Path) -> bool:
 @pytest.fixture(scope="module")
 def short_result():
     from maresim.mission.loading import mission_from_dict
-    from maresim.sim.mission_run import fly
+    from maresim.flight.mission_run import fly
 
     return fly(mission_from_dict(tomllib.loads(SHORT_MISSION), source="short.toml", base_dir=Path.cwd()))
 
@@ -169,7 +169,7 @@ def test_a_failed_write_keeps_the_old_file_whole_and_leaves_no_temporary(tmp_pat
 def test_write_outputs_clears_the_previous_run_and_writes_the_summary_last(short_result, tmp_path, monkeypatch):
     """Catches a new log beside the previous run's plots or csv, a user's file removed, and a summary.json
     written before the other files (a killed run would then look complete)."""
-    from maresim.sim.mission_run import write_outputs
+    from maresim.flight.mission_run import write_outputs
 
     folder = tmp_path / "out"
     folder.mkdir()
@@ -196,7 +196,7 @@ def test_write_outputs_clears_the_previous_run_and_writes_the_summary_last(short
 
 def test_a_run_that_fails_while_writing_leaves_no_summary(short_result, tmp_path):
     """Catches the previous run's summary.json surviving beside a new log when drawing the figures fails."""
-    from maresim.sim.mission_run import write_outputs
+    from maresim.flight.mission_run import write_outputs
 
     folder = tmp_path / "out"
     folder.mkdir()
@@ -215,7 +215,7 @@ def test_a_partial_run_says_it_is_not_complete(short_result, tmp_path):
     """A run stopped by the integrator (status failed) writes its partial log with complete = false."""
     import dataclasses
 
-    from maresim.sim.mission_run import write_outputs
+    from maresim.flight.mission_run import write_outputs
 
     failed = dataclasses.replace(short_result, status="failed")
     write_outputs(failed, tmp_path, plots=False)
@@ -226,7 +226,7 @@ def test_a_partial_run_says_it_is_not_complete(short_result, tmp_path):
 def test_the_library_draws_the_figures_without_forking(short_result, tmp_path, monkeypatch):
     """Catches os.fork() in the library (a deadlock hazard in Dask workers, notebooks and threaded hosts):
     the figures are drawn in this process, every one of them."""
-    from maresim.sim.mission_run import write_outputs
+    from maresim.flight.mission_run import write_outputs
 
     def no_fork():
         raise AssertionError("the library forked")

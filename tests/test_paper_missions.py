@@ -17,7 +17,7 @@ from maresim.mission.loading import load_mission, mission_from_dict
 from maresim.mission.schema import Current
 from maresim.report.experiments import (circle_figures, cross_track_along_path, largest_spread, line_figures,
                                         saturated_fraction, station_figures, vertical_figures)
-from maresim.sim.mission_run import fly
+from maresim.flight.mission_run import fly
 from truth import signed_laps
 
 PAPER = Path(__file__).parents[1] / "missions" / "paper"

@@ -14,7 +14,7 @@ import pytest
 from maresim.mission.loading import mission_from_dict
 from maresim.missions import PAPER_MISSIONS
 from maresim.report.experiments import true_path_error
-from maresim.sim.mission_run import fly
+from maresim.flight.mission_run import fly
 from truth import signed_laps
 
 SEEDS = (1, 2, 3)
@@ -206,7 +206,7 @@ def test_thruster_failure_with_continue_is_flown_and_reported_honestly(seed):
     until it re-initialises; afterwards it follows the truth again, so the line is not 'arrived' by a
     runaway estimate (it was, before the re-initialisation existed).
     """
-    from maresim.sim.mission_run import summary_of
+    from maresim.flight.mission_run import summary_of
 
     result = fly_paper("line.toml", seed, faults=[{"kind": "thruster", "time": 200.0, "thruster": "port",
                                                    "efficiency": 0.0}])

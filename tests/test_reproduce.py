@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from maresim.cli import app
 from maresim.report import experiments as ex
-from maresim.report import reproduce as rp
+from maresim import reproduce as rp
 
 CHROMIUM = Path("/usr/bin/chromium")
 WINDOW = (1200, 3000)

@@ -11,8 +11,8 @@ import pytest
 from maresim.errors import InputError, MaresimError
 from maresim.mission.loading import load_mission, mission_from_dict
 from maresim.missions import DEFAULT_MISSION, PAPER_MISSIONS
-from maresim.sim.mission_run import fly
-from maresim.sim.simulation import Simulation
+from maresim.flight.mission_run import fly
+from maresim.flight.simulation import Simulation
 
 
 def external_mission(horizontal: dict, vertical: dict | None = None, max_time: float = 60.0, **sections):

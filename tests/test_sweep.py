@@ -15,7 +15,7 @@ import pytest
 from maresim.campaign.sweep import PARTS_FOLDER, SweepPlan, run_sweep, sweep_run
 from maresim.errors import InputError
 from maresim.missions import PAPER_MISSIONS
-from maresim.sim.mission_run import fly, summary_of
+from maresim.flight.mission_run import fly, summary_of
 
 STATION = PAPER_MISSIONS / "station.toml"
 DATA = Path(__file__).parent / "data"
@@ -181,7 +181,7 @@ def test_a_run_passes_only_when_it_flew_its_legs_to_their_end():
 
 
 def test_an_unexpected_error_in_a_run_is_recorded_not_raised(monkeypatch):
-    import maresim.sim.mission_run as mission_run
+    import maresim.flight.mission_run as mission_run
     from maresim.campaign.sweep import fly_run
     from maresim.mission.loading import load_mission
 

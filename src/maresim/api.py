@@ -1,8 +1,8 @@
 """maresim's Python API: load a mission, fly it with a seed and gains of your choice, read the flight as
 pandas, and save it as ``maresim run`` does (docs/api.md).
 
-It wraps :mod:`maresim.mission.loading` (the same validation and errors), :func:`maresim.sim.mission_run.fly`
-and :class:`maresim.sim.simulation.Simulation`; nothing here prints, forks or exits.
+It wraps :mod:`maresim.mission.loading` (the same validation and errors), :func:`maresim.flight.mission_run.fly`
+and :class:`maresim.flight.simulation.Simulation`; nothing here prints, forks or exits.
 """
 
 from __future__ import annotations
@@ -18,14 +18,14 @@ from .errors import InputError, SimulationError, describe_value
 from .mission.loading import LoadedMission, mission_from_dict, overridden
 from .mission.loading import load_mission as _load_file
 from .output_folder import OutputFolder
-from .sim import mission_run
+from .flight import mission_run
 from .sim.log_units import LOG_UNITS
-from .sim.simulation import Simulation as _Simulation
+from .flight.simulation import Simulation as _Simulation
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from .report.legs import LegInfo
+    from .sim.legs import LegInfo
 
 #: How a mission given as a dict is named in messages.
 DICT_SOURCE = "mission (dict)"

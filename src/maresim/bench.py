@@ -8,7 +8,6 @@ default control period, and the closed loop of the built-in tour mission (contro
 from __future__ import annotations
 
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -18,48 +17,23 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .compiled import kernel
+from .machine import machine_description
 from .model.current import CurrentProfile
 from .model.packed import pack_vehicle
-from .model.plant import STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
+from .model.plant import initial_state
 from .model.vehicle_file import load_vehicle
 from .sim.integrator import PlantSettings
+from .sim import openloop
 from .sim.openloop import piecewise_thrust, run_thrust_schedule
-
-
-@kernel
-def _step_loop(steps, h, state, thrust, params, current_times, current_velocities):
-    work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
-    efficiency = np.ones(4)
-    next_state = np.empty(STATE_SIZE)
-    for k in range(steps):
-        rk4_step(k * h, h, state, thrust, efficiency, current_times, current_velocities, params, work, next_state)
-        state[:] = next_state
-    return state
-
-
-def machine_description() -> str:
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, numba {numba.__version__}, numpy {np.__version__}")
 
 
 def cache_is_warm() -> bool:
     """Whether numba's on-disk cache already holds the benchmarked kernels (checked before the first call)."""
-    from .sim import openloop
-
     def cached(module_file: str, pattern: str) -> bool:
         folder = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else Path(module_file).parent / "__pycache__"
         return folder.exists() and any(folder.rglob(pattern))
 
-    return cached(openloop.__file__, "openloop._fly_schedule-*.nbi") and cached(__file__, "bench._step_loop-*.nbi")
+    return all(cached(openloop.__file__, f"openloop.{name}-*.nbi") for name in ("_fly_schedule", "bare_plant_steps"))
 
 
 def _best_of(repeats: int, action) -> float:
@@ -83,19 +57,19 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
     thrust = np.array([3.0, 3.0, 1.0, 1.0])
 
     began = time.perf_counter()
-    _step_loop(1, settings.step, start.copy(), thrust, params, current.times, current.velocities)
+    openloop.bare_plant_steps(1, settings.step, start.copy(), thrust, params, current.times, current.velocities)
     run_thrust_schedule(params, commands[:1], start=start, current=current, settings=settings)
     compile_seconds = time.perf_counter() - began
 
     steps = 200_000
-    loop_seconds = _best_of(repeats, lambda: _step_loop(steps, settings.step, start.copy(), thrust, params,
-                                                        current.times, current.velocities))
+    loop_seconds = _best_of(repeats, lambda: openloop.bare_plant_steps(
+        steps, settings.step, start.copy(), thrust, params, current.times, current.velocities))
     run_seconds = _best_of(repeats, lambda: run_thrust_schedule(params, commands, start=start, current=current,
                                                                 settings=settings))
     plant_steps = int(round(600.0 / settings.step))
     from .mission.loading import load_mission
     from .missions import DEFAULT_MISSION
-    from .sim.mission_run import fly
+    from .flight.mission_run import fly
 
     tour = load_mission(DEFAULT_MISSION)
     flown = fly(tour)
@@ -123,7 +97,7 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
 def step_loop(loaded) -> None:
     """The tour flown from Python a control period at a time, as a user's own controller would drive it:
     read the state, set references (the tour's legs are not external: they cost the call, no more), step."""
-    from .sim.simulation import Simulation
+    from .flight.simulation import Simulation
 
     simulation = Simulation(loaded)
     while not simulation.done:
@@ -146,7 +120,7 @@ def interpreted_real_time_factor() -> float:
         "import time\n"
         "from maresim.mission.loading import load_mission\n"
         "from maresim.missions import DEFAULT_MISSION\n"
-        "from maresim.sim.mission_run import fly\n"
+        "from maresim.flight.mission_run import fly\n"
         f"loaded = load_mission(DEFAULT_MISSION, overrides={{'max_time': {INTERPRETED_SECONDS}}})\n"
         "start = time.perf_counter(); fly(loaded); print(time.perf_counter() - start)\n"
     )

@@ -157,7 +157,7 @@ class _FigureWorker:
         import threading
 
         from .report.mission_figures import FIGURE_NAMES, render_mission_figure
-        from .sim.mission_run import figure_inputs
+        from .flight.mission_run import figure_inputs
 
         inputs = figure_inputs(result)
         left, sent, lock = list(FIGURE_NAMES), {}, threading.Lock()
@@ -209,7 +209,7 @@ def run(
     """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
     from .missions import DEFAULT_MISSION
-    from .sim.mission_run import fly, write_outputs
+    from .flight.mission_run import fly, write_outputs
     from .validation import read_toml
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
@@ -387,7 +387,7 @@ def reproduce(
 ) -> None:
     """Fly the paper's experiments (section IV) on the true state and with acoustic positioning; write
     report.html (self-contained) and the figures."""
-    from .report.reproduce import reproduce as reproduce_experiments
+    from .reproduce import reproduce as reproduce_experiments
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:

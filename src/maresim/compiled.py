@@ -10,11 +10,63 @@ with the alignment of its arrays) and symmetric manoeuvres stay symmetric (a fus
 ``inline_kernel`` is the same, inlined into its callers at numba's level. The small kernels that
 receive array views (a row of a workspace, a slice of the state) use it: a view passed into a call
 that stays a call costs a reference count on every tick, which was most of the time of a plant step.
+
+The cache is kept fresh by the source of every module compiled code can read, not only the kernel's
+own file: numba alone would reuse a cached closed loop after a constant it compiled in (a layout
+offset, a mode code of the generated dispatch) changed in another module, and fly the old code.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+from pathlib import Path
+
 from numba import njit
+from numba.core import caching
+
+PACKAGE = Path(__file__).resolve().parent
+#: The parts of maresim whose source compiled code reads: the layers from ``sim`` down (README,
+#: tests/test_layers.py) and the foundations they stand on. tests/test_compiled.py checks that every
+#: module defining a kernel, and everything it imports, is among them.
+COMPILED_SOURCES = ("model", "sensing", "navigation", "control", "guidance", "sim", "compiled.py", "layout.py",
+                    "errors.py", "validation.py", "output_folder.py")
+
+
+@functools.lru_cache(maxsize=1)
+def source_stamp() -> str:
+    """SHA-256 of the files of COMPILED_SOURCES (names and contents): the cache's freshness stamp."""
+    digest = hashlib.sha256()
+    for part in COMPILED_SOURCES:
+        path = PACKAGE / part
+        for file in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            digest.update(str(file.relative_to(PACKAGE)).encode() + b"\0" + file.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+class _PackageStamp:
+    """A cache locator for maresim's own kernels whose freshness is :func:`source_stamp`."""
+
+    def get_source_stamp(self):
+        return source_stamp()
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not Path(py_file).resolve().is_relative_to(PACKAGE):
+            return None
+        return super().from_function(py_func, py_file)
+
+
+def _numba(name: str):
+    """A class of numba's caching module by its name (numba 0.59 spelled them with a leading underscore)."""
+    return getattr(caching, name, None) or getattr(caching, "_" + name)
+
+
+# Ahead of numba's own locators, in numba's order: a user-given NUMBA_CACHE_DIR, beside the source,
+# the user's cache folder.
+_LOCATORS = [type(f"Maresim{name}", (_PackageStamp, _numba(name)), {})
+             for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
+_numba("CacheImpl")._locator_classes[:0] = _LOCATORS
 
 _OPTIONS = dict(cache=True, error_model="numpy")
 

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import numpy as np
-from pydantic import AfterValidator, BeforeValidator, ConfigDict, TypeAdapter, ValidationError
+from pydantic import AfterValidator, BeforeValidator, ConfigDict, Field, Strict, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass as _pydantic_dataclass
 
 from .errors import InputError, describe_value
 
@@ -87,6 +88,13 @@ def not_blank(value: str) -> str:
 
 #: A string with something in it besides spaces.
 Text = Annotated[str, AfterValidator(not_blank)]
+#: A number > 0.
+Positive = Annotated[Real, Field(gt=0)]
+#: true or false, nothing else (no 1, no "yes").
+Flag = Annotated[bool, Strict()]
+
+#: The decorator of every file-backed parameter record: frozen, keyword-only, unknown keys refused.
+record = _pydantic_dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

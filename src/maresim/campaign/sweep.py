@@ -133,7 +133,7 @@ def _thinned_path(log) -> np.ndarray:
 
 def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tuple[dict, np.ndarray | None]:
     """Fly run ``index``; a run that fails is a row with its status and reason, never an exception."""
-    from ..sim.mission_run import fly, summary_of
+    from ..flight.mission_run import fly, summary_of
     from .dispersion import column_name
 
     row: dict = {"index": index}

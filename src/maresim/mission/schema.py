@@ -14,15 +14,15 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AfterValidator, BeforeValidator, Field, Strict
-from pydantic.dataclasses import dataclass
+from pydantic import AfterValidator, BeforeValidator, Field
 
-from ..validation import RECORD_CONFIG, Real, Text, Vector2, Vector3
+from ..sensing.records import (  # noqa: F401  (records of the mission file, owned by the sensors)
+    AttitudeSensor, DepthSensor, NonNegative, OutageFault, Positioning, Probability, RateSensor, Sensors,
+    VelocitySensor,
+)
+from ..validation import Flag, Positive, Real, Text, Vector2, Vector3
 from ..validation import not_blank as _not_blank
-
-_record = dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
-
-Positive = Annotated[Real, Field(gt=0)]
+from ..validation import record as _record
 
 
 def _whole_number(value: Any) -> int:
@@ -49,8 +49,6 @@ def _folder_name(value: str) -> str:
 
 #: An integer (TOML integer); booleans and floats are refused.
 WholeNumber = Annotated[int, BeforeValidator(_whole_number)]
-#: true or false, nothing else (no 1, no "yes").
-Flag = Annotated[bool, Strict()]
 
 @_record
 class Start:
@@ -240,71 +238,8 @@ HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto", "external")
 
 # --- sensing, estimation, safety and faults (section IV's environment) -----------------------------
 
-Probability = Annotated[Real, Field(ge=0.0, lt=1.0)]
-NonNegative = Annotated[Real, Field(ge=0.0)]
 Efficiency = Annotated[Real, Field(ge=0.0, le=1.0)]
 ThrusterName = Literal["port", "starboard", "fore", "aft"]
-
-
-@_record
-class Positioning:
-    """Acoustic positioning: horizontal fixes at ``rate_hz`` with Gaussian error ``sigma`` per axis (m).
-
-    A fix describes the position ``latency`` s before it arrives. ``dropout`` is the probability that
-    a fix is lost; ``outages`` are [start, end] windows (s) with no fixes; a fix is wild with
-    probability ``outlier_probability``, off by a distance drawn uniformly in ``outlier_size`` (m)
-    in a random direction.
-    """
-
-    rate_hz: Positive = 0.5
-    sigma: NonNegative = 1.5
-    latency: NonNegative = 0.0
-    dropout: Probability = 0.0
-    outages: tuple[Vector2, ...] = ()
-    outlier_probability: Probability = 0.0
-    outlier_size: Vector2 = (50.0, 700.0)
-
-
-@_record
-class DepthSensor:
-    """Depth gauge: exact by default; Gaussian noise ``sigma`` (m) and a constant ``bias`` (m)."""
-
-    sigma: NonNegative = 0.0
-    bias: Real = 0.0
-
-
-@_record
-class AttitudeSensor:
-    """Roll, pitch and yaw: exact by default; noise and bias in degrees, the same on each angle."""
-
-    sigma_deg: NonNegative = 0.0
-    bias_deg: Real = 0.0
-
-
-@_record
-class RateSensor:
-    """Angular rates p, q, r: exact by default; noise and bias in deg/s."""
-
-    sigma_deg_s: NonNegative = 0.0
-    bias_deg_s: Real = 0.0
-
-
-@_record
-class VelocitySensor:
-    """A DVL-like velocity sensor (off by default): body-frame u, v relative to the water or the ground."""
-
-    enabled: Flag = False
-    reference: Literal["water", "ground"] = "water"
-    rate_hz: Positive = 1.0
-    sigma: NonNegative = 0.02
-
-
-@_record
-class Sensors:
-    depth: DepthSensor = DepthSensor()
-    attitude: AttitudeSensor = AttitudeSensor()
-    rates: RateSensor = RateSensor()
-    velocity: VelocitySensor = VelocitySensor()
 
 
 @_record
@@ -344,15 +279,6 @@ class ThrusterFault:
     time: NonNegative
     thruster: ThrusterName
     efficiency: Efficiency
-
-
-@_record
-class OutageFault:
-    """No positioning fixes from ``start`` to ``end`` (s)."""
-
-    kind: Literal["positioning_outage"] = "positioning_outage"
-    start: NonNegative
-    end: Positive
 
 
 Fault = Annotated[Union[ThrusterFault, OutageFault], Field(discriminator="kind")]

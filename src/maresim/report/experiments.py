@@ -1,7 +1,7 @@
 """The measured figures of the paper's experiments (section IV, figs. 13-19), from flown missions.
 
 Each function takes ``flown``, a flown mission: anything with a tick ``log``, its ``legs`` (``LegInfo``)
-and ``max_force``, such as :class:`~maresim.sim.mission_run.MissionResult`. Every figure is measured on
+and ``max_force``, such as :class:`~maresim.flight.mission_run.MissionResult`. Every figure is measured on
 the true state: position, depth and attitude are the plant's, and the path errors are recomputed from
 the true position and the leg's geometry (:func:`true_path_error`), so that they stay the truth when the
 controllers fly on estimates of the position. A figure that is undefined (a line never converged, a
@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..sim.log import TickLog
-from .legs import GUIDANCE_PHASES, LegInfo, leg_mask
+from ..sim.legs import GUIDANCE_PHASES, LegInfo, leg_mask
 from .metrics import leg_path_error, wrap_angles
 from .metrics import saturated_fraction as _saturated_fraction
 

@@ -50,7 +50,7 @@ import numpy as np
 from ..model.vehicle import THRUSTER_NAMES
 
 from ..sim.log import TickLog
-from .legs import GUIDANCE_PHASES, LegInfo, leg_mask
+from ..sim.legs import GUIDANCE_PHASES, LegInfo, leg_mask
 
 #: Depth and pitch errors are measured from this long after a leg starts (s): the transient is left out.
 SETTLING_TIME = 10.0

@@ -33,7 +33,7 @@ from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
-from .legs import DEFAULT_GOTO_TOLERANCE, LegInfo, leg_mask  # noqa: E402
+from ..sim.legs import DEFAULT_GOTO_TOLERANCE, LegInfo, leg_mask  # noqa: E402
 
 #: Values of V at or below this are drawn at it, so that V = 0 keeps its place on the log axis.
 LYAPUNOV_FLOOR = 1e-12

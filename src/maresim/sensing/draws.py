@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..mission.schema import OutageFault, Positioning, Sensors
+from .records import OutageFault, Positioning, Sensors
 
 STREAMS = ("positioning", "depth", "attitude", "rates", "velocity", "navigation", "current")
 

@@ -64,7 +64,7 @@ LOG_CATEGORIES = {
 #: After an abort the loop flies the safe action until the vehicle is this shallow (m), or SAFE_DURATION.
 SURFACED_DEPTH = 0.3
 
-#: The run's settings vector (see maresim.sim.mission_run.loop_settings).
+#: The run's settings vector (see maresim.flight.mission_run.loop_settings).
 SETTINGS = Layout(
     "settings", S_STEP=1, S_STEPS=1, S_MAX_TIME=1, S_PITCH_LIMIT=1, S_THRUST_SCALE=1,
     S_POSITIONING=1, S_FIX_SIGMA=1, S_GATE=1, S_POSITION_NOISE=1, S_CURRENT_NOISE=1,

@@ -16,7 +16,7 @@ from ..compiled import kernel
 from ..errors import InputError
 from ..model.current import CurrentProfile
 from ..model.packed import MAX_FORCE, TIME_CONSTANT, pack_vehicle
-from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state
+from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
 from ..model.vehicle import THRUSTER_NAMES, Vehicle
 from .integrator import FINISHED, RUNNING, PlantSettings, advance_control_period, stop_error
 from .log import TickLog
@@ -129,3 +129,15 @@ def run_thrust_schedule(
         raise stop_error(status, index, stop_time, state, settings, partial=result)
     return result
 
+
+
+@kernel
+def bare_plant_steps(steps, h, state, thrust, params, current_times, current_velocities):
+    """``steps`` RK4 steps of the plant under constant thrust, nothing else (the benchmark of one step)."""
+    work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
+    efficiency = np.ones(4)
+    next_state = np.empty(STATE_SIZE)
+    for k in range(steps):
+        rk4_step(k * h, h, state, thrust, efficiency, current_times, current_velocities, params, work, next_state)
+        state[:] = next_state
+    return state

@@ -32,15 +32,15 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from ..errors import SimulationError  # noqa: E402
-from ..mission.loading import LoadedMission, mission_from_dict  # noqa: E402
-from ..missions import PAPER_MISSIONS  # noqa: E402
-from ..output_folder import OutputFolder, using  # noqa: E402
-from ..sim.mission_run import MissionResult, fly  # noqa: E402
-from . import experiments as ex  # noqa: E402
-from .html_report import Image, Section, Table, write_html  # noqa: E402
-from .metrics import circle_laps  # noqa: E402
-from .mission_figures import envelope  # noqa: E402
+from .errors import SimulationError  # noqa: E402
+from .mission.loading import LoadedMission, mission_from_dict  # noqa: E402
+from .missions import PAPER_MISSIONS  # noqa: E402
+from .output_folder import OutputFolder, using  # noqa: E402
+from .flight.mission_run import MissionResult, fly  # noqa: E402
+from .report import experiments as ex  # noqa: E402
+from .report.html_report import Image, Section, Table, write_html  # noqa: E402
+from .report.metrics import circle_laps  # noqa: E402
+from .report.mission_figures import envelope  # noqa: E402
 
 #: The acoustic positioning of section IV, added to every mission of the positioning variant.
 PAPER_POSITIONING = {"rate_hz": 0.5, "sigma": 1.5}
@@ -712,7 +712,7 @@ def _version() -> str:
 
 
 def _machine() -> str:
-    from ..bench import machine_description
+    from .machine import machine_description
 
     return machine_description()
 

@@ -1,4 +1,4 @@
-"""A mission flown a control period at a time: the steppable form of :func:`maresim.sim.mission_run.fly`.
+"""A mission flown a control period at a time: the steppable form of :func:`maresim.flight.mission_run.fly`.
 
 A :class:`Simulation` holds the packed inputs of a run (vehicles, gains, legs, sensor draws, current) and
 its state between ticks (the plant's state, the run vector of :data:`maresim.sim.closed_loop.RUN` and
@@ -25,9 +25,9 @@ from ..mission.loading import LoadedMission
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..sensing.draws import draw_sensors
-from . import closed_loop as C
-from .plant_settings import PlantSettings
-from .log import TickLog
+from ..sim import closed_loop as C
+from ..sim.log import TickLog
+from ..sim.plant_settings import PlantSettings
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
 STATE_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -193,7 +193,7 @@ class Simulation:
         return self
 
     def result(self):
-        """What was flown, as :func:`maresim.sim.mission_run.fly` returns it (the same type and contents);
+        """What was flown, as :func:`maresim.flight.mission_run.fly` returns it (the same type and contents);
         before the end, the run so far with status "running". A run the integrator stopped raises its
         SimulationError with the result up to then as ``partial``, as fly does."""
         from .mission_run import result_of

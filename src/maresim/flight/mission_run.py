@@ -2,7 +2,7 @@
 
 Python prepares the arrays (packed nominal and plant vehicles, controller vector, leg table, current)
 and reads the result; the loop over ticks runs in :func:`maresim.sim.closed_loop.run_ticks`, driven by a
-:class:`maresim.sim.simulation.Simulation`.
+:class:`maresim.flight.simulation.Simulation`.
 """
 
 from __future__ import annotations
@@ -24,13 +24,13 @@ from ..mission.schema import (
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
 from ..output_folder import OutputFolder, using
-from ..report.legs import LegInfo
+from ..sim.legs import LegInfo
 from ..sensing.draws import SensorDraws, sensor_streams
-from . import leg_table as L
-from . import closed_loop as C
-from .closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
-from .integrator import PlantSettings, stop_error
-from .log import TickLog
+from ..sim import closed_loop as C
+from ..sim import leg_table as L
+from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
+from ..sim.integrator import PlantSettings, stop_error
+from ..sim.log import TickLog
 
 STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
 #: The status of the result of a Simulation that has not ended.

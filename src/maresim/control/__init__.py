@@ -1,0 +1,1 @@
+"""Controllers of section III: velocity controllers, vertical modes, allocation, and their gains."""
