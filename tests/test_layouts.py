@@ -6,9 +6,12 @@ code; every offset constant of a layout must appear here, so a new field without
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from maresim import layout as layout_module
 from maresim.control import gains as G
 from maresim.control.gains import load_gains, pack_controller
 from maresim.layout import Layout
@@ -22,7 +25,10 @@ VEHICLE_WIDTHS = {
     "ADDED_MASS": 36, "MASS_INVERSE": 36, "LINEAR_DAMPING": 6, "QUADRATIC_DAMPING": 6, "LIFT": 2,
     "ALLOCATION": 24, "MAX_FORCE": 4, "TIME_CONSTANT": 4, "DIAMETER": 1,
 }
-_PATH_BLOCK = 7  # PathGains: reference speed, K_psi, K_pd, K_id, integral bound, proximity, approach
+#: A PathGains block: reference speed, K_psi, K_pd, K_id, integral bound, proximity, approach.
+PATH_WIDTHS = dict.fromkeys(("PATH_SPEED", "PATH_K_PSI", "PATH_K_PD", "PATH_K_ID", "PATH_MAX_INTEGRAL",
+                             "PATH_PROXIMITY", "PATH_APPROACH"), 1)
+_PATH_BLOCK = len(PATH_WIDTHS)
 CONTROLLER_WIDTHS = {
     "CONTROL_PERIOD": 1, "VV_K_E": 1, "VV_MAX_W": 1, "VV_MAX_Q": 1, "VH_K_E": 1, "VH_MAX_U": 1, "VH_MAX_R": 1,
     "DZ_KP": 1, "DZ_KI": 1, "DZ_MAX_ERROR": 1, "DZ_MAX_W": 1, "PT_KP": 1, "PT_KI": 1, "PT_MAX_ERROR": 1,
@@ -76,12 +82,19 @@ def test_vehicle_vector_fields_tile_it():
 
 
 def test_controller_vector_fields_tile_it():
-    """Catches two gains sharing a slot of the controller vector, or a block too short for its gains."""
-    excluded = ("CONTROLLER_SIZE", *(name for name in dir(G) if name.startswith("PATH_")))
+    """Catches two gains sharing a slot of the controller vector, or a block too short for its gains.
+
+    Planted: a hand-numbered ``CIRCLE = LINE + 6`` left after the CONTROLLER layout (the circle block
+    overlapping the line's) fails here and in test_controller_vector_holds_each_gain_at_its_offset.
+    """
+    excluded = ("CONTROLLER_SIZE", *PATH_WIDTHS)
     declared = {name for name in _declared(G, exclude=excluded) if not name.endswith(("_DOF", "_THRUSTERS"))}
     assert declared == set(CONTROLLER_WIDTHS)
     _assert_tiles(_offsets(G, CONTROLLER_WIDTHS), CONTROLLER_WIDTHS, G.CONTROLLER_SIZE)
-    assert sorted(getattr(G, name) for name in dir(G) if name.startswith("PATH_")) == list(range(_PATH_BLOCK))
+    assert _declared(G, "PATH_") == set(PATH_WIDTHS)
+    _assert_tiles(_offsets(G, PATH_WIDTHS), PATH_WIDTHS, _PATH_BLOCK)
+    assert G.CONTROLLER.widths == CONTROLLER_WIDTHS and G.CONTROLLER.size == G.CONTROLLER_SIZE
+    assert G.PATH.widths == PATH_WIDTHS and G.PATH.size == _PATH_BLOCK
 
 
 def test_leg_table_columns_tile_a_row():
@@ -116,7 +129,8 @@ class _Recorder(np.ndarray):
 
 
 class _RecordingNumpy:
-    """numpy, but ``full`` and ``zeros`` return a _Recorder filled with NaN (so an unwritten slot stays NaN)."""
+    """numpy, but ``empty``, ``full`` and ``zeros`` return a _Recorder filled with NaN (so an unwritten slot
+    stays NaN)."""
 
     def __getattr__(self, name):
         return getattr(np, name)
@@ -127,7 +141,7 @@ class _RecordingNumpy:
         array.writes = np.zeros(size, dtype=int)
         return array
 
-    full = zeros = _new
+    empty = full = zeros = _new
 
 
 @pytest.mark.parametrize("name", ["mares", "remus100"])
@@ -135,15 +149,96 @@ def test_packs_write_every_slot_exactly_once(monkeypatch, name):
     """pack_vehicle and pack_controller set each slot once: none left unset (NaN), none set twice.
 
     Catches a field the pack forgets (the kernels would read a default 0 or garbage) and two fields
-    packed over each other. The vehicle goes through Layout.pack, which checks that itself.
+    packed over each other, or a slot written again after the pack. Both go through Layout.pack, whose
+    vector (and every later write to it) is recorded. Planted: pack_controller writing the circle's
+    PATH block again at CIRCLE - 1 after the pack fails here (slots 30-36 written twice).
     """
     vehicle = load_vehicle(name)
     gains = load_gains(gains_path_for(resolve_vehicle_path(name)))
-    assert np.all(np.isfinite(P.pack_vehicle(vehicle)))
+    monkeypatch.setattr(layout_module, "np", _RecordingNumpy())
     monkeypatch.setattr(G, "np", _RecordingNumpy())
-    packed = pack_controller(vehicle, gains)
-    assert np.all(np.isfinite(np.asarray(packed))), np.flatnonzero(~np.isfinite(np.asarray(packed)))
-    assert np.all(packed.writes == 1), np.flatnonzero(packed.writes != 1)
+    for packed in (P.pack_vehicle(vehicle), pack_controller(vehicle, gains)):
+        assert isinstance(packed, _Recorder)
+        assert np.all(np.isfinite(np.asarray(packed))), np.flatnonzero(~np.isfinite(np.asarray(packed)))
+        assert np.all(packed.writes == 1), np.flatnonzero(packed.writes != 1)
+
+
+#: Where each gain of the gains file must be read in the controller vector: {offset name: (section, key)};
+#: the path blocks are checked slot by slot with PATH_KEYS, the reduced models in the test.
+CONTROLLER_GAINS = {
+    "CONTROL_PERIOD": ("loop", "control_period"),
+    "VV_K_E": ("velocity_vertical", "k_e"), "VV_MAX_W": ("velocity_vertical", "max_error_w"),
+    "VV_MAX_Q": ("velocity_vertical", "max_error_q"),
+    "VH_K_E": ("velocity_horizontal", "k_e"), "VH_MAX_U": ("velocity_horizontal", "max_error_u"),
+    "VH_MAX_R": ("velocity_horizontal", "max_error_r"),
+    "DZ_KP": ("depth_pi", "K_pz"), "DZ_KI": ("depth_pi", "K_iz"), "DZ_MAX_ERROR": ("depth_pi", "max_error_z"),
+    "DZ_MAX_W": ("depth_pi", "max_w_ref"),
+    "PT_KP": ("pitch_pi", "K_ptheta"), "PT_KI": ("pitch_pi", "K_itheta"),
+    "PT_MAX_ERROR": ("pitch_pi", "max_error_theta"), "PT_MAX_Q": ("pitch_pi", "max_q_ref"),
+    "BS_K_E": ("depth_backstepping", "k_e"), "BS_K_ALPHA2": ("depth_backstepping", "k_alpha2"),
+    "BS_DELTA": ("depth_backstepping", "delta"), "BS_MAX_Z": ("depth_backstepping", "max_error_z"),
+    "BS_MAX_THETA": ("depth_backstepping", "max_error_theta"),
+    "HEADING_K_PSI": ("heading", "K_psi"), "MAX_R_REF": ("heading", "max_r_ref"),
+    "GOTO_K_PSI": ("goto", "K_psi"), "GOTO_K_PX": ("goto", "K_px"), "GOTO_K_IX": ("goto", "K_ix"),
+    "GOTO_K_PV": ("goto", "K_pv"), "GOTO_K_PY": ("goto", "K_py"), "GOTO_K_IY": ("goto", "K_iy"),
+    "GOTO_MAX_HOLD_SPEED": ("goto", "max_hold_speed"), "GOTO_PROXIMITY": ("goto", "proximity_distance"),
+    "GOTO_APPROACH": ("goto", "approach_distance"),
+}
+PATH_KEYS = {
+    "PATH_SPEED": "reference_speed", "PATH_K_PSI": "K_psi", "PATH_K_PD": "K_pd", "PATH_K_ID": "K_id",
+    "PATH_MAX_INTEGRAL": "max_integral_term", "PATH_PROXIMITY": "proximity_distance",
+    "PATH_APPROACH": "approach_distance",
+}
+
+
+def _distinct_gains(gains):
+    """``gains`` with every number replaced by a different one (so a gain read from another's slot shows)."""
+    counter = iter(range(1, 1000))
+    sections = {}
+    for section in dataclasses.fields(gains):
+        part = getattr(gains, section.name)
+        values = {}
+        for field in dataclasses.fields(part):
+            value = getattr(part, field.name)
+            values[field.name] = (tuple(0.01 * next(counter) for _ in value) if isinstance(value, tuple)
+                                  else 0.01 * next(counter))
+        sections[section.name] = dataclasses.replace(part, **values)
+    return dataclasses.replace(gains, **sections)
+
+
+@pytest.mark.parametrize("name", ["mares", "remus100"])
+def test_controller_vector_holds_each_gain_at_its_offset(name):
+    """Each slot of the controller vector holds the gain the kernels read there, by name, and every slot is
+    checked.
+
+    Catches gains packed into the wrong field or read from the wrong offset. Planted, each fails here:
+    the line and circle PATH blocks swapped in pack_controller (only this test sees it, every slot still
+    written once); the circle's block written again at CIRCLE - 1 after the pack (also fails
+    test_packs_write_every_slot_exactly_once); a hand-numbered ``CIRCLE = LINE + 6`` (also fails
+    test_controller_vector_fields_tile_it).
+    """
+    vehicle = load_vehicle(name)
+    gains = _distinct_gains(load_gains(gains_path_for(resolve_vehicle_path(name))))
+    ctrl = pack_controller(vehicle, gains)
+    checked = np.zeros(G.CONTROLLER_SIZE, dtype=int)
+
+    def expect(offset, value):
+        value = np.ravel(value)
+        assert ctrl[offset:offset + value.size].tolist() == value.tolist(), offset
+        checked[offset:offset + value.size] += 1
+
+    for constant, (section, key) in CONTROLLER_GAINS.items():
+        expect(getattr(G, constant), getattr(getattr(gains, section), key))
+    for block, section in (("LINE", gains.line), ("CIRCLE", gains.circle)):
+        for constant, key in PATH_KEYS.items():
+            expect(getattr(G, block) + getattr(G, constant), getattr(section, key))
+    expect(G.PT_PRIORITY_ERROR, np.radians(gains.pitch_pi.priority_error_deg))
+    vertical_mass, vertical_pinv = G.reduced_model(vehicle, (0, 2, 4), G.VERTICAL_THRUSTERS)
+    horizontal_mass, horizontal_pinv = G.reduced_model(vehicle, (0, 1, 5), G.HORIZONTAL_THRUSTERS)
+    for constant, matrix in (("M_VERTICAL", vertical_mass), ("M_HORIZONTAL", horizontal_mass),
+                             ("PINV_VERTICAL", vertical_pinv), ("PINV_HORIZONTAL", horizontal_pinv)):
+        expect(getattr(G, constant), matrix)
+    assert np.all(checked == 1), np.flatnonzero(checked != 1)
 
 
 def test_layout_pack_takes_every_field_once_at_its_width():

@@ -21,6 +21,7 @@ from pydantic import Field
 from pydantic.dataclasses import dataclass
 
 from ..errors import InputError, describe_value
+from ..layout import Layout
 from ..model.vehicle import (
     HORIZONTAL_PAIR, THRUSTER_NAMES, VERTICAL_PAIR, Vehicle, mass_matrix, thrust_allocation_matrix,
 )
@@ -243,22 +244,43 @@ def scalar_gains() -> dict[str, dict[str, bool]]:
     return found
 
 
-# Offsets into the controller vector.
-CONTROL_PERIOD = 0
-VV_K_E, VV_MAX_W, VV_MAX_Q = 1, 2, 3
-VH_K_E, VH_MAX_U, VH_MAX_R = 4, 5, 6
-DZ_KP, DZ_KI, DZ_MAX_ERROR, DZ_MAX_W = 7, 8, 9, 10
-PT_KP, PT_KI, PT_MAX_ERROR, PT_MAX_Q = 11, 12, 13, 14
-BS_K_E, BS_K_ALPHA2, BS_DELTA, BS_MAX_Z, BS_MAX_THETA = 15, 16, 17, 20, 21
-HEADING_K_PSI, MAX_R_REF = 22, 23
-LINE, CIRCLE = 24, 31  # each a block of PathGains, at these relative offsets:
-PATH_SPEED, PATH_K_PSI, PATH_K_PD, PATH_K_ID, PATH_MAX_INTEGRAL, PATH_PROXIMITY, PATH_APPROACH = range(7)
-GOTO_K_PSI, GOTO_K_PX, GOTO_K_IX, GOTO_K_PV, GOTO_K_PY, GOTO_K_IY = 38, 39, 40, 41, 42, 43
-GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, GOTO_APPROACH = 44, 45, 46
-M_VERTICAL, M_HORIZONTAL = 47, 56  # 3 x 3 each, row-major
-PINV_VERTICAL, PINV_HORIZONTAL = 65, 71  # 2 x 3 each, row-major
-PT_PRIORITY_ERROR = 77  # rad
-CONTROLLER_SIZE = 78
+#: A block of PathGains (line or circle following), at these offsets relative to the block's start.
+PATH = Layout(
+    "path gains",
+    PATH_SPEED=1,  # reference_speed (m/s), the speed the gains are scaled from (eq. 50)
+    PATH_K_PSI=1,  # K_psi (1/s)
+    PATH_K_PD=1,  # K_pd, on the cross-track error
+    PATH_K_ID=1,  # K_id, on its integral
+    PATH_MAX_INTEGRAL=1,  # bound of the integral term (rad/s)
+    PATH_PROXIMITY=1,  # proximity_distance (m): closer, the path law takes over
+    PATH_APPROACH=1,  # approach_distance (m): farther, the approach law again (hysteresis)
+)
+globals().update(PATH.offsets)  # PATH_SPEED, ...: relative offsets, as constants the kernels compile in
+
+#: The controller vector: the gains of the gains file (SI units, angles in rad) and the reduced nominal
+#: models of section III (matrices row-major).
+CONTROLLER = Layout(
+    "controller",
+    CONTROL_PERIOD=1,  # s
+    VV_K_E=1, VV_MAX_W=1, VV_MAX_Q=1,  # vertical velocity (eq. 5-13): k_e (1/s), error bounds (m/s, rad/s)
+    VH_K_E=1, VH_MAX_U=1, VH_MAX_R=1,  # horizontal velocity (eq. 14): k_e (1/s), error bounds (m/s, rad/s)
+    DZ_KP=1, DZ_KI=1, DZ_MAX_ERROR=1, DZ_MAX_W=1,  # depth PI: K_pz, K_iz, max error (m), max w_ref (m/s)
+    PT_KP=1, PT_KI=1, PT_MAX_ERROR=1, PT_MAX_Q=1,  # pitch PI: K_ptheta, K_itheta, max error (rad), max q_ref (rad/s)
+    BS_K_E=1, BS_K_ALPHA2=1,  # depth backstepping: k_e, k_alpha2
+    BS_DELTA=3,  # delta
+    BS_MAX_Z=1, BS_MAX_THETA=1,  # backstepping error bounds: depth (m), pitch (rad)
+    HEADING_K_PSI=1, MAX_R_REF=1,  # heading: K_psi (1/s), max r_ref (rad/s)
+    LINE=PATH.size,  # line following (eq. 39-45): a PATH block
+    CIRCLE=PATH.size,  # circle following (eq. 51-57): a PATH block
+    GOTO_K_PSI=1, GOTO_K_PX=1, GOTO_K_IX=1, GOTO_K_PV=1, GOTO_K_PY=1, GOTO_K_IY=1,  # go-to gains
+    GOTO_MAX_HOLD_SPEED=1,  # m/s
+    GOTO_PROXIMITY=1, GOTO_APPROACH=1,  # m (hysteresis)
+    M_VERTICAL=9, M_HORIZONTAL=9,  # reduced M of (u, w, q) and (u, v, r), 3 x 3
+    PINV_VERTICAL=6, PINV_HORIZONTAL=6,  # reduced P^+ (fore, aft) and (port, starboard), 2 x 3
+    PT_PRIORITY_ERROR=1,  # pitch_pi.priority_error_deg, in rad
+)
+globals().update(CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
+CONTROLLER_SIZE = CONTROLLER.size
 
 
 def reduced_model(vehicle: Vehicle, dof: tuple[int, ...], thrusters: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -269,31 +291,35 @@ def reduced_model(vehicle: Vehicle, dof: tuple[int, ...], thrusters: tuple[int, 
     return reduced_mass, np.linalg.pinv(allocation)
 
 
+def pack_path(path: PathGains) -> np.ndarray:
+    """A PATH block: the gains of line or circle following."""
+    return PATH.pack(
+        PATH_SPEED=path.reference_speed, PATH_K_PSI=path.K_psi, PATH_K_PD=path.K_pd, PATH_K_ID=path.K_id,
+        PATH_MAX_INTEGRAL=path.max_integral_term, PATH_PROXIMITY=path.proximity_distance,
+        PATH_APPROACH=path.approach_distance,
+    )
+
+
 def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
     """The controller vector: gains of ``gains`` and the reduced nominal models of ``vehicle``."""
-    ctrl = np.zeros(CONTROLLER_SIZE)
-    ctrl[CONTROL_PERIOD] = gains.loop.control_period
     vv, vh = gains.velocity_vertical, gains.velocity_horizontal
-    ctrl[VV_K_E:VV_MAX_Q + 1] = [vv.k_e, vv.max_error_w, vv.max_error_q]
-    ctrl[VH_K_E:VH_MAX_R + 1] = [vh.k_e, vh.max_error_u, vh.max_error_r]
-    dz, pt, bs = gains.depth_pi, gains.pitch_pi, gains.depth_backstepping
-    ctrl[DZ_KP:DZ_MAX_W + 1] = [dz.K_pz, dz.K_iz, dz.max_error_z, dz.max_w_ref]
-    ctrl[PT_KP:PT_MAX_Q + 1] = [pt.K_ptheta, pt.K_itheta, pt.max_error_theta, pt.max_q_ref]
-    ctrl[PT_PRIORITY_ERROR] = np.radians(pt.priority_error_deg)
-    ctrl[BS_K_E], ctrl[BS_K_ALPHA2] = bs.k_e, bs.k_alpha2
-    ctrl[BS_DELTA:BS_DELTA + 3] = bs.delta
-    ctrl[BS_MAX_Z], ctrl[BS_MAX_THETA] = bs.max_error_z, bs.max_error_theta
-    ctrl[HEADING_K_PSI], ctrl[MAX_R_REF] = gains.heading.K_psi, gains.heading.max_r_ref
-    for offset, path in ((LINE, gains.line), (CIRCLE, gains.circle)):
-        ctrl[offset:offset + 7] = [path.reference_speed, path.K_psi, path.K_pd, path.K_id, path.max_integral_term,
-                                   path.proximity_distance, path.approach_distance]
-    g = gains.goto
-    ctrl[GOTO_K_PSI:GOTO_APPROACH + 1] = [g.K_psi, g.K_px, g.K_ix, g.K_pv, g.K_py, g.K_iy, g.max_hold_speed,
-                                          g.proximity_distance, g.approach_distance]
+    dz, pt, bs, heading, g = gains.depth_pi, gains.pitch_pi, gains.depth_backstepping, gains.heading, gains.goto
     vertical_mass, vertical_pinv = reduced_model(vehicle, VERTICAL_DOF, VERTICAL_THRUSTERS)
     horizontal_mass, horizontal_pinv = reduced_model(vehicle, HORIZONTAL_DOF, HORIZONTAL_THRUSTERS)
-    ctrl[M_VERTICAL:M_VERTICAL + 9] = vertical_mass.ravel()
-    ctrl[M_HORIZONTAL:M_HORIZONTAL + 9] = horizontal_mass.ravel()
-    ctrl[PINV_VERTICAL:PINV_VERTICAL + 6] = vertical_pinv.ravel()
-    ctrl[PINV_HORIZONTAL:PINV_HORIZONTAL + 6] = horizontal_pinv.ravel()
-    return ctrl
+    return CONTROLLER.pack(
+        CONTROL_PERIOD=gains.loop.control_period,
+        VV_K_E=vv.k_e, VV_MAX_W=vv.max_error_w, VV_MAX_Q=vv.max_error_q,
+        VH_K_E=vh.k_e, VH_MAX_U=vh.max_error_u, VH_MAX_R=vh.max_error_r,
+        DZ_KP=dz.K_pz, DZ_KI=dz.K_iz, DZ_MAX_ERROR=dz.max_error_z, DZ_MAX_W=dz.max_w_ref,
+        PT_KP=pt.K_ptheta, PT_KI=pt.K_itheta, PT_MAX_ERROR=pt.max_error_theta, PT_MAX_Q=pt.max_q_ref,
+        BS_K_E=bs.k_e, BS_K_ALPHA2=bs.k_alpha2, BS_DELTA=bs.delta, BS_MAX_Z=bs.max_error_z,
+        BS_MAX_THETA=bs.max_error_theta,
+        HEADING_K_PSI=heading.K_psi, MAX_R_REF=heading.max_r_ref,
+        LINE=pack_path(gains.line), CIRCLE=pack_path(gains.circle),
+        GOTO_K_PSI=g.K_psi, GOTO_K_PX=g.K_px, GOTO_K_IX=g.K_ix, GOTO_K_PV=g.K_pv, GOTO_K_PY=g.K_py,
+        GOTO_K_IY=g.K_iy, GOTO_MAX_HOLD_SPEED=g.max_hold_speed, GOTO_PROXIMITY=g.proximity_distance,
+        GOTO_APPROACH=g.approach_distance,
+        M_VERTICAL=vertical_mass, M_HORIZONTAL=horizontal_mass,
+        PINV_VERTICAL=vertical_pinv, PINV_HORIZONTAL=horizontal_pinv,
+        PT_PRIORITY_ERROR=np.radians(pt.priority_error_deg),
+    )
