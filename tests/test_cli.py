@@ -102,6 +102,64 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
     assert ("| the same run stepped from Python (`Simulation`: state, set_references, step each tick) | 1,500 x real "
             "time | >= 2,000 x |") in text
     assert "Measured on 2026-12-12 with `maresim bench` on: test machine." in text
+    assert "cold compile" not in text  # opt-in: only when measured
+    assert ("| cold compile (first run, empty cache) | 48.3 s | <= 20 % above before |"
+            in markdown_table({**figures, "cold_compile_seconds": 48.27}, None, "maresim bench --cold", "2026-12-12"))
+
+
+def test_cold_compile_runs_a_fresh_process_on_an_empty_cache(monkeypatch):
+    """Catches a cold figure that is not cold: the child must get NUMBA_CACHE_DIR at a new, empty folder
+    (else it loads the warm cache) and must have compiled into it; the folder is removed afterwards."""
+    import subprocess
+
+    from maresim import bench
+
+    seen = {}
+
+    def fake_run(argv, env, **kwargs):
+        folder = Path(env["NUMBA_CACHE_DIR"])
+        seen.update(folder=folder, empty=not any(folder.iterdir()), script=argv[-1])
+        if seen.setdefault("compile", True):
+            (folder / "closed_loop.fly-1.py311.nbi").write_text("")
+        return subprocess.CompletedProcess(argv, 0, stdout="compiling\n48.25\n")
+
+    monkeypatch.setattr(bench.subprocess, "run", fake_run)
+    assert bench.cold_compile_seconds() == 48.25
+    assert seen["empty"] and not seen["folder"].exists()
+    assert "import maresim" in seen["script"] and "fly(load_mission(DEFAULT_MISSION))" in seen["script"]
+    seen["compile"] = False  # a child that found its kernels cached elsewhere
+    with pytest.raises(RuntimeError, match="not cold"):
+        bench.cold_compile_seconds()
+
+
+def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_path):
+    """Catches --cold (or --readme, whose table has the cold row) not asking for the cold figure."""
+    from maresim import bench
+
+    asked = []
+    figures = {"machine": "test machine", "cache_warm": True, "compile_or_load_seconds": 0.5,
+               "rk4_step_microseconds": 0.8, "open_loop_600s_seconds": 0.049, "open_loop_step_microseconds": 0.8,
+               "open_loop_real_time_factor": 12000.0, "tour_simulated_seconds": 582.0,
+               "tour_closed_loop_seconds": 0.12, "tour_real_time_factor": 4200.0, "tour_positioning": True,
+               "step_loop_real_time_factor": 1500.0, "interpreted_real_time_factor": 30.0,
+               "run_command_seconds": 2.9}
+
+    def fake_benchmarks(repeats, cold=False):
+        asked.append(cold)
+        return {**figures, **({"cold_compile_seconds": 47.0} if cold else {})}
+
+    monkeypatch.setattr(bench, "run_benchmarks", fake_benchmarks)
+    plain = runner.invoke(app, ["bench", "--repeats", "1"])
+    assert plain.exit_code == 0 and "cold compile" not in plain.output
+    cold = runner.invoke(app, ["bench", "--repeats", "1", "--cold"])
+    assert cold.exit_code == 0, cold.output
+    assert "cold compile (first run, empty cache: import maresim, fly the tour once): 47.0 s wall" in cold.output
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{bench.README_START}\n{bench.README_END}\n")
+    assert runner.invoke(app, ["bench", "--repeats", "1", "--readme", str(readme)]).exit_code == 0
+    assert asked == [False, True, True]
+    text = readme.read_text()
+    assert "`maresim bench --repeats 1 --cold`" in text and "| cold compile (first run, empty cache) | 47.0 s |" in text
 
 
 # --- the output folder, the terminal and the pipe -------------------------------------------------------

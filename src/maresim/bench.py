@@ -3,6 +3,8 @@
 ``run_benchmarks`` measures the compilation (or cache load) time, microseconds per RK4 plant step in
 a bare compiled loop, the wall time of a 600 s open-loop run at the default step, logged at the
 default control period, and the closed loop of the built-in tour mission (controllers at 100 Hz).
+Opt-in (``cold=True``, ``maresim bench --cold``): the cold compile, importing maresim and flying the
+tour once in a fresh process whose numba cache is an empty folder.
 """
 
 from __future__ import annotations
@@ -45,8 +47,11 @@ def _best_of(repeats: int, action) -> float:
     return best
 
 
-def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
-    """Measure the plant; returns the figures by name (times in seconds unless the name says otherwise)."""
+def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | str | bool]:
+    """Measure the plant; returns the figures by name (times in seconds unless the name says otherwise).
+
+    ``cold`` adds ``cold_compile_seconds`` (:func:`cold_compile_seconds`, about a minute).
+    """
     warm = cache_is_warm()
     vehicle = load_vehicle("mares")
     params = pack_vehicle(vehicle)
@@ -76,7 +81,7 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
     tour_seconds = _best_of(repeats, lambda: fly(tour))
     step_seconds = _best_of(repeats, lambda: step_loop(tour))
     interpreted = interpreted_real_time_factor()
-    return {
+    figures: dict[str, float | str | bool] = {
         "machine": machine_description(),
         "cache_warm": warm,
         "compile_or_load_seconds": compile_seconds,
@@ -92,6 +97,9 @@ def run_benchmarks(repeats: int = 5) -> dict[str, float | str | bool]:
         "interpreted_real_time_factor": interpreted,
         "run_command_seconds": run_command_seconds(),
     }
+    if cold:
+        figures["cold_compile_seconds"] = cold_compile_seconds()
+    return figures
 
 
 def step_loop(loaded) -> None:
@@ -138,6 +146,33 @@ def run_command_seconds() -> float:
         return time.perf_counter() - start
 
 
+def cold_compile_seconds() -> float:
+    """Wall time of importing maresim and flying the built-in tour once, with nothing compiled yet.
+
+    Timed inside a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (maresim's cache
+    locator honours it, :mod:`maresim.compiled`), so every kernel of the closed loop is compiled; the
+    folder is removed afterwards. A run that leaves that folder empty did not compile into it (the
+    cache was found elsewhere) and is refused rather than reported.
+    """
+    script = (
+        "import time\n"
+        "start = time.perf_counter()\n"
+        "import maresim\n"
+        "from maresim.mission.loading import load_mission\n"
+        "from maresim.missions import DEFAULT_MISSION\n"
+        "from maresim.flight.mission_run import fly\n"
+        "fly(load_mission(DEFAULT_MISSION))\n"
+        "print(time.perf_counter() - start)\n"
+    )
+    with tempfile.TemporaryDirectory(prefix="maresim-cold-cache-") as folder:
+        environment = {**os.environ, "NUMBA_CACHE_DIR": folder}
+        output = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True,
+                                check=True).stdout
+        if not any(Path(folder).rglob("*.nbi")):
+            raise RuntimeError(f"the cold compile wrote no cache into NUMBA_CACHE_DIR={folder}: it was not cold")
+    return float(output.strip().splitlines()[-1])
+
+
 def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
     """Wall time and peak memory of a sweep of ``runs`` runs of the default mission on every core."""
     import resource
@@ -170,6 +205,9 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
          "(reference)"),
         ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 3 s"),
     ]
+    if "cold_compile_seconds" in figures:
+        rows.append(("cold compile (first run, empty cache)", f"{figures['cold_compile_seconds']:.1f} s",
+                     "<= 20 % above before"))
     if sweep:
         rows.append((f"sweep of {sweep['sweep_runs']:,} runs of the default mission",
                      f"{sweep['sweep_seconds']:.0f} s", "<= 120 s for 1,000"))

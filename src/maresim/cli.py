@@ -408,12 +408,17 @@ def reproduce(
 def bench(
     repeats: int = typer.Option(5, min=1, help="Repetitions; the best is reported."),
     sweep_runs: int = typer.Option(0, min=0, help="Also time a sweep of this many runs of the default mission."),
-    readme: Path = typer.Option(None, "--readme", help="Write the figures as the benchmark table of this README."),
+    readme: Path = typer.Option(None, "--readme", help="Write the figures as the benchmark table of this README "
+                                "(the cold compile included)."),
+    cold: bool = typer.Option(False, "--cold", help="Also time the cold compile: import and fly the tour once in a "
+                              "fresh process with an empty numba cache (about a minute)."),
 ) -> None:
-    """Time the compiled plant, the closed loop, maresim run and (optionally) a sweep; print the figures."""
+    """Time the compiled plant, the closed loop, maresim run and (optionally) the cold compile and a sweep;
+    print the figures."""
     from .bench import run_benchmarks, run_sweep_benchmark
 
-    figures = run_benchmarks(repeats=repeats)
+    cold = cold or readme is not None
+    figures = run_benchmarks(repeats=repeats, cold=cold)
     typer.echo(f"machine: {figures['machine']}")
     typer.echo(f"numba cache warm before start: {'yes' if figures['cache_warm'] else 'no'}")
     typer.echo(f"compilation (or cache load): {figures['compile_or_load_seconds']:.2f} s")
@@ -433,6 +438,9 @@ def bench(
                f"real time; compiled / interpreted = {ratio:,.0f}")
     typer.echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
                f"   (target <= 3 s)")
+    if cold:
+        typer.echo(f"cold compile (first run, empty cache: import maresim, fly the tour once): "
+                   f"{figures['cold_compile_seconds']:.1f} s wall   (target <= 20 % above before)")
     sweep = None
     if sweep_runs:
         sweep = run_sweep_benchmark(sweep_runs)
@@ -445,7 +453,8 @@ def bench(
 
         from .bench import markdown_table, write_readme_table
 
-        command = f"maresim bench --repeats {repeats}" + (f" --sweep-runs {sweep_runs}" if sweep_runs else "")
+        command = (f"maresim bench --repeats {repeats} --cold"
+                   + (f" --sweep-runs {sweep_runs}" if sweep_runs else ""))
         write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
         typer.echo(f"wrote the benchmark table into {readme}")
 
