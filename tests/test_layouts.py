@@ -38,10 +38,23 @@ CONTROLLER_WIDTHS = {
     "GOTO_MAX_HOLD_SPEED": 1, "GOTO_PROXIMITY": 1, "GOTO_APPROACH": 1, "M_VERTICAL": 9, "M_HORIZONTAL": 9,
     "PINV_VERTICAL": 6, "PINV_HORIZONTAL": 6, "PT_PRIORITY_ERROR": 1,
 }
-LEG_WIDTHS = {name: 1 for name in (
-    "VERTICAL_MODE", "DEPTH_CONTROLLER", "HORIZONTAL_MODE", "CIRCLE_LAW", "W_REF", "Q_REF", "DEPTH", "PITCH",
-    "SPEED", "YAW_RATE", "HEADING", "POINT_X", "POINT_Y", "END_X", "END_Y", "RADIUS", "DIRECTION", "TOLERANCE",
-    "UNTIL_TIME", "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS", "VERTICAL_THRUST", "HORIZONTAL_THRUST")}
+#: Every leg's fields, and each mode's block (one slot each: modes, codes, metres, radians, m/s).
+COMMON_LEG_FIELDS = ("VERTICAL_MODE", "HORIZONTAL_MODE", "VERTICAL_THRUST", "HORIZONTAL_THRUST", "UNTIL_TIME",
+                     "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS")
+MODE_FIELDS = {
+    ("vertical", "velocity"): ("W_REF", "Q_REF"), ("vertical", "heave"): ("W_REF", "PITCH"),
+    ("vertical", "depth"): ("DEPTH", "PITCH", "CONTROLLER"), ("vertical", "pitch"): ("PITCH",),
+    ("vertical", "external"): (),
+    ("horizontal", "velocity"): ("SPEED", "YAW_RATE"), ("horizontal", "heading"): ("SPEED", "HEADING"),
+    ("horizontal", "line"): ("SPEED", "START_X", "START_Y", "END_X", "END_Y"),
+    ("horizontal", "circle"): ("SPEED", "CENTER_X", "CENTER_Y", "RADIUS", "DIRECTION", "LAW"),
+    ("horizontal", "goto"): ("SPEED", "TARGET_X", "TARGET_Y", "TOLERANCE"),
+    ("horizontal", "external"): (),
+}
+#: The leg memory: every leg's, the vertical modes' integrals, and each horizontal mode's own.
+COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA")
+HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXIMITY_REACHED", "PREVIOUS_ANGLE"),
+                            "goto": ("INT_X", "INT_Y")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
@@ -97,16 +110,80 @@ def test_controller_vector_fields_tile_it():
     assert G.PATH.widths == PATH_WIDTHS and G.PATH.size == _PATH_BLOCK
 
 
-def test_leg_table_columns_tile_a_row():
-    """Catches two leg fields stored in one column of the leg table."""
-    modes = tuple(name for name in dir(L) if name.startswith(("V_", "H_")))
-    assert _declared(L, exclude=("LEG_WIDTH", *modes)) == set(LEG_WIDTHS)
-    _assert_tiles(_offsets(L, LEG_WIDTHS), LEG_WIDTHS, L.LEG_WIDTH)
+def _registered(part: str) -> dict:
+    from maresim.control.vertical_modes import VERTICAL
+    from maresim.guidance.registry import HORIZONTAL
+
+    return {mode.name: mode for mode in (VERTICAL if part == "vertical" else HORIZONTAL)}
 
 
-@pytest.mark.parametrize("prefix, size_name", [("M_", "MEMORY_SIZE"), ("S_", "SETTINGS_SIZE")])
+def test_every_leg_field_and_each_mode_block_tile_the_leg_row():
+    """Catches two fields of a leg in one column: the fields every leg has tile the row's head, and each
+    mode's own fields tile its block, after them; every registered mode is listed here."""
+    from maresim.control import leg_blocks as B
+
+    _assert_tiles(_offsets(B, COMMON_LEG_FIELDS), dict.fromkeys(COMMON_LEG_FIELDS, 1), B.VERTICAL_BLOCK)
+    listed = {key for key in MODE_FIELDS}
+    for part in ("vertical", "horizontal"):
+        for name, mode in _registered(part).items():
+            if (part, name) not in listed:
+                continue  # a mode added after this test: its own test lists its fields
+            fields = MODE_FIELDS[(part, name)]
+            assert set(mode.fields.widths) == set(fields) and set(mode.fields.widths.values()) <= {1}, (part, name)
+            start = B.VERTICAL_BLOCK if part == "vertical" else B.HORIZONTAL_BLOCK
+            end = B.HORIZONTAL_BLOCK if part == "vertical" else L.LEG_WIDTH
+            assert start + mode.fields.size <= end, (part, name)
+    assert listed <= {(part, name) for part in ("vertical", "horizontal") for name in _registered(part)}
+
+
+def test_a_leg_row_holds_each_field_of_its_modes_at_its_offset():
+    """Catches a mode's field packed into another's slot: a leg of every mode packed, then read back by name.
+
+    Planted bug it catches: the circle's centre packed as (y, x)."""
+    from maresim.control import vertical_modes as V
+    from maresim.guidance import registry as R
+    from maresim.mission.schema import Until
+
+    records = {
+        "line": R.BY_NAME["line"].record(start=(1.0, 2.0), end=(3.0, 4.0), u=0.5),
+        "circle": R.BY_NAME["circle"].record(center=(5.0, 6.0), radius=7.0, direction="cw", u=0.6, law="feedforward"),
+        "goto": R.BY_NAME["goto"].record(target=(8.0, 9.0), u=0.7, tolerance=1.5),
+    }
+    expected = {
+        "line": {"SPEED": 0.5, "START_X": 1.0, "START_Y": 2.0, "END_X": 3.0, "END_Y": 4.0},
+        "circle": {"SPEED": 0.6, "CENTER_X": 5.0, "CENTER_Y": 6.0, "RADIUS": 7.0, "DIRECTION": -1.0, "LAW": 1.0},
+        "goto": {"SPEED": 0.7, "TARGET_X": 8.0, "TARGET_Y": 9.0, "TOLERANCE": 1.5},
+    }
+    depth = V.BY_NAME["depth"].record(depth=12.0, pitch_deg=3.0, controller="backstepping")
+    from maresim.control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK
+
+    for name, record in records.items():
+        row = L.leg_row(depth, record, Until(time=5.0))
+        for field, value in expected[name].items():
+            assert row[HORIZONTAL_BLOCK + R.BY_NAME[name].fields.offsets[field]] == value, (name, field)
+        assert row[L.HORIZONTAL_MODE] == R.HORIZONTAL_CODES[name] and row[L.UNTIL_TIME] == 5.0
+        vertical = V.DEPTH_FIELDS.offsets
+        assert row[VERTICAL_BLOCK + vertical["DEPTH"]] == 12.0
+        assert row[VERTICAL_BLOCK + vertical["CONTROLLER"]] == 1.0
+        assert row[VERTICAL_BLOCK + vertical["PITCH"]] == pytest.approx(np.radians(3.0), rel=1e-15)
+
+
+def test_leg_memory_tiles_its_blocks():
+    """Catches two entries of the leg memory in one slot: every leg's entries and the vertical integrals
+    tile the head, each horizontal mode's memory fits its block."""
+    from maresim.control import leg_blocks as B
+
+    _assert_tiles(_offsets(B, COMMON_MEMORY_FIELDS), dict.fromkeys(COMMON_MEMORY_FIELDS, 1),
+                  B.HORIZONTAL_MEMORY_BLOCK)
+    for name, fields in HORIZONTAL_MEMORY_FIELDS.items():
+        memory = _registered("horizontal")[name].memory
+        assert tuple(memory.widths) == fields
+        assert B.HORIZONTAL_MEMORY_BLOCK + memory.size <= B.MEMORY_SIZE == C.MEMORY_SIZE
+
+
+@pytest.mark.parametrize("prefix, size_name", [("S_", "SETTINGS_SIZE")])
 def test_memory_and_settings_fields_tile_their_vectors(prefix, size_name):
-    """Catches two entries of the leg memory (or of the run settings) in one slot."""
+    """Catches two entries of the run settings in one slot."""
     names = _declared(C, prefix)
     _assert_tiles(_offsets(C, names), dict.fromkeys(names, 1), getattr(C, size_name))
 

@@ -72,3 +72,21 @@ _OPTIONS = dict(cache=True, error_model="numpy")
 
 kernel = njit(**_OPTIONS)
 inline_kernel = njit(**_OPTIONS, inline="always")
+
+
+def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
+    """A compiled ``name(code, *arguments)`` returning ``kernels[code](*arguments)``: the integer switch of
+    a registry, written out as ``if code == 0: ...`` so that the loop holds no function values.
+
+    Its source is generated, so it has no file for numba's cache: it is compiled into its (cached) callers,
+    whose freshness covers the registry's modules (COMPILED_SOURCES). A code outside the registry gets
+    the last kernel's result; the mission loader never produces one.
+    """
+    listed = ", ".join(arguments)
+    lines = [f"def {name}(code, {listed}):"]
+    for code in range(len(kernels) - 1):
+        lines += [f"    if code == {code}:", f"        return kernel_{code}({listed})"]
+    lines.append(f"    return kernel_{len(kernels) - 1}({listed})")
+    namespace = {f"kernel_{code}": function for code, function in enumerate(kernels)}
+    exec(compile("\n".join(lines), f"<maresim switch {name}>", "exec"), namespace)
+    return njit(error_model="numpy")(namespace[name])

@@ -17,10 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ..mission.loading import LoadedMission, leg_modes
-from ..mission.schema import (
-    HorizontalCircle, HorizontalExternal, HorizontalGoto, HorizontalHeading, HorizontalLine, HorizontalVelocity, Leg,
-    VerticalDepth, VerticalExternal, VerticalHeave, VerticalPitch, VerticalVelocity,
-)
+from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
+from ..mission.schema import Leg
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
 from ..output_folder import OutputFolder, using
@@ -55,74 +53,16 @@ class MissionResult:
     max_force: np.ndarray
 
 
-def _vertical_row(row: np.ndarray, vertical) -> None:
-    if vertical is None:  # hold the depth at the start of the leg
-        row[L.VERTICAL_MODE], row[L.DEPTH_CONTROLLER], row[L.PITCH] = L.V_DEPTH, 0.0, 0.0
-    elif isinstance(vertical, VerticalVelocity):
-        row[L.VERTICAL_MODE], row[L.W_REF], row[L.Q_REF] = L.V_VELOCITY, vertical.w, vertical.q
-    elif isinstance(vertical, VerticalHeave):
-        row[L.VERTICAL_MODE], row[L.W_REF], row[L.PITCH] = L.V_HEAVE, vertical.w, math.radians(vertical.pitch_deg)
-    elif isinstance(vertical, VerticalDepth):
-        row[L.VERTICAL_MODE], row[L.DEPTH], row[L.PITCH] = L.V_DEPTH, vertical.depth, math.radians(vertical.pitch_deg)
-        row[L.DEPTH_CONTROLLER] = L.DEPTH_CONTROLLERS.index(vertical.controller)
-    elif isinstance(vertical, VerticalPitch):
-        row[L.VERTICAL_MODE], row[L.PITCH] = L.V_PITCH, math.radians(vertical.pitch_deg)
-    elif isinstance(vertical, VerticalExternal):
-        row[L.VERTICAL_MODE], row[L.VERTICAL_THRUST] = L.V_EXTERNAL, float(vertical.control == "thrust")
-    else:
-        raise TypeError(f"unknown vertical part {vertical!r}")
-
-
-def _horizontal_row(row: np.ndarray, horizontal) -> None:
-    if horizontal is None or isinstance(horizontal, HorizontalVelocity):
-        row[L.HORIZONTAL_MODE] = L.H_VELOCITY
-        row[L.SPEED], row[L.YAW_RATE] = (0.0, 0.0) if horizontal is None else (horizontal.u, horizontal.r)
-    elif isinstance(horizontal, HorizontalHeading):
-        row[L.HORIZONTAL_MODE], row[L.SPEED] = L.H_HEADING, horizontal.u
-        row[L.HEADING] = math.radians(horizontal.heading_deg)
-    elif isinstance(horizontal, HorizontalLine):
-        row[L.HORIZONTAL_MODE], row[L.SPEED] = L.H_LINE, horizontal.u
-        row[L.POINT_X], row[L.POINT_Y] = horizontal.start
-        row[L.END_X], row[L.END_Y] = horizontal.end
-    elif isinstance(horizontal, HorizontalCircle):
-        row[L.HORIZONTAL_MODE], row[L.SPEED] = L.H_CIRCLE, horizontal.u
-        row[L.POINT_X], row[L.POINT_Y] = horizontal.center
-        row[L.RADIUS] = horizontal.radius
-        row[L.DIRECTION] = L.CIRCLE_DIRECTIONS[horizontal.direction]
-        row[L.CIRCLE_LAW] = L.CIRCLE_LAWS.index(horizontal.law)
-    elif isinstance(horizontal, HorizontalGoto):
-        row[L.HORIZONTAL_MODE], row[L.SPEED] = L.H_GOTO, horizontal.u
-        row[L.POINT_X], row[L.POINT_Y] = horizontal.target
-        row[L.TOLERANCE] = horizontal.tolerance
-    elif isinstance(horizontal, HorizontalExternal):
-        row[L.HORIZONTAL_MODE], row[L.HORIZONTAL_THRUST] = L.H_EXTERNAL, float(horizontal.control == "thrust")
-    else:
-        raise TypeError(f"unknown horizontal part {horizontal!r}")
-
-
 def leg_row(leg: Leg) -> np.ndarray:
     """One leg as a row of the leg table (NaN where the leg sets nothing)."""
-    row = np.full(L.LEG_WIDTH, np.nan)
-    _vertical_row(row, leg.vertical)
-    _horizontal_row(row, leg.horizontal)
-    until = leg.until
-    row[L.UNTIL_TIME] = np.nan if until.time is None else until.time
-    row[L.UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
-    row[L.UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
-    row[L.UNTIL_LAPS] = np.nan if until.laps is None else until.laps
-    return row
+    return L.leg_row(leg.vertical, leg.horizontal, leg.until)
 
 
 def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
     vertical_mode, horizontal_mode = leg_modes(leg)  # a missing part is its mode's default
     horizontal = leg.horizontal
-    geometry: dict = {}
-    if isinstance(horizontal, HorizontalLine):
-        geometry = {"start": tuple(horizontal.start), "end": tuple(horizontal.end)}
-    elif isinstance(horizontal, HorizontalCircle):
-        geometry = {"center": tuple(horizontal.center), "radius": horizontal.radius, "direction": horizontal.direction}
-    elif isinstance(horizontal, HorizontalGoto):
-        geometry = {"target": tuple(horizontal.target), "tolerance": horizontal.tolerance}
+    mode = HORIZONTAL_BY_NAME[horizontal_mode]
+    geometry = mode.geometry(horizontal) if horizontal is not None and mode.geometry is not None else {}
     until = {key: value for key, value in dataclasses.asdict(leg.until).items() if value is not None}
     return LegInfo(
         index=index,

@@ -11,13 +11,21 @@ direction (ccw +1, cw -1). The bearing to the centre is atan2(y_c - y, x_c - x) 
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel, kernel
 from ..control.gains import CIRCLE as CIRCLE_GAINS
 from ..control.gains import MAX_R_REF, PATH_APPROACH, PATH_K_PSI, PATH_PROXIMITY, PATH_SPEED
+from ..control.leg_blocks import M_LAPS, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.mode import Mode
 from ..control.velocity import clip
-from . import APPROACH
+from ..layout import Layout
+from ..model.kinematics import wrap_angle
+from ..validation import Positive, Real, Vector2
+from ..validation import record as _record
+from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
 from .line import path_following_rate
 from .switching import next_phase
@@ -54,3 +62,77 @@ def circle_guidance(x, y, psi, xc, yc, radius, direction, speed, law, current_x,
         feedforward = -direction * ground_speed / radius
     rate, integral = path_following_rate(psi, psi_ref, direction * radial, speed, integral, dt, ctrl, CIRCLE_GAINS)
     return clip(rate + feedforward, ctrl[MAX_R_REF]), psi_ref, radial, new_phase, integral
+
+
+@_record
+class HorizontalCircle:
+    """Follow a circle (centre x, y and radius in m), counter-clockwise or clockwise seen from above."""
+
+    mode: Literal["circle"] = "circle"
+    center: Vector2
+    radius: Positive
+    direction: Literal["ccw", "cw"] = "ccw"
+    u: Real
+    law: Literal[CIRCLE_LAWS] = "paper"
+
+
+#: The sign of each direction as the kernels read it (ccw is counter-clockwise on a north-up map).
+CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
+FIELDS = Layout("circle leg", SPEED=1, CENTER_X=1, CENTER_Y=1, RADIUS=1, DIRECTION=1, LAW=1)  # m/s, m, +-1, code
+#: The integral of e_d; whether proximity was reached (laps count from then); the last angle about the centre.
+MEMORY = Layout("circle memory", INT_PATH=1, PROXIMITY_REACHED=1, PREVIOUS_ANGLE=1)
+globals().update(horizontal_fields(FIELDS))
+globals().update(horizontal_memory(MEMORY))
+
+
+@inline_kernel
+def circle_references(nav, leg, memory, current, dt, ctrl, external):
+    """(u_ref, r_ref, psi_ref, d - r_c, phase) of a circle leg, and the laps flown since proximity.
+
+    Laps are the signed angle about the centre, so that the jumps of an estimate back and forth cancel
+    instead of adding up; the NED angle atan2(y, x) grows clockwise on a north-up map, so a ccw circle
+    (direction +1) turns it down."""
+    direction = leg[DIRECTION]
+    rate, psi_ref, radial, phase, integral = circle_guidance(
+        nav[0], nav[1], nav[5], leg[CENTER_X], leg[CENTER_Y], leg[RADIUS], direction, leg[SPEED], int(leg[LAW]),
+        current[0], current[1], memory[M_PHASE], memory[INT_PATH], dt, ctrl)
+    memory[M_PHASE], memory[INT_PATH] = phase, integral
+    angle = np.arctan2(nav[1] - leg[CENTER_Y], nav[0] - leg[CENTER_X])
+    if memory[PROXIMITY_REACHED] == 1.0:
+        memory[M_LAPS] -= direction * wrap_angle(angle - memory[PREVIOUS_ANGLE]) / (2.0 * np.pi)
+        memory[PREVIOUS_ANGLE] = angle
+    elif phase == PROXIMITY:
+        memory[PROXIMITY_REACHED], memory[PREVIOUS_ANGLE] = 1.0, angle
+    return leg[SPEED], rate, psi_ref, radial, phase
+
+
+def radial_error_of(x, y, geometry: dict):
+    """Distance of positions (x, y) from the centre of ``geometry``, minus its radius."""
+    return np.hypot(x - geometry["center"][0], y - geometry["center"][1]) - geometry["radius"]
+
+
+def draw_circle(axis, geometry: dict, color, line_color) -> None:
+    """The circle dashed, its centre, and an arrow along it at its northern point in the leg's colour."""
+    from matplotlib.patches import Circle, FancyArrowPatch
+
+    (cx, cy), radius = geometry["center"], float(geometry["radius"])
+    axis.add_patch(Circle((cy, cx), radius, fill=False, linestyle="--", edgecolor=line_color, linewidth=1.0,
+                          zorder=2.5))
+    axis.plot([cy], [cx], marker="+", markersize=10, color=line_color, zorder=2.5)
+    half = 0.25  # on the map, ccw turns towards the west at the northern point
+    sense = -1.0 if geometry.get("direction", "ccw") == "cw" else 1.0
+    a, b = np.pi / 2 - sense * half, np.pi / 2 + sense * half
+    axis.add_patch(FancyArrowPatch((cy + radius * np.cos(a), cx + radius * np.sin(a)),
+                                   (cy + radius * np.cos(b), cx + radius * np.sin(b)),
+                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
+                                   edgecolor=line_color, linewidth=1.0, zorder=4,
+                                   connectionstyle=f"arc3,rad={-0.1 * sense}"))
+
+
+MODE = Mode(name="circle", record=HorizontalCircle, fields=FIELDS, memory=MEMORY, kernel=circle_references,
+            guided=True, ends=("laps",), metrics=("circle",), gains_section="circle",
+            pack=lambda part: {"SPEED": part.u, "CENTER_X": part.center[0], "CENTER_Y": part.center[1],
+                               "RADIUS": part.radius, "DIRECTION": CIRCLE_DIRECTIONS[part.direction],
+                               "LAW": CIRCLE_LAWS.index(part.law)},
+            geometry=lambda part: {"center": tuple(part.center), "radius": part.radius, "direction": part.direction},
+            path_error=radial_error_of, draw=draw_circle)

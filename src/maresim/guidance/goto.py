@@ -10,14 +10,21 @@ Integrals are reset whenever the approach controller takes over, and bounded in 
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel, kernel
 from ..control.gains import (
     GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV, GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED,
     GOTO_PROXIMITY, MAX_R_REF,
 )
+from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.mode import Mode
 from ..control.velocity import clip
+from ..layout import Layout
+from ..validation import Positive, Real, Vector2
+from ..validation import record as _record
 from . import APPROACH
 from .heading import heading_rate_reference
 from .switching import bounded_integral, next_phase
@@ -45,3 +52,60 @@ def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integra
                  ctrl[MAX_R_REF])
     psi_ref = np.arctan2(current_y, current_x) + np.pi
     return u_ref, r_ref, psi_ref, distance, new_phase, integral_x, integral_y
+
+
+#: Tolerance of a goto target when the mission gives none (m).
+DEFAULT_TOLERANCE = 2.0
+
+
+@_record
+class HorizontalGoto:
+    """Go to ``target`` (x, y; m) at surge speed u, then hold it; arrived within ``tolerance`` (m)."""
+
+    mode: Literal["goto"] = "goto"
+    target: Vector2
+    u: Real
+    tolerance: Positive = DEFAULT_TOLERANCE
+
+
+FIELDS = Layout("goto leg", SPEED=1, TARGET_X=1, TARGET_Y=1, TOLERANCE=1)  # m/s, m
+MEMORY = Layout("goto memory", INT_X=1, INT_Y=1)  # integrals of the body-frame position errors (m s)
+globals().update(horizontal_fields(FIELDS))
+globals().update(horizontal_memory(MEMORY))
+
+
+@inline_kernel
+def goto_references(nav, leg, memory, current, dt, ctrl, external):
+    """(u_ref, r_ref, psi_ref, distance, phase) of a go-to leg; arrived within its tolerance."""
+    u_ref, rate, psi_ref, distance, phase, integral_x, integral_y = goto_guidance(
+        nav[0], nav[1], nav[5], leg[TARGET_X], leg[TARGET_Y], leg[SPEED], current[0], current[1], memory[M_PHASE],
+        memory[INT_X], memory[INT_Y], dt, ctrl)
+    memory[M_PHASE], memory[INT_X], memory[INT_Y] = phase, integral_x, integral_y
+    if distance <= leg[TOLERANCE]:
+        memory[M_ARRIVED] = 1.0
+    return u_ref, rate, psi_ref, distance, phase
+
+
+def distance_of(x, y, geometry: dict):
+    """Distance of positions (x, y) from the target of ``geometry``."""
+    return np.hypot(x - geometry["target"][0], y - geometry["target"][1])
+
+
+def draw_target(axis, geometry: dict, color, line_color) -> None:
+    """The target as a cross in the leg's colour inside its tolerance circle (dotted)."""
+    from matplotlib.patches import Circle
+
+    tx, ty = geometry["target"]
+    tolerance = float(geometry.get("tolerance", DEFAULT_TOLERANCE))
+    axis.plot([ty], [tx], marker="X", markersize=10, color=color, markeredgecolor=line_color,
+              linestyle="none", zorder=4)
+    axis.add_patch(Circle((ty, tx), tolerance, fill=False, linestyle=":", edgecolor=line_color, linewidth=1.2,
+                          zorder=2.5))
+
+
+MODE = Mode(name="goto", record=HorizontalGoto, fields=FIELDS, memory=MEMORY, kernel=goto_references, guided=True,
+            ends=("arrived",), metrics=("hold",), gains_section="goto",
+            pack=lambda part: {"SPEED": part.u, "TARGET_X": part.target[0], "TARGET_Y": part.target[1],
+                               "TOLERANCE": part.tolerance},
+            geometry=lambda part: {"target": tuple(part.target), "tolerance": part.tolerance},
+            path_error=distance_of, draw=draw_target)

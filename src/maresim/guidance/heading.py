@@ -1,11 +1,22 @@
-"""Heading hold at a given speed: r_ref = -K_psi wrap(psi - psi_ref)."""
+"""Heading hold at a given speed, r_ref = -K_psi wrap(psi - psi_ref); and the horizontal mode ``heading``."""
 
 from __future__ import annotations
 
+import math
+from typing import Literal
+
+import numpy as np
+
 from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, MAX_R_REF
+from ..control.leg_blocks import horizontal_fields
+from ..control.mode import Mode
 from ..control.velocity import clip
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..validation import Real
+from ..validation import record as _record
+from . import NO_PHASE
 
 
 @inline_kernel
@@ -17,3 +28,25 @@ def heading_rate_reference(psi, psi_ref, gain, ctrl):
 @inline_kernel
 def heading_hold(psi, psi_ref, ctrl):
     return heading_rate_reference(psi, psi_ref, ctrl[HEADING_K_PSI], ctrl)
+
+
+@_record
+class HorizontalHeading:
+    """Hold a heading (deg, 0 = north, 90 = east) at surge speed u (m/s)."""
+
+    mode: Literal["heading"] = "heading"
+    heading_deg: Real
+    u: Real
+
+
+FIELDS = Layout("heading leg", SPEED=1, HEADING=1)  # m/s, rad
+globals().update(horizontal_fields(FIELDS))
+
+
+@inline_kernel
+def heading_references(nav, leg, memory, current, dt, ctrl, external):
+    return leg[SPEED], heading_hold(nav[5], leg[HEADING], ctrl), leg[HEADING], np.nan, NO_PHASE
+
+
+MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,
+            gains_section="heading", pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)})

@@ -10,16 +10,23 @@ Gains are scaled with the speed by eq. (50): K_psi and K_pd by u / u_1, K_id by 
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import inline_kernel, kernel
 from ..control.gains import (
     PATH_APPROACH, PATH_K_ID, PATH_K_PD, PATH_K_PSI, PATH_MAX_INTEGRAL, PATH_PROXIMITY, PATH_SPEED,
 )
 from ..control.gains import LINE as LINE_GAINS
 from ..control.gains import MAX_R_REF
+from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.mode import Mode
 from ..control.velocity import clip
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..validation import Real, Vector2
+from ..validation import record as _record
 from . import APPROACH
 from .heading import heading_rate_reference
 from .switching import bounded_integral, next_phase
@@ -62,3 +69,60 @@ def line_guidance(x, y, psi, x1, y1, x2, y2, speed, phase, integral, dt, ctrl):
         return from_heading, psi_ref, cross_track, along, length, new_phase, integral
     rate, integral = path_following_rate(psi, psi_line, cross_track, speed, integral, dt, ctrl, LINE_GAINS)
     return rate, psi_line, cross_track, along, length, new_phase, integral
+
+
+@_record
+class HorizontalLine:
+    """Follow the straight line from ``start`` to ``end`` (x north, y east; m) at surge speed u (m/s)."""
+
+    mode: Literal["line"] = "line"
+    start: Vector2
+    end: Vector2
+    u: Real
+
+
+FIELDS = Layout("line leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1)  # m/s, m
+MEMORY = Layout("line memory", INT_PATH=1)  # the integral of e_d (m s)
+globals().update(horizontal_fields(FIELDS))
+globals().update(horizontal_memory(MEMORY))
+
+
+@inline_kernel
+def line_references(nav, leg, memory, current, dt, ctrl, external):
+    """(u_ref, r_ref, psi_ref, e_d, phase) of a line leg; arrived once past the end's normal."""
+    rate, psi_ref, cross, along, length, phase, integral = line_guidance(
+        nav[0], nav[1], nav[5], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y], leg[SPEED], memory[M_PHASE],
+        memory[INT_PATH], dt, ctrl)
+    memory[M_PHASE], memory[INT_PATH] = phase, integral
+    if along >= length:
+        memory[M_ARRIVED] = 1.0
+    return leg[SPEED], rate, psi_ref, cross, phase
+
+
+def cross_track_of(x, y, geometry: dict):
+    """The signed cross-track distance e_d of positions (x, y) from the line of ``geometry``."""
+    (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
+    heading = np.arctan2(y2 - y1, x2 - x1)
+    return -(x - x1) * np.sin(heading) + (y - y1) * np.cos(heading)
+
+
+def draw_line(axis, geometry: dict, color, line_color) -> None:
+    """The line dashed, its start dotted, an arrow halfway along in the leg's colour (plan view: east right)."""
+    from matplotlib.patches import FancyArrowPatch
+
+    (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
+    axis.plot([y1, y2], [x1, x2], linestyle="--", color=line_color, linewidth=1.0, zorder=2.5)
+    axis.plot([y1], [x1], marker="o", markersize=4, color=line_color, zorder=2.5)
+    head, tail = 0.6, 0.4
+    axis.add_patch(FancyArrowPatch((y1 + tail * (y2 - y1), x1 + tail * (x2 - x1)),
+                                   (y1 + head * (y2 - y1), x1 + head * (x2 - x1)),
+                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
+                                   edgecolor=line_color, linewidth=1.0, zorder=4))
+
+
+MODE = Mode(name="line", record=HorizontalLine, fields=FIELDS, memory=MEMORY, kernel=line_references, guided=True,
+            ends=("arrived",), metrics=("path",), gains_section="line",
+            pack=lambda part: {"SPEED": part.u, "START_X": part.start[0], "START_Y": part.start[1],
+                               "END_X": part.end[0], "END_Y": part.end[1]},
+            geometry=lambda part: {"start": tuple(part.start), "end": tuple(part.end)},
+            path_error=cross_track_of, draw=draw_line)

@@ -23,6 +23,8 @@ from typing import Annotated, Any
 
 from pydantic import TypeAdapter, ValidationError
 
+from ..control.mode import FIGURES
+from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL
 from ..control.gains import GAINS_KEY, Gains, load_gains, merged_overrides, override_gains
 from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
@@ -33,28 +35,29 @@ from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (
     DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
 )
+from ..guidance.registry import DEFAULT_HORIZONTAL, HORIZONTAL
 from .schema import REQUIREMENT_METRICS, Leg, Mission
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
-GUIDED_MODES = ("heading", "line", "circle", "goto")
-#: Horizontal modes whose leg can end with ``until.arrived``.
-ARRIVING_MODES = ("line", "goto")
+GUIDED_MODES = tuple(mode.name for mode in HORIZONTAL if mode.guided)
+#: Horizontal modes whose leg can end with ``until.arrived``, and with ``until.laps``.
+ARRIVING_MODES = tuple(mode.name for mode in HORIZONTAL if "arrived" in mode.ends)
+LAPPING_MODES = tuple(mode.name for mode in HORIZONTAL if "laps" in mode.ends)
 #: What a leg without a vertical or horizontal part flies (see :class:`~maresim.mission.schema.Leg`).
-DEFAULT_VERTICAL_MODE, DEFAULT_HORIZONTAL_MODE = "depth", "velocity"
+DEFAULT_VERTICAL_MODE, DEFAULT_HORIZONTAL_MODE = DEFAULT_VERTICAL[0], DEFAULT_HORIZONTAL
 
 # --- what a leg reports ----------------------------------------------------------------------------
 
 #: Entries of every leg's summary (maresim.report.metrics.leg_metrics).
 EVERY_LEG_ENTRIES = ("name", "index", "vertical_mode", "horizontal_mode", "start_time", "end_time", "duration",
                      "end_condition_met", "ticks", "saturated_fraction")
-#: The figures a leg adds by what it flies: (the part of the leg, its modes, the figures).
-MODE_FIGURES = (
-    ("vertical", ("depth",), ("depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth", "time_to_depth_settled")),
-    ("vertical", ("depth", "heave", "pitch"), ("pitch_rms", "pitch_max_abs", "pitch_rms_deg", "pitch_max_abs_deg")),
-    ("horizontal", ("line",), ("time_to_converge", "cross_track_rms", "cross_track_max", "time_to_proximity",
-                               "proximity_fraction")),
-    ("horizontal", ("circle",), ("time_to_proximity", "radial_rms", "radial_max", "proximity_fraction", "laps")),
-    ("horizontal", ("goto",), ("time_to_proximity", "hold_rms", "hold_p95", "hold_max")),
+#: The figures a leg adds by what it flies: (the part of the leg, its modes, the figures), from the
+#: families of figures the registries' modes declare.
+MODE_FIGURES = tuple(
+    (part, names, FIGURES[family])
+    for part, registry in (("vertical", VERTICAL), ("horizontal", HORIZONTAL))
+    for family in FIGURES
+    if (names := tuple(mode.name for mode in registry if family in mode.metrics))
 )
 #: The figures every leg of a mission with a ``[positioning]`` section adds (it flies on estimates).
 POSITIONING_FIGURES = ("estimation_error_rms", "fixes_received", "fixes_lost", "estimator_resets",
@@ -369,6 +372,8 @@ CURRENT_SPEED = Range(0.0, 5.0, "m/s", "the strongest tidal currents reach about
 LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following
 RADIUS = Range(1.0, 10_000.0, "m", "from a turn the vehicle can fly to a circle within the 100 km of a mission")
 TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
+LOOKAHEAD = Range(0.5, 10_000.0, "m", "from a third of the vehicle's length (shorter steers past the line) to the "
+                  "largest circle")
 PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
               f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
               low_open=True, high_open=True)
@@ -529,36 +534,42 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | Non
                 f"{key}.horizontal.u = {horizontal.u!r}: must be in [-{top:g}, {top:g}] m/s "
                 f"(|u| up to the top speed of {vehicle.name})"
             )
+    # The rules of a mode's geometry, by the fields its record has (a new mode with a start and an end is
+    # checked as a line is).
+    fields = {field.name for field in dataclasses.fields(horizontal)} if horizontal is not None else set()
+    part_key = f"{key}.horizontal"
     if mode == "velocity":
-        problems.append(TURN_RATE.problem(f"{key}.horizontal.r", horizontal.r))
-    elif mode == "heading":
-        problems.append(HEADING.problem(f"{key}.horizontal.heading_deg", horizontal.heading_deg))
-    elif mode == "line":
-        problems.extend(_point_problems(f"{key}.horizontal.start", horizontal.start))
-        problems.extend(_point_problems(f"{key}.horizontal.end", horizontal.end))
+        problems.append(TURN_RATE.problem(f"{part_key}.r", horizontal.r))
+    if "heading_deg" in fields:
+        problems.append(HEADING.problem(f"{part_key}.heading_deg", horizontal.heading_deg))
+    for point in ("start", "end", "center", "target"):
+        if point in fields:
+            problems.extend(_point_problems(f"{part_key}.{point}", getattr(horizontal, point)))
+    if {"start", "end"} <= fields:
         length = math.dist(horizontal.start, horizontal.end)
         if length < LINE_LENGTH:
             problems.append(
-                f"{key}.horizontal.end = {list(horizontal.end)}: must be at least {LINE_LENGTH:g} m from start = "
+                f"{part_key}.end = {list(horizontal.end)}: must be at least {LINE_LENGTH:g} m from start = "
                 f"{list(horizontal.start)} (a line needs two distinct points; this one is {length:g} m long)"
             )
-    elif mode == "circle":
-        problems.extend(_point_problems(f"{key}.horizontal.center", horizontal.center))
-        problems.append(RADIUS.problem(f"{key}.horizontal.radius", horizontal.radius))
-    elif mode == "goto":
-        problems.extend(_point_problems(f"{key}.horizontal.target", horizontal.target))
-        problems.append(TOLERANCE.problem(f"{key}.horizontal.tolerance", horizontal.tolerance))
+    if "radius" in fields:
+        problems.append(RADIUS.problem(f"{part_key}.radius", horizontal.radius))
+    if "tolerance" in fields:
+        problems.append(TOLERANCE.problem(f"{part_key}.tolerance", horizontal.tolerance))
+    if "lookahead" in fields:
+        problems.append(LOOKAHEAD.problem(f"{part_key}.lookahead", horizontal.lookahead))
     if until.depth is not None and vehicle is not None:
         problems.append(_depth_problem(f"{key}.until.depth", until.depth, vehicle))
     this_mode = f"this leg's is {mode!r}" if mode is not None else "this leg has none"
     if until.arrived is not None and mode not in ARRIVING_MODES:
         problems.append(
             f"{key}.until.arrived = {until.arrived!r}: only for a leg whose horizontal mode is "
-            f"'line' or 'goto' ({this_mode})"
+            f"{_quoted(ARRIVING_MODES, ' or ')} ({this_mode})"
         )
-    if until.laps is not None and mode != "circle":
+    if until.laps is not None and mode not in LAPPING_MODES:
         problems.append(
-            f"{key}.until.laps = {until.laps!r}: only for a leg whose horizontal mode is 'circle' ({this_mode})"
+            f"{key}.until.laps = {until.laps!r}: only for a leg whose horizontal mode is "
+            f"{_quoted(LAPPING_MODES, ' or ')} ({this_mode})"
         )
     return problems
 
@@ -631,8 +642,8 @@ def _follow(loc: tuple[Any, ...]) -> tuple[list[Any], list[type]]:
     return key, records
 
 
-def _quoted(names: typing.Iterable[str]) -> str:
-    return ", ".join(repr(name) for name in names)
+def _quoted(names: typing.Iterable[str], separator: str = ", ") -> str:
+    return separator.join(repr(name) for name in names)
 
 
 def _mission_error(error: dict[str, Any]) -> str:

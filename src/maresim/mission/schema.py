@@ -16,6 +16,8 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import AfterValidator, BeforeValidator, Field
 
+from ..control.vertical_modes import VERTICAL, VERTICAL_MODES  # noqa: F401  (VERTICAL_MODES re-exported)
+from ..guidance.registry import HORIZONTAL, HORIZONTAL_MODES  # noqa: F401  (HORIZONTAL_MODES re-exported)
 from ..sensing.records import (  # noqa: F401  (records of the mission file, owned by the sensors)
     AttitudeSensor, DepthSensor, NonNegative, OutageFault, Positioning, Probability, RateSensor, Sensors,
     VelocitySensor,
@@ -106,134 +108,14 @@ class Plant:
     scale: Scale = Scale()
 
 
-# --- vertical parts --------------------------------------------------------------------------------
+# --- the parts of a leg: one record per mode, declared with the mode (the registries) -----------------
 
-
-@_record
-class VerticalVelocity:
-    """Direct references for the vertical velocity controller: heave w (m/s) and pitch rate q (rad/s)."""
-
-    mode: Literal["velocity"] = "velocity"
-    w: Real
-    q: Real
-
-
-@_record
-class VerticalHeave:
-    """Heave at w (m/s, positive down) with the pitch held at pitch_deg."""
-
-    mode: Literal["heave"] = "heave"
-    w: Real
-    pitch_deg: Real = 0.0
-
-
-@_record
-class VerticalDepth:
-    """Hold a depth (m) and a pitch (deg) with the PI controller (the default) or backstepping."""
-
-    mode: Literal["depth"] = "depth"
-    depth: Real
-    pitch_deg: Real = 0.0
-    controller: Literal["pi", "backstepping"] = "pi"
-
-
-@_record
-class VerticalPitch:
-    """Control the pitch only (deg); the depth is left free."""
-
-    mode: Literal["pitch"] = "pitch"
-    pitch_deg: Real
-
-
-#: Who drives an external part: its velocity references (tracked by the paper's velocity controllers),
-#: or its pair of thrusters directly.
-ExternalControl = Literal["velocity", "thrust"]
-
-
-@_record
-class VerticalExternal:
-    """References from the caller of a Simulation: w and q (``set_references``), or the fore and aft
-    thrusts with ``control = "thrust"`` (``set_thrust``)."""
-
-    mode: Literal["external"] = "external"
-    control: ExternalControl = "velocity"
-
-
-#: The vertical part of a leg, told apart by its ``mode``.
-Vertical = Annotated[
-    Union[VerticalVelocity, VerticalHeave, VerticalDepth, VerticalPitch, VerticalExternal], Field(discriminator="mode")
-]
-VERTICAL_MODES = ("velocity", "heave", "depth", "pitch", "external")
-
-
-# --- horizontal parts ------------------------------------------------------------------------------
-
-
-@_record
-class HorizontalVelocity:
-    """Direct references for the horizontal velocity controller: surge u (m/s) and yaw rate r (rad/s)."""
-
-    mode: Literal["velocity"] = "velocity"
-    u: Real = 0.0
-    r: Real = 0.0
-
-
-@_record
-class HorizontalHeading:
-    """Hold a heading (deg, 0 = north, 90 = east) at surge speed u (m/s)."""
-
-    mode: Literal["heading"] = "heading"
-    heading_deg: Real
-    u: Real
-
-
-@_record
-class HorizontalLine:
-    """Follow the straight line from ``start`` to ``end`` (x north, y east; m) at surge speed u (m/s)."""
-
-    mode: Literal["line"] = "line"
-    start: Vector2
-    end: Vector2
-    u: Real
-
-
-@_record
-class HorizontalCircle:
-    """Follow a circle (centre x, y and radius in m), counter-clockwise or clockwise seen from above."""
-
-    mode: Literal["circle"] = "circle"
-    center: Vector2
-    radius: Positive
-    direction: Literal["ccw", "cw"] = "ccw"
-    u: Real
-    law: Literal["paper", "feedforward"] = "paper"
-
-
-@_record
-class HorizontalGoto:
-    """Go to ``target`` (x, y; m) at surge speed u, then hold it; arrived within ``tolerance`` (m)."""
-
-    mode: Literal["goto"] = "goto"
-    target: Vector2
-    u: Real
-    tolerance: Positive = 2.0
-
-
-@_record
-class HorizontalExternal:
-    """References from the caller of a Simulation: u and r (``set_references``), or the port and
-    starboard thrusts with ``control = "thrust"`` (``set_thrust``)."""
-
-    mode: Literal["external"] = "external"
-    control: ExternalControl = "velocity"
-
-
-#: The horizontal part of a leg, told apart by its ``mode``.
-Horizontal = Annotated[
-    Union[HorizontalVelocity, HorizontalHeading, HorizontalLine, HorizontalCircle, HorizontalGoto, HorizontalExternal],
-    Field(discriminator="mode"),
-]
-HORIZONTAL_MODES = ("velocity", "heading", "line", "circle", "goto", "external")
+#: The vertical part of a leg, told apart by its ``mode`` (maresim.control.vertical_modes).
+Vertical = Annotated[Union[tuple(mode.record for mode in VERTICAL)], Field(discriminator="mode")]
+#: The horizontal part of a leg, told apart by its ``mode`` (maresim.guidance.registry).
+Horizontal = Annotated[Union[tuple(mode.record for mode in HORIZONTAL)], Field(discriminator="mode")]
+# The records by their names, as this module has always offered them.
+globals().update({mode.record.__name__: mode.record for mode in (*VERTICAL, *HORIZONTAL)})
 
 
 # --- sensing, estimation, safety and faults (section IV's environment) -----------------------------

@@ -50,6 +50,8 @@ import numpy as np
 from ..model.vehicle import THRUSTER_NAMES
 
 from ..sim.log import TickLog
+from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
+from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..sim.legs import GUIDANCE_PHASES, LegInfo, leg_mask
 
 #: Depth and pitch errors are measured from this long after a leg starts (s): the transient is left out.
@@ -63,7 +65,6 @@ HOLD_SETTLING_TIME = 60.0
 #: A commanded force counts as saturated when |f_cmd| > max_force + this (N).
 SATURATION_TOLERANCE = 1e-9
 
-PITCH_REFERENCE_MODES = ("depth", "heave", "pitch")
 
 
 def _number(value) -> float | None:
@@ -171,7 +172,12 @@ def _pitch_figures(t: np.ndarray, theta: np.ndarray, theta_ref: np.ndarray, star
     }
 
 
-def _line_figures(t: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray, start: float) -> dict:
+def _line_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray,
+                  geometry: Mapping, start: float) -> dict:
+    return _path_figures(t, cross_track, proximity, start)
+
+
+def _path_figures(t: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray, start: float) -> dict:
     good = np.isfinite(cross_track)
     t_good, distance = t[good], np.abs(cross_track[good])
     converged = _settles(distance <= CONVERGENCE_DISTANCE)
@@ -239,6 +245,10 @@ def _goto_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.n
     return figures
 
 
+#: The figures of each family of path-following modes (maresim.control.mode.FIGURES), by family.
+_PATH_FIGURES = {"path": _line_figures, "circle": _circle_figures, "hold": _goto_figures}
+
+
 def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
     """The accuracy figures of one leg (see the module docstring for their definitions)."""
     mask = leg_mask(log["leg"], leg)
@@ -256,23 +266,19 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
         "saturated_fraction": saturated_fraction(log, mask, max_force),
     }
     t = log.t[mask]
-    if leg.vertical_mode == "depth":
+    families = (*VERTICAL_BY_NAME[leg.vertical_mode].metrics, *HORIZONTAL_BY_NAME[leg.horizontal_mode].metrics)
+    if "depth" in families:
         figures.update(_depth_figures(t, log["z"][mask], log["z_ref"][mask], start))
-    if leg.vertical_mode in PITCH_REFERENCE_MODES:
+    if "pitch" in families:
         figures.update(_pitch_figures(t, log["theta"][mask], log["theta_ref"][mask], start))
-    if leg.horizontal_mode in ("line", "circle", "goto"):
+    path_family = next((family for family in families if family in _PATH_FIGURES), None)
+    if path_family is not None:
         proximity = log["guidance_phase"][mask] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
         cross_track = log["cross_track"][mask]
         if _estimated(log, mask):  # the controllers' cross_track is on the estimate: judge on the truth
             cross_track = leg_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
-        if leg.horizontal_mode == "line":
-            figures.update(_line_figures(t, cross_track, proximity, start))
-        elif leg.horizontal_mode == "circle":
-            figures.update(_circle_figures(t, log["x"][mask], log["y"][mask], cross_track, proximity,
-                                           leg.geometry, start))
-        else:
-            figures.update(_goto_figures(t, log["x"][mask], log["y"][mask], cross_track, proximity,
-                                         leg.geometry, start))
+        figures.update(_PATH_FIGURES[path_family](t, log["x"][mask], log["y"][mask], cross_track, proximity,
+                                                  leg.geometry, start))
     if _estimated(log, mask):
         figures.update(navigation_figures(log, mask))
     return figures
@@ -290,16 +296,13 @@ def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarra
     With acoustic positioning the controllers' cross_track is measured on the estimate; accuracy is
     judged on the truth.
     """
-    geometry = leg.geometry
-    if leg.horizontal_mode == "line" and "start" in geometry and "end" in geometry:
-        (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
-        heading = np.arctan2(y2 - y1, x2 - x1)
-        return -(x - x1) * np.sin(heading) + (y - y1) * np.cos(heading)
-    if leg.horizontal_mode == "circle" and "center" in geometry and "radius" in geometry:
-        return np.hypot(x - geometry["center"][0], y - geometry["center"][1]) - geometry["radius"]
-    if leg.horizontal_mode == "goto" and "target" in geometry:
-        return np.hypot(x - geometry["target"][0], y - geometry["target"][1])
-    return logged
+    path_error = HORIZONTAL_BY_NAME[leg.horizontal_mode].path_error
+    if path_error is None or not leg.geometry:
+        return logged
+    try:
+        return path_error(x, y, leg.geometry)
+    except KeyError:  # a geometry without the mode's keys
+        return logged
 
 
 def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:

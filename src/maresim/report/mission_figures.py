@@ -27,13 +27,13 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
 from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa: E402
 
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
-from ..sim.legs import DEFAULT_GOTO_TOLERANCE, LegInfo, leg_mask  # noqa: E402
+from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
+from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
 #: Values of V at or below this are drawn at it, so that V = 0 keeps its place on the log axis.
 LYAPUNOV_FLOOR = 1e-12
@@ -111,45 +111,6 @@ def _new_figure(rows: int, height: float, title: str):
 
 # --- plan view -----------------------------------------------------------------------------------------
 
-def _draw_line(axis, geometry: dict, color) -> None:
-    (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
-    axis.plot([y1, y2], [x1, x2], linestyle="--", color=GEOMETRY_COLOR, linewidth=1.0, zorder=2.5)
-    axis.plot([y1], [x1], marker="o", markersize=4, color=GEOMETRY_COLOR, zorder=2.5)
-    head, tail = 0.6, 0.4
-    axis.add_patch(FancyArrowPatch((y1 + tail * (y2 - y1), x1 + tail * (x2 - x1)),
-                                   (y1 + head * (y2 - y1), x1 + head * (x2 - x1)),
-                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
-                                   edgecolor=GEOMETRY_COLOR, linewidth=1.0, zorder=4))
-
-
-def _draw_circle(axis, geometry: dict, color) -> None:
-    (cx, cy), radius = geometry["center"], float(geometry["radius"])
-    axis.add_patch(Circle((cy, cx), radius, fill=False, linestyle="--", edgecolor=GEOMETRY_COLOR, linewidth=1.0,
-                          zorder=2.5))
-    axis.plot([cy], [cx], marker="+", markersize=10, color=GEOMETRY_COLOR, zorder=2.5)
-    # A short arrow along the circle at its northern point; on the map, ccw turns towards the west there.
-    half = 0.25
-    sense = -1.0 if geometry.get("direction", "ccw") == "cw" else 1.0
-    a, b = np.pi / 2 - sense * half, np.pi / 2 + sense * half
-    axis.add_patch(FancyArrowPatch((cy + radius * np.cos(a), cx + radius * np.sin(a)),
-                                   (cy + radius * np.cos(b), cx + radius * np.sin(b)),
-                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
-                                   edgecolor=GEOMETRY_COLOR, linewidth=1.0, zorder=4,
-                                   connectionstyle=f"arc3,rad={-0.1 * sense}"))
-
-
-def _draw_goto(axis, geometry: dict, color) -> None:
-    tx, ty = geometry["target"]
-    tolerance = float(geometry.get("tolerance", DEFAULT_GOTO_TOLERANCE))
-    axis.plot([ty], [tx], marker="X", markersize=10, color=color, markeredgecolor=GEOMETRY_COLOR,
-              linestyle="none", zorder=4)
-    axis.add_patch(Circle((ty, tx), tolerance, fill=False, linestyle=":", edgecolor=GEOMETRY_COLOR, linewidth=1.2,
-                          zorder=2.5))
-
-
-_GEOMETRY_DRAWERS = {"line": _draw_line, "circle": _draw_circle, "goto": _draw_goto}
-
-
 def _draw_current(axis, current: tuple[float, float, float]) -> Line2D | None:
     """An arrow of fixed length in the upper left of the plot along the current; its legend handle."""
     north, east = float(current[0]), float(current[1])
@@ -202,9 +163,9 @@ def plan_figure(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, 
         if rows.size and rows[-1] + 1 < len(log):
             rows = np.append(rows, rows[-1] + 1)  # join the next leg's first point: no gap in the path
         axis.plot(y[rows], x[rows], color=color, linewidth=1.8, label=_legend_label(leg), zorder=2)
-        drawer = _GEOMETRY_DRAWERS.get(leg.horizontal_mode)
-        if drawer is not None and leg.geometry:
-            drawer(axis, leg.geometry, color)
+        draw = HORIZONTAL_BY_NAME[leg.horizontal_mode].draw
+        if draw is not None and leg.geometry:
+            draw(axis, leg.geometry, color, GEOMETRY_COLOR)
     _draw_fixes(axis, log)
     if len(log):
         axis.plot(y[0], x[0], "o", color="tab:green", markeredgecolor="black", markersize=9, label="start",

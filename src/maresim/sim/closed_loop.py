@@ -14,17 +14,18 @@ import numpy as np
 
 from ..compiled import kernel
 from ..control.allocation import allocate_pair
-from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
-from ..control.vertical_position import backstepping_thrust, depth_reference, pitch_reference
-from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES, PROXIMITY
-from ..guidance.circle import circle_guidance
-from ..guidance.goto import goto_guidance
-from ..guidance.heading import heading_hold
-from ..guidance.line import line_errors, line_guidance
-from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
-from ..model.current import current_at
-from ..model.kinematics import body_to_earth, wrap_angle
 from ..control.gains import CONTROLLER_SIZE
+from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL and MEMORY_SIZE re-exported for Simulation)
+    E_Q, E_R, E_THRUST, E_U, E_W, EXTERNAL, M_ARRIVED, M_INT_THETA, M_LAPS, M_LEG_START, M_PHASE, M_START_DEPTH,
+    MEMORY_SIZE,
+)
+from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
+from ..control.vertical_modes import VERTICAL_MODES, vertical_thrust
+from ..control.vertical_position import pitch_reference
+from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES
+from ..guidance.registry import HORIZONTAL_MODES, horizontal_references
+from ..model.current import current_at
+from ..model.kinematics import body_to_earth
 from ..model.packed import MAX_FORCE, TIME_CONSTANT, VEHICLE
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
 from ..navigation.kalman import kf_initialise, kf_predict, kf_reset, kf_update_current, kf_update_position
@@ -41,14 +42,6 @@ from .integrator import RUNNING, advance_control_period
 LOG_ROW = columns_layout("log", LOG_COLUMNS, "C_")
 globals().update(LOG_ROW.offsets)
 globals().update(HISTORY.offsets)
-
-#: The controller memory of the active leg (integrals, phase, lap count), cleared when a leg starts.
-MEMORY = Layout(
-    "memory", M_INT_Z=1, M_INT_THETA=1, M_INT_PATH=1, M_INT_X=1, M_INT_Y=1, M_PHASE=1, M_LEG_START=1,
-    M_START_DEPTH=1, M_LAPS=1, M_PREVIOUS_ANGLE=1, M_PROXIMITY_REACHED=1, M_ARRIVED=1,
-)
-globals().update(MEMORY.offsets)
-MEMORY_SIZE = MEMORY.size
 
 # Why a run stopped, besides the integrator's codes.
 COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
@@ -83,7 +76,6 @@ def start_leg(t, state, memory):
     memory[M_PHASE] = APPROACH
     memory[M_LEG_START] = t
     memory[M_START_DEPTH] = state[2]
-    memory[M_PREVIOUS_ANGLE] = np.nan
 
 
 @kernel
@@ -105,108 +97,31 @@ def leg_is_over(t, state, leg, memory):
 
 
 @kernel
-def _count_laps(state, leg, memory):
-    """Laps flown in the leg's direction: the signed angle about the centre, so that the jumps of an
-    estimate back and forth cancel instead of adding up. The NED angle atan2(y, x) grows clockwise on a
-    north-up map, so a ccw circle (direction +1) turns it down."""
-    angle = np.arctan2(state[1] - leg[L.POINT_Y], state[0] - leg[L.POINT_X])
-    if not np.isnan(memory[M_PREVIOUS_ANGLE]):
-        memory[M_LAPS] -= leg[L.DIRECTION] * wrap_angle(angle - memory[M_PREVIOUS_ANGLE]) / (2.0 * np.pi)
-    memory[M_PREVIOUS_ANGLE] = angle
-
-
-@kernel
-def horizontal_references(t, state, leg, memory, current, dt, ctrl, row, external):
-    """(u_ref, r_ref) of the leg's horizontal mode; logs psi_ref, cross_track and the phase into ``row``."""
-    x, y, psi = state[0], state[1], state[5]
-    mode = int(leg[L.HORIZONTAL_MODE])
-    speed = leg[L.SPEED]
-    row[C_GUIDANCE_PHASE] = NO_PHASE
-    if mode == L.H_VELOCITY:
-        return speed, leg[L.YAW_RATE]
-    if mode == L.H_EXTERNAL:
-        return external[E_U], external[E_R]
-    if mode == L.H_HEADING:
-        row[C_PSI_REF] = leg[L.HEADING]
-        return speed, heading_hold(psi, leg[L.HEADING], ctrl)
-    if mode == L.H_LINE:
-        rate, psi_ref, cross, along, length, phase, integral = line_guidance(
-            x, y, psi, leg[L.POINT_X], leg[L.POINT_Y], leg[L.END_X], leg[L.END_Y], speed, memory[M_PHASE],
-            memory[M_INT_PATH], dt, ctrl)
-        memory[M_PHASE], memory[M_INT_PATH] = phase, integral
-        if along >= length:
-            memory[M_ARRIVED] = 1.0
-        row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, cross, phase
-        return speed, rate
-    if mode == L.H_CIRCLE:
-        rate, psi_ref, radial, phase, integral = circle_guidance(
-            x, y, psi, leg[L.POINT_X], leg[L.POINT_Y], leg[L.RADIUS], leg[L.DIRECTION], speed, int(leg[L.CIRCLE_LAW]),
-            current[0], current[1], memory[M_PHASE], memory[M_INT_PATH], dt, ctrl)
-        memory[M_PHASE], memory[M_INT_PATH] = phase, integral
-        if phase == PROXIMITY:
-            memory[M_PROXIMITY_REACHED] = 1.0
-        if memory[M_PROXIMITY_REACHED] == 1.0:
-            _count_laps(state, leg, memory)
-        row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, radial, phase
-        return speed, rate
-    u_ref, rate, psi_ref, distance, phase, integral_x, integral_y = goto_guidance(
-        x, y, psi, leg[L.POINT_X], leg[L.POINT_Y], speed, current[0], current[1], memory[M_PHASE],
-        memory[M_INT_X], memory[M_INT_Y], dt, ctrl)
-    memory[M_PHASE], memory[M_INT_X], memory[M_INT_Y] = phase, integral_x, integral_y
-    if distance <= leg[L.TOLERANCE]:
-        memory[M_ARRIVED] = 1.0
-    row[C_PSI_REF], row[C_CROSS_TRACK], row[C_GUIDANCE_PHASE] = psi_ref, distance, phase
-    return u_ref, rate
-
-
-@kernel
-def vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, out, external):
-    """Fore and aft thrust of the leg's vertical mode (out, 2); logs its references and V into ``row``."""
-    nu = state[6:12]
-    mode = int(leg[L.VERTICAL_MODE])
-    z, theta = state[2], state[4]
-    if mode == L.V_DEPTH:
-        depth = leg[L.DEPTH] if not np.isnan(leg[L.DEPTH]) else memory[M_START_DEPTH]
-        row[C_Z_REF], row[C_THETA_REF] = depth, leg[L.PITCH]
-        if leg[L.DEPTH_CONTROLLER] == 1.0:
-            row[C_V_VERTICAL] = backstepping_thrust(nu, cphi, sphi, cth, sth, z, depth, theta, leg[L.PITCH], vehicle,
-                                                    ctrl, work, out)
-            return
-        w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, leg[L.PITCH], memory[M_INT_Z], dt, ctrl)
-        q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
-    elif mode == L.V_VELOCITY:
-        w_ref, q_ref = leg[L.W_REF], leg[L.Q_REF]
-    elif mode == L.V_EXTERNAL:
-        if leg[L.VERTICAL_THRUST] == 1.0:  # the caller's fore and aft thrusts
-            out[0], out[1] = external[E_THRUST + 2], external[E_THRUST + 3]
-            row[C_V_VERTICAL] = np.nan
-            return
-        w_ref, q_ref = external[E_W], external[E_Q]
-    else:  # heave or pitch: pitch held by its PI loop
-        row[C_THETA_REF] = leg[L.PITCH]
-        w_ref = leg[L.W_REF] if mode == L.V_HEAVE else np.nan
-        q_ref, memory[M_INT_THETA] = pitch_reference(theta, leg[L.PITCH], memory[M_INT_THETA], dt, ctrl)
-    row[C_W_REF], row[C_Q_REF] = w_ref, q_ref
-    row[C_V_VERTICAL] = vertical_velocity_control(z, nu, cphi, sphi, cth, sth, 0.0 if mode == L.V_PITCH else w_ref,
-                                                  q_ref, mode != L.V_PITCH, vehicle, ctrl, work, out)
-
-
-@kernel
 def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, commands, external):
-    """Thrust commands (4, before allocation) for one tick; fills the references of ``row``."""
+    """Thrust commands (4, before allocation) for one tick from the leg's vertical and horizontal modes
+    (or the caller's thrusts for an external part with ``control = "thrust"``); fills the references of
+    ``row``."""
     for i in range(C_U_REF, C_GUIDANCE_PHASE + 1):
         row[i] = np.nan
     cphi, sphi = np.cos(state[3]), np.sin(state[3])
     cth, sth = np.cos(state[4]), np.sin(state[4])
     pair = work[6]
-    vertical_thrust(state, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, row, pair, external)
-    commands[2], commands[3] = pair[0], pair[1]
-    if leg[L.HORIZONTAL_THRUST] == 1.0:  # an external part with the caller's port and starboard thrusts
+    if leg[L.VERTICAL_THRUST] == 1.0:
+        commands[2], commands[3] = external[E_THRUST + 2], external[E_THRUST + 3]
+        row[C_V_VERTICAL] = np.nan
+    else:
+        z_ref, theta_ref, w_ref, q_ref, v = vertical_thrust(int(leg[L.VERTICAL_MODE]), state, leg, memory, dt, vehicle,
+                                                            ctrl, cphi, sphi, cth, sth, work, pair, external)
+        row[C_Z_REF], row[C_THETA_REF], row[C_W_REF], row[C_Q_REF], row[C_V_VERTICAL] = z_ref, theta_ref, w_ref, q_ref, v
+        commands[2], commands[3] = pair[0], pair[1]
+    if leg[L.HORIZONTAL_THRUST] == 1.0:
         commands[0], commands[1] = external[E_THRUST], external[E_THRUST + 1]
         row[C_GUIDANCE_PHASE], row[C_V_HORIZONTAL] = NO_PHASE, np.nan
         return
-    u_ref, r_ref = horizontal_references(t, state, leg, memory, current, dt, ctrl, row, external)
-    row[C_U_REF], row[C_R_REF] = u_ref, r_ref
+    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[L.HORIZONTAL_MODE]), state, leg, memory,
+                                                                    current, dt, ctrl, external)
+    row[C_U_REF], row[C_R_REF], row[C_PSI_REF], row[C_CROSS_TRACK] = u_ref, r_ref, psi_ref, path_error
+    row[C_GUIDANCE_PHASE] = phase
     row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref,
                                                       vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
@@ -314,11 +229,6 @@ def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands)
         commands[0], commands[1] = pair[0], pair[1]
 
 
-
-#: What the caller of a Simulation sets for the external parts of a leg: velocity references, or thrusts
-#: (port, starboard, fore, aft; N).
-EXTERNAL = Layout("external", E_U=1, E_R=1, E_W=1, E_Q=1, E_THRUST=4)
-globals().update(EXTERNAL.offsets)
 
 #: What a run carries from one call of run_ticks to the next: where it is, how it stands, and every
 #: block's memory. Python reads it through Simulation; the kernels through views.

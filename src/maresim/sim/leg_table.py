@@ -1,46 +1,49 @@
-"""The legs of a mission as a float table the compiled loop reads: one row per leg, NaN where unset."""
+"""The legs of a mission as a float table the compiled loop reads: one row per leg, NaN where unset.
+
+A row is the fields every leg has, then its vertical mode's block, then its horizontal mode's
+(:mod:`maresim.control.leg_blocks`); each mode packs its own block from its mission record.
+"""
 
 from __future__ import annotations
 
-from ..guidance.circle import CIRCLE_LAWS  # noqa: F401  (the leg table's codes of the circle laws)
-from ..layout import Layout
-from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES
+import numpy as np
 
-# Mode codes: positions in the mission format's mode tuples.
-V_VELOCITY, V_HEAVE, V_DEPTH, V_PITCH, V_EXTERNAL = (
-    VERTICAL_MODES.index(m) for m in ("velocity", "heave", "depth", "pitch", "external")
-)
-H_VELOCITY, H_HEADING, H_LINE, H_CIRCLE, H_GOTO, H_EXTERNAL = (
-    HORIZONTAL_MODES.index(m) for m in ("velocity", "heading", "line", "circle", "goto", "external")
-)
-DEPTH_CONTROLLERS = ("pi", "backstepping")
-CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
+from ..control.leg_blocks import COMMON, HORIZONTAL_BLOCK, VERTICAL_BLOCK, VERTICAL_WIDTH
+from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL, VERTICAL_CODES
+from ..control import vertical_modes
+from ..guidance import registry as horizontal_registry
+from ..guidance.registry import HORIZONTAL, HORIZONTAL_CODES
 
-#: A row of the leg table: one leg, NaN where the leg sets nothing.
-LEG = Layout(
-    "leg",
-    VERTICAL_MODE=1,
-    DEPTH_CONTROLLER=1,  # 0 PI (controller 2), 1 backstepping (controller 1)
-    HORIZONTAL_MODE=1,
-    CIRCLE_LAW=1,  # a position in CIRCLE_LAWS
-    W_REF=1,  # m/s
-    Q_REF=1,  # rad/s
-    DEPTH=1,  # m; NaN: hold the depth at the start of the leg
-    PITCH=1,  # rad
-    SPEED=1,  # u or u_ref, m/s
-    YAW_RATE=1,  # r_ref, rad/s (velocity mode)
-    HEADING=1,  # rad
-    POINT_X=1, POINT_Y=1,  # line start, circle centre, go-to target
-    END_X=1, END_Y=1,  # line end
-    RADIUS=1,
-    DIRECTION=1,  # +1 ccw, -1 cw
-    TOLERANCE=1,  # go-to arrival distance
-    UNTIL_TIME=1,  # s since the leg began
-    UNTIL_DEPTH=1,  # m
-    UNTIL_ARRIVED=1,  # 1 when set
-    UNTIL_LAPS=1,
-    VERTICAL_THRUST=1,  # 1: an external vertical part sets the fore and aft thrusts itself
-    HORIZONTAL_THRUST=1,  # 1: an external horizontal part sets the port and starboard thrusts itself
-)
-globals().update(LEG.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
-LEG_WIDTH = LEG.size
+globals().update(COMMON.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
+#: A row: every leg's fields, the vertical block, and the horizontal block as wide as the widest mode's.
+LEG_WIDTH = HORIZONTAL_BLOCK + max(mode.fields.size for mode in HORIZONTAL)
+assert VERTICAL_BLOCK + max(mode.fields.size for mode in VERTICAL) <= HORIZONTAL_BLOCK == VERTICAL_BLOCK + VERTICAL_WIDTH
+
+
+def _write_block(row: np.ndarray, start: int, layout, values: dict) -> None:
+    """The fields of one mode's block, each given once (the mode's pack names them all)."""
+    block = layout.pack(**values) if layout.size else np.empty(0)
+    row[start:start + layout.size] = block
+
+
+def leg_row(vertical, horizontal, until) -> np.ndarray:
+    """One leg as a row of the leg table from its mission records (a missing part is its default)."""
+    row = np.full(LEG_WIDTH, np.nan)
+    if vertical is None:
+        name, values = DEFAULT_VERTICAL
+    else:
+        name, values = vertical.mode, vertical_modes.BY_NAME[vertical.mode].pack(vertical)
+    _write_block(row, VERTICAL_BLOCK, vertical_modes.BY_NAME[name].fields, values)
+    row[VERTICAL_MODE] = VERTICAL_CODES[name]
+    row[VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
+    if horizontal is None:
+        horizontal = horizontal_registry.BY_NAME[horizontal_registry.DEFAULT_HORIZONTAL].record()
+    mode = horizontal_registry.BY_NAME[horizontal.mode]
+    _write_block(row, HORIZONTAL_BLOCK, mode.fields, mode.pack(horizontal))
+    row[HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
+    row[HORIZONTAL_THRUST] = float(getattr(horizontal, "control", None) == "thrust")
+    row[UNTIL_TIME] = np.nan if until.time is None else until.time
+    row[UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
+    row[UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
+    row[UNTIL_LAPS] = np.nan if until.laps is None else until.laps
+    return row

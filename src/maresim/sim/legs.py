@@ -1,7 +1,7 @@
-"""What the report layer knows of a mission leg: its modes, its geometry and when it ran.
+"""A mission leg as flown: its modes, its geometry and when it ran.
 
-The report layer knows no physics and no mission file: the simulation hands it one ``LegInfo`` per leg
-flown, next to the tick log, and the metrics and figures are computed from the two alone.
+The report knows no physics and no mission file: a run hands it one ``LegInfo`` per leg flown, next to
+the tick log, and the metrics and figures are computed from the two alone.
 """
 
 from __future__ import annotations
@@ -10,21 +10,21 @@ import dataclasses
 
 import numpy as np
 
+from ..control.vertical_modes import VERTICAL_MODES  # labels of the mode columns
 from ..guidance import PHASE_NAMES as GUIDANCE_PHASES  # labels of the guidance_phase column
-from ..mission.schema import HORIZONTAL_MODES, VERTICAL_MODES  # labels of the mode columns
-
-#: Tolerance of a goto target when the leg's geometry gives none (m), as in the mission format.
-DEFAULT_GOTO_TOLERANCE = 2.0
+from ..guidance.goto import DEFAULT_TOLERANCE as DEFAULT_GOTO_TOLERANCE  # noqa: F401  (for the report)
+from ..guidance.registry import HORIZONTAL_MODES
 
 
 @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
 class LegInfo:
     """One leg as flown.
 
-    ``index`` is the value of the log's ``leg`` column during the leg. ``geometry`` holds, in the
-    earth frame (x north, y east, metres): for a line ``{"start": (x, y), "end": (x, y)}``; for a circle
-    ``{"center": (x, y), "radius": r, "direction": "ccw" | "cw"}`` (counter-clockwise as seen on a
-    north-up map); for a goto ``{"target": (x, y), "tolerance": d}``; otherwise ``{}``. ``until`` is
+    ``index`` is the value of the log's ``leg`` column during the leg. ``geometry`` is what the
+    horizontal mode's ``geometry`` gives (maresim.guidance.registry), in the earth frame (x north, y
+    east, metres): for a line ``{"start": (x, y), "end": (x, y)}``; for a circle ``{"center": (x, y),
+    "radius": r, "direction": "ccw" | "cw"}`` (counter-clockwise as seen on a north-up map); for a goto
+    ``{"target": (x, y), "tolerance": d}``; ``{}`` for a mode without one. ``until`` is
     the leg's end conditions as given (``{"time": 300.0}``, ``{"laps": 3}``, ...). ``start_time`` and
     ``end_time`` are in seconds of the log's ``t``; ``end_condition_met`` is False when the leg was cut
     short (by ``max_time`` or a safety rule).

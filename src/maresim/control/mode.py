@@ -1,0 +1,66 @@
+"""What maresim knows of one mode of a leg, declared once in the mode's own module.
+
+A leg flies a vertical mode (:mod:`maresim.control.vertical_modes`) and a horizontal mode
+(:mod:`maresim.guidance.registry`). Each is one :class:`Mode`: its mission record, its fields in the leg
+table, its memory, its compiled kernel, the figures its legs report, and, for the horizontal modes, the
+geometry the report draws and measures. The mission schema, the leg table, the loop's dispatch, the
+summary and the plan view are derived from the registries; nothing else names a mode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, Literal
+
+from ..layout import Layout
+
+#: Who drives an external part: its velocity references (tracked by the paper's velocity controllers),
+#: or its pair of thrusters directly.
+ExternalControl = Literal["velocity", "thrust"]
+
+
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class Mode:
+    """One mode. ``kernel`` has the fixed argument order of its registry (see there); ``pack`` turns the
+    mission record into the values of ``fields`` (SI units, radians, codes); ``memory`` is its block of
+    the leg memory (cleared when a leg starts)."""
+
+    name: str  # the mission file's ``mode``
+    record: type  # the mission record of the part (``mode`` is its tag)
+    fields: Layout
+    pack: Callable[[Any], dict[str, Any]]
+    kernel: Any
+    memory: Layout | None = None
+    metrics: tuple[str, ...] = ()  # the families of FIGURES its legs report (maresim.report.metrics)
+    gains_section: str | None = None  # the section of the gains file the kernel reads
+    # horizontal modes
+    guided: bool = False  # flies at a commanded u in (0, top speed]
+    ends: tuple[str, ...] = ()  # end conditions it supports besides time and depth: "arrived", "laps"
+    geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)
+    path_error: Callable[..., Any] | None = None  # (x, y, geometry) -> the true path error along a track
+    draw: Callable[..., None] | None = None  # (axis, geometry, color): the planned path on the plan view
+
+
+    @property
+    def figures(self) -> tuple[str, ...]:
+        """The summary figures a leg of this mode reports, family by family."""
+        return tuple(figure for family in self.metrics for figure in FIGURES[family])
+
+
+#: The summary figures of each family of modes, as maresim.report.metrics computes them.
+FIGURES = {
+    "depth": ("depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth", "time_to_depth_settled"),
+    "pitch": ("pitch_rms", "pitch_max_abs", "pitch_rms_deg", "pitch_max_abs_deg"),
+    "path": ("time_to_converge", "cross_track_rms", "cross_track_max", "time_to_proximity", "proximity_fraction"),
+    "circle": ("time_to_proximity", "radial_rms", "radial_max", "proximity_fraction", "laps"),
+    "hold": ("time_to_proximity", "hold_rms", "hold_p95", "hold_max"),
+}
+
+
+def registry_codes(modes: tuple[Mode, ...]) -> dict[str, int]:
+    """{mode name: its code}: the position in the registry, unique names checked."""
+    names = [mode.name for mode in modes]
+    if len(set(names)) != len(names):
+        raise ValueError(f"a mode name is registered twice: {names}")
+    return {name: code for code, name in enumerate(names)}

@@ -1,0 +1,174 @@
+"""The vertical modes a leg may fly, each one :class:`~maresim.control.mode.Mode`; a mode's code is its
+position in :data:`VERTICAL`.
+
+Every kernel has the argument order ``(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work,
+out, external)``, writes the fore and aft thrust into ``out`` and returns ``(z_ref, theta_ref, w_ref,
+q_ref, V)`` (NaN where the mode has no such reference; V the Lyapunov function of its controller).
+- ``velocity``: the leg's (w, q) to the vertical velocity controller (eq. 12);
+- ``heave``: the leg's w, the pitch held by its PI loop (eq. 37-38);
+- ``depth``: controller 2 (PI outer loops, eq. 34-38) or controller 1 (backstepping, eq. 15-33);
+- ``pitch``: the pitch alone, the heave error left out of eq. (12);
+- ``external``: (w, q) from the caller of a Simulation; with ``control = "thrust"`` the loop takes the
+  caller's thrusts and skips the mode.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from ..compiled import generated_switch, inline_kernel
+from ..layout import Layout
+from ..validation import Real
+from ..validation import record as _record
+from .leg_blocks import E_Q, E_W, M_INT_THETA, M_INT_Z, M_START_DEPTH, vertical_fields
+from .mode import ExternalControl, Mode, registry_codes
+from .velocity import vertical_velocity_control
+from .vertical_position import backstepping_thrust, depth_reference, pitch_reference
+
+
+@_record
+class VerticalVelocity:
+    """Direct references for the vertical velocity controller: heave w (m/s) and pitch rate q (rad/s)."""
+
+    mode: Literal["velocity"] = "velocity"
+    w: Real
+    q: Real
+
+
+@_record
+class VerticalHeave:
+    """Heave at w (m/s, positive down) with the pitch held at pitch_deg."""
+
+    mode: Literal["heave"] = "heave"
+    w: Real
+    pitch_deg: Real = 0.0
+
+
+#: The depth controllers a depth leg may name; the leg table stores the position in this tuple.
+DEPTH_CONTROLLERS = ("pi", "backstepping")
+BACKSTEPPING = DEPTH_CONTROLLERS.index("backstepping")
+
+
+@_record
+class VerticalDepth:
+    """Hold a depth (m) and a pitch (deg) with the PI controller (the default) or backstepping."""
+
+    mode: Literal["depth"] = "depth"
+    depth: Real
+    pitch_deg: Real = 0.0
+    controller: Literal[DEPTH_CONTROLLERS] = "pi"
+
+
+@_record
+class VerticalPitch:
+    """Control the pitch only (deg); the depth is left free."""
+
+    mode: Literal["pitch"] = "pitch"
+    pitch_deg: Real
+
+
+@_record
+class VerticalExternal:
+    """References from the caller of a Simulation: w and q (``set_references``), or the fore and aft
+    thrusts with ``control = "thrust"`` (``set_thrust``)."""
+
+    mode: Literal["external"] = "external"
+    control: ExternalControl = "velocity"
+
+
+# The modes' fields share one block; a name means the same slot in every mode that has it.
+VELOCITY_FIELDS = Layout("vertical velocity leg", Q_REF=1, W_REF=1)  # rad/s, m/s
+HEAVE_FIELDS = Layout("heave leg", PITCH=1, W_REF=1)  # rad, m/s
+DEPTH_FIELDS = Layout("depth leg", PITCH=1, DEPTH=1, CONTROLLER=1)  # rad, m (NaN: the depth the leg starts at)
+PITCH_FIELDS = Layout("pitch leg", PITCH=1)
+EXTERNAL_FIELDS = Layout("vertical external leg")
+
+
+def _one_block(*layouts: Layout) -> dict[str, int]:
+    merged: dict[str, int] = {}
+    for layout in layouts:
+        for name, offset in vertical_fields(layout).items():
+            if merged.setdefault(name, offset) != offset:
+                raise ValueError(f"{layout.name}: {name} at slot {offset}, elsewhere at {merged[name]}")
+    return merged
+
+
+globals().update(_one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_FIELDS, EXTERNAL_FIELDS))
+
+
+@inline_kernel
+def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    w_ref, q_ref = leg[W_REF], leg[Q_REF]
+    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
+                                  out)
+    return np.nan, np.nan, w_ref, q_ref, v
+
+
+@inline_kernel
+def heave_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    w_ref = leg[W_REF]
+    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
+    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
+                                  out)
+    return np.nan, leg[PITCH], w_ref, q_ref, v
+
+
+@inline_kernel
+def depth_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    z, theta, pitch = nav[2], nav[4], leg[PITCH]
+    depth = leg[DEPTH] if not np.isnan(leg[DEPTH]) else memory[M_START_DEPTH]
+    if leg[CONTROLLER] == BACKSTEPPING:
+        v = backstepping_thrust(nav[6:12], cphi, sphi, cth, sth, z, depth, theta, pitch, vehicle, ctrl, work, out)
+        return depth, pitch, np.nan, np.nan, v
+    w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, pitch, memory[M_INT_Z], dt, ctrl)
+    q_ref, memory[M_INT_THETA] = pitch_reference(theta, pitch, memory[M_INT_THETA], dt, ctrl)
+    v = vertical_velocity_control(z, nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work, out)
+    return depth, pitch, w_ref, q_ref, v
+
+
+@inline_kernel
+def pitch_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
+    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, q_ref, False, vehicle, ctrl, work,
+                                  out)
+    return np.nan, leg[PITCH], np.nan, q_ref, v
+
+
+@inline_kernel
+def external_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    w_ref, q_ref = external[E_W], external[E_Q]
+    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
+                                  out)
+    return np.nan, np.nan, w_ref, q_ref, v
+
+
+def _pitch(part) -> float:
+    return math.radians(part.pitch_deg)
+
+
+VERTICAL = (
+    Mode(name="velocity", record=VerticalVelocity, fields=VELOCITY_FIELDS, kernel=velocity_thrust,
+         gains_section="velocity_vertical", pack=lambda part: {"W_REF": part.w, "Q_REF": part.q}),
+    Mode(name="heave", record=VerticalHeave, fields=HEAVE_FIELDS, kernel=heave_thrust, metrics=("pitch",),
+         gains_section="pitch_pi", pack=lambda part: {"W_REF": part.w, "PITCH": _pitch(part)}),
+    Mode(name="depth", record=VerticalDepth, fields=DEPTH_FIELDS, kernel=depth_thrust, metrics=("depth", "pitch"),
+         gains_section="depth_pi", pack=lambda part: {"DEPTH": part.depth, "PITCH": _pitch(part),
+                                                      "CONTROLLER": DEPTH_CONTROLLERS.index(part.controller)}),
+    Mode(name="pitch", record=VerticalPitch, fields=PITCH_FIELDS, kernel=pitch_thrust, metrics=("pitch",),
+         gains_section="pitch_pi", pack=lambda part: {"PITCH": _pitch(part)}),
+    Mode(name="external", record=VerticalExternal, fields=EXTERNAL_FIELDS, kernel=external_thrust,
+         gains_section="velocity_vertical", pack=lambda part: {}),
+)
+VERTICAL_CODES = registry_codes(VERTICAL)
+VERTICAL_MODES = tuple(VERTICAL_CODES)
+BY_NAME = {mode.name: mode for mode in VERTICAL}
+#: What a leg without a vertical part flies: hold the depth it starts at, level, with the PI controller.
+DEFAULT_VERTICAL = ("depth", {"DEPTH": math.nan, "PITCH": 0.0, "CONTROLLER": float(DEPTH_CONTROLLERS.index("pi"))})
+
+#: ``vertical_thrust(code, nav, leg, memory, ...)``: the kernel of vertical mode ``code``.
+vertical_thrust = generated_switch(
+    "vertical_thrust", tuple(mode.kernel for mode in VERTICAL),
+    ("nav", "leg", "memory", "dt", "vehicle", "ctrl", "cphi", "sphi", "cth", "sth", "work", "out", "external"))
