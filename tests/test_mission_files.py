@@ -727,6 +727,10 @@ name = "hold and goto"
 horizontal = { mode = "goto", target = [20.0, 20.0], u = 0.6 }
 until = { time = 80.0 }
 [[legs]]
+name = "line of sight"
+horizontal = { mode = "los", start = [20.0, 20.0], end = [0.0, 40.0], u = 0.6, lookahead = 4.0 }
+until = { time = 20.0 }
+[[legs]]
 name = "drift"
 until = { time = 5.0 }
 [[legs]]
@@ -817,8 +821,11 @@ def test_the_limits_page_gives_every_declared_limit():
             for item in value:
                 yield from ranges(item)
 
+    from maresim.guidance.registry import HORIZONTAL
+
     declared = [found for module in (loading, vehicle_file, gains) for value in vars(module).values()
                 for found in ranges(value)]
+    declared += [found for mode in HORIZONTAL for found in ranges(tuple(mode.ranges.values()))]
     assert len(declared) >= 30
     text = (ROOT / "docs/limits.md").read_text()
     assert not sorted({str(found) for found in declared if str(found) not in text})

@@ -35,6 +35,7 @@ class Mode:
     metrics: tuple[str, ...] = ()  # the families of FIGURES its legs report (maresim.report.metrics)
     gains_section: str | None = None  # the section of the gains file the kernel reads
     # horizontal modes
+    ranges: dict[str, Any] = dataclasses.field(default_factory=dict)  # plausible Range of a record's field
     guided: bool = False  # flies at a commanded u in (0, top speed]
     ends: tuple[str, ...] = ()  # end conditions it supports besides time and depth: "arrived", "laps"
     geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)

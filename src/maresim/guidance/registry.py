@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from ..compiled import generated_switch
 from ..control.mode import registry_codes
-from . import circle, external, goto, heading, line, velocity
+from . import circle, external, goto, heading, line, los, velocity
 
 HORIZONTAL = (
     velocity.MODE,
@@ -20,6 +20,7 @@ HORIZONTAL = (
     circle.MODE,
     goto.MODE,
     external.MODE,
+    los.MODE,
 )
 #: {name: code}, and the names in code order (the labels of the log's horizontal_mode column).
 HORIZONTAL_CODES = registry_codes(HORIZONTAL)

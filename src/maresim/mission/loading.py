@@ -35,6 +35,7 @@ from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (
     DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
 )
+from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..guidance.registry import DEFAULT_HORIZONTAL, HORIZONTAL
 from .schema import REQUIREMENT_METRICS, Leg, Mission
 
@@ -372,8 +373,6 @@ CURRENT_SPEED = Range(0.0, 5.0, "m/s", "the strongest tidal currents reach about
 LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following
 RADIUS = Range(1.0, 10_000.0, "m", "from a turn the vehicle can fly to a circle within the 100 km of a mission")
 TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
-LOOKAHEAD = Range(0.5, 10_000.0, "m", "from a third of the vehicle's length (shorter steers past the line) to the "
-                  "largest circle")
 PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
               f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
               low_open=True, high_open=True)
@@ -556,8 +555,9 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | Non
         problems.append(RADIUS.problem(f"{part_key}.radius", horizontal.radius))
     if "tolerance" in fields:
         problems.append(TOLERANCE.problem(f"{part_key}.tolerance", horizontal.tolerance))
-    if "lookahead" in fields:
-        problems.append(LOOKAHEAD.problem(f"{part_key}.lookahead", horizontal.lookahead))
+    if horizontal is not None:
+        for field, allowed in HORIZONTAL_BY_NAME[mode].ranges.items():
+            problems.append(allowed.problem(f"{part_key}.{field}", getattr(horizontal, field)))
     if until.depth is not None and vehicle is not None:
         problems.append(_depth_problem(f"{key}.until.depth", until.depth, vehicle))
     this_mode = f"this leg's is {mode!r}" if mode is not None else "this leg has none"
