@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test,dask]"
+	$(BIN)/pip install --quiet -e ".[test,all]"
 	# byte-compile maresim once: where PYTHONDONTWRITEBYTECODE is set, every command would compile it again
 	$(BIN)/python -m compileall -q src > /dev/null
 	touch $(STAMP)
