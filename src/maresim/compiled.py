@@ -20,10 +20,14 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from pathlib import Path
 
-from numba import njit
-from numba.core import caching
+from numba import njit, types
+from numba.core import caching, cgutils
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic, overload
+from numba.np.arrayobj import make_array, populate_array
 
 PACKAGE = Path(__file__).resolve().parent
 #: The parts of maresim whose source compiled code reads: the layers from ``sim`` down (README,
@@ -72,3 +76,61 @@ _OPTIONS = dict(cache=True, error_model="numpy")
 
 kernel = njit(**_OPTIONS)
 inline_kernel = njit(**_OPTIONS, inline="always")
+
+
+def view(array, start, shape):
+    """The ``shape`` (an int, or a tuple of ints) C-ordered view of the 1-D contiguous ``array`` from
+    ``start``: ``array[start:start + size].reshape(shape)``, as plain Python runs it (NUMBA_DISABLE_JIT).
+
+    Compiled, it is built in place (the data pointer moved, the shape and strides set): numba's reshape
+    calls out to a helper and checks the shape, about 30 ns a view, which run_ticks paid for some thirty
+    views on every call (each control period of a Simulation stepped from Python). Nothing is checked:
+    the caller's layout must fit in ``array``.
+    """
+    size = shape if isinstance(shape, int) else math.prod(shape)
+    return array[start:start + size].reshape(shape)
+
+
+def _view_signature(array, start, shape):
+    if not (isinstance(array, types.Array) and array.ndim == 1 and array.layout == "C"
+            and isinstance(start, types.Integer)):
+        return None
+    if isinstance(shape, types.Integer):
+        return types.Array(array.dtype, 1, "C")(array, types.intp, types.intp)
+    if isinstance(shape, types.BaseTuple) and len(shape.types) > 0 \
+            and all(isinstance(part, types.Integer) for part in shape.types):
+        ndim = len(shape.types)
+        return types.Array(array.dtype, ndim, "C")(array, types.intp, types.UniTuple(types.intp, ndim))
+    return None
+
+
+@intrinsic
+def _view(typingctx, array, start, shape):
+    signature = _view_signature(array, start, shape)
+    if signature is None:
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, result_type = signature.args[0], signature.return_type
+        source = make_array(array_type)(context, builder, args[0])
+        ndim = result_type.ndim
+        dims = [args[2]] if ndim == 1 else [builder.extract_value(args[2], i) for i in range(ndim)]
+        stride = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(array_type.dtype)))
+        strides = []
+        for dim in reversed(dims):
+            strides.insert(0, stride)
+            stride = builder.mul(stride, dim)
+        result = make_array(result_type)(context, builder)
+        populate_array(result, data=builder.gep(source.data, [args[1]]), shape=cgutils.pack_array(builder, dims),
+                       strides=cgutils.pack_array(builder, strides), itemsize=source.itemsize,
+                       meminfo=source.meminfo, parent=source.parent)
+        return impl_ret_borrowed(context, builder, result_type, result._getvalue())
+
+    return signature, codegen
+
+
+@overload(view, inline="always")
+def _view_overload(array, start, shape):
+    if _view_signature(array, start, shape) is None:
+        return None
+    return lambda array, start, shape: _view(array, start, shape)

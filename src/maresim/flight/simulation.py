@@ -13,8 +13,10 @@ they start at zero.
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
+import struct
 from collections.abc import Sequence
 
 import numpy as np
@@ -75,14 +77,14 @@ for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
 SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
 _E_U, _E_R, _E_W, _E_Q = C.E_U, C.E_R, C.E_W, C.E_Q
-_R_STATUS, _R_TICK, _RUN_GOING = C.R_STATUS, C.R_TICK, C.RUN_GOING
+_R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS
 
 
 def _finite(name: str, value) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)) \
             or not math.isfinite(value):
         raise InputError([f"{name} = {value!r}: must be a finite number"], source="set_references")
-    return value
+    return float(value)  # the run's memoryview takes Python floats (numpy's scalars and ints convert exactly)
 
 
 def _compiled_entry(kernel, args):
@@ -130,17 +132,22 @@ class Simulation:
         params, tables = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
                                        draws.instruments, draws.velocity, current.times, current.velocities)
         self._args = (self._state, params, tables, legs, self._log, self._leg_times, self._run, history)
-        self._external = self._run[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
+        # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
+        # cost of numpy's indexing, and this runs every tick of a user's loop
+        self._words = memoryview(self._run)
+        self._external = self._words[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
         shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else 1 + len(STATE_FIELDS)
-        self._snapshot = self._run[C.R_SNAPSHOT:C.R_SNAPSHOT + shown]  # a view: run_ticks refreshes it
+        # R_SNAPSHOT, refreshed by every call of run_ticks, read as one tuple of floats
+        self._snapshot = functools.partial(struct.Struct(f"{shown}d").unpack_from, self._words.cast("B"),
+                                           C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
 
     @property
     def done(self) -> bool:
         """Whether the run has ended (every leg done, max_time, an abort, or a stopped integrator)."""
-        return self._run.item(_R_STATUS) != _RUN_GOING
+        return self._words[_R_STATUS] != _RUN_GOING
 
     @property
     def t(self) -> float:
@@ -150,7 +157,7 @@ class Simulation:
     @property
     def state(self) -> SimulationState:
         """A snapshot of the state at the next tick (see SimulationState)."""
-        return SimulationState(self._snapshot.tolist())
+        return SimulationState(self._snapshot())
 
     @property
     def leg(self) -> int:
@@ -178,13 +185,13 @@ class Simulation:
         if values.shape != (4,) or not np.all(np.isfinite(values)):
             raise InputError([f"thrusts = {thrusts!r}: must be 4 finite numbers (port, starboard, fore, aft; N)"],
                              source="set_thrust")
-        self._external[C.E_THRUST:C.E_THRUST + 4] = values
+        self._run[C.R_EXTERNAL + C.E_THRUST:C.R_EXTERNAL + C.E_THRUST + 4] = values
 
     def step(self, ticks: int = 1) -> None:
         """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call."""
-        if self._run.item(_R_STATUS) != _RUN_GOING:
+        if self._words[_R_STATUS] != _RUN_GOING:
             raise MaresimError("the simulation has ended; read sim.result()")
-        self._run_ticks(C.FROM_WHERE_IT_IS, ticks, *self._args)
+        self._run_ticks(_FROM_WHERE_IT_IS, ticks, *self._args)
 
     def run(self) -> Simulation:
         """Fly every tick left, in one compiled call."""

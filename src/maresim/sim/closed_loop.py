@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import kernel, view
 from ..control.allocation import allocate_pair
 from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
 from ..control.vertical_position import backstepping_thrust, depth_reference, pitch_reference
@@ -408,7 +408,7 @@ def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velo
 @kernel
 def _table(tables, index, width):
     start, rows = int(tables[2 * index]), int(tables[2 * index + 1])
-    return tables[start:start + rows * width].reshape((rows, width))
+    return view(tables, start, (rows, width))
 
 
 @kernel
@@ -421,45 +421,47 @@ def run_ticks(first, count, state, params, tables, legs, log, leg_times, run, hi
     ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
     the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
     """
-    vehicle = params[0:VEHICLE_SIZE]
-    plant = params[VEHICLE_SIZE:2 * VEHICLE_SIZE]
-    ctrl = params[2 * VEHICLE_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE]
-    settings = params[2 * VEHICLE_SIZE + CONTROLLER_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE]
+    # every view is made by compiled.view (no call out, no check of the shape): run_ticks is called every
+    # control period by a Simulation stepped from Python, and numba's reshape cost ~30 ns a view
+    vehicle = view(params, 0, VEHICLE_SIZE)
+    plant = view(params, VEHICLE_SIZE, VEHICLE_SIZE)
+    ctrl = view(params, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
+    settings = view(params, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
     faults = _table(tables, 0, 3)
     fixes = _table(tables, 1, FIX_WIDTH)
     instruments = _table(tables, 2, INSTRUMENT_WIDTH)
     velocity_samples = _table(tables, 3, VELOCITY_WIDTH)
-    current_times = tables[int(tables[8]):int(tables[8]) + int(tables[9])]  # table 4: a column of times
+    current_times = view(tables, int(tables[8]), int(tables[9]))  # table 4: a column of times
     current_velocities = _table(tables, 5, 3)
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
     positioning = settings[S_POSITIONING] == 1.0
-    work = run[R_WORK:R_WORK + WORKSPACE_ROWS * STATE_SIZE].reshape((WORKSPACE_ROWS, STATE_SIZE))
-    control_work = run[R_CONTROL_WORK:R_CONTROL_WORK + 48].reshape((8, 6))
-    memory = run[R_MEMORY:R_MEMORY + MEMORY_SIZE]
-    current = run[R_CURRENT:R_CURRENT + 3]
-    nav_current = run[R_NAV_CURRENT:R_NAV_CURRENT + 3]
-    commands = run[R_COMMANDS:R_COMMANDS + 4]
-    applied = run[R_APPLIED:R_APPLIED + 4]
-    saturated = run[R_SATURATED:R_SATURATED + 4]
-    next_state = run[R_NEXT_STATE:R_NEXT_STATE + STATE_SIZE]
-    nav = run[R_NAV:R_NAV + STATE_SIZE]
-    model_state = run[R_MODEL_STATE:R_MODEL_STATE + STATE_SIZE]
-    model_rate = run[R_MODEL_RATE:R_MODEL_RATE + STATE_SIZE]
-    zero_current_times = run[R_ZERO_CURRENT_TIMES:R_ZERO_CURRENT_TIMES + 1]
-    zero_current = run[R_ZERO_CURRENT:R_ZERO_CURRENT + 3].reshape((1, 3))
-    fault_efficiency = run[R_FAULT_EFFICIENCY:R_FAULT_EFFICIENCY + 4]
-    efficiency = run[R_EFFICIENCY:R_EFFICIENCY + 4]
-    unit_efficiency = run[R_UNIT_EFFICIENCY:R_UNIT_EFFICIENCY + 4]
-    external = run[R_EXTERNAL:R_EXTERNAL + 8]
-    filter_state = run[R_FILTER:R_FILTER + 4]
-    covariance = run[R_COVARIANCE:R_COVARIANCE + 16].reshape((4, 4))
+    work = view(run, R_WORK, (WORKSPACE_ROWS, STATE_SIZE))
+    control_work = view(run, R_CONTROL_WORK, (8, 6))
+    memory = view(run, R_MEMORY, MEMORY_SIZE)
+    current = view(run, R_CURRENT, 3)
+    nav_current = view(run, R_NAV_CURRENT, 3)
+    commands = view(run, R_COMMANDS, 4)
+    applied = view(run, R_APPLIED, 4)
+    saturated = view(run, R_SATURATED, 4)
+    next_state = view(run, R_NEXT_STATE, STATE_SIZE)
+    nav = view(run, R_NAV, STATE_SIZE)
+    model_state = view(run, R_MODEL_STATE, STATE_SIZE)
+    model_rate = view(run, R_MODEL_RATE, STATE_SIZE)
+    zero_current_times = view(run, R_ZERO_CURRENT_TIMES, 1)
+    zero_current = view(run, R_ZERO_CURRENT, (1, 3))
+    fault_efficiency = view(run, R_FAULT_EFFICIENCY, 4)
+    efficiency = view(run, R_EFFICIENCY, 4)
+    unit_efficiency = view(run, R_UNIT_EFFICIENCY, 4)
+    external = view(run, R_EXTERNAL, 8)
+    filter_state = view(run, R_FILTER, 4)
+    covariance = view(run, R_COVARIANCE, (4, 4))
     h = history.shape[0] // HISTORY_WIDTH
-    truth_history = history[H_TRUTH * h:(H_TRUTH + 2) * h].reshape((h, 2))
-    history_state = history[H_STATE * h:(H_STATE + 4) * h].reshape((h, 4))
-    history_cov = history[H_COVARIANCE * h:(H_COVARIANCE + 16) * h].reshape((h, 4, 4))
-    history_input = history[H_INPUT * h:(H_INPUT + 2) * h].reshape((h, 2))
+    truth_history = view(history, H_TRUTH * h, (h, 2))
+    history_state = view(history, H_STATE * h, (h, 4))
+    history_cov = view(history, H_COVARIANCE * h, (h, 4, 4))
+    history_input = view(history, H_INPUT * h, (h, 2))
     water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
     next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
     rejections, next_velocity = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY])
