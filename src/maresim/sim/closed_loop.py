@@ -341,8 +341,11 @@ RUN = Layout(
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
     R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
+    R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
 globals().update(RUN.offsets)
+#: Where the latency history starts in the vector of a run (new_run); the legs' times follow it.
+RUN_SIZE = RUN.size
 #: The run has not ended yet (R_STATUS).
 RUN_GOING = RUNNING
 #: As ``first`` of run_ticks: the run's next tick (R_TICK).
@@ -352,16 +355,24 @@ VEHICLE_SIZE = VEHICLE.size
 PARAMS_SIZES = (VEHICLE_SIZE, VEHICLE_SIZE, CONTROLLER_SIZE, SETTINGS_SIZE)
 
 
-def new_run(settings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The run vector and the latency history (a row per tick of latency, and two) a run needs; the
-    history is stored column block by column block (HISTORY), so that each block is a contiguous table."""
-    return np.zeros(RUN.size), np.zeros((int(settings[S_LATENCY_TICKS]) + 2) * HISTORY_WIDTH)
+def new_run(settings: np.ndarray, legs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
+    plant's state at R_STATE), then the latency history (a row per tick of latency, and two; stored column
+    block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
+    NaN for a leg never started). Returned with its views of the state, the history and the legs' times."""
+    rows = int(settings[S_LATENCY_TICKS]) + 2
+    run = np.zeros(RUN_SIZE + rows * HISTORY_WIDTH + legs * 3)
+    history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
+    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:].reshape((legs, 3))
+    leg_times[:] = np.nan
+    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times
 
 
 @kernel
 def start_run(state, settings, run, history, leg_times):
-    """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg."""
-    for i in range(run.shape[0]):
+    """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg (the
+    views as new_run returns them)."""
+    for i in range(R_STATE):
         run[i] = 0.0
     for i in range(history.shape[0]):
         history[i] = 0.0
@@ -390,13 +401,13 @@ def _snapshot(run, state, t):
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities) -> tuple[np.ndarray, np.ndarray]:
+                current_velocities, legs) -> tuple[np.ndarray, np.ndarray]:
     """The constant inputs of a run as two vectors (``params``: the vehicles, gains and settings;
     ``tables``: a header of (offset, rows) per table, then the tables row-major, in TABLES order), so that
     a call of run_ticks unboxes few arrays: Simulation.step calls it every control period."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities)
+    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs)
     header, offset = [], 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -412,9 +423,10 @@ def _table(tables, index, width):
 
 
 @kernel
-def run_ticks(first, count, state, params, tables, legs, log, leg_times, run, history):
+def run_ticks(first, count, params, tables, log, run):
     """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
-    start_run, or fewer if it ends; ``params`` and ``tables`` as pack_inputs makes them.
+    start_run, or fewer if it ends; ``params`` and ``tables`` as pack_inputs makes them, ``run`` as new_run
+    (the plant's state, the latency history and the legs' times are views of it).
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
     end and whether its end condition was met (NaN for legs never started). When the run ends,
@@ -433,6 +445,11 @@ def run_ticks(first, count, state, params, tables, legs, log, leg_times, run, hi
     velocity_samples = _table(tables, 3, VELOCITY_WIDTH)
     current_times = view(tables, int(tables[8]), int(tables[9]))  # table 4: a column of times
     current_velocities = _table(tables, 5, 3)
+    legs = _table(tables, 6, L.LEG_WIDTH)
+    state = view(run, R_STATE, STATE_SIZE)
+    history_rows = int(settings[S_LATENCY_TICKS]) + 2
+    history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
+    leg_times = view(run, RUN_SIZE + history_rows * HISTORY_WIDTH, (legs.shape[0], 3))
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
