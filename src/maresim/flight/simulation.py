@@ -122,16 +122,16 @@ class Simulation:
         start = mission.start
         ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
         draws = draw_sensors(mission, mission.max_time, self.control_period)
-        self._log = np.empty((ticks, C.LOG_WIDTH))  # the loop writes every column of every row it keeps
         settings_vector = loop_settings(loaded, self.plant_settings, draws)
-        # the state, the history and the legs' times are views of the run vector
-        self._run, self._state, history, self._leg_times = C.new_run(settings_vector, len(mission.legs))
+        # the state, the history, the legs' times and the log are views of the run vector
+        self._run, self._state, history, self._leg_times, self._log = C.new_run(settings_vector, len(mission.legs),
+                                                                                ticks)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
-        params, tables = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
-                                       draws.instruments, draws.velocity, current.times, current.velocities, legs)
-        self._args = (params, tables, self._log, self._run)
+        inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
+                               draws.instruments, draws.velocity, current.times, current.velocities, legs)
+        self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
         self._words = memoryview(self._run)

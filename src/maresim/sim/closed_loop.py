@@ -353,19 +353,23 @@ FROM_WHERE_IT_IS = -1
 #: The parts of ``params`` (pack_inputs): the nominal and the plant vehicle, the gains, the settings.
 VEHICLE_SIZE = VEHICLE.size
 PARAMS_SIZES = (VEHICLE_SIZE, VEHICLE_SIZE, CONTROLLER_SIZE, SETTINGS_SIZE)
+#: Where the tables' header starts in the inputs of pack_inputs (after the parts of PARAMS_SIZES).
+TABLES_HEADER = VEHICLE_SIZE + VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE
 
 
-def new_run(settings: np.ndarray, legs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray, ...]:
     """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
     plant's state at R_STATE), then the latency history (a row per tick of latency, and two; stored column
     block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
-    NaN for a leg never started). Returned with its views of the state, the history and the legs' times."""
+    NaN for a leg never started), then the log (``log_rows`` x LOG_WIDTH; the loop writes every column of
+    every row it keeps). Returned with its views of the state, the history, the legs' times and the log."""
     rows = int(settings[S_LATENCY_TICKS]) + 2
-    run = np.zeros(RUN_SIZE + rows * HISTORY_WIDTH + legs * 3)
+    log_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
+    run = np.zeros(log_start + log_rows * LOG_WIDTH)
     history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
-    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:].reshape((legs, 3))
+    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:log_start].reshape((legs, 3))
     leg_times[:] = np.nan
-    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times
+    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, LOG_WIDTH))
 
 
 @kernel
@@ -401,32 +405,32 @@ def _snapshot(run, state, t):
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities, legs) -> tuple[np.ndarray, np.ndarray]:
-    """The constant inputs of a run as two vectors (``params``: the vehicles, gains and settings;
-    ``tables``: a header of (offset, rows) per table, then the tables row-major, in TABLES order), so that
-    a call of run_ticks unboxes few arrays: Simulation.step calls it every control period."""
+                current_velocities, legs) -> np.ndarray:
+    """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
+    calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
+    (offset, rows) per table, then the tables row-major, in the order of the arguments."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
     tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs)
-    header, offset = [], 2 * len(tables)
+    header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
         offset += table.size
-    return np.concatenate(parts), np.concatenate([np.array(header, dtype=float),
-                                                 *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
+    return np.concatenate([*parts, np.array(header, dtype=float),
+                           *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
 
 
 @kernel
 def _table(tables, index, width):
-    start, rows = int(tables[2 * index]), int(tables[2 * index + 1])
+    start, rows = int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1])
     return view(tables, start, (rows, width))
 
 
 @kernel
-def run_ticks(first, count, params, tables, log, run):
+def run_ticks(first, count, inputs, run):
     """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
-    start_run, or fewer if it ends; ``params`` and ``tables`` as pack_inputs makes them, ``run`` as new_run
-    (the plant's state, the latency history and the legs' times are views of it).
+    start_run, or fewer if it ends; ``inputs`` as pack_inputs makes them, ``run`` as new_run (the plant's
+    state, the latency history, the legs' times and the log are views of it).
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
     end and whether its end condition was met (NaN for legs never started). When the run ends,
@@ -435,21 +439,23 @@ def run_ticks(first, count, params, tables, log, run):
     """
     # every view is made by compiled.view (no call out, no check of the shape): run_ticks is called every
     # control period by a Simulation stepped from Python, and numba's reshape cost ~30 ns a view
-    vehicle = view(params, 0, VEHICLE_SIZE)
-    plant = view(params, VEHICLE_SIZE, VEHICLE_SIZE)
-    ctrl = view(params, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
-    settings = view(params, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
-    faults = _table(tables, 0, 3)
-    fixes = _table(tables, 1, FIX_WIDTH)
-    instruments = _table(tables, 2, INSTRUMENT_WIDTH)
-    velocity_samples = _table(tables, 3, VELOCITY_WIDTH)
-    current_times = view(tables, int(tables[8]), int(tables[9]))  # table 4: a column of times
-    current_velocities = _table(tables, 5, 3)
-    legs = _table(tables, 6, L.LEG_WIDTH)
+    vehicle = view(inputs, 0, VEHICLE_SIZE)
+    plant = view(inputs, VEHICLE_SIZE, VEHICLE_SIZE)
+    ctrl = view(inputs, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
+    settings = view(inputs, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
+    faults = _table(inputs, 0, 3)
+    fixes = _table(inputs, 1, FIX_WIDTH)
+    instruments = _table(inputs, 2, INSTRUMENT_WIDTH)
+    velocity_samples = _table(inputs, 3, VELOCITY_WIDTH)
+    current_times = view(inputs, int(inputs[TABLES_HEADER + 8]), int(inputs[TABLES_HEADER + 9]))  # table 4: times
+    current_velocities = _table(inputs, 5, 3)
+    legs = _table(inputs, 6, L.LEG_WIDTH)
     state = view(run, R_STATE, STATE_SIZE)
     history_rows = int(settings[S_LATENCY_TICKS]) + 2
     history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
     leg_times = view(run, RUN_SIZE + history_rows * HISTORY_WIDTH, (legs.shape[0], 3))
+    log_start = RUN_SIZE + history_rows * HISTORY_WIDTH + legs.shape[0] * 3
+    log = view(run, log_start, ((run.shape[0] - log_start) // LOG_WIDTH, LOG_WIDTH))
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
