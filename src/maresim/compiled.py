@@ -25,7 +25,7 @@ from pathlib import Path
 
 from numba import njit, types
 from numba.core import caching, cgutils
-from numba.core.imputils import impl_ret_borrowed
+from numba.core.imputils import impl_ret_untracked
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import make_array, populate_array
 
@@ -86,6 +86,11 @@ def view(array, start, shape):
     calls out to a helper and checks the shape, about 30 ns a view, which run_ticks paid for some thirty
     views on every call (each control period of a Simulation stepped from Python). Nothing is checked:
     the caller's layout must fit in ``array``.
+
+    The view borrows ``array``'s memory: it holds no reference on it, so neither it nor any view of it takes
+    and drops a reference count (an atomic operation, some seventy of them a call of run_ticks). It must not
+    outlive ``array``: use it within the kernel that holds ``array`` (and the calls it makes), never return it
+    to Python or keep it.
     """
     size = shape if isinstance(shape, int) else math.prod(shape)
     return array[start:start + size].reshape(shape)
@@ -123,8 +128,9 @@ def _view(typingctx, array, start, shape):
         result = make_array(result_type)(context, builder)
         populate_array(result, data=builder.gep(source.data, [args[1]]), shape=cgutils.pack_array(builder, dims),
                        strides=cgutils.pack_array(builder, strides), itemsize=source.itemsize,
-                       meminfo=source.meminfo, parent=source.parent)
-        return impl_ret_borrowed(context, builder, result_type, result._getvalue())
+                       meminfo=cgutils.get_null_value(source.meminfo.type),
+                       parent=cgutils.get_null_value(source.parent.type))  # borrowed: no reference to count
+        return impl_ret_untracked(context, builder, result_type, result._getvalue())
 
     return signature, codegen
 
