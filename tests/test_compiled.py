@@ -61,3 +61,25 @@ def test_every_module_compiled_code_reads_is_in_the_stamp():
             if target.exists() and not _covered(target):
                 missing.append(f"{path.relative_to(PACKAGE)} imports {module}")
     assert not missing, missing
+
+
+def test_view_is_the_reshaped_slice_and_writes_through():
+    """compiled.view, compiled and interpreted, is ``array[start:start + size].reshape(shape)``: the same
+    values in the same order, and a write through it lands in the array. Planted bugs it catches: strides
+    in the wrong order (a transposed table), an offset counted in bytes instead of items."""
+    import numpy as np
+    from numba import njit
+
+    from maresim.compiled import view
+
+    def read_and_write(array):
+        flat, table, block = view(array, 3, 5), view(array, 10, (4, 3)), view(array, 30, (2, 3, 4))
+        table[2, 1] = -1.0
+        return flat.sum() + 10.0 * table[3, 2] + 100.0 * block[1, 2, 3] + 1000.0 * table.shape[0] + block.shape[2]
+
+    expected_array = np.arange(60.0)
+    expected = read_and_write(expected_array)  # the plain-Python form: numpy's slice and reshape
+    assert expected == sum(range(3, 8)) + 10.0 * 21 + 100.0 * 53 + 4000.0 + 4 and expected_array[17] == -1.0
+    array = np.arange(60.0)
+    assert njit(read_and_write)(array) == expected
+    assert np.array_equal(array, expected_array)

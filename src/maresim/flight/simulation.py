@@ -1,9 +1,10 @@
 """A mission flown a control period at a time: the steppable form of :func:`maresim.flight.mission_run.fly`.
 
 A :class:`Simulation` holds the packed inputs of a run (vehicles, gains, legs, sensor draws, current) and
-its state between ticks (the plant's state, the run vector of :data:`maresim.sim.closed_loop.RUN` and
-the latency history). :meth:`Simulation.step` flies one or more control periods in one compiled call of
-``run_ticks``; ``fly`` is the same with every tick in one call, so the two give the same log bit for bit.
+its state between ticks, in one vector (:func:`maresim.sim.closed_loop.new_run`: the fields of
+:data:`~maresim.sim.closed_loop.RUN` with the plant's state, the latency history, the legs' times, the log).
+:meth:`Simulation.step` flies one or more control periods in one compiled call of ``run_ticks``; ``fly`` is
+the same with every tick in one call, so the two give the same log bit for bit.
 
 Legs whose vertical or horizontal part has ``mode = "external"`` take their references from the caller:
 ``set_references(u=..., r=..., w=..., q=...)`` (tracked by the paper's velocity controllers, eq. 12) or,
