@@ -313,7 +313,8 @@ def test_the_version_is_pyprojects():
 
 def test_py_typed_is_shipped_and_extras_are_declared():
     """py.typed is in the package and its package data; pandas is a dependency; Dask is the extra `dask`,
-    scipy a test dependency; `make test` installs every extra and reinstalls when pyproject.toml changes."""
+    scipy a test dependency; `all` gathers every adapter's extra; `make test` installs every extra (the test
+    one and `all`) and reinstalls when pyproject.toml changes."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert (ROOT / "src" / "maresim" / "py.typed").is_file()
     assert "py.typed" in project["tool"]["setuptools"]["package-data"]["maresim"]
@@ -323,7 +324,9 @@ def test_py_typed_is_shipped_and_extras_are_declared():
     assert any(r.startswith("dask[distributed]") for r in extras["dask"]) and any(r.startswith("scipy") for r in extras["test"])
     makefile = (ROOT / "Makefile").read_text()
     (installed,) = re.findall(r'pip install --quiet -e "\.\[([\w,]+)\]"', makefile)
-    assert set(installed.split(",")) == set(extras)
+    (gathered,) = extras["all"]
+    assert set(re.fullmatch(r"maresim\[([\w,]+)\]", gathered).group(1).split(",")) == set(extras) - {"all", "test"}
+    assert set(installed.split(",")) == {"test", "all"}
     assert re.search(r"^\$\(STAMP\): pyproject\.toml$", makefile, re.M)
 
 

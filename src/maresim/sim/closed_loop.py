@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel
+from ..compiled import kernel, view
 from ..control.allocation import allocate_pair
 from ..control.gains import CONTROLLER_SIZE
 from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL and MEMORY_SIZE re-exported for Simulation)
@@ -251,8 +251,11 @@ RUN = Layout(
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
     R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
+    R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
 globals().update(RUN.offsets)
+#: Where the latency history starts in the vector of a run (new_run); the legs' times follow it.
+RUN_SIZE = RUN.size
 #: The run has not ended yet (R_STATUS).
 RUN_GOING = RUNNING
 #: As ``first`` of run_ticks: the run's next tick (R_TICK).
@@ -260,18 +263,30 @@ FROM_WHERE_IT_IS = -1
 #: The parts of ``params`` (pack_inputs): the nominal and the plant vehicle, the gains, the settings.
 VEHICLE_SIZE = VEHICLE.size
 PARAMS_SIZES = (VEHICLE_SIZE, VEHICLE_SIZE, CONTROLLER_SIZE, SETTINGS_SIZE)
+#: Where the tables' header starts in the inputs of pack_inputs (after the parts of PARAMS_SIZES).
+TABLES_HEADER = VEHICLE_SIZE + VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE
 
 
-def new_run(settings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The run vector and the latency history (a row per tick of latency, and two) a run needs; the
-    history is stored column block by column block (HISTORY), so that each block is a contiguous table."""
-    return np.zeros(RUN.size), np.zeros((int(settings[S_LATENCY_TICKS]) + 2) * HISTORY_WIDTH)
+def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray, ...]:
+    """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
+    plant's state at R_STATE), then the latency history (a row per tick of latency, and two; stored column
+    block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
+    NaN for a leg never started), then the log (``log_rows`` x LOG_WIDTH; the loop writes every column of
+    every row it keeps). Returned with its views of the state, the history, the legs' times and the log."""
+    rows = int(settings[S_LATENCY_TICKS]) + 2
+    log_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
+    run = np.zeros(log_start + log_rows * LOG_WIDTH)
+    history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
+    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:log_start].reshape((legs, 3))
+    leg_times[:] = np.nan
+    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, LOG_WIDTH))
 
 
 @kernel
 def start_run(state, settings, run, history, leg_times):
-    """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg."""
-    for i in range(run.shape[0]):
+    """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg (the
+    views as new_run returns them)."""
+    for i in range(R_STATE):
         run[i] = 0.0
     for i in range(history.shape[0]):
         history[i] = 0.0
@@ -300,76 +315,86 @@ def _snapshot(run, state, t):
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities) -> tuple[np.ndarray, np.ndarray]:
-    """The constant inputs of a run as two vectors (``params``: the vehicles, gains and settings;
-    ``tables``: a header of (offset, rows) per table, then the tables row-major, in TABLES order), so that
-    a call of run_ticks unboxes few arrays: Simulation.step calls it every control period."""
+                current_velocities, legs) -> np.ndarray:
+    """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
+    calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
+    (offset, rows) per table, then the tables row-major, in the order of the arguments."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities)
-    header, offset = [], 2 * len(tables)
+    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs)
+    header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
         offset += table.size
-    return np.concatenate(parts), np.concatenate([np.array(header, dtype=float),
-                                                 *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
+    return np.concatenate([*parts, np.array(header, dtype=float),
+                           *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
 
 
 @kernel
 def _table(tables, index, width):
-    start, rows = int(tables[2 * index]), int(tables[2 * index + 1])
-    return tables[start:start + rows * width].reshape((rows, width))
+    start, rows = int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1])
+    return view(tables, start, (rows, width))
 
 
 @kernel
-def run_ticks(first, count, state, params, tables, legs, log, leg_times, run, history):
+def run_ticks(first, count, inputs, run):
     """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
-    start_run, or fewer if it ends; ``params`` and ``tables`` as pack_inputs makes them.
+    start_run, or fewer if it ends; ``inputs`` as pack_inputs makes them, ``run`` as new_run (the plant's
+    state, the latency history, the legs' times and the log are views of it).
 
     ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
     end and whether its end condition was met (NaN for legs never started). When the run ends,
     ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
     the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
     """
-    vehicle = params[0:VEHICLE_SIZE]
-    plant = params[VEHICLE_SIZE:2 * VEHICLE_SIZE]
-    ctrl = params[2 * VEHICLE_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE]
-    settings = params[2 * VEHICLE_SIZE + CONTROLLER_SIZE:2 * VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE]
-    faults = _table(tables, 0, 3)
-    fixes = _table(tables, 1, FIX_WIDTH)
-    instruments = _table(tables, 2, INSTRUMENT_WIDTH)
-    velocity_samples = _table(tables, 3, VELOCITY_WIDTH)
-    current_times = tables[int(tables[8]):int(tables[8]) + int(tables[9])]  # table 4: a column of times
-    current_velocities = _table(tables, 5, 3)
+    # every view is made by compiled.view (no call out, no check of the shape): run_ticks is called every
+    # control period by a Simulation stepped from Python, and numba's reshape cost ~30 ns a view
+    vehicle = view(inputs, 0, VEHICLE_SIZE)
+    plant = view(inputs, VEHICLE_SIZE, VEHICLE_SIZE)
+    ctrl = view(inputs, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
+    settings = view(inputs, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
+    faults = _table(inputs, 0, 3)
+    fixes = _table(inputs, 1, FIX_WIDTH)
+    instruments = _table(inputs, 2, INSTRUMENT_WIDTH)
+    velocity_samples = _table(inputs, 3, VELOCITY_WIDTH)
+    current_times = view(inputs, int(inputs[TABLES_HEADER + 8]), int(inputs[TABLES_HEADER + 9]))  # table 4: times
+    current_velocities = _table(inputs, 5, 3)
+    legs = _table(inputs, 6, L.LEG_WIDTH)
+    state = view(run, R_STATE, STATE_SIZE)
+    history_rows = int(settings[S_LATENCY_TICKS]) + 2
+    history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
+    leg_times = view(run, RUN_SIZE + history_rows * HISTORY_WIDTH, (legs.shape[0], 3))
+    log_start = RUN_SIZE + history_rows * HISTORY_WIDTH + legs.shape[0] * 3
+    log = view(run, log_start, ((run.shape[0] - log_start) // LOG_WIDTH, LOG_WIDTH))
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
     positioning = settings[S_POSITIONING] == 1.0
-    work = run[R_WORK:R_WORK + WORKSPACE_ROWS * STATE_SIZE].reshape((WORKSPACE_ROWS, STATE_SIZE))
-    control_work = run[R_CONTROL_WORK:R_CONTROL_WORK + 48].reshape((8, 6))
-    memory = run[R_MEMORY:R_MEMORY + MEMORY_SIZE]
-    current = run[R_CURRENT:R_CURRENT + 3]
-    nav_current = run[R_NAV_CURRENT:R_NAV_CURRENT + 3]
-    commands = run[R_COMMANDS:R_COMMANDS + 4]
-    applied = run[R_APPLIED:R_APPLIED + 4]
-    saturated = run[R_SATURATED:R_SATURATED + 4]
-    next_state = run[R_NEXT_STATE:R_NEXT_STATE + STATE_SIZE]
-    nav = run[R_NAV:R_NAV + STATE_SIZE]
-    model_state = run[R_MODEL_STATE:R_MODEL_STATE + STATE_SIZE]
-    model_rate = run[R_MODEL_RATE:R_MODEL_RATE + STATE_SIZE]
-    zero_current_times = run[R_ZERO_CURRENT_TIMES:R_ZERO_CURRENT_TIMES + 1]
-    zero_current = run[R_ZERO_CURRENT:R_ZERO_CURRENT + 3].reshape((1, 3))
-    fault_efficiency = run[R_FAULT_EFFICIENCY:R_FAULT_EFFICIENCY + 4]
-    efficiency = run[R_EFFICIENCY:R_EFFICIENCY + 4]
-    unit_efficiency = run[R_UNIT_EFFICIENCY:R_UNIT_EFFICIENCY + 4]
-    external = run[R_EXTERNAL:R_EXTERNAL + 8]
-    filter_state = run[R_FILTER:R_FILTER + 4]
-    covariance = run[R_COVARIANCE:R_COVARIANCE + 16].reshape((4, 4))
+    work = view(run, R_WORK, (WORKSPACE_ROWS, STATE_SIZE))
+    control_work = view(run, R_CONTROL_WORK, (8, 6))
+    memory = view(run, R_MEMORY, MEMORY_SIZE)
+    current = view(run, R_CURRENT, 3)
+    nav_current = view(run, R_NAV_CURRENT, 3)
+    commands = view(run, R_COMMANDS, 4)
+    applied = view(run, R_APPLIED, 4)
+    saturated = view(run, R_SATURATED, 4)
+    next_state = view(run, R_NEXT_STATE, STATE_SIZE)
+    nav = view(run, R_NAV, STATE_SIZE)
+    model_state = view(run, R_MODEL_STATE, STATE_SIZE)
+    model_rate = view(run, R_MODEL_RATE, STATE_SIZE)
+    zero_current_times = view(run, R_ZERO_CURRENT_TIMES, 1)
+    zero_current = view(run, R_ZERO_CURRENT, (1, 3))
+    fault_efficiency = view(run, R_FAULT_EFFICIENCY, 4)
+    efficiency = view(run, R_EFFICIENCY, 4)
+    unit_efficiency = view(run, R_UNIT_EFFICIENCY, 4)
+    external = view(run, R_EXTERNAL, 8)
+    filter_state = view(run, R_FILTER, 4)
+    covariance = view(run, R_COVARIANCE, (4, 4))
     h = history.shape[0] // HISTORY_WIDTH
-    truth_history = history[H_TRUTH * h:(H_TRUTH + 2) * h].reshape((h, 2))
-    history_state = history[H_STATE * h:(H_STATE + 4) * h].reshape((h, 4))
-    history_cov = history[H_COVARIANCE * h:(H_COVARIANCE + 16) * h].reshape((h, 4, 4))
-    history_input = history[H_INPUT * h:(H_INPUT + 2) * h].reshape((h, 2))
+    truth_history = view(history, H_TRUTH * h, (h, 2))
+    history_state = view(history, H_STATE * h, (h, 4))
+    history_cov = view(history, H_COVARIANCE * h, (h, 4, 4))
+    history_input = view(history, H_INPUT * h, (h, 2))
     water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
     next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
     rejections, next_velocity = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY])
