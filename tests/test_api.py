@@ -108,7 +108,7 @@ def test_save_writes_what_maresim_run_writes(flown, tmp_path):
     assert result.exit_code == 0, result.output
     api_files = sorted(p.name for p in (tmp_path / "api").iterdir() if not p.name.startswith("."))
     cli_files = sorted(p.name for p in (tmp_path / "cli").iterdir() if not p.name.startswith("."))
-    assert api_files == cli_files and len(api_files) == 7
+    assert api_files == cli_files and len(api_files) == 10  # the mission as flown and its 2 inputs, 5 figures
     for name in ("log.parquet", "summary.json"):
         assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
     saved = json.loads((tmp_path / "api" / "summary.json").read_text())
@@ -150,7 +150,8 @@ def test_a_run_the_integrator_stops_keeps_a_partial_result_that_saves_like_the_c
     result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "cli")])
     assert result.exit_code == 1
     names = [sorted(p.name for p in (tmp_path / side).iterdir() if not p.name.startswith(".")) for side in ("api", "cli")]
-    assert names[0] == names[1] == ["log.parquet", "summary.json"]
+    assert names[0] == names[1] == ["log.parquet", "mission.toml", "summary.json", "vehicle.gains.toml",
+                                    "vehicle.toml"]
     assert json.loads((tmp_path / "api" / "summary.json").read_text())["complete"] is False
 
 

@@ -226,12 +226,13 @@ def test_run_removes_the_previous_runs_files_keeps_the_users_and_marks_its_summa
     result, out, _ = prepared_run
     assert result.exit_code == 0, result.output
     figures = ["depth_pitch.png", "lyapunov.png", "plan.png", "speeds.png", "thrusts.png"]
-    assert _maresim_files(out) == sorted(["log.parquet", "notes.md", "summary.json", *figures])
+    flown = ["mission.toml", "vehicle.gains.toml", "vehicle.toml"]
+    assert _maresim_files(out) == sorted(["log.parquet", "notes.md", "summary.json", *figures, *flown])
     assert (out / "notes.md").read_text() == "the user's own file"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is True
-    assert sorted(summary["files"]) == sorted(["log.parquet", *figures])
-    assert "wrote 7 files" in result.output
+    assert sorted(summary["files"]) == sorted(["log.parquet", *figures, *flown])
+    assert "wrote 10 files" in result.output
 
 
 def test_run_escapes_control_characters_of_user_text(prepared_run):
@@ -364,7 +365,8 @@ def test_a_full_disk_exits_1_naming_the_file_and_leaves_no_summary_or_temporary(
     result = runner.invoke(app, COMMANDS[command](tmp_path, out))
     assert result.exit_code == 1, result.output
     assert result.stderr == f"maresim: could not write {out}/log.parquet: No space left on device\n"
-    assert os.listdir(out) == [".maresim.lock"]
+    flown = ["mission.toml", "vehicle.gains.toml", "vehicle.toml"] if command == "run" else []  # written before
+    assert sorted(os.listdir(out)) == sorted([".maresim.lock", *flown])
 
 
 @pytest.mark.parametrize("name, problem", [
@@ -416,4 +418,4 @@ def test_a_closed_pipe_ends_the_run_quietly_with_its_status_and_every_file(tmp_p
     assert finished.returncode == 0, finished.stderr.decode()
     assert finished.stderr == b""
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is True and len(summary["files"]) == 6
+    assert summary["complete"] is True and len(summary["files"]) == 9

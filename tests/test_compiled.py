@@ -3,45 +3,87 @@ compiled code can read, not only by the kernel's own file."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from maresim.compiled import COMPILED_SOURCES, PACKAGE
+from maresim.compiled import COMPILED_SOURCES, PACKAGE, is_cached, kernel
 from test_layers import imported_modules
-
-PROBE = """
-import sys
-sys.path.insert(0, sys.argv[1])
-from maresim.sim.probe_kernel import probe
-print(probe())
-"""
-
 
 def _covered(path: Path) -> bool:
     relative = path.relative_to(PACKAGE)
     return relative.parts[0] in COMPILED_SOURCES
 
 
-def test_a_kernel_sees_a_constant_changed_in_another_module(tmp_path):
-    """Planted bug it catches: numba's own freshness stamp (the kernel's file alone), with which the second
-    process below loads the cached kernel compiled with the old constant and prints 1.0."""
+PROBE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from maresim.sim.probe_kernel import probe
+value = probe()
+print(value, sum(probe.stats.cache_hits.values()))
+"""
+
+
+def _probe_package(tmp_path: Path) -> Path:
+    """A copy of maresim with a kernel that reads a constant from another module."""
     copy = tmp_path / "src" / "maresim"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
     (copy / "sim" / "probe_constant.py").write_text("GAIN = 1.0\n")
     (copy / "sim" / "probe_kernel.py").write_text(
         "from ..compiled import kernel\nfrom .probe_constant import GAIN\n\n\n@kernel\ndef probe():\n    return GAIN\n")
+    return copy
 
-    def run() -> str:
-        done = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / "src")], capture_output=True, text=True,
-                              check=True)
-        return done.stdout.strip()
 
-    assert run() == "1.0"
-    assert list((copy / "sim" / "__pycache__").glob("probe_kernel.probe-*.nbi")), "the kernel was not cached"
+def _run_probe(tmp_path: Path, **environment: str) -> str:
+    env = {key: value for key, value in os.environ.items() if key != "NUMBA_CACHE_DIR"}
+    done = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / "src")], capture_output=True, text=True,
+                          check=True, env={**env, **environment})
+    return done.stdout.strip()
+
+
+def test_a_kernel_sees_a_constant_changed_in_another_module(tmp_path):
+    """Planted bug it catches: numba's own freshness stamp (the kernel's file alone), with which the third
+    process below loads the cached kernel compiled with the old constant and prints 1.0."""
+    copy = _probe_package(tmp_path)
+    cache = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    assert _run_probe(tmp_path, **cache) == "1.0 0"  # compiled
+    assert _run_probe(tmp_path, **cache) == "1.0 1"  # loaded from the cache
     (copy / "sim" / "probe_constant.py").write_text("GAIN = 2.0\n")
-    assert run() == "2.0"
+    assert _run_probe(tmp_path, **cache) == "2.0 0"  # stale: compiled again
+
+
+def test_the_cache_goes_to_the_users_cache_folder_not_the_package(tmp_path):
+    """Without NUMBA_CACHE_DIR the kernels are cached in the user's cache folder (XDG_CACHE_HOME), and nothing
+    is written into the installed package (which may be read-only). Planted bug it catches: numba's in-tree
+    locator first (the cache in src/maresim/**/__pycache__)."""
+    copy = _probe_package(tmp_path)
+    user = {"HOME": str(tmp_path / "home"), "XDG_CACHE_HOME": str(tmp_path / "user-cache")}
+    assert _run_probe(tmp_path, **user) == "1.0 0"
+    assert _run_probe(tmp_path, **user) == "1.0 1"
+    assert not list(copy.rglob("*.nbi"))
+    assert list((tmp_path / "user-cache").rglob("probe_kernel.probe-*.nbi"))
+
+
+def test_a_kernel_without_a_cache_folder_still_compiles_and_runs():
+    """Where numba finds no folder to cache in (here: a kernel whose source has no file), the kernel is
+    compiled without a cache instead of failing at import."""
+    namespace: dict = {}
+    exec(compile("def twice(x):\n    return 2.0 * x\n", "<no file>", "exec"), namespace)
+    assert kernel(namespace["twice"])(1.5) == 3.0
+
+
+def test_is_cached_tells_a_compiled_kernel_from_a_stale_one(tmp_path):
+    """is_cached (the first run's message, the benchmark's warm flag) is true for the closed loop once it has
+    run in this process, and false for a kernel never compiled."""
+    from maresim.sim.closed_loop import run_ticks
+
+    namespace: dict = {}
+    exec(compile("def never(x):\n    return x\n", "<no file>", "exec"), namespace)
+    assert not is_cached(kernel(namespace["never"]))
+    if run_ticks.signatures:  # compiled (or loaded) in this process: the cache holds it
+        assert is_cached(run_ticks)
 
 
 def test_every_module_compiled_code_reads_is_in_the_stamp():

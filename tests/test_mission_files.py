@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from maresim.missions import NOT_FOUND
+
 from pathlib import Path
 
 import pytest
@@ -91,7 +93,7 @@ INVALID = [
     ("unknown_vertical_mode", 'mode = "heave"', 'mode = "hover"',
      "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external'"),
     ("unknown_horizontal_mode", 'mode = "goto"', 'mode = "station"',
-     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto', 'external'"),
+     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto', 'external', 'los'"),
     ("unknown_circle_direction", 'direction = "ccw"', 'direction = "left"',
      "legs[2].horizontal.direction = 'left': must be one of 'ccw' or 'cw'"),
     ("unknown_depth_controller", 'controller = "pi"', 'controller = "pid"',
@@ -130,10 +132,10 @@ INVALID = [
      "plant.vehicle: unknown vehicle 'my_real_mares.toml': not a built-in vehicle (mares, remus100) and no such "
      "file (looked for {dir}/my_real_mares.toml)"),
     ("arrived_on_a_circle_leg", "until = { laps = 3 }", "until = { laps = 3, arrived = true }",
-     "legs[2].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' (this leg's is 'circle')"),
+     "legs[2].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' (this leg's is 'circle')"),
     ("arrived_without_horizontal_part", 'horizontal = { mode = "velocity", u = 0.0, r = 0.0 }\n'
      "until = { depth = 1.5 }", "until = { depth = 1.5, arrived = true }",
-     "legs[0].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' (this leg has none)"),
+     "legs[0].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' (this leg has none)"),
     ("laps_on_a_line_leg", "until = { arrived = true }", "until = { arrived = true, laps = 2 }",
      "legs[1].until.laps = 2.0: only for a leg whose horizontal mode is 'circle' (this leg's is 'line')"),
     ("laps_zero", "until = { laps = 3 }", "until = { laps = 0 }",
@@ -390,7 +392,7 @@ def test_validate_command_counts_a_single_leg(tmp_path):
 def test_validate_command_on_a_missing_file_exits_2(tmp_path):
     result = runner.invoke(app, ["validate", str(tmp_path / "nowhere.toml")])
     assert result.exit_code == 2
-    assert result.stderr == f"maresim: {tmp_path / 'nowhere.toml'}: file not found\n"
+    assert result.stderr == f"maresim: {tmp_path / 'nowhere.toml'}: {NOT_FOUND}\n"
 
 
 def test_the_example_loads_with_its_values_and_defaults(mares):

@@ -186,12 +186,14 @@ def test_write_outputs_clears_the_previous_run_and_writes_the_summary_last(short
 
     monkeypatch.setattr(OutputFolder, "write", recorded)
     written = write_outputs(short_result, folder, plots=False)
-    assert order == ["log.parquet", "summary.json"]
-    assert sorted(p.name for p in folder.iterdir()) == [".maresim.lock", "log.parquet", "my_notes.md", "summary.json"]
+    flown = ["mission.toml", "vehicle.toml", "vehicle.gains.toml"]  # the mission as flown comes first
+    assert order == [*flown, "log.parquet", "summary.json"]
+    assert sorted(p.name for p in folder.iterdir()) == sorted([".maresim.lock", "log.parquet", "my_notes.md",
+                                                               "summary.json", *flown])
     assert (folder / "my_notes.md").read_text() == "the user's"
     summary = json.loads((folder / "summary.json").read_text())
-    assert summary["complete"] is True and summary["files"] == ["log.parquet"]
-    assert [p.name for p in written] == ["log.parquet", "summary.json"]
+    assert summary["complete"] is True and summary["files"] == [*flown, "log.parquet"]
+    assert [p.name for p in written] == [*flown, "log.parquet", "summary.json"]
 
 
 def test_a_run_that_fails_while_writing_leaves_no_summary(short_result, tmp_path):

@@ -131,7 +131,9 @@ class FlightResult:
     @functools.cached_property
     def summary(self) -> dict[str, Any]:
         """summary.json's contents but ``complete`` and ``files``, which describe a written folder."""
-        return mission_run.summary_of(self.run)
+        from .flight.provenance import provenance
+
+        return {**mission_run.summary_of(self.run), "provenance": provenance(self.run.mission)}
 
     def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:
         """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;

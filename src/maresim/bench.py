@@ -16,9 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 
+from .compiled import is_cached
 from .machine import machine_description
 from .model.current import CurrentProfile
 from .model.packed import pack_vehicle
@@ -31,11 +31,9 @@ from .sim.openloop import piecewise_thrust, run_thrust_schedule
 
 def cache_is_warm() -> bool:
     """Whether numba's on-disk cache already holds the benchmarked kernels (checked before the first call)."""
-    def cached(module_file: str, pattern: str) -> bool:
-        folder = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else Path(module_file).parent / "__pycache__"
-        return folder.exists() and any(folder.rglob(pattern))
+    from .sim.closed_loop import run_ticks
 
-    return all(cached(openloop.__file__, f"openloop.{name}-*.nbi") for name in ("_fly_schedule", "bare_plant_steps"))
+    return all(is_cached(kernel) for kernel in (openloop._fly_schedule, openloop.bare_plant_steps, run_ticks))
 
 
 def _best_of(repeats: int, action) -> float:

@@ -196,7 +196,8 @@ class _FigureWorker:
 
 @app.command()
 def run(
-    mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
+    mission: Path = typer.Argument(None, help="A mission file (TOML) or a shipped mission's name (maresim missions); "
+                                              "without one, the built-in tour."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
     seed: int = typer.Option(None, "--seed", help="Override the mission's seed (with --sweep-run: the sweep's seed)."),
     csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
@@ -208,12 +209,13 @@ def run(
 ) -> None:
     """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
-    from .missions import DEFAULT_MISSION
+    from .missions import DEFAULT_MISSION, resolve_mission
     from .flight.mission_run import fly, write_outputs
     from .validation import read_toml
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
+        mission = resolve_mission(mission) if mission is not None else None
         if sweep_run is not None:
             from .campaign.sweep import SweepPlan, sweep_run as flown_alone
 
@@ -235,6 +237,7 @@ def run(
     except InputError as exc:
         _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name
+    _say_if_compiling()
     stages = _Stages(["flying", "writing the log, the plots and the summary"])
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
@@ -284,14 +287,14 @@ def sweep(
     from .campaign.sweep import SUMMARY_FILE, SweepPlan, SweepStopped, run_sweep
     from .errors import MaresimError
     from .mission.loading import load_mission
-    from .missions import DEFAULT_MISSION
+    from .missions import DEFAULT_MISSION, resolve_mission
 
     def stop(signum, frame) -> NoReturn:  # raised where the sweep is; run_sweep then ends its workers
         raise SweepStopped(f"stopped by {signal.Signals(signum).name}")
 
-    path = mission or DEFAULT_MISSION
     out_dir = out
     try:
+        path = resolve_mission(mission) if mission is not None else DEFAULT_MISSION
         bar = _SweepProgress() if sys.stderr.isatty() else None
         handled = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGTERM, stop) if handled else None
@@ -367,13 +370,53 @@ def openloop(
     _echo(f"final position: x = {x:.2f} m, y = {y:.2f} m, depth = {z:.2f} m")
 
 
-@app.command()
-def validate(file: Path = typer.Argument(..., help="The mission file to check.")) -> None:
-    """Check a mission file (types, ranges, vehicles) without running it."""
-    from .mission.loading import load_mission
+missions_app = typer.Typer(help="The missions shipped with maresim: list them, or copy them out for editing.",
+                           invoke_without_command=True)
+app.add_typer(missions_app, name="missions")
+
+
+@missions_app.callback()
+def missions(context: typer.Context) -> None:
+    """List the shipped missions by name (maresim run NAME flies one)."""
+    from .missions import shipped_missions
+
+    if context.invoked_subcommand is None:
+        for name, path in shipped_missions().items():
+            _echo(f"{name:28s} {_shown(path)}")
+
+
+@missions_app.command("copy")
+def copy_missions(folder: Path = typer.Argument(..., help="Where to copy them (an empty or new folder).")) -> None:
+    """Copy every shipped mission into FOLDER, keeping their layout."""
+    from .missions import copy_missions as copy
 
     try:
-        loaded = load_mission(file)
+        copied = copy(folder)
+    except InputError as exc:
+        _fail(exc, 2)
+    except OSError as exc:
+        _fail(f"{folder}: cannot copy the missions there: {exc.strerror or exc}", 1)
+    _echo(f"copied {len(copied)} missions into {_shown(folder)}")
+
+
+def _say_if_compiling() -> None:
+    """Tell the user, before a flight, that the kernels are about to be compiled (the first run only)."""
+    from .compiled import COLD_COMPILE_SECONDS, is_cached
+    from .sim.closed_loop import run_ticks
+
+    if not is_cached(run_ticks):
+        _echo(f"compiling maresim's kernels for this machine, once (about {COLD_COMPILE_SECONDS:.0f} s on a 2-core "
+              f"machine; later runs load them in under a second) ...", err=True)
+
+
+@app.command()
+def validate(file: Path = typer.Argument(..., help="The mission file to check (or a shipped mission's name).")) -> None:
+    """Check a mission file (types, ranges, vehicles) without running it."""
+    from .mission.loading import load_mission
+    from .missions import resolve_mission
+
+    try:
+        loaded = load_mission(resolve_mission(file))
     except InputError as exc:
         _fail(exc, 2)
     legs = len(loaded.mission.legs)

@@ -66,16 +66,41 @@ def _numba(name: str):
     return getattr(caching, name, None) or getattr(caching, "_" + name)
 
 
-# Ahead of numba's own locators, in numba's order: a user-given NUMBA_CACHE_DIR, beside the source,
-# the user's cache folder.
+# Ahead of numba's own locators: a user-given NUMBA_CACHE_DIR, else the user's cache folder (numba's
+# ~/.cache/numba on Linux), not the installed package (which may be read-only), else beside the source.
 _LOCATORS = [type(f"Maresim{name}", (_PackageStamp, _numba(name)), {})
-             for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
+             for name in ("UserProvidedCacheLocator", "UserWideCacheLocator", "InTreeCacheLocator")]
 _numba("CacheImpl")._locator_classes[:0] = _LOCATORS
 
+#: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold` on a 2-core AMD
+#: EPYC), for the message of the first run.
+COLD_COMPILE_SECONDS = 50.0
 _OPTIONS = dict(cache=True, error_model="numpy")
 
-kernel = njit(**_OPTIONS)
-inline_kernel = njit(**_OPTIONS, inline="always")
+
+def _compiler(**options):
+    """numba's njit with the cache, or without it where no cache folder can be written (then every
+    process compiles again, but still runs)."""
+    def decorate(function):
+        try:
+            return njit(**_OPTIONS, **options)(function)
+        except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+            return njit(error_model="numpy", **options)(function)
+
+    return decorate
+
+
+kernel = _compiler()
+inline_kernel = _compiler(inline="always")
+
+
+def is_cached(dispatcher) -> bool:
+    """Whether the cache holds a fresh compiled version of ``dispatcher`` (a kernel): its index loads and
+    is not stale. False where there is no cache, or numba's caching does not look as this expects."""
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 (numba's private caching objects: any surprise means "not known cached")
+        return False
 
 
 def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):

@@ -57,6 +57,8 @@ JOBS_PER_CORE = 4
 HANDSHAKE_TIMEOUT = 10.0
 #: What a sweep folder holds.
 RUNS_FILE, PLAN_FILE, SUMMARY_FILE = "runs.parquet", "sweep.plan.json", "sweep.json"
+#: A copy of the dispersion file the sweep flies, beside the base mission as flown.
+DISPERSION_COPY = "dispersion.toml"
 PARTS_FOLDER, PATHS_FOLDER = "runs.parts", "paths"
 LOCAL_SCHEDULER = "local"
 #: prctl option of Linux: the signal a process gets when its parent dies (linux/prctl.h).
@@ -227,8 +229,9 @@ def _recorded_plan(path: Path) -> dict:
                           f"the sweep cannot be resumed safely: choose another --out"], source=str(path)) from None
 
 
-def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool) -> None:
-    """Refuse a folder holding a sweep (without ``resume``) or a different plan (with it); record the plan."""
+def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool, base: LoadedMission) -> None:
+    """Refuse a folder holding a sweep (without ``resume``) or a different plan (with it); record the plan,
+    the base mission as flown with its input files (maresim.flight.provenance) and the dispersion file."""
     path = folder.path
     held = [name for name in (RUNS_FILE, PARTS_FOLDER) if (path / name).exists()]
     record = plan_record(plan)
@@ -242,6 +245,14 @@ def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool) -> None:
         if problems:
             raise InputError(problems, source=f"{path}: --resume of another plan")
         return
+    from ..flight.provenance import flown_files, provenance
+
+    for name, content in flown_files(base).items():
+        folder.write_bytes(name, content)
+    if plan.dispersion_path is not None:
+        folder.write_bytes(DISPERSION_COPY, Path(plan.dispersion_path).read_bytes())
+    origin = provenance(base)
+    record["provenance"] = {key: origin[key] for key in ("maresim", "python", "numpy", "numba", "inputs")}
     folder.write_text(PLAN_FILE, json.dumps(record, indent=2) + "\n")
 
 
@@ -531,7 +542,7 @@ def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None
     if remote:
         probe_scheduler(scheduler, handshake_timeout)
     with using(out_dir) as folder:
-        _check_folder(folder, plan, resume)
+        _check_folder(folder, plan, resume, base)
         done = completed_indices(folder.path) if resume else set()
         missing = plan.runs - len(done)
         requested = jobs or available_cores()

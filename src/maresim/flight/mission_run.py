@@ -185,24 +185,31 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
 
 def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
                   render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs) -> list[Path]:
-    """Write log.parquet (log.csv with ``csv``), the figures (with ``plots``) and summary.json into ``out_dir``.
+    """Write the mission as flown and its inputs (maresim.flight.provenance), log.parquet (log.csv with
+    ``csv``), the figures (with ``plots``) and summary.json into ``out_dir``.
 
     Every file a previous run wrote there is removed first (summary.json first), each file is written
     atomically, and summary.json comes last with ``complete`` (true: the run flew to its end and every
-    file of its ``files`` list is whole) and ``files``: a folder without summary.json holds a run that
-    was killed or failed while writing. ``render`` draws the figures (the CLI draws them in parallel).
+    file of its ``files`` list is whole), ``files`` and ``provenance`` (also in the Parquet file's
+    metadata): a folder without summary.json holds a run that was killed or failed while writing.
+    ``render`` draws the figures (the CLI draws them in parallel).
     """
     from ..report.mission_figures import FIGURE_NAMES
+    from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
 
+    origin = provenance(result.mission)
+    metadata = {PARQUET_KEY: json.dumps(origin)}
     with using(out_dir) as folder:
-        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES))
-        written = [folder.write(LOG_NAME, result.log.write_parquet)]
+        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
+        written = [folder.write_bytes(name, content) for name, content in flown_files(result.mission).items()]
+        written.append(folder.write(LOG_NAME, lambda target: result.log.write_parquet(target, metadata=metadata)))
         if csv:
             written.append(folder.write(CSV_NAME, result.log.write_csv))
         if plots:
             pngs = render(result)
             written += [folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES]
-        summary = {**summary_of(result), "complete": result.status != "failed", "files": [p.name for p in written]}
+        summary = {**summary_of(result), "complete": result.status != "failed", "files": [p.name for p in written],
+                   "provenance": origin}
         written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))
     return written
 

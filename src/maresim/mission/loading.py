@@ -230,7 +230,8 @@ class LoadedMission:
     the water's truth (the ``[plant]`` vehicle, or the nominal one, scaled by ``[plant] scale``);
     ``thrust_scale`` is the factor the runner applies to every delivered thrust
     (``plant.scale.thrust``, 1 without a plant). ``path`` is the mission file as given (None for a
-    mission built from a dict).
+    mission built from a dict). ``inputs`` are the files it was made from, by role: the
+    vehicle file, its gains file and the plant's vehicle file when ``[plant]`` names one.
     """
 
     mission: Mission
@@ -239,6 +240,7 @@ class LoadedMission:
     plant_vehicle: Vehicle
     thrust_scale: float
     gains: Gains
+    inputs: dict[str, Path] = dataclasses.field(default_factory=dict)
 
 
 def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
@@ -273,8 +275,11 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
     gains = _gains_for(mission.vehicle, vehicle_path, mission.gains, problems) if vehicle_path is not None else None
     plant = mission.plant
     plant_base = vehicle
+    inputs = {} if vehicle_path is None else {"vehicle": vehicle_path, "gains": gains_path_for(vehicle_path)}
     if plant is not None and plant.vehicle is not None:
-        plant_base, _ = _vehicle_for("plant.vehicle", plant.vehicle, base_dir, problems)
+        plant_base, plant_path = _vehicle_for("plant.vehicle", plant.vehicle, base_dir, problems)
+        if plant_path is not None:
+            inputs["plant vehicle"] = plant_path
     problems.extend(mission_problems(mission, vehicle, gains))
     if gains is not None:
         problems.append(_memory_problem(mission, gains.loop.control_period, limit))
@@ -295,6 +300,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
         plant_vehicle=plant_vehicle,
         thrust_scale=plant.scale.thrust if plant is not None else 1.0,
         gains=gains,
+        inputs=inputs,
     )
 
 

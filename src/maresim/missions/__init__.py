@@ -1,7 +1,55 @@
-"""Missions shipped with maresim: ``default.toml`` is the tour that ``maresim run`` flies with no file."""
+"""Missions shipped with maresim: ``default.toml`` is the tour that ``maresim run`` flies with no file;
+``paper/`` holds the missions of the paper's experiments (section IV).
 
+They travel inside the installed package, so they are reachable without the repository: by name
+(``"default"``, ``"paper/line"``; :func:`shipped_missions`), or copied out for editing
+(:func:`copy_missions`).
+"""
+
+from __future__ import annotations
+
+import shutil
 from pathlib import Path
 
-DEFAULT_MISSION = Path(__file__).with_name("default.toml")
+from ..errors import InputError
+
+FOLDER = Path(__file__).parent
+DEFAULT_MISSION = FOLDER / "default.toml"
 #: The missions of the paper's experiments (section IV); the repository links them as missions/paper/.
-PAPER_MISSIONS = Path(__file__).with_name("paper")
+PAPER_MISSIONS = FOLDER / "paper"
+
+
+#: What a mission argument that is neither a file nor a shipped mission's name gets.
+NOT_FOUND = "file not found (nor is it the name of a shipped mission: `maresim missions` lists them)"
+
+
+def shipped_missions() -> dict[str, Path]:
+    """{name: file} of every shipped mission; the name is its path in the package without ``.toml``."""
+    return {path.relative_to(FOLDER).with_suffix("").as_posix(): path for path in sorted(FOLDER.rglob("*.toml"))}
+
+
+def resolve_mission(name_or_path: str | Path) -> Path:
+    """A mission file: ``name_or_path`` itself when it exists, else the shipped mission of that name (with or
+    without ``.toml``); an InputError (NOT_FOUND) when it is neither."""
+    path = Path(name_or_path)
+    if path.exists() or path.is_symlink():
+        return path
+    shipped = shipped_missions()
+    name = path.as_posix().removesuffix(".toml")
+    if name in shipped:
+        return shipped[name]
+    raise InputError([NOT_FOUND], source=str(name_or_path))
+
+
+def copy_missions(folder: Path) -> list[Path]:
+    """Copy every shipped mission into ``folder`` (created), keeping their layout; refuses to overwrite."""
+    folder = Path(folder)
+    targets = {name: folder / path.relative_to(FOLDER) for name, path in shipped_missions().items()}
+    existing = [str(target) for target in targets.values() if target.exists()]
+    if existing:
+        raise InputError([f"would overwrite {', '.join(existing[:3])}{' and more' if len(existing) > 3 else ''}: "
+                          f"choose an empty folder"], source=str(folder))
+    for name, target in targets.items():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(shipped_missions()[name], target)
+    return list(targets.values())

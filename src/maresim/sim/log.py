@@ -7,6 +7,7 @@ are given in ``categories`` and written as strings to Parquet and CSV.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import BinaryIO
 
@@ -60,11 +61,15 @@ class TickLog:
                 arrays[name] = self.data[:, i]
         return pa.table(arrays)
 
-    def write_parquet(self, target: Path | BinaryIO) -> None:
-        """Write the log as Parquet to a path or an open binary file (see maresim.output_folder)."""
+    def write_parquet(self, target: Path | BinaryIO, metadata: Mapping[str, str] | None = None) -> None:
+        """Write the log as Parquet to a path or an open binary file (see maresim.output_folder), with
+        ``metadata`` as the file's key-value metadata."""
         import pyarrow.parquet as pq
 
-        pq.write_table(self.to_arrow(), target)
+        table = self.to_arrow()
+        if metadata:
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
+        pq.write_table(table, target)
 
     def write_csv(self, target: Path | BinaryIO) -> None:
         """Write the log as CSV (categories as their labels) to a path or an open binary file."""

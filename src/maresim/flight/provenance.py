@@ -1,0 +1,79 @@
+"""What a run was made from, written beside its results so that the folder says how it was made.
+
+A run's folder holds the mission as flown (``mission.toml``: every key explicit, the seed and the gains
+overrides of the run applied) and copies of the files it read (``vehicle.toml`` and the gains file beside
+it, ``vehicle.gains.toml``, the name the vehicle-file convention gives it; ``plant.toml`` when ``[plant]``
+names a vehicle file), so that ``maresim run FOLDER/mission.toml`` flies the same run again, bit for bit.
+``summary.json`` and the Parquet file's key-value metadata hold :func:`provenance`: maresim's version,
+the seed, the versions of Python, numpy and numba, the SHA-256 of every input file, and the unit of every
+log column.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import platform
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+import tomli_w
+
+from .. import __version__
+from ..mission.loading import LoadedMission
+from ..model.vehicle_file import gains_path_for
+from ..sim.log_units import LOG_UNITS
+
+#: The files of the mission as flown, by the role of the input each replaces.
+FLOWN_MISSION = "mission.toml"
+FLOWN_VEHICLE = "vehicle.toml"
+FLOWN_GAINS = gains_path_for(Path(FLOWN_VEHICLE)).name
+FLOWN_PLANT = "plant.toml"
+FLOWN_NAMES = {"vehicle": FLOWN_VEHICLE, "gains": FLOWN_GAINS, "plant vehicle": FLOWN_PLANT}
+#: Every file name this module writes into a run's folder.
+PROVENANCE_FILES = (FLOWN_MISSION, FLOWN_VEHICLE, FLOWN_GAINS, FLOWN_PLANT)
+#: The Parquet key-value metadata key that holds the provenance (a JSON text).
+PARQUET_KEY = "maresim"
+_HEADER = ("# The mission as flown by maresim {version}: every key explicit, the run's seed and gains overrides\n"
+           "# applied; the vehicle and gains files beside it are copies of those read. `maresim run` on this\n"
+           "# file flies the same run again.\n")
+
+
+def _toml_value(value: Any) -> Any:
+    """A record's field as TOML can hold it: tables without the None (unset) keys, tuples as arrays."""
+    if isinstance(value, dict):
+        return {key: _toml_value(item) for key, item in value.items() if item is not None}
+    if isinstance(value, (list, tuple)):
+        return [_toml_value(item) for item in value]
+    return value
+
+
+def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
+    """The mission as flown and the input files it reads, by file name, ready to write."""
+    data = _toml_value(dataclasses.asdict(loaded.mission))
+    data["vehicle"] = FLOWN_VEHICLE
+    files = {FLOWN_NAMES[role]: Path(path).read_bytes() for role, path in loaded.inputs.items()}
+    if "plant vehicle" in loaded.inputs:
+        data["plant"]["vehicle"] = FLOWN_PLANT
+    text = _HEADER.format(version=__version__) + tomli_w.dumps(data)
+    return {FLOWN_MISSION: text.encode("utf-8"), **files}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def provenance(loaded: LoadedMission) -> dict[str, Any]:
+    """maresim's version, the seed, the numerical stack's versions, each input file's path and SHA-256 (the
+    mission file too when the mission came from one), and the unit of every log column."""
+    inputs = dict(loaded.inputs)
+    if loaded.path is not None:
+        inputs = {"mission": Path(loaded.path).resolve(), **inputs}
+    return {
+        "maresim": __version__, "seed": loaded.mission.seed, "python": platform.python_version(),
+        "numpy": np.__version__, "numba": numba.__version__,
+        "inputs": {role: {"path": str(path), "sha256": _sha256(path)} for role, path in inputs.items()},
+        "units": dict(LOG_UNITS),
+    }
