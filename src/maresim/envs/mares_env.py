@@ -1,0 +1,319 @@
+"""The gymnasium environment ``maresim/Mares-v0``: a mission's external legs flown by an agent (docs/envs.md).
+
+Built on the public API only: each episode is a :class:`maresim.Simulation` of the mission, the agent's action
+goes to ``sim.set_references`` or ``sim.set_thrust``, one env step is ``frame_skip`` calls of ``sim.step()``,
+and the observation is read from ``sim.state``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+import maresim
+from maresim.errors import InputError, MaresimError, SimulationError, describe_value
+from maresim.mission.loading import LINE_LENGTH, TURN_RATE, LoadedMission
+
+#: The action kinds and, for each, the control an external part of the mission must have.
+ACTION_CONTROLS = {"references": "velocity", "thrust": "thrust"}
+#: The components of each action kind, in order, with their units.
+ACTION_NAMES = {"references": ("u_ref", "r_ref", "w_ref", "q_ref"),
+                "thrust": ("port", "starboard", "fore", "aft")}
+ACTION_UNITS = {"references": ("m/s", "rad/s", "m/s", "rad/s"), "thrust": ("N", "N", "N", "N")}
+#: The observation's components, in order (units in OBSERVATION_UNITS); PATH_NAMES only with a ``line``.
+NAVIGATION_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+PATH_NAMES = ("cross_track", "along_track", "heading_error")
+OBSERVATION_UNITS = dict(zip(NAVIGATION_NAMES + PATH_NAMES, ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s",
+                                                            "m/s", "rad/s", "rad/s", "rad/s", "m", "m", "rad")))
+#: The default weight of the effort term of the reward.
+EFFORT_WEIGHT = 0.1
+#: The status of an episode that has not ended; "failed" is a run the integrator had to stop.
+RUNNING = "running"
+FAILED = "failed"
+
+Reward = Callable[[np.ndarray, np.ndarray, dict], float]
+
+
+def open_water(action: str = "references", *, max_time: float = 300.0, positioning: bool = False,
+               depth: float = 5.0) -> dict:
+    """A mission (as a dict) with one leg whose horizontal and vertical parts are both external, with the control
+    ``action`` needs: MARES starts at rest at ``depth`` m heading north and flies until ``max_time`` s; with
+    ``positioning``, on the paper's acoustic fixes (0.5 Hz, 1.5 m). The env's mission when none is given."""
+    control = ACTION_CONTROLS.get(action, "velocity")
+    data: dict[str, Any] = {
+        "name": "open-water", "vehicle": "mares", "seed": 0, "max_time": max_time,
+        "start": {"position": [0.0, 0.0, depth], "attitude_deg": [0.0, 0.0, 0.0]},
+        "legs": [{"name": "agent", "horizontal": {"mode": "external", "control": control},
+                  "vertical": {"mode": "external", "control": control}}]}
+    if positioning:
+        data["positioning"] = {"rate_hz": 0.5, "sigma": 1.5}
+    return data
+
+
+class MaresEnv(gymnasium.Env):
+    """A maresim mission (MARES unless it names another vehicle) whose external legs take the agent's actions.
+
+    ``mission``: a mission file's path, a dict with its structure, or a loaded mission (``maresim.load_mission``);
+    default :func:`open_water` (one leg, both parts external). It is flown as written: legs that are not external
+    fly their own modes (the action then has no effect on them), and it must have at least one external part, every
+    one of them with the control the action kind needs (``velocity``, the default, for ``references``; ``thrust``
+    for ``thrust``); otherwise it is refused with an InputError naming the mission. An episode is the mission's legs.
+
+    ``action``:
+      - ``"references"``: ``(u_ref, r_ref, w_ref, q_ref)``, surge (m/s), yaw rate (rad/s), heave (m/s, positive
+        down), pitch rate (rad/s), in a Box bounded by the vehicle's top speed for u and w and the mission format's
+        turn-rate range (+-1 rad/s) for r and q; passed to ``sim.set_references``, tracked by the paper's velocity
+        controllers. On a leg with only one external part, the other part's pair of references has no effect.
+      - ``"thrust"``: ``(port, starboard, fore, aft)`` thrusts (N), each bounded by that thruster's ``max_force``
+        in the vehicle file; passed to ``sim.set_thrust``.
+    An action outside the Box (or not 4 finite numbers) is refused with an InputError naming the component.
+
+    Observation (float64, in this order; the navigation state the mission's controllers fly on):
+      0 ``x``, 1 ``y`` (m, north and east): the Kalman estimate ``x_est, y_est`` when the mission has
+      ``[positioning]``, otherwise the true position; 2 ``z`` depth (m, positive down); 3-5 ``phi, theta, psi`` roll,
+      pitch, yaw (rad; yaw as integrated, not wrapped); 6-8 ``u, v, w`` body velocities through the water (m/s);
+      9-11 ``p, q, r`` body rates (rad/s). With ``line = [[x1, y1], [x2, y2]]`` three more, measured from the
+      navigation position and yaw: 12 ``cross_track`` (m, positive to the right of the line looking from point 1 to
+      point 2, as the line guidance of the paper), 13 ``along_track`` (m from point 1 towards point 2), 14
+      ``heading_error`` (rad, yaw minus the line's direction, wrapped to [-pi, pi)). Depth, attitude and velocities
+      are the true ones: ``sim.state`` gives no measured ones, so ``[sensors]`` noise does not reach the observation.
+
+    Reward: ``-(|cross_track| + effort_weight * sum((action / action_space.high)^2))`` per env step, from the
+    observation after the step (no cross-track term without a ``line``); for ``thrust`` the effort term is
+    ``sum(thrust_i^2 / max_force_i^2)``. ``reward=fn(obs, action, info) -> float`` replaces it.
+
+    Termination: ``terminated`` when every leg is done (status ``"completed"``), on a supervisor abort
+    (``"aborted"``), or when the integrator had to stop the run (``"failed"``: a non-finite or diverging state, the
+    pitch at +-90 deg; ``info["message"]`` says why); ``truncated`` at the mission's ``max_time`` (``"time_limit"``).
+    The simulation ends a run on the tick after its last state, so the last step takes that one tick, does not
+    move the vehicle and observes the flight's last logged state again (``info["t"]`` its time).
+
+    ``info``: ``t`` (s, the time of the state observed), ``status`` (``"running"`` until the end), ``message``
+    (why an aborted or failed run ended, else None), ``leg`` (index of the active leg) and ``true_state`` (a dict of
+    the true ``x ... r``), for analysis only: the true state is NOT in the observation.
+
+    ``reset(seed=s)`` flies ``maresim.Simulation(mission, seed=s)``: the same seed and actions give the same
+    observations bit for bit; ``reset()`` without a seed draws one from the env's generator. ``frame_skip``: control
+    periods (0.01 s with the shipped gains) per env step, the action held over them.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, mission: str | os.PathLike[str] | Mapping[str, Any] | LoadedMission | None = None, *,
+                 action: str = "references", line: Sequence[Sequence[float]] | None = None, frame_skip: int = 1,
+                 reward: Reward | None = None, effort_weight: float = EFFORT_WEIGHT,
+                 render_mode: str | None = None) -> None:
+        if action not in ACTION_CONTROLS:
+            raise InputError([f"action = {describe_value(action)}: must be one of 'references' (u, r, w, q) or "
+                              f"'thrust' (port, starboard, fore, aft)"], source="MaresEnv")
+        if render_mode is not None:
+            raise InputError([f"render_mode = {render_mode!r}: MaresEnv does not render; leave it None (fly "
+                              f"sim.result().save(folder) for the figures)"], source="MaresEnv")
+        self.action_kind = action
+        self.loaded = mission if isinstance(mission, LoadedMission) else maresim.load_mission(
+            open_water(action) if mission is None else mission)
+        self.source = str(self.loaded.path) if self.loaded.path is not None else f"mission {self.loaded.mission.name!r}"
+        _check_external_parts(self.loaded, action, self.source)
+        self.frame_skip = _whole_number("frame_skip", frame_skip, 1)
+        self.effort_weight = _finite_number("effort_weight", effort_weight, minimum=0.0)
+        if reward is not None and not callable(reward):
+            raise InputError([f"reward = {describe_value(reward)}: must be a callable fn(obs, action, info) -> float"],
+                             source="MaresEnv")
+        self.reward_fn = reward
+        self.line = None if line is None else _checked_line(line)
+        self.positioning = self.loaded.mission.positioning is not None
+        self.render_mode = None
+
+        high = _action_high(self.loaded, action)
+        self.action_space = spaces.Box(low=-high, high=high, dtype=np.float64)
+        self._high_list, self._low_list = self.action_space.high.tolist(), self.action_space.low.tolist()
+        size = len(NAVIGATION_NAMES) + (len(PATH_NAMES) if self.line is not None else 0)
+        self.observation_space = spaces.Box(low=-np.inf, high=np.inf, shape=(size,), dtype=np.float64)
+        self.observation_names = NAVIGATION_NAMES + (PATH_NAMES if self.line is not None else ())
+        self.sim: maresim.Simulation | None = None
+        self._status = RUNNING
+        self._message: str | None = None
+        self._end_time: float | None = None
+
+    # --- the gymnasium interface -------------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """A new episode: the mission flown from its start with ``seed`` (drawn from the env's generator if None)."""
+        super().reset(seed=seed)
+        if options:
+            raise InputError([f"options = {describe_value(options)}: MaresEnv takes no reset options (give the "
+                              f"mission, line and action to the constructor)"], source="MaresEnv.reset")
+        episode_seed = seed if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
+        self.sim = maresim.Simulation(self.loaded, seed=episode_seed)
+        self._status, self._message, self._end_time = RUNNING, None, None
+        self._settle()
+        state = self.sim.state
+        return self._observation(state), self._info(state)
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Hold ``action`` for ``frame_skip`` control periods; (observation, reward, terminated, truncated, info)."""
+        sim = self.sim
+        if sim is None:
+            raise MaresimError("MaresEnv.step: call reset() first")
+        if self._status != RUNNING:
+            raise MaresimError(f"MaresEnv.step: the episode has ended ({self._status}); call reset()")
+        values, listed = self._checked_action(action)
+        if self.action_kind == "references":
+            sim.set_references(u=listed[0], r=listed[1], w=listed[2], q=listed[3])
+        else:
+            sim.set_thrust(values)
+        sim.step(self.frame_skip)
+        self._settle()
+        state = sim.state
+        observation, info = self._observation(state), self._info(state)
+        reward = self._reward(observation, values, listed, info)
+        status = self._status
+        return observation, reward, status in ("completed", "aborted", FAILED), status == "time_limit", info
+
+    # --- the parts -----------------------------------------------------------------------------------------------
+
+    def _settle(self) -> None:
+        """Read how the run ended, once, when it has."""
+        if self._status == RUNNING and self.sim.done:
+            try:
+                result = self.sim.result()
+                self._status, self._message = result.status, result.message
+            except SimulationError as error:
+                result, self._status, self._message = error.partial, FAILED, str(error)
+            # the tick that ends a run does not move the plant: the state observed is the log's last row's
+            self._end_time = float(result.log["t"].iloc[-1]) if result is not None and len(result.log) else None
+
+    def _observation(self, state) -> np.ndarray:
+        x, y = (state.x_est, state.y_est) if self.positioning else (state.x, state.y)
+        navigation = [x, y, state.z, state.phi, state.theta, state.psi, state.u, state.v, state.w, state.p, state.q,
+                      state.r]
+        if self.line is not None:
+            navigation.extend(line_errors(x, y, state.psi, self.line))
+        return np.array(navigation, dtype=np.float64)
+
+    def _info(self, state) -> dict:
+        t = state.t if self._end_time is None else self._end_time
+        return {"t": t, "status": self._status, "message": self._message, "leg": self.sim.leg,
+                "true_state": dict(zip(NAVIGATION_NAMES, state[1:13]))}  # sim.state is (t, x, ..., r, ...)
+
+    def _checked_action(self, action) -> tuple[np.ndarray, list[float]]:
+        """The action as an array and as a list of floats, once it is 4 numbers inside the Box."""
+        names, units = ACTION_NAMES[self.action_kind], ACTION_UNITS[self.action_kind]
+        try:
+            values = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            values = None
+        if values is None or values.shape != (4,):
+            raise InputError([f"action = {describe_value(action)}: must be 4 numbers ({', '.join(names)})"],
+                             source="MaresEnv.step")
+        listed, low, high = values.tolist(), self._low_list, self._high_list
+        if not all(low[i] <= listed[i] <= high[i] for i in range(4)):  # NaN fails too
+            problems = [f"action[{i}] ({names[i]}) = {listed[i]!r}: must be in [{low[i]:g}, {high[i]:g}] {units[i]} "
+                        f"(the action space of action = {self.action_kind!r})"
+                        for i in range(4) if not low[i] <= listed[i] <= high[i]]
+            raise InputError(problems, source="MaresEnv.step")
+        return values, listed
+
+    def _reward(self, observation: np.ndarray, action: np.ndarray, listed: list[float], info: dict) -> float:
+        if self.reward_fn is None:
+            cross_track = float(observation[len(NAVIGATION_NAMES)]) if self.line is not None else None
+            return default_reward(cross_track, listed, self._high_list, self.effort_weight)
+        value = self.reward_fn(observation, action, info)
+        if not _is_finite_number(value):
+            raise InputError([f"reward(obs, action, info) = {describe_value(value)}: must return a finite number"],
+                             source="MaresEnv.step")
+        return float(value)
+
+
+def default_reward(cross_track: float | None, action: Sequence[float], high: Sequence[float],
+                   effort_weight: float) -> float:
+    """-(|cross_track| + effort_weight * sum((action / high)^2)); no cross-track term without a line (None)."""
+    effort = sum((value / bound) ** 2 for value, bound in zip(action, high))
+    return -((abs(cross_track) if cross_track is not None else 0.0) + effort_weight * effort)
+
+
+def line_errors(x: float, y: float, psi: float, line: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """(cross-track, along-track, heading error) of (x, y, psi) from the line (x1, y1, x2, y2), the paper's signs."""
+    x1, y1, x2, y2 = line
+    psi_line = math.atan2(y2 - y1, x2 - x1)
+    c, s = math.cos(psi_line), math.sin(psi_line)
+    dx, dy = x - x1, y - y1
+    heading_error = (psi - psi_line + math.pi) % (2.0 * math.pi) - math.pi
+    return -dx * s + dy * c, dx * c + dy * s, heading_error
+
+
+def _action_high(loaded: LoadedMission, action: str) -> np.ndarray:
+    """The upper bounds of the action (the lower ones are their negatives), from the nominal vehicle."""
+    vehicle = loaded.vehicle
+    if action == "references":
+        speed, rate = vehicle.limits.top_speed, TURN_RATE.high
+        return np.array([speed, rate, speed, rate], dtype=np.float64)
+    return np.array([thruster.max_force for thruster in vehicle.thrusters_in_order()], dtype=np.float64)
+
+
+def _check_external_parts(loaded: LoadedMission, action: str, source: str) -> None:
+    """Refuse a mission the action cannot reach: no external part, or one with the other action's control."""
+    control = ACTION_CONTROLS[action]
+    problems, external = [], 0
+    for index, leg in enumerate(loaded.mission.legs):
+        for part_name in ("horizontal", "vertical"):
+            part = getattr(leg, part_name)
+            if part is None or part.mode != "external":
+                continue
+            external += 1
+            if part.control != control:
+                problems.append(f"legs[{index}].{part_name}.control = {part.control!r}: action = {action!r} needs "
+                                f"control = {control!r} on every external part (this part would ignore the action); "
+                                f"change the control or use action = "
+                                f"{next(k for k, v in ACTION_CONTROLS.items() if v == part.control)!r}")
+    if not external:
+        thrust = ', control = "thrust"' if action == "thrust" else ""
+        problems.append(f"legs: no leg has an external part, so action = {action!r} would reach nothing; give at "
+                        f"least one leg horizontal = {{ mode = \"external\"{thrust} }} and/or vertical = "
+                        f"{{ mode = \"external\"{thrust} }}")
+    if problems:
+        raise InputError(problems, source=f"MaresEnv: {source}")
+
+
+def _checked_line(line) -> tuple[float, float, float, float]:
+    """``[[x1, y1], [x2, y2]]`` (m) as (x1, y1, x2, y2), two distinct finite points."""
+    try:
+        points = np.asarray(line, dtype=np.float64)
+    except (TypeError, ValueError):
+        points = None
+    if points is None or points.shape != (2, 2) or not np.all(np.isfinite(points)):
+        raise InputError([f"line = {describe_value(line)}: must be [[x1, y1], [x2, y2]], two points of finite "
+                          f"numbers (m, north and east)"], source="MaresEnv")
+    length = math.hypot(*(points[1] - points[0]))
+    if length < LINE_LENGTH:
+        raise InputError([f"line = {describe_value(line)}: its points are {length:g} m apart; they must be at "
+                          f"least {LINE_LENGTH:g} m apart (a line needs a direction)"], source="MaresEnv")
+    return tuple(float(value) for value in points.ravel())
+
+
+def _whole_number(name: str, value, minimum: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InputError([f"{name} = {describe_value(value)}: must be a whole number >= {minimum}"], source="MaresEnv")
+    return int(value)
+
+
+def _is_finite_number(value) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating)) \
+        and math.isfinite(value)
+
+
+def _finite_number(name: str, value, minimum: float) -> float:
+    if not _is_finite_number(value) or value < minimum:
+        raise InputError([f"{name} = {describe_value(value)}: must be a finite number >= {minimum:g}"],
+                         source="MaresEnv")
+    return float(value)
+
+
+__all__ = ["MaresEnv", "open_water", "line_errors", "default_reward", "NAVIGATION_NAMES", "PATH_NAMES",
+           "ACTION_NAMES", "OBSERVATION_UNITS"]
