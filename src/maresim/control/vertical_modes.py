@@ -100,11 +100,16 @@ globals().update(_one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_F
 
 
 @inline_kernel
-def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    w_ref, q_ref = leg[W_REF], leg[Q_REF]
+def _tracked(w_ref, q_ref, nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out):
+    """Given (w_ref, q_ref) tracked by the vertical velocity controller (eq. 12), as a mode's result."""
     v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
                                   out)
     return np.nan, np.nan, w_ref, q_ref, v
+
+
+@inline_kernel
+def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
+    return _tracked(leg[W_REF], leg[Q_REF], nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out)
 
 
 @inline_kernel
@@ -139,10 +144,7 @@ def pitch_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work
 
 @inline_kernel
 def external_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    w_ref, q_ref = external[E_W], external[E_Q]
-    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
-                                  out)
-    return np.nan, np.nan, w_ref, q_ref, v
+    return _tracked(external[E_W], external[E_Q], nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out)
 
 
 def _pitch(part) -> float:
