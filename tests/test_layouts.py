@@ -329,3 +329,13 @@ def test_layout_pack_takes_every_field_once_at_its_width():
         with pytest.raises(ValueError, match=message):
             layout.pack(**values)
     assert layout.view(layout.pack(A=5.0, B=[1, 2, 3]))["A"] == 5.0
+
+
+def test_the_estimators_log_blocks_are_the_logs_columns():
+    """The estimator writes the fixes and the estimate into blocks of a log row by its own layouts: they must
+    be the log's columns, in order. Planted bug it catches: sigma_x and sigma_y swapped in ESTIMATE_LOG."""
+    from maresim.navigation.estimator import ESTIMATE_LOG, FIX_LOG
+
+    fix_columns = C.LOG_COLUMNS[C.C_FIX_X:C.C_FIX_X + FIX_LOG.size]
+    assert fix_columns == tuple(f"fix_{name[2:].lower()}" for name in FIX_LOG.widths)
+    assert C.LOG_COLUMNS[C.C_X_EST:C.C_X_EST + ESTIMATE_LOG.size] == tuple(name.lower() for name in ESTIMATE_LOG.widths)

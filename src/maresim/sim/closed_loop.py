@@ -25,14 +25,14 @@ from ..control.vertical_position import pitch_reference
 from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES
 from ..guidance.registry import HORIZONTAL_MODES, horizontal_references
 from ..model.current import current_at
-from ..model.kinematics import body_to_earth
 from ..model.packed import MAX_FORCE, TIME_CONSTANT, VEHICLE
-from ..model.plant import STATE_SIZE, WORKSPACE_ROWS, state_derivative
-from ..navigation.kalman import kf_initialise, kf_predict, kf_reset, kf_update_current, kf_update_position
-from ..sensing.draws import (
-    FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_NONE, FIX_REJECTED, FIX_RESET,
-    FIX_OUTLIER_FLAG, FIX_STATUS_NAMES, FIX_VALID_TICK, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH,
+from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
+from ..navigation.estimator import (
+    ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, log_estimate, predict, water_velocity_earth,
 )
+from ..navigation.kalman import kf_initialise
+from ..sensing.instruments import measure
+from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
 from ..layout import Layout, columns_layout
 from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH  # noqa: F401  (re-exported)
 from . import leg_table as L
@@ -147,69 +147,6 @@ def _log_final_state(row, t, leg_index, leg, state):
     row[C_GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
         row[C_X + i] = state[i]
-
-
-@kernel
-def _measure(state, tick, instruments, nav):
-    """nav[2:6] and nav[9:12]: depth, attitude and rates as the instruments read them."""
-    nav[2] = state[2]
-    for i in range(3):
-        nav[3 + i] = state[3 + i]
-        nav[9 + i] = state[9 + i]
-    if instruments.shape[0] > 0:
-        nav[2] += instruments[tick, 0]
-        for i in range(3):
-            nav[3 + i] += instruments[tick, 1 + i]
-            nav[9 + i] += instruments[tick, 4 + i]
-
-
-@kernel
-def _water_velocity_earth(attitude_and_velocity):
-    """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]."""
-    a = attitude_and_velocity
-    north, east, _ = body_to_earth(np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4]), np.cos(a[5]),
-                                   np.sin(a[5]), a[6], a[7], a[8])
-    return north, east
-
-
-@kernel
-def _process_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                   history_cov, history_input, settings, period, row):
-    """Apply every fix arriving at ``tick`` (at its time of validity, replaying since); logs the last one.
-
-    Returns (next fix, rejections in a row); after max_rejections in a row the next fix resets the filter.
-    """
-    size = history_state.shape[0]
-    while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
-        fix = fixes[next_fix]
-        next_fix += 1
-        if fix[FIX_LOST_FLAG] == 1.0:
-            row[C_FIX_STATUS] = FIX_LOST
-            continue
-        valid = int(fix[FIX_VALID_TICK])
-        slot = valid % size
-        fix_x = truth_history[slot, 0] + fix[FIX_NOISE_X]
-        fix_y = truth_history[slot, 1] + fix[FIX_NOISE_Y]
-        if valid < tick:  # rewind to the time of validity
-            filter_state[:] = history_state[slot]
-            covariance[:, :] = history_cov[slot]
-        accepted, innovation = kf_update_position(filter_state, covariance, fix_x, fix_y, settings[S_FIX_SIGMA],
-                                                  settings[S_GATE])
-        status = FIX_ACCEPTED if accepted else FIX_REJECTED
-        rejections = 0 if accepted else rejections + 1
-        if rejections > settings[S_MAX_REJECTIONS]:
-            kf_reset(filter_state, covariance, fix_x, fix_y, settings[S_FIX_SIGMA], settings[S_INITIAL_CURRENT_SIGMA])
-            status, rejections = FIX_RESET, 0
-        for past in range(valid, tick):  # replay the predictions since then
-            history_state[past % size] = filter_state
-            history_cov[past % size] = covariance
-            kf_predict(filter_state, covariance, history_input[past % size, 0], history_input[past % size, 1],
-                       period, settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE])
-        row[C_FIX_X], row[C_FIX_X + 1] = fix_x, fix_y
-        row[C_FIX_STATUS] = status
-        row[C_FIX_INNOVATION] = innovation
-        row[C_FIX_OUTLIER] = fix[FIX_OUTLIER_FLAG]
-    return next_fix, rejections
 
 
 @kernel
@@ -411,34 +348,25 @@ def run_ticks(first, count, inputs, run):
         current_at(t, current_times, current_velocities, current)
         next_fault, fault_now = _apply_faults(t, faults, next_fault, fault_efficiency)
         # navigation state: what the vehicle knows
-        _measure(state, tick, instruments, nav)
+        measure(state, tick, instruments, nav)
         if positioning:
             truth_history[tick % h, 0], truth_history[tick % h, 1] = state[0], state[1]
             history_state[tick % h] = filter_state
             history_cov[tick % h] = covariance
-            next_fix, rejections = _process_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state,
-                                                  covariance, history_state, history_cov, history_input, settings,
-                                                  period, row)
+            next_fix, rejections = apply_fixes(
+                tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
+                history_cov, history_input, settings[S_FIX_SIGMA], settings[S_GATE], settings[S_MAX_REJECTIONS],
+                settings[S_INITIAL_CURRENT_SIGMA], settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE], period,
+                view(row, C_FIX_X, FIX_LOG_SIZE))
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
-            while next_velocity < velocity_samples.shape[0] and velocity_samples[next_velocity, 0] <= tick:
-                sample = velocity_samples[next_velocity]
-                next_velocity += 1
-                if settings[S_VELOCITY_GROUND] == 1.0:  # ground-referenced: a measurement of the current
-                    ground_north, ground_east = _water_velocity_earth(state)
-                    water_north, water_east = _water_velocity_earth(nav)
-                    kf_update_current(filter_state, covariance, ground_north + current[0] + sample[1] - water_north,
-                                      ground_east + current[1] + sample[2] - water_east, settings[S_VELOCITY_SIGMA])
-                else:  # water-referenced: the body velocity through the water
-                    model_state[6], model_state[7] = state[6] + sample[1], state[7] + sample[2]
-                    nav[6], nav[7] = model_state[6], model_state[7]
+            next_velocity = apply_velocity_samples(tick, velocity_samples, next_velocity, state, nav, current,
+                                                   model_state, filter_state, covariance,
+                                                   settings[S_VELOCITY_GROUND] == 1.0, settings[S_VELOCITY_SIGMA])
             nav[0], nav[1] = filter_state[0], filter_state[1]
             nav_current[0], nav_current[1] = filter_state[2], filter_state[3]
-            water_north, water_east = _water_velocity_earth(nav)
-            row[C_X_EST], row[C_X_EST + 1] = filter_state[0], filter_state[1]
-            row[C_X_EST + 2], row[C_X_EST + 3] = water_north + filter_state[2], water_east + filter_state[3]
-            row[C_X_EST + 4], row[C_X_EST + 5] = filter_state[2], filter_state[3]
-            row[C_X_EST + 6], row[C_X_EST + 7] = np.sqrt(covariance[0, 0]), np.sqrt(covariance[1, 1])
+            water_north, water_east = water_velocity_earth(nav)
+            log_estimate(filter_state, covariance, water_north, water_east, view(row, C_X_EST, ESTIMATE_LOG_SIZE))
         else:
             nav[0], nav[1] = state[0], state[1]
             for i in range(3):
@@ -515,22 +443,11 @@ def run_ticks(first, count, inputs, run):
         if integrator != RUNNING:
             status, rows, bad_index, stop_time = integrator, tick + 1, index, t + k * step
             break
-        if positioning:  # the estimator's own model of the velocity through the water, and its prediction
-            for i in range(6):
-                model_state[i] = nav[i]
-            for i in range(3, 6):
-                model_state[6 + i] = nav[6 + i]
-            for i in range(4):
-                model_state[12 + i] = applied[i]
-            # one explicit Euler step of eq. (4) on the nominal model: the velocity's time constants are
-            # seconds, the control period 0.01 s
-            state_derivative(t, model_state, applied, unit_efficiency, zero_current_times, zero_current, vehicle,
-                             work, model_rate)
-            for i in range(6):
-                model_state[6 + i] += period * model_rate[6 + i]
+        if positioning:  # the estimator's process model and its prediction
             history_input[tick % h, 0], history_input[tick % h, 1] = water_north, water_east
-            kf_predict(filter_state, covariance, water_north, water_east, period, settings[S_POSITION_NOISE],
-                       settings[S_CURRENT_NOISE])
+            predict(t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times, zero_current,
+                    vehicle, work, period, filter_state, covariance, water_north, water_east,
+                    settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE])
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
     _snapshot(run, state, run[R_TICK] * period)
