@@ -324,7 +324,8 @@ def test_nan_references_give_none_and_the_summary_is_strict_json():
     assert figures["proximity_fraction"] == 1.0 and figures["time_to_proximity"] == 0.0
     assert summary["mission"] == "nan" and summary["seed"] == 3 and type(summary["seed"]) is int
     assert summary["wall_time"] is None and summary["current"] == [0.2, 0.3, 0.0]
-    assert list(summary) == ["legs", "mission", "seed", "wall_time", "current"]
+    assert list(summary) == ["legs", "geometry", "mission", "seed", "wall_time", "current"]
+    assert summary["geometry"] == [{"start": [0, 0], "end": [10, 0]}]
 
 
 def test_nan_samples_inside_a_leg_are_left_out():

@@ -1,4 +1,4 @@
-"""The command line: run, validate, sweep, reproduce, openloop and bench. Thin: parse, call the library,
+"""The command line: run, export, validate, sweep, reproduce, openloop and bench. Thin: parse, call the library,
 print, and choose the exit status."""
 
 from __future__ import annotations
@@ -205,15 +205,19 @@ def run(
     runs: int = typer.Option(None, "--runs", help="With --sweep-run: the sweep's number of runs."),
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
+    mcap: bool = typer.Option(False, "--mcap", help="Also write log.mcap for Foxglove (docs/foxglove.md)."),
 ) -> None:
     """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
+    from .report.mcap_export import MCAP_NAME, require_foxglove, write_mcap
     from .missions import DEFAULT_MISSION
     from .flight.mission_run import fly, write_outputs
     from .validation import read_toml
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
+        if mcap:
+            require_foxglove()
         if sweep_run is not None:
             from .campaign.sweep import SweepPlan, sweep_run as flown_alone
 
@@ -238,6 +242,7 @@ def run(
     stages = _Stages(["flying", "writing the log, the plots and the summary"])
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
+            folder.remove((MCAP_NAME,))  # a previous run's: never left beside this one
             try:
                 result = fly(loaded)
             except SimulationError as exc:
@@ -248,6 +253,8 @@ def run(
                 _fail(exc, 1, f"what was flown is in {out_dir} (its summary.json says complete: false)")
             stages.advance()
             written = write_outputs(result, folder, csv=csv, render=worker.render)
+            if mcap:
+                written.append(write_mcap(result, folder))
     except InputError as exc:
         stages.close()
         _fail(exc, 2)
@@ -262,6 +269,24 @@ def run(
         _echo(f"  leg {leg.index} {_shown(repr(leg.name))}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
+
+
+@app.command()
+def export(
+    run_dir: Path = typer.Argument(..., help="A run folder (what maresim run --out wrote)."),
+    format: str = typer.Option("mcap", "--format", help="The format to write; allowed: mcap (RUN_DIR/log.mcap, "
+                               "for Foxglove: docs/foxglove.md)."),
+) -> None:
+    """Write a run folder's log in another format beside it: --format mcap writes RUN_DIR/log.mcap."""
+    from .report.mcap_export import export_run
+
+    try:
+        path = export_run(run_dir, format)
+    except InputError as exc:
+        _fail(exc, 2)
+    except WriteError as exc:
+        _fail(exc, 1)
+    _echo(f"wrote {_shown(path)} ({path.stat().st_size:,} bytes)")
 
 
 @app.command()

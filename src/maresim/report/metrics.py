@@ -356,12 +356,17 @@ def to_json_ready(value):
 
 def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray,
                     extra: dict | None = None) -> dict:
-    """``{"legs": [leg_metrics of each leg], **extra}``, ready for ``json.dump``.
+    """``{"legs": [leg_metrics of each leg], "geometry": [each leg's LegInfo.geometry], **extra}``, ready for
+    ``json.dump``; ``geometry`` (``{}`` for a leg without one) is what a report drawn from a run folder
+    alone needs to draw the plan (maresim.report.mcap_export).
 
     ``extra`` (run-level facts: mission name, seed, wall time...) is made JSON-ready the same way; it may
     not have a key ``legs``.
     """
     extra = {} if extra is None else dict(extra)
-    if "legs" in extra:
-        raise ValueError("extra summary entries must not have the key 'legs': it holds the per-leg figures")
-    return {"legs": [to_json_ready(leg_metrics(log, leg, max_force)) for leg in legs], **to_json_ready(extra)}
+    for key in ("legs", "geometry"):
+        if key in extra:
+            raise ValueError(f"extra summary entries must not have the key {key!r}: it holds the legs' "
+                             f"{'figures' if key == 'legs' else 'geometry'}")
+    return {"legs": [to_json_ready(leg_metrics(log, leg, max_force)) for leg in legs],
+            "geometry": [to_json_ready(dict(leg.geometry)) for leg in legs], **to_json_ready(extra)}

@@ -1,0 +1,534 @@
+"""A run's log as an MCAP file for Foxglove: the vehicle in 3D, the planned legs, the estimate and
+the fixes, and the references, thrusts and modes as plottable channels.
+
+``write_mcap(run, path)`` reads a run (a run folder holding ``log.parquet`` and ``summary.json``, or the
+result of a flight: an object with ``log`` and ``legs``) and writes ``log.mcap`` with foxglove-sdk's
+MCAP writer (``pip install "maresim[mcap]"``). The report knows no physics: this module converts
+frames and copies the log, nothing else. docs/foxglove.md lists the channels.
+
+Frames
+    maresim's earth frame is NED (x north, y east, z down) and its body frame FRD (x forward, y to
+    starboard, z down); Foxglove's 3D panel, like ROS (REP 103), expects ENU and FLU. The file's
+    ``world`` frame is ENU with the same origin as the mission's NED frame, ``base_link`` is the body
+    frame FLU at the body origin (the centre of buoyancy)::
+
+        ENU x = NED y (east),  ENU y = NED x (north),  ENU z = -NED z (up: -depth)
+        FLU x = FRD x,         FLU y = -FRD y (left),  FLU z = -FRD z (up)
+
+    Both are rotations by pi: NED -> ENU about the axis (1, 1, 0)/sqrt(2) (quaternion q_EN = (w, x, y,
+    z) = (0, 1/sqrt 2, 1/sqrt 2, 0)), FLU -> FRD about x (q_DL = (0, 1, 0, 0)). With q_NB the attitude
+    of the log, zyx Euler ``R = Rz(psi) Ry(theta) Rx(phi)`` (FRD to NED, docs/conventions.md), the
+    orientation of ``base_link`` in ``world`` is the composition (Hamilton products, right to left: FLU
+    to FRD, FRD to NED, NED to ENU)::
+
+        q_world_base_link = q_EN * q_NB * q_DL
+
+    which is the ENU/FLU attitude with roll = phi, pitch = -theta, yaw = pi/2 - psi (heading north,
+    psi = 0, is ENU yaw pi/2). Planned geometry, estimate and fixes take the same position map.
+
+Time
+    Every message is stamped with mission time: log time (and publish time, and the ``timestamp`` of a
+    stamped message) = round(t * 1e9) ns from an epoch of 0, so Foxglove shows the run as starting at
+    1970-01-01 00:00:00 UTC and its elapsed time is mission time.
+
+Channels (docs/foxglove.md): per tick ``/tf`` (FrameTransforms, world -> base_link), ``/vehicle/pose``
+(PoseInFrame), and JSON channels of log columns; per fix ``/navigation/fix`` and ``/navigation/fix_markers``;
+once, at the first tick, ``/mission/plan`` (SceneUpdate: each leg's line, circle or goto target).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..output_folder import OutputFolder, using, write_atomic
+
+#: The file an export writes into a run folder.
+MCAP_NAME = "log.mcap"
+#: The files of a run folder an export reads (the names of maresim.flight.mission_run).
+LOG_FILE, SUMMARY_FILE = "log.parquet", "summary.json"
+#: Foxglove frame ids.
+WORLD_FRAME, BODY_FRAME = "world", "base_link"
+#: The formats of ``maresim export --format``.
+FORMATS = ("mcap",)
+
+#: JSON channels written every tick: topic -> log columns (values as logged: NED, FRD, SI, radians).
+TICK_CHANNELS: dict[str, tuple[str, ...]] = {
+    "/vehicle/state": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+                       "current_x", "current_y"),
+    "/control/references": ("u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
+                            "cross_track", "V_vertical", "V_horizontal"),
+    "/control/thrusts": ("f_port", "f_starboard", "f_fore", "f_aft",
+                         "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
+    "/control/modes": ("leg", "horizontal_mode", "vertical_mode", "guidance_phase", "supervisor"),
+}
+#: Written every tick when the run flew on acoustic fixes (its x_est is not all NaN).
+ESTIMATE_CHANNEL = ("/navigation/estimate",
+                    ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"))
+#: Written at each tick a fix arrived or was lost (fix_status not "none").
+FIX_CHANNEL = ("/navigation/fix", ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"))
+POSE_TOPIC, TF_TOPIC, ESTIMATE_POSE_TOPIC = "/vehicle/pose", "/tf", "/navigation/estimate_pose"
+PLAN_TOPIC, FIX_MARKERS_TOPIC = "/mission/plan", "/navigation/fix_markers"
+#: Columns written as their labels (strings), and those written as integers or booleans.
+LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
+INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
+#: Segments of a drawn circle (a closed line strip of CIRCLE_SEGMENTS + 1 points, in the leg's direction).
+CIRCLE_SEGMENTS = 72
+#: Colours (r, g, b, a) of the plan and of the fixes by status.
+PLAN_COLOR = (0.2, 0.5, 1.0, 1.0)
+FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9)}
+#: Diameter of a fix marker and of a goto target (m).
+FIX_MARKER_SIZE, TARGET_SIZE = 0.6, 1.0
+
+_SQRT_HALF = math.sqrt(0.5)
+#: NED -> ENU (rotation by pi about (1, 1, 0)/sqrt 2) and FLU -> FRD (by pi about x), as (w, x, y, z).
+Q_ENU_FROM_NED = np.array([0.0, _SQRT_HALF, _SQRT_HALF, 0.0])
+Q_FRD_FROM_FLU = np.array([0.0, 1.0, 0.0, 0.0])
+
+
+# --- frames ---------------------------------------------------------------------------------------
+
+def enu_position(x, y, z) -> np.ndarray:
+    """NED positions (north, east, down) as ENU (east, north, up): columns of an (n, 3) array."""
+    return np.column_stack([np.asarray(y, float), np.asarray(x, float), -np.asarray(z, float)])
+
+
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The Hamilton product a * b of quaternions (w, x, y, z), row by row (either may be one quaternion)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def ned_attitude_quaternion(phi, theta, psi) -> np.ndarray:
+    """q_NB (w, x, y, z) of the zyx Euler rotation Rz(psi) Ry(theta) Rx(phi): FRD body to NED."""
+    h = 0.5
+    cr, sr = np.cos(h * np.asarray(phi, float)), np.sin(h * np.asarray(phi, float))
+    cp, sp = np.cos(h * np.asarray(theta, float)), np.sin(h * np.asarray(theta, float))
+    cy, sy = np.cos(h * np.asarray(psi, float)), np.sin(h * np.asarray(psi, float))
+    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
+
+
+def enu_orientation(phi, theta, psi) -> np.ndarray:
+    """The orientation of base_link (FLU) in world (ENU): q_EN * q_NB * q_DL, (n, 4) as (w, x, y, z)."""
+    return quaternion_product(quaternion_product(Q_ENU_FROM_NED, ned_attitude_quaternion(phi, theta, psi)),
+                              Q_FRD_FROM_FLU)
+
+
+# --- reading a run --------------------------------------------------------------------------------
+
+class _Run:
+    """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
+                 metadata: Mapping[str, str]) -> None:
+        self.columns = columns
+        self.legs = legs  # each: index, name, horizontal_mode, geometry
+        self.metadata = metadata
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+
+def _refuse(source: Path, problem: str) -> InputError:
+    return InputError([problem], source=f"run folder {os.fspath(source)}")
+
+
+def read_run(folder: str | os.PathLike) -> _Run:
+    """A run folder's log and legs; InputError naming the folder and what is missing or incomplete."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise _refuse(folder, "does not exist or is not a folder: give the folder `maresim run --out` wrote")
+    summary_path, log_path = folder / SUMMARY_FILE, folder / LOG_FILE
+    if not summary_path.is_file():
+        raise _refuse(folder, f"has no {SUMMARY_FILE}: the run was killed or failed while writing, "
+                              "or this is not a run folder")
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise _refuse(folder, f"{SUMMARY_FILE} cannot be read as JSON: {exc}") from None
+    missing = [key for key in ("legs", "complete", "files") if not isinstance(summary, dict) or key not in summary]
+    if missing:
+        raise _refuse(folder, f"{SUMMARY_FILE} is not a complete run summary: it has no {', '.join(missing)}")
+    if LOG_FILE not in summary["files"] or not log_path.is_file():
+        raise _refuse(folder, f"has no {LOG_FILE} listed in {SUMMARY_FILE} and present beside it")
+    legs, geometry = summary["legs"], summary.get("geometry")
+    if not isinstance(legs, list) or not all(isinstance(leg, dict) and {"index", "name", "horizontal_mode"} <= set(leg)
+                                             for leg in legs):
+        raise _refuse(folder, f"{SUMMARY_FILE} is not a complete run summary: its legs lack index, name or "
+                              "horizontal_mode")
+    if (not isinstance(geometry, list) or len(geometry) != len(legs)
+            or not all(isinstance(shape, dict) for shape in geometry)):
+        raise _refuse(folder, f"{SUMMARY_FILE} has no \"geometry\" list (one entry per leg): it was written "
+                              "by an older maresim; fly the run again")
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(log_path)
+    except Exception as exc:  # pyarrow raises its own errors for a damaged file
+        raise _refuse(folder, f"{LOG_FILE} cannot be read: {exc}") from None
+    columns = {}
+    for name in table.column_names:
+        chunked = table.column(name)
+        if name in LABEL_COLUMNS:
+            columns[name] = np.asarray(chunked.cast("string").to_pylist(), dtype=object)
+        else:
+            columns[name] = chunked.to_numpy().astype(float)
+    legs = [{"index": leg["index"], "name": leg["name"], "horizontal_mode": leg["horizontal_mode"],
+             "geometry": shape} for leg, shape in zip(legs, geometry)]
+    return _Run(columns, legs, _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")))
+
+
+def _metadata(mission, status, complete) -> dict[str, str]:
+    return {"mission": str(mission), "status": str(status), "complete": json.dumps(complete),
+            "world_frame": f"{WORLD_FRAME}: ENU (x east, y north, z up) = (NED y, NED x, -NED z)",
+            "body_frame": f"{BODY_FRAME}: FLU (forward, left, up) = (FRD x, -FRD y, -FRD z)",
+            "time": "log_time = round(t * 1e9) ns of mission time, from an epoch of 0"}
+
+
+def _from_result(result) -> _Run:
+    """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a _Run."""
+    log = result.log
+    columns = {}
+    if hasattr(log, "categories"):  # a TickLog
+        for name in log.columns:
+            columns[name] = log.labels(name) if name in log.categories else np.asarray(log[name], float)
+    else:  # a pandas DataFrame with categorical columns
+        for name in log.columns:
+            values = log[name]
+            columns[name] = (values.astype(str).to_numpy(dtype=object) if name in LABEL_COLUMNS
+                             else values.to_numpy(dtype=float))
+    legs = [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
+             "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in result.legs]
+    status = getattr(result, "status", None)
+    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"))
+
+
+def _mission_name(result) -> str:
+    loaded = getattr(result, "mission", None)
+    return getattr(getattr(loaded, "mission", None), "name", "")
+
+
+# --- messages -------------------------------------------------------------------------------------
+
+def _tokens(name: str, values):
+    """A column as an Arrow array of JSON tokens: a label as a JSON string, NaN or inf as null, a float
+    in its shortest exact form (it reads back as the same double), the leg index as an integer and
+    fix_outlier as a boolean."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if name in LABEL_COLUMNS:
+        labels = np.asarray(values, dtype=object).astype(str)
+        known, codes = np.unique(labels, return_inverse=True)
+        return pc.take(pa.array([json.dumps(str(label)) for label in known]), pa.array(codes.ravel()))
+    numbers = pa.array(np.asarray(values, float))
+    if name in INTEGER_COLUMNS:
+        text = pc.cast(pc.cast(pc.if_else(pc.is_finite(numbers), numbers, 0.0), pa.int64()), pa.string())
+    elif name in BOOLEAN_COLUMNS:
+        text = pc.if_else(pc.not_equal(numbers, 0.0), "true", "false")
+    else:
+        text = pc.cast(numbers, pa.string())
+    return pc.if_else(pc.is_finite(numbers), text, "null")
+
+
+def json_messages(run: _Run, columns: Sequence[str], rows: np.ndarray | None = None) -> list[bytes]:
+    """The JSON message of each row (all, or those of ``rows``): ``{"t": t, column: value, ...}``,
+    assembled column by column in Arrow."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    pieces = []
+    for i, name in enumerate(("t", *columns)):
+        values = run[name] if rows is None else np.asarray(run[name])[rows]
+        pieces += [("{" if i == 0 else ",") + json.dumps(name) + ":", _tokens(name, values)]
+    if not len(pieces[1]):
+        return []
+    return pc.cast(pc.binary_join_element_wise(*pieces, "}", ""), pa.binary()).to_pylist()
+
+
+def _json_schema(topic: str, columns: Sequence[str]) -> dict:
+    """The JSON schema of a channel of log columns, titled ``maresim`` + the topic (``maresim.control.thrusts``),
+    each property described by its unit (maresim.sim.log_units)."""
+    from ..sim.log_units import LOG_UNITS
+
+    def kind(name: str) -> dict:
+        if name in LABEL_COLUMNS:
+            return {"type": "string"}
+        if name in INTEGER_COLUMNS:
+            return {"type": "integer"}
+        if name in BOOLEAN_COLUMNS:
+            return {"type": ["boolean", "null"]}
+        return {"type": ["number", "null"], "description": f"unit: {LOG_UNITS.get(name) or '1'}"}
+
+    return {"title": "maresim" + topic.replace("/", "."), "type": "object",
+            "properties": {"t": {"type": "number", "description": "mission time, unit: s"},
+                           **{name: kind(name) for name in columns}},
+            "required": ["t", *columns]}
+
+
+class _Writer:
+    """The channels of one export, bound to a fresh foxglove Context (nothing leaks into the global one)."""
+
+    def __init__(self, run: _Run) -> None:
+        import foxglove
+        from foxglove import channels as fc
+        from foxglove import messages as fm
+
+        self.m = fm
+        self.run = run
+        self.context = foxglove.Context()
+        self.times = np.rint(np.asarray(run["t"], float) * 1e9).astype(np.int64)
+        self.estimated = bool(np.any(np.isfinite(run["x_est"]))) if "x_est" in run.columns else False
+        json_channels = dict(TICK_CHANNELS)
+        if self.estimated:
+            json_channels[ESTIMATE_CHANNEL[0]] = ESTIMATE_CHANNEL[1]
+        self.tick_json = {topic: (foxglove.Channel(topic, schema=_json_schema(topic, columns), context=self.context),
+                                  columns) for topic, columns in json_channels.items()}
+        self.fix_json = foxglove.Channel(FIX_CHANNEL[0], schema=_json_schema(*FIX_CHANNEL), context=self.context)
+        self.tf = fc.FrameTransformsChannel(TF_TOPIC, context=self.context)
+        self.pose = fc.PoseInFrameChannel(POSE_TOPIC, context=self.context)
+        self.estimate_pose = fc.PoseInFrameChannel(ESTIMATE_POSE_TOPIC, context=self.context) if self.estimated else None
+        self.plan = fc.SceneUpdateChannel(PLAN_TOPIC, context=self.context)
+        self.fix_markers = fc.SceneUpdateChannel(FIX_MARKERS_TOPIC, context=self.context)
+
+    def stamp(self, ns: int):
+        return self.m.Timestamp(int(ns // 1_000_000_000), int(ns % 1_000_000_000))
+
+    def point(self, p) -> Any:
+        return self.m.Point3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+    def pose_of(self, p, q=(1.0, 0.0, 0.0, 0.0)) -> Any:
+        m = self.m
+        return m.Pose(position=m.Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                      orientation=m.Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]), z=float(q[3])))
+
+    def color(self, rgba) -> Any:
+        return self.m.Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+
+    def write(self) -> None:
+        run, m = self.run, self.m
+        if not len(run):
+            return
+        self.write_plan()
+        positions = enu_position(run["x"], run["y"], run["z"])
+        orientations = enu_orientation(run["phi"], run["theta"], run["psi"])
+        estimates = enu_position(run["x_est"], run["y_est"], run["z"]) if self.estimated else None
+        messages = [(channel, json_messages(run, columns)) for channel, columns in self.tick_json.values()]
+        for k, ns in enumerate(self.times.tolist()):
+            stamp = self.stamp(ns)
+            (x, y, z), (qw, qx, qy, qz) = positions[k].tolist(), orientations[k].tolist()
+            self.tf.log(m.FrameTransforms(transforms=[m.FrameTransform(
+                timestamp=stamp, parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME,
+                translation=m.Vector3(x=x, y=y, z=z), rotation=m.Quaternion(w=qw, x=qx, y=qy, z=qz))]), log_time=ns)
+            self.pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME,
+                                        pose=self.pose_of(positions[k], orientations[k])), log_time=ns)
+            if estimates is not None:
+                self.estimate_pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME,
+                                                     pose=self.pose_of(estimates[k], orientations[k])), log_time=ns)
+            for channel, texts in messages:
+                channel.log(texts[k], log_time=ns)
+        self.write_fixes()
+
+    def write_fixes(self) -> None:
+        run, m = self.run, self.m
+        if "fix_status" not in run.columns:
+            return
+        status = run["fix_status"]
+        ticks = np.flatnonzero(status != "none")
+        where = enu_position(run["fix_x"], run["fix_y"], run["z"])
+        for k, text in zip(ticks.tolist(), json_messages(run, FIX_CHANNEL[1], ticks)):
+            ns = int(self.times[k])
+            self.fix_json.log(text, log_time=ns)
+            if np.all(np.isfinite(where[k])):
+                rgba = FIX_COLORS.get(str(status[k]), FIX_COLORS["reset"])
+                size = m.Vector3(x=FIX_MARKER_SIZE, y=FIX_MARKER_SIZE, z=FIX_MARKER_SIZE)
+                entity = m.SceneEntity(
+                    timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id=f"fix-{k}",
+                    metadata=[m.KeyValuePair(key="status", value=str(status[k]))],
+                    spheres=[m.SpherePrimitive(pose=self.pose_of(where[k]), size=size, color=self.color(rgba))])
+                self.fix_markers.log(m.SceneUpdate(entities=[entity]), log_time=ns)
+
+    def write_plan(self) -> None:
+        m = self.m
+        entities = []
+        for leg in self.run.legs:
+            primitives = plan_primitives(leg["geometry"], self.leg_depth(leg["index"]))
+            if primitives is None:
+                continue
+            lines = [m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=0.15,
+                                     points=[self.point(p) for p in points], color=self.color(PLAN_COLOR))
+                     for points in primitives["lines"]]
+            spheres = [m.SpherePrimitive(pose=self.pose_of(p), size=m.Vector3(x=TARGET_SIZE, y=TARGET_SIZE,
+                                                                              z=TARGET_SIZE),
+                                         color=self.color(PLAN_COLOR)) for p in primitives["targets"]]
+            label = primitives["label_at"]
+            texts = [m.TextPrimitive(pose=self.pose_of((label[0], label[1], label[2] + 1.0)), billboard=True,
+                                     font_size=14.0, scale_invariant=True, color=self.color((1.0, 1.0, 1.0, 1.0)),
+                                     text=f"{leg['index']}: {leg['name']}")]
+            entities.append(m.SceneEntity(
+                timestamp=self.stamp(int(self.times[0])), frame_id=WORLD_FRAME, id=f"leg-{leg['index']}",
+                metadata=[m.KeyValuePair(key="name", value=str(leg["name"])),
+                          m.KeyValuePair(key="horizontal_mode", value=str(leg["horizontal_mode"]))],
+                lines=lines, spheres=spheres, texts=texts))
+        self.plan.log(m.SceneUpdate(entities=entities), log_time=int(self.times[0]))
+
+    def leg_depth(self, index: int) -> float:
+        """The depth a leg's geometry is drawn at: the median of its finite z_ref, else of the vehicle's z."""
+        ticks = np.asarray(self.run["leg"]) == index
+        for name in ("z_ref", "z"):
+            values = np.asarray(self.run[name], float)[ticks]
+            values = values[np.isfinite(values)]
+            if values.size:
+                return float(np.median(values))
+        return 0.0
+
+    def close(self) -> None:
+        for channel in (*(c for c, _ in self.tick_json.values()), self.fix_json, self.tf, self.pose, self.plan,
+                        self.fix_markers, *([self.estimate_pose] if self.estimate_pose is not None else [])):
+            channel.close()
+
+
+def plan_primitives(geometry: Mapping[str, Any], depth: float) -> dict | None:
+    """A leg's geometry (LegInfo.geometry, NED metres) as ENU points: ``lines`` (point lists drawn as
+    line strips), ``targets`` (sphere centres) and ``label_at``; None for a leg without geometry.
+
+    A line is its start and end; a circle CIRCLE_SEGMENTS + 1 points on it, closed, in the leg's
+    direction (``ccw`` counter-clockwise on a north-up map, so the ENU angle grows); a goto its target
+    and the circle of its tolerance. Everything lies at ``depth`` (m, down)."""
+    def at(x, y) -> np.ndarray:
+        return enu_position(np.atleast_1d(x), np.atleast_1d(y), np.full(np.size(x), depth))
+
+    if "start" in geometry and "end" in geometry:
+        points = at([geometry["start"][0], geometry["end"][0]], [geometry["start"][1], geometry["end"][1]])
+        return {"lines": [points], "targets": [], "label_at": points[0]}
+    if "center" in geometry and "radius" in geometry:
+        circle = _circle(geometry["center"], geometry["radius"], geometry.get("direction", "ccw"), at)
+        return {"lines": [circle], "targets": [], "label_at": circle[0]}
+    if "target" in geometry:
+        target = at(geometry["target"][0], geometry["target"][1])
+        tolerance = geometry.get("tolerance")
+        lines = [_circle(geometry["target"], tolerance, "ccw", at)] if tolerance else []
+        return {"lines": lines, "targets": [target[0]], "label_at": target[0]}
+    return None
+
+
+def _circle(center, radius: float, direction: str, at) -> np.ndarray:
+    # ccw on a north-up map is counter-clockwise in ENU's (east, north) plane: the ENU angle grows
+    angle = np.linspace(0.0, 2.0 * math.pi, CIRCLE_SEGMENTS + 1) * (1.0 if direction == "ccw" else -1.0)
+    east, north = center[1] + radius * np.cos(angle), center[0] + radius * np.sin(angle)
+    return at(north, east)
+
+
+# --- the file -------------------------------------------------------------------------------------
+
+def require_foxglove() -> None:
+    """InputError (one line, how to install it) when foxglove-sdk, the extra ``mcap``, is missing."""
+    try:
+        import foxglove  # noqa: F401
+    except ImportError:
+        raise InputError(["writing MCAP needs foxglove-sdk: pip install \"maresim[mcap]\""]) from None
+
+
+def export_run(run_dir: str | os.PathLike, format: str = "mcap") -> Path:
+    """``maresim export RUN_DIR --format FORMAT``: write the run folder's log in ``format`` (one of FORMATS)
+    beside it and return the file; InputError for an unknown format or a run folder that is not whole."""
+    if format not in FORMATS:
+        raise InputError([f"--format {format!r}: unknown format; allowed: {', '.join(FORMATS)}"])
+    return write_mcap(run_dir)
+
+
+def write_mcap(run, path: str | os.PathLike | OutputFolder | None = None) -> Path:
+    """Write a run as MCAP for Foxglove and return the file's path.
+
+    ``run`` is a run folder (``maresim run --out``'s: ``summary.json`` and ``log.parquet``; InputError
+    naming the folder when either is missing or incomplete) or a flight's result (``maresim.fly``'s, or
+    the flight layer's). ``path`` is the file to write, or a folder (an OutputFolder or an existing
+    directory) to write ``log.mcap`` into; by default ``log.mcap`` in the run folder. The file is written
+    atomically (a temporary file renamed onto the name): a failed export leaves the previous file, or
+    none, never half of one. Into a folder, the folder is locked as ``maresim run`` locks it.
+    """
+    require_foxglove()
+    if not (hasattr(run, "log") and hasattr(run, "legs")):  # a run folder
+        if path is None:  # into the folder itself: read and write it under its lock, as maresim run writes it
+            if not Path(run).is_dir():
+                read_run(run)  # refuses a folder that is missing (OutputFolder would create it)
+            with OutputFolder(run) as folder:
+                source = read_run(folder.path)
+                return folder.write(MCAP_NAME, lambda file: _write(source, file))
+        source = read_run(run)
+    elif path is None:
+        raise TypeError("write_mcap(result) needs the path to write")
+    else:
+        source = _from_result(run)
+    if not isinstance(path, OutputFolder) and Path(path).is_dir():
+        path = OutputFolder(path)
+    if isinstance(path, OutputFolder):
+        with using(path) as folder:
+            return folder.write(MCAP_NAME, lambda file: _write(source, file))
+    return write_atomic(path, lambda file: _write(source, file))
+
+
+def _write(run: _Run, file) -> None:
+    import foxglove
+
+    writer = _Writer(run)
+    try:
+        with foxglove.open_mcap(file, context=writer.context) as mcap:
+            mcap.write_metadata("maresim", dict(run.metadata))
+            writer.write()
+    finally:
+        writer.close()
+
+
+def foxglove_layout() -> str:
+    """The Foxglove layout of docs/foxglove_layout.json, as JSON: a 3D panel on ``world`` following
+    ``base_link`` beside plots of depth, references, thrusts and modes (the topics of this module)."""
+    import foxglove.layouts as fl
+
+    def plot(title: str, series: Sequence[tuple[str, str]]) -> Any:
+        return fl.PlotPanel(title=title, config=fl.PlotConfig(
+            paths=[fl.PlotSeries(value=value, label=label) for value, label in series]))
+
+    three_d = fl.ThreeDeePanel(title="MARES in world (ENU)", config=fl.ThreeDeeConfig(
+        fixed_frame=WORLD_FRAME, follow_tf=BODY_FRAME, follow_mode="follow-position",
+        topics={POSE_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow"),
+                ESTIMATE_POSE_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow", color="#ffa500"),
+                PLAN_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                FIX_MARKERS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
+    plots = [
+        plot("depth (m)", [("/vehicle/state.z", "z"), ("/control/references.z_ref", "z_ref")]),
+        plot("pitch and heading (rad)", [("/vehicle/state.theta", "theta"), ("/control/references.theta_ref",
+                                                                              "theta_ref"),
+                                         ("/vehicle/state.psi", "psi"), ("/control/references.psi_ref", "psi_ref")]),
+        plot("speeds (m/s, rad/s)", [("/vehicle/state.u", "u"), ("/control/references.u_ref", "u_ref"),
+                                     ("/vehicle/state.r", "r"), ("/control/references.r_ref", "r_ref")]),
+        plot("thrusts (N)", [("/control/thrusts.f_port", "port"), ("/control/thrusts.f_starboard", "starboard"),
+                             ("/control/thrusts.f_fore", "fore"), ("/control/thrusts.f_aft", "aft")]),
+        plot("cross-track (m) and leg", [("/control/references.cross_track", "cross_track"),
+                                         ("/control/modes.leg", "leg")]),
+    ]
+    layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=3, content=three_d),
+        fl.SplitItem(proportion=2, content=fl.SplitContainer(
+            direction="column", items=[fl.SplitItem(proportion=1, content=panel) for panel in plots])),
+    ]))
+    return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
+
+
+__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout",
+           "json_messages", "plan_primitives", "read_run", "require_foxglove", "write_mcap"]
