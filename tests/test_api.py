@@ -332,13 +332,20 @@ def test_py_typed_is_shipped_and_extras_are_declared():
 
 
 def test_no_module_needs_dask_or_scipy_to_import():
-    """Every maresim module imports with dask, distributed and scipy unavailable (they are optional)."""
+    """Every maresim module imports with the optional libraries unavailable (dask, distributed, scipy, and the
+    adapters' gymnasium, python-control, mcap and foxglove), but the adapters themselves, which then refuse
+    with the pip command of their extra. Planted bug it catches: a core module importing scipy."""
     code = (
         "import sys, pkgutil, importlib\n"
-        "for name in ('dask', 'distributed', 'scipy'): sys.modules[name] = None\n"
+        "for name in ('dask', 'distributed', 'scipy', 'gymnasium', 'control', 'mcap', 'foxglove',\n"
+        "             'mcap_protobuf'): sys.modules[name] = None\n"
         "import maresim\n"
-        "for module in pkgutil.walk_packages(maresim.__path__, 'maresim.'):\n"
-        "    importlib.import_module(module.name)\n"
+        "for module in pkgutil.walk_packages(maresim.__path__, 'maresim.', onerror=lambda name: None):\n"
+        "    try:\n"
+        "        importlib.import_module(module.name)\n"
+        "    except ImportError as error:\n"
+        "        adapter = module.name in ('maresim.linear', 'maresim.envs') or module.name.startswith('maresim.envs.')\n"
+        "        assert adapter and 'pip install \"maresim[' in str(error), (module.name, error)\n"
         "print('ok')\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,

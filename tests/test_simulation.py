@@ -128,3 +128,22 @@ def test_a_result_before_the_end_is_the_run_so_far():
     partial = simulation.result()
     assert partial.status == "running" and len(partial.log) == 500
     assert partial.log.t[-1] == pytest.approx(4.99)
+
+
+def test_every_leg_flown_has_its_start_and_end_times_from_the_mission():
+    """The legs' times against the mission file: a leg ended by its ``until.time`` ends that long after it
+    starts, and the leg max_time cuts short ends at max_time (not NaN). Planted bug it catches (it happened):
+    the store of the last leg's end at max_time dropped by the compiler (a borrowed view never read again)."""
+    import maresim
+
+    data = {"name": "times", "seed": 1, "max_time": 20.0,
+            "start": {"position": [0.0, 0.0, 2.0], "attitude_deg": [0.0, 0.0, 0.0]},
+            "legs": [{"name": "first", "horizontal": {"mode": "velocity", "u": 0.5}, "until": {"time": 5.0}},
+                     {"name": "cut short", "horizontal": {"mode": "line", "start": [0.0, 0.0], "end": [300.0, 0.0],
+                                                          "u": 0.5}}]}
+    for result in (maresim.fly(data), maresim.Simulation(data).run().result()):
+        assert result.status == "time_limit"
+        (first, cut) = result.legs
+        assert (first.start_time, first.end_time, first.end_condition_met) == (0.0, 5.0, True)
+        assert (cut.start_time, cut.end_time, cut.end_condition_met) == (5.0, data["max_time"], False)
+        assert result.summary["legs"][1]["duration"] == data["max_time"] - 5.0

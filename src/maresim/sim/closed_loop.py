@@ -300,7 +300,9 @@ def run_ticks(first, count, inputs, run):
     state = view(run, R_STATE, STATE_SIZE)
     history_rows = int(settings[S_LATENCY_TICKS]) + 2
     history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
-    leg_times = view(run, RUN_SIZE + history_rows * HISTORY_WIDTH, (legs.shape[0], 3))
+    # the legs' times are written into ``run`` itself, not through a borrowed view: numba dropped the store of
+    # the last leg's end when max_time came (no read of the view follows it), leaving that end NaN
+    leg_times_at = RUN_SIZE + history_rows * HISTORY_WIDTH
     log_start = RUN_SIZE + history_rows * HISTORY_WIDTH + legs.shape[0] * 3
     log = view(run, log_start, ((run.shape[0] - log_start) // LOG_WIDTH, LOG_WIDTH))
     step, steps = settings[S_STEP], int(settings[S_STEPS])
@@ -382,7 +384,7 @@ def run_ticks(first, count, inputs, run):
                 verdict = THRUSTER_FAULT
             if verdict != SAFE:
                 abort_time = t
-                leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 0.0
+                run[leg_times_at + 3 * leg_index + 1], run[leg_times_at + 3 * leg_index + 2] = t, 0.0
                 memory[M_INT_THETA] = 0.0
         elif nav[2] <= SURFACED_DEPTH or t - abort_time >= settings[S_SAFE_DURATION]:
             _log_final_state(row, t, leg_index, legs[leg_index], state)
@@ -393,7 +395,7 @@ def run_ticks(first, count, inputs, run):
         if verdict == SAFE:
             finished = False
             while leg_is_over(t, nav, leg, memory):
-                leg_times[leg_index, 1], leg_times[leg_index, 2] = t, 1.0
+                run[leg_times_at + 3 * leg_index + 1], run[leg_times_at + 3 * leg_index + 2] = t, 1.0
                 leg_index += 1
                 if leg_index == legs.shape[0]:
                     _log_final_state(row, t, leg_index - 1, legs[leg_index - 1], state)
@@ -401,7 +403,7 @@ def run_ticks(first, count, inputs, run):
                     finished = True
                     break
                 start_leg(t, nav, memory)
-                leg_times[leg_index, 0] = t
+                run[leg_times_at + 3 * leg_index] = t
                 leg = legs[leg_index]
             if finished:
                 leg_index -= 1
@@ -433,7 +435,7 @@ def run_ticks(first, count, inputs, run):
             if verdict != SAFE:  # max_time came during the safe action: still an abort, ended at abort_time
                 status = ABORTED
             else:
-                leg_times[leg_index, 1] = ticks * period
+                run[leg_times_at + 3 * leg_index + 1] = ticks * period
                 status = TIME_LIMIT
             rows, stop_time = ticks + 1, ticks * period
             break
