@@ -45,7 +45,7 @@ def test_a_shipped_mission_is_found_by_name_from_any_folder(tmp_path, monkeypatc
     assert resolve_mission("paper/line.toml") == resolve_mission("paper/line")
     checked = runner.invoke(app, ["validate", "paper/line"])
     assert checked.exit_code == 0 and "valid" in checked.output
-    assert maresim.load_mission(resolve_mission("paper/station")).mission.name
+    assert maresim.load_mission("paper/station").path == FOLDER / "paper" / "station.toml"
     (tmp_path / "default.toml").write_text("not a mission")
     assert resolve_mission("default.toml") == Path("default.toml")
     refused = runner.invoke(app, ["validate", "paper/lines"])

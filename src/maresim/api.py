@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from .errors import InputError, SimulationError, describe_value
 from .mission.loading import LoadedMission, mission_from_dict, overridden
 from .mission.loading import load_mission as _load_file
+from .missions import resolve_mission
 from .output_folder import OutputFolder
 from .flight import mission_run
 from .sim.log_units import LOG_UNITS
@@ -32,11 +33,12 @@ DICT_SOURCE = "mission (dict)"
 
 
 def load_mission(mission: str | os.PathLike[str] | Mapping[str, Any]) -> LoadedMission:
-    """A validated mission from a mission file's path, or from a dict with the file's structure
-    (relative vehicle paths then from the working directory). Bad input raises
-    :class:`~maresim.errors.InputError` listing every problem, as ``maresim validate`` does."""
+    """A validated mission from a mission file's path (or a shipped mission's name, ``"paper/line"``:
+    ``maresim missions`` lists them), or from a dict with the file's structure (relative vehicle paths then
+    from the working directory). Bad input raises :class:`~maresim.errors.InputError` listing every
+    problem, as ``maresim validate`` does."""
     if isinstance(mission, (str, os.PathLike)):
-        return _load_file(Path(mission))
+        return _load_file(resolve_mission(mission))
     if isinstance(mission, Mapping):
         return mission_from_dict(dict(mission), source=DICT_SOURCE, base_dir=None)
     raise InputError([f"mission = {describe_value(mission)}: must be the path of a mission file or a dict with "
