@@ -125,3 +125,51 @@ def test_view_is_the_reshaped_slice_and_writes_through():
     array = np.arange(60.0)
     assert njit(read_and_write)(array) == expected
     assert np.array_equal(array, expected_array)
+
+
+#: A short mission that goes through most of the loop's paths: positioning with latency and dropouts,
+#: a thruster fault, a leg ended by time and one cut short by max_time, a circle (laps), a goto.
+LOOP_PATHS = {
+    "name": "loop-paths", "seed": 5, "max_time": 40.0,
+    "start": {"position": [0.0, 0.0, 3.0], "attitude_deg": [0.0, 0.0, 20.0]},
+    "current": {"velocity": [0.1, -0.2, 0.0]},
+    "positioning": {"rate_hz": 0.5, "sigma": 1.0, "latency": 0.5, "dropout": 0.2},
+    "faults": [{"kind": "thruster", "time": 25.0, "thruster": "port", "efficiency": 0.5}],
+    "legs": [{"name": "circle", "vertical": {"mode": "depth", "depth": 4.0},
+              "horizontal": {"mode": "circle", "center": [10.0, 0.0], "radius": 8.0, "u": 0.8},
+              "until": {"time": 20.0}},
+             {"name": "goto", "vertical": {"mode": "pitch", "pitch_deg": 5.0},
+              "horizontal": {"mode": "goto", "target": [0.0, 20.0], "u": 0.8}}],
+}
+DUMP_RUN = """
+import json, sys
+import numpy as np
+import maresim
+sim = maresim.Simulation(json.loads(sys.argv[1]))
+sim.run()
+np.save(sys.argv[2], sim._run)
+"""
+
+
+def test_the_compiled_loop_does_what_its_python_source_says(tmp_path):
+    """The whole run vector (state, filter, latency history, the legs' times, the log) of a short mission
+    flown compiled equals the same flown as plain Python (NUMBA_DISABLE_JIT), NaN where NaN and the numbers
+    to 1e-9. Planted bug it catches (it happened): a store the compiler dropped (the end of the leg cut short
+    by max_time, written through a borrowed view and never read again, stayed NaN)."""
+    import json
+
+    import numpy as np
+
+    vectors = {}
+    for mode in ("compiled", "python"):
+        env = {key: value for key, value in os.environ.items() if key != "NUMBA_DISABLE_JIT"}
+        if mode == "python":
+            env["NUMBA_DISABLE_JIT"] = "1"
+        subprocess.run([sys.executable, "-c", DUMP_RUN, json.dumps(LOOP_PATHS), str(tmp_path / f"{mode}.npy")],
+                       check=True, env=env, capture_output=True, text=True, timeout=600)
+        vectors[mode] = np.load(tmp_path / f"{mode}.npy")
+    compiled, python = vectors["compiled"], vectors["python"]
+    assert compiled.shape == python.shape
+    assert np.array_equal(np.isnan(compiled), np.isnan(python)), np.flatnonzero(np.isnan(compiled) != np.isnan(python))
+    both = ~np.isnan(compiled)
+    assert np.allclose(compiled[both], python[both], rtol=1e-9, atol=1e-9)
