@@ -37,6 +37,7 @@ CONTROLLER_WIDTHS = {
     "GOTO_K_PSI": 1, "GOTO_K_PX": 1, "GOTO_K_IX": 1, "GOTO_K_PV": 1, "GOTO_K_PY": 1, "GOTO_K_IY": 1,
     "GOTO_MAX_HOLD_SPEED": 1, "GOTO_PROXIMITY": 1, "GOTO_APPROACH": 1, "M_VERTICAL": 9, "M_HORIZONTAL": 9,
     "PINV_VERTICAL": 6, "PINV_HORIZONTAL": 6, "PT_PRIORITY_ERROR": 1,
+    "GH_WEAK": 1, "GH_STRONG": 1, "GH_K_P": 1, "GH_K_PSI": 1, "GH_TURN_SPEED": 1,
 }
 #: Every leg's fields, and each mode's block (one slot each: modes, codes, metres, radians, m/s).
 COMMON_LEG_FIELDS = ("VERTICAL_MODE", "HORIZONTAL_MODE", "VERTICAL_THRUST", "HORIZONTAL_THRUST", "UNTIL_TIME",
@@ -54,7 +55,7 @@ MODE_FIELDS = {
 #: The leg memory: every leg's, the vertical modes' integrals, and each horizontal mode's own.
 COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA")
 HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXIMITY_REACHED", "PREVIOUS_ANGLE"),
-                            "goto": ("INT_X", "INT_Y")}
+                            "goto": ("INT_X", "INT_Y", "LAW", "AXIS")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
@@ -260,6 +261,8 @@ CONTROLLER_GAINS = {
     "GOTO_K_PV": ("goto", "K_pv"), "GOTO_K_PY": ("goto", "K_py"), "GOTO_K_IY": ("goto", "K_iy"),
     "GOTO_MAX_HOLD_SPEED": ("goto", "max_hold_speed"), "GOTO_PROXIMITY": ("goto", "proximity_distance"),
     "GOTO_APPROACH": ("goto", "approach_distance"),
+    "GH_WEAK": ("goto_hold", "weak_current"), "GH_STRONG": ("goto_hold", "strong_current"),
+    "GH_K_P": ("goto_hold", "K_p"), "GH_K_PSI": ("goto_hold", "K_psi"), "GH_TURN_SPEED": ("goto_hold", "turn_speed"),
 }
 PATH_KEYS = {
     "PATH_SPEED": "reference_speed", "PATH_K_PSI": "K_psi", "PATH_K_PD": "K_pd", "PATH_K_ID": "K_id",

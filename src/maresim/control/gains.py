@@ -121,6 +121,22 @@ class GotoGains:
 
 
 @_record
+class GotoHoldGains:
+    """An addition to the paper: the hold law of a goto leg in weak currents (guidance/goto.py).
+
+    Below ``weak_current`` (m/s) of current the leg holds with a law that does not depend on the current's
+    direction; above ``strong_current`` it holds with the paper's eq. (63)-(64); in between it keeps the
+    law it has (hysteresis). The hold law asks for the ground velocity -K_p (p - p_ref), turns the body
+    axis (nose or tail) onto the water velocity that gives it at K_psi, and surges along it."""
+
+    weak_current: Positive
+    strong_current: Positive
+    K_p: Positive
+    K_psi: Positive
+    turn_speed: Positive
+
+
+@_record
 class Gains:
     loop: Loop
     velocity_vertical: VerticalVelocityGains
@@ -132,13 +148,15 @@ class Gains:
     line: PathGains
     circle: PathGains
     goto: GotoGains
+    goto_hold: GotoHoldGains
 
 
 #: Plausible ranges of the gains file (reasons in docs/limits.md), checked once the types pass.
 CONTROL_PERIOD_RANGE = Range(0.001, 1.0, "s", "the loops must run faster than the vehicle moves, and a "
                              "shorter period only multiplies the ticks")
 _SATURATIONS = {
-    **dict.fromkeys(("max_error_w", "max_error_u", "max_w_ref", "max_hold_speed", "reference_speed"),
+    **dict.fromkeys(("max_error_w", "max_error_u", "max_w_ref", "max_hold_speed", "reference_speed", "weak_current",
+                     "strong_current", "turn_speed"),
                     Range(0.0, SPEED_LIMIT, "m/s", "no AUV is faster through the water", low_open=True)),
     **dict.fromkeys(("max_error_q", "max_error_r", "max_q_ref", "max_r_ref"),
                     Range(0.0, math.pi, "rad/s", "at most half a turn per second", low_open=True)),
@@ -150,7 +168,7 @@ _SATURATIONS = {
 }
 #: Gains in 1/s: above 1 / control period a loop would remove more than its whole error in one tick,
 #: and the sampled loop overshoots every tick.
-RATE_GAINS = ("k_e", "K_pz", "K_ptheta", "K_psi", "K_px")
+RATE_GAINS = ("k_e", "K_pz", "K_ptheta", "K_psi", "K_px", "K_p")
 
 
 def load_gains(path: Path) -> Gains:
@@ -182,7 +200,25 @@ def gains_problems(gains: Gains) -> list[str]:
         if part.approach_distance <= part.proximity_distance:
             problems.append(f"{section}.approach_distance = {part.approach_distance!r}: must exceed "
                             f"{section}.proximity_distance = {part.proximity_distance!r} (hysteresis)")
+    problems.extend(_hold_problems(gains.goto_hold, gains.heading.max_r_ref))
     return [problem for problem in problems if problem]
+
+
+def _hold_problems(hold: GotoHoldGains, max_r_ref: float) -> list[str]:
+    """The weak-current hold law's rules: hysteresis, and the two conditions under which its bearing to the
+    wanted velocity converges instead of circling (a turn faster than the line of sight rotates, also when
+    the yaw rate saturates; docs/limits.md)."""
+    problems = []
+    if hold.strong_current <= hold.weak_current:
+        problems.append(f"goto_hold.strong_current = {hold.strong_current!r}: must exceed goto_hold.weak_current = "
+                        f"{hold.weak_current!r} (hysteresis)")
+    if hold.K_p >= hold.K_psi:
+        problems.append(f"goto_hold.K_p = {hold.K_p!r}: must be below goto_hold.K_psi = {hold.K_psi!r} (else the "
+                        f"line of sight turns faster than the vehicle and it circles the target)")
+    if hold.K_p >= 2.0 * max_r_ref:
+        problems.append(f"goto_hold.K_p = {hold.K_p!r}: must be below 2 heading.max_r_ref = {2.0 * max_r_ref!r} 1/s "
+                        f"(else the line of sight outruns the saturated turn and the vehicle circles the target)")
+    return problems
 
 
 # --- overrides: a mission's [gains] table, `maresim run --gains`, maresim.fly(gains=...) -------------
@@ -278,6 +314,8 @@ CONTROLLER = Layout(
     M_VERTICAL=9, M_HORIZONTAL=9,  # reduced M of (u, w, q) and (u, v, r), 3 x 3
     PINV_VERTICAL=6, PINV_HORIZONTAL=6,  # reduced P^+ (fore, aft) and (port, starboard), 2 x 3
     PT_PRIORITY_ERROR=1,  # pitch_pi.priority_error_deg, in rad
+    GH_WEAK=1, GH_STRONG=1,  # goto_hold: current speeds of the switch between the laws (m/s, hysteresis)
+    GH_K_P=1, GH_K_PSI=1, GH_TURN_SPEED=1,  # goto_hold: K_p (1/s), K_psi (1/s), turn_speed (m/s)
 )
 globals().update(CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
 CONTROLLER_SIZE = CONTROLLER.size
@@ -322,4 +360,6 @@ def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
         M_VERTICAL=vertical_mass, M_HORIZONTAL=horizontal_mass,
         PINV_VERTICAL=vertical_pinv, PINV_HORIZONTAL=horizontal_pinv,
         PT_PRIORITY_ERROR=np.radians(pt.priority_error_deg),
+        GH_WEAK=gains.goto_hold.weak_current, GH_STRONG=gains.goto_hold.strong_current, GH_K_P=gains.goto_hold.K_p,
+        GH_K_PSI=gains.goto_hold.K_psi, GH_TURN_SPEED=gains.goto_hold.turn_speed,
     )

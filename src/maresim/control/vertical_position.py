@@ -59,23 +59,34 @@ def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, ve
     With R(theta) of eq. (16), e = R^T [0, z - z_ref, theta - theta_ref] (eq. 19, errors clipped),
     eta_ref_dot = [x_dot, 0, 0] for constant references (eq. 20), eta_ref_ddot keeps only its S R v_r
     part (docs/conventions.md), and delta is constant.
+
+    The derivative of e in eq. (27)/(32) is that of the clipped error: a clipped component is constant, so
+    its rate is zero (z_dot and q enter only while |z - z_ref| and |theta - theta_ref| lie inside their
+    bounds). With the unclipped rate the law brakes against a depth change that does not change the
+    clipped error, and climbs at (1 + k_alpha2 k_e) e_max / (M_w k_e + k_alpha2) = 0.073 m/s on MARES instead
+    of (k_e + 1 / k_alpha2) e_max = 0.30 m/s (the mechanism in mares.gains.toml, [depth_backstepping]).
     """
     acceleration, extra = work[4], work[5]
     k_e, k_alpha = ctrl[BS_K_E], ctrl[BS_K_ALPHA2]
     c, s = np.cos(theta), np.sin(theta)
     u, w, q = nu[0], nu[2], nu[4]
-    error_z = clip(z - z_ref, ctrl[BS_MAX_Z])
-    error_theta = clip(wrap_angle(theta - theta_ref), ctrl[BS_MAX_THETA])
+    raw_z, raw_theta = z - z_ref, wrap_angle(theta - theta_ref)
+    error_z = clip(raw_z, ctrl[BS_MAX_Z])
+    error_theta = clip(raw_theta, ctrl[BS_MAX_THETA])
     e0, e1, e2 = -s * error_z, c * error_z, error_theta  # e = R^T (eta - eta_ref)
     x_dot = c * u + s * w  # eta_dot = R v_r
     z_dot = -s * u + c * w
+    # the rates of the clipped errors: zero while clipped
+    error_z_dot = z_dot if abs(raw_z) < ctrl[BS_MAX_Z] else 0.0
+    error_theta_dot = q if abs(raw_theta) < ctrl[BS_MAX_THETA] else 0.0
     # R^T eta_ref_dot, with eta_ref_dot = [x_dot, 0, 0]
     r0, r1 = c * x_dot, s * x_dot
-    # -S R^T eta_ref_dot + R^T eta_ref_ddot - k_e (-S e + R^T (eta_dot - eta_ref_dot)), S = [[0, q, 0], [-q, 0, 0], 0]
+    # -S R^T eta_ref_dot + R^T eta_ref_ddot - k_e (-S e + R^T (d/dt of the clipped errors)),
+    # S = [[0, q, 0], [-q, 0, 0], 0]
     ref_ddot = q * z_dot
-    acceleration[0] = -q * r1 + c * ref_ddot - k_e * (-q * e1 + (-s * z_dot))
-    acceleration[1] = q * r0 + s * ref_ddot - k_e * (q * e0 + c * z_dot)
-    acceleration[2] = -k_e * q
+    acceleration[0] = -q * r1 + c * ref_ddot - k_e * (-q * e1 + (-s * error_z_dot))
+    acceleration[1] = q * r0 + s * ref_ddot - k_e * (q * e0 + c * error_z_dot)
+    acceleration[2] = -k_e * error_theta_dot
     # alpha_2 = v_r - R^T eta_ref_dot + k_e e - delta (eq. 26, 28)
     a0 = u - r0 + k_e * e0 - ctrl[BS_DELTA]
     a1 = w - r1 + k_e * e1 - ctrl[BS_DELTA + 1]

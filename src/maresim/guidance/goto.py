@@ -6,6 +6,20 @@
   u_ref = -K_px e_xB - K_ix int(e_xB), r_ref = -K_pv e_vf - K_py e_yB - K_iy int(e_yB).
   The current term dominates, so the nose turns into the current (psi ~ atan2(v_fy, v_fx) + pi).
 Integrals are reset whenever the approach controller takes over, and bounded in their contribution.
+
+An addition to the paper (gains section ``goto_hold``): in weak currents the current term no longer
+dominates (|K_pv e_vf| <= K_pv |v_f| falls below K_py |e_yB| once |e_yB| > K_pv |v_f| / K_py, 0.3 m at
+0.03 m/s), the nose is not locked into the current, and the body-frame integrals of eq. (63)-(64) wind up
+as the body turns: K_ix int(e_xB) to max_hold_speed and K_iy int(e_yB) to max_r_ref, so that the vehicle
+circles the target at the turning radius max_hold_speed / max_r_ref (3.2 m on MARES) inside the approach
+distance, where nothing resets them. So the proximity phase holds with one of two laws, chosen by the
+current's speed with hysteresis (weak_current < strong_current; on entering proximity, by their midpoint):
+- above strong_current, the paper's eq. (63)-(64), unchanged;
+- below weak_current, a hold law that does not depend on the current's direction: the water velocity
+  v_w = -K_p (p - p_ref) - v_f gives the ground velocity -K_p (p - p_ref); the body axis is turned onto
+  v_w, nose or tail whichever is nearer (with 20 deg of hysteresis), by r_ref = -K_psi min(1, |v_w| /
+  turn_speed) e_axis, and u_ref = (v_w . x_B) cos^2(e_axis) (turn first, then go). Its bearing converges when K_p < K_psi and K_p < 2 max_r_ref
+  (the line of sight turns at most at K_p sin(e) cos(e)); it has no integral, so nothing winds up.
 """
 
 from __future__ import annotations
@@ -16,31 +30,75 @@ import numpy as np
 
 from ..compiled import inline_kernel, kernel
 from ..control.gains import (
-    GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV, GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED,
-    GOTO_PROXIMITY, MAX_R_REF,
+    GH_K_P, GH_K_PSI, GH_STRONG, GH_TURN_SPEED, GH_WEAK, GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV,
+    GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, MAX_R_REF,
 )
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..control.velocity import clip
 from ..layout import Layout
+from ..model.kinematics import wrap_angle
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
-from . import APPROACH
+from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
 from .switching import bounded_integral, next_phase
 
 
+#: The weak-current hold law's laws and body axes, as kept in the leg memory.
+PAPER_LAW, HOLD_LAW = 0.0, 1.0
+NOSE, TAIL = 0.0, 1.0
+#: Hysteresis of the nose-or-tail choice (rad): the other end is taken once the axis error exceeds 90 + 20 deg.
+AXIS_HYSTERESIS = np.radians(20.0)
+
+
+@inline_kernel
+def next_law(law, current_speed, entering, ctrl):
+    """The hold law of the next tick: by the midpoint of (weak_current, strong_current) until the tick before was
+    in proximity (``entering``), else with hysteresis."""
+    if entering:
+        return HOLD_LAW if current_speed < 0.5 * (ctrl[GH_WEAK] + ctrl[GH_STRONG]) else PAPER_LAW
+    if law == HOLD_LAW:
+        return PAPER_LAW if current_speed > ctrl[GH_STRONG] else HOLD_LAW
+    return HOLD_LAW if current_speed < ctrl[GH_WEAK] else PAPER_LAW
+
+
+@inline_kernel
+def weak_current_hold(psi, dx, dy, current_x, current_y, axis, ctrl):
+    """(u_ref, r_ref, psi_ref, axis) of the weak-current hold law, (dx, dy) = p - p_ref; ``axis`` NOSE or TAIL."""
+    gain = ctrl[GH_K_P]
+    want_x = -gain * dx - current_x  # the water velocity that gives the ground velocity -K_p (p - p_ref)
+    want_y = -gain * dy - current_y
+    bearing = np.arctan2(want_y, want_x)
+    error = wrap_angle(psi - bearing - (np.pi if axis == TAIL else 0.0))
+    if abs(error) > 0.5 * np.pi + AXIS_HYSTERESIS:
+        axis = NOSE if axis == TAIL else TAIL
+        error = wrap_angle(error - np.pi)
+    scale = min(1.0, np.hypot(want_x, want_y) / ctrl[GH_TURN_SPEED])
+    # surge along the axis, weighted by cos^2(e_axis): the vehicle turns first and then goes, so that the sway a
+    # turn at speed brings (m_u u r / Y_v) cannot carry the target round with the body
+    alignment = np.cos(error)
+    u_ref = clip((np.cos(psi) * want_x + np.sin(psi) * want_y) * alignment * alignment, ctrl[GOTO_MAX_HOLD_SPEED])
+    r_ref = clip(-ctrl[GH_K_PSI] * scale * error, ctrl[MAX_R_REF])
+    return u_ref, r_ref, wrap_angle(psi - error), axis
+
+
 @kernel
-def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integral_x, integral_y, dt, ctrl):
-    """One tick of go-to-and-hold; returns (u_ref, r_ref, psi_ref, distance, phase, integral_x, integral_y)."""
+def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integral_x, integral_y, law, axis, dt, ctrl):
+    """One tick of go-to-and-hold; returns (u_ref, r_ref, psi_ref, distance, phase, integral_x, integral_y, law,
+    axis)."""
     distance = np.hypot(xt - x, yt - y)
     new_phase = next_phase(phase, distance, ctrl[GOTO_PROXIMITY], ctrl[GOTO_APPROACH])
+    law = next_law(law, np.hypot(current_x, current_y), phase != PROXIMITY, ctrl)
     if new_phase == APPROACH:
         psi_ref = np.arctan2(yt - y, xt - x)
         rate = heading_rate_reference(psi, psi_ref, ctrl[GOTO_K_PSI], ctrl)
-        return speed, rate, psi_ref, distance, new_phase, 0.0, 0.0
-    c, s = np.cos(psi), np.sin(psi)
+        return speed, rate, psi_ref, distance, new_phase, 0.0, 0.0, law, NOSE
     dx, dy = x - xt, y - yt
+    if law == HOLD_LAW:
+        u_ref, r_ref, psi_ref, axis = weak_current_hold(psi, dx, dy, current_x, current_y, axis, ctrl)
+        return u_ref, r_ref, psi_ref, distance, new_phase, 0.0, 0.0, law, axis
+    c, s = np.cos(psi), np.sin(psi)
     error_x = c * dx + s * dy
     error_y = -s * dx + c * dy
     current_across = -s * current_x + c * current_y
@@ -51,7 +109,7 @@ def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integra
     r_ref = clip(-ctrl[GOTO_K_PV] * current_across - ctrl[GOTO_K_PY] * error_y - ctrl[GOTO_K_IY] * integral_y,
                  ctrl[MAX_R_REF])
     psi_ref = np.arctan2(current_y, current_x) + np.pi
-    return u_ref, r_ref, psi_ref, distance, new_phase, integral_x, integral_y
+    return u_ref, r_ref, psi_ref, distance, new_phase, integral_x, integral_y, law, axis
 
 
 #: Tolerance of a goto target when the mission gives none (m).
@@ -69,7 +127,9 @@ class HorizontalGoto:
 
 
 FIELDS = Layout("goto leg", SPEED=1, TARGET_X=1, TARGET_Y=1, TOLERANCE=1)  # m/s, m
-MEMORY = Layout("goto memory", INT_X=1, INT_Y=1)  # integrals of the body-frame position errors (m s)
+#: Integrals of the body-frame position errors (m s); the hold law (PAPER_LAW or HOLD_LAW) and the body axis
+#: the weak-current law holds with (NOSE or TAIL).
+MEMORY = Layout("goto memory", INT_X=1, INT_Y=1, LAW=1, AXIS=1)
 globals().update(horizontal_fields(FIELDS))
 globals().update(horizontal_memory(MEMORY))
 
@@ -77,10 +137,11 @@ globals().update(horizontal_memory(MEMORY))
 @inline_kernel
 def goto_references(nav, leg, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, distance, phase) of a go-to leg; arrived within its tolerance."""
-    u_ref, rate, psi_ref, distance, phase, integral_x, integral_y = goto_guidance(
+    u_ref, rate, psi_ref, distance, phase, integral_x, integral_y, law, axis = goto_guidance(
         nav[0], nav[1], nav[5], leg[TARGET_X], leg[TARGET_Y], leg[SPEED], current[0], current[1], memory[M_PHASE],
-        memory[INT_X], memory[INT_Y], dt, ctrl)
+        memory[INT_X], memory[INT_Y], memory[LAW], memory[AXIS], dt, ctrl)
     memory[M_PHASE], memory[INT_X], memory[INT_Y] = phase, integral_x, integral_y
+    memory[LAW], memory[AXIS] = law, axis
     if distance <= leg[TOLERANCE]:
         memory[M_ARRIVED] = 1.0
     return u_ref, rate, psi_ref, distance, phase
