@@ -217,15 +217,14 @@ def run(
     try:
         mission = resolve_mission(mission) if mission is not None else None
         if sweep_run is not None:
-            from .campaign.sweep import SweepPlan, sweep_run as flown_alone
+            from .campaign.sweep import sweep_plan, sweep_run as flown_alone
 
             if runs is None:
                 raise InputError(["--sweep-run needs --runs (the sweep's number of runs)"])
             if gains is not None:
                 raise InputError(["--gains does not combine with --sweep-run (a sweep flies the mission's own "
                                   "[gains]; put the overrides there)"])
-            plan = SweepPlan(mission_path=mission or DEFAULT_MISSION, runs=runs, seed=seed or 0,
-                             dispersion_path=disperse)
+            plan = sweep_plan(mission or DEFAULT_MISSION, runs, seed or 0, disperse)
             _, _, loaded = flown_alone(plan, sweep_run)
         else:
             if runs is not None or disperse is not None:
@@ -284,7 +283,7 @@ def sweep(
     import signal
     import threading
 
-    from .campaign.sweep import SUMMARY_FILE, SweepPlan, SweepStopped, run_sweep
+    from .campaign.sweep import SUMMARY_FILE, SweepStopped, run_sweep, sweep_plan
     from .errors import MaresimError
     from .mission.loading import load_mission
     from .missions import DEFAULT_MISSION, resolve_mission
@@ -299,7 +298,7 @@ def sweep(
         handled = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGTERM, stop) if handled else None
         try:
-            plan = SweepPlan(mission_path=path, runs=runs, seed=seed, dispersion_path=disperse)
+            plan = sweep_plan(path, runs, seed, disperse)
             out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-sweep"
             outcome = run_sweep(plan, out_dir, jobs=jobs, scheduler=scheduler, resume=resume,
                                 progress=bar.update if bar else None)

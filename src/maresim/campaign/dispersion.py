@@ -8,6 +8,10 @@ parameter paths and whose values are distributions::
     "plant.damping.quadratic.X_uu" = { distribution = "normal", mean = 1.0, std = 0.1 }
     "thrusters.port.efficiency" = { distribution = "choice", values = [1.0, 0.5], weights = [0.9, 0.1] }
     "gains.line.K_pd" = { distribution = "uniform", low = 0.5, high = 1.5 }
+    "current.speed" = { distribution = "grid", low = 0.0, high = 0.4, count = 9 }
+
+A ``grid`` parameter is not drawn: the sweep flies the Cartesian product of the grid parameters (in
+file order, the last one varying fastest), ``--runs`` runs per grid point, the others drawn per run.
 
 The life of a dispersion in a sweep:
 
@@ -52,7 +56,7 @@ from ..validation import (
 )
 
 __all__ = [
-    "Choice", "Dispersion", "Distribution", "Normal", "PARAMETER_FORMS", "Uniform", "WEIGHT_TOLERANCE",
+    "Choice", "Dispersion", "Distribution", "Grid", "Normal", "PARAMETER_FORMS", "Uniform", "WEIGHT_TOLERANCE",
     "apply", "check_against", "column_name", "dispersion_from_dict", "draw", "example_path", "load_dispersion",
 ]
 
@@ -105,8 +109,25 @@ class Choice:
     weights: NumberList | None = None
 
 
-Distribution = Union[Uniform, Normal, Choice]
-DISTRIBUTIONS: dict[str, type] = {"uniform": Uniform, "normal": Normal, "choice": Choice}
+@_record
+class Grid:
+    """Not drawn: every one of ``values``, or of ``count`` values evenly spaced over [low, high], in turn."""
+
+    distribution: Literal["grid"] = "grid"
+    values: NumberList | None = None
+    low: Real | None = None
+    high: Real | None = None
+    count: Annotated[int, Field(ge=1)] | None = None
+
+    @property
+    def points(self) -> tuple[float, ...]:
+        if self.values is not None:
+            return tuple(float(value) for value in self.values)
+        return tuple(float(value) for value in np.linspace(self.low, self.high, self.count))
+
+
+Distribution = Union[Uniform, Normal, Choice, Grid]
+DISTRIBUTIONS: dict[str, type] = {"uniform": Uniform, "normal": Normal, "choice": Choice, "grid": Grid}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,6 +140,23 @@ class Dispersion:
     @property
     def paths(self) -> tuple[str, ...]:
         return tuple(path for path, _ in self.parameters)
+
+    @property
+    def grid(self) -> tuple[tuple[str, tuple[float, ...]], ...]:
+        """The grid parameters and their points, in file order."""
+        return tuple((path, distribution.points) for path, distribution in self.parameters
+                     if isinstance(distribution, Grid))
+
+    @property
+    def grid_size(self) -> int:
+        """How many points the grid has (1 without grid parameters)."""
+        return math.prod(len(points) for _, points in self.grid)
+
+    def grid_point(self, number: int) -> dict[str, float]:
+        """The values of grid point ``number`` (row-major over the grid, the last parameter fastest)."""
+        grid = self.grid
+        indices = np.unravel_index(number, tuple(len(points) for _, points in grid)) if grid else ()
+        return {path: points[int(index)] for (path, points), index in zip(grid, indices)}
 
 
 # --- the parameters --------------------------------------------------------------------------------
@@ -363,6 +401,8 @@ def _distribution(key: str, value: Any, problems: list[str]) -> Distribution | N
     own: list[str] = []
     if isinstance(distribution, Uniform) and distribution.low > distribution.high:
         own.append(f"{key}.high = {distribution.high!r}: must be >= low = {distribution.low!r}")
+    if isinstance(distribution, Grid):
+        own.extend(_grid_problems(key, distribution))
     if isinstance(distribution, Choice) and distribution.weights is not None:
         weights, count = distribution.weights, len(distribution.values)
         shown = list(weights)
@@ -380,6 +420,22 @@ def _distribution(key: str, value: Any, problems: list[str]) -> Distribution | N
     return None if own else distribution
 
 
+def _grid_problems(key: str, grid: Grid) -> list[str]:
+    """A grid gives either ``values`` or all of ``low``, ``high`` and ``count``, with low <= high."""
+    spaced = (grid.low, grid.high, grid.count)
+    if grid.values is not None:
+        given = [name for name, value in zip(("low", "high", "count"), spaced) if value is not None]
+        return [f"{key}.{name}: not with values (a grid gives either values, or low, high and count)"
+                for name in given]
+    missing = [name for name, value in zip(("low", "high", "count"), spaced) if value is None]
+    if missing:
+        return [f"{key}: a grid needs values = [...] (at least one number), or low, high and count "
+                f"(missing: {', '.join(missing)})"]
+    if grid.low > grid.high:
+        return [f"{key}.high = {grid.high!r}: must be >= low = {grid.low!r}"]
+    return []
+
+
 def _support_problems(key: str, path: str, distribution: Distribution, allowed: _Range) -> list[str]:
     """The values a distribution can give must lie in the parameter's range, where that can be known."""
     problems: list[str] = []
@@ -392,6 +448,11 @@ def _support_problems(key: str, path: str, distribution: Distribution, allowed: 
         for index, value in enumerate(distribution.values):
             if not allowed.contains(value):
                 problems.append(f"{key}.values[{index}] = {value!r}: {allowed.rule(path)}")
+    elif isinstance(distribution, Grid):
+        name = "values" if distribution.values is not None else "grid point"
+        for index, value in enumerate(distribution.points):
+            if not allowed.contains(value):
+                problems.append(f"{key}.{name}[{index}] = {value!r}: {allowed.rule(path)}")
     elif allowed.relative:
         mean, std = distribution.mean, distribution.std
         lowest = mean - NORMAL_MARGIN * std
@@ -478,11 +539,15 @@ def check_against(dispersion: Dispersion, loaded: LoadedMission) -> None:
 # --- drawing and applying --------------------------------------------------------------------------
 
 
-def draw(dispersion: Dispersion, rng: np.random.Generator) -> dict[str, float]:
-    """One value per parameter, in file order, drawn from ``rng`` only (one call of it per parameter)."""
+def draw(dispersion: Dispersion, rng: np.random.Generator, point: int = 0) -> dict[str, float]:
+    """One value per parameter, in file order: the grid parameters' values at grid point ``point``, the others
+    drawn from ``rng`` only (one call of it per drawn parameter)."""
     values: dict[str, float] = {}
+    on_grid = dispersion.grid_point(point)
     for path, distribution in dispersion.parameters:
-        if isinstance(distribution, Uniform):
+        if isinstance(distribution, Grid):
+            value = on_grid[path]
+        elif isinstance(distribution, Uniform):
             value = rng.uniform(distribution.low, distribution.high)
         elif isinstance(distribution, Normal):
             value = rng.normal(distribution.mean, distribution.std)

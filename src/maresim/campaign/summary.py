@@ -105,10 +105,89 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | Outp
                      if state == "failed"][:50],
         "statistics": {name: _statistics(_floats(table, name)) for name in numeric},
     }
+    grid = ()
+    if plan.dispersion_path is not None:
+        from .dispersion import load_dispersion
+
+        grid = load_dispersion(plan.dispersion_path).grid
+        summary["grid"] = {path: list(points) for path, points in grid}
     with using(out_dir) as folder:
         path = folder.write_text(SUMMARY_FILE, json.dumps(summary, indent=2, allow_nan=False))
         write_sweep_figures(table, requirements, passed, folder)
+        figure = envelope_figure(table, requirements, passed, grid) if 1 <= len(grid) <= 2 else None
+        if figure is not None:
+            folder.write(ENVELOPE_FILE, lambda file: figure.savefig(file, format="png", dpi=100))
     return path
+
+
+#: The envelope map of a grid sweep (one or two grid parameters).
+ENVELOPE_FILE = "envelope.png"
+
+
+def _per_point(values: np.ndarray, coordinates: list[np.ndarray], grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, min, max) of ``values`` over the repeats of each grid point, shaped as the grid (NaN-aware;
+    NaN where no repeat has a value)."""
+    shape = tuple(len(points) for _, points in grid)
+    mean, low, high = (np.full(shape, np.nan) for _ in range(3))
+    for index in np.ndindex(*shape):
+        here = np.ones(values.size, dtype=bool)
+        for axis, (_, points) in enumerate(grid):
+            here &= coordinates[axis] == points[index[axis]]
+        finite = values[here & np.isfinite(values)]
+        if finite.size:
+            mean[index], low[index], high[index] = finite.mean(), finite.min(), finite.max()
+    return mean, low, high
+
+
+def envelope_figure(table, requirements: dict[str, float], passed: np.ndarray, grid) -> Figure | None:
+    """envelope.png: over a grid of two parameters, a heat map of each required figure (the mean over the
+    repeats, the worst leg of each run; the requirement's bound as a contour) and of the pass fraction; over
+    one parameter, each as a line with the spread (min to max) of the repeats and the bound dashed."""
+    from .dispersion import column_name
+
+    coordinates = [_floats(table, f"dispersed.{column_name(path)}") for path, _ in grid]
+    names = list(requirements) or [name for name in HEADLINE_FIGURES if requirement_columns(table.column_names, name)]
+    panels = [(name, worst(table, name), requirements.get(name)) for name in names]
+    panels.append(("pass fraction", passed.astype(float), None))
+    figure = Figure(figsize=(4.6 * len(panels), 4.0), layout="constrained")
+    labels = [column_name(path) for path, _ in grid]
+    for number, (name, values, bound) in enumerate(panels):
+        axis = figure.add_subplot(1, len(panels), number + 1)
+        mean, low, high = _per_point(values, coordinates, grid)
+        if len(grid) == 1:
+            points = np.asarray(grid[0][1])
+            axis.fill_between(points, low, high, alpha=0.3, label="spread of the repeats")
+            axis.plot(points, mean, marker="o", label="mean")
+            if bound is not None:
+                axis.axhline(bound, color="crimson", linestyle="--", label=f"requirement {bound:g}")
+            axis.set_xlabel(labels[0])
+            axis.set_ylabel(name)
+            axis.legend(fontsize=7)
+        else:
+            xs, ys = np.asarray(grid[1][1]), np.asarray(grid[0][1])
+            shown = np.ma.masked_invalid(mean)
+            image = axis.pcolormesh(_edges(xs), _edges(ys), shown, shading="flat",
+                                    cmap="RdYlGn" if bound is None else "viridis_r",
+                                    vmin=0.0 if bound is None else None, vmax=1.0 if bound is None else None)
+            figure.colorbar(image, ax=axis, shrink=0.85)
+            level = bound if bound is not None else 0.5
+            finite = mean[np.isfinite(mean)]
+            if len(xs) > 1 and len(ys) > 1 and finite.size and finite.min() < level < finite.max():
+                filled = np.where(np.isfinite(mean), mean, finite.max())
+                axis.contour(xs, ys, filled, levels=[level], colors="crimson", linewidths=2.0)
+            axis.set_xlabel(labels[1])
+            axis.set_ylabel(labels[0])
+        caption = f"{name} (requirement {bound:g})" if bound is not None else name
+        axis.set_title(caption if len(grid) == 1 or bound is None else f"{caption}, mean of the repeats", fontsize=9)
+    return figure
+
+
+def _edges(points: np.ndarray) -> np.ndarray:
+    """Cell edges around grid points (midpoints; half a step beyond the ends; +-0.5 for a single point)."""
+    if points.size == 1:
+        return np.array([points[0] - 0.5, points[0] + 0.5])
+    middle = 0.5 * (points[1:] + points[:-1])
+    return np.concatenate([[2 * points[0] - middle[0]], middle, [2 * points[-1] - middle[-1]]])
 
 
 def worst(table, name: str) -> np.ndarray:

@@ -111,8 +111,27 @@ def sweep_run(plan: SweepPlan, index: int, base: LoadedMission | None = None, di
         return mission_seed, {}, seeded
     from .dispersion import apply, draw
 
-    values = draw(dispersion, np.random.default_rng(child.spawn(1)[0]))
+    # on a grid of P points and plan.runs = P x repeats, runs k repeats .. point k // repeats
+    point = index * dispersion.grid_size // plan.runs
+    values = draw(dispersion, np.random.default_rng(child.spawn(1)[0]), point)
     return mission_seed, values, apply(seeded, values)
+
+
+def sweep_plan(mission_path: Path, runs: int, seed: int, dispersion_path: Path | None = None) -> SweepPlan:
+    """The plan of ``maresim sweep``: ``runs`` runs, or ``runs`` per grid point when the dispersion file has grid
+    parameters (the Cartesian product of their points), within the limit of MAX_RUNS runs in all."""
+    points = 1
+    if dispersion_path is not None:
+        from .dispersion import load_dispersion
+
+        dispersion = load_dispersion(dispersion_path)
+        points = dispersion.grid_size
+        if points > 1 and runs * points > MAX_RUNS:
+            sizes = " x ".join(f"{len(values)} ({path})" for path, values in dispersion.grid)
+            raise InputError([f"runs = {runs!r}: the grid has {sizes} = {points} points, so {runs} run(s) per point "
+                              f"make {runs * points} runs, above the sweep's limit of {MAX_RUNS}"],
+                             source=str(dispersion_path))
+    return SweepPlan(mission_path=mission_path, runs=runs * points, seed=seed, dispersion_path=dispersion_path)
 
 
 def _flatten(summary: dict) -> dict:

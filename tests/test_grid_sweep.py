@@ -1,0 +1,81 @@
+"""Grid campaigns (issue 14, part 4): a dispersion's grid parameters are flown as their Cartesian product,
+--runs repeats per point, into the same runs.parquet, with envelope.png."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from maresim.campaign.dispersion import dispersion_from_dict
+from maresim.campaign.sweep import MAX_RUNS, run_sweep, sweep_plan
+from maresim.errors import InputError
+from test_sweep import SHORT
+
+GRID = """[parameters]
+"current.speed" = { distribution = "grid", values = [0.0, 0.2] }
+"current.direction_deg" = { distribution = "grid", low = 0.0, high = 180.0, count = 3 }
+"start.x" = { distribution = "uniform", low = -1.0, high = 1.0 }
+"""
+
+
+def test_grid_sweep_flies_the_cartesian_product(tmp_path):
+    """2 x 3 points x 2 repeats = 12 runs: each point of the product exactly twice, in row-major order (the
+    last parameter fastest), the random parameter drawn per run.
+
+    Planted: the grid point taken as index % points (repeats interleaved, each point's rows split) fails
+    the order; draw() drawing the grid parameters (rng.choice over the values) fails the product counts.
+    """
+    dispersion = tmp_path / "grid.toml"
+    dispersion.write_text(GRID)
+    plan = sweep_plan(SHORT, 2, 5, dispersion)
+    assert plan.runs == 12
+    run_sweep(plan, tmp_path / "out", jobs=1)
+    table = pq.read_table(tmp_path / "out" / "runs.parquet").to_pandas().sort_values("index")
+    pairs = list(zip(table["dispersed.current.speed"], table["dispersed.current.direction_deg"]))
+    expected = [point for point in itertools.product([0.0, 0.2], [0.0, 90.0, 180.0]) for _ in range(2)]
+    assert pairs == expected
+    assert table["dispersed.start.x"].nunique() == 12
+    assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
+
+
+def test_one_parameter_grid_draws_its_line(tmp_path):
+    """One grid parameter: envelope.png is drawn too (a line with the spread of the repeats)."""
+    dispersion = tmp_path / "line.toml"
+    dispersion.write_text('[parameters]\n"current.speed" = { distribution = "grid", values = [0.0, 0.3] }\n'
+                          '"start.y" = { distribution = "normal", mean = 0.0, std = 1.0 }\n')
+    run_sweep(sweep_plan(SHORT, 2, 1, dispersion), tmp_path / "out", jobs=1)
+    assert len(pq.read_table(tmp_path / "out" / "runs.parquet")) == 4
+    assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("entry, message", [
+    ('{ distribution = "grid" }', "a grid needs values = [...]"),
+    ('{ distribution = "grid", values = [] }', "must list at least one value"),
+    ('{ distribution = "grid", values = ["north"] }', "parameters.current.speed.values"),
+    ('{ distribution = "grid", values = [0.1], low = 0.0 }', "low: not with values"),
+    ('{ distribution = "grid", low = 0.3, high = 0.1, count = 3 }', "must be >= low = 0.3"),
+    ('{ distribution = "grid", low = 0.0, high = 0.1, count = 0 }', "count"),
+    ('{ distribution = "grid", values = [0.1, -0.2] }', "values[1] = -0.2"),
+])
+def test_bad_grids_are_refused_with_their_key(entry, message):
+    """Planted: a grid without values accepted (it would fly no point), a negative speed on the grid."""
+    with pytest.raises(InputError) as caught:
+        dispersion_from_dict(__import__("tomllib").loads(f'[parameters]\n"current.speed" = {entry}\n'), "grid.toml")
+    assert message in str(caught.value) and "grid.toml" in str(caught.value)
+
+
+def test_a_grid_above_the_run_limit_is_refused(tmp_path):
+    """The product times --runs above MAX_RUNS is an InputError naming the file, the sizes and the limit."""
+    dispersion = tmp_path / "huge.toml"
+    dispersion.write_text('[parameters]\n"current.speed" = { distribution = "grid", low = 0.0, high = 0.4, '
+                          'count = 1000 }\n"current.direction_deg" = { distribution = "grid", low = 0.0, '
+                          'high = 359.0, count = 1000 }\n')
+    with pytest.raises(InputError) as caught:
+        sweep_plan(SHORT, 2, 0, dispersion)
+    text = str(caught.value)
+    assert "huge.toml" in text and "1000000 points" in text and str(MAX_RUNS) in text
+    assert math.prod([1000, 1000]) * 2 > MAX_RUNS
