@@ -37,6 +37,7 @@ CONTROLLER_WIDTHS = {
     "GOTO_K_PSI": 1, "GOTO_K_PX": 1, "GOTO_K_IX": 1, "GOTO_K_PV": 1, "GOTO_K_PY": 1, "GOTO_K_IY": 1,
     "GOTO_MAX_HOLD_SPEED": 1, "GOTO_PROXIMITY": 1, "GOTO_APPROACH": 1, "M_VERTICAL": 9, "M_HORIZONTAL": 9,
     "PINV_VERTICAL": 6, "PINV_HORIZONTAL": 6, "PT_PRIORITY_ERROR": 1,
+    "LOS_LOOKAHEAD": 1, "ILOS_LOOKAHEAD": 1, "ILOS_KAPPA": 1,
 }
 #: Every leg's fields, and each mode's block (one slot each: modes, codes, metres, radians, m/s).
 COMMON_LEG_FIELDS = ("VERTICAL_MODE", "HORIZONTAL_MODE", "VERTICAL_THRUST", "HORIZONTAL_THRUST", "UNTIL_TIME",
@@ -44,17 +45,22 @@ COMMON_LEG_FIELDS = ("VERTICAL_MODE", "HORIZONTAL_MODE", "VERTICAL_THRUST", "HOR
 MODE_FIELDS = {
     ("vertical", "velocity"): ("W_REF", "Q_REF"), ("vertical", "heave"): ("W_REF", "PITCH"),
     ("vertical", "depth"): ("DEPTH", "PITCH", "CONTROLLER"), ("vertical", "pitch"): ("PITCH",),
-    ("vertical", "external"): (),
+    ("vertical", "external"): (), ("vertical", "yoyo"): ("PITCH", "DEPTH_MIN", "DEPTH_MAX"),
     ("horizontal", "velocity"): ("SPEED", "YAW_RATE"), ("horizontal", "heading"): ("SPEED", "HEADING"),
     ("horizontal", "line"): ("SPEED", "START_X", "START_Y", "END_X", "END_Y"),
     ("horizontal", "circle"): ("SPEED", "CENTER_X", "CENTER_Y", "RADIUS", "DIRECTION", "LAW"),
     ("horizontal", "goto"): ("SPEED", "TARGET_X", "TARGET_Y", "TOLERANCE"),
     ("horizontal", "external"): (),
+    # the points of a path: 128 (x, y) pairs in one field
+    ("horizontal", "waypoints"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
+    ("horizontal", "rows"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
 }
 #: The leg memory: every leg's, the vertical modes' integrals, and each horizontal mode's own.
-COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA")
+COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA",
+                        "M_VERTICAL_DIRECTION")
 HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXIMITY_REACHED", "PREVIOUS_ANGLE"),
-                            "goto": ("INT_X", "INT_Y")}
+                            "goto": ("INT_X", "INT_Y"), "waypoints": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E"),
+                            "rows": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
@@ -129,7 +135,8 @@ def test_every_leg_field_and_each_mode_block_tile_the_leg_row():
             if (part, name) not in listed:
                 continue  # a mode added after this test: its own test lists its fields
             fields = MODE_FIELDS[(part, name)]
-            assert set(mode.fields.widths) == set(fields) and set(mode.fields.widths.values()) <= {1}, (part, name)
+            widths = fields if isinstance(fields, dict) else dict.fromkeys(fields, 1)
+            assert mode.fields.widths == widths, (part, name)
             start = B.VERTICAL_BLOCK if part == "vertical" else B.HORIZONTAL_BLOCK
             end = B.HORIZONTAL_BLOCK if part == "vertical" else L.LEG_WIDTH
             assert start + mode.fields.size <= end, (part, name)
@@ -255,6 +262,7 @@ CONTROLLER_GAINS = {
     "BS_K_E": ("depth_backstepping", "k_e"), "BS_K_ALPHA2": ("depth_backstepping", "k_alpha2"),
     "BS_DELTA": ("depth_backstepping", "delta"), "BS_MAX_Z": ("depth_backstepping", "max_error_z"),
     "BS_MAX_THETA": ("depth_backstepping", "max_error_theta"),
+    "LOS_LOOKAHEAD": ("los", "lookahead"), "ILOS_LOOKAHEAD": ("ilos", "lookahead"), "ILOS_KAPPA": ("ilos", "kappa"),
     "HEADING_K_PSI": ("heading", "K_psi"), "MAX_R_REF": ("heading", "max_r_ref"),
     "GOTO_K_PSI": ("goto", "K_psi"), "GOTO_K_PX": ("goto", "K_px"), "GOTO_K_IX": ("goto", "K_ix"),
     "GOTO_K_PV": ("goto", "K_pv"), "GOTO_K_PY": ("goto", "K_py"), "GOTO_K_IY": ("goto", "K_iy"),

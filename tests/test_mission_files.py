@@ -89,11 +89,11 @@ INVALID = [
     ("missing_line_end", ", end = [200.0, 50.0]", "",
      "legs[1].horizontal.end: missing (required)"),
     ("missing_mode", 'mode = "heave", ', "",
-     "legs[0].vertical.mode: missing (required: one of 'velocity', 'heave', 'depth', 'pitch', 'external')"),
+     "legs[0].vertical.mode: missing (required: one of 'velocity', 'heave', 'depth', 'pitch', 'external', 'yoyo')"),
     ("unknown_vertical_mode", 'mode = "heave"', 'mode = "hover"',
-     "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external'"),
+     "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external', 'yoyo'"),
     ("unknown_horizontal_mode", 'mode = "goto"', 'mode = "station"',
-     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto', 'external', 'los'"),
+     "legs[3].horizontal.mode = 'station': must be one of 'velocity', 'heading', 'line', 'circle', 'goto', 'external', 'los', 'waypoints', 'rows'"),
     ("unknown_circle_direction", 'direction = "ccw"', 'direction = "left"',
      "legs[2].horizontal.direction = 'left': must be one of 'ccw' or 'cw'"),
     ("unknown_depth_controller", 'controller = "pi"', 'controller = "pid"',
@@ -132,10 +132,10 @@ INVALID = [
      "plant.vehicle: unknown vehicle 'my_real_mares.toml': not a built-in vehicle (mares, remus100) and no such "
      "file (looked for {dir}/my_real_mares.toml)"),
     ("arrived_on_a_circle_leg", "until = { laps = 3 }", "until = { laps = 3, arrived = true }",
-     "legs[2].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' (this leg's is 'circle')"),
+     "legs[2].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' or 'waypoints' or 'rows' (this leg's is 'circle')"),
     ("arrived_without_horizontal_part", 'horizontal = { mode = "velocity", u = 0.0, r = 0.0 }\n'
      "until = { depth = 1.5 }", "until = { depth = 1.5, arrived = true }",
-     "legs[0].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' (this leg has none)"),
+     "legs[0].until.arrived = True: only for a leg whose horizontal mode is 'line' or 'goto' or 'los' or 'waypoints' or 'rows' (this leg has none)"),
     ("laps_on_a_line_leg", "until = { arrived = true }", "until = { arrived = true, laps = 2 }",
      "legs[1].until.laps = 2.0: only for a leg whose horizontal mode is 'circle' (this leg's is 'line')"),
     ("laps_zero", "until = { laps = 3 }", "until = { laps = 0 }",
@@ -558,7 +558,7 @@ def test_type_problems_are_reported_together(tmp_path):
         load_mission(path)
     assert caught.value.problems == [
         "seed = 'one': must be a whole number",
-        "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external'",
+        "legs[0].vertical.mode = 'hover': must be one of 'velocity', 'heave', 'depth', 'pitch', 'external', 'yoyo'",
         "legs[2].horizontal.radius = -5.0: must be > 0",
     ]
     assert str(caught.value).startswith(f"{path}: 3 problems:\n  - seed = 'one'")
@@ -700,7 +700,7 @@ def test_every_shipped_mission_validates(path):
 EVERY_MODE = """
 name = "every-mode"
 seed = 2
-max_time = 200.0
+max_time = 240.0
 [start]
 position = [0.0, 0.0, 3.0]
 attitude_deg = [0.0, 0.0, 0.0]
@@ -731,6 +731,15 @@ until = { time = 80.0 }
 [[legs]]
 name = "line of sight"
 horizontal = { mode = "los", start = [20.0, 20.0], end = [0.0, 40.0], u = 0.6, lookahead = 4.0 }
+until = { time = 20.0 }
+[[legs]]
+name = "waypoints and yoyo"
+vertical = { mode = "yoyo", depth_min = 3.0, depth_max = 6.0, pitch_deg = 15.0 }
+horizontal = { mode = "waypoints", points = [[0.0, 40.0], [20.0, 40.0], [20.0, 60.0]], u = 0.6, law = "los" }
+until = { time = 20.0 }
+[[legs]]
+name = "rows"
+horizontal = { mode = "rows", origin = [20.0, 60.0], heading_deg = 180.0, length = 20.0, spacing = 8.0, count = 2, u = 0.6, law = "paper" }
 until = { time = 20.0 }
 [[legs]]
 name = "drift"
@@ -828,6 +837,9 @@ def test_the_limits_page_gives_every_declared_limit():
     declared = [found for module in (loading, vehicle_file, gains) for value in vars(module).values()
                 for found in ranges(value)]
     declared += [found for mode in HORIZONTAL for found in ranges(tuple(mode.ranges.values()))]
+    from maresim.control import yoyo
+
+    declared += [found for value in vars(yoyo).values() for found in ranges(value)]
     assert len(declared) >= 30
     text = (ROOT / "docs/limits.md").read_text()
     assert not sorted({str(found) for found in declared if str(found) not in text})

@@ -121,6 +121,22 @@ class GotoGains:
 
 
 @_record
+class LosGains:
+    """Lookahead line of sight on the segments of a waypoints or rows leg (Fossen 2011, eq. 10.73)."""
+
+    lookahead: Positive
+
+
+@_record
+class IlosGains:
+    """Integral line of sight (Borhaug, Pavlov and Pettersen 2008; Lekkas and Fossen 2014): the lookahead
+    and the integral gain kappa (m/s) of psi_d = psi_l - atan((e + kappa y_int) / lookahead)."""
+
+    lookahead: Positive
+    kappa: Positive
+
+
+@_record
 class Gains:
     loop: Loop
     velocity_vertical: VerticalVelocityGains
@@ -132,8 +148,13 @@ class Gains:
     line: PathGains
     circle: PathGains
     goto: GotoGains
+    los: LosGains
+    ilos: IlosGains
 
 
+#: Plausible lookahead distances of line of sight (a los leg's, and the gains file's los and ilos sections).
+LOOKAHEAD_RANGE = Range(0.5, 10_000.0, "m", "from a third of the vehicle's length (shorter steers past the line) to the "
+                        "largest circle")
 #: Plausible ranges of the gains file (reasons in docs/limits.md), checked once the types pass.
 CONTROL_PERIOD_RANGE = Range(0.001, 1.0, "s", "the loops must run faster than the vehicle moves, and a "
                              "shorter period only multiplies the ticks")
@@ -147,6 +168,9 @@ _SATURATIONS = {
     "max_error_z": Range(0.0, DEPTH_LIMIT, "m", "a depth error within the deepest ocean", low_open=True),
     **dict.fromkeys(("proximity_distance", "approach_distance"),
                     Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)),
+    "lookahead": LOOKAHEAD_RANGE,
+    "kappa": Range(0.0, SPEED_LIMIT, "m/s", "the integral of ILOS moves the aim point at most as fast as an AUV",
+                   low_open=True),
 }
 #: Gains in 1/s: above 1 / control period a loop would remove more than its whole error in one tick,
 #: and the sampled loop overshoots every tick.
@@ -278,6 +302,8 @@ CONTROLLER = Layout(
     M_VERTICAL=9, M_HORIZONTAL=9,  # reduced M of (u, w, q) and (u, v, r), 3 x 3
     PINV_VERTICAL=6, PINV_HORIZONTAL=6,  # reduced P^+ (fore, aft) and (port, starboard), 2 x 3
     PT_PRIORITY_ERROR=1,  # pitch_pi.priority_error_deg, in rad
+    LOS_LOOKAHEAD=1,  # m: los.lookahead (waypoints and rows legs)
+    ILOS_LOOKAHEAD=1, ILOS_KAPPA=1,  # m, m/s: ilos.lookahead, ilos.kappa
 )
 globals().update(CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
 CONTROLLER_SIZE = CONTROLLER.size
@@ -322,4 +348,5 @@ def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
         M_VERTICAL=vertical_mass, M_HORIZONTAL=horizontal_mass,
         PINV_VERTICAL=vertical_pinv, PINV_HORIZONTAL=horizontal_pinv,
         PT_PRIORITY_ERROR=np.radians(pt.priority_error_deg),
+        LOS_LOOKAHEAD=gains.los.lookahead, ILOS_LOOKAHEAD=gains.ilos.lookahead, ILOS_KAPPA=gains.ilos.kappa,
     )

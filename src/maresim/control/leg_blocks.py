@@ -32,8 +32,9 @@ HORIZONTAL_BLOCK = VERTICAL_BLOCK + VERTICAL_WIDTH
 #: The leg memory every leg has: when and at what depth it started, its guidance phase, whether it has
 #: arrived, and the laps it has flown (the end conditions read these).
 COMMON_MEMORY = Layout("memory", M_LEG_START=1, M_START_DEPTH=1, M_PHASE=1, M_ARRIVED=1, M_LAPS=1)
-#: The vertical modes' memory (integrals of the PI loops), then the horizontal mode's block.
-VERTICAL_MEMORY = Layout("vertical memory", M_INT_Z=1, M_INT_THETA=1)
+#: The vertical modes' memory (integrals of the PI loops; the yo-yo's direction, +1 diving, -1 climbing,
+#: 0 before its first tick), then the horizontal mode's block.
+VERTICAL_MEMORY = Layout("vertical memory", M_INT_Z=1, M_INT_THETA=1, M_VERTICAL_DIRECTION=1)
 VERTICAL_MEMORY_BLOCK = COMMON_MEMORY.size
 HORIZONTAL_MEMORY_BLOCK = VERTICAL_MEMORY_BLOCK + VERTICAL_MEMORY.size
 #: Slots of the horizontal mode's memory block.

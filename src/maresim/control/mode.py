@@ -41,6 +41,9 @@ class Mode:
     geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)
     path_error: Callable[..., Any] | None = None  # (x, y, geometry) -> the true path error along a track
     draw: Callable[..., None] | None = None  # (axis, geometry, color): the planned path on the plan view
+    # (key, record, vehicle or None, gains or None) -> the problems of a part the types cannot state, each
+    # "key.field = value: rule" (maresim.mission.loading calls it once the types pass)
+    problems: Callable[..., list[str]] | None = None
 
 
     @property
@@ -56,6 +59,7 @@ FIGURES = {
     "path": ("time_to_converge", "cross_track_rms", "cross_track_max", "time_to_proximity", "proximity_fraction"),
     "circle": ("time_to_proximity", "radial_rms", "radial_max", "proximity_fraction", "laps"),
     "hold": ("time_to_proximity", "hold_rms", "hold_p95", "hold_max"),
+    "survey": ("coverage", "swath", "points"),
 }
 
 

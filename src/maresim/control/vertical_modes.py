@@ -9,7 +9,8 @@ q_ref, V)`` (NaN where the mode has no such reference; V the Lyapunov function o
 - ``depth``: controller 2 (PI outer loops, eq. 34-38) or controller 1 (backstepping, eq. 15-33);
 - ``pitch``: the pitch alone, the heave error left out of eq. (12);
 - ``external``: (w, q) from the caller of a Simulation; with ``control = "thrust"`` the loop takes the
-  caller's thrusts and skips the mode.
+  caller's thrusts and skips the mode;
+- ``yoyo``: climb and dive between two depths at a pitch magnitude (:mod:`maresim.control.yoyo`);
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from ..validation import record as _record
 from .leg_blocks import E_Q, E_W, M_INT_THETA, M_INT_Z, M_START_DEPTH, vertical_fields
 from .mode import ExternalControl, Mode, registry_codes
 from .velocity import vertical_velocity_control
-from .vertical_position import backstepping_thrust, depth_reference, pitch_reference
+from . import yoyo
+from .vertical_position import backstepping_thrust, depth_reference, pitch_only_thrust, pitch_reference
 
 
 @_record
@@ -136,10 +138,7 @@ def depth_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work
 
 @inline_kernel
 def pitch_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
-    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, q_ref, False, vehicle, ctrl, work,
-                                  out)
-    return np.nan, leg[PITCH], np.nan, q_ref, v
+    return pitch_only_thrust(leg[PITCH], nav, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out)
 
 
 @inline_kernel
@@ -163,6 +162,7 @@ VERTICAL = (
          gains_section="pitch_pi", pack=lambda part: {"PITCH": _pitch(part)}),
     Mode(name="external", record=VerticalExternal, fields=EXTERNAL_FIELDS, kernel=external_thrust,
          gains_section="velocity_vertical", pack=lambda part: {}),
+    yoyo.MODE,
 )
 VERTICAL_CODES = registry_codes(VERTICAL)
 VERTICAL_MODES = tuple(VERTICAL_CODES)

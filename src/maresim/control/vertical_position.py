@@ -17,7 +17,8 @@ from .gains import (
     BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
     PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q, PT_PRIORITY_ERROR,
 )
-from .velocity import clip, reduced_model_thrust
+from .leg_blocks import M_INT_THETA
+from .velocity import clip, reduced_model_thrust, vertical_velocity_control
 
 
 @inline_kernel
@@ -50,6 +51,16 @@ def pitch_reference(theta, theta_ref, integral, dt, ctrl):
     error = wrap_angle(theta - theta_ref)
     output, integral = pi_with_anti_windup(error, integral, ctrl[PT_KP], ctrl[PT_KI], ctrl[PT_MAX_ERROR], dt)
     return clip(output, ctrl[PT_MAX_Q]), integral
+
+
+@inline_kernel
+def pitch_only_thrust(theta_ref, nav, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out):
+    """The pitch PI (eq. 35, 37) to ``theta_ref`` with the heave left free (its error out of eq. 12), as a
+    vertical mode's result (z_ref, theta_ref, w_ref, q_ref, V)."""
+    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], theta_ref, memory[M_INT_THETA], dt, ctrl)
+    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, q_ref, False, vehicle, ctrl, work,
+                                  out)
+    return np.nan, theta_ref, np.nan, q_ref, v
 
 
 @inline_kernel

@@ -16,11 +16,11 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.gains import HEADING_K_PSI, LINE, PATH_APPROACH, PATH_PROXIMITY
+from ..control.gains import HEADING_K_PSI, LINE, LOOKAHEAD_RANGE, PATH_APPROACH, PATH_PROXIMITY
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields
 from ..control.mode import Mode
 from ..layout import Layout
-from ..validation import Positive, Range, Real, Vector2
+from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
 from .line import cross_track_of, draw_line, line_errors
@@ -39,18 +39,22 @@ class HorizontalLos:
     lookahead: Positive = 5.0
 
 
-#: Plausible lookahead distances (docs/limits.md).
-LOOKAHEAD_RANGE = Range(0.5, 10_000.0, "m", "from a third of the vehicle's length (shorter steers past the line) to the "
-                        "largest circle")
 FIELDS = Layout("los leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1, LOOKAHEAD=1)  # m/s, m
 globals().update(horizontal_fields(FIELDS))
+
+
+@inline_kernel
+def los_heading(psi_line, offset, lookahead):
+    """psi_d = psi_l - atan(offset / lookahead): the aim point ``lookahead`` metres ahead on the line, for an
+    offset e_d (LOS) or e_d + kappa y_int (integral LOS)."""
+    return psi_line - np.arctan(offset / lookahead)
 
 
 @inline_kernel
 def los_references(nav, leg, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_d, e_d, phase) of a LOS leg."""
     cross, along, length, psi_line = line_errors(nav[0], nav[1], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y])
-    psi_ref = psi_line - np.arctan(cross / leg[LOOKAHEAD])
+    psi_ref = los_heading(psi_line, cross, leg[LOOKAHEAD])
     rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
     phase = next_phase(memory[M_PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
     memory[M_PHASE] = phase

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from ..compiled import generated_switch
 from ..control.mode import registry_codes
-from . import circle, external, goto, heading, line, los, velocity
+from . import circle, external, goto, heading, line, los, rows, velocity, waypoints
 
 HORIZONTAL = (
     velocity.MODE,
@@ -21,6 +21,8 @@ HORIZONTAL = (
     goto.MODE,
     external.MODE,
     los.MODE,
+    waypoints.MODE,
+    rows.MODE,
 )
 #: {name: code}, and the names in code order (the labels of the log's horizontal_mode column).
 HORIZONTAL_CODES = registry_codes(HORIZONTAL)

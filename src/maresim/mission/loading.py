@@ -24,6 +24,7 @@ from typing import Annotated, Any
 from pydantic import TypeAdapter, ValidationError
 
 from ..control.mode import FIGURES
+from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
 from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL
 from ..control.gains import GAINS_KEY, Gains, load_gains, merged_overrides, override_gains
 from ..errors import InputError, describe_value
@@ -269,7 +270,11 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
     too_long = _length_problems(data) if isinstance(data, dict) else []
     if too_long:
         raise InputError(too_long, source=source)
-    mission = validate_mission(data, source)
+    data, defaulted = with_defaults(data, source)
+    try:
+        mission = validate_mission(data, source)
+    except InputError as exc:
+        raise InputError(_from_defaults(exc.problems, defaulted), source=source) from None
     problems: list[str] = []
     vehicle, vehicle_path = _vehicle_for("vehicle", mission.vehicle, base_dir, problems)
     gains = _gains_for(mission.vehicle, vehicle_path, mission.gains, problems) if vehicle_path is not None else None
@@ -289,7 +294,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
             plant_vehicle = scaled_vehicle(plant_base, plant.scale)
         except InputError as exc:
             problems.extend(f"plant.scale: the scaled plant breaks a vehicle rule: {p}" for p in exc.problems)
-    problems = [problem for problem in problems if problem]
+    problems = _from_defaults([problem for problem in problems if problem], defaulted)
     if problems:
         raise InputError(problems, source=source)
     assert vehicle is not None and plant_vehicle is not None and gains is not None
@@ -302,6 +307,75 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
         gains=gains,
         inputs=inputs,
     )
+
+
+#: The mission's table of keys shared by legs: ``[defaults]`` with a ``vertical`` and a ``horizontal`` table.
+DEFAULTS_KEY = "defaults"
+DEFAULT_PARTS = {"vertical": VERTICAL, "horizontal": HORIZONTAL}
+
+
+def with_defaults(data: Any, source: str) -> tuple[Any, dict[str, str]]:
+    """``data`` with its ``[defaults]`` merged into the legs, and {leg key given a default: its defaults key}.
+
+    ``[defaults] vertical = {...}`` and ``horizontal = {...}`` give values for keys of the legs' parts: a key
+    goes into every leg's part whose mode has that key and that does not set it itself (the leg's own value
+    wins). ``mode`` cannot be given, nor a key no mode of that part has; the defaults table is not part of
+    the mission as flown (its values are in the legs).
+    """
+    if not isinstance(data, dict) or DEFAULTS_KEY not in data:
+        return data, {}
+    data = dict(data)
+    defaults = data.pop(DEFAULTS_KEY)
+    if not isinstance(defaults, dict):
+        raise InputError([f"{DEFAULTS_KEY} = {describe_value(defaults)}: must be a table with a vertical and/or a "
+                          f"horizontal table"], source=source)
+    problems = [f"{DEFAULTS_KEY}.{part}: unknown key (allowed here: vertical, horizontal)" for part in defaults
+                if part not in DEFAULT_PARTS]
+    fields = {part: {field.name: {mode.name for mode in modes if field.name in
+                                  {f.name for f in dataclasses.fields(mode.record)}}
+                     for mode in modes for field in dataclasses.fields(mode.record)}
+              for part, modes in DEFAULT_PARTS.items()}
+    for part, values in defaults.items():
+        if part not in DEFAULT_PARTS:
+            continue
+        if not isinstance(values, dict):
+            problems.append(f"{DEFAULTS_KEY}.{part} = {describe_value(values)}: must be a table of keys of the legs' "
+                            f"{part} parts")
+            continue
+        for key in values:
+            if key == "mode":
+                problems.append(f"{DEFAULTS_KEY}.{part}.mode: a mode cannot be a default (each leg names its own)")
+            elif key not in fields[part]:
+                problems.append(f"{DEFAULTS_KEY}.{part}.{key}: no {part} mode has this key (allowed: "
+                                f"{', '.join(sorted(set(fields[part]) - {'mode'}))})")
+    if problems:
+        raise InputError(problems, source=source)
+    legs = data.get("legs")
+    defaulted: dict[str, str] = {}
+    if isinstance(legs, list):
+        data["legs"] = legs = [dict(leg) if isinstance(leg, dict) else leg for leg in legs]
+        for index, leg in enumerate(legs):
+            for part, values in defaults.items():
+                given = leg.get(part) if isinstance(leg, dict) else None
+                if not isinstance(given, dict) or not isinstance(values, dict):
+                    continue
+                merged = dict(given)
+                for key, value in values.items():
+                    if key not in merged and given.get("mode") in fields[part].get(key, ()):
+                        merged[key] = value
+                        defaulted[f"legs[{index}].{part}.{key}"] = f"{DEFAULTS_KEY}.{part}.{key}"
+                leg[part] = merged
+    return data, defaulted
+
+
+def _from_defaults(problems: list[str], defaulted: dict[str, str]) -> list[str]:
+    """``problems`` with those about a key that came from ``[defaults]`` saying so."""
+    said = []
+    for problem in problems:
+        key = re.split(r"[ :=]", problem, maxsplit=1)[0]
+        origin = defaulted.get(key)
+        said.append(f"{problem} (the value of {origin})" if origin is not None else problem)
+    return said
 
 
 def _vehicle_for(key: str, name: str, base_dir: Path | None, problems: list[str]) -> tuple[Vehicle | None, Path | None]:
@@ -420,7 +494,7 @@ def mission_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | N
     if not mission.legs:
         problems.append("legs = []: must list at least one leg")
     for index, leg in enumerate(mission.legs):
-        problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle))
+        problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle, gains))
     problems.extend(_environment_problems(mission, vehicle, gains))
     problems.extend(_requirement_problems(mission))
     return [problem for problem in problems if problem]
@@ -513,7 +587,7 @@ def _point_problems(key: str, point: tuple[float, ...]) -> list[str | None]:
     return [COORDINATE.problem(f"{key}[{i}]", value) for i, value in enumerate(point)]
 
 
-def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | None]:
+def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None, gains: Gains | None = None) -> list[str | None]:
     problems: list[str | None] = []
     vertical, horizontal, until = leg.vertical, leg.horizontal, leg.until
     top = vehicle.limits.top_speed if vehicle is not None else None
@@ -547,7 +621,7 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | Non
         problems.append(TURN_RATE.problem(f"{part_key}.r", horizontal.r))
     if "heading_deg" in fields:
         problems.append(HEADING.problem(f"{part_key}.heading_deg", horizontal.heading_deg))
-    for point in ("start", "end", "center", "target"):
+    for point in ("start", "end", "center", "target", "origin"):
         if point in fields:
             problems.extend(_point_problems(f"{part_key}.{point}", getattr(horizontal, point)))
     if {"start", "end"} <= fields:
@@ -564,6 +638,11 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None) -> list[str | Non
     if horizontal is not None:
         for field, allowed in HORIZONTAL_BY_NAME[mode].ranges.items():
             problems.append(allowed.problem(f"{part_key}.{field}", getattr(horizontal, field)))
+    # The rules a mode declares itself (a path's points, the rows' turns, the yo-yo's bounds).
+    for part, found in (("vertical", vertical and VERTICAL_BY_NAME[vertical.mode]),
+                        ("horizontal", horizontal and HORIZONTAL_BY_NAME[mode])):
+        if found and found.problems is not None:
+            problems.extend(found.problems(f"{key}.{part}", getattr(leg, part), vehicle, gains))
     if until.depth is not None and vehicle is not None:
         problems.append(_depth_problem(f"{key}.until.depth", until.depth, vehicle))
     this_mode = f"this leg's is {mode!r}" if mode is not None else "this leg has none"

@@ -34,6 +34,10 @@ circle legs, from the first tick in the proximity phase on
     revolutions about the centre in the leg's direction, a float (2.5 is two and a half laps; negative
     when the vehicle went round the other way), from the unwrapped bearing of the vehicle seen from the
     centre, between the first proximity tick and the leg's last tick.
+rows legs (family ``survey``)
+    ``coverage``: the fraction of the survey rectangle (the one the rows span) within ``swath / 2`` of the
+    true track, on a grid of ``COVERAGE_STEP``; ``swath`` (m); ``points``: the generated waypoints, [x, y]
+    in the order flown.
 goto legs, with d the horizontal distance from the vehicle to the target
     ``time_to_proximity``; ``hold_rms``, ``hold_p95`` (95th percentile, linear interpolation) and
     ``hold_max`` of d over the ticks from ``HOLD_SETTLING_TIME`` after the first proximity tick.
@@ -279,9 +283,56 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
             cross_track = leg_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
         figures.update(_PATH_FIGURES[path_family](t, log["x"][mask], log["y"][mask], cross_track, proximity,
                                                   leg.geometry, start))
+    if "survey" in families:
+        figures.update(survey_figures(log["x"][mask], log["y"][mask], leg.geometry))
     if _estimated(log, mask):
         figures.update(navigation_figures(log, mask))
     return figures
+
+
+#: The grid on which coverage samples the survey rectangle (m).
+COVERAGE_STEP = 0.5
+
+
+def coverage(x: np.ndarray, y: np.ndarray, geometry: Mapping, step: float = COVERAGE_STEP) -> float | None:
+    """The fraction of the survey rectangle of ``geometry`` (corner ``origin``, unit vectors ``along`` and
+    ``across``, sizes ``length`` and ``width``) within ``swath / 2`` of the track (x, y), sampled at the
+    centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width).
+
+    Each track sample marks the grid centres within swath / 2 of it (the track thinned to samples about
+    step / 4 apart, so a centre is judged to within step / 8)."""
+    good = np.isfinite(x) & np.isfinite(y)
+    if not np.any(good):
+        return None
+    length, width, radius = float(geometry["length"]), float(geometry["width"]), 0.5 * float(geometry["swath"])
+    (x0, y0), (ax, ay), (cx, cy) = geometry["origin"], geometry["along"], geometry["across"]
+    a, c = (x[good] - x0) * ax + (y[good] - y0) * ay, (x[good] - x0) * cx + (y[good] - y0) * cy
+    spacing = np.hypot(np.diff(a), np.diff(c))
+    stride = max(1, int(0.25 * step / np.median(spacing))) if spacing.size and np.median(spacing) > 0 else 1
+    a, c = a[::stride], c[::stride]
+    counts = (max(1, int(math.ceil(length / step))), max(1, int(math.ceil(width / step))))
+    steps = (length / counts[0], width / counts[1])
+    covered = np.zeros(counts, dtype=bool)
+    reach = [int(math.ceil(radius / size)) + 1 if size > 0 else 0 for size in steps]
+    offsets = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
+                                   indexing="ij"), axis=-1).reshape(-1, 2)
+    for chunk in range(0, a.size, 2048):
+        pa, pc = a[chunk:chunk + 2048, None], c[chunk:chunk + 2048, None]
+        i = np.floor(pa / steps[0]).astype(int) + offsets[None, :, 0]
+        j = (np.floor(pc / steps[1]).astype(int) if steps[1] > 0 else np.zeros_like(pc, dtype=int)) + offsets[None, :, 1]
+        inside = (i >= 0) & (i < counts[0]) & (j >= 0) & (j < counts[1])
+        near = np.hypot((i + 0.5) * steps[0] - pa, (j + 0.5) * steps[1] - pc) <= radius
+        hit = inside & near
+        covered[i[hit], j[hit]] = True
+    return float(np.mean(covered))
+
+
+def survey_figures(x: np.ndarray, y: np.ndarray, geometry: Mapping) -> dict:
+    """``coverage`` (of the true track), the ``swath`` it counts and the survey's generated ``points``."""
+    if "swath" not in geometry:
+        return {"coverage": None, "swath": None, "points": None}
+    return {"coverage": coverage(x, y, geometry), "swath": float(geometry["swath"]),
+            "points": [list(point) for point in geometry["points"]]}
 
 
 def _estimated(log: TickLog, mask: np.ndarray) -> bool:

@@ -1,0 +1,229 @@
+"""Horizontal mode ``waypoints``: a path through points, segment by segment, with one of three laws.
+
+The path is the segments p0 -> p1 -> ... -> p(n-1) (x north, y east; m); on each the cross-track error
+e_d and the along-track distance are those of line.py (positive to the right of the segment).
+
+Laws (``law``):
+- ``paper``: the line law of eq. (39)-(50) on each segment, with its approach/proximity switching
+  (line.py's ``line_guidance``; its integral restarts at every segment, as a new line leg's would);
+- ``los``: lookahead line of sight, psi_d = psi_l - atan(e_d / Delta) (Fossen, Handbook of Marine Craft
+  Hydrodynamics and Motion Control, 2011, eq. 10.73), Delta = gains ``los.lookahead``;
+- ``ilos``: integral line of sight (Borhaug, Pavlov and Pettersen, CDC 2008; Lekkas and Fossen, 2014),
+  psi_d = psi_l - atan((e_d + kappa y_int) / Delta) with d(y_int)/dt = Delta e_d / (Delta^2 + (e_d + kappa
+  y_int)^2), gains ``ilos.lookahead`` and ``ilos.kappa``. At a switch the integral is carried to the next
+  segment through the current it stands for: y_int holds the crab angle beta = atan(kappa y_int / Delta),
+  i.e. a current c.n = u sin(beta) across the segment (n its right normal); that component replaces the
+  same component of an earth-frame estimate c_hat (two slots of the leg memory), and the next segment's
+  y_int starts from c_hat.n_next. Nothing but the vehicle's own integral goes into c_hat.
+The heading loop of los and ilos is the heading mode's (gains ``heading``).
+
+Switching rule (wheel-over point): the turn at point p(i+1), of course change dchi, is flown on a circle of
+radius R = u / heading.max_r_ref (the fastest turn the guidance may ask for at speed u), which leaves
+the segment R tan(|dchi| / 2) before the point; the leg switches to the next segment once the along-track
+distance passes length - R tan(|dchi| / 2). On the last segment there is no turn and the leg has arrived
+once past the end's normal, as a line leg. The loader refuses a turn that does not fit (the wheel-over
+distances of both ends of a segment longer than the segment, or a turn sharper than MAX_TURN_DEG).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from ..compiled import inline_kernel, kernel
+from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS_LOOKAHEAD, MAX_R_REF
+from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
+from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.mode import Mode
+from ..layout import Layout
+from ..model.kinematics import wrap_angle
+from ..validation import Real, Vector2
+from ..validation import record as _record
+from .heading import heading_rate_reference
+from .line import line_errors, line_guidance
+from .los import los_heading
+from .switching import next_phase
+
+#: The laws a waypoints or rows leg may fly; the leg table stores the position in this tuple.
+LAWS = ("paper", "los", "ilos")
+PAPER, LOS, ILOS = range(3)
+#: The most points a leg may have: the leg table's row holds them all.
+MAX_POINTS = 128
+#: The sharpest turn at a point (deg): at 180 deg the wheel-over distance R tan(dchi / 2) is infinite.
+MAX_TURN_DEG = 150.0
+#: ILOS: the largest |c.n| / u a carried integral may stand for (a current near u leaves no crab angle).
+MAX_CURRENT_RATIO = 0.9
+Law = Literal[LAWS]
+
+
+@_record
+class HorizontalWaypoints:
+    """Fly the path through ``points`` (x north, y east; m) at surge speed u (m/s) with ``law``."""
+
+    mode: Literal["waypoints"] = "waypoints"
+    points: tuple[Vector2, ...]
+    u: Real
+    law: Law = "ilos"
+
+
+FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, code, -, (x, y) m
+MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1)
+globals().update(horizontal_fields(FIELDS))
+globals().update(horizontal_memory(MEMORY))
+
+
+@inline_kernel
+def _point(leg, index):
+    return leg[POINTS + 2 * index], leg[POINTS + 2 * index + 1]
+
+
+@kernel
+def wheel_over_distance(speed, turn, max_rate):
+    """R tan(|turn| / 2) with R = speed / max_rate: how far before a point a turn of ``turn`` rad begins."""
+    return speed / max_rate * np.tan(0.5 * abs(turn))
+
+
+@inline_kernel
+def _crab_current(y_int, speed, ctrl):
+    """The current across a segment (m/s, to its right) that an ILOS integral y_int stands for."""
+    ratio = ctrl[ILOS_KAPPA] * y_int / ctrl[ILOS_LOOKAHEAD]
+    return speed * ratio / np.sqrt(1.0 + ratio * ratio)
+
+
+@inline_kernel
+def _integral_for(current, speed, ctrl):
+    """The ILOS integral that holds the crab angle against ``current`` across a segment (inverse of the above)."""
+    ratio = min(max(current / speed, -MAX_CURRENT_RATIO), MAX_CURRENT_RATIO)
+    return ctrl[ILOS_LOOKAHEAD] / ctrl[ILOS_KAPPA] * ratio / np.sqrt(1.0 - ratio * ratio)
+
+
+@inline_kernel
+def _switch(memory, segment, psi_old, psi_new, speed, law, ctrl):
+    """Move to ``segment``: the integral restarts (paper) or is carried through the current estimate (ilos)."""
+    memory[SEGMENT] = segment
+    if law != ILOS:
+        memory[INT_PATH] = 0.0
+        return
+    n_old, e_old = -np.sin(psi_old), np.cos(psi_old)
+    across = _crab_current(memory[INT_PATH], speed, ctrl) - (memory[CURRENT_N] * n_old + memory[CURRENT_E] * e_old)
+    memory[CURRENT_N] += across * n_old
+    memory[CURRENT_E] += across * e_old
+    memory[INT_PATH] = _integral_for(-memory[CURRENT_N] * np.sin(psi_new) + memory[CURRENT_E] * np.cos(psi_new),
+                                     speed, ctrl)
+
+
+@inline_kernel
+def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
+    """(u_ref, r_ref, psi_ref, e_d, phase) of a waypoints (or rows) leg."""
+    speed, law, last = leg[SPEED], int(leg[LAW]), int(leg[COUNT]) - 1
+    segment = int(memory[SEGMENT])
+    x1, y1 = _point(leg, segment)
+    x2, y2 = _point(leg, segment + 1)
+    cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+    if segment + 1 < last:
+        x3, y3 = _point(leg, segment + 2)
+        psi_next = np.arctan2(y3 - y2, x3 - x2)
+        if along >= length - wheel_over_distance(speed, wrap_angle(psi_next - psi_line), ctrl[MAX_R_REF]):
+            _switch(memory, segment + 1, psi_line, psi_next, speed, law, ctrl)
+            x1, y1, x2, y2 = x2, y2, x3, y3
+            cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+    elif along >= length:
+        memory[M_ARRIVED] = 1.0
+    if law == PAPER:
+        rate, psi_ref, cross, along, length, phase, integral = line_guidance(
+            nav[0], nav[1], nav[5], x1, y1, x2, y2, speed, memory[M_PHASE], memory[INT_PATH], dt, ctrl)
+        memory[INT_PATH] = integral
+    else:
+        if law == ILOS:
+            offset = cross + ctrl[ILOS_KAPPA] * memory[INT_PATH]
+            lookahead = ctrl[ILOS_LOOKAHEAD]
+            memory[INT_PATH] += dt * lookahead * cross / (lookahead * lookahead + offset * offset)
+        else:
+            offset, lookahead = cross, ctrl[LOS_LOOKAHEAD]
+        psi_ref = los_heading(psi_line, offset, lookahead)
+        rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
+        phase = next_phase(memory[M_PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
+    memory[M_PHASE] = phase
+    return speed, rate, psi_ref, cross, phase
+
+
+def pack_points(points, speed: float, law: str) -> dict:
+    """The leg-table fields of a path: the points NaN-padded to MAX_POINTS."""
+    slots = np.full(2 * MAX_POINTS, np.nan)
+    flat = np.asarray(points, dtype=float).ravel()[:2 * MAX_POINTS]
+    slots[:flat.size] = flat
+    return {"SPEED": speed, "LAW": LAWS.index(law), "COUNT": min(len(points), MAX_POINTS), "POINTS": slots}
+
+
+def path_error_of(x, y, geometry: dict):
+    """The signed distance of positions (x, y) to the nearest segment of the path (positive to its right)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    points = np.asarray(geometry["points"], dtype=float)
+    best = np.full(x.shape, np.inf)
+    signed = np.full(x.shape, np.nan)
+    for (x1, y1), (x2, y2) in zip(points[:-1], points[1:]):
+        length = math.hypot(x2 - x1, y2 - y1)
+        cx, cy = (x2 - x1) / length, (y2 - y1) / length
+        along = np.clip((x - x1) * cx + (y - y1) * cy, 0.0, length)
+        distance = np.hypot(x - (x1 + along * cx), y - (y1 + along * cy))
+        side = np.where(-(x - x1) * cy + (y - y1) * cx >= 0.0, 1.0, -1.0)
+        closer = distance < best
+        best = np.where(closer, distance, best)
+        signed = np.where(closer, side * distance, signed)
+    return signed
+
+
+def draw_path(axis, geometry: dict, color, line_color) -> None:
+    """The path dashed through its points (dotted markers), the first one larger (plan view: east right)."""
+    points = np.asarray(geometry["points"], dtype=float)
+    axis.plot(points[:, 1], points[:, 0], linestyle="--", color=line_color, linewidth=1.0, zorder=2.5)
+    axis.plot(points[:, 1], points[:, 0], linestyle="none", marker="o", markersize=3, color=color, zorder=4)
+    axis.plot(points[:1, 1], points[:1, 0], linestyle="none", marker="o", markersize=6, color=line_color, zorder=4)
+
+
+def path_problems(key: str, points, speed: float, gains) -> list[str]:
+    """The rules of a path: 2 to MAX_POINTS points, within the mission's coordinates, segments of at least
+    LINE_LENGTH, and each turn within the vehicle's turning ability (its wheel-over distances fit)."""
+    from ..mission.loading import COORDINATE, LINE_LENGTH
+
+    points = [tuple(point) for point in points]
+    if not 2 <= len(points) <= MAX_POINTS:
+        return [f"{key}: {len(points)} points; a path has 2 to {MAX_POINTS} (the leg table's row holds "
+                f"{MAX_POINTS})"]
+    problems = [COORDINATE.problem(f"{key}[{i}][{j}]", value) for i, point in enumerate(points)
+                for j, value in enumerate(point)]
+    problems = [problem for problem in problems if problem]
+    lengths = [math.dist(a, b) for a, b in zip(points[:-1], points[1:])]
+    short = [i for i, length in enumerate(lengths) if length < LINE_LENGTH]
+    for i in short:
+        problems.append(f"{key}[{i + 1}] = {list(points[i + 1])}: must be at least {LINE_LENGTH:g} m from "
+                        f"{key}[{i}] = {list(points[i])} (this segment is {lengths[i]:g} m long)")
+    if problems or gains is None or not 0.0 < speed:
+        return problems
+    radius = speed / gains.heading.max_r_ref
+    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in zip(points[:-1], points[1:])]
+    turns = [abs(math.remainder(b - a, 2.0 * math.pi)) for a, b in zip(headings[:-1], headings[1:])]
+    wheel_over = [0.0] + [radius * math.tan(0.5 * turn) for turn in turns] + [0.0]  # at each point
+    for i, turn in enumerate(turns, start=1):
+        if math.degrees(turn) > MAX_TURN_DEG:
+            problems.append(f"{key}[{i}] = {list(points[i])}: the path turns {math.degrees(turn):.1f} deg there; "
+                            f"at most {MAX_TURN_DEG:g} deg")
+            return problems
+    for i, length in enumerate(lengths):
+        needed = wheel_over[i] + wheel_over[i + 1]
+        if needed > length:
+            problems.append(
+                f"{key}[{i + 1}] = {list(points[i + 1])}: the segment from {key}[{i}] is {length:.3g} m long; its "
+                f"turns need {needed:.3g} m (wheel-over distances R tan(turn / 2), R = u / heading.max_r_ref = "
+                f"{radius:.3g} m at u = {speed:g} m/s): beyond the vehicle's turning ability")
+    return problems
+
+
+MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=MEMORY, kernel=waypoints_references,
+            guided=True, ends=("arrived",), metrics=("path",), gains_section="ilos",
+            pack=lambda part: pack_points(part.points, part.u, part.law),
+            geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law},
+            path_error=path_error_of, draw=draw_path,
+            problems=lambda key, part, vehicle, gains: path_problems(f"{key}.points", part.points, part.u, gains))
