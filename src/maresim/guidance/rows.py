@@ -47,7 +47,7 @@ class HorizontalRows:
     count: Annotated[int, Strict(), Field(ge=1)]
     first_turn: Literal["starboard", "port"] = "starboard"
     u: Real
-    law: Law = "ilos"
+    law: Law = "paper"
     swath: Positive = 10.0
 
 

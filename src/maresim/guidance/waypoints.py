@@ -65,7 +65,7 @@ class HorizontalWaypoints:
     mode: Literal["waypoints"] = "waypoints"
     points: tuple[Vector2, ...]
     u: Real
-    law: Law = "ilos"
+    law: Law = "paper"
 
 
 FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, code, -, (x, y) m
