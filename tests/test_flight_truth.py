@@ -38,12 +38,15 @@ def test_logged_references_are_the_mission_files(path):
     Catches references stored wrongly between the file and the loop: pitch with the wrong sign, depth
     offset (0.3 m too deep), degrees not converted.
     """
-    legs = tomllib.loads(path.read_text())["legs"]
+    text = tomllib.loads(path.read_text())
+    legs, shared = text["legs"], text.get("defaults", {}).get("vertical", {})
     result = fly(variant_mission(path, "true_state"))
     log = result.log
     checked = 0
     for index, leg in enumerate(legs[:len(result.legs)]):
         vertical = leg.get("vertical")
+        if vertical is not None and vertical["mode"] == "depth":  # [defaults] fill the keys a leg leaves out
+            vertical = {**shared, **vertical}
         rows = _leg_rows(log, index)
         if vertical is None or vertical["mode"] not in PITCH_MODES or not rows.any():
             continue

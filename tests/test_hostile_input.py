@@ -322,7 +322,7 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
 def test_the_shipped_missions_need_little_memory():
     estimate = sum(size for *_, size in memory_needed(load_mission(ROOT / "src/maresim/missions/default.toml").mission,
                                                       0.01))
-    assert 100 * 2 ** 20 < estimate < 200 * 2 ** 20  # 700 s: 70,001 rows of 51 columns, 5 times, and the fixes
+    assert 200 * 2 ** 20 < estimate < 400 * 2 ** 20  # 1500 s: 150,001 rows of 51 columns, 5 times, and the fixes
 
 
 @pytest.mark.parametrize("old, new, message", [

@@ -451,3 +451,8 @@ def validate_into(record_type: type[T], data: dict[str, Any], source: str) -> T:
     except ValidationError as exc:
         problems = [describe_error(err, record_type) for err in exc.errors(include_url=False)]
         raise InputError(problems, source=source) from None
+
+
+#: A point of a mission: within 100 km of its origin (checked by the loader and by the path modes).
+COORDINATE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within 100 km of the mission's origin")
+LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following

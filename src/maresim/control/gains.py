@@ -137,6 +137,22 @@ class GotoHoldGains:
 
 
 @_record
+class LosGains:
+    """Lookahead line of sight on the segments of a waypoints or rows leg (Fossen 2011, eq. 10.73)."""
+
+    lookahead: Positive
+
+
+@_record
+class IlosGains:
+    """Integral line of sight (Borhaug, Pavlov and Pettersen 2008; Lekkas and Fossen 2014): the lookahead
+    and the integral gain kappa (m/s) of psi_d = psi_l - atan((e + kappa y_int) / lookahead)."""
+
+    lookahead: Positive
+    kappa: Positive
+
+
+@_record
 class Gains:
     loop: Loop
     velocity_vertical: VerticalVelocityGains
@@ -149,8 +165,13 @@ class Gains:
     circle: PathGains
     goto: GotoGains
     goto_hold: GotoHoldGains
+    los: LosGains
+    ilos: IlosGains
 
 
+#: Plausible lookahead distances of line of sight (a los leg's, and the gains file's los and ilos sections).
+LOOKAHEAD_RANGE = Range(0.5, 10_000.0, "m", "from a third of the vehicle's length (shorter steers past the line) to the "
+                        "largest circle")
 #: Plausible ranges of the gains file (reasons in docs/limits.md), checked once the types pass.
 CONTROL_PERIOD_RANGE = Range(0.001, 1.0, "s", "the loops must run faster than the vehicle moves, and a "
                              "shorter period only multiplies the ticks")
@@ -165,6 +186,9 @@ _SATURATIONS = {
     "max_error_z": Range(0.0, DEPTH_LIMIT, "m", "a depth error within the deepest ocean", low_open=True),
     **dict.fromkeys(("proximity_distance", "approach_distance"),
                     Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)),
+    "lookahead": LOOKAHEAD_RANGE,
+    "kappa": Range(0.0, SPEED_LIMIT, "m/s", "the integral of ILOS moves the aim point at most as fast as an AUV",
+                   low_open=True),
 }
 #: Gains in 1/s: above 1 / control period a loop would remove more than its whole error in one tick,
 #: and the sampled loop overshoots every tick.
@@ -316,6 +340,8 @@ CONTROLLER = Layout(
     PT_PRIORITY_ERROR=1,  # pitch_pi.priority_error_deg, in rad
     GH_WEAK=1, GH_STRONG=1,  # goto_hold: current speeds of the switch between the laws (m/s, hysteresis)
     GH_K_P=1, GH_K_PSI=1, GH_TURN_SPEED=1,  # goto_hold: K_p (1/s), K_psi (1/s), turn_speed (m/s)
+    LOS_LOOKAHEAD=1,  # m: los.lookahead (waypoints and rows legs)
+    ILOS_LOOKAHEAD=1, ILOS_KAPPA=1,  # m, m/s: ilos.lookahead, ilos.kappa
 )
 globals().update(CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
 CONTROLLER_SIZE = CONTROLLER.size
@@ -362,4 +388,5 @@ def pack_controller(vehicle: Vehicle, gains: Gains) -> np.ndarray:
         PT_PRIORITY_ERROR=np.radians(pt.priority_error_deg),
         GH_WEAK=gains.goto_hold.weak_current, GH_STRONG=gains.goto_hold.strong_current, GH_K_P=gains.goto_hold.K_p,
         GH_K_PSI=gains.goto_hold.K_psi, GH_TURN_SPEED=gains.goto_hold.turn_speed,
+        LOS_LOOKAHEAD=gains.los.lookahead, ILOS_LOOKAHEAD=gains.ilos.lookahead, ILOS_KAPPA=gains.ilos.kappa,
     )

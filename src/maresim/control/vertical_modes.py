@@ -2,14 +2,17 @@
 position in :data:`VERTICAL`.
 
 Every kernel has the argument order ``(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work,
-out, external)``, writes the fore and aft thrust into ``out`` and returns ``(z_ref, theta_ref, w_ref,
-q_ref, V)`` (NaN where the mode has no such reference; V the Lyapunov function of its controller).
+out, external)`` and returns ``(z_ref, theta_ref, w_ref, q_ref, track, V)`` (NaN where the mode has no such
+reference): with ``track`` TRACK_HEAVE_AND_PITCH or TRACK_PITCH the loop passes (w_ref, q_ref) to the
+vertical velocity controller of eq. (12), once for every mode (so that its code is compiled once); with
+THRUST_SET the mode wrote the fore and aft thrust into ``out`` itself and V is its Lyapunov function.
 - ``velocity``: the leg's (w, q) to the vertical velocity controller (eq. 12);
 - ``heave``: the leg's w, the pitch held by its PI loop (eq. 37-38);
 - ``depth``: controller 2 (PI outer loops, eq. 34-38) or controller 1 (backstepping, eq. 15-33);
 - ``pitch``: the pitch alone, the heave error left out of eq. (12);
 - ``external``: (w, q) from the caller of a Simulation; with ``control = "thrust"`` the loop takes the
-  caller's thrusts and skips the mode.
+  caller's thrusts and skips the mode;
+- ``yoyo``: climb and dive between two depths at a pitch magnitude (:mod:`maresim.control.yoyo`);
 """
 
 from __future__ import annotations
@@ -25,8 +28,11 @@ from ..validation import Real
 from ..validation import record as _record
 from .leg_blocks import E_Q, E_W, M_INT_THETA, M_INT_Z, M_START_DEPTH, vertical_fields
 from .mode import ExternalControl, Mode, registry_codes
-from .velocity import vertical_velocity_control
-from .vertical_position import backstepping_thrust, depth_reference, pitch_reference
+from . import yoyo
+from .vertical_position import (  # noqa: F401  (the track codes re-exported for the loop)
+    THRUST_SET, TRACK_HEAVE_AND_PITCH, TRACK_PITCH, backstepping_thrust, depth_reference, pitch_only_thrust,
+    pitch_reference,
+)
 
 
 @_record
@@ -100,25 +106,14 @@ globals().update(_one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_F
 
 
 @inline_kernel
-def _tracked(w_ref, q_ref, nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out):
-    """Given (w_ref, q_ref) tracked by the vertical velocity controller (eq. 12), as a mode's result."""
-    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
-                                  out)
-    return np.nan, np.nan, w_ref, q_ref, v
-
-
-@inline_kernel
 def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    return _tracked(leg[W_REF], leg[Q_REF], nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out)
+    return np.nan, np.nan, leg[W_REF], leg[Q_REF], TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def heave_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    w_ref = leg[W_REF]
     q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
-    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work,
-                                  out)
-    return np.nan, leg[PITCH], w_ref, q_ref, v
+    return np.nan, leg[PITCH], leg[W_REF], q_ref, TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
@@ -127,24 +122,20 @@ def depth_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work
     depth = leg[DEPTH] if not np.isnan(leg[DEPTH]) else memory[M_START_DEPTH]
     if leg[CONTROLLER] == BACKSTEPPING:
         v = backstepping_thrust(nav[6:12], cphi, sphi, cth, sth, z, depth, theta, pitch, vehicle, ctrl, work, out)
-        return depth, pitch, np.nan, np.nan, v
+        return depth, pitch, np.nan, np.nan, THRUST_SET, v
     w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, pitch, memory[M_INT_Z], dt, ctrl)
     q_ref, memory[M_INT_THETA] = pitch_reference(theta, pitch, memory[M_INT_THETA], dt, ctrl)
-    v = vertical_velocity_control(z, nav[6:12], cphi, sphi, cth, sth, w_ref, q_ref, True, vehicle, ctrl, work, out)
-    return depth, pitch, w_ref, q_ref, v
+    return depth, pitch, w_ref, q_ref, TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def pitch_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
-    v = vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, q_ref, False, vehicle, ctrl, work,
-                                  out)
-    return np.nan, leg[PITCH], np.nan, q_ref, v
+    return pitch_only_thrust(leg[PITCH], nav, memory, dt, ctrl)
 
 
 @inline_kernel
 def external_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    return _tracked(external[E_W], external[E_Q], nav, vehicle, ctrl, cphi, sphi, cth, sth, work, out)
+    return np.nan, np.nan, external[E_W], external[E_Q], TRACK_HEAVE_AND_PITCH, np.nan
 
 
 def _pitch(part) -> float:
@@ -163,6 +154,7 @@ VERTICAL = (
          gains_section="pitch_pi", pack=lambda part: {"PITCH": _pitch(part)}),
     Mode(name="external", record=VerticalExternal, fields=EXTERNAL_FIELDS, kernel=external_thrust,
          gains_section="velocity_vertical", pack=lambda part: {}),
+    yoyo.MODE,
 )
 VERTICAL_CODES = registry_codes(VERTICAL)
 VERTICAL_MODES = tuple(VERTICAL_CODES)

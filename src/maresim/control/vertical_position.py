@@ -17,6 +17,7 @@ from .gains import (
     BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
     PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q, PT_PRIORITY_ERROR,
 )
+from .leg_blocks import M_INT_THETA
 from .velocity import clip, reduced_model_thrust
 
 
@@ -50,6 +51,19 @@ def pitch_reference(theta, theta_ref, integral, dt, ctrl):
     error = wrap_angle(theta - theta_ref)
     output, integral = pi_with_anti_windup(error, integral, ctrl[PT_KP], ctrl[PT_KI], ctrl[PT_MAX_ERROR], dt)
     return clip(output, ctrl[PT_MAX_Q]), integral
+
+
+#: How a vertical mode's references reach the thrusters (the 5th of its results): tracked by the vertical
+#: velocity controller of eq. (12), heave and pitch or the pitch alone; or the mode set the thrust itself.
+TRACK_HEAVE_AND_PITCH, TRACK_PITCH, THRUST_SET = 0.0, 1.0, 2.0
+
+
+@inline_kernel
+def pitch_only_thrust(theta_ref, nav, memory, dt, ctrl):
+    """The pitch PI (eq. 35, 37) to ``theta_ref`` with the heave left free (its error out of eq. 12), as a
+    vertical mode's result (maresim.control.vertical_modes)."""
+    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], theta_ref, memory[M_INT_THETA], dt, ctrl)
+    return np.nan, theta_ref, np.nan, q_ref, TRACK_PITCH, np.nan
 
 
 @inline_kernel

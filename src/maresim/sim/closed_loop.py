@@ -20,7 +20,7 @@ from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL and MEMORY_SIZE re-e
     MEMORY_SIZE,
 )
 from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
-from ..control.vertical_modes import VERTICAL_MODES, vertical_thrust
+from ..control.vertical_modes import THRUST_SET, TRACK_HEAVE_AND_PITCH, VERTICAL_MODES, vertical_thrust
 from ..control.vertical_position import pitch_reference
 from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES
 from ..guidance.registry import HORIZONTAL_MODES, horizontal_references
@@ -110,8 +110,13 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
         commands[2], commands[3] = external[E_THRUST + 2], external[E_THRUST + 3]
         row[C_V_VERTICAL] = np.nan
     else:
-        z_ref, theta_ref, w_ref, q_ref, v = vertical_thrust(int(leg[L.VERTICAL_MODE]), state, leg, memory, dt, vehicle,
-                                                            ctrl, cphi, sphi, cth, sth, work, pair, external)
+        z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[L.VERTICAL_MODE]), state, leg, memory, dt,
+                                                                   vehicle, ctrl, cphi, sphi, cth, sth, work, pair,
+                                                                   external)
+        if track != THRUST_SET:  # the mode's references to the vertical velocity controller of eq. (12)
+            heave = track == TRACK_HEAVE_AND_PITCH
+            v = vertical_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, w_ref if heave else 0.0, q_ref,
+                                          heave, vehicle, ctrl, work, pair)
         row[C_Z_REF], row[C_THETA_REF], row[C_W_REF], row[C_Q_REF], row[C_V_VERTICAL] = z_ref, theta_ref, w_ref, q_ref, v
         commands[2], commands[3] = pair[0], pair[1]
     if leg[L.HORIZONTAL_THRUST] == 1.0:
