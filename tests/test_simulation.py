@@ -110,6 +110,35 @@ def test_external_thrust_reaches_the_thrusters():
     assert still.result().log["z"][-1] < 5.0
 
 
+@pytest.mark.parametrize("given", [[2.0, 3.0, 8.0, 6.0], (2, 3, 8, 6), np.array([2.0, 3.0, 8.0, 6.0]),
+                                   np.array([2.0, 3.0, 8.0, 6.0], dtype=np.float32), [np.float64(2.0), 3.0, 8.0, 6.0]])
+def test_set_thrust_takes_any_four_numbers_alike(given):
+    """Lists, tuples, ints and arrays of any float type give the same commands (the fast path for four floats
+    and numpy's path agree). Planted bug it catches: the fast path writing the thrusts in another order."""
+    loaded = external_mission({"mode": "external", "control": "thrust"}, {"mode": "external", "control": "thrust"},
+                              max_time=0.05)
+    simulation = Simulation(loaded)
+    simulation.set_thrust(given)
+    simulation.run()
+    log = simulation.result().log
+    commanded = np.column_stack([log[f"f_{name}_cmd"][:-1] for name in ("port", "starboard", "fore", "aft")])
+    assert np.all(commanded == [2.0, 3.0, 8.0, 6.0])
+
+
+@pytest.mark.parametrize("bad", [[1.0, float("nan"), 0.0, 0.0], [1.0, 2.0, 3.0, float("inf")], "abcd",
+                                 np.zeros((2, 2)), None, [1.0, 2.0, 3.0, 4.0, 5.0]])
+def test_bad_thrusts_are_refused_and_change_nothing(bad):
+    """A refused set_thrust leaves the thrusts set before it as they were (no partial write)."""
+    simulation = Simulation(external_mission({"mode": "external", "control": "thrust"},
+                                             {"mode": "external", "control": "thrust"}, max_time=0.05))
+    simulation.set_thrust([2.0, 3.0, 8.0, 6.0])
+    with pytest.raises(InputError, match="must be 4 finite numbers"):
+        simulation.set_thrust(bad)
+    simulation.run()
+    log = simulation.result().log
+    assert log["f_port_cmd"][0] == 2.0 and log["f_aft_cmd"][0] == 6.0
+
+
 def test_bad_references_and_steps_after_the_end_are_refused():
     simulation = Simulation(external_mission({"mode": "external"}, max_time=0.05))
     with pytest.raises(InputError, match="u = nan: must be a finite number"):

@@ -77,7 +77,9 @@ for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
     setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
 SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
-_E_U, _E_R, _E_W, _E_Q = C.E_U, C.E_R, C.E_W, C.E_Q
+_E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
+#: The types of a thrust taken without numpy's checks.
+_FLOATS = (float, np.float64)
 _R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS
 
 
@@ -182,11 +184,21 @@ class Simulation:
     def set_thrust(self, thrusts: Sequence[float]) -> None:
         """Thrusts (N) of port, starboard, fore, aft for the external parts with ``control = "thrust"``;
         the allocation and the thrusters' limits apply as to any command."""
-        values = np.asarray(thrusts, dtype=float)
-        if values.shape != (4,) or not np.all(np.isfinite(values)):
-            raise InputError([f"thrusts = {thrusts!r}: must be 4 finite numbers (port, starboard, fore, aft; N)"],
-                             source="set_thrust")
-        self._run[C.R_EXTERNAL + C.E_THRUST:C.R_EXTERNAL + C.E_THRUST + 4] = values
+        # four finite floats (a list, a tuple, a float64 array) are taken as they are: this runs every tick of a
+        # user's loop, and numpy's checks cost more than the step; anything else goes through numpy
+        values = thrusts.tolist() if isinstance(thrusts, np.ndarray) else thrusts
+        if not isinstance(values, (list, tuple)) or len(values) != 4 or not all(
+                type(value) in _FLOATS and value - value == 0.0 for value in values):
+            try:
+                array = np.asarray(thrusts, dtype=float)
+            except (TypeError, ValueError):
+                array = np.empty(0)
+            if array.shape != (4,) or not np.all(np.isfinite(array)):
+                raise InputError([f"thrusts = {thrusts!r}: must be 4 finite numbers (port, starboard, fore, aft; "
+                                  f"N)"], source="set_thrust")
+            values = array.tolist()
+        external = self._external
+        external[_E_THRUST], external[_E_THRUST + 1], external[_E_THRUST + 2], external[_E_THRUST + 3] = values
 
     def step(self, ticks: int = 1) -> None:
         """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call."""
