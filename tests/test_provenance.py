@@ -120,3 +120,30 @@ def test_a_sweep_folder_holds_its_base_mission_as_flown(tmp_path):
     assert flown.mission.legs == original.mission.legs and flown.mission.seed == original.mission.seed
     plan = json.loads((folder / "sweep.plan.json").read_text())
     assert plan["provenance"]["numba"] == numba.__version__
+
+
+def test_the_record_is_of_the_files_as_loaded_not_as_they_are_at_the_end(tmp_path):
+    """A vehicle file edited while the mission flies: the copy in the run's folder and its recorded SHA-256 are
+    of the file that was loaded, and re-flying the folder gives the same log. Planted bug it catches (the
+    first version did it): reading the inputs again when the folder is written."""
+    path = _mission_folder(tmp_path)
+    plant_file = path.parent / "plant_vehicle.toml"
+    loaded_bytes = plant_file.read_bytes()
+    result = maresim.fly(maresim.load_mission(path))
+    plant_file.write_text(loaded_bytes.decode().replace("[", "# edited after the flight\n[", 1))
+    result.save(tmp_path / "run")
+    assert (tmp_path / "run" / "plant.toml").read_bytes() == loaded_bytes
+    recorded = json.loads((tmp_path / "run" / "summary.json").read_text())["provenance"]["inputs"]
+    assert recorded["plant vehicle"]["sha256"] == hashlib.sha256(loaded_bytes).hexdigest()
+    assert recorded["mission"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    again = maresim.fly(maresim.load_mission(tmp_path / "run" / "mission.toml"))
+    again.save(tmp_path / "again")
+    assert _same_log_bits(tmp_path / "run" / "log.parquet", tmp_path / "again" / "log.parquet")
+
+
+def test_an_overridden_mission_keeps_its_mission_file_in_the_record(tmp_path):
+    """fly(seed=, gains=) validates the mission again: its record still names the mission file it came from."""
+    path = _mission_folder(tmp_path)
+    summary = maresim.fly(maresim.load_mission(path), seed=2, gains={"line": {"K_pd": 0.2}}).summary
+    assert summary["provenance"]["inputs"]["mission"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert summary["provenance"]["seed"] == 2

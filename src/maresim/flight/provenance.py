@@ -12,7 +12,6 @@ log column.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import platform
 from pathlib import Path
 from typing import Any
@@ -54,26 +53,20 @@ def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
     """The mission as flown and the input files it reads, by file name, ready to write."""
     data = _toml_value(dataclasses.asdict(loaded.mission))
     data["vehicle"] = FLOWN_VEHICLE
-    files = {FLOWN_NAMES[role]: Path(path).read_bytes() for role, path in loaded.inputs.items()}
+    files = {FLOWN_NAMES[role]: file.content for role, file in loaded.inputs.items() if role in FLOWN_NAMES}
     if "plant vehicle" in loaded.inputs:
         data["plant"]["vehicle"] = FLOWN_PLANT
     text = _HEADER.format(version=__version__) + tomli_w.dumps(data)
     return {FLOWN_MISSION: text.encode("utf-8"), **files}
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def provenance(loaded: LoadedMission) -> dict[str, Any]:
-    """maresim's version, the seed, the numerical stack's versions, each input file's path and SHA-256 (the
-    mission file too when the mission came from one), and the unit of every log column."""
-    inputs = dict(loaded.inputs)
-    if loaded.path is not None:
-        inputs = {"mission": Path(loaded.path).resolve(), **inputs}
+    """maresim's version, the seed, the numerical stack's versions, each input file's path and SHA-256 as it
+    was loaded (the mission file too when the mission came from one), and the unit of every log column."""
     return {
         "maresim": __version__, "seed": loaded.mission.seed, "python": platform.python_version(),
         "numpy": np.__version__, "numba": numba.__version__,
-        "inputs": {role: {"path": str(path), "sha256": _sha256(path)} for role, path in inputs.items()},
+        "inputs": {role: {"path": str(file.path.resolve()), "sha256": file.sha256}
+                   for role, file in loaded.inputs.items()},
         "units": dict(LOG_UNITS),
     }

@@ -13,6 +13,7 @@ explained in ``docs/limits.md``.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import os
 import re
@@ -224,6 +225,31 @@ def _length_problems(data: dict[str, Any]) -> list[str]:
 # --- loading ---------------------------------------------------------------------------------------
 
 
+#: The role of the mission file among a mission's inputs (LoadedMission.inputs).
+MISSION_INPUT = "mission"
+
+
+@dataclasses.dataclass(frozen=True)
+class InputFile:
+    """A file a mission was made from: where it was, and what it held when the mission was loaded (so that
+    a run's record of its inputs is what it read, however long it flies and whatever the file holds since)."""
+
+    path: Path
+    content: bytes
+
+    @classmethod
+    def read(cls, path: Path) -> InputFile:
+        try:
+            return cls(Path(path), Path(path).read_bytes())
+        except OSError as exc:
+            raise InputError([f"could not be read again after it was validated: {exc.strerror or exc}"],
+                             source=str(path)) from None
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.content).hexdigest()
+
+
 @dataclasses.dataclass(frozen=True)
 class LoadedMission:
     """A validated mission with the vehicles it flies and the controllers' gains.
@@ -232,8 +258,9 @@ class LoadedMission:
     the water's truth (the ``[plant]`` vehicle, or the nominal one, scaled by ``[plant] scale``);
     ``thrust_scale`` is the factor the runner applies to every delivered thrust
     (``plant.scale.thrust``, 1 without a plant). ``path`` is the mission file as given (None for a
-    mission built from a dict). ``inputs`` are the files it was made from, by role: the
-    vehicle file, its gains file and the plant's vehicle file when ``[plant]`` names one.
+    mission built from a dict). ``inputs`` are the files it was made from, by role, as loaded: the
+    mission file (when there is one), the vehicle file, its gains file and the plant's vehicle file when
+    ``[plant]`` names one.
     """
 
     mission: Mission
@@ -242,7 +269,7 @@ class LoadedMission:
     plant_vehicle: Vehicle
     thrust_scale: float
     gains: Gains
-    inputs: dict[str, Path] = dataclasses.field(default_factory=dict)
+    inputs: dict[str, InputFile] = dataclasses.field(default_factory=dict)
 
 
 def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
@@ -257,7 +284,7 @@ def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
     source = str(path)
     data = apply_overrides(read_toml(path, kind="mission file"), overrides, source=source)
     loaded = mission_from_dict(data, source=source, base_dir=path.parent, memory_limit=memory_limit)
-    return dataclasses.replace(loaded, path=path)
+    return dataclasses.replace(loaded, path=path, inputs={MISSION_INPUT: InputFile.read(path), **loaded.inputs})
 
 
 def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, *,
@@ -306,7 +333,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
         plant_vehicle=plant_vehicle,
         thrust_scale=plant.scale.thrust if plant is not None else 1.0,
         gains=gains,
-        inputs=inputs,
+        inputs={role: InputFile.read(path) for role, path in inputs.items()},
     )
 
 
@@ -429,7 +456,9 @@ def revalidated(loaded: LoadedMission, data: dict[str, Any], source: str) -> Loa
     """The mission ``data`` (``loaded``'s fields as a dict, changed) validated from scratch as ``loaded``
     was: relative vehicle paths against its file's folder (or the working directory), keeping its path."""
     base_dir = loaded.path.parent if loaded.path is not None else None
-    return dataclasses.replace(mission_from_dict(data, source=source, base_dir=base_dir), path=loaded.path)
+    again = mission_from_dict(data, source=source, base_dir=base_dir)
+    kept = {MISSION_INPUT: loaded.inputs[MISSION_INPUT]} if MISSION_INPUT in loaded.inputs else {}
+    return dataclasses.replace(again, path=loaded.path, inputs={**kept, **again.inputs})
 
 
 def overridden(loaded: LoadedMission, *, seed: Any = None, gains: Any = None, source: str) -> LoadedMission:

@@ -44,12 +44,12 @@ def resolve_mission(name_or_path: str | Path) -> Path:
 def copy_missions(folder: Path) -> list[Path]:
     """Copy every shipped mission into ``folder`` (created), keeping their layout; refuses to overwrite."""
     folder = Path(folder)
-    targets = {name: folder / path.relative_to(FOLDER) for name, path in shipped_missions().items()}
+    targets = {path: folder / path.relative_to(FOLDER) for path in shipped_missions().values()}
     existing = [str(target) for target in targets.values() if target.exists()]
     if existing:
         raise InputError([f"would overwrite {', '.join(existing[:3])}{' and more' if len(existing) > 3 else ''}: "
                           f"choose an empty folder"], source=str(folder))
-    for name, target in targets.items():
+    for source, target in targets.items():
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(shipped_missions()[name], target)
+        shutil.copyfile(source, target)
     return list(targets.values())
