@@ -75,15 +75,23 @@ def test_a_kernel_without_a_cache_folder_still_compiles_and_runs():
 
 
 def test_is_cached_tells_a_compiled_kernel_from_a_stale_one(tmp_path):
-    """is_cached (the first run's message, the benchmark's warm flag) is true for the closed loop once it has
-    run in this process, and false for a kernel never compiled."""
-    from maresim.sim.closed_loop import run_ticks
-
+    """is_cached (the first run's message, the benchmark's warm flag) is true for a kernel once it has been
+    compiled and cached, and false before, and for a kernel that cannot be cached. Planted bug it catches:
+    is_cached answering True (or False) whatever the cache holds."""
+    package = _probe_package(tmp_path)
+    del package
+    check = ("import sys; sys.path.insert(0, sys.argv[1]); from maresim.compiled import is_cached;"
+             "from maresim.sim.probe_kernel import probe; before = is_cached(probe); probe();"
+             "print(before, is_cached(probe))")
+    env = {**{k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}, "NUMBA_CACHE_DIR": str(tmp_path / "c")}
+    first = subprocess.run([sys.executable, "-c", check, str(tmp_path / "src")], capture_output=True, text=True,
+                           check=True, env=env).stdout.split()
+    second = subprocess.run([sys.executable, "-c", check, str(tmp_path / "src")], capture_output=True, text=True,
+                            check=True, env=env).stdout.split()
+    assert first == ["False", "True"] and second == ["True", "True"]
     namespace: dict = {}
     exec(compile("def never(x):\n    return x\n", "<no file>", "exec"), namespace)
     assert not is_cached(kernel(namespace["never"]))
-    if run_ticks.signatures:  # compiled (or loaded) in this process: the cache holds it
-        assert is_cached(run_ticks)
 
 
 def test_every_module_compiled_code_reads_is_in_the_stamp():

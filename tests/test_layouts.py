@@ -52,6 +52,7 @@ MODE_FIELDS = {
     ("horizontal", "circle"): ("SPEED", "CENTER_X", "CENTER_Y", "RADIUS", "DIRECTION", "LAW"),
     ("horizontal", "goto"): ("SPEED", "TARGET_X", "TARGET_Y", "TOLERANCE"),
     ("horizontal", "external"): (),
+    ("horizontal", "los"): ("SPEED", "START_X", "START_Y", "END_X", "END_Y", "LOOKAHEAD"),
     # the points of a path: 128 (x, y) pairs in one field
     ("horizontal", "waypoints"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
     ("horizontal", "rows"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
@@ -132,17 +133,16 @@ def test_every_leg_field_and_each_mode_block_tile_the_leg_row():
 
     _assert_tiles(_offsets(B, COMMON_LEG_FIELDS), dict.fromkeys(COMMON_LEG_FIELDS, 1), B.VERTICAL_BLOCK)
     listed = {key for key in MODE_FIELDS}
+    registered = {(part, name) for part in ("vertical", "horizontal") for name in _registered(part)}
+    assert listed == registered, "every registered mode's fields are listed in MODE_FIELDS, from their meaning"
     for part in ("vertical", "horizontal"):
         for name, mode in _registered(part).items():
-            if (part, name) not in listed:
-                continue  # a mode added after this test: its own test lists its fields
             fields = MODE_FIELDS[(part, name)]
             widths = fields if isinstance(fields, dict) else dict.fromkeys(fields, 1)
             assert mode.fields.widths == widths, (part, name)
             start = B.VERTICAL_BLOCK if part == "vertical" else B.HORIZONTAL_BLOCK
             end = B.HORIZONTAL_BLOCK if part == "vertical" else L.LEG_WIDTH
             assert start + mode.fields.size <= end, (part, name)
-    assert listed <= {(part, name) for part in ("vertical", "horizontal") for name in _registered(part)}
 
 
 def test_a_leg_row_holds_each_field_of_its_modes_at_its_offset():
