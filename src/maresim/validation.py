@@ -456,3 +456,8 @@ def validate_into(record_type: type[T], data: dict[str, Any], source: str) -> T:
 #: A point of a mission: within 100 km of its origin (checked by the loader and by the path modes).
 COORDINATE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within 100 km of the mission's origin")
 LINE_LENGTH = 0.1  # m: shorter than a tenth of the vehicle, a line has no direction worth following
+#: Plausible ranges of the legs' quantities that the modes declare (control.mode.Mode.ranges).
+RADIUS = Range(1.0, 10_000.0, "m", "from a turn the vehicle can fly to a circle within the 100 km of a mission")
+TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
+HEADING = Range(-360.0, 360.0, "deg", "at most one turn either way")
+TURN_RATE = Range(-1.0, 1.0, "rad/s", "57 deg/s; no AUV turns or pitches faster")

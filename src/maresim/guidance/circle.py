@@ -23,6 +23,7 @@ from ..control.mode import Mode
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..validation import RADIUS as RADIUS_RANGE  # the field RADIUS below is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY
@@ -130,7 +131,7 @@ def draw_circle(axis, geometry: dict, color, line_color) -> None:
 
 
 MODE = Mode(name="circle", record=HorizontalCircle, fields=FIELDS, memory=MEMORY, kernel=circle_references,
-            guided=True, ends=("laps",), metrics=("circle",), gains_section="circle",
+            guided=True, ends=("laps",), metrics=("circle",), gains_section="circle", ranges={"radius": RADIUS_RANGE},
             pack=lambda part: {"SPEED": part.u, "CENTER_X": part.center[0], "CENTER_Y": part.center[1],
                                "RADIUS": part.radius, "DIRECTION": CIRCLE_DIRECTIONS[part.direction],
                                "LAW": CIRCLE_LAWS.index(part.law)},

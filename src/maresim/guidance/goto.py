@@ -38,6 +38,7 @@ from ..control.mode import Mode
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..validation import TOLERANCE as TOLERANCE_RANGE  # the field TOLERANCE below is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY
@@ -165,7 +166,7 @@ def draw_target(axis, geometry: dict, color, line_color) -> None:
 
 
 MODE = Mode(name="goto", record=HorizontalGoto, fields=FIELDS, memory=MEMORY, kernel=goto_references, guided=True,
-            ends=("arrived",), metrics=("hold",), gains_section="goto",
+            ends=("arrived",), metrics=("hold",), gains_section="goto", ranges={"tolerance": TOLERANCE_RANGE},
             pack=lambda part: {"SPEED": part.u, "TARGET_X": part.target[0], "TARGET_Y": part.target[1],
                                "TOLERANCE": part.tolerance},
             geometry=lambda part: {"target": tuple(part.target), "tolerance": part.tolerance},

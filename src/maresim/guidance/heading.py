@@ -14,6 +14,7 @@ from ..control.mode import Mode
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is its slot
 from ..validation import Real
 from ..validation import record as _record
 from . import NO_PHASE
@@ -49,4 +50,5 @@ def heading_references(nav, leg, memory, current, dt, ctrl, external):
 
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,
-            gains_section="heading", pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)})
+            gains_section="heading", ranges={"heading_deg": HEADING_RANGE},
+            pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)})

@@ -11,7 +11,7 @@ from ..compiled import inline_kernel
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
 from ..layout import Layout
-from ..validation import Real
+from ..validation import TURN_RATE, Real
 from ..validation import record as _record
 from . import NO_PHASE
 
@@ -35,4 +35,4 @@ def velocity_references(nav, leg, memory, current, dt, ctrl, external):
 
 
 MODE = Mode(name="velocity", record=HorizontalVelocity, fields=FIELDS, kernel=velocity_references,
-            pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r})
+            ranges={"r": TURN_RATE}, pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r})

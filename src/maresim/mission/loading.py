@@ -34,7 +34,9 @@ from ..model.vehicle import Vehicle
 from ..model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
 from ..sensing import draws
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
-from ..validation import COORDINATE, LINE_LENGTH  # noqa: F401  (the mission's, declared with the limits)
+from ..validation import (  # noqa: F401  (the mission's, declared with the limits; the modes check some)
+    COORDINATE, HEADING, LINE_LENGTH, TURN_RATE,
+)
 from ..validation import (
     DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
 )
@@ -479,14 +481,10 @@ def overridden(loaded: LoadedMission, *, seed: Any = None, gains: Any = None, so
 
 #: Plausible ranges of a mission's quantities (reasons in docs/limits.md), checked once the types pass.
 CURRENT_SPEED = Range(0.0, 5.0, "m/s", "the strongest tidal currents reach about 5 m/s")
-RADIUS = Range(1.0, 10_000.0, "m", "from a turn the vehicle can fly to a circle within the 100 km of a mission")
-TOLERANCE = Range(0.1, 10_000.0, "m", "from a tenth of a metre to the largest circle")
 PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
               f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
               low_open=True, high_open=True)
 ROLL = Range(-180.0, 180.0, "deg", "one turn")
-HEADING = Range(-360.0, 360.0, "deg", "at most one turn either way")
-TURN_RATE = Range(-1.0, 1.0, "rad/s", "57 deg/s; no AUV turns or pitches faster")
 START_SPEED = Range(-SPEED_LIMIT, SPEED_LIMIT, "m/s", "no AUV is faster through the water")
 FIX_SIGMA = Range(0.0, 1000.0, "m", "acoustic positioning off by more than 1 km is no positioning")
 OUTLIER_SIZE = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
@@ -645,10 +643,6 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None, gains: Gains | No
     # checked as a line is).
     fields = {field.name for field in dataclasses.fields(horizontal)} if horizontal is not None else set()
     part_key = f"{key}.horizontal"
-    if mode == "velocity":
-        problems.append(TURN_RATE.problem(f"{part_key}.r", horizontal.r))
-    if "heading_deg" in fields:
-        problems.append(HEADING.problem(f"{part_key}.heading_deg", horizontal.heading_deg))
     for point in ("start", "end", "center", "target", "origin"):
         if point in fields:
             problems.extend(_point_problems(f"{part_key}.{point}", getattr(horizontal, point)))
@@ -659,11 +653,7 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None, gains: Gains | No
                 f"{part_key}.end = {list(horizontal.end)}: must be at least {LINE_LENGTH:g} m from start = "
                 f"{list(horizontal.start)} (a line needs two distinct points; this one is {length:g} m long)"
             )
-    if "radius" in fields:
-        problems.append(RADIUS.problem(f"{part_key}.radius", horizontal.radius))
-    if "tolerance" in fields:
-        problems.append(TOLERANCE.problem(f"{part_key}.tolerance", horizontal.tolerance))
-    if horizontal is not None:
+    if horizontal is not None:  # the plausible ranges each mode declares for its fields
         for field, allowed in HORIZONTAL_BY_NAME[mode].ranges.items():
             problems.append(allowed.problem(f"{part_key}.{field}", getattr(horizontal, field)))
     # The rules a mode declares itself (a path's points, the rows' turns, the yo-yo's bounds).
