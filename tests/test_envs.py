@@ -99,15 +99,19 @@ def test_the_action_boxes_are_the_vehicle_file_limits(tmp_path):
 def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
     """The env and a maresim.Simulation of the same mission and seed, given the same actions by hand
     (set_references(u, r, w, q) / set_thrust), agree exactly at every step: x, y are the estimate (x_est, y_est,
-    which differ from the true x, y), then z, the attitude and the body velocities; info's true state is the truth.
+    which differ from the true x, y), then z, the attitude and the body velocities, then the line errors of the
+    estimated position (the line's geometry written here); info's true state is the truth.
 
-    Planted and caught: the observation reading the true x, y instead of x_est, y_est; the references passed as
+    Planted and caught: the observation reading the true x, y instead of x_est, y_est; the line errors measured
+    from the true x, y (the observation's x, y right, its cross-track the truth's); the references passed as
     (r, u, ...) (u and r swapped); the thrusts passed in another order."""
     data = mission(**(THRUST_PARTS if kind == "thrust" else {}), **POSITIONING)
-    env = make(mission=data, action=kind)
+    a, b = np.array([0.0, 0.0]), np.array([30.0, 40.0])  # psi_line = atan2(40, 30)
+    direction = (b - a) / np.linalg.norm(b - a)
+    env = make(mission=data, action=kind, line=[a.tolist(), b.tolist()])
     observation, _ = env.reset(seed=5)
     sim = maresim.Simulation(data, seed=5)
-    apart = 0.0
+    apart = cross_apart = 0.0
     for action in actions(kind, 300):
         if kind == "references":
             sim.set_references(u=action[0], r=action[1], w=action[2], q=action[3])
@@ -119,9 +123,17 @@ def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
         assert observation[:12].tolist() == [s.x_est, s.y_est, s.z, s.phi, s.theta, s.psi, s.u, s.v, s.w, s.p, s.q,
                                              s.r]
         assert info["true_state"] == {name: getattr(s, name) for name in TRUTH} and info["t"] == s.t
+        offset = np.array([s.x_est, s.y_est]) - a
+        cross = direction[0] * offset[1] - direction[1] * offset[0]
+        assert observation[12] == pytest.approx(cross, abs=1e-9)
+        assert observation[13] == pytest.approx(float(offset @ direction), abs=1e-9)
         apart = max(apart, math.hypot(s.x_est - s.x, s.y_est - s.y))
-    assert apart > 0.01  # the estimate is not the truth, so reading the truth would fail above
-    assert observation.shape == (12,)
+        true_cross = direction[0] * (s.y - a[1]) - direction[1] * (s.x - a[0])
+        cross_apart = max(cross_apart, abs(cross - true_cross))
+    # the estimate is not the truth, so reading the truth would fail above (measured, seed 5: 3.19 m apart at
+    # most, their cross-tracks 1.02 m)
+    assert apart > 1.0 and cross_apart > 0.3
+    assert observation.shape == (15,)
 
 
 def test_without_positioning_the_observation_is_the_true_state_and_the_line_errors_its_geometry():
