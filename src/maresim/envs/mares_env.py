@@ -18,6 +18,7 @@ from gymnasium import spaces
 
 import maresim
 from maresim.errors import InputError, MaresimError, SimulationError, describe_value
+from maresim.guidance.line import line_errors
 from maresim.mission.loading import LINE_LENGTH, TURN_RATE, LoadedMission
 
 #: The action kinds and, for each, the control an external part of the mission must have.
@@ -194,7 +195,9 @@ class MaresEnv(gymnasium.Env):
         navigation = [x, y, state.z, state.phi, state.theta, state.psi, state.u, state.v, state.w, state.p, state.q,
                       state.r]
         if self.line is not None:
-            navigation.extend(line_errors(x, y, state.psi, self.line))
+            x1, y1, x2, y2 = self.line
+            cross_track, along_track, _, psi_line = line_errors(x, y, x1, y1, x2, y2)  # the line guidance's signs
+            navigation += (cross_track, along_track, (state.psi - psi_line + math.pi) % (2.0 * math.pi) - math.pi)
         return np.array(navigation, dtype=np.float64)
 
     def _info(self, state) -> dict:
@@ -236,16 +239,6 @@ def default_reward(cross_track: float | None, action: Sequence[float], high: Seq
     """-(|cross_track| + effort_weight * sum((action / high)^2)); no cross-track term without a line (None)."""
     effort = sum((value / bound) ** 2 for value, bound in zip(action, high))
     return -((abs(cross_track) if cross_track is not None else 0.0) + effort_weight * effort)
-
-
-def line_errors(x: float, y: float, psi: float, line: tuple[float, float, float, float]) -> tuple[float, float, float]:
-    """(cross-track, along-track, heading error) of (x, y, psi) from the line (x1, y1, x2, y2), the paper's signs."""
-    x1, y1, x2, y2 = line
-    psi_line = math.atan2(y2 - y1, x2 - x1)
-    c, s = math.cos(psi_line), math.sin(psi_line)
-    dx, dy = x - x1, y - y1
-    heading_error = (psi - psi_line + math.pi) % (2.0 * math.pi) - math.pi
-    return -dx * s + dy * c, dx * c + dy * s, heading_error
 
 
 def _action_high(loaded: LoadedMission, action: str) -> np.ndarray:
@@ -315,5 +308,5 @@ def _finite_number(name: str, value, minimum: float) -> float:
     return float(value)
 
 
-__all__ = ["MaresEnv", "open_water", "line_errors", "default_reward", "NAVIGATION_NAMES", "PATH_NAMES",
+__all__ = ["MaresEnv", "open_water", "default_reward", "NAVIGATION_NAMES", "PATH_NAMES",
            "ACTION_NAMES", "OBSERVATION_UNITS"]
