@@ -168,7 +168,7 @@ class MaresEnv(gymnasium.Env):
         if self.action_kind == "references":
             sim.set_references(u=listed[0], r=listed[1], w=listed[2], q=listed[3])
         else:
-            sim.set_thrust(values)
+            sim.set_thrust(listed)  # four floats: set_thrust's fast path
         sim.step(self.frame_skip)
         self._settle()
         state = sim.state
@@ -191,13 +191,14 @@ class MaresEnv(gymnasium.Env):
             self._end_time = float(result.log["t"].iloc[-1]) if result is not None and len(result.log) else None
 
     def _observation(self, state) -> np.ndarray:
-        x, y = (state.x_est, state.y_est) if self.positioning else (state.x, state.y)
-        navigation = [x, y, state.z, state.phi, state.theta, state.psi, state.u, state.v, state.w, state.p, state.q,
-                      state.r]
+        navigation = list(state[1:13])  # sim.state is (t, x, ..., r, then the estimates with positioning)
+        if self.positioning:
+            navigation[0], navigation[1] = state.x_est, state.y_est
         if self.line is not None:
             x1, y1, x2, y2 = self.line
-            cross_track, along_track, _, psi_line = line_errors(x, y, x1, y1, x2, y2)  # the line guidance's signs
-            navigation += (cross_track, along_track, (state.psi - psi_line + math.pi) % (2.0 * math.pi) - math.pi)
+            cross_track, along_track, _, psi_line = line_errors(navigation[0], navigation[1], x1, y1, x2, y2)
+            heading_error = (navigation[5] - psi_line + math.pi) % (2.0 * math.pi) - math.pi
+            navigation += (cross_track, along_track, heading_error)  # the line guidance's signs
         return np.array(navigation, dtype=np.float64)
 
     def _info(self, state) -> dict:
@@ -207,16 +208,19 @@ class MaresEnv(gymnasium.Env):
 
     def _checked_action(self, action) -> tuple[np.ndarray, list[float]]:
         """The action as an array and as a list of floats, once it is 4 numbers inside the Box."""
-        names, units = ACTION_NAMES[self.action_kind], ACTION_UNITS[self.action_kind]
         try:
             values = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
             values = None
         if values is None or values.shape != (4,):
+            names = ACTION_NAMES[self.action_kind]
             raise InputError([f"action = {describe_value(action)}: must be 4 numbers ({', '.join(names)})"],
                              source="MaresEnv.step")
         listed, low, high = values.tolist(), self._low_list, self._high_list
-        if not all(low[i] <= listed[i] <= high[i] for i in range(4)):  # NaN fails too
+        u, r, w, q = listed  # this runs every step: four comparisons written out, no generator
+        if not (low[0] <= u <= high[0] and low[1] <= r <= high[1] and low[2] <= w <= high[2]
+                and low[3] <= q <= high[3]):  # NaN fails too
+            names, units = ACTION_NAMES[self.action_kind], ACTION_UNITS[self.action_kind]
             problems = [f"action[{i}] ({names[i]}) = {listed[i]!r}: must be in [{low[i]:g}, {high[i]:g}] {units[i]} "
                         f"(the action space of action = {self.action_kind!r})"
                         for i in range(4) if not low[i] <= listed[i] <= high[i]]
@@ -237,7 +241,8 @@ class MaresEnv(gymnasium.Env):
 def default_reward(cross_track: float | None, action: Sequence[float], high: Sequence[float],
                    effort_weight: float) -> float:
     """-(|cross_track| + effort_weight * sum((action / high)^2)); no cross-track term without a line (None)."""
-    effort = sum((value / bound) ** 2 for value, bound in zip(action, high))
+    (a0, a1, a2, a3), (h0, h1, h2, h3) = action, high  # this runs every step: no generator
+    effort = (a0 / h0) ** 2 + (a1 / h1) ** 2 + (a2 / h2) ** 2 + (a3 / h3) ** 2  # summed in the order sum() did
     return -((abs(cross_track) if cross_track is not None else 0.0) + effort_weight * effort)
 
 
