@@ -19,7 +19,8 @@ from gymnasium import spaces
 import maresim
 from maresim.errors import InputError, MaresimError, SimulationError, describe_value
 from maresim.guidance.line import line_errors
-from maresim.mission.loading import LINE_LENGTH, TURN_RATE, LoadedMission
+from maresim.mission.loading import TURN_RATE, LoadedMission
+from maresim.validation import LINE_LENGTH
 
 #: The action kinds and, for each, the control an external part of the mission must have.
 ACTION_CONTROLS = {"references": "velocity", "thrust": "thrust"}
