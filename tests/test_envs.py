@@ -99,15 +99,19 @@ def test_the_action_boxes_are_the_vehicle_file_limits(tmp_path):
 def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
     """The env and a maresim.Simulation of the same mission and seed, given the same actions by hand
     (set_references(u, r, w, q) / set_thrust), agree exactly at every step: x, y are the estimate (x_est, y_est,
-    which differ from the true x, y), then z, the attitude and the body velocities; info's true state is the truth.
+    which differ from the true x, y), then z, the attitude and the body velocities, then the line errors of the
+    estimated position (the line's geometry written here); info's true state is the truth.
 
-    Planted and caught: the observation reading the true x, y instead of x_est, y_est; the references passed as
+    Planted and caught: the observation reading the true x, y instead of x_est, y_est; the line errors measured
+    from the true x, y (the observation's x, y right, its cross-track the truth's); the references passed as
     (r, u, ...) (u and r swapped); the thrusts passed in another order."""
     data = mission(**(THRUST_PARTS if kind == "thrust" else {}), **POSITIONING)
-    env = make(mission=data, action=kind)
+    a, b = np.array([0.0, 0.0]), np.array([30.0, 40.0])  # psi_line = atan2(40, 30)
+    direction = (b - a) / np.linalg.norm(b - a)
+    env = make(mission=data, action=kind, line=[a.tolist(), b.tolist()])
     observation, _ = env.reset(seed=5)
     sim = maresim.Simulation(data, seed=5)
-    apart = 0.0
+    apart = cross_apart = 0.0
     for action in actions(kind, 300):
         if kind == "references":
             sim.set_references(u=action[0], r=action[1], w=action[2], q=action[3])
@@ -119,9 +123,17 @@ def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
         assert observation[:12].tolist() == [s.x_est, s.y_est, s.z, s.phi, s.theta, s.psi, s.u, s.v, s.w, s.p, s.q,
                                              s.r]
         assert info["true_state"] == {name: getattr(s, name) for name in TRUTH} and info["t"] == s.t
+        offset = np.array([s.x_est, s.y_est]) - a
+        cross = direction[0] * offset[1] - direction[1] * offset[0]
+        assert observation[12] == pytest.approx(cross, abs=1e-9)
+        assert observation[13] == pytest.approx(float(offset @ direction), abs=1e-9)
         apart = max(apart, math.hypot(s.x_est - s.x, s.y_est - s.y))
-    assert apart > 0.01  # the estimate is not the truth, so reading the truth would fail above
-    assert observation.shape == (12,)
+        true_cross = direction[0] * (s.y - a[1]) - direction[1] * (s.x - a[0])
+        cross_apart = max(cross_apart, abs(cross - true_cross))
+    # the estimate is not the truth, so reading the truth would fail above (measured, seed 5: 3.19 m apart at
+    # most, their cross-tracks 1.02 m)
+    assert apart > 1.0 and cross_apart > 0.3
+    assert observation.shape == (15,)
 
 
 def test_without_positioning_the_observation_is_the_true_state_and_the_line_errors_its_geometry():
@@ -316,8 +328,9 @@ def test_a_mission_the_action_cannot_reach_is_refused():
 def test_the_pd_example_reaches_and_holds_a_line_on_acoustic_fixes():
     """docs/examples/pd_policy_env.py's PD policy on (cross-track, heading error), navigating on the estimate, flies
     onto a line written here (from (-10, 30) m towards (290, -270) m, 14.1 m from the start): after 100 s the TRUE
-    distance from it (info's true state, this geometry) is within 1.0 m RMS and 2.2 m at worst (measured: 0.31 m RMS,
-    0.72 m at worst, seed 1), and the vehicle has gone over 100 m along it.
+    distance from it (info's true state, this geometry) is within 0.9 m RMS and 2.1 m at worst (measured: 0.31 m RMS,
+    0.72 m at worst, seed 1; 0.28-0.38 m and 0.53-0.84 m on seeds 1-3), and the vehicle has gone over 110 m along it
+    (measured 321 m).
 
     Planted and caught: the cross-track sign flipped in the env (the policy steers away from the line)."""
     example = runpy.run_path(str(ROOT / "docs" / "examples" / "pd_policy_env.py"), run_name="pd_policy_env")
@@ -329,8 +342,8 @@ def test_the_pd_example_reaches_and_holds_a_line_on_acoustic_fixes():
     distance = np.abs(direction[0] * offset[:, 1] - direction[1] * offset[:, 0])
     late = distance[t > 100.0]
     assert distance[0] == pytest.approx(20.0 / math.sqrt(2.0), abs=0.01)  # after the first step
-    assert math.sqrt(np.mean(late ** 2)) < 1.0 and late.max() < 2.2
-    assert offset[-1] @ direction > 100.0
+    assert math.sqrt(np.mean(late ** 2)) < 0.9 and late.max() < 2.1
+    assert offset[-1] @ direction > 110.0
 
 
 def test_the_python_example_of_docs_envs_runs():
