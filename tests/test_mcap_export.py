@@ -242,13 +242,16 @@ def test_the_json_channels_carry_the_log_columns_as_logged(flown):
 
 
 def test_the_estimate_and_the_fixes_are_where_the_log_puts_them(flown):
-    """/navigation/estimate_pose is (y_est, x_est, -z); /navigation/fix has exactly the ticks whose
-    fix_status is not "none" (accepted, rejected and lost), with their status; a marker is drawn at
-    each fix that has a position, coloured by its status. Planted: fix_x/fix_y not swapped, rejected
-    fixes dropped, all markers one colour."""
+    """/navigation/estimate_pose is (y_est, x_est, -z) with the vehicle's attitude; /navigation/fix has
+    exactly the ticks whose fix_status is not "none" (accepted, rejected and lost), with their status; a
+    marker is drawn at each fix that has a position, coloured by its status. Planted: fix_x/fix_y not
+    swapped, rejected fixes dropped, all markers one colour, the estimate pose without the attitude
+    (identity orientation)."""
     read, log = flown["read"], flown["log"]
-    estimate = positions([m.pose for m in decoded(read, "/navigation/estimate_pose")])
-    assert np.max(np.abs(estimate - ned_to_enu(log.x_est, log.y_est, log.z))) < 1e-9
+    poses = [m.pose for m in decoded(read, "/navigation/estimate_pose")]
+    assert np.max(np.abs(positions(poses) - ned_to_enu(log.x_est, log.y_est, log.z))) < 1e-9
+    attitude = expected_rotation(log.phi, log.theta, log.psi)
+    assert np.max(angle_between(rotations([p.orientation for p in poses]), attitude)) < 1e-9
     fix_rows = log[log.fix_status.astype(str) != "none"]
     fixes = read["messages"]["/navigation/fix"]
     assert [t for t, _, _ in fixes] == np.rint(fix_rows.t.to_numpy() * 1e9).astype(np.int64).tolist()
