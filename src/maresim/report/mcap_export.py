@@ -329,17 +329,20 @@ class _Writer:
         orientations = enu_orientation(run["phi"], run["theta"], run["psi"])
         estimates = enu_position(run["x_est"], run["y_est"], run["z"]) if self.estimated else None
         messages = [(channel, json_messages(run, columns)) for channel, columns in self.tick_json.values()]
+        # each tick's stamp, translation and rotation are built once and shared by /tf and the poses
         for k, ns in enumerate(self.times.tolist()):
             stamp = self.stamp(ns)
             (x, y, z), (qw, qx, qy, qz) = positions[k].tolist(), orientations[k].tolist()
+            translation, rotation = m.Vector3(x=x, y=y, z=z), m.Quaternion(w=qw, x=qx, y=qy, z=qz)
             self.tf.log(m.FrameTransforms(transforms=[m.FrameTransform(
                 timestamp=stamp, parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME,
-                translation=m.Vector3(x=x, y=y, z=z), rotation=m.Quaternion(w=qw, x=qx, y=qy, z=qz))]), log_time=ns)
+                translation=translation, rotation=rotation)]), log_time=ns)
             self.pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME,
-                                        pose=self.pose_of(positions[k], orientations[k])), log_time=ns)
+                                        pose=m.Pose(position=translation, orientation=rotation)), log_time=ns)
             if estimates is not None:
-                self.estimate_pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME,
-                                                     pose=self.pose_of(estimates[k], orientations[k])), log_time=ns)
+                ex, ey, ez = estimates[k].tolist()
+                self.estimate_pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME, pose=m.Pose(
+                    position=m.Vector3(x=ex, y=ey, z=ez), orientation=rotation)), log_time=ns)
             for channel, texts in messages:
                 channel.log(texts[k], log_time=ns)
         self.write_fixes()
