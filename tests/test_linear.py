@@ -2,7 +2,7 @@
 
 The figures asserted are those measured on the default MARES (about 3x margins): trim residual 1e-16,
 A and B within 2.2e-8 and 2.4e-9 (relative to their largest entry) of an independent central difference,
-the yaw pole at +1.2243 /s, control.input_output_response within 1.2e-9 of a maresim open-loop run over 5 s.
+the yaw pole at +1.22432 /s, control.input_output_response within 1.2e-9 of a maresim open-loop run over 5 s.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MARES = tomllib.loads((ROOT / "src" / "maresim" / "model" / "data" / "mares.toml").read_text())
 EXAMPLE = ROOT / "docs" / "examples" / "lqr_depth_heading.py"
 THRUSTS = ("port", "starboard", "fore", "aft")
-GROWTH_TOLERANCE = 5e-6
+GROWTH_TOLERANCE = 3.7e-6  # 3x the 1.23e-6 /s measured
 
 
 def compiled_rate(params: np.ndarray, state16: np.ndarray) -> np.ndarray:
@@ -87,6 +87,7 @@ def test_trim_in_a_current_and_at_a_pitch(mares, level):
     ({"u": -0.1}, r"u = -0\.1: must be in \[0, 1\.46\] m/s"),
     ({"depth": 0.1}, r"depth = 0\.1: must be in \[0\.2, 100\] m \(fully submerged"),
     ({"pitch": 1.2}, r"pitch = 1\.2: must be in \[-1\.0472, 1\.0472\] rad"),
+    ({"heading": 7.0}, r"heading = 7\.0: must be in \[-6\.28319, 6\.28319\] rad \(one turn"),
     ({"current": (0.1, 0.2)}, r"current = \(0\.1, 0\.2\): must be 3 finite numbers"),
 ])
 def test_bad_trim_requests_are_refused(mares, arguments, message):
@@ -108,12 +109,14 @@ def test_trims_that_cannot_be_flown_are_refused():
 
 def test_linear_model_matches_an_independent_difference_of_the_compiled_plant(mares, level):
     """A and B, read by their state and input names, agree with a plain central difference of the
-    compiled 16-state derivative (step 1e-7, thrust states as inputs) to 1e-6 of their largest entry
-    (measured 2.2e-8 and 2.4e-9); the velocity rows of B are M^-1 P exactly (vehicle.py's matrices); the
+    compiled 16-state derivative (step 1e-7, thrust states as inputs) to 6.5e-8 and 7.5e-9 of their
+    largest entry (measured 2.2e-8 and 2.4e-9, the reference's own error); the velocity rows of B are M^-1 P exactly (vehicle.py's matrices); the
     kinematic rows are those of eq. (2)-(3); the yaw Munk entry is (Y_vdot - X_udot) u / (I_zz - N_rdot).
 
     Planted: the sign of B's aft column flipped; theta and psi swapped in the state names; a plain
-    central difference of step 1e-5 in linearize (off by 2.2e-6 at the |v| v terms): all fail.
+    central difference of step 1e-5 in linearize (off by 2.1e-6 of A's largest entry at the |v| v terms,
+    2x under the former bound of 1e-6, 30x over this one); linearize's step 1e-3 instead of 1e-5 (passed
+    the former bound of 1e-6): all fail.
     """
     model = linear.linearize(mares, level)
     assert model.state_labels == list(PLANT_STATES[:12]) == model.output_labels
@@ -125,8 +128,8 @@ def test_linear_model_matches_an_independent_difference_of_the_compiled_plant(ma
     params, x0, h = pack_vehicle(mares), np.concatenate([level.state_vector, level.thrust_vector]), 1e-7
     jacobian = np.column_stack([(compiled_rate(params, x0 + e) - compiled_rate(params, x0 - e)) / (2 * h)
                                 for e in np.eye(16) * h])
-    assert np.abs(a - jacobian[:12, :12]).max() < 1e-6 * np.abs(a).max()
-    assert np.abs(b - jacobian[:12, 12:]).max() < 1e-6 * np.abs(b).max()
+    assert np.abs(a - jacobian[:12, :12]).max() < 6.5e-8 * np.abs(a).max()
+    assert np.abs(b - jacobian[:12, 12:]).max() < 7.5e-9 * np.abs(b).max()
     exact = np.linalg.solve(mass_matrix(mares), thrust_allocation_matrix(mares.thrusters_in_order()))
     assert np.abs(b[6:] - exact).max() < 1e-9 * np.abs(exact).max() and not b[:6].any()
     names = PLANT_STATES[:12]
@@ -151,9 +154,9 @@ def test_the_munk_moment_makes_yaw_and_pitch_unstable_at_speed(mares, level):
     """
     poles, vectors = np.linalg.eig(linear.linearize(mares, level).A)
     fastest, mode = poles[np.argmax(poles.real)], vectors[:, np.argmax(poles.real)].real
-    assert fastest.real == pytest.approx(1.2243, abs=0.004) and fastest.imag == 0.0
+    assert fastest.real == pytest.approx(1.22432, abs=1e-4) and fastest.imag == 0.0  # measured 1.224316
     pitch = poles[(poles.real > 0.1) & (poles.imag > 0)]
-    assert len(pitch) == 1 and pitch[0] == pytest.approx(0.4851 + 0.0625j, abs=0.002)
+    assert len(pitch) == 1 and pitch[0] == pytest.approx(0.48511 + 0.06246j, abs=1e-4)  # 0.485114 + 0.062464j
     start = np.concatenate([level.state_vector, level.thrust_vector])
     start[:12] += 1e-7 * mode / mode[11]
     log = run_thrust_schedule(mares, piecewise_thrust([(0.0, list(level.thrusts))], 3.0, 0.1), start=start)
@@ -191,8 +194,9 @@ def test_nonlinear_system_flies_like_maresim(mares, level):
 def test_lqr_example_holds_depth_and_heading_of_the_nonlinear_plant():
     """docs/examples/lqr_depth_heading.py: an LQR on the linear model flies the nonlinear MARES through
     maresim.Simulation from 5 m heading north at 1 m/s to 8 m depth and heading 45 deg, for 300 s. After
-    100 s the true depth is within 0.1 m and the heading within 1 deg (measured 7e-14 m and 3e-13 deg:
-    the trim is an exact equilibrium of the plant, and nothing disturbs it), surge within 1e-6 m/s; every
+    100 s the true depth, heading and surge are within 1e-12 (m, deg, m/s) of the request (measured 7e-14 m,
+    2.5e-13 deg and 1.1e-15 m/s: the trim is an exact equilibrium of the plant, and nothing disturbs it;
+    roundoff, where 3x of the figure would be a few ulps); every
     command within +-21.5 N (the starboard thruster saturates for 5 s of the 45 deg turn).
 
     Planted: B's sign flipped in linearize (the loop diverges), and the trim thrust left out of the
@@ -208,9 +212,8 @@ def test_lqr_example_holds_depth_and_heading_of_the_nonlinear_plant():
     depth_error = np.abs(settled.z - 8.0).max()
     wrapped = np.remainder(settled.psi - math.radians(45.0) + math.pi, 2 * math.pi) - math.pi
     heading_error = np.degrees(np.abs(wrapped)).max()
-    assert depth_error < 0.1 and heading_error < 1.0
-    assert depth_error < 1e-9 and heading_error < 1e-9  # no model error to leave an offset
-    assert np.abs(settled.u - 1.0).max() < 1e-6
+    assert depth_error < 1e-12 and heading_error < 1e-12  # no model error to leave an offset: roundoff only
+    assert np.abs(settled.u - 1.0).max() < 1e-12
     assert np.abs(log.z.iloc[0] - 5.0) < 1e-12 and np.abs(log.psi.iloc[0]) < 1e-12  # it did have to move
     commands = np.column_stack([log[f"f_{name}_cmd"] for name in THRUSTS])[:-1]
     assert np.abs(commands).max() <= 21.5
