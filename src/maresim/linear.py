@@ -87,20 +87,35 @@ SUBMERGED = "fully submerged (one hull diameter down) and within the rated depth
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class Trim:
-    """Steady straight level flight: the thrusts (N, port, starboard, fore, aft), the pitch ``theta``
-    (rad), surge ``u`` and heave ``w`` through the water (m/s), ``depth`` (m), ``heading`` (rad),
-    ``current`` (NED, m/s), the 12-state ``state`` and ``residual``, the largest |entry| of the velocity
-    derivatives of eq. (4) and of the depth rate at the trim (m/s^2, rad/s^2, m/s)."""
+    """Steady straight level flight: the thrusts (N, port, starboard, fore, aft), the 12-state ``state``
+    (its pitch ``theta``, surge ``u`` and heave ``w`` through the water, ``depth`` and ``heading`` read
+    from it), ``current`` (NED, m/s) and ``residual``, the largest |entry| of the velocity derivatives of
+    eq. (4) and of the depth rate at the trim (m/s^2, rad/s^2, m/s)."""
 
     thrusts: tuple[float, float, float, float]
-    theta: float
-    u: float
-    w: float
-    depth: float
-    heading: float
-    current: tuple[float, float, float]
     state: tuple[float, ...]
+    current: tuple[float, float, float]
     residual: float
+
+    @property
+    def theta(self) -> float:
+        return self.state[STATE_NAMES.index("theta")]
+
+    @property
+    def u(self) -> float:
+        return self.state[STATE_NAMES.index("u")]
+
+    @property
+    def w(self) -> float:
+        return self.state[STATE_NAMES.index("w")]
+
+    @property
+    def depth(self) -> float:
+        return self.state[STATE_NAMES.index("z")]
+
+    @property
+    def heading(self) -> float:
+        return self.state[STATE_NAMES.index("psi")]
 
     @property
     def state_vector(self) -> np.ndarray:
@@ -203,8 +218,8 @@ def trim(vehicle: Vehicle, u: float = 1.0, depth: float = 10.0, current: Sequenc
         raise InputError([f"trim at u = {u!r} m/s, depth = {depth!r} m, pitch = {pitch!r} rad needs more thrust "
                           f"than the thrusters have ({'; '.join(over)})"], source="trim")
     state[8] = unknowns[4]
-    return Trim(thrusts=tuple(float(f) for f in thrusts), theta=pitch, u=u, w=float(unknowns[4]), depth=depth,
-                heading=heading, current=current, state=tuple(float(s) for s in state), residual=worst)
+    return Trim(thrusts=tuple(float(f) for f in thrusts), state=tuple(float(s) for s in state), current=current,
+                residual=worst)
 
 
 def central_jacobian(function, point: np.ndarray, step: float) -> np.ndarray:
