@@ -20,7 +20,7 @@ Readings the brief of the adapter leaves open:
   small pitch: the trims form a one-parameter family. :func:`trim` takes the pitch as given
   (``pitch``, default 0: the attitude at which the paper's controllers hold depth) and solves for the
   four thrusts and the heave velocity w through the water that make the 6 velocity derivatives of eq.
-  (4) and the depth rate zero (Newton on a finite-difference Jacobian, least squares on the 7
+  (4) and the depth rate zero (Newton on the finite-difference Jacobian of :func:`central_jacobian`, least squares on the 7
   equations: a vehicle asymmetric enough that no wings-level trim exists is reported, not hidden).
 - Current: a uniform current (NED, constant) moves the whole water, and eq. (4) is written in the
   velocity through the water (docs/conventions.md), so steady flight in a current is the same relative
@@ -69,8 +69,8 @@ STATE_NAMES = PLANT_STATE_NAMES[:12]
 #: The inputs: the thrusts as delivered, named like the log's columns (N).
 INPUT_NAMES = tuple(f"f_{name}" for name in THRUSTER_NAMES)
 #: Indices of eq. (4)'s velocity derivatives and of the depth rate in the 12-state derivative.
-VELOCITY = slice(6, 12)
-DEPTH_RATE = 2
+VELOCITY = slice(STATE_NAMES.index("u"), STATE_NAMES.index("r") + 1)
+DEPTH_RATE = STATE_NAMES.index("z")
 #: Newton's stopping rule: the largest residual (m/s^2, rad/s^2, m/s) and the most iterations.
 RESIDUAL_TOLERANCE = 1e-12
 MAX_ITERATIONS = 30
@@ -194,15 +194,12 @@ def trim(vehicle: Vehicle, u: float = 1.0, depth: float = 10.0, current: Sequenc
         rate = plant(x, unknowns[:4])
         return np.concatenate([rate[VELOCITY], rate[DEPTH_RATE:DEPTH_RATE + 1]])
 
-    unknowns = np.zeros(5)
+    unknowns = np.zeros(5)  # the four thrusts and w
     value = residual(unknowns)
     for _ in range(MAX_ITERATIONS):
         if np.abs(value).max() <= RESIDUAL_TOLERANCE:
             break
-        jacobian = np.column_stack([
-            (residual(unknowns + step) - residual(unknowns - step)) / (2.0 * JACOBIAN_STEP)
-            for step in np.eye(5) * JACOBIAN_STEP
-        ])
+        jacobian = central_jacobian(residual, unknowns, JACOBIAN_STEP)
         unknowns = unknowns - np.linalg.lstsq(jacobian, value, rcond=None)[0]
         value = residual(unknowns)
     worst = float(np.abs(value).max())
