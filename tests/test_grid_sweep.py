@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import itertools
-import math
+import tomllib
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -55,17 +55,21 @@ def test_one_parameter_grid_draws_its_line(tmp_path):
 @pytest.mark.parametrize("entry, message", [
     ('{ distribution = "grid" }', "a grid needs values = [...]"),
     ('{ distribution = "grid", values = [] }', "must list at least one value"),
-    ('{ distribution = "grid", values = ["north"] }', "parameters.current.speed.values"),
+    ('{ distribution = "grid", values = ["north"] }', "parameters.current.speed.values[0] = 'north': must be a number"),
     ('{ distribution = "grid", values = [0.1], low = 0.0 }', "low: not with values"),
     ('{ distribution = "grid", low = 0.3, high = 0.1, count = 3 }', "must be >= low = 0.3"),
-    ('{ distribution = "grid", low = 0.0, high = 0.1, count = 0 }', "count"),
+    ('{ distribution = "grid", low = 0.0, high = 0.1, count = 0 }', "parameters.current.speed.count = 0: must be >= 1"),
     ('{ distribution = "grid", values = [0.1, -0.2] }', "values[1] = -0.2"),
+    ('{ distribution = "grid", low = -0.2, high = 0.4, count = 1000 }', "parameters.current.speed.low = -0.2: must be in"),
 ])
 def test_bad_grids_are_refused_with_their_key(entry, message):
-    """Planted: a grid without values accepted (it would fly no point), a negative speed on the grid."""
+    """Each refused with the file, the key and the value, once (a spaced grid partly out of range names its low or
+    high, not each of its points: before, low = -0.2, count = 1000 gave 333 lines "grid point[i]", a key the file
+    does not have). Planted: a grid without values accepted (it would fly no point), a negative speed on the grid."""
     with pytest.raises(InputError) as caught:
-        dispersion_from_dict(__import__("tomllib").loads(f'[parameters]\n"current.speed" = {entry}\n'), "grid.toml")
+        dispersion_from_dict(tomllib.loads(f'[parameters]\n"current.speed" = {entry}\n'), "grid.toml")
     assert message in str(caught.value) and "grid.toml" in str(caught.value)
+    assert len(caught.value.problems) == 1, caught.value.problems
 
 
 def test_a_grid_above_the_run_limit_is_refused(tmp_path):
@@ -77,5 +81,4 @@ def test_a_grid_above_the_run_limit_is_refused(tmp_path):
     with pytest.raises(InputError) as caught:
         sweep_plan(SHORT, 2, 0, dispersion)
     text = str(caught.value)
-    assert "huge.toml" in text and "1000000 points" in text and str(MAX_RUNS) in text
-    assert math.prod([1000, 1000]) * 2 > MAX_RUNS
+    assert "huge.toml" in text and "1000000 points" in text and "2000000 runs" in text and str(MAX_RUNS) in text

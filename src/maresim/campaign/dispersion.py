@@ -439,20 +439,16 @@ def _grid_problems(key: str, grid: Grid) -> list[str]:
 def _support_problems(key: str, path: str, distribution: Distribution, allowed: _Range) -> list[str]:
     """The values a distribution can give must lie in the parameter's range, where that can be known."""
     problems: list[str] = []
-    if isinstance(distribution, Uniform):
+    # a spaced grid's points lie between its low and high, a listed one's are its values
+    if isinstance(distribution, Uniform) or (isinstance(distribution, Grid) and distribution.values is None):
         for name in ("low", "high"):
             bound = getattr(distribution, name)
             if not allowed.contains(bound):
                 problems.append(f"{key}.{name} = {bound!r}: {allowed.rule(path)}")
-    elif isinstance(distribution, Choice):
+    elif isinstance(distribution, (Choice, Grid)):
         for index, value in enumerate(distribution.values):
             if not allowed.contains(value):
                 problems.append(f"{key}.values[{index}] = {value!r}: {allowed.rule(path)}")
-    elif isinstance(distribution, Grid):
-        name = "values" if distribution.values is not None else "grid point"
-        for index, value in enumerate(distribution.points):
-            if not allowed.contains(value):
-                problems.append(f"{key}.{name}[{index}] = {value!r}: {allowed.rule(path)}")
     elif allowed.relative:
         mean, std = distribution.mean, distribution.std
         lowest = mean - NORMAL_MARGIN * std
