@@ -68,7 +68,9 @@ def test_station_holds_in_every_current(station_grid):
     """Hold RMS <= 0.1 m and max <= 0.5 m (the issue's goal), 15 speeds x 8 directions, true state.
 
     Planted: the paper's law everywhere (goto_hold.weak_current tiny): the 0.002-0.05 m/s currents orbit
-    2.5-4.3 m off (hold RMS up to 2.9 m). Measured: worst RMS 0.033 m, worst max 0.27 m (0.4 m/s toward
+    2.5-4.3 m off (hold RMS up to 2.9 m). The current's direction reversed in weak_current_hold (the water
+    velocity -K_p (p - p_ref) + v_f): the hold settles 2 v_f / K_p down-current, 1.0 m at 0.05 m/s. The sign
+    of its r_ref flipped (turning away from the wanted velocity): 0.9-4.0 m off at 0.005-0.05 m/s. Measured: worst RMS 0.033 m, worst max 0.27 m (0.4 m/s toward
     north-east, the paper's law); the weak-current law's worst 0.008 m (RMS), 0.057 m (max).
     """
     rms = {key: figures[0] for key, figures in station_grid.items()}
@@ -104,6 +106,26 @@ def test_strong_current_flies_the_papers_law(speed, direction):
     np.testing.assert_array_equal(result.log["y"], paper.log["y"])
 
 
+@pytest.mark.parametrize("speed, law", [(0.12, "weak"), (0.13, "paper")])
+def test_between_the_switch_speeds_the_midpoint_chooses(speed, law):
+    """Between goto_hold.weak_current (0.10) and strong_current (0.15) a leg entering proximity takes the law
+    of their midpoint, 0.125 m/s: at 0.12 m/s the weak-current law bit for bit (the flight whose switch
+    speeds are so high that it always holds with it), at 0.13 m/s the paper's.
+
+    Planted: next_law choosing on entry by weak_current: 0.12 flies the paper's law and fails (by strong_current
+    0.13 would fly the weak-current law, the mirror case, not planted); the hold figures see neither, both
+    laws hold well there.
+    """
+    switches = {"weak": {"weak_current": 1.0, "strong_current": 2.0},
+                "paper": {"weak_current": 1e-4, "strong_current": 2e-4}}
+    _, result = station(speed, 30.0)
+    _, expected = station(speed, 30.0, gains={"goto_hold": switches[law]})
+    _, other = station(speed, 30.0, gains={"goto_hold": switches["paper" if law == "weak" else "weak"]})
+    assert not np.array_equal(expected.log["x"], other.log["x"])  # the two laws fly apart here
+    np.testing.assert_array_equal(result.log["x"], expected.log["x"])
+    np.testing.assert_array_equal(result.log["y"], expected.log["y"])
+
+
 # --- backstepping depth steps ------------------------------------------------------------------------
 
 def derived_step(step: float, dt: float = 0.01) -> tuple[float, float]:
@@ -137,7 +159,8 @@ def test_backstepping_depth_steps(start, depth):
 
     Planted: the rate of the unclipped error in eq. (32) while clipped (the law before issue 14): 0.073 m/s,
     68.5 s for 5 m. Measured: 22.51 s and 72.66 s (derived 22.49 s, 72.65 s), 0.300 m/s over the steady
-    part of the 20 m steps (derived 0.30), overshoot 0.031 m and 0.038 m.
+    part of the 20 m steps (derived 0.30), overshoot 0.031 m and 0.038 m; the settle time within 0.05 s of the
+    derived one (measured 0.01-0.02 s off).
     """
     result = depth_step(start, depth)
     t, z = result.log.t, result.log["z"]
@@ -146,7 +169,7 @@ def test_backstepping_depth_steps(start, depth):
     outside = np.flatnonzero(np.abs(z - depth) > 0.2)
     assert outside[-1] + 1 < len(t), "never came within 0.2 m"
     settle = t[outside[-1] + 1]
-    assert abs(settle - derived_time) <= 0.1
+    assert abs(settle - derived_time) <= 0.05, (settle, derived_time)
     steady = (np.abs(z - depth) < step - 10.0) & (np.abs(z - depth) > 1.0)  # 5 time constants M_w / k_alpha2 in
     if step > 10.0:
         speed = np.abs(np.gradient(z, t))[steady]
