@@ -45,8 +45,10 @@ from .heading import heading_rate_reference
 from .switching import bounded_integral, next_phase
 
 
-#: The weak-current hold law's laws and body axes, as kept in the leg memory.
-PAPER_LAW, HOLD_LAW = 0.0, 1.0
+#: The hold laws as kept in the leg memory, coded as next_phase's phases so that its hysteresis switches them:
+#: the weak-current law once the current is below weak_current, the paper's again once it exceeds strong_current.
+HOLD_LAW, PAPER_LAW = PROXIMITY, APPROACH
+#: The body axis the weak-current law holds with, as kept in the leg memory.
 NOSE, TAIL = 0.0, 1.0
 #: Hysteresis of the nose-or-tail choice (rad): the other end is taken once the axis error exceeds 90 + 20 deg.
 AXIS_HYSTERESIS = np.radians(20.0)
@@ -55,12 +57,10 @@ AXIS_HYSTERESIS = np.radians(20.0)
 @inline_kernel
 def next_law(law, current_speed, entering, ctrl):
     """The hold law of the next tick: by the midpoint of (weak_current, strong_current) until the tick before was
-    in proximity (``entering``), else with hysteresis."""
+    in proximity (``entering``), else with next_phase's hysteresis between them."""
     if entering:
         return HOLD_LAW if current_speed < 0.5 * (ctrl[GH_WEAK] + ctrl[GH_STRONG]) else PAPER_LAW
-    if law == HOLD_LAW:
-        return PAPER_LAW if current_speed > ctrl[GH_STRONG] else HOLD_LAW
-    return HOLD_LAW if current_speed < ctrl[GH_WEAK] else PAPER_LAW
+    return next_phase(law, current_speed, ctrl[GH_WEAK], ctrl[GH_STRONG])
 
 
 @inline_kernel
