@@ -80,7 +80,7 @@ def test_station_holds_in_every_current(station_grid):
 
 
 def test_station_hold_has_no_limit_cycle(station_grid):
-    """A converged hold stops turning: yaw travel over the last 200 s of every hold <= 1.5 deg.
+    """A converged hold stops turning: yaw travel over the last 200 s of every hold <= 1.0 deg.
 
     Planted: goto_hold.K_p = 0.2 (above 1 / kappa, the sway of a turn at speed): the vehicle spins 0.05 m off
     the target for ever at 0.002 m/s (1917 deg in the last 200 s); without the cos^2 weighting of
@@ -88,7 +88,7 @@ def test_station_hold_has_no_limit_cycle(station_grid):
     Measured: at most 0.45 deg (0.002 m/s toward east, still decaying).
     """
     travel = {key: figures[2] for key, figures in station_grid.items()}
-    assert max(travel.values()) <= 1.5, max(travel, key=travel.get)
+    assert max(travel.values()) <= 1.0, max(travel, key=travel.get)
 
 
 @pytest.mark.parametrize("speed, direction", [(0.2, 45), (0.36, 56.3), (0.4, 135)])
