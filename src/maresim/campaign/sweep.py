@@ -111,7 +111,7 @@ def sweep_run(plan: SweepPlan, index: int, base: LoadedMission | None = None, di
         return mission_seed, {}, seeded
     from .dispersion import apply, draw
 
-    # on a grid of P points and plan.runs = P x repeats, runs k repeats .. point k // repeats
+    # on a grid of P points and plan.runs = P x repeats, run k flies point k // repeats (= k P // plan.runs)
     point = index * dispersion.grid_size // plan.runs
     values = draw(dispersion, np.random.default_rng(child.spawn(1)[0]), point)
     return mission_seed, values, apply(seeded, values)
