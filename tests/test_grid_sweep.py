@@ -82,3 +82,24 @@ def test_a_grid_above_the_run_limit_is_refused(tmp_path):
         sweep_plan(SHORT, 2, 0, dispersion)
     text = str(caught.value)
     assert "huge.toml" in text and "1000000 points" in text and "2000000 runs" in text and str(MAX_RUNS) in text
+
+
+def test_envelope_cells_hold_their_own_points_runs():
+    """_per_point (the numbers under envelope.png): on a 2 x 3 grid, cell (i, j) holds the mean, min and max of the
+    runs at (a_i, b_j) only, NaN-aware, and NaN where no repeat has a value.
+
+    Planted: the coordinates of the two grid parameters swapped (each cell then matches no run, all NaN), and a
+    cell's runs matched on the first parameter only (the means mix the three b's)."""
+    from maresim.campaign.summary import _per_point
+
+    grid = (("a", (0.0, 1.0)), ("b", (10.0, 20.0, 30.0)))
+    a = np.repeat([0.0, 1.0], 6)
+    b = np.tile(np.repeat([10.0, 20.0, 30.0], 2), 2)
+    values = 100.0 * a + b + np.tile([0.0, 2.0], 6)  # repeats at +0 and +2
+    values[[4, 5]] = np.nan  # (0, 30): no repeat has a value
+    values[7] = np.nan  # (1, 10): one repeat left
+    mean, low, high = _per_point(values, [a, b], grid)
+    expected = np.array([[11.0, 21.0, np.nan], [110.0, 121.0, 131.0]])
+    np.testing.assert_array_equal(mean, expected)
+    np.testing.assert_array_equal(low, [[10.0, 20.0, np.nan], [110.0, 120.0, 130.0]])
+    np.testing.assert_array_equal(high, [[12.0, 22.0, np.nan], [110.0, 122.0, 132.0]])
