@@ -126,6 +126,22 @@ def test_between_the_switch_speeds_the_midpoint_chooses(speed, law):
     np.testing.assert_array_equal(result.log["y"], expected.log["y"])
 
 
+@pytest.mark.parametrize("overrides, message", [
+    ({"weak_current": 0.15}, "gains.goto_hold.strong_current = 0.15: must exceed goto_hold.weak_current = 0.15"),
+    ({"K_p": 0.3, "K_psi": 0.3}, "gains.goto_hold.K_p = 0.3: must be below goto_hold.K_psi = 0.3"),
+    ({"K_p": 0.5, "K_psi": 0.9}, "gains.goto_hold.K_p = 0.5: must be below 2 heading.max_r_ref = 0.5 1/s"),
+])
+def test_hold_gains_that_would_circle_are_refused(overrides, message):
+    """goto_hold's rules (gains._hold_problems), each refused with its key, its value and the bound, at the bound
+    itself (MARES: max_r_ref = 0.25). Planted: a rule's < for <= (the bound accepted)."""
+    from maresim.control.gains import override_gains
+    from maresim.errors import InputError
+
+    with pytest.raises(InputError) as caught:
+        override_gains(load_gains(GAINS), {"goto_hold": overrides})
+    assert len(caught.value.problems) == 1 and caught.value.problems[0].startswith(message), caught.value.problems
+
+
 # --- backstepping depth steps ------------------------------------------------------------------------
 
 def derived_step(step: float, dt: float = 0.01) -> tuple[float, float]:
