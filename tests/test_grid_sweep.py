@@ -4,14 +4,17 @@
 from __future__ import annotations
 
 import itertools
+import json
 import tomllib
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from typer.testing import CliRunner
 
 from maresim.campaign.dispersion import dispersion_from_dict
 from maresim.campaign.sweep import MAX_RUNS, run_sweep, sweep_plan
+from maresim.cli import app
 from maresim.errors import InputError
 from test_sweep import SHORT
 
@@ -27,7 +30,9 @@ def test_grid_sweep_flies_the_cartesian_product(tmp_path):
     last parameter fastest), the random parameter drawn per run.
 
     Planted: the grid point taken as index % points (repeats interleaved, each point's rows split) fails
-    the order; draw() drawing the grid parameters (rng.choice over the values) fails the product counts.
+    the order; draw() drawing the grid parameters (rng.choice over the values) fails the product counts;
+    maresim run --sweep-run building its plan with --runs as the total (SweepPlan, not sweep_plan) fails the
+    run alone.
     """
     dispersion = tmp_path / "grid.toml"
     dispersion.write_text(GRID)
@@ -40,6 +45,13 @@ def test_grid_sweep_flies_the_cartesian_product(tmp_path):
     assert pairs == expected
     assert table["dispersed.start.x"].nunique() == 12
     assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
+    # run 7 alone (maresim run --sweep-run 7 --runs 2: --runs per point, as the sweep's) flies its row's point
+    result = CliRunner().invoke(app, ["run", str(SHORT), "--sweep-run", "7", "--runs", "2", "--seed", "5",
+                                      "--disperse", str(dispersion), "--out", str(tmp_path / "alone")])
+    assert result.exit_code == 0, result.output
+    alone = json.loads((tmp_path / "alone" / "summary.json").read_text())["legs"][0]
+    row = table[table["index"] == 7].iloc[0]
+    assert alone["hold_rms"] == row["leg0.hold_rms"] and alone["time_to_proximity"] == row["leg0.time_to_proximity"]
 
 
 def test_one_parameter_grid_draws_its_line(tmp_path):
