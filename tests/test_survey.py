@@ -48,15 +48,18 @@ def expected_rows() -> list[tuple[np.ndarray, np.ndarray]]:
 
 def row_passes(log) -> list[dict]:
     """Per row, on the true track: the samples within spacing / 2 of it from 15 m along it to its end, their
-    cross-track error (positive to the right), time span, and whether the along-track position grew."""
+    cross-track error (positive to the right), time span, and whether the along-track position grew; and
+    ``entry``, the cross-track error over its first 15 m."""
     x, y, t = log["x"].to_numpy(), log["y"].to_numpy(), log["t"].to_numpy()
     passes = []
     for start, end in expected_rows():
         direction = (end - start) / np.linalg.norm(end - start)
         along = (x - start[0]) * direction[0] + (y - start[1]) * direction[1]
         cross = -(x - start[0]) * direction[1] + (y - start[1]) * direction[0]
-        window = np.flatnonzero((np.abs(cross) < SPACING / 2) & (along >= 15.0) & (along <= LENGTH))
-        passes.append({"error": cross[window], "t0": t[window[0]], "t1": t[window[-1]],
+        near = np.abs(cross) < SPACING / 2
+        window = np.flatnonzero(near & (along >= 15.0) & (along <= LENGTH))
+        passes.append({"error": cross[window], "entry": cross[near & (along >= 0.0) & (along < 15.0)],
+                       "t0": t[window[0]], "t1": t[window[-1]],
                        "contiguous": bool(np.all(np.diff(window) == 1)),
                        "forward": bool(np.all(np.diff(along[window]) > 0.0))})
     return passes
@@ -109,6 +112,18 @@ def test_the_ilos_survey_in_a_cross_current_holds_every_row(ilos_survey):
         assert np.sqrt(np.mean(error ** 2)) <= 0.1, k
         assert np.max(np.abs(error)) <= 0.5, k
     assert all(a["t1"] < b["t0"] for a, b in zip(passes[:-1], passes[1:]))
+
+
+def test_the_ilos_integral_carried_through_a_turn_holds_the_next_row_from_its_start(ilos_survey):
+    """The ILOS integral carried to the next segment through the current it stands for (waypoints._switch):
+    on rows 1-3, entered after a turn with the current now on the other side, |e| over the first 15 m stays
+    <= 0.8 m (measured max 0.51, 0.51, 0.52 m, RMS 0.33-0.34 m). The test above starts 15 m along each row,
+    by which the integral has settled either way.
+
+    Planted bug it catches: the integral restarted at every segment, as the paper law's is (no carry): max
+    1.22 m over the first 15 m of rows 1-3 (RMS 0.77 m); from 15 m on the rows are as good as with it."""
+    for k, flown in enumerate(row_passes(ilos_survey.log)[1:], start=1):
+        assert np.max(np.abs(flown["entry"])) <= 0.8, k
 
 
 def test_the_summary_has_the_generated_points_and_the_coverage_of_the_true_track(ilos_survey):
