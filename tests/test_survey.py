@@ -58,7 +58,7 @@ def row_passes(log) -> list[dict]:
         cross = -(x - start[0]) * direction[1] + (y - start[1]) * direction[0]
         near = np.abs(cross) < SPACING / 2
         window = np.flatnonzero(near & (along >= 15.0) & (along <= LENGTH))
-        passes.append({"error": cross[window], "entry": cross[near & (along >= 0.0) & (along < 15.0)],
+        passes.append({"window": window, "error": cross[window], "entry": cross[near & (along >= 0.0) & (along < 15.0)],
                        "t0": t[window[0]], "t1": t[window[-1]],
                        "contiguous": bool(np.all(np.diff(window) == 1)),
                        "forward": bool(np.all(np.diff(along[window]) > 0.0))})
@@ -148,11 +148,23 @@ def test_the_survey_on_acoustic_fixes_stays_within_the_issue_figure():
     """On fixes (0.5 Hz, 1.5 m), true state: cross-track RMS of each row after 15 m <= 0.8 m (the issue's
     figure; measured 0.40, 0.16, 0.24, 0.17 m; max 1.21, 0.38, 0.45, 0.37 m).
 
-    Planted bug it catches: the ILOS integral with its sign flipped (as above)."""
+    The guidance flies the estimate: the logged cross_track (the kernel's e_d) is the estimated position's
+    distance to the row (to 1e-9 m) in at least 98 % of each row's samples (measured 98.9, 99.2, 99.7 and
+    99.99 %; the others are ticks where a fix moves the logged estimate after the guidance has read it).
+
+    Planted bugs it catches: the ILOS integral with its sign flipped (as above); the guidance fed the true
+    position instead of the estimate (closed_loop: nav[0], nav[1] = state[0], state[1]): the rows pass with
+    a smaller error (RMS 0.05 m), but e_d matches the estimate in none of the samples."""
     result = maresim.fly(maresim.load_mission(_mission(fixes=True)))
     assert result.status == "completed"
-    for k, flown in enumerate(row_passes(result.log)):
+    log = result.log
+    cross_track, x_est, y_est = (log[key].to_numpy() for key in ("cross_track", "x_est", "y_est"))
+    for k, (flown, (start, end)) in enumerate(zip(row_passes(log), expected_rows())):
         assert flown["forward"] and np.sqrt(np.mean(flown["error"] ** 2)) <= 0.8, k
+        direction = (end - start) / np.linalg.norm(end - start)
+        window = flown["window"]
+        estimated = -(x_est[window] - start[0]) * direction[1] + (y_est[window] - start[1]) * direction[0]
+        assert np.mean(np.abs(cross_track[window] - estimated) < 1e-9) >= 0.98, k
 
 
 def test_los_rows_keep_the_closed_form_offset_down_the_current():
