@@ -7,8 +7,8 @@ heading and the odd ones back. The turn between two rows is the half circle of d
 the row's end, generated as TURN_CHORDS chords: the waypoints are row 0's start and end, the turn's
 points, row 1's start and end, and so on. The loader asks the half circle's radius ``spacing / 2`` for
 at least R = u / heading.max_r_ref, the tightest turn the guidance may ask for (the vehicle's turning
-ability); the chords' own turns then fit the switching rule of waypoints.py. The survey rectangle is the one the rows span
-(``length`` by ``(count - 1) spacing``); the summary's ``coverage`` is the fraction of it within
+ability); the chords' own turns then fit the switching rule of waypoints.py. The survey rectangle is the
+one the rows span (``length`` by ``(count - 1) spacing``); the summary's ``coverage`` is the fraction of it within
 ``swath / 2`` of the true track (a sensor footprint ``swath`` metres wide across the track).
 """
 
@@ -51,16 +51,21 @@ class HorizontalRows:
     swath: Positive = 10.0
 
 
+def row_frame(heading_deg: float, first_turn: str) -> tuple[np.ndarray, np.ndarray]:
+    """The unit vectors (x north, y east) along the first row and across to the next: its right normal
+    for ``first_turn = "starboard"``, its left for ``"port"``."""
+    heading = math.radians(heading_deg)
+    side = 1.0 if first_turn == "starboard" else -1.0
+    return np.array([math.cos(heading), math.sin(heading)]), side * np.array([-math.sin(heading), math.cos(heading)])
+
+
 def row_points(origin, heading_deg: float, length: float, spacing: float, count: int, first_turn: str) -> list:
     """The points of the rows in the order flown, [x, y] each: row 0's start and end, the turn's points,
     row 1's start and end, and so on.
 
     The turn from the end of one row to the start of the next is the half circle of diameter ``spacing``
     beyond the row's end, as TURN_CHORDS chords (the path turns 180 / TURN_CHORDS deg at each point)."""
-    heading = math.radians(heading_deg)
-    along = np.array([math.cos(heading), math.sin(heading)])
-    side = 1.0 if first_turn == "starboard" else -1.0
-    across = side * np.array([-math.sin(heading), math.cos(heading)])  # right of the heading (x north, y east)
+    along, across = row_frame(heading_deg, first_turn)
     points: list = []
     for k in range(count):
         start = np.asarray(origin, dtype=float) + k * spacing * across
@@ -82,12 +87,10 @@ def _points(part) -> list:
 
 def geometry(part) -> dict:
     """The generated points, the law, and the survey rectangle (corner, unit vectors along and across, sizes)."""
-    heading = math.radians(part.heading_deg)
-    side = 1.0 if part.first_turn == "starboard" else -1.0
-    return {"points": _points(part), "law": part.law, "origin": list(part.origin),
-            "along": [math.cos(heading), math.sin(heading)], "across": [-side * math.sin(heading),
-                                                                        side * math.cos(heading)],
-            "length": part.length, "width": (part.count - 1) * part.spacing, "swath": part.swath}
+    along, across = row_frame(part.heading_deg, part.first_turn)
+    return {"points": _points(part), "law": part.law, "origin": list(part.origin), "along": along.tolist(),
+            "across": across.tolist(), "length": part.length, "width": (part.count - 1) * part.spacing,
+            "swath": part.swath}
 
 
 def problems(key: str, part, vehicle, gains) -> list[str]:
@@ -110,4 +113,5 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "survey"),
             gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law),
-            ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of, draw=waypoints.draw_path, problems=problems)
+            ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
+            draw=waypoints.draw_path, problems=problems)
