@@ -283,6 +283,8 @@ REVERSAL_DEPTH = 0.5
     (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0], [50.0, 3.0]]}),
      "legs[0].horizontal.points[2] = [50.0, 3.0]: the segment from legs[0].horizontal.points[1] is 3 m long; its "
      "turns need 3.2 m"),
+    (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0], [0.0, 20.0]]}),
+     "legs[0].horizontal.points[1] = [50.0, 0.0]: the path turns 158.2 deg there; at most 150 deg"),
     (lambda leg: leg.update(vertical={"mode": "yoyo", "depth_min": 20.0, "depth_max": 5.0, "pitch_deg": 20.0}),
      "legs[0].vertical.depth_max = 5.0: must be deeper than depth_min = 20.0 m"),
     (lambda leg: leg.update(vertical={"mode": "yoyo", "depth_min": 2.0, "depth_max": 5.0, "pitch_deg": 75.0}),
