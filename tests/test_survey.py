@@ -121,7 +121,8 @@ def test_the_ilos_integral_carried_through_a_turn_holds_the_next_row_from_its_st
     by which the integral has settled either way.
 
     Planted bug it catches: the integral restarted at every segment, as the paper law's is (no carry): max
-    1.22 m over the first 15 m of rows 1-3 (RMS 0.77 m); from 15 m on the rows are as good as with it."""
+    1.22 m over the first 15 m of rows 1-3 (RMS 0.77 m); from 15 m on the rows are as good as with it. The
+    carried current put along the segment's left normal instead of its right (sign flipped): max 2.07 m."""
     for k, flown in enumerate(row_passes(ilos_survey.log)[1:], start=1):
         assert np.max(np.abs(flown["entry"])) <= 0.8, k
 
