@@ -32,13 +32,12 @@ from typing import Literal
 
 import numpy as np
 
-from ..compiled import inline_kernel, kernel
+from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS_LOOKAHEAD, MAX_R_REF
 from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..layout import Layout
-from ..model.kinematics import wrap_angle
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -77,12 +76,6 @@ globals().update(horizontal_memory(MEMORY))
 @inline_kernel
 def _point(leg, index):
     return leg[POINTS + 2 * index], leg[POINTS + 2 * index + 1]
-
-
-@kernel
-def wheel_over_distance(speed, turn, max_rate):
-    """R tan(|turn| / 2) with R = speed / max_rate: how far before a point a turn of ``turn`` rad begins."""
-    return speed / max_rate * np.tan(0.5 * abs(turn))
 
 
 @inline_kernel
@@ -124,9 +117,12 @@ def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
     cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
     if segment + 1 < last:
         x3, y3 = _point(leg, segment + 2)
-        psi_next = np.arctan2(y3 - y2, x3 - x2)
-        if along >= length - wheel_over_distance(speed, wrap_angle(psi_next - psi_line), ctrl[MAX_R_REF]):
-            _switch(memory, segment + 1, psi_line, psi_next, speed, law, ctrl)
+        ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x2, y3 - y2
+        # the wheel-over distance R tan(|dchi| / 2), with tan(|dchi| / 2) = |a x b| / (|a| |b| + a.b) of the
+        # segments a and b (no trigonometry each tick; the loader keeps |dchi| <= MAX_TURN_DEG)
+        half_turn = abs(ax * by - ay * bx) / (length * np.hypot(bx, by) + ax * bx + ay * by)
+        if along >= length - speed / ctrl[MAX_R_REF] * half_turn:
+            _switch(memory, segment + 1, psi_line, np.arctan2(by, bx), speed, law, ctrl)
             x1, y1, x2, y2 = x2, y2, x3, y3
             cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
     elif along >= length:
