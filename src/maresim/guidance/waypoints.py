@@ -146,11 +146,10 @@ def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
 
 
 def pack_points(points, speed: float, law: str) -> dict:
-    """The leg-table fields of a path: the points NaN-padded to MAX_POINTS."""
+    """The leg-table fields of a path (the loader keeps it within MAX_POINTS): the points NaN-padded."""
     slots = np.full(2 * MAX_POINTS, np.nan)
-    flat = np.asarray(points, dtype=float).ravel()[:2 * MAX_POINTS]
-    slots[:flat.size] = flat
-    return {"SPEED": speed, "LAW": LAWS.index(law), "COUNT": min(len(points), MAX_POINTS), "POINTS": slots}
+    slots[:2 * len(points)] = np.asarray(points, dtype=float).ravel()
+    return {"SPEED": speed, "LAW": LAWS.index(law), "COUNT": len(points), "POINTS": slots}
 
 
 def path_error_of(x, y, geometry: dict):
