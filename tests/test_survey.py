@@ -48,15 +48,18 @@ def expected_rows() -> list[tuple[np.ndarray, np.ndarray]]:
 
 def row_passes(log) -> list[dict]:
     """Per row, on the true track: the samples within spacing / 2 of it from 15 m along it to its end, their
-    cross-track error (positive to the right), time span, and whether the along-track position grew."""
+    cross-track error (positive to the right), time span, and whether the along-track position grew; and
+    ``entry``, the cross-track error over its first 15 m."""
     x, y, t = log["x"].to_numpy(), log["y"].to_numpy(), log["t"].to_numpy()
     passes = []
     for start, end in expected_rows():
         direction = (end - start) / np.linalg.norm(end - start)
         along = (x - start[0]) * direction[0] + (y - start[1]) * direction[1]
         cross = -(x - start[0]) * direction[1] + (y - start[1]) * direction[0]
-        window = np.flatnonzero((np.abs(cross) < SPACING / 2) & (along >= 15.0) & (along <= LENGTH))
-        passes.append({"error": cross[window], "t0": t[window[0]], "t1": t[window[-1]],
+        near = np.abs(cross) < SPACING / 2
+        window = np.flatnonzero(near & (along >= 15.0) & (along <= LENGTH))
+        passes.append({"window": window, "error": cross[window], "entry": cross[near & (along >= 0.0) & (along < 15.0)],
+                       "t0": t[window[0]], "t1": t[window[-1]],
                        "contiguous": bool(np.all(np.diff(window) == 1)),
                        "forward": bool(np.all(np.diff(along[window]) > 0.0))})
     return passes
@@ -111,6 +114,19 @@ def test_the_ilos_survey_in_a_cross_current_holds_every_row(ilos_survey):
     assert all(a["t1"] < b["t0"] for a, b in zip(passes[:-1], passes[1:]))
 
 
+def test_the_ilos_integral_carried_through_a_turn_holds_the_next_row_from_its_start(ilos_survey):
+    """The ILOS integral carried to the next segment through the current it stands for (waypoints._switch):
+    on rows 1-3, entered after a turn with the current now on the other side, |e| over the first 15 m stays
+    <= 0.8 m (measured max 0.51, 0.51, 0.52 m, RMS 0.33-0.34 m). The test above starts 15 m along each row,
+    by which the integral has settled either way.
+
+    Planted bug it catches: the integral restarted at every segment, as the paper law's is (no carry): max
+    1.22 m over the first 15 m of rows 1-3 (RMS 0.77 m); from 15 m on the rows are as good as with it. The
+    carried current put along the segment's left normal instead of its right (sign flipped): max 2.07 m."""
+    for k, flown in enumerate(row_passes(ilos_survey.log)[1:], start=1):
+        assert np.max(np.abs(flown["entry"])) <= 0.8, k
+
+
 def test_the_summary_has_the_generated_points_and_the_coverage_of_the_true_track(ilos_survey):
     """summary: the rows' points (their starts and ends those of the keys) and the coverage, the fraction of
     the 100 m x 60 m rectangle within swath / 2 = 5 m of the true track, recomputed here by brute force on a
@@ -133,11 +149,23 @@ def test_the_survey_on_acoustic_fixes_stays_within_the_issue_figure():
     """On fixes (0.5 Hz, 1.5 m), true state: cross-track RMS of each row after 15 m <= 0.8 m (the issue's
     figure; measured 0.40, 0.16, 0.24, 0.17 m; max 1.21, 0.38, 0.45, 0.37 m).
 
-    Planted bug it catches: the ILOS integral with its sign flipped (as above)."""
+    The guidance flies the estimate: the logged cross_track (the kernel's e_d) is the estimated position's
+    distance to the row (to 1e-9 m) in at least 98 % of each row's samples (measured 98.9, 99.2, 99.7 and
+    99.99 %; the others are ticks where a fix moves the logged estimate after the guidance has read it).
+
+    Planted bugs it catches: the ILOS integral with its sign flipped (as above); the guidance fed the true
+    position instead of the estimate (closed_loop: nav[0], nav[1] = state[0], state[1]): the rows pass with
+    a smaller error (RMS 0.05 m), but e_d matches the estimate in none of the samples."""
     result = maresim.fly(maresim.load_mission(_mission(fixes=True)))
     assert result.status == "completed"
-    for k, flown in enumerate(row_passes(result.log)):
+    log = result.log
+    cross_track, x_est, y_est = (log[key].to_numpy() for key in ("cross_track", "x_est", "y_est"))
+    for k, (flown, (start, end)) in enumerate(zip(row_passes(log), expected_rows())):
         assert flown["forward"] and np.sqrt(np.mean(flown["error"] ** 2)) <= 0.8, k
+        direction = (end - start) / np.linalg.norm(end - start)
+        window = flown["window"]
+        estimated = -(x_est[window] - start[0]) * direction[1] + (y_est[window] - start[1]) * direction[0]
+        assert np.mean(np.abs(cross_track[window] - estimated) < 1e-9) >= 0.98, k
 
 
 def test_los_rows_keep_the_closed_form_offset_down_the_current():
@@ -256,6 +284,8 @@ REVERSAL_DEPTH = 0.5
     (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0], [50.0, 3.0]]}),
      "legs[0].horizontal.points[2] = [50.0, 3.0]: the segment from legs[0].horizontal.points[1] is 3 m long; its "
      "turns need 3.2 m"),
+    (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0], [0.0, 20.0]]}),
+     "legs[0].horizontal.points[1] = [50.0, 0.0]: the path turns 158.2 deg there; at most 150 deg"),
     (lambda leg: leg.update(vertical={"mode": "yoyo", "depth_min": 20.0, "depth_max": 5.0, "pitch_deg": 20.0}),
      "legs[0].vertical.depth_max = 5.0: must be deeper than depth_min = 20.0 m"),
     (lambda leg: leg.update(vertical={"mode": "yoyo", "depth_min": 2.0, "depth_max": 5.0, "pitch_deg": 75.0}),
