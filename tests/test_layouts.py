@@ -351,3 +351,18 @@ def test_the_estimators_log_blocks_are_the_logs_columns():
     fix_columns = C.LOG_COLUMNS[C.C_FIX_X:C.C_FIX_X + FIX_LOG.size]
     assert fix_columns == tuple(f"fix_{name[2:].lower()}" for name in FIX_LOG.widths)
     assert C.LOG_COLUMNS[C.C_X_EST:C.C_X_EST + ESTIMATE_LOG.size] == tuple(name.lower() for name in ESTIMATE_LOG.widths)
+
+
+def test_publishing_offsets_never_replaces_a_name_the_module_holds():
+    """layout.publish refuses an offset whose name the module already uses for something else. Planted bug it
+    catches (it happened with globals().update): goto.py's TOLERANCE Range replaced by the TOLERANCE field's
+    offset, so the loader called .problem on an int."""
+    from maresim.layout import publish
+    from maresim.validation import TOLERANCE
+
+    namespace = {"TOLERANCE": TOLERANCE, "SPEED": 0}
+    publish(namespace, {"SPEED": 0, "TARGET_X": 1})  # the same value again is harmless
+    assert namespace["TARGET_X"] == 1
+    with pytest.raises(ValueError, match="TOLERANCE: this module already has TOLERANCE"):
+        publish(namespace, {"TOLERANCE": 3})
+    assert namespace["TOLERANCE"] is TOLERANCE

@@ -21,7 +21,7 @@ from pydantic import Field
 from pydantic.dataclasses import dataclass
 
 from ..errors import InputError, describe_value
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.vehicle import (
     HORIZONTAL_PAIR, THRUSTER_NAMES, VERTICAL_PAIR, Vehicle, mass_matrix, thrust_allocation_matrix,
 )
@@ -315,7 +315,7 @@ PATH = Layout(
     PATH_PROXIMITY=1,  # proximity_distance (m): closer, the path law takes over
     PATH_APPROACH=1,  # approach_distance (m): farther, the approach law again (hysteresis)
 )
-globals().update(PATH.offsets)  # PATH_SPEED, ...: relative offsets, as constants the kernels compile in
+publish(globals(), PATH.offsets)  # PATH_SPEED, ...: relative offsets, as constants the kernels compile in
 
 #: The controller vector: the gains of the gains file (SI units, angles in rad) and the reduced nominal
 #: models of section III (matrices row-major).
@@ -343,7 +343,7 @@ CONTROLLER = Layout(
     LOS_LOOKAHEAD=1,  # m: los.lookahead (waypoints and rows legs)
     ILOS_LOOKAHEAD=1, ILOS_KAPPA=1,  # m, m/s: ilos.lookahead, ilos.kappa
 )
-globals().update(CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
+publish(globals(), CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
 CONTROLLER_SIZE = CONTROLLER.size
 
 

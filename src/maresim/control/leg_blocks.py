@@ -9,7 +9,7 @@ leg memory (cleared when a leg starts) is split the same way.
 
 from __future__ import annotations
 
-from ..layout import Layout
+from ..layout import Layout, publish
 
 #: The fields of every leg's row.
 COMMON = Layout(
@@ -41,15 +41,15 @@ HORIZONTAL_MEMORY_BLOCK = VERTICAL_MEMORY_BLOCK + VERTICAL_MEMORY.size
 HORIZONTAL_MEMORY_WIDTH = 4
 MEMORY_SIZE = HORIZONTAL_MEMORY_BLOCK + HORIZONTAL_MEMORY_WIDTH
 
-globals().update(COMMON.offsets)
-globals().update(COMMON_MEMORY.offsets)
-globals().update({name: VERTICAL_MEMORY_BLOCK + offset for name, offset in VERTICAL_MEMORY.offsets.items()})
+publish(globals(), COMMON.offsets)
+publish(globals(), COMMON_MEMORY.offsets)
+publish(globals(), {name: VERTICAL_MEMORY_BLOCK + offset for name, offset in VERTICAL_MEMORY.offsets.items()})
 
 
 #: What the caller of a Simulation sets for the external parts of a leg: velocity references, or thrusts
 #: (port, starboard, fore, aft; N).
 EXTERNAL = Layout("external", E_U=1, E_R=1, E_W=1, E_Q=1, E_THRUST=4)
-globals().update(EXTERNAL.offsets)
+publish(globals(), EXTERNAL.offsets)
 
 
 def _placed(layout: Layout, start: int, width: int | None) -> dict[str, int]:

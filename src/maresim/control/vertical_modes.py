@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import generated_switch, inline_kernel
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..validation import Real
 from ..validation import record as _record
 from .leg_blocks import E_Q, E_W, M_INT_THETA, M_INT_Z, M_START_DEPTH, vertical_fields
@@ -102,7 +102,7 @@ def _one_block(*layouts: Layout) -> dict[str, int]:
     return merged
 
 
-globals().update(_one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_FIELDS, EXTERNAL_FIELDS))
+publish(globals(), _one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_FIELDS, EXTERNAL_FIELDS))
 
 
 @inline_kernel

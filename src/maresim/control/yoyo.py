@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..validation import Range, Real
 from ..validation import record as _record
 from .gains import PT_MAX_Q
@@ -42,7 +42,7 @@ class VerticalYoyo:
 
 
 FIELDS = Layout("yoyo leg", PITCH=1, DEPTH_MIN=1, DEPTH_MAX=1)  # rad (the magnitude), m, m
-globals().update(vertical_fields(FIELDS))
+publish(globals(), vertical_fields(FIELDS))
 
 
 @inline_kernel

@@ -21,7 +21,7 @@ from ..control.gains import MAX_R_REF, PATH_APPROACH, PATH_K_PSI, PATH_PROXIMITY
 from ..control.leg_blocks import M_LAPS, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..control.velocity import clip
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
 from ..validation import RADIUS as RADIUS_RANGE  # the field RADIUS below is its slot
 from ..validation import Positive, Real, Vector2
@@ -82,8 +82,8 @@ CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
 FIELDS = Layout("circle leg", SPEED=1, CENTER_X=1, CENTER_Y=1, RADIUS=1, DIRECTION=1, LAW=1)  # m/s, m, +-1, code
 #: The integral of e_d; whether proximity was reached (laps count from then); the last angle about the centre.
 MEMORY = Layout("circle memory", INT_PATH=1, PROXIMITY_REACHED=1, PREVIOUS_ANGLE=1)
-globals().update(horizontal_fields(FIELDS))
-globals().update(horizontal_memory(MEMORY))
+publish(globals(), horizontal_fields(FIELDS))
+publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel

@@ -36,7 +36,7 @@ from ..control.gains import (
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..control.velocity import clip
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
 from ..validation import TOLERANCE as TOLERANCE_RANGE  # the field TOLERANCE below is its slot
 from ..validation import Positive, Real, Vector2
@@ -131,8 +131,8 @@ FIELDS = Layout("goto leg", SPEED=1, TARGET_X=1, TARGET_Y=1, TOLERANCE=1)  # m/s
 #: Integrals of the body-frame position errors (m s); the hold law (PAPER_LAW or HOLD_LAW) and the body axis
 #: the weak-current law holds with (NOSE or TAIL).
 MEMORY = Layout("goto memory", INT_X=1, INT_Y=1, LAW=1, AXIS=1)
-globals().update(horizontal_fields(FIELDS))
-globals().update(horizontal_memory(MEMORY))
+publish(globals(), horizontal_fields(FIELDS))
+publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel

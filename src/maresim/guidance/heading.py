@@ -12,7 +12,7 @@ from ..control.gains import HEADING_K_PSI, MAX_R_REF
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
 from ..control.velocity import clip
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
 from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is its slot
 from ..validation import Real
@@ -41,7 +41,7 @@ class HorizontalHeading:
 
 
 FIELDS = Layout("heading leg", SPEED=1, HEADING=1)  # m/s, rad
-globals().update(horizontal_fields(FIELDS))
+publish(globals(), horizontal_fields(FIELDS))
 
 
 @inline_kernel

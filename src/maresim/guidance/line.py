@@ -23,7 +23,7 @@ from ..control.gains import MAX_R_REF
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..control.velocity import clip
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
 from ..validation import Real, Vector2
 from ..validation import record as _record
@@ -83,8 +83,8 @@ class HorizontalLine:
 
 FIELDS = Layout("line leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1)  # m/s, m
 MEMORY = Layout("line memory", INT_PATH=1)  # the integral of e_d (m s)
-globals().update(horizontal_fields(FIELDS))
-globals().update(horizontal_memory(MEMORY))
+publish(globals(), horizontal_fields(FIELDS))
+publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel

@@ -19,7 +19,7 @@ from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, LINE, LOOKAHEAD_RANGE, PATH_APPROACH, PATH_PROXIMITY
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields
 from ..control.mode import Mode
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -40,7 +40,7 @@ class HorizontalLos:
 
 
 FIELDS = Layout("los leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1, LOOKAHEAD=1)  # m/s, m
-globals().update(horizontal_fields(FIELDS))
+publish(globals(), horizontal_fields(FIELDS))
 
 
 @inline_kernel

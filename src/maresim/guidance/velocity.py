@@ -10,7 +10,7 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..validation import TURN_RATE, Real
 from ..validation import record as _record
 from . import NO_PHASE
@@ -26,7 +26,7 @@ class HorizontalVelocity:
 
 
 FIELDS = Layout("velocity leg", SPEED=1, YAW_RATE=1)  # m/s, rad/s
-globals().update(horizontal_fields(FIELDS))
+publish(globals(), horizontal_fields(FIELDS))
 
 
 @inline_kernel

@@ -37,7 +37,7 @@ from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS
 from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -69,8 +69,8 @@ class HorizontalWaypoints:
 
 FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, code, -, (x, y) m
 MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1)
-globals().update(horizontal_fields(FIELDS))
-globals().update(horizontal_memory(MEMORY))
+publish(globals(), horizontal_fields(FIELDS))
+publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel

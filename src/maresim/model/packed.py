@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import Layout
+from ..layout import Layout, publish
 from .vehicle import Vehicle, added_mass_matrix, mass_matrix, thrust_allocation_matrix
 
 #: The vehicle vector: scalars in SI units, vectors in body axes, matrices row-major, thrusters in the
@@ -32,7 +32,7 @@ VEHICLE = Layout(
     TIME_CONSTANT=4,  # per thruster (s)
     DIAMETER=1,  # hull diameter (m), for the surface
 )
-globals().update(VEHICLE.offsets)  # MASS, WEIGHT, ...: the offsets, as constants the kernels compile in
+publish(globals(), VEHICLE.offsets)  # MASS, WEIGHT, ...: the offsets, as constants the kernels compile in
 SIZE = VEHICLE.size
 
 

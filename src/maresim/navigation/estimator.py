@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import inline_kernel, kernel
-from ..layout import Layout
+from ..layout import Layout, publish
 from ..model.kinematics import body_to_earth
 from ..model.plant import state_derivative
 from ..sensing.draws import (
@@ -26,8 +26,8 @@ FIX_LOG = Layout("fix log", F_X=1, F_Y=1, F_STATUS=1, F_INNOVATION=1, F_OUTLIER=
 #: What the log shows of the estimate, in the log's column order.
 ESTIMATE_LOG = Layout("estimate log", X_EST=1, Y_EST=1, VX_EST=1, VY_EST=1, CURRENT_X_EST=1, CURRENT_Y_EST=1,
                       SIGMA_X=1, SIGMA_Y=1)
-globals().update(FIX_LOG.offsets)
-globals().update(ESTIMATE_LOG.offsets)
+publish(globals(), FIX_LOG.offsets)
+publish(globals(), ESTIMATE_LOG.offsets)
 FIX_LOG_SIZE, ESTIMATE_LOG_SIZE = FIX_LOG.size, ESTIMATE_LOG.size  # as constants the loop compiles in
 
 

@@ -33,15 +33,15 @@ from ..navigation.estimator import (
 from ..navigation.kalman import kf_initialise
 from ..sensing.instruments import measure
 from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
-from ..layout import Layout, columns_layout
+from ..layout import Layout, columns_layout, publish
 from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH  # noqa: F401  (re-exported)
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
 #: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets.
 LOG_ROW = columns_layout("log", LOG_COLUMNS, "C_")
-globals().update(LOG_ROW.offsets)
-globals().update(HISTORY.offsets)
+publish(globals(), LOG_ROW.offsets)
+publish(globals(), HISTORY.offsets)
 
 # Why a run stopped, besides the integrator's codes.
 COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
@@ -65,7 +65,7 @@ SETTINGS = Layout(
     S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_VELOCITY_SIGMA=1, S_SAFE_DURATION=1,
     S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1, S_MAX_REJECTIONS=1,
 )
-globals().update(SETTINGS.offsets)
+publish(globals(), SETTINGS.offsets)
 SETTINGS_SIZE = SETTINGS.size
 
 
@@ -195,7 +195,7 @@ RUN = Layout(
     R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
     R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
-globals().update(RUN.offsets)
+publish(globals(), RUN.offsets)
 #: Where the latency history starts in the vector of a run (new_run); the legs' times follow it.
 RUN_SIZE = RUN.size
 #: The run has not ended yet (R_STATUS).

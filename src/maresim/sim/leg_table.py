@@ -13,8 +13,9 @@ from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL, VERTICAL_CODES
 from ..control import vertical_modes
 from ..guidance import registry as horizontal_registry
 from ..guidance.registry import HORIZONTAL, HORIZONTAL_CODES
+from ..layout import publish
 
-globals().update(COMMON.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
+publish(globals(), COMMON.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
 #: A row: every leg's fields, the vertical block, and the horizontal block as wide as the widest mode's.
 LEG_WIDTH = HORIZONTAL_BLOCK + max(mode.fields.size for mode in HORIZONTAL)
 assert VERTICAL_BLOCK + max(mode.fields.size for mode in VERTICAL) <= HORIZONTAL_BLOCK == VERTICAL_BLOCK + VERTICAL_WIDTH
