@@ -85,6 +85,13 @@ PITCH = Range(-np.pi / 3, np.pi / 3, "rad", "+-60 deg, well away from the Euler-
 SUBMERGED = "fully submerged (one hull diameter down) and within the rated depth"
 
 
+
+
+def _state_field(name: str, doc: str) -> property:
+    """A read-only attribute of a Trim: its state's entry ``name`` (of STATE_NAMES)."""
+    index = STATE_NAMES.index(name)
+    return property(lambda self: self.state[index], doc=doc)
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class Trim:
     """Steady straight level flight: the thrusts (N, port, starboard, fore, aft), the 12-state ``state``
@@ -97,25 +104,11 @@ class Trim:
     current: tuple[float, float, float]
     residual: float
 
-    @property
-    def theta(self) -> float:
-        return self.state[STATE_NAMES.index("theta")]
-
-    @property
-    def u(self) -> float:
-        return self.state[STATE_NAMES.index("u")]
-
-    @property
-    def w(self) -> float:
-        return self.state[STATE_NAMES.index("w")]
-
-    @property
-    def depth(self) -> float:
-        return self.state[STATE_NAMES.index("z")]
-
-    @property
-    def heading(self) -> float:
-        return self.state[STATE_NAMES.index("psi")]
+    theta = _state_field("theta", "pitch of the trim (rad)")
+    u = _state_field("u", "surge through the water (m/s)")
+    w = _state_field("w", "heave through the water (m/s)")
+    depth = _state_field("z", "depth (m)")
+    heading = _state_field("psi", "heading (rad)")
 
     @property
     def state_vector(self) -> np.ndarray:
