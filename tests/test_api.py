@@ -109,7 +109,9 @@ def test_save_writes_what_maresim_run_writes(flown, tmp_path):
     api_files = sorted(p.name for p in (tmp_path / "api").iterdir() if not p.name.startswith("."))
     cli_files = sorted(p.name for p in (tmp_path / "cli").iterdir() if not p.name.startswith("."))
     assert api_files == cli_files and len(api_files) == 10  # the mission as flown and its 2 inputs, 5 figures
-    for name in ("log.parquet", "summary.json"):
+    parts = sorted(p.name for p in (tmp_path / "cli" / "log.parquet").iterdir())
+    assert parts == sorted(p.name for p in (tmp_path / "api" / "log.parquet").iterdir()) and parts
+    for name in ("summary.json", *(f"log.parquet/{part}" for part in parts)):
         assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
     saved = json.loads((tmp_path / "api" / "summary.json").read_text())
     assert saved.pop("complete") is True

@@ -215,7 +215,7 @@ def test_run_replaces_symlinks_planted_in_the_folder_and_never_writes_their_targ
     assert result.exit_code == 0, result.output
     for name, target in outside.items():
         assert target.read_text() == f"not maresim's {name}"
-        assert not (out / name).is_symlink() and (out / name).is_file()
+        assert not (out / name).is_symlink() and ((out / name).is_dir() if name == "log.parquet" else (out / name).is_file())
     assert (out / "plan.png").read_bytes()[:8] == PNG
     assert pq.read_table(out / "log.parquet").num_rows > 1000
 
@@ -364,9 +364,12 @@ def test_a_full_disk_exits_1_naming_the_file_and_leaves_no_summary_or_temporary(
     out = tmp_path / "out"
     result = runner.invoke(app, COMMANDS[command](tmp_path, out))
     assert result.exit_code == 1, result.output
-    assert result.stderr == f"maresim: could not write {out}/log.parquet: No space left on device\n"
-    flown = ["mission.toml", "vehicle.gains.toml", "vehicle.toml"] if command == "run" else []  # written before
-    assert sorted(os.listdir(out)) == sorted([".maresim.lock", *flown])
+    failed = "log.parquet/part-00000.parquet" if command == "run" else "log.parquet"  # a run's log is a folder
+    assert result.stderr == f"maresim: could not write {out}/{failed}: No space left on device\n"
+    flown = ["mission.toml", "vehicle.gains.toml", "vehicle.toml", "log.parquet"] if command == "run" else []
+    assert sorted(os.listdir(out)) == sorted([".maresim.lock", *flown])  # written before
+    if command == "run":
+        assert os.listdir(out / "log.parquet") == []  # no part, no temporary
 
 
 @pytest.mark.parametrize("name, problem", [

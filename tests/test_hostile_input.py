@@ -265,30 +265,38 @@ def problems_of(path: Path, **kwargs) -> list[str]:
     return caught.value.problems
 
 
-def test_a_run_asking_for_terabytes_is_refused_at_validation(tmp_path):
-    """max_time = 1e9 asked numpy for 37 TiB and died with a traceback. 1e11 + 1 rows of 51 columns of
-    8 bytes are 4.08e13 bytes, 37.1 TiB; with the 4 working copies of the outputs, 185.5 TiB."""
+def test_a_mission_of_decades_is_refused_at_validation(tmp_path):
+    """max_time = 1e9 asked numpy for 37 TiB and died with a traceback. A streamed run's memory no longer
+    grows with max_time, so max_time has its own bound (30 days)."""
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 1e9")
     assert problems_of(path) == [
-        "max_time = 1000000000.0: the run would need 185.5 TiB of memory, mostly for the log: 100,000,000,001 rows "
-        "of 51 columns, and 4 working copies of it while the outputs are written at a control period of 0.01 s; "
-        "the limit is 4.0 GiB (MARESIM_MEMORY_LIMIT raises it; see docs/limits.md)"]
+        "max_time = 1000000000.0: must be in (0, 2.592e+06] s (30 days: 259 million ticks at 100 Hz, some 40 GB of "
+        "log at every tick)"]
 
 
 def test_the_largest_finite_max_time_is_refused_without_overflowing(tmp_path):
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 1.7e308")
     (problem,) = problems_of(path)
-    assert problem.startswith("max_time = 1.7e+308: the run would need more memory than a float can count")
+    assert problem.startswith("max_time = 1.7e+308: must be in (0, 2.592e+06] s")
 
 
 def test_the_memory_limit_comes_from_the_environment_or_the_argument(tmp_path, monkeypatch):
-    """A 2.3-day mission reached 9.8 GB: refused at the default 4 GiB, accepted when the limit is raised."""
+    """A 2.3-day mission reached 9.8 GB: it loads (streamed, `maresim run` holds a chunk), but flying it with
+    the whole log in memory is refused at the default 4 GiB, and accepted when the limit is raised by the
+    environment; the limit load_mission was given is the one the flight checks."""
+    from maresim.flight.mission_run import fly
+    from maresim.mission.loading import check_whole_log_memory
+
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 198720.0")
-    (problem,) = problems_of(path)
-    assert problem.startswith("max_time = 198720.0: the run would need 37.8 GiB of memory")
+    with pytest.raises(InputError) as caught:
+        fly(load_mission(path))
+    (problem,) = caught.value.problems
+    assert problem.startswith("max_time = 198720.0: flown in memory, the run would need 37.8 GiB of memory")
+    assert problem.endswith("see docs/limits.md; or stream it to a folder: maresim run, maresim.api.run)")
     monkeypatch.setenv("MARESIM_MEMORY_LIMIT", "38GiB")
-    assert load_mission(path).mission.max_time == 198720.0
-    assert problems_of(path, memory_limit=4 * 1024 ** 3)[0].startswith("max_time = 198720.0")
+    check_whole_log_memory(load_mission(path))
+    with pytest.raises(InputError):
+        check_whole_log_memory(load_mission(path, memory_limit=4 * 1024 ** 3))
     monkeypatch.setenv("MARESIM_MEMORY_LIMIT", "lots")
     assert problems_of(path) == ["MARESIM_MEMORY_LIMIT = 'lots': must be a size > 0 in bytes, or with a unit B, "
                                  "KiB, MiB, GiB or TiB (for example 8GiB)"]
@@ -315,13 +323,13 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
         "velocity samples": drawn.velocity.nbytes,
     }
     estimate = {next(name for name in actual if name in what): size
-                for _, _, what, size in memory_needed(mission, 0.01)}
+                for _, _, what, size in memory_needed(mission, 0.01, whole_log=True)}
     assert estimate == actual
 
 
 def test_the_shipped_missions_need_little_memory():
     estimate = sum(size for *_, size in memory_needed(load_mission(ROOT / "src/maresim/missions/default.toml").mission,
-                                                      0.01))
+                                                      0.01, whole_log=True))
     assert 200 * 2 ** 20 < estimate < 400 * 2 ** 20  # 1500 s: 150,001 rows of 51 columns, 5 times, and the fixes
 
 

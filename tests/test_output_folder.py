@@ -187,7 +187,8 @@ def test_write_outputs_clears_the_previous_run_and_writes_the_summary_last(short
     monkeypatch.setattr(OutputFolder, "write", recorded)
     written = write_outputs(short_result, folder, plots=False)
     flown = ["mission.toml", "vehicle.toml", "vehicle.gains.toml"]  # the mission as flown comes first
-    assert order == [*flown, "log.parquet", "summary.json"]
+    assert order == [*flown, "summary.json"]  # the log's parts are written atomically by the log's writer
+    assert [part.name for part in (folder / "log.parquet").iterdir()] == ["part-00000.parquet"]
     assert sorted(p.name for p in folder.iterdir()) == sorted([".maresim.lock", "log.parquet", "my_notes.md",
                                                                "summary.json", *flown])
     assert (folder / "my_notes.md").read_text() == "the user's"
@@ -210,7 +211,7 @@ def test_a_run_that_fails_while_writing_leaves_no_summary(short_result, tmp_path
     with pytest.raises(OSError):
         write_outputs(short_result, folder, render=failing)
     assert not (folder / "summary.json").exists()
-    assert (folder / "log.parquet").is_file()
+    assert (folder / "log.parquet" / "part-00000.parquet").is_file()
 
 
 def test_a_partial_run_says_it_is_not_complete(short_result, tmp_path):

@@ -89,7 +89,10 @@ def test_the_recorded_provenance_is_that_of_the_inputs_and_libraries(tmp_path):
     result.save(tmp_path / "run")
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     recorded = summary["provenance"]
-    metadata = json.loads(pq.read_schema(tmp_path / "run" / "log.parquet").metadata[b"maresim"])
+    parts = sorted((tmp_path / "run" / "log.parquet").iterdir())
+    assert parts and all(pq.read_schema(part).metadata[b"maresim"] == pq.read_schema(parts[0]).metadata[b"maresim"]
+                         for part in parts)
+    metadata = json.loads(pq.read_schema(parts[0]).metadata[b"maresim"])
     assert metadata == recorded
     assert recorded["seed"] == 12 and recorded["maresim"] == maresim.__version__
     assert (recorded["numpy"], recorded["numba"], recorded["python"]) == (np.__version__, numba.__version__,
@@ -100,7 +103,7 @@ def test_the_recorded_provenance_is_that_of_the_inputs_and_libraries(tmp_path):
     assert set(recorded["inputs"]) == set(files)
     for role, file in files.items():
         assert recorded["inputs"][role]["sha256"] == hashlib.sha256(file.read_bytes()).hexdigest(), role
-    columns = pq.read_schema(tmp_path / "run" / "log.parquet").names
+    columns = pq.read_schema(parts[0]).names
     assert set(recorded["units"]) == set(columns)
     assert (recorded["units"]["z"], recorded["units"]["psi"], recorded["units"]["f_port"]) == ("m", "rad", "N")
     assert {"mission.toml", "vehicle.toml", "vehicle.gains.toml", "plant.toml"} <= set(summary["files"])

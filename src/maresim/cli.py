@@ -212,7 +212,7 @@ def run(
     from .mission.loading import load_mission, overridden
     from .missions import DEFAULT_MISSION, resolve_mission
     from .report.mcap_export import MCAP_NAME, require_foxglove, write_mcap
-    from .flight.mission_run import fly, write_outputs
+    from .flight.mission_run import fly_to_folder
     from .validation import read_toml
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
@@ -241,20 +241,17 @@ def run(
         _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name
     _say_if_compiling()
-    stages = _Stages(["flying", "writing the log, the plots and the summary"])
+    stages = _Stages(["flying and writing the log, then the plots and the summary"])
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
             folder.remove((MCAP_NAME,))  # a previous run's: never left beside this one
             try:
-                result = fly(loaded)
+                result, written = fly_to_folder(loaded, folder, csv=csv, render=worker.render)
             except SimulationError as exc:
                 stages.close()
                 if exc.partial is None:
                     _fail(exc, 1)
-                write_outputs(exc.partial, folder, plots=False)
                 _fail(exc, 1, f"what was flown is in {out_dir} (its summary.json says complete: false)")
-            stages.advance()
-            written = write_outputs(result, folder, csv=csv, render=worker.render)
             if mcap:
                 written.append(write_mcap(result, folder))
     except InputError as exc:
@@ -264,7 +261,7 @@ def run(
         stages.close()
         _fail(exc, 1)
     stages.close()
-    _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.log.t[-1]:.1f} s; wrote {len(written)} "
+    _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.duration:.1f} s; wrote {len(written)} "
           f"files into {_shown(out_dir)}")
     for leg in result.legs:
         ended = "end condition met" if leg.end_condition_met else "not finished"

@@ -91,6 +91,8 @@ def _compiler(**options):
 
 
 kernel = _compiler()
+#: A kernel that releases the GIL while it runs, so that a thread (the streamed log's writer) works beside it.
+released_kernel = _compiler(nogil=True)
 inline_kernel = _compiler(inline="always")
 
 

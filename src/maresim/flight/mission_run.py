@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loading import LoadedMission, leg_modes
+from ..mission.loading import STREAM_CHUNK_SECONDS, LoadedMission, leg_modes, log_every
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..mission.schema import Leg
 from ..model.current import CurrentProfile
@@ -27,6 +27,7 @@ from ..sensing.draws import SensorDraws, sensor_streams
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
 from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
+from ..errors import SimulationError
 from ..sim.integrator import PlantSettings, stop_error
 from ..sim.log import TickLog
 
@@ -35,14 +36,43 @@ STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "abor
 RUNNING_STATUS = "running"
 #: The files a run writes besides its figures; summary.json is written last.
 LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
+#: Seconds of mission a streamed run flies per chunk (its log buffer holds that many ticks; one log part each).
+CHUNK_SECONDS = STREAM_CHUNK_SECONDS
 #: How long the safe action may last after an abort before the run ends (s).
 SAFE_ACTION_DURATION = 300.0
 logger = logging.getLogger(__name__)
 
 
+class LegFigures:
+    """The legs' summary figures of a run, computed on every tick (whatever the log's rate): from an
+    accumulator fed chunk by chunk as the run flew, or from the log held whole, when first asked."""
+
+    def __init__(self, accumulator=None, *, log: TickLog | None = None, legs: list[LegInfo] | None = None,
+                 max_force: np.ndarray | None = None) -> None:
+        from ..report.metrics import LegFiguresAccumulator
+
+        if accumulator is None:
+            accumulator = LegFiguresAccumulator(legs, max_force)
+            self._log = log
+        else:
+            self._log = None
+        self.accumulator = accumulator
+
+    def figures(self, legs: list[LegInfo]) -> list[dict]:
+        """Each flown leg's figures (maresim.report.metrics), JSON-ready."""
+        if self._log is not None:
+            self.accumulator.add(self._log)
+            self._log = None
+        return self.accumulator.figures(legs)
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class MissionResult:
-    """What a run produced: the tick log, the legs as flown, how it ended, and the current."""
+    """What a run produced: the tick log (at the mission's ``[log] rate_hz``; a :class:`StoredLog` of a run
+    streamed to a folder), the legs as flown, how it ended, and the current; ``figure_log`` is what the
+    figures draw (the log itself, or a streamed run's bounded figure log) and ``leg_figures`` the legs'
+    summary figures; ``duration`` and ``supervisor`` are the time and the supervisor's verdict of the last
+    tick (0.0 and "normal" before the first)."""
 
     mission: LoadedMission
     log: TickLog
@@ -51,6 +81,10 @@ class MissionResult:
     message: str | None
     current: tuple[float, float, float]
     max_force: np.ndarray
+    figure_log: TickLog
+    leg_figures: LegFigures
+    duration: float
+    supervisor: str
 
 
 def leg_row(leg: Leg) -> np.ndarray:
@@ -129,49 +163,87 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
     return simulation.run().result()
 
 
-def result_of(simulation) -> MissionResult:
-    """The result of a Simulation as flown so far (status "running" before its end)."""
+def kept_rows(first_tick: int, rows: int, every: int, final: bool) -> slice | np.ndarray:
+    """The rows of a log buffer starting at tick ``first_tick`` that the log keeps at one row every
+    ``every`` ticks (ticks that are multiples of ``every``), and the last row when it is the run's
+    ``final`` one."""
+    if every == 1:
+        return slice(0, rows)
+    kept = np.arange((-first_tick) % every, rows, every)
+    if final and rows and (kept.size == 0 or kept[-1] != rows - 1):
+        kept = np.append(kept, rows - 1)
+    return kept
+
+
+def flown_legs(loaded: LoadedMission, leg_times: np.ndarray) -> list[LegInfo]:
+    """The legs started so far, with their times (``leg_times``: start, end, end condition met)."""
+    legs = loaded.mission.legs
+    return [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(legs) if not np.isnan(leg_times[i, 0])]
+
+
+def planned_legs(loaded: LoadedMission) -> list[LegInfo]:
+    """Every leg of the mission with its modes and geometry, its times not known yet (NaN)."""
+    return [_leg_info(i, leg, np.array([np.nan, np.nan, 0.0])) for i, leg in enumerate(loaded.mission.legs)]
+
+
+def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | None = None,
+              leg_figures: LegFigures | None = None) -> MissionResult:
+    """The result of a Simulation as flown so far (status "running" before its end). A Simulation that
+    holds its whole log gives it (at the log's rate) and the figures; a streamed run passes its own."""
     loaded = simulation.loaded
     mission = loaded.mission
-    log, leg_times, status, index, stop_time, verdict = simulation._flown()
+    whole, leg_times, status, index, stop_time, verdict = simulation._flown()
     current_velocity = tuple(mission.current.velocity) if mission.current is not None else (0.0, 0.0, 0.0)
-    flown = [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(mission.legs) if not np.isnan(leg_times[i, 0])]
+    flown = flown_legs(loaded, leg_times)
     ended = status in STATUS_NAMES
     if not ended:  # still running, or stopped by the integrator: the active leg ends where the run is
         flown = [info if not math.isnan(info.end_time) else dataclasses.replace(info, end_time=stop_time)
                  for info in flown]
+    if log is None:
+        every = log_every(mission.log.rate_hz, simulation.control_period)
+        log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
+        figure_log = log
+        leg_figures = LegFigures(log=whole, legs=planned_legs(loaded), max_force=simulation.max_force)
+    rows = simulation.rows
+    duration = (rows - 1) * simulation.control_period if rows else 0.0
+    supervisor = SUPERVISOR_NAMES[verdict] if rows else SUPERVISOR_NAMES[0]
+
+    def result(status_name: str, message: str | None = None) -> MissionResult:
+        return MissionResult(loaded, log, flown, status_name, message, current_velocity, simulation.max_force,
+                             figure_log, leg_figures, duration, supervisor)
+
     if status == C.RUN_GOING:
-        return MissionResult(loaded, log, flown, RUNNING_STATUS, None, current_velocity, simulation.max_force)
+        return result(RUNNING_STATUS)
     if not ended:
-        partial = MissionResult(loaded, log, flown, "failed", None, current_velocity, simulation.max_force)
-        raise stop_error(status, index, stop_time, simulation._state, simulation.plant_settings, partial=partial)
+        raise stop_error(status, index, stop_time, simulation._state, simulation.plant_settings,
+                         partial=result("failed"))
     message = None
     if status == ABORTED:
         abort_time = flown[-1].end_time
         message = (f"aborted by the supervisor at t = {abort_time:.2f} s: {SUPERVISOR_NAMES[verdict]}; the safe action "
                    f"({mission.safety.action}) ran until t = {stop_time:.2f} s")
-    return MissionResult(loaded, log, flown, STATUS_NAMES[status], message, current_velocity, simulation.max_force)
+    return result(STATUS_NAMES[status], message)
 
 
 def summary_of(result: MissionResult) -> dict:
     """summary.json's contents: the mission, how it ended, and each leg's figures."""
-    from ..report.metrics import mission_summary
+    from ..report.metrics import summary_document
 
     extra = {
         "mission": result.mission.mission.name,
         "vehicle": result.mission.vehicle.name,
         "status": result.status,
         "message": result.message,
-        "supervisor": result.log.labels("supervisor")[-1] if len(result.log) else "normal",
-        "duration": float(result.log.t[-1]) if len(result.log) else 0.0,
+        "supervisor": result.supervisor,
+        "duration": result.duration,
         "current": list(result.current),
     }
-    return mission_summary(result.log, result.legs, result.max_force, extra=extra)
+    return summary_document(result.leg_figures.figures(result.legs), result.legs, extra)
 
 
 def figure_inputs(result: MissionResult) -> dict:
     """The keyword arguments of ``report.mission_figures.mission_figure`` for this run (all picklable)."""
-    return {"log": result.log, "legs": result.legs, "current": result.current, "max_force": result.max_force,
+    return {"log": result.figure_log, "legs": result.legs, "current": result.current, "max_force": result.max_force,
             "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"}
 
 
@@ -183,36 +255,122 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     return {name: render_mission_figure(name, **inputs) for name in FIGURE_NAMES}
 
 
+class _CollectedLog:  # TEMPORARY stand-in for the bounded figure log
+    def __init__(self):
+        self.chunks, self.columns, self.categories = [], None, {}
+
+    def add(self, chunk):
+        self.chunks.append(np.array(chunk.data))
+        self.columns, self.categories = chunk.columns, chunk.categories
+
+    def log(self):
+        return TickLog(self.columns, np.concatenate(self.chunks), self.categories)
+
+
+def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None,
+                 settings: PlantSettings | None = None, chunk_seconds: float = CHUNK_SECONDS) -> MissionResult:
+    """Fly ``loaded`` to its end ``chunk_seconds`` of mission at a time, in memory that does not grow with
+    the mission: every tick of each chunk feeds the legs' figures and the bounded figure log, and the rows
+    the log keeps (``[log] rate_hz``) go to ``log_sink`` as they are flown. The result's ``log`` is the figure
+    log (a streamed run's log is where ``log_sink`` put it). A run stopped by the integrator raises
+    SimulationError with the result up to then as ``partial``, after every chunk flown went to ``log_sink``."""
+    from ..report.metrics import LegFiguresAccumulator
+    from .simulation import Simulation
+
+    probe_period = loaded.gains.loop.control_period
+    simulation = Simulation(loaded, settings=settings, log_rows=max(1, round(chunk_seconds / probe_period)))
+    every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
+    accumulator = LegFiguresAccumulator(planned_legs(loaded), simulation.max_force, max_rows=simulation.ticks)
+    figure_log = _CollectedLog()
+    logger.info("flying %s in chunks of %g s: %d legs, %d ticks at most", loaded.mission.name, chunk_seconds,
+                len(loaded.mission.legs), simulation.ticks)
+    for first, chunk in simulation.chunks():
+        accumulator.add(chunk)
+        figure_log.add(chunk)
+        if log_sink is not None:
+            rows = kept_rows(first, len(chunk), every, simulation.done)
+            log_sink(TickLog(chunk.columns, chunk.data[rows], chunk.categories))
+    drawn = figure_log.log()
+    return result_of(simulation, log=drawn, figure_log=drawn, leg_figures=LegFigures(accumulator))
+
+
+def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
+                   csv: bool, plots: bool, render: Callable[[MissionResult], Mapping[str, bytes]]
+                   ) -> tuple[MissionResult, list[Path]]:
+    """The outputs of a run into ``out_dir``: ``fill_log(writer)`` writes the log through ``writer`` (a
+    LogPartWriter) and returns the result; see write_outputs."""
+    from ..report.mission_figures import FIGURE_NAMES
+    from .log_parts import LogPartWriter, StoredLog
+    from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
+
+    origin = provenance(loaded)
+    with using(out_dir) as folder:
+        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
+        written = [folder.write_bytes(name, content) for name, content in flown_files(loaded).items()]
+        log_folder = folder.subfolder(LOG_NAME)
+        writer = LogPartWriter(log_folder, {PARQUET_KEY: json.dumps(origin)},
+                               csv=folder.file(CSV_NAME) if csv else None)
+
+        def write_summary(result: MissionResult) -> None:
+            written.append(log_folder)
+            if csv:
+                written.append(folder.file(CSV_NAME))
+            if plots and result.status != "failed":
+                pngs = render(result)
+                written.extend(folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES)
+            summary = {**summary_of(result), "complete": result.status != "failed",
+                       "files": [p.name for p in written], "provenance": origin}
+            written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))
+
+        try:
+            try:
+                result = fill_log(writer)
+            finally:
+                writer.close()  # every chunk flown is written, whatever stopped the run
+        except SimulationError as exc:
+            if isinstance(exc.partial, MissionResult):
+                exc.partial = dataclasses.replace(exc.partial, log=StoredLog(log_folder))
+                write_summary(exc.partial)
+            raise
+        result = dataclasses.replace(result, log=StoredLog(log_folder))
+        write_summary(result)
+    return result, written
+
+
+def fly_to_folder(loaded: LoadedMission, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
+                  render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs,
+                  settings: PlantSettings | None = None) -> tuple[MissionResult, list[Path]]:
+    """Fly ``loaded`` into ``out_dir`` as it goes (fly_streamed), in memory that does not grow with the
+    mission: what write_outputs writes, the log part by part as it is flown. Returns the result (its
+    ``log`` a StoredLog of the folder, read when asked) and the files written. A run stopped by the
+    integrator raises SimulationError after writing what was flown (summary.json with ``complete`` false);
+    a run killed leaves every part written before (and no summary.json)."""
+    return _write_outputs(loaded, out_dir, lambda writer: fly_streamed(loaded, log_sink=writer.append,
+                                                                       settings=settings),
+                          csv=csv, plots=plots, render=render)
+
+
 def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
                   render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs) -> list[Path]:
-    """Write the mission as flown and its inputs (maresim.flight.provenance), log.parquet (log.csv with
-    ``csv``), the figures (with ``plots``) and summary.json into ``out_dir``.
+    """Write the mission as flown and its inputs (maresim.flight.provenance), the log (``log.parquet``, a
+    folder of parts: maresim.flight.log_parts; log.csv with ``csv``), the figures (with ``plots``; never
+    for a failed run) and summary.json into ``out_dir``.
 
     Every file a previous run wrote there is removed first (summary.json first), each file is written
     atomically, and summary.json comes last with ``complete`` (true: the run flew to its end and every
-    file of its ``files`` list is whole), ``files`` and ``provenance`` (also in the Parquet file's
+    file of its ``files`` list is whole), ``files`` and ``provenance`` (also in the Parquet parts'
     metadata): a folder without summary.json holds a run that was killed or failed while writing.
     ``render`` draws the figures (the CLI draws them in parallel).
     """
-    from ..report.mission_figures import FIGURE_NAMES
-    from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
+    def fill_log(writer) -> MissionResult:
+        period = result.mission.gains.loop.control_period  # a part per chunk of ticks, as fly_to_folder writes
+        rows = max(1, round(CHUNK_SECONDS / period) // log_every(result.mission.mission.log.rate_hz, period))
+        for start in range(0, len(result.log), rows):
+            writer.append(TickLog(result.log.columns, result.log.data[start:start + rows], result.log.categories))
+        return result
 
-    origin = provenance(result.mission)
-    metadata = {PARQUET_KEY: json.dumps(origin)}
-    with using(out_dir) as folder:
-        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
-        written = [folder.write_bytes(name, content) for name, content in flown_files(result.mission).items()]
-        written.append(folder.write(LOG_NAME, lambda target: result.log.write_parquet(target, metadata=metadata)))
-        if csv:
-            written.append(folder.write(CSV_NAME, result.log.write_csv))
-        if plots:
-            pngs = render(result)
-            written += [folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES]
-        summary = {**summary_of(result), "complete": result.status != "failed", "files": [p.name for p in written],
-                   "provenance": origin}
-        written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))
-    return written
+    return _write_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]
 
 
-__all__ = ["CSV_NAME", "LOG_NAME", "MissionResult", "SUMMARY_NAME", "figure_inputs", "figure_pngs", "fly", "leg_row",
-           "summary_of", "write_outputs"]
+__all__ = ["CHUNK_SECONDS", "CSV_NAME", "LOG_NAME", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",
+           "figure_pngs", "fly", "fly_streamed", "fly_to_folder", "leg_row", "summary_of", "write_outputs"]

@@ -18,7 +18,7 @@ import functools
 import math
 import operator
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -109,9 +109,13 @@ class Simulation:
     random stream, so the same mission gives the same log however it is stepped.
     """
 
-    def __init__(self, loaded: LoadedMission, *, settings: PlantSettings | None = None) -> None:
+    def __init__(self, loaded: LoadedMission, *, settings: PlantSettings | None = None,
+                 log_rows: int | None = None) -> None:
+        from ..mission.loading import check_whole_log_memory
         from .mission_run import current_profile, fault_table, leg_row, loop_settings
 
+        if log_rows is None:  # the whole log in memory: a long mission streams instead (fly_to_folder)
+            check_whole_log_memory(loaded)
         mission = loaded.mission
         control_period = loaded.gains.loop.control_period
         self.loaded = loaded
@@ -127,8 +131,10 @@ class Simulation:
         draws = draw_sensors(mission, mission.max_time, self.control_period)
         settings_vector = loop_settings(loaded, self.plant_settings, draws)
         # the state, the history, the legs' times and the log are views of the run vector
+        # the log buffer holds every tick, or log_rows of them for a run flown in chunks (chunks())
+        buffer_rows = ticks if log_rows is None else max(1, min(int(log_rows), ticks))
         self._run, self._state, history, self._leg_times, self._log = C.new_run(settings_vector, len(mission.legs),
-                                                                                ticks)
+                                                                                buffer_rows)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
@@ -161,6 +167,11 @@ class Simulation:
     def state(self) -> SimulationState:
         """A snapshot of the state at the next tick (see SimulationState)."""
         return SimulationState(self._snapshot())
+
+    @property
+    def rows(self) -> int:
+        """Ticks flown and logged so far (the final state's row included once the run has ended)."""
+        return int(self._run[C.R_ROWS])
 
     @property
     def leg(self) -> int:
@@ -211,6 +222,17 @@ class Simulation:
         if not self.done:
             self._run_ticks(C.FROM_WHERE_IT_IS, self.ticks, *self._args)
         return self
+
+    def chunks(self) -> Iterator[tuple[int, TickLog]]:
+        """Fly to the end a log buffer at a time (``log_rows`` of the constructor), yielding each buffer's
+        first tick and its rows as a TickLog: a view of the buffer, overwritten by the next chunk."""
+        run, buffer_rows = self._run, self._log.shape[0]
+        while not self.done:
+            first = int(run[C.R_TICK])
+            run[C.R_LOG_BASE] = first
+            self._run_ticks(C.FROM_WHERE_IT_IS, buffer_rows, *self._args)
+            rows = int(run[C.R_ROWS]) - first
+            yield first, TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
 
     def result(self):
         """What was flown, as :func:`maresim.flight.mission_run.fly` returns it (the same type and contents);

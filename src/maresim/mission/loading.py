@@ -165,24 +165,34 @@ def bytes_text(size: float) -> str:
 #: Parquet writer's buffers, the summary's per-leg arrays, the figures): measured, `maresim run` peaked
 #: at 4.5-5.5 times the flight's own allocation (one- and three-hour runs on fixes).
 OUTPUT_COPIES = 4
+#: The longest mission: a streamed run's memory does not grow with it, so this bounds its time and disk.
+MAX_TIME = Range(0.0, 30 * 86400.0, "s", "30 days: 259 million ticks at 100 Hz, some 40 GB of log at every tick",
+                 low_open=True)
+#: Seconds of mission a streamed run holds in its log buffer (maresim.flight.mission_run flies a chunk at a
+#: time and writes it out as a part of the log).
+STREAM_CHUNK_SECONDS = 60.0
 
 
-def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, Any, str, float]]:
+def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = False
+                  ) -> list[tuple[str, Any, str, float]]:
     """What a run allocates before it flies: (the mission key that drives it, its value, what, bytes),
     largest first.
 
-    The log (a row of LOG_WIDTH floats per tick) and the working copies its outputs take, the sensor
-    tables of maresim.sensing.draws, the varying current's samples and the estimator's latency history. Sensor rates count up to the
-    control rate (a higher one is refused on its own). Computed in floats, so that an absurd
-    max_time gives an absurd figure, not an overflow.
+    The log buffer (a row of LOG_WIDTH floats per tick: the whole run with ``whole_log``, as ``fly`` and a
+    Simulation hold it, else one chunk of STREAM_CHUNK_SECONDS, as a streamed run holds it) and the working
+    copies its outputs take, the sensor tables of maresim.sensing.draws, the varying current's samples and
+    the estimator's latency history. Sensor rates count up to the control rate (a higher one is refused on
+    its own). Computed in floats, so that an absurd max_time gives an absurd figure, not an overflow.
     """
     from ..sim.tables import HISTORY_WIDTH, LOG_WIDTH
 
     max_time = mission.max_time
     ratio = max_time / control_period
     ticks = float(draws.tick_count(max_time, control_period)) if ratio < 1e18 else ratio
-    parts = [("max_time", max_time, f"the log: {ticks:,.0f} rows of {LOG_WIDTH} columns, and {OUTPUT_COPIES} "
-              "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * ticks * LOG_WIDTH * 8)]
+    rows = ticks if whole_log else min(ticks, math.ceil(STREAM_CHUNK_SECONDS / control_period))
+    held = "the log" if whole_log else "the log's chunk"
+    parts = [("max_time", max_time, f"{held}: {rows:,.0f} rows of {LOG_WIDTH} columns, and {OUTPUT_COPIES} "
+              "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * rows * LOG_WIDTH * 8)]
     sensors = mission.sensors
     if any((sensors.depth.sigma, sensors.depth.bias, sensors.attitude.sigma_deg, sensors.attitude.bias_deg,
             sensors.rates.sigma_deg_s, sensors.rates.bias_deg_s)):
@@ -204,15 +214,26 @@ def memory_needed(mission: Mission, control_period: float) -> list[tuple[str, An
     return sorted(parts, key=lambda part: -part[3])
 
 
-def _memory_problem(mission: Mission, control_period: float, limit: int) -> str | None:
-    parts = memory_needed(mission, control_period)
+def _memory_problem(mission: Mission, control_period: float, limit: int, *, whole_log: bool = False) -> str | None:
+    parts = memory_needed(mission, control_period, whole_log=whole_log)
     total = sum(size for *_, size in parts)
     if total <= limit:
         return None
     key, value, what, _ = parts[0]
-    return (f"{key} = {value!r}: the run would need {bytes_text(total)} of memory, mostly for {what} at a control "
+    flown = "flown in memory, the run" if whole_log else "the run"
+    hint = "; or stream it to a folder: maresim run, maresim.api.run" if whole_log else ""
+    return (f"{key} = {value!r}: {flown} would need {bytes_text(total)} of memory, mostly for {what} at a control "
             f"period of {control_period:g} s; the limit is {bytes_text(limit)} ({MEMORY_LIMIT_VARIABLE} raises it; "
-            f"see docs/limits.md)")
+            f"see docs/limits.md{hint})")
+
+
+def check_whole_log_memory(loaded: LoadedMission, memory_limit: int | None = None) -> None:
+    """Refuse (InputError) a flight that would hold the whole log in memory (``fly``, a Simulation) beyond
+    the memory limit: a long mission streams instead (maresim.flight.mission_run.fly_to_folder)."""
+    limit = resolve_memory_limit(memory_limit if memory_limit is not None else loaded.memory_limit)
+    problem = _memory_problem(loaded.mission, loaded.gains.loop.control_period, limit, whole_log=True)
+    if problem is not None:
+        raise InputError([problem], source=str(loaded.path) if loaded.path is not None else None)
 
 
 def _length_problems(data: dict[str, Any]) -> list[str]:
@@ -262,7 +283,8 @@ class LoadedMission:
     (``plant.scale.thrust``, 1 without a plant). ``path`` is the mission file as given (None for a
     mission built from a dict). ``inputs`` are the files it was made from, by role, as loaded: the
     mission file (when there is one), the vehicle file, its gains file and the plant's vehicle file when
-    ``[plant]`` names one.
+    ``[plant]`` names one. ``memory_limit`` is the limit it was loaded under (bytes), which a flight that
+    holds the whole log checks again (check_whole_log_memory).
     """
 
     mission: Mission
@@ -272,6 +294,7 @@ class LoadedMission:
     thrust_scale: float
     gains: Gains
     inputs: dict[str, InputFile] = dataclasses.field(default_factory=dict)
+    memory_limit: int | None = None
 
 
 def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
@@ -316,6 +339,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
         if plant_path is not None:
             inputs["plant vehicle"] = plant_path
     problems.extend(mission_problems(mission, vehicle, gains))
+    problems.append(MAX_TIME.problem("max_time", mission.max_time))
     if gains is not None:
         problems.append(_memory_problem(mission, gains.loop.control_period, limit))
     plant_vehicle = plant_base
@@ -336,6 +360,7 @@ def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, 
         thrust_scale=plant.scale.thrust if plant is not None else 1.0,
         gains=gains,
         inputs={role: InputFile.read(path) for role, path in inputs.items()},
+        memory_limit=limit,
     )
 
 
@@ -540,6 +565,24 @@ def _sample_rate_problem(key: str, rate: float, gains: Gains | None) -> str | No
                  low_open=True).problem(key, rate)
 
 
+def log_every(rate_hz: float | None, control_period: float) -> int:
+    """The log keeps every k-th control tick: k for ``[log] rate_hz`` (1 without one)."""
+    return 1 if rate_hz is None else max(1, round(1.0 / (rate_hz * control_period)))
+
+
+def _log_rate_problem(rate: float | None, gains: Gains | None) -> str | None:
+    if rate is None or gains is None:
+        return None
+    period = gains.loop.control_period
+    problem = _sample_rate_problem("log.rate_hz", rate, gains)
+    every = 1.0 / (rate * period)
+    if problem is None and abs(every - round(every)) > 1e-9 * every:
+        problem = (f"log.rate_hz = {rate!r}: must divide the control rate of {1.0 / period:g} Hz (a row every k-th "
+                   f"tick: {1.0 / period:g} Hz / k, e.g. {1.0 / (period * max(1, math.floor(every))):g} or "
+                   f"{1.0 / (period * math.ceil(every)):g} Hz)")
+    return problem
+
+
 def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | None) -> list[str | None]:
     """The current, positioning windows, rates and errors, the sensors, the safety depth, and faults within
     the mission.
@@ -579,6 +622,7 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gain
             problems.append(f"positioning.latency = {positioning.latency!r}: must be < max_time = {max_time!r} s "
                             f"(no fix would arrive before the end)")
     problems.append(_sample_rate_problem("sensors.velocity.rate_hz", mission.sensors.velocity.rate_hz, gains))
+    problems.append(_log_rate_problem(mission.log.rate_hz, gains))
     problems.extend(allowed.problem(key, _attribute(mission, key)) for key, allowed in SENSOR_ERRORS)
     max_depth = mission.safety.max_depth
     if vehicle is not None and max_depth is not None and max_depth > vehicle.limits.rated_depth:

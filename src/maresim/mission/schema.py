@@ -154,6 +154,15 @@ class Safety:
 
 
 @_record
+class LogSettings:
+    """What the tick log keeps: ``rate_hz`` rows per second (default: every control tick). It must divide
+    the control rate (a row every k-th tick); the run's last row is always kept, and the summary is
+    computed on every tick whatever the rate."""
+
+    rate_hz: Positive | None = None
+
+
+@_record
 class ThrusterFault:
     """From ``time`` (s) on, ``thruster`` delivers ``efficiency`` (0 to 1) of its force."""
 
@@ -224,6 +233,7 @@ class Mission:
     sensors: Sensors = Sensors()
     estimator: Estimator = Estimator()
     safety: Safety = Safety()
+    log: LogSettings = LogSettings()
     faults: tuple[Fault, ...] = ()
     requirements: dict[str, Annotated[Real, Field(ge=0.0)]] = Field(default_factory=dict)
     #: Overrides of the vehicle's gains file, ``{section: {key: value}}``; checked against that file by

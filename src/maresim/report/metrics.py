@@ -405,11 +405,10 @@ def to_json_ready(value):
     return value
 
 
-def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray,
-                    extra: dict | None = None) -> dict:
-    """``{"legs": [leg_metrics of each leg], "geometry": [each leg's LegInfo.geometry], **extra}``, ready for
-    ``json.dump``; ``geometry`` (``{}`` for a leg without one) is what a report drawn from a run folder
-    alone needs to draw the plan (maresim.report.mcap_export).
+def summary_document(leg_figures: Sequence[dict], legs: Sequence[LegInfo], extra: dict | None = None) -> dict:
+    """``{"legs": leg_figures, "geometry": [each leg's LegInfo.geometry], **extra}``, ready for ``json.dump``;
+    ``geometry`` (``{}`` for a leg without one) is what a report drawn from a run folder alone needs to draw
+    the plan (maresim.report.mcap_export).
 
     ``extra`` (run-level facts: mission name, seed, wall time...) is made JSON-ready the same way; it may
     not have a key ``legs``.
@@ -419,5 +418,29 @@ def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray
         if key in extra:
             raise ValueError(f"extra summary entries must not have the key {key!r}: it holds the legs' "
                              f"{'figures' if key == 'legs' else 'geometry'}")
-    return {"legs": [to_json_ready(leg_metrics(log, leg, max_force)) for leg in legs],
-            "geometry": [to_json_ready(dict(leg.geometry)) for leg in legs], **to_json_ready(extra)}
+    return {"legs": list(leg_figures), "geometry": [to_json_ready(dict(leg.geometry)) for leg in legs],
+            **to_json_ready(extra)}
+
+
+def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray,
+                    extra: dict | None = None) -> dict:
+    """The summary document (:func:`summary_document`) of the legs' figures computed on ``log``."""
+    return summary_document([to_json_ready(leg_metrics(log, leg, max_force)) for leg in legs], legs, extra)
+
+
+class LegFiguresAccumulator:  # TEMPORARY stand-in, replaced by the streaming accumulator
+    def __init__(self, legs, max_force, max_rows=None):
+        self.max_force = max_force
+        self.chunks = []
+        self.columns = None
+
+    def add(self, chunk):
+        self.chunks.append(np.array(chunk.data))
+        self.columns, self.categories = chunk.columns, chunk.categories
+
+    def figures(self, legs):
+        if self.columns is None:
+            return [to_json_ready(leg_metrics(TickLog(("t", "leg"), np.empty((0, 2))), leg, self.max_force))
+                    for leg in legs]
+        log = TickLog(self.columns, np.concatenate(self.chunks), self.categories)
+        return [to_json_ready(leg_metrics(log, leg, self.max_force)) for leg in legs]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import kernel, view
+from ..compiled import kernel, released_kernel, view
 from ..control.allocation import allocate_pair
 from ..control.gains import CONTROLLER_SIZE
 from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL and MEMORY_SIZE re-exported for Simulation)
@@ -178,7 +178,8 @@ RUN = Layout(
     "run",
     R_TICK=1,  # the next tick to fly
     R_STATUS=1,  # RUNNING, then COMPLETED, TIME_LIMIT, ABORTED or an integrator code
-    R_ROWS=1,  # log rows written
+    R_ROWS=1,  # log rows written (since the run's start)
+    R_LOG_BASE=1,  # the tick of the log buffer's first row (0, or the first tick of a streamed chunk)
     R_BAD_INDEX=1,  # the state index an integrator failure names (-1 otherwise)
     R_STOP_TIME=1,  # when the run ended (s)
     R_LEG=1,  # the active leg
@@ -278,15 +279,16 @@ def _table(tables, index, width):
     return view(tables, start, (rows, width))
 
 
-@kernel
+@released_kernel
 def run_ticks(first, count, inputs, run):
     """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
-    start_run, or fewer if it ends; ``inputs`` as pack_inputs makes them, ``run`` as new_run (the plant's
-    state, the latency history, the legs' times and the log are views of it).
+    start_run, or fewer if it ends or the log buffer is full; ``inputs`` as pack_inputs makes them, ``run``
+    as new_run (the plant's state, the latency history, the legs' times and the log are views of it).
 
-    ``log`` has a row per tick up to max_time; ``leg_times`` (legs x 3) receives each leg's start,
-    end and whether its end condition was met (NaN for legs never started). When the run ends,
-    ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
+    Row k of the log buffer is tick ``R_LOG_BASE + k``: a buffer of every tick up to max_time (R_LOG_BASE
+    0), or a chunk of a streamed run whose caller moves R_LOG_BASE to R_TICK before each call.
+    ``leg_times`` (legs x 3) receives each leg's start, end and whether its end condition was met (NaN for
+    legs never started). When the run ends, ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
     the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
     """
     # every view is made by compiled.view (no call out, no check of the shape): run_ticks is called every
@@ -345,10 +347,11 @@ def run_ticks(first, count, inputs, run):
     verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
     status, rows, bad_index, stop_time = RUN_GOING, 0, -1, 0.0
     tick = int(run[R_TICK]) if first == FROM_WHERE_IT_IS else first
-    last = min(tick + count, ticks + 1)
+    log_base = int(run[R_LOG_BASE])
+    last = min(tick + count, ticks + 1, log_base + log.shape[0])  # never past the log buffer's end
     while tick < last:
         t = tick * period
-        row = log[tick]
+        row = log[tick - log_base]
         for i in range(C_X_EST, LOG_WIDTH):
             row[i] = np.nan
         row[C_FIX_STATUS] = FIX_NONE

@@ -1,0 +1,188 @@
+"""The tick log on disk, written as it is flown: ``log.parquet`` is a folder of Parquet parts.
+
+A streamed run hands the log over a chunk of rows at a time (:func:`maresim.flight.mission_run.fly_streamed`);
+each chunk becomes one part, ``part-00000.parquet``, ``part-00001.parquet`` ..., written atomically (a
+temporary name, then a rename) by a thread beside the flight, so that a part is whole or absent and a
+run killed at any moment leaves a readable log of every chunk written before. pyarrow, pandas, Dask and
+DuckDB read the folder as one table (``pq.read_table("log.parquet")``); :class:`StoredLog` reads it a column
+or a leg at a time.
+
+The Parquet settings were chosen by measurement (the README's benchmark section): :data:`PARQUET_OPTIONS`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from ..output_folder import WriteError, write_atomic
+from ..sim.closed_loop import LOG_CATEGORIES
+from ..sim.log import TickLog
+
+#: The name of part k of a log folder.
+PART_NAME = "part-{:05d}.parquet"
+_PART = re.compile(r"part-(\d{5,})\.parquet")
+#: How pyarrow writes each part (see the module docstring).
+PARQUET_OPTIONS = dict(compression="snappy")
+#: Chunks handed to the writer thread and not yet written, at most (bounds the memory they hold).
+PENDING_PARTS = 2
+
+
+def part_files(folder: Path) -> list[Path]:
+    """The parts of the log folder ``folder``, in order."""
+    found = [(int(match.group(1)), path) for path in folder.iterdir() if (match := _PART.fullmatch(path.name))]
+    return [path for _, path in sorted(found)]
+
+
+class LogPartWriter:
+    """Writes each chunk handed to :meth:`append` as the next part of the log folder ``folder``, in a
+    thread beside the caller; ``csv`` (a path) also appends the rows to a CSV file, renamed into place by
+    :meth:`close`. A failed write raises its WriteError at the next call. ``metadata`` goes into every
+    part's key-value metadata."""
+
+    def __init__(self, folder: Path, metadata: Mapping[str, str] | None = None, *, csv: Path | None = None) -> None:
+        self.folder = folder
+        for stale in part_files(folder):  # a previous run's parts: never mixed with this one's
+            stale.unlink()
+        self.metadata = dict(metadata or {})
+        self.parts = 0
+        self.rows = 0
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="maresim-log")
+        self._pending: list[Future] = []
+        self._csv_path = csv
+        self._csv = None
+
+    def append(self, log: TickLog) -> None:
+        """Queue ``log``'s rows as the next part (they are copied: the caller may reuse its buffer)."""
+        if len(log) == 0:
+            return
+        table = log.to_arrow()
+        if self.metadata:
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}), **self.metadata})
+        path = self.folder / PART_NAME.format(self.parts)
+        self.parts += 1
+        self.rows += len(log)
+        while len(self._pending) >= PENDING_PARTS:
+            self._pending.pop(0).result()
+        self._pending.append(self._pool.submit(self._write, path, table, log.categories))
+
+    def _write(self, path: Path, table, categories) -> None:
+        import pyarrow.parquet as pq
+
+        write_atomic(path, lambda target: pq.write_table(table, target, **PARQUET_OPTIONS))
+        if self._csv_path is not None:
+            self._write_csv(table, categories)
+
+    def _write_csv(self, table, categories) -> None:
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        schema = pa.schema([(f.name, pa.string() if f.name in categories else f.type) for f in table.schema])
+        table = table.cast(schema)
+        try:
+            if self._csv is None:
+                self._csv_temporary = self._csv_path.with_name(f".{self._csv_path.name}.writing")
+                self._csv = pcsv.CSVWriter(str(self._csv_temporary), schema)
+            self._csv.write_table(table)
+        except OSError as exc:
+            raise WriteError(self._csv_path, str(exc), exc.errno) from None
+
+    def close(self) -> None:
+        """Wait for every part queued; then the CSV file is renamed into place. Safe to call twice."""
+        try:
+            while self._pending:
+                self._pending.pop(0).result()
+        finally:
+            self._pool.shutdown(wait=True)
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = None
+            self._csv_temporary.replace(self._csv_path)
+
+    def __enter__(self) -> LogPartWriter:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+class StoredLog:
+    """A run's log read from its ``log.parquet`` (a folder of parts, or one file) when asked: a column
+    (``log["z"]``), some columns over some legs or times (:meth:`read`), or part by part (:meth:`chunks`),
+    never all of it unless asked (:meth:`load`). Categorical columns come back as the codes of
+    ``categories``, as in a TickLog."""
+
+    def __init__(self, path: Path) -> None:
+        import pyarrow.dataset as ds
+
+        self.path = Path(path)
+        self.dataset = ds.dataset(self.path, format="parquet")
+        self.columns = tuple(self.dataset.schema.names)
+        self.categories = {name: labels for name, labels in LOG_CATEGORIES.items() if name in self.columns}
+
+    def __len__(self) -> int:
+        return self.dataset.count_rows()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.columns:
+            raise KeyError(f"no column {name!r} in the log; columns: {', '.join(self.columns)}")
+        return self.read([name])[name]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self["t"]
+
+    def labels(self, name: str) -> np.ndarray:
+        """A categorical column as an array of its labels (strings)."""
+        return np.asarray(self.categories[name], dtype=object)[self[name].astype(np.int64)]
+
+    def read(self, columns: Iterable[str] | None = None, *, legs: Iterable[int] | None = None,
+             start: float | None = None, end: float | None = None) -> TickLog:
+        """The rows of ``legs`` (indices) and of ``start <= t <= end`` (s), of ``columns`` (default all,
+        ``t`` always included), as a TickLog."""
+        import pyarrow.dataset as ds
+
+        names = list(self.columns if columns is None else dict.fromkeys(["t", *columns]))
+        condition = None
+        for term in ((ds.field("leg").isin([float(leg) for leg in legs]) if legs is not None else None),
+                     (ds.field("t") >= start if start is not None else None),
+                     (ds.field("t") <= end if end is not None else None)):
+            if term is not None:
+                condition = term if condition is None else condition & term
+        return self._tick_log(self.dataset.to_table(columns=names, filter=condition))
+
+    def chunks(self, columns: Iterable[str] | None = None) -> Iterator[TickLog]:
+        """The log part by part (a TickLog each), in time order."""
+        names = list(self.columns if columns is None else dict.fromkeys(["t", *columns]))
+        for fragment in sorted(self.dataset.get_fragments(), key=lambda fragment: fragment.path):
+            yield self._tick_log(fragment.to_table(columns=names))
+
+    def load(self) -> TickLog:
+        """The whole log in memory."""
+        return self.read()
+
+    def _tick_log(self, table) -> TickLog:
+        import pyarrow as pa
+
+        data = np.empty((table.num_rows, table.num_columns))
+        for i, name in enumerate(table.column_names):
+            column = table.column(name)
+            if name in self.categories:
+                column = column.combine_chunks() if column.num_chunks else pa.array([], pa.string())
+                if pa.types.is_dictionary(column.type):
+                    lookup = np.array([self.categories[name].index(label) for label in column.dictionary.to_pylist()],
+                                      dtype=float)
+                    data[:, i] = lookup[column.indices.to_numpy(zero_copy_only=False)] if len(column) else []
+                else:
+                    data[:, i] = [self.categories[name].index(label) for label in column.to_pylist()]
+            else:
+                data[:, i] = column.to_numpy()
+        categories = {name: self.categories[name] for name in table.column_names if name in self.categories}
+        return TickLog(columns=tuple(table.column_names), data=data, categories=categories)
+
+
+__all__ = ["LogPartWriter", "PARQUET_OPTIONS", "PART_NAME", "StoredLog", "part_files"]

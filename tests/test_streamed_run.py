@@ -1,0 +1,173 @@
+"""Runs streamed to their folder a chunk at a time (issue 12): the log on disk, a killed run, the log's rate.
+
+The independent source is the same mission flown in memory (``fly``: one compiled call, the whole log in one
+buffer), whose rows the streamed folder must hold bit for bit, and the mission file's text.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from maresim.errors import InputError
+from maresim.flight.log_parts import StoredLog, part_files
+from maresim.flight.mission_run import CHUNK_SECONDS, fly, fly_to_folder, summary_of
+from maresim.mission.loading import load_mission, overridden
+
+ROOT = Path(__file__).resolve().parents[1]
+TOUR = ROOT / "src" / "maresim" / "missions" / "default.toml"
+
+#: A line, then a hold to max_time, on the true state (nothing drawn at random: max_time changes no row).
+LONG_MISSION = """
+name = "long"
+vehicle = "mares"
+seed = 3
+max_time = {max_time}
+
+[start]
+position = [0.0, 0.0, 0.0]
+attitude_deg = [0.0, 0.0, 0.0]
+
+[current]
+velocity = [0.1, 0.15, 0.0]
+{log}
+[[legs]]
+name = "line"
+vertical = {{ mode = "depth", depth = 5.0 }}
+horizontal = {{ mode = "line", start = [0.0, 30.0], end = [100.0, 30.0], u = 0.6 }}
+until = {{ arrived = true }}
+
+[[legs]]
+name = "hold"
+vertical = {{ mode = "depth", depth = 10.0 }}
+horizontal = {{ mode = "goto", target = [100.0, 0.0], u = 0.6 }}
+"""
+
+
+def _long(tmp_path: Path, max_time: float, log: str = "", name: str = "long.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(LONG_MISSION.format(max_time=max_time, log=log))
+    return path
+
+
+def _frame(table) -> dict[str, np.ndarray]:
+    return {name: (np.asarray(table.column(name).to_pylist(), dtype=object)
+                   if str(table.column(name).type).startswith("dictionary") else table.column(name).to_numpy())
+            for name in table.column_names}
+
+
+def _assert_same_rows(stored, flown) -> None:
+    """Every column of the Arrow table ``stored`` equals the TickLog ``flown`` (labels for categories)."""
+    assert stored.num_rows == len(flown)
+    frame = _frame(stored)
+    for name in flown.columns:
+        expected = flown.labels(name) if name in flown.categories else flown[name]
+        if name in flown.categories:
+            assert list(frame[name]) == list(expected), name
+        else:
+            np.testing.assert_array_equal(frame[name], expected, err_msg=name)
+
+
+def test_a_streamed_run_writes_the_log_and_summary_of_the_run_flown_in_memory(tmp_path):
+    """The tour streamed to its folder (a part per CHUNK_SECONDS of mission) holds the rows of the tour flown
+    in memory, bit for bit, and the same summary. Planted and caught: a chunk's last row dropped (R_LOG_BASE
+    one tick late), the log buffer's rows taken from the start of the run instead of the chunk's base."""
+    loaded = load_mission(TOUR)
+    flown = fly(loaded)
+    result, written = fly_to_folder(loaded, tmp_path / "run", plots=False)
+    parts = part_files(tmp_path / "run" / "log.parquet")
+    ticks_per_part = round(CHUNK_SECONDS / loaded.gains.loop.control_period)
+    assert len(parts) == -(-len(flown.log) // ticks_per_part)
+    assert [pq.read_metadata(part).num_rows for part in parts[:-1]] == [ticks_per_part] * (len(parts) - 1)
+    _assert_same_rows(pq.read_table(tmp_path / "run" / "log.parquet"), flown.log)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    expected = json.loads(json.dumps(summary_of(flown)))
+    assert summary["legs"] == expected["legs"] and summary["duration"] == expected["duration"]
+    assert isinstance(result.log, StoredLog) and len(result.log) == len(flown.log)
+    np.testing.assert_array_equal(result.log["z"], flown.log["z"])
+
+
+def test_a_stored_log_reads_a_leg_or_a_window_alone(tmp_path):
+    """StoredLog.read of one leg, and of a time window, gives those rows of the log flown in memory and no
+    other; chunks() gives every row once, in order. Planted and caught: the leg filter on the index + 1."""
+    loaded = load_mission(TOUR)
+    flown = fly(loaded)
+    result, _ = fly_to_folder(loaded, tmp_path / "run", plots=False)
+    leg = result.log.read(["z", "x"], legs=[3])
+    mask = flown.log["leg"] == 3
+    assert mask.any()
+    np.testing.assert_array_equal(leg["z"], flown.log["z"][mask])
+    assert leg.columns == ("t", "z", "x")
+    window = result.log.read(["psi"], start=100.0, end=200.0)
+    inside = (flown.log.t >= 100.0) & (flown.log.t <= 200.0)
+    np.testing.assert_array_equal(window["psi"], flown.log["psi"][inside])
+    np.testing.assert_array_equal(np.concatenate([chunk["t"] for chunk in result.log.chunks(["t"])]), flown.log.t)
+    np.testing.assert_array_equal(result.log.labels("guidance_phase"), flown.log.labels("guidance_phase"))
+
+
+def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
+    """`maresim run` of a 10-hour mission, killed (SIGKILL) once three parts are on disk, leaves log.parquet
+    readable (pyarrow reads the folder) with whole parts only: as many rows as parts times the chunk's
+    ticks, and they are the first rows of the same mission flown in memory. No summary.json is left.
+    Planted and caught: the parts written in place (not through a temporary): a killed write left a
+    truncated part that pyarrow refused."""
+    mission = _long(tmp_path, 36000.0)
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "run", str(mission), "--out", str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 600.0
+    try:
+        while time.monotonic() < deadline and process.poll() is None:
+            if (out / "log.parquet").is_dir() and len(part_files(out / "log.parquet")) >= 3:
+                break
+            time.sleep(0.002)
+        assert process.poll() is None, "the run ended before it could be killed"
+        os.kill(process.pid, signal.SIGKILL)
+    finally:
+        process.wait()
+    assert not (out / "summary.json").exists()
+    table = pq.read_table(out / "log.parquet")
+    parts = part_files(out / "log.parquet")
+    ticks_per_part = round(CHUNK_SECONDS / 0.01)
+    assert len(parts) >= 3 and table.num_rows == len(parts) * ticks_per_part
+    duration = table.column("t")[-1].as_py()
+    flown = fly(load_mission(_long(tmp_path, duration, name="prefix.toml")))
+    _assert_same_rows(table, flown.log)
+
+
+def test_the_log_keeps_its_rate_and_the_summary_every_tick(tmp_path):
+    """With [log] rate_hz = 10 the log holds every 10th tick of the full-rate flight and its last row, in
+    memory and streamed alike, and the summary is that of the full-rate flight (computed on every tick).
+    Planted and caught: the summary computed on the kept rows (hold_p95 and time_to_proximity moved), the
+    kept rows offset by one chunk's remainder, the last row dropped."""
+    every_tick = fly(load_mission(_long(tmp_path, 150.57)))
+    loaded = load_mission(_long(tmp_path, 150.57, log="\n[log]\nrate_hz = 10.0\n", name="ten.toml"))
+    kept = np.append(np.arange(0, len(every_tick.log), 10), len(every_tick.log) - 1)
+    assert len(every_tick.log) - 1 not in kept[:-1]  # the last row is not a multiple of 10 ticks
+    in_memory = fly(loaded)
+    np.testing.assert_array_equal(in_memory.log.data, every_tick.log.data[kept])
+    result, _ = fly_to_folder(loaded, tmp_path / "run", plots=False)
+    np.testing.assert_array_equal(result.log.load().data, every_tick.log.data[kept])
+    full = json.loads(json.dumps(summary_of(every_tick)))["legs"]
+    assert json.loads(json.dumps(summary_of(in_memory)))["legs"] == full
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["legs"] == full
+
+
+@pytest.mark.parametrize("rate, allowed", [(7.0, "must divide the control rate of 100 Hz"),
+                                           (200.0, "must be in (0, 100] Hz"), (0.0, "must be > 0")])
+def test_a_log_rate_the_loop_cannot_keep_is_refused_with_its_key(tmp_path, rate, allowed):
+    """A rate that is not the control rate over a whole number, above it, or not positive, is refused
+    naming log.rate_hz, the value and the rule."""
+    with pytest.raises(InputError) as caught:
+        load_mission(_long(tmp_path, 100.0, log=f"\n[log]\nrate_hz = {rate!r}\n"))
+    message = str(caught.value)
+    assert "log.rate_hz" in message and repr(rate) in message and allowed in message, message
