@@ -171,3 +171,23 @@ def test_a_log_rate_the_loop_cannot_keep_is_refused_with_its_key(tmp_path, rate,
         load_mission(_long(tmp_path, 100.0, log=f"\n[log]\nrate_hz = {rate!r}\n"))
     message = str(caught.value)
     assert "log.rate_hz" in message and repr(rate) in message and allowed in message, message
+
+
+def test_the_api_runs_into_a_folder_and_reads_the_log_lazily(tmp_path):
+    """maresim.run writes what `maresim run` writes; its result's read_log and log_chunks give the rows of the
+    same mission flown in memory (maresim.fly), a leg or a part at a time. Planted and caught: read_log's
+    columns without t, log_chunks skipping the last part."""
+    import maresim
+
+    flown = maresim.fly(TOUR)
+    streamed = maresim.run(TOUR, tmp_path / "run", plots=False)
+    assert streamed.summary["legs"] == flown.summary["legs"]
+    leg = streamed.read_log(["z", "guidance_phase"], legs=[2])
+    expected = flown.log[flown.log.leg == 2]
+    assert list(leg.columns) == ["t", "z", "guidance_phase"]
+    np.testing.assert_array_equal(leg.z.to_numpy(), expected.z.to_numpy())
+    assert list(leg.guidance_phase.astype(str)) == list(expected.guidance_phase.astype(str))
+    np.testing.assert_array_equal(flown.read_log(["z"], legs=[2]).z.to_numpy(), expected.z.to_numpy())
+    chunks = list(streamed.log_chunks(["y"]))
+    assert len(chunks) == len(part_files(tmp_path / "run" / "log.parquet"))
+    np.testing.assert_array_equal(np.concatenate([chunk.y.to_numpy() for chunk in chunks]), flown.log.y.to_numpy())

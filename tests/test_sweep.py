@@ -188,7 +188,7 @@ def test_an_unexpected_error_in_a_run_is_recorded_not_raised(monkeypatch):
     def broken(loaded):
         raise ZeroDivisionError("division by zero")
 
-    monkeypatch.setattr(mission_run, "fly", broken)
+    monkeypatch.setattr(mission_run, "fly_streamed", broken)
     plan = SweepPlan(mission_path=STATION, runs=2, seed=1)
     row, path = fly_run(plan, 1, load_mission(STATION), None)
     assert row["status"] == "failed" and path is None

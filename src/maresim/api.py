@@ -10,9 +10,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from .errors import InputError, SimulationError, describe_value
 from .mission.loading import LoadedMission, mission_from_dict, overridden
@@ -21,7 +23,9 @@ from .missions import resolve_mission
 from .output_folder import OutputFolder
 from .flight import mission_run
 from .sim.log_units import LOG_UNITS
+from .flight.log_parts import StoredLog
 from .flight.simulation import Simulation as _Simulation
+from .sim.log import TickLog
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -55,6 +59,19 @@ def fly(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *, 
     :class:`~maresim.errors.SimulationError` whose ``partial`` is the :class:`FlightResult` up to then.
     """
     return _flight(lambda: mission_run.fly(_prepared(mission, seed, gains, "fly()")))
+
+
+def run(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], out: str | os.PathLike[str] | OutputFolder,
+        *, seed: int | None = None, gains: Mapping[str, Any] | None = None, csv: bool = False,
+        plots: bool = True) -> FlightResult:
+    """Fly ``mission`` into the folder ``out`` as ``maresim run`` does, a chunk at a time: the log is written
+    as it is flown (``log.parquet``, a folder of parts), so memory does not grow with the mission, and a
+    killed run leaves what it flew. The result's log is read from the folder when asked
+    (:meth:`FlightResult.read_log`, :meth:`FlightResult.log_chunks`). ``seed`` and ``gains`` as for :func:`fly`;
+    a run the integrator stops raises SimulationError after writing what was flown."""
+    loaded = _prepared(mission, seed, gains, "run()")
+    target = out if isinstance(out, OutputFolder) else Path(out)
+    return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
 
 
 def _prepared(mission, seed: int | None, gains: Mapping[str, Any] | None, caller: str) -> LoadedMission:
@@ -119,16 +136,29 @@ class FlightResult:
 
     @functools.cached_property
     def log(self) -> pd.DataFrame:
-        """One row per control tick, the columns of log.parquet; categorical columns as pandas
-        categoricals with their labels; ``attrs["units"]`` maps every column to its unit."""
-        import pandas as pd
-
+        """One row per control tick (or per ``[log] rate_hz``), the columns of log.parquet; categorical columns
+        as pandas categoricals with their labels; ``attrs["units"]`` maps every column to its unit. A run
+        streamed to a folder (:func:`run`) is read whole: for a long one, :meth:`read_log` or :meth:`log_chunks`."""
         log = self.run.log
-        columns = {name: (pd.Categorical.from_codes(log[name].astype("int64"), categories=list(log.categories[name]))
-                          if name in log.categories else log[name]) for name in log.columns}
-        frame = pd.DataFrame(columns)
-        frame.attrs["units"] = {name: LOG_UNITS[name] for name in log.columns}
-        return frame
+        return _frame(log.load() if isinstance(log, StoredLog) else log)
+
+    def read_log(self, columns: list[str] | None = None, *, legs: list[int] | None = None,
+                 start: float | None = None, end: float | None = None) -> pd.DataFrame:
+        """Some of the log as a DataFrame (as :attr:`log`): ``columns`` (``t`` always), the rows of ``legs``
+        (indices) and of ``start <= t <= end`` (s). Of a run streamed to a folder, only those are read."""
+        log = self.run.log
+        if not isinstance(log, StoredLog):
+            log = _InMemory(log)
+        return _frame(log.read(columns, legs=legs, start=start, end=end))
+
+    def log_chunks(self, columns: list[str] | None = None) -> Iterator[pd.DataFrame]:
+        """The log a part at a time (a run streamed to a folder: a part per minute of mission), as DataFrames."""
+        log = self.run.log
+        if not isinstance(log, StoredLog):
+            yield self.log if columns is None else self.read_log(columns)
+            return
+        for chunk in log.chunks(columns):
+            yield _frame(chunk)
 
     @functools.cached_property
     def summary(self) -> dict[str, Any]:
@@ -144,4 +174,36 @@ class FlightResult:
         return mission_run.write_outputs(self.run, target, csv=csv, plots=self.status != "failed")
 
 
-__all__ = ["FlightResult", "Simulation", "fly", "load_mission"]
+class _InMemory:
+    """A log held whole, read as a StoredLog is (FlightResult.read_log)."""
+
+    def __init__(self, log) -> None:
+        self.log = log
+
+    def read(self, columns=None, *, legs=None, start=None, end=None):
+        log = self.log
+        keep = np.ones(len(log), dtype=bool)
+        if legs is not None:
+            keep &= np.isin(log["leg"], [float(leg) for leg in legs])
+        if start is not None:
+            keep &= log.t >= start
+        if end is not None:
+            keep &= log.t <= end
+        names = list(log.columns if columns is None else dict.fromkeys(["t", *columns]))
+        indices = [log.columns.index(name) for name in names]
+        return TickLog(tuple(names), log.data[keep][:, indices],
+                       {name: labels for name, labels in log.categories.items() if name in names})
+
+
+def _frame(log) -> pd.DataFrame:
+    """A TickLog as a DataFrame: categorical columns as pandas categoricals, units in ``attrs["units"]``."""
+    import pandas as pd
+
+    columns = {name: (pd.Categorical.from_codes(log[name].astype("int64"), categories=list(log.categories[name]))
+                      if name in log.categories else log[name]) for name in log.columns}
+    frame = pd.DataFrame(columns)
+    frame.attrs["units"] = {name: LOG_UNITS[name] for name in log.columns}
+    return frame
+
+
+__all__ = ["FlightResult", "Simulation", "fly", "load_mission", "run"]

@@ -153,8 +153,9 @@ def _thinned_path(log) -> np.ndarray:
 
 
 def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tuple[dict, np.ndarray | None]:
-    """Fly run ``index``; a run that fails is a row with its status and reason, never an exception."""
-    from ..flight.mission_run import fly, summary_of
+    """Fly run ``index`` streamed (memory that does not grow with the mission: no log is kept, the summary
+    is accumulated as it flies); a run that fails is a row with its status and reason, never an exception."""
+    from ..flight.mission_run import fly_streamed, summary_of
     from .dispersion import column_name
 
     row: dict = {"index": index}
@@ -162,7 +163,7 @@ def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tup
         mission_seed, values, loaded = sweep_run(plan, index, base, dispersion)
         row["seed"] = mission_seed
         row.update({f"dispersed.{column_name(name)}": float(value) for name, value in values.items()})
-        result = fly(loaded)
+        result = fly_streamed(loaded)
         summary = summary_of(result)
         row["status"] = result.status
         row["reason"] = result.message or ""
