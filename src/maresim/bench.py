@@ -187,6 +187,102 @@ def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
     return {"sweep_runs": runs, "sweep_seconds": wall, "sweep_peak_mib_main": own, "sweep_peak_mib_worker": workers}
 
 
+#: The endurance benchmarks' mission (issue 12): a line, a circle, then a hold to max_time, on the true state.
+ENDURANCE_MISSION = """
+name = "endurance"
+vehicle = "mares"
+seed = 1
+max_time = {max_time}
+
+[start]
+position = [0.0, 0.0, 0.0]
+attitude_deg = [0.0, 0.0, 0.0]
+
+[current]
+velocity = [0.1, 0.15, 0.0]
+
+[[legs]]
+name = "line"
+vertical = {{ mode = "depth", depth = 5.0 }}
+horizontal = {{ mode = "line", start = [0.0, 30.0], end = [100.0, 30.0], u = 0.6 }}
+until = {{ arrived = true }}
+
+[[legs]]
+name = "circle"
+vertical = {{ mode = "depth", depth = 10.0 }}
+horizontal = {{ mode = "circle", center = [120.0, 40.0], radius = 8.0, direction = "ccw", u = 0.6, law = "feedforward" }}
+until = {{ laps = 2 }}
+
+[[legs]]
+name = "hold"
+vertical = {{ mode = "depth", depth = 10.0 }}
+horizontal = {{ mode = "goto", target = [100.0, 0.0], u = 0.6 }}
+"""
+#: The endurance missions' lengths (s): the marginal speed is taken between the 600 s and 6,000 s runs.
+ENDURANCE_SECONDS = (600.0, 3600.0, 6000.0, 36000.0)
+
+
+def endurance_mission(folder: Path, max_time: float) -> Path:
+    """The endurance mission of ``max_time`` seconds, written into ``folder``."""
+    path = Path(folder) / f"endurance-{max_time:.0f}.toml"
+    path.write_text(ENDURANCE_MISSION.format(max_time=max_time))
+    return path
+
+
+def _timed_command(arguments: list[str]) -> tuple[float, float]:
+    """Wall time (s) and peak RSS (MiB; the largest process of the command's tree, as /usr/bin/time's %M) of
+    running ``python -m maresim.cli`` with ``arguments``."""
+    start = time.perf_counter()
+    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", *arguments], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    wall = time.perf_counter() - start
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        raise RuntimeError(f"maresim {' '.join(arguments)} failed: {process.stderr.read().decode()[-2000:]}")
+    process.stderr.close()
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str, float]:
+    """``maresim run`` of the endurance mission at each of ENDURANCE_SECONDS (best wall of ``repeats``, its
+    peak RSS), the marginal end-to-end speed between 600 s and 6,000 s, and a sweep of ``sweep_runs`` runs of
+    the 36,000 s mission on every core (wall, peak RSS of the largest worker; 0 runs: none)."""
+    figures: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for seconds in ENDURANCE_SECONDS:
+            mission = endurance_mission(Path(folder), seconds)
+            runs = [_timed_command(["run", str(mission), "--out", str(Path(folder) / "run")]) for _ in range(repeats)]
+            figures[f"endurance_{seconds:.0f}_seconds"] = min(wall for wall, _ in runs)
+            figures[f"endurance_{seconds:.0f}_peak_mib"] = max(peak for _, peak in runs)
+            size = sum(part.stat().st_size for part in (Path(folder) / "run" / "log.parquet").iterdir())
+            figures[f"endurance_{seconds:.0f}_log_mb"] = size / 1e6
+        figures["endurance_marginal_real_time_factor"] = (6000.0 - 600.0) / (
+            figures["endurance_6000_seconds"] - figures["endurance_600_seconds"])
+        if sweep_runs:
+            figures.update(_endurance_sweep(endurance_mission(Path(folder), 36000.0), Path(folder) / "sweep",
+                                            sweep_runs))
+    return figures
+
+
+def _endurance_sweep(mission: Path, out: Path, runs: int) -> dict[str, float]:
+    """A sweep of ``runs`` runs of ``mission`` on every core, in a fresh process (so that its children are the
+    sweep's workers alone): wall time and the peak RSS of the main process and of the largest worker."""
+    script = (
+        "import resource, sys, time\n"
+        "from pathlib import Path\n"
+        "from maresim.campaign.sweep import SweepPlan, run_sweep\n"
+        "start = time.perf_counter()\n"
+        f"run_sweep(SweepPlan(mission_path=Path({str(mission)!r}), runs={runs}, seed=1), Path({str(out)!r}))\n"
+        "print(time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,\n"
+        "      resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
+    )
+    output = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    wall, main, worker = (float(value) for value in output.strip().splitlines()[-1].split())
+    return {"endurance_sweep_runs": runs, "endurance_sweep_seconds": wall, "endurance_sweep_peak_mib_main": main,
+            "endurance_sweep_peak_mib_worker": worker}
+
+
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 
 
