@@ -42,6 +42,17 @@ goto legs, with d the horizontal distance from the vehicle to the target
     ``time_to_proximity``; ``hold_rms``, ``hold_p95`` (95th percentile, linear interpolation) and
     ``hold_max`` of d over the ticks from ``HOLD_SETTLING_TIME`` after the first proximity tick.
     Heading figures are not computed here.
+
+Streaming: the figures are accumulated block by block of rows (``LegFiguresAccumulator``), so that a run
+may feed its log in consecutive chunks in time order with memory independent of its length: nothing per
+tick is kept but the bounded buffer of ``hold_p95`` (see ``_Largest``) and, for a rows leg, the coverage
+grid (bounded by the survey area). ``leg_metrics`` and ``mission_summary`` feed the whole log as one
+chunk. The rows of a leg are those whose ``leg`` column equals its index. The settling windows
+(``t >= start + SETTLING_TIME``) take the ``t`` of the leg's first row as its start: that is
+``LegInfo.start_time`` as the loop records it (checked on every shipped mission, tests/test_metrics_stream.py);
+the ``time_to_*`` figures subtract the start time of the legs as flown. Sums of squares are added chunk
+by chunk, so a chunked run equals the whole-log one to rounding (about 1e-15 relative); counts, maxima,
+first times, settling times and laps do not depend on the chunking at all.
 """
 
 from __future__ import annotations
@@ -56,7 +67,7 @@ from ..model.vehicle import THRUSTER_NAMES
 from ..sim.log import TickLog
 from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
-from ..sim.legs import GUIDANCE_PHASES, LegInfo, leg_mask
+from ..sim.legs import GUIDANCE_PHASES, LegInfo
 
 #: Depth and pitch errors are measured from this long after a leg starts (s): the transient is left out.
 SETTLING_TIME = 10.0
@@ -68,7 +79,11 @@ CONVERGENCE_DISTANCE = 1.0
 HOLD_SETTLING_TIME = 60.0
 #: A commanded force counts as saturated when |f_cmd| > max_force + this (N).
 SATURATION_TOLERANCE = 1e-9
-
+#: The grid on which coverage samples the survey rectangle (m).
+COVERAGE_STEP = 0.5
+#: Coverage fixes its thinning stride from the median spacing of at least this many track samples (the
+#: first chunk or chunks of the leg that hold them, or the whole leg if it is shorter).
+COVERAGE_STRIDE_SAMPLES = 2048
 
 
 def _number(value) -> float | None:
@@ -76,29 +91,8 @@ def _number(value) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _rms(values: np.ndarray) -> float | None:
-    return _number(np.sqrt(np.mean(np.square(values)))) if values.size else None
-
-
-def _max_abs(values: np.ndarray) -> float | None:
-    return _number(np.max(np.abs(values))) if values.size else None
-
-
-def _since(t: np.ndarray, index: int | None, start: float) -> float | None:
-    return None if index is None else _number(t[index] - start)
-
-
-def _first(flags: np.ndarray) -> int | None:
-    hits = np.flatnonzero(flags)
-    return int(hits[0]) if hits.size else None
-
-
-def _settles(flags: np.ndarray) -> int | None:
-    """The first index from which ``flags`` is True to the end, None if its last entry is False."""
-    if flags.size == 0 or not flags[-1]:
-        return None
-    misses = np.flatnonzero(~flags)
-    return int(misses[-1]) + 1 if misses.size else 0
+def _since(time: float | None, start: float) -> float | None:
+    return None if time is None else _number(time - start)
 
 
 def wrap_angles(angle: np.ndarray) -> np.ndarray:
@@ -111,88 +105,204 @@ def _code(log: TickLog, column: str, label: str, default: tuple[str, ...]) -> in
     return labels.index(label) if label in labels else default.index(label)
 
 
-def saturated_fraction(log: TickLog, mask: np.ndarray, max_force: np.ndarray) -> float | None:
-    """The fraction of the ticks in ``mask`` in which any |f_<thruster>_cmd| exceeds its max_force."""
+def _checked_max_force(max_force) -> np.ndarray:
     max_force = np.asarray(max_force, dtype=float).reshape(-1)
     if max_force.size != len(THRUSTER_NAMES):
         raise ValueError(f"max_force has {max_force.size} entries: must have one per thruster "
                          f"({', '.join(THRUSTER_NAMES)})")
+    return max_force
+
+
+def _clamped(log: TickLog, rows, max_force: np.ndarray) -> np.ndarray:
+    """Per row of ``log[rows]``: whether any |f_<thruster>_cmd| exceeds its max_force (checked)."""
+    clamped = np.zeros(log.data[rows, 0].shape, dtype=bool)
+    for name, limit in zip(THRUSTER_NAMES, max_force + SATURATION_TOLERANCE):
+        clamped |= np.abs(log[f"f_{name}_cmd"][rows]) > limit
+    return clamped
+
+
+def _finite(*columns: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``columns`` at the rows where the last one is finite (the columns themselves when it is everywhere)."""
+    good = np.isfinite(columns[-1])
+    if good.all():
+        return columns
+    return tuple(column[good] for column in columns)
+
+
+def _last_miss(flags: np.ndarray) -> int | None:
+    """The index of the last False entry of ``flags``, None if there is none."""
+    if flags.all():
+        return None
+    return flags.size - 1 - int(np.argmin(flags[::-1]))
+
+
+def _from_time(t: np.ndarray, start: float) -> int:
+    """The first index with t >= start (t in time order: ``t >= start`` holds from there on)."""
+    return int(np.searchsorted(t, start, side="left"))
+
+
+def saturated_fraction(log: TickLog, mask: np.ndarray, max_force: np.ndarray) -> float | None:
+    """The fraction of the ticks in ``mask`` in which any |f_<thruster>_cmd| exceeds its max_force."""
+    max_force = _checked_max_force(max_force)
     if not np.any(mask):
         return None
-    commanded = np.column_stack([log[f"f_{name}_cmd"][mask] for name in THRUSTER_NAMES])
-    clamped = np.any(np.abs(commanded) > max_force + SATURATION_TOLERANCE, axis=1)
-    return float(np.mean(clamped))
+    return float(np.mean(_clamped(log, mask, max_force)))
 
 
-def depth_overshoot(t: np.ndarray, z: np.ndarray, z_ref: np.ndarray) -> float | None:
-    """The largest excursion beyond z_ref on the far side from where the leg started (m), 0.0 if none.
+class _Moments:
+    """Count, sum of squares and largest absolute value of the samples added since the last reset."""
 
-    The side the leg started on is that of its first sample with a reference: above the reference if z
-    was shallower by more than ``DEPTH_TOLERANCE`` (the far side is then deeper), below it if deeper by
-    more. A leg that starts within the tolerance (a depth leg taking over from a dive that ended on
-    reaching the depth) is arriving: its far side is the one it was moving towards, from the first two
-    samples. A leg that starts within the tolerance at rest has no far side and every excursion counts.
-    None when there is no sample.
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.count, self.square, self.peak = 0, 0.0, 0.0
+
+    def add(self, values: np.ndarray) -> None:
+        if values.size:
+            self.count += values.size
+            self.square += float(np.sum(np.square(values)))
+            self.peak = max(self.peak, float(np.max(values)), -float(np.min(values)))
+
+    @property
+    def rms(self) -> float | None:
+        return _number(math.sqrt(self.square / self.count)) if self.count else None
+
+    @property
+    def max_abs(self) -> float | None:
+        return _number(self.peak) if self.count else None
+
+
+class _Settle:
+    """The time of the first sample from which a condition holds to the end (None if the last sample
+    misses it): the sample after the last miss, kept as the candidate across chunks."""
+
+    def __init__(self) -> None:
+        self.time: float | None = None
+        self.open = True  # no sample yet, or the last sample missed: the next hit is the candidate
+
+    def add(self, t: np.ndarray, flags: np.ndarray, miss: int | None = None) -> None:
+        """``miss``: _last_miss(flags), if the caller has it."""
+        if flags.size == 0:
+            return
+        miss = _last_miss(flags) if miss is None else miss
+        if miss is not None:
+            self.open = miss + 1 == flags.size
+            self.time = None if self.open else float(t[miss + 1])
+        elif self.open:
+            self.time, self.open = float(t[0]), False
+
+
+class _First:
+    """The time of the first flagged sample."""
+
+    def __init__(self) -> None:
+        self.time: float | None = None
+
+    def add(self, t: np.ndarray, flags: np.ndarray) -> None:
+        if self.time is None and flags.size:
+            hits = np.flatnonzero(flags)
+            if hits.size:
+                self.time = float(t[hits[0]])
+
+
+class _Largest:
+    """The sample count and the largest ``keep`` samples added (all of them when ``keep`` is None), enough
+    for an exact upper percentile.
+
+    The 95th percentile (linear) of n samples interpolates between the sorted samples floor(0.95 (n-1))
+    and the next, that is among the largest n - floor(0.95 (n-1)) <= 0.05 n + 2 samples: with n bounded by
+    the leg's rows, keeping the largest ceil(0.05 max_rows) + 2 is exact. A sample not above the smallest
+    of a full buffer is dropped at once; the buffer is cut back to ``keep`` when it holds twice as many.
     """
-    good = np.isfinite(z) & np.isfinite(z_ref)
-    z, z_ref = z[good], z_ref[good]
-    if z.size == 0:
-        return None
-    error = z - z_ref
-    if error[0] < -DEPTH_TOLERANCE:
-        side = 1.0
-    elif error[0] > DEPTH_TOLERANCE:
-        side = -1.0
-    else:
-        side = float(np.sign(z[1] - z[0])) if z.size > 1 else 0.0
-    beyond = np.abs(error) if side == 0.0 else side * error
-    return _number(max(0.0, float(np.max(beyond))))
+
+    def __init__(self, keep: int | None) -> None:
+        self.keep, self.count, self.parts, self.size, self.floor = keep, 0, [], 0, -math.inf
+
+    @classmethod
+    def for_rows(cls, max_rows: int | None) -> _Largest:
+        """Enough for the 95th percentile of at most ``max_rows`` samples (all of them if None)."""
+        return cls(None if max_rows is None else (int(max_rows) + 19) // 20 + 2)
+
+    def add(self, values: np.ndarray) -> None:
+        self.count += values.size
+        if self.keep is not None:
+            values = values[values > self.floor]
+        if values.size:
+            self.parts.append(np.array(values, dtype=float))
+            self.size += values.size
+            if self.keep is not None and self.size > 2 * self.keep:
+                self._cut()
+
+    def _cut(self) -> np.ndarray:
+        kept = np.concatenate(self.parts) if self.parts else np.zeros(0)
+        if self.keep is not None and kept.size > self.keep:
+            kept = np.partition(kept, kept.size - self.keep)[kept.size - self.keep:]
+            self.floor = float(np.min(kept))
+        self.parts, self.size = [kept], kept.size
+        return kept
+
+    def percentile(self, q: float) -> float | None:
+        """np.percentile(all samples, q) (linear), from the largest samples kept."""
+        n = self.count
+        if n == 0:
+            return None
+        top = np.sort(self._cut())
+        virtual = (n - 1) * np.true_divide(q, 100)  # numpy's "linear" virtual index, as numpy computes it
+        below = n - top.size  # samples dropped, all below the ones kept
+        if virtual >= n - 1:
+            previous = following = n - 1
+        else:
+            previous = int(np.floor(virtual))
+            following = previous + 1
+        if previous < below:
+            raise ValueError(f"hold_p95 of {n} samples needs more than the {top.size} largest kept: the leg had "
+                             f"more rows than max_rows")
+        a, b = top[previous - below], top[following - below]
+        gamma = virtual - previous
+        return _number(b - (b - a) * (1 - gamma) if gamma >= 0.5 else a + (b - a) * gamma)
 
 
-def _depth_figures(t: np.ndarray, z: np.ndarray, z_ref: np.ndarray, start: float) -> dict:
-    error = z - z_ref
-    good = np.isfinite(error)
-    settled = good & (t >= start + SETTLING_TIME)
-    t_good, error_good = t[good], error[good]
-    within = np.abs(error_good) <= DEPTH_TOLERANCE
-    return {
-        "depth_rms": _rms(error[settled]),
-        "depth_max_abs": _max_abs(error[settled]),
-        "depth_overshoot": depth_overshoot(t, z, z_ref),
-        "time_to_depth": _since(t_good, _first(within), start),
-        "time_to_depth_settled": _since(t_good, _settles(within), start),
-    }
+def _unwrap_corrections(p: np.ndarray) -> np.ndarray:
+    """The corrections np.unwrap adds to p[1:] step by step (period 2 pi), before their running sum."""
+    dd = np.diff(p)
+    period = 2.0 * np.pi
+    high = period / 2
+    ddmod = np.mod(dd + high, period) - high
+    np.copyto(ddmod, high, where=(ddmod == -high) & (dd > 0))
+    correction = ddmod - dd
+    np.copyto(correction, 0, where=np.abs(dd) < high)
+    return correction
 
 
-def _pitch_figures(t: np.ndarray, theta: np.ndarray, theta_ref: np.ndarray, start: float) -> dict:
-    error = wrap_angles(theta - theta_ref)
-    window = error[np.isfinite(error) & (t >= start + SETTLING_TIME)]
-    rms, worst = _rms(window), _max_abs(window)
-    return {
-        "pitch_rms": rms,
-        "pitch_max_abs": worst,
-        "pitch_rms_deg": None if rms is None else math.degrees(rms),
-        "pitch_max_abs_deg": None if worst is None else math.degrees(worst),
-    }
+class _Laps:
+    """Revolutions about a centre from the unwrapped bearing of the samples added, as np.unwrap does it on
+    the whole track: the first bearing, the last one and the running sum of the corrections."""
 
+    def __init__(self, center: Sequence[float], direction: str) -> None:
+        self.center, self.direction = (float(center[0]), float(center[1])), direction
+        self.count, self.first, self.last, self.correction = 0, 0.0, 0.0, 0.0
 
-def _line_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray,
-                  geometry: Mapping, start: float) -> dict:
-    return _path_figures(t, cross_track, proximity, start)
+    def add(self, x: np.ndarray, y: np.ndarray) -> None:
+        good = np.isfinite(x) & np.isfinite(y)
+        bearing = np.arctan2(x[good] - self.center[0], y[good] - self.center[1])  # from east towards north
+        if bearing.size == 0:
+            return
+        if self.count == 0:
+            self.first = bearing[0]
+        steps = np.concatenate(([self.last], bearing)) if self.count else bearing
+        corrections = _unwrap_corrections(steps)
+        if corrections.size:  # the running sum continued as one cumsum over the whole track adds it
+            self.correction = np.cumsum(np.concatenate(([self.correction], corrections)))[-1]
+        self.count += bearing.size
+        self.last = bearing[-1]
 
-
-def _path_figures(t: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray, start: float) -> dict:
-    good = np.isfinite(cross_track)
-    t_good, distance = t[good], np.abs(cross_track[good])
-    converged = _settles(distance <= CONVERGENCE_DISTANCE)
-    after = distance[converged:] if converged is not None else distance[:0]
-    return {
-        "time_to_converge": _since(t_good, converged, start),
-        "cross_track_rms": _rms(after),
-        "cross_track_max": _max_abs(after),
-        "time_to_proximity": _since(t, _first(proximity), start),
-        "proximity_fraction": float(np.mean(proximity)) if proximity.size else None,
-    }
+    @property
+    def laps(self) -> float | None:
+        if self.count < 2:
+            return None
+        turns = (self.last + self.correction - self.first) / (2.0 * np.pi)
+        return _number(turns if self.direction != "cw" else -turns)
 
 
 def circle_laps(x: np.ndarray, y: np.ndarray, center: Sequence[float], direction: str) -> float | None:
@@ -201,97 +311,80 @@ def circle_laps(x: np.ndarray, y: np.ndarray, center: Sequence[float], direction
     The bearing of the vehicle from the centre is taken on a north-up map (east right), where "ccw"
     is counter-clockwise, and unwrapped sample by sample. None with fewer than two samples.
     """
-    good = np.isfinite(x) & np.isfinite(y)
-    x, y = x[good], y[good]
-    if x.size < 2:
-        return None
-    bearing = np.unwrap(np.arctan2(x - float(center[0]), y - float(center[1])))  # angle from east towards north
-    turns = (bearing[-1] - bearing[0]) / (2.0 * np.pi)
-    return _number(turns if direction != "cw" else -turns)
+    laps = _Laps(center, direction)
+    laps.add(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    return laps.laps
 
 
-def _circle_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.ndarray,
-                    proximity: np.ndarray, geometry: Mapping, start: float) -> dict:
-    reached = _first(proximity)
-    if reached is None:
-        return {"time_to_proximity": None, "radial_rms": None, "radial_max": None,
-                "proximity_fraction": None, "laps": None}
-    radial = cross_track[reached:]
-    radial = radial[np.isfinite(radial)]
-    center = geometry.get("center")
-    laps = (circle_laps(x[reached:], y[reached:], center, geometry.get("direction", "ccw"))
-            if center is not None else None)
-    return {
-        "time_to_proximity": _since(t, reached, start),
-        "radial_rms": _rms(radial),
-        "radial_max": _max_abs(radial),
-        "proximity_fraction": float(np.mean(proximity[reached:])),
-        "laps": laps,
-    }
+class _Coverage:
+    """The survey rectangle's grid marked by the track, chunk by chunk (see ``coverage``).
 
+    The track is thinned to every ``stride``-th finite sample, the stride fixed from the median spacing of
+    the first ``COVERAGE_STRIDE_SAMPLES`` samples or more (those of the first chunks that hold them,
+    kept until then; the whole leg when it is shorter) and its phase carried across chunks.
+    """
 
-def _goto_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.ndarray,
-                  proximity: np.ndarray, geometry: Mapping, start: float) -> dict:
-    target = geometry.get("target")
-    if target is not None:
-        distance = np.hypot(x - float(target[0]), y - float(target[1]))
-    else:
-        distance = np.abs(cross_track)
-    reached = _first(proximity)
-    figures = {"time_to_proximity": _since(t, reached, start),
-               "hold_rms": None, "hold_p95": None, "hold_max": None}
-    if reached is None:
-        return figures
-    hold = distance[(t >= t[reached] + HOLD_SETTLING_TIME) & np.isfinite(distance)]
-    if hold.size:
-        figures.update(hold_rms=_rms(hold), hold_p95=_number(np.percentile(hold, 95.0)),
-                       hold_max=_max_abs(hold))
-    return figures
+    def __init__(self, geometry: Mapping, step: float = COVERAGE_STEP) -> None:
+        self.length, self.width = float(geometry["length"]), float(geometry["width"])
+        self.radius = 0.5 * float(geometry["swath"])
+        (self.x0, self.y0), self.along, self.across = geometry["origin"], geometry["along"], geometry["across"]
+        self.step = step
+        self.counts = (max(1, int(math.ceil(self.length / step))), max(1, int(math.ceil(self.width / step))))
+        self.steps = (self.length / self.counts[0], self.width / self.counts[1])
+        reach = [int(math.ceil(self.radius / size)) + 1 if size > 0 else 0 for size in self.steps]
+        self.offsets = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
+                                            indexing="ij"), axis=-1).reshape(-1, 2)
+        self.covered: np.ndarray | None = None
+        self.stride: int | None = None
+        self.pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self.pending_size = 0
+        self.index = 0  # finite samples marked or dropped by the thinning so far
 
+    def add(self, x: np.ndarray, y: np.ndarray) -> None:
+        good = np.isfinite(x) & np.isfinite(y)
+        x, y = x[good], y[good]
+        (ax, ay), (cx, cy) = self.along, self.across
+        a, c = (x - self.x0) * ax + (y - self.y0) * ay, (x - self.x0) * cx + (y - self.y0) * cy
+        if self.stride is not None:
+            self._mark(a, c)
+            return
+        if a.size:
+            self.pending.append((a, c))
+            self.pending_size += a.size
+        if self.pending_size >= COVERAGE_STRIDE_SAMPLES:
+            self._settle_stride()
 
-#: The figures of each family of path-following modes (maresim.control.mode.FIGURES), by family.
-_PATH_FIGURES = {"path": _line_figures, "circle": _circle_figures, "hold": _goto_figures}
+    def _settle_stride(self) -> None:
+        a = np.concatenate([part[0] for part in self.pending])
+        c = np.concatenate([part[1] for part in self.pending])
+        spacing = np.hypot(np.diff(a), np.diff(c))
+        median = np.median(spacing) if spacing.size else 0.0
+        self.stride = max(1, int(0.25 * self.step / median)) if spacing.size and median > 0 else 1
+        self.pending, self.pending_size = [], 0
+        self._mark(a, c)
 
+    def _mark(self, a: np.ndarray, c: np.ndarray) -> None:
+        if self.covered is None:
+            self.covered = np.zeros(self.counts, dtype=bool)
+        first = (-self.index) % self.stride
+        self.index += a.size
+        a, c = a[first::self.stride], c[first::self.stride]
+        steps, counts, offsets = self.steps, self.counts, self.offsets
+        for block in range(0, a.size, 2048):
+            pa, pc = a[block:block + 2048, None], c[block:block + 2048, None]
+            i = np.floor(pa / steps[0]).astype(int) + offsets[None, :, 0]
+            j = (np.floor(pc / steps[1]).astype(int) if steps[1] > 0 else np.zeros_like(pc, dtype=int))
+            j = j + offsets[None, :, 1]
+            inside = (i >= 0) & (i < counts[0]) & (j >= 0) & (j < counts[1])
+            near = np.hypot((i + 0.5) * steps[0] - pa, (j + 0.5) * steps[1] - pc) <= self.radius
+            hit = inside & near
+            self.covered[i[hit], j[hit]] = True
 
-def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
-    """The accuracy figures of one leg (see the module docstring for their definitions)."""
-    mask = leg_mask(log["leg"], leg)
-    start = float(leg.start_time)
-    figures: dict = {
-        "name": leg.name,
-        "index": int(leg.index),
-        "vertical_mode": leg.vertical_mode,
-        "horizontal_mode": leg.horizontal_mode,
-        "start_time": _number(leg.start_time),
-        "end_time": _number(leg.end_time),
-        "duration": _number(leg.end_time - leg.start_time),
-        "end_condition_met": bool(leg.end_condition_met),
-        "ticks": int(np.count_nonzero(mask)),
-        "saturated_fraction": saturated_fraction(log, mask, max_force),
-    }
-    t = log.t[mask]
-    families = (*VERTICAL_BY_NAME[leg.vertical_mode].metrics, *HORIZONTAL_BY_NAME[leg.horizontal_mode].metrics)
-    if "depth" in families:
-        figures.update(_depth_figures(t, log["z"][mask], log["z_ref"][mask], start))
-    if "pitch" in families:
-        figures.update(_pitch_figures(t, log["theta"][mask], log["theta_ref"][mask], start))
-    path_family = next((family for family in families if family in _PATH_FIGURES), None)
-    if path_family is not None:
-        proximity = log["guidance_phase"][mask] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
-        cross_track = log["cross_track"][mask]
-        if _estimated(log, mask):  # the controllers' cross_track is on the estimate: judge on the truth
-            cross_track = leg_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
-        figures.update(_PATH_FIGURES[path_family](t, log["x"][mask], log["y"][mask], cross_track, proximity,
-                                                  leg.geometry, start))
-    if "survey" in families:
-        figures.update(survey_figures(log["x"][mask], log["y"][mask], leg.geometry))
-    if _estimated(log, mask):
-        figures.update(navigation_figures(log, mask))
-    return figures
-
-
-#: The grid on which coverage samples the survey rectangle (m).
-COVERAGE_STEP = 0.5
+    @property
+    def value(self) -> float | None:
+        if self.stride is None and self.pending_size:
+            self._settle_stride()
+        return None if self.covered is None else float(np.mean(self.covered))
 
 
 def coverage(x: np.ndarray, y: np.ndarray, geometry: Mapping, step: float = COVERAGE_STEP) -> float | None:
@@ -300,44 +393,11 @@ def coverage(x: np.ndarray, y: np.ndarray, geometry: Mapping, step: float = COVE
     centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width).
 
     Each track sample marks the grid centres within swath / 2 of it (the track thinned to samples about
-    step / 4 apart, so a centre is judged to within step / 8)."""
-    good = np.isfinite(x) & np.isfinite(y)
-    if not np.any(good):
-        return None
-    length, width, radius = float(geometry["length"]), float(geometry["width"]), 0.5 * float(geometry["swath"])
-    (x0, y0), (ax, ay), (cx, cy) = geometry["origin"], geometry["along"], geometry["across"]
-    a, c = (x[good] - x0) * ax + (y[good] - y0) * ay, (x[good] - x0) * cx + (y[good] - y0) * cy
-    spacing = np.hypot(np.diff(a), np.diff(c))
-    stride = max(1, int(0.25 * step / np.median(spacing))) if spacing.size and np.median(spacing) > 0 else 1
-    a, c = a[::stride], c[::stride]
-    counts = (max(1, int(math.ceil(length / step))), max(1, int(math.ceil(width / step))))
-    steps = (length / counts[0], width / counts[1])
-    covered = np.zeros(counts, dtype=bool)
-    reach = [int(math.ceil(radius / size)) + 1 if size > 0 else 0 for size in steps]
-    offsets = np.stack(np.meshgrid(np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1),
-                                   indexing="ij"), axis=-1).reshape(-1, 2)
-    for chunk in range(0, a.size, 2048):
-        pa, pc = a[chunk:chunk + 2048, None], c[chunk:chunk + 2048, None]
-        i = np.floor(pa / steps[0]).astype(int) + offsets[None, :, 0]
-        j = (np.floor(pc / steps[1]).astype(int) if steps[1] > 0 else np.zeros_like(pc, dtype=int)) + offsets[None, :, 1]
-        inside = (i >= 0) & (i < counts[0]) & (j >= 0) & (j < counts[1])
-        near = np.hypot((i + 0.5) * steps[0] - pa, (j + 0.5) * steps[1] - pc) <= radius
-        hit = inside & near
-        covered[i[hit], j[hit]] = True
-    return float(np.mean(covered))
-
-
-def survey_figures(x: np.ndarray, y: np.ndarray, geometry: Mapping) -> dict:
-    """``coverage`` (of the true track), the ``swath`` it counts and the survey's generated ``points``."""
-    if "swath" not in geometry:
-        return {"coverage": None, "swath": None, "points": None}
-    return {"coverage": coverage(x, y, geometry), "swath": float(geometry["swath"]),
-            "points": [list(point) for point in geometry["points"]]}
-
-
-def _estimated(log: TickLog, mask: np.ndarray) -> bool:
-    """Whether the leg was flown on estimates (acoustic positioning configured)."""
-    return bool(np.any(np.isfinite(log["x_est"][mask])))
+    step / 4 apart, from the median spacing of the samples: see ``_Coverage``, so a centre is judged to
+    within step / 8)."""
+    grid = _Coverage(geometry, step)
+    grid.add(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    return grid.value
 
 
 def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
@@ -356,7 +416,49 @@ def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarra
         return logged
 
 
-def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
+class _PathError:
+    """The figures of a leg that depend on its path error (the logged one, or the true one: which of the
+    two counts is known at the leg's end, from whether it was flown on estimates)."""
+
+    def __init__(self, family: str, max_rows: int | None) -> None:
+        self.family = family
+        self.settle, self.after = _Settle(), _Moments()  # path: convergence, and the error since
+        self.radial = _Moments()                         # circle: from the first proximity tick
+        self.hold, self.largest = _Moments(), _Largest.for_rows(max_rows)  # goto: from HOLD_SETTLING_TIME after it
+
+    def add(self, t: np.ndarray, error: np.ndarray, reached: int | None, hold_from: float | None) -> None:
+        """``reached``: the first row of the chunk in proximity since the leg first reached it (None
+        before); ``hold_from``: the time the hold window opens."""
+        if self.family == "path":
+            t, error = _finite(t, error)
+            distance = np.abs(error)
+            within = distance <= CONVERGENCE_DISTANCE
+            miss = _last_miss(within)
+            self.settle.add(t, within, miss)
+            if miss is not None:  # the figures after convergence start over after every miss
+                self.after.reset()
+                distance = distance[miss + 1:]
+            self.after.add(distance)
+        elif self.family == "circle" and reached is not None:
+            self.radial.add(_finite(error[reached:])[0])
+        elif self.family == "hold" and hold_from is not None:
+            hold = _finite(error[_from_time(t, hold_from):])[0]
+            self.hold.add(hold)
+            self.largest.add(hold)
+
+    def figures(self, start: float) -> dict:
+        if self.family == "path":
+            return {"time_to_converge": _since(self.settle.time if not self.settle.open else None, start),
+                    "cross_track_rms": self.after.rms if not self.settle.open else None,
+                    "cross_track_max": self.after.max_abs if not self.settle.open else None}
+        if self.family == "circle":
+            return {"radial_rms": self.radial.rms, "radial_max": self.radial.max_abs}
+        if not self.hold.count:
+            return {"hold_rms": None, "hold_p95": None, "hold_max": None}
+        return {"hold_rms": self.hold.rms, "hold_p95": self.largest.percentile(95.0), "hold_max": self.hold.max_abs}
+
+
+class _Navigation:
     """Estimator and positioning figures of a leg: the RMS of the true estimation error, and the fixes.
 
     ``fixes_accepted_fraction`` is over the fixes received (accepted, rejected, or resetting the filter
@@ -364,28 +466,286 @@ def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
     ``outliers_rejected_fraction`` is over the wild fixes received, and ``good_fixes_rejected_fraction``
     over the others.
     """
-    error = np.hypot(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask])
-    status = log.labels("fix_status")[mask]
-    figures: dict = {"estimation_error_rms": _rms(error[np.isfinite(error)])}
-    accepted, rejected, lost = status == "accepted", status == "rejected", status == "lost"
-    reset = status == "reset"
-    outlier = log["fix_outlier"][mask] == 1.0
-    received = accepted | rejected | reset
-    figures.update({
-        "fixes_received": int(np.count_nonzero(received)),
-        "fixes_lost": int(np.count_nonzero(lost)),
-        "estimator_resets": int(np.count_nonzero(reset)),
-        "fixes_accepted_fraction": _fraction(accepted, received),
-        "outliers_received": int(np.count_nonzero(received & outlier)),
-        "outliers_rejected_fraction": _fraction(rejected & outlier, received & outlier),
-        "good_fixes_rejected_fraction": _fraction(rejected & ~outlier, received & ~outlier),
-    })
-    return figures
+
+    COUNTS = ("received", "lost", "reset", "accepted", "outliers", "outliers_rejected", "good",
+              "good_rejected")
+
+    def __init__(self) -> None:
+        self.error = _Moments()
+        self.counts = dict.fromkeys(self.COUNTS, 0)
+
+    def add(self, log: TickLog, rows: slice, estimated: bool) -> None:
+        """``estimated``: whether the chunk's x_est has a finite entry (else the error has none)."""
+        if estimated:
+            error = np.hypot(log["x_est"][rows] - log["x"][rows], log["y_est"][rows] - log["y"][rows])
+            self.error.add(_finite(error)[0])
+        labels = log.categories.get("fix_status", ())
+        # one count per (status code, outlier) pair: code 2 k + outlier
+        pairs = np.bincount((2.0 * log["fix_status"][rows] + (log["fix_outlier"][rows] == 1.0)).astype(np.intp),
+                            minlength=2 * len(labels))
+
+        def count(label: str, outlier: tuple[int, ...] = (0, 1)) -> int:
+            return sum(int(pairs[2 * labels.index(label) + o]) for o in outlier) if label in labels else 0
+
+        for key, status, outlier in (("received", ("accepted", "rejected", "reset"), (0, 1)),
+                                     ("lost", ("lost",), (0, 1)), ("reset", ("reset",), (0, 1)),
+                                     ("accepted", ("accepted",), (0, 1)),
+                                     ("outliers", ("accepted", "rejected", "reset"), (1,)),
+                                     ("outliers_rejected", ("rejected",), (1,)),
+                                     ("good", ("accepted", "rejected", "reset"), (0,)),
+                                     ("good_rejected", ("rejected",), (0,))):
+            self.counts[key] += sum(count(label, outlier) for label in status)
+
+    def figures(self) -> dict:
+        counts = self.counts
+        return {
+            "estimation_error_rms": self.error.rms,
+            "fixes_received": counts["received"],
+            "fixes_lost": counts["lost"],
+            "estimator_resets": counts["reset"],
+            "fixes_accepted_fraction": _fraction(counts["accepted"], counts["received"]),
+            "outliers_received": counts["outliers"],
+            "outliers_rejected_fraction": _fraction(counts["outliers_rejected"], counts["outliers"]),
+            "good_fixes_rejected_fraction": _fraction(counts["good_rejected"], counts["good"]),
+        }
 
 
-def _fraction(part: np.ndarray, whole: np.ndarray) -> float | None:
-    count = np.count_nonzero(whole)
-    return float(np.count_nonzero(part & whole)) / count if count else None
+def _fraction(part: int, whole: int) -> float | None:
+    return float(part) / whole if whole else None
+
+
+#: The path figure family of each horizontal mode family (maresim.control.mode.FIGURES).
+_PATH_FAMILIES = ("path", "circle", "hold")
+
+
+class _LegFigures:
+    """The running figures of one leg (see LegFiguresAccumulator)."""
+
+    def __init__(self, leg: LegInfo, max_force: np.ndarray, max_rows: int | None) -> None:
+        self.leg, self.max_force = leg, max_force
+        families = (*VERTICAL_BY_NAME[leg.vertical_mode].metrics, *HORIZONTAL_BY_NAME[leg.horizontal_mode].metrics)
+        self.depth, self.pitch = "depth" in families, "pitch" in families
+        self.path = next((family for family in families if family in _PATH_FAMILIES), None)
+        self.rows, self.clamped, self.start = 0, 0, math.nan
+        self.estimated = False
+        self.navigation = _Navigation()
+        if self.depth:
+            self.depth_error, self.depth_first, self.depth_settle = _Moments(), _First(), _Settle()
+            self.overshoot_count, self.first_error, self.first_z = 0, 0.0, [0.0, 0.0]
+            self.beyond = {1.0: -math.inf, -1.0: -math.inf, 0.0: -math.inf}  # max of e, -e and |e|
+        if self.pitch:
+            self.pitch_error = _Moments()
+        geometry = leg.geometry
+        if self.path is not None:
+            self.proximity, self.proximity_rows, self.reached_rows = _First(), 0, 0
+            self.target = geometry.get("target") if self.path == "hold" else None
+            self.center = geometry.get("center") if self.path == "circle" else None
+            self.laps = _Laps(self.center, geometry.get("direction", "ccw")) if self.center is not None else None
+            self.logged = _PathError(self.path, max_rows)
+            self.truth = _PathError(self.path, max_rows) if self._judged_on_truth() else None
+        self.coverage = (_Coverage(geometry) if "survey" in families and "swath" in geometry else None)
+        self.survey = "survey" in families
+
+    def _judged_on_truth(self) -> bool:
+        """Whether leg_path_error gives the true path error (else the logged one), and it matters."""
+        if self.target is not None:  # the holding distance is from the target, not the path error
+            return False
+        path_error = HORIZONTAL_BY_NAME[self.leg.horizontal_mode].path_error
+        if path_error is None or not self.leg.geometry:
+            return False
+        try:
+            path_error(np.zeros(1), np.zeros(1), self.leg.geometry)
+        except KeyError:
+            return False
+        return True
+
+    def add(self, log: TickLog, rows: slice) -> None:
+        t = log.t[rows]
+        if self.rows == 0:
+            self.start = float(t[0])
+        self.rows += t.size
+        self.clamped += int(np.count_nonzero(_clamped(log, rows, self.max_force)))
+        x, y = log["x"][rows], log["y"][rows]
+        estimated = bool(np.isfinite(log["x_est"][rows]).any())
+        self.estimated = self.estimated or estimated
+        self.navigation.add(log, rows, estimated)
+        settled = _from_time(t, self.start + SETTLING_TIME)
+        if self.depth:
+            self._add_depth(t, log["z"][rows], log["z_ref"][rows])
+        if self.pitch:
+            error = wrap_angles(log["theta"][rows][settled:] - log["theta_ref"][rows][settled:])
+            self.pitch_error.add(_finite(error)[0])
+        if self.path is not None:
+            self._add_path(log, rows, t, x, y)
+        if self.coverage is not None:
+            self.coverage.add(x, y)
+
+    def _add_depth(self, t: np.ndarray, z: np.ndarray, z_ref: np.ndarray) -> None:
+        t_good, z_good, error = _finite(t, z, z - z_ref)
+        self.depth_error.add(error[_from_time(t_good, self.start + SETTLING_TIME):])
+        within = np.abs(error) <= DEPTH_TOLERANCE
+        self.depth_first.add(t_good, within)
+        self.depth_settle.add(t_good, within)
+        if error.size != z.size:  # the overshoot counts the samples where z and z_ref are finite
+            both = np.isfinite(z) & np.isfinite(z_ref)
+            z_good, error = z[both], z[both] - z_ref[both]
+        if z_good.size:
+            if self.overshoot_count == 0:
+                self.first_error = float(error[0])
+            for k in range(self.overshoot_count, min(2, self.overshoot_count + z_good.size)):
+                self.first_z[k] = float(z_good[k - self.overshoot_count])
+            self.overshoot_count += z_good.size
+            high, low = float(np.max(error)), float(np.min(error))
+            self.beyond = {1.0: max(self.beyond[1.0], high), -1.0: max(self.beyond[-1.0], -low),
+                           0.0: max(self.beyond[0.0], high, -low)}  # the largest e, -e and |e|
+
+    def _add_path(self, log: TickLog, rows: slice, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+        proximity = log["guidance_phase"][rows] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
+        before = self.proximity.time is None
+        self.proximity.add(t, proximity)
+        self.proximity_rows += int(np.count_nonzero(proximity))
+        reached = None
+        if self.proximity.time is not None:
+            reached = int(np.argmax(proximity)) if before else 0
+            self.reached_rows += t.size - reached
+        hold_from = self.proximity.time + HOLD_SETTLING_TIME if self.proximity.time is not None else None
+        if self.laps is not None and reached is not None:
+            self.laps.add(x[reached:], y[reached:])
+        if self.target is not None:
+            logged = np.hypot(x - float(self.target[0]), y - float(self.target[1]))
+        else:
+            logged = log["cross_track"][rows]
+            if self.path == "hold":
+                logged = np.abs(logged)
+        if self.truth is not None:
+            truth = leg_path_error(x, y, self.leg, logged)
+            self.truth.add(t, np.abs(truth) if self.path == "hold" else truth, reached, hold_from)
+        if self.truth is None or not self.estimated:  # else only the true error counts
+            self.logged.add(t, logged, reached, hold_from)
+
+    def figures(self, leg: LegInfo) -> dict:
+        start = float(leg.start_time)
+        figures: dict = {
+            "name": leg.name,
+            "index": int(leg.index),
+            "vertical_mode": leg.vertical_mode,
+            "horizontal_mode": leg.horizontal_mode,
+            "start_time": _number(leg.start_time),
+            "end_time": _number(leg.end_time),
+            "duration": _number(leg.end_time - leg.start_time),
+            "end_condition_met": bool(leg.end_condition_met),
+            "ticks": self.rows,
+            "saturated_fraction": self.clamped / self.rows if self.rows else None,
+        }
+        if self.depth:
+            figures.update({
+                "depth_rms": self.depth_error.rms,
+                "depth_max_abs": self.depth_error.max_abs,
+                "depth_overshoot": self._overshoot(),
+                "time_to_depth": _since(self.depth_first.time, start),
+                "time_to_depth_settled": _since(None if self.depth_settle.open else self.depth_settle.time, start),
+            })
+        if self.pitch:
+            rms, worst = self.pitch_error.rms, self.pitch_error.max_abs
+            figures.update({
+                "pitch_rms": rms,
+                "pitch_max_abs": worst,
+                "pitch_rms_deg": None if rms is None else math.degrees(rms),
+                "pitch_max_abs_deg": None if worst is None else math.degrees(worst),
+            })
+        if self.path is not None:
+            figures.update(self._path_figures(start))
+        if self.survey:
+            figures.update({"coverage": None, "swath": None, "points": None} if "swath" not in leg.geometry else
+                           {"coverage": self.coverage.value if self.coverage is not None else None,
+                            "swath": float(leg.geometry["swath"]),
+                            "points": [list(point) for point in leg.geometry["points"]]})
+        if self.estimated:
+            figures.update(self.navigation.figures())
+        return figures
+
+    def _overshoot(self) -> float | None:
+        """The largest excursion beyond z_ref on the far side from where the leg started (m), 0.0 if none.
+
+        The side the leg started on is that of its first sample with a reference: above the reference if z
+        was shallower by more than ``DEPTH_TOLERANCE`` (the far side is then deeper), below it if deeper by
+        more. A leg that starts within the tolerance (a depth leg taking over from a dive that ended on
+        reaching the depth) is arriving: its far side is the one it was moving towards, from the first two
+        samples. A leg that starts within the tolerance at rest has no far side and every excursion counts.
+        None when there is no sample.
+        """
+        if self.overshoot_count == 0:
+            return None
+        if self.first_error < -DEPTH_TOLERANCE:
+            side = 1.0
+        elif self.first_error > DEPTH_TOLERANCE:
+            side = -1.0
+        else:
+            side = float(np.sign(self.first_z[1] - self.first_z[0])) if self.overshoot_count > 1 else 0.0
+        return _number(max(0.0, self.beyond[side]))
+
+    def _path_figures(self, start: float) -> dict:
+        error = self.truth if self.truth is not None and self.estimated else self.logged
+        reached = self.proximity.time
+        shared = {"time_to_proximity": _since(reached, start)}
+        if self.path == "path":
+            shared["proximity_fraction"] = self.proximity_rows / self.rows if self.rows else None
+            return {**error.figures(start), **shared}
+        if self.path == "circle":
+            if reached is None:
+                return {"time_to_proximity": None, "radial_rms": None, "radial_max": None,
+                        "proximity_fraction": None, "laps": None}
+            return {**shared, **error.figures(start), "proximity_fraction": self.proximity_rows / self.reached_rows,
+                    "laps": self.laps.laps if self.laps is not None else None}
+        return {**shared, **error.figures(start)}
+
+
+class LegFiguresAccumulator:
+    """The figures of every leg of a mission (``leg_metrics``), accumulated from its tick log fed chunk by
+    chunk in time order (``add``), with memory independent of the mission's length.
+
+    ``legs`` are the mission's legs with their static fields (index, name, modes, geometry, until); their
+    times may be unknown yet. Chunks are consecutive TickLogs with the same columns and categories, ``t``
+    non-decreasing across them; a chunk boundary may fall anywhere (inside a leg, at a leg change). ``max_rows`` bounds the rows of any leg (the run's ticks): with it the
+    buffer of ``hold_p95`` keeps the ceil(0.05 max_rows) + 2 largest holding distances of a goto leg,
+    which is exact (see ``_Largest``); without it, every holding distance is kept (exact, not bounded).
+    Rows whose ``leg`` value is not one of ``legs`` are ignored.
+    """
+
+    def __init__(self, legs: Sequence[LegInfo], max_force: np.ndarray, max_rows: int | None = None) -> None:
+        max_force = _checked_max_force(max_force)
+        self._legs = {int(leg.index): _LegFigures(leg, max_force, max_rows) for leg in legs}
+
+    def add(self, chunk: TickLog) -> None:
+        """Accumulate the next rows of the log (same columns and categories as the previous chunks)."""
+        if len(chunk) == 0:
+            return
+        leg = chunk["leg"]
+        changes = np.flatnonzero(leg[1:] != leg[:-1]) + 1
+        bounds = np.concatenate(([0], changes, [leg.size]))
+        for begin, end in zip(bounds[:-1], bounds[1:]):
+            value = float(leg[begin])
+            figures = self._legs.get(int(value)) if math.isfinite(value) and value == int(value) else None
+            if figures is not None:
+                figures.add(chunk, slice(int(begin), int(end)))
+
+    def figures(self, legs_as_flown: Sequence[LegInfo]) -> list[dict]:
+        """The JSON-ready figures of each leg of ``legs_as_flown`` (with their real start and end times)."""
+        return [to_json_ready(self._for(leg).figures(leg)) for leg in legs_as_flown]
+
+    def _for(self, leg: LegInfo) -> _LegFigures:
+        try:
+            return self._legs[int(leg.index)]
+        except KeyError:
+            raise ValueError(f"leg {leg.index} ({leg.name}) is not one of the legs accumulated: "
+                             f"{sorted(self._legs)}") from None
+
+
+def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
+    """The accuracy figures of one leg (see the module docstring for their definitions), JSON-ready."""
+    accumulator = LegFiguresAccumulator([leg], max_force, max_rows=len(log))
+    accumulator.add(log)
+    return accumulator.figures([leg])[0]
 
 
 def to_json_ready(value):
@@ -419,5 +779,7 @@ def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray
         if key in extra:
             raise ValueError(f"extra summary entries must not have the key {key!r}: it holds the legs' "
                              f"{'figures' if key == 'legs' else 'geometry'}")
-    return {"legs": [to_json_ready(leg_metrics(log, leg, max_force)) for leg in legs],
+    accumulator = LegFiguresAccumulator(legs, max_force, max_rows=len(log))
+    accumulator.add(log)
+    return {"legs": accumulator.figures(legs),
             "geometry": [to_json_ready(dict(leg.geometry)) for leg in legs], **to_json_ready(extra)}
