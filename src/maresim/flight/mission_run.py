@@ -52,7 +52,7 @@ class LegFigures:
         from ..report.metrics import LegFiguresAccumulator
 
         if accumulator is None:
-            accumulator = LegFiguresAccumulator(legs, max_force)
+            accumulator = LegFiguresAccumulator(legs, max_force, max_rows=len(log))
             self._log = log
         else:
             self._log = None
