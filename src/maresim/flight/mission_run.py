@@ -48,20 +48,23 @@ class LegFigures:
     accumulator fed chunk by chunk as the run flew, or from the log held whole, when first asked."""
 
     def __init__(self, accumulator=None, *, log: TickLog | None = None, legs: list[LegInfo] | None = None,
-                 max_force: np.ndarray | None = None) -> None:
+                 max_force: np.ndarray | None = None, chunk_rows: int = 1) -> None:
         from ..report.metrics import LegFiguresAccumulator
 
         if accumulator is None:
             accumulator = LegFiguresAccumulator(legs, max_force, max_rows=len(log))
-            self._log = log
+            self._log, self._chunk_rows = log, chunk_rows
         else:
             self._log = None
         self.accumulator = accumulator
 
     def figures(self, legs: list[LegInfo]) -> list[dict]:
-        """Each flown leg's figures (maresim.report.metrics), JSON-ready."""
+        """Each flown leg's figures (maresim.report.metrics), JSON-ready. A log held whole is fed in the chunks
+        a streamed run flies (CHUNK_SECONDS from t = 0), so that both give the same figures to the last bit."""
         if self._log is not None:
-            self.accumulator.add(self._log)
+            log, rows = self._log, self._chunk_rows
+            for start in range(0, len(log), rows):
+                self.accumulator.add(TickLog(log.columns, log.data[start:start + rows], log.categories))
             self._log = None
         return self.accumulator.figures(legs)
 
@@ -163,6 +166,11 @@ def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> Miss
     return simulation.run().result()
 
 
+def chunk_ticks(control_period: float, chunk_seconds: float = CHUNK_SECONDS) -> int:
+    """Control ticks in a chunk of a streamed run."""
+    return max(1, round(chunk_seconds / control_period))
+
+
 def kept_rows(first_tick: int, rows: int, every: int, final: bool) -> slice | np.ndarray:
     """The rows of a log buffer starting at tick ``first_tick`` that the log keeps at one row every
     ``every`` ticks (ticks that are multiples of ``every``), and the last row when it is the run's
@@ -203,7 +211,8 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
         every = log_every(mission.log.rate_hz, simulation.control_period)
         log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
         figure_log = log
-        leg_figures = LegFigures(log=whole, legs=planned_legs(loaded), max_force=simulation.max_force)
+        leg_figures = LegFigures(log=whole, legs=planned_legs(loaded), max_force=simulation.max_force,
+                                 chunk_rows=chunk_ticks(simulation.control_period))
     rows = simulation.rows
     duration = (rows - 1) * simulation.control_period if rows else 0.0
     supervisor = SUPERVISOR_NAMES[verdict] if rows else SUPERVISOR_NAMES[0]
@@ -277,8 +286,8 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
     from ..report.metrics import LegFiguresAccumulator
     from .simulation import Simulation
 
-    probe_period = loaded.gains.loop.control_period
-    simulation = Simulation(loaded, settings=settings, log_rows=max(1, round(chunk_seconds / probe_period)))
+    simulation = Simulation(loaded, settings=settings,
+                            log_rows=chunk_ticks(loaded.gains.loop.control_period, chunk_seconds))
     every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
     accumulator = LegFiguresAccumulator(planned_legs(loaded), simulation.max_force, max_rows=simulation.ticks)
     figure_log = _CollectedLog()
@@ -364,7 +373,7 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
     """
     def fill_log(writer) -> MissionResult:
         period = result.mission.gains.loop.control_period  # a part per chunk of ticks, as fly_to_folder writes
-        rows = max(1, round(CHUNK_SECONDS / period) // log_every(result.mission.mission.log.rate_hz, period))
+        rows = max(1, chunk_ticks(period) // log_every(result.mission.mission.log.rate_hz, period))
         for start in range(0, len(result.log), rows):
             writer.append(TickLog(result.log.columns, result.log.data[start:start + rows], result.log.categories))
         return result
