@@ -152,7 +152,7 @@ class FlightResult:
         return _frame(log.read(columns, legs=legs, start=start, end=end))
 
     def log_chunks(self, columns: list[str] | None = None) -> Iterator[pd.DataFrame]:
-        """The log a part at a time (a run streamed to a folder: a part per minute of mission), as DataFrames."""
+        """The log a part at a time (a run streamed to a folder: a part per five minutes of mission), as DataFrames."""
         log = self.run.log
         if not isinstance(log, StoredLog):
             yield self.log if columns is None else self.read_log(columns)

@@ -7,11 +7,19 @@ run killed at any moment leaves a readable log of every chunk written before. py
 DuckDB read the folder as one table (``pq.read_table("log.parquet")``); :class:`StoredLog` reads it a column
 or a leg at a time.
 
-The Parquet settings were chosen by measurement (the README's benchmark section): :data:`PARQUET_OPTIONS`.
+The Parquet settings (:func:`parquet_options`) were chosen by measurement, on a one-hour log and a 110-column
+ten-hour one, against pyarrow's defaults (snappy, a dictionary for every column, statistics for every
+column): a dictionary for every float column made every write 2.5 to 3 times slower (each column fills a
+dictionary, then falls back to plain encoding), so only the categorical columns have one; statistics are
+kept for ``t`` alone (time filters still skip parts: 27 ms against 190 ms without); the float columns are
+BYTE_STREAM_SPLIT-encoded and LZ4-compressed, 40 % smaller than LZ4 alone for 10 % more time. The ten-hour
+log wrote in 3.1 s instead of 15.0 s, and took 1.21 GB instead of 2.18 GB. zstd (level 1) was 2 % smaller
+and 20 % slower; no compression 30 % faster and 2.5 times larger.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -26,8 +34,11 @@ from ..sim.log import TickLog
 #: The name of part k of a log folder.
 PART_NAME = "part-{:05d}.parquet"
 _PART = re.compile(r"part-(\d{5,})\.parquet")
-#: How pyarrow writes each part (see the module docstring).
-PARQUET_OPTIONS = dict(compression="snappy")
+def parquet_options(columns: Iterable[str], categorical: Iterable[str]) -> dict:
+    """pyarrow.parquet.write_table's settings of a part (see the module docstring)."""
+    categorical = [name for name in columns if name in set(categorical)]
+    return dict(compression="lz4", use_dictionary=categorical, write_statistics=["t"],
+                column_encoding={name: "BYTE_STREAM_SPLIT" for name in columns if name not in categorical})
 #: Chunks handed to the writer thread and not yet written, at most (bounds the memory they hold).
 PENDING_PARTS = 2
 
@@ -73,7 +84,8 @@ class LogPartWriter:
     def _write(self, path: Path, table, categories) -> None:
         import pyarrow.parquet as pq
 
-        write_atomic(path, lambda target: pq.write_table(table, target, **PARQUET_OPTIONS))
+        options = parquet_options(table.column_names, categories)
+        write_atomic(path, lambda target: pq.write_table(table, target, **options))
         if self._csv_path is not None:
             self._write_csv(table, categories)
 
@@ -117,15 +129,27 @@ class StoredLog:
     ``categories``, as in a TickLog."""
 
     def __init__(self, path: Path) -> None:
-        import pyarrow.dataset as ds
+        import pyarrow.parquet as pq
 
         self.path = Path(path)
-        self.dataset = ds.dataset(self.path, format="parquet")
-        self.columns = tuple(self.dataset.schema.names)
+        first = self._files()[:1]
+        self.columns = tuple(pq.read_schema(first[0]).names) if first else ()
         self.categories = {name: labels for name, labels in LOG_CATEGORIES.items() if name in self.columns}
 
+    @functools.cached_property
+    def dataset(self):
+        """The log as a pyarrow dataset (made when first read: importing pyarrow.dataset imports pandas)."""
+        import pyarrow.dataset as ds
+
+        return ds.dataset(self.path, format="parquet")
+
+    def _files(self) -> list[Path]:
+        return part_files(self.path) if self.path.is_dir() else [self.path]
+
     def __len__(self) -> int:
-        return self.dataset.count_rows()
+        import pyarrow.parquet as pq
+
+        return sum(pq.read_metadata(path).num_rows for path in self._files())
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self.columns:
@@ -157,9 +181,11 @@ class StoredLog:
 
     def chunks(self, columns: Iterable[str] | None = None) -> Iterator[TickLog]:
         """The log part by part (a TickLog each), in time order."""
+        import pyarrow.parquet as pq
+
         names = list(self.columns if columns is None else dict.fromkeys(["t", *columns]))
-        for fragment in sorted(self.dataset.get_fragments(), key=lambda fragment: fragment.path):
-            yield self._tick_log(fragment.to_table(columns=names))
+        for path in self._files():
+            yield self._tick_log(pq.read_table(path, columns=names))
 
     def load(self) -> TickLog:
         """The whole log in memory."""
@@ -185,4 +211,4 @@ class StoredLog:
         return TickLog(columns=tuple(table.column_names), data=data, categories=categories)
 
 
-__all__ = ["LogPartWriter", "PARQUET_OPTIONS", "PART_NAME", "StoredLog", "part_files"]
+__all__ = ["LogPartWriter", "PART_NAME", "StoredLog", "parquet_options", "part_files"]

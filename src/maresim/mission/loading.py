@@ -170,7 +170,7 @@ MAX_TIME = Range(0.0, 30 * 86400.0, "s", "30 days: 259 million ticks at 100 Hz, 
                  low_open=True)
 #: Seconds of mission a streamed run holds in its log buffer (maresim.flight.mission_run flies a chunk at a
 #: time and writes it out as a part of the log).
-STREAM_CHUNK_SECONDS = 60.0
+STREAM_CHUNK_SECONDS = 300.0
 
 
 def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = False

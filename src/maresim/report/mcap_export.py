@@ -164,7 +164,7 @@ def read_run(folder: str | os.PathLike) -> _Run:
     missing = [key for key in ("legs", "complete", "files") if not isinstance(summary, dict) or key not in summary]
     if missing:
         raise _refuse(folder, f"{SUMMARY_FILE} is not a complete run summary: it has no {', '.join(missing)}")
-    if LOG_FILE not in summary["files"] or not log_path.is_file():
+    if LOG_FILE not in summary["files"] or not (log_path.is_file() or log_path.is_dir()):  # a folder of parts
         raise _refuse(folder, f"has no {LOG_FILE} listed in {SUMMARY_FILE} and present beside it")
     legs, geometry = summary["legs"], summary.get("geometry")
     if not isinstance(legs, list) or not all(isinstance(leg, dict) and {"index", "name", "horizontal_mode"} <= set(leg)

@@ -50,16 +50,22 @@ class TickLog:
         return np.asarray(self.categories[name], dtype=object)[self[name].astype(np.int64)]
 
     def to_arrow(self):
+        """The log as an Arrow table: float64 columns, categorical ones as dictionary arrays of their labels.
+
+        Built from buffers: pyarrow's converters import pandas (half a second of a command's start-up)."""
         import pyarrow as pa
 
-        arrays = {}
+        rows = len(self)
+        arrays = []
         for i, name in enumerate(self.columns):
             if name in self.categories:
-                codes = pa.array(self.data[:, i].astype(np.int32))
-                arrays[name] = pa.DictionaryArray.from_arrays(codes, pa.array(self.categories[name]))
+                codes = pa.Array.from_buffers(pa.int32(), rows, [None, pa.py_buffer(
+                    np.ascontiguousarray(self.data[:, i], dtype=np.int32))])
+                arrays.append(pa.DictionaryArray.from_arrays(codes, _labels(self.categories[name])))
             else:
-                arrays[name] = self.data[:, i]
-        return pa.table(arrays)
+                arrays.append(pa.Array.from_buffers(pa.float64(), rows, [None, pa.py_buffer(
+                    np.ascontiguousarray(self.data[:, i]))]))
+        return pa.Table.from_arrays(arrays, names=list(self.columns))
 
     def write_parquet(self, target: Path | BinaryIO, metadata: Mapping[str, str] | None = None) -> None:
         """Write the log as Parquet to a path or an open binary file (see maresim.output_folder), with
@@ -79,3 +85,12 @@ class TickLog:
         table = self.to_arrow()
         schema = pa.schema([(f.name, pa.string() if f.name in self.categories else f.type) for f in table.schema])
         pcsv.write_csv(table.cast(schema), target)
+
+
+def _labels(labels: tuple[str, ...]):
+    """An Arrow string array of ``labels``, built from its buffers (see TickLog.to_arrow)."""
+    import pyarrow as pa
+
+    encoded = [label.encode("utf-8") for label in labels]
+    offsets = np.cumsum([0, *map(len, encoded)], dtype=np.int32)
+    return pa.Array.from_buffers(pa.string(), len(labels), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))])
