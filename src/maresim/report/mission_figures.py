@@ -32,9 +32,12 @@ from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
+from .figure_log import FigureLog, FigureSummary  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
+#: What the figures are drawn from: a whole tick log, or the bounded summary of one (maresim.report.figure_log).
+Drawable = TickLog | FigureSummary | FigureLog
 #: Values of V at or below this are drawn at it, so that V = 0 keeps its place on the log axis.
 LYAPUNOV_FLOOR = 1e-12
 DPI = 110
@@ -66,6 +69,22 @@ def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tu
     keep = np.concatenate([base[~empty] + lowest[~empty], base[~empty] + highest[~empty], base[empty]])
     keep = np.unique(keep[keep < n])
     return t[keep], values[keep]
+
+
+def _views(log: Drawable) -> FigureSummary:
+    """What the figures draw from ``log``: a whole TickLog is its own series, plan and fixes; a FigureLog
+    (maresim.report.figure_log) gives its bounded summary."""
+    if isinstance(log, FigureLog):
+        log = log.summary()
+    if isinstance(log, FigureSummary):
+        return log
+    fixes = np.isfinite(log["fix_x"]) if "fix_x" in log.columns else np.zeros(len(log), dtype=bool)
+    counts = {}
+    if np.any(fixes):
+        labels = log.categories["fix_status"]
+        codes = np.bincount(log["fix_status"][fixes].astype(np.int64), minlength=len(labels))
+        counts = {labels[code]: int(count) for code, count in enumerate(codes) if count}
+    return FigureSummary(series=log, plan=log, fixes=log, fix_counts=counts, rows=len(log))
 
 
 def _plot_series(axis, t: np.ndarray, values: np.ndarray, **style):
@@ -131,28 +150,31 @@ def _draw_current(axis, current: tuple[float, float, float]) -> Line2D | None:
                   label=f"current {speed:.2f} m/s, toward {toward:.0f} deg")
 
 
-def _draw_fixes(axis, log: TickLog) -> None:
+def _draw_fixes(axis, views: FigureSummary) -> None:
     """Acoustic fixes (accepted: grey dots; rejected: red crosses, when on the map) and the estimate."""
-    if not np.any(np.isfinite(log["fix_x"])):
+    if not views.fix_counts:
         return
+    log, plan = views.fixes, views.plan
     status = log.labels("fix_status")
     fixes = np.isfinite(log["fix_x"])
     accepted = fixes & (status == "accepted")
-    axis.plot(log["y_est"], log["x_est"], color="black", linewidth=0.6, linestyle=":", label="estimate", zorder=2)
+    axis.plot(plan["y_est"], plan["x_est"], color="black", linewidth=0.6, linestyle=":", label="estimate", zorder=2)
     axis.scatter(log["fix_y"][accepted], log["fix_x"][accepted], s=6, color="0.45", label="fixes accepted", zorder=2)
     rejected = fixes & (status == "rejected")
-    if np.any(rejected):
+    if views.fix_counts.get("rejected", 0):
         keep = rejected & (np.hypot(log["fix_x"] - log["x"], log["fix_y"] - log["y"]) < 30.0)
         axis.scatter(log["fix_y"][keep], log["fix_x"][keep], s=18, marker="x", color="tab:red",
-                     label=f"fixes rejected ({np.count_nonzero(rejected)}; shown within 30 m)", zorder=2)
+                     label=f"fixes rejected ({views.fix_counts['rejected']}; shown within 30 m)", zorder=2)
 
 
-def plan_figure(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                 title: str) -> Figure:
     """The plan view: path by leg, every leg's geometry, start, end and current."""
     figure = Figure(figsize=(11, 8.5), constrained_layout=True)
     axis = figure.subplots()
     figure.suptitle(title)
+    views = _views(log)
+    log = views.plan
     x, y = log["x"], log["y"]
     if len(log):
         axis.plot(y, x, color="0.75", linewidth=1.0, zorder=1)  # ticks outside any leg stay visible
@@ -166,7 +188,7 @@ def plan_figure(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, 
         draw = HORIZONTAL_BY_NAME[leg.horizontal_mode].draw
         if draw is not None and leg.geometry:
             draw(axis, leg.geometry, color, GEOMETRY_COLOR)
-    _draw_fixes(axis, log)
+    _draw_fixes(axis, views)
     if len(log):
         axis.plot(y[0], x[0], "o", color="tab:green", markeredgecolor="black", markersize=9, label="start",
                   zorder=3)
@@ -195,8 +217,9 @@ def _measured_and_reference(axis, t, measured, reference, name: str, reference_n
     _plot_series(axis, t, reference, color="black", linestyle="--", linewidth=1.0, label=reference_name)
 
 
-def depth_pitch_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+def depth_pitch_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
     """Depth against z_ref (axis pointing down) and pitch against theta_ref in degrees."""
+    log = _views(log).series
     figure, (depth, pitch) = _new_figure(2, 7.5, title)
     t = log.t
     _measured_and_reference(depth, t, log["z"], log["z_ref"], "depth z", "z_ref")
@@ -210,8 +233,9 @@ def depth_pitch_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> 
     return figure
 
 
-def speeds_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+def speeds_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
     """u, w (m/s) and q, r (deg/s) relative to the water, each against its reference."""
+    log = _views(log).series
     figure, axes = _new_figure(4, 10.5, title)
     t = log.t
     panels = (("u", "surge u (m/s)", 1.0), ("w", "heave w (m/s)", 1.0),
@@ -224,8 +248,9 @@ def speeds_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figur
     return figure
 
 
-def thrusts_figure(log: TickLog, legs: Sequence[LegInfo], *, max_force: np.ndarray, title: str) -> Figure:
+def thrusts_figure(log: Drawable, legs: Sequence[LegInfo], *, max_force: np.ndarray, title: str) -> Figure:
     """Applied thrust per thruster, the commanded thrust dotted, the limits +-max_force dashed."""
+    log = _views(log).series
     max_force = np.asarray(max_force, dtype=float).reshape(-1)
     if max_force.size != len(THRUSTER_NAMES):
         raise ValueError(f"max_force has {max_force.size} entries: must have one per thruster "
@@ -251,8 +276,9 @@ def thrusts_figure(log: TickLog, legs: Sequence[LegInfo], *, max_force: np.ndarr
     return figure
 
 
-def lyapunov_figure(log: TickLog, legs: Sequence[LegInfo], *, title: str) -> Figure:
+def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
     """V_vertical and V_horizontal on a log scale; V <= LYAPUNOV_FLOOR is drawn at the floor, NaN is a gap."""
+    log = _views(log).series
     figure, (axis,) = _new_figure(1, 5.5, title)
     t = log.t
     highest = 0.0
@@ -284,7 +310,7 @@ _BUILDERS = {
 FIGURE_NAMES = tuple(_BUILDERS)
 
 
-def mission_figure(name: str, log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                    max_force: np.ndarray, title: str) -> Figure:
     """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`)."""
     if name not in _BUILDERS:
@@ -292,14 +318,14 @@ def mission_figure(name: str, log: TickLog, legs: Sequence[LegInfo], *, current:
     return _BUILDERS[name](log, legs, current, max_force, title)
 
 
-def render_mission_figure(name: str, log: TickLog, legs: Sequence[LegInfo], **figure) -> bytes:
+def render_mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], **figure) -> bytes:
     """The PNG of the figure ``name``, drawn here (keyword arguments as for :func:`mission_figure`)."""
     buffer = io.BytesIO()
     mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png")
     return buffer.getvalue()
 
 
-def write_mission_figures(log: TickLog, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
+def write_mission_figures(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                           max_force: np.ndarray, title: str, out_dir: Path | OutputFolder) -> list[Path]:
     """Write plan.png, depth_pitch.png, speeds.png, thrusts.png and lyapunov.png into ``out_dir``.
 
