@@ -10,18 +10,20 @@ memory independent of the mission's length:
   and doubles (two neighbouring buckets merged) whenever the run would need more than ``2 * bins``
   buckets, so that between ``bins`` and ``2 * bins`` are kept. Peaks survive (a one-tick spike is a
   bucket's maximum); a bucket without a finite value stays NaN, so gaps stay gaps.
-- **plan** (the plan view): real rows, since minima and maxima of x and y taken apart are no path: every
-  ``stride``-th tick of the run (the stride doubling as the width does, at most ``2 * bins`` rows), the
-  first and the last tick of every run of the ``leg`` column (legs start and end exactly where they
-  did) and the run's last tick.
+- **plan** (the plan view): real rows, since minima and maxima of x and y taken apart are no path. Of
+  the true path (x, y) and of the estimated one (x_est, y_est) apart, every tick that lies ``spacing`` or
+  more from the last one kept (or where the path starts or stops being known); when ``2 * bins`` are
+  kept, the spacing doubles and the kept rows are thinned again, at that tick, so that a long hold on
+  the spot takes few rows and the transits keep their curves. Also the first and the last tick of every
+  run of the ``leg`` column (legs start and end exactly where they did) and the run's last tick.
 - **fixes** (the positioning fixes scattered on the plan view): the rows with a finite ``fix_x``, thinned
   in the same way per fix status (every status keeps its own stride, so that rare rejected fixes are not
   thinned with the many accepted ones), with the exact count of each status.
 
 Every choice depends on a tick's index in the whole run only, never on where a chunk ended: feeding
 the same log in chunks of any size gives identical arrays. The state is a few fixed arrays (about
-2.5 MB with the default columns and bins); ``add`` costs about a tenth of a millisecond per thousand
-rows (one compiled pass over the chunk).
+2.3 MB with the default columns and bins, plus two rows per leg); ``add`` costs about 0.14 ms per
+thousand rows (compiled passes over the chunk; 3.6 million rows, ten hours at 100 Hz, in 0.5 s).
 
 ``summary()`` gives a ``FigureSummary`` (three small TickLogs and the fix counts: picklable, to be sent
 to a figure worker), which ``maresim.report.mission_figures`` draws as it draws a whole TickLog.
@@ -207,7 +209,7 @@ class FigureLog:
     figures are drawn from (``summary``); see the module's description of what is kept.
 
     ``bins``: buckets of the time series kept (between ``bins`` and ``2 * bins``), and at most ``2 * bins``
-    plan rows and fixes of each status. The columns named are those every chunk must have.
+    rows of each path and fixes of each status. The columns named are those every chunk must have.
     """
 
     def __init__(self, bins: int = BINS, *, series: tuple[str, ...] = SERIES_COLUMNS,

@@ -25,6 +25,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa: E402
@@ -44,6 +45,14 @@ DPI = 110
 #: Time series longer than twice this are drawn through ``envelope`` (a 100 Hz log of an hour has 360,000
 #: ticks, far more than a figure has pixels).
 ENVELOPE_BINS = 2000
+#: The margins of the figures (inches): left for the y tick labels and label (six characters of tick
+#: label), bottom for the x tick labels and label, top for the title and the top axes' title; between two
+#: axes (sharing x, so no tick labels between them), with more where the lower one has a title; right of
+#: the widest legend. Fixed margins instead of constrained layout, which computed them in a layout pass
+#: over every tick label that cost as much as drawing the figure.
+MARGINS = {"left": 0.85, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, "right": 0.1}
+#: zlib level of the PNGs (1: fastest; the figures are mostly flat colour, so it costs little size).
+PNG_COMPRESSION = 1
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
 GEOMETRY_COLOR = "0.15"
 
@@ -120,10 +129,33 @@ def _finish_time_axis(axis, ylabel: str, title: str | None = None) -> None:
         axis.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, borderaxespad=0.0)
 
 
+def _figure(width: float, height: float, title: str) -> Figure:
+    """A figure titled ``title`` at the PNG's DPI on its own Agg canvas, so that its renderer (made once for
+    measuring the legends) is the one savefig draws with."""
+    figure = Figure(figsize=(width, height), dpi=DPI)
+    FigureCanvasAgg(figure)
+    figure.suptitle(title, y=1.0 - 0.08 / height, va="top")
+    return figure
+
+
+def _place(figure: Figure, axes) -> None:
+    """Lay ``axes`` (top to bottom) out within MARGINS, leaving room right of them for the widest legend."""
+    renderer = figure.canvas.get_renderer()
+    legends = [legend.get_window_extent(renderer).width for axis in axes if (legend := axis.get_legend())]
+    width, height = figure.get_size_inches()
+    right = (max(legends, default=0.0) / figure.dpi + 0.06) + MARGINS["right"]
+    gaps = [MARGINS["gap"] + (MARGINS["title"] if axis.get_title() else 0.0) for axis in axes[1:]]
+    each = (height - MARGINS["top"] - MARGINS["bottom"] - sum(gaps)) / len(axes)
+    top = height - MARGINS["top"]
+    for axis, gap in zip(axes, [*gaps, 0.0]):
+        axis.set_position([MARGINS["left"] / width, (top - each) / height, (width - MARGINS["left"] - right) / width,
+                           each / height])
+        top -= each + gap
+
+
 def _new_figure(rows: int, height: float, title: str):
-    figure = Figure(figsize=(12, height), constrained_layout=True)
+    figure = _figure(12, height, title)
     axes = figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    figure.suptitle(title)
     axes[-1].set_xlabel("t (s)")
     return figure, axes
 
@@ -170,9 +202,8 @@ def _draw_fixes(axis, views: FigureSummary) -> None:
 def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                 title: str) -> Figure:
     """The plan view: path by leg, every leg's geometry, start, end and current."""
-    figure = Figure(figsize=(11, 8.5), constrained_layout=True)
+    figure = _figure(11, 8.5, title)
     axis = figure.subplots()
-    figure.suptitle(title)
     views = _views(log)
     log = views.plan
     x, y = log["x"], log["y"]
@@ -207,6 +238,7 @@ def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float,
     axis.set_aspect("equal", adjustable="datalim")
     axis.grid(True, alpha=0.3)
     axis.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    _place(figure, [axis])
     return figure
 
 
@@ -230,6 +262,7 @@ def depth_pitch_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) ->
                             "theta_ref")
     _mark_legs(pitch, legs, names=False)
     _finish_time_axis(pitch, "pitch (deg)", "pitch")
+    _place(figure, figure.axes)
     return figure
 
 
@@ -245,6 +278,7 @@ def speeds_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figu
         _mark_legs(axis, legs, names=number == 0)
         _finish_time_axis(axis, ylabel)
     axes[0].set_title("velocities relative to the water against their references (dashed)", fontsize=10)
+    _place(figure, figure.axes)
     return figure
 
 
@@ -273,6 +307,7 @@ def thrusts_figure(log: Drawable, legs: Sequence[LegInfo], *, max_force: np.ndar
         _mark_legs(axis, legs, names=number == 0)
         _finish_time_axis(axis, f"{name} (N)")
     axes[0].set_title("thrust: applied solid, commanded dotted (axis at most 3x the limit)", fontsize=10)
+    _place(figure, figure.axes)
     return figure
 
 
@@ -295,6 +330,7 @@ def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Fi
     _finish_time_axis(axis, r"$V = \frac{1}{2}\,e^{T} e$ (log scale)",
                       f"Lyapunov functions of the velocity controllers (values <= {LYAPUNOV_FLOOR:g} drawn "
                       f"at {LYAPUNOV_FLOOR:g})")
+    _place(figure, figure.axes)
     return figure
 
 
@@ -321,7 +357,8 @@ def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current
 def render_mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], **figure) -> bytes:
     """The PNG of the figure ``name``, drawn here (keyword arguments as for :func:`mission_figure`)."""
     buffer = io.BytesIO()
-    mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png")
+    mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png",
+                                                      pil_kwargs={"compress_level": PNG_COMPRESSION})
     return buffer.getvalue()
 
 

@@ -1,0 +1,131 @@
+"""The bounded figure log (maresim.report.figure_log): its bounds, what survives the thinning (peaks, leg
+boundaries, gaps) and that where the chunks end changes nothing.
+
+Each test names the bug it was seen to catch, planted in a scratch copy of figure_log.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maresim.report.figure_log import FIX_COLUMNS, PLAN_COLUMNS, SERIES_COLUMNS, FigureLog, summarize
+from maresim.sim.log import TickLog
+
+COLUMNS = tuple(dict.fromkeys(("t", *PLAN_COLUMNS, *FIX_COLUMNS, *SERIES_COLUMNS)))
+STATUS = ("none", "accepted", "rejected")
+DT = 0.01
+
+
+def made_up_log(rows: int, *, seed: int = 0, legs: tuple[int, ...] = ()) -> TickLog:
+    """``rows`` ticks at 100 Hz: a wandering path, noisy series, a fix every 200 ticks (one in 25 rejected);
+    ``legs`` the first tick of every leg after the first."""
+    rng = np.random.default_rng(seed)
+    data = np.zeros((rows, len(COLUMNS)))
+    column = {name: data[:, index] for index, name in enumerate(COLUMNS)}
+    column["t"][:] = DT * np.arange(rows)
+    heading = np.cumsum(rng.normal(0.0, 0.02, rows))
+    column["x"][:] = np.cumsum(0.006 * np.cos(heading))
+    column["y"][:] = np.cumsum(0.006 * np.sin(heading))
+    column["x_est"][:] = column["x"] + rng.normal(0.0, 0.3, rows)
+    column["y_est"][:] = column["y"] + rng.normal(0.0, 0.3, rows)
+    for name in SERIES_COLUMNS:
+        column[name][:] = np.sin(column["t"] / 7.0) + rng.normal(0.0, 0.05, rows)
+    column["fix_x"][:] = np.nan
+    column["fix_y"][:] = np.nan
+    fixes = np.arange(0, rows, 200)
+    column["fix_x"][fixes] = column["x"][fixes] + rng.normal(0.0, 1.5, fixes.size)
+    column["fix_y"][fixes] = column["y"][fixes] + rng.normal(0.0, 1.5, fixes.size)
+    column["fix_status"][fixes] = np.where(np.arange(fixes.size) % 25 == 7, 2.0, 1.0)
+    column["leg"][:] = np.searchsorted(np.asarray(legs, dtype=np.int64), np.arange(rows), side="right")
+    return TickLog(columns=COLUMNS, data=data, categories={"fix_status": STATUS})
+
+
+def fed(log: TickLog, chunk: int, bins: int):
+    return summarize(log, chunk=chunk, bins=bins)
+
+
+def test_the_state_stays_bounded_over_a_million_rows():
+    """Planted: the plan path's buffer as long as the run (never full, so its spacing never doubles): it
+    holds half a million rows."""
+    bins = 2000
+    figure_log = FigureLog(bins)
+    log = made_up_log(1_000_000, legs=(1000, 400_000))
+    for start in range(0, len(log), 6000):
+        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    summary = figure_log.summary()
+    assert summary.rows == 1_000_000
+    assert bins <= figure_log.count <= 2 * bins
+    assert len(summary.series) <= 4 * bins
+    assert len(summary.plan) <= 2 * (2 * bins) + 2 * 3 + 1  # two paths, a leg's ends, the last tick
+    assert all(sample.rows.shape[0] <= 2 * bins for sample in figure_log.fix_samples.values())
+    assert summary.fix_counts == {"accepted": 4800, "rejected": 200}
+    assert figure_log.nbytes() < 4e6
+
+
+def test_a_one_tick_spike_and_dip_survive():
+    """Planted: only the minimum of a bucket kept (the maximum dropped): the spike is lost."""
+    log = made_up_log(123_457)
+    column = log.columns.index("f_port")
+    log.data[77_777, column] = 40.0
+    log.data[99_999, column] = -40.0
+    summary = fed(log, 6000, 500)
+    values, t = summary.series["f_port"], summary.series.t
+    assert values.max() == 40.0 and values.min() == -40.0
+    assert abs(t[values.argmax()] - 77_777 * DT) < 123_457 * DT / 500  # within its bucket
+    assert abs(t[values.argmin()] - 99_999 * DT) < 123_457 * DT / 500
+    series = summary.series.data
+    assert np.all(np.diff(series[:, 0]) >= 0.0)  # in time order
+    assert np.all(np.abs(series[:, 1:]) <= np.abs(log.data[:, [log.columns.index(n) for n in SERIES_COLUMNS]]).max())
+
+
+@pytest.mark.parametrize("chunk", [1000, 5999, 6000])
+def test_every_leg_starts_and_ends_on_its_own_ticks(chunk):
+    """Planted: a leg that starts on the first row of a chunk lost the previous leg's last tick (which was
+    in the chunk before); with a chunk of 6000 the leg boundary at 12000 falls there."""
+    starts = (12_000, 30_001, 30_002, 77_000)
+    log = made_up_log(100_000, legs=starts)
+    plan = fed(log, chunk, 200).plan
+    t, leg = plan.t, plan["leg"]
+    for index, first in enumerate((0, *starts)):
+        last = (*starts, len(log))[index] - 1
+        rows = np.flatnonzero(leg == index)
+        assert t[rows[0]] == pytest.approx(first * DT) and t[rows[-1]] == pytest.approx(last * DT), index
+    assert t[-1] == log.t[-1] and plan["x"][-1] == log["x"][-1]  # the end marker on the last tick
+    assert np.all(np.diff(t) > 0.0)
+
+
+def test_where_the_chunks_end_changes_nothing():
+    """Planted: the partly filled last bucket of a chunk dropped instead of continued by the next chunk;
+    the stride of the fixes restarted at every chunk (ordinals counted from the chunk's start). Each makes
+    the arrays from chunks of 1,000 and of 7,777 rows differ."""
+    log = made_up_log(333_333, legs=(5000, 200_000))
+    small, odd = fed(log, 1000, 300), fed(log, 7777, 300)
+    for part in ("series", "plan", "fixes"):
+        assert np.array_equal(getattr(small, part).data, getattr(odd, part).data, equal_nan=True), part
+    assert small.fix_counts == odd.fix_counts
+    whole = fed(log, len(log), 300)
+    assert np.array_equal(whole.series.data, small.series.data, equal_nan=True)
+
+
+def test_gaps_stay_gaps():
+    """Planted: a bucket without a finite value dropped (or its NaN replaced by the bucket's neighbour):
+    the gap is bridged by a line."""
+    log = made_up_log(200_000)
+    column = log.columns.index("V_horizontal")
+    log.data[50_000:90_000, column] = np.nan
+    log.data[120_001, column] = np.nan  # one NaN tick among finite ones: no gap at this scale
+    series = fed(log, 6000, 400).series
+    t, values = series.t, series["V_horizontal"]
+    inside = (t > 50_000 * DT + 10.0) & (t < 90_000 * DT - 10.0)
+    assert inside.any() and np.all(np.isnan(values[inside]))
+    assert np.all(np.isfinite(values[~((t >= 50_000 * DT - 5.0) & (t <= 90_000 * DT + 5.0))]))
+
+
+def test_short_runs_are_kept_tick_by_tick():
+    """Up to 2 * bins ticks, the series are the ticks themselves (what the figures of a whole log show).
+    Planted: two rows per bucket even at a width of one tick (doubled rows)."""
+    log = made_up_log(700)
+    series = fed(log, 64, 400).series
+    assert np.array_equal(series.t, log.t)
+    assert np.array_equal(series["z"], log["z"])
