@@ -129,3 +129,23 @@ def test_short_runs_are_kept_tick_by_tick():
     series = fed(log, 64, 400).series
     assert np.array_equal(series.t, log.t)
     assert np.array_equal(series["z"], log["z"])
+
+
+def test_a_long_hold_on_a_round_coordinate_leaves_the_transit_its_curves():
+    """A transit of 100 m, then 10^6 ticks of holding with centimetre jitter on y = 0 (a goto target
+    on round coordinates). Planted: the plan grid through (0, 0): every jitter across y = 0 crosses a
+    grid line at every spacing, the spacing runs to its end and the rows are halved by count, leaving the
+    transit a few segments."""
+    transit, hold = 20_000, 1_000_000
+    log = made_up_log(transit + hold)
+    column = {name: log.data[:, index] for index, name in enumerate(log.columns)}
+    s = np.linspace(0.0, 1.0, transit)
+    column["x"][:transit], column["y"][:transit] = 100.0 * s, 30.0 * np.sin(np.pi * s)
+    jitter = np.random.default_rng(3).normal(0.0, 0.02, (hold, 2))
+    column["x"][transit:], column["y"][transit:] = 100.0 + jitter[:, 0], jitter[:, 1]
+    summary = fed(log, 6000, 500)
+    plan = summary.plan
+    during = plan.t < transit * DT
+    assert np.count_nonzero(during) >= 100
+    steps = np.hypot(np.diff(plan["x"][during]), np.diff(plan["y"][during]))
+    assert steps.max() < 2.0  # metres between the rows kept along the transit

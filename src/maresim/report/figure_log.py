@@ -11,19 +11,24 @@ memory independent of the mission's length:
   buckets, so that between ``bins`` and ``2 * bins`` are kept. Peaks survive (a one-tick spike is a
   bucket's maximum); a bucket without a finite value stays NaN, so gaps stay gaps.
 - **plan** (the plan view): real rows, since minima and maxima of x and y taken apart are no path. Of
-  the true path (x, y) and of the estimated one (x_est, y_est) apart, every tick that lies ``spacing`` or
-  more from the last one kept (or where the path starts or stops being known); when ``2 * bins`` are
-  kept, the spacing doubles and the kept rows are thinned again, at that tick, so that a long hold on
-  the spot takes few rows and the transits keep their curves. Also the first and the last tick of every
-  run of the ``leg`` column (legs start and end exactly where they did) and the run's last tick.
-- **fixes** (the positioning fixes scattered on the plan view): the rows with a finite ``fix_x``, thinned
-  in the same way per fix status (every status keeps its own stride, so that rare rejected fixes are not
-  thinned with the many accepted ones), with the exact count of each status.
+  the true path (x, y) and of the estimated one (x_est, y_est) apart, every tick that enters another
+  cell of a square grid (or where the path starts or stops being known), so that the path drawn through
+  them stays within a cell of the true one; the grid's spacing starts at 1 cm and doubles while more
+  than ``2 * bins`` rows are kept, so that a long hold on the spot takes few rows and the transits keep
+  their curves. Also the first and the last tick of every run of the ``leg`` column (legs start and end
+  exactly where they did) and the run's last tick.
+- **fixes** (the positioning fixes scattered on the plan view): the rows with a finite ``fix_x``; of each
+  fix status every ``stride``-th fix, the stride doubling so that at most ``2 * bins`` are kept (every
+  status its own stride, so that rare rejected fixes are not thinned with the many accepted ones); and
+  the exact count of each status.
 
-Every choice depends on a tick's index in the whole run only, never on where a chunk ended: feeding
-the same log in chunks of any size gives identical arrays. The state is a few fixed arrays (about
-2.3 MB with the default columns and bins, plus two rows per leg); ``add`` costs about 0.14 ms per
-thousand rows (compiled passes over the chunk; 3.6 million rows, ten hours at 100 Hz, in 0.5 s).
+Every choice depends on the ticks and their index in the whole run, never on where a chunk ended: feeding
+the same log in chunks of any size gives identical arrays (the cells of a grid are four cells of the
+grid of half its spacing, so thinning the rows kept at the finer spacing gives those the coarser one
+would have kept; only a path that still crosses cells on most ticks at a spacing of 10,000 km is halved
+by count instead). The state is a few fixed arrays (about 2.2 MB with the default columns and bins, plus
+two rows per leg); ``add`` is numpy over the chunk, about 0.2 ms per thousand rows (3.6 million rows,
+ten hours at 100 Hz, in about 0.7 s), with nothing to compile.
 
 ``summary()`` gives a ``FigureSummary`` (three small TickLogs and the fix counts: picklable, to be sent
 to a figure worker), which ``maresim.report.mission_figures`` draws as it draws a whole TickLog.
@@ -34,7 +39,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from numba import njit
 
 from ..sim.log import TickLog
 
@@ -66,110 +70,89 @@ class FigureSummary:
         return self.rows
 
 
-@njit(cache=True, nogil=True)
-def _fold(data, columns, t_column, first_row, width, count, low, high, low_first, t0, t1):
-    """Fold the rows of ``data`` (ticks first_row, first_row + 1, ... of the run) into the buckets of
-    ``width`` ticks; bucket j holds the ticks j * width .. (j + 1) * width - 1, ``count`` of them in use.
-    Returns the new count. Ties keep the earlier tick, so the result is that of the whole run at once."""
-    for i in range(data.shape[0]):
-        j = (first_row + i) // width
-        t = data[i, t_column]
-        if j == count:
-            count += 1
-            t0[j] = t
-            for c in range(columns.size):
-                low[j, c] = np.nan
-                high[j, c] = np.nan
-                low_first[j, c] = True
-        t1[j] = t
-        for c in range(columns.size):
-            value = data[i, columns[c]]
-            if value != value:
-                continue
-            lowest, highest = low[j, c], high[j, c]
-            if lowest != lowest:  # the bucket's first finite value
-                low[j, c] = value
-                high[j, c] = value
-                low_first[j, c] = True
-            elif value < lowest:
-                low[j, c] = value
-                low_first[j, c] = False  # the minimum now comes after the maximum
-            elif value > highest:
-                high[j, c] = value
-                low_first[j, c] = True
-    return count
+def _merge(a: tuple, b: tuple) -> tuple:
+    """(low, high, low_first) of two neighbouring buckets a, b (a earlier) taken as one. A tie keeps a's
+    (the earlier tick); NaN (no finite value) gives way to a value."""
+    low_a, high_a, first_a = a
+    low_b, high_b, first_b = b
+    low_from_b = (low_b < low_a) | (np.isnan(low_a) & ~np.isnan(low_b))
+    high_from_b = (high_b > high_a) | (np.isnan(high_a) & ~np.isnan(high_b))
+    first = np.where(low_from_b == high_from_b, np.where(low_from_b, first_b, first_a),
+                     high_from_b)  # the minimum from a and the maximum from b: the minimum first
+    return np.where(low_from_b, low_b, low_a), np.where(high_from_b, high_b, high_a), first
 
 
-@njit(cache=True, nogil=True)
-def _moved(x, y, last_x, last_y, spacing):
-    """Whether (x, y) is to be kept after (last_x, last_y): it lies ``spacing`` or more away, or one of the
-    two is NaN and the other not (where a path starts or stops being known)."""
-    if (x != x) != (last_x != last_x) or (y != y) != (last_y != last_y):
-        return True
-    return (x - last_x) ** 2 + (y - last_y) ** 2 >= spacing * spacing
+def _buckets(values: np.ndarray, first_row: int, width: int) -> tuple[np.ndarray, tuple]:
+    """The rows of ``values`` (ticks first_row, first_row + 1, ...) in buckets of ``width`` ticks: the
+    row where each bucket starts, and its (low, high, low_first): whether the first tick of the minimum
+    comes no later than the first tick of the maximum (True for a bucket without a finite value)."""
+    m = values.shape[0]
+    bucket = (first_row + np.arange(m)) // width
+    starts = np.flatnonzero(np.diff(bucket, prepend=-1))
+    low, high = np.fmin.reduceat(values, starts, axis=0), np.fmax.reduceat(values, starts, axis=0)
+    if width == 1:
+        return starts, (low, high, np.ones(low.shape, dtype=np.bool_))
+    ends = np.append(starts[1:], m)
+    if len(starts) <= 16:  # wide buckets: a few long runs, each searched for its extremes where they are
+        where_low = np.array([np.argmax(values[a:b] == low[k], axis=0) for k, (a, b) in enumerate(zip(starts, ends))])
+        where_high = np.array([np.argmax(values[a:b] == high[k], axis=0) for k, (a, b) in enumerate(zip(starts, ends))])
+    else:
+        ticks, lengths = np.arange(m)[:, None], ends - starts
+        where_low = np.minimum.reduceat(np.where(values == np.repeat(low, lengths, axis=0), ticks, m), starts, axis=0)
+        where_high = np.minimum.reduceat(np.where(values == np.repeat(high, lengths, axis=0), ticks, m), starts,
+                                         axis=0)
+    return starts, (low, high, where_low <= where_high)
 
 
-@njit(cache=True, nogil=True)
-def _thin_path(rows, order, count, spacing, px, py):
-    """Keep of rows[:count] the first and every row ``spacing`` or more from the last kept; the count."""
-    kept = 1
-    for i in range(1, count):
-        if _moved(rows[i, px], rows[i, py], rows[kept - 1, px], rows[kept - 1, py], spacing):
-            rows[kept] = rows[i]
-            order[kept] = order[i]
-            kept += 1
-    return kept
+#: The origin of the grid of the plan paths (m): far from any mission, so that no grid line but by chance
+#: runs through a point a vehicle holds (a hold at y = 0 would cross a line through 0 at every spacing).
+GRID_ORIGIN = (-7_654_321.123456789, -3_456_789.987654321)
+#: The spacing of the grid of the plan paths (m): the finest, and the coarsest before halving by count.
+SPACING = (0.01, 1e7)
 
 
-@njit(cache=True, nogil=True)
-def _trace(data, columns, xcol, ycol, first_row, state, rows, order, count):
-    """Append to rows[:count] (the ``columns`` of data, ``order`` the tick index) every row that lies
-    state[0] (the spacing, m) or more from the last row kept, in x and y (columns of data; px, py in rows).
-    When the buffer is full, the spacing doubles and the kept rows are thinned again (until a quarter is
-    free, halving them by taking every other one if doubling cannot), so the rows kept depend on the ticks
-    alone, never on where a chunk ended. Returns the count."""
-    limit = rows.shape[0]
-    px, py = state[1], state[2]
-    for i in range(data.shape[0]):
-        x, y = data[i, xcol], data[i, ycol]
-        if count > 0 and not _moved(x, y, rows[count - 1, int(px)], rows[count - 1, int(py)], state[0]):
-            continue
-        if count == limit:
-            tries = 0
-            while count > (3 * limit) // 4 and tries < 64:
-                state[0] *= 2.0
-                count = _thin_path(rows, order, count, state[0], int(px), int(py))
-                tries += 1
-            if count > (3 * limit) // 4:
-                half = 0
-                for k in range(0, count, 2):
-                    rows[half] = rows[k]
-                    order[half] = order[k]
-                    half += 1
-                count = half
-            if not _moved(x, y, rows[count - 1, int(px)], rows[count - 1, int(py)], state[0]):
-                continue
-        for c in range(columns.size):
-            rows[count, c] = data[i, columns[c]]
-        order[count] = first_row + i
-        count += 1
-    return count
+def _cells(rows: np.ndarray, px: int, py: int, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    return (np.floor((rows[:, px] - GRID_ORIGIN[0]) / spacing), np.floor((rows[:, py] - GRID_ORIGIN[1]) / spacing))
+
+
+def _differs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a != b) & ~(np.isnan(a) & np.isnan(b))
 
 
 class _Trace:
-    """Rows of the plan columns where the point (x, y) moved ``spacing`` or more since the last row kept
-    (the spacing doubling so that at most ``limit`` are kept)."""
+    """The rows of the plan columns where the point (x, y) enters another cell of a square grid (or starts
+    or stops being known): a path drawn through them is within a cell of the true one. The grid's spacing
+    starts at SPACING[0] and doubles while more than ``limit`` rows are kept; the cells of a spacing are
+    four cells of half of it, so the rows kept at twice the spacing are those of the rows kept that enter
+    another cell of it, and the rows kept are the same whatever the chunks were."""
 
-    def __init__(self, columns: tuple[str, ...], x: str, y: str, limit: int, spacing: float = 0.01) -> None:
-        self.rows = np.empty((limit, len(columns)))
-        self.order = np.empty(limit, dtype=np.int64)
-        self.count = 0
-        self.x, self.y = x, y
-        self.state = np.array([spacing, columns.index(x), columns.index(y)], dtype=np.float64)
+    def __init__(self, columns: tuple[str, ...], x: str, y: str, limit: int) -> None:
+        self.limit, self.spacing = limit, SPACING[0]
+        self.px, self.py = columns.index(x), columns.index(y)
+        self.rows = np.empty((0, len(columns)))
+        self.order = np.empty(0, dtype=np.int64)
+        self.previous: np.ndarray | None = None  # the plan row of the tick before the chunk
 
-    def add(self, data: np.ndarray, columns: np.ndarray, index, first_row: int) -> None:
-        self.count = _trace(data, columns, index(self.x), index(self.y), first_row, self.state, self.rows,
-                            self.order, self.count)
+    @property
+    def count(self) -> int:
+        return self.rows.shape[0]
+
+    def add(self, plan: np.ndarray, first_row: int) -> None:
+        rows = plan if self.previous is None else np.concatenate([self.previous[None, :], plan])
+        x, y = _cells(rows, self.px, self.py, self.spacing)
+        moved = _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])
+        if self.previous is None:
+            moved = np.concatenate([[True], moved])  # the run's first tick
+        self.previous = plan[-1].copy()
+        self.rows = np.concatenate([self.rows, plan[moved]])
+        self.order = np.concatenate([self.order, first_row + np.flatnonzero(moved)])
+        while self.count > self.limit and self.spacing < SPACING[1]:
+            self.spacing *= 2.0
+            x, y = _cells(self.rows, self.px, self.py, self.spacing)
+            kept = np.concatenate([[True], _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])])
+            self.rows, self.order = self.rows[kept], self.order[kept]
+        if self.count > self.limit:  # a path that crosses cells of any size on every tick: every other row
+            self.rows, self.order = self.rows[::2], self.order[::2]
 
 
 def _width(rows: int, limit: int) -> int:
@@ -268,12 +251,11 @@ class FigureLog:
         width = _width(self.rows, self.limit)
         while self.width < width:
             self._double()
-        self.count = _fold(data, self._series_index, self._t, first, self.width, self.count, self.low,
-                           self.high, self.low_first, self.t0, self.t1)
+        self._fold(data[:, self._series_index], data[:, self._t], first)
         ticks = first + np.arange(m)
         plan = data[:, self._plan_index]
         for path in self.paths:
-            path.add(data, self._plan_index, chunk.columns.index, first)
+            path.add(plan, first)
         self._add_boundaries(data, plan, first)
         self.last = plan[-1].copy()
         fixes = np.flatnonzero(np.isfinite(data[:, self._fix_x]))
@@ -302,22 +284,36 @@ class FigureLog:
             self.boundaries.append(plan[i].copy())
             self.boundary_order.append(first + i)
 
+    def _fold(self, values: np.ndarray, t: np.ndarray, first: int) -> None:
+        """Fold the series ``values`` of ticks first, first + 1, ... into the buckets (the first one into
+        the last bucket kept when that one is not full)."""
+        starts, (low, high, low_first) = _buckets(values, first, self.width)
+        ends = np.append(starts[1:], len(t)) - 1
+        at = self.count
+        if first % self.width:  # the chunk goes on with the last bucket kept
+            at -= 1
+            last = (self.low[at], self.high[at], self.low_first[at])
+            self.low[at], self.high[at], self.low_first[at] = _merge(last, (low[0], high[0], low_first[0]))
+            self.t1[at] = t[ends[0]]
+            starts, ends, low, high, low_first = starts[1:], ends[1:], low[1:], high[1:], low_first[1:]
+            at += 1
+        n = len(starts)
+        self.low[at:at + n], self.high[at:at + n], self.low_first[at:at + n] = low, high, low_first
+        self.t0[at:at + n], self.t1[at:at + n] = t[starts], t[ends]
+        self.count = at + n
+
     def _double(self) -> None:
         """Merge buckets 2j and 2j + 1 into bucket j: the width doubles."""
         n = self.count
         pairs = n // 2
         a, b = slice(0, 2 * pairs, 2), slice(1, 2 * pairs, 2)
-        low_a, low_b, high_a, high_b = self.low[a], self.low[b], self.high[a], self.high[b]
-        low_from_b = (low_b < low_a) | (np.isnan(low_a) & ~np.isnan(low_b))
-        high_from_b = (high_b > high_a) | (np.isnan(high_a) & ~np.isnan(high_b))
-        first = np.where(low_from_b == high_from_b, np.where(low_from_b, self.low_first[b], self.low_first[a]),
-                         high_from_b)  # min from a and max from b: the min first
-        merged = (np.where(low_from_b, low_b, low_a), np.where(high_from_b, high_b, high_a), first,
-                  self.t0[a].copy(), self.t1[b].copy())
-        for array, value in zip((self.low, self.high, self.low_first, self.t0, self.t1), merged):
+        merged = (*_merge((self.low[a], self.high[a], self.low_first[a]),
+                          (self.low[b], self.high[b], self.low_first[b])), self.t0[a].copy(), self.t1[b].copy())
+        arrays = (self.low, self.high, self.low_first, self.t0, self.t1)
+        for array, value in zip(arrays, merged):
             array[:pairs] = value
         if n % 2:  # the last bucket alone (partly filled): it becomes bucket pairs, unchanged
-            for array in (self.low, self.high, self.low_first, self.t0, self.t1):
+            for array in arrays:
                 array[pairs] = array[n - 1]
         self.count = pairs + n % 2
         self.width *= 2
@@ -340,8 +336,8 @@ class FigureLog:
             t[0::2], t[1::2] = self.t0[:n], self.t1[:n]
         series = TickLog(columns=("t", *self.series_columns), data=np.column_stack([t, values]),
                          categories=self._categories(self.series_columns))
-        order = np.concatenate([*(p.order[:p.count] for p in self.paths), self.boundary_order, [self.rows - 1]])
-        rows = np.concatenate([*(p.rows[:p.count] for p in self.paths), np.reshape(self.boundaries, (-1, len(self.plan_columns))),
+        order = np.concatenate([*(p.order for p in self.paths), self.boundary_order, [self.rows - 1]])
+        rows = np.concatenate([*(p.rows for p in self.paths), np.reshape(self.boundaries, (-1, len(self.plan_columns))),
                                self.last[None, :]])
         order, unique = np.unique(order, return_index=True)
         plan = TickLog(columns=self.plan_columns, data=rows[unique], categories=self._categories(self.plan_columns))
