@@ -149,3 +149,36 @@ def test_a_long_hold_on_a_round_coordinate_leaves_the_transit_its_curves():
     assert np.count_nonzero(during) >= 100
     steps = np.hypot(np.diff(plan["x"][during]), np.diff(plan["y"][during]))
     assert steps.max() < 2.0  # metres between the rows kept along the transit
+
+
+def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
+    """Every figure drawn from a FigureLog fed in chunks has the legend entries, the leg marks and the
+    axis limits the whole log gives (the count of rejected fixes the exact one, not that of the rows
+    kept). Planted: the rejected count taken from the fixes kept (thinned)."""
+    from maresim.report.mission_figures import FIGURE_NAMES, mission_figure
+    from maresim.sim.legs import LegInfo
+
+    starts = (0, 30_000, 250_000)
+    log = made_up_log(400_000, legs=starts[1:])
+    legs = [LegInfo(index=k, name=f"leg {k}", vertical_mode="depth", horizontal_mode="goto",
+                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=start * DT,
+                    end_time=((*starts[1:], len(log))[k] - 1) * DT, end_condition_met=True)
+              for k, start in enumerate(starts)]
+    figure_log = FigureLog(30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
+    for start in range(0, len(log), 6000):
+        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    assert all(len(sample.rows) <= 60 for sample in figure_log.fix_samples.values())
+    inputs = {"legs": legs, "current": (0.1, 0.2, 0.0), "max_force": np.full(4, 21.5), "title": "t"}
+    for name in FIGURE_NAMES:
+        whole, part = mission_figure(name, log, **inputs), mission_figure(name, figure_log, **inputs)
+        for axis, other in zip(whole.axes, part.axes, strict=True):
+            legend, other_legend = axis.get_legend(), other.get_legend()
+            assert [t.get_text() for t in legend.get_texts()] == [t.get_text() for t in other_legend.get_texts()]
+            assert [t.get_text() for t in axis.texts] == [t.get_text() for t in other.texts]
+            if name != "plan.png":  # the plan's limits follow the points drawn (equal aspect, data limits)
+                assert np.allclose(axis.get_ylim(), other.get_ylim())
+                assert np.allclose(axis.get_xlim(), other.get_xlim(), rtol=1e-3)  # the envelope of a whole
+                # log may end a run of ticks before its last tick, the summary's last bucket ends on it
+        if name == "plan.png":
+            texts = [t.get_text() for t in part.axes[0].get_legend().get_texts()]
+            assert "fixes rejected (80; shown within 30 m)" in texts
