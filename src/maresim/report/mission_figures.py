@@ -13,6 +13,10 @@
 The time plots mark the start of every leg with a vertical line labelled with the leg's name. The
 ``*_figure`` functions build one figure each (a ``matplotlib.figure.Figure`` outside pyplot, so nothing
 global is left open) for callers who want to show or restyle it.
+
+Every function takes as ``log`` a whole TickLog, or the bounded summary of one fed in chunks
+(``maresim.report.figure_log.FigureLog``, or the ``FigureSummary`` it gives, which is what to send to
+another process): the figures look the same from either.
 """
 
 from __future__ import annotations
@@ -45,12 +49,12 @@ DPI = 110
 #: Time series longer than twice this are drawn through ``envelope`` (a 100 Hz log of an hour has 360,000
 #: ticks, far more than a figure has pixels).
 ENVELOPE_BINS = 2000
-#: The margins of the figures (inches): left for the y tick labels and label (six characters of tick
-#: label), bottom for the x tick labels and label, top for the title and the top axes' title; between two
-#: axes (sharing x, so no tick labels between them), with more where the lower one has a title; right of
-#: the widest legend. Fixed margins instead of constrained layout, which computed them in a layout pass
-#: over every tick label that cost as much as drawing the figure.
-MARGINS = {"left": 0.85, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, "right": 0.1}
+#: The margins of the figures (inches): left of the y axis' tick labels and label, below the x tick labels
+#: and label; above the axes for the figure's title and the top axes' title; between two axes (sharing x,
+#: so no tick labels between them), with more where the lower one has a title; right of the widest
+#: legend. Fixed margins and measured labels instead of constrained layout, which found them in a
+#: layout pass over every artist that cost as much as drawing the figure.
+MARGINS = {"left": 0.12, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, "right": 0.1}
 #: zlib level of the PNGs (1: fastest; the figures are mostly flat colour, so it costs little size).
 PNG_COMPRESSION = 1
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
@@ -139,17 +143,20 @@ def _figure(width: float, height: float, title: str) -> Figure:
 
 
 def _place(figure: Figure, axes) -> None:
-    """Lay ``axes`` (top to bottom) out within MARGINS, leaving room right of them for the widest legend."""
+    """Lay ``axes`` (top to bottom) out within MARGINS, leaving room left of them for the widest y axis
+    (tick labels and label) and right of them for the widest legend."""
     renderer = figure.canvas.get_renderer()
     legends = [legend.get_window_extent(renderer).width for axis in axes if (legend := axis.get_legend())]
+    labels = [axis.yaxis.get_tightbbox(renderer) for axis in axes]
     width, height = figure.get_size_inches()
-    right = (max(legends, default=0.0) / figure.dpi + 0.06) + MARGINS["right"]
+    left = max([box.width for box in labels if box is not None], default=0.0) / figure.dpi + MARGINS["left"]
+    right = max(legends, default=0.0) / figure.dpi + 0.06 + MARGINS["right"]
+    span = max(width - left - right, 0.3 * width)  # a legend wider than the figure: it is cut, the axes stay
     gaps = [MARGINS["gap"] + (MARGINS["title"] if axis.get_title() else 0.0) for axis in axes[1:]]
     each = (height - MARGINS["top"] - MARGINS["bottom"] - sum(gaps)) / len(axes)
     top = height - MARGINS["top"]
     for axis, gap in zip(axes, [*gaps, 0.0]):
-        axis.set_position([MARGINS["left"] / width, (top - each) / height, (width - MARGINS["left"] - right) / width,
-                           each / height])
+        axis.set_position([left / width, (top - each) / height, span / width, each / height])
         top -= each + gap
 
 
