@@ -9,6 +9,7 @@ file read with tomllib, scipy's rotations, the frame conversion written again be
 from __future__ import annotations
 
 import json
+import shutil
 import math
 import tomllib
 from collections import defaultdict
@@ -347,8 +348,8 @@ def test_a_run_on_the_true_state_has_no_estimate_channels(tmp_path):
 
 def _copy_run(flown, folder: Path) -> Path:
     folder.mkdir()
-    for name in ("log.parquet", "summary.json"):
-        (folder / name).write_bytes((flown["folder"] / name).read_bytes())
+    shutil.copytree(flown["folder"] / "log.parquet", folder / "log.parquet")  # a folder of parts
+    (folder / "summary.json").write_bytes((flown["folder"] / "summary.json").read_bytes())
     return folder
 
 
@@ -371,7 +372,7 @@ def test_an_incomplete_run_folder_is_refused_naming_it_and_nothing_is_written(fl
         del summary["geometry"]
         (folder / "summary.json").write_text(json.dumps(summary))
     elif case == "no log":
-        (folder / "log.parquet").unlink()
+        shutil.rmtree(folder / "log.parquet")
     expected = {"missing": "does not exist or is not a folder", "no summary": "has no summary.json",
                 "not json": "summary.json cannot be read as JSON", "not complete": "summary.json is not a complete run summary: it has no complete, files",
                 "no geometry": 'summary.json has no "geometry" list', "no log": "has no log.parquet"}[case]

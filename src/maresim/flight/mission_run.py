@@ -13,6 +13,7 @@ import logging
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
 from ..errors import SimulationError
 from ..sim.integrator import PlantSettings, stop_error
 from ..sim.log import TickLog
+
+if TYPE_CHECKING:
+    from ..report.figure_log import FigureSummary
 
 STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
 #: The status of the result of a Simulation that has not ended.
@@ -73,8 +77,8 @@ class LegFigures:
 class MissionResult:
     """What a run produced: the tick log (at the mission's ``[log] rate_hz``; a :class:`StoredLog` of a run
     streamed to a folder), the legs as flown, how it ended, and the current; ``figure_log`` is what the
-    figures draw (the log itself, or a streamed run's bounded figure log) and ``leg_figures`` the legs'
-    summary figures; ``duration`` and ``supervisor`` are the time and the supervisor's verdict of the last
+    figures draw (the log itself, or a streamed run's bounded FigureSummary: maresim.report.figure_log) and
+    ``leg_figures`` the legs' summary figures; ``duration`` and ``supervisor`` are the time and the supervisor's verdict of the last
     tick (0.0 and "normal" before the first)."""
 
     mission: LoadedMission
@@ -84,7 +88,7 @@ class MissionResult:
     message: str | None
     current: tuple[float, float, float]
     max_force: np.ndarray
-    figure_log: TickLog
+    figure_log: TickLog | FigureSummary
     leg_figures: LegFigures
     duration: float
     supervisor: str
@@ -210,7 +214,7 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
     if log is None:
         every = log_every(mission.log.rate_hz, simulation.control_period)
         log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
-        figure_log = log
+        figure_log = whole  # every tick, summarised as a streamed run's when drawn (figure_inputs)
         leg_figures = LegFigures(log=whole, legs=planned_legs(loaded), max_force=simulation.max_force,
                                  chunk_rows=chunk_ticks(simulation.control_period))
     rows = simulation.rows
@@ -251,8 +255,14 @@ def summary_of(result: MissionResult) -> dict:
 
 
 def figure_inputs(result: MissionResult) -> dict:
-    """The keyword arguments of ``report.mission_figures.mission_figure`` for this run (all picklable)."""
-    return {"log": result.figure_log, "legs": result.legs, "current": result.current, "max_force": result.max_force,
+    """The keyword arguments of ``report.mission_figures.mission_figure`` for this run (all picklable): the
+    figures are drawn from the bounded FigureSummary, the same for a run held whole as for a streamed one."""
+    from ..report.figure_log import summarize
+
+    drawn = result.figure_log
+    if isinstance(drawn, TickLog):
+        drawn = summarize(drawn, chunk_ticks(result.mission.gains.loop.control_period))
+    return {"log": drawn, "legs": result.legs, "current": result.current, "max_force": result.max_force,
             "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"}
 
 
@@ -264,25 +274,15 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     return {name: render_mission_figure(name, **inputs) for name in FIGURE_NAMES}
 
 
-class _CollectedLog:  # TEMPORARY stand-in for the bounded figure log
-    def __init__(self):
-        self.chunks, self.columns, self.categories = [], None, {}
-
-    def add(self, chunk):
-        self.chunks.append(np.array(chunk.data))
-        self.columns, self.categories = chunk.columns, chunk.categories
-
-    def log(self):
-        return TickLog(self.columns, np.concatenate(self.chunks), self.categories)
-
-
 def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None,
                  settings: PlantSettings | None = None, chunk_seconds: float = CHUNK_SECONDS) -> MissionResult:
     """Fly ``loaded`` to its end ``chunk_seconds`` of mission at a time, in memory that does not grow with
     the mission: every tick of each chunk feeds the legs' figures and the bounded figure log, and the rows
     the log keeps (``[log] rate_hz``) go to ``log_sink`` as they are flown. The result's ``log`` is the figure
-    log (a streamed run's log is where ``log_sink`` put it). A run stopped by the integrator raises
-    SimulationError with the result up to then as ``partial``, after every chunk flown went to ``log_sink``."""
+    log's plan rows (real rows, thinned by distance; a streamed run's log is where ``log_sink`` put it). A
+    run stopped by the integrator raises SimulationError with the result up to then as ``partial``, after
+    every chunk flown went to ``log_sink``."""
+    from ..report.figure_log import FigureLog
     from ..report.metrics import LegFiguresAccumulator
     from .simulation import Simulation
 
@@ -290,17 +290,17 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
                             log_rows=chunk_ticks(loaded.gains.loop.control_period, chunk_seconds))
     every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
     accumulator = LegFiguresAccumulator(planned_legs(loaded), simulation.max_force, max_rows=simulation.ticks)
-    figure_log = _CollectedLog()
+    figure_log = FigureLog()
     logger.info("flying %s in chunks of %g s: %d legs, %d ticks at most", loaded.mission.name, chunk_seconds,
                 len(loaded.mission.legs), simulation.ticks)
     for first, chunk in simulation.chunks():
-        accumulator.add(chunk)
-        figure_log.add(chunk)
-        if log_sink is not None:
+        if log_sink is not None:  # first: its writer thread works while the rest of the chunk is read
             rows = kept_rows(first, len(chunk), every, simulation.done)
             log_sink(TickLog(chunk.columns, chunk.data[rows], chunk.categories))
-    drawn = figure_log.log()
-    return result_of(simulation, log=drawn, figure_log=drawn, leg_figures=LegFigures(accumulator))
+        accumulator.add(chunk)
+        figure_log.add(chunk)
+    drawn = figure_log.summary()
+    return result_of(simulation, log=drawn.plan, figure_log=drawn, leg_figures=LegFigures(accumulator))
 
 
 def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
