@@ -126,21 +126,26 @@ def _draw_figure(name: str) -> bytes:
 class _FigureWorker:
     """Draws a run's figures in one worker process and in this one, each taking the next figure left.
 
-    The worker is a forkserver (or spawn) process, never a fork of this one, started before the flight
-    so that its start-up overlaps it; the inputs are sent once, then one figure at a time, so that
+    The worker is a fork of this one on Linux (started before the flight, while this process has no other
+    thread; it only draws), else a forkserver (or spawn) process, so that its start-up overlaps the flight; the inputs are sent once, then one figure at a time, so that
     neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
     start, it died) is drawn here: a figure is never lost.
     """
 
     def __enter__(self) -> _FigureWorker:
         import multiprocessing
+        import threading
         from concurrent.futures import ProcessPoolExecutor
 
         self.pool = None
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
         if cores < 2:
             return self  # one core: a second process would only add its start-up
-        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        # a fork shares this process's imports (numba, the mission's modules: 0.6 s a process); it is safe while
+        # this process has no other thread, and the worker only draws (it never compiles); else a fresh process
+        forkable = sys.platform == "linux" and threading.active_count() == 1
+        method = "fork" if forkable else (
+            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
         self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
         try:
             self.pool.submit(_import_figures)
