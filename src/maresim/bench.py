@@ -297,8 +297,24 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
          f"{figures['step_loop_real_time_factor']:,.0f} x real time", ">= 2,000 x"),
         ("the same loop interpreted (numba off)", f"{figures['interpreted_real_time_factor']:,.0f} x real time",
          "(reference)"),
-        ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 3 s"),
+        ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 2 s"),
     ]
+    if "endurance_36000_seconds" in figures:
+        rows += [
+            ("`maresim run` of a 36,000 s (10 h) mission, true state, plots included",
+             f"{figures['endurance_36000_seconds']:.1f} s, peak RSS {figures['endurance_36000_peak_mib']:.0f} MiB",
+             "<= 12 s, <= 400 MB"),
+            ("peak RSS of that run minus that of the same mission of 3,600 s",
+             f"{figures['endurance_36000_peak_mib'] - figures['endurance_3600_peak_mib']:+.0f} MiB", "<= 100 MB"),
+            ("marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s)",
+             f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
+            ("`log.parquet` per hour of mission at 100 Hz (true state)",
+             f"{figures['endurance_36000_log_mb'] / 10.0:.0f} MB", "(measured)"),
+            (f"sweep of {figures['endurance_sweep_runs']:.0f} runs of the 10 h mission on every core "
+             "(peak RSS of the largest worker)",
+             f"{figures['endurance_sweep_seconds']:.0f} s, {figures['endurance_sweep_peak_mib_worker']:.0f} MiB",
+             "<= 500 MB a worker"),
+        ]
     if "cold_compile_seconds" in figures:
         rows.append(("cold compile (first run, empty cache)", f"{figures['cold_compile_seconds']:.1f} s",
                      "<= 20 % above before"))

@@ -481,12 +481,15 @@ def bench(
                                 "(the cold compile included)."),
     cold: bool = typer.Option(False, "--cold", help="Also time the cold compile: import and fly the tour once in a "
                               "fresh process with an empty numba cache (about a minute)."),
+    endurance: bool = typer.Option(False, "--endurance", help="Also time maresim run of 600 s to 10 h missions and a "
+                                   "sweep of 20 ten-hour runs (about three minutes)."),
 ) -> None:
     """Time the compiled plant, the closed loop, maresim run and (optionally) the cold compile and a sweep;
     print the figures."""
-    from .bench import run_benchmarks, run_sweep_benchmark
+    from .bench import run_benchmarks, run_endurance_benchmarks, run_sweep_benchmark
 
     cold = cold or readme is not None
+    endurance = endurance or readme is not None
     figures = run_benchmarks(repeats=repeats, cold=cold)
     typer.echo(f"machine: {figures['machine']}")
     typer.echo(f"numba cache warm before start: {'yes' if figures['cache_warm'] else 'no'}")
@@ -517,6 +520,17 @@ def bench(
                    f"{sweep['sweep_seconds']:.1f} s wall ({sweep['sweep_seconds'] / sweep_runs * 1e3:.0f} ms per run); "
                    f"peak memory {sweep['sweep_peak_mib_main']:.0f} MiB main, {sweep['sweep_peak_mib_worker']:.0f} MiB "
                    f"largest worker   (targets: 1,000 runs <= 120 s, <= 1 GiB)")
+    if endurance:
+        figures.update(run_endurance_benchmarks())
+        for seconds in (600, 3600, 6000, 36000):
+            typer.echo(f"maresim run of the endurance mission, {seconds:,} s on the true state: "
+                       f"{figures[f'endurance_{seconds}_seconds']:.2f} s wall, peak RSS "
+                       f"{figures[f'endurance_{seconds}_peak_mib']:.0f} MiB, log {figures[f'endurance_{seconds}_log_mb']:.0f} MB")
+        typer.echo(f"  marginal end-to-end speed (6,000 s run minus 600 s run): "
+                   f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
+        typer.echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: {figures['endurance_sweep_seconds']:.0f} s "
+                   f"wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
+                   f"(target <= 500 MB)")
     if readme is not None:
         import datetime
 
