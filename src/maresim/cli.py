@@ -542,5 +542,23 @@ def bench(
         typer.echo(f"wrote the benchmark table into {readme}")
 
 
+def main() -> None:
+    """The ``maresim`` command: the app, then an exit without the interpreter's teardown of numba and LLVM
+    (0.3 s of a 2.7 s run): by then every file is written and closed, the workers are joined, and the log
+    handlers and standard streams are flushed here. An unexpected exception keeps its traceback."""
+    try:
+        app()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):  # a reader that went away (maresim ... | head), a closed stream
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    app()
+    main()
