@@ -23,7 +23,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/maresim bench
 
-# Regenerate the README's benchmark table (about five minutes: it includes a sweep of 1,000 runs and the
+# Regenerate the README's benchmark table (about eight minutes: it includes a sweep of 1,000 runs, the endurance runs and the
 # cold compile).
 bench-readme: $(STAMP)
 	$(BIN)/maresim bench --sweep-runs 1000 --readme README.md

@@ -118,8 +118,8 @@ def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
     """`maresim run` of a 10-hour mission, killed (SIGKILL) once three parts are on disk, leaves log.parquet
     readable (pyarrow reads the folder) with whole parts only: as many rows as parts times the chunk's
     ticks, and they are the first rows of the same mission flown in memory. No summary.json is left.
-    Planted and caught: the parts written in place (not through a temporary): a killed write left a
-    truncated part that pyarrow refused."""
+    Guards against: the log held until the end of the run (no part appears while it flies), a part left
+    half-written (the rows would not be whole parts; each part is renamed into place whole)."""
     mission = _long(tmp_path, 36000.0)
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "run", str(mission), "--out", str(out)],
@@ -145,14 +145,15 @@ def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
 
 
 def test_the_log_keeps_its_rate_and_the_summary_every_tick(tmp_path):
-    """With [log] rate_hz = 10 the log holds every 10th tick of the full-rate flight and its last row, in
-    memory and streamed alike, and the summary is that of the full-rate flight (computed on every tick).
-    Planted and caught: the summary computed on the kept rows (hold_p95 and time_to_proximity moved), the
-    kept rows offset by one chunk's remainder, the last row dropped."""
-    every_tick = fly(load_mission(_long(tmp_path, 150.57)))
-    loaded = load_mission(_long(tmp_path, 150.57, log="\n[log]\nrate_hz = 10.0\n", name="ten.toml"))
-    kept = np.append(np.arange(0, len(every_tick.log), 10), len(every_tick.log) - 1)
-    assert len(every_tick.log) - 1 not in kept[:-1]  # the last row is not a multiple of 10 ticks
+    """With [log] rate_hz = 100/7 Hz the log holds every 7th tick of the full-rate flight (from t = 0, across
+    chunks of 30,000 ticks, not a multiple of 7) and its last row, in memory and streamed alike, and the
+    summary is that of the full-rate flight (computed on every tick). Planted and caught: the summary
+    computed on the kept rows, the kept rows counted from each chunk's start, the last row dropped."""
+    every_tick = fly(load_mission(_long(tmp_path, 700.57)))
+    loaded = load_mission(_long(tmp_path, 700.57, log=f"\n[log]\nrate_hz = {100.0 / 7.0!r}\n", name="ten.toml"))
+    kept = np.append(np.arange(0, len(every_tick.log), 7), len(every_tick.log) - 1)
+    assert len(every_tick.log) - 1 not in kept[:-1]  # the last row is not a multiple of 7 ticks
+    assert round(CHUNK_SECONDS / 0.01) % 7 != 0 and len(every_tick.log) > 2 * round(CHUNK_SECONDS / 0.01)
     in_memory = fly(loaded)
     np.testing.assert_array_equal(in_memory.log.data, every_tick.log.data[kept])
     result, _ = fly_to_folder(loaded, tmp_path / "run", plots=False)
@@ -191,3 +192,20 @@ def test_the_api_runs_into_a_folder_and_reads_the_log_lazily(tmp_path):
     chunks = list(streamed.log_chunks(["y"]))
     assert len(chunks) == len(part_files(tmp_path / "run" / "log.parquet"))
     np.testing.assert_array_equal(np.concatenate([chunk.y.to_numpy() for chunk in chunks]), flown.log.y.to_numpy())
+
+
+def test_the_csv_log_of_a_streamed_run_is_the_parquet_log(tmp_path):
+    """With csv, log.csv holds one header and every row of every part, in order (its t and its labels equal
+    the Parquet log's), and no temporary file is left. Planted and caught: a header written per part, the
+    last part's rows not written before the rename."""
+    import pyarrow.csv as pcsv
+
+    loaded = load_mission(TOUR)
+    fly_to_folder(loaded, tmp_path / "run", csv=True, plots=False)
+    stored = pq.read_table(tmp_path / "run" / "log.parquet")
+    assert len(part_files(tmp_path / "run" / "log.parquet")) > 1
+    written = pcsv.read_csv(tmp_path / "run" / "log.csv")
+    assert written.num_rows == stored.num_rows and written.column_names == stored.column_names
+    np.testing.assert_array_equal(written.column("t").to_numpy(), stored.column("t").to_numpy())
+    assert written.column("guidance_phase").to_pylist() == stored.column("guidance_phase").cast("string").to_pylist()
+    assert sorted(p.name for p in (tmp_path / "run").iterdir() if p.name.startswith(".")) == [".maresim.lock"]
