@@ -185,7 +185,7 @@ def test_an_unexpected_error_in_a_run_is_recorded_not_raised(monkeypatch):
     from maresim.campaign.sweep import fly_run
     from maresim.mission.loading import load_mission
 
-    def broken(loaded):
+    def broken(loaded, **options):
         raise ZeroDivisionError("division by zero")
 
     monkeypatch.setattr(mission_run, "fly_streamed", broken)

@@ -163,7 +163,7 @@ def fly_run(plan: SweepPlan, index: int, base: LoadedMission, dispersion) -> tup
         mission_seed, values, loaded = sweep_run(plan, index, base, dispersion)
         row["seed"] = mission_seed
         row.update({f"dispersed.{column_name(name)}": float(value) for name, value in values.items()})
-        result = fly_streamed(loaded)
+        result = fly_streamed(loaded, figures=index < PATH_RUNS)  # the figure log gives the overlay's path
         summary = summary_of(result)
         row["status"] = result.status
         row["reason"] = result.message or ""

@@ -76,19 +76,19 @@ class LegFigures:
 @dataclasses.dataclass(frozen=True, slots=True)
 class MissionResult:
     """What a run produced: the tick log (at the mission's ``[log] rate_hz``; a :class:`StoredLog` of a run
-    streamed to a folder), the legs as flown, how it ended, and the current; ``figure_log`` is what the
+    streamed to a folder; None for a sweep's run flown without figures), the legs as flown, how it ended, and the current; ``figure_log`` is what the
     figures draw (the log itself, or a streamed run's bounded FigureSummary: maresim.report.figure_log) and
     ``leg_figures`` the legs' summary figures; ``duration`` and ``supervisor`` are the time and the supervisor's verdict of the last
     tick (0.0 and "normal" before the first)."""
 
     mission: LoadedMission
-    log: TickLog
+    log: TickLog | None
     legs: list[LegInfo]
     status: str
     message: str | None
     current: tuple[float, float, float]
     max_force: np.ndarray
-    figure_log: TickLog | FigureSummary
+    figure_log: TickLog | FigureSummary | None
     leg_figures: LegFigures
     duration: float
     supervisor: str
@@ -211,7 +211,7 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
     if not ended:  # still running, or stopped by the integrator: the active leg ends where the run is
         flown = [info if not math.isnan(info.end_time) else dataclasses.replace(info, end_time=stop_time)
                  for info in flown]
-    if log is None:
+    if leg_figures is None:  # the Simulation holds its whole log
         every = log_every(mission.log.rate_hz, simulation.control_period)
         log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
         figure_log = whole  # every tick, summarised as a streamed run's when drawn (figure_inputs)
@@ -274,14 +274,16 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     return {name: render_mission_figure(name, **inputs) for name in FIGURE_NAMES}
 
 
-def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None,
+def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None, figures: bool = True,
                  settings: PlantSettings | None = None, chunk_seconds: float = CHUNK_SECONDS) -> MissionResult:
     """Fly ``loaded`` to its end ``chunk_seconds`` of mission at a time, in memory that does not grow with
     the mission: every tick of each chunk feeds the legs' figures and the bounded figure log, and the rows
     the log keeps (``[log] rate_hz``) go to ``log_sink`` as they are flown. The result's ``log`` is the figure
-    log's plan rows (real rows, thinned by distance; a streamed run's log is where ``log_sink`` put it). A
-    run stopped by the integrator raises SimulationError with the result up to then as ``partial``, after
-    every chunk flown went to ``log_sink``."""
+    log's plan rows (real rows, thinned by distance; a streamed run's log is where ``log_sink`` put it);
+    without ``figures`` (a sweep's run: 30 % of the time of the tour goes to the figure log) there is no
+    figure log, and the result's ``log`` and ``figure_log`` are None. A run stopped by the integrator
+    raises SimulationError with the result up to then as ``partial``, after every chunk flown went to
+    ``log_sink``."""
     from ..report.figure_log import FigureLog
     from ..report.metrics import LegFiguresAccumulator
     from .simulation import Simulation
@@ -290,7 +292,7 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
                             log_rows=chunk_ticks(loaded.gains.loop.control_period, chunk_seconds))
     every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
     accumulator = LegFiguresAccumulator(planned_legs(loaded), simulation.max_force, max_rows=simulation.ticks)
-    figure_log = FigureLog()
+    figure_log = FigureLog() if figures else None
     logger.info("flying %s in chunks of %g s: %d legs, %d ticks at most", loaded.mission.name, chunk_seconds,
                 len(loaded.mission.legs), simulation.ticks)
     for first, chunk in simulation.chunks():
@@ -298,9 +300,11 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
             rows = kept_rows(first, len(chunk), every, simulation.done)
             log_sink(TickLog(chunk.columns, chunk.data[rows], chunk.categories))
         accumulator.add(chunk)
-        figure_log.add(chunk)
-    drawn = figure_log.summary()
-    return result_of(simulation, log=drawn.plan, figure_log=drawn, leg_figures=LegFigures(accumulator))
+        if figure_log is not None:
+            figure_log.add(chunk)
+    drawn = figure_log.summary() if figure_log is not None else None
+    return result_of(simulation, log=drawn.plan if drawn is not None else None, figure_log=drawn,
+                     leg_figures=LegFigures(accumulator))
 
 
 def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
