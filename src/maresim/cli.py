@@ -536,7 +536,7 @@ def bench(
 
         from .bench import markdown_table, write_readme_table
 
-        command = (f"maresim bench --repeats {repeats} --cold"
+        command = (f"maresim bench --repeats {repeats} --cold --endurance"
                    + (f" --sweep-runs {sweep_runs}" if sweep_runs else ""))
         write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
         typer.echo(f"wrote the benchmark table into {readme}")
