@@ -509,7 +509,7 @@ def bench(
     typer.echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
                f"real time; compiled / interpreted = {ratio:,.0f}")
     typer.echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
-               f"   (target <= 3 s)")
+               f"   (target <= 2 s)")
     if cold:
         typer.echo(f"cold compile (first run, empty cache: import maresim, fly the tour once): "
                    f"{figures['cold_compile_seconds']:.1f} s wall   (target <= 20 % above before)")
