@@ -133,7 +133,8 @@ def test_cold_compile_runs_a_fresh_process_on_an_empty_cache(monkeypatch):
 
 
 def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_path):
-    """Catches --cold (or --readme, whose table has the cold row) not asking for the cold figure."""
+    """Catches --cold (or --readme, whose table has the cold and endurance rows) not asking for the cold
+    figure, and --readme not running the endurance benchmarks (its table would lack the 10 h rows)."""
     from maresim import bench
 
     asked = []
@@ -148,7 +149,18 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
         asked.append(cold)
         return {**figures, **({"cold_compile_seconds": 47.0} if cold else {})}
 
+    endurance = {f"endurance_{seconds}_{what}": value for seconds in (600, 3600, 6000, 36000)
+                 for what, value in (("seconds", seconds / 5000.0), ("peak_mib", 300.0), ("log_mb", seconds / 130.0))}
+    endurance.update(endurance_marginal_real_time_factor=5400.0, endurance_sweep_runs=20,
+                     endurance_sweep_seconds=60.0, endurance_sweep_peak_mib_worker=210.0)
+    ran = []
+
+    def fake_endurance():
+        ran.append(True)
+        return endurance
+
     monkeypatch.setattr(bench, "run_benchmarks", fake_benchmarks)
+    monkeypatch.setattr(bench, "run_endurance_benchmarks", fake_endurance)
     plain = runner.invoke(app, ["bench", "--repeats", "1"])
     assert plain.exit_code == 0 and "cold compile" not in plain.output
     cold = runner.invoke(app, ["bench", "--repeats", "1", "--cold"])
@@ -157,9 +169,12 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
     readme = tmp_path / "README.md"
     readme.write_text(f"{bench.README_START}\n{bench.README_END}\n")
     assert runner.invoke(app, ["bench", "--repeats", "1", "--readme", str(readme)]).exit_code == 0
-    assert asked == [False, True, True]
+    assert asked == [False, True, True] and ran == [True]
     text = readme.read_text()
-    assert "`maresim bench --repeats 1 --cold`" in text and "| cold compile (first run, empty cache) | 47.0 s |" in text
+    assert "`maresim bench --repeats 1 --cold --endurance`" in text
+    assert "| cold compile (first run, empty cache) | 47.0 s |" in text
+    assert "| `maresim run` of a 36,000 s (10 h) mission, true state, plots included | 7.2 s, peak RSS 300 MiB |" in text
+    assert "| marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s) | 5,400 x real time |" in text
 
 
 # --- the output folder, the terminal and the pipe -------------------------------------------------------
