@@ -127,8 +127,8 @@ class _FigureWorker:
     """Draws a run's figures in one worker process and in this one, each taking the next figure left.
 
     The worker is a fork of this one on Linux (started before the flight, while this process has no other
-    thread; it only draws), else a forkserver (or spawn) process, so that its start-up overlaps the flight; the inputs are sent once, then one figure at a time, so that
-    neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
+    thread; it only draws), else a forkserver (or spawn) process, so that its start-up overlaps the flight;
+    the inputs are sent once, then one figure at a time, so that neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
     start, it died) is drawn here: a figure is never lost.
     """
 
@@ -525,11 +525,12 @@ def bench(
         for seconds in (600, 3600, 6000, 36000):
             typer.echo(f"maresim run of the endurance mission, {seconds:,} s on the true state: "
                        f"{figures[f'endurance_{seconds}_seconds']:.2f} s wall, peak RSS "
-                       f"{figures[f'endurance_{seconds}_peak_mib']:.0f} MiB, log {figures[f'endurance_{seconds}_log_mb']:.0f} MB")
+                       f"{figures[f'endurance_{seconds}_peak_mib']:.0f} MiB, "
+                       f"log {figures[f'endurance_{seconds}_log_mb']:.0f} MB")
         typer.echo(f"  marginal end-to-end speed (6,000 s run minus 600 s run): "
                    f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
-        typer.echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: {figures['endurance_sweep_seconds']:.0f} s "
-                   f"wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
+        typer.echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: "
+                   f"{figures['endurance_sweep_seconds']:.0f} s wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
                    f"(target <= 500 MB)")
     if readme is not None:
         import datetime

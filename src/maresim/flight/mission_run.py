@@ -76,10 +76,11 @@ class LegFigures:
 @dataclasses.dataclass(frozen=True, slots=True)
 class MissionResult:
     """What a run produced: the tick log (at the mission's ``[log] rate_hz``; a :class:`StoredLog` of a run
-    streamed to a folder; None for a sweep's run flown without figures), the legs as flown, how it ended, and the current; ``figure_log`` is what the
-    figures draw (the log itself, or a streamed run's bounded FigureSummary: maresim.report.figure_log) and
-    ``leg_figures`` the legs' summary figures; ``duration`` and ``supervisor`` are the time and the supervisor's verdict of the last
-    tick (0.0 and "normal" before the first)."""
+    streamed to a folder; None for a sweep's run flown without figures), the legs as flown, how it ended,
+    and the current; ``figure_log`` is what the figures draw (the whole log, or a streamed run's bounded
+    FigureSummary: maresim.report.figure_log) and ``leg_figures`` the legs' summary figures; ``duration``
+    and ``supervisor`` are the time and the supervisor's verdict of the last tick (0.0 and "normal" before
+    the first)."""
 
     mission: LoadedMission
     log: TickLog | None
