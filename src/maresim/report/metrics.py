@@ -708,7 +708,8 @@ class LegFiguresAccumulator:
     times may be unknown yet. Chunks are consecutive TickLogs with the same columns and categories, ``t``
     non-decreasing across them; a chunk boundary may fall anywhere (inside a leg, at a leg change).
     ``max_rows`` bounds the rows of any leg (the run's ticks): with it the buffer of ``hold_p95`` keeps the
-    ceil(0.05 max_rows) + 2 largest holding distances of a goto leg, which is exact (see ``_Largest``); without it, every holding distance is kept (exact, not bounded).
+    ceil(0.05 max_rows) + 2 largest holding distances of a goto leg, which is exact (see ``_Largest``);
+    without it, every holding distance is kept (exact, not bounded).
     Rows whose ``leg`` value is not one of ``legs`` are ignored.
     """
 
