@@ -91,7 +91,7 @@ def test_a_streamed_run_writes_the_log_and_summary_of_the_run_flown_in_memory(tm
     _assert_same_rows(pq.read_table(tmp_path / "run" / "log.parquet"), flown.log)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     expected = json.loads(json.dumps(summary_of(flown)))
-    assert summary["legs"] == expected["legs"] and summary["duration"] == expected["duration"]
+    assert {key: summary[key] for key in expected} == expected
     assert isinstance(result.log, StoredLog) and len(result.log) == len(flown.log)
     np.testing.assert_array_equal(result.log["z"], flown.log["z"])
 
@@ -114,15 +114,30 @@ def test_a_stored_log_reads_a_leg_or_a_window_alone(tmp_path):
     np.testing.assert_array_equal(result.log.labels("guidance_phase"), flown.log.labels("guidance_phase"))
 
 
+def _processes_naming(text: str) -> list[int]:
+    """The processes whose command line holds ``text``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and text in (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode():
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
+
+
 def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
-    """`maresim run` of a 10-hour mission, killed (SIGKILL) once three parts are on disk, leaves log.parquet
-    readable (pyarrow reads the folder) with whole parts only: as many rows as parts times the chunk's
-    ticks, and they are the first rows of the same mission flown in memory. No summary.json is left.
-    Guards against: the log held until the end of the run (no part appears while it flies), a part left
-    half-written (the rows would not be whole parts; each part is renamed into place whole)."""
+    """`maresim run --csv` of a 10-hour mission, killed (SIGKILL) once three parts are on disk, leaves
+    log.parquet readable (pyarrow reads the folder) with whole parts only: as many rows as parts times the
+    chunk's ticks, and they are the first rows of the same mission flown in memory. No summary.json is
+    left, no process of the run survives it, and the next run into the folder succeeds and leaves no
+    temporary file of the killed one. Guards against: the log held until the end of the run (no part
+    appears while it flies), a part left half-written (the rows would not be whole parts); planted and
+    caught: the figure worker outliving the run (a fork holding the folder's lock: the next run was
+    refused), the CSV's temporary file named so that no later run removes it."""
     mission = _long(tmp_path, 36000.0)
     out = tmp_path / "run"
-    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "run", str(mission), "--out", str(out)],
+    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "run", str(mission), "--out", str(out), "--csv"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 600.0
     try:
@@ -134,6 +149,10 @@ def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
         os.kill(process.pid, signal.SIGKILL)
     finally:
         process.wait()
+    deadline = time.monotonic() + 10.0
+    while _processes_naming(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_naming(str(out)) == []
     assert not (out / "summary.json").exists()
     table = pq.read_table(out / "log.parquet")
     parts = part_files(out / "log.parquet")
@@ -142,6 +161,11 @@ def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
     duration = table.column("t")[-1].as_py()
     flown = fly(load_mission(_long(tmp_path, duration, name="prefix.toml")))
     _assert_same_rows(table, flown.log)
+    assert [p.name for p in out.iterdir() if p.name.endswith(".tmp")]  # the CSV being written when killed
+    rerun = subprocess.run([sys.executable, "-m", "maresim.cli", "run", str(_long(tmp_path, 30.0, name="short.toml")),
+                            "--out", str(out)], capture_output=True, text=True)
+    assert rerun.returncode == 0, rerun.stderr
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [".maresim.lock"]
 
 
 def test_the_log_keeps_its_rate_and_the_summary_every_tick(tmp_path):
@@ -209,3 +233,62 @@ def test_the_csv_log_of_a_streamed_run_is_the_parquet_log(tmp_path):
     np.testing.assert_array_equal(written.column("t").to_numpy(), stored.column("t").to_numpy())
     assert written.column("guidance_phase").to_pylist() == stored.column("guidance_phase").cast("string").to_pylist()
     assert sorted(p.name for p in (tmp_path / "run").iterdir() if p.name.startswith(".")) == [".maresim.lock"]
+
+
+def test_a_write_that_fails_mid_run_leaves_whole_parts_from_the_first_and_no_csv(tmp_path, monkeypatch):
+    """The third part failing (a full disk) raises WriteError naming it; the two parts before it stay, no
+    later part is written (a hole in the log would read as one table with minutes missing), and neither
+    summary.json nor log.csv nor a temporary is left. Planted and caught: the writer going on after a
+    failed part (parts 0, 1, 3 ... were left), the CSV renamed into place after a failure."""
+    import errno
+
+    from maresim.output_folder import WriteError
+
+    real = pq.write_table
+    calls = []
+
+    def third_fails(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pq, "write_table", third_fails)
+    with pytest.raises(WriteError) as caught:
+        fly_to_folder(load_mission(_long(tmp_path, 1800.0)), tmp_path / "run", csv=True, plots=False)
+    assert "part-00002.parquet" in str(caught.value)
+    assert [p.name for p in part_files(tmp_path / "run" / "log.parquet")] == ["part-00000.parquet",
+                                                                               "part-00001.parquet"]
+    assert pq.read_table(tmp_path / "run" / "log.parquet").num_rows == 2 * round(CHUNK_SECONDS / 0.01)
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == sorted(
+        [".maresim.lock", "log.parquet", "mission.toml", "vehicle.toml", "vehicle.gains.toml"])
+
+
+def test_a_streamed_result_saves_elsewhere_and_never_onto_its_own_log(tmp_path):
+    """save() of maresim.run's result into another folder writes the same parts and summary; into its own
+    folder it is refused, and the log there is left whole. Planted and caught: saving a StoredLog read as
+    an in-memory log (AttributeError), the parts deleted before they were read (an empty log with
+    complete: true)."""
+    import maresim
+
+    streamed = maresim.run(TOUR, tmp_path / "run", plots=False)
+    streamed.save(tmp_path / "copy")
+    parts = [p.name for p in part_files(tmp_path / "run" / "log.parquet")]
+    assert parts == [p.name for p in part_files(tmp_path / "copy" / "log.parquet")]
+    for part in parts:  # the same rows and the same provenance: the same bytes
+        assert (tmp_path / "copy" / "log.parquet" / part).read_bytes() == (
+            tmp_path / "run" / "log.parquet" / part).read_bytes(), part
+    assert json.loads((tmp_path / "copy" / "summary.json").read_text())["legs"] == streamed.summary["legs"]
+    with pytest.raises(InputError, match="already written there"):
+        streamed.save(tmp_path / "run")
+    assert [p.name for p in part_files(tmp_path / "run" / "log.parquet")] == parts
+
+
+def test_a_column_the_log_lacks_is_refused_by_name(tmp_path):
+    """read_log of a column the log does not have is a KeyError naming it, streamed or in memory (it was
+    pyarrow's schema dump, and tuple.index's message)."""
+    import maresim
+
+    for result in (maresim.run(TOUR, tmp_path / "run", plots=False), maresim.fly(TOUR)):
+        with pytest.raises(KeyError, match="no column 'nope' in the log; columns: t, leg"):
+            result.read_log(["z", "nope"])

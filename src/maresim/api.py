@@ -23,7 +23,7 @@ from .missions import resolve_mission
 from .output_folder import OutputFolder
 from .flight import mission_run
 from .sim.log_units import LOG_UNITS
-from .flight.log_parts import StoredLog
+from .flight.log_parts import StoredLog, column_names
 from .flight.simulation import Simulation as _Simulation
 from .sim.log import TickLog
 
@@ -189,7 +189,7 @@ class _InMemory:
             keep &= log.t >= start
         if end is not None:
             keep &= log.t <= end
-        names = list(log.columns if columns is None else dict.fromkeys(["t", *columns]))
+        names = column_names(columns, log.columns)
         indices = [log.columns.index(name) for name in names]
         return TickLog(tuple(names), log.data[keep][:, indices],
                        {name: labels for name, labels in log.categories.items() if name in names})

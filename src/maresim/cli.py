@@ -146,7 +146,10 @@ class _FigureWorker:
         forkable = sys.platform == "linux" and threading.active_count() == 1
         method = "fork" if forkable else (
             "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
-        self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
+        from .processes import worker_start
+
+        self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method), initializer=worker_start,
+                                        initargs=(os.getpid(),))
         try:
             self.pool.submit(_import_figures)
         except Exception:  # no worker on this machine: everything is drawn here

@@ -25,7 +25,6 @@ import json
 import math
 import os
 import re
-import signal
 import socket
 import sys
 import threading
@@ -40,6 +39,7 @@ import numpy as np
 from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission, load_mission
 from ..output_folder import OutputFolder, using, write_atomic
+from ..processes import worker_start
 
 #: Columns every row has, before the dispersed values and the metrics; the last two are derived
 #: from the whole row and the mission's requirements when the parts are merged.
@@ -61,8 +61,6 @@ RUNS_FILE, PLAN_FILE, SUMMARY_FILE = "runs.parquet", "sweep.plan.json", "sweep.j
 DISPERSION_COPY = "dispersion.toml"
 PARTS_FOLDER, PATHS_FOLDER = "runs.parts", "paths"
 LOCAL_SCHEDULER = "local"
-#: prctl option of Linux: the signal a process gets when its parent dies (linux/prctl.h).
-_PR_SET_PDEATHSIG = 1
 _SCHEDULER_FORM = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
                              r":(?P<port>[0-9]{1,5})")
 
@@ -366,20 +364,6 @@ def merge_parts(folder: OutputFolder, loaded: LoadedMission):
 # --- executors -------------------------------------------------------------------------------------
 
 
-def _worker_start(parent: int) -> None:
-    """In a worker process: die on SIGTERM (the sweep stops its workers with it, and a fork inherits
-    the CLI's handler), leave Ctrl-C to the main process, and die with the main process even when it is
-    SIGKILLed: an orphaned worker would idle forever, holding the folder's lock it inherited."""
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-    if os.getppid() != parent:  # the main process died before the death signal was set
-        os._exit(1)
-
-
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Terminate the pool's processes now; ProcessPoolExecutor has no public way to before Python 3.14."""
     terminate = getattr(pool, "terminate_workers", None)
@@ -395,7 +379,7 @@ def _local(plan: SweepPlan, batches: Iterator[list[int]], workers: int) -> Itera
         for batch in batches:
             yield fly_batch(plan, batch)
         return
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start, initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_start, initargs=(os.getpid(),))
     pending: set = set()
     try:
         pending = {pool.submit(fly_batch, plan, batch) for batch in itertools.islice(batches, BATCHES_AHEAD * workers)}

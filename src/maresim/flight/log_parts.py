@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output_folder import WriteError, write_atomic
-from ..sim.closed_loop import LOG_CATEGORIES
+from ..output_folder import TEMP_PREFIX, TEMP_SUFFIX, WriteError, write_atomic
+from ..sim.closed_loop import LOG_CATEGORIES, LOG_COLUMNS
 from ..sim.log import TickLog
 
 #: The name of part k of a log folder.
@@ -52,8 +52,9 @@ def part_files(folder: Path) -> list[Path]:
 class LogPartWriter:
     """Writes each chunk handed to :meth:`append` as the next part of the log folder ``folder``, in a
     thread beside the caller; ``csv`` (a path) also appends the rows to a CSV file, renamed into place by
-    :meth:`close`. A failed write raises its WriteError at the next call. ``metadata`` goes into every
-    part's key-value metadata."""
+    :meth:`close`. A failed write raises its WriteError at the next call, and nothing is written after it
+    (the parts before it stay, a run of whole parts from the first; the CSV file is discarded).
+    ``metadata`` goes into every part's key-value metadata."""
 
     def __init__(self, folder: Path, metadata: Mapping[str, str] | None = None, *, csv: Path | None = None) -> None:
         self.folder = folder
@@ -65,12 +66,16 @@ class LogPartWriter:
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="maresim-log")
         self._pending: list[Future] = []
         self._csv_path = csv
+        self._csv_temporary = None if csv is None else csv.with_name(f"{TEMP_PREFIX}{csv.name}{TEMP_SUFFIX}")
         self._csv = None
+        self._failed = False
 
     def append(self, log: TickLog) -> None:
         """Queue ``log``'s rows as the next part (they are copied: the caller may reuse its buffer)."""
         if len(log) == 0:
             return
+        if log.data.shape[0] == 1 or log.data.shape[1] == 1:  # a column of it would be a view of the caller's buffer
+            log = TickLog(log.columns, np.array(log.data), log.categories)
         table = log.to_arrow()
         if self.metadata:
             table = table.replace_schema_metadata({**(table.schema.metadata or {}), **self.metadata})
@@ -84,10 +89,16 @@ class LogPartWriter:
     def _write(self, path: Path, table, categories) -> None:
         import pyarrow.parquet as pq
 
-        options = parquet_options(table.column_names, categories)
-        write_atomic(path, lambda target: pq.write_table(table, target, **options))
-        if self._csv_path is not None:
-            self._write_csv(table, categories)
+        if self._failed:  # a part failed before this one: a later part would leave a hole in the log
+            return
+        try:
+            options = parquet_options(table.column_names, categories)
+            write_atomic(path, lambda target: pq.write_table(table, target, **options))
+            if self._csv_path is not None:
+                self._write_csv(table, categories)
+        except BaseException:
+            self._failed = True
+            raise
 
     def _write_csv(self, table, categories) -> None:
         import pyarrow as pa
@@ -96,30 +107,47 @@ class LogPartWriter:
         schema = pa.schema([(f.name, pa.string() if f.name in categories else f.type) for f in table.schema])
         table = table.cast(schema)
         try:
-            if self._csv is None:
-                self._csv_temporary = self._csv_path.with_name(f".{self._csv_path.name}.writing")
+            if self._csv is None:  # a temporary name that the folder's next writer removes if this one is killed
                 self._csv = pcsv.CSVWriter(str(self._csv_temporary), schema)
             self._csv.write_table(table)
         except OSError as exc:
             raise WriteError(self._csv_path, str(exc), exc.errno) from None
 
     def close(self) -> None:
-        """Wait for every part queued; then the CSV file is renamed into place. Safe to call twice."""
+        """Wait for every part queued; then the CSV file is renamed into place (removed if a write failed).
+        Safe to call twice."""
         try:
             while self._pending:
                 self._pending.pop(0).result()
         finally:
             self._pool.shutdown(wait=True)
-        if self._csv is not None:
-            self._csv.close()
-            self._csv = None
-            self._csv_temporary.replace(self._csv_path)
+            if self._csv is not None:
+                csv, self._csv = self._csv, None
+                try:
+                    csv.close()
+                except OSError:
+                    self._failed = True
+            if self._csv_temporary is not None and self._csv_temporary.exists():
+                if self._failed:
+                    self._csv_temporary.unlink()
+                else:
+                    self._csv_temporary.replace(self._csv_path)
 
     def __enter__(self) -> LogPartWriter:
         return self
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+
+def column_names(asked: Iterable[str] | None, columns: tuple[str, ...]) -> list[str]:
+    """The columns ``asked`` of a log of ``columns``, ``t`` first (all of them for None); a column the log
+    does not have is refused (KeyError naming it and listing the log's)."""
+    names = list(columns if asked is None else dict.fromkeys(["t", *asked]))
+    unknown = [name for name in names if name not in columns]
+    if unknown:
+        raise KeyError(f"no column {', '.join(map(repr, unknown))} in the log; columns: {', '.join(columns)}")
+    return names
 
 
 class StoredLog:
@@ -132,8 +160,8 @@ class StoredLog:
         import pyarrow.parquet as pq
 
         self.path = Path(path)
-        first = self._files()[:1]
-        self.columns = tuple(pq.read_schema(first[0]).names) if first else ()
+        first = self._files()[:1]  # a run killed before its first part has none: the loop's columns, no rows
+        self.columns = tuple(pq.read_schema(first[0]).names) if first else LOG_COLUMNS
         self.categories = {name: labels for name, labels in LOG_CATEGORIES.items() if name in self.columns}
 
     @functools.cached_property
@@ -152,8 +180,6 @@ class StoredLog:
         return sum(pq.read_metadata(path).num_rows for path in self._files())
 
     def __getitem__(self, name: str) -> np.ndarray:
-        if name not in self.columns:
-            raise KeyError(f"no column {name!r} in the log; columns: {', '.join(self.columns)}")
         return self.read([name])[name]
 
     @property
@@ -170,7 +196,9 @@ class StoredLog:
         ``t`` always included), as a TickLog."""
         import pyarrow.dataset as ds
 
-        names = list(self.columns if columns is None else dict.fromkeys(["t", *columns]))
+        names = self._names(columns)
+        if not self._files():
+            return self._tick_log(None, names)
         condition = None
         for term in ((ds.field("leg").isin([float(leg) for leg in legs]) if legs is not None else None),
                      (ds.field("t") >= start if start is not None else None),
@@ -183,17 +211,23 @@ class StoredLog:
         """The log part by part (a TickLog each), in time order."""
         import pyarrow.parquet as pq
 
-        names = list(self.columns if columns is None else dict.fromkeys(["t", *columns]))
+        names = self._names(columns)
         for path in self._files():
             yield self._tick_log(pq.read_table(path, columns=names))
+
+    def _names(self, columns: Iterable[str] | None) -> list[str]:
+        return column_names(columns, self.columns)
 
     def load(self) -> TickLog:
         """The whole log in memory."""
         return self.read()
 
-    def _tick_log(self, table) -> TickLog:
+    def _tick_log(self, table, names: list[str] | None = None) -> TickLog:
         import pyarrow as pa
 
+        if table is None:  # no part: no rows of ``names``
+            return TickLog(tuple(names), np.empty((0, len(names))),
+                           {name: self.categories[name] for name in names if name in self.categories})
         data = np.empty((table.num_rows, table.num_columns))
         for i, name in enumerate(table.column_names):
             column = table.column(name)
@@ -211,4 +245,4 @@ class StoredLog:
         return TickLog(columns=tuple(table.column_names), data=data, categories=categories)
 
 
-__all__ = ["LogPartWriter", "PART_NAME", "StoredLog", "parquet_options", "part_files"]
+__all__ = ["LogPartWriter", "PART_NAME", "StoredLog", "column_names", "parquet_options", "part_files"]

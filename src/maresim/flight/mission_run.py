@@ -28,7 +28,7 @@ from ..sensing.draws import SensorDraws, sensor_streams
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
 from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
-from ..errors import SimulationError
+from ..errors import InputError, SimulationError
 from ..sim.integrator import PlantSettings, stop_error
 from ..sim.log import TickLog
 
@@ -376,11 +376,24 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
     metadata): a folder without summary.json holds a run that was killed or failed while writing.
     ``render`` draws the figures (the CLI draws them in parallel).
     """
+    from .log_parts import StoredLog
+
+    log = result.log
+    if isinstance(log, StoredLog):  # a streamed run's: copied part by part, never onto itself
+        target = out_dir.path if isinstance(out_dir, OutputFolder) else Path(out_dir)
+        if (target / LOG_NAME).resolve() == log.path.resolve():
+            raise InputError([f"{target}: this run's log is already written there (a run streamed into it); "
+                              f"save it into another folder"], source="write_outputs")
+
     def fill_log(writer) -> MissionResult:
+        if isinstance(log, StoredLog):
+            for chunk in log.chunks():
+                writer.append(chunk)
+            return result
         period = result.mission.gains.loop.control_period  # a part per chunk of ticks, as fly_to_folder writes
         rows = max(1, chunk_ticks(period) // log_every(result.mission.mission.log.rate_hz, period))
-        for start in range(0, len(result.log), rows):
-            writer.append(TickLog(result.log.columns, result.log.data[start:start + rows], result.log.categories))
+        for start in range(0, len(log), rows):
+            writer.append(TickLog(log.columns, log.data[start:start + rows], log.categories))
         return result
 
     return _write_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]
