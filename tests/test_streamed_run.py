@@ -284,11 +284,16 @@ def test_a_streamed_result_saves_elsewhere_and_never_onto_its_own_log(tmp_path):
     assert [p.name for p in part_files(tmp_path / "run" / "log.parquet")] == parts
 
 
-def test_a_column_the_log_lacks_is_refused_by_name(tmp_path):
+def test_a_column_or_a_leg_the_log_lacks_is_refused_by_name(tmp_path):
     """read_log of a column the log does not have is a KeyError naming it, streamed or in memory (it was
-    pyarrow's schema dump, and tuple.index's message)."""
+    pyarrow's schema dump, and tuple.index's message); a leg the mission does not have (the tour has 6) is
+    an InputError naming it and the legs there are (it was an empty frame)."""
     import maresim
 
     for result in (maresim.run(TOUR, tmp_path / "run", plots=False), maresim.fly(TOUR)):
         with pytest.raises(KeyError, match="no column 'nope' in the log; columns: t, leg"):
             result.read_log(["z", "nope"])
+        for legs in ([99], [-1], [2.0], [True]):
+            with pytest.raises(InputError, match=r"is not a leg of the mission \(its legs are 0 to 5\)"):
+                result.read_log(["z"], legs=legs)
+        assert len(result.read_log(["z"], legs=[5])) > 0

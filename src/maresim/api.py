@@ -145,14 +145,22 @@ class FlightResult:
     def read_log(self, columns: list[str] | None = None, *, legs: list[int] | None = None,
                  start: float | None = None, end: float | None = None) -> pd.DataFrame:
         """Some of the log as a DataFrame (as :attr:`log`): ``columns`` (``t`` always), the rows of ``legs``
-        (indices) and of ``start <= t <= end`` (s). Of a run streamed to a folder, only those are read."""
+        (indices) and of ``start <= t <= end`` (s). Of a run streamed to a folder, only those are read. A leg
+        the mission does not have is refused (InputError), as is a column the log does not have (KeyError)."""
+        count = len(self.mission.mission.legs)
+        unknown = [leg for leg in (legs or ()) if isinstance(leg, bool) or not isinstance(leg, int)
+                   or not 0 <= leg < count]
+        if unknown:
+            raise InputError([f"legs = {list(legs)!r}: {unknown[0]!r} is not a leg of the mission (its legs are "
+                              f"0 to {count - 1})"], source="read_log")
         log = self.run.log
         if not isinstance(log, StoredLog):
             log = _InMemory(log)
         return _frame(log.read(columns, legs=legs, start=start, end=end))
 
     def log_chunks(self, columns: list[str] | None = None) -> Iterator[pd.DataFrame]:
-        """The log a part at a time (a run streamed to a folder: a part per five minutes of mission), as DataFrames."""
+        """The log a part at a time (a run streamed to a folder: a part per five minutes of mission), as
+        DataFrames."""
         log = self.run.log
         if not isinstance(log, StoredLog):
             yield self.log if columns is None else self.read_log(columns)
