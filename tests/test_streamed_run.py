@@ -18,6 +18,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from maresim.bench import ENDURANCE_MISSION
 from maresim.errors import InputError
 from maresim.flight.log_parts import StoredLog, part_files
 from maresim.flight.mission_run import CHUNK_SECONDS, fly, fly_to_folder, summary_of
@@ -26,36 +27,12 @@ from maresim.mission.loading import load_mission, overridden
 ROOT = Path(__file__).resolve().parents[1]
 TOUR = ROOT / "src" / "maresim" / "missions" / "default.toml"
 
-#: A line, then a hold to max_time, on the true state (nothing drawn at random: max_time changes no row).
-LONG_MISSION = """
-name = "long"
-vehicle = "mares"
-seed = 3
-max_time = {max_time}
-
-[start]
-position = [0.0, 0.0, 0.0]
-attitude_deg = [0.0, 0.0, 0.0]
-
-[current]
-velocity = [0.1, 0.15, 0.0]
-{log}
-[[legs]]
-name = "line"
-vertical = {{ mode = "depth", depth = 5.0 }}
-horizontal = {{ mode = "line", start = [0.0, 30.0], end = [100.0, 30.0], u = 0.6 }}
-until = {{ arrived = true }}
-
-[[legs]]
-name = "hold"
-vertical = {{ mode = "depth", depth = 10.0 }}
-horizontal = {{ mode = "goto", target = [100.0, 0.0], u = 0.6 }}
-"""
-
-
 def _long(tmp_path: Path, max_time: float, log: str = "", name: str = "long.toml") -> Path:
+    """The benchmarks' endurance mission (a line, a circle, then a hold to max_time, on the true state:
+    nothing drawn at random, so max_time changes no row) of ``max_time`` seconds, with the TOML ``log``
+    appended (a ``[log]`` table)."""
     path = tmp_path / name
-    path.write_text(LONG_MISSION.format(max_time=max_time, log=log))
+    path.write_text(ENDURANCE_MISSION.format(max_time=max_time) + log)
     return path
 
 
