@@ -56,8 +56,8 @@ def _assert_same_rows(stored, flown) -> None:
 
 def test_a_streamed_run_writes_the_log_and_summary_of_the_run_flown_in_memory(tmp_path):
     """The tour streamed to its folder (a part per CHUNK_SECONDS of mission) holds the rows of the tour flown
-    in memory, bit for bit, and the same summary. Planted and caught: a chunk's last row dropped (R_LOG_BASE
-    one tick late), the log buffer's rows taken from the start of the run instead of the chunk's base."""
+    in memory, bit for bit, and the same summary. Planted and caught: each chunk's last row dropped (as an
+    R_LOG_BASE one tick late would)."""
     loaded = load_mission(TOUR)
     flown = fly(loaded)
     result, written = fly_to_folder(loaded, tmp_path / "run", plots=False)
@@ -274,3 +274,4 @@ def test_a_column_or_a_leg_the_log_lacks_is_refused_by_name(tmp_path):
             with pytest.raises(InputError, match=r"is not a leg of the mission \(its legs are 0 to 5\)"):
                 result.read_log(["z"], legs=legs)
         assert len(result.read_log(["z"], legs=[5])) > 0
+        assert len(result.read_log(["z"], legs=[np.int64(5)])) > 0  # a leg index as numpy gives it

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import numbers
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -148,8 +149,8 @@ class FlightResult:
         (indices) and of ``start <= t <= end`` (s). Of a run streamed to a folder, only those are read. A leg
         the mission does not have is refused (InputError), as is a column the log does not have (KeyError)."""
         count = len(self.mission.mission.legs)
-        unknown = [leg for leg in (legs or ()) if isinstance(leg, bool) or not isinstance(leg, int)
-                   or not 0 <= leg < count]
+        unknown = [leg for leg in (legs or ()) if isinstance(leg, (bool, np.bool_))
+                   or not isinstance(leg, numbers.Integral) or not 0 <= leg < count]
         if unknown:
             raise InputError([f"legs = {list(legs)!r}: {unknown[0]!r} is not a leg of the mission (its legs are "
                               f"0 to {count - 1})"], source="read_log")
