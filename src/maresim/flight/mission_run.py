@@ -66,9 +66,8 @@ class LegFigures:
         """Each flown leg's figures (maresim.report.metrics), JSON-ready. A log held whole is fed in the chunks
         a streamed run flies (CHUNK_SECONDS from t = 0), so that both give the same figures to the last bit."""
         if self._log is not None:
-            log, rows = self._log, self._chunk_rows
-            for start in range(0, len(log), rows):
-                self.accumulator.add(TickLog(log.columns, log.data[start:start + rows], log.categories))
+            for chunk in self._log.chunks(self._chunk_rows):
+                self.accumulator.add(chunk)
             self._log = None
         return self.accumulator.figures(legs)
 
@@ -386,14 +385,13 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
                               f"save it into another folder"], source="write_outputs")
 
     def fill_log(writer) -> MissionResult:
-        if isinstance(log, StoredLog):
-            for chunk in log.chunks():
-                writer.append(chunk)
-            return result
-        period = result.mission.gains.loop.control_period  # a part per chunk of ticks, as fly_to_folder writes
-        rows = max(1, chunk_ticks(period) // log_every(result.mission.mission.log.rate_hz, period))
-        for start in range(0, len(log), rows):
-            writer.append(TickLog(log.columns, log.data[start:start + rows], log.categories))
+        if isinstance(log, StoredLog):  # its own parts
+            chunks = log.chunks()
+        else:  # a part per chunk of ticks, as fly_to_folder writes
+            period = result.mission.gains.loop.control_period
+            chunks = log.chunks(max(1, chunk_ticks(period) // log_every(result.mission.mission.log.rate_hz, period)))
+        for chunk in chunks:
+            writer.append(chunk)
         return result
 
     return _write_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]

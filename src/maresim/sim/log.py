@@ -7,7 +7,7 @@ are given in ``categories`` and written as strings to Parquet and CSV.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import BinaryIO
 
@@ -44,6 +44,11 @@ class TickLog:
     @property
     def t(self) -> np.ndarray:
         return self["t"]
+
+    def chunks(self, rows: int) -> Iterator[TickLog]:
+        """The log ``rows`` rows at a time (views), in order; a log of no rows gives none."""
+        for start in range(0, len(self), rows):
+            yield TickLog(self.columns, self.data[start:start + rows], self.categories)
 
     def labels(self, name: str) -> np.ndarray:
         """A categorical column as an array of its labels (strings)."""
