@@ -489,7 +489,7 @@ def bench(
 ) -> None:
     """Time the compiled plant, the closed loop, maresim run and (optionally) the cold compile and a sweep;
     print the figures."""
-    from .bench import run_benchmarks, run_endurance_benchmarks, run_sweep_benchmark
+    from .bench import ENDURANCE_SECONDS, run_benchmarks, run_endurance_benchmarks, run_sweep_benchmark
 
     cold = cold or readme is not None
     endurance = endurance or readme is not None
@@ -525,7 +525,7 @@ def bench(
                    f"largest worker   (targets: 1,000 runs <= 120 s, <= 1 GiB)")
     if endurance:
         figures.update(run_endurance_benchmarks())
-        for seconds in (600, 3600, 6000, 36000):
+        for seconds in map(round, ENDURANCE_SECONDS):
             typer.echo(f"maresim run of the endurance mission, {seconds:,} s on the true state: "
                        f"{figures[f'endurance_{seconds}_seconds']:.2f} s wall, peak RSS "
                        f"{figures[f'endurance_{seconds}_peak_mib']:.0f} MiB, "

@@ -204,7 +204,7 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
     holds its whole log gives it (at the log's rate) and the figures; a streamed run passes its own."""
     loaded = simulation.loaded
     mission = loaded.mission
-    whole, leg_times, status, index, stop_time, verdict = simulation._flown()
+    leg_times, status, index, stop_time, verdict = simulation._flown()
     current_velocity = tuple(mission.current.velocity) if mission.current is not None else (0.0, 0.0, 0.0)
     flown = flown_legs(loaded, leg_times)
     ended = status in STATUS_NAMES
@@ -212,6 +212,7 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
         flown = [info if not math.isnan(info.end_time) else dataclasses.replace(info, end_time=stop_time)
                  for info in flown]
     if leg_figures is None:  # the Simulation holds its whole log
+        whole = simulation._whole_log()
         every = log_every(mission.log.rate_hz, simulation.control_period)
         log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
         figure_log = whole  # every tick, summarised as a streamed run's when drawn (figure_inputs)

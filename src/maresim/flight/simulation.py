@@ -243,13 +243,15 @@ class Simulation:
         return result_of(self)
 
     # the run as flown so far, for result_of
-    def _flown(self) -> tuple[TickLog, np.ndarray, int, int, float, int]:
+    def _flown(self) -> tuple[np.ndarray, int, int, float, int]:
         run = self._run
-        rows = int(run[C.R_ROWS])
-        log = TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
         status = int(run[C.R_STATUS])
-        stop_time = run[C.R_STOP_TIME] if status != C.RUN_GOING else (rows - 1) * self.control_period
-        return log, self._leg_times, status, int(run[C.R_BAD_INDEX]), stop_time, int(run[C.R_VERDICT])
+        stop_time = run[C.R_STOP_TIME] if status != C.RUN_GOING else (self.rows - 1) * self.control_period
+        return self._leg_times, status, int(run[C.R_BAD_INDEX]), stop_time, int(run[C.R_VERDICT])
+
+    def _whole_log(self) -> TickLog:
+        """Every tick flown so far, of a Simulation that holds its whole log (no ``log_rows``)."""
+        return TickLog(columns=C.LOG_COLUMNS, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
 
 
 __all__ = ["Simulation", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]
