@@ -270,14 +270,14 @@ def test_a_mission_of_decades_is_refused_at_validation(tmp_path):
     grows with max_time, so max_time has its own bound (30 days)."""
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 1e9")
     assert problems_of(path) == [
-        "max_time = 1000000000.0: must be in (0, 2.592e+06] s (30 days: 259 million ticks at 100 Hz, some 40 GB of "
+        "max_time = 1000000000.0: must be in (0, 2,592,000] s (30 days: 259 million ticks at 100 Hz, some 40 GB of "
         "log at every tick)"]
 
 
 def test_the_largest_finite_max_time_is_refused_without_overflowing(tmp_path):
     path = tour_with(tmp_path, "max_time = 900.0", "max_time = 1.7e308")
     (problem,) = problems_of(path)
-    assert problem.startswith("max_time = 1.7e+308: must be in (0, 2.592e+06] s")
+    assert problem.startswith("max_time = 1.7e+308: must be in (0, 2,592,000] s")
 
 
 def test_the_memory_limit_comes_from_the_environment_or_the_argument(tmp_path, monkeypatch):

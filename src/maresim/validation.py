@@ -97,6 +97,14 @@ Flag = Annotated[bool, Strict()]
 record = _pydantic_dataclass(frozen=True, slots=True, kw_only=True, config=RECORD_CONFIG)
 
 
+def _bound(value: float) -> str:
+    """A range's bound for a person: whole numbers in full with thousands separators (2,592,000, not
+    2.592e+06), others in their shortest form."""
+    if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+        return f"{int(value):,}"
+    return f"{value:,g}"
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class Range:
     """A plausible interval of a quantity: bounds, unit, and why (the reasons are in docs/limits.md)."""
@@ -115,8 +123,8 @@ class Range:
 
     def __str__(self) -> str:
         unit = f" {self.unit}" if self.unit else ""
-        return (f"{'(' if self.low_open else '['}{self.low:,g}, {self.high:,g}{')' if self.high_open else ']'}"
-                f"{unit}")
+        return (f"{'(' if self.low_open else '['}{_bound(self.low)}, {_bound(self.high)}"
+                f"{')' if self.high_open else ']'}{unit}")
 
     def problem(self, key: str, value: float) -> str | None:
         """``key = value: must be in [low, high] unit (why)``, or None when ``value`` is in the range."""
