@@ -131,25 +131,28 @@ class _Trace:
         self.px, self.py = columns.index(x), columns.index(y)
         self.rows = np.empty((0, len(columns)))
         self.order = np.empty(0, dtype=np.int64)
-        self.previous: np.ndarray | None = None  # the plan row of the tick before the chunk
 
     @property
     def count(self) -> int:
         return self.rows.shape[0]
 
-    def add(self, plan: np.ndarray, first_row: int) -> None:
-        rows = plan if self.previous is None else np.concatenate([self.previous[None, :], plan])
+    def _entered(self, rows: np.ndarray) -> np.ndarray:
+        """Of rows 1, 2, ... of ``rows``: whether its point is in another cell than the row before."""
         x, y = _cells(rows, self.px, self.py, self.spacing)
-        moved = _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])
-        if self.previous is None:
-            moved = np.concatenate([[True], moved])  # the run's first tick
-        self.previous = plan[-1].copy()
+        return _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])
+
+    def add(self, plan: np.ndarray, first_row: int, previous: np.ndarray | None) -> None:
+        """Take the plan rows of ticks first_row, first_row + 1, ...; ``previous`` is the plan row of the
+        tick before them (None at the run's first tick, which is kept)."""
+        if previous is None:
+            moved = np.concatenate([[True], self._entered(plan)])
+        else:
+            moved = self._entered(np.concatenate([previous[None, :], plan]))
         self.rows = np.concatenate([self.rows, plan[moved]])
         self.order = np.concatenate([self.order, first_row + np.flatnonzero(moved)])
         while self.count > self.limit and self.spacing < SPACING[1]:
             self.spacing *= 2.0
-            x, y = _cells(self.rows, self.px, self.py, self.spacing)
-            kept = np.concatenate([[True], _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])])
+            kept = np.concatenate([[True], self._entered(self.rows)])
             self.rows, self.order = self.rows[kept], self.order[kept]
         if self.count > self.limit:  # a path that crosses cells of any size on every tick: every other row
             self.rows, self.order = self.rows[::2], self.order[::2]
@@ -255,7 +258,7 @@ class FigureLog:
         ticks = first + np.arange(m)
         plan = data[:, self._plan_index]
         for path in self.paths:
-            path.add(plan, first)
+            path.add(plan, first, self.last)
         self._add_boundaries(data, plan, first)
         self.last = plan[-1].copy()
         fixes = np.flatnonzero(np.isfinite(data[:, self._fix_x]))
