@@ -182,3 +182,12 @@ def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
         if name == "plan.png":
             texts = [t.get_text() for t in part.axes[0].get_legend().get_texts()]
             assert "fixes rejected (80; shown within 30 m)" in texts
+
+
+def test_an_empty_log_gives_an_empty_summary():
+    """A run of no tick (fed only empty chunks) has nothing to draw, not an error. Seen: summary() indexed
+    the last tick, which there is not (TypeError)."""
+    summary = summarize(made_up_log(0))
+    assert summary.rows == 0
+    assert len(summary.series) == len(summary.plan) == len(summary.fixes) == 0
+    assert summary.fix_counts == {}

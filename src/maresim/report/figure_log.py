@@ -339,9 +339,11 @@ class FigureLog:
             t[0::2], t[1::2] = self.t0[:n], self.t1[:n]
         series = TickLog(columns=("t", *self.series_columns), data=np.column_stack([t, values]),
                          categories=self._categories(self.series_columns))
-        order = np.concatenate([*(p.order for p in self.paths), self.boundary_order, [self.rows - 1]])
+        last = np.reshape([] if self.last is None else self.last, (-1, len(self.plan_columns)))  # none: no tick
+        order = np.concatenate([*(p.order for p in self.paths), self.boundary_order,
+                                np.arange(self.rows - len(last), self.rows)])
         rows = np.concatenate([*(p.rows for p in self.paths), np.reshape(self.boundaries, (-1, len(self.plan_columns))),
-                               self.last[None, :]])
+                               last])
         order, unique = np.unique(order, return_index=True)
         plan = TickLog(columns=self.plan_columns, data=rows[unique], categories=self._categories(self.plan_columns))
         samples = list(self.fix_samples.values())
