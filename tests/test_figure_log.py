@@ -191,3 +191,23 @@ def test_an_empty_log_gives_an_empty_summary():
     assert summary.rows == 0
     assert len(summary.series) == len(summary.plan) == len(summary.fixes) == 0
     assert summary.fix_counts == {}
+
+
+def test_write_mission_figures_takes_a_figure_logs_summary_once(tmp_path, monkeypatch):
+    """The five figures of a FigureLog are drawn from one summary. Seen: every figure took its own
+    (five copies of the state's arrays)."""
+    from maresim.report.mission_figures import FIGURE_NAMES, write_mission_figures
+    from maresim.sim.legs import LegInfo
+
+    figure_log = FigureLog(50)
+    figure_log.add(made_up_log(3000))
+    taken = []
+    summary = FigureLog.summary
+    monkeypatch.setattr(FigureLog, "summary", lambda self: taken.append(1) or summary(self))
+    legs = [LegInfo(index=0, name="leg 0", vertical_mode="depth", horizontal_mode="goto",
+                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=0.0,
+                    end_time=2999 * DT, end_condition_met=True)]
+    written = write_mission_figures(figure_log, legs, current=(0.1, 0.2, 0.0), max_force=np.full(4, 21.5),
+                                    title="t", out_dir=tmp_path)
+    assert [path.name for path in written] == list(FIGURE_NAMES)
+    assert len(taken) == 1

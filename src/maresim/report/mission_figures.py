@@ -377,6 +377,7 @@ def write_mission_figures(log: Drawable, legs: Sequence[LegInfo], *, current: tu
     the limit of each thruster in the order port, starboard, fore, aft (N). Drawn in this process, each
     file written atomically. Returns the paths written, in the order above.
     """
+    log = _views(log)  # once: a FigureLog's summary is not taken again for every figure
     with using(out_dir) as folder:
         return [folder.write_bytes(name, render_mission_figure(name, log, legs, current=current, max_force=max_force,
                                                                title=title))
