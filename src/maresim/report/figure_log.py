@@ -50,7 +50,7 @@ SERIES_COLUMNS = ("z", "z_ref", "theta", "theta_ref", "u", "u_ref", "w", "w_ref"
 PLAN_COLUMNS = ("t", "leg", "x", "y", "x_est", "y_est")
 #: The columns of the fixes on the plan view (x, y: to show a rejected fix only near the vehicle).
 FIX_COLUMNS = ("t", "fix_x", "fix_y", "fix_status", "x", "y")
-#: Buckets kept: between BINS and 2 * BINS (maresim.report.mission_figures.ENVELOPE_BINS).
+#: Buckets kept: between BINS and 2 * BINS (also maresim.report.mission_figures.ENVELOPE_BINS).
 BINS = 2000
 
 

@@ -37,7 +37,7 @@ from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
-from .figure_log import FigureLog, FigureSummary  # noqa: E402
+from .figure_log import BINS, FigureLog, FigureSummary  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
@@ -47,8 +47,9 @@ Drawable = TickLog | FigureSummary | FigureLog
 LYAPUNOV_FLOOR = 1e-12
 DPI = 110
 #: Time series longer than twice this are drawn through ``envelope`` (a 100 Hz log of an hour has 360,000
-#: ticks, far more than a figure has pixels).
-ENVELOPE_BINS = 2000
+#: ticks, far more than a figure has pixels); the figure log's BINS: one number for how finely the time plots
+#: are drawn, whole log or summary.
+ENVELOPE_BINS = BINS
 #: The margins of the figures (inches): left of the y axis' tick labels and label, below the x tick labels
 #: and label; above the axes for the figure's title and the top axes' title; between two axes (sharing x,
 #: so no tick labels between them), with more where the lower one has a title; right of the widest
