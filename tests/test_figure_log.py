@@ -60,7 +60,7 @@ def test_the_state_stays_bounded_over_a_million_rows():
     assert len(summary.plan) <= 2 * (2 * bins) + 2 * 3 + 1  # two paths, a leg's ends, the last tick
     assert all(sample.rows.shape[0] <= 2 * bins for sample in figure_log.fix_samples.values())
     assert summary.fix_counts == {"accepted": 4800, "rejected": 200}
-    assert figure_log.nbytes() < 4e6
+    assert figure_log.nbytes() < 2.2e6  # measured 2.07 MB
 
 
 def test_a_one_tick_spike_and_dip_survive():
@@ -72,11 +72,13 @@ def test_a_one_tick_spike_and_dip_survive():
     summary = fed(log, 6000, 500)
     values, t = summary.series["f_port"], summary.series.t
     assert values.max() == 40.0 and values.min() == -40.0
-    assert abs(t[values.argmax()] - 77_777 * DT) < 123_457 * DT / 500  # within its bucket
-    assert abs(t[values.argmin()] - 99_999 * DT) < 123_457 * DT / 500
-    series = summary.series.data
-    assert np.all(np.diff(series[:, 0]) >= 0.0)  # in time order
-    assert np.all(np.abs(series[:, 1:]) <= np.abs(log.data[:, [log.columns.index(n) for n in SERIES_COLUMNS]]).max())
+    bucket = 128 * DT  # 123,457 ticks in at most 1,000 buckets: 128 ticks each; drawn at its first or last tick
+    assert abs(t[values.argmax()] - 77_777 * DT) < bucket
+    assert abs(t[values.argmin()] - 99_999 * DT) < bucket
+    series = summary.series
+    assert np.all(np.diff(series.t) >= 0.0)  # in time order
+    for name in SERIES_COLUMNS:  # every value drawn is one a tick had, none made up
+        assert np.all(np.isin(series[name], log[name])), name
 
 
 @pytest.mark.parametrize("chunk", [1000, 5999, 6000])
@@ -105,7 +107,9 @@ def test_where_the_chunks_end_changes_nothing():
         assert np.array_equal(getattr(small, part).data, getattr(odd, part).data, equal_nan=True), part
     assert small.fix_counts == odd.fix_counts
     whole = fed(log, len(log), 300)
-    assert np.array_equal(whole.series.data, small.series.data, equal_nan=True)
+    for part in ("series", "plan", "fixes"):
+        assert np.array_equal(getattr(whole, part).data, getattr(small, part).data, equal_nan=True), part
+    assert whole.fix_counts == small.fix_counts
 
 
 def test_gaps_stay_gaps():
@@ -117,9 +121,10 @@ def test_gaps_stay_gaps():
     log.data[120_001, column] = np.nan  # one NaN tick among finite ones: no gap at this scale
     series = fed(log, 6000, 400).series
     t, values = series.t, series["V_horizontal"]
-    inside = (t > 50_000 * DT + 10.0) & (t < 90_000 * DT - 10.0)
+    bucket = 256 * DT  # 200,000 ticks in at most 800 buckets: 256 ticks each
+    inside = (t > 50_000 * DT + bucket) & (t < 90_000 * DT - bucket)
     assert inside.any() and np.all(np.isnan(values[inside]))
-    assert np.all(np.isfinite(values[~((t >= 50_000 * DT - 5.0) & (t <= 90_000 * DT + 5.0))]))
+    assert np.all(np.isfinite(values[~((t >= 50_000 * DT - bucket) & (t <= 90_000 * DT + bucket))]))
 
 
 def test_short_runs_are_kept_tick_by_tick():
