@@ -255,7 +255,6 @@ class FigureLog:
         while self.width < width:
             self._double()
         self._fold(data[:, self._series_index], data[:, self._t], first)
-        ticks = first + np.arange(m)
         plan = data[:, self._plan_index]
         for path in self.paths:
             path.add(plan, first, self.last)
@@ -267,7 +266,7 @@ class FigureLog:
             for status in np.unique(statuses):
                 rows = fixes[statuses == status]
                 sample = self.fix_samples.setdefault(int(status), _Sample(len(self.fix_columns), self.limit))
-                sample.add(data[np.ix_(rows, self._fix_index)], ticks[rows])
+                sample.add(data[np.ix_(rows, self._fix_index)], first + rows)
 
     def _add_boundaries(self, data: np.ndarray, plan: np.ndarray, first: int) -> None:
         """Keep the first and the last tick of every run of the leg column."""
