@@ -45,14 +45,19 @@ def fed(log: TickLog, chunk: int, bins: int):
     return summarize(log, chunk=chunk, bins=bins)
 
 
+def fed_log(log: TickLog, bins: int, chunk: int = 6000) -> FigureLog:
+    """A FigureLog fed ``log`` in chunks of ``chunk`` rows (to look at its state, which summarize hides)."""
+    figure_log = FigureLog(bins)
+    for start in range(0, len(log), chunk):
+        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + chunk], categories=log.categories))
+    return figure_log
+
+
 def test_the_state_stays_bounded_over_a_million_rows():
     """Planted: the plan path's buffer as long as the run (never full, so its spacing never doubles): it
     holds half a million rows."""
     bins = 2000
-    figure_log = FigureLog(bins)
-    log = made_up_log(1_000_000, legs=(1000, 400_000))
-    for start in range(0, len(log), 6000):
-        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    figure_log = fed_log(made_up_log(1_000_000, legs=(1000, 400_000)), bins)
     summary = figure_log.summary()
     assert summary.rows == 1_000_000
     assert bins <= figure_log.count <= 2 * bins
@@ -169,9 +174,7 @@ def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
                     geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=start * DT,
                     end_time=((*starts[1:], len(log))[k] - 1) * DT, end_condition_met=True)
               for k, start in enumerate(starts)]
-    figure_log = FigureLog(30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
-    for start in range(0, len(log), 6000):
-        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    figure_log = fed_log(log, 30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
     assert all(len(sample.rows) <= 60 for sample in figure_log.fix_samples.values())
     inputs = {"legs": legs, "current": (0.1, 0.2, 0.0), "max_force": np.full(4, 21.5), "title": "t"}
     for name in FIGURE_NAMES:
