@@ -45,14 +45,19 @@ def fed(log: TickLog, chunk: int, bins: int):
     return summarize(log, chunk=chunk, bins=bins)
 
 
+def fed_log(log: TickLog, bins: int, chunk: int = 6000) -> FigureLog:
+    """A FigureLog fed ``log`` in chunks of ``chunk`` rows (to look at its state, which summarize hides)."""
+    figure_log = FigureLog(bins)
+    for start in range(0, len(log), chunk):
+        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + chunk], categories=log.categories))
+    return figure_log
+
+
 def test_the_state_stays_bounded_over_a_million_rows():
     """Planted: the plan path's buffer as long as the run (never full, so its spacing never doubles): it
     holds half a million rows."""
     bins = 2000
-    figure_log = FigureLog(bins)
-    log = made_up_log(1_000_000, legs=(1000, 400_000))
-    for start in range(0, len(log), 6000):
-        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    figure_log = fed_log(made_up_log(1_000_000, legs=(1000, 400_000)), bins)
     summary = figure_log.summary()
     assert summary.rows == 1_000_000
     assert bins <= figure_log.count <= 2 * bins
@@ -60,7 +65,7 @@ def test_the_state_stays_bounded_over_a_million_rows():
     assert len(summary.plan) <= 2 * (2 * bins) + 2 * 3 + 1  # two paths, a leg's ends, the last tick
     assert all(sample.rows.shape[0] <= 2 * bins for sample in figure_log.fix_samples.values())
     assert summary.fix_counts == {"accepted": 4800, "rejected": 200}
-    assert figure_log.nbytes() < 4e6
+    assert figure_log.nbytes() < 2.2e6  # measured 2.07 MB
 
 
 def test_a_one_tick_spike_and_dip_survive():
@@ -72,11 +77,13 @@ def test_a_one_tick_spike_and_dip_survive():
     summary = fed(log, 6000, 500)
     values, t = summary.series["f_port"], summary.series.t
     assert values.max() == 40.0 and values.min() == -40.0
-    assert abs(t[values.argmax()] - 77_777 * DT) < 123_457 * DT / 500  # within its bucket
-    assert abs(t[values.argmin()] - 99_999 * DT) < 123_457 * DT / 500
-    series = summary.series.data
-    assert np.all(np.diff(series[:, 0]) >= 0.0)  # in time order
-    assert np.all(np.abs(series[:, 1:]) <= np.abs(log.data[:, [log.columns.index(n) for n in SERIES_COLUMNS]]).max())
+    bucket = 128 * DT  # 123,457 ticks in at most 1,000 buckets: 128 ticks each; drawn at its first or last tick
+    assert abs(t[values.argmax()] - 77_777 * DT) < bucket
+    assert abs(t[values.argmin()] - 99_999 * DT) < bucket
+    series = summary.series
+    assert np.all(np.diff(series.t) >= 0.0)  # in time order
+    for name in SERIES_COLUMNS:  # every value drawn is one a tick had, none made up
+        assert np.all(np.isin(series[name], log[name])), name
 
 
 @pytest.mark.parametrize("chunk", [1000, 5999, 6000])
@@ -105,7 +112,9 @@ def test_where_the_chunks_end_changes_nothing():
         assert np.array_equal(getattr(small, part).data, getattr(odd, part).data, equal_nan=True), part
     assert small.fix_counts == odd.fix_counts
     whole = fed(log, len(log), 300)
-    assert np.array_equal(whole.series.data, small.series.data, equal_nan=True)
+    for part in ("series", "plan", "fixes"):
+        assert np.array_equal(getattr(whole, part).data, getattr(small, part).data, equal_nan=True), part
+    assert whole.fix_counts == small.fix_counts
 
 
 def test_gaps_stay_gaps():
@@ -117,9 +126,10 @@ def test_gaps_stay_gaps():
     log.data[120_001, column] = np.nan  # one NaN tick among finite ones: no gap at this scale
     series = fed(log, 6000, 400).series
     t, values = series.t, series["V_horizontal"]
-    inside = (t > 50_000 * DT + 10.0) & (t < 90_000 * DT - 10.0)
+    bucket = 256 * DT  # 200,000 ticks in at most 800 buckets: 256 ticks each
+    inside = (t > 50_000 * DT + bucket) & (t < 90_000 * DT - bucket)
     assert inside.any() and np.all(np.isnan(values[inside]))
-    assert np.all(np.isfinite(values[~((t >= 50_000 * DT - 5.0) & (t <= 90_000 * DT + 5.0))]))
+    assert np.all(np.isfinite(values[~((t >= 50_000 * DT - bucket) & (t <= 90_000 * DT + bucket))]))
 
 
 def test_short_runs_are_kept_tick_by_tick():
@@ -164,9 +174,7 @@ def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
                     geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=start * DT,
                     end_time=((*starts[1:], len(log))[k] - 1) * DT, end_condition_met=True)
               for k, start in enumerate(starts)]
-    figure_log = FigureLog(30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
-    for start in range(0, len(log), 6000):
-        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + 6000], categories=log.categories))
+    figure_log = fed_log(log, 30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
     assert all(len(sample.rows) <= 60 for sample in figure_log.fix_samples.values())
     inputs = {"legs": legs, "current": (0.1, 0.2, 0.0), "max_force": np.full(4, 21.5), "title": "t"}
     for name in FIGURE_NAMES:
@@ -182,3 +190,32 @@ def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
         if name == "plan.png":
             texts = [t.get_text() for t in part.axes[0].get_legend().get_texts()]
             assert "fixes rejected (80; shown within 30 m)" in texts
+
+
+def test_an_empty_log_gives_an_empty_summary():
+    """A run of no tick (fed only empty chunks) has nothing to draw, not an error. Seen: summary() indexed
+    the last tick, which there is not (TypeError)."""
+    summary = summarize(made_up_log(0))
+    assert summary.rows == 0
+    assert len(summary.series) == len(summary.plan) == len(summary.fixes) == 0
+    assert summary.fix_counts == {}
+
+
+def test_write_mission_figures_takes_a_figure_logs_summary_once(tmp_path, monkeypatch):
+    """The five figures of a FigureLog are drawn from one summary. Seen: every figure took its own
+    (five copies of the state's arrays)."""
+    from maresim.report.mission_figures import FIGURE_NAMES, write_mission_figures
+    from maresim.sim.legs import LegInfo
+
+    figure_log = FigureLog(50)
+    figure_log.add(made_up_log(3000))
+    taken = []
+    summary = FigureLog.summary
+    monkeypatch.setattr(FigureLog, "summary", lambda self: taken.append(1) or summary(self))
+    legs = [LegInfo(index=0, name="leg 0", vertical_mode="depth", horizontal_mode="goto",
+                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=0.0,
+                    end_time=2999 * DT, end_condition_met=True)]
+    written = write_mission_figures(figure_log, legs, current=(0.1, 0.2, 0.0), max_force=np.full(4, 21.5),
+                                    title="t", out_dir=tmp_path)
+    assert [path.name for path in written] == list(FIGURE_NAMES)
+    assert len(taken) == 1

@@ -50,7 +50,7 @@ SERIES_COLUMNS = ("z", "z_ref", "theta", "theta_ref", "u", "u_ref", "w", "w_ref"
 PLAN_COLUMNS = ("t", "leg", "x", "y", "x_est", "y_est")
 #: The columns of the fixes on the plan view (x, y: to show a rejected fix only near the vehicle).
 FIX_COLUMNS = ("t", "fix_x", "fix_y", "fix_status", "x", "y")
-#: Buckets kept: between BINS and 2 * BINS (maresim.report.mission_figures.ENVELOPE_BINS).
+#: Buckets kept: between BINS and 2 * BINS (also maresim.report.mission_figures.ENVELOPE_BINS).
 BINS = 2000
 
 
@@ -131,25 +131,28 @@ class _Trace:
         self.px, self.py = columns.index(x), columns.index(y)
         self.rows = np.empty((0, len(columns)))
         self.order = np.empty(0, dtype=np.int64)
-        self.previous: np.ndarray | None = None  # the plan row of the tick before the chunk
 
     @property
     def count(self) -> int:
         return self.rows.shape[0]
 
-    def add(self, plan: np.ndarray, first_row: int) -> None:
-        rows = plan if self.previous is None else np.concatenate([self.previous[None, :], plan])
+    def _entered(self, rows: np.ndarray) -> np.ndarray:
+        """Of rows 1, 2, ... of ``rows``: whether its point is in another cell than the row before."""
         x, y = _cells(rows, self.px, self.py, self.spacing)
-        moved = _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])
-        if self.previous is None:
-            moved = np.concatenate([[True], moved])  # the run's first tick
-        self.previous = plan[-1].copy()
+        return _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])
+
+    def add(self, plan: np.ndarray, first_row: int, previous: np.ndarray | None) -> None:
+        """Take the plan rows of ticks first_row, first_row + 1, ...; ``previous`` is the plan row of the
+        tick before them (None at the run's first tick, which is kept)."""
+        if previous is None:
+            moved = np.concatenate([[True], self._entered(plan)])
+        else:
+            moved = self._entered(np.concatenate([previous[None, :], plan]))
         self.rows = np.concatenate([self.rows, plan[moved]])
         self.order = np.concatenate([self.order, first_row + np.flatnonzero(moved)])
         while self.count > self.limit and self.spacing < SPACING[1]:
             self.spacing *= 2.0
-            x, y = _cells(self.rows, self.px, self.py, self.spacing)
-            kept = np.concatenate([[True], _differs(x[1:], x[:-1]) | _differs(y[1:], y[:-1])])
+            kept = np.concatenate([[True], self._entered(self.rows)])
             self.rows, self.order = self.rows[kept], self.order[kept]
         if self.count > self.limit:  # a path that crosses cells of any size on every tick: every other row
             self.rows, self.order = self.rows[::2], self.order[::2]
@@ -252,10 +255,9 @@ class FigureLog:
         while self.width < width:
             self._double()
         self._fold(data[:, self._series_index], data[:, self._t], first)
-        ticks = first + np.arange(m)
         plan = data[:, self._plan_index]
         for path in self.paths:
-            path.add(plan, first)
+            path.add(plan, first, self.last)
         self._add_boundaries(data, plan, first)
         self.last = plan[-1].copy()
         fixes = np.flatnonzero(np.isfinite(data[:, self._fix_x]))
@@ -264,7 +266,7 @@ class FigureLog:
             for status in np.unique(statuses):
                 rows = fixes[statuses == status]
                 sample = self.fix_samples.setdefault(int(status), _Sample(len(self.fix_columns), self.limit))
-                sample.add(data[np.ix_(rows, self._fix_index)], ticks[rows])
+                sample.add(data[np.ix_(rows, self._fix_index)], first + rows)
 
     def _add_boundaries(self, data: np.ndarray, plan: np.ndarray, first: int) -> None:
         """Keep the first and the last tick of every run of the leg column."""
@@ -336,9 +338,11 @@ class FigureLog:
             t[0::2], t[1::2] = self.t0[:n], self.t1[:n]
         series = TickLog(columns=("t", *self.series_columns), data=np.column_stack([t, values]),
                          categories=self._categories(self.series_columns))
-        order = np.concatenate([*(p.order for p in self.paths), self.boundary_order, [self.rows - 1]])
+        last = np.reshape([] if self.last is None else self.last, (-1, len(self.plan_columns)))  # none: no tick
+        order = np.concatenate([*(p.order for p in self.paths), self.boundary_order,
+                                np.arange(self.rows - len(last), self.rows)])
         rows = np.concatenate([*(p.rows for p in self.paths), np.reshape(self.boundaries, (-1, len(self.plan_columns))),
-                               self.last[None, :]])
+                               last])
         order, unique = np.unique(order, return_index=True)
         plan = TickLog(columns=self.plan_columns, data=rows[unique], categories=self._categories(self.plan_columns))
         samples = list(self.fix_samples.values())
