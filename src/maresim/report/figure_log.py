@@ -371,6 +371,6 @@ class FigureLog:
 def summarize(log: TickLog, chunk: int = 6000, bins: int = BINS) -> FigureSummary:
     """The FigureSummary of a whole ``log`` fed in chunks of ``chunk`` rows."""
     figure_log = FigureLog(bins)
-    for start in range(0, max(len(log), 1), chunk):
-        figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + chunk], categories=log.categories))
+    for piece in log.chunks(chunk) if len(log) else (log,):  # an empty log still names its columns
+        figure_log.add(piece)
     return figure_log.summary()
