@@ -175,11 +175,10 @@ class _Moments:
 
 class _Settle:
     """The time of the first sample from which a condition holds to the end (None if the last sample
-    misses it): the sample after the last miss, kept as the candidate across chunks."""
+    misses it, or there is none): the sample after the last miss, kept as the candidate across chunks."""
 
     def __init__(self) -> None:
-        self.time: float | None = None
-        self.open = True  # no sample yet, or the last sample missed: the next hit is the candidate
+        self.time: float | None = None  # None: no sample yet, or the last one missed
 
     def add(self, t: np.ndarray, flags: np.ndarray, miss: int | None = None) -> None:
         """``miss``: _last_miss(flags), if the caller has it."""
@@ -187,10 +186,9 @@ class _Settle:
             return
         miss = _last_miss(flags) if miss is None else miss
         if miss is not None:
-            self.open = miss + 1 == flags.size
-            self.time = None if self.open else float(t[miss + 1])
-        elif self.open:
-            self.time, self.open = float(t[0]), False
+            self.time = None if miss + 1 == flags.size else float(t[miss + 1])
+        elif self.time is None:
+            self.time = float(t[0])
 
 
 class _First:
@@ -448,9 +446,10 @@ class _PathError:
 
     def figures(self, start: float) -> dict:
         if self.family == "path":
-            return {"time_to_converge": _since(self.settle.time if not self.settle.open else None, start),
-                    "cross_track_rms": self.after.rms if not self.settle.open else None,
-                    "cross_track_max": self.after.max_abs if not self.settle.open else None}
+            converged = self.settle.time is not None
+            return {"time_to_converge": _since(self.settle.time, start),
+                    "cross_track_rms": self.after.rms if converged else None,
+                    "cross_track_max": self.after.max_abs if converged else None}
         if self.family == "circle":
             return {"radial_rms": self.radial.rms, "radial_max": self.radial.max_abs}
         if not self.hold.count:
@@ -643,7 +642,7 @@ class _LegFigures:
                 "depth_max_abs": self.depth_error.max_abs,
                 "depth_overshoot": self._overshoot(),
                 "time_to_depth": _since(self.depth_first.time, start),
-                "time_to_depth_settled": _since(None if self.depth_settle.open else self.depth_settle.time, start),
+                "time_to_depth_settled": _since(self.depth_settle.time, start),
             })
         if self.pitch:
             rms, worst = self.pitch_error.rms, self.pitch_error.max_abs
