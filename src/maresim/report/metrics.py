@@ -531,7 +531,7 @@ class _LegFigures:
         if self.depth:
             self.depth_error, self.depth_first, self.depth_settle = _Moments(), _First(), _Settle()
             self.overshoot_count, self.first_error, self.first_z = 0, 0.0, [0.0, 0.0]
-            self.beyond = {1.0: -math.inf, -1.0: -math.inf, 0.0: -math.inf}  # max of e, -e and |e|
+            self.highest, self.lowest = -math.inf, math.inf  # of e
         if self.pitch:
             self.pitch_error = _Moments()
         geometry = leg.geometry
@@ -585,18 +585,14 @@ class _LegFigures:
         within = np.abs(error) <= DEPTH_TOLERANCE
         self.depth_first.add(t_good, within)
         self.depth_settle.add(t_good, within)
-        if error.size != z.size:  # the overshoot counts the samples where z and z_ref are finite
-            both = np.isfinite(z) & np.isfinite(z_ref)
-            z_good, error = z[both], z[both] - z_ref[both]
-        if z_good.size:
+        if z_good.size:  # the overshoot counts the samples where z - z_ref is finite, as the rest do
             if self.overshoot_count == 0:
                 self.first_error = float(error[0])
             for k in range(self.overshoot_count, min(2, self.overshoot_count + z_good.size)):
                 self.first_z[k] = float(z_good[k - self.overshoot_count])
             self.overshoot_count += z_good.size
-            high, low = float(np.max(error)), float(np.min(error))
-            self.beyond = {1.0: max(self.beyond[1.0], high), -1.0: max(self.beyond[-1.0], -low),
-                           0.0: max(self.beyond[0.0], high, -low)}  # the largest e, -e and |e|
+            self.highest = max(self.highest, float(np.max(error)))
+            self.lowest = min(self.lowest, float(np.min(error)))
 
     def _add_path(self, log: TickLog, rows: slice, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         proximity = log["guidance_phase"][rows] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
@@ -681,7 +677,8 @@ class _LegFigures:
             side = -1.0
         else:
             side = float(np.sign(self.first_z[1] - self.first_z[0])) if self.overshoot_count > 1 else 0.0
-        return _number(max(0.0, self.beyond[side]))
+        beyond = {1.0: self.highest, -1.0: -self.lowest}.get(side, max(self.highest, -self.lowest))
+        return _number(max(0.0, beyond))
 
     def _path_figures(self, start: float) -> dict:
         error = self.truth if self.truth is not None and self.estimated else self.logged
