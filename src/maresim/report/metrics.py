@@ -473,10 +473,11 @@ class _Navigation:
         self.error = _Moments()
         self.counts = dict.fromkeys(self.COUNTS, 0)
 
-    def add(self, log: TickLog, rows: slice, estimated: bool) -> None:
-        """``estimated``: whether the chunk's x_est has a finite entry (else the error has none)."""
-        if estimated:
-            error = np.hypot(log["x_est"][rows] - log["x"][rows], log["y_est"][rows] - log["y"][rows])
+    def add(self, log: TickLog, rows: slice, x: np.ndarray, y: np.ndarray, x_est: np.ndarray | None) -> None:
+        """``x``, ``y``, ``x_est``: the chunk's columns of ``log[rows]``; x_est None when it has no finite
+        entry (the error has none then)."""
+        if x_est is not None:
+            error = np.hypot(x_est - x, log["y_est"][rows] - y)
             self.error.add(_finite(error)[0])
         labels = log.categories.get("fix_status", ())
         # one count per (status code, outlier) pair: code 2 k + outlier
@@ -564,10 +565,10 @@ class _LegFigures:
             self.start = float(t[0])
         self.rows += t.size
         self.clamped += int(np.count_nonzero(_clamped(log, rows, self.max_force)))
-        x, y = log["x"][rows], log["y"][rows]
-        estimated = bool(np.isfinite(log["x_est"][rows]).any())
+        x, y, x_est = log["x"][rows], log["y"][rows], log["x_est"][rows]
+        estimated = bool(np.isfinite(x_est).any())
         self.estimated = self.estimated or estimated
-        self.navigation.add(log, rows, estimated)
+        self.navigation.add(log, rows, x, y, x_est if estimated else None)
         settled = _from_time(t, self.start + SETTLING_TIME)
         if self.depth:
             self._add_depth(t, log["z"][rows], log["z_ref"][rows])
