@@ -315,11 +315,15 @@ def circle_laps(x: np.ndarray, y: np.ndarray, center: Sequence[float], direction
 
 
 class _Coverage:
-    """The survey rectangle's grid marked by the track, chunk by chunk (see ``coverage``).
+    """The fraction of the survey rectangle of ``geometry`` (corner ``origin``, unit vectors ``along`` and
+    ``across``, sizes ``length`` and ``width``) within ``swath / 2`` of the track (x, y), sampled at the
+    centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width), marked
+    chunk by chunk: each track sample marks the grid centres within swath / 2 of it.
 
     The track is thinned to every ``stride``-th finite sample, the stride fixed from the median spacing of
     the first ``COVERAGE_STRIDE_SAMPLES`` samples or more (those of the first chunks that hold them,
-    kept until then; the whole leg when it is shorter) and its phase carried across chunks.
+    kept until then; the whole leg when it is shorter) and its phase carried across chunks: samples about
+    step / 4 apart, so a centre is judged to within step / 8.
     """
 
     def __init__(self, geometry: Mapping, step: float = COVERAGE_STEP) -> None:
@@ -383,19 +387,6 @@ class _Coverage:
         if self.stride is None and self.pending_size:
             self._settle_stride()
         return None if self.covered is None else float(np.mean(self.covered))
-
-
-def coverage(x: np.ndarray, y: np.ndarray, geometry: Mapping, step: float = COVERAGE_STEP) -> float | None:
-    """The fraction of the survey rectangle of ``geometry`` (corner ``origin``, unit vectors ``along`` and
-    ``across``, sizes ``length`` and ``width``) within ``swath / 2`` of the track (x, y), sampled at the
-    centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width).
-
-    Each track sample marks the grid centres within swath / 2 of it (the track thinned to samples about
-    step / 4 apart, from the median spacing of the samples: see ``_Coverage``, so a centre is judged to
-    within step / 8)."""
-    grid = _Coverage(geometry, step)
-    grid.add(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    return grid.value
 
 
 def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
