@@ -541,14 +541,7 @@ class _LegFigures:
         """Whether leg_path_error gives the true path error (else the logged one), and it matters."""
         if self.target is not None:  # the holding distance is from the target, not the path error
             return False
-        path_error = HORIZONTAL_BY_NAME[self.leg.horizontal_mode].path_error
-        if path_error is None or not self.leg.geometry:
-            return False
-        try:
-            path_error(np.zeros(1), np.zeros(1), self.leg.geometry)
-        except KeyError:
-            return False
-        return True
+        return leg_path_error(np.zeros(1), np.zeros(1), self.leg, None) is not None  # None: falls back
 
     def add(self, log: TickLog, rows: slice) -> None:
         t = log.t[rows]
