@@ -457,12 +457,10 @@ class _Navigation:
     over the others.
     """
 
-    COUNTS = ("received", "lost", "reset", "accepted", "outliers", "outliers_rejected", "good",
-              "good_rejected")
-
     def __init__(self) -> None:
         self.error = _Moments()
-        self.counts = dict.fromkeys(self.COUNTS, 0)
+        self.labels: tuple[str, ...] = ()
+        self.pairs = np.zeros(0, dtype=np.intp)  # rows per (status code k, outlier o), at 2 k + o
 
     def add(self, log: TickLog, rows: slice, x: np.ndarray, y: np.ndarray, x_est: np.ndarray | None) -> None:
         """``x``, ``y``, ``x_est``: the chunk's columns of ``log[rows]``; x_est None when it has no finite
@@ -470,34 +468,27 @@ class _Navigation:
         if x_est is not None:
             error = np.hypot(x_est - x, log["y_est"][rows] - y)
             self.error.add(_finite(error)[0])
-        labels = log.categories.get("fix_status", ())
-        # one count per (status code, outlier) pair: code 2 k + outlier
+        self.labels = log.categories.get("fix_status", ())
         pairs = np.bincount((2.0 * log["fix_status"][rows] + (log["fix_outlier"][rows] == 1.0)).astype(np.intp),
-                            minlength=2 * len(labels))
+                            minlength=2 * len(self.labels))[:2 * len(self.labels)]
+        self.pairs = pairs if self.pairs.size == 0 else self.pairs + pairs
 
-        def count(label: str, outlier: tuple[int, ...] = (0, 1)) -> int:
-            return sum(int(pairs[2 * labels.index(label) + o]) for o in outlier) if label in labels else 0
-
-        for key, status, outlier in (("received", ("accepted", "rejected", "reset"), (0, 1)),
-                                     ("lost", ("lost",), (0, 1)), ("reset", ("reset",), (0, 1)),
-                                     ("accepted", ("accepted",), (0, 1)),
-                                     ("outliers", ("accepted", "rejected", "reset"), (1,)),
-                                     ("outliers_rejected", ("rejected",), (1,)),
-                                     ("good", ("accepted", "rejected", "reset"), (0,)),
-                                     ("good_rejected", ("rejected",), (0,))):
-            self.counts[key] += sum(count(label, outlier) for label in status)
+    def _count(self, statuses: tuple[str, ...], outlier: tuple[int, ...] = (0, 1)) -> int:
+        return sum(int(self.pairs[2 * self.labels.index(label) + o])
+                   for label in statuses if label in self.labels for o in outlier)
 
     def figures(self) -> dict:
-        counts = self.counts
+        received = ("accepted", "rejected", "reset")
+        outliers, good = self._count(received, (1,)), self._count(received, (0,))
         return {
             "estimation_error_rms": self.error.rms,
-            "fixes_received": counts["received"],
-            "fixes_lost": counts["lost"],
-            "estimator_resets": counts["reset"],
-            "fixes_accepted_fraction": _fraction(counts["accepted"], counts["received"]),
-            "outliers_received": counts["outliers"],
-            "outliers_rejected_fraction": _fraction(counts["outliers_rejected"], counts["outliers"]),
-            "good_fixes_rejected_fraction": _fraction(counts["good_rejected"], counts["good"]),
+            "fixes_received": outliers + good,
+            "fixes_lost": self._count(("lost",)),
+            "estimator_resets": self._count(("reset",)),
+            "fixes_accepted_fraction": _fraction(self._count(("accepted",)), outliers + good),
+            "outliers_received": outliers,
+            "outliers_rejected_fraction": _fraction(self._count(("rejected",), (1,)), outliers),
+            "good_fixes_rejected_fraction": _fraction(self._count(("rejected",), (0,)), good),
         }
 
 
