@@ -294,21 +294,24 @@ def test_a_hard_synthetic_log_in_any_chunking():
 @pytest.mark.parametrize("n", [1, 2, 3, 19, 20, 21, 40, 101, 1000, 4321, 20000])
 def test_the_p95_of_the_largest_samples_kept_is_numpys(n):
     """_Largest.for_rows(n) fed n samples in random chunks gives np.percentile(samples, 95) exactly, ties
-    included. Caught: keeping ceil(0.05 n) samples (too few); the percentile of the kept ones alone; the
-    percentile of the last chunk only."""
+    included, and never holds more than 2 keep samples (keep after the percentile, which cuts it back).
+    Caught: keeping ceil(0.05 n) samples (too few); the percentile of the kept ones alone; the percentile
+    of the last chunk only."""
     rng = np.random.default_rng(n)
     for samples in (rng.standard_normal(n), rng.integers(0, 4, n).astype(float), np.sort(rng.random(n)),
                     np.sort(rng.random(n))[::-1]):
         largest = metrics._Largest.for_rows(n)
         for part in np.split(samples, np.sort(rng.integers(0, n, 30))):
             largest.add(part)
+            assert largest.size <= 2 * largest.keep
         assert largest.percentile(95.0) == float(np.percentile(samples, 95.0))
-        assert largest.size <= 2 * largest.keep + n
+        assert largest.size <= largest.keep
 
 
 def test_memory_is_bounded_on_a_long_hold():
     """A 600 000-row goto hold in 6000-row chunks keeps at most 2 (ceil(rows / 20) + 2) holding distances
-    (plus one chunk's worth) and nothing else per tick. Caught: keeping ceil(rows / 20) (too few)."""
+    after each chunk (the buffer is cut back when it holds more). Caught: keeping ceil(rows / 20) (too
+    few)."""
     rows, size = 600_000, 6000
     leg = LegInfo(index=0, name="hold", vertical_mode="depth", horizontal_mode="goto",
                   geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=0.0,
@@ -320,15 +323,15 @@ def test_memory_is_bounded_on_a_long_hold():
         accumulator.add(tick_log(size, {"t": t, "x": rng.standard_normal(size), "y": rng.standard_normal(size),
                                         "z": 5.0, "z_ref": 5.0, "theta_ref": 0.0, "guidance_phase": 2.0}))
         largest = accumulator._legs[0].logged.largest
-        assert largest.size <= 2 * largest.keep + size
+        assert largest.size <= 2 * largest.keep
     assert largest.keep == rows // 20 + 2
     figures = accumulator.figures([leg])[0]
     assert figures["ticks"] == rows and 2.0 < figures["hold_p95"] < 2.8
 
 
 def test_feeding_is_fast():
-    """1.2 million rows of a line in 6000-row chunks in well under 2 s (measured: 3.6 million in about
-    0.4 s for a line, 0.5 s for a goto hold)."""
+    """1.2 million rows of a line in 6000-row chunks in under 0.5 s (measured: about 0.09 s for a line,
+    0.11 s for a goto hold; a Python loop over the rows would take seconds)."""
     size = 6000
     leg = LegInfo(index=0, name="line", vertical_mode="depth", horizontal_mode="line",
                   geometry={"start": (0.0, 0.0), "end": (1e4, 0.0)}, until={}, start_time=0.0, end_time=1e4,
@@ -343,4 +346,4 @@ def test_feeding_is_fast():
         chunk.data[:, chunk.columns.index("t")] = DT * (k * size + np.arange(size))
         accumulator.add(chunk)
     accumulator.figures([leg])
-    assert time.perf_counter() - begin < 2.0
+    assert time.perf_counter() - begin < 0.5
