@@ -411,9 +411,10 @@ class _PathError:
 
     def __init__(self, family: str, max_rows: int | None) -> None:
         self.family = family
-        self.settle, self.after = _Settle(), _Moments()  # path: convergence, and the error since
-        self.radial = _Moments()                         # circle: from the first proximity tick
-        self.hold, self.largest = _Moments(), _Largest.for_rows(max_rows)  # goto: from HOLD_SETTLING_TIME after it
+        # path: since convergence (self.settle); circle: from the first proximity tick; goto (hold): from
+        # HOLD_SETTLING_TIME after it, with the largest distances for the p95
+        self.settle, self.moments = _Settle(), _Moments()
+        self.largest = _Largest.for_rows(max_rows) if family == "hold" else None
 
     def add(self, t: np.ndarray, error: np.ndarray, reached: int | None, hold_from: float | None) -> None:
         """``reached``: the first row of the chunk in proximity since the leg first reached it (None
@@ -425,27 +426,26 @@ class _PathError:
             miss = _last_miss(within)
             self.settle.add(t, within, miss)
             if miss is not None:  # the figures after convergence start over after every miss
-                self.after.reset()
+                self.moments.reset()
                 distance = distance[miss + 1:]
-            self.after.add(distance)
+            self.moments.add(distance)
         elif self.family == "circle" and reached is not None:
-            self.radial.add(_finite(error[reached:])[0])
+            self.moments.add(_finite(error[reached:])[0])
         elif self.family == "hold" and hold_from is not None:
             hold = _finite(error[_from_time(t, hold_from):])[0]
-            self.hold.add(hold)
+            self.moments.add(hold)
             self.largest.add(hold)
 
     def figures(self, start: float) -> dict:
         if self.family == "path":
             converged = self.settle.time is not None
             return {"time_to_converge": _since(self.settle.time, start),
-                    "cross_track_rms": self.after.rms if converged else None,
-                    "cross_track_max": self.after.max_abs if converged else None}
+                    "cross_track_rms": self.moments.rms if converged else None,
+                    "cross_track_max": self.moments.max_abs if converged else None}
         if self.family == "circle":
-            return {"radial_rms": self.radial.rms, "radial_max": self.radial.max_abs}
-        if not self.hold.count:
-            return {"hold_rms": None, "hold_p95": None, "hold_max": None}
-        return {"hold_rms": self.hold.rms, "hold_p95": self.largest.percentile(95.0), "hold_max": self.hold.max_abs}
+            return {"radial_rms": self.moments.rms, "radial_max": self.moments.max_abs}
+        return {"hold_rms": self.moments.rms, "hold_p95": self.largest.percentile(95.0),
+                "hold_max": self.moments.max_abs}
 
 
 class _Navigation:
