@@ -17,7 +17,7 @@ always
 depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
     ``depth_rms``, ``depth_max_abs`` over the ticks from ``SETTLING_TIME`` after the leg's start;
     ``depth_overshoot``: the largest excursion beyond z_ref on the far side from where the leg started,
-    over the whole leg, 0.0 if none (see ``depth_overshoot``); ``time_to_depth``: the first tick with
+    over the whole leg, 0.0 if none (see ``_LegFigures._overshoot``); ``time_to_depth``: the first tick with
     |e| <= ``DEPTH_TOLERANCE``; ``time_to_depth_settled``: the first tick from which |e| stays
     <= ``DEPTH_TOLERANCE`` to the end of the leg.
 legs with a pitch reference (vertical mode depth, heave or pitch), e = wrap(theta - theta_ref)
