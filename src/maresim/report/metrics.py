@@ -17,7 +17,7 @@ always
 depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
     ``depth_rms``, ``depth_max_abs`` over the ticks from ``SETTLING_TIME`` after the leg's start;
     ``depth_overshoot``: the largest excursion beyond z_ref on the far side from where the leg started,
-    over the whole leg, 0.0 if none (see ``depth_overshoot``); ``time_to_depth``: the first tick with
+    over the whole leg, 0.0 if none (see ``_LegFigures._overshoot``); ``time_to_depth``: the first tick with
     |e| <= ``DEPTH_TOLERANCE``; ``time_to_depth_settled``: the first tick from which |e| stays
     <= ``DEPTH_TOLERANCE`` to the end of the leg.
 legs with a pitch reference (vertical mode depth, heave or pitch), e = wrap(theta - theta_ref)
@@ -175,11 +175,10 @@ class _Moments:
 
 class _Settle:
     """The time of the first sample from which a condition holds to the end (None if the last sample
-    misses it): the sample after the last miss, kept as the candidate across chunks."""
+    misses it, or there is none): the sample after the last miss, kept as the candidate across chunks."""
 
     def __init__(self) -> None:
-        self.time: float | None = None
-        self.open = True  # no sample yet, or the last sample missed: the next hit is the candidate
+        self.time: float | None = None  # None: no sample yet, or the last one missed
 
     def add(self, t: np.ndarray, flags: np.ndarray, miss: int | None = None) -> None:
         """``miss``: _last_miss(flags), if the caller has it."""
@@ -187,10 +186,9 @@ class _Settle:
             return
         miss = _last_miss(flags) if miss is None else miss
         if miss is not None:
-            self.open = miss + 1 == flags.size
-            self.time = None if self.open else float(t[miss + 1])
-        elif self.open:
-            self.time, self.open = float(t[0]), False
+            self.time = None if miss + 1 == flags.size else float(t[miss + 1])
+        elif self.time is None:
+            self.time = float(t[0])
 
 
 class _First:
@@ -317,11 +315,15 @@ def circle_laps(x: np.ndarray, y: np.ndarray, center: Sequence[float], direction
 
 
 class _Coverage:
-    """The survey rectangle's grid marked by the track, chunk by chunk (see ``coverage``).
+    """The fraction of the survey rectangle of ``geometry`` (corner ``origin``, unit vectors ``along`` and
+    ``across``, sizes ``length`` and ``width``) within ``swath / 2`` of the track (x, y), sampled at the
+    centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width), marked
+    chunk by chunk: each track sample marks the grid centres within swath / 2 of it.
 
     The track is thinned to every ``stride``-th finite sample, the stride fixed from the median spacing of
     the first ``COVERAGE_STRIDE_SAMPLES`` samples or more (those of the first chunks that hold them,
-    kept until then; the whole leg when it is shorter) and its phase carried across chunks.
+    kept until then; the whole leg when it is shorter) and its phase carried across chunks: samples about
+    step / 4 apart, so a centre is judged to within step / 8.
     """
 
     def __init__(self, geometry: Mapping, step: float = COVERAGE_STEP) -> None:
@@ -387,19 +389,6 @@ class _Coverage:
         return None if self.covered is None else float(np.mean(self.covered))
 
 
-def coverage(x: np.ndarray, y: np.ndarray, geometry: Mapping, step: float = COVERAGE_STEP) -> float | None:
-    """The fraction of the survey rectangle of ``geometry`` (corner ``origin``, unit vectors ``along`` and
-    ``across``, sizes ``length`` and ``width``) within ``swath / 2`` of the track (x, y), sampled at the
-    centres of a grid of about ``step`` metres (one line of samples for a rectangle of no width).
-
-    Each track sample marks the grid centres within swath / 2 of it (the track thinned to samples about
-    step / 4 apart, from the median spacing of the samples: see ``_Coverage``, so a centre is judged to
-    within step / 8)."""
-    grid = _Coverage(geometry, step)
-    grid.add(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    return grid.value
-
-
 def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarray) -> np.ndarray:
     """The path error of the true position: signed distance to the line, distance to the circle minus its
     radius, or distance to the target; the logged (controller's) error where the geometry is missing.
@@ -422,9 +411,10 @@ class _PathError:
 
     def __init__(self, family: str, max_rows: int | None) -> None:
         self.family = family
-        self.settle, self.after = _Settle(), _Moments()  # path: convergence, and the error since
-        self.radial = _Moments()                         # circle: from the first proximity tick
-        self.hold, self.largest = _Moments(), _Largest.for_rows(max_rows)  # goto: from HOLD_SETTLING_TIME after it
+        # path: since convergence (self.settle); circle: from the first proximity tick; goto (hold): from
+        # HOLD_SETTLING_TIME after it, with the largest distances for the p95
+        self.settle, self.moments = _Settle(), _Moments()
+        self.largest = _Largest.for_rows(max_rows) if family == "hold" else None
 
     def add(self, t: np.ndarray, error: np.ndarray, reached: int | None, hold_from: float | None) -> None:
         """``reached``: the first row of the chunk in proximity since the leg first reached it (None
@@ -436,26 +426,26 @@ class _PathError:
             miss = _last_miss(within)
             self.settle.add(t, within, miss)
             if miss is not None:  # the figures after convergence start over after every miss
-                self.after.reset()
+                self.moments.reset()
                 distance = distance[miss + 1:]
-            self.after.add(distance)
+            self.moments.add(distance)
         elif self.family == "circle" and reached is not None:
-            self.radial.add(_finite(error[reached:])[0])
+            self.moments.add(_finite(error[reached:])[0])
         elif self.family == "hold" and hold_from is not None:
             hold = _finite(error[_from_time(t, hold_from):])[0]
-            self.hold.add(hold)
+            self.moments.add(hold)
             self.largest.add(hold)
 
     def figures(self, start: float) -> dict:
         if self.family == "path":
-            return {"time_to_converge": _since(self.settle.time if not self.settle.open else None, start),
-                    "cross_track_rms": self.after.rms if not self.settle.open else None,
-                    "cross_track_max": self.after.max_abs if not self.settle.open else None}
+            converged = self.settle.time is not None
+            return {"time_to_converge": _since(self.settle.time, start),
+                    "cross_track_rms": self.moments.rms if converged else None,
+                    "cross_track_max": self.moments.max_abs if converged else None}
         if self.family == "circle":
-            return {"radial_rms": self.radial.rms, "radial_max": self.radial.max_abs}
-        if not self.hold.count:
-            return {"hold_rms": None, "hold_p95": None, "hold_max": None}
-        return {"hold_rms": self.hold.rms, "hold_p95": self.largest.percentile(95.0), "hold_max": self.hold.max_abs}
+            return {"radial_rms": self.moments.rms, "radial_max": self.moments.max_abs}
+        return {"hold_rms": self.moments.rms, "hold_p95": self.largest.percentile(95.0),
+                "hold_max": self.moments.max_abs}
 
 
 class _Navigation:
@@ -467,46 +457,38 @@ class _Navigation:
     over the others.
     """
 
-    COUNTS = ("received", "lost", "reset", "accepted", "outliers", "outliers_rejected", "good",
-              "good_rejected")
-
     def __init__(self) -> None:
         self.error = _Moments()
-        self.counts = dict.fromkeys(self.COUNTS, 0)
+        self.labels: tuple[str, ...] = ()
+        self.pairs = np.zeros(0, dtype=np.intp)  # rows per (status code k, outlier o), at 2 k + o
 
-    def add(self, log: TickLog, rows: slice, estimated: bool) -> None:
-        """``estimated``: whether the chunk's x_est has a finite entry (else the error has none)."""
-        if estimated:
-            error = np.hypot(log["x_est"][rows] - log["x"][rows], log["y_est"][rows] - log["y"][rows])
+    def add(self, log: TickLog, rows: slice, x: np.ndarray, y: np.ndarray, x_est: np.ndarray | None) -> None:
+        """``x``, ``y``, ``x_est``: the chunk's columns of ``log[rows]``; x_est None when it has no finite
+        entry (the error has none then)."""
+        if x_est is not None:
+            error = np.hypot(x_est - x, log["y_est"][rows] - y)
             self.error.add(_finite(error)[0])
-        labels = log.categories.get("fix_status", ())
-        # one count per (status code, outlier) pair: code 2 k + outlier
+        self.labels = log.categories.get("fix_status", ())
         pairs = np.bincount((2.0 * log["fix_status"][rows] + (log["fix_outlier"][rows] == 1.0)).astype(np.intp),
-                            minlength=2 * len(labels))
+                            minlength=2 * len(self.labels))[:2 * len(self.labels)]
+        self.pairs = pairs if self.pairs.size == 0 else self.pairs + pairs
 
-        def count(label: str, outlier: tuple[int, ...] = (0, 1)) -> int:
-            return sum(int(pairs[2 * labels.index(label) + o]) for o in outlier) if label in labels else 0
-
-        for key, status, outlier in (("received", ("accepted", "rejected", "reset"), (0, 1)),
-                                     ("lost", ("lost",), (0, 1)), ("reset", ("reset",), (0, 1)),
-                                     ("accepted", ("accepted",), (0, 1)),
-                                     ("outliers", ("accepted", "rejected", "reset"), (1,)),
-                                     ("outliers_rejected", ("rejected",), (1,)),
-                                     ("good", ("accepted", "rejected", "reset"), (0,)),
-                                     ("good_rejected", ("rejected",), (0,))):
-            self.counts[key] += sum(count(label, outlier) for label in status)
+    def _count(self, statuses: tuple[str, ...], outlier: tuple[int, ...] = (0, 1)) -> int:
+        return sum(int(self.pairs[2 * self.labels.index(label) + o])
+                   for label in statuses if label in self.labels for o in outlier)
 
     def figures(self) -> dict:
-        counts = self.counts
+        received = ("accepted", "rejected", "reset")
+        outliers, good = self._count(received, (1,)), self._count(received, (0,))
         return {
             "estimation_error_rms": self.error.rms,
-            "fixes_received": counts["received"],
-            "fixes_lost": counts["lost"],
-            "estimator_resets": counts["reset"],
-            "fixes_accepted_fraction": _fraction(counts["accepted"], counts["received"]),
-            "outliers_received": counts["outliers"],
-            "outliers_rejected_fraction": _fraction(counts["outliers_rejected"], counts["outliers"]),
-            "good_fixes_rejected_fraction": _fraction(counts["good_rejected"], counts["good"]),
+            "fixes_received": outliers + good,
+            "fixes_lost": self._count(("lost",)),
+            "estimator_resets": self._count(("reset",)),
+            "fixes_accepted_fraction": _fraction(self._count(("accepted",)), outliers + good),
+            "outliers_received": outliers,
+            "outliers_rejected_fraction": _fraction(self._count(("rejected",), (1,)), outliers),
+            "good_fixes_rejected_fraction": _fraction(self._count(("rejected",), (0,)), good),
         }
 
 
@@ -532,7 +514,7 @@ class _LegFigures:
         if self.depth:
             self.depth_error, self.depth_first, self.depth_settle = _Moments(), _First(), _Settle()
             self.overshoot_count, self.first_error, self.first_z = 0, 0.0, [0.0, 0.0]
-            self.beyond = {1.0: -math.inf, -1.0: -math.inf, 0.0: -math.inf}  # max of e, -e and |e|
+            self.highest, self.lowest = -math.inf, math.inf  # of e
         if self.pitch:
             self.pitch_error = _Moments()
         geometry = leg.geometry
@@ -550,14 +532,7 @@ class _LegFigures:
         """Whether leg_path_error gives the true path error (else the logged one), and it matters."""
         if self.target is not None:  # the holding distance is from the target, not the path error
             return False
-        path_error = HORIZONTAL_BY_NAME[self.leg.horizontal_mode].path_error
-        if path_error is None or not self.leg.geometry:
-            return False
-        try:
-            path_error(np.zeros(1), np.zeros(1), self.leg.geometry)
-        except KeyError:
-            return False
-        return True
+        return leg_path_error(np.zeros(1), np.zeros(1), self.leg, None) is not None  # None: falls back
 
     def add(self, log: TickLog, rows: slice) -> None:
         t = log.t[rows]
@@ -565,10 +540,10 @@ class _LegFigures:
             self.start = float(t[0])
         self.rows += t.size
         self.clamped += int(np.count_nonzero(_clamped(log, rows, self.max_force)))
-        x, y = log["x"][rows], log["y"][rows]
-        estimated = bool(np.isfinite(log["x_est"][rows]).any())
+        x, y, x_est = log["x"][rows], log["y"][rows], log["x_est"][rows]
+        estimated = bool(np.isfinite(x_est).any())
         self.estimated = self.estimated or estimated
-        self.navigation.add(log, rows, estimated)
+        self.navigation.add(log, rows, x, y, x_est if estimated else None)
         settled = _from_time(t, self.start + SETTLING_TIME)
         if self.depth:
             self._add_depth(t, log["z"][rows], log["z_ref"][rows])
@@ -586,18 +561,14 @@ class _LegFigures:
         within = np.abs(error) <= DEPTH_TOLERANCE
         self.depth_first.add(t_good, within)
         self.depth_settle.add(t_good, within)
-        if error.size != z.size:  # the overshoot counts the samples where z and z_ref are finite
-            both = np.isfinite(z) & np.isfinite(z_ref)
-            z_good, error = z[both], z[both] - z_ref[both]
-        if z_good.size:
+        if z_good.size:  # the overshoot counts the samples where z - z_ref is finite, as the rest do
             if self.overshoot_count == 0:
                 self.first_error = float(error[0])
             for k in range(self.overshoot_count, min(2, self.overshoot_count + z_good.size)):
                 self.first_z[k] = float(z_good[k - self.overshoot_count])
             self.overshoot_count += z_good.size
-            high, low = float(np.max(error)), float(np.min(error))
-            self.beyond = {1.0: max(self.beyond[1.0], high), -1.0: max(self.beyond[-1.0], -low),
-                           0.0: max(self.beyond[0.0], high, -low)}  # the largest e, -e and |e|
+            self.highest = max(self.highest, float(np.max(error)))
+            self.lowest = min(self.lowest, float(np.min(error)))
 
     def _add_path(self, log: TickLog, rows: slice, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         proximity = log["guidance_phase"][rows] == _code(log, "guidance_phase", "proximity", GUIDANCE_PHASES)
@@ -643,7 +614,7 @@ class _LegFigures:
                 "depth_max_abs": self.depth_error.max_abs,
                 "depth_overshoot": self._overshoot(),
                 "time_to_depth": _since(self.depth_first.time, start),
-                "time_to_depth_settled": _since(None if self.depth_settle.open else self.depth_settle.time, start),
+                "time_to_depth_settled": _since(self.depth_settle.time, start),
             })
         if self.pitch:
             rms, worst = self.pitch_error.rms, self.pitch_error.max_abs
@@ -682,7 +653,8 @@ class _LegFigures:
             side = -1.0
         else:
             side = float(np.sign(self.first_z[1] - self.first_z[0])) if self.overshoot_count > 1 else 0.0
-        return _number(max(0.0, self.beyond[side]))
+        beyond = {1.0: self.highest, -1.0: -self.lowest}.get(side, max(self.highest, -self.lowest))
+        return _number(max(0.0, beyond))
 
     def _path_figures(self, start: float) -> dict:
         error = self.truth if self.truth is not None and self.estimated else self.logged
