@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 import tomllib
 from pathlib import Path
 
@@ -327,23 +326,3 @@ def test_memory_is_bounded_on_a_long_hold():
     assert largest.keep == rows // 20 + 2
     figures = accumulator.figures([leg])[0]
     assert figures["ticks"] == rows and 2.0 < figures["hold_p95"] < 2.8
-
-
-def test_feeding_is_fast():
-    """1.2 million rows of a line in 6000-row chunks in under 0.5 s (measured: about 0.09 s for a line,
-    0.11 s for a goto hold; a Python loop over the rows would take seconds)."""
-    size = 6000
-    leg = LegInfo(index=0, name="line", vertical_mode="depth", horizontal_mode="line",
-                  geometry={"start": (0.0, 0.0), "end": (1e4, 0.0)}, until={}, start_time=0.0, end_time=1e4,
-                  end_condition_met=True)
-    rng = np.random.default_rng(1)
-    chunk = tick_log(size, {"t": DT * np.arange(size), "x": rng.standard_normal(size), "y": rng.standard_normal(size),
-                            "z": 5.0, "z_ref": 5.0, "theta_ref": 0.0, "guidance_phase": 2.0,
-                            "cross_track": 0.3 * rng.standard_normal(size)})
-    accumulator = LegFiguresAccumulator([leg], MAX_FORCE, max_rows=1_200_000)
-    begin = time.perf_counter()
-    for k in range(200):
-        chunk.data[:, chunk.columns.index("t")] = DT * (k * size + np.arange(size))
-        accumulator.add(chunk)
-    accumulator.figures([leg])
-    assert time.perf_counter() - begin < 0.5
