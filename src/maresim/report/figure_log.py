@@ -202,7 +202,7 @@ class FigureLog:
                  plan: tuple[str, ...] = PLAN_COLUMNS, fixes: tuple[str, ...] = FIX_COLUMNS) -> None:
         if bins < 1:
             raise ValueError(f"bins = {bins}: must be at least 1")
-        self.bins, self.limit = int(bins), 2 * int(bins)
+        self.limit = 2 * int(bins)
         self.series_columns, self.plan_columns, self.fix_columns = tuple(series), tuple(plan), tuple(fixes)
         self.rows = 0
         self.width = 1
