@@ -1,6 +1,9 @@
-"""Today's whole-log computation, kept as the reference of the streaming accumulator
+"""The whole-log computation, kept as the reference of the streaming accumulator
 (maresim.report.metrics.LegFiguresAccumulator): a verbatim copy of maresim/report/metrics.py before it
-streamed, with its relative imports made absolute. Not used by maresim itself.
+streamed, with its relative imports made absolute, and the path figures of issue 19 (line legs measured
+from the first tick within CONVERGENCE_DISTANCE to the end; waypoints and rows legs straight by straight
+with the turns apart) written anew from docs/missions.md, tick by tick, without the streaming code. Not
+used by maresim itself.
 
 Per-leg accuracy figures of a flown mission, computed from the tick log and the leg descriptions alone.
 
@@ -27,11 +30,12 @@ depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
 legs with a pitch reference (vertical mode depth, heave or pitch), e = wrap(theta - theta_ref)
     ``pitch_rms``, ``pitch_max_abs`` (rad) and ``pitch_rms_deg``, ``pitch_max_abs_deg`` over the ticks
     from ``SETTLING_TIME`` after the leg's start.
-line legs, on the log's ``cross_track``
-    convergence is the first tick from which |cross_track| stays <= ``CONVERGENCE_DISTANCE`` to the end of
-    the leg; ``time_to_converge`` is its time; ``cross_track_rms`` and ``cross_track_max`` are taken from
-    that tick on (None if it never converged); ``time_to_proximity``: the first tick in the proximity
-    phase; ``proximity_fraction``: the fraction of all the leg's ticks in the proximity phase.
+line legs, on the log's ``cross_track`` (the true error when flown on estimates)
+    ``time_to_converge``: the first tick with |e| <= ``CONVERGENCE_DISTANCE``; ``cross_track_rms`` and
+    ``cross_track_max`` from that tick to the end of the leg (None if it never came that close);
+    ``time_to_proximity``: the first tick in the proximity phase; ``proximity_fraction``: the fraction of
+    all the leg's ticks in the proximity phase.
+waypoints and rows legs: see ``straight_figures``.
 circle legs, from the first tick in the proximity phase on
     ``time_to_proximity``; ``radial_rms``, ``radial_max`` of |cross_track| (distance to the centre minus
     the radius); ``proximity_fraction``: the fraction of those ticks in the proximity phase; ``laps``:
@@ -58,6 +62,7 @@ import numpy as np
 from maresim.model.vehicle import THRUSTER_NAMES
 
 from maresim.sim.log import TickLog
+from maresim.control.mode import FIGURES
 from maresim.control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
 from maresim.guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from maresim.sim.legs import GUIDANCE_PHASES, LegInfo, leg_mask
@@ -188,7 +193,7 @@ def _line_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, cross_track: np.n
 def _path_figures(t: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray, start: float) -> dict:
     good = np.isfinite(cross_track)
     t_good, distance = t[good], np.abs(cross_track[good])
-    converged = _settles(distance <= CONVERGENCE_DISTANCE)
+    converged = _first(distance <= CONVERGENCE_DISTANCE)
     after = distance[converged:] if converged is not None else distance[:0]
     return {
         "time_to_converge": _since(t_good, converged, start),
@@ -197,6 +202,92 @@ def _path_figures(t: np.ndarray, cross_track: np.ndarray, proximity: np.ndarray,
         "time_to_proximity": _since(t, _first(proximity), start),
         "proximity_fraction": float(np.mean(proximity)) if proximity.size else None,
     }
+
+
+def _signed_distance(x, y, a, b):
+    """Signed distance of (x, y) to the line through a and b, positive to its right (x north, y east)."""
+    heading = math.atan2(b[1] - a[1], b[0] - a[0])
+    return (y - a[1]) * math.cos(heading) - (x - a[0]) * math.sin(heading)
+
+
+def straight_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, geometry: Mapping, start: float):
+    """The figures of a waypoints or rows leg (docs/missions.md), tick by tick: (the leg's time_to_converge,
+    cross_track_rms, cross_track_max; then per straight time to converge, RMS, max; per turn its time and
+    overshoot; the largest overshoot).
+
+    The tick's segment: it starts at 0 and moves on to k + 1 at the first tick past the bisector at point
+    k + 1. Straights: the rows (row_segments) or every segment. A straight is measured from its first tick
+    within CONVERGENCE_DISTANCE to its last; a turn from the tick after the straight before to the
+    straight after's first converged tick; its overshoot is the first swing beyond the next straight's
+    line, on the side away from the turn's centre, until the end of that straight's ticks.
+    """
+    points = [tuple(map(float, point)) for point in geometry["points"]]
+    segments = len(points) - 1
+    straights = list(geometry.get("row_segments", range(segments)))
+    keep = np.isfinite(x) & np.isfinite(y)
+    t, x, y = t[keep], x[keep], y[keep]
+    unit = []
+    for a, b in zip(points[:-1], points[1:]):
+        length = math.dist(a, b)
+        unit.append(((b[0] - a[0]) / length, (b[1] - a[1]) / length))
+    on = np.empty(t.size, dtype=int)
+    k = 0
+    for i in range(t.size):
+        while k < segments - 1:
+            corner = points[k + 1]
+            normal = (unit[k][0] + unit[k + 1][0], unit[k][1] + unit[k + 1][1])
+            if (x[i] - corner[0]) * normal[0] + (y[i] - corner[1]) * normal[1] >= 0.0:
+                k += 1
+            else:
+                break
+        on[i] = k
+    last_segment = k if t.size else 0
+    times, rms, peak, pooled = [], [], [], []
+    first_converged = []
+    for s in straights:
+        mine = on == s
+        distance = np.abs(_signed_distance(x[mine], y[mine], points[s], points[s + 1]))
+        entry = _first(distance <= CONVERGENCE_DISTANCE)
+        first_converged.append(None if entry is None else int(np.flatnonzero(mine)[entry]))
+        window = distance[entry:] if entry is not None else distance[:0]
+        pooled.append(window)
+        times.append(_since(t[mine], entry, start))
+        rms.append(_rms(window))
+        peak.append(_max_abs(window))
+    turn_times, overshoots = [], []
+    for j in range(len(straights) - 1):
+        before, after = straights[j], straights[j + 1]
+        if last_segment <= before:
+            turn_times.append(None)
+            overshoots.append(None)
+            continue
+        began = int(np.argmax(on > before))
+        joined = first_converged[j + 1]
+        turn_times.append(None if joined is None else _number(t[joined] - t[began]))
+        if last_segment < after:
+            overshoots.append(None)
+            continue
+        turning = sum(math.atan2(unit[m][0] * unit[m + 1][1] - unit[m][1] * unit[m + 1][0],
+                                 unit[m][0] * unit[m + 1][0] + unit[m][1] * unit[m + 1][1])
+                      for m in range(before, after))
+        window = (on > before) & (on <= after)
+        outside = -math.copysign(1.0, turning) * _signed_distance(x[window], y[window], points[after],
+                                                                 points[after + 1])
+        if turning == 0.0:
+            outside = 0.0 * outside
+        overshoot = 0.0
+        crossed = np.flatnonzero(outside > 0.0)
+        if crossed.size:
+            swing = outside[crossed[0]:]
+            back = np.flatnonzero(swing <= 0.0)
+            overshoot = float(np.max(swing[:back[0]] if back.size else swing))
+        overshoots.append(overshoot)
+    everything = np.concatenate(pooled) if pooled else np.zeros(0)
+    converged_times = [time for time in times if time is not None]
+    known = [value for value in overshoots if value is not None]
+    leg = {"time_to_converge": min(converged_times) if converged_times else None,
+           "cross_track_rms": _rms(everything), "cross_track_max": _max_abs(everything)}
+    return leg, [times, rms, peak, turn_times, overshoots, max(known) if known else None]
 
 
 def circle_laps(x: np.ndarray, y: np.ndarray, center: Sequence[float], direction: str) -> float | None:
@@ -287,6 +378,13 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
             cross_track = leg_path_error(log["x"][mask], log["y"][mask], leg, cross_track)
         figures.update(_PATH_FIGURES[path_family](t, log["x"][mask], log["y"][mask], cross_track, proximity,
                                                   leg.geometry, start))
+    straight_family = next((family for family in families if family in ("segments", "rows")), None)
+    if straight_family is not None:
+        values = [None] * 6
+        if "points" in leg.geometry:
+            own, values = straight_figures(t, log["x"][mask], log["y"][mask], leg.geometry, start)
+            figures.update(own)
+        figures.update(zip(FIGURES[straight_family], values))
     if "survey" in families:
         figures.update(survey_figures(log["x"][mask], log["y"][mask], leg.geometry))
     if _estimated(log, mask):

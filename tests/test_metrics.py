@@ -172,7 +172,7 @@ def line_log(t: np.ndarray, final: np.ndarray | float | None = None):
     tau = t - t[0]
     cross_track = np.select(
         [tau < 20.0, tau < 30.0],
-        [20.0 - tau, 1.5],  # comes within 1 m at tau = 19 but leaves again until tau = 30
+        [20.0 - tau, 1.5],  # comes within 1 m at tau = 19 but leaves again, to 1.5 m, until tau = 30
         default=np.where(np.arange(t.size) % 2 == 0, 0.06, -0.08),
     )
     if final is not None:
@@ -181,22 +181,36 @@ def line_log(t: np.ndarray, final: np.ndarray | float | None = None):
     return make_log(t, cross_track=cross_track, guidance_phase=phase)
 
 
-def test_line_cross_track_after_convergence():
-    t = ticks(60.0 - DT, start=10.0)  # 480 ticks: 240 after convergence, so the alternation is even
+def test_line_cross_track_from_the_first_convergence_counts_a_later_excursion():
+    """The figures run from the first tick within 1 m (tau = 19) to the end: the 1.5 m excursion of tau 20-30
+    is the max. Closed form: 8 ticks 1.0, 0.875, ... 0.125 (sum of squares 204 / 64), 80 ticks of 1.5, 240
+    alternating 0.06 / 0.08. Planted: the old definition (from the tick after which |e| stays within 1 m):
+    time_to_converge 30, max 0.08 < 1 m."""
+    t = ticks(60.0 - DT, start=10.0)  # 480 ticks: 240 from tau = 30, so the alternation is even
     assert t.size == 480
     geometry = {"start": (0.0, 50.0), "end": (200.0, 50.0)}
     figures = leg_metrics(line_log(t), make_leg(t, horizontal="line", geometry=geometry), MAX_FORCE)
-    assert figures["time_to_converge"] == 30.0
-    assert figures["cross_track_rms"] == pytest.approx(math.sqrt((0.06 ** 2 + 0.08 ** 2) / 2), rel=1e-12)
-    assert figures["cross_track_max"] == pytest.approx(0.08, rel=1e-12)
+    assert figures["time_to_converge"] == 19.0
+    squares = 204.0 / 64.0 + 80 * 1.5 ** 2 + 120 * (0.06 ** 2 + 0.08 ** 2)
+    assert figures["cross_track_rms"] == pytest.approx(math.sqrt(squares / 328), rel=1e-12)
+    assert figures["cross_track_max"] == 1.5
     assert figures["time_to_proximity"] == 25.0
     assert figures["proximity_fraction"] == pytest.approx(280 / 480, rel=1e-12)
 
 
-def test_a_line_that_ends_off_track_never_converged():
+def test_a_line_that_ends_off_track_still_counts_from_its_first_convergence():
+    """Planted: the old definition (None when the leg ends beyond 1 m)."""
     t = ticks(60.0)
     figures = leg_metrics(line_log(t, final=CONVERGENCE_DISTANCE + 0.5),
                           make_leg(t, horizontal="line", geometry={"start": (0, 0), "end": (1, 0)}), MAX_FORCE)
+    assert figures["time_to_converge"] == 19.0
+    assert figures["cross_track_max"] == 1.5
+
+
+def test_a_line_never_within_the_convergence_distance_has_no_cross_track_figures():
+    t = ticks(30.0)
+    figures = leg_metrics(make_log(t, cross_track=CONVERGENCE_DISTANCE + 0.01), make_leg(t, horizontal="line"),
+                          MAX_FORCE)
     assert figures["time_to_converge"] is None
     assert figures["cross_track_rms"] is None and figures["cross_track_max"] is None
 
@@ -208,6 +222,65 @@ def test_cross_track_exactly_at_the_convergence_distance_counts_as_converged():
     assert figures["time_to_converge"] == 0.0
     assert figures["cross_track_max"] == CONVERGENCE_DISTANCE
     assert figures["proximity_fraction"] == 0.0 and figures["time_to_proximity"] is None
+
+
+# --- waypoints and rows ----------------------------------------------------------------------------------
+
+#: A right-angle turn to starboard: north along y = 0 to (100, 0), then east along x = 100.
+L_PATH = {"points": [[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]], "law": "paper"}
+
+
+def l_path_track():
+    """(x, y) tick by tick around L_PATH: the second segment's part at y = 5, 6, ... (1 m a tick)."""
+    first = [(np.arange(0.0, 40.0), np.full(40, 3.0)),    # along the first segment 3 m off (e = +3): not converged
+             (np.arange(40.0, 100.0), np.full(60, 0.3))]  # x = 40 ... 99 at e = +0.3
+    second = [(98.0, 20),    # past the bisector x + y >= 100: inside the turn, e = +2 to the second segment
+              (100.8, 5),    # converged to the second segment (|e| 0.8), beyond its line by 0.8: the swing
+              (101.2, 5),    # ... to 1.2 m beyond (the overshoot)
+              (99.5, 10),    # back inside: the swing ends
+              (101.4, 10),   # a later excursion 1.4 m beyond: not the turn's, but the second segment's max
+              (100.1, 20)]
+    x = np.concatenate([part[0] for part in first] + [np.full(count, value) for value, count in second])
+    y = np.concatenate([part[1] for part in first] + [5.0 + np.arange(sum(count for _, count in second))])
+    return x, y
+
+
+def test_a_waypoints_leg_is_measured_segment_by_segment_with_the_turn_apart():
+    """Known figures of a right-angle turn (l_path_track), the logged cross_track left at 0 (they come from
+    the true x, y and the points). Planted, one at a time, each caught: the overshoot taken on the inside of
+    the turn (sign flipped: 2.0 m); the swing not ended when the vehicle is back inside (1.4 m); the old
+    line definition on the logged cross_track (max 0)."""
+    x, y = l_path_track()
+    t = DT * np.arange(x.size)
+    assert x[99] + y[99] < 100.0 <= x[100] + y[100]  # the bisector is passed at tick 100
+    log = make_log(t, x=x, y=y, cross_track=0.0, guidance_phase=PROXIMITY)
+    figures = leg_metrics(log, make_leg(t, horizontal="waypoints", geometry=L_PATH), MAX_FORCE)
+    first = np.full(60, 0.3)
+    second = np.concatenate([np.full(5, 0.8), np.full(5, 1.2), np.full(10, 0.5), np.full(10, 1.4), np.full(20, 0.1)])
+    assert figures["segment_time_to_converge"] == [40 * DT, 120 * DT]
+    assert figures["segment_cross_track_rms"] == pytest.approx([0.3, math.sqrt(np.mean(second ** 2))], rel=1e-12)
+    assert figures["segment_cross_track_max"] == pytest.approx([0.3, 1.4], rel=1e-12)
+    assert figures["turn_time"] == [20 * DT]
+    assert figures["turn_overshoot"] == pytest.approx([1.2], rel=1e-12)
+    assert figures["turn_overshoot_max"] == pytest.approx(1.2, rel=1e-12)
+    assert figures["time_to_converge"] == 40 * DT
+    both = np.concatenate([first, second])
+    assert figures["cross_track_rms"] == pytest.approx(math.sqrt(np.mean(both ** 2)), rel=1e-12)
+    assert figures["cross_track_max"] == pytest.approx(1.4, rel=1e-12)
+
+
+def test_a_turn_never_finished_has_no_overshoot_and_a_path_without_turns_none():
+    x, y = l_path_track()
+    t = DT * np.arange(90)
+    log = make_log(t, x=x[:90], y=y[:90], guidance_phase=PROXIMITY)
+    figures = leg_metrics(log, make_leg(t, horizontal="waypoints", geometry=L_PATH), MAX_FORCE)
+    assert figures["turn_time"] == [None] and figures["turn_overshoot"] == [None]
+    assert figures["turn_overshoot_max"] is None
+    assert figures["segment_time_to_converge"] == [40 * DT, None]
+    assert figures["segment_cross_track_rms"][1] is None
+    straight = dict(L_PATH, points=L_PATH["points"][:2])
+    figures = leg_metrics(log, make_leg(t, horizontal="waypoints", geometry=straight), MAX_FORCE)
+    assert figures["turn_time"] == [] and figures["turn_overshoot_max"] is None
 
 
 # --- circle --------------------------------------------------------------------------------------------

@@ -59,6 +59,12 @@ FIGURES = {
     "path": ("time_to_converge", "cross_track_rms", "cross_track_max", "time_to_proximity", "proximity_fraction"),
     "circle": ("time_to_proximity", "radial_rms", "radial_max", "proximity_fraction", "laps"),
     "hold": ("time_to_proximity", "hold_rms", "hold_p95", "hold_max"),
+    # per straight of a path (in order: a list each, one entry per segment or row) and per turn between two
+    # straights, then the largest turn overshoot; the first three of each are the path figures per straight
+    "segments": ("segment_time_to_converge", "segment_cross_track_rms", "segment_cross_track_max",
+                 "turn_time", "turn_overshoot", "turn_overshoot_max"),
+    "rows": ("row_time_to_converge", "row_cross_track_rms", "row_cross_track_max",
+             "turn_time", "turn_overshoot", "turn_overshoot_max"),
     "survey": ("coverage", "swath", "points"),
 }
 

@@ -81,14 +81,22 @@ def row_points(origin, heading_deg: float, length: float, spacing: float, count:
     return [[float(value) for value in point] for point in points]
 
 
+def row_segments(count: int) -> list[int]:
+    """The path's segments that are the rows, in order (row k runs from point k (TURN_CHORDS + 1) to the next)."""
+    return [k * (TURN_CHORDS + 1) for k in range(count)]
+
+
 def _points(part) -> list:
     return row_points(part.origin, part.heading_deg, part.length, part.spacing, part.count, part.first_turn)
 
 
 def geometry(part) -> dict:
-    """The generated points, the law, and the survey rectangle (corner, unit vectors along and across, sizes)."""
+    """The generated points, the law, the segments that are the rows (``row_segments``: segment k of the path
+    runs from point k to k + 1; the others are the turns' chords), and the survey rectangle (corner, unit
+    vectors along and across, sizes)."""
     along, across = row_frame(part.heading_deg, part.first_turn)
-    return {"points": _points(part), "law": part.law, "origin": list(part.origin), "along": along.tolist(),
+    return {"points": _points(part), "law": part.law, "row_segments": row_segments(part.count),
+            "origin": list(part.origin), "along": along.tolist(),
             "across": across.tolist(), "length": part.length, "width": (part.count - 1) * part.spacing,
             "swath": part.swath}
 
@@ -111,7 +119,7 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
 
 
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
-            kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "survey"),
+            kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
             gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
             draw=waypoints.draw_path, problems=problems)

@@ -215,7 +215,7 @@ def path_problems(key: str, points, speed: float, gains) -> list[str]:
 
 
 MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=MEMORY, kernel=waypoints_references,
-            guided=True, ends=("arrived",), metrics=("path",), gains_section="ilos",
+            guided=True, ends=("arrived",), metrics=("path", "segments"), gains_section="ilos",
             pack=lambda part: pack_points(part.points, part.u, part.law),
             geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law},
             path_error=path_error_of, draw=draw_path,

@@ -23,11 +23,20 @@ depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
 legs with a pitch reference (vertical mode depth, heave or pitch), e = wrap(theta - theta_ref)
     ``pitch_rms``, ``pitch_max_abs`` (rad) and ``pitch_rms_deg``, ``pitch_max_abs_deg`` over the ticks
     from ``SETTLING_TIME`` after the leg's start.
-line legs, on the log's ``cross_track``
-    convergence is the first tick from which |cross_track| stays <= ``CONVERGENCE_DISTANCE`` to the end of
-    the leg; ``time_to_converge`` is its time; ``cross_track_rms`` and ``cross_track_max`` are taken from
-    that tick on (None if it never converged); ``time_to_proximity``: the first tick in the proximity
-    phase; ``proximity_fraction``: the fraction of all the leg's ticks in the proximity phase.
+line legs (modes line and los), with e the path error (the log's ``cross_track``; on a leg flown on
+estimates, the true one from x, y and the leg's geometry)
+    ``time_to_converge``: the first tick with |e| <= ``CONVERGENCE_DISTANCE``; ``cross_track_rms`` and
+    ``cross_track_max`` of |e| over every tick from that one to the end of the leg, so that a later
+    excursion counts (None if it never came that close); ``time_to_proximity``: the first tick in the
+    proximity phase; ``proximity_fraction``: the fraction of all the leg's ticks in the proximity phase.
+waypoints and rows legs (families ``segments`` and ``rows``), on the true track (see ``_Segments``)
+    the line figures of each straight (each segment of a waypoints leg, each row of a rows leg) over its
+    own ticks, as lists in the order flown: ``segment_time_to_converge``, ``segment_cross_track_rms``,
+    ``segment_cross_track_max`` (``row_...`` for rows); the turns between two straights apart, as lists:
+    ``turn_time`` (s) and ``turn_overshoot`` (m), and ``turn_overshoot_max``; the leg's
+    ``time_to_converge`` (of its first straight to converge), ``cross_track_rms`` and ``cross_track_max``
+    over the converged ticks of all its straights (the turns left out), ``time_to_proximity`` and
+    ``proximity_fraction`` as a line leg's.
 circle legs, from the first tick in the proximity phase on
     ``time_to_proximity``; ``radial_rms``, ``radial_max`` of |cross_track| (distance to the centre minus
     the radius); ``proximity_fraction``: the fraction of those ticks in the proximity phase; ``laps``:
@@ -52,7 +61,8 @@ chunk. The rows of a leg are those whose ``leg`` column equals its index. The se
 ``LegInfo.start_time`` as the loop records it (checked on every shipped mission, tests/test_metrics_stream.py);
 the ``time_to_*`` figures subtract the start time of the legs as flown. Sums of squares are added chunk
 by chunk, so a chunked run equals the whole-log one to rounding (about 1e-15 relative); counts, maxima,
-first times, settling times and laps do not depend on the chunking at all.
+first times, settling times, the segment each tick belongs to, the turns and laps do not depend on the
+chunking at all. The definitions are stated for users in docs/missions.md ("The summary's figures").
 """
 
 from __future__ import annotations
@@ -65,6 +75,7 @@ import numpy as np
 from ..model.vehicle import THRUSTER_NAMES
 
 from ..sim.log import TickLog
+from ..control.mode import FIGURES
 from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..sim.legs import GUIDANCE_PHASES, LegInfo
@@ -73,7 +84,7 @@ from ..sim.legs import GUIDANCE_PHASES, LegInfo
 SETTLING_TIME = 10.0
 #: A depth is reached when |z - z_ref| is within this (m).
 DEPTH_TOLERANCE = 0.05
-#: A line is converged from the tick after which |cross_track| stays within this (m).
+#: A path is reached at the first tick within this of it (m): its cross-track figures run from there to the end.
 CONVERGENCE_DISTANCE = 1.0
 #: Holding accuracy of a goto leg is measured from this long after first reaching proximity (s).
 HOLD_SETTLING_TIME = 60.0
@@ -405,30 +416,160 @@ def leg_path_error(x: np.ndarray, y: np.ndarray, leg: LegInfo, logged: np.ndarra
         return logged
 
 
+class _Converged:
+    """The time of the first sample within CONVERGENCE_DISTANCE of a path, and the moments of |error| over
+    the samples from it on (NaN samples left out)."""
+
+    def __init__(self) -> None:
+        self.time: float | None = None
+
+    def add(self, t: np.ndarray, error: np.ndarray, moments: _Moments) -> np.ndarray:
+        """Add the samples (t, error) to ``moments`` from the first converged one on; returns the |error|
+        added."""
+        t, error = _finite(t, error)
+        distance = np.abs(error)
+        if self.time is None:
+            hits = np.flatnonzero(distance <= CONVERGENCE_DISTANCE)
+            if hits.size == 0:
+                return distance[:0]
+            self.time = float(t[hits[0]])
+            distance = distance[hits[0]:]
+        moments.add(distance)
+        return distance
+
+
+class _Swing:
+    """The first swing of a signed excursion o beyond a line (o > 0 on the far side): from the first sample
+    with o > 0 to the last one before o <= 0 again (or the last sample), its largest o; 0.0 if o never
+    got above 0."""
+
+    def __init__(self) -> None:
+        self.crossed, self.done, self.peak = False, False, 0.0
+
+    def add(self, beyond: np.ndarray) -> None:
+        if self.done or beyond.size == 0:
+            return
+        if not self.crossed:
+            hits = np.flatnonzero(beyond > 0.0)
+            if hits.size == 0:
+                return
+            self.crossed, beyond = True, beyond[hits[0]:]
+        back = np.flatnonzero(beyond <= 0.0)
+        if back.size:
+            self.done, beyond = True, beyond[:back[0]]
+        if beyond.size:
+            self.peak = max(self.peak, float(np.max(beyond)))
+
+
+class _Segments:
+    """The path figures of a waypoints or rows leg, straight by straight, on the true track (x, y).
+
+    The path p0 -> p1 -> ... has the segments k = p_k -> p_(k+1); its straights are all of them (waypoints)
+    or the rows (``geometry["row_segments"]``; the segments between are the chords of the turns). A tick
+    belongs to one segment, in the order flown: the leg starts on segment 0 and passes to segment k + 1 at the
+    first tick at which the vehicle is past the bisector of the corner at p_(k+1), (p - p_(k+1)).(c_k +
+    c_(k+1)) >= 0 (c: unit directions). On each straight, e is the signed distance to its line (positive to
+    its right), the figures those of a line leg over its ticks. The turn between straight j and straight
+    j + 1 runs from the first tick after straight j's ticks to the first tick within CONVERGENCE_DISTANCE of
+    straight j + 1 (``turn_time``); its overshoot is the first swing (``_Swing``) of the excursion beyond
+    straight j + 1's line on the outside of the turn, from the turn's start to the end of straight j + 1's
+    ticks (``turn_overshoot``, 0.0 without one, None if the leg ended before straight j + 1).
+    """
+
+    def __init__(self, geometry: Mapping) -> None:
+        points = np.asarray(geometry["points"], dtype=float)
+        self.start = points[:-1]
+        steps = points[1:] - points[:-1]
+        self.direction = steps / np.hypot(steps[:, 0], steps[:, 1])[:, None]
+        self.bisector = self.direction[:-1] + self.direction[1:]  # at point k + 1, between segments k and k + 1
+        self.straights = [int(k) for k in geometry.get("row_segments", range(len(self.start)))]
+        self.straight_of = {segment: j for j, segment in enumerate(self.straights)}
+        c = self.direction
+        angles = np.arctan2(c[:-1, 0] * c[1:, 1] - c[:-1, 1] * c[1:, 0], np.sum(c[:-1] * c[1:], axis=1))
+        # the turn from straight j to j + 1: positive to the right (its inside is then the right of the line)
+        self.sense = [float(np.sign(np.sum(angles[a:b]))) for a, b in zip(self.straights[:-1], self.straights[1:])]
+        count = len(self.straights)
+        self.segment = 0
+        self.converged = [_Converged() for _ in range(count)]
+        self.moments = [_Moments() for _ in range(count)]
+        self.leg = _Moments()
+        self.turn_start: list[float | None] = [None] * max(0, count - 1)
+        self.swings = [_Swing() for _ in range(count - 1)]
+
+    def _error(self, segment: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        (x1, y1), (cx, cy) = self.start[segment], self.direction[segment]
+        return -(x - x1) * cy + (y - y1) * cx
+
+    def add(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+        good = np.isfinite(x) & np.isfinite(y)
+        if not good.all():
+            t, x, y = t[good], x[good], y[good]
+        begin, last = 0, len(self.start) - 1
+        while begin < t.size:
+            segment = self.segment
+            end = t.size
+            if segment < last:
+                (px, py), (bx, by) = self.start[segment + 1], self.bisector[segment]
+                passed = np.flatnonzero((x[begin:] - px) * bx + (y[begin:] - py) * by >= 0.0)
+                if passed.size:
+                    end = begin + int(passed[0])
+            self._add_segment(segment, t[begin:end], x[begin:end], y[begin:end])
+            if end < t.size:
+                self.segment += 1
+                after = self.straight_of.get(segment)
+                if after is not None and after < len(self.turn_start):
+                    self.turn_start[after] = float(t[end])
+            begin = end
+
+    def _add_segment(self, segment: int, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        straight = self.straight_of.get(segment)
+        turn = straight - 1 if straight is not None else self._turn_of(segment)
+        if turn is not None and turn >= 0:  # the excursion beyond the next straight's line, outside the turn
+            following = self.straights[turn + 1]
+            self.swings[turn].add(-self.sense[turn] * self._error(following, x, y))
+        if straight is not None:
+            self.leg.add(self.converged[straight].add(t, self._error(segment, x, y), self.moments[straight]))
+
+    def _turn_of(self, segment: int) -> int | None:
+        """The turn a chord segment is part of (the straight before it), None before the first straight."""
+        before = [j for j, straight in enumerate(self.straights) if straight < segment]
+        return before[-1] if before and before[-1] < len(self.swings) else None
+
+    def figures(self, start: float) -> tuple[dict, list]:
+        """The leg's path figures over its straights, and the per-straight and per-turn ones (the values of
+        the family's figures, in order)."""
+        times = [converged.time for converged in self.converged]
+        first = next((time for time in times if time is not None), None)
+        leg = {"time_to_converge": _since(first, start), "cross_track_rms": self.leg.rms,
+               "cross_track_max": self.leg.max_abs}
+        reached = [self.segment >= straight for straight in self.straights[1:]]
+        turn_times = [None if time is None or begin is None else _number(time - begin)
+                      for time, begin in zip(times[1:], self.turn_start)]
+        overshoots = [swing.peak if got else None for swing, got in zip(self.swings, reached)]
+        known = [value for value in overshoots if value is not None]
+        return leg, [[_since(time, start) for time in times], [moments.rms for moments in self.moments],
+                     [moments.max_abs for moments in self.moments], turn_times, overshoots,
+                     max(known) if known else None]
+
+
 class _PathError:
     """The figures of a leg that depend on its path error (the logged one, or the true one: which of the
     two counts is known at the leg's end, from whether it was flown on estimates)."""
 
     def __init__(self, family: str, max_rows: int | None) -> None:
         self.family = family
-        # path: since convergence (self.settle); circle: from the first proximity tick; goto (hold): from
-        # HOLD_SETTLING_TIME after it, with the largest distances for the p95
-        self.settle, self.moments = _Settle(), _Moments()
+        # path: from the first tick within CONVERGENCE_DISTANCE (self.converged); circle: from the first
+        # proximity tick; goto (hold): from HOLD_SETTLING_TIME after it, with the largest distances for the p95
+        self.converged, self.moments = _Converged(), _Moments()
         self.largest = _Largest.for_rows(max_rows) if family == "hold" else None
 
     def add(self, t: np.ndarray, error: np.ndarray, reached: int | None, hold_from: float | None) -> None:
         """``reached``: the first row of the chunk in proximity since the leg first reached it (None
         before); ``hold_from``: the time the hold window opens."""
         if self.family == "path":
-            t, error = _finite(t, error)
-            distance = np.abs(error)
-            within = distance <= CONVERGENCE_DISTANCE
-            miss = _last_miss(within)
-            self.settle.add(t, within, miss)
-            if miss is not None:  # the figures after convergence start over after every miss
-                self.moments.reset()
-                distance = distance[miss + 1:]
-            self.moments.add(distance)
+            self.converged.add(t, error, self.moments)
         elif self.family == "circle" and reached is not None:
             self.moments.add(_finite(error[reached:])[0])
         elif self.family == "hold" and hold_from is not None:
@@ -438,10 +579,8 @@ class _PathError:
 
     def figures(self, start: float) -> dict:
         if self.family == "path":
-            converged = self.settle.time is not None
-            return {"time_to_converge": _since(self.settle.time, start),
-                    "cross_track_rms": self.moments.rms if converged else None,
-                    "cross_track_max": self.moments.max_abs if converged else None}
+            return {"time_to_converge": _since(self.converged.time, start),
+                    "cross_track_rms": self.moments.rms, "cross_track_max": self.moments.max_abs}
         if self.family == "circle":
             return {"radial_rms": self.moments.rms, "radial_max": self.moments.max_abs}
         return {"hold_rms": self.moments.rms, "hold_p95": self.largest.percentile(95.0),
@@ -498,6 +637,8 @@ def _fraction(part: int, whole: int) -> float | None:
 
 #: The path figure family of each horizontal mode family (maresim.control.mode.FIGURES).
 _PATH_FAMILIES = ("path", "circle", "hold")
+#: The families of the figures per straight and per turn of a path of segments (waypoints, rows).
+_SEGMENT_FAMILIES = ("segments", "rows")
 
 
 class _LegFigures:
@@ -525,6 +666,8 @@ class _LegFigures:
             self.laps = _Laps(self.center, geometry.get("direction", "ccw")) if self.center is not None else None
             self.logged = _PathError(self.path, max_rows)
             self.truth = _PathError(self.path, max_rows) if self._judged_on_truth() else None
+        self.straights = next((family for family in families if family in _SEGMENT_FAMILIES), None)
+        self.segments = (_Segments(geometry) if self.straights is not None and "points" in geometry else None)
         self.coverage = (_Coverage(geometry) if "survey" in families and "swath" in geometry else None)
         self.survey = "survey" in families
 
@@ -588,6 +731,9 @@ class _LegFigures:
             logged = log["cross_track"][rows]
             if self.path == "hold":
                 logged = np.abs(logged)
+        if self.segments is not None:  # judged straight by straight on the true track
+            self.segments.add(t, x, y)
+            return
         if self.truth is not None:
             truth = leg_path_error(x, y, self.leg, logged)
             self.truth.add(t, np.abs(truth) if self.path == "hold" else truth, reached, hold_from)
@@ -626,6 +772,9 @@ class _LegFigures:
             })
         if self.path is not None:
             figures.update(self._path_figures(start))
+        if self.straights is not None:
+            values = self.segments.figures(start)[1] if self.segments is not None else [None] * 6
+            figures.update(zip(FIGURES[self.straights], values, strict=True))
         if self.survey:
             figures.update({"coverage": None, "swath": None, "points": None} if "swath" not in leg.geometry else
                            {"coverage": self.coverage.value if self.coverage is not None else None,
@@ -662,7 +811,8 @@ class _LegFigures:
         shared = {"time_to_proximity": _since(reached, start)}
         if self.path == "path":
             shared["proximity_fraction"] = self.proximity_rows / self.rows if self.rows else None
-            return {**error.figures(start), **shared}
+            own = self.segments.figures(start)[0] if self.segments is not None else error.figures(start)
+            return {**own, **shared}
         if self.path == "circle":
             if reached is None:
                 return {"time_to_proximity": None, "radial_rms": None, "radial_max": None,
