@@ -217,7 +217,7 @@ def straight_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, geometry: Mapp
 
     The tick's segment: it starts at 0 and moves on to k + 1 at the first tick past the bisector at point
     k + 1. Straights: the rows (row_segments) or every segment. A straight is measured from its first tick
-    within CONVERGENCE_DISTANCE to its last; a turn from the tick after the straight before to the
+    within CONVERGENCE_DISTANCE at or past its start point (along-track >= 0) to its last; a turn from the tick after the straight before to the
     straight after's first converged tick; its overshoot is the first swing beyond the next straight's
     line, on the side away from the turn's centre, until the end of that straight's ticks.
     """
@@ -247,7 +247,9 @@ def straight_figures(t: np.ndarray, x: np.ndarray, y: np.ndarray, geometry: Mapp
     for s in straights:
         mine = on == s
         distance = np.abs(_signed_distance(x[mine], y[mine], points[s], points[s + 1]))
-        entry = _first(distance <= CONVERGENCE_DISTANCE)
+        a, b = points[s], points[s + 1]
+        along = (x[mine] - a[0]) * (b[0] - a[0]) + (y[mine] - a[1]) * (b[1] - a[1])  # times the length
+        entry = _first((distance <= CONVERGENCE_DISTANCE) & (along >= 0.0))
         first_converged.append(None if entry is None else int(np.flatnonzero(mine)[entry]))
         window = distance[entry:] if entry is not None else distance[:0]
         pooled.append(window)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -248,8 +249,9 @@ def l_path_track():
 def test_a_waypoints_leg_is_measured_segment_by_segment_with_the_turn_apart():
     """Known figures of a right-angle turn (l_path_track), the logged cross_track left at 0 (they come from
     the true x, y and the points). Planted, one at a time, each caught: the overshoot taken on the inside of
-    the turn (sign flipped: 2.0 m); the swing not ended when the vehicle is back inside (1.4 m); the old
-    line definition on the logged cross_track (max 0)."""
+    the turn (sign flipped); the swing not ended when the vehicle is back inside (1.4 m); the old line
+    definition on the logged cross_track (max 0); the ticks split at the corner's normal to the first
+    segment instead of its bisector (the second segment converged later); the turn started a tick early."""
     x, y = l_path_track()
     t = DT * np.arange(x.size)
     assert x[99] + y[99] < 100.0 <= x[100] + y[100]  # the bisector is passed at tick 100
@@ -433,3 +435,100 @@ def test_a_leg_with_an_unknown_mode_is_refused():
     with pytest.raises(ValueError, match=r"horizontal_mode = 'spiral': must be one of velocity, heading"):
         LegInfo(index=0, name="x", vertical_mode="depth", horizontal_mode="spiral", geometry={}, until={},
                 start_time=0.0, end_time=1.0, end_condition_met=True)
+
+
+def test_a_straight_begins_at_its_start_point():
+    """The approach along the first segment's line before p0 (0.9 m off) is not the straight's: it converges
+    at p0, and its max is that of the path itself. Planted: the start point's normal left out (converged at
+    0 s, max 0.9 m)."""
+    x = np.concatenate([np.arange(-20.0, 0.0), np.arange(0.0, 50.0)])
+    y = np.where(x < 0.0, 0.9, 0.2)
+    t = DT * np.arange(x.size)
+    geometry = {"points": [[0.0, 0.0], [100.0, 0.0]], "law": "los"}
+    figures = leg_metrics(make_log(t, x=x, y=y), make_leg(t, horizontal="waypoints", geometry=geometry), MAX_FORCE)
+    assert figures["segment_time_to_converge"] == [20 * DT] and figures["time_to_converge"] == 20 * DT
+    assert figures["cross_track_max"] == pytest.approx(0.2, rel=1e-12)
+
+
+# --- flown missions, against the true track and the mission file --------------------------------------
+
+@pytest.fixture(scope="module")
+def flown():
+    from maresim.flight.mission_run import fly
+    from maresim.mission.loading import load_mission
+    from maresim.missions import DEFAULT_MISSION, PAPER_MISSIONS
+
+    paths = {"line": PAPER_MISSIONS / "line.toml", "survey": DEFAULT_MISSION.parent / "survey.toml"}
+    return {name: (tomllib.loads(path.read_text()), fly(load_mission(path))) for name, path in paths.items()}
+
+
+def _leg_track(result, index):
+    rows = result.log["leg"] == index
+    return result.log.t[rows], result.log["x"][rows], result.log["y"][rows]
+
+
+def test_the_paper_line_reports_its_excursion_after_first_reaching_the_line(flown):
+    """The paper's line mission: e recomputed from the true x, y and the mission file's start and end; from the
+    first tick within 1 m (102.1 s) the vehicle overshoots to 1.44 m, and cross_track_max says so (and the
+    RMS, 0.21 m, is over the same ticks; the log's last row, the state after the last tick, has no path error
+    and is left out, as the figures leave it). Planted: the old definition (from the tick after which |e| stays
+    within 1 m): 0.9995 m at 120.4 s."""
+    data, result = flown["line"]
+    line = data["legs"][0]["horizontal"]
+    (x1, y1), (x2, y2) = line["start"], line["end"]
+    t, x, y = _leg_track(result, 0)
+    flown = np.isfinite(result.log["cross_track"][result.log["leg"] == 0])  # not the final state's row
+    assert np.count_nonzero(~flown) == 1 and not flown[-1]
+    t, x, y = t[flown], x[flown], y[flown]
+    heading = math.atan2(y2 - y1, x2 - x1)
+    distance = np.abs((y - y1) * math.cos(heading) - (x - x1) * math.sin(heading))
+    first = int(np.argmax(distance <= 1.0))
+    figures = mission_summary(result.log, result.legs, result.max_force)["legs"][0]
+    assert figures["time_to_converge"] == pytest.approx(t[first] - t[0], abs=1e-9)
+    assert figures["cross_track_max"] == pytest.approx(np.max(distance[first:]), rel=1e-9)
+    assert figures["cross_track_rms"] == pytest.approx(math.sqrt(np.mean(distance[first:] ** 2)), rel=1e-9)
+    assert figures["cross_track_max"] > 1.3  # measured 1.442 m: an excursion beyond 1 m after converging
+
+
+def test_the_survey_rows_and_turns_from_the_true_track_and_the_mission_keys(flown):
+    """missions/survey.toml, rows north from the origin stepping east: row k is y = k spacing, x from 0 to
+    length, flown north for even k. Recomputed here from x, y: each row's ticks between its start's and its
+    end's normals within spacing / 2 of it, from the first within 1 m; each turn's overshoot as the first
+    swing east of the next row from the end of the row before to the end of the next. Measured: rows' max
+    0.17, 0.52, 0.51, 0.51 m (the three after a turn: that turn's overshoot), turns 35.6-37.0 s. The RMS
+    differs by up to 4e-5 relative (the few ticks between a row's end normal and the corner's bisector);
+    bound 1.5e-4. Planted, each caught: the turn's outside flipped; the approach before the first point
+    counted in row 0 (converged at 0 s, max 1.04 m)."""
+    data, result = flown["survey"]
+    rows = data["legs"][0]["horizontal"]
+    assert rows["heading_deg"] == 0.0 and rows["first_turn"] == "starboard" and rows["origin"] == [0.0, 0.0]
+    spacing, length, count = rows["spacing"], rows["length"], rows["count"]
+    t, x, y = _leg_track(result, 0)
+    figures = mission_summary(result.log, result.legs, result.max_force)["legs"][0]
+
+    def along(k):
+        return x if k % 2 == 0 else length - x
+
+    pooled = []
+    for k in range(count):
+        mine = np.flatnonzero((np.abs(y - k * spacing) < spacing / 2) & (along(k) >= 0.0) & (along(k) <= length))
+        distance = np.abs(y[mine] - k * spacing)
+        first = int(np.argmax(distance <= 1.0))
+        pooled.append(distance[first:])
+        assert figures["row_time_to_converge"][k] == pytest.approx(t[mine[first]] - t[0], abs=1e-9), k
+        assert figures["row_cross_track_max"][k] == pytest.approx(np.max(distance[first:]), rel=1e-12), k
+        assert figures["row_cross_track_rms"][k] == pytest.approx(math.sqrt(np.mean(distance[first:] ** 2)),
+                                                                  rel=1.5e-4), k
+    for k in range(count - 1):
+        left = np.flatnonzero((np.abs(y - k * spacing) < spacing / 2) & (along(k) > length))[0]
+        ended = np.flatnonzero((np.abs(y - (k + 1) * spacing) < spacing / 2) & (along(k + 1) > length))
+        beyond = y[left:ended[0] if ended.size else t.size] - (k + 1) * spacing  # east of the next row: outside
+        swing = beyond[int(np.argmax(beyond > 0.0)):]
+        back = np.flatnonzero(swing <= 0.0)
+        assert figures["turn_overshoot"][k] == pytest.approx(np.max(swing[:back[0]] if back.size else swing),
+                                                             rel=1e-12), k
+        assert 20.0 < figures["turn_time"][k] < 60.0  # a half circle of 10 m radius at 0.8 m/s: 39 s
+    assert figures["turn_overshoot_max"] == max(figures["turn_overshoot"])
+    everything = np.concatenate(pooled)
+    assert figures["cross_track_max"] == pytest.approx(np.max(everything), rel=1e-12)
+    assert figures["cross_track_rms"] == pytest.approx(math.sqrt(np.mean(everything ** 2)), rel=1.5e-4)

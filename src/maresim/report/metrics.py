@@ -423,13 +423,14 @@ class _Converged:
     def __init__(self) -> None:
         self.time: float | None = None
 
-    def add(self, t: np.ndarray, error: np.ndarray, moments: _Moments) -> np.ndarray:
-        """Add the samples (t, error) to ``moments`` from the first converged one on; returns the |error|
-        added."""
+    def add(self, t: np.ndarray, error: np.ndarray, moments: _Moments, ready: np.ndarray | None = None) -> np.ndarray:
+        """Add the samples (t, error) to ``moments`` from the first converged one on (and, with ``ready``,
+        the first where ``ready`` holds too); returns the |error| added. ``ready`` requires finite errors."""
         t, error = _finite(t, error)
         distance = np.abs(error)
         if self.time is None:
-            hits = np.flatnonzero(distance <= CONVERGENCE_DISTANCE)
+            near = distance <= CONVERGENCE_DISTANCE
+            hits = np.flatnonzero(near if ready is None else near & ready)
             if hits.size == 0:
                 return distance[:0]
             self.time = float(t[hits[0]])
@@ -469,9 +470,11 @@ class _Segments:
     belongs to one segment, in the order flown: the leg starts on segment 0 and passes to segment k + 1 at the
     first tick at which the vehicle is past the bisector of the corner at p_(k+1), (p - p_(k+1)).(c_k +
     c_(k+1)) >= 0 (c: unit directions). On each straight, e is the signed distance to its line (positive to
-    its right), the figures those of a line leg over its ticks. The turn between straight j and straight
+    its right), the figures those of a line leg over its ticks, from the first one within
+    CONVERGENCE_DISTANCE at or past its start point's normal (the approach to the path before p0 is not the
+    first straight's). The turn between straight j and straight
     j + 1 runs from the first tick after straight j's ticks to the first tick within CONVERGENCE_DISTANCE of
-    straight j + 1 (``turn_time``); its overshoot is the first swing (``_Swing``) of the excursion beyond
+    straight j + 1 past its start's normal (``turn_time``); its overshoot is the first swing (``_Swing``) of the excursion beyond
     straight j + 1's line on the outside of the turn, from the turn's start to the end of straight j + 1's
     ticks (``turn_overshoot``, 0.0 without one, None if the leg ended before straight j + 1).
     """
@@ -499,6 +502,10 @@ class _Segments:
     def _error(self, segment: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         (x1, y1), (cx, cy) = self.start[segment], self.direction[segment]
         return -(x - x1) * cy + (y - y1) * cx
+
+    def _along(self, segment: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        (x1, y1), (cx, cy) = self.start[segment], self.direction[segment]
+        return (x - x1) * cx + (y - y1) * cy
 
     def add(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         good = np.isfinite(x) & np.isfinite(y)
@@ -530,7 +537,8 @@ class _Segments:
             following = self.straights[turn + 1]
             self.swings[turn].add(-self.sense[turn] * self._error(following, x, y))
         if straight is not None:
-            self.leg.add(self.converged[straight].add(t, self._error(segment, x, y), self.moments[straight]))
+            ready = self._along(segment, x, y) >= 0.0  # a straight begins at its start point
+            self.leg.add(self.converged[straight].add(t, self._error(segment, x, y), self.moments[straight], ready))
 
     def _turn_of(self, segment: int) -> int | None:
         """The turn a chord segment is part of (the straight before it), None before the first straight."""
