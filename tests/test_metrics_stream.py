@@ -1,5 +1,5 @@
 """The per-leg figures accumulated chunk by chunk (maresim.report.metrics.LegFiguresAccumulator) equal the
-whole-log computation of before (tests/reference_metrics.py) for any chunking: on every shipped mission,
+whole-log reference computation (tests/reference_metrics.py) for any chunking: on every shipped mission,
 on test missions with positioning, faults and an abort, and on a synthetic log made to be hard.
 
 Equality is to 1e-12 (|a - b| <= 1e-12 max(1, |b|)) for floats, exact for everything else. Each test
@@ -326,3 +326,35 @@ def test_memory_is_bounded_on_a_long_hold():
     assert largest.keep == rows // 20 + 2
     figures = accumulator.figures([leg])[0]
     assert figures["ticks"] == rows and 2.0 < figures["hold_p95"] < 2.8
+
+
+def test_the_survey_rows_and_transit_in_chunks_of_one_to_five_rows(flights):
+    """The rows and waypoints legs of missions/survey.toml (every turn, every segment change) fed 1 to 5 rows at
+    a time equal the whole-log reference. Caught: the segment the vehicle is on restarted at each chunk."""
+    result = flights["survey.toml"]
+    paths = [leg for leg in result.legs if leg.horizontal_mode in ("rows", "waypoints")]
+    rows = np.flatnonzero(np.isin(result.log["leg"], [leg.index for leg in paths]))
+    cut = TickLog(result.log.columns, result.log.data[rows], result.log.categories)
+    bounds = np.cumsum(np.random.default_rng(4).integers(1, 6, len(cut)))
+    assert_same(streamed(cut, paths, result.max_force, bounds[bounds < len(cut)]),
+                expected(cut, paths, result.max_force), "survey paths, 1-5 row chunks")
+
+
+def test_a_turn_with_a_later_excursion_in_every_chunking():
+    """The right-angle turn of tests/test_metrics.py (its swing back inside, then a larger excursion beyond
+    the line that is not the turn's) in chunks of 1 to 7 rows and at random. Caught: the first swing's
+    crossing not carried across chunks (the later excursion taken as the overshoot)."""
+    from test_metrics import L_PATH, l_path_track
+
+    x, y = l_path_track()
+    t = DT * np.arange(x.size)
+    log = tick_log(t.size, {"t": t, "x": x, "y": y, "guidance_phase": 2.0})
+    legs = [LegInfo(index=0, name="turn", vertical_mode="velocity", horizontal_mode="waypoints", geometry=L_PATH,
+                    until={}, start_time=t[0], end_time=t[-1], end_condition_met=True)]
+    want = expected(log, legs, MAX_FORCE)
+    assert want[0]["turn_overshoot"] == [pytest.approx(1.2)]
+    for size in range(1, 8):
+        assert_same(streamed(log, legs, MAX_FORCE, np.arange(0, len(log), size)), want, f"size {size}")
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        assert_same(streamed(log, legs, MAX_FORCE, rng.integers(0, len(log), 12)), want, "random")
