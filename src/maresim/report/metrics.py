@@ -472,11 +472,11 @@ class _Segments:
     c_(k+1)) >= 0 (c: unit directions). On each straight, e is the signed distance to its line (positive to
     its right), the figures those of a line leg over its ticks, from the first one within
     CONVERGENCE_DISTANCE at or past its start point's normal (the approach to the path before p0 is not the
-    first straight's). The turn between straight j and straight
-    j + 1 runs from the first tick after straight j's ticks to the first tick within CONVERGENCE_DISTANCE of
-    straight j + 1 past its start's normal (``turn_time``); its overshoot is the first swing (``_Swing``) of the excursion beyond
-    straight j + 1's line on the outside of the turn, from the turn's start to the end of straight j + 1's
-    ticks (``turn_overshoot``, 0.0 without one, None if the leg ended before straight j + 1).
+    first straight's). The turn between straight j and straight j + 1 runs from the first tick after
+    straight j's ticks to the first tick of straight j + 1 that counts in its figures (``turn_time``); its
+    overshoot is the first swing (``_Swing``) of the excursion beyond straight j + 1's line on the outside
+    of the turn, from the turn's start to the end of straight j + 1's ticks (``turn_overshoot``, 0.0
+    without one, None if the leg ended before straight j + 1).
     """
 
     def __init__(self, geometry: Mapping) -> None:
@@ -487,6 +487,9 @@ class _Segments:
         self.bisector = self.direction[:-1] + self.direction[1:]  # at point k + 1, between segments k and k + 1
         self.straights = [int(k) for k in geometry.get("row_segments", range(len(self.start)))]
         self.straight_of = {segment: j for j, segment in enumerate(self.straights)}
+        # the chords of the turn after straight j (the segments between it and straight j + 1)
+        self.turn_of = {segment: j for j, (a, b) in enumerate(zip(self.straights[:-1], self.straights[1:]))
+                        for segment in range(a + 1, b)}
         c = self.direction
         angles = np.arctan2(c[:-1, 0] * c[1:, 1] - c[:-1, 1] * c[1:, 0], np.sum(c[:-1] * c[1:], axis=1))
         # the turn from straight j to j + 1: positive to the right (its inside is then the right of the line)
@@ -532,18 +535,13 @@ class _Segments:
         if t.size == 0:
             return
         straight = self.straight_of.get(segment)
-        turn = straight - 1 if straight is not None else self._turn_of(segment)
+        turn = straight - 1 if straight is not None else self.turn_of.get(segment)
         if turn is not None and turn >= 0:  # the excursion beyond the next straight's line, outside the turn
             following = self.straights[turn + 1]
             self.swings[turn].add(-self.sense[turn] * self._error(following, x, y))
         if straight is not None:
             ready = self._along(segment, x, y) >= 0.0  # a straight begins at its start point
             self.leg.add(self.converged[straight].add(t, self._error(segment, x, y), self.moments[straight], ready))
-
-    def _turn_of(self, segment: int) -> int | None:
-        """The turn a chord segment is part of (the straight before it), None before the first straight."""
-        before = [j for j, straight in enumerate(self.straights) if straight < segment]
-        return before[-1] if before and before[-1] < len(self.swings) else None
 
     def figures(self, start: float) -> tuple[dict, list]:
         """The leg's path figures over its straights, and the per-straight and per-turn ones (the values of
