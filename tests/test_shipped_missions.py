@@ -31,6 +31,7 @@ def test_every_shipped_mission_is_listed_by_name():
     """Planted bug it catches: the names taken from the top folder only (the paper's missions missing)."""
     files = _package_files()
     assert {"default", "paper/line", "paper/circle", "paper/station", "paper/vertical"} <= set(files)
+    files["tour"] = files.pop("default")  # the tour is listed by its name (its file is default.toml)
     assert {name: path.read_bytes() for name, path in shipped_missions().items()} == files
     listed = runner.invoke(app, ["missions"])
     assert listed.exit_code == 0

@@ -209,7 +209,7 @@ def run(
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
     seed: int = typer.Option(None, "--seed", help="Override the mission's seed (with --sweep-run: the sweep's seed)."),
     csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
-    gains: Path = typer.Option(None, "--gains", help="A TOML file of gains overrides ([line] K_pd = 0.2), over the mission's [gains]."),
+    gains: Path = typer.Option(None, "--gains", help="A TOML file of gains overrides (\\[line] K_pd = 0.2), over the mission's \\[gains]."),
     sweep_run: int = typer.Option(None, "--sweep-run", help="Fly run K of a sweep alone (with --runs, --seed, --disperse)."),
     runs: int = typer.Option(None, "--runs", help="With --sweep-run: the sweep's number of runs."),
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
@@ -300,7 +300,7 @@ def export(
 def sweep(
     mission: Path = typer.Argument(None, help="A mission file (TOML); without one, the built-in tour."),
     runs: int = typer.Option(..., "--runs", help="Number of runs (at most the limit in docs/campaigns.md)."),
-    seed: int = typer.Option(0, "--seed", help="The sweep's seed: run k uses SeedSequence(seed).spawn(runs)[k]."),
+    seed: int = typer.Option(0, "--seed", help="The sweep's seed: run k uses SeedSequence(seed).spawn(runs)\\[k]."),
     disperse: Path = typer.Option(None, "--disperse", help="Dispersion file (TOML) of the dispersed parameters."),
     jobs: int = typer.Option(None, "--jobs", help="Local worker processes (default: every core; at most 4 per core)."),
     scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local' to start one."),
