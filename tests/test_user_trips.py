@@ -60,3 +60,29 @@ def test_the_tour_is_listed_as_tour_and_flown_by_that_name_or_its_files(tmp_path
     flown = runner.invoke(app, ["run", "tour", "--out", str(tmp_path / "tour")])
     assert flown.exit_code == 0, flown.output
     assert "tour: completed" in flown.output and (tmp_path / "tour" / "summary.json").exists()
+
+
+def test_the_dispersed_columns_keep_the_dispersion_files_order(tmp_path):
+    """docs/campaigns.md: the dispersed.<path> columns of runs.parquet come in the order of the dispersion
+    file; this file lists them in no alphabetical order, and its own text (read here) is the reference.
+
+    Planted: the dispersed columns sorted by name (start.x, ..., current.speed first)."""
+    import tomllib
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from maresim.campaign.sweep import SweepPlan, run_sweep
+
+    dispersion = tmp_path / "order.toml"
+    dispersion.write_text('[parameters]\n'
+                          '"start.x" = { distribution = "uniform", low = -1.0, high = 1.0 }\n'
+                          '"plant.thrusters[0].max_force" = { distribution = "uniform", low = 0.9, high = 1.1 }\n'
+                          '"gains.goto.K_px" = { distribution = "uniform", low = 0.9, high = 1.1 }\n'
+                          '"current.speed" = { distribution = "uniform", low = 0.0, high = 0.2 }\n')
+    in_file = list(tomllib.loads(dispersion.read_text())["parameters"])
+    assert in_file != sorted(in_file)
+    short = Path(__file__).parent / "data" / "sweep_short_station.toml"
+    run_sweep(SweepPlan(mission_path=short, runs=2, seed=1, dispersion_path=dispersion), tmp_path / "out", jobs=1)
+    columns = pq.read_table(tmp_path / "out" / "runs.parquet").column_names
+    assert [name for name in columns if name.startswith("dispersed.")] == [f"dispersed.{path}" for path in in_file]

@@ -316,17 +316,24 @@ def completed_indices(out_dir: Path) -> set[int]:
     return done
 
 
-def _ordered(table):
+def _ordered(table, dispersed: tuple[str, ...] = ()):
+    """The columns in their documented order: BASE_COLUMNS, JUDGED_COLUMNS, the dispersed values in the order
+    of ``dispersed`` (the dispersion file's paths; any other dispersed column after them, sorted), the rest
+    sorted."""
+    from .dispersion import column_name
+
     names = table.column_names
     ordered = [name for name in BASE_COLUMNS + JUDGED_COLUMNS if name in names]
-    ordered += sorted(name for name in names if name.startswith("dispersed."))
+    ordered += [name for name in (f"dispersed.{column_name(path)}" for path in dispersed) if name in names]
+    ordered += sorted(name for name in names if name.startswith("dispersed.") and name not in ordered)
     ordered += sorted(name for name in names if name not in ordered)
     return table.select(ordered)
 
 
-def merge_parts(folder: OutputFolder, loaded: LoadedMission):
+def merge_parts(folder: OutputFolder, loaded: LoadedMission, dispersed: tuple[str, ...] = ()):
     """Merge runs.parquet and the parts into runs.parquet (sorted by index, judged against the mission's
-    requirements); returns the table. Repeating it after an interruption at any point is harmless."""
+    requirements, the dispersed columns in the order of ``dispersed``: the dispersion file's paths); returns
+    the table. Repeating it after an interruption at any point is harmless."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
@@ -348,7 +355,7 @@ def merge_parts(folder: OutputFolder, loaded: LoadedMission):
     table = table.drop_columns([name for name in JUDGED_COLUMNS if name in table.column_names])
     passed, failed = judge(table, dict(loaded.mission.requirements), flown_statuses(loaded))
     table = _ordered(table.append_column("passed", pa.array(passed, type=pa.bool_()))
-                     .append_column("failed_requirements", pa.array(failed, type=pa.string())))
+                     .append_column("failed_requirements", pa.array(failed, type=pa.string())), dispersed)
     folder.write(RUNS_FILE, lambda file: pq.write_table(table, file))
     if parts or (out_dir / PARTS_FOLDER).is_dir():
         paths = folder.subfolder(PATHS_FOLDER)
@@ -539,10 +546,13 @@ def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None
             raise InputError([f"scheduler = {scheduler!r}: needs Dask, which is not installed: pip install "
                               f"'maresim[dask]'"], source="sweep") from None
     base = load_mission(plan.mission_path)  # invalid input is refused before anything runs
+    dispersed: tuple[str, ...] = ()
     if plan.dispersion_path is not None:
         from .dispersion import check_against, load_dispersion
 
-        check_against(load_dispersion(plan.dispersion_path), base)
+        dispersion = load_dispersion(plan.dispersion_path)
+        check_against(dispersion, base)
+        dispersed = dispersion.paths
     if remote:
         probe_scheduler(scheduler, handshake_timeout)
     with using(out_dir) as folder:
@@ -568,7 +578,7 @@ def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None
                     progress(finished, missing)
         finally:
             source.close()  # now, not when the traceback lets go of this frame: the workers end here
-        table = merge_parts(folder, base)
+        table = merge_parts(folder, base, dispersed)
         write_sweep_summary(table, base, plan, folder)
         return SweepOutcome(out_dir=folder.path, runs=table.num_rows, computed=finished, failed=failed,
                             table_path=folder.path / RUNS_FILE)
