@@ -195,7 +195,8 @@ class Until:
     """When a leg ends: the first condition met. With none, the leg lasts until ``max_time``.
 
     ``time`` is in seconds since the leg began; ``depth`` (m) ends the leg when the vehicle reaches
-    it; ``arrived`` belongs to line and goto legs, ``laps`` to circle legs.
+    it; ``arrived`` and ``laps`` belong to the horizontal modes that declare them (a mode's ``ends``), and
+    what ``arrived`` means is stated once, in the ``until`` table of docs/missions.md.
     """
 
     time: Positive | None = None
