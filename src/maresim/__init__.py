@@ -6,9 +6,11 @@ The Python API (docs/api.md)::
     r = maresim.fly(maresim.load_mission("missions/paper/line.toml"), seed=3, gains={"line": {"K_pd": 0.2}})
     r.log, r.summary, r.status, r.save("runs/x")
     long = maresim.run("missions/survey.toml", "runs/survey")   # streamed to its folder; long.read_log(["z"], legs=[2])
+    heavy = maresim.fly("paper/line", vehicle=maresim.load_vehicle("mares", overrides={"rigid_body.mass": 35.0}))
+    again = maresim.open_run("runs/survey")                       # a run folder as a FlightResult
 
-``load_mission``, ``fly``, ``run``, ``Simulation`` and ``FlightResult`` are imported on first use, so that ``import maresim``
-(and the command line) does not load the compiled simulation before it is needed.
+The names of the API (``_API``) are imported on first use, so that ``import maresim`` (and the command line)
+does not load the compiled simulation before it is needed.
 """
 
 from __future__ import annotations
@@ -20,9 +22,12 @@ from typing import TYPE_CHECKING, Any
 __version__ = _version("maresim")
 
 if TYPE_CHECKING:
-    from .api import FlightResult, Simulation, fly, load_mission, run
+    from .api import (
+        FlightResult, Gains, Simulation, Vehicle, fly, load_gains, load_mission, load_vehicle, open_run, run,
+    )
 
-_API = ("FlightResult", "Simulation", "fly", "load_mission", "run")
+_API = ("FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
+        "open_run", "run")
 
 
 def __getattr__(name: str) -> Any:
@@ -37,4 +42,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_API])
 
 
-__all__ = ["FlightResult", "Simulation", "__version__", "fly", "load_mission", "run"]
+__all__ = ["__version__", *_API]

@@ -17,10 +17,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .control.gains import Gains, load_gains as _load_gains_file, override_gains
 from .errors import InputError, SimulationError, describe_value
-from .mission.loading import LoadedMission, mission_from_dict, overridden
-from .mission.loading import load_mission as _load_file
-from .missions import resolve_mission
+from .mission.loading import (
+    DICT_SOURCE, GainsInput, LoadedMission, VehicleInput, load_mission, overridden,
+)
+from .model.vehicle import Vehicle
+from .model.vehicle_file import GAINS_SUFFIX, builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path
 from .output_folder import OutputFolder
 from .flight import mission_run
 from .sim.log_units import LOG_UNITS
@@ -30,57 +33,122 @@ from .sim.log import TickLog
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
     from .sim.legs import LegInfo
 
-#: How a mission given as a dict is named in messages.
-DICT_SOURCE = "mission (dict)"
+#: What fly(), run() and Simulation() take as a mission.
+MissionInput = LoadedMission | str | os.PathLike[str] | Mapping[str, Any]
 
 
-def load_mission(mission: str | os.PathLike[str] | Mapping[str, Any]) -> LoadedMission:
-    """A validated mission from a mission file's path (or a shipped mission's name, ``"paper/line"``:
-    ``maresim missions`` lists them), or from a dict with the file's structure (relative vehicle paths then
-    from the working directory). Bad input raises :class:`~maresim.errors.InputError` listing every
-    problem, as ``maresim validate`` does."""
-    if isinstance(mission, (str, os.PathLike)):
-        return _load_file(resolve_mission(mission))
-    if isinstance(mission, Mapping):
-        return mission_from_dict(dict(mission), source=DICT_SOURCE, base_dir=None)
-    raise InputError([f"mission = {describe_value(mission)}: must be the path of a mission file or a dict with "
-                      f"its structure"])
+def load_gains(vehicle: str | os.PathLike[str] = "mares", overrides: Mapping[str, Any] | None = None) -> Gains:
+    """The controller gains of a vehicle: a built-in's name or a vehicle file's path (its
+    ``<vehicle>.gains.toml`` beside it), or the path of a gains file itself; ``overrides`` ({section: {key:
+    value}}) checked like the file (InputError naming ``gains.<section>.<key>``). For ``fly(..., gains=)``."""
+    name = os.fspath(vehicle)
+    if name.endswith(GAINS_SUFFIX):
+        path = Path(name)
+    else:
+        path = gains_path_for(resolve_vehicle_path(name if name in builtin_vehicles() else Path(name)))
+    gains = _load_gains_file(path)
+    return override_gains(gains, overrides) if overrides else gains
 
 
-def fly(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *, seed: int | None = None,
-        gains: Mapping[str, Any] | None = None) -> FlightResult:
+def fly(mission: MissionInput, *, vehicle: VehicleInput | None = None, plant: VehicleInput | None = None,
+        seed: int | None = None, gains: GainsInput | None = None) -> FlightResult:
     """Fly ``mission`` (loaded, or as :func:`load_mission` takes it) and return the flight.
 
-    ``seed`` replaces the mission's seed (as ``maresim run --seed``); ``gains`` ({section: {key:
-    value}}, the gains file's structure) is layered over the mission's ``[gains]``; the result is
-    validated again (InputError naming e.g. ``gains.line.K_pd``). A run the integrator stops raises
+    ``vehicle`` replaces the mission's vehicle (the controllers' model, and the water's unless ``plant``
+    says otherwise) and ``plant`` its ``[plant]`` vehicle: a :class:`~maresim.model.vehicle.Vehicle`
+    (:func:`load_vehicle`), a built-in's name or a vehicle file's path. ``seed`` replaces the mission's seed
+    (as ``maresim run --seed``); ``gains`` is overrides ({section: {key: value}}, the gains file's
+    structure) layered over the mission's ``[gains]``, or a :class:`~maresim.control.gains.Gains`
+    (:func:`load_gains`) replacing the vehicle's gains file; the result is validated again (InputError
+    naming e.g. ``gains.line.K_pd``). A run the integrator stops raises
     :class:`~maresim.errors.SimulationError` whose ``partial`` is the :class:`FlightResult` up to then.
     """
-    return _flight(lambda: mission_run.fly(_prepared(mission, seed, gains, "fly()")))
+    loaded = _prepared(mission, "fly()", vehicle=vehicle, plant=plant, seed=seed, gains=gains)
+    return _flight(lambda: mission_run.fly(loaded))
 
 
-def run(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], out: str | os.PathLike[str] | OutputFolder,
-        *, seed: int | None = None, gains: Mapping[str, Any] | None = None, csv: bool = False,
-        plots: bool = True) -> FlightResult:
+def run(mission: MissionInput, out: str | os.PathLike[str] | OutputFolder, *, vehicle: VehicleInput | None = None,
+        plant: VehicleInput | None = None, seed: int | None = None, gains: GainsInput | None = None,
+        csv: bool = False, plots: bool = True) -> FlightResult:
     """Fly ``mission`` into the folder ``out`` as ``maresim run`` does, a chunk at a time: the log is written
     as it is flown (``log.parquet``, a folder of parts), so memory does not grow with the mission, and a
     killed run leaves what it flew. The result's log is read from the folder when asked
-    (:meth:`FlightResult.read_log`, :meth:`FlightResult.log_chunks`). ``seed`` and ``gains`` as for :func:`fly`;
-    a run the integrator stops raises SimulationError after writing what was flown."""
-    loaded = _prepared(mission, seed, gains, "run()")
+    (:meth:`FlightResult.read_log`, :meth:`FlightResult.log_chunks`). ``vehicle``, ``plant``, ``seed`` and
+    ``gains`` as for :func:`fly`; a run the integrator stops raises SimulationError after writing what was
+    flown."""
+    loaded = _prepared(mission, "run()", vehicle=vehicle, plant=plant, seed=seed, gains=gains)
     target = out if isinstance(out, OutputFolder) else Path(out)
     return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
 
 
-def _prepared(mission, seed: int | None, gains: Mapping[str, Any] | None, caller: str) -> LoadedMission:
-    """``mission`` loaded, with the seed and gains overrides of ``caller`` applied and validated."""
-    loaded = mission if isinstance(mission, LoadedMission) else load_mission(mission)
-    if seed is not None or gains is not None:
+def open_run(folder: str | os.PathLike[str]) -> FlightResult:
+    """The run written into ``folder`` (by ``maresim run``, :func:`run` or :meth:`FlightResult.save`) as a
+    FlightResult: its summary and status from ``summary.json``, its mission as flown from ``mission.toml``
+    (with the vehicle and gains files beside it), its log read from ``log.parquet`` when asked
+    (:meth:`FlightResult.read_log`), its figures drawn from that log (:meth:`FlightResult.plot`). A folder
+    without ``summary.json`` (a run killed or failed while writing) is refused with an InputError; its log
+    parts stay readable (``pandas.read_parquet(folder / "log.parquet")``)."""
+    import json
+
+    from .flight.provenance import FLOWN_MISSION
+    from .model.packed import max_force, pack_vehicle
+
+    root = Path(folder)
+    summary_path, log_path = root / mission_run.SUMMARY_NAME, root / mission_run.LOG_NAME
+    missing = [path.name for path in (summary_path, root / FLOWN_MISSION, log_path) if not path.exists()]
+    if missing:
+        raise InputError([f"no {', '.join(missing)} here: not the folder of a run written whole (a run killed or "
+                          f"failed while writing has no summary.json; its log parts are readable with "
+                          f"pandas.read_parquet)"], source=str(root))
+    try:
+        saved = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError([f"{summary_path.name}: cannot be read as JSON: {exc}"], source=str(root)) from None
+    loaded = load_mission(root / FLOWN_MISSION)
+    planned = mission_run.planned_legs(loaded)
+    try:
+        legs = [dataclasses.replace(planned[entry["index"]], start_time=float(entry["start_time"]),
+                                    end_time=float(entry["end_time"]),
+                                    end_condition_met=bool(entry["end_condition_met"])) for entry in saved["legs"]]
+        result = mission_run.MissionResult(
+            loaded, StoredLog(log_path), legs, saved["status"], saved.get("message"), tuple(saved["current"]),
+            max_force(pack_vehicle(loaded.plant_vehicle)), None, _SavedFigures(saved["legs"]), float(saved["duration"]),
+            saved["supervisor"])
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        raise InputError([f"{summary_path.name}: not the summary of a run of its mission.toml ({exc!r})"],
+                         source=str(root)) from None
+    return FlightResult(result, saved={key: value for key, value in saved.items() if key not in ("complete", "files")})
+
+
+class _SavedFigures:
+    """The legs' figures of a run reopened from its folder: those of its summary.json."""
+
+    def __init__(self, figures: list[dict]) -> None:
+        self._figures = figures
+
+    def figures(self, legs) -> list[dict]:
+        return self._figures
+
+
+def _prepared(mission: MissionInput, caller: str, *, vehicle: VehicleInput | None = None,
+              plant: VehicleInput | None = None, seed: int | None = None,
+              gains: GainsInput | None = None) -> LoadedMission:
+    """``mission`` loaded, with the vehicle, plant, seed and gains of ``caller`` applied and validated."""
+    if isinstance(mission, LoadedMission):
+        loaded = mission
+        if vehicle is None and plant is None and gains is None and seed is None:
+            return loaded
         named = loaded.path if loaded.path is not None else f"mission {loaded.mission.name!r}"
-        loaded = overridden(loaded, seed=seed, gains=gains, source=f"{named} with the overrides of {caller}")
+        return overridden(loaded, seed=seed, gains=gains, vehicle=vehicle, plant=plant,
+                          source=f"{named} with the overrides of {caller}")
+    loaded = load_mission(mission, vehicle=vehicle, plant=plant, gains=gains)
+    if seed is not None:
+        named = loaded.path if loaded.path is not None else f"mission {loaded.mission.name!r}"
+        loaded = overridden(loaded, seed=seed, source=f"{named} with the overrides of {caller}")
     return loaded
 
 
@@ -97,22 +165,28 @@ def _flight(run) -> FlightResult:
 class Simulation(_Simulation):
     """A mission flown a control period at a time (docs/api.md): ``step()``, ``state``, ``done``,
     ``set_references`` and ``set_thrust`` for its external legs, and ``result()``, a FlightResult as
-    :func:`fly` returns. ``mission``, ``seed`` and ``gains`` as :func:`fly` takes them."""
+    :func:`fly` returns. ``mission``, ``vehicle``, ``plant``, ``seed`` and ``gains`` as :func:`fly` takes them."""
 
-    def __init__(self, mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], *,
-                 seed: int | None = None, gains: Mapping[str, Any] | None = None) -> None:
-        super().__init__(_prepared(mission, seed, gains, "Simulation()"))
+    def __init__(self, mission: MissionInput, *, vehicle: VehicleInput | None = None,
+                 plant: VehicleInput | None = None, seed: int | None = None, gains: GainsInput | None = None) -> None:
+        super().__init__(_prepared(mission, "Simulation()", vehicle=vehicle, plant=plant, seed=seed, gains=gains))
 
     def result(self) -> FlightResult:
         """The flight so far (status "running" before the end), as fly() returns it."""
         return _flight(super().result)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+#: At most this many legs are listed by repr() and _repr_html_() of a FlightResult (and the figures of each).
+SHOWN_LEGS, SHOWN_FIGURES = 12, 3
+
+
+@dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class FlightResult:
-    """One flight: its log as a DataFrame, its summary, how it ended; ``run`` is the runner's result."""
+    """One flight: its log as a DataFrame, its summary, how it ended; ``run`` is the runner's result
+    (``saved``: the summary.json of a run reopened from its folder, :func:`open_run`)."""
 
     run: mission_run.MissionResult
+    saved: dict[str, Any] | None = None
 
     @property
     def mission(self) -> LoadedMission:
@@ -174,7 +248,88 @@ class FlightResult:
         """summary.json's contents but ``complete`` and ``files``, which describe a written folder."""
         from .flight.provenance import provenance
 
+        if self.saved is not None:
+            return self.saved
         return {**mission_run.summary_of(self.run), "provenance": provenance(self.run.mission)}
+
+    def plot(self, name: str | None = None) -> dict[str, Figure] | Figure:
+        """The run's figures (those ``maresim run`` writes) as matplotlib Figures, drawn in memory and saved
+        nowhere: all of them by name (``"plan"``, ``"depth_pitch"``, ...), or the one named (with or without
+        ``.png``). A run reopened from its folder draws them from its log (at the log's rate)."""
+        from .report.mission_figures import FIGURE_NAMES, mission_figure
+
+        names = {_figure_key(full): full for full in FIGURE_NAMES}
+        if name is not None and _figure_key(name) not in names:
+            raise InputError([f"name = {name!r}: no such figure; the figures are {', '.join(names)}"],
+                             source="plot")
+        inputs = mission_run.figure_inputs(self._drawable())
+        if name is not None:
+            return mission_figure(names[_figure_key(name)], **inputs)
+        return {key: mission_figure(full, **inputs) for key, full in names.items()}
+
+    def _drawable(self) -> mission_run.MissionResult:
+        """The run with what its figures are drawn from (a reopened run's: its stored log, summarised)."""
+        if self.run.figure_log is not None:
+            return self.run
+        from .report.figure_log import FigureLog
+
+        figure_log = FigureLog()
+        for chunk in self.run.log.chunks():
+            figure_log.add(chunk)
+        drawn = figure_log.summary()
+        return dataclasses.replace(self.run, figure_log=drawn)
+
+    def _leg_lines(self) -> list[tuple[LegInfo, dict[str, Any]]]:
+        """The legs shown, with their figures (at most SHOWN_FIGURES of those their modes report)."""
+        from .mission.loading import EVERY_LEG_ENTRIES
+
+        shown = []
+        for leg, entry in list(zip(self.legs, self.summary["legs"]))[:SHOWN_LEGS]:
+            figures = {key: value for key, value in entry.items()
+                       if key not in EVERY_LEG_ENTRIES and isinstance(value, (int, float)) and not isinstance(value, bool)}
+            shown.append((leg, dict(list(figures.items())[:SHOWN_FIGURES])))
+        return shown
+
+    def _headline(self) -> str:
+        mission = self.mission
+        ended = f"{self.status} at t = {self.run.duration:.1f} s"
+        return (f"{mission.mission.name} ({mission.vehicle.name}, seed {mission.mission.seed}): {ended}"
+                + (f": {self.message}" if self.message else ""))
+
+    def __repr__(self) -> str:
+        """A few lines: the mission and how it ended, each leg with its times and figures, the figures drawn."""
+        from .report.mission_figures import FIGURE_NAMES
+
+        lines = [f"FlightResult {self._headline()}"]
+        for leg, figures in self._leg_lines():
+            met = "met" if leg.end_condition_met else "not met"
+            shown = "".join(f", {key} {value:.4g}" for key, value in figures.items())
+            lines.append(f"  leg {leg.index} {leg.name!r} {leg.vertical_mode}/{leg.horizontal_mode}: "
+                         f"{leg.start_time:.1f}-{leg.end_time:.1f} s, {met}{shown}")
+        if len(self.legs) > SHOWN_LEGS:
+            lines.append(f"  ... and {len(self.legs) - SHOWN_LEGS} more legs (r.legs, r.summary)")
+        lines.append(f"  figures: {', '.join(map(_figure_key, FIGURE_NAMES))} (r.plot(name))")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """The same as repr(), as an HTML table (Jupyter shows it)."""
+        from html import escape
+
+        from .report.mission_figures import FIGURE_NAMES
+
+        rows = "".join(
+            "<tr>" + "".join(f"<td>{escape(str(cell))}</td>" for cell in (
+                leg.index, leg.name, f"{leg.vertical_mode}/{leg.horizontal_mode}", f"{leg.start_time:.1f}",
+                f"{leg.end_time:.1f}", "yes" if leg.end_condition_met else "no",
+                ", ".join(f"{key} {value:.4g}" for key, value in figures.items()))) + "</tr>"
+            for leg, figures in self._leg_lines())
+        more = (f"<p>... and {len(self.legs) - SHOWN_LEGS} more legs (r.legs, r.summary)</p>"
+                if len(self.legs) > SHOWN_LEGS else "")
+        head = "".join(f"<th>{name}</th>" for name in ("leg", "name", "modes", "start (s)", "end (s)", "end met",
+                                                        "figures"))
+        return (f"<p><b>FlightResult</b> {escape(self._headline())}</p><table><tr>{head}</tr>{rows}</table>{more}"
+                f"<p>figures: {escape(', '.join(map(_figure_key, FIGURE_NAMES)))} (r.plot(name))</p>")
+
 
     def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:
         """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;
@@ -204,6 +359,11 @@ class _InMemory:
                        {name: labels for name, labels in log.categories.items() if name in names})
 
 
+def _figure_key(name: str) -> str:
+    """A figure's name without its file's ``.png``."""
+    return name.removesuffix(".png")
+
+
 def _frame(log) -> pd.DataFrame:
     """A TickLog as a DataFrame: categorical columns as pandas categoricals, units in ``attrs["units"]``."""
     import pandas as pd
@@ -215,4 +375,5 @@ def _frame(log) -> pd.DataFrame:
     return frame
 
 
-__all__ = ["FlightResult", "Simulation", "fly", "load_mission", "run"]
+__all__ = ["FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
+           "open_run", "run"]

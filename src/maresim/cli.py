@@ -210,6 +210,9 @@ def run(
     seed: int = typer.Option(None, "--seed", help="Override the mission's seed (with --sweep-run: the sweep's seed)."),
     csv: bool = typer.Option(False, "--csv", help="Also write log.csv."),
     gains: Path = typer.Option(None, "--gains", help="A TOML file of gains overrides ([line] K_pd = 0.2), over the mission's [gains]."),
+    vehicle: str = typer.Option(None, "--vehicle", help="A vehicle file (or a built-in's name) flown instead of the "
+                                                        "mission's; its gains: the <vehicle>.gains.toml beside it, else "
+                                                        "the built-in vehicle's of its [vehicle] name."),
     sweep_run: int = typer.Option(None, "--sweep-run", help="Fly run K of a sweep alone (with --runs, --seed, --disperse)."),
     runs: int = typer.Option(None, "--runs", help="With --sweep-run: the sweep's number of runs."),
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
@@ -233,15 +236,17 @@ def run(
 
             if runs is None:
                 raise InputError(["--sweep-run needs --runs (the sweep's number of runs)"])
-            if gains is not None:
-                raise InputError(["--gains does not combine with --sweep-run (a sweep flies the mission's own "
-                                  "[gains]; put the overrides there)"])
+            if gains is not None or vehicle is not None:
+                option = "--gains" if gains is not None else "--vehicle"
+                raise InputError([f"{option} does not combine with --sweep-run (a sweep flies the mission's own "
+                                  f"[gains] and vehicle; put them there)"])
             plan = sweep_plan(mission or DEFAULT_MISSION, runs, seed or 0, disperse)
             _, _, loaded = flown_alone(plan, sweep_run)
         else:
             if runs is not None or disperse is not None:
                 raise InputError(["--runs and --disperse belong to --sweep-run"])
-            loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
+            loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None,
+                                  vehicle=vehicle)
             if gains is not None:
                 loaded = overridden(loaded, gains=read_toml(gains, kind="gains overrides file"),
                                     source=f"{loaded.path} with the gains of {gains}")

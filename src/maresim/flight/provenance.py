@@ -3,7 +3,8 @@
 A run's folder holds the mission as flown (``mission.toml``: every key explicit, the seed and the gains
 overrides of the run applied) and copies of the files it read (``vehicle.toml`` and the gains file beside
 it, ``vehicle.gains.toml``, the name the vehicle-file convention gives it; ``plant.toml`` when ``[plant]``
-names a vehicle file), so that ``maresim run FOLDER/mission.toml`` flies the same run again, bit for bit.
+names a vehicle file; a Vehicle or Gains given in Python is written as its file, every key), so that
+``maresim run FOLDER/mission.toml`` flies the same run again, bit for bit.
 ``summary.json`` and the Parquet file's key-value metadata hold :func:`provenance`: maresim's version,
 the seed, the versions of Python, numpy and numba, the SHA-256 of every input file, and the unit of every
 log column.
@@ -21,7 +22,7 @@ import numpy as np
 import tomli_w
 
 from .. import __version__
-from ..mission.loading import LoadedMission
+from ..mission.loading import LoadedMission, toml_value
 from ..model.vehicle_file import gains_path_for
 from ..sim.log_units import LOG_UNITS
 
@@ -36,22 +37,13 @@ PROVENANCE_FILES = (FLOWN_MISSION, FLOWN_VEHICLE, FLOWN_GAINS, FLOWN_PLANT)
 #: The Parquet key-value metadata key that holds the provenance (a JSON text).
 PARQUET_KEY = "maresim"
 _HEADER = ("# The mission as flown by maresim {version}: every key explicit, the run's seed and gains overrides\n"
-           "# applied; the vehicle and gains files beside it are copies of those read. `maresim run` on this\n"
-           "# file flies the same run again.\n")
-
-
-def _toml_value(value: Any) -> Any:
-    """A record's field as TOML can hold it: tables without the None (unset) keys, tuples as arrays."""
-    if isinstance(value, dict):
-        return {key: _toml_value(item) for key, item in value.items() if item is not None}
-    if isinstance(value, (list, tuple)):
-        return [_toml_value(item) for item in value]
-    return value
+           "# applied; the vehicle and gains files beside it are copies of those read (of a Vehicle or Gains given\n"
+           "# in Python: every key). `maresim run` on this file flies the same run again.\n")
 
 
 def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
     """The mission as flown and the input files it reads, by file name, ready to write."""
-    data = _toml_value(dataclasses.asdict(loaded.mission))
+    data = toml_value(dataclasses.asdict(loaded.mission))
     data["vehicle"] = FLOWN_VEHICLE
     files = {FLOWN_NAMES[role]: file.content for role, file in loaded.inputs.items() if role in FLOWN_NAMES}
     if "plant vehicle" in loaded.inputs:
@@ -62,11 +54,12 @@ def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
 
 def provenance(loaded: LoadedMission) -> dict[str, Any]:
     """maresim's version, the seed, the numerical stack's versions, each input file's path and SHA-256 as it
-    was loaded (the mission file too when the mission came from one), and the unit of every log column."""
+    was loaded (the mission file too when the mission came from one; a Vehicle or Gains given in Python has
+    no path, and the SHA-256 of the file written for it), and the unit of every log column."""
     return {
         "maresim": __version__, "seed": loaded.mission.seed, "python": platform.python_version(),
         "numpy": np.__version__, "numba": numba.__version__,
-        "inputs": {role: {"path": str(file.path.resolve()), "sha256": file.sha256}
+        "inputs": {role: {"path": str(file.path.resolve()) if file.path is not None else None, "sha256": file.sha256}
                    for role, file in loaded.inputs.items()},
         "units": dict(LOG_UNITS),
     }

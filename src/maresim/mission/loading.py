@@ -17,28 +17,30 @@ import hashlib
 import math
 import os
 import re
+import tomllib
 import typing
 from pathlib import Path
 from types import UnionType
 from typing import Annotated, Any
 
+import tomli_w
 from pydantic import TypeAdapter, ValidationError
 
 from ..control.mode import FIGURES
 from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
 from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL
-from ..control.gains import GAINS_KEY, Gains, load_gains, merged_overrides, override_gains
+from ..control.gains import GAINS_KEY, Gains, gains_problems, load_gains, merged_overrides, override_gains
 from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
-from ..model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
+from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path, vehicle_from_dict
 from ..sensing import draws
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (  # noqa: F401  (the mission's, declared with the limits; the modes check some)
     COORDINATE, HEADING, LINE_LENGTH, TURN_RATE,
 )
 from ..validation import (
-    DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml,
+    DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml, validate_into,
 )
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..guidance.registry import DEFAULT_HORIZONTAL, HORIZONTAL
@@ -255,9 +257,11 @@ MISSION_INPUT = "mission"
 @dataclasses.dataclass(frozen=True)
 class InputFile:
     """A file a mission was made from: where it was, and what it held when the mission was loaded (so that
-    a run's record of its inputs is what it read, however long it flies and whatever the file holds since)."""
+    a run's record of its inputs is what it read, however long it flies and whatever the file holds since).
+    ``path`` is None for a record given in Python (a Vehicle, a Gains): ``content`` is then that record
+    written as its file would be, every key (:func:`record_input`)."""
 
-    path: Path
+    path: Path | None
     content: bytes
 
     @classmethod
@@ -272,6 +276,40 @@ class InputFile:
     def sha256(self) -> str:
         return hashlib.sha256(self.content).hexdigest()
 
+    def data(self) -> dict[str, Any]:
+        """The file's contents, as tomllib reads them."""
+        return tomllib.loads(self.content.decode("utf-8"))
+
+
+def toml_value(value: Any) -> Any:
+    """A record's fields (dataclasses.asdict) as TOML can hold them: tables without their None (unset) keys,
+    tuples as arrays."""
+    if isinstance(value, dict):
+        return {key: toml_value(item) for key, item in value.items() if item is not None}
+    if isinstance(value, (list, tuple)):
+        return [toml_value(item) for item in value]
+    return value
+
+
+#: The first line of the file of a record given in Python.
+_RECORD_HEADER = "# A {kind} given in Python, as flown: every key (maresim {version}).\n"
+
+
+def record_input(record: Vehicle | Gains) -> InputFile:
+    """A Vehicle or Gains given in Python as the file it would have been read from: every key, floats as
+    Python writes them (so that the file read back is the record, to the last bit), no path."""
+    from .. import __version__
+
+    kind = "vehicle" if isinstance(record, Vehicle) else "gains file"
+    text = _RECORD_HEADER.format(kind=kind, version=__version__) + tomli_w.dumps(toml_value(dataclasses.asdict(record)))
+    return InputFile(None, text.encode("utf-8"))
+
+
+#: How the mission record names a vehicle given in Python (its ``vehicle`` or ``[plant] vehicle`` key).
+PYTHON_VEHICLE = "<{name}: a Vehicle given in Python>"
+#: The roles of a mission's vehicle, gains and plant inputs (LoadedMission.inputs).
+VEHICLE_INPUT, GAINS_INPUT, PLANT_INPUT = "vehicle", "gains", "plant vehicle"
+
 
 @dataclasses.dataclass(frozen=True)
 class LoadedMission:
@@ -283,8 +321,9 @@ class LoadedMission:
     (``plant.scale.thrust``, 1 without a plant). ``path`` is the mission file as given (None for a
     mission built from a dict). ``inputs`` are the files it was made from, by role, as loaded: the
     mission file (when there is one), the vehicle file, its gains file and the plant's vehicle file when
-    ``[plant]`` names one. ``memory_limit`` is the limit it was loaded under (bytes), which a flight that
-    holds the whole log checks again (check_whole_log_memory).
+    ``[plant]`` names one (a Vehicle or Gains given in Python as the file it would be, with no path).
+    ``memory_limit`` is the limit it was loaded under (bytes), which a flight that holds the whole log
+    checks again (check_whole_log_memory).
     """
 
     mission: Mission
@@ -297,71 +336,289 @@ class LoadedMission:
     memory_limit: int | None = None
 
 
-def load_mission(path: str | Path, overrides: dict[str, Any] | None = None, *,
-                 memory_limit: int | None = None) -> LoadedMission:
-    """Read, override and validate a mission file; vehicle paths in it are relative to its folder.
+#: A vehicle as an input: a built-in name or a file's path, a Vehicle, or (internally) an input already read.
+VehicleInput = typing.Union[str, os.PathLike, Vehicle, InputFile]
+#: Gains as an input: a Gains record (the whole gains file), or {section: {key: value}} overrides.
+GainsInput = typing.Union[Gains, typing.Mapping[str, Any]]
 
-    ``overrides`` maps key paths to values, e.g. ``{"seed": 3, "legs[1].horizontal.u": 0.75}``;
-    each key must exist in the file. ``memory_limit`` (bytes) bounds the memory the run may ask for
-    (default: MARESIM_MEMORY_LIMIT, else 4 GiB).
+
+def load_mission(mission: str | os.PathLike[str] | typing.Mapping[str, Any], overrides: dict[str, Any] | None = None,
+                 *, vehicle: VehicleInput | None = None, plant: VehicleInput | None = None,
+                 gains: GainsInput | None = None, memory_limit: int | None = None) -> LoadedMission:
+    """A validated mission: from a mission file's path (or a shipped mission's name, ``"paper/line"``; vehicle
+    paths in it relative to its folder), or from a dict with the file's structure (relative vehicle paths
+    from the working directory; its ``vehicle`` and ``plant.vehicle`` may be Vehicles).
+
+    ``overrides`` maps key paths to values, e.g. ``{"seed": 3, "legs[1].horizontal.u": 0.75}``; each key
+    must exist in the mission. ``vehicle`` replaces the mission's vehicle and ``plant`` its ``[plant]``
+    vehicle (whose ``scale`` still applies): a built-in name, a vehicle file's path (from the working
+    directory) or a :class:`~maresim.model.vehicle.Vehicle`. ``gains`` is either a
+    :class:`~maresim.control.gains.Gains` (the whole gains file; the mission's ``[gains]`` still apply over
+    it) or overrides ``{section: {key: value}}`` layered over the mission's ``[gains]``. A vehicle given
+    here or as a Vehicle flies with those gains, else with the gains file beside its file, else with those
+    of the built-in vehicle of its ``[vehicle] name`` ("MARES": mares.gains.toml); else it is refused.
+    ``memory_limit`` (bytes) bounds the memory the run may ask for (default: MARESIM_MEMORY_LIMIT, else
+    4 GiB). Bad input raises one InputError listing every problem, as ``maresim validate`` does.
     """
-    path = Path(path)
-    source = str(path)
-    data = apply_overrides(read_toml(path, kind="mission file"), overrides, source=source)
-    loaded = mission_from_dict(data, source=source, base_dir=path.parent, memory_limit=memory_limit)
-    return dataclasses.replace(loaded, path=path, inputs={MISSION_INPUT: InputFile.read(path), **loaded.inputs})
+    from ..missions import resolve_mission
+
+    given = dict(vehicle=vehicle, plant=plant, gains=gains, memory_limit=memory_limit)
+    if isinstance(mission, (str, os.PathLike)):
+        path = resolve_mission(mission)
+        source = str(path)
+        data = apply_overrides(read_toml(path, kind="mission file"), overrides, source=source)
+        loaded = mission_from_dict(data, source=source, base_dir=path.parent, **given)
+        return dataclasses.replace(loaded, path=path, inputs={MISSION_INPUT: InputFile.read(path), **loaded.inputs})
+    if isinstance(mission, typing.Mapping):
+        data = apply_overrides(dict(mission), overrides, source=DICT_SOURCE) if overrides else dict(mission)
+        return mission_from_dict(data, source=DICT_SOURCE, base_dir=None, **given)
+    raise InputError([f"mission = {describe_value(mission)}: must be the path of a mission file, a shipped "
+                      f"mission's name or a dict with its structure"])
+
+
+#: How a mission given as a dict is named in messages.
+DICT_SOURCE = "mission (dict)"
 
 
 def mission_from_dict(data: dict[str, Any], source: str, base_dir: Path | None, *,
-                      memory_limit: int | None = None) -> LoadedMission:
+                      vehicle: VehicleInput | None = None, plant: VehicleInput | None = None,
+                      gains: GainsInput | InputFile | None = None, memory_limit: int | None = None) -> LoadedMission:
     """Validate a mission given as a nested dict; ``base_dir`` anchors relative vehicle paths.
 
     ``source`` names the mission in messages. With ``base_dir`` None, relative vehicle paths are
-    taken from the working directory. ``memory_limit`` as for :func:`load_mission`.
+    taken from the working directory. ``vehicle``, ``plant``, ``gains`` and ``memory_limit`` as for
+    :func:`load_mission` (``gains`` may also be the InputFile of a gains file already read).
     """
     limit = resolve_memory_limit(memory_limit)
     too_long = _length_problems(data) if isinstance(data, dict) else []
     if too_long:
         raise InputError(too_long, source=source)
     data, defaulted = with_defaults(data, source)
+    data, chosen, outside = _given_vehicles(data, vehicle, plant)
+    base_gains: Gains | InputFile | None = None
+    if isinstance(gains, (Gains, InputFile)):
+        base_gains = record_input(gains) if isinstance(gains, Gains) else gains
+    elif gains is not None:
+        try:
+            data[GAINS_KEY] = merged_overrides(data.get(GAINS_KEY, {}), gains)
+        except InputError as exc:
+            raise InputError(exc.problems, source=source) from None
     try:
         mission = validate_mission(data, source)
     except InputError as exc:
         raise InputError(_from_defaults(exc.problems, defaulted), source=source) from None
     problems: list[str] = []
-    vehicle, vehicle_path = _vehicle_for("vehicle", mission.vehicle, base_dir, problems)
-    gains = _gains_for(mission.vehicle, vehicle_path, mission.gains, problems) if vehicle_path is not None else None
-    plant = mission.plant
-    plant_base = vehicle
-    inputs = {} if vehicle_path is None else {"vehicle": vehicle_path, "gains": gains_path_for(vehicle_path)}
-    if plant is not None and plant.vehicle is not None:
-        plant_base, plant_path = _vehicle_for("plant.vehicle", plant.vehicle, base_dir, problems)
-        if plant_path is not None:
-            inputs["plant vehicle"] = plant_path
-    problems.extend(mission_problems(mission, vehicle, gains))
+    vehicle_record, vehicle_input = _vehicle_for("vehicle", mission.vehicle, chosen.get(VEHICLE_INPUT), base_dir,
+                                                 problems)
+    gains_record, gains_input = None, None
+    if vehicle_input is not None:
+        gains_record, gains_input = _gains_for(mission.vehicle, vehicle_record, vehicle_input, base_gains, outside,
+                                               mission.gains, problems)
+    plant_record = mission.plant
+    plant_base = vehicle_record
+    inputs = {} if vehicle_input is None else {VEHICLE_INPUT: vehicle_input}
+    if gains_input is not None:
+        inputs[GAINS_INPUT] = gains_input
+    if plant_record is not None and plant_record.vehicle is not None:
+        plant_base, plant_input = _vehicle_for("plant.vehicle", plant_record.vehicle, chosen.get(PLANT_INPUT),
+                                               base_dir, problems)
+        if plant_input is not None:
+            inputs[PLANT_INPUT] = plant_input
+    problems.extend(mission_problems(mission, vehicle_record, gains_record))
     problems.append(MAX_TIME.problem("max_time", mission.max_time))
-    if gains is not None:
-        problems.append(_memory_problem(mission, gains.loop.control_period, limit))
+    if gains_record is not None:
+        problems.append(_memory_problem(mission, gains_record.loop.control_period, limit))
     plant_vehicle = plant_base
-    if plant is not None and plant_base is not None:
+    if plant_record is not None and plant_base is not None:
         try:
-            plant_vehicle = scaled_vehicle(plant_base, plant.scale)
+            plant_vehicle = scaled_vehicle(plant_base, plant_record.scale)
         except InputError as exc:
             problems.extend(f"plant.scale: the scaled plant breaks a vehicle rule: {p}" for p in exc.problems)
     problems = _from_defaults([problem for problem in problems if problem], defaulted)
     if problems:
         raise InputError(problems, source=source)
-    assert vehicle is not None and plant_vehicle is not None and gains is not None
+    assert vehicle_record is not None and plant_vehicle is not None and gains_record is not None
     return LoadedMission(
         mission=mission,
         path=None,
-        vehicle=vehicle,
+        vehicle=vehicle_record,
         plant_vehicle=plant_vehicle,
-        thrust_scale=plant.scale.thrust if plant is not None else 1.0,
-        gains=gains,
-        inputs={role: InputFile.read(path) for role, path in inputs.items()},
+        thrust_scale=plant_record.scale.thrust if plant_record is not None else 1.0,
+        gains=gains_record,
+        inputs={role: given if isinstance(given, InputFile) else InputFile.read(given)
+                for role, given in inputs.items()},
         memory_limit=limit,
     )
+
+
+def _given_vehicles(data: Any, vehicle: VehicleInput | None, plant: VehicleInput | None
+                    ) -> tuple[Any, dict[str, InputFile | Path], bool]:
+    """``data`` with the vehicles given outside its file (the ``vehicle`` and ``plant`` arguments, and
+    Vehicles in its ``vehicle`` and ``plant.vehicle``) put in: a name stays a name, a path becomes absolute
+    (it is from the working directory), a Vehicle or an input already read is taken out of the data (the
+    record then names it PYTHON_VEHICLE) and returned by role. The flag says whether the nominal vehicle was
+    given outside a mission file (its gains may then come from a built-in of its name)."""
+    if not isinstance(data, dict):
+        return data, {}, False
+    data = dict(data)
+    plant_data = data.get("plant")
+    if plant is not None:
+        plant_data = {**(plant_data if isinstance(plant_data, dict) else {}), "vehicle": plant}
+    if isinstance(plant_data, dict):
+        data["plant"] = plant_data = dict(plant_data)
+    outside = vehicle is not None
+    if vehicle is not None:
+        data["vehicle"] = vehicle
+    chosen: dict[str, InputFile | Path] = {}
+    for role, table in ((VEHICLE_INPUT, data), (PLANT_INPUT, plant_data if isinstance(plant_data, dict) else None)):
+        if table is None:
+            continue
+        value = table.get("vehicle")
+        argument = vehicle if role == VEHICLE_INPUT else plant
+        if isinstance(value, (Vehicle, InputFile)):
+            chosen[role] = record_input(value) if isinstance(value, Vehicle) else value
+            if isinstance(value, Vehicle) or value.path is None:
+                name = value.name if isinstance(value, Vehicle) else value.data()["vehicle"]["name"]
+                table["vehicle"] = PYTHON_VEHICLE.format(name=name)
+            else:
+                table["vehicle"] = str(value.path)
+            outside = outside or role == VEHICLE_INPUT
+        elif value is argument and isinstance(value, (str, os.PathLike)):
+            table["vehicle"] = (value if isinstance(value, str) and value in builtin_vehicles()
+                                else str(Path(value).absolute()))
+        elif value is argument and value is not None:
+            raise InputError([f"{'vehicle' if role == VEHICLE_INPUT else 'plant'} = {describe_value(value)}: must be "
+                              f"a built-in vehicle's name, a vehicle file's path or a maresim Vehicle "
+                              f"(maresim.load_vehicle)"])
+    return data, chosen, outside
+
+
+def _vehicle_for(key: str, name: str, given: InputFile | None, base_dir: Path | None, problems: list[str]
+                 ) -> tuple[Vehicle | None, InputFile | Path | None]:
+    """Load the vehicle a mission names (or the one given, already read), and say where its file is; or add the
+    reason to ``problems``."""
+    if given is not None:
+        where = f"the vehicle file {given.path}" if given.path is not None else "the Vehicle given in Python"
+        try:
+            return vehicle_from_dict(given.data(), source=str(given.path or name)), given
+        except InputError as exc:
+            problems.extend(f"{key} = {name!r}: {where} is invalid: {p}" for p in exc.problems)
+            return None, None
+    try:
+        path = resolve_vehicle_path(name, relative_to=base_dir)
+    except InputError as exc:
+        looked = Path(name) if base_dir is None or Path(name).is_absolute() else base_dir / name
+        problems.extend(f"{key}: {p} (looked for {looked})" for p in exc.problems)
+        return None, None
+    try:
+        return load_vehicle(path), path
+    except InputError as exc:
+        problems.extend(f"{key} = {name!r}: the vehicle file {exc.source} is invalid: {p}" for p in exc.problems)
+        return None, path
+
+
+def builtin_named(name: str) -> Path | None:
+    """The built-in vehicle file whose ``[vehicle] name`` is ``name``, or None."""
+    for path in builtin_vehicles().values():
+        if read_toml(path, kind="vehicle file")["vehicle"]["name"] == name:
+            return path
+    return None
+
+
+def _gains_for(name: str, vehicle: Vehicle | None, vehicle_input: InputFile | Path, given: InputFile | None,
+               outside: bool, overrides: dict[str, Any], problems: list[str]) -> tuple[Gains | None, InputFile | Path | None]:
+    """The controllers' gains, with the mission's ``[gains]`` overrides applied, and their input: ``given``
+    (a gains file already read, or a Gains given in Python), else the gains file beside the vehicle file,
+    else, for a vehicle given outside a mission file, that of the built-in vehicle of its name; or add the
+    reason they cannot be had to ``problems``."""
+    vehicle_path = vehicle_input if isinstance(vehicle_input, Path) else vehicle_input.path
+    beside = gains_path_for(vehicle_path) if vehicle_path is not None else None
+    source: InputFile | Path | None = given
+    if source is None and beside is not None and os.path.lexists(beside):
+        source = beside
+    if source is None and outside and vehicle is not None:
+        builtin = builtin_named(vehicle.name)
+        source = gains_path_for(builtin) if builtin is not None else None
+    if source is None:
+        if beside is not None and not outside:
+            problems.append(f"vehicle = {name!r}: the controller gains file is missing: looked for {beside} (every "
+                            f"vehicle file needs its <vehicle>.gains.toml beside it)")
+        elif vehicle is not None:
+            looked = f"no gains file beside it ({beside}) and " if beside is not None else ""
+            problems.append(f"vehicle = {name!r}: {looked}no built-in vehicle is named {vehicle.name!r} ([vehicle] "
+                            f"name), so its controller gains are not known: give them (gains=maresim.load_gains(FILE) "
+                            f"in Python, or a <vehicle>.gains.toml beside the vehicle file)")
+        return None, None
+    try:
+        if isinstance(source, Path):
+            gains = load_gains(source)
+        else:
+            gains = validate_into(Gains, source.data(), source=str(source.path or "the Gains given in Python"))
+            found = gains_problems(gains)
+            if found:
+                raise InputError(found, source=str(source.path or "the Gains given in Python"))
+    except InputError as exc:
+        problems.extend(f"vehicle = {name!r}: the gains file {exc.source} is invalid: {p}" for p in exc.problems)
+        return None, None
+    if overrides:
+        try:
+            gains = override_gains(gains, overrides)
+        except InputError as exc:
+            problems.extend(exc.problems)
+            return None, None
+    period = gains.loop.control_period
+    try:
+        PlantSettings.for_control_period(period)
+    except InputError:
+        where = (f"{GAINS_KEY}.loop.control_period" if "control_period" in overrides.get("loop", {})
+                 else f"vehicle = {name!r}: the gains file {source} is invalid: loop.control_period")
+        problems.append(f"{where} = {period!r}: must be a whole number of plant steps of {PLANT_STEP:g} s (or shorter "
+                        f"than one step)")
+        return None, None
+    return gains, source
+
+
+def revalidated(loaded: LoadedMission, data: dict[str, Any], source: str, *, vehicle: VehicleInput | None = None,
+                plant: VehicleInput | None = None, gains: Gains | None = None) -> LoadedMission:
+    """The mission ``data`` (``loaded``'s fields as a dict, changed) validated from scratch as ``loaded``
+    was, on the vehicle, gains and plant files ``loaded`` read (their contents as read then, a Vehicle given
+    in Python included) unless ``vehicle``, ``plant`` or ``gains`` replace them (as for :func:`load_mission`;
+    a new vehicle brings its own gains), keeping its path."""
+    base_dir = loaded.path.parent if loaded.path is not None else None
+    data = dict(data)
+    inputs = loaded.inputs
+    if vehicle is None and VEHICLE_INPUT in inputs:
+        data["vehicle"] = inputs[VEHICLE_INPUT]
+    if plant is None and PLANT_INPUT in inputs and isinstance(data.get("plant"), dict):
+        data["plant"] = {**data["plant"], "vehicle": inputs[PLANT_INPUT]}
+    base_gains = gains if gains is not None else inputs.get(GAINS_INPUT) if vehicle is None else None
+    again = mission_from_dict(data, source=source, base_dir=base_dir, vehicle=vehicle, plant=plant, gains=base_gains,
+                              memory_limit=loaded.memory_limit)
+    mission = again.mission
+    if vehicle is None:  # the record names the vehicles as loaded did
+        mission = dataclasses.replace(mission, vehicle=loaded.mission.vehicle)
+    if plant is None and mission.plant is not None and loaded.mission.plant is not None:
+        mission = dataclasses.replace(mission, plant=dataclasses.replace(mission.plant,
+                                                                         vehicle=loaded.mission.plant.vehicle))
+    kept = {MISSION_INPUT: inputs[MISSION_INPUT]} if MISSION_INPUT in inputs else {}
+    return dataclasses.replace(again, mission=mission, path=loaded.path, inputs={**kept, **again.inputs})
+
+
+def overridden(loaded: LoadedMission, *, seed: Any = None, gains: Any = None, vehicle: VehicleInput | None = None,
+               plant: VehicleInput | None = None, source: str) -> LoadedMission:
+    """``loaded`` with its seed replaced, ``gains`` (overrides, layered over its ``[gains]`` table, or a Gains
+    replacing its gains file), ``vehicle`` and ``plant`` as for :func:`load_mission`, validated again
+    (``source`` names the result in messages); None leaves each as it is."""
+    data = dataclasses.asdict(loaded.mission)
+    if seed is not None:
+        data["seed"] = seed
+    if gains is not None and not isinstance(gains, Gains):
+        try:
+            data[GAINS_KEY] = merged_overrides(data[GAINS_KEY], gains)
+        except InputError as exc:
+            raise InputError(exc.problems, source=source) from None
+    return revalidated(loaded, data, source, vehicle=vehicle, plant=plant,
+                       gains=gains if isinstance(gains, Gains) else None)
 
 
 #: The mission's table of keys shared by legs: ``[defaults]`` with a ``vertical`` and a ``horizontal`` table.
@@ -431,75 +688,6 @@ def _from_defaults(problems: list[str], defaulted: dict[str, str]) -> list[str]:
         origin = defaulted.get(key)
         said.append(f"{problem} (the value of {origin})" if origin is not None else problem)
     return said
-
-
-def _vehicle_for(key: str, name: str, base_dir: Path | None, problems: list[str]) -> tuple[Vehicle | None, Path | None]:
-    """Load the vehicle a mission names (and say where its file is), or add the reason to ``problems``."""
-    try:
-        path = resolve_vehicle_path(name, relative_to=base_dir)
-    except InputError as exc:
-        looked = Path(name) if base_dir is None or Path(name).is_absolute() else base_dir / name
-        problems.extend(f"{key}: {p} (looked for {looked})" for p in exc.problems)
-        return None, None
-    try:
-        return load_vehicle(path), path
-    except InputError as exc:
-        problems.extend(f"{key} = {name!r}: the vehicle file {exc.source} is invalid: {p}" for p in exc.problems)
-        return None, path
-
-
-def _gains_for(name: str, vehicle_path: Path, overrides: dict[str, Any], problems: list[str]) -> Gains | None:
-    """Load the gains file beside a vehicle file with the mission's ``[gains]`` overrides applied, or add
-    the reason it cannot be used to ``problems``."""
-    path = gains_path_for(vehicle_path)
-    if not os.path.lexists(path):
-        problems.append(f"vehicle = {name!r}: the controller gains file is missing: looked for {path} (every vehicle "
-                        f"file needs its <vehicle>.gains.toml beside it)")
-        return None
-    try:
-        gains = load_gains(path)
-    except InputError as exc:
-        problems.extend(f"vehicle = {name!r}: the gains file {exc.source} is invalid: {p}" for p in exc.problems)
-        return None
-    if overrides:
-        try:
-            gains = override_gains(gains, overrides)
-        except InputError as exc:
-            problems.extend(exc.problems)
-            return None
-    period = gains.loop.control_period
-    try:
-        PlantSettings.for_control_period(period)
-    except InputError:
-        where = (f"{GAINS_KEY}.loop.control_period" if "control_period" in overrides.get("loop", {})
-                 else f"vehicle = {name!r}: the gains file {path} is invalid: loop.control_period")
-        problems.append(f"{where} = {period!r}: must be a whole number of plant steps of {PLANT_STEP:g} s (or shorter "
-                        f"than one step)")
-        return None
-    return gains
-
-
-def revalidated(loaded: LoadedMission, data: dict[str, Any], source: str) -> LoadedMission:
-    """The mission ``data`` (``loaded``'s fields as a dict, changed) validated from scratch as ``loaded``
-    was: relative vehicle paths against its file's folder (or the working directory), keeping its path."""
-    base_dir = loaded.path.parent if loaded.path is not None else None
-    again = mission_from_dict(data, source=source, base_dir=base_dir)
-    kept = {MISSION_INPUT: loaded.inputs[MISSION_INPUT]} if MISSION_INPUT in loaded.inputs else {}
-    return dataclasses.replace(again, path=loaded.path, inputs={**kept, **again.inputs})
-
-
-def overridden(loaded: LoadedMission, *, seed: Any = None, gains: Any = None, source: str) -> LoadedMission:
-    """``loaded`` with its seed replaced and ``gains`` layered over its ``[gains]`` table, validated again
-    (``source`` names the result in messages); None leaves either as it is."""
-    data = dataclasses.asdict(loaded.mission)
-    if seed is not None:
-        data["seed"] = seed
-    if gains is not None:
-        try:
-            data[GAINS_KEY] = merged_overrides(data[GAINS_KEY], gains)
-        except InputError as exc:
-            raise InputError(exc.problems, source=source) from None
-    return revalidated(loaded, data, source)
 
 
 # --- the semantic rules ----------------------------------------------------------------------------
