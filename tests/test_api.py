@@ -164,7 +164,8 @@ def test_load_mission_takes_a_dict_with_the_files_validation():
     assert from_dict.value.problems == ["max_time = -1.0: must be > 0"]
     with pytest.raises(InputError) as neither:
         maresim.load_mission(3)
-    assert neither.value.problems == ["mission = 3: must be the path of a mission file or a dict with its structure"]
+    assert neither.value.problems == ["mission = 3: must be the path of a mission file, a shipped mission's name or a "
+                                      "dict with its structure"]
 
 
 def test_a_seed_override_is_the_mission_with_that_seed():

@@ -215,7 +215,7 @@ class FlightResult:
         as pandas categoricals with their labels; ``attrs["units"]`` maps every column to its unit. A run
         streamed to a folder (:func:`run`) is read whole: for a long one, :meth:`read_log` or :meth:`log_chunks`."""
         log = self.run.log
-        return _frame(log.load() if isinstance(log, StoredLog) else log)
+        return _table_frame(log, None) if isinstance(log, StoredLog) else _frame(log)
 
     def read_log(self, columns: list[str] | None = None, *, legs: list[int] | None = None,
                  start: float | None = None, end: float | None = None) -> pd.DataFrame:
@@ -229,9 +229,9 @@ class FlightResult:
             raise InputError([f"legs = {list(legs)!r}: {unknown[0]!r} is not a leg of the mission (its legs are "
                               f"0 to {count - 1})"], source="read_log")
         log = self.run.log
-        if not isinstance(log, StoredLog):
-            log = _InMemory(log)
-        return _frame(log.read(columns, legs=legs, start=start, end=end))
+        if isinstance(log, StoredLog):
+            return _table_frame(log, columns, legs=legs, start=start, end=end)
+        return _frame(_InMemory(log).read(columns, legs=legs, start=start, end=end))
 
     def log_chunks(self, columns: list[str] | None = None) -> Iterator[pd.DataFrame]:
         """The log a part at a time (a run streamed to a folder: a part per five minutes of mission), as
@@ -362,6 +362,35 @@ class _InMemory:
 def _figure_key(name: str) -> str:
     """A figure's name without its file's ``.png``."""
     return name.removesuffix(".png")
+
+
+def _table_frame(log: StoredLog, columns: list[str] | None, **rows) -> pd.DataFrame:
+    """Columns of a stored log as a DataFrame (as :func:`_frame` makes), straight from the pyarrow Table read:
+    each float column is the array pyarrow read (no 2-D copy, no consolidation), each categorical the codes of
+    its labels among the log's categories."""
+    import pandas as pd
+    import pyarrow as pa
+
+    table = log.table(columns, **rows)
+    if table is None:
+        return _frame(log.read(columns, **rows))
+    frame = {}
+    for name in table.column_names:
+        column = table.column(name)
+        if name in log.categories:
+            labels = log.categories[name]
+            column = column.combine_chunks() if column.num_chunks else pa.array([], pa.string())
+            if not pa.types.is_dictionary(column.type):
+                column = column.dictionary_encode()
+            lookup = np.array([labels.index(label) for label in column.dictionary.to_pylist()], dtype=np.int64)
+            codes = lookup[column.indices.to_numpy(zero_copy_only=False)] if len(column) else np.empty(0, np.int64)
+            frame[name] = pd.Categorical.from_codes(codes, categories=list(labels))
+        else:
+            values = column.to_numpy()  # one part's column is pyarrow's own memory, read-only: the frame's is not
+            frame[name] = values if values.flags.writeable else values.copy()
+    result = pd.DataFrame(frame, copy=False)
+    result.attrs["units"] = {name: LOG_UNITS[name] for name in table.column_names}
+    return result
 
 
 def _frame(log) -> pd.DataFrame:

@@ -194,18 +194,26 @@ class StoredLog:
              start: float | None = None, end: float | None = None) -> TickLog:
         """The rows of ``legs`` (indices) and of ``start <= t <= end`` (s), of ``columns`` (default all,
         ``t`` always included), as a TickLog."""
+        table = self.table(columns, legs=legs, start=start, end=end)
+        return self._tick_log(table, None if table is not None else self._names(columns))
+
+    def table(self, columns: Iterable[str] | None = None, *, legs: Iterable[int] | None = None,
+              start: float | None = None, end: float | None = None):
+        """The rows and columns :meth:`read` reads, as the pyarrow Table read (categorical columns as their
+        labels, dictionary-encoded), or None when the folder has no part yet. No copy beyond pyarrow's read:
+        a DataFrame is made from it column by column (maresim.api reads the log so)."""
         import pyarrow.dataset as ds
 
         names = self._names(columns)
         if not self._files():
-            return self._tick_log(None, names)
+            return None
         condition = None
         for term in ((ds.field("leg").isin([float(leg) for leg in legs]) if legs is not None else None),
                      (ds.field("t") >= start if start is not None else None),
                      (ds.field("t") <= end if end is not None else None)):
             if term is not None:
                 condition = term if condition is None else condition & term
-        return self._tick_log(self.dataset.to_table(columns=names, filter=condition))
+        return self.dataset.to_table(columns=names, filter=condition)
 
     def chunks(self, columns: Iterable[str] | None = None) -> Iterator[TickLog]:
         """The log part by part (a TickLog each), in time order."""
