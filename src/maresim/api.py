@@ -280,13 +280,17 @@ class FlightResult:
         return dataclasses.replace(self.run, figure_log=drawn)
 
     def _leg_lines(self) -> list[tuple[LegInfo, dict[str, Any]]]:
-        """The legs shown, with their figures (at most SHOWN_FIGURES of those their modes report)."""
-        from .mission.loading import EVERY_LEG_ENTRIES
+        """The legs shown, with their figures: at most SHOWN_FIGURES of those their modes report, the horizontal
+        mode's first (the path), then the vertical mode's and the rest, in the summary's order."""
+        from .mission.loading import EVERY_LEG_ENTRIES, MODE_FIGURES
 
         shown = []
         for leg, entry in list(zip(self.legs, self.summary["legs"]))[:SHOWN_LEGS]:
-            figures = {key: value for key, value in entry.items()
-                       if key not in EVERY_LEG_ENTRIES and isinstance(value, (int, float)) and not isinstance(value, bool)}
+            path = [figure for part, modes, figures in MODE_FIGURES if part == "horizontal"
+                    and leg.horizontal_mode in modes for figure in figures]
+            order = [*path, *(key for key in entry if key not in path)]
+            figures = {key: entry[key] for key in order if key in entry and key not in EVERY_LEG_ENTRIES
+                       and isinstance(entry[key], (int, float)) and not isinstance(entry[key], bool)}
             shown.append((leg, dict(list(figures.items())[:SHOWN_FIGURES])))
         return shown
 
