@@ -91,10 +91,11 @@ def test_plot_draws_the_figures_in_memory_and_saves_nothing(tour, tmp_path, monk
         tour.plot("nothing")
 
 
-def test_open_run_gives_the_folder_as_a_flight_result(folder):
+def test_open_run_gives_the_folder_as_a_flight_result(folder, tmp_path):
     """open_run(folder): the summary is summary.json's (less complete and files), the legs' times those it
-    lists, the log what pyarrow reads from log.parquet, and the figures draw from it. Planted: the legs taken
-    from the mission as planned (no times) fails; the summary recomputed without its provenance fails."""
+    lists, the log what pyarrow reads from log.parquet, and the figures draw from it; saved again, it writes
+    the same legs. Planted: the legs taken from the mission as planned (no times) fails; save() drawing from
+    the missing figure log (None) fails."""
     saved = json.loads((folder / "summary.json").read_text())
     opened = maresim.open_run(folder)
     assert opened.summary == {key: value for key, value in saved.items() if key not in ("complete", "files")}
@@ -107,6 +108,9 @@ def test_open_run_gives_the_folder_as_a_flight_result(folder):
                for line in opened.plot("plan").axes[0].lines}
     assert markers["start"] == pytest.approx((0.0, 0.0), abs=1e-9)  # the file's start = [0.0, 0.0, 2.0]
     assert "paper-line" in repr(opened)
+    opened.save(tmp_path / "copy")
+    assert json.loads((tmp_path / "copy" / "summary.json").read_text())["legs"] == saved["legs"]
+    assert (tmp_path / "copy" / "plan.png").stat().st_size > 0
 
 
 def test_open_run_refuses_a_folder_without_a_summary(folder, tmp_path):

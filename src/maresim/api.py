@@ -18,10 +18,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .control.gains import Gains, load_gains as _load_gains_file, override_gains
-from .errors import InputError, SimulationError, describe_value
-from .mission.loading import (
-    DICT_SOURCE, GainsInput, LoadedMission, VehicleInput, load_mission, overridden,
-)
+from .errors import InputError, SimulationError
+from .mission.loading import GainsInput, LoadedMission, VehicleInput, load_mission, overridden
 from .model.vehicle import Vehicle
 from .model.vehicle_file import GAINS_SUFFIX, builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path
 from .output_folder import OutputFolder
@@ -339,7 +337,8 @@ class FlightResult:
         """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;
         log.csv with ``csv``; no figures for a failed run, as the command); return the files written."""
         target = folder if isinstance(folder, OutputFolder) else Path(folder)
-        return mission_run.write_outputs(self.run, target, csv=csv, plots=self.status != "failed")
+        plots = self.status != "failed"
+        return mission_run.write_outputs(self._drawable() if plots else self.run, target, csv=csv, plots=plots)
 
 
 class _InMemory:
