@@ -20,7 +20,6 @@ import numpy as np
 
 import maresim
 from maresim.linear import STATE_NAMES, linearize, trim
-from maresim.model.vehicle_file import load_vehicle
 
 #: The states the LQR feeds back (x and y are left free).
 FEEDBACK = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -55,7 +54,7 @@ def mission(start_depth: float, u: float, duration: float) -> dict:
 def fly(depth: float = 8.0, heading_deg: float = 45.0, u: float = 1.0, start_depth: float = 5.0,
         duration: float = 300.0):
     """Fly the LQR to ``depth`` (m) and ``heading_deg`` at ``u`` (m/s); returns the FlightResult."""
-    vehicle = load_vehicle("mares")
+    vehicle = maresim.load_vehicle("mares")
     heading = math.radians(heading_deg)
     level, gain, keep = design(vehicle, u, depth, heading)
     reference, thrust = level.state_vector, level.thrust_vector
