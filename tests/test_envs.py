@@ -133,7 +133,6 @@ def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
     # the estimate is not the truth, so reading the truth would fail above (measured, seed 5: 3.19 m apart at
     # most, their cross-tracks 1.02 m)
     assert apart > 1.0 and cross_apart > 0.3
-    assert observation.shape == (15,)
 
 
 def test_without_positioning_the_observation_is_the_true_state_and_the_line_errors_its_geometry():
@@ -162,6 +161,61 @@ def test_without_positioning_the_observation_is_the_true_state_and_the_line_erro
         farthest = max(farthest, abs(right))
     assert farthest > 5.0  # starts 6.7 m left of it: the sign is tested on a sizeable offset
     assert observation[5] - math.radians(-170.0) > math.pi  # the yaw turned far enough for the error to wrap
+
+
+@pytest.mark.parametrize("line", [None, [[0.0, 10.0], [100.0, 10.0]]])
+def test_the_observation_has_one_layout_and_a_box_bounded_where_the_physics_bounds_it(line):
+    """With or without a line the observation has the 15 components of the docs' table, in that order (names from
+    docs/envs.md's table, not from the module); without a line the path errors are 0. The Box is [-pi/2, pi/2]
+    on the pitch and [-pi, pi] on the heading error, unbounded elsewhere, and every observation of an episode
+    pitching nose up at 0.3 rad/s until the simulation stops it lies inside it.
+
+    Planted and caught: the Box built with 12 components without a line (the old layout); the pitch bound
+    written as +-pi/4 (the climbing episode leaves the Box)."""
+    table = (ROOT / "docs" / "envs.md").read_text().split("## Observation")[1].split("## Rendering")[0]
+    documented = []
+    for row in re.findall(r"^\| ([0-9, ]+) \| (.+?) \|", table, re.M):
+        documented.extend(name.strip(" `") for name in row[1].split(","))
+    env = make(mission=mission(max_time=20.0), line=line)
+    space = env.observation_space
+    assert env.unwrapped.observation_names == tuple(documented) and space.shape == (15,)
+    bounded = {"theta": math.pi / 2, "heading_error": math.pi}
+    for index, name in enumerate(documented):
+        limit = bounded.get(name, math.inf)
+        assert (space.low[index], space.high[index]) == (-limit, limit), name
+    observation, _ = env.reset(seed=0)
+    highest = -math.inf
+    while True:
+        assert observation.shape == (15,) and space.contains(observation)
+        if line is None:
+            assert observation[12:].tolist() == [0.0, 0.0, 0.0]
+        highest = max(highest, observation[4])
+        observation, _, terminated, truncated, info = env.step(np.array([0.5, 0.0, 0.0, 0.3]))
+        if terminated or truncated:
+            break
+    assert info["status"] == "failed" and highest > math.radians(85.0)  # up to the pitch limit
+
+
+def test_render_rgb_array_draws_the_plan_and_depth_of_the_true_track():
+    """render_mode="rgb_array": render() is a uint8 image of RENDER_SIZE x 3, not blank, and it changes as the
+    vehicle moves (after 300 steps of a turn it differs from the first frame); without a render mode it is None;
+    another mode is an InputError.
+
+    Planted and caught: the track not recorded on step (the frame after 300 steps equals the first)."""
+    env = make(mission=mission(), render_mode="rgb_array", line=[[0.0, 10.0], [100.0, 10.0]])
+    env.reset(seed=0)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.shape == (480, 960, 3)
+    assert first.min() < 100 and first.max() == 255  # lines on a white background
+    for _ in range(300):
+        env.step(np.array([1.0, 0.3, 0.2, 0.0]))
+    later = env.render()
+    assert later.shape == first.shape and np.mean(np.any(later != first, axis=2)) > 0.01
+    plain = make(mission=mission())
+    plain.reset(seed=0)
+    assert plain.render() is None
+    with pytest.raises(InputError, match="render_mode = 'human': must be None or 'rgb_array'"):
+        maresim.envs.MaresEnv(render_mode="human")  # gymnasium.make would wrap it in its HumanRendering
 
 
 # --- seeds -----------------------------------------------------------------------------------------------------
@@ -352,6 +406,29 @@ def test_the_python_example_of_docs_envs_runs():
     assert blocks
     for block in blocks:
         exec(compile(block, "docs/envs.md", "exec"), {})
+
+
+#: The README's PD example holds 5 m within this over its 60 s (true depth; measured: see the test).
+README_DEPTH_MARGIN = 0.05
+
+
+def test_the_readme_pd_example_holds_its_depth_and_its_line():
+    """README.md's gymnasium block, run as written: over its 60 s the TRUE depth of the flight (the simulation's
+    log, every tick) stays within README_DEPTH_MARGIN of 5 m (measured: MEASURED_README) and it ends within
+    0.01 m of the line y = 10 m.
+
+    Planted and caught: the example without its depth and pitch terms (w = q = 0: 8.4 m after 60 s); the
+    depth term's sign flipped."""
+    readme = (ROOT / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "maresim/Mares-v0" in b)
+    printed = []
+    namespace = {"print": lambda *values: printed.append(values)}
+    exec(compile(block, "README.md", "exec"), namespace)
+    log = namespace["env"].unwrapped.sim.result().log
+    assert log["t"].iloc[-1] == pytest.approx(60.0)
+    assert np.max(np.abs(log["z"] - 5.0)) <= README_DEPTH_MARGIN
+    status, t, off_line, depth = printed[-1]
+    assert status == "time_limit" and t == 60.0 and off_line < 0.01
 
 
 def test_the_benchmark_measures_and_prints_nothing(capsys):

@@ -14,7 +14,8 @@ try:
 except ImportError as error:  # pragma: no cover - exercised only without the extra
     raise ImportError('maresim.envs needs gymnasium: pip install "maresim[gym]"') from error
 
-from .mares_env import ACTION_NAMES, NAVIGATION_NAMES, OBSERVATION_UNITS, PATH_NAMES, MaresEnv, open_water
+from .mares_env import (ACTION_NAMES, NAVIGATION_NAMES, OBSERVATION, OBSERVATION_INDEX, OBSERVATION_NAMES,
+                        OBSERVATION_UNITS, PATH_NAMES, MaresEnv, open_water)
 
 #: The id under which the env is registered.
 ENV_ID = "maresim/Mares-v0"
@@ -22,5 +23,5 @@ ENV_ID = "maresim/Mares-v0"
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="maresim.envs.mares_env:MaresEnv")
 
-__all__ = ["ENV_ID", "MaresEnv", "open_water", "ACTION_NAMES", "NAVIGATION_NAMES", "OBSERVATION_UNITS",
-           "PATH_NAMES"]
+__all__ = ["ENV_ID", "MaresEnv", "open_water", "ACTION_NAMES", "NAVIGATION_NAMES", "OBSERVATION", "OBSERVATION_INDEX",
+           "OBSERVATION_NAMES", "OBSERVATION_UNITS", "PATH_NAMES"]

@@ -28,11 +28,30 @@ ACTION_CONTROLS = {"references": "velocity", "thrust": "thrust"}
 ACTION_NAMES = {"references": ("u_ref", "r_ref", "w_ref", "q_ref"),
                 "thrust": ("port", "starboard", "fore", "aft")}
 ACTION_UNITS = {"references": ("m/s", "rad/s", "m/s", "rad/s"), "thrust": ("N", "N", "N", "N")}
-#: The observation's components, in order (units in OBSERVATION_UNITS); PATH_NAMES only with a ``line``.
-NAVIGATION_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-PATH_NAMES = ("cross_track", "along_track", "heading_error")
-OBSERVATION_UNITS = dict(zip(NAVIGATION_NAMES + PATH_NAMES, ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s",
-                                                            "m/s", "rad/s", "rad/s", "rad/s", "m", "m", "rad")))
+#: The observation, declared once: (name, unit, low, high) of each component, in order (docs/envs.md). The
+#: bounds are those the physics or the definition gives: the zyx Euler pitch lies in [-pi/2, pi/2] (the
+#: simulation stops the run before it reaches +-90 deg), the heading error is wrapped to [-pi, pi); the rest are
+#: unbounded. The path errors are measured from the env's ``line``, and are 0 without one.
+OBSERVATION = (
+    ("x", "m", -math.inf, math.inf), ("y", "m", -math.inf, math.inf), ("z", "m", -math.inf, math.inf),
+    ("phi", "rad", -math.inf, math.inf), ("theta", "rad", -0.5 * math.pi, 0.5 * math.pi),
+    ("psi", "rad", -math.inf, math.inf),
+    ("u", "m/s", -math.inf, math.inf), ("v", "m/s", -math.inf, math.inf), ("w", "m/s", -math.inf, math.inf),
+    ("p", "rad/s", -math.inf, math.inf), ("q", "rad/s", -math.inf, math.inf), ("r", "rad/s", -math.inf, math.inf),
+    ("cross_track", "m", -math.inf, math.inf), ("along_track", "m", -math.inf, math.inf),
+    ("heading_error", "rad", -math.pi, math.pi),
+)
+OBSERVATION_NAMES = tuple(name for name, _, _, _ in OBSERVATION)
+OBSERVATION_UNITS = {name: unit for name, unit, _, _ in OBSERVATION}
+#: The position of each component in the observation vector.
+OBSERVATION_INDEX = {name: index for index, name in enumerate(OBSERVATION_NAMES)}
+#: The navigation state (sim.state's x ... r) and the path errors, the two parts of OBSERVATION_NAMES.
+NAVIGATION_NAMES = OBSERVATION_NAMES[:12]
+PATH_NAMES = OBSERVATION_NAMES[12:]
+CROSS_TRACK = OBSERVATION_INDEX["cross_track"]
+#: What render() draws, and the size of its image (pixels: height, width).
+RENDER_MODES = ("rgb_array",)
+RENDER_SIZE = (480, 960)
 #: The default weight of the effort term of the reward.
 EFFORT_WEIGHT = 0.1
 #: The status of an episode that has not ended; "failed" is a run the integrator had to stop.
@@ -76,15 +95,17 @@ class MaresEnv(gymnasium.Env):
         in the vehicle file; passed to ``sim.set_thrust``.
     An action outside the Box (or not 4 finite numbers) is refused with an InputError naming the component.
 
-    Observation (float64, in this order; the navigation state the mission's controllers fly on):
-      0 ``x``, 1 ``y`` (m, north and east): the Kalman estimate ``x_est, y_est`` when the mission has
-      ``[positioning]``, otherwise the true position; 2 ``z`` depth (m, positive down); 3-5 ``phi, theta, psi`` roll,
-      pitch, yaw (rad; yaw as integrated, not wrapped); 6-8 ``u, v, w`` body velocities through the water (m/s);
-      9-11 ``p, q, r`` body rates (rad/s). With ``line = [[x1, y1], [x2, y2]]`` three more, measured from the
-      navigation position and yaw: 12 ``cross_track`` (m, positive to the right of the line looking from point 1 to
-      point 2, as the line guidance of the paper), 13 ``along_track`` (m from point 1 towards point 2), 14
-      ``heading_error`` (rad, yaw minus the line's direction, wrapped to [-pi, pi)). Depth, attitude and velocities
-      are the true ones: ``sim.state`` gives no measured ones, so ``[sensors]`` noise does not reach the observation.
+    Observation: a float64 vector of the 15 components of :data:`OBSERVATION`, whatever the options (docs/envs.md
+    has the table): 0 ``x``, 1 ``y`` (m, north and east): the Kalman estimate ``x_est, y_est`` when the mission has
+    ``[positioning]``, otherwise the true position; 2 ``z`` depth (m, positive down); 3-5 ``phi, theta, psi`` roll,
+    pitch, yaw (rad; yaw as integrated, not wrapped); 6-8 ``u, v, w`` body velocities through the water (m/s);
+    9-11 ``p, q, r`` body rates (rad/s); 12-14 the path errors from ``line = [[x1, y1], [x2, y2]]``, measured from
+    the navigation position and yaw: ``cross_track`` (m, positive to the right of the line looking from point 1 to
+    point 2, as the line guidance of the paper), ``along_track`` (m from point 1 towards point 2),
+    ``heading_error`` (rad, yaw minus the line's direction, wrapped to [-pi, pi)); all three 0 without a line.
+    The Box is bounded where the physics bounds a component (pitch in [-pi/2, pi/2], the heading error in
+    [-pi, pi]) and unbounded elsewhere. Depth, attitude and velocities are the true ones: ``sim.state`` gives no
+    measured ones, so ``[sensors]`` noise does not reach the observation.
 
     Reward: ``-(|cross_track| + effort_weight * sum((action / action_space.high)^2))`` per env step, from the
     observation after the step (no cross-track term without a ``line``); for ``thrust`` the effort term is
@@ -103,9 +124,13 @@ class MaresEnv(gymnasium.Env):
     ``reset(seed=s)`` flies ``maresim.Simulation(mission, seed=s)``: the same seed and actions give the same
     observations bit for bit; ``reset()`` without a seed draws one from the env's generator. ``frame_skip``: control
     periods (0.01 s with the shipped gains) per env step, the action held over them.
+
+    ``render_mode="rgb_array"``: ``render()`` returns an RGB image (uint8, RENDER_SIZE) of the episode so far, a plan
+    view (north up, east right, with the line if any) and the depth over time, both of the TRUE state (a picture
+    for people, not an observation). Without it, ``render()`` returns None.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES)}
 
     def __init__(self, mission: str | os.PathLike[str] | Mapping[str, Any] | LoadedMission | None = None, *,
                  action: str = "references", line: Sequence[Sequence[float]] | None = None, frame_skip: int = 1,
@@ -114,9 +139,9 @@ class MaresEnv(gymnasium.Env):
         if action not in ACTION_CONTROLS:
             raise InputError([f"action = {describe_value(action)}: must be one of 'references' (u, r, w, q) or "
                               f"'thrust' (port, starboard, fore, aft)"], source="MaresEnv")
-        if render_mode is not None:
-            raise InputError([f"render_mode = {render_mode!r}: MaresEnv does not render; leave it None (fly "
-                              f"sim.result().save(folder) for the figures)"], source="MaresEnv")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise InputError([f"render_mode = {describe_value(render_mode)}: must be None or 'rgb_array' (a plan "
+                              f"and depth view as an RGB array)"], source="MaresEnv")
         self.action_kind = action
         self.loaded = mission if isinstance(mission, LoadedMission) else maresim.load_mission(
             open_water(action) if mission is None else mission)
@@ -130,14 +155,15 @@ class MaresEnv(gymnasium.Env):
         self.reward_fn = reward
         self.line = None if line is None else _checked_line(line)
         self.positioning = self.loaded.mission.positioning is not None
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._track: list[tuple[float, float, float, float]] = []  # (t, x, y, z) true, when rendering
 
         high = _action_high(self.loaded, action)
         self.action_space = spaces.Box(low=-high, high=high, dtype=np.float64)
         self._high_list, self._low_list = self.action_space.high.tolist(), self.action_space.low.tolist()
-        size = len(NAVIGATION_NAMES) + (len(PATH_NAMES) if self.line is not None else 0)
-        self.observation_space = spaces.Box(low=-np.inf, high=np.inf, shape=(size,), dtype=np.float64)
-        self.observation_names = NAVIGATION_NAMES + (PATH_NAMES if self.line is not None else ())
+        self.observation_space = spaces.Box(low=np.array([low for _, _, low, _ in OBSERVATION]),
+                                            high=np.array([high for _, _, _, high in OBSERVATION]), dtype=np.float64)
+        self.observation_names = OBSERVATION_NAMES
         self.sim: maresim.Simulation | None = None
         self._status = RUNNING
         self._message: str | None = None
@@ -156,6 +182,8 @@ class MaresEnv(gymnasium.Env):
         self._status, self._message, self._end_time = RUNNING, None, None
         self._settle()
         state = self.sim.state
+        self._track = []
+        self._record(state)
         return self._observation(state), self._info(state)
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -173,10 +201,20 @@ class MaresEnv(gymnasium.Env):
         sim.step(self.frame_skip)
         self._settle()
         state = sim.state
+        self._record(state)
         observation, info = self._observation(state), self._info(state)
         reward = self._reward(observation, values, listed, info)
         status = self._status
         return observation, reward, status in ("completed", "aborted", FAILED), status == "time_limit", info
+
+    def render(self) -> np.ndarray | None:
+        """With render_mode "rgb_array", the plan and depth view of the episode so far (true state) as an RGB array
+        of shape RENDER_SIZE + (3,); None otherwise."""
+        if self.render_mode is None:
+            return None
+        if self.sim is None:
+            raise MaresimError("MaresEnv.render: call reset() first")
+        return _picture(np.array(self._track), self.line)
 
     # --- the parts -----------------------------------------------------------------------------------------------
 
@@ -191,6 +229,10 @@ class MaresEnv(gymnasium.Env):
             # the tick that ends a run does not move the plant: the state observed is the log's last row's
             self._end_time = float(result.log["t"].iloc[-1]) if result is not None and len(result.log) else None
 
+    def _record(self, state) -> None:
+        if self.render_mode is not None:
+            self._track.append((state.t, state.x, state.y, state.z))
+
     def _observation(self, state) -> np.ndarray:
         navigation = list(state[1:13])  # sim.state is (t, x, ..., r, then the estimates with positioning)
         if self.positioning:
@@ -200,6 +242,8 @@ class MaresEnv(gymnasium.Env):
             cross_track, along_track, _, psi_line = line_errors(navigation[0], navigation[1], x1, y1, x2, y2)
             heading_error = (navigation[5] - psi_line + math.pi) % (2.0 * math.pi) - math.pi
             navigation += (cross_track, along_track, heading_error)  # the line guidance's signs
+        else:
+            navigation += (0.0, 0.0, 0.0)
         return np.array(navigation, dtype=np.float64)
 
     def _info(self, state) -> dict:
@@ -230,7 +274,7 @@ class MaresEnv(gymnasium.Env):
 
     def _reward(self, observation: np.ndarray, action: np.ndarray, listed: list[float], info: dict) -> float:
         if self.reward_fn is None:
-            cross_track = float(observation[len(NAVIGATION_NAMES)]) if self.line is not None else None
+            cross_track = float(observation[CROSS_TRACK]) if self.line is not None else None
             return default_reward(cross_track, listed, self._high_list, self.effort_weight)
         value = self.reward_fn(observation, action, info)
         if not _is_finite_number(value):
@@ -245,6 +289,34 @@ def default_reward(cross_track: float | None, action: Sequence[float], high: Seq
     (a0, a1, a2, a3), (h0, h1, h2, h3) = action, high  # this runs every step: no generator
     effort = (a0 / h0) ** 2 + (a1 / h1) ** 2 + (a2 / h2) ** 2 + (a3 / h3) ** 2  # summed in the order sum() did
     return -((abs(cross_track) if cross_track is not None else 0.0) + effort_weight * effort)
+
+
+def _picture(track: np.ndarray, line) -> np.ndarray:
+    """An RGB image (RENDER_SIZE) of a (t, x, y, z) track: the plan view, north up, and the depth over time."""
+    from matplotlib.figure import Figure  # only when rendering: importing matplotlib costs a second
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    height, width = RENDER_SIZE
+    figure = Figure(figsize=(width / 100.0, height / 100.0), dpi=100)
+    canvas = FigureCanvasAgg(figure)
+    plan, depth = figure.subplots(1, 2)
+    if line is not None:
+        x1, y1, x2, y2 = line
+        plan.plot([y1, y2], [x1, x2], linestyle="--", color="grey", linewidth=1.0, label="line")
+    plan.plot(track[:, 2], track[:, 1], color="tab:blue", linewidth=1.2, label="true path")
+    plan.plot(track[-1:, 2], track[-1:, 1], "o", color="tab:blue")
+    plan.set_xlabel("east y (m)")
+    plan.set_ylabel("north x (m)")
+    plan.set_aspect("equal", adjustable="datalim")
+    plan.set_title("plan view")
+    depth.plot(track[:, 0], track[:, 3], color="tab:blue", linewidth=1.2)
+    depth.invert_yaxis()
+    depth.set_xlabel("t (s)")
+    depth.set_ylabel("depth z (m)")
+    depth.set_title("depth")
+    figure.tight_layout()
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
 
 
 def _action_high(loaded: LoadedMission, action: str) -> np.ndarray:
@@ -314,5 +386,5 @@ def _finite_number(name: str, value, minimum: float) -> float:
     return float(value)
 
 
-__all__ = ["MaresEnv", "open_water", "default_reward", "NAVIGATION_NAMES", "PATH_NAMES",
-           "ACTION_NAMES", "OBSERVATION_UNITS"]
+__all__ = ["MaresEnv", "open_water", "default_reward", "OBSERVATION", "OBSERVATION_NAMES", "OBSERVATION_INDEX",
+           "NAVIGATION_NAMES", "PATH_NAMES", "ACTION_NAMES", "OBSERVATION_UNITS", "RENDER_MODES", "RENDER_SIZE"]
