@@ -153,11 +153,33 @@ def test_circle_improved_law(direction):
 def test_station_keeping_in_a_current():
     result = run("station.toml")
     reached, distance, heading_error = station_figures(result)
-    assert reached <= 100.0  # 74 s
+    assert reached <= 100.0  # 74.6 s
     assert np.sqrt(np.mean(distance ** 2)) <= 0.15  # 0.029 m
     assert np.percentile(distance, 95) <= 0.25  # 0.078 m
     assert abs(heading_error.mean()) <= 2.0  # 0.04 deg
     assert saturated_fraction(result) <= 0.05
+
+
+def test_station_keeping_dives_nose_down_as_the_paper_flies_it():
+    """Experiment D as the paper describes it: only the pitch is controlled, held at the mission file's nose-down
+    pitch_deg (true pitch within 1.1 deg of it from 30 s on; measured 0.36 deg), and with its forward speed
+    through the water the vehicle dives: the true depth never rises by more than 1 cm from 30 s on and ends
+    8-72 m below its start (measured: 5 m to 28.9 m, 23.9 m, in 450 s).
+
+    Planted and caught: station.toml back at pitch_deg = 0 (the depth stays within 4.99-5.05 m); the pitch
+    mode's reference sign flipped (nose up at +5 deg: the vehicle climbs to the surface)."""
+    data = tomllib.loads((PAPER / "station.toml").read_text())
+    pitch = data["legs"][0]["vertical"]["pitch_deg"]
+    start = data["start"]["position"][2]
+    assert data["legs"][0]["vertical"]["mode"] == "pitch" and pitch < 0.0
+    result = run("station.toml")
+    log = result.log
+    late = log.t >= 30.0
+    z, theta = np.asarray(log["z"]), np.degrees(np.asarray(log["theta"]))
+    assert np.max(np.abs(theta[late] - pitch)) <= 1.1
+    assert np.min(np.diff(np.maximum.accumulate(z[late])) - np.diff(z[late])) >= -1e-12  # running max only grows
+    assert np.max(np.maximum.accumulate(z[late]) - z[late]) <= 0.01
+    assert 8.0 <= z[-1] - start <= 72.0
 
 
 def _proximity_after_first(result) -> float:

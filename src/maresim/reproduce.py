@@ -396,8 +396,8 @@ def station_time_figure(flights: Flights) -> Figure:
     _finish(heading, None, "\u03c8 \u2212 into-current (deg)", "heading from facing into the current, "
             "after reaching proximity", legend="upper right")
     depth.invert_yaxis()
-    _finish(depth, "t (s)", "depth z (m), axis points down", "depth (only the pitch is controlled)",
-            legend="upper right")
+    _finish(depth, "t (s)", "depth z (m), axis points down",
+            "depth (only the pitch is controlled, nose down: it dives)", legend="upper right")
     return figure
 
 
@@ -686,7 +686,9 @@ EXPERIMENTS = (
         "experiment-D", "D. Immobilization (fig. 19)",
         ("Fig. 19 of the paper shows MARES going to a point and holding it against a current with the "
          "immobilization controller (eq. 58-64), with positioning noise simulated; in the vertical plane only "
-         "the pitch angle is controlled, so the depth is free to drift. In steady state the nose turns into "
+         "the pitch angle is controlled, held nose down, so that with its forward speed through the water the "
+         "vehicle dives (the paper: it \u201cdives if it has negative \u03b8 and positive relative velocity u\u201d; "
+         "our mission holds -5 degrees, the paper gives no angle). In steady state the nose turns into "
          "the current and the position wanders by the positioning noise. Our mission goes from (0, 0) to "
          "(50, 30) m in the current [0.2, 0.3, 0] m/s.",
          "What to compare: the straight approach, how tightly the position is held once there (the paper's "
