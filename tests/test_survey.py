@@ -239,8 +239,8 @@ YOYO = {"name": "yoyo", "seed": 1, "max_time": 400.0,
 
 
 def test_the_yoyo_stays_within_its_bounds_at_its_pitch():
-    """The issue's profile (5-20 m at 20 deg), true state: the depth within the bounds +- 0.3 m (measured 4.87
-    to 20.12 m); it turns at each bound (two dives and two climbs within 200 m); from 5 s after each turn
+    """The issue's profile (5-20 m at 20 deg), true state: the depth within the bounds +- 0.3 m (measured 5.01
+    to 19.99 m); it turns at each bound (two dives and two climbs within 200 m); from 5 s after each turn
     (the true depth's extreme) until within REVERSAL_DEPTH of the next bound, |pitch| within 2 deg of 20 deg
     with the sign of the motion (measured 0.62 deg on every climb and dive).
 
@@ -265,9 +265,42 @@ def test_the_yoyo_stays_within_its_bounds_at_its_pitch():
 
 
 YOYO_PITCH_BOUND = 2.0
-#: The pitch reversal begins u (1 - cos 20 deg) / max_q_ref = 0.32 m before a bound (control/yoyo.py); a
-#: climb or dive is judged until the vehicle is within this of the bound it heads for.
-REVERSAL_DEPTH = 0.5
+#: The pitch reversal begins about u (1 - cos 20 deg) / max_q_ref + u sin(20 deg) / k_e = 0.46 m before a bound
+#: (control/yoyo.py); a climb or dive is judged until the vehicle is within this of the bound it heads for.
+REVERSAL_DEPTH = 0.6
+
+
+#: How far a yo-yo's turn may end from its bound, past it or short of it (m): measured 0.008-0.020 m short of it
+#: (tests below); the docs (docs/missions.md, yoyo) state it. About 3x.
+YOYO_TURN_MARGIN = 0.06
+
+
+@pytest.mark.parametrize("pitch, u, current", [(20.0, 0.8, None), (10.0, 0.8, None), (30.0, 0.8, None),
+                                               (20.0, 1.2, None), (15.0, 0.8, [0.0, 0.2, 0.0]),
+                                               (15.0, 0.5, [0.2, 0.3, 0.0])])
+def test_the_yoyo_turns_end_at_the_bounds(pitch, u, current):
+    """Every turn of the true depth (a local extreme) lies within YOYO_TURN_MARGIN of the bound it turns at, the
+    bounds from the mission's keys: the reversal predicted from the vehicle's pitch, surge, heave and the lag of
+    its pitch-rate loop ends at the bound (measured 0.008-0.020 m short of it in every case here; without the
+    lag term, 0.057-0.19 m past it).
+
+    Planted and caught: the pitch-rate loop's lag left out of control/yoyo.py's reversal_depth (0.057-0.19 m
+    past the bound)."""
+    data = copy.deepcopy(YOYO)
+    data["start"]["velocity"] = [u, 0.0, 0.0]
+    data["legs"][0]["horizontal"]["u"] = u
+    data["legs"][0]["vertical"]["pitch_deg"] = pitch
+    if current is not None:
+        data["current"] = {"velocity": current}
+    shallow, deep = data["legs"][0]["vertical"]["depth_min"], data["legs"][0]["vertical"]["depth_max"]
+    result = maresim.fly(maresim.load_mission(data))
+    z = result.log["z"].to_numpy()
+    going = np.sign(np.diff(z))
+    turns = z[np.flatnonzero(np.diff(going) != 0) + 1]
+    assert len(turns) >= 2
+    for depth in turns:
+        bound = deep if depth > 0.5 * (shallow + deep) else shallow
+        assert abs(depth - bound) <= YOYO_TURN_MARGIN, (depth, bound)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -353,3 +386,53 @@ def test_the_shipped_survey_example_flies_to_its_end():
     profile = log["leg"].to_numpy() == 2
     z = log["z"].to_numpy()[profile]
     assert z.max() <= 20.3 and z[np.argmax(z):].min() >= 4.7
+
+
+#: A waypoints leg starting away from its first point: beside the middle of its first segment, 30 m west of it and
+#: 50 m from p0, heading north (along the segment).
+AWAY = {"name": "away", "seed": 1, "max_time": 600.0,
+        "start": {"position": [40.0, -30.0, 5.0], "attitude_deg": [0.0, 0.0, 0.0], "velocity": [U, 0.0, 0.0]},
+        "legs": [{"name": "path", "vertical": {"mode": "depth", "depth": 5.0},
+                  "horizontal": {"mode": "waypoints", "points": [[0.0, 0.0], [80.0, 0.0], [80.0, 60.0]], "u": U},
+                  "until": {"arrived": True}}]}
+
+
+@pytest.mark.parametrize("law", ["paper", "los", "ilos"])
+def test_a_leg_that_starts_away_from_its_first_point_flies_to_it_first(law):
+    """join = "first_point" (the default): from 50 m away, beside the first segment, the true track passes within
+    P0_BOUND of p0 (the mission's first point), and arrives at the end of the path; with join = "first_segment"
+    it joins p0 -> p1 ahead of it and never comes within 5 m of p0 (the old rule, kept as an option).
+
+    Planted and caught: the first tick's stage test inverted (far starts join the segment at once: 8.9 m from
+    p0 at best)."""
+    closest = {}
+    for join in ("first_point", "first_segment"):
+        data = copy.deepcopy(AWAY)
+        data["legs"][0]["horizontal"].update(law=law, join=join)
+        result = maresim.fly(maresim.load_mission(data))
+        assert result.status == "completed" and result.summary["legs"][0]["end_condition_met"]
+        x, y = result.log["x"].to_numpy(), result.log["y"].to_numpy()
+        closest[join] = float(np.min(np.hypot(x - 0.0, y - 0.0)))
+        assert x[-1] >= 80.0 - 0.5 and y[-1] >= 60.0 - 0.5
+    assert closest["first_point"] <= P0_BOUND, closest
+    assert closest["first_segment"] > 5.0, closest
+
+
+#: The closest true approach to p0 with join = "first_point", in still water (measured 0.0034 m paper, 0.0005 m los,
+#: 0.038 m ilos; with first_segment 45-49 m), and for the rows survey in its 0.2 m/s cross current with ilos
+#: (measured 0.21 m; paper 0.04 m, los 0.55 m: its steady offset in a current). Bounds about 3x.
+P0_BOUND = 0.12
+ROWS_ORIGIN_BOUND = 0.65
+
+
+def test_a_rows_survey_that_starts_away_from_its_origin_flies_to_it_first():
+    """The issue's survey (ilos, 0.2 m/s current) started 30 m west and 20 m south of the origin: the true track
+    passes within ROWS_ORIGIN_BOUND of the first row's start (the origin of the mission's keys).
+
+    Planted and caught: rows packed without the join field (the leg table's code read as first_segment)."""
+    data = _mission()
+    data["start"]["position"] = [-20.0, -30.0, 10.0]
+    result = maresim.fly(maresim.load_mission(data))
+    x, y = result.log["x"].to_numpy(), result.log["y"].to_numpy()
+    assert result.status == "completed"
+    assert float(np.min(np.hypot(x, y))) <= ROWS_ORIGIN_BOUND

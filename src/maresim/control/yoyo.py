@@ -3,11 +3,14 @@
 
 The pitch reference is -pitch while diving and +pitch while climbing (theta positive nose up), held by the
 pitch PI of eq. (35), (37) with the heave left free, as the ``pitch`` mode does: the vehicle moves along
-its body axis, about u sin(pitch) vertically. Switching at the bounds: the pitch reverses at the pitch
-loop's rate limit q_max (gains ``pitch_pi.max_q_ref``), during which the vehicle still moves towards the
-bound by u (1 - cos(pitch)) / q_max (the integral of u sin(theta) while theta runs to 0 at q_max); the
-mode switches when the bound is that close, so that the reversal ends at the bound. The first direction
-is towards the farther bound (diving from at or above the middle, climbing from below it).
+its body axis, about u sin(pitch) vertically, plus the heave it has (a buoyant vehicle rises). Switching at
+the bounds: the pitch reverses at the pitch loop's rate limit q_max (gains ``pitch_pi.max_q_ref``), during
+which the vehicle still moves towards the bound; :func:`reversal_depth` predicts that depth from the
+vehicle's present pitch, surge and heave and the lag of the pitch-rate loop, and the mode switches when
+the bound is that close. What the prediction leaves out (the pitch PI's own lag, the heave changing over
+the turn) carries the vehicle a little past the bound: the margin measured and asserted in tests/test_survey.py is
+in docs/missions.md. The first direction is towards the farther bound (diving from at or above the middle,
+climbing from below it).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from ..compiled import inline_kernel
 from ..layout import Layout, publish
 from ..validation import Range, Real
 from ..validation import record as _record
-from .gains import PT_MAX_Q
+from .gains import PT_MAX_Q, VV_K_E
 from .leg_blocks import M_VERTICAL_DIRECTION, vertical_fields
 from .mode import Mode
 from .vertical_position import pitch_only_thrust
@@ -46,9 +49,27 @@ publish(globals(), vertical_fields(FIELDS))
 
 
 @inline_kernel
-def reversal_depth(speed, pitch, max_rate):
-    """u (1 - cos(pitch)) / q_max: the depth travelled while the pitch runs from ``pitch`` to 0 at q_max."""
-    return abs(speed) * (1.0 - np.cos(pitch)) / max_rate
+def reversal_depth(nav, pitch_now, direction, max_rate, k_e):
+    """The depth the vehicle still travels towards the bound it heads for while its pitch reverses at q_max.
+
+    Its vertical speed (through the water; NED kinematics of eq. 1) is -u sin(theta) + h, with h = v sin(phi)
+    cos(theta) + w cos(phi) cos(theta) the heave the vehicle has (a buoyant one rises when w < 0), taken as
+    constant over the turn. Towards the bound (direction +1 diving, -1 climbing, theta' = direction theta,
+    h' = direction h), theta' runs up from its present value theta'_0 at q_max and the vertical motion stops at
+    sin(theta'*) = h' / u; the depth travelled meanwhile is the integral of (-u sin(theta') + h') d(theta') / q_max:
+    (u (cos(theta'*) - cos(theta'_0)) + h' (theta'* - theta'_0)) / q_max (u (1 - cos(pitch)) / q_max at h = 0).
+    Before that, q reaches q_max with the time constant 1 / k_e of the vertical velocity loop (eq. 12-13: its
+    error decays as exp(-k_e t)), a lag over which the vehicle goes on at its present vertical speed: that
+    speed / k_e more."""
+    u = abs(nav[6])
+    cth = np.cos(nav[4])
+    heave = direction * (nav[7] * np.sin(nav[3]) * cth + nav[8] * np.cos(nav[3]) * cth)
+    start = direction * pitch_now
+    lag = max(heave - u * np.sin(start), 0.0) / k_e
+    stop = np.arcsin(min(max(heave / u, -1.0), 1.0)) if u > 0.0 else np.sign(heave) * 0.5 * np.pi
+    if stop <= start:
+        return lag
+    return lag + (u * (np.cos(stop) - np.cos(start)) + heave * (stop - start)) / max_rate
 
 
 @inline_kernel
@@ -57,7 +78,7 @@ def yoyo_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work,
     direction = memory[M_VERTICAL_DIRECTION]
     if direction == 0.0:
         direction = 1.0 if z <= 0.5 * (shallow + deep) else -1.0
-    margin = reversal_depth(nav[6], leg[PITCH], ctrl[PT_MAX_Q])
+    margin = reversal_depth(nav, nav[4], direction, ctrl[PT_MAX_Q], ctrl[VV_K_E])
     if direction > 0.0 and z >= deep - margin:
         direction = -1.0
     elif direction < 0.0 and z <= shallow + margin:

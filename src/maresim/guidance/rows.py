@@ -24,7 +24,7 @@ from ..control.mode import Mode
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
-from .waypoints import Law, pack_points, path_problems
+from .waypoints import Join, Law, pack_points, path_problems
 
 #: The turn between rows, a half circle, is flown as this many chords.
 TURN_CHORDS = 6
@@ -49,6 +49,7 @@ class HorizontalRows:
     u: Real
     law: Law = "paper"
     swath: Positive = 10.0
+    join: Join = "first_point"
 
 
 def row_frame(heading_deg: float, first_turn: str) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +89,7 @@ def _points(part) -> list:
 def geometry(part) -> dict:
     """The generated points, the law, and the survey rectangle (corner, unit vectors along and across, sizes)."""
     along, across = row_frame(part.heading_deg, part.first_turn)
-    return {"points": _points(part), "law": part.law, "origin": list(part.origin), "along": along.tolist(),
+    return {"points": _points(part), "law": part.law, "join": part.join, "origin": list(part.origin), "along": along.tolist(),
             "across": across.tolist(), "length": part.length, "width": (part.count - 1) * part.spacing,
             "swath": part.swath}
 
@@ -112,6 +113,6 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
 
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "survey"),
-            gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law),
+            gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law, part.join),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
             draw=waypoints.draw_path, problems=problems)

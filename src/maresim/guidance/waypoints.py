@@ -21,7 +21,14 @@ Switching rule (wheel-over point): the turn at point p(i+1), of course change dc
 radius R = u / heading.max_r_ref (the fastest turn the guidance may ask for at speed u), which leaves
 the segment R tan(|dchi| / 2) before the point; the leg switches to the next segment once the along-track
 distance passes length - R tan(|dchi| / 2). On the last segment there is no turn and the leg has arrived
-once past the end's normal, as a line leg. The loader refuses a turn that does not fit (the wheel-over
+once past the end's normal, as a line leg.
+
+Joining the path (``join``): with ``"first_point"`` (the default, the usual rule of waypoint guidance) a leg
+that starts more than R from p0 first flies, with its law, the line from where it started to p0, until it
+is past p0's normal on that line, then switches to the segment p0 -> p1 (the switch of the integral as at
+any point); a start within R of p0 (a point inside the turning radius cannot be flown to without a loop)
+joins p0 -> p1 at once. With ``"first_segment"`` it joins p0 -> p1 at once wherever it starts (the line law
+of that segment brings it onto the segment at the nearest point, skipping p0). The loader refuses a turn that does not fit (the wheel-over
 distances of both ends of a segment longer than the segment, or a turn sharper than MAX_TURN_DEG).
 """
 
@@ -52,9 +59,15 @@ PAPER, LOS, ILOS = range(3)
 MAX_POINTS = 128
 #: The sharpest turn at a point (deg): at 180 deg the wheel-over distance R tan(dchi / 2) is infinite.
 MAX_TURN_DEG = 150.0
+#: How a leg joins its path (docs/missions.md); the leg table stores the position in this tuple.
+JOINS = ("first_point", "first_segment")
+FIRST_POINT, FIRST_SEGMENT = range(2)
+#: The stages of a leg in its memory (STAGE): its first tick not yet flown, flying to p0, on the path.
+STARTING, TO_FIRST_POINT, ON_PATH = 0.0, 1.0, 2.0
 #: ILOS: the largest |c.n| / u a carried integral may stand for (a current near u leaves no crab angle).
 MAX_CURRENT_RATIO = 0.9
 Law = Literal[LAWS]
+Join = Literal[JOINS]
 
 
 @_record
@@ -65,10 +78,12 @@ class HorizontalWaypoints:
     points: tuple[Vector2, ...]
     u: Real
     law: Law = "paper"
+    join: Join = "first_point"
 
 
-FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, code, -, (x, y) m
-MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1)
+FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, JOIN=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, codes, -, (x, y) m
+#: FROM_X, FROM_Y: where the leg started (m), the start of its line to p0; STAGE: one of STARTING ... ON_PATH.
+MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1, FROM_X=1, FROM_Y=1, STAGE=1)
 publish(globals(), horizontal_fields(FIELDS))
 publish(globals(), horizontal_memory(MEMORY))
 
@@ -111,11 +126,27 @@ def _switch(memory, segment, psi_old, psi_new, speed, law, ctrl):
 def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a waypoints (or rows) leg."""
     speed, law, last = leg[SPEED], int(leg[LAW]), int(leg[COUNT]) - 1
+    if memory[STAGE] == STARTING:
+        px, py = _point(leg, 0)
+        far = np.hypot(nav[0] - px, nav[1] - py) > speed / ctrl[MAX_R_REF]
+        memory[STAGE] = TO_FIRST_POINT if int(leg[JOIN]) == FIRST_POINT and far else ON_PATH
+        memory[FROM_X], memory[FROM_Y] = nav[0], nav[1]
     segment = int(memory[SEGMENT])
     x1, y1 = _point(leg, segment)
     x2, y2 = _point(leg, segment + 1)
-    cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
-    if segment + 1 < last:
+    if memory[STAGE] == TO_FIRST_POINT:
+        cross, along, length, psi_line = line_errors(nav[0], nav[1], memory[FROM_X], memory[FROM_Y], x1, y1)
+        if along < length:  # fly the line from the start to p0
+            x1, y1, x2, y2 = memory[FROM_X], memory[FROM_Y], x1, y1
+        else:  # past p0's normal: onto p0 -> p1
+            memory[STAGE] = ON_PATH
+            _switch(memory, 0, psi_line, np.arctan2(y2 - y1, x2 - x1), speed, law, ctrl)
+            cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+    else:
+        cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+    if memory[STAGE] != ON_PATH:
+        pass
+    elif segment + 1 < last:
         x3, y3 = _point(leg, segment + 2)
         ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x2, y3 - y2
         # the wheel-over distance R tan(|dchi| / 2), with tan(|dchi| / 2) = |a x b| / (|a| |b| + a.b) of the
@@ -145,11 +176,11 @@ def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
     return speed, rate, psi_ref, cross, phase
 
 
-def pack_points(points, speed: float, law: str) -> dict:
+def pack_points(points, speed: float, law: str, join: str) -> dict:
     """The leg-table fields of a path (the loader keeps it within MAX_POINTS): the points NaN-padded."""
     slots = np.full(2 * MAX_POINTS, np.nan)
     slots[:2 * len(points)] = np.asarray(points, dtype=float).ravel()
-    return {"SPEED": speed, "LAW": LAWS.index(law), "COUNT": len(points), "POINTS": slots}
+    return {"SPEED": speed, "LAW": LAWS.index(law), "JOIN": JOINS.index(join), "COUNT": len(points), "POINTS": slots}
 
 
 def path_error_of(x, y, geometry: dict):
@@ -216,7 +247,8 @@ def path_problems(key: str, points, speed: float, gains) -> list[str]:
 
 MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=MEMORY, kernel=waypoints_references,
             guided=True, ends=("arrived",), metrics=("path",), gains_section="ilos",
-            pack=lambda part: pack_points(part.points, part.u, part.law),
-            geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law},
+            pack=lambda part: pack_points(part.points, part.u, part.law, part.join),
+            geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law,
+                                   "join": part.join},
             path_error=path_error_of, draw=draw_path,
             problems=lambda key, part, vehicle, gains: path_problems(f"{key}.points", part.points, part.u, gains))
