@@ -171,7 +171,7 @@ def test_the_observation_has_one_layout_and_a_box_bounded_where_the_physics_boun
     pitching nose up at 0.3 rad/s until the simulation stops it lies inside it.
 
     Planted and caught: the Box built with 12 components without a line (the old layout); the pitch bound
-    written as +-pi/4 (the climbing episode leaves the Box)."""
+    written as +-pi/4."""
     table = (ROOT / "docs" / "envs.md").read_text().split("## Observation")[1].split("## Rendering")[0]
     documented = []
     for row in re.findall(r"^\| ([0-9, ]+) \| (.+?) \|", table, re.M):
@@ -408,13 +408,14 @@ def test_the_python_example_of_docs_envs_runs():
         exec(compile(block, "docs/envs.md", "exec"), {})
 
 
-#: The README's PD example holds 5 m within this over its 60 s (true depth; measured: see the test).
+#: The README's PD example holds 5 m within this over its 60 s, true depth (measured 0.015 m at most; about 3x).
 README_DEPTH_MARGIN = 0.05
 
 
 def test_the_readme_pd_example_holds_its_depth_and_its_line():
     """README.md's gymnasium block, run as written: over its 60 s the TRUE depth of the flight (the simulation's
-    log, every tick) stays within README_DEPTH_MARGIN of 5 m (measured: MEASURED_README) and it ends within
+    log, every tick) stays within README_DEPTH_MARGIN of 5 m (measured: 0.015 m at most, 0.0033 m RMS; the seed
+    changes nothing without positioning) and it ends within
     0.01 m of the line y = 10 m.
 
     Planted and caught: the example without its depth and pitch terms (w = q = 0: 8.4 m after 60 s); the
