@@ -54,16 +54,16 @@ MODE_FIELDS = {
     ("horizontal", "external"): (),
     ("horizontal", "los"): ("SPEED", "START_X", "START_Y", "END_X", "END_Y", "LOOKAHEAD"),
     # the points of a path: 128 (x, y) pairs in one field
-    ("horizontal", "waypoints"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
-    ("horizontal", "rows"): {"SPEED": 1, "LAW": 1, "COUNT": 1, "POINTS": 256},
+    ("horizontal", "waypoints"): {"SPEED": 1, "LAW": 1, "JOIN": 1, "COUNT": 1, "POINTS": 256},
+    ("horizontal", "rows"): {"SPEED": 1, "LAW": 1, "JOIN": 1, "COUNT": 1, "POINTS": 256},
 }
 #: The leg memory: every leg's, the vertical modes' integrals, and each horizontal mode's own.
 COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA",
                         "M_VERTICAL_DIRECTION")
 HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXIMITY_REACHED", "PREVIOUS_ANGLE"),
                             "goto": ("INT_X", "INT_Y", "LAW", "AXIS"),
-                            "waypoints": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E"),
-                            "rows": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E")}
+                            "waypoints": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E", "FROM_X", "FROM_Y", "STAGE"),
+                            "rows": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E", "FROM_X", "FROM_Y", "STAGE")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
     "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
