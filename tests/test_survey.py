@@ -284,8 +284,8 @@ def test_the_yoyo_turns_end_at_the_bounds(pitch, u, current):
     its pitch-rate loop ends at the bound (measured 0.008-0.020 m short of it in every case here; without the
     lag term, 0.057-0.19 m past it).
 
-    Planted and caught: the pitch-rate loop's lag left out of control/yoyo.py's reversal_depth (0.057-0.19 m
-    past the bound)."""
+    Planted and caught: the pitch-rate loop's lag left out of control/yoyo.py's reversal_depth (0.06-0.19 m
+    past the bound: caught in 5 of the 6 cases; at 10 deg it ends 0.057 m past, inside the margin)."""
     data = copy.deepcopy(YOYO)
     data["start"]["velocity"] = [u, 0.0, 0.0]
     data["legs"][0]["horizontal"]["u"] = u
@@ -403,8 +403,8 @@ def test_a_leg_that_starts_away_from_its_first_point_flies_to_it_first(law):
     P0_BOUND of p0 (the mission's first point), and arrives at the end of the path; with join = "first_segment"
     it joins p0 -> p1 ahead of it and never comes within 5 m of p0 (the old rule, kept as an option).
 
-    Planted and caught: the first tick's stage test inverted (far starts join the segment at once: 8.9 m from
-    p0 at best)."""
+    Planted and caught: the first tick's stage test inverted (far starts join the segment at once: 45-49 m
+    from p0 at best)."""
     closest = {}
     for join in ("first_point", "first_segment"):
         data = copy.deepcopy(AWAY)
@@ -429,7 +429,7 @@ def test_a_rows_survey_that_starts_away_from_its_origin_flies_to_it_first():
     """The issue's survey (ilos, 0.2 m/s current) started 30 m west and 20 m south of the origin: the true track
     passes within ROWS_ORIGIN_BOUND of the first row's start (the origin of the mission's keys).
 
-    Planted and caught: rows packed without the join field (the leg table's code read as first_segment)."""
+    Planted and caught: the first tick's stage test inverted (2.5 m from the origin at best)."""
     data = _mission()
     data["start"]["position"] = [-20.0, -30.0, 10.0]
     result = maresim.fly(maresim.load_mission(data))
