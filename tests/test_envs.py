@@ -384,7 +384,8 @@ def test_the_pd_example_reaches_and_holds_a_line_on_acoustic_fixes():
     onto a line written here (from (-10, 30) m towards (290, -270) m, 14.1 m from the start): after 100 s the TRUE
     distance from it (info's true state, this geometry) is within 0.9 m RMS and 2.1 m at worst (measured: 0.31 m RMS,
     0.72 m at worst, seed 1; 0.28-0.38 m and 0.53-0.84 m on seeds 1-3), and the vehicle has gone over 110 m along it
-    (measured 321 m).
+    (measured 321 m). The mission's depth leg holds the true depth within 0.04 m of 5 m all along (measured 0.0124
+    m at most, seeds 1-3).
 
     Planted and caught: the cross-track sign flipped in the env (the policy steers away from the line)."""
     example = runpy.run_path(str(ROOT / "docs" / "examples" / "pd_policy_env.py"), run_name="pd_policy_env")
@@ -398,6 +399,7 @@ def test_the_pd_example_reaches_and_holds_a_line_on_acoustic_fixes():
     assert distance[0] == pytest.approx(20.0 / math.sqrt(2.0), abs=0.01)  # after the first step
     assert math.sqrt(np.mean(late ** 2)) < 0.9 and late.max() < 2.1
     assert offset[-1] @ direction > 110.0
+    assert np.max(np.abs(np.array([row["z"] for row in trace]) - 5.0)) <= 0.04
 
 
 def test_the_python_example_of_docs_envs_runs():

@@ -22,7 +22,7 @@ MISSION = {
     "legs": [{"name": "agent", "vertical": {"mode": "depth", "depth": 5.0}, "horizontal": {"mode": "external"}}],
 }
 SPEED, K_PSI, K_E, E_MAX = 1.0, 1.0, 0.2, 4.0  # m/s, 1/s, 1/(m s), m (the approach angle is K_E E_MAX / K_PSI)
-CROSS_TRACK, HEADING_ERROR = 12, 14  # the observation's components with a line (docs/envs.md)
+CROSS_TRACK, HEADING_ERROR = (maresim.envs.OBSERVATION_INDEX[name] for name in ("cross_track", "heading_error"))
 
 
 def pd_policy(observation: np.ndarray, high: np.ndarray) -> np.ndarray:
