@@ -24,7 +24,7 @@ from ..control.mode import Mode
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
-from .waypoints import Law, pack_points, path_problems
+from .waypoints import Join, Law, pack_points, path_problems
 
 #: The turn between rows, a half circle, is flown as this many chords.
 TURN_CHORDS = 6
@@ -49,6 +49,7 @@ class HorizontalRows:
     u: Real
     law: Law = "paper"
     swath: Positive = 10.0
+    join: Join = "first_point"
 
 
 def row_frame(heading_deg: float, first_turn: str) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +96,7 @@ def geometry(part) -> dict:
     runs from point k to k + 1; the others are the turns' chords), and the survey rectangle (corner, unit
     vectors along and across, sizes)."""
     along, across = row_frame(part.heading_deg, part.first_turn)
-    return {"points": _points(part), "law": part.law, "row_segments": row_segments(part.count),
+    return {"points": _points(part), "law": part.law, "join": part.join, "row_segments": row_segments(part.count),
             "origin": list(part.origin), "along": along.tolist(),
             "across": across.tolist(), "length": part.length, "width": (part.count - 1) * part.spacing,
             "swath": part.swath}
@@ -120,6 +121,6 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
 
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
-            gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law),
+            gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law, part.join),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
             draw=waypoints.draw_path, problems=problems)
