@@ -116,6 +116,7 @@ def test_save_writes_what_maresim_run_writes(flown, tmp_path):
     saved = json.loads((tmp_path / "api" / "summary.json").read_text())
     assert saved.pop("complete") is True
     assert sorted(saved.pop("files")) == [name for name in api_files if name != "summary.json"]
+    assert saved.pop("log")["rows"] == len(flown.log)  # the record of the folder's log (maresim.flight.log_parts)
     assert saved == flown.summary
     assert flown.status == saved["status"] == "completed" and flown.message is None
     assert [leg.name for leg in flown.legs] == [leg["name"] for leg in line_data()["legs"]]

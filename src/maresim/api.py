@@ -171,7 +171,7 @@ class FlightResult:
 
     @functools.cached_property
     def summary(self) -> dict[str, Any]:
-        """summary.json's contents but ``complete`` and ``files``, which describe a written folder."""
+        """summary.json's contents but ``complete``, ``files`` and ``log``, which describe a written folder."""
         from .flight.provenance import provenance
 
         return {**mission_run.summary_of(self.run), "provenance": provenance(self.run.mission)}

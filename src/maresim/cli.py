@@ -219,7 +219,7 @@ def run(
     """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
     from .missions import DEFAULT_MISSION, resolve_mission
-    from .report.mcap_export import MCAP_NAME, require_foxglove, write_mcap
+    from .report.mcap_export import require_foxglove, write_mcap
     from .flight.mission_run import fly_to_folder
     from .validation import read_toml
 
@@ -237,10 +237,11 @@ def run(
                 raise InputError(["--gains does not combine with --sweep-run (a sweep flies the mission's own "
                                   "[gains]; put the overrides there)"])
             plan = sweep_plan(mission or DEFAULT_MISSION, runs, seed or 0, disperse)
-            _, _, loaded = flown_alone(plan, sweep_run)
+            _, dispersed, loaded = flown_alone(plan, sweep_run)
         else:
             if runs is not None or disperse is not None:
                 raise InputError(["--runs and --disperse belong to --sweep-run"])
+            dispersed = None
             loaded = load_mission(mission or DEFAULT_MISSION, overrides={"seed": seed} if seed is not None else None)
             if gains is not None:
                 loaded = overridden(loaded, gains=read_toml(gains, kind="gains overrides file"),
@@ -252,9 +253,8 @@ def run(
     stages = _Stages(["flying and writing the log, then the plots and the summary"])
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
-            folder.remove((MCAP_NAME,))  # a previous run's: never left beside this one
             try:
-                result, written = fly_to_folder(loaded, folder, csv=csv, render=worker.render)
+                result, written = fly_to_folder(loaded, folder, csv=csv, render=worker.render, dispersed=dispersed)
             except SimulationError as exc:
                 stages.close()
                 if exc.partial is None:

@@ -11,6 +11,13 @@ Every file goes through :func:`write_atomic`: written to a fresh temporary file 
 one, never half of one, and a symlink planted at the name is replaced rather than followed. A write
 that fails (disk full, I/O error) raises :class:`WriteError` naming the file and the reason, and
 leaves no temporary file behind.
+
+A folder has a kind (:meth:`OutputFolder.claim`: ``run``, ``sweep``), recorded in the lock file before
+anything of that kind is written there; a writer of another kind is refused. A subfolder is cleared by
+moving it aside (:meth:`OutputFolder.discard`, one rename) before it is removed, so that a folder never
+holds half of an old subfolder beside new files. :func:`write_recorded` writes a file and returns its
+record (name, size, SHA-256, hashed as it is written), and :func:`check_recorded` checks a folder's
+files against such records (missing, extra, resized or changed files).
 """
 
 from __future__ import annotations
@@ -18,21 +25,28 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import os
 import secrets
+import shutil
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
 from .errors import InputError, MaresimError
 
-#: The lock file inside an output folder (kept: removing it would race with a process locking it).
+#: The lock file inside an output folder (kept: removing it would race with a process locking it); it
+#: holds the folder's kind (OutputFolder.claim).
 LOCK_NAME = ".maresim.lock"
 #: Temporary files are ``TEMP_PREFIX + random hex + TEMP_SUFFIX``, whatever the final name's length.
 TEMP_PREFIX = ".maresim-"
 TEMP_SUFFIX = ".tmp"
 #: The longest file name most file systems (and Linux's NAME_MAX) accept, in bytes.
 NAME_MAX = 255
+#: The longest kind a lock file records (OutputFolder.claim), in bytes.
+KIND_MAX = 32
+#: The keys of a file's record (write_recorded, check_recorded).
+RECORD_NAME, RECORD_BYTES, RECORD_SHA256 = "name", "bytes", "sha256"
 _TEMP_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
 
 
@@ -122,6 +136,38 @@ class OutputFolder:
         if self._lock is not None:
             os.close(self._lock)  # closing the descriptor releases the flock
             self._lock = None
+
+    def claim(self, kind: str) -> None:
+        """Record that this folder holds a ``kind`` (``run``, ``sweep``), or refuse it (InputError) when it
+        holds another kind; call it before writing anything of that kind."""
+        if self._lock is None:
+            raise RuntimeError("claim() needs the folder entered (locked)")
+        recorded = folder_kind(self.path)
+        if recorded is not None and recorded != kind:
+            raise InputError([f"holds a {recorded} (its {LOCK_NAME} records it): a {kind} is never written into "
+                              f"a {recorded}'s folder; choose another folder"], source=_where(self.path))
+        if recorded is None:
+            try:
+                os.pwrite(self._lock, kind.encode("ascii") + b"\n", 0)
+            except OSError as exc:
+                raise WriteError(self.file(LOCK_NAME), _reason(exc), exc.errno) from None
+
+    def discard(self, name: str) -> None:
+        """Remove the file, symlink or folder ``name`` (never what a symlink points to): a folder is first
+        renamed aside under a temporary name (one atomic step), then removed, so that a process killed
+        meanwhile leaves no part of it under ``name`` (the next writer removes what is left aside)."""
+        path = self.file(name)
+        if not path.is_dir() or path.is_symlink():
+            self.remove((name,))
+            return
+        aside = path.with_name(f"{TEMP_PREFIX}{secrets.token_hex(8)}{TEMP_SUFFIX}")
+        try:
+            os.rename(path, aside)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise WriteError(path, f"could not remove the previous folder: {_reason(exc)}", exc.errno) from None
+        _discard(aside)
 
     @property
     def locked(self) -> bool:
@@ -218,16 +264,119 @@ def _new_temporary(path: Path) -> tuple[Path, int]:
 
 
 def _discard(temporary: Path) -> None:
+    """Remove a temporary file, or a folder moved aside (discard): never following a symlink."""
     with contextlib.suppress(OSError):
-        os.unlink(temporary)
+        if temporary.is_dir() and not temporary.is_symlink():
+            shutil.rmtree(temporary)
+        else:
+            os.unlink(temporary)
+
+
+def folder_kind(folder: str | os.PathLike) -> str | None:
+    """The kind recorded in ``folder``'s lock file (OutputFolder.claim), None when there is none."""
+    try:
+        with open(Path(folder) / LOCK_NAME, "rb") as file:
+            return file.read(KIND_MAX).decode("ascii").strip() or None
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` are the same file or folder (device and inode), by whatever path
+    (a symlink, a bind mount, ``..``); False when either does not exist."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+class _Hashing:
+    """A binary file that counts and hashes (SHA-256) what is written through it."""
+
+    def __init__(self, file: BinaryIO) -> None:
+        self.file = file
+        self.digest = hashlib.sha256()
+        self.size = 0
+        self.closed = False
+
+    def write(self, data) -> int:
+        self.digest.update(data)
+        self.size += len(data)
+        return self.file.write(data)
+
+    def flush(self) -> None:
+        self.file.flush()
+
+    def tell(self) -> int:
+        return self.size
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return False
+
+    def close(self) -> None:  # the file is closed by write_atomic
+        self.closed = True
+
+
+def write_recorded(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -> dict:
+    """:func:`write_atomic`, returning the file's record: its name, size in bytes and SHA-256, hashed as it
+    is written (no second read)."""
+    hashing: list[_Hashing] = []
+
+    def through(file: BinaryIO) -> None:
+        hashing.append(_Hashing(file))
+        write(hashing[0])
+
+    path = write_atomic(path, through)
+    return {RECORD_NAME: path.name, RECORD_BYTES: hashing[0].size, RECORD_SHA256: hashing[0].digest.hexdigest()}
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        while block := file.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def check_recorded(folder: str | os.PathLike, records: Iterable[dict], *, hashes: bool = True) -> list[str]:
+    """What differs between the files of ``folder`` (its hidden ones aside) and ``records`` (write_recorded's),
+    one line each: a file missing, one not recorded (an extra or foreign file), one of another size, or
+    (with ``hashes``) of another SHA-256. Empty: the folder holds exactly the recorded files."""
+    folder = Path(folder)
+    records = {record[RECORD_NAME]: record for record in records}
+    try:
+        present = {entry.name: entry for entry in os.scandir(folder) if not entry.name.startswith(".")}
+    except OSError as exc:
+        return [f"{os.fspath(folder)} cannot be listed: {_reason(exc)}"]
+    problems = [f"{name} is missing" for name in records if name not in present]
+    problems += [f"{name} is not one of the recorded files (an extra or foreign file)"
+                 for name in sorted(present) if name not in records]
+    for name, record in records.items():
+        if name not in present:
+            continue
+        try:
+            size = present[name].stat(follow_symlinks=False).st_size
+            if present[name].is_symlink() or not present[name].is_file(follow_symlinks=False):
+                problems.append(f"{name} is not a plain file")
+            elif size != record[RECORD_BYTES]:
+                problems.append(f"{name} is {size} bytes long, recorded as {record[RECORD_BYTES]}")
+            elif hashes and file_sha256(folder / name) != record[RECORD_SHA256]:
+                problems.append(f"{name} has changed since it was written (its SHA-256 differs from the record)")
+        except OSError as exc:
+            problems.append(f"{name} cannot be read: {_reason(exc)}")
+    return problems
 
 
 def remove_leftovers(folder: Path) -> None:
-    """Remove the temporary files a killed process left in ``folder`` (call it holding the lock)."""
+    """Remove the temporary files (and folders moved aside) a killed process left in ``folder`` (call it
+    holding the lock)."""
     with contextlib.suppress(OSError):
         for leftover in folder.glob(f"{TEMP_PREFIX}*{TEMP_SUFFIX}"):
             _discard(leftover)
 
 
-__all__ = ["LOCK_NAME", "NAME_MAX", "OutputFolder", "WriteError", "check_folder_name", "remove_leftovers",
-           "using", "write_atomic"]
+__all__ = ["KIND_MAX", "LOCK_NAME", "NAME_MAX", "OutputFolder", "WriteError", "check_folder_name", "check_recorded",
+           "file_sha256", "folder_kind", "remove_leftovers", "same_file", "using", "write_atomic", "write_recorded"]

@@ -36,12 +36,13 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
+import tomli_w
 from pydantic import BeforeValidator, Field
 from pydantic.dataclasses import dataclass as record_dataclass
 
 from ..control.gains import GAINS_KEY, scalar_gains
 from ..errors import InputError, describe_value
-from ..mission.loading import LoadedMission, revalidated
+from ..mission.loading import InputFile, LoadedMission, revalidated
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import THRUSTER_NAMES, AddedMass, BodyLift, LinearDamping, QuadraticDamping
 from ..model.vehicle_file import resolve_vehicle_path, vehicle_from_dict
@@ -60,6 +61,8 @@ __all__ = [
     "apply", "check_against", "column_name", "dispersion_from_dict", "draw", "example_path", "load_dispersion",
 ]
 
+#: The role of the plant's vehicle file among a mission's inputs (LoadedMission.inputs).
+PLANT_INPUT = "plant vehicle"
 #: The weights of a choice must sum to 1 within this.
 WEIGHT_TOLERANCE = 1e-9
 #: A relative factor drawn from a normal distribution needs mean - NORMAL_MARGIN * std > 0.
@@ -637,12 +640,17 @@ def apply(loaded: LoadedMission, values: dict[str, float]) -> LoadedMission:
 
     factors = {path[len("plant."):]: value for path, value in values.items() if path.startswith("plant.")}
     if factors:
-        rebuilt = dataclasses.replace(rebuilt, plant_vehicle=_dispersed_plant(rebuilt, factors, source))
+        vehicle, content = _dispersed_plant(rebuilt, factors, source)
+        # the plant file as flown: a run folder holds it as plant.toml, so that its mission.toml flies this plant
+        dispersed_file = InputFile(_plant_file(rebuilt), content)
+        rebuilt = dataclasses.replace(rebuilt, plant_vehicle=vehicle,
+                                      inputs={**rebuilt.inputs, PLANT_INPUT: dispersed_file})
     return rebuilt
 
 
-def _dispersed_plant(loaded: LoadedMission, factors: dict[str, float], source: str) -> Any:
-    """The plant vehicle: the file's values times the factors, then the mission's ``[plant] scale``."""
+def _dispersed_plant(loaded: LoadedMission, factors: dict[str, float], source: str) -> tuple[Any, bytes]:
+    """The plant vehicle: the file's values times the factors, then the mission's ``[plant] scale``; and the
+    dispersed vehicle file (TOML, before the scale), which loads as that vehicle again."""
     plant_path = _plant_file(loaded)
     data = read_toml(plant_path, kind="vehicle file")
     drawn = _drawn({f"plant.{key}": value for key, value in factors.items()})
@@ -656,15 +664,16 @@ def _dispersed_plant(loaded: LoadedMission, factors: dict[str, float], source: s
             overrides[key] = value * factor
     if problems:
         raise InputError(problems, source=source)
+    dispersed = apply_overrides(data, overrides, source=str(plant_path))
     try:
-        vehicle = vehicle_from_dict(apply_overrides(data, overrides, source=str(plant_path)),
-                                    source=f"{plant_path} with {drawn}")
+        vehicle = vehicle_from_dict(dispersed, source=f"{plant_path} with {drawn}")
         if loaded.mission.plant is not None:
             vehicle = scaled_vehicle(vehicle, loaded.mission.plant.scale)
     except InputError as exc:
         raise InputError([f"with {drawn}: the plant vehicle breaks a rule: {p}" for p in exc.problems],
                          source=source) from None
-    return vehicle
+    header = "".join(f"# {line}\n" for line in (f"The plant vehicle {plant_path} with the dispersed factors", drawn))
+    return vehicle, (header + tomli_w.dumps(dispersed)).encode("utf-8")
 
 
 def example_path() -> Path:

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission, load_mission
-from ..output_folder import OutputFolder, using, write_atomic
+from ..output_folder import OutputFolder, folder_kind, using, write_atomic
 from ..processes import worker_start
 
 #: Columns every row has, before the dispersed values and the metrics; the last two are derived
@@ -59,6 +59,8 @@ HANDSHAKE_TIMEOUT = 10.0
 RUNS_FILE, PLAN_FILE, SUMMARY_FILE = "runs.parquet", "sweep.plan.json", "sweep.json"
 #: A copy of the dispersion file the sweep flies, beside the base mission as flown.
 DISPERSION_COPY = "dispersion.toml"
+#: The kind of folder a sweep writes (OutputFolder.claim): a run's folder is refused.
+FOLDER_KIND = "sweep"
 PARTS_FOLDER, PATHS_FOLDER = "runs.parts", "paths"
 LOCAL_SCHEDULER = "local"
 _SCHEDULER_FORM = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
@@ -249,8 +251,16 @@ def _recorded_plan(path: Path) -> dict:
 
 def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool, base: LoadedMission) -> None:
     """Refuse a folder holding a sweep (without ``resume``) or a different plan (with it); record the plan,
-    the base mission as flown with its input files (maresim.flight.provenance) and the dispersion file."""
+    the base mission as flown with its input files (maresim.flight.provenance) and the dispersion file.
+    A run's folder is refused, by its recorded kind or (written before kinds were recorded) its files."""
+    from ..flight.mission_run import LOG_NAME, SUMMARY_NAME
+
     path = folder.path
+    ran = [name for name in (SUMMARY_NAME, LOG_NAME) if (path / name).exists()]
+    if ran and folder_kind(path) is None:
+        raise InputError([f"holds a run ({' and '.join(ran)}): a sweep is never written into a run's folder; "
+                          f"choose another --out"], source=f"output folder {path}")
+    folder.claim(FOLDER_KIND)
     held = [name for name in (RUNS_FILE, PARTS_FOLDER) if (path / name).exists()]
     record = plan_record(plan)
     if (path / PLAN_FILE).exists() or held:

@@ -7,6 +7,14 @@ run killed at any moment leaves a readable log of every chunk written before. py
 DuckDB read the folder as one table (``pq.read_table("log.parquet")``); :class:`StoredLog` reads it a column
 or a leg at a time.
 
+Every part carries its run's id in its key-value metadata (``RUN_METADATA``), and the writer records each
+part as it writes it: name, rows, bytes and SHA-256 (hashed in the writer thread as the bytes go out).
+summary.json holds that record (:meth:`LogPartWriter.record`) with the run's id, and every read checks the
+folder against it (:func:`check_log`): a part missing, an extra or foreign one (another run's id), one
+resized or of other rows is refused (:class:`DamagedLogError`) before a row is returned; a read of whole
+parts (:meth:`StoredLog.chunks`, hence a copy) checks their SHA-256 too. A log without summary (a run
+killed while flying) is checked as far as it can be: parts numbered from 0 without a hole, one run's id.
+
 The Parquet settings (:func:`parquet_options`) were chosen by measurement, on a one-hour log and a 110-column
 ten-hour one, against pyarrow's defaults (snappy, a dictionary for every column, statistics for every
 column): a dictionary for every float column made every write 2.5 to 3 times slower (each column fills a
@@ -27,13 +35,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output_folder import TEMP_PREFIX, TEMP_SUFFIX, WriteError, write_atomic
+from ..errors import InputError
+from ..output_folder import (RECORD_BYTES, RECORD_NAME, RECORD_SHA256, TEMP_PREFIX, TEMP_SUFFIX, WriteError,
+                             check_recorded, write_recorded)
 from ..sim.closed_loop import LOG_CATEGORIES, LOG_COLUMNS
 from ..sim.log import TickLog
 
 #: The name of part k of a log folder.
 PART_NAME = "part-{:05d}.parquet"
 _PART = re.compile(r"part-(\d{5,})\.parquet")
+#: The key of a part's key-value metadata holding its run's id.
+RUN_METADATA = "maresim.run"
+#: The keys of the log's record (LogPartWriter.record, in summary.json) and of a part's record in it.
+RECORD_RUN, RECORD_ROWS, RECORD_PARTS = "run", "rows", "parts"
+
+
+class DamagedLogError(InputError):
+    """A log folder differs from its record (a part missing, extra, foreign, resized, changed), or holds
+    another run than the one read: no row of it is returned."""
+
+
 def parquet_options(columns: Iterable[str], categorical: Iterable[str]) -> dict:
     """pyarrow.parquet.write_table's settings of a part (see the module docstring)."""
     categorical = [name for name in columns if name in set(categorical)]
@@ -54,15 +75,19 @@ class LogPartWriter:
     thread beside the caller; ``csv`` (a path) also appends the rows to a CSV file, renamed into place by
     :meth:`close`. A failed write raises its WriteError at the next call, and nothing is written after it
     (the parts before it stay, a run of whole parts from the first; the CSV file is discarded).
-    ``metadata`` goes into every part's key-value metadata."""
+    ``metadata`` goes into every part's key-value metadata, with ``run`` (the run's id) under RUN_METADATA;
+    ``folder`` must hold no part (the caller clears a previous run's log before this one writes anything)."""
 
-    def __init__(self, folder: Path, metadata: Mapping[str, str] | None = None, *, csv: Path | None = None) -> None:
+    def __init__(self, folder: Path, metadata: Mapping[str, str] | None = None, *, run: str,
+                 csv: Path | None = None) -> None:
         self.folder = folder
-        for stale in part_files(folder):  # a previous run's parts: never mixed with this one's
-            stale.unlink()
-        self.metadata = dict(metadata or {})
+        if part_files(folder):
+            raise ValueError(f"{folder} already holds parts of a log")
+        self.run = run
+        self.metadata = {**(metadata or {}), RUN_METADATA: run}
         self.parts = 0
         self.rows = 0
+        self.records: list[dict] = []  # each part written, in order (appended by the writer thread)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="maresim-log")
         self._pending: list[Future] = []
         self._csv_path = csv
@@ -77,8 +102,7 @@ class LogPartWriter:
         if log.data.shape[0] == 1 or log.data.shape[1] == 1:  # a column of it would be a view of the caller's buffer
             log = TickLog(log.columns, np.array(log.data), log.categories)
         table = log.to_arrow()
-        if self.metadata:
-            table = table.replace_schema_metadata({**(table.schema.metadata or {}), **self.metadata})
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **self.metadata})
         path = self.folder / PART_NAME.format(self.parts)
         self.parts += 1
         self.rows += len(log)
@@ -93,7 +117,9 @@ class LogPartWriter:
             return
         try:
             options = parquet_options(table.column_names, categories)
-            write_atomic(path, lambda target: pq.write_table(table, target, **options))
+            record = write_recorded(path, lambda target: pq.write_table(table, target, **options))
+            self.records.append({RECORD_NAME: record[RECORD_NAME], RECORD_ROWS: table.num_rows,
+                                 RECORD_BYTES: record[RECORD_BYTES], RECORD_SHA256: record[RECORD_SHA256]})
             if self._csv_path is not None:
                 self._write_csv(table, categories)
         except BaseException:
@@ -133,11 +159,74 @@ class LogPartWriter:
                 else:
                     self._csv_temporary.replace(self._csv_path)
 
+    def record(self) -> dict:
+        """The record of the log written (after :meth:`close`), as summary.json holds it: the run's id, the
+        rows in all and each part's name, rows, bytes and SHA-256."""
+        return {RECORD_RUN: self.run, RECORD_ROWS: sum(part[RECORD_ROWS] for part in self.records),
+                RECORD_PARTS: list(self.records)}
+
     def __enter__(self) -> LogPartWriter:
         return self
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+
+def _part_run(metadata) -> str | None:
+    value = (metadata.metadata or {}).get(RUN_METADATA.encode())
+    return value.decode("utf-8", "replace") if value is not None else None
+
+
+def check_log(path: Path, run: str | None, record: Mapping | None, seen: dict | None = None) -> dict:
+    """Check the log folder ``path`` against ``record`` (LogPartWriter.record; None for a run killed before
+    its summary) and ``run`` (the id every part must carry; None: the parts' own, one for all): raise
+    DamagedLogError listing what differs. Footers are read once per file (``seen``, returned updated:
+    name -> the file's identity and size as checked), so that checking again before every read costs a
+    listing and a stat per part."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    seen = dict(seen or {})
+    if not path.exists():
+        raise DamagedLogError(["does not exist (removed, or being replaced by another run's log)"],
+                              source=f"log {path}")
+    if not path.is_dir():  # one Parquet file (a log saved by an older maresim): nothing recorded to check
+        return seen
+    where = f"log {path}"
+    files = part_files(path)
+    for file in files:  # the footers: rows and run of each part
+        try:
+            status = file.stat()
+            identity = (status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns)
+            if seen.get(file.name, (None,))[0] != identity:
+                metadata = pq.read_metadata(file)
+                seen[file.name] = (identity, metadata.num_rows, _part_run(metadata))
+        except Exception as exc:  # OSError, or pyarrow's own errors for a damaged file
+            raise DamagedLogError([f"{file.name} cannot be read: {exc}"], source=where) from None
+    names = [file.name for file in files]
+    runs = {seen[name][2] for name in names}
+    problems = []
+    if run is not None:
+        problems += [f"{name} is of another run ({seen[name][2]}) than {run}: the folder was written again, or the "
+                     f"part comes from elsewhere" for name in names if seen[name][2] != run]
+    elif len(runs) > 1:
+        problems.append(f"its parts are of {len(runs)} different runs ({', '.join(sorted(map(str, runs)))})")
+    if record is not None:
+        problems += check_recorded(path, record[RECORD_PARTS], hashes=False)
+        rows = {part[RECORD_NAME]: part[RECORD_ROWS] for part in record[RECORD_PARTS]}
+        if sum(rows.values()) != record[RECORD_ROWS]:
+            problems.append(f"its parts' records add up to {sum(rows.values())} rows, not the {record[RECORD_ROWS]} "
+                            f"recorded")
+        problems += [f"{name} holds {seen[name][1]} rows, recorded as {rows[name]}" for name in names
+                     if name in rows and seen[name][1] != rows[name]]
+    else:
+        problems += [f"{entry.name} is not a part of the log" for entry in sorted(path.iterdir(), key=lambda e: e.name)
+                     if not entry.name.startswith(".") and not _PART.fullmatch(entry.name)]
+        if names != [PART_NAME.format(k) for k in range(len(names))]:
+            problems.append(f"its parts are {', '.join(names)}: not numbered from 0 without a hole")
+    if problems:
+        raise DamagedLogError(list(dict.fromkeys(problems)), source=where)
+    return seen
 
 
 def column_names(asked: Iterable[str] | None, columns: tuple[str, ...]) -> list[str]:
@@ -154,12 +243,21 @@ class StoredLog:
     """A run's log read from its ``log.parquet`` (a folder of parts, or one file) when asked: a column
     (``log["z"]``), some columns over some legs or times (:meth:`read`), or part by part (:meth:`chunks`),
     never all of it unless asked (:meth:`load`). Categorical columns come back as the codes of
-    ``categories``, as in a TickLog."""
+    ``categories``, as in a TickLog.
 
-    def __init__(self, path: Path) -> None:
+    The log is bound to one run: ``run`` and ``record`` (the writer's), or by default those of the
+    summary.json beside it (none for a run killed before its summary: then the parts' own run); every read
+    checks the folder against them first (check_log), and a whole part read (chunks) against its SHA-256."""
+
+    def __init__(self, path: Path, *, run: str | None = None, record: Mapping | None = None) -> None:
         import pyarrow.parquet as pq
 
         self.path = Path(path)
+        if run is None and record is None:
+            run, record = recorded_log(self.path)
+        self.record = record
+        self._seen = check_log(self.path, run, record)
+        self.run = run if run is not None else next((part_run for _, _, part_run in self._seen.values()), None)
         first = self._files()[:1]  # a run killed before its first part has none: the loop's columns, no rows
         self.columns = tuple(pq.read_schema(first[0]).names) if first else LOG_COLUMNS
         self.categories = {name: labels for name, labels in LOG_CATEGORIES.items() if name in self.columns}
@@ -174,9 +272,15 @@ class StoredLog:
     def _files(self) -> list[Path]:
         return part_files(self.path) if self.path.is_dir() else [self.path]
 
+    def verify(self) -> None:
+        """Check the folder against the run this log is bound to (check_log); DamagedLogError if it differs.
+        Every read calls it first."""
+        self._seen = check_log(self.path, self.run, self.record, self._seen)
+
     def __len__(self) -> int:
         import pyarrow.parquet as pq
 
+        self.verify()
         return sum(pq.read_metadata(path).num_rows for path in self._files())
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -197,6 +301,7 @@ class StoredLog:
         import pyarrow.dataset as ds
 
         names = self._names(columns)
+        self.verify()
         if not self._files():
             return self._tick_log(None, names)
         condition = None
@@ -205,15 +310,28 @@ class StoredLog:
                      (ds.field("t") <= end if end is not None else None)):
             if term is not None:
                 condition = term if condition is None else condition & term
-        return self._tick_log(self.dataset.to_table(columns=names, filter=condition))
+        table = self.dataset.to_table(columns=names, filter=condition)
+        self.verify()  # nothing changed while it was read
+        return self._tick_log(table)
 
     def chunks(self, columns: Iterable[str] | None = None) -> Iterator[TickLog]:
-        """The log part by part (a TickLog each), in time order."""
+        """The log part by part (a TickLog each), in time order; each part is checked against its recorded
+        SHA-256 (when the log has a record) before its rows are given."""
+        import hashlib
+
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         names = self._names(columns)
+        self.verify()
+        hashes = {part[RECORD_NAME]: part[RECORD_SHA256] for part in self.record[RECORD_PARTS]} if self.record else {}
         for path in self._files():
-            yield self._tick_log(pq.read_table(path, columns=names))
+            data = path.read_bytes()
+            if path.name in hashes and hashlib.sha256(data).hexdigest() != hashes[path.name]:
+                raise DamagedLogError([f"{path.name} has changed since it was written (its SHA-256 differs from "
+                                       f"the record)"], source=f"log {self.path}")
+            self.verify()
+            yield self._tick_log(pq.read_table(pa.BufferReader(data), columns=names))
 
     def _names(self, columns: Iterable[str] | None) -> list[str]:
         return column_names(columns, self.columns)
@@ -245,4 +363,29 @@ class StoredLog:
         return TickLog(columns=tuple(table.column_names), data=data, categories=categories)
 
 
-__all__ = ["LogPartWriter", "PART_NAME", "StoredLog", "column_names", "parquet_options", "part_files"]
+def recorded_log(path: Path) -> tuple[str | None, dict | None]:
+    """The run's id and the log's record in the summary.json beside the log ``path`` ((None, None) when there
+    is none: a run killed before it); a summary without a record (an older maresim's) is refused."""
+    import json
+
+    from .mission_run import LOG_RECORD_KEY, SUMMARY_NAME
+
+    summary_path = Path(path).parent / SUMMARY_NAME
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None, None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise DamagedLogError([f"cannot be read as JSON: {exc}"], source=str(summary_path)) from None
+    record = summary.get(LOG_RECORD_KEY) if isinstance(summary, dict) else None
+    if not (isinstance(record, dict) and isinstance(record.get(RECORD_PARTS), list)
+            and all(isinstance(part, dict) and {RECORD_NAME, RECORD_ROWS, RECORD_BYTES, RECORD_SHA256} <= set(part)
+                    for part in record[RECORD_PARTS]) and isinstance(record.get(RECORD_RUN), str)
+            and isinstance(record.get(RECORD_ROWS), int)):
+        raise DamagedLogError([f"has no record of the log ({LOG_RECORD_KEY!r}: its run, rows and parts): written "
+                               f"by an older maresim, or damaged; fly the run again"], source=str(summary_path))
+    return record[RECORD_RUN], record
+
+
+__all__ = ["DamagedLogError", "LogPartWriter", "PART_NAME", "RECORD_PARTS", "RECORD_ROWS", "RECORD_RUN", "RUN_METADATA", "StoredLog",
+           "check_log", "column_names", "parquet_options", "part_files", "recorded_log"]

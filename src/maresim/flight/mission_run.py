@@ -22,7 +22,7 @@ from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..mission.schema import Leg
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
-from ..output_folder import OutputFolder, using
+from ..output_folder import OutputFolder, same_file, using
 from ..sim.legs import LegInfo
 from ..sensing.draws import SensorDraws, sensor_streams
 from ..sim import closed_loop as C
@@ -40,6 +40,11 @@ STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "abor
 RUNNING_STATUS = "running"
 #: The files a run writes besides its figures; summary.json is written last.
 LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
+#: summary.json's record of the log (its run's id, rows and parts: maresim.flight.log_parts), and of the
+#: values a sweep's dispersion drew for the run (maresim run --sweep-run).
+LOG_RECORD_KEY, DISPERSED_KEY = "log", "dispersed"
+#: The kind of folder a run writes (OutputFolder.claim): a sweep's folder is refused.
+FOLDER_KIND = "run"
 #: Seconds of mission a streamed run flies per chunk (its log buffer holds that many ticks; one log part each).
 CHUNK_SECONDS = STREAM_CHUNK_SECONDS
 #: How long the safe action may last after an abort before the run ends (s).
@@ -308,22 +313,67 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
                      leg_figures=LegFigures(accumulator))
 
 
+def run_id(files: Mapping[str, bytes], origin: Mapping) -> str:
+    """A run's id: the first 32 hex digits of the SHA-256 of what makes its flight, the mission as flown and
+    the input files beside it (``files``: flown_files) and the versions of maresim, Python, numpy and numba
+    (``origin``: provenance). Two runs share it only when they fly the same, bit for bit; it is in every
+    part of the log and in summary.json, so that a folder's files are known to be of one run."""
+    import hashlib
+
+    made_of = {"files": {name: hashlib.sha256(content).hexdigest() for name, content in sorted(files.items())},
+               "versions": {key: origin[key] for key in ("maresim", "python", "numpy", "numba")}}
+    return hashlib.sha256(json.dumps(made_of, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _refuse_overwriting_inputs(folder: OutputFolder, loaded: LoadedMission, names: tuple[str, ...]) -> None:
+    """InputError when a file the run would replace in ``folder`` is one of the mission's inputs (by identity:
+    ``maresim run DIR/mission.toml --out DIR``, or through a symlink or a hard link)."""
+    for role, file in loaded.inputs.items():
+        for name in names:
+            if same_file(file.path, folder.file(name)):
+                raise InputError([f"its {name} is the {role} file this run reads ({file.path}): a run never "
+                                  f"replaces its own input; choose another output folder, or fly a copy of "
+                                  f"the file"], source=f"output folder {folder.path}")
+
+
+def clear_run(folder: OutputFolder) -> None:
+    """Remove the run a folder holds before another one writes its first file: summary.json first (the
+    folder no longer says complete), then the log (moved aside in one rename, then removed), then the rest;
+    a process killed at any point leaves the files of that one run, or fewer, never two runs' files."""
+    from ..report.mcap_export import MCAP_NAME
+    from ..report.mission_figures import FIGURE_NAMES
+    from .provenance import PROVENANCE_FILES
+
+    folder.remove((SUMMARY_NAME,))
+    folder.discard(LOG_NAME)
+    folder.remove((CSV_NAME, MCAP_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
+
+
 def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
-                   csv: bool, plots: bool, render: Callable[[MissionResult], Mapping[str, bytes]]
-                   ) -> tuple[MissionResult, list[Path]]:
+                   csv: bool, plots: bool, render: Callable[[MissionResult], Mapping[str, bytes]],
+                   dispersed: Mapping[str, float] | None = None) -> tuple[MissionResult, list[Path]]:
     """The outputs of a run into ``out_dir``: ``fill_log(writer)`` writes the log through ``writer`` (a
     LogPartWriter) and returns the result; see write_outputs."""
+    from ..report.mcap_export import MCAP_NAME
     from ..report.mission_figures import FIGURE_NAMES
     from .log_parts import LogPartWriter, StoredLog
     from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
 
     origin = provenance(loaded)
+    files = flown_files(loaded)
+    run = run_id(files, origin)
     with using(out_dir) as folder:
-        folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
-        written = [folder.write_bytes(name, content) for name, content in flown_files(loaded).items()]
+        folder.claim(FOLDER_KIND)
+        _refuse_overwriting_inputs(folder, loaded, (SUMMARY_NAME, CSV_NAME, MCAP_NAME, *FIGURE_NAMES,
+                                                     *PROVENANCE_FILES))
+        clear_run(folder)
+        written = [folder.write_bytes(name, content) for name, content in files.items()]
         log_folder = folder.subfolder(LOG_NAME)
-        writer = LogPartWriter(log_folder, {PARQUET_KEY: json.dumps(origin)},
+        writer = LogPartWriter(log_folder, {PARQUET_KEY: json.dumps(origin)}, run=run,
                                csv=folder.file(CSV_NAME) if csv else None)
+
+        def stored(result: MissionResult) -> MissionResult:  # its log read from the folder, bound to this run
+            return dataclasses.replace(result, log=StoredLog(log_folder, run=run, record=writer.record()))
 
         def write_summary(result: MissionResult) -> None:
             written.append(log_folder)
@@ -332,8 +382,10 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
             if plots and result.status != "failed":
                 pngs = render(result)
                 written.extend(folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES)
-            summary = {**summary_of(result), "complete": result.status != "failed",
-                       "files": [p.name for p in written], "provenance": origin}
+            summary = {**summary_of(result), "complete": result.status in STATUS_NAMES.values(),
+                       "files": [p.name for p in written], "provenance": origin, LOG_RECORD_KEY: writer.record()}
+            if dispersed is not None:
+                summary[DISPERSED_KEY] = dict(dispersed)
             written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))
 
         try:
@@ -343,25 +395,27 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
                 writer.close()  # every chunk flown is written, whatever stopped the run
         except SimulationError as exc:
             if isinstance(exc.partial, MissionResult):
-                exc.partial = dataclasses.replace(exc.partial, log=StoredLog(log_folder))
+                exc.partial = stored(exc.partial)
                 write_summary(exc.partial)
             raise
-        result = dataclasses.replace(result, log=StoredLog(log_folder))
+        result = stored(result)
         write_summary(result)
     return result, written
 
 
 def fly_to_folder(loaded: LoadedMission, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
                   render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs,
-                  settings: PlantSettings | None = None) -> tuple[MissionResult, list[Path]]:
+                  settings: PlantSettings | None = None,
+                  dispersed: Mapping[str, float] | None = None) -> tuple[MissionResult, list[Path]]:
     """Fly ``loaded`` into ``out_dir`` as it goes (fly_streamed), in memory that does not grow with the
     mission: what write_outputs writes, the log part by part as it is flown. Returns the result (its
     ``log`` a StoredLog of the folder, read when asked) and the files written. A run stopped by the
     integrator raises SimulationError after writing what was flown (summary.json with ``complete`` false);
-    a run killed leaves every part written before (and no summary.json)."""
+    a run killed leaves every part written before (and no summary.json). ``dispersed`` (the values a
+    sweep's dispersion drew for this run) is recorded in summary.json."""
     return _write_outputs(loaded, out_dir, lambda writer: fly_streamed(loaded, log_sink=writer.append,
                                                                        settings=settings),
-                          csv=csv, plots=plots, render=render)
+                          csv=csv, plots=plots, render=render, dispersed=dispersed)
 
 
 def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: bool = False, plots: bool = True,
@@ -370,18 +424,22 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
     folder of parts: maresim.flight.log_parts; log.csv with ``csv``), the figures (with ``plots``; never
     for a failed run) and summary.json into ``out_dir``.
 
-    Every file a previous run wrote there is removed first (summary.json first), each file is written
-    atomically, and summary.json comes last with ``complete`` (true: the run flew to its end and every
-    file of its ``files`` list is whole), ``files`` and ``provenance`` (also in the Parquet parts'
-    metadata): a folder without summary.json holds a run that was killed or failed while writing.
-    ``render`` draws the figures (the CLI draws them in parallel).
+    The folder is claimed as a run's (a sweep's folder is refused), a file the run would replace that is
+    one of its inputs is refused, and every file a previous run wrote there is removed before the first
+    new one is written (clear_run). Each file is written atomically, and summary.json comes last with
+    ``complete`` (true: the run flew to its end, completed, time_limit or aborted, and every file of its
+    ``files`` list is whole; false for a failed run and for the result of a Simulation still running),
+    ``files``, ``provenance`` (also in the Parquet parts' metadata) and ``log``, the record of the log (the
+    run's id, its rows, each part's name, rows, bytes and SHA-256), which every read checks: a folder
+    without summary.json holds a run that was killed or failed while writing. ``render`` draws the
+    figures (the CLI draws them in parallel).
     """
     from .log_parts import StoredLog
 
     log = result.log
     if isinstance(log, StoredLog):  # a streamed run's: copied part by part, never onto itself
         target = out_dir.path if isinstance(out_dir, OutputFolder) else Path(out_dir)
-        if (target / LOG_NAME).resolve() == log.path.resolve():
+        if same_file(target, log.path.parent) or same_file(target / LOG_NAME, log.path):  # by identity, not name
             raise InputError([f"{target}: this run's log is already written there (a run streamed into it); "
                               f"save it into another folder"], source="write_outputs")
 
@@ -398,5 +456,6 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
     return _write_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]
 
 
-__all__ = ["CHUNK_SECONDS", "CSV_NAME", "LOG_NAME", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",
-           "figure_pngs", "fly", "fly_streamed", "fly_to_folder", "leg_row", "summary_of", "write_outputs"]
+__all__ = ["CHUNK_SECONDS", "CSV_NAME", "DISPERSED_KEY", "FOLDER_KIND", "LOG_NAME", "LOG_RECORD_KEY", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",
+           "figure_pngs", "clear_run", "fly", "fly_streamed", "fly_to_folder", "leg_row", "run_id", "summary_of",
+           "write_outputs"]

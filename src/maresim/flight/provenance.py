@@ -54,8 +54,8 @@ def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
     data = _toml_value(dataclasses.asdict(loaded.mission))
     data["vehicle"] = FLOWN_VEHICLE
     files = {FLOWN_NAMES[role]: file.content for role, file in loaded.inputs.items() if role in FLOWN_NAMES}
-    if "plant vehicle" in loaded.inputs:
-        data["plant"]["vehicle"] = FLOWN_PLANT
+    if "plant vehicle" in loaded.inputs:  # a [plant] vehicle file, or a dispersed plant (a sweep's run)
+        data.setdefault("plant", {})["vehicle"] = FLOWN_PLANT
     text = _HEADER.format(version=__version__) + tomli_w.dumps(data)
     return {FLOWN_MISSION: text.encode("utf-8"), **files}
 

@@ -48,12 +48,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..output_folder import OutputFolder, using, write_atomic
+from ..output_folder import OutputFolder, check_recorded, using, write_atomic
 
 #: The file an export writes into a run folder.
 MCAP_NAME = "log.mcap"
-#: The files of a run folder an export reads (the names of maresim.flight.mission_run).
-LOG_FILE, SUMMARY_FILE = "log.parquet", "summary.json"
+#: The files of a run folder an export reads, summary.json's record of the log and the status of a run still
+#: flying (the names of maresim.flight.mission_run and log_parts).
+LOG_FILE, SUMMARY_FILE, LOG_RECORD, RUNNING_STATUS = "log.parquet", "summary.json", "log", "running"
 #: Foxglove frame ids.
 WORLD_FRAME, BODY_FRAME = "world", "base_link"
 #: The formats of ``maresim export --format``.
@@ -175,12 +176,25 @@ def read_run(folder: str | os.PathLike) -> _Run:
             or not all(isinstance(shape, dict) for shape in geometry)):
         raise _refuse(folder, f"{SUMMARY_FILE} has no \"geometry\" list (one entry per leg): it was written "
                               "by an older maresim; fly the run again")
+    if summary.get("status") == RUNNING_STATUS:
+        raise _refuse(folder, f"{SUMMARY_FILE} is of a run still flying (status {RUNNING_STATUS!r}: a Simulation's "
+                              "result saved mid-run); export the run once it has ended")
+    record = summary.get(LOG_RECORD)
+    if not (isinstance(record, dict) and isinstance(record.get("parts"), list) and isinstance(record.get("rows"), int)):
+        raise _refuse(folder, f"{SUMMARY_FILE} has no record of the log's parts ({LOG_RECORD!r}): it was written "
+                              "by an older maresim, or damaged; fly the run again")
+    if log_path.is_dir():
+        damaged = check_recorded(log_path, record["parts"], hashes=True)
+        if damaged:
+            raise _refuse(folder, f"{LOG_FILE} differs from the record in {SUMMARY_FILE}: " + "; ".join(damaged))
     import pyarrow.parquet as pq
 
     try:
         table = pq.read_table(log_path)
     except Exception as exc:  # pyarrow raises its own errors for a damaged file
         raise _refuse(folder, f"{LOG_FILE} cannot be read: {exc}") from None
+    if table.num_rows != record["rows"]:
+        raise _refuse(folder, f"{LOG_FILE} holds {table.num_rows} rows, recorded as {record['rows']} in {SUMMARY_FILE}")
     columns = {}
     for name in table.column_names:
         chunked = table.column(name)
