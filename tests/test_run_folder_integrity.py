@@ -422,3 +422,13 @@ def test_a_result_saved_mid_run_says_incomplete_and_is_not_exported(flown, tmp_p
     simulation.run()
     simulation.result().save(tmp_path / "end")
     assert json.loads((tmp_path / "end" / "summary.json").read_text())["complete"] is True
+
+
+def test_the_export_reads_the_names_the_run_writes():
+    """maresim.report.mcap_export (below the flight layer) restates the run folder's names; they must be the
+    flight's. Planted: the record's key renamed on one side only (every export refused)."""
+    from maresim.flight import mission_run
+    from maresim.report import mcap_export
+
+    assert (mcap_export.LOG_FILE, mcap_export.SUMMARY_FILE, mcap_export.LOG_RECORD, mcap_export.RUNNING_STATUS) == (
+        mission_run.LOG_NAME, mission_run.SUMMARY_NAME, mission_run.LOG_RECORD_KEY, mission_run.RUNNING_STATUS)
