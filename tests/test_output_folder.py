@@ -238,3 +238,24 @@ def test_the_library_draws_the_figures_without_forking(short_result, tmp_path, m
     written = write_outputs(short_result, tmp_path)
     pngs = [path for path in written if path.suffix == ".png"]
     assert len(pngs) == 5 and all(path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for path in pngs)
+
+
+def test_a_folder_moved_aside_by_a_killed_writer_is_removed_by_the_next_and_never_followed(tmp_path):
+    """discard() renames a subfolder aside, then removes it; a process killed between the two leaves it under
+    a temporary name, which the next writer removes, without following a symlink inside it to the file
+    it names. Planted: leftovers removed as files only (the folder aside stayed, with the old run's parts)."""
+    outside = tmp_path / "keep.txt"
+    outside.write_text("mine")
+    folder = tmp_path / "out"
+    with OutputFolder(folder) as out:
+        log = out.subfolder("log.parquet")
+        (log / "part-00000.parquet").write_bytes(b"old")
+        out.discard("log.parquet")
+        assert not (folder / "log.parquet").exists()
+        aside = folder / ".maresim-0123456789abcdef.tmp"  # as a kill after the rename leaves it
+        aside.mkdir()
+        (aside / "part-00000.parquet").write_bytes(b"old")
+        (aside / "link").symlink_to(outside)
+    with OutputFolder(folder):
+        assert sorted(p.name for p in folder.iterdir()) == [LOCK_NAME]
+    assert outside.read_text() == "mine"
