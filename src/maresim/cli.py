@@ -164,11 +164,12 @@ class _FigureWorker:
     def render(self, result) -> dict[str, bytes]:
         import threading
 
-        from .report.mission_figures import FIGURE_NAMES, render_mission_figure
+        from .report.mission_figures import figure_names, render_mission_figure
         from .flight.mission_run import figure_inputs
 
         inputs = figure_inputs(result)
-        left, sent, lock = list(FIGURE_NAMES), {}, threading.Lock()
+        names = figure_names(inputs["log"])
+        left, sent, lock = list(names), {}, threading.Lock()
 
         def feed(_done=None) -> None:  # runs here first, then in the pool's thread as each figure comes back
             with lock:
@@ -199,7 +200,7 @@ class _FigureWorker:
                 pngs[name] = future.result()
             except Exception:  # the worker died or failed: draw it here (a real error shows again here)
                 pngs[name] = render_mission_figure(name, **inputs)
-        return pngs
+        return {name: pngs[name] for name in names}
 
 
 @app.command()

@@ -251,6 +251,7 @@ def summary_of(result: MissionResult) -> dict:
         "supervisor": result.supervisor,
         "duration": result.duration,
         "current": list(result.current),
+        "origin": dataclasses.asdict(result.mission.mission.origin) if result.mission.mission.origin else None,
     }
     return summary_document(result.leg_figures.figures(result.legs), result.legs, extra)
 
@@ -262,17 +263,18 @@ def figure_inputs(result: MissionResult) -> dict:
 
     drawn = result.figure_log
     if isinstance(drawn, TickLog):
-        drawn = summarize(drawn, chunk_ticks(result.mission.gains.loop.control_period))
+        drawn = summarize(drawn, chunk_ticks(result.mission.gains.loop.control_period), legs=result.legs)
     return {"log": drawn, "legs": result.legs, "current": result.current, "max_force": result.max_force,
-            "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}"}
+            "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}",
+            "requirements": dict(result.mission.mission.requirements)}
 
 
 def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     """Every mission figure of ``result`` as PNG bytes by file name, drawn in this process."""
-    from ..report.mission_figures import FIGURE_NAMES, render_mission_figure
+    from ..report.mission_figures import figure_names, render_mission_figure
 
     inputs = figure_inputs(result)
-    return {name: render_mission_figure(name, **inputs) for name in FIGURE_NAMES}
+    return {name: render_mission_figure(name, **inputs) for name in figure_names(inputs["log"])}
 
 
 def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None, figures: bool = True,
@@ -293,7 +295,7 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
                             log_rows=chunk_ticks(loaded.gains.loop.control_period, chunk_seconds))
     every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
     accumulator = LegFiguresAccumulator(planned_legs(loaded), simulation.max_force, max_rows=simulation.ticks)
-    figure_log = FigureLog() if figures else None
+    figure_log = FigureLog(legs=planned_legs(loaded)) if figures else None
     logger.info("flying %s in chunks of %g s: %d legs, %d ticks at most", loaded.mission.name, chunk_seconds,
                 len(loaded.mission.legs), simulation.ticks)
     for first, chunk in simulation.chunks():
@@ -331,7 +333,7 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
                 written.append(folder.file(CSV_NAME))
             if plots and result.status != "failed":
                 pngs = render(result)
-                written.extend(folder.write_bytes(name, pngs[name]) for name in FIGURE_NAMES)
+                written.extend(folder.write_bytes(name, png) for name, png in pngs.items())
             summary = {**summary_of(result), "complete": result.status != "failed",
                        "files": [p.name for p in written], "provenance": origin}
             written.append(folder.write_text(SUMMARY_NAME, json.dumps(summary, indent=2, allow_nan=False)))

@@ -510,6 +510,8 @@ PITCH = Range(-(90.0 - PITCH_MARGIN_DEG), 90.0 - PITCH_MARGIN_DEG, "deg",
               f"the simulation stops within {PITCH_MARGIN_DEG:g} deg of +-90 deg, where the Euler angles are singular",
               low_open=True, high_open=True)
 ROLL = Range(-180.0, 180.0, "deg", "one turn")
+LATITUDE = Range(-90.0, 90.0, "deg", "from the south pole to the north pole")
+LONGITUDE = Range(-180.0, 180.0, "deg", "once around the Earth, east positive")
 START_SPEED = Range(-SPEED_LIMIT, SPEED_LIMIT, "m/s", "no AUV is faster through the water")
 FIX_SIGMA = Range(0.0, 1000.0, "m", "acoustic positioning off by more than 1 km is no positioning")
 OUTLIER_SIZE = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
@@ -542,6 +544,9 @@ def mission_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | N
     problems.append(PITCH.problem("start.attitude_deg[1]", start.attitude_deg[1]))
     problems.append(HEADING.problem("start.attitude_deg[2]", start.attitude_deg[2]))
     problems.extend(START_SPEED.problem(f"start.velocity[{i}]", start.velocity[i]) for i in range(3))
+    if mission.origin is not None:
+        problems.append(LATITUDE.problem("origin.latitude", mission.origin.latitude))
+        problems.append(LONGITUDE.problem("origin.longitude", mission.origin.longitude))
     if not mission.legs:
         problems.append("legs = []: must list at least one leg")
     for index, leg in enumerate(mission.legs):

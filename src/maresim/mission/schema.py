@@ -143,6 +143,15 @@ class Estimator:
 
 
 @_record
+class Origin:
+    """Where the mission's NED origin lies on the Earth (WGS 84, degrees; north and east positive), so that
+    an export can place the run on a map; maresim's simulation itself is in the local NED frame."""
+
+    latitude: Real
+    longitude: Real
+
+
+@_record
 class Safety:
     """The supervisor's limits: ``max_depth`` (m; default the vehicle's rated depth), the largest
     position uncertainty (1 sigma, m), what a thruster fault does, and the safe action on abort."""
@@ -227,6 +236,7 @@ class Mission:
     seed: Annotated[WholeNumber, Field(ge=0)]
     max_time: Positive
     start: Start
+    origin: Origin | None = None
     current: Current | None = None
     plant: Plant | None = None
     positioning: Positioning | None = None

@@ -37,15 +37,24 @@ to a figure worker), which ``maresim.report.mission_figures`` draws as it draws 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
+from ..sim.legs import LegInfo
 from ..sim.log import TickLog
+from .metrics import leg_path_error
 
 #: The columns of the time plots of maresim.report.mission_figures.
 SERIES_COLUMNS = ("z", "z_ref", "theta", "theta_ref", "u", "u_ref", "w", "w_ref", "q", "q_ref", "r", "r_ref",
                   "f_port", "f_starboard", "f_fore", "f_aft", "f_port_cmd", "f_starboard_cmd", "f_fore_cmd",
-                  "f_aft_cmd", "V_vertical", "V_horizontal")
+                  "f_aft_cmd", "V_vertical", "V_horizontal", "sigma_x", "sigma_y")
+#: Series computed from every tick's true state (``derived_series``) and kept as the log's columns are:
+#: the true path error of the leg flown (maresim.report.metrics.leg_path_error: the signed cross-track
+#: distance of a line, waypoints or rows leg, the distance to a circle minus its radius, the distance to
+#: a goto target; NaN on a leg without geometry) and the estimate's error x_est - x, y_est - y (m; NaN
+#: without positioning).
+DERIVED_COLUMNS = ("path_error", "x_error", "y_error")
 #: The columns of the plan view's paths (the true path by leg and the estimate).
 PLAN_COLUMNS = ("t", "leg", "x", "y", "x_est", "y_est")
 #: The columns of the fixes on the plan view (x, y: to show a rejected fix only near the vehicle).
@@ -68,6 +77,20 @@ class FigureSummary:
 
     def __len__(self) -> int:
         return self.rows
+
+
+def derived_series(log: TickLog, legs: Sequence[LegInfo]) -> np.ndarray:
+    """The DERIVED_COLUMNS of every row of ``log`` (rows x 3), from its true x, y and its estimate; the
+    path error of a row is that of the leg of ``legs`` whose index its ``leg`` column holds."""
+    x, y, leg = log["x"], log["y"], log["leg"]
+    path_error = np.full(len(log), np.nan)
+    by_index = {info.index: info for info in legs}
+    for index in np.unique(leg[np.isfinite(leg)]) if by_index else ():  # the legs of these rows, not all legs
+        info = by_index.get(int(index))
+        if info is not None:
+            rows = np.flatnonzero(leg == index)
+            path_error[rows] = leg_path_error(x[rows], y[rows], info, path_error[rows])
+    return np.column_stack([path_error, log["x_est"] - x, log["y_est"] - y])
 
 
 def _merge(a: tuple, b: tuple) -> tuple:
@@ -196,18 +219,22 @@ class FigureLog:
 
     ``bins``: buckets of the time series kept (between ``bins`` and ``2 * bins``), and at most ``2 * bins``
     rows of each path and fixes of each status. The columns named are those every chunk must have.
+    ``legs``: the run's legs with their geometry (their times are not used), for the true path error of
+    DERIVED_COLUMNS (NaN on every tick without them).
     """
 
-    def __init__(self, bins: int = BINS, *, series: tuple[str, ...] = SERIES_COLUMNS,
+    def __init__(self, bins: int = BINS, *, legs: Sequence[LegInfo] = (), series: tuple[str, ...] = SERIES_COLUMNS,
                  plan: tuple[str, ...] = PLAN_COLUMNS, fixes: tuple[str, ...] = FIX_COLUMNS) -> None:
         if bins < 1:
             raise ValueError(f"bins = {bins}: must be at least 1")
         self.limit = 2 * int(bins)
+        self.legs = tuple(legs)
         self.series_columns, self.plan_columns, self.fix_columns = tuple(series), tuple(plan), tuple(fixes)
+        self.kept_columns = (*self.series_columns, *DERIVED_COLUMNS)  # the columns of the series kept
         self.rows = 0
         self.width = 1
         self.count = 0  # buckets in use
-        n = len(self.series_columns)
+        n = len(self.kept_columns)
         self.low = np.full((self.limit, n), np.nan)
         self.high = np.full((self.limit, n), np.nan)
         self.low_first = np.ones((self.limit, n), dtype=np.bool_)
@@ -228,7 +255,7 @@ class FigureLog:
 
     def _bind(self, chunk: TickLog) -> None:
         self.columns, self.categories = chunk.columns, dict(chunk.categories)
-        missing = [name for name in (*self.series_columns, *self.plan_columns, *self.fix_columns)
+        missing = [name for name in (*self.series_columns, *self.plan_columns, *self.fix_columns, "x_est", "y_est")
                    if name not in chunk.columns]
         if missing:
             raise KeyError(f"the log has no column {', '.join(sorted(set(missing)))} that the figures draw")
@@ -254,7 +281,8 @@ class FigureLog:
         width = _width(self.rows, self.limit)
         while self.width < width:
             self._double()
-        self._fold(data[:, self._series_index], data[:, self._t], first)
+        self._fold(np.column_stack([data[:, self._series_index], derived_series(chunk, self.legs)]), data[:, self._t],
+                   first)
         plan = data[:, self._plan_index]
         for path in self.paths:
             path.add(plan, first, self.last)
@@ -336,7 +364,7 @@ class FigureLog:
             values[1::2] = np.where(low_first, high, low)
             t = np.empty(2 * n)
             t[0::2], t[1::2] = self.t0[:n], self.t1[:n]
-        series = TickLog(columns=("t", *self.series_columns), data=np.column_stack([t, values]),
+        series = TickLog(columns=("t", *self.kept_columns), data=np.column_stack([t, values]),
                          categories=self._categories(self.series_columns))
         last = np.reshape([] if self.last is None else self.last, (-1, len(self.plan_columns)))  # none: no tick
         order = np.concatenate([*(p.order for p in self.paths), self.boundary_order,
@@ -368,9 +396,9 @@ class FigureLog:
         return sum(array.nbytes for array in arrays)
 
 
-def summarize(log: TickLog, chunk: int = 6000, bins: int = BINS) -> FigureSummary:
-    """The FigureSummary of a whole ``log`` fed in chunks of ``chunk`` rows."""
-    figure_log = FigureLog(bins)
+def summarize(log: TickLog, chunk: int = 6000, bins: int = BINS, legs: Sequence[LegInfo] = ()) -> FigureSummary:
+    """The FigureSummary of a whole ``log`` fed in chunks of ``chunk`` rows (``legs``: as for FigureLog)."""
+    figure_log = FigureLog(bins, legs=legs)
     for piece in log.chunks(chunk) if len(log) else (log,):  # an empty log still names its columns
         figure_log.add(piece)
     return figure_log.summary()
