@@ -10,9 +10,9 @@ import pytest
 from matplotlib.patches import Circle, FancyArrowPatch
 
 from maresim.sim.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
-from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_FLOOR, depth_pitch_figure, envelope,
-                                            leg_color, lyapunov_figure, plan_figure, thrusts_figure,
-                                            write_mission_figures)
+from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, PATH_ERROR_FLOOR, depth_pitch_figure,
+                                            envelope, estimate_figure, figure_names, leg_color, lyapunov_figure,
+                                            path_error_figure, plan_figure, thrusts_figure, write_mission_figures)
 from maresim.sim.log import TickLog
 from synthetic import NAN_UNLESS_SET, tick_log
 
@@ -100,9 +100,10 @@ def test_every_figure_is_written_as_a_png(mission, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no log-axis or layout warnings either
         paths = write_mission_figures(log, legs, current=CURRENT, max_force=MAX_FORCE, title="tour", out_dir=out)
-    assert [path.name for path in paths] == list(FIGURE_NAMES)
+    assert [path.name for path in paths] == list(figure_names(log))
     assert [path.name for path in paths] == ["plan.png", "depth_pitch.png", "speeds.png", "thrusts.png",
-                                             "lyapunov.png"]
+                                             "lyapunov.png", "path_error.png"]  # no estimate: no estimate.png
+    assert FIGURE_NAMES == (*figure_names(log), "estimate.png")
     for path in paths:
         assert path.parent == out and path.is_file()
         assert path.read_bytes()[:8] == PNG_SIGNATURE
@@ -211,19 +212,111 @@ def test_thrust_limits_are_marked_per_thruster(mission):
 
 
 def test_lyapunov_zero_and_nan_do_not_break_the_log_axis(mission):
+    """Each V on its own log panel spanning LYAPUNOV_DECADES below 3x its largest value (taken from the log
+    here); V = 0 drawn at the panel's bottom, NaN a gap. Planted: both panels' limits from V_vertical;
+    zeros left at 0 (a log-axis warning)."""
     log, legs = mission
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         figure = lyapunov_figure(log, legs, title="tour")
         figure.canvas.draw()
-    axis = figure.axes[0]
-    assert axis.get_yscale() == "log"
-    low, high = axis.get_ylim()
-    assert 0.0 < low < LYAPUNOV_FLOOR and np.isfinite(high) and high >= 1.0
-    vertical = next(line for line in axis.lines if line.get_label() == "V_vertical").get_ydata()
-    assert np.nanmin(vertical) == LYAPUNOV_FLOOR  # zeros drawn at the floor
-    horizontal = next(line for line in axis.lines if line.get_label() == "V_horizontal").get_ydata()
-    assert np.isnan(horizontal).sum() == np.isnan(log["V_horizontal"]).sum() > 0  # NaN stays a gap
+    assert len(figure.axes) == 2
+    for axis, name in zip(figure.axes, ("V_vertical", "V_horizontal")):
+        assert axis.get_yscale() == "log"
+        top = 3.0 * np.nanmax(log[name])
+        assert axis.get_ylim() == pytest.approx((top * 10.0 ** -LYAPUNOV_DECADES, top))
+        line = next(line for line in axis.lines if line.get_label() == f"{name}: largest of each run").get_ydata()
+        assert np.nanmax(line) == pytest.approx(np.nanmax(log[name]))
+        if name == "V_vertical":
+            assert np.nanmin(line) == pytest.approx(top * 10.0 ** -LYAPUNOV_DECADES)  # zeros drawn at the bottom
+        else:
+            assert np.isnan(line).sum() == np.isnan(log[name]).sum() > 0  # NaN stays a gap (a short log: a run a tick)
+
+
+def _text_boxes(figure) -> list:
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    return [(text.get_text().strip(), text.get_window_extent(renderer))
+            for text in figure.axes[0].texts if text.get_visible()]
+
+
+def test_leg_names_do_not_overlap():
+    """Legs starting 1 s apart in a 700 s run (the tour's dive and hold): every name is shown and no two
+    boxes meet; a leg far from them keeps its name at the top. Planted: names left where they are drawn
+    (the first two overlap)."""
+    t = np.arange(0.0, 700.0, 0.5)
+    starts = (0.0, 1.0, 2.0, 350.0)
+    leg_column = np.searchsorted(np.asarray(starts), t, side="right") - 1.0
+    log = _log({"t": t, "leg": leg_column, "z": 1.0, "z_ref": 1.0}, t.size)
+    names = ("dive", "depth and pitch hold", "line", "circle")
+    legs = [LegInfo(index=k, name=name, vertical_mode="depth", horizontal_mode="velocity", geometry={}, until={},
+                    start_time=start, end_time=(starts[k + 1] if k + 1 < len(starts) else 699.5),
+                    end_condition_met=True) for k, (name, start) in enumerate(zip(names, starts))]
+    for build in (lambda: depth_pitch_figure(log, legs, title="t"), lambda: lyapunov_figure(log, legs, title="t"),
+                  lambda: path_error_figure(log, legs, title="t")):
+        boxes = _text_boxes(build())
+        assert [name for name, _ in boxes if name in names] == list(names)
+        shown = [box for name, box in boxes if name in names]
+        for i, a in enumerate(shown):
+            for b in shown[i + 1:]:
+                assert not a.overlaps(b)
+        tops = [box.y1 for box in shown]
+        assert tops[3] == pytest.approx(tops[0]) and tops[1] < tops[0] and tops[2] < tops[1]
+
+
+def test_the_path_error_is_the_true_distance_to_each_legs_path_with_its_requirements(mission):
+    """path_error.png draws, per leg with a path, the true path error written here from the mission's
+    geometry (the line runs north along y = 50: cross-track y - 50, + to the right; the circle: distance
+    to its centre minus 5 m; the goto: distance to its target), and each requirement the mission sets for
+    that family as a line over the leg's times. Planted: the cross-track's sign flipped; the error taken
+    from the logged cross_track (the controller's); the circle's bound drawn on the line leg."""
+    log, legs = mission
+    requirements = {"cross_track_max": 2.0, "radial_rms": 0.7, "hold_max": 3.0, "depth_rms": 0.1}
+    figure = path_error_figure(log, legs, title="tour", requirements=requirements)
+    signed, size = figure.axes
+    x, y, t = log["x"], log["y"], log.t
+    expected = {"line": y - 50.0, "circle": np.hypot(x - 225.0, y - 50.0) - 5.0,
+                "goto": np.hypot(x - 250.0, y - 80.0)}
+    drawn = {line.get_label(): line for line in signed.lines}
+    assert sorted(label for label in drawn if not label.startswith("_")) == ["1: line (line)", "2: circle (circle)",
+                                                                             "3: hold (goto)"]
+    for leg in legs:
+        if leg.horizontal_mode not in expected:
+            continue
+        line = drawn[f"{leg.index}: {leg.name} ({leg.horizontal_mode})"]
+        rows = np.flatnonzero(np.isin(t, line.get_xdata()))
+        assert np.allclose(line.get_ydata(), expected[leg.horizontal_mode][rows], atol=1e-12)
+        assert line.get_color() == leg_color(leg.index)
+    assert np.max(drawn["1: line (line)"].get_ydata()) > 5.0  # the approach from the right: positive
+    bounds = {line.get_label(): (tuple(line.get_xdata()), tuple(line.get_ydata())) for line in size.lines
+              if line.get_label().startswith("requirement")}
+    line_leg, circle_leg, goto_leg = legs[1], legs[2], legs[3]
+    assert bounds == {"requirement cross_track_max = 2 m": ((line_leg.start_time, line_leg.end_time), (2.0, 2.0)),
+                      "requirement radial_rms = 0.7 m": ((circle_leg.start_time, circle_leg.end_time), (0.7, 0.7)),
+                      "requirement hold_max = 3 m": ((goto_leg.start_time, goto_leg.end_time), (3.0, 3.0))}
+    assert size.get_yscale() == "log" and size.get_ylim()[0] >= 0.8 * PATH_ERROR_FLOOR
+
+
+def test_the_estimate_error_is_the_estimate_minus_the_truth_within_its_two_sigma_band(mission):
+    """estimate.png: x_est - x and y_est - y of the log (north and east panels) and a band of +-2 sigma_x,
+    +-2 sigma_y. Planted: x - x_est; the band one sigma wide; the east panel drawn from sigma_x."""
+    log, legs = mission
+    n = len(log)
+    t = log.t
+    columns = {name: log[name] for name in log.columns}
+    columns.update(x_est=log["x"] + 0.3 * np.sin(t / 7.0), y_est=log["y"] - 0.2, sigma_x=0.5 + 0.1 * np.cos(t),
+                   sigma_y=np.full(n, 0.25))
+    estimated = _log(columns, n)
+    assert figure_names(estimated) == FIGURE_NAMES
+    figure = estimate_figure(estimated, legs, title="tour")
+    for axis, (error, sigma) in zip(figure.axes, ((0.3 * np.sin(t / 7.0), 0.5 + 0.1 * np.cos(t)),
+                                                  (np.full(n, -0.2), np.full(n, 0.25)))):
+        line = next(line for line in axis.lines if "_est -" in line.get_label())
+        assert np.allclose(line.get_xdata(), t) and np.allclose(line.get_ydata(), error, atol=1e-12)
+        band, = axis.collections
+        edges = np.concatenate([path.vertices for path in band.get_paths()])
+        assert np.max(edges[:, 1]) == pytest.approx(2.0 * np.max(sigma))
+        assert np.min(edges[:, 1]) == pytest.approx(-2.0 * np.max(sigma))
 
 
 def test_all_nan_and_empty_logs_still_give_every_figure(tmp_path):
@@ -238,7 +331,7 @@ def test_all_nan_and_empty_logs_still_give_every_figure(tmp_path):
             warnings.simplefilter("error")
             paths = write_mission_figures(log, [leg], current=CURRENT, max_force=MAX_FORCE, title=name,
                                           out_dir=tmp_path / name)
-        assert len(paths) == 5 and all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
+        assert len(paths) == 6 and all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
 
 
 def test_long_series_are_thinned_keeping_peaks_and_gaps():

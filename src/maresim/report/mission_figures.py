@@ -22,7 +22,7 @@ another process): the figures look the same from either.
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -37,7 +37,7 @@ from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
-from .figure_log import BINS, FigureLog, FigureSummary  # noqa: E402
+from .figure_log import BINS, DERIVED_COLUMNS, SERIES_COLUMNS, FigureLog, FigureSummary, derived_series  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
@@ -60,6 +60,8 @@ MARGINS = {"left": 0.12, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, 
 PNG_COMPRESSION = 1
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
 GEOMETRY_COLOR = "0.15"
+#: Leg names on the time plots: their top (axes fraction), the gap between two stacked (pixels), their gid.
+LEG_NAME_TOP, LEG_NAME_GAP, LEG_NAME_GID = 0.98, 3.0, "leg name"
 
 
 def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray]:
@@ -85,9 +87,11 @@ def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tu
     return t[keep], values[keep]
 
 
-def _views(log: Drawable) -> FigureSummary:
-    """What the figures draw from ``log``: a whole TickLog is its own series, plan and fixes; a FigureLog
-    (maresim.report.figure_log) gives its bounded summary."""
+def _views(log: Drawable, legs: Sequence[LegInfo] = ()) -> FigureSummary:
+    """What the figures draw from ``log``: a whole TickLog is its own plan and fixes, and its series
+    columns with the DERIVED_COLUMNS of figure_log computed from it (the path error from ``legs``); a
+    FigureLog (maresim.report.figure_log) gives its bounded summary, whose derived series are those of
+    the legs it was given."""
     if isinstance(log, FigureLog):
         log = log.summary()
     if isinstance(log, FigureSummary):
@@ -98,7 +102,11 @@ def _views(log: Drawable) -> FigureSummary:
         labels = log.categories["fix_status"]
         codes = np.bincount(log["fix_status"][fixes].astype(np.int64), minlength=len(labels))
         counts = {labels[code]: int(count) for code, count in enumerate(codes) if count}
-    return FigureSummary(series=log, plan=log, fixes=log, fix_counts=counts, rows=len(log))
+    names = ("t", *(name for name in SERIES_COLUMNS if name in log.columns))
+    series = TickLog(columns=(*names, *DERIVED_COLUMNS),
+                     data=np.column_stack([*(log[name] for name in names), derived_series(log, legs)]),
+                     categories={name: labels for name, labels in log.categories.items() if name in names})
+    return FigureSummary(series=series, plan=log, fixes=log, fix_counts=counts, rows=len(log))
 
 
 def _plot_series(axis, t: np.ndarray, values: np.ndarray, **style):
@@ -115,14 +123,47 @@ def _legend_label(leg: LegInfo) -> str:
 
 
 def _mark_legs(axis, legs: Sequence[LegInfo], *, names: bool) -> None:
-    """A vertical line at the start of every leg, with the leg's name written along it if ``names``."""
+    """A vertical line at the start of every leg, with the leg's name written along it, just after it, if
+    ``names`` (``_place`` then moves names that would overlap apart: see ``_spread_leg_names``)."""
     on_top = blended_transform_factory(axis.transData, axis.transAxes)
     for leg in legs:
         axis.axvline(leg.start_time, color="0.45", linewidth=0.8, linestyle="-", zorder=0.5)
-        if names:
-            axis.text(leg.start_time, 0.98, f" {leg.name}", transform=on_top, rotation=90, va="top",
-                      ha="right", fontsize=8, color="0.25", clip_on=True,
+        if names and np.isfinite(leg.start_time):
+            axis.text(leg.start_time, LEG_NAME_TOP, f"{leg.name} ", transform=on_top, rotation=90, va="top",
+                      ha="left", fontsize=8, color="0.25", clip_on=True, gid=f"{LEG_NAME_GID} {leg.index}",
                       bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 1.0})
+
+
+def _spread_leg_names(axis) -> None:
+    """Move the leg names of ``axis`` (in time order) down their lines until none overlaps another: a name
+    whose box meets one placed before goes below it. A name that no longer fits in the axes is shortened
+    to the leg's number, then left out. Measured in the figure's pixels once the axes are placed."""
+    texts = [text for text in axis.texts if str(text.get_gid()).startswith(LEG_NAME_GID)]
+    if not texts:
+        return
+    renderer = axis.figure.canvas.get_renderer()
+    bottom = axis.get_window_extent(renderer).y0
+    to_axes = axis.transAxes.inverted()
+    placed = []
+    for text in texts:
+        for attempt in (text.get_text(), text.get_gid().rsplit(" ", 1)[1] + " "):  # the name, then the number
+            text.set_text(attempt)
+            text.set_y(LEG_NAME_TOP)
+            box = text.get_window_extent(renderer)
+            while box.y0 >= bottom:
+                hit = [other for other in placed if other.x0 < box.x1 + 1 and box.x0 < other.x1 + 1
+                       and other.y0 < box.y1 + 1 and box.y0 < other.y1 + 1]
+                if not hit:
+                    break
+                top = min(other.y0 for other in hit) - LEG_NAME_GAP
+                text.set_y(to_axes.transform((0.0, top))[1])
+                box = text.get_window_extent(renderer)
+            if box.y0 >= bottom:
+                break
+        else:
+            text.set_visible(False)
+            continue
+        placed.append(box)
 
 
 def _finish_time_axis(axis, ylabel: str, title: str | None = None) -> None:
@@ -159,6 +200,8 @@ def _place(figure: Figure, axes) -> None:
     for axis, gap in zip(axes, [*gaps, 0.0]):
         axis.set_position([left / width, (top - each) / height, span / width, each / height])
         top -= each + gap
+    for axis in axes:
+        _spread_leg_names(axis)
 
 
 def _new_figure(rows: int, height: float, title: str):
@@ -319,47 +362,203 @@ def thrusts_figure(log: Drawable, legs: Sequence[LegInfo], *, max_force: np.ndar
     return figure
 
 
+def band(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, low, high)``: of every run of ``ceil(n / bins)`` consecutive samples (one sample each for
+    a short series; the two rows of a figure log's bucket for its summary), its first time and its
+    smallest and largest finite value (NaN for a run without one)."""
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    n = values.size
+    if n == 0:
+        return t, values, values
+    run = -(-n // bins)
+    padded = np.full(run * (-(-n // run)), np.nan)
+    padded[:n] = values
+    blocks = padded.reshape(-1, run)
+    with np.errstate(all="ignore"):
+        empty = np.isnan(blocks).all(axis=1)
+        low = np.where(empty, np.nan, np.nanmin(np.where(np.isnan(blocks), np.inf, blocks), axis=1))
+        high = np.where(empty, np.nan, np.nanmax(np.where(np.isnan(blocks), -np.inf, blocks), axis=1))
+    return t[::run], low, high
+
+
+#: The Lyapunov plot spans at most this many decades below its highest value; lower values (and V = 0)
+#: are drawn at its bottom.
+LYAPUNOV_DECADES = 8.0
+
+
+def _lyapunov_range(highs: np.ndarray) -> tuple[float, float]:
+    """(bottom, top) of a Lyapunov panel: top 3x the largest value, bottom LYAPUNOV_DECADES below it (at
+    least LYAPUNOV_FLOOR); from the largest value alone, which every summary of the log keeps."""
+    finite = highs[np.isfinite(highs) & (highs > 0.0)]
+    if not finite.size:
+        return LYAPUNOV_FLOOR, 1.0
+    top = 3.0 * float(finite.max())
+    return max(top * 10.0 ** -LYAPUNOV_DECADES, LYAPUNOV_FLOOR), top
+
+
 def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
-    """V_vertical and V_horizontal on a log scale; V <= LYAPUNOV_FLOOR is drawn at the floor, NaN is a gap."""
-    log = _views(log).series
-    figure, (axis,) = _new_figure(1, 5.5, title)
+    """V_vertical and V_horizontal, one panel each on a log scale: the largest V of every run of ticks as
+    a line (its upper envelope: V should fall after every leg's start) over the band from the smallest to
+    the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value; values below
+    (V = 0 included) are drawn at the bottom; NaN is a gap."""
+    log = _views(log, legs).series
+    figure, axes = _new_figure(2, 7.5, title)
     t = log.t
-    highest = 0.0
-    for name, color in (("V_vertical", "tab:blue"), ("V_horizontal", "tab:orange")):
-        values = np.asarray(log[name], dtype=float)
-        shown = np.where(np.isfinite(values), np.maximum(values, LYAPUNOV_FLOOR), np.nan)
-        _plot_series(axis, t, shown, color=color, linewidth=1.2, label=name)
-        finite = shown[np.isfinite(shown)]
-        if finite.size:
-            highest = max(highest, float(finite.max()))
-    axis.set_yscale("log")
-    axis.set_ylim(LYAPUNOV_FLOOR / 3.0, max(10.0 * highest, 1.0))
-    _mark_legs(axis, legs, names=True)
-    _finish_time_axis(axis, r"$V = \frac{1}{2}\,e^{T} e$ (log scale)",
-                      f"Lyapunov functions of the velocity controllers (values <= {LYAPUNOV_FLOOR:g} drawn "
-                      f"at {LYAPUNOV_FLOOR:g})")
+    for number, (axis, name, color) in enumerate(zip(axes, ("V_vertical", "V_horizontal"), ("tab:blue", "tab:orange"))):
+        start, low, high = band(t, log[name])
+        bottom, top = _lyapunov_range(high)
+        low, high = (np.clip(values, bottom, top) for values in (low, high))
+        axis.fill_between(start, low, high, color=color, alpha=0.25, linewidth=0.0, label=f"{name}: range of each run")
+        axis.plot(start, high, color=color, linewidth=1.2, label=f"{name}: largest of each run")
+        axis.set_yscale("log")
+        axis.set_ylim(bottom, top)
+        _mark_legs(axis, legs, names=number == 0)
+        _finish_time_axis(axis, f"{name} (log)")
+    runs = -(-len(t) // ENVELOPE_BINS) if len(t) else 1
+    axes[0].set_title(r"Lyapunov functions $V = \frac{1}{2}\,e^{T} e$ of the velocity controllers; "
+                      f"a run is {runs} sample{'s' if runs > 1 else ''} (values below the axis drawn at its bottom)",
+                      fontsize=10)
     _place(figure, figure.axes)
     return figure
 
 
-#: Each figure's file name and how it is built from (log, legs, current, max_force, title).
+#: The requirements of docs/missions.md that bound a leg's path error, by the family of its mode
+#: (maresim.control.mode.FIGURES): a line at each one the mission sets, over the legs of that family.
+REQUIREMENT_LINES = {"path": ("cross_track_max", "cross_track_rms"), "circle": ("radial_max", "radial_rms"),
+                     "hold": ("hold_max", "hold_p95", "hold_rms")}
+#: The smallest |path error| the logarithmic panel shows (m): smaller ones are drawn at it.
+PATH_ERROR_FLOOR = 0.01
+_REQUIREMENT_STYLES = ("--", ":", "-.")
+
+
+def _path_family(leg: LegInfo) -> str | None:
+    return next((family for family in HORIZONTAL_BY_NAME[leg.horizontal_mode].metrics if family in REQUIREMENT_LINES),
+                None)
+
+
+def _leg_rows(t: np.ndarray, leg: LegInfo) -> np.ndarray:
+    """The samples of a time series within the leg's times (its start and end included)."""
+    return (t >= leg.start_time) & (t <= leg.end_time)
+
+
+def path_error_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str,
+                      requirements: Mapping[str, float] | None = None) -> Figure:
+    """The true path error of every leg with geometry (figure_log's ``path_error``: the signed cross-track
+    distance of a line, los, waypoints or rows leg, positive to the right; the distance to a circle minus
+    its radius; the distance to a goto target), in the leg's colour: signed on a linear axis, and its
+    magnitude on a log axis with a line at each bound of ``requirements`` (the mission's) that applies to
+    the leg (REQUIREMENT_LINES), over the leg's times."""
+    log = _views(log, legs).series
+    requirements = dict(requirements or {})
+    figure, (signed, size) = _new_figure(2, 7.5, title)
+    t, error = log.t, log["path_error"]
+    drawn = False
+    for leg in legs:
+        family = _path_family(leg)
+        rows = _leg_rows(t, leg)
+        if family is None or not np.any(np.isfinite(error[rows])):
+            continue
+        drawn = True
+        color = leg_color(leg.index)
+        label = f"{leg.index}: {leg.name} ({leg.horizontal_mode})"
+        _plot_series(signed, t[rows], error[rows], color=color, linewidth=1.2, label=label)
+        _plot_series(size, t[rows], np.maximum(np.abs(error[rows]), PATH_ERROR_FLOOR), color=color, linewidth=1.2)
+        for name, style in zip(REQUIREMENT_LINES[family], _REQUIREMENT_STYLES):
+            if name in requirements:
+                bound = float(requirements[name])
+                size.plot([leg.start_time, leg.end_time], [bound, bound], color="black", linestyle=style, linewidth=1.1,
+                          label=f"requirement {name} = {bound:g} m")
+    signed.axhline(0.0, color="0.3", linewidth=0.8)
+    size.set_yscale("log")
+    bottom, top = size.get_ylim() if drawn else (PATH_ERROR_FLOOR, 1.0)
+    size.set_ylim(max(bottom, PATH_ERROR_FLOOR * 0.8), max(top, 1.0))
+    handles, labels = size.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))  # one legend entry per requirement
+    _mark_legs(signed, legs, names=True)
+    _mark_legs(size, legs, names=False)
+    _finish_time_axis(signed, "path error (m)", "true path error of each leg: cross-track (+ right of the path), "
+                                                 "radial (+ outside the circle), distance to a goto target")
+    size.set_ylabel("|path error| (m, log)")
+    size.grid(True, alpha=0.3, which="both")
+    size.set_title(f"its size, with the mission's requirements (smaller than {PATH_ERROR_FLOOR:g} m drawn at "
+                   f"{PATH_ERROR_FLOOR:g} m; the summary judges them after convergence or settling)", fontsize=10)
+    if unique:
+        size.legend(list(unique.values()), list(unique), loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8,
+                    borderaxespad=0.0)
+    if not drawn:
+        signed.text(0.5, 0.5, "no leg of this run has a path (line, circle, goto, waypoints, rows)",
+                    transform=signed.transAxes, ha="center", va="center", color="0.3")
+    _place(figure, figure.axes)
+    return figure
+
+
+#: The estimate's band: this many of the filter's standard deviations.
+SIGMA_BAND = 2.0
+
+
+def estimate_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
+    """The estimate's true error x_est - x (north) and y_est - y (east) (m) against the filter's own
+    +-SIGMA_BAND sigma band (sigma_x, sigma_y, shaded): an error that leaves the band often means the
+    filter is overconfident."""
+    views = _views(log, legs)
+    log = views.series
+    figure, axes = _new_figure(2, 7.5, title)
+    t = log.t
+    for number, (axis, error, sigma, name) in enumerate(zip(axes, ("x_error", "y_error"), ("sigma_x", "sigma_y"),
+                                                            ("north", "east"))):
+        band_t, band_sigma = envelope(t, SIGMA_BAND * np.asarray(log[sigma], dtype=float))
+        axis.fill_between(band_t, -band_sigma, band_sigma, color="tab:orange", alpha=0.3, linewidth=0.0,
+                          label=f"\u00b1{SIGMA_BAND:g} {sigma} (the filter's)")
+        _plot_series(axis, t, log[error], color="tab:blue", linewidth=1.0,
+                     label=f"{error} = {'x' if name == 'north' else 'y'}_est - {'x' if name == 'north' else 'y'}")
+        axis.axhline(0.0, color="0.3", linewidth=0.8)
+        _mark_legs(axis, legs, names=number == 0)
+        _finish_time_axis(axis, f"{name} error (m)")
+    fixes = ", ".join(f"{count} {status}" for status, count in views.fix_counts.items()) or "none"
+    axes[0].set_title(f"error of the position estimate (true state) against its {SIGMA_BAND:g} sigma band; "
+                      f"fixes: {fixes}", fontsize=10)
+    _place(figure, figure.axes)
+    return figure
+
+
+#: Each figure's file name and how it is built from (log, legs, current, max_force, title, requirements).
 _BUILDERS = {
-    "plan.png": lambda log, legs, current, max_force, title: plan_figure(log, legs, current=current, title=title),
-    "depth_pitch.png": lambda log, legs, current, max_force, title: depth_pitch_figure(log, legs, title=title),
-    "speeds.png": lambda log, legs, current, max_force, title: speeds_figure(log, legs, title=title),
-    "thrusts.png": lambda log, legs, current, max_force, title: thrusts_figure(log, legs, max_force=max_force,
-                                                                                title=title),
-    "lyapunov.png": lambda log, legs, current, max_force, title: lyapunov_figure(log, legs, title=title),
+    "plan.png": lambda log, legs, current, max_force, title, requirements: plan_figure(log, legs, current=current,
+                                                                                      title=title),
+    "depth_pitch.png": lambda log, legs, current, max_force, title, requirements: depth_pitch_figure(log, legs,
+                                                                                                    title=title),
+    "speeds.png": lambda log, legs, current, max_force, title, requirements: speeds_figure(log, legs, title=title),
+    "thrusts.png": lambda log, legs, current, max_force, title, requirements: thrusts_figure(
+        log, legs, max_force=max_force, title=title),
+    "lyapunov.png": lambda log, legs, current, max_force, title, requirements: lyapunov_figure(log, legs,
+                                                                                              title=title),
+    "path_error.png": lambda log, legs, current, max_force, title, requirements: path_error_figure(
+        log, legs, title=title, requirements=requirements),
+    "estimate.png": lambda log, legs, current, max_force, title, requirements: estimate_figure(log, legs,
+                                                                                              title=title),
 }
+#: Every figure a run may write; ``figure_names`` gives those of one run.
 FIGURE_NAMES = tuple(_BUILDERS)
+#: The figures only a run flown on acoustic positioning writes (its log has an estimate).
+POSITIONING_FIGURES = ("estimate.png",)
+
+
+def figure_names(log: Drawable) -> tuple[str, ...]:
+    """The figures of a run, in FIGURE_NAMES' order: every one, but POSITIONING_FIGURES only when the log
+    has an estimate (a finite x_est)."""
+    if isinstance(log, FigureLog):
+        log = log.summary()
+    plan = log.plan if isinstance(log, FigureSummary) else log
+    estimated = "x_est" in plan.columns and bool(np.any(np.isfinite(plan["x_est"])))
+    return tuple(name for name in FIGURE_NAMES if estimated or name not in POSITIONING_FIGURES)
 
 
 def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
-                   max_force: np.ndarray, title: str) -> Figure:
+                   max_force: np.ndarray, title: str, requirements: Mapping[str, float] | None = None) -> Figure:
     """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`)."""
     if name not in _BUILDERS:
         raise ValueError(f"no mission figure {name!r}; the figures are {', '.join(FIGURE_NAMES)}")
-    return _BUILDERS[name](log, legs, current, max_force, title)
+    return _BUILDERS[name](log, legs, current, max_force, title, requirements)
 
 
 def render_mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], **figure) -> bytes:
@@ -371,15 +570,18 @@ def render_mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], **f
 
 
 def write_mission_figures(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
-                          max_force: np.ndarray, title: str, out_dir: Path | OutputFolder) -> list[Path]:
-    """Write plan.png, depth_pitch.png, speeds.png, thrusts.png and lyapunov.png into ``out_dir``.
+                          max_force: np.ndarray, title: str, out_dir: Path | OutputFolder,
+                          requirements: Mapping[str, float] | None = None) -> list[Path]:
+    """Write the figures of ``figure_names(log)`` into ``out_dir``: plan.png, depth_pitch.png, speeds.png,
+    thrusts.png, lyapunov.png, path_error.png, and estimate.png for a run flown on positioning.
 
     ``current`` is the earth-frame current (north, east, down; m/s) drawn on the plan view, ``max_force``
-    the limit of each thruster in the order port, starboard, fore, aft (N). Drawn in this process, each
-    file written atomically. Returns the paths written, in the order above.
+    the limit of each thruster in the order port, starboard, fore, aft (N), ``requirements`` the mission's
+    ``[requirements]`` (the bounds drawn on path_error.png). Drawn in this process, each file written
+    atomically. Returns the paths written, in the order above.
     """
-    log = _views(log)  # once: a FigureLog's summary is not taken again for every figure
+    log = _views(log, legs)  # once: a FigureLog's summary is not taken again for every figure
     with using(out_dir) as folder:
         return [folder.write_bytes(name, render_mission_figure(name, log, legs, current=current, max_force=max_force,
-                                                               title=title))
-                for name in FIGURE_NAMES]
+                                                               title=title, requirements=requirements))
+                for name in figure_names(log)]
