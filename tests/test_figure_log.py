@@ -6,6 +6,8 @@ Each test names the bug it was seen to catch, planted in a scratch copy of figur
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -45,9 +47,9 @@ def fed(log: TickLog, chunk: int, bins: int):
     return summarize(log, chunk=chunk, bins=bins)
 
 
-def fed_log(log: TickLog, bins: int, chunk: int = 6000) -> FigureLog:
+def fed_log(log: TickLog, bins: int, chunk: int = 6000, legs=()) -> FigureLog:
     """A FigureLog fed ``log`` in chunks of ``chunk`` rows (to look at its state, which summarize hides)."""
-    figure_log = FigureLog(bins)
+    figure_log = FigureLog(bins, legs=legs)
     for start in range(0, len(log), chunk):
         figure_log.add(TickLog(columns=log.columns, data=log.data[start:start + chunk], categories=log.categories))
     return figure_log
@@ -65,7 +67,7 @@ def test_the_state_stays_bounded_over_a_million_rows():
     assert len(summary.plan) <= 2 * (2 * bins) + 2 * 3 + 1  # two paths, a leg's ends, the last tick
     assert all(sample.rows.shape[0] <= 2 * bins for sample in figure_log.fix_samples.values())
     assert summary.fix_counts == {"accepted": 4800, "rejected": 200}
-    assert figure_log.nbytes() < 2.2e6  # measured 2.07 MB
+    assert figure_log.nbytes() < 2.6e6  # measured 2.41 MB
 
 
 def test_a_one_tick_spike_and_dip_survive():
@@ -174,14 +176,15 @@ def test_the_figures_of_the_summary_say_what_those_of_the_whole_log_say():
                     geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=start * DT,
                     end_time=((*starts[1:], len(log))[k] - 1) * DT, end_condition_met=True)
               for k, start in enumerate(starts)]
-    figure_log = fed_log(log, 30)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
+    figure_log = fed_log(log, 30, legs=legs)  # at most 60 fixes of a status kept: the 80 rejected ones thinned too
     assert all(len(sample.rows) <= 60 for sample in figure_log.fix_samples.values())
     inputs = {"legs": legs, "current": (0.1, 0.2, 0.0), "max_force": np.full(4, 21.5), "title": "t"}
     for name in FIGURE_NAMES:
         whole, part = mission_figure(name, log, **inputs), mission_figure(name, figure_log, **inputs)
         for axis, other in zip(whole.axes, part.axes, strict=True):
-            legend, other_legend = axis.get_legend(), other.get_legend()
-            assert [t.get_text() for t in legend.get_texts()] == [t.get_text() for t in other_legend.get_texts()]
+            legend, other_legend = axis.get_legend(), other.get_legend()  # none: a panel without one (path error)
+            assert [t.get_text() for t in (legend.get_texts() if legend else ())] == [
+                t.get_text() for t in (other_legend.get_texts() if other_legend else ())]
             assert [t.get_text() for t in axis.texts] == [t.get_text() for t in other.texts]
             if name != "plan.png":  # the plan's limits follow the points drawn (equal aspect, data limits)
                 assert np.allclose(axis.get_ylim(), other.get_ylim())
@@ -202,20 +205,63 @@ def test_an_empty_log_gives_an_empty_summary():
 
 
 def test_write_mission_figures_takes_a_figure_logs_summary_once(tmp_path, monkeypatch):
-    """The five figures of a FigureLog are drawn from one summary. Seen: every figure took its own
-    (five copies of the state's arrays)."""
+    """The figures of a FigureLog are drawn from one summary. Seen: every figure took its own (five copies
+    of the state's arrays)."""
     from maresim.report.mission_figures import FIGURE_NAMES, write_mission_figures
     from maresim.sim.legs import LegInfo
 
-    figure_log = FigureLog(50)
+    legs = [LegInfo(index=0, name="leg 0", vertical_mode="depth", horizontal_mode="goto",
+                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=0.0,
+                    end_time=2999 * DT, end_condition_met=True)]
+    figure_log = FigureLog(50, legs=legs)
     figure_log.add(made_up_log(3000))
     taken = []
     summary = FigureLog.summary
     monkeypatch.setattr(FigureLog, "summary", lambda self: taken.append(1) or summary(self))
-    legs = [LegInfo(index=0, name="leg 0", vertical_mode="depth", horizontal_mode="goto",
-                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=0.0,
-                    end_time=2999 * DT, end_condition_met=True)]
     written = write_mission_figures(figure_log, legs, current=(0.1, 0.2, 0.0), max_force=np.full(4, 21.5),
                                     title="t", out_dir=tmp_path)
     assert [path.name for path in written] == list(FIGURE_NAMES)
     assert len(taken) == 1
+
+
+def test_the_path_error_and_the_estimate_error_are_those_of_the_true_state_whatever_the_chunks():
+    """The summary's path_error is, bucket by bucket, the extremes of the true cross-track of each leg
+    computed here (a line north along y = 0: e = y; a goto target at the origin: the distance to it), and
+    x_error, y_error those of x_est - x, y_est - y; the same for chunks of 997 and 6000 rows, and NaN
+    for a leg without geometry. A figure log fed without the legs is refused by the path-error figure.
+    Planted: the path error of the estimate (x_est, y_est) instead of the truth; a leg's path error taken
+    from the next leg's geometry."""
+    from maresim.report.mission_figures import path_error_figure
+    from maresim.sim.legs import LegInfo
+
+    starts = (0, 4000, 9000)
+    log = made_up_log(12_000, legs=starts[1:])
+    legs = [LegInfo(index=0, name="line", vertical_mode="depth", horizontal_mode="line",
+                    geometry={"start": (-100.0, 0.0), "end": (100.0, 0.0)}, until={}, start_time=0.0,
+                    end_time=3999 * DT, end_condition_met=True),
+            LegInfo(index=1, name="goto", vertical_mode="depth", horizontal_mode="goto",
+                    geometry={"target": (0.0, 0.0), "tolerance": 2.0}, until={}, start_time=4000 * DT,
+                    end_time=8999 * DT, end_condition_met=True),
+            LegInfo(index=2, name="drift", vertical_mode="depth", horizontal_mode="velocity", geometry={}, until={},
+                    start_time=9000 * DT, end_time=11_999 * DT, end_condition_met=True)]
+    x, y, leg = log["x"], log["y"], log["leg"]
+    truth = np.where(leg == 0, y, np.where(leg == 1, np.hypot(x, y), np.nan))
+    expected = {"path_error": truth, "x_error": log["x_est"] - x, "y_error": log["y_est"] - y}
+    summaries = [summarize(log, chunk=chunk, bins=500, legs=legs) for chunk in (997, 6000)]
+    first = summaries[0].series
+    assert all(np.array_equal(s.series.data, first.data, equal_nan=True) for s in summaries[1:])
+    width = 16  # 12,000 ticks in at most 2 x 500 buckets of a power-of-two width
+    assert len(first) == 2 * -(-len(log) // width)
+    for name, values in expected.items():
+        padded = np.full(-(-len(log) // width) * width, np.nan)
+        padded[:len(log)] = values
+        blocks = padded.reshape(-1, width)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN buckets
+            low, high = np.nanmin(blocks, axis=1), np.nanmax(blocks, axis=1)
+            kept = first[name].reshape(-1, 2)
+            assert np.array_equal(np.nanmin(kept, axis=1), low, equal_nan=True), name
+            assert np.array_equal(np.nanmax(kept, axis=1), high, equal_nan=True), name
+    assert np.isnan(first["path_error"][first.t >= (9000 + width) * DT]).all()  # past the bucket it starts in
+    with pytest.raises(ValueError, match="without the geometry of leg 0, 1"):
+        path_error_figure(summarize(log, bins=500), legs, title="t")

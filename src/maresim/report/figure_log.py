@@ -67,13 +67,15 @@ BINS = 2000
 class FigureSummary:
     """What the mission figures draw: ``series`` (two rows per bucket: t, then the series columns),
     ``plan`` and ``fixes`` (real rows of their columns), ``fix_counts`` (every fix status label: how many
-    fixes the whole run had), ``rows`` (ticks of the whole run)."""
+    fixes the whole run had), ``rows`` (ticks of the whole run), ``path_legs`` (the indices of the legs
+    whose geometry the series' path_error was computed from)."""
 
     series: TickLog
     plan: TickLog
     fixes: TickLog
     fix_counts: dict[str, int]
     rows: int
+    path_legs: tuple[int, ...] = ()
 
     def __len__(self) -> int:
         return self.rows
@@ -381,7 +383,8 @@ class FigureLog:
         labels = self.categories.get("fix_status")
         counts = {(labels[code] if labels and 0 <= code < len(labels) else str(code)): sample.events
                   for code, sample in sorted(self.fix_samples.items())}
-        return FigureSummary(series=series, plan=plan, fixes=fixes, fix_counts=counts, rows=self.rows)
+        return FigureSummary(series=series, plan=plan, fixes=fixes, fix_counts=counts, rows=self.rows,
+                             path_legs=tuple(leg.index for leg in self.legs))
 
     def _categories(self, columns: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
         return {name: labels for name, labels in self.categories.items() if name in columns}

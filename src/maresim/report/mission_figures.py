@@ -106,7 +106,8 @@ def _views(log: Drawable, legs: Sequence[LegInfo] = ()) -> FigureSummary:
     series = TickLog(columns=(*names, *DERIVED_COLUMNS),
                      data=np.column_stack([*(log[name] for name in names), derived_series(log, legs)]),
                      categories={name: labels for name, labels in log.categories.items() if name in names})
-    return FigureSummary(series=series, plan=log, fixes=log, fix_counts=counts, rows=len(log))
+    return FigureSummary(series=series, plan=log, fixes=log, fix_counts=counts, rows=len(log),
+                         path_legs=tuple(leg.index for leg in legs))
 
 
 def _plot_series(axis, t: np.ndarray, values: np.ndarray, **style):
@@ -448,7 +449,12 @@ def path_error_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str,
     its radius; the distance to a goto target), in the leg's colour: signed on a linear axis, and its
     magnitude on a log axis with a line at each bound of ``requirements`` (the mission's) that applies to
     the leg (REQUIREMENT_LINES), over the leg's times."""
-    log = _views(log, legs).series
+    views = _views(log, legs)
+    missing = [leg.index for leg in legs if _path_family(leg) is not None and leg.index not in views.path_legs]
+    if missing:
+        raise ValueError(f"the figure log was fed without the geometry of leg {', '.join(map(str, missing))}: "
+                         "give the legs to FigureLog(legs=...) or summarize(..., legs=...)")
+    log = views.series
     requirements = dict(requirements or {})
     figure, (signed, size) = _new_figure(2, 7.5, title)
     t, error = log.t, log["path_error"]
