@@ -240,14 +240,14 @@ def test_run_removes_the_previous_runs_files_keeps_the_users_and_marks_its_summa
     removed, and a summary.json without its completion marker or with a wrong list of files."""
     result, out, _ = prepared_run
     assert result.exit_code == 0, result.output
-    figures = ["depth_pitch.png", "lyapunov.png", "plan.png", "speeds.png", "thrusts.png"]
+    figures = ["depth_pitch.png", "lyapunov.png", "path_error.png", "plan.png", "speeds.png", "thrusts.png"]
     flown = ["mission.toml", "vehicle.gains.toml", "vehicle.toml"]
     assert _maresim_files(out) == sorted(["log.parquet", "notes.md", "summary.json", *figures, *flown])
     assert (out / "notes.md").read_text() == "the user's own file"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is True
     assert sorted(summary["files"]) == sorted(["log.parquet", *figures, *flown])
-    assert "wrote 10 files" in result.output
+    assert "wrote 11 files" in result.output
 
 
 def test_run_escapes_control_characters_of_user_text(prepared_run):
@@ -289,7 +289,7 @@ def test_the_figure_worker_falls_back_to_this_process(monkeypatch, tmp_path):
     monkeypatch.setattr(concurrent.futures.ProcessPoolExecutor, "submit", refuse)
     result = runner.invoke(app, ["run", str(_mission(tmp_path)), "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    for name in ("plan.png", "depth_pitch.png", "speeds.png", "thrusts.png", "lyapunov.png"):
+    for name in ("plan.png", "depth_pitch.png", "speeds.png", "thrusts.png", "lyapunov.png", "path_error.png"):
         assert (tmp_path / "out" / name).read_bytes()[:8] == PNG
     assert cli._FigureWorker  # the worker is the CLI's, not the library's
 

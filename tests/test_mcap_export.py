@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 
 import maresim
 from maresim.cli import app
+from maresim.errors import InputError
 from maresim.report import mcap_export
 from maresim.report.mcap_export import MCAP_NAME, enu_orientation, foxglove_layout, write_mcap
 
@@ -342,6 +343,206 @@ def test_a_run_on_the_true_state_has_no_estimate_channels(tmp_path):
     assert read["counts"]["/vehicle/pose"] == len(result.log)
     assert "/navigation/estimate_pose" not in read["channels"] and "/navigation/estimate" not in read["channels"]
     assert read["counts"].get("/navigation/fix", 0) == 0
+    assert "/vehicle/location" not in read["channels"]  # no [origin]: no place on the Earth
+
+
+# --- paths, the hull and the map --------------------------------------------------------------------
+
+#: A waypoints leg and a rows leg, on a mission placed on the Earth.
+PATHS_MISSION = """
+name = "mcap-paths"
+vehicle = "mares"
+seed = 2
+max_time = 400.0
+
+[start]
+position = [0.0, 0.0, 2.0]
+attitude_deg = [0.0, 0.0, 0.0]
+velocity = [0.8, 0.0, 0.0]
+
+[origin]
+latitude = 41.1855
+longitude = -8.7034
+
+[[legs]]
+name = "transit"
+vertical = { mode = "depth", depth = 2.0 }
+horizontal = { mode = "waypoints", points = [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0]], u = 0.8 }
+until = { arrived = true }
+
+[[legs]]
+name = "survey"
+vertical = { mode = "depth", depth = 3.0 }
+horizontal = { mode = "rows", origin = [40.0, 30.0], heading_deg = 0.0, length = 20.0, spacing = 12.0, count = 2, u = 0.8 }
+until = { arrived = true }
+"""
+
+
+@pytest.fixture(scope="module")
+def flown_paths(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mcap-paths") / "run"
+    result = maresim.fly(maresim.load_mission(tomllib.loads(PATHS_MISSION)))
+    assert result.status == "completed"
+    result.save(folder)
+    path = write_mcap(folder)
+    return {"read": read_mcap(path), "log": pd.read_parquet(folder / "log.parquet"),
+            "mission": tomllib.loads(PATHS_MISSION), "folder": folder, "result": result}
+
+
+def test_the_plan_draws_waypoints_and_rows_legs(flown_paths):
+    """/mission/plan has an entity for the waypoints leg through the mission's points and for the rows
+    leg along its rows, written here from the mission file: row 0 from the origin 20 m north, the half
+    circle of diameter 12 m beyond its end, row 1 back 12 m to the east (starboard of north); at the
+    legs' depths. The old export drew neither. Planted: the rows stepped to port; the points as (y, x)."""
+    read, mission = flown_paths["read"], flown_paths["mission"]
+    (_, _, update), = read["messages"]["/mission/plan"]
+    entities = {e.id: e for e in update.entities}
+    assert sorted(entities) == ["leg-0", "leg-1"]
+    points = np.array(mission["legs"][0]["horizontal"]["points"])
+    path = points3(entities["leg-0"].lines[0].points)
+    assert np.max(np.abs(path - ned_to_enu(points[:, 0], points[:, 1], np.full(len(points), 2.0)))) < 1e-9
+    assert len(entities["leg-0"].spheres) == len(points)
+    rows = points3(entities["leg-1"].lines[0].points)
+    north, east = rows[:, 1], rows[:, 0]
+    corners = [(40.0, 30.0), (60.0, 30.0), (60.0, 42.0), (40.0, 42.0)]  # (north, east): row 0, then row 1 back
+    assert (north[0], east[0]) == corners[0] and (north[1], east[1]) == corners[1]
+    assert np.allclose((north[-2:], east[-2:]), np.array(corners[2:]).T, atol=1e-9)
+    turn = slice(2, len(rows) - 2)
+    assert len(rows) - 4 >= 3
+    assert np.allclose(np.hypot(north[turn] - 60.0, east[turn] - 36.0), 6.0, atol=1e-9) and np.all(north[turn] > 60.0)
+    assert np.all(rows[:, 2] == -3.0)
+    assert [e.texts[0].text for e in update.entities] == ["0: transit", "1: survey"]
+
+
+def _sample_parts() -> dict:
+    """A mission record of every registered horizontal mode (as a leg's ``horizontal`` table)."""
+    return {
+        "velocity": {"u": 0.5, "r": 0.0},
+        "heading": {"u": 0.5, "heading_deg": 45.0},
+        "line": {"start": [0.0, 0.0], "end": [30.0, 10.0], "u": 0.6},
+        "circle": {"center": [5.0, -5.0], "radius": 8.0, "direction": "cw", "u": 0.6},
+        "goto": {"target": [10.0, 20.0], "u": 0.6, "tolerance": 3.0},
+        "external": {},
+        "los": {"start": [0.0, 0.0], "end": [-20.0, 40.0], "u": 0.6},
+        "waypoints": {"points": [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0]], "u": 0.6},
+        "rows": {"origin": [0.0, 0.0], "heading_deg": 30.0, "length": 40.0, "spacing": 12.0, "count": 3, "u": 0.6},
+    }
+
+
+@pytest.mark.parametrize("name", sorted(_sample_parts()))
+def test_every_horizontal_mode_is_drawn_in_both_plans_or_in_neither(name):
+    """Every registered horizontal mode (the list above must name them all): a mode with a geometry is
+    drawn on the plan view (something beyond the path) and in /mission/plan, whose outline lies on the
+    path as the mode's own path error measures it (0 on a line, circle or path; a goto's ring at its
+    tolerance around its target); a mode without one is drawn in neither. Planted: the rows mode
+    declared without an outline (refused when the mode is declared); plan_primitives dispatching on the
+    geometry's keys (waypoints and rows missing)."""
+    import pydantic
+
+    from maresim.guidance.registry import BY_NAME, HORIZONTAL_MODES
+    from maresim.report.mission_figures import plan_figure
+    from maresim.sim.legs import LegInfo
+    from maresim.sim.log import TickLog
+
+    assert sorted(_sample_parts()) == sorted(HORIZONTAL_MODES)
+    mode = BY_NAME[name]
+    part = pydantic.TypeAdapter(mode.record).validate_python({"mode": name, **_sample_parts()[name]})
+    geometry = mode.geometry(part) if mode.geometry is not None else {}
+    primitives = mcap_export.plan_primitives(name, geometry, 4.0)
+    def artists(shape: dict) -> int:  # the lines and patches of the plan view of a leg of this geometry
+        leg = LegInfo(index=0, name=name, vertical_mode="depth", horizontal_mode=name, geometry=shape, until={},
+                      start_time=0.0, end_time=1.0, end_condition_met=True)
+        empty = TickLog(columns=("t", "leg", "x", "y", "x_est", "y_est"), data=np.zeros((0, 6)))
+        axis = plan_figure(empty, [leg], current=(0.0, 0.0, 0.0), title=name).axes[0]
+        return len(axis.lines) + len(axis.patches)
+
+    if mode.geometry is None:
+        assert primitives is None and mode.draw is None and mode.outline is None
+        return
+    assert primitives is not None and primitives["lines"] and artists(geometry) > artists({})
+    for line in primitives["lines"]:
+        line = np.asarray(line)
+        assert np.all(line[:, 2] == -4.0)
+        error = mode.path_error(line[:, 1], line[:, 0], geometry)  # ENU (east, north) back to (north, east)
+        expected = geometry["tolerance"] if "hold" in mode.metrics else 0.0
+        assert np.max(np.abs(error - expected)) < 1e-9
+    assert len(primitives["lines"][0]) >= 2
+    if "hold" in mode.metrics:
+        target, = primitives["targets"]
+        assert (target[1], target[0]) == tuple(_sample_parts()[name]["target"])
+
+
+def test_the_vehicle_has_a_body_of_its_length_and_diameter(flown_paths):
+    """/vehicle/body: one SceneUpdate at the first tick, an entity in base_link that follows it (frame
+    locked, no lifetime): an ellipsoid of the vehicle file's length along x (forward) and diameter across,
+    centred on the body origin, and an arrow from its bow pointing forward. Planted: the hull along y; the
+    arrow at the stern; the entity in world (it would not move with the vehicle)."""
+    vehicle = tomllib.loads((ROOT / "src/maresim/model/data/mares.toml").read_text())["vehicle"]
+    (log_time, _, update), = flown_paths["read"]["messages"]["/vehicle/body"]
+    assert log_time == 0
+    entity, = update.entities
+    assert entity.frame_id == "base_link" and entity.frame_locked
+    assert entity.lifetime.ToNanoseconds() == 0 if hasattr(entity.lifetime, "ToNanoseconds") else True
+    hull, = entity.spheres
+    assert (hull.size.x, hull.size.y, hull.size.z) == (vehicle["length"], vehicle["diameter"], vehicle["diameter"])
+    assert (hull.pose.position.x, hull.pose.position.y, hull.pose.position.z) == (0.0, 0.0, 0.0)
+    bow, = entity.arrows
+    assert bow.pose.position.x == pytest.approx(vehicle["length"] / 2) and bow.pose.orientation.w == 1.0
+
+
+@pytest.mark.parametrize(("latitude", "metres_per_degree"), [(0.0, (110_574.0, 111_320.0)),
+                                                             (45.0, (111_132.0, 78_847.0)),
+                                                             (60.0, (111_412.0, 55_800.0))])
+def test_geodetic_positions_take_the_lengths_of_a_degree_on_wgs84(latitude, metres_per_degree):
+    """100 m north and 100 m east of an origin move the latitude and longitude by 100 m over the length
+    of a degree of latitude and of longitude on WGS 84 at that latitude (the published table: 110.574 km
+    and 111.320 km at the equator, 111.132 and 78.847 km at 45 deg, 111.412 and 55.800 km at 60 deg).
+    Longitudes wrap at 180 deg. Planted: north and east swapped; the spherical 111.195 km for both."""
+    origin = {"latitude": latitude, "longitude": 179.9995}
+    lat, lon = mcap_export.geodetic(origin, np.array([100.0, 0.0]), np.array([0.0, 100.0]))
+    assert (lat[0] - latitude) * metres_per_degree[0] == pytest.approx(100.0, rel=2e-4)
+    assert lat[1] == latitude
+    east = (lon[1] - 179.9995 + 180.0) % 360.0 - 180.0
+    assert east * metres_per_degree[1] == pytest.approx(100.0, rel=2e-3)
+    assert lon[0] == 179.9995 and -180.0 <= lon[1] < -179.99  # 100 m east of 179.9995 is past the antimeridian
+
+
+def test_a_mission_with_an_origin_has_the_vehicles_place_on_the_map(flown_paths):
+    """With [origin], /vehicle/location holds one foxglove.LocationFix per tick at its mission time: the
+    true position of log.parquet as latitude and longitude (geodetic of the mission's origin) and the
+    altitude -z. Planted: the estimate's position; x and y swapped; the altitude +z."""
+    read, log, mission = flown_paths["read"], flown_paths["log"], flown_paths["mission"]
+    assert read["counts"]["/vehicle/location"] == len(log)
+    assert read["channels"]["/vehicle/location"][1].name == "foxglove.LocationFix"
+    fixes = read["messages"]["/vehicle/location"]
+    times = np.array([log_time for log_time, _, _ in fixes])
+    assert np.array_equal(times, np.rint(log.t.to_numpy() * 1e9).astype(np.int64))
+    lat, lon = mcap_export.geodetic(mission["origin"], log.x.to_numpy(), log.y.to_numpy())
+    got = np.array([[fix.latitude, fix.longitude, fix.altitude] for _, _, fix in fixes])
+    assert np.max(np.abs(got[:, 0] - lat)) < 1e-12 and np.max(np.abs(got[:, 1] - lon)) < 1e-12
+    assert np.array_equal(got[:, 2], -log.z.to_numpy())
+    # the track spans 30 m north: about 30 / 111,000 deg of latitude (the mission is at 41 deg N)
+    assert (got[:, 0].max() - got[:, 0].min()) * 111_050.0 == pytest.approx(log.x.max() - log.x.min(), rel=1e-2)
+    summary = json.loads((flown_paths["folder"] / "summary.json").read_text())
+    assert summary["origin"] == mission["origin"]
+
+
+def test_an_origin_outside_the_earth_is_refused_naming_the_key_and_value():
+    """[origin] latitude in [-90, 90] and longitude in [-180, 180] deg; a value outside is refused with
+    the key, the value and the range. Planted: the latitude checked against the longitude's range."""
+    for key, value, allowed in (("latitude", 91.5, "[-90, 90] deg"), ("longitude", -180.5, "[-180, 180] deg"),
+                                ("latitude", -90.01, "[-90, 90] deg")):
+        data = tomllib.loads(PATHS_MISSION)
+        data["origin"][key] = value
+        with pytest.raises(InputError) as error:
+            maresim.load_mission(data)
+        assert f"origin.{key} = {value!r}: must be in {allowed}" in str(error.value)
+    data = tomllib.loads(PATHS_MISSION)
+    data["origin"] = {"latitude": 90.0, "longitude": 180.0}  # the bounds themselves are places
+    assert maresim.load_mission(data).mission.origin.latitude == 90.0
+    data["origin"] = {"latitude": 10.0}
+    with pytest.raises(InputError, match="origin.longitude"):
+        maresim.load_mission(data)
 
 
 # --- refusals and atomic writes --------------------------------------------------------------------
@@ -442,13 +643,28 @@ def test_run_with_mcap_writes_it_beside_the_log_and_a_run_without_removes_a_stal
     assert result.exit_code == 0, result.output
     rows = len(pd.read_parquet(out / "log.parquet"))
     assert rows == 2001 and read_mcap(out / MCAP_NAME)["counts"]["/vehicle/pose"] == rows
-    assert "wrote 11 files" in result.output  # the 3 of the mission as flown, the log, 5 figures, the summary, log.mcap
+    assert "wrote 13 files" in result.output  # the 3 of the mission as flown, the log, 7 figures, the summary, log.mcap
     result = runner.invoke(app, ["run", str(mission), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert not (out / MCAP_NAME).exists()
 
 
 # --- the layout -------------------------------------------------------------------------------------
+
+def test_the_layout_ships_in_the_package():
+    """docs/foxglove_layout.json is the layout file of the package (what an installed maresim has:
+    shipped_layout()), and pyproject.toml's package data takes it into the wheel. Planted: the package
+    data without it; docs/ holding a copy of an older layout."""
+    import fnmatch
+
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["maresim"]
+    shipped = mcap_export.shipped_layout()
+    inside = shipped.resolve().relative_to((ROOT / "src" / "maresim").resolve()).as_posix()
+    assert any(fnmatch.fnmatch(inside, pattern) for pattern in patterns), (inside, patterns)
+    assert (ROOT / "docs" / "foxglove_layout.json").resolve() == shipped.resolve()
+    assert shipped.read_text() == foxglove_layout()
+
 
 def test_the_shipped_layout_shows_channels_the_export_writes(flown):
     """docs/foxglove_layout.json is foxglove_layout(); its 3D panel is on the world frame and every topic

@@ -37,7 +37,7 @@ until = { time = 10.0 }
 """
 #: The files a run of maresim writes (README's list of outputs), summary.json the last.
 RUN_FILES = {"log.parquet", "log.csv", "summary.json", "plan.png", "depth_pitch.png", "speeds.png", "thrusts.png",
-             "lyapunov.png"}
+             "lyapunov.png", "path_error.png", "estimate.png"}
 
 
 class HeldLock:

@@ -41,10 +41,21 @@ class Mode:
     geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)
     path_error: Callable[..., Any] | None = None  # (x, y, geometry) -> the true path error along a track
     draw: Callable[..., None] | None = None  # (axis, geometry, color): the planned path on the plan view
+    # geometry -> {"lines": [[(x, y), ...], ...], "points": [(x, y), ...]}: the planned path as polylines and
+    # marked points (earth frame, metres), what the Foxglove export's /mission/plan draws
+    outline: Callable[[dict], dict] | None = None
     # (key, record, vehicle or None, gains or None) -> the problems of a part the types cannot state, each
     # "key.field = value: rule" (maresim.mission.loading calls it once the types pass)
     problems: Callable[..., list[str]] | None = None
 
+
+    def __post_init__(self) -> None:
+        declared = {"geometry": self.geometry, "path_error": self.path_error, "draw": self.draw,
+                    "outline": self.outline}
+        if len({value is None for value in declared.values()}) > 1:
+            raise ValueError(f"mode {self.name}: a mode with a geometry declares its path error, plan-view drawing "
+                             f"and outline, one without none of them; it has "
+                             f"{', '.join(name for name, value in declared.items() if value is not None)}")
 
     @property
     def figures(self) -> tuple[str, ...]:

@@ -252,6 +252,8 @@ def summary_of(result: MissionResult) -> dict:
         "duration": result.duration,
         "current": list(result.current),
         "origin": dataclasses.asdict(result.mission.mission.origin) if result.mission.mission.origin else None,
+        "hull": {"length": result.mission.vehicle.vehicle.length,  # the body drawn in log.mcap
+                 "diameter": result.mission.vehicle.vehicle.diameter},
     }
     return summary_document(result.leg_figures.figures(result.legs), result.legs, extra)
 

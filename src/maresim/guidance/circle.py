@@ -130,10 +130,28 @@ def draw_circle(axis, geometry: dict, color, line_color) -> None:
                                    connectionstyle=f"arc3,rad={-0.1 * sense}"))
 
 
+#: Chords of a circle's outline (a closed polyline of OUTLINE_CHORDS + 1 points).
+OUTLINE_CHORDS = 72
+
+
+def ring(center, radius: float, direction: str = "ccw") -> list[tuple[float, float]]:
+    """OUTLINE_CHORDS + 1 points (x north, y east) around a circle from its eastern point, closed, in its
+    direction (``ccw``: counter-clockwise on a north-up map, the angle from east towards north growing)."""
+    angle = np.linspace(0.0, 2.0 * np.pi, OUTLINE_CHORDS + 1) * (-1.0 if direction == "cw" else 1.0)
+    north, east = center[0] + radius * np.sin(angle), center[1] + radius * np.cos(angle)
+    return [(float(x), float(y)) for x, y in zip(north, east)]
+
+
+def outline_circle(geometry: dict) -> dict:
+    """The circle, in its direction, and its centre (Mode.outline)."""
+    return {"lines": [ring(geometry["center"], float(geometry["radius"]), geometry.get("direction", "ccw"))],
+            "points": [tuple(geometry["center"])]}
+
+
 MODE = Mode(name="circle", record=HorizontalCircle, fields=FIELDS, memory=MEMORY, kernel=circle_references,
             guided=True, ends=("laps",), metrics=("circle",), gains_section="circle", ranges={"radius": RADIUS_RANGE},
             pack=lambda part: {"SPEED": part.u, "CENTER_X": part.center[0], "CENTER_Y": part.center[1],
                                "RADIUS": part.radius, "DIRECTION": CIRCLE_DIRECTIONS[part.direction],
                                "LAW": CIRCLE_LAWS.index(part.law)},
             geometry=lambda part: {"center": tuple(part.center), "radius": part.radius, "direction": part.direction},
-            path_error=radial_error_of, draw=draw_circle)
+            path_error=radial_error_of, draw=draw_circle, outline=outline_circle)

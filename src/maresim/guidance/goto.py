@@ -165,9 +165,17 @@ def draw_target(axis, geometry: dict, color, line_color) -> None:
                           zorder=2.5))
 
 
+def outline_target(geometry: dict) -> dict:
+    """The target and the circle of its tolerance (Mode.outline)."""
+    from .circle import ring
+
+    return {"lines": [ring(geometry["target"], float(geometry.get("tolerance", DEFAULT_TOLERANCE)))],
+            "points": [tuple(geometry["target"])]}
+
+
 MODE = Mode(name="goto", record=HorizontalGoto, fields=FIELDS, memory=MEMORY, kernel=goto_references, guided=True,
             ends=("arrived",), metrics=("hold",), gains_section="goto", ranges={"tolerance": TOLERANCE_RANGE},
             pack=lambda part: {"SPEED": part.u, "TARGET_X": part.target[0], "TARGET_Y": part.target[1],
                                "TOLERANCE": part.tolerance},
             geometry=lambda part: {"target": tuple(part.target), "tolerance": part.tolerance},
-            path_error=distance_of, draw=draw_target)
+            path_error=distance_of, draw=draw_target, outline=outline_target)

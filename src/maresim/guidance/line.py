@@ -120,9 +120,14 @@ def draw_line(axis, geometry: dict, color, line_color) -> None:
                                    edgecolor=line_color, linewidth=1.0, zorder=4))
 
 
+def outline_line(geometry: dict) -> dict:
+    """The line from its start to its end (Mode.outline)."""
+    return {"lines": [[tuple(geometry["start"]), tuple(geometry["end"])]], "points": []}
+
+
 MODE = Mode(name="line", record=HorizontalLine, fields=FIELDS, memory=MEMORY, kernel=line_references, guided=True,
             ends=("arrived",), metrics=("path",), gains_section="line",
             pack=lambda part: {"SPEED": part.u, "START_X": part.start[0], "START_Y": part.start[1],
                                "END_X": part.end[0], "END_Y": part.end[1]},
             geometry=lambda part: {"start": tuple(part.start), "end": tuple(part.end)},
-            path_error=cross_track_of, draw=draw_line)
+            path_error=cross_track_of, draw=draw_line, outline=outline_line)

@@ -114,4 +114,4 @@ MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "survey"),
             gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
-            draw=waypoints.draw_path, problems=problems)
+            draw=waypoints.draw_path, outline=waypoints.outline_path, problems=problems)

@@ -178,6 +178,12 @@ def draw_path(axis, geometry: dict, color, line_color) -> None:
     axis.plot(points[:1, 1], points[:1, 0], linestyle="none", marker="o", markersize=6, color=line_color, zorder=4)
 
 
+def outline_path(geometry: dict) -> dict:
+    """The path through its points, and the points (Mode.outline)."""
+    points = [tuple(map(float, point)) for point in geometry["points"]]
+    return {"lines": [points], "points": points}
+
+
 def path_problems(key: str, points, speed: float, gains) -> list[str]:
     """The rules of a path: 2 to MAX_POINTS points, within the mission's coordinates, segments of at least
     LINE_LENGTH, and each turn within the vehicle's turning ability (its wheel-over distances fit)."""
@@ -218,5 +224,5 @@ MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=
             guided=True, ends=("arrived",), metrics=("path",), gains_section="ilos",
             pack=lambda part: pack_points(part.points, part.u, part.law),
             geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law},
-            path_error=path_error_of, draw=draw_path,
+            path_error=path_error_of, draw=draw_path, outline=outline_path,
             problems=lambda key, part, vehicle, gains: path_problems(f"{key}.points", part.points, part.u, gains))

@@ -31,9 +31,17 @@ Time
     stamped message) = round(t * 1e9) ns from an epoch of 0, so Foxglove shows the run as starting at
     1970-01-01 00:00:00 UTC and its elapsed time is mission time.
 
+Places
+    With the mission's ``[origin]`` (the latitude and longitude of the NED origin), every true position
+    is also given as latitude and longitude on the WGS 84 ellipsoid (``geodetic``), for a map:
+    latitude = lat0 + north / M(lat0), longitude = lon0 + east / (N(lat) cos lat), with M and N the
+    meridian and prime-vertical radii of curvature, the latter at the point's own latitude, so that
+    a metre north or east of the log is a metre on the map wherever the vehicle is.
+
 Channels (docs/foxglove.md): per tick ``/tf`` (FrameTransforms, world -> base_link), ``/vehicle/pose``
-(PoseInFrame), and JSON channels of log columns; per fix ``/navigation/fix`` and ``/navigation/fix_markers``;
-once, at the first tick, ``/mission/plan`` (SceneUpdate: each leg's line, circle or goto target).
+(PoseInFrame), ``/vehicle/location`` (LocationFix, with an ``[origin]``) and JSON channels of log columns;
+per fix ``/navigation/fix`` and ``/navigation/fix_markers``; once, at the first tick, ``/mission/plan``
+(SceneUpdate: each leg's outline, as its mode declares it) and ``/vehicle/body`` (SceneUpdate: the hull).
 """
 
 from __future__ import annotations
@@ -42,12 +50,14 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..output_folder import OutputFolder, using, write_atomic
 
 #: The file an export writes into a run folder.
@@ -76,13 +86,17 @@ ESTIMATE_CHANNEL = ("/navigation/estimate",
 FIX_CHANNEL = ("/navigation/fix", ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"))
 POSE_TOPIC, TF_TOPIC, ESTIMATE_POSE_TOPIC = "/vehicle/pose", "/tf", "/navigation/estimate_pose"
 PLAN_TOPIC, FIX_MARKERS_TOPIC = "/mission/plan", "/navigation/fix_markers"
+BODY_TOPIC, LOCATION_TOPIC = "/vehicle/body", "/vehicle/location"
+#: The Foxglove layout shipped in the package (docs/foxglove_layout.json is this file).
+LAYOUT_FILE = "foxglove_layout.json"
+#: WGS 84: the semi-major axis (m) and the first eccentricity squared.
+WGS84_A, WGS84_E2 = 6_378_137.0, 6.694379990141e-3
 #: Columns written as their labels (strings), and those written as integers or booleans.
 LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
 INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
-#: Segments of a drawn circle (a closed line strip of CIRCLE_SEGMENTS + 1 points, in the leg's direction).
-CIRCLE_SEGMENTS = 72
-#: Colours (r, g, b, a) of the plan and of the fixes by status.
+#: Colours (r, g, b, a) of the plan, of the hull and of the fixes by status.
 PLAN_COLOR = (0.2, 0.5, 1.0, 1.0)
+HULL_COLOR, BOW_COLOR = (1.0, 0.85, 0.1, 1.0), (1.0, 0.3, 0.1, 1.0)
 FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9)}
 #: Diameter of a fix marker and of a goto target (m).
 FIX_MARKER_SIZE, TARGET_SIZE = 0.6, 1.0
@@ -132,10 +146,13 @@ class _Run:
     """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry."""
 
     def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
-                 metadata: Mapping[str, str]) -> None:
+                 metadata: Mapping[str, str], hull: Mapping[str, float],
+                 origin: Mapping[str, float] | None = None) -> None:
         self.columns = columns
         self.legs = legs  # each: index, name, horizontal_mode, geometry
         self.metadata = metadata
+        self.hull = hull  # the vehicle's length and diameter (m)
+        self.origin = origin  # the mission's [origin] (latitude, longitude; deg), or None
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -175,6 +192,14 @@ def read_run(folder: str | os.PathLike) -> _Run:
             or not all(isinstance(shape, dict) for shape in geometry)):
         raise _refuse(folder, f"{SUMMARY_FILE} has no \"geometry\" list (one entry per leg): it was written "
                               "by an older maresim; fly the run again")
+    hull, origin = summary.get("hull"), summary.get("origin")
+    if not (isinstance(hull, dict) and all(isinstance(hull.get(key), (int, float)) and hull[key] > 0
+                                           for key in ("length", "diameter"))):
+        raise _refuse(folder, f"{SUMMARY_FILE} has no \"hull\" (the vehicle's length and diameter): it was "
+                              "written by an older maresim; fly the run again")
+    if origin is not None and not (isinstance(origin, dict) and all(
+            isinstance(origin.get(key), (int, float)) for key in ("latitude", "longitude"))):
+        raise _refuse(folder, f"{SUMMARY_FILE}: \"origin\" = {origin!r} is not a latitude and a longitude")
     import pyarrow.parquet as pq
 
     try:
@@ -190,7 +215,8 @@ def read_run(folder: str | os.PathLike) -> _Run:
             columns[name] = chunked.to_numpy().astype(float)
     legs = [{"index": leg["index"], "name": leg["name"], "horizontal_mode": leg["horizontal_mode"],
              "geometry": shape} for leg, shape in zip(legs, geometry)]
-    return _Run(columns, legs, _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")))
+    return _Run(columns, legs, _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")),
+                hull=hull, origin=origin)
 
 
 def _metadata(mission, status, complete) -> dict[str, str]:
@@ -215,7 +241,11 @@ def _from_result(result) -> _Run:
     legs = [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
              "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in result.legs]
     status = getattr(result, "status", None)
-    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"))
+    loaded = result.mission
+    origin = loaded.mission.origin
+    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"),
+                hull={"length": loaded.vehicle.vehicle.length, "diameter": loaded.vehicle.vehicle.diameter},
+                origin=None if origin is None else {"latitude": origin.latitude, "longitude": origin.longitude})
 
 
 def _mission_name(result) -> str:
@@ -304,6 +334,9 @@ class _Writer:
         self.pose = fc.PoseInFrameChannel(POSE_TOPIC, context=self.context)
         self.estimate_pose = fc.PoseInFrameChannel(ESTIMATE_POSE_TOPIC, context=self.context) if self.estimated else None
         self.plan = fc.SceneUpdateChannel(PLAN_TOPIC, context=self.context)
+        self.body = fc.SceneUpdateChannel(BODY_TOPIC, context=self.context)
+        self.location = (fc.LocationFixChannel(LOCATION_TOPIC, context=self.context) if run.origin is not None
+                         else None)
         self.fix_markers = fc.SceneUpdateChannel(FIX_MARKERS_TOPIC, context=self.context)
 
     def stamp(self, ns: int):
@@ -325,7 +358,11 @@ class _Writer:
         if not len(run):
             return
         self.write_plan()
+        self.write_body()
         positions = enu_position(run["x"], run["y"], run["z"])
+        if self.location is not None:
+            latitudes, longitudes = (values.tolist() for values in geodetic(run.origin, run["x"], run["y"]))
+            altitudes = (-np.asarray(run["z"], float)).tolist()
         orientations = enu_orientation(run["phi"], run["theta"], run["psi"])
         estimates = enu_position(run["x_est"], run["y_est"], run["z"]) if self.estimated else None
         messages = [(channel, json_messages(run, columns)) for channel, columns in self.tick_json.values()]
@@ -343,6 +380,9 @@ class _Writer:
                 ex, ey, ez = estimates[k].tolist()
                 self.estimate_pose.log(m.PoseInFrame(timestamp=stamp, frame_id=WORLD_FRAME, pose=m.Pose(
                     position=m.Vector3(x=ex, y=ey, z=ez), orientation=rotation)), log_time=ns)
+            if self.location is not None:
+                self.location.log(m.LocationFix(timestamp=stamp, frame_id=BODY_FRAME, latitude=latitudes[k],
+                                                longitude=longitudes[k], altitude=altitudes[k]), log_time=ns)
             for channel, texts in messages:
                 channel.log(texts[k], log_time=ns)
         self.write_fixes()
@@ -370,7 +410,7 @@ class _Writer:
         m = self.m
         entities = []
         for leg in self.run.legs:
-            primitives = plan_primitives(leg["geometry"], self.leg_depth(leg["index"]))
+            primitives = plan_primitives(leg["horizontal_mode"], leg["geometry"], self.leg_depth(leg["index"]))
             if primitives is None:
                 continue
             lines = [m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=0.15,
@@ -390,6 +430,23 @@ class _Writer:
                 lines=lines, spheres=spheres, texts=texts))
         self.plan.log(m.SceneUpdate(entities=entities), log_time=int(self.times[0]))
 
+    def write_body(self) -> None:
+        """The hull in base_link, once, following the frame: the prolate spheroid of the vehicle's length and
+        diameter about the body origin, and an arrow from its bow forward (which end is the front)."""
+        m = self.m
+        length, diameter = float(self.run.hull["length"]), float(self.run.hull["diameter"])
+        hull = m.SpherePrimitive(pose=self.pose_of((0.0, 0.0, 0.0)), size=m.Vector3(x=length, y=diameter, z=diameter),
+                                 color=self.color(HULL_COLOR))
+        bow = m.ArrowPrimitive(pose=self.pose_of((0.5 * length, 0.0, 0.0)), shaft_length=0.25 * length,
+                               shaft_diameter=0.15 * diameter, head_length=0.1 * length, head_diameter=0.5 * diameter,
+                               color=self.color(BOW_COLOR))
+        ns = int(self.times[0])
+        entity = m.SceneEntity(timestamp=self.stamp(ns), frame_id=BODY_FRAME, id="vehicle", frame_locked=True,
+                               metadata=[m.KeyValuePair(key="length", value=f"{length:g}"),
+                                         m.KeyValuePair(key="diameter", value=f"{diameter:g}")],
+                               spheres=[hull], arrows=[bow])
+        self.body.log(m.SceneUpdate(entities=[entity]), log_time=ns)
+
     def leg_depth(self, index: int) -> float:
         """The depth a leg's geometry is drawn at: the median of its finite z_ref, else of the vehicle's z."""
         ticks = np.asarray(self.run["leg"]) == index
@@ -401,40 +458,47 @@ class _Writer:
         return 0.0
 
     def close(self) -> None:
+        optional = (self.estimate_pose, self.location)
         for channel in (*(c for c, _ in self.tick_json.values()), self.fix_json, self.tf, self.pose, self.plan,
-                        self.fix_markers, *([self.estimate_pose] if self.estimate_pose is not None else [])):
+                        self.body, self.fix_markers, *(channel for channel in optional if channel is not None)):
             channel.close()
 
 
-def plan_primitives(geometry: Mapping[str, Any], depth: float) -> dict | None:
-    """A leg's geometry (LegInfo.geometry, NED metres) as ENU points: ``lines`` (point lists drawn as
-    line strips), ``targets`` (sphere centres) and ``label_at``; None for a leg without geometry.
+def plan_primitives(horizontal_mode: str, geometry: Mapping[str, Any], depth: float) -> dict | None:
+    """A leg's outline as its horizontal mode declares it (maresim.control.mode.Mode.outline, from
+    LegInfo.geometry, NED metres), in ENU at ``depth`` (m, down): ``lines`` (point lists drawn as line
+    strips), ``targets`` (the points it marks: a goto target, a circle's centre, a path's waypoints) and
+    ``label_at``; None for a leg whose mode has no geometry, or whose geometry is empty."""
+    mode = HORIZONTAL_BY_NAME.get(horizontal_mode)
+    if mode is None:
+        raise InputError([f"a leg's horizontal_mode = {horizontal_mode!r}: not a mode of this maresim "
+                          f"({', '.join(HORIZONTAL_BY_NAME)})"])
+    if mode.outline is None or not geometry:
+        return None
+    outline = mode.outline(dict(geometry))
 
-    A line is its start and end; a circle CIRCLE_SEGMENTS + 1 points on it, closed, in the leg's
-    direction (``ccw`` counter-clockwise on a north-up map, so the ENU angle grows); a goto its target
-    and the circle of its tolerance. Everything lies at ``depth`` (m, down)."""
-    def at(x, y) -> np.ndarray:
-        return enu_position(np.atleast_1d(x), np.atleast_1d(y), np.full(np.size(x), depth))
+    def at(points) -> np.ndarray:
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        return enu_position(points[:, 0], points[:, 1], np.full(len(points), depth))
 
-    if "start" in geometry and "end" in geometry:
-        points = at([geometry["start"][0], geometry["end"][0]], [geometry["start"][1], geometry["end"][1]])
-        return {"lines": [points], "targets": [], "label_at": points[0]}
-    if "center" in geometry and "radius" in geometry:
-        circle = _circle(geometry["center"], geometry["radius"], geometry.get("direction", "ccw"), at)
-        return {"lines": [circle], "targets": [], "label_at": circle[0]}
-    if "target" in geometry:
-        target = at(geometry["target"][0], geometry["target"][1])
-        tolerance = geometry.get("tolerance")
-        lines = [_circle(geometry["target"], tolerance, "ccw", at)] if tolerance else []
-        return {"lines": lines, "targets": [target[0]], "label_at": target[0]}
-    return None
+    lines = [at(line) for line in outline["lines"]]
+    targets = list(at(outline["points"])) if outline["points"] else []
+    return {"lines": lines, "targets": targets, "label_at": lines[0][0] if lines else targets[0]}
 
 
-def _circle(center, radius: float, direction: str, at) -> np.ndarray:
-    # ccw on a north-up map is counter-clockwise in ENU's (east, north) plane: the ENU angle grows
-    angle = np.linspace(0.0, 2.0 * math.pi, CIRCLE_SEGMENTS + 1) * (1.0 if direction == "ccw" else -1.0)
-    east, north = center[1] + radius * np.cos(angle), center[0] + radius * np.sin(angle)
-    return at(north, east)
+def geodetic(origin: Mapping[str, float], north, east) -> tuple[np.ndarray, np.ndarray]:
+    """(latitude, longitude) in degrees of NED points (north, east; m) of a mission whose origin is at
+    ``origin`` (``latitude``, ``longitude``, deg), on the plane tangent to WGS 84 there (see the module's
+    Places). Longitudes are wrapped to [-180, 180); where the parallel's radius is zero (a pole) the
+    longitude is lon0."""
+    lat0, lon0 = math.radians(origin["latitude"]), float(origin["longitude"])
+    meridian = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * math.sin(lat0) ** 2) ** 1.5
+    latitude = np.clip(origin["latitude"] + np.degrees(np.asarray(north, float) / meridian), -90.0, 90.0)
+    phi = np.radians(latitude)
+    parallel = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(phi) ** 2) * np.cos(phi)  # the parallel's radius
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(parallel > 1e-6, np.degrees(np.asarray(east, float) / parallel), 0.0)
+    return latitude, (lon0 + shift + 180.0) % 360.0 - 180.0
 
 
 # --- the file -------------------------------------------------------------------------------------
@@ -498,9 +562,16 @@ def _write(run: _Run, file) -> None:
         writer.close()
 
 
+def shipped_layout() -> Path:
+    """The Foxglove layout file installed with maresim (LAYOUT_FILE beside this module; docs/foxglove_layout.json
+    is the same file): ``foxglove_layout()`` as it was when the package was built."""
+    return Path(str(resources.files(__package__) / LAYOUT_FILE))
+
+
 def foxglove_layout() -> str:
     """The Foxglove layout of docs/foxglove_layout.json, as JSON: a 3D panel on ``world`` following
-    ``base_link`` beside plots of depth, references, thrusts and modes (the topics of this module)."""
+    ``base_link`` over a map following ``/vehicle/location`` (with an ``[origin]``), beside plots of depth,
+    references, thrusts and modes (the topics of this module)."""
     import foxglove.layouts as fl
 
     def plot(title: str, series: Sequence[tuple[str, str]]) -> Any:
@@ -512,7 +583,10 @@ def foxglove_layout() -> str:
         topics={POSE_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow"),
                 ESTIMATE_POSE_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow", color="#ffa500"),
                 PLAN_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                BODY_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
                 FIX_MARKERS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
+    world_map = fl.MapPanel(title="map (a mission with [origin])", config=fl.MapConfig(
+        follow_topic=LOCATION_TOPIC, zoom_level=19))
     plots = [
         plot("depth (m)", [("/vehicle/state.z", "z"), ("/control/references.z_ref", "z_ref")]),
         plot("pitch and heading (rad)", [("/vehicle/state.theta", "theta"), ("/control/references.theta_ref",
@@ -526,12 +600,13 @@ def foxglove_layout() -> str:
                                          ("/control/modes.leg", "leg")]),
     ]
     layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=3, content=three_d),
+        fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="column", items=[
+            fl.SplitItem(proportion=2, content=three_d), fl.SplitItem(proportion=1, content=world_map)])),
         fl.SplitItem(proportion=2, content=fl.SplitContainer(
             direction="column", items=[fl.SplitItem(proportion=1, content=panel) for panel in plots])),
     ]))
     return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
 
 
-__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout",
-           "json_messages", "plan_primitives", "read_run", "require_foxglove", "write_mcap"]
+__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic",
+           "json_messages", "plan_primitives", "read_run", "require_foxglove", "shipped_layout", "write_mcap"]
