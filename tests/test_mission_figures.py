@@ -10,7 +10,7 @@ import pytest
 from matplotlib.patches import Circle, FancyArrowPatch
 
 from maresim.sim.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
-from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, PATH_ERROR_FLOOR, depth_pitch_figure,
+from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, LYAPUNOV_RUNS, PATH_ERROR_FLOOR, depth_pitch_figure,
                                             envelope, estimate_figure, figure_names, leg_color, lyapunov_figure,
                                             path_error_figure, plan_figure, thrusts_figure, write_mission_figures)
 from maresim.sim.log import TickLog
@@ -229,8 +229,11 @@ def test_lyapunov_zero_and_nan_do_not_break_the_log_axis(mission):
         assert np.nanmax(line) == pytest.approx(np.nanmax(log[name]))
         if name == "V_vertical":
             assert np.nanmin(line) == pytest.approx(top * 10.0 ** -LYAPUNOV_DECADES)  # zeros drawn at the bottom
-        else:
-            assert np.isnan(line).sum() == np.isnan(log[name]).sum() > 0  # NaN stays a gap (a short log: a run a tick)
+        else:  # NaN stays a gap: where a whole run of ticks is NaN
+            run = -(-len(log) // LYAPUNOV_RUNS)
+            padded = np.zeros(-(-len(log) // run) * run)
+            padded[:len(log)] = log[name]
+            assert np.isnan(line).sum() == np.isnan(padded).reshape(-1, run).all(axis=1).sum() > 0
 
 
 def _text_boxes(figure) -> list:

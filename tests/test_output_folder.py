@@ -237,4 +237,4 @@ def test_the_library_draws_the_figures_without_forking(short_result, tmp_path, m
     monkeypatch.setattr(os, "fork", no_fork)
     written = write_outputs(short_result, tmp_path)
     pngs = [path for path in written if path.suffix == ".png"]
-    assert len(pngs) == 5 and all(path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for path in pngs)
+    assert len(pngs) == 6 and all(path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for path in pngs)  # no positioning

@@ -385,6 +385,9 @@ def band(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[
 #: The Lyapunov plot spans at most this many decades below its highest value; lower values (and V = 0)
 #: are drawn at its bottom.
 LYAPUNOV_DECADES = 8.0
+#: The Lyapunov plot's line is the largest V of each of this many runs of samples (V jumps with every
+#: sensor sample: the envelope of a few hundred runs reads as a curve, that of thousands as noise).
+LYAPUNOV_RUNS = 400
 
 
 def _lyapunov_range(highs: np.ndarray) -> tuple[float, float]:
@@ -398,15 +401,15 @@ def _lyapunov_range(highs: np.ndarray) -> tuple[float, float]:
 
 
 def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
-    """V_vertical and V_horizontal, one panel each on a log scale: the largest V of every run of ticks as
-    a line (its upper envelope: V should fall after every leg's start) over the band from the smallest to
-    the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value; values below
+    """V_vertical and V_horizontal, one panel each on a log scale: the largest V of each of LYAPUNOV_RUNS
+    runs of ticks as a line (its upper envelope: V should fall after every leg's start) over the band from
+    the smallest to the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value; values below
     (V = 0 included) are drawn at the bottom; NaN is a gap."""
     log = _views(log, legs).series
     figure, axes = _new_figure(2, 7.5, title)
     t = log.t
     for number, (axis, name, color) in enumerate(zip(axes, ("V_vertical", "V_horizontal"), ("tab:blue", "tab:orange"))):
-        start, low, high = band(t, log[name])
+        start, low, high = band(t, log[name], LYAPUNOV_RUNS)
         bottom, top = _lyapunov_range(high)
         low, high = (np.clip(values, bottom, top) for values in (low, high))
         axis.fill_between(start, low, high, color=color, alpha=0.25, linewidth=0.0, label=f"{name}: range of each run")
@@ -415,10 +418,9 @@ def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Fi
         axis.set_ylim(bottom, top)
         _mark_legs(axis, legs, names=number == 0)
         _finish_time_axis(axis, f"{name} (log)")
-    runs = -(-len(t) // ENVELOPE_BINS) if len(t) else 1
-    axes[0].set_title(r"Lyapunov functions $V = \frac{1}{2}\,e^{T} e$ of the velocity controllers; "
-                      f"a run is {runs} sample{'s' if runs > 1 else ''} (values below the axis drawn at its bottom)",
-                      fontsize=10)
+    span = -(-len(t) // LYAPUNOV_RUNS) * float(t[-1] - t[0]) / (len(t) - 1) if len(t) > 1 else 0.0  # of a run
+    axes[0].set_title(r"Lyapunov functions $V = \frac{1}{2}\,e^{T} e$ of the velocity controllers: the largest "
+                      f"of every {span:.3g} s, shaded down to the smallest", fontsize=10)
     _place(figure, figure.axes)
     return figure
 
