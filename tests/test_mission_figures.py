@@ -10,9 +10,10 @@ import pytest
 from matplotlib.patches import Circle, FancyArrowPatch
 
 from maresim.sim.legs import GUIDANCE_PHASES, HORIZONTAL_MODES, VERTICAL_MODES, LegInfo
-from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, LYAPUNOV_RUNS, PATH_ERROR_FLOOR, depth_pitch_figure,
-                                            envelope, estimate_figure, figure_names, leg_color, lyapunov_figure,
-                                            path_error_figure, plan_figure, thrusts_figure, write_mission_figures)
+from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, LYAPUNOV_RUNS, PATH_ERROR_FLOOR,
+                                            depth_pitch_figure, envelope, estimate_figure, figure_names, leg_color,
+                                            lyapunov_figure, path_error_figure, plan_figure, thrusts_figure,
+                                            write_mission_figures)
 from maresim.sim.log import TickLog
 from synthetic import NAN_UNLESS_SET, tick_log
 

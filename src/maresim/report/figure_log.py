@@ -4,7 +4,9 @@ A ten-hour mission logs millions of ticks; its figures need a few thousand point
 the log in consecutive chunks (``add``: TickLogs with the same columns, in time order) and keeps, in
 memory independent of the mission's length:
 
-- **series** (the time plots): the ticks fall into buckets of ``width`` consecutive ticks (bucket k holds
+- **series** (the time plots): the SERIES_COLUMNS of the log and the DERIVED_COLUMNS computed from each
+  tick's true state (the path error of the leg flown, from the legs given; the estimate's error). The
+  ticks fall into buckets of ``width`` consecutive ticks (bucket k holds
   the ticks k*width .. (k+1)*width - 1 of the whole run); of each bucket, every series column's minimum
   and maximum, in the order they occurred, at the bucket's first and last time. The width starts at 1
   and doubles (two neighbouring buckets merged) whenever the run would need more than ``2 * bins``
@@ -26,9 +28,9 @@ Every choice depends on the ticks and their index in the whole run, never on whe
 the same log in chunks of any size gives identical arrays (the cells of a grid are four cells of the
 grid of half its spacing, so thinning the rows kept at the finer spacing gives those the coarser one
 would have kept; only a path that still crosses cells on most ticks at a spacing of 10,000 km is halved
-by count instead). The state is a few fixed arrays (about 2.2 MB with the default columns and bins, plus
-two rows per leg); ``add`` is numpy over the chunk, about 0.2 ms per thousand rows (3.6 million rows,
-ten hours at 100 Hz, in about 0.7 s), with nothing to compile.
+by count instead). The state is a few fixed arrays (about 2.4 MB with the default columns and bins, plus
+two rows per leg); ``add`` is numpy over the chunk, about 0.3 ms per thousand rows (3.6 million rows,
+ten hours at 100 Hz, in about 1 s), with nothing to compile.
 
 ``summary()`` gives a ``FigureSummary`` (three small TickLogs and the fix counts: picklable, to be sent
 to a figure worker), which ``maresim.report.mission_figures`` draws as it draws a whole TickLog.

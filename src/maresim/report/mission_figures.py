@@ -1,6 +1,7 @@
 """The figures of a flown mission, from its tick log and leg descriptions: the plots a person looks at first.
 
-``write_mission_figures`` writes five PNGs into a folder:
+``write_mission_figures`` writes these PNGs into a folder (``figure_names``; docs/mission_figures.md defines
+them):
 
 - ``plan.png``: the path in plan view (east to the right, north up, equal scale), coloured by leg, with
   every leg's geometry drawn in the leg's colour (a line with its direction arrow, a circle with its
@@ -8,9 +9,14 @@
 - ``depth_pitch.png``: depth against z_ref (the depth axis points down) and pitch against theta_ref (deg);
 - ``speeds.png``: u, w against u_ref, w_ref (m/s) and q, r against q_ref, r_ref (deg/s);
 - ``thrusts.png``: the applied thrust of each thruster, the commanded one dotted, its limits dashed;
-- ``lyapunov.png``: V_vertical and V_horizontal on a log scale.
+- ``lyapunov.png``: V_vertical and V_horizontal, a log panel each: the upper envelope over the range;
+- ``path_error.png``: each leg's true path error (figure_log's ``path_error``), signed, and its size on a
+  log axis with the mission's requirements;
+- ``estimate.png``, for a run flown on acoustic positioning only: the estimate's true error north and
+  east in the filter's 2 sigma band.
 
-The time plots mark the start of every leg with a vertical line labelled with the leg's name. The
+The time plots mark the start of every leg with a vertical line labelled with the leg's name (names that
+would overlap moved apart once the axes are placed). The
 ``*_figure`` functions build one figure each (a ``matplotlib.figure.Figure`` outside pyplot, so nothing
 global is left open) for callers who want to show or restyle it.
 
@@ -375,10 +381,10 @@ def band(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tuple[
     padded = np.full(run * (-(-n // run)), np.nan)
     padded[:n] = values
     blocks = padded.reshape(-1, run)
-    with np.errstate(all="ignore"):
-        empty = np.isnan(blocks).all(axis=1)
-        low = np.where(empty, np.nan, np.nanmin(np.where(np.isnan(blocks), np.inf, blocks), axis=1))
-        high = np.where(empty, np.nan, np.nanmax(np.where(np.isnan(blocks), -np.inf, blocks), axis=1))
+    missing = np.isnan(blocks)
+    empty = missing.all(axis=1)
+    low = np.where(empty, np.nan, np.where(missing, np.inf, blocks).min(axis=1))
+    high = np.where(empty, np.nan, np.where(missing, -np.inf, blocks).max(axis=1))
     return t[::run], low, high
 
 
@@ -403,12 +409,13 @@ def _lyapunov_range(highs: np.ndarray) -> tuple[float, float]:
 def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
     """V_vertical and V_horizontal, one panel each on a log scale: the largest V of each of LYAPUNOV_RUNS
     runs of ticks as a line (its upper envelope: V should fall after every leg's start) over the band from
-    the smallest to the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value; values below
-    (V = 0 included) are drawn at the bottom; NaN is a gap."""
+    the smallest to the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value;
+    values below (V = 0 included) are drawn at the bottom; NaN is a gap."""
     log = _views(log, legs).series
     figure, axes = _new_figure(2, 7.5, title)
     t = log.t
-    for number, (axis, name, color) in enumerate(zip(axes, ("V_vertical", "V_horizontal"), ("tab:blue", "tab:orange"))):
+    panels = zip(axes, ("V_vertical", "V_horizontal"), ("tab:blue", "tab:orange"))
+    for number, (axis, name, color) in enumerate(panels):
         start, low, high = band(t, log[name], LYAPUNOV_RUNS)
         bottom, top = _lyapunov_range(high)
         low, high = (np.clip(values, bottom, top) for values in (low, high))
