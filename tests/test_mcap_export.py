@@ -393,7 +393,8 @@ def test_the_plan_draws_waypoints_and_rows_legs(flown_paths):
     """/mission/plan has an entity for the waypoints leg through the mission's points and for the rows
     leg along its rows, written here from the mission file: row 0 from the origin 20 m north, the half
     circle of diameter 12 m beyond its end, row 1 back 12 m to the east (starboard of north); at the
-    legs' depths. The old export drew neither. Planted: the rows stepped to port; the points as (y, x)."""
+    legs' depths. The export before this test drew neither (run against it: no entity). Planted: the rows
+    stepped to port; the waypoints' outline as (y, x)."""
     read, mission = flown_paths["read"], flown_paths["mission"]
     (_, _, update), = read["messages"]["/mission/plan"]
     entities = {e.id: e for e in update.entities}
@@ -435,8 +436,8 @@ def test_every_horizontal_mode_is_drawn_in_both_plans_or_in_neither(name):
     drawn on the plan view (something beyond the path) and in /mission/plan, whose outline lies on the
     path as the mode's own path error measures it (0 on a line, circle or path; a goto's ring at its
     tolerance around its target); a mode without one is drawn in neither. Planted: the rows mode
-    declared without an outline (refused when the mode is declared); plan_primitives dispatching on the
-    geometry's keys (waypoints and rows missing)."""
+    declared without an outline (refused when the modes are declared); the circle's outline ignoring its
+    direction (caught by the file's plan test)."""
     import pydantic
 
     from maresim.guidance.registry import BY_NAME, HORIZONTAL_MODES
@@ -497,7 +498,7 @@ def test_geodetic_positions_take_the_lengths_of_a_degree_on_wgs84(latitude, metr
     """100 m north and 100 m east of an origin move the latitude and longitude by 100 m over the length
     of a degree of latitude and of longitude on WGS 84 at that latitude (the published table: 110.574 km
     and 111.320 km at the equator, 111.132 and 78.847 km at 45 deg, 111.412 and 55.800 km at 60 deg).
-    Longitudes wrap at 180 deg. Planted: north and east swapped; the spherical 111.195 km for both."""
+    Longitudes wrap at 180 deg. Planted: the latitude from a sphere of 6,371 km (111.195 km a degree)."""
     origin = {"latitude": latitude, "longitude": 179.9995}
     lat, lon = mcap_export.geodetic(origin, np.array([100.0, 0.0]), np.array([0.0, 100.0]))
     assert (lat[0] - latitude) * metres_per_degree[0] == pytest.approx(100.0, rel=2e-4)
