@@ -234,7 +234,8 @@ def test_lyapunov_zero_and_nan_do_not_break_the_log_axis(mission):
             run = -(-len(log) // LYAPUNOV_RUNS)
             padded = np.zeros(-(-len(log) // run) * run)
             padded[:len(log)] = log[name]
-            assert np.isnan(line).sum() == np.isnan(padded).reshape(-1, run).all(axis=1).sum() > 0
+            runs = np.isnan(padded).reshape(-1, run).all(axis=1)
+            assert np.isnan(line).sum() == runs.sum() + runs[-1] > 0  # the last run drawn to the last tick too
 
 
 def _text_boxes(figure) -> list:

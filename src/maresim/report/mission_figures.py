@@ -38,6 +38,7 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa: E402
 
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
@@ -418,10 +419,16 @@ def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Fi
     for number, (axis, name, color) in enumerate(panels):
         start, low, high = band(t, log[name], LYAPUNOV_RUNS)
         bottom, top = _lyapunov_range(high)
+        # each run's values held from its start to the next one's, the last to the log's last tick
+        start, low, high = (np.append(values, end) for values, end in ((start, t[-1:]), (low, low[-1:]),
+                                                                       (high, high[-1:])))
         low, high = (np.clip(values, bottom, top) for values in (low, high))
-        axis.fill_between(start, low, high, color=color, alpha=0.25, linewidth=0.0, label=f"{name}: range of each run")
-        axis.plot(start, high, color=color, linewidth=1.2, label=f"{name}: largest of each run")
+        axis.fill_between(start, low, high, step="post", color=color, alpha=0.25, linewidth=0.0,
+                          label=f"{name}: range of each run")
+        axis.plot(start, high, drawstyle="steps-post", color=color, linewidth=1.2,
+                  label=f"{name}: largest of each run")
         axis.set_yscale("log")
+        axis.yaxis.set_minor_locator(NullLocator())  # a tick a decade is enough; minor ones cost a third of the figure
         axis.set_ylim(bottom, top)
         _mark_legs(axis, legs, names=number == 0)
         _finish_time_axis(axis, f"{name} (log)")
