@@ -436,4 +436,4 @@ def test_a_closed_pipe_ends_the_run_quietly_with_its_status_and_every_file(tmp_p
     assert finished.returncode == 0, finished.stderr.decode()
     assert finished.stderr == b""
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is True and len(summary["files"]) == 9
+    assert summary["complete"] is True and len(summary["files"]) == 10
