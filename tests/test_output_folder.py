@@ -37,7 +37,7 @@ until = { time = 10.0 }
 """
 #: The files a run of maresim writes (README's list of outputs), summary.json the last.
 RUN_FILES = {"log.parquet", "log.csv", "summary.json", "plan.png", "depth_pitch.png", "speeds.png", "thrusts.png",
-             "lyapunov.png"}
+             "lyapunov.png", "path_error.png", "estimate.png"}
 
 
 class HeldLock:
@@ -237,7 +237,7 @@ def test_the_library_draws_the_figures_without_forking(short_result, tmp_path, m
     monkeypatch.setattr(os, "fork", no_fork)
     written = write_outputs(short_result, tmp_path)
     pngs = [path for path in written if path.suffix == ".png"]
-    assert len(pngs) == 5 and all(path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for path in pngs)
+    assert len(pngs) == 6 and all(path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for path in pngs)  # no positioning
 
 
 def test_a_folder_moved_aside_by_a_killed_writer_is_removed_by_the_next_and_never_followed(tmp_path):

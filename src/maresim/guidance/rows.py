@@ -123,4 +123,4 @@ MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
             gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law, part.join),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
-            draw=waypoints.draw_path, problems=problems)
+            draw=waypoints.draw_path, outline=waypoints.outline_path, problems=problems)
