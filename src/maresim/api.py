@@ -11,7 +11,8 @@ import dataclasses
 import functools
 import numbers
 import os
-from collections.abc import Iterator, Mapping
+import sys
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -70,9 +71,42 @@ def run(mission: LoadedMission | str | os.PathLike[str] | Mapping[str, Any], out
     killed run leaves what it flew. The result's log is read from the folder when asked
     (:meth:`FlightResult.read_log`, :meth:`FlightResult.log_chunks`). ``seed`` and ``gains`` as for :func:`fly`;
     a run the integrator stops raises SimulationError after writing what was flown."""
+    target = _checked_folder("out", out, "run()")
     loaded = _prepared(mission, seed, gains, "run()")
-    target = out if isinstance(out, OutputFolder) else Path(out)
     return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
+
+
+def _checked_folder(name: str, folder, caller: str) -> OutputFolder | Path:
+    """``folder`` as an OutputFolder or a Path; InputError for anything but those, a str or an os.PathLike."""
+    if isinstance(folder, OutputFolder):
+        return folder
+    if not isinstance(folder, (str, os.PathLike)):
+        raise InputError([f"{name} = {describe_value(folder)}: must be a folder's path (a str or a pathlib.Path) "
+                          f"or an OutputFolder"], source=caller)
+    return Path(folder)
+
+
+def _checked_columns(columns, caller: str) -> list | None:
+    """``columns`` of read_log and log_chunks as a list: None, or an iterable of names other than a string
+    (whose letters would be read as column names); a name the log lacks is KeyError later, as documented."""
+    if columns is None:
+        return None
+    if isinstance(columns, (str, bytes)) or not isinstance(columns, Iterable):
+        raise InputError([f"columns = {describe_value(columns)}: must be a list of column names (e.g. [\"z\"]) "
+                          f"or None for all"], source=caller)
+    return list(columns)
+
+
+def _checked_time(name: str, value) -> float | None:
+    """``start`` or ``end`` of read_log: None, or a real number of seconds, +-inf included (no bound); NaN (it
+    would select no row) and an int past a float's range are refused."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or value != value or (
+            isinstance(value, numbers.Integral) and not abs(value) <= sys.float_info.max):
+        raise InputError([f"{name} = {describe_value(value)}: must be a number of seconds (mission time) or None"],
+                         source="read_log")
+    return float(value)
 
 
 def _prepared(mission, seed: int | None, gains: Mapping[str, Any] | None, caller: str) -> LoadedMission:
@@ -148,7 +182,13 @@ class FlightResult:
         """Some of the log as a DataFrame (as :attr:`log`): ``columns`` (``t`` always), the rows of ``legs``
         (indices) and of ``start <= t <= end`` (s). Of a run streamed to a folder, only those are read. A leg
         the mission does not have is refused (InputError), as is a column the log does not have (KeyError)."""
+        columns = _checked_columns(columns, "read_log")
+        start, end = _checked_time("start", start), _checked_time("end", end)
         count = len(self.mission.mission.legs)
+        if legs is not None and (isinstance(legs, (str, bytes)) or not isinstance(legs, Iterable)):
+            raise InputError([f"legs = {describe_value(legs)}: must be a list of leg indices (0 to {count - 1})"],
+                             source="read_log")
+        legs = None if legs is None else list(legs)
         unknown = [leg for leg in (legs or ()) if isinstance(leg, (bool, np.bool_))
                    or not isinstance(leg, numbers.Integral) or not 0 <= leg < count]
         if unknown:
@@ -162,6 +202,7 @@ class FlightResult:
     def log_chunks(self, columns: list[str] | None = None) -> Iterator[pd.DataFrame]:
         """The log a part at a time (a run streamed to a folder: a part per five minutes of mission), as
         DataFrames."""
+        columns = _checked_columns(columns, "log_chunks")
         log = self.run.log
         if not isinstance(log, StoredLog):
             yield self.log if columns is None else self.read_log(columns)
@@ -179,7 +220,7 @@ class FlightResult:
     def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:
         """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;
         log.csv with ``csv``; no figures for a failed run, as the command); return the files written."""
-        target = folder if isinstance(folder, OutputFolder) else Path(folder)
+        target = _checked_folder("folder", folder, "save")
         return mission_run.write_outputs(self.run, target, csv=csv, plots=self.status != "failed")
 
 

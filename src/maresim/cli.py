@@ -82,20 +82,42 @@ def _message(error: str | BaseException) -> str:
 
 def _silence(stream) -> None:
     """Point ``stream``'s descriptor at /dev/null: its reader went away, the command goes on quietly."""
+    try:
+        descriptor = stream.fileno()
+    except (OSError, ValueError):  # a stream with no descriptor (a test's capture): nothing to point elsewhere
+        return
     null = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(null, stream.fileno())
+        os.dup2(null, descriptor)
     finally:
         os.close(null)
 
 
+#: The exit status of a command whose standard output could not be written (a full disk, an I/O error).
+OUTPUT_FAILED = 1
+
+
 def _echo(text: str, *, err: bool = False) -> None:
-    """Print ``text``; a closed pipe (``maresim run | head -1``) silences the rest but changes nothing else:
-    the files are written before anything is printed, and the exit status stays the command's."""
+    """Print ``text``; a closed pipe (``maresim run | head -1``) or a stream closed from the start
+    (``>&-``) silences the rest but changes nothing else: the files are written before anything is printed,
+    and the exit status stays the command's. A standard output that fails otherwise (ENOSPC, EIO) is said in
+    one line on stderr, and the command exits with OUTPUT_FAILED; a failing stderr is silenced."""
+    stream = sys.stderr if err else sys.stdout
+    if stream is None:  # closed before maresim started: nothing to print to
+        return
     try:
         typer.echo(text, err=err)
     except BrokenPipeError:
-        _silence(sys.stderr if err else sys.stdout)
+        _silence(stream)
+    except OSError as exc:
+        _silence(stream)
+        if not err:
+            _output_failed(exc)
+
+
+def _output_failed(exc: OSError) -> NoReturn:
+    _echo(f"maresim: could not write the standard output: {_shown(exc.strerror or exc)}", err=True)
+    raise typer.Exit(OUTPUT_FAILED)
 
 
 def _fail(error: str | BaseException, code: int, *notes: str) -> NoReturn:
@@ -494,45 +516,45 @@ def bench(
     cold = cold or readme is not None
     endurance = endurance or readme is not None
     figures = run_benchmarks(repeats=repeats, cold=cold)
-    typer.echo(f"machine: {figures['machine']}")
-    typer.echo(f"numba cache warm before start: {'yes' if figures['cache_warm'] else 'no'}")
-    typer.echo(f"compilation (or cache load): {figures['compile_or_load_seconds']:.2f} s")
-    typer.echo(f"RK4 plant step, bare compiled loop: {figures['rk4_step_microseconds']:.3f} us   (target <= 2 us)")
-    typer.echo(f"600 s open-loop run (60,000 steps, logged at 10 Hz): {figures['open_loop_600s_seconds'] * 1e3:.1f} ms"
+    _echo(f"machine: {figures['machine']}")
+    _echo(f"numba cache warm before start: {'yes' if figures['cache_warm'] else 'no'}")
+    _echo(f"compilation (or cache load): {figures['compile_or_load_seconds']:.2f} s")
+    _echo(f"RK4 plant step, bare compiled loop: {figures['rk4_step_microseconds']:.3f} us   (target <= 2 us)")
+    _echo(f"600 s open-loop run (60,000 steps, logged at 10 Hz): {figures['open_loop_600s_seconds'] * 1e3:.1f} ms"
                f"   (target <= 50 ms)")
-    typer.echo(f"  = {figures['open_loop_step_microseconds']:.3f} us per step, "
+    _echo(f"  = {figures['open_loop_step_microseconds']:.3f} us per step, "
                f"{figures['open_loop_real_time_factor']:,.0f} x real time")
     positioning = "acoustic positioning on" if figures["tour_positioning"] else "true state"
-    typer.echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s at 100 Hz, {positioning}): "
+    _echo(f"closed loop, built-in tour ({figures['tour_simulated_seconds']:.0f} s at 100 Hz, {positioning}): "
                f"{figures['tour_closed_loop_seconds'] * 1e3:.0f} ms = {figures['tour_real_time_factor']:,.0f} x real time"
                f"   (target >= 5,000 x)")
-    typer.echo(f"  the same run stepped from Python (Simulation: state, set_references, step each tick): "
+    _echo(f"  the same run stepped from Python (Simulation: state, set_references, step each tick): "
                f"{figures['step_loop_real_time_factor']:,.0f} x real time   (target >= 2,000 x)")
     ratio = figures["tour_real_time_factor"] / figures["interpreted_real_time_factor"]
-    typer.echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
+    _echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
                f"real time; compiled / interpreted = {ratio:,.0f}")
-    typer.echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
+    _echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
                f"   (target <= 2 s)")
     if cold:
-        typer.echo(f"cold compile (first run, empty cache: import maresim, fly the tour once): "
+        _echo(f"cold compile (first run, empty cache: import maresim, fly the tour once): "
                    f"{figures['cold_compile_seconds']:.1f} s wall   (target <= 20 % above before)")
     sweep = None
     if sweep_runs:
         sweep = run_sweep_benchmark(sweep_runs)
-        typer.echo(f"sweep of {sweep_runs} runs of the default mission on {os.cpu_count()} cores: "
+        _echo(f"sweep of {sweep_runs} runs of the default mission on {os.cpu_count()} cores: "
                    f"{sweep['sweep_seconds']:.1f} s wall ({sweep['sweep_seconds'] / sweep_runs * 1e3:.0f} ms per run); "
                    f"peak memory {sweep['sweep_peak_mib_main']:.0f} MiB main, {sweep['sweep_peak_mib_worker']:.0f} MiB "
                    f"largest worker   (targets: 1,000 runs <= 120 s, <= 1 GiB)")
     if endurance:
         figures.update(run_endurance_benchmarks())
         for seconds in map(round, ENDURANCE_SECONDS):
-            typer.echo(f"maresim run of the endurance mission, {seconds:,} s on the true state: "
+            _echo(f"maresim run of the endurance mission, {seconds:,} s on the true state: "
                        f"{figures[f'endurance_{seconds}_seconds']:.2f} s wall, peak RSS "
                        f"{figures[f'endurance_{seconds}_peak_mib']:.0f} MiB, "
                        f"log {figures[f'endurance_{seconds}_log_mb']:.0f} MB")
-        typer.echo(f"  marginal end-to-end speed (6,000 s run minus 600 s run): "
+        _echo(f"  marginal end-to-end speed (6,000 s run minus 600 s run): "
                    f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
-        typer.echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: "
+        _echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: "
                    f"{figures['endurance_sweep_seconds']:.0f} s wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
                    f"(target <= 500 MB)")
     if readme is not None:
@@ -543,7 +565,7 @@ def bench(
         command = (f"maresim bench --repeats {repeats} --cold --endurance"
                    + (f" --sweep-runs {sweep_runs}" if sweep_runs else ""))
         write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
-        typer.echo(f"wrote the benchmark table into {readme}")
+        _echo(f"wrote the benchmark table into {readme}")
 
 
 def main() -> None:
@@ -558,9 +580,16 @@ def main() -> None:
     logging.shutdown()
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
+            if stream is not None:  # None: closed before maresim started (>&-)
+                stream.flush()
         except (BrokenPipeError, ValueError):  # a reader that went away (maresim ... | head), a closed stream
             pass
+        except OSError as exc:  # a full disk: said once on stderr (unless it is stderr that failed)
+            if stream is sys.stdout:
+                try:
+                    _output_failed(exc)
+                except typer.Exit:
+                    code = code or OUTPUT_FAILED
     os._exit(code)
 
 

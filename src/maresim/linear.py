@@ -48,6 +48,8 @@ Nothing here prints. Bad input raises :class:`maresim.errors.InputError`. Needs 
 from __future__ import annotations
 
 import dataclasses
+import numbers
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -143,10 +145,25 @@ class _Plant:
         return self.out[:12].copy()
 
 
+def _number(name: str, value, source: str) -> float:
+    """``value`` as a float when it is a finite real number (not a bool); else InputError naming it."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
+            or not abs(value) <= sys.float_info.max:  # NaN, inf and an int past a float's range fail
+        raise InputError([f"{name} = {describe_value(value)}: must be a finite number"], source=source)
+    return float(value)
+
+
+def _checked_vehicle(vehicle, source: str) -> Vehicle:
+    if not isinstance(vehicle, Vehicle):
+        raise InputError([f"vehicle = {describe_value(vehicle)}: must be a maresim Vehicle (a loaded mission's "
+                          f".vehicle, or maresim.model.vehicle_file.load_vehicle)"], source=source)
+    return vehicle
+
+
 def _current(current: Sequence[float]) -> tuple[float, float, float]:
     try:
         values = np.asarray(current, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int past a float's range
         values = np.full(1, np.nan)
     if values.shape != (3,) or not np.all(np.isfinite(values)):
         raise InputError([f"current = {describe_value(current)}: must be 3 finite numbers (north, east, down; m/s)"])
@@ -172,7 +189,9 @@ def trim(vehicle: Vehicle, u: float = 1.0, depth: float = 10.0, current: Sequenc
     central-difference Jacobian. Raises InputError for a speed, depth or pitch out of range, a trim that
     needs more thrust than a thruster has, or one that does not converge (residual above 1e-9).
     """
-    u, depth, pitch, heading = float(u), float(depth), float(pitch), float(heading)
+    _checked_vehicle(vehicle, "trim")
+    u, depth, pitch, heading = (_number(name, value, "trim") for name, value in
+                                (("u", u), ("depth", depth), ("pitch", pitch), ("heading", heading)))
     current = _current(current)
     problems = _trim_problems(vehicle, u, depth, pitch, heading)
     if problems:
@@ -228,8 +247,14 @@ def linearize(vehicle: Vehicle, trim: Trim, *, step: float = LINEARIZATION_STEP,
     """The plant linearised about ``trim``: a ``control.StateSpace`` x_dot = A x + B f, y = x, in deviations
     from the trim, with the states :data:`STATE_NAMES`, the inputs :data:`INPUT_NAMES` (thrust as
     delivered, N) and the 12 states as outputs; A and B by central differences of the compiled plant."""
-    if not (np.isfinite(step) and 0.0 < step <= 1e-2):
-        raise InputError([f"step = {step!r}: must be in (0, 0.01] (a finite-difference step)"], source="linearize")
+    _checked_vehicle(vehicle, "linearize")
+    if not isinstance(trim, Trim):
+        raise InputError([f"trim = {describe_value(trim)}: must be a Trim (what maresim.linear.trim returns)"],
+                         source="linearize")
+    if isinstance(step, (bool, np.bool_)) or not isinstance(step, numbers.Real) or not 0.0 < step <= 1e-2:
+        raise InputError([f"step = {describe_value(step)}: must be in (0, 0.01] (a finite-difference step)"],
+                         source="linearize")
+    _checked_name(name, "linearize")
     plant = _Plant(vehicle, trim.current)
     x0, f0 = trim.state_vector, trim.thrust_vector
     a = central_jacobian(lambda x: plant(x, f0), x0, step)
@@ -238,14 +263,29 @@ def linearize(vehicle: Vehicle, trim: Trim, *, step: float = LINEARIZATION_STEP,
                       outputs=list(STATE_NAMES), name=name or f"{vehicle.name}_linear")
 
 
+def _checked_name(name, source: str) -> None:
+    if name is not None and not isinstance(name, str):
+        raise InputError([f"name = {describe_value(name)}: must be a string (the system's name) or None"],
+                         source=source)
+
+
 def plant_system(vehicle: Vehicle, current: Sequence[float] = (0.0, 0.0, 0.0), *, name: str | None = None):
     """The nonlinear plant as a ``control.NonlinearIOSystem``: the 12 states, the four thrust commands as
     inputs (clipped to each thruster's max_force, as maresim does; delivered without lag), the states as
-    outputs, in a uniform ``current`` (NED, m/s)."""
+    outputs, in a uniform ``current`` (NED, m/s). A thrust input that is not finite (NaN, inf, or what
+    python-control interpolates from them) raises InputError naming the time: the ODE solver would otherwise
+    shrink its step forever on the NaN derivative (``input_output_response`` never returned)."""
+    _checked_vehicle(vehicle, "plant_system")
+    _checked_name(name, "plant_system")
     plant = _Plant(vehicle, _current(current))
 
     def update(t, x, f, params):
-        return plant(np.asarray(x, dtype=float), np.clip(np.asarray(f, dtype=float), -plant.limits, plant.limits))
+        thrust = np.asarray(f, dtype=float)
+        if not np.isfinite(thrust).all():
+            raise InputError([f"the thrust input at t = {t!r} s is {thrust.tolist()!r}: must be 4 finite numbers "
+                              f"(N: {', '.join(INPUT_NAMES)}); check the inputs given to python-control (U)"],
+                             source=name or vehicle.name)
+        return plant(np.asarray(x, dtype=float), np.clip(thrust, -plant.limits, plant.limits))
 
     return control.nlsys(update, None, states=list(STATE_NAMES), inputs=list(INPUT_NAMES),
                          outputs=list(STATE_NAMES), name=name or vehicle.name)

@@ -15,6 +15,7 @@ import copy
 import dataclasses
 import errno
 import math
+import sys
 import os
 import re
 import stat
@@ -50,6 +51,9 @@ DEPTH_LIMIT = 11_000.0  # m: the deepest ocean
 def _finite_number(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError("must be a number")
+    if isinstance(value, int) and not abs(value) <= sys.float_info.max:
+        raise ValueError(f"must be a finite number (this whole number is beyond a float's range, "
+                         f"{sys.float_info.max:.4g})")
     if not math.isfinite(value):
         raise ValueError("must be a finite number (not nan or inf)")
     return float(value)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -111,7 +112,7 @@ class MaresEnv(gymnasium.Env):
                  action: str = "references", line: Sequence[Sequence[float]] | None = None, frame_skip: int = 1,
                  reward: Reward | None = None, effort_weight: float = EFFORT_WEIGHT,
                  render_mode: str | None = None) -> None:
-        if action not in ACTION_CONTROLS:
+        if not isinstance(action, str) or action not in ACTION_CONTROLS:
             raise InputError([f"action = {describe_value(action)}: must be one of 'references' (u, r, w, q) or "
                               f"'thrust' (port, starboard, fore, aft)"], source="MaresEnv")
         if render_mode is not None:
@@ -147,6 +148,8 @@ class MaresEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """A new episode: the mission flown from its start with ``seed`` (drawn from the env's generator if None)."""
+        if seed is not None:
+            _whole_number("seed", seed, 0, source="MaresEnv.reset")
         super().reset(seed=seed)
         if options:
             raise InputError([f"options = {describe_value(options)}: MaresEnv takes no reset options (give the "
@@ -211,7 +214,7 @@ class MaresEnv(gymnasium.Env):
         """The action as an array and as a list of floats, once it is 4 numbers inside the Box."""
         try:
             values = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int past a float's range
             values = None
         if values is None or values.shape != (4,):
             names = ACTION_NAMES[self.action_kind]
@@ -284,7 +287,7 @@ def _checked_line(line) -> tuple[float, float, float, float]:
     """``[[x1, y1], [x2, y2]]`` (m) as (x1, y1, x2, y2), two distinct finite points."""
     try:
         points = np.asarray(line, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int past a float's range
         points = None
     if points is None or points.shape != (2, 2) or not np.all(np.isfinite(points)):
         raise InputError([f"line = {describe_value(line)}: must be [[x1, y1], [x2, y2]], two points of finite "
@@ -296,15 +299,15 @@ def _checked_line(line) -> tuple[float, float, float, float]:
     return tuple(float(value) for value in points.ravel())
 
 
-def _whole_number(name: str, value, minimum: int) -> int:
+def _whole_number(name: str, value, minimum: int, source: str = "MaresEnv") -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError([f"{name} = {describe_value(value)}: must be a whole number >= {minimum}"], source="MaresEnv")
+        raise InputError([f"{name} = {describe_value(value)}: must be a whole number >= {minimum}"], source=source)
     return int(value)
 
 
 def _is_finite_number(value) -> bool:
     return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating)) \
-        and math.isfinite(value)
+        and abs(value) <= sys.float_info.max  # NaN, inf and an int past a float's range fail
 
 
 def _finite_number(name: str, value, minimum: float) -> float:

@@ -10,6 +10,10 @@ Legs whose vertical or horizontal part has ``mode = "external"`` take their refe
 ``set_references(u=..., r=..., w=..., q=...)`` (tracked by the paper's velocity controllers, eq. 12) or,
 with ``control = "thrust"``, ``set_thrust([port, starboard, fore, aft])``. Both hold until set again;
 they start at zero.
+
+A Simulation is flown by one thread at a time: ``step``, ``run``, ``chunks`` and ``result`` called while
+another thread is inside one of them raise :class:`SimulationInUseError` (two threads stepping one run
+vector at once would corrupt it: the compiled call releases the GIL).
 """
 
 from __future__ import annotations
@@ -18,12 +22,14 @@ import functools
 import math
 import operator
 import struct
+import sys
+import threading
 from collections.abc import Iterator, Sequence
 
 import numpy as np
 
 from ..control.gains import pack_controller
-from ..errors import InputError, MaresimError
+from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
@@ -83,11 +89,18 @@ _FLOATS = (float, np.float64)
 _R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS
 
 
+_FLOAT_MAX = sys.float_info.max
+
+
 def _finite(name: str, value) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(value):
-        raise InputError([f"{name} = {value!r}: must be a finite number"], source="set_references")
+            or not abs(value) <= _FLOAT_MAX:  # NaN, inf, and an int past a float's range fail
+        raise InputError([f"{name} = {describe_value(value)}: must be a finite number"], source="set_references")
     return float(value)  # the run's memoryview takes Python floats (numpy's scalars and ints convert exactly)
+
+
+class SimulationInUseError(MaresimError, RuntimeError):
+    """A Simulation was stepped (or read) from one thread while another thread was stepping it."""
 
 
 def _compiled_entry(kernel, args):
@@ -152,6 +165,26 @@ class Simulation:
                                            C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
+        # taken without waiting by every call that runs the compiled loop or reads its log: a second thread is
+        # refused (SimulationInUseError), never interleaved; the bound methods save an attribute lookup a tick
+        lock = threading.Lock()
+        self._acquire, self._release = lock.acquire, lock.release
+
+    def _in_use(self) -> SimulationInUseError:
+        return SimulationInUseError(f"{self._name()} is in use from another thread (a step, run, chunks or result "
+                                    f"call is under way there); a Simulation is flown by one thread at a time: give "
+                                    f"each thread its own Simulation, or hold a lock of your own around its calls")
+
+    def _name(self) -> str:
+        return f"Simulation of mission {self.loaded.mission.name!r} (id 0x{id(self):x})"
+
+    def _checked_ticks(self, ticks) -> int:
+        """``ticks`` of step(): a whole number >= 0; more than the mission has is the rest of the run."""
+        if isinstance(ticks, (bool, np.bool_)) or not isinstance(ticks, (int, np.integer)) or ticks < 0:
+            raise InputError([f"ticks = {describe_value(ticks)}: must be a whole number >= 0 (control periods to "
+                              f"fly; more than the {self.ticks:,} of the mission fly the rest of it)"],
+                             source=f"{self._name()}.step")
+        return int(min(ticks, self.ticks))
 
     @property
     def done(self) -> bool:
@@ -202,7 +235,7 @@ class Simulation:
                 type(value) in _FLOATS and value - value == 0.0 for value in values):
             try:
                 array = np.asarray(thrusts, dtype=float)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # OverflowError: an int past a float's range
                 array = np.empty(0)
             if array.shape != (4,) or not np.all(np.isfinite(array)):
                 raise InputError([f"thrusts = {thrusts!r}: must be 4 finite numbers (port, starboard, fore, aft; "
@@ -212,15 +245,28 @@ class Simulation:
         external[_E_THRUST], external[_E_THRUST + 1], external[_E_THRUST + 2], external[_E_THRUST + 3] = values
 
     def step(self, ticks: int = 1) -> None:
-        """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call."""
+        """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call. Called while another
+        thread is stepping this Simulation: SimulationInUseError."""
+        if type(ticks) is not int or not 0 <= ticks <= self.ticks:  # one check for the usual small int
+            ticks = self._checked_ticks(ticks)
         if self._words[_R_STATUS] != _RUN_GOING:
             raise MaresimError("the simulation has ended; read sim.result()")
-        self._run_ticks(_FROM_WHERE_IT_IS, ticks, *self._args)
+        if not self._acquire(False):
+            raise self._in_use()
+        try:
+            self._run_ticks(_FROM_WHERE_IT_IS, ticks, *self._args)
+        finally:
+            self._release()
 
     def run(self) -> Simulation:
         """Fly every tick left, in one compiled call."""
-        if not self.done:
-            self._run_ticks(C.FROM_WHERE_IT_IS, self.ticks, *self._args)
+        if not self._acquire(False):
+            raise self._in_use()
+        try:
+            if not self.done:
+                self._run_ticks(C.FROM_WHERE_IT_IS, self.ticks, *self._args)
+        finally:
+            self._release()
         return self
 
     def chunks(self) -> Iterator[tuple[int, TickLog]]:
@@ -228,10 +274,15 @@ class Simulation:
         first tick and its rows as a TickLog: a view of the buffer, overwritten by the next chunk."""
         run, buffer_rows = self._run, self._log.shape[0]
         while not self.done:
-            first = int(run[C.R_TICK])
-            run[C.R_LOG_BASE] = first
-            self._run_ticks(C.FROM_WHERE_IT_IS, buffer_rows, *self._args)
-            rows = int(run[C.R_ROWS]) - first
+            if not self._acquire(False):
+                raise self._in_use()
+            try:
+                first = int(run[C.R_TICK])
+                run[C.R_LOG_BASE] = first
+                self._run_ticks(C.FROM_WHERE_IT_IS, buffer_rows, *self._args)
+                rows = int(run[C.R_ROWS]) - first
+            finally:
+                self._release()
             yield first, TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
 
     def result(self):
@@ -240,7 +291,12 @@ class Simulation:
         SimulationError with the result up to then as ``partial``, as fly does."""
         from .mission_run import result_of
 
-        return result_of(self)
+        if not self._acquire(False):
+            raise self._in_use()
+        try:
+            return result_of(self)
+        finally:
+            self._release()
 
     # the run as flown so far, for result_of
     def _flown(self) -> tuple[np.ndarray, int, int, float, int]:
@@ -254,4 +310,4 @@ class Simulation:
         return TickLog(columns=C.LOG_COLUMNS, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
 
 
-__all__ = ["Simulation", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]
+__all__ = ["Simulation", "SimulationInUseError", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]

@@ -32,7 +32,13 @@ def resolve_mission(name_or_path: str | Path) -> Path:
     """A mission file: ``name_or_path`` itself when it exists, else the shipped mission of that name (with or
     without ``.toml``); an InputError (NOT_FOUND) when it is neither."""
     path = Path(name_or_path)
-    if path.exists() or path.is_symlink():
+    try:
+        found = path.exists() or path.is_symlink()
+    except OSError as exc:  # a name too long for the file system (ENAMETOOLONG), ...
+        text = str(name_or_path)
+        raise InputError([f"cannot be looked up: {exc.strerror or exc}"],
+                         source=text if len(text) <= 120 else text[:100] + "...") from None
+    if found:
         return path
     shipped = shipped_missions()
     name = path.as_posix().removesuffix(".toml")

@@ -38,10 +38,13 @@ once, at the first tick, ``/mission/plan`` (SceneUpdate: each leg's line, circle
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
+import logging
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +61,10 @@ LOG_FILE, SUMMARY_FILE = "log.parquet", "summary.json"
 WORLD_FRAME, BODY_FRAME = "world", "base_link"
 #: The formats of ``maresim export --format``.
 FORMATS = ("mcap",)
+#: Rows of the log converted and written at a time (a run folder's log is read part by part, a flight's
+#: result sliced): the export's memory does not grow with the mission (30,000 rows: a part of a run folder,
+#: five minutes at 100 Hz).
+EXPORT_ROWS = 30_000
 
 #: JSON channels written every tick: topic -> log columns (values as logged: NED, FRD, SI, radians).
 TICK_CHANNELS: dict[str, tuple[str, ...]] = {
@@ -76,6 +83,9 @@ ESTIMATE_CHANNEL = ("/navigation/estimate",
 FIX_CHANNEL = ("/navigation/fix", ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"))
 POSE_TOPIC, TF_TOPIC, ESTIMATE_POSE_TOPIC = "/vehicle/pose", "/tf", "/navigation/estimate_pose"
 PLAN_TOPIC, FIX_MARKERS_TOPIC = "/mission/plan", "/navigation/fix_markers"
+#: The columns a run folder's log is read whole for, before the parts: the run's time span, whether it flew on
+#: fixes, and the depth each leg's geometry is drawn at (_Writer.leg_depth).
+PLAN_COLUMNS = ("t", "leg", "z_ref", "z", "x_est")
 #: Columns written as their labels (strings), and those written as integers or booleans.
 LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
 INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
@@ -129,19 +139,36 @@ def enu_orientation(phi, theta, psi) -> np.ndarray:
 # --- reading a run --------------------------------------------------------------------------------
 
 class _Run:
-    """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry."""
+    """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry.
+
+    ``columns`` are the whole run's: every column (a flight's result), or those of PLAN_COLUMNS (a run folder,
+    whose ``batches`` reads the rest part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time."""
 
     def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
-                 metadata: Mapping[str, str]) -> None:
+                 metadata: Mapping[str, str], batches: Callable[[], Iterator[Any]] | None = None) -> None:
         self.columns = columns
         self.legs = legs  # each: index, name, horizontal_mode, geometry
         self.metadata = metadata
+        self.batches = batches  # a run folder's: the log's Arrow record batches, in time order
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
 
     def __len__(self) -> int:
         return len(self.columns["t"])
+
+    def parts(self) -> Iterator[tuple[int, _Run]]:
+        """(first row, the rows from there as a _Run of every column), EXPORT_ROWS rows at most a part."""
+        first = 0
+        if self.batches is None:  # the whole log is in memory: slices of it
+            for first in range(0, len(self), EXPORT_ROWS):
+                yield first, _Run({name: values[first:first + EXPORT_ROWS] for name, values in self.columns.items()},
+                                  self.legs, self.metadata)
+            return
+        for batch in self.batches():
+            part = _Run(_arrow_columns(batch), self.legs, self.metadata)
+            yield first, part
+            first += len(part)
 
 
 def _refuse(source: Path, problem: str) -> InputError:
@@ -177,20 +204,52 @@ def read_run(folder: str | os.PathLike) -> _Run:
                               "by an older maresim; fly the run again")
     import pyarrow.parquet as pq
 
+    files = sorted(log_path.glob("*.parquet")) if log_path.is_dir() else [log_path]  # the parts' names sort in order
+    if not files:
+        raise _refuse(folder, f"{LOG_FILE} is a folder with no part (no .parquet file): the run was killed before "
+                              "its first part was written; fly it again")
     try:
-        table = pq.read_table(log_path)
+        names = pq.read_schema(files[0]).names
+        missing = [name for name in _needed_columns() if name not in names]
+        if missing:
+            raise _refuse(folder, f"{LOG_FILE} has no column {', '.join(missing)}: not the log of a maresim run")
+        table = pq.read_table(log_path, columns=[name for name in PLAN_COLUMNS if name in names])
+    except InputError:
+        raise
     except Exception as exc:  # pyarrow raises its own errors for a damaged file
         raise _refuse(folder, f"{LOG_FILE} cannot be read: {exc}") from None
-    columns = {}
-    for name in table.column_names:
-        chunked = table.column(name)
-        if name in LABEL_COLUMNS:
-            columns[name] = np.asarray(chunked.cast("string").to_pylist(), dtype=object)
-        else:
-            columns[name] = chunked.to_numpy().astype(float)
+    if not table.num_rows:
+        raise _refuse(folder, f"{LOG_FILE} holds no rows: the run was killed before its first part was written")
+
+    def batches() -> Iterator[Any]:
+        for path in files:
+            try:
+                yield from pq.ParquetFile(path).iter_batches(batch_size=EXPORT_ROWS)
+            except OSError as exc:  # pyarrow's errors of a damaged or vanished part are OSErrors too
+                raise _refuse(folder, f"{LOG_FILE} cannot be read: {exc}") from None
+
     legs = [{"index": leg["index"], "name": leg["name"], "horizontal_mode": leg["horizontal_mode"],
              "geometry": shape} for leg, shape in zip(legs, geometry)]
-    return _Run(columns, legs, _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")))
+    return _Run(_arrow_columns(table), legs,
+                _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")), batches)
+
+
+def _needed_columns() -> tuple[str, ...]:
+    """The log columns every export reads: time, pose, leg, and those of the per-tick JSON channels."""
+    return tuple(dict.fromkeys(("t", "leg", "x", "y", "z", "phi", "theta", "psi",
+                                *(name for columns in TICK_CHANNELS.values() for name in columns))))
+
+
+def _arrow_columns(table) -> dict[str, np.ndarray]:
+    """An Arrow table's (or record batch's) columns as numpy: labels (objects) for LABEL_COLUMNS, else floats."""
+    columns = {}
+    for name in table.column_names:
+        column = table.column(name)
+        if name in LABEL_COLUMNS:
+            columns[name] = np.asarray(column.cast("string").to_pylist(), dtype=object)
+        else:
+            columns[name] = column.to_numpy().astype(float)
+    return columns
 
 
 def _metadata(mission, status, complete) -> dict[str, str]:
@@ -320,17 +379,26 @@ class _Writer:
     def color(self, rgba) -> Any:
         return self.m.Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
 
-    def write(self) -> None:
-        run, m = self.run, self.m
-        if not len(run):
+    def write(self, check: Callable[[], None] = lambda: None) -> None:
+        """The plan, then the log a part at a time (its ticks, then its fixes); ``check()`` after each part
+        raises what went wrong underneath (a full disk) before the next is built."""
+        if not len(self.run):
             return
         self.write_plan()
+        for first, part in self.run.parts():
+            self.write_ticks(part, self.times[first:first + len(part)])
+            self.write_fixes(part, first)
+            check()
+
+    def write_ticks(self, run: _Run, times: np.ndarray) -> None:
+        """Every per-tick message of ``run`` (a part of the log; ``times`` its log times, ns)."""
+        m = self.m
         positions = enu_position(run["x"], run["y"], run["z"])
         orientations = enu_orientation(run["phi"], run["theta"], run["psi"])
         estimates = enu_position(run["x_est"], run["y_est"], run["z"]) if self.estimated else None
         messages = [(channel, json_messages(run, columns)) for channel, columns in self.tick_json.values()]
         # each tick's stamp, translation and rotation are built once and shared by /tf and the poses
-        for k, ns in enumerate(self.times.tolist()):
+        for k, ns in enumerate(times.tolist()):
             stamp = self.stamp(ns)
             (x, y, z), (qw, qx, qy, qz) = positions[k].tolist(), orientations[k].tolist()
             translation, rotation = m.Vector3(x=x, y=y, z=z), m.Quaternion(w=qw, x=qx, y=qy, z=qz)
@@ -345,23 +413,23 @@ class _Writer:
                     position=m.Vector3(x=ex, y=ey, z=ez), orientation=rotation)), log_time=ns)
             for channel, texts in messages:
                 channel.log(texts[k], log_time=ns)
-        self.write_fixes()
 
-    def write_fixes(self) -> None:
-        run, m = self.run, self.m
+    def write_fixes(self, run: _Run, first: int) -> None:
+        """The fixes of ``run``, the part of the log from row ``first``."""
+        m = self.m
         if "fix_status" not in run.columns:
             return
         status = run["fix_status"]
         ticks = np.flatnonzero(status != "none")
         where = enu_position(run["fix_x"], run["fix_y"], run["z"])
         for k, text in zip(ticks.tolist(), json_messages(run, FIX_CHANNEL[1], ticks)):
-            ns = int(self.times[k])
+            ns = int(self.times[first + k])
             self.fix_json.log(text, log_time=ns)
             if np.all(np.isfinite(where[k])):
                 rgba = FIX_COLORS.get(str(status[k]), FIX_COLORS["reset"])
                 size = m.Vector3(x=FIX_MARKER_SIZE, y=FIX_MARKER_SIZE, z=FIX_MARKER_SIZE)
                 entity = m.SceneEntity(
-                    timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id=f"fix-{k}",
+                    timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id=f"fix-{first + k}",
                     metadata=[m.KeyValuePair(key="status", value=str(status[k]))],
                     spheres=[m.SpherePrimitive(pose=self.pose_of(where[k]), size=size, color=self.color(rgba))])
                 self.fix_markers.log(m.SceneUpdate(entities=[entity]), log_time=ns)
@@ -486,16 +554,86 @@ def write_mcap(run, path: str | os.PathLike | OutputFolder | None = None) -> Pat
     return write_atomic(path, lambda file: _write(source, file))
 
 
+class _Sink:
+    """The file under foxglove-sdk's MCAP writer, keeping the first OSError of a write (a full disk): the SDK
+    only logs it and fails every later write, raising a bare FoxgloveError at the end, if at all."""
+
+    def __init__(self, file) -> None:
+        self.file = file
+        self.error: OSError | None = None
+
+    def _kept(self, exc: OSError) -> OSError:
+        if self.error is None:
+            self.error = exc
+        return exc
+
+    def write(self, data) -> int:
+        try:
+            return self.file.write(data)
+        except OSError as exc:
+            raise self._kept(exc)
+
+    def flush(self) -> None:
+        try:
+            self.file.flush()
+        except OSError as exc:
+            raise self._kept(exc)
+
+    def seek(self, *args) -> int:
+        return self.file.seek(*args)
+
+    def tell(self) -> int:
+        return self.file.tell()
+
+    def check(self) -> None:
+        """Raise the first OSError of the file, if a write failed."""
+        if self.error is not None:
+            raise self.error
+
+
+class _SdkLog(logging.Handler):
+    """Holds what foxglove-sdk logs while a file is written (a failed write, once a message after it), so
+    that the library prints nothing; the first error goes into the export's own."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.first: str | None = None
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.first is None:
+            self.first = record.getMessage()
+
+
 def _write(run: _Run, file) -> None:
+    """Write ``run`` into ``file``; a failed write raises its OSError (write_atomic makes it a WriteError), the
+    SDK's own errors an OSError naming them."""
     import foxglove
 
+    sink, held, sdk_logger = _Sink(file), _SdkLog(), logging.getLogger("foxglove")
+    sdk_logger.addHandler(held)
+    propagate, sdk_logger.propagate = sdk_logger.propagate, False
     writer = _Writer(run)
     try:
-        with foxglove.open_mcap(file, context=writer.context) as mcap:
+        mcap = foxglove.open_mcap(sink, context=writer.context)
+        try:
             mcap.write_metadata("maresim", dict(run.metadata))
-            writer.write()
+            writer.write(sink.check)
+        except BaseException:
+            with contextlib.suppress(Exception):  # the file is discarded: its end does not matter
+                mcap.close()
+            raise
+        try:
+            mcap.close()
+        except RuntimeError as exc:  # foxglove-sdk's FoxgloveError
+            sink.check()
+            raise OSError(errno.EIO, f"the MCAP writer failed: {exc}") from None
+        sink.check()
+        if held.first is not None:
+            raise OSError(errno.EIO, f"the MCAP writer failed: {held.first}")
     finally:
         writer.close()
+        sdk_logger.removeHandler(held)
+        sdk_logger.propagate = propagate
 
 
 def foxglove_layout() -> str:
