@@ -68,6 +68,23 @@ def check_folder_name(path: Path) -> None:
                              source=_where(path))
 
 
+def check_not_root_or_home(path: Path) -> None:
+    """Refuse (InputError) a file system's root and the home folder: a run writes its files (and removes a
+    previous run's) straight into its output folder, so it takes a folder of its own."""
+    where = Path(os.path.abspath(path))
+    with contextlib.suppress(OSError, RuntimeError):  # a path that cannot be resolved is checked as written
+        where = where.resolve()
+    if where == Path(where.anchor):
+        raise InputError([f"is the file system's root ({where}): maresim writes a run's files (and removes a "
+                          f"previous run's) straight into its output folder; give it a folder of its own, "
+                          f"e.g. runs/NAME"], source=_where(path))
+    with contextlib.suppress(OSError, RuntimeError, KeyError):  # no home folder known: nothing to compare
+        if where == Path.home().resolve():
+            raise InputError([f"is the home folder ({where}): maresim writes a run's files (and removes a "
+                              f"previous run's) straight into its output folder; give it a folder of its own, "
+                              f"e.g. runs/NAME"], source=_where(path))
+
+
 def _file_above(path: Path) -> Path | None:
     """The nearest existing ancestor of ``path`` that is not a folder, if any."""
     for parent in path.parents:
@@ -98,6 +115,7 @@ class OutputFolder:
 
     def __enter__(self) -> OutputFolder:
         check_folder_name(self.path)
+        check_not_root_or_home(self.path)
         _create(self.path)
         lock = self.path / LOCK_NAME
         try:
@@ -229,5 +247,5 @@ def remove_leftovers(folder: Path) -> None:
             _discard(leftover)
 
 
-__all__ = ["LOCK_NAME", "NAME_MAX", "OutputFolder", "WriteError", "check_folder_name", "remove_leftovers",
-           "using", "write_atomic"]
+__all__ = ["LOCK_NAME", "NAME_MAX", "OutputFolder", "WriteError", "check_folder_name", "check_not_root_or_home",
+           "remove_leftovers", "using", "write_atomic"]

@@ -11,6 +11,7 @@ import dataclasses
 import json
 import logging
 import math
+import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -319,6 +320,11 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
 
     origin = provenance(loaded)
     with using(out_dir) as folder:
+        taken = [name for name in (SUMMARY_NAME, *([CSV_NAME] if csv else ()), *(FIGURE_NAMES if plots else ()),
+                                   *PROVENANCE_FILES) if folder.file(name).is_dir()]
+        if taken:  # refused before anything is removed or flown: the run's end would fail on it, losing summary.json
+            raise InputError([f"{', '.join(taken)}: a folder where this run writes a file; move it away or "
+                              f"choose another output folder"], source=os.fspath(folder.path))
         folder.remove((SUMMARY_NAME, LOG_NAME, CSV_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
         written = [folder.write_bytes(name, content) for name, content in flown_files(loaded).items()]
         log_folder = folder.subfolder(LOG_NAME)
