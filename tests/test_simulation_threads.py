@@ -33,6 +33,8 @@ def test_a_call_while_another_thread_steps_is_refused_naming_the_simulation(miss
     compiled = simulation._run_ticks
 
     def held(*args):
+        if inside.is_set():
+            raise AssertionError("a second thread entered the compiled call")
         inside.set()
         assert release.wait(PATIENCE)
         return compiled(*args)
