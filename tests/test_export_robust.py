@@ -80,8 +80,8 @@ def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(save
 @pytest.mark.parametrize("case", ["no part", "no rows", "a column missing"])
 def test_a_log_that_is_empty_or_not_maresims_is_refused_in_one_line(saved, tmp_path, case):
     """An empty log.parquet/ folder (a run killed before its first part) raised KeyError: 't'; a part with no
-    rows or without a column the export reads, KeyError too. Planted: the check of the parts removed (the
-    KeyError traceback, exit 1)."""
+    rows or without a column the export reads, KeyError too. Planted: the check of the parts removed ("no part"
+    fails: the KeyError traceback, exit 1)."""
     folder = _copy(saved, tmp_path / "run")
     log = folder / "log.parquet"
     parts = sorted(log.iterdir())
@@ -148,7 +148,8 @@ def test_a_full_disk_while_log_mcap_is_written_exits_1_in_one_line(saved, tmp_pa
 
 
 def test_a_full_tmpfs_while_log_mcap_is_written_exits_1_in_one_line(saved, tmp_path):
-    """The same on a real file system that fills: a 1 MiB tmpfs (skipped where it cannot be mounted)."""
+    """The same on a real file system that fills: a 1 MiB tmpfs (skipped where it cannot be mounted). Planted:
+    write_atomic letting the OSError through (its traceback)."""
     mount = tmp_path / "disk"
     mount.mkdir()
     if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],

@@ -218,3 +218,42 @@ def test_lqr_example_holds_depth_and_heading_of_the_nonlinear_plant():
     assert np.abs(log.z.iloc[0] - 5.0) < 1e-12 and np.abs(log.psi.iloc[0]) < 1e-12  # it did have to move
     commands = np.column_stack([log[f"f_{name}_cmd"] for name in THRUSTS])[:-1]
     assert np.abs(commands).max() <= 21.5
+
+
+#: How long the NaN-thrust test waits for input_output_response (s): a hang guard, not a speed limit (it
+#: returns in well under a second; before, it never returned).
+PATIENCE = 120.0
+
+
+@pytest.mark.parametrize("inputs", ["nan", "inf", "nan at the start"])
+def test_a_non_finite_thrust_input_is_refused_instead_of_hanging_the_solver(mares, inputs):
+    """control.input_output_response of plant_system with NaN (or inf, which the input interpolation turns into
+    NaN) thrusts never returned: the ODE solver shrank its step forever on the NaN derivative. Now the first
+    evaluation raises InputError naming the time and the thrusts. Planted: the finiteness check of update
+    removed (the call hangs; the test fails on PATIENCE)."""
+    import threading
+
+    t = np.linspace(0.0, 2.0, 21)
+    thrusts = np.zeros((4, t.size))
+    if inputs == "nan":
+        thrusts[:] = np.nan
+    elif inputs == "inf":
+        thrusts[:] = np.inf
+    else:
+        thrusts[:, 0] = np.nan
+    x0 = np.zeros(12)
+    x0[2] = 10.0
+    outcome: list = []
+
+    def respond() -> None:
+        try:
+            outcome.append(control.input_output_response(linear.plant_system(mares), t, thrusts, x0))
+        except BaseException as exc:  # noqa: BLE001 - handed to the test's thread
+            outcome.append(exc)
+
+    worker = threading.Thread(target=respond, daemon=True)
+    worker.start()
+    worker.join(PATIENCE)
+    assert outcome, f"input_output_response did not return in {PATIENCE:.0f} s"
+    assert isinstance(outcome[0], InputError), outcome[0]
+    assert "the thrust input at t = 0.0 s is [nan, nan, nan, nan]: must be 4 finite numbers" in str(outcome[0])
