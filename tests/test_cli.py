@@ -437,3 +437,62 @@ def test_a_closed_pipe_ends_the_run_quietly_with_its_status_and_every_file(tmp_p
     assert finished.stderr == b""
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is True and len(summary["files"]) == 9
+
+
+def test_a_full_standard_output_exits_1_with_one_line_and_a_closed_one_exits_0_quietly():
+    """`maresim validate M > /dev/full` gave an OSError traceback (ENOSPC on the flush of click's echo), and
+    `maresim validate M >&-` an AttributeError traceback (sys.stdout is None) from main's final flush.
+    Planted: _echo catching only BrokenPipeError (the ENOSPC traceback); main flushing a None stream."""
+    command = [sys.executable, "-m", "maresim.cli", "validate", "paper/line"]
+    with open("/dev/full", "w") as full:
+        finished = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, timeout=300)
+    assert finished.returncode == 1
+    assert finished.stderr == b"maresim: could not write the standard output: No space left on device\n"
+    closed = subprocess.run(command, stderr=subprocess.PIPE, timeout=300, preexec_fn=lambda: os.close(1))
+    assert (closed.returncode, closed.stderr) == (0, b"")
+    both = subprocess.run(command[:-1] + ["no-such-mission"], stdout=subprocess.DEVNULL, timeout=300,
+                          stderr=open("/dev/full", "w"))
+    assert both.returncode == 2  # the refusal's own status, though its message could not be written
+
+
+def test_run_csv_into_a_folder_whose_log_csv_is_a_folder_is_refused_before_flying(tmp_path, monkeypatch):
+    """`--csv` with log.csv a folder flew the mission, then died on renaming the CSV onto the folder with an
+    IsADirectoryError traceback, leaving no summary.json. Now it is refused first, in one line, and the
+    previous run's files stay. Planted: the check of the file names taken by folders removed (flown)."""
+    from maresim.flight import mission_run
+
+    out = tmp_path / "out"
+    (out / "log.csv").mkdir(parents=True)
+    (out / "summary.json").write_text("a previous run's summary")
+    monkeypatch.setattr(mission_run, "fly_streamed", lambda *a, **k: pytest.fail("flown"))
+    result = runner.invoke(app, ["run", str(_mission(tmp_path)), "--out", str(out), "--csv"])
+    assert result.exit_code == 2, result.output
+    assert result.stderr == (f"maresim: {out}: log.csv: a folder where this run writes a file; move it away or "
+                             f"choose another output folder\n")
+    assert (out / "summary.json").read_text() == "a previous run's summary"
+
+
+@pytest.mark.parametrize("case", ["root", "home", "home by a relative path"])
+def test_a_filesystem_root_or_the_home_folder_is_refused_as_output_folder(case, tmp_path, monkeypatch):
+    """As root, `--out /` wrote the run's files into / (and removed a previous run's there) without a word.
+    The home folder ($HOME, here a temporary one) too, also as `.` from there; a folder inside it is fine.
+    Planted: OutputFolder without check_not_root_or_home (home: flown; the root case is not planted, it
+    would write into /)."""
+    from maresim.flight import mission_run
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setattr(mission_run, "fly_streamed", lambda *a, **k: pytest.fail("flown"))
+    mission = _mission(tmp_path.parent, name=f"{tmp_path.name}.toml")
+    out = {"root": "/", "home": str(tmp_path), "home by a relative path": "."}[case]
+    if case == "home by a relative path":
+        monkeypatch.chdir(tmp_path)
+    kind = "the file system's root (/)" if case == "root" else f"the home folder ({tmp_path.resolve()})"
+    result = runner.invoke(app, ["run", str(mission), "--out", out])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(f"maresim: output folder {out}: is {kind}: maresim writes a run's files")
+    assert result.stderr.count("\n") == 1
+    assert not Path("/", ".maresim.lock").exists() and not (tmp_path / ".maresim.lock").exists()
+    from maresim.output_folder import OutputFolder
+
+    with OutputFolder(tmp_path / "runs") as folder:  # a folder of its own inside home: accepted
+        assert folder.locked
