@@ -476,12 +476,15 @@ def test_run_csv_into_a_folder_whose_log_csv_is_a_folder_is_refused_before_flyin
 def test_a_filesystem_root_or_the_home_folder_is_refused_as_output_folder(case, tmp_path, monkeypatch):
     """As root, `--out /` wrote the run's files into / (and removed a previous run's there) without a word.
     The home folder ($HOME, here a temporary one) too, also as `.` from there; a folder inside it is fine.
-    Planted: OutputFolder without check_not_root_or_home (home: flown; the root case is not planted, it
-    would write into /)."""
+    Planted: OutputFolder without check_not_root_or_home (each case fails on "created"). The folder is never
+    created here (that fails the test first), so a missing check cannot write into /."""
+    from maresim import output_folder
     from maresim.flight import mission_run
 
     monkeypatch.setenv("HOME", str(tmp_path))
     monkeypatch.setattr(mission_run, "fly_streamed", lambda *a, **k: pytest.fail("flown"))
+    create = output_folder._create
+    monkeypatch.setattr(output_folder, "_create", lambda path: pytest.fail(f"created {path}"))
     mission = _mission(tmp_path.parent, name=f"{tmp_path.name}.toml")
     out = {"root": "/", "home": str(tmp_path), "home by a relative path": "."}[case]
     if case == "home by a relative path":
@@ -492,7 +495,6 @@ def test_a_filesystem_root_or_the_home_folder_is_refused_as_output_folder(case, 
     assert result.stderr.startswith(f"maresim: output folder {out}: is {kind}: maresim writes a run's files")
     assert result.stderr.count("\n") == 1
     assert not Path("/", ".maresim.lock").exists() and not (tmp_path / ".maresim.lock").exists()
-    from maresim.output_folder import OutputFolder
-
-    with OutputFolder(tmp_path / "runs") as folder:  # a folder of its own inside home: accepted
+    monkeypatch.setattr(output_folder, "_create", create)
+    with output_folder.OutputFolder(tmp_path / "runs") as folder:  # a folder of its own inside home: accepted
         assert folder.locked
