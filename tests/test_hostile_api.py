@@ -102,7 +102,7 @@ def test_an_absurd_value_is_refused_with_an_input_error_naming_it(api, call, exp
     """Each call leaked a raw OverflowError, TypeError, ValueError, AttributeError, OSError or an Arrow or
     gymnasium error. Planted (one at a time, each seen to fail its cases): _finite without its range test
     (set_references_huge_int: OverflowError), linear._number skipped in trim (trim_u_none: TypeError),
-    api._checked_time dropped (the six read_log start/end cases: UFuncTypeError, Arrow errors),
+    api._checked_time dropped (the seven read_log start/end cases: UFuncTypeError, Arrow errors),
     resolve_mission's OSError guard removed (mission_name_too_long: OSError), Simulation.step's ticks check
     removed (step_*: OverflowError, TypeError, ValueError)."""
     with pytest.raises(InputError) as caught:
