@@ -23,7 +23,6 @@ import math
 import operator
 import struct
 import sys
-import threading
 from collections.abc import Iterator, Sequence
 
 import numpy as np
@@ -87,6 +86,9 @@ _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
 _R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS
+#: step()'s default: an int 1 is this very object in CPython (its small ints are cached), so the usual call is
+#: checked by identity; any other value (True, 1.0, a numpy int) takes the full check.
+_ONE = 1
 
 
 _FLOAT_MAX = sys.float_info.max
@@ -165,10 +167,23 @@ class Simulation:
                                            C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
-        # taken without waiting by every call that runs the compiled loop or reads its log: a second thread is
-        # refused (SimulationInUseError), never interleaved; the bound methods save an attribute lookup a tick
-        lock = threading.Lock()
-        self._acquire, self._release = lock.acquire, lock.release
+        # a token taken without waiting by every call that runs the compiled loop or reads its log: a second
+        # thread finds none and is refused (SimulationInUseError), never interleaved. list.pop and list.append
+        # are atomic (one C call each, under the GIL or the list's own lock) and cost less than a
+        # threading.Lock's acquire and release, which step() would pay every tick of a user's loop
+        token = [True]
+        self._take, self._give = token.pop, token.append
+
+    def _acquire(self) -> bool:
+        """Take the token (never waiting); False when another thread holds it."""
+        try:
+            self._take()
+        except IndexError:
+            return False
+        return True
+
+    def _release(self) -> None:
+        self._give(True)
 
     def _in_use(self) -> SimulationInUseError:
         return SimulationInUseError(f"{self._name()} is in use from another thread (a step, run, chunks or result "
@@ -247,20 +262,22 @@ class Simulation:
     def step(self, ticks: int = 1) -> None:
         """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call. Called while another
         thread is stepping this Simulation: SimulationInUseError."""
-        if type(ticks) is not int or not 0 <= ticks <= self.ticks:  # one check for the usual small int
+        if ticks is not _ONE and (type(ticks) is not int or not 0 <= ticks <= self.ticks):  # the usual 1: one test
             ticks = self._checked_ticks(ticks)
         if self._words[_R_STATUS] != _RUN_GOING:
             raise MaresimError("the simulation has ended; read sim.result()")
-        if not self._acquire(False):
-            raise self._in_use()
+        try:
+            self._take()
+        except IndexError:
+            raise self._in_use() from None
         try:
             self._run_ticks(_FROM_WHERE_IT_IS, ticks, *self._args)
         finally:
-            self._release()
+            self._give(True)
 
     def run(self) -> Simulation:
         """Fly every tick left, in one compiled call."""
-        if not self._acquire(False):
+        if not self._acquire():
             raise self._in_use()
         try:
             if not self.done:
@@ -274,7 +291,7 @@ class Simulation:
         first tick and its rows as a TickLog: a view of the buffer, overwritten by the next chunk."""
         run, buffer_rows = self._run, self._log.shape[0]
         while not self.done:
-            if not self._acquire(False):
+            if not self._acquire():
                 raise self._in_use()
             try:
                 first = int(run[C.R_TICK])
@@ -291,7 +308,7 @@ class Simulation:
         SimulationError with the result up to then as ``partial``, as fly does."""
         from .mission_run import result_of
 
-        if not self._acquire(False):
+        if not self._acquire():
             raise self._in_use()
         try:
             return result_of(self)
