@@ -7,6 +7,7 @@ The compiled loop releases the GIL, so two threads inside ``step`` at once both 
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -60,16 +61,24 @@ def test_a_call_while_another_thread_steps_is_refused_naming_the_simulation(miss
 
 def test_two_threads_stepping_one_simulation_fly_the_whole_mission_as_one_thread_does(mission):
     """Both threads step until the run ends, each skipping the steps refused to it: the flight is the one
-    of a single thread, to max_time (20 s, from the mission), bit for bit. Planted: no lock (ended early at
-    11.75 s, or a different log)."""
+    of a single thread, to max_time (20 s, from the mission), bit for bit, and steps were refused (each call
+    lingers 1 ms inside step, after its compiled call, so that the other thread finds it there). Planted: no
+    guard in step (no step refused; on a loaded machine, the run also ended early, at 14.83 s)."""
     alone = maresim.fly(mission)
     simulation = maresim.Simulation(mission)
     refused = [0, 0]
+    compiled = simulation._run_ticks
+
+    def lingering(*args):
+        compiled(*args)
+        time.sleep(0.001)
+
+    simulation._run_ticks = lingering
 
     def fly(index: int) -> None:
         while not simulation.done:
             try:
-                simulation.step()
+                simulation.step(25)  # 25 ticks a call: long enough inside the compiled loop to overlap
             except SimulationInUseError:
                 refused[index] += 1
             except MaresimError:  # ended by the other thread between done and step
@@ -85,3 +94,4 @@ def test_two_threads_stepping_one_simulation_fly_the_whole_mission_as_one_thread
     assert result.status == "time_limit"
     assert result.log["t"].iloc[-1] == pytest.approx(mission["max_time"])
     assert result.log.equals(alone.log)
+    assert sum(refused) > 0
