@@ -77,6 +77,28 @@ def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(save
     assert _messages(sliced) == expected
 
 
+def test_a_run_streamed_to_its_folder_is_exported_from_its_parts_as_the_folder_is(saved, tmp_path, monkeypatch):
+    """``maresim run --mcap`` exports the streamed run's result, whose log is its log.parquet: the file holds
+    the messages of the folder's export, and the log reaches the writer part by part, never read whole (a
+    spy on StoredLog.read: only the PLAN_COLUMNS). Planted: the result's log read whole (StoredLog.read of
+    every column: the spy fails)."""
+    from maresim.flight.log_parts import StoredLog
+
+    streamed = maresim.run(open_water("references", max_time=60.0, positioning=True), tmp_path / "streamed",
+                           plots=False)
+    asked = []
+    read = StoredLog.read
+
+    def spy(self, columns=None, **kwargs):
+        asked.append(None if columns is None else list(columns))
+        return read(self, columns, **kwargs)
+
+    monkeypatch.setattr(StoredLog, "read", spy)
+    exported = write_mcap(streamed.run, tmp_path / "streamed.mcap")
+    assert asked == [list(mcap_export.PLAN_COLUMNS)]
+    assert _messages(exported) == _messages(write_mcap(_copy(saved, tmp_path / "saved")))
+
+
 @pytest.mark.parametrize("case", ["no part", "no rows", "a column missing"])
 def test_a_log_that_is_empty_or_not_maresims_is_refused_in_one_line(saved, tmp_path, case):
     """An empty log.parquet/ folder (a run killed before its first part) raised KeyError: 't'; a part with no

@@ -141,15 +141,15 @@ def enu_orientation(phi, theta, psi) -> np.ndarray:
 class _Run:
     """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry.
 
-    ``columns`` are the whole run's: every column (a flight's result), or those of PLAN_COLUMNS (a run folder,
-    whose ``batches`` reads the rest part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time."""
+    ``columns`` are the whole run's: every column (a flight's result in memory), or those of PLAN_COLUMNS (a run
+    folder, or a result streamed to one, whose ``batches`` reads every column part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time."""
 
     def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
-                 metadata: Mapping[str, str], batches: Callable[[], Iterator[Any]] | None = None) -> None:
+                 metadata: Mapping[str, str], batches: Callable[[], Iterator[dict]] | None = None) -> None:
         self.columns = columns
         self.legs = legs  # each: index, name, horizontal_mode, geometry
         self.metadata = metadata
-        self.batches = batches  # a run folder's: the log's Arrow record batches, in time order
+        self.batches = batches  # a run folder's: the log's columns part by part, in time order
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -158,15 +158,16 @@ class _Run:
         return len(self.columns["t"])
 
     def parts(self) -> Iterator[tuple[int, _Run]]:
-        """(first row, the rows from there as a _Run of every column), EXPORT_ROWS rows at most a part."""
+        """(first row, the rows from there as a _Run of every column): EXPORT_ROWS rows at most a part (a run
+        streamed to its folder and exported as a result, ``maresim run --mcap``: a part of its log.parquet)."""
         first = 0
         if self.batches is None:  # the whole log is in memory: slices of it
             for first in range(0, len(self), EXPORT_ROWS):
                 yield first, _Run({name: values[first:first + EXPORT_ROWS] for name, values in self.columns.items()},
                                   self.legs, self.metadata)
             return
-        for batch in self.batches():
-            part = _Run(_arrow_columns(batch), self.legs, self.metadata)
+        for columns in self.batches():
+            part = _Run(columns, self.legs, self.metadata)
             yield first, part
             first += len(part)
 
@@ -221,10 +222,10 @@ def read_run(folder: str | os.PathLike) -> _Run:
     if not table.num_rows:
         raise _refuse(folder, f"{LOG_FILE} holds no rows: the run was killed before its first part was written")
 
-    def batches() -> Iterator[Any]:
+    def batches() -> Iterator[dict]:
         for path in files:
             try:
-                yield from pq.ParquetFile(path).iter_batches(batch_size=EXPORT_ROWS)
+                yield from map(_arrow_columns, pq.ParquetFile(path).iter_batches(batch_size=EXPORT_ROWS))
             except OSError as exc:  # pyarrow's errors of a damaged or vanished part are OSErrors too
                 raise _refuse(folder, f"{LOG_FILE} cannot be read: {exc}") from None
 
@@ -262,10 +263,12 @@ def _metadata(mission, status, complete) -> dict[str, str]:
 def _from_result(result) -> _Run:
     """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a _Run."""
     log = result.log
-    columns = {}
-    if hasattr(log, "categories"):  # a TickLog
-        for name in log.columns:
-            columns[name] = log.labels(name) if name in log.categories else np.asarray(log[name], float)
+    columns, batches = {}, None
+    if callable(getattr(log, "read", None)):  # a StoredLog (a run streamed to its folder): read part by part
+        columns = _tick_columns(log.read([name for name in PLAN_COLUMNS if name in log.columns]))
+        batches = lambda: (_tick_columns(chunk) for chunk in log.chunks())  # noqa: E731
+    elif hasattr(log, "categories"):  # a TickLog
+        columns = _tick_columns(log)
     else:  # a pandas DataFrame with categorical columns
         for name in log.columns:
             values = log[name]
@@ -274,7 +277,13 @@ def _from_result(result) -> _Run:
     legs = [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
              "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in result.legs]
     status = getattr(result, "status", None)
-    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"))
+    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"), batches)
+
+
+def _tick_columns(log) -> dict[str, np.ndarray]:
+    """A TickLog's columns: labels (objects) for categorical ones, else floats."""
+    return {name: log.labels(name) if name in log.categories else np.asarray(log[name], float)
+            for name in log.columns}
 
 
 def _mission_name(result) -> str:
