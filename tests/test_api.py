@@ -108,7 +108,7 @@ def test_save_writes_what_maresim_run_writes(flown, tmp_path):
     assert result.exit_code == 0, result.output
     api_files = sorted(p.name for p in (tmp_path / "api").iterdir() if not p.name.startswith("."))
     cli_files = sorted(p.name for p in (tmp_path / "cli").iterdir() if not p.name.startswith("."))
-    assert api_files == cli_files and len(api_files) == 10  # the mission as flown and its 2 inputs, 5 figures
+    assert api_files == cli_files and len(api_files) == 11  # the mission as flown and its 2 inputs, 6 figures
     parts = sorted(p.name for p in (tmp_path / "cli" / "log.parquet").iterdir())
     assert parts == sorted(p.name for p in (tmp_path / "api" / "log.parquet").iterdir()) and parts
     for name in ("summary.json", *(f"log.parquet/{part}" for part in parts)):

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .control.gains import Gains, load_gains as _load_gains_file, override_gains
-from .errors import InputError, SimulationError
+from .errors import InputError, SimulationError, describe_value
 from .mission.loading import GainsInput, LoadedMission, VehicleInput, load_mission, overridden
 from .model.vehicle import Vehicle
 from .model.vehicle_file import GAINS_SUFFIX, builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path
@@ -312,7 +312,7 @@ class FlightResult:
             return self.run
         from .report.figure_log import FigureLog
 
-        figure_log = FigureLog()
+        figure_log = FigureLog(legs=mission_run.planned_legs(self.run.mission))
         for chunk in self.run.log.chunks():
             figure_log.add(chunk)
         drawn = figure_log.summary()

@@ -335,7 +335,7 @@ def _refuse_overwriting_inputs(folder: OutputFolder, loaded: LoadedMission, name
     ``maresim run DIR/mission.toml --out DIR``, or through a symlink or a hard link)."""
     for role, file in loaded.inputs.items():
         for name in names:
-            if same_file(file.path, folder.file(name)):
+            if file.path is not None and same_file(file.path, folder.file(name)):
                 raise InputError([f"its {name} is the {role} file this run reads ({file.path}): a run never "
                                   f"replaces its own input; choose another output folder, or fly a copy of "
                                   f"the file"], source=f"output folder {folder.path}")
