@@ -8,6 +8,7 @@ import json
 import os
 import struct
 import subprocess
+import tomllib
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from maresim.cli import app
+from maresim.flight.mission_run import summary_of
 from maresim.report import experiments as ex
 from maresim import reproduce as rp
 
@@ -127,6 +129,46 @@ def test_tables_measure_every_figure_on_the_true_state(reproduction):
     vertical = ex.vertical_figures(reproduction.flights["vertical", "true_state"])
     rows = {row[0]: row for row in reproduction.tables["experiment-A"].rows}
     assert rows["time to reach 1.5 m in the dive at w = 0.5 m/s (s)"][1] == f"{vertical['dive_time']:.2f}"
+
+
+def _true_cross_track(reproduction, key: str, variant: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t, e) of the line leg's ticks but the last (the final state): e, the signed distance of the true
+    position to the right of the line of the mission file."""
+    mission = tomllib.loads((rp.PAPER_MISSIONS / rp.PAPER_FILES[key]).read_text(encoding="utf-8"))
+    (x1, y1), (x2, y2) = mission["legs"][0]["horizontal"]["start"], mission["legs"][0]["horizontal"]["end"]
+    heading = np.arctan2(y2 - y1, x2 - x1)
+    log = reproduction.flights[key, variant].log
+    leg = np.flatnonzero(log["leg"] == 0)[:-1]
+    return log.t[leg], -(log["x"][leg] - x1) * np.sin(heading) + (log["y"][leg] - y1) * np.cos(heading)
+
+
+def test_the_line_figures_of_the_report_are_those_of_the_summary(reproduction):
+    """The line tables give summary.json's time_to_converge, cross_track_rms and cross_track_max (docs/missions.md:
+    from the first tick within 1 m of the line to the end of the leg), by those names, equal to the run's
+    summary and to the definition applied to the true position and the mission file's line (measured: equal
+    to 2e-6 m; the RMS 0.212 m on the true state, 0.304 m on fixes; the old window gave 2.5e-05 m RMS and
+    0.0003 m max on the true state). Planted: the report's old line_figures (within 1 m for good, from 100 s
+    after): the table's rows differ from the summary's (and their labels lose the summary's names)."""
+    tables = {"line": reproduction.tables["experiment-B"],
+              **{key: reproduction.tables["fig-17"] for key in rp.LINE_SPEEDS}}
+    for key, table in tables.items():
+        rows = {row[0]: row[1:] for row in table.rows}
+        speed = "" if key == "line" else f"u = {rp.LINE_SPEEDS[key]:.2f} m/s: "
+        names = ex.SUMMARY_LINE_FIGURES if key == "line" else ("time_to_converge",)
+        for column, variant in enumerate(rp.VARIANTS):
+            summary = summary_of(reproduction.flights[key, variant])["legs"][0]
+            t, e = _true_cross_track(reproduction, key, variant)
+            first = int(np.flatnonzero(np.abs(e) <= 1.0)[0])
+            truth = {"time_to_converge": t[first], "cross_track_rms": np.sqrt(np.mean(e[first:] ** 2)),
+                     "cross_track_max": np.abs(e[first:]).max()}
+            for name in names:
+                label = speed + rp.SUMMARY_LINE_LABELS[name]
+                assert label.startswith(speed + name + ":")
+                digits = 1 if name == "time_to_converge" else 4
+                assert rows[label][column] == f"{summary[name]:.{digits}f}", (key, variant, name)
+                assert summary[name] == pytest.approx(truth[name], abs=1e-5), (key, variant, name)
+        if key == "line":  # the approach's overshoot counts: far above the old window's 0.0003 m
+            assert 0.1 < summary_of(reproduction.flights[key, "true_state"])["legs"][0]["cross_track_max"]
 
 
 def _no_estimate(flights):

@@ -39,7 +39,7 @@ from .output_folder import OutputFolder, using  # noqa: E402
 from .flight.mission_run import MissionResult, fly  # noqa: E402
 from .report import experiments as ex  # noqa: E402
 from .report.html_report import Image, Section, Table, write_html  # noqa: E402
-from .report.metrics import circle_laps  # noqa: E402
+from .report.metrics import CONVERGENCE_DISTANCE, circle_laps  # noqa: E402
 from .report.mission_figures import envelope  # noqa: E402
 
 #: The acoustic positioning of section IV, added to every mission of the positioning variant.
@@ -403,6 +403,15 @@ def station_time_figure(flights: Flights) -> Figure:
 
 # --- tables ----------------------------------------------------------------------------------------
 
+#: The rows of the line's summary figures (ex.SUMMARY_LINE_FIGURES), labelled with summary.json's names and
+#: what docs/missions.md ("The summary's figures of a path") defines them as.
+SUMMARY_LINE_LABELS = {
+    "time_to_converge": f"time_to_converge: first tick within {CONVERGENCE_DISTANCE:g} m of the line (s)",
+    "cross_track_rms": "cross_track_rms: from that tick to the end of the leg (m)",
+    "cross_track_max": "cross_track_max: largest |cross-track|, same ticks (m)",
+}
+
+
 def _cell(value, digits: int = 3) -> str:
     """A figure as text: fixed ``digits`` after the point, an em dash when undefined."""
     if value is None:
@@ -483,10 +492,9 @@ def vertical_table(flights: Flights) -> Table:
 
 
 def line_table(flights: Flights) -> Table:
-    """Experiment B's measured figures (line_figures at 1 m and 2 m, the speed of fig. 16)."""
+    """Experiment B's measured figures (the line leg's summary figures, the speed of fig. 16)."""
     runs = {variant: flights["line", variant] for variant in VARIANTS}
-    tight = {variant: ex.line_figures(runs[variant]) for variant in VARIANTS}
-    loose = {variant: ex.line_figures(runs[variant], tolerance=2.0) for variant in VARIANTS}
+    summary = {variant: ex.summary_line_figures(runs[variant]) for variant in VARIANTS}
 
     def speed_reached(variant: str) -> float:
         log = runs[variant].log
@@ -498,16 +506,11 @@ def line_table(flights: Flights) -> Table:
         window = (log.t >= speed_reached(variant)) & np.isfinite(log["u_ref"])
         return float(np.sqrt(np.mean((log["u"] - log["u_ref"])[window] ** 2))) if window.any() else math.nan
 
-    steady = f"from {ex.LINE_STEADY_AFTER:g} s after"
     rows = [
         _row("run", _status(flights, ["line"])),
         _row("first in the proximity phase at (s)", lambda v: ex.time_to_proximity(runs[v]), 1),
-        _row(f"within {ex.LINE_CONVERGENCE:g} m of the line for good from (s)", lambda v: tight[v].time_to_converge, 1),
-        _row(f"cross-track RMS {steady} reaching {ex.LINE_CONVERGENCE:g} m (m)", lambda v: tight[v].cross_track_rms, 4),
-        _row("largest cross-track error, same window (m)", lambda v: tight[v].cross_track_max, 4),
-        _row("within 2 m of the line for good from (s)", lambda v: loose[v].time_to_converge, 1),
-        _row(f"cross-track RMS {steady} reaching 2 m (m)", lambda v: loose[v].cross_track_rms, 4),
-        _row("largest cross-track error, same window (m)", lambda v: loose[v].cross_track_max, 4),
+        *(_row(SUMMARY_LINE_LABELS[name], lambda v, name=name: summary[v][name], digits)
+          for name, digits in zip(ex.SUMMARY_LINE_FIGURES, (1, 4, 4))),
         _row("fig. 16: u first reaches 90 % of u_ref at (s)", speed_reached, 1),
         _row("fig. 16: u RMS error against u_ref from then on (m/s)", speed_error, 4),
         _row("thrust saturated (fraction of ticks)", lambda v: ex.saturated_fraction(runs[v]), 3),
@@ -531,17 +534,17 @@ def line_speeds_table(flights: Flights) -> Table:
              lambda v: float(spreads[v][grid >= ON_THE_LINE].max()), 3),
     ]
     for key, speed in LINE_SPEEDS.items():
-        figures = {variant: ex.line_figures(flights[key, variant]) for variant in VARIANTS}
+        figures = {variant: ex.summary_line_figures(flights[key, variant]) for variant in VARIANTS}
 
         def travelled_at(variant: str, key=key, figures=figures) -> float:
-            converged = figures[variant].time_to_converge
+            converged = figures[variant]["time_to_converge"]
             if not math.isfinite(converged):
                 return math.nan
             log = flights[key, variant].log
             return float(ex.distance_travelled(log)[int(np.searchsorted(log.t, converged))])
 
-        rows.append(_row(f"u = {speed:.2f} m/s: within {ex.LINE_CONVERGENCE:g} m for good from (s)",
-                         lambda v, figures=figures: figures[v].time_to_converge, 1))
+        rows.append(_row(f"u = {speed:.2f} m/s: {SUMMARY_LINE_LABELS['time_to_converge']}",
+                         lambda v, figures=figures: figures[v]["time_to_converge"], 1))
         rows.append(_row(f"u = {speed:.2f} m/s: distance travelled by then (m)", travelled_at, 1))
     rows.append(_row("largest thrust saturation of the three runs (fraction of ticks)",
                      lambda v: max(ex.saturated_fraction(flights[key, v]) for key in LINE_SPEEDS), 3))

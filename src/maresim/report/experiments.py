@@ -9,7 +9,9 @@ circle never reached) is NaN. The acceptance tests (``tests/test_paper_missions.
 reproduce`` both measure through this module.
 
 - A (figs. 13-14): :func:`vertical_figures`, dive to the depth and the pitch steps held there;
-- B (figs. 15-16): :func:`line_figures`, convergence to the line and the cross-track error after it;
+- B (figs. 15-16): :func:`summary_line_figures`, the line leg's figures as ``summary.json`` has them
+  (``time_to_converge``, ``cross_track_rms``, ``cross_track_max``: docs/missions.md, "The summary's figures
+  of a path"), which the report gives; :func:`line_figures`, the acceptance tests' settled window;
 - fig. 17: :func:`cross_track_along_path` and :func:`largest_spread`, the speeds compared in space;
 - C (fig. 18): :func:`circle_figures`, the radial error in proximity;
 - D (fig. 19): :func:`station_figures`, the hold against the current and the heading into it.
@@ -138,8 +140,23 @@ def vertical_figures(flown) -> dict:
 
 # --- B: line following (figs. 15-17) ---------------------------------------------------------------
 
+#: The figures of a line leg the report gives, by their names in summary.json (docs/missions.md).
+SUMMARY_LINE_FIGURES = ("time_to_converge", "cross_track_rms", "cross_track_max")
+
+
+def summary_line_figures(flown) -> dict[str, float]:
+    """The figures of ``flown``'s line leg as its ``summary.json`` has them (``SUMMARY_LINE_FIGURES``), from
+    the run's own leg figures (maresim.report.metrics, every tick, the true vehicle's error on a run flown
+    on fixes); NaN for a figure that is ``null`` there (the line never came within 1 m)."""
+    index = next(position for position, leg in enumerate(flown.legs) if leg.horizontal_mode == "line")
+    figures = flown.leg_figures.figures(flown.legs)[index]
+    return {name: math.nan if figures[name] is None else float(figures[name]) for name in SUMMARY_LINE_FIGURES}
+
+
 class LineFigures(NamedTuple):
-    """Experiment B (figs. 15-16), measured on the true cross-track error of the line."""
+    """The acceptance tests' figures of experiment B (figs. 15-16), on the true cross-track error of the line:
+    not the summary's (those are :func:`summary_line_figures`), a settled window after staying within
+    ``tolerance`` for good."""
 
     time_to_converge: float  # s: from then on |cross-track| stays within the tolerance
     cross_track_rms: float  # m, from LINE_STEADY_AFTER after convergence
@@ -297,6 +314,6 @@ def fixes(log: TickLog, mask: np.ndarray | None = None) -> dict[str, np.ndarray]
 __all__ = [
     "CircleFigures", "LineFigures", "StationFigures", "circle_figures", "cross_track_along_path",
     "distance_to", "distance_travelled", "estimate_error_rms", "fixes", "has_estimate", "into_current_heading",
-    "largest_spread", "line_figures", "saturated_fraction", "station_figures", "time_to_proximity",
-    "true_path_error", "vertical_figures",
+    "largest_spread", "line_figures", "saturated_fraction", "station_figures", "summary_line_figures",
+    "time_to_proximity", "true_path_error", "vertical_figures",
 ]
