@@ -114,12 +114,27 @@ def test_a_log_that_is_empty_or_not_maresims_is_refused_in_one_line(saved, tmp_p
         pq.write_table(table.slice(0, 0), parts[0])
     elif case == "a column missing":
         pq.write_table(table.drop(["z_ref"]), parts[0])
+    _record_as_it_is(folder)  # the record agrees with the damaged log: the checks of its content are reached
     expected = {"no part": "log.parquet is a folder with no part", "no rows": "log.parquet holds no rows",
                 "a column missing": "log.parquet has no column z_ref"}[case]
     result = runner.invoke(app, ["export", str(folder)])
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith(f"maresim: run folder {folder}: {expected}") and result.stderr.count("\n") == 1
     assert not (folder / MCAP_NAME).exists()
+
+
+def _record_as_it_is(folder: Path) -> None:
+    """Rewrite summary.json's record of log.parquet (its "log": parts by name, rows, bytes, SHA-256, and the
+    rows in all) to what the folder holds now, computed here from the files with pyarrow and hashlib."""
+    import hashlib
+    import json
+
+    summary = json.loads((folder / "summary.json").read_text())
+    parts = [{"name": path.name, "rows": pq.ParquetFile(path).metadata.num_rows, "bytes": path.stat().st_size,
+              "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+             for path in sorted((folder / "log.parquet").glob("*.parquet"))]
+    summary["log"] = {**summary["log"], "rows": sum(part["rows"] for part in parts), "parts": parts}
+    (folder / "summary.json").write_text(json.dumps(summary))
 
 
 class _Disk(io.RawIOBase):

@@ -226,7 +226,7 @@ def test_lyapunov_zero_and_nan_do_not_break_the_log_axis(mission):
         assert axis.get_yscale() == "log"
         top = 3.0 * np.nanmax(log[name])
         assert axis.get_ylim() == pytest.approx((top * 10.0 ** -LYAPUNOV_DECADES, top))
-        line = next(line for line in axis.lines if line.get_label() == f"{name}: largest of each run").get_ydata()
+        line = next(line for line in axis.lines if line.get_label() == f"{name}: largest of each stretch").get_ydata()
         assert np.nanmax(line) == pytest.approx(np.nanmax(log[name]))
         if name == "V_vertical":
             assert np.nanmin(line) == pytest.approx(top * 10.0 ** -LYAPUNOV_DECADES)  # zeros drawn at the bottom

@@ -409,7 +409,7 @@ def _lyapunov_range(highs: np.ndarray) -> tuple[float, float]:
 
 def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
     """V_vertical and V_horizontal, one panel each on a log scale: the largest V of each of LYAPUNOV_RUNS
-    runs of ticks as a line (its upper envelope: V should fall after every leg's start) over the band from
+    stretches of ticks as a line (its upper envelope: V should fall after every leg's start) over the band from
     the smallest to the largest, shaded. Each panel spans LYAPUNOV_DECADES down from 3x its highest value;
     values below (V = 0 included) are drawn at the bottom; NaN is a gap."""
     log = _views(log, legs).series
@@ -419,14 +419,14 @@ def lyapunov_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Fi
     for number, (axis, name, color) in enumerate(panels):
         start, low, high = band(t, log[name], LYAPUNOV_RUNS)
         bottom, top = _lyapunov_range(high)
-        # each run's values held from its start to the next one's, the last to the log's last tick
+        # each stretch's values held from its start to the next one's, the last to the log's last tick
         start, low, high = (np.append(values, end) for values, end in ((start, t[-1:]), (low, low[-1:]),
                                                                        (high, high[-1:])))
         low, high = (np.clip(values, bottom, top) for values in (low, high))
         axis.fill_between(start, low, high, step="post", color=color, alpha=0.25, linewidth=0.0,
-                          label=f"{name}: range of each run")
+                          label=f"{name}: range of each stretch")
         axis.plot(start, high, drawstyle="steps-post", color=color, linewidth=1.2,
-                  label=f"{name}: largest of each run")
+                  label=f"{name}: largest of each stretch")
         axis.set_yscale("log")
         axis.yaxis.set_minor_locator(NullLocator())  # a tick a decade is enough; minor ones cost a third of the figure
         axis.set_ylim(bottom, top)
