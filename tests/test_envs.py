@@ -218,6 +218,17 @@ def test_render_rgb_array_draws_the_plan_and_depth_of_the_true_track():
         maresim.envs.MaresEnv(render_mode="human")  # gymnasium.make would wrap it in its HumanRendering
 
 
+def test_render_fps_is_the_rate_of_env_steps_in_mission_time():
+    """metadata["render_fps"] is 1 / (frame_skip x the control period): the shipped gains' 0.01 s makes 100 steps
+    a second at frame_skip 1 and 20 at frame_skip 5 (gymnasium's checker warned that none was declared).
+    Planted and caught: the frame_skip left out (100 at frame_skip 5)."""
+    assert CONTROL_PERIOD == 0.01
+    for skip, fps in ((1, 100.0), (5, 20.0)):
+        env = maresim.envs.MaresEnv(mission(), frame_skip=skip, render_mode="rgb_array")
+        assert env.metadata["render_fps"] == pytest.approx(fps, rel=1e-12)
+    assert "render_fps" not in maresim.envs.MaresEnv.metadata  # the class's own is not changed per instance
+
+
 # --- seeds -----------------------------------------------------------------------------------------------------
 
 

@@ -157,6 +157,9 @@ class MaresEnv(gymnasium.Env):
         self.line = None if line is None else _checked_line(line)
         self.positioning = self.loaded.mission.positioning is not None
         self.render_mode = render_mode
+        # an env step is frame_skip control periods of mission time: rendered in real time at this rate
+        self.metadata = {**self.metadata,
+                         "render_fps": 1.0 / (self.frame_skip * self.loaded.gains.loop.control_period)}
         self._track: list[tuple[float, float, float, float]] = []  # (t, x, y, z) true, when rendering
 
         high = _action_high(self.loaded, action)
