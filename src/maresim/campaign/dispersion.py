@@ -42,7 +42,7 @@ from pydantic.dataclasses import dataclass as record_dataclass
 
 from ..control.gains import GAINS_KEY, scalar_gains
 from ..errors import InputError, describe_value
-from ..mission.loading import InputFile, LoadedMission, revalidated
+from ..mission.loading import PLANT_INPUT, InputFile, LoadedMission, revalidated
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import THRUSTER_NAMES, AddedMass, BodyLift, LinearDamping, QuadraticDamping
 from ..model.vehicle_file import resolve_vehicle_path, vehicle_from_dict
@@ -61,8 +61,6 @@ __all__ = [
     "apply", "check_against", "column_name", "dispersion_from_dict", "draw", "example_path", "load_dispersion",
 ]
 
-#: The role of the plant's vehicle file among a mission's inputs (LoadedMission.inputs).
-PLANT_INPUT = "plant vehicle"
 #: The weights of a choice must sum to 1 within this.
 WEIGHT_TOLERANCE = 1e-9
 #: A relative factor drawn from a normal distribution needs mean - NORMAL_MARGIN * std > 0.

@@ -22,7 +22,7 @@ import numpy as np
 import tomli_w
 
 from .. import __version__
-from ..mission.loading import LoadedMission, toml_value
+from ..mission.loading import GAINS_INPUT, PLANT_INPUT, VEHICLE_INPUT, LoadedMission, toml_value
 from ..model.vehicle_file import gains_path_for
 from ..sim.log_units import LOG_UNITS
 
@@ -31,7 +31,7 @@ FLOWN_MISSION = "mission.toml"
 FLOWN_VEHICLE = "vehicle.toml"
 FLOWN_GAINS = gains_path_for(Path(FLOWN_VEHICLE)).name
 FLOWN_PLANT = "plant.toml"
-FLOWN_NAMES = {"vehicle": FLOWN_VEHICLE, "gains": FLOWN_GAINS, "plant vehicle": FLOWN_PLANT}
+FLOWN_NAMES = {VEHICLE_INPUT: FLOWN_VEHICLE, GAINS_INPUT: FLOWN_GAINS, PLANT_INPUT: FLOWN_PLANT}
 #: Every file name this module writes into a run's folder.
 PROVENANCE_FILES = (FLOWN_MISSION, FLOWN_VEHICLE, FLOWN_GAINS, FLOWN_PLANT)
 #: The Parquet key-value metadata key that holds the provenance (a JSON text).
@@ -46,7 +46,7 @@ def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
     data = toml_value(dataclasses.asdict(loaded.mission))
     data["vehicle"] = FLOWN_VEHICLE
     files = {FLOWN_NAMES[role]: file.content for role, file in loaded.inputs.items() if role in FLOWN_NAMES}
-    if "plant vehicle" in loaded.inputs:  # a [plant] vehicle file, or a dispersed plant (a sweep's run)
+    if PLANT_INPUT in loaded.inputs:  # a [plant] vehicle file, or a dispersed plant (a sweep's run)
         data.setdefault("plant", {})["vehicle"] = FLOWN_PLANT
     text = _HEADER.format(version=__version__) + tomli_w.dumps(data)
     return {FLOWN_MISSION: text.encode("utf-8"), **files}
