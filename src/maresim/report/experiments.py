@@ -158,9 +158,9 @@ class LineFigures(NamedTuple):
     not the summary's (those are :func:`summary_line_figures`), a settled window after staying within
     ``tolerance`` for good."""
 
-    time_to_converge: float  # s: from then on |cross-track| stays within the tolerance
-    cross_track_rms: float  # m, from LINE_STEADY_AFTER after convergence
-    cross_track_max: float  # m, the same window
+    time_settled: float  # s: from then on |cross-track| stays within the tolerance
+    settled_cross_track_rms: float  # m, from LINE_STEADY_AFTER after time_settled
+    settled_cross_track_max: float  # m, the same window
     cross_track: np.ndarray  # m, every tick but the final state
 
 
