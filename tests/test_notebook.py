@@ -92,13 +92,15 @@ def test_plot_draws_the_figures_in_memory_and_saves_nothing(tour, tmp_path, monk
 
 
 def test_open_run_gives_the_folder_as_a_flight_result(folder, tmp_path):
-    """open_run(folder): the summary is summary.json's (less complete and files), the legs' times those it
+    """open_run(folder): the summary is summary.json's (less complete, files and log, as a flown result's), the
+    legs' times those it
     lists, the log what pyarrow reads from log.parquet, and the figures draw from it; saved again, it writes
     the same legs. Planted: the legs taken from the mission as planned (no times) fails; save() drawing from
     the missing figure log (None) fails."""
     saved = json.loads((folder / "summary.json").read_text())
     opened = maresim.open_run(folder)
-    assert opened.summary == {key: value for key, value in saved.items() if key not in ("complete", "files")}
+    assert opened.summary == {key: value for key, value in saved.items() if key not in ("complete", "files", "log")}
+    assert opened.summary.keys() == maresim.fly(opened.mission).summary.keys()  # the same keys as a flown result
     assert opened.status == saved["status"] and opened.mission.mission.seed == 2
     assert [(leg.start_time, leg.end_time, leg.end_condition_met) for leg in opened.legs] == [
         (leg["start_time"], leg["end_time"], leg["end_condition_met"]) for leg in saved["legs"]]
@@ -155,3 +157,16 @@ def test_a_log_read_from_one_part_can_be_changed(tmp_path):
     whole = short.log
     whole.loc[0, "x"] = 5.0
     assert whole.x.iloc[0] == 5.0
+
+
+def test_the_figures_listed_and_drawn_are_those_the_run_writes(tour, tmp_path):
+    """repr() and plot() name the figures `maresim run` writes for that run: the tour (on [positioning]) has
+    estimate.png, the paper's line on the true state does not, and plot("estimate") there is refused.
+    Planted and caught: the reprs and plot() listing every figure of FIGURE_NAMES (estimate on a true-state run)."""
+    line = maresim.fly("paper/line")
+    written = {path.name.removesuffix(".png") for path in line.save(tmp_path / "line") if path.suffix == ".png"}
+    assert "estimate" not in written and "estimate" not in repr(line) and "estimate" not in line._repr_html_()
+    assert set(line.plot()) == written
+    with pytest.raises(InputError, match="name = 'estimate': no such figure"):
+        line.plot("estimate")
+    assert "estimate" in repr(tour)

@@ -114,13 +114,15 @@ def open_run(folder: str | os.PathLike[str]) -> FlightResult:
                                     end_time=float(entry["end_time"]),
                                     end_condition_met=bool(entry["end_condition_met"])) for entry in saved["legs"]]
         result = mission_run.MissionResult(
-            loaded, StoredLog(log_path), legs, saved["status"], saved.get("message"), tuple(saved["current"]),
+            loaded, StoredLog(log_path, run=saved[mission_run.LOG_RECORD_KEY]["run"],
+                              record=saved[mission_run.LOG_RECORD_KEY]), legs, saved["status"], saved.get("message"), tuple(saved["current"]),
             max_force(pack_vehicle(loaded.plant_vehicle)), None, _SavedFigures(saved["legs"]), float(saved["duration"]),
             saved["supervisor"])
     except (KeyError, IndexError, TypeError, ValueError) as exc:
         raise InputError([f"{summary_path.name}: not the summary of a run of its mission.toml ({exc!r})"],
                          source=str(root)) from None
-    return FlightResult(result, saved={key: value for key, value in saved.items() if key not in ("complete", "files")})
+    return FlightResult(result, saved={key: value for key, value in saved.items()
+                                       if key not in ("complete", "files", mission_run.LOG_RECORD_KEY)})
 
 
 class _SavedFigures:
@@ -295,9 +297,9 @@ class FlightResult:
         """The run's figures (those ``maresim run`` writes) as matplotlib Figures, drawn in memory and saved
         nowhere: all of them by name (``"plan"``, ``"depth_pitch"``, ...), or the one named (with or without
         ``.png``). A run reopened from its folder draws them from its log (at the log's rate)."""
-        from .report.mission_figures import FIGURE_NAMES, mission_figure
+        from .report.mission_figures import mission_figure
 
-        names = {_figure_key(full): full for full in FIGURE_NAMES}
+        names = {_figure_key(full): full for full in self._figure_names()}
         if name is not None and _figure_key(name) not in names:
             raise InputError([f"name = {name!r}: no such figure; the figures are {', '.join(names)}"],
                              source="plot")
@@ -305,6 +307,12 @@ class FlightResult:
         if name is not None:
             return mission_figure(names[_figure_key(name)], **inputs)
         return {key: mission_figure(full, **inputs) for key, full in names.items()}
+
+    def _figure_names(self) -> tuple[str, ...]:
+        """The figures this run writes (the estimate's only when it flew on [positioning])."""
+        from .report.mission_figures import figure_names_for
+
+        return figure_names_for(self.mission.mission.positioning is not None)
 
     def _drawable(self) -> mission_run.MissionResult:
         """The run with what its figures are drawn from (a reopened run's: its stored log, summarised)."""
@@ -341,8 +349,6 @@ class FlightResult:
 
     def __repr__(self) -> str:
         """A few lines: the mission and how it ended, each leg with its times and figures, the figures drawn."""
-        from .report.mission_figures import FIGURE_NAMES
-
         lines = [f"FlightResult {self._headline()}"]
         for leg, figures in self._leg_lines():
             met = "met" if leg.end_condition_met else "not met"
@@ -351,14 +357,12 @@ class FlightResult:
                          f"{leg.start_time:.1f}-{leg.end_time:.1f} s, {met}{shown}")
         if len(self.legs) > SHOWN_LEGS:
             lines.append(f"  ... and {len(self.legs) - SHOWN_LEGS} more legs (r.legs, r.summary)")
-        lines.append(f"  figures: {', '.join(map(_figure_key, FIGURE_NAMES))} (r.plot(name))")
+        lines.append(f"  figures: {', '.join(map(_figure_key, self._figure_names()))} (r.plot(name))")
         return "\n".join(lines)
 
     def _repr_html_(self) -> str:
         """The same as repr(), as an HTML table (Jupyter shows it)."""
         from html import escape
-
-        from .report.mission_figures import FIGURE_NAMES
 
         rows = "".join(
             "<tr>" + "".join(f"<td>{escape(str(cell))}</td>" for cell in (
@@ -371,7 +375,7 @@ class FlightResult:
         head = "".join(f"<th>{name}</th>" for name in ("leg", "name", "modes", "start (s)", "end (s)", "end met",
                                                         "figures"))
         return (f"<p><b>FlightResult</b> {escape(self._headline())}</p><table><tr>{head}</tr>{rows}</table>{more}"
-                f"<p>figures: {escape(', '.join(map(_figure_key, FIGURE_NAMES)))} (r.plot(name))</p>")
+                f"<p>figures: {escape(', '.join(map(_figure_key, self._figure_names())))} (r.plot(name))</p>")
 
 
     def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:

@@ -571,7 +571,11 @@ def figure_names(log: Drawable) -> tuple[str, ...]:
     if isinstance(log, FigureLog):
         log = log.summary()
     plan = log.plan if isinstance(log, FigureSummary) else log
-    estimated = "x_est" in plan.columns and bool(np.any(np.isfinite(plan["x_est"])))
+    return figure_names_for("x_est" in plan.columns and bool(np.any(np.isfinite(plan["x_est"]))))
+
+
+def figure_names_for(estimated: bool) -> tuple[str, ...]:
+    """The figures of a run flown on an estimate (``estimated``: with [positioning]) or on the true state."""
     return tuple(name for name in FIGURE_NAMES if estimated or name not in POSITIONING_FIGURES)
 
 
