@@ -278,10 +278,12 @@ class StoredLog:
         self._seen = check_log(self.path, self.run, self.record, self._seen)
 
     def __len__(self) -> int:
+        self.verify()
+        if self.path.is_dir():  # the rows of each part, as verify() read them from its footer
+            return sum(self._seen[path.name][1] for path in self._files())
         import pyarrow.parquet as pq
 
-        self.verify()
-        return sum(pq.read_metadata(path).num_rows for path in self._files())
+        return pq.read_metadata(self.path).num_rows
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.read([name])[name]
