@@ -519,16 +519,17 @@ def test_the_survey_rows_and_turns_from_the_true_track_and_the_mission_keys(flow
         assert figures["row_cross_track_max"][k] == pytest.approx(np.max(distance[first:]), rel=1e-12), k
         assert figures["row_cross_track_rms"][k] == pytest.approx(math.sqrt(np.mean(distance[first:] ** 2)),
                                                                   rel=1.5e-4), k
+    swings = []
     for k in range(count - 1):
         left = np.flatnonzero((np.abs(y - k * spacing) < spacing / 2) & (along(k) > length))[0]
         ended = np.flatnonzero((np.abs(y - (k + 1) * spacing) < spacing / 2) & (along(k + 1) > length))
         beyond = y[left:ended[0] if ended.size else t.size] - (k + 1) * spacing  # east of the next row: outside
         swing = beyond[int(np.argmax(beyond > 0.0)):]
         back = np.flatnonzero(swing <= 0.0)
-        assert figures["turn_overshoot"][k] == pytest.approx(np.max(swing[:back[0]] if back.size else swing),
-                                                             rel=1e-12), k
+        swings.append(float(np.max(swing[:back[0]] if back.size else swing)))
+        assert figures["turn_overshoot"][k] == pytest.approx(swings[-1], rel=1e-12), k
         assert 20.0 < figures["turn_time"][k] < 60.0  # a half circle of 10 m radius at 0.8 m/s: 39 s
-    assert figures["turn_overshoot_max"] == max(figures["turn_overshoot"])
+    assert figures["turn_overshoot_max"] == pytest.approx(max(swings), rel=1e-12)
     everything = np.concatenate(pooled)
     assert figures["cross_track_max"] == pytest.approx(np.max(everything), rel=1e-12)
     assert figures["cross_track_rms"] == pytest.approx(math.sqrt(np.mean(everything ** 2)), rel=1.5e-4)

@@ -99,7 +99,7 @@ def test_the_yaw_rate_error_decays_at_the_overridden_k_e(k_e):
     error = log["r"] - 0.05
     first, last = at(log, 0.5), at(log, 2.0)
     rate = -math.log(abs(error[last]) / abs(error[first])) / (log.t[last] - log.t[first])
-    assert rate == pytest.approx(k_e, rel=0.1)
+    assert rate == pytest.approx(k_e, rel={0.5: 0.01, 2.0: 0.08}[k_e])  # measured 0.501 and 2.055
 
 
 # --- 2. the depth PI's anti-windup (eq. 38) ------------------------------------------------------------
@@ -178,7 +178,7 @@ def test_the_ilos_integral_starts_the_next_segment_as_the_current_across_it():
     offset = cross + kappa * carried
     expected = carried + PERIOD * lookahead * cross / (lookahead ** 2 + offset ** 2)
     assert after[waypoints.INT_PATH] == pytest.approx(expected, rel=1e-9)
-    assert current_for(after[waypoints.INT_PATH]) == pytest.approx(0.2 * math.cos(turn), abs=2e-3)  # 0.1003
+    assert current_for(after[waypoints.INT_PATH]) == pytest.approx(0.2 * math.cos(turn), abs=1e-3)  # 0.1003
 
 
 # --- 4. a thruster fault strikes the thruster the mission names ----------------------------------------
@@ -210,8 +210,8 @@ def test_a_thruster_fault_silences_the_named_thruster_and_turns_the_vehicle_its_
 @pytest.mark.parametrize("scale", [1.0, 0.5])
 def test_scaled_thrust_sets_the_steady_surge_speed_of_the_vehicle_files_damping(scale):
     """Two stern thrusts of 10 N, delivered at ``scale`` of their force, balance the surge drag of the vehicle
-    file, s (f_p + f_s) = -X_u u - X_u|u| u^2: u = 0.98323 m/s at 1, 0.68311 m/s at 0.5 (measured to 1e-6
-    after 60 s).
+    file, s (f_p + f_s) = -X_u u - X_u|u| u^2: u = 0.98323 m/s at 1, 0.68311 m/s at 0.5 (measured within 4.1e-5
+    relative after 60 s, the surge still settling).
 
     Planted: loop_settings ignoring loaded.thrust_scale (1.0): 0.983 m/s at scale 0.5."""
     sections = {} if scale == 1.0 else {"plant": {"scale": {"thrust": scale}}}
@@ -221,7 +221,7 @@ def test_scaled_thrust_sets_the_steady_surge_speed_of_the_vehicle_files_damping(
     damping = VEHICLE_TOML["damping"]
     linear, quadratic, force = -damping["linear"]["X_u"], -damping["quadratic"]["X_uu"], scale * 20.0
     expected = (-linear + math.sqrt(linear ** 2 + 4.0 * quadratic * force)) / (2.0 * quadratic)
-    assert sim.state.u == pytest.approx(expected, rel=1e-3)
+    assert sim.state.u == pytest.approx(expected, rel=1.5e-4)  # measured 4.1e-5 (0.5) after 60 s, still settling
 
 
 # --- 6 and 8. the filter's covariance, and the supervisor's limit on it ----------------------------------
@@ -250,7 +250,7 @@ def riccati_sigma(ticks, fix_sigma=None, fix_every=None):
 @pytest.mark.parametrize("fix_sigma", [4.0, 0.5])
 def test_the_filter_weighs_each_fix_by_the_missions_sigma(fix_sigma):
     """The filter's sigma_x on every tick equals the Riccati recursion with the mission's fix variance
-    sigma^2 (every fix accepted; measured within 4e-16 relative, for 1.5 and 4 m over 300 s).
+    sigma^2 (every fix accepted; measured within 4e-16 relative, for 4 and 0.5 m over 120 s).
 
     Planted: loop_settings giving the filter 1.5 m whatever [positioning] sigma says."""
     log = fly(mission([hold()], max_time=120.0, positioning=dict(rate_hz=0.5, sigma=fix_sigma),
@@ -307,12 +307,12 @@ def test_surfacing_after_an_abort_rises_at_the_safe_actions_speed():
 def test_a_biased_instrument_moves_the_true_state_by_its_bias(sensors, column, expected):
     """The controllers fly the measured depth and attitude; their integrators remove the measured error, so
     the true state settles off the reference by minus the mission's bias (measured within 1.4e-4 m,
-    5e-5 deg).
+    2.1e-4 deg).
 
     Planted: measure() reading the truth (the instrument table dropped): no offset."""
     log = fly(mission([hold(dict(mode="heading", heading_deg=0.0, u=0.5))], max_time=100.0, sensors=sensors)).log
     late = log[column][at(log, 80.0):-1]
-    assert np.abs(late - expected).max() <= (0.005 if column == "z" else math.radians(0.05))
+    assert np.abs(late - expected).max() <= (5e-4 if column == "z" else math.radians(6e-4))
 
 
 def test_a_biased_rate_gyro_turns_the_vehicle_against_its_bias():

@@ -220,9 +220,11 @@ def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, tmp_path):
             while (folder / "summary.json").exists() and process.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.0005)
             time.sleep(chance.uniform(0.0, 0.04))
+            assert process.poll() is None, "the run ended before it was killed: nothing was tested"
             process.send_signal(signal.SIGKILL)
         finally:
             process.wait()
+        assert process.returncode == -signal.SIGKILL
         _one_run(folder)
     again = _cli("run", str(mission), "--seed", "3", "--out", str(folder))
     assert again.returncode == 0, again.stderr

@@ -414,14 +414,14 @@ def test_a_leg_that_starts_away_from_its_first_point_flies_to_it_first(law):
         x, y = result.log["x"].to_numpy(), result.log["y"].to_numpy()
         closest[join] = float(np.min(np.hypot(x - 0.0, y - 0.0)))
         assert x[-1] >= 80.0 - 0.5 and y[-1] >= 60.0 - 0.5
-    assert closest["first_point"] <= P0_BOUND, closest
+    assert closest["first_point"] <= P0_BOUND[law], closest
     assert closest["first_segment"] > 5.0, closest
 
 
 #: The closest true approach to p0 with join = "first_point", in still water (measured 0.0034 m paper, 0.0005 m los,
 #: 0.038 m ilos; with first_segment 45-49 m), and for the rows survey in its 0.2 m/s cross current with ilos
-#: (measured 0.21 m; paper 0.04 m, los 0.55 m: its steady offset in a current). Bounds about 3x.
-P0_BOUND = 0.12
+#: (measured 0.21 m; paper 0.04 m, los 0.55 m: its steady offset in a current). Bounds about 3x, per law.
+P0_BOUND = {"paper": 0.01, "los": 0.0015, "ilos": 0.12}
 ROWS_ORIGIN_BOUND = 0.65
 
 

@@ -95,7 +95,7 @@ def test_a_heavier_vehicle_accelerates_as_its_mass_says(how, heavy, tmp_path):
 
 def test_a_plant_given_as_a_vehicle_is_the_water_and_the_nominal_model_stays(heavy):
     """plant=Vehicle (net buoyancy 6 N against the file's 3 N): the drift rises at the terminal heave of the
-    plant's buoyancy (closed form, measured within 2e-15 m/s; allowed 1e-6; the two buoyancies' terminal
+    plant's buoyancy (closed form, measured within 2e-15 m/s; allowed 1e-13; the two buoyancies' terminal
     heaves differ by 0.06 m/s), while the controllers keep the file's vehicle. Planted: plant= ignored (the
     nominal vehicle flown as the plant) gives the 3 N terminal heave and fails."""
     buoyant = maresim.load_vehicle("mares", overrides={"rigid_body.net_buoyancy": 6.0})
@@ -103,7 +103,7 @@ def test_a_plant_given_as_a_vehicle_is_the_water_and_the_nominal_model_stays(hea
     assert result.mission.vehicle == maresim.load_vehicle("mares")
     assert result.mission.plant_vehicle.rigid_body.net_buoyancy == 6.0
     assert abs(terminal_heave(6.0) - terminal_heave(3.0)) > 0.05
-    assert float(result.log.w.iloc[-1]) == pytest.approx(terminal_heave(6.0), abs=1e-6)
+    assert float(result.log.w.iloc[-1]) == pytest.approx(terminal_heave(6.0), abs=1e-13)  # measured 2e-15
 
 
 def test_fly_on_a_loaded_mission_replaces_its_vehicle(heavy):
