@@ -498,3 +498,21 @@ def test_a_filesystem_root_or_the_home_folder_is_refused_as_output_folder(case, 
     monkeypatch.setattr(output_folder, "_create", create)
     with output_folder.OutputFolder(tmp_path / "runs") as folder:  # a folder of its own inside home: accepted
         assert folder.locked
+
+
+def test_the_figure_worker_is_no_fork_of_a_process_that_has_drawn():
+    """Catches the figure worker forked from a process whose matplotlib may have fonts open: a fork shares the
+    font files' offsets, so two processes drawing at once read each other's glyphs (CI failed on it with
+    RuntimeError 'failed to load glyph' in test_grid_sweep; a fork after one figure, both drawing for 15 s: 16
+    errors). The CLI itself, which has drawn nothing when it starts the worker, still forks (0.6 s saved).
+
+    Planted: the matplotlib condition removed from _figure_worker_start_method fails the first assert."""
+    import matplotlib.pyplot  # noqa: F401  (this process draws: it has matplotlib)
+
+    from maresim import cli
+
+    assert cli._figure_worker_start_method(1) != "fork"
+    assert cli._figure_worker_start_method(2) != "fork"
+    fresh = subprocess.run([sys.executable, "-c", "from maresim import cli; print(cli._figure_worker_start_method(1))"],
+                           capture_output=True, text=True, check=True)
+    assert fresh.stdout.strip() == ("fork" if sys.platform == "linux" else cli._figure_worker_start_method(1))

@@ -145,11 +145,28 @@ def _draw_figure(name: str) -> bytes:
     return render_mission_figure(name, **_WORKER_INPUTS)
 
 
+def _figure_worker_start_method(threads: int) -> str:
+    """How the figure worker is started: a fork where that is safe, else a fresh process.
+
+    A fork shares this process's imports (numba, the mission's modules: 0.6 s a process). It is safe only while
+    this process has no other thread (the worker only draws, it never compiles) and has not imported matplotlib:
+    a font matplotlib has opened is read through a file offset that a fork shares, so two processes drawing at
+    once read each other's glyphs ("failed to load glyph", "invalid outline": 16 errors in 15 s of drawing in
+    both, measured). The CLI forks before it draws anything; a host that has drawn (a test session, a notebook)
+    gets a forkserver (or spawned) worker.
+    """
+    import multiprocessing
+
+    if sys.platform == "linux" and threads == 1 and "matplotlib" not in sys.modules:
+        return "fork"
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 class _FigureWorker:
     """Draws a run's figures in one worker process and in this one, each taking the next figure left.
 
-    The worker is a fork of this one on Linux (started before the flight, while this process has no other
-    thread; it only draws), else a forkserver (or spawn) process, so that its start-up overlaps the flight;
+    The worker is started before the flight (a fork where _figure_worker_start_method finds that safe, else a
+    forkserver or spawned process), so that its start-up overlaps the flight;
     the inputs are sent once, then one figure at a time, so that neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
     start, it died) is drawn here: a figure is never lost.
     """
@@ -163,11 +180,7 @@ class _FigureWorker:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
         if cores < 2:
             return self  # one core: a second process would only add its start-up
-        # a fork shares this process's imports (numba, the mission's modules: 0.6 s a process); it is safe while
-        # this process has no other thread, and the worker only draws (it never compiles); else a fresh process
-        forkable = sys.platform == "linux" and threading.active_count() == 1
-        method = "fork" if forkable else (
-            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+        method = _figure_worker_start_method(threading.active_count())
         from .processes import worker_start
 
         self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method), initializer=worker_start,
