@@ -15,11 +15,9 @@ does not load the compiled simulation before it is needed.
 
 from __future__ import annotations
 
-from importlib.metadata import version as _version
 from typing import TYPE_CHECKING, Any
 
-#: The installed version (pyproject.toml).
-__version__ = _version("maresim")
+from .version import __version__
 
 if TYPE_CHECKING:
     from .api import (

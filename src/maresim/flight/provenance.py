@@ -21,10 +21,10 @@ import numba
 import numpy as np
 import tomli_w
 
-from .. import __version__
 from ..mission.loading import GAINS_INPUT, PLANT_INPUT, VEHICLE_INPUT, LoadedMission, toml_value
 from ..model.vehicle_file import gains_path_for
 from ..sim.log_units import LOG_UNITS
+from ..version import __version__
 
 #: The files of the mission as flown, by the role of the input each replaces.
 FLOWN_MISSION = "mission.toml"

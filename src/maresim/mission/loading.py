@@ -44,6 +44,7 @@ from ..validation import (
 )
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..guidance.registry import DEFAULT_HORIZONTAL, HORIZONTAL
+from ..version import __version__
 from .schema import REQUIREMENT_METRICS, Leg, Mission
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
@@ -298,8 +299,6 @@ _RECORD_HEADER = "# A {kind} given in Python, as flown: every key (maresim {vers
 def record_input(record: Vehicle | Gains) -> InputFile:
     """A Vehicle or Gains given in Python as the file it would have been read from: every key, floats as
     Python writes them (so that the file read back is the record, to the last bit), no path."""
-    from .. import __version__
-
     kind = "vehicle" if isinstance(record, Vehicle) else "gains file"
     text = _RECORD_HEADER.format(kind=kind, version=__version__) + tomli_w.dumps(toml_value(dataclasses.asdict(record)))
     return InputFile(None, text.encode("utf-8"))
