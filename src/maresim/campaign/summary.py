@@ -13,7 +13,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..mission.loading import LoadedMission  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
-from .sweep import BASE_COLUMNS, JUDGED_COLUMNS, PATHS_FOLDER, SUMMARY_FILE  # noqa: E402
+from .sweep_folder import BASE_COLUMNS, JUDGED_COLUMNS, PATHS_FOLDER, SUMMARY_FILE  # noqa: E402
 
 #: Scatter panels per row of pass_fail.png (each requirement starts a new row).
 PANELS_PER_ROW = 4

@@ -40,11 +40,11 @@ from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission, load_mission
 from ..output_folder import OutputFolder, folder_kind, using, write_atomic
 from ..processes import worker_start
+from .sweep_folder import (  # noqa: F401  (SUMMARY_FILE: the CLI reads it from here)
+    BASE_COLUMNS, DISPERSION_COPY, FOLDER_KIND, JUDGED_COLUMNS, PARTS_FOLDER, PATHS_FOLDER, PLAN_FILE, RUNS_FILE,
+    SUMMARY_FILE,
+)
 
-#: Columns every row has, before the dispersed values and the metrics; the last two are derived
-#: from the whole row and the mission's requirements when the parts are merged.
-BASE_COLUMNS = ("index", "seed", "status", "reason")
-JUDGED_COLUMNS = ("passed", "failed_requirements")
 #: How many runs a worker task flies before it hands its rows back.
 BATCH_SIZE = 8
 #: Batches handed to the executor ahead of the results, per worker (bounds the memory of huge sweeps).
@@ -55,13 +55,6 @@ PATH_POINTS, PATH_RUNS = 200, 40
 MAX_RUNS = 1_000_000
 JOBS_PER_CORE = 4
 HANDSHAKE_TIMEOUT = 10.0
-#: What a sweep folder holds.
-RUNS_FILE, PLAN_FILE, SUMMARY_FILE = "runs.parquet", "sweep.plan.json", "sweep.json"
-#: A copy of the dispersion file the sweep flies, beside the base mission as flown.
-DISPERSION_COPY = "dispersion.toml"
-#: The kind of folder a sweep writes (OutputFolder.claim): a run's folder is refused.
-FOLDER_KIND = "sweep"
-PARTS_FOLDER, PATHS_FOLDER = "runs.parts", "paths"
 LOCAL_SCHEDULER = "local"
 _SCHEDULER_FORM = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
                              r":(?P<port>[0-9]{1,5})")
