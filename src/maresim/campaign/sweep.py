@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, MaresimError, describe_value
+from ..flight.run_folder import LOG_NAME, SUMMARY_NAME
 from ..mission.loading import LoadedMission, load_mission
 from ..output_folder import OutputFolder, folder_kind, using, write_atomic
 from ..processes import worker_start
@@ -246,8 +247,6 @@ def _check_folder(folder: OutputFolder, plan: SweepPlan, resume: bool, base: Loa
     """Refuse a folder holding a sweep (without ``resume``) or a different plan (with it); record the plan,
     the base mission as flown with its input files (maresim.flight.provenance) and the dispersion file.
     A run's folder is refused, by its recorded kind or (written before kinds were recorded) its files."""
-    from ..flight.mission_run import LOG_NAME, SUMMARY_NAME
-
     path = folder.path
     ran = [name for name in (SUMMARY_NAME, LOG_NAME) if (path / name).exists()]
     if ran and folder_kind(path) is None:

@@ -40,6 +40,7 @@ from ..output_folder import (RECORD_BYTES, RECORD_NAME, RECORD_SHA256, TEMP_PREF
                              check_recorded, write_recorded)
 from ..sim.closed_loop import LOG_CATEGORIES, LOG_COLUMNS
 from ..sim.log import TickLog
+from .run_folder import LOG_RECORD_KEY, SUMMARY_NAME
 
 #: The name of part k of a log folder.
 PART_NAME = "part-{:05d}.parquet"
@@ -377,8 +378,6 @@ def recorded_log(path: Path) -> tuple[str | None, dict | None]:
     """The run's id and the log's record in the summary.json beside the log ``path`` ((None, None) when there
     is none: a run killed before it); a summary without a record (an older maresim's) is refused."""
     import json
-
-    from .mission_run import LOG_RECORD_KEY, SUMMARY_NAME
 
     summary_path = Path(path).parent / SUMMARY_NAME
     try:

@@ -1,8 +1,9 @@
-"""Flying a validated mission: leg table, compiled closed loop, and the result (log, legs, summary).
+"""Flying a validated mission: in one call (:func:`fly`), a chunk at a time (:func:`fly_streamed`), or into its
+folder as it goes (:func:`fly_to_folder`), and the run's files (summary.json, the log, figures, provenance).
 
-Python prepares the arrays (packed nominal and plant vehicles, controller vector, leg table, current)
-and reads the result; the loop over ticks runs in :func:`maresim.sim.closed_loop.run_ticks`, driven by a
-:class:`maresim.flight.simulation.Simulation`.
+The loaded mission is packed into the compiled loop's arrays (:mod:`maresim.flight.loop_inputs`) by a
+:class:`maresim.flight.simulation.Simulation`, which runs :func:`maresim.sim.closed_loop.run_ticks`; the
+result is read off it (:mod:`maresim.flight.mission_result`).
 """
 
 from __future__ import annotations
@@ -10,239 +11,35 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..mission.loading import STREAM_CHUNK_SECONDS, LoadedMission, leg_modes, log_every
-from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
-from ..mission.schema import Leg
-from ..model.current import CurrentProfile
-from ..model.vehicle import THRUSTER_NAMES
-from ..output_folder import OutputFolder, same_file, using
-from ..sim.legs import LegInfo
-from ..sensing.draws import SensorDraws, sensor_streams
-from ..sim import closed_loop as C
-from ..sim import leg_table as L
-from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
 from ..errors import InputError, SimulationError
-from ..sim.integrator import PlantSettings, stop_error
+from ..mission.loading import LoadedMission, log_every
+from ..output_folder import OutputFolder, same_file, using
+from ..sim.integrator import PlantSettings
 from ..sim.log import TickLog
+from .log_parts import LogPartWriter, StoredLog
+from .loop_inputs import current_profile, fault_table, leg_row, loop_settings  # noqa: F401  (offered here too)
+from .mission_result import (  # noqa: F401  (RUNNING_STATUS and flown_legs offered here too)
+    CHUNK_SECONDS, RUNNING_STATUS, STATUS_NAMES, LegFigures, MissionResult, chunk_ticks, flown_legs, kept_rows,
+    planned_legs, result_of,
+)
+from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
+from .run_folder import CSV_NAME, DISPERSED_KEY, FOLDER_KIND, LOG_NAME, LOG_RECORD_KEY, SUMMARY_NAME
+from .simulation import Simulation
 
-if TYPE_CHECKING:
-    from ..report.figure_log import FigureSummary
-
-STATUS_NAMES = {COMPLETED: "completed", TIME_LIMIT: "time_limit", ABORTED: "aborted"}
-#: The status of the result of a Simulation that has not ended.
-RUNNING_STATUS = "running"
-#: The files a run writes besides its figures; summary.json is written last.
-LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
-#: summary.json's record of the log (its run's id, rows and parts: maresim.flight.log_parts), and of the
-#: values a sweep's dispersion drew for the run (maresim run --sweep-run).
-LOG_RECORD_KEY, DISPERSED_KEY = "log", "dispersed"
-#: The kind of folder a run writes (OutputFolder.claim): a sweep's folder is refused.
-FOLDER_KIND = "run"
-#: Seconds of mission a streamed run flies per chunk (its log buffer holds that many ticks; one log part each).
-CHUNK_SECONDS = STREAM_CHUNK_SECONDS
-#: How long the safe action may last after an abort before the run ends (s).
-SAFE_ACTION_DURATION = 300.0
 logger = logging.getLogger(__name__)
-
-
-class LegFigures:
-    """The legs' summary figures of a run, computed on every tick (whatever the log's rate): from an
-    accumulator fed chunk by chunk as the run flew, or from the log held whole, when first asked."""
-
-    def __init__(self, accumulator=None, *, log: TickLog | None = None, legs: list[LegInfo] | None = None,
-                 max_force: np.ndarray | None = None, chunk_rows: int = 1) -> None:
-        from ..report.metrics import LegFiguresAccumulator
-
-        if accumulator is None:
-            accumulator = LegFiguresAccumulator(legs, max_force, max_rows=len(log))
-            self._log, self._chunk_rows = log, chunk_rows
-        else:
-            self._log = None
-        self.accumulator = accumulator
-
-    def figures(self, legs: list[LegInfo]) -> list[dict]:
-        """Each flown leg's figures (maresim.report.metrics), JSON-ready. A log held whole is fed in the chunks
-        a streamed run flies (CHUNK_SECONDS from t = 0), so that both give the same figures to the last bit."""
-        if self._log is not None:
-            for chunk in self._log.chunks(self._chunk_rows):
-                self.accumulator.add(chunk)
-            self._log = None
-        return self.accumulator.figures(legs)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class MissionResult:
-    """What a run produced: the tick log (at the mission's ``[log] rate_hz``; a :class:`StoredLog` of a run
-    streamed to a folder; None for a sweep's run flown without figures), the legs as flown, how it ended,
-    and the current; ``figure_log`` is what the figures draw (the whole log, or a streamed run's bounded
-    FigureSummary: maresim.report.figure_log) and ``leg_figures`` the legs' summary figures; ``duration``
-    and ``supervisor`` are the time and the supervisor's verdict of the last tick (0.0 and "normal" before
-    the first)."""
-
-    mission: LoadedMission
-    log: TickLog | None
-    legs: list[LegInfo]
-    status: str
-    message: str | None
-    current: tuple[float, float, float]
-    max_force: np.ndarray
-    figure_log: TickLog | FigureSummary | None
-    leg_figures: LegFigures
-    duration: float
-    supervisor: str
-
-
-def leg_row(leg: Leg) -> np.ndarray:
-    """One leg as a row of the leg table (NaN where the leg sets nothing)."""
-    return L.leg_row(leg.vertical, leg.horizontal, leg.until)
-
-
-def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
-    vertical_mode, horizontal_mode = leg_modes(leg)  # a missing part is its mode's default
-    horizontal = leg.horizontal
-    mode = HORIZONTAL_BY_NAME[horizontal_mode]
-    geometry = mode.geometry(horizontal) if horizontal is not None and mode.geometry is not None else {}
-    until = {key: value for key, value in dataclasses.asdict(leg.until).items() if value is not None}
-    return LegInfo(
-        index=index,
-        name=leg.name,
-        vertical_mode=vertical_mode,
-        horizontal_mode=horizontal_mode,
-        geometry=geometry,
-        until=until,
-        start_time=float(times[0]),
-        end_time=float(times[1]),
-        end_condition_met=bool(times[2] == 1.0),
-    )
-
-
-def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:
-    """The settings vector of :func:`~maresim.sim.closed_loop.run_ticks`."""
-    mission = loaded.mission
-    positioning, estimator, safety = mission.positioning, mission.estimator, mission.safety
-    velocity = mission.sensors.velocity
-    return C.SETTINGS.pack(
-        S_STEP=settings.step, S_STEPS=settings.steps_per_tick, S_MAX_TIME=mission.max_time,
-        S_PITCH_LIMIT=settings.pitch_limit, S_THRUST_SCALE=loaded.thrust_scale,
-        S_POSITIONING=float(positioning is not None),
-        S_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
-        S_GATE=estimator.gate, S_POSITION_NOISE=estimator.position_noise, S_CURRENT_NOISE=estimator.current_noise,
-        S_INITIAL_SIGMA=estimator.initial_sigma, S_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
-        S_LATENCY_TICKS=draws.latency_ticks, S_MAX_SIGMA=safety.max_position_sigma,
-        S_MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
-        S_ABORT_ON_FAULT=float(safety.on_fault == "abort"), S_SAFE_SURFACE=float(safety.action == "surface"),
-        S_VELOCITY_GROUND=float(velocity.reference == "ground"), S_VELOCITY_SIGMA=velocity.sigma,
-        S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
-        S_INITIAL_ERROR_Y=draws.initial_error[1], S_MAX_REJECTIONS=estimator.max_rejections,
-    )
-
-
-def current_profile(mission, duration: float) -> CurrentProfile:
-    """The mission's current: constant, or Gauss-Markov about its velocity (own seeded stream)."""
-    if mission.current is None:
-        return CurrentProfile.constant()
-    variation = mission.current.variation
-    if variation is None:
-        return CurrentProfile.constant(mission.current.velocity)
-    return CurrentProfile.gauss_markov(
-        mean_velocity=mission.current.velocity, speed_sigma=variation.speed_sigma,
-        direction_sigma_deg=variation.direction_sigma_deg, time_constant=variation.time_constant,
-        duration=duration, rng=sensor_streams(mission.seed)["current"],
-    )
-
-
-def fault_table(mission) -> np.ndarray:
-    """Thruster faults as rows (time, thruster index, efficiency), in time order."""
-    rows = [(f.time, THRUSTER_NAMES.index(f.thruster), f.efficiency) for f in mission.faults if f.kind == "thruster"]
-    return np.array(sorted(rows), dtype=float).reshape(-1, 3)
 
 
 def fly(loaded: LoadedMission, *, settings: PlantSettings | None = None) -> MissionResult:
     """Fly ``loaded`` to its end in one compiled call; a run stopped by the integrator raises
     SimulationError with the result as ``partial``. The same as stepping a Simulation to its end."""
-    from .simulation import Simulation
-
     simulation = Simulation(loaded, settings=settings)
     logger.info("flying %s: %d legs, %d ticks at most, control period %g s", loaded.mission.name,
                 len(loaded.mission.legs), simulation.ticks, simulation.control_period)
     return simulation.run().result()
-
-
-def chunk_ticks(control_period: float, chunk_seconds: float = CHUNK_SECONDS) -> int:
-    """Control ticks in a chunk of a streamed run."""
-    return max(1, round(chunk_seconds / control_period))
-
-
-def kept_rows(first_tick: int, rows: int, every: int, final: bool) -> slice | np.ndarray:
-    """The rows of a log buffer starting at tick ``first_tick`` that the log keeps at one row every
-    ``every`` ticks (ticks that are multiples of ``every``), and the last row when it is the run's
-    ``final`` one."""
-    if every == 1:
-        return slice(0, rows)
-    kept = np.arange((-first_tick) % every, rows, every)
-    if final and rows and (kept.size == 0 or kept[-1] != rows - 1):
-        kept = np.append(kept, rows - 1)
-    return kept
-
-
-def flown_legs(loaded: LoadedMission, leg_times: np.ndarray) -> list[LegInfo]:
-    """The legs started so far, with their times (``leg_times``: start, end, end condition met)."""
-    legs = loaded.mission.legs
-    return [_leg_info(i, leg, leg_times[i]) for i, leg in enumerate(legs) if not np.isnan(leg_times[i, 0])]
-
-
-def planned_legs(loaded: LoadedMission) -> list[LegInfo]:
-    """Every leg of the mission with its modes and geometry, its times not known yet (NaN)."""
-    return [_leg_info(i, leg, np.array([np.nan, np.nan, 0.0])) for i, leg in enumerate(loaded.mission.legs)]
-
-
-def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | None = None,
-              leg_figures: LegFigures | None = None) -> MissionResult:
-    """The result of a Simulation as flown so far (status "running" before its end). A Simulation that
-    holds its whole log gives it (at the log's rate) and the figures; a streamed run passes its own."""
-    loaded = simulation.loaded
-    mission = loaded.mission
-    leg_times, status, index, stop_time, verdict = simulation._flown()
-    current_velocity = tuple(mission.current.velocity) if mission.current is not None else (0.0, 0.0, 0.0)
-    flown = flown_legs(loaded, leg_times)
-    ended = status in STATUS_NAMES
-    if not ended:  # still running, or stopped by the integrator: the active leg ends where the run is
-        flown = [info if not math.isnan(info.end_time) else dataclasses.replace(info, end_time=stop_time)
-                 for info in flown]
-    if leg_figures is None:  # the Simulation holds its whole log
-        whole = simulation._whole_log()
-        every = log_every(mission.log.rate_hz, simulation.control_period)
-        log = TickLog(whole.columns, whole.data[kept_rows(0, len(whole), every, True)], whole.categories)
-        figure_log = whole  # every tick, summarised as a streamed run's when drawn (figure_inputs)
-        leg_figures = LegFigures(log=whole, legs=planned_legs(loaded), max_force=simulation.max_force,
-                                 chunk_rows=chunk_ticks(simulation.control_period))
-    rows = simulation.rows
-    duration = (rows - 1) * simulation.control_period if rows else 0.0
-    supervisor = SUPERVISOR_NAMES[verdict] if rows else SUPERVISOR_NAMES[0]
-
-    def result(status_name: str, message: str | None = None) -> MissionResult:
-        return MissionResult(loaded, log, flown, status_name, message, current_velocity, simulation.max_force,
-                             figure_log, leg_figures, duration, supervisor)
-
-    if status == C.RUN_GOING:
-        return result(RUNNING_STATUS)
-    if not ended:
-        raise stop_error(status, index, stop_time, simulation._state, simulation.plant_settings,
-                         partial=result("failed"))
-    message = None
-    if status == ABORTED:
-        abort_time = flown[-1].end_time
-        message = (f"aborted by the supervisor at t = {abort_time:.2f} s: {SUPERVISOR_NAMES[verdict]}; the safe action "
-                   f"({mission.safety.action}) ran until t = {stop_time:.2f} s")
-    return result(STATUS_NAMES[status], message)
 
 
 def summary_of(result: MissionResult) -> dict:
@@ -297,7 +94,6 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
     ``log_sink``."""
     from ..report.figure_log import FigureLog
     from ..report.metrics import LegFiguresAccumulator
-    from .simulation import Simulation
 
     simulation = Simulation(loaded, settings=settings,
                             log_rows=chunk_ticks(loaded.gains.loop.control_period, chunk_seconds))
@@ -347,7 +143,6 @@ def clear_run(folder: OutputFolder) -> None:
     a process killed at any point leaves the files of that one run, or fewer, never two runs' files."""
     from ..report.mcap_export import MCAP_NAME
     from ..report.mission_figures import FIGURE_NAMES
-    from .provenance import PROVENANCE_FILES
 
     folder.remove((SUMMARY_NAME,))
     folder.discard(LOG_NAME)
@@ -361,8 +156,6 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
     LogPartWriter) and returns the result; see write_outputs."""
     from ..report.mcap_export import MCAP_NAME
     from ..report.mission_figures import FIGURE_NAMES
-    from .log_parts import LogPartWriter, StoredLog
-    from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
 
     origin = provenance(loaded)
     files = flown_files(loaded)
@@ -444,8 +237,6 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
     without summary.json holds a run that was killed or failed while writing. ``render`` draws the
     figures (the CLI draws them in parallel).
     """
-    from .log_parts import StoredLog
-
     log = result.log
     if isinstance(log, StoredLog):  # a streamed run's: copied part by part, never onto itself
         target = out_dir.path if isinstance(out_dir, OutputFolder) else Path(out_dir)

@@ -29,13 +29,15 @@ import numpy as np
 
 from ..control.gains import pack_controller
 from ..errors import InputError, MaresimError, describe_value
-from ..mission.loading import LoadedMission
+from ..mission.loading import LoadedMission, check_whole_log_memory
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
+from .loop_inputs import current_profile, fault_table, leg_row, loop_settings
+from .mission_result import result_of
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
 STATE_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -126,9 +128,6 @@ class Simulation:
 
     def __init__(self, loaded: LoadedMission, *, settings: PlantSettings | None = None,
                  log_rows: int | None = None) -> None:
-        from ..mission.loading import check_whole_log_memory
-        from .mission_run import current_profile, fault_table, leg_row, loop_settings
-
         if log_rows is None:  # the whole log in memory: a long mission streams instead (fly_to_folder)
             check_whole_log_memory(loaded)
         mission = loaded.mission
@@ -306,8 +305,6 @@ class Simulation:
         """What was flown, as :func:`maresim.flight.mission_run.fly` returns it (the same type and contents);
         before the end, the run so far with status "running". A run the integrator stopped raises its
         SimulationError with the result up to then as ``partial``, as fly does."""
-        from .mission_run import result_of
-
         if not self._acquire():
             raise self._in_use()
         try:

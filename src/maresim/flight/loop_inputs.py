@@ -1,0 +1,64 @@
+"""The loaded mission as the compiled loop's inputs (the rows of the leg table, the settings vector, the
+current, the thruster faults), packed by :class:`maresim.flight.simulation.Simulation`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mission.loading import LoadedMission
+from ..mission.schema import Leg
+from ..model.current import CurrentProfile
+from ..model.vehicle import THRUSTER_NAMES
+from ..sensing.draws import SensorDraws, sensor_streams
+from ..sim import closed_loop as C
+from ..sim import leg_table as L
+from ..sim.plant_settings import PlantSettings
+
+#: How long the safe action may last after an abort before the run ends (s).
+SAFE_ACTION_DURATION = 300.0
+
+
+def leg_row(leg: Leg) -> np.ndarray:
+    """One leg as a row of the leg table (NaN where the leg sets nothing)."""
+    return L.leg_row(leg.vertical, leg.horizontal, leg.until)
+
+
+def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:
+    """The settings vector of :func:`~maresim.sim.closed_loop.run_ticks`."""
+    mission = loaded.mission
+    positioning, estimator, safety = mission.positioning, mission.estimator, mission.safety
+    velocity = mission.sensors.velocity
+    return C.SETTINGS.pack(
+        S_STEP=settings.step, S_STEPS=settings.steps_per_tick, S_MAX_TIME=mission.max_time,
+        S_PITCH_LIMIT=settings.pitch_limit, S_THRUST_SCALE=loaded.thrust_scale,
+        S_POSITIONING=float(positioning is not None),
+        S_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
+        S_GATE=estimator.gate, S_POSITION_NOISE=estimator.position_noise, S_CURRENT_NOISE=estimator.current_noise,
+        S_INITIAL_SIGMA=estimator.initial_sigma, S_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
+        S_LATENCY_TICKS=draws.latency_ticks, S_MAX_SIGMA=safety.max_position_sigma,
+        S_MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
+        S_ABORT_ON_FAULT=float(safety.on_fault == "abort"), S_SAFE_SURFACE=float(safety.action == "surface"),
+        S_VELOCITY_GROUND=float(velocity.reference == "ground"), S_VELOCITY_SIGMA=velocity.sigma,
+        S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
+        S_INITIAL_ERROR_Y=draws.initial_error[1], S_MAX_REJECTIONS=estimator.max_rejections,
+    )
+
+
+def current_profile(mission, duration: float) -> CurrentProfile:
+    """The mission's current: constant, or Gauss-Markov about its velocity (own seeded stream)."""
+    if mission.current is None:
+        return CurrentProfile.constant()
+    variation = mission.current.variation
+    if variation is None:
+        return CurrentProfile.constant(mission.current.velocity)
+    return CurrentProfile.gauss_markov(
+        mean_velocity=mission.current.velocity, speed_sigma=variation.speed_sigma,
+        direction_sigma_deg=variation.direction_sigma_deg, time_constant=variation.time_constant,
+        duration=duration, rng=sensor_streams(mission.seed)["current"],
+    )
+
+
+def fault_table(mission) -> np.ndarray:
+    """Thruster faults as rows (time, thruster index, efficiency), in time order."""
+    rows = [(f.time, THRUSTER_NAMES.index(f.thruster), f.efficiency) for f in mission.faults if f.kind == "thruster"]
+    return np.array(sorted(rows), dtype=float).reshape(-1, 3)
