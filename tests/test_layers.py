@@ -1,17 +1,16 @@
 """No module of maresim imports a layer above its own, against the layer list of the README.
 
-Planted bug it catches: ``maresim.sim.legs`` importing the mission schema for the mode names (sim
-would then stand on mission), or the report importing ``bench``.
+Planted bugs it catches: ``maresim.sim.legs`` importing the mission schema for the mode names (sim
+would then stand on mission), even inside a function; the report importing ``bench``; a module below the
+API importing the front door (``from .. import __version__`` in ``sim/legs.py``: the front door stands on
+the line of ``api``).
 """
 
 from __future__ import annotations
 
-import ast
 import re
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-PACKAGE = ROOT / "src" / "maresim"
+from import_graph import PACKAGE, ROOT, import_graph
 
 
 def layer_order() -> dict[str, int]:
@@ -23,28 +22,9 @@ def layer_order() -> dict[str, int]:
 
 
 def part_of(module: str) -> str:
-    """The top-level part (subpackage or module) of a dotted maresim module name."""
-    return module.split(".")[1]
-
-
-def imported_modules(path: Path) -> set[str]:
-    """The maresim modules ``path`` imports, anywhere in it (functions included), as dotted names."""
-    module = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)
-    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
-    package = package.removesuffix(".__init__")
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                name = ".".join(base + ([node.module] if node.module else []))
-            else:
-                name = node.module or ""
-            names = [f"{name}.{alias.name}" for alias in node.names] if node.module is None or name == "maresim" else [name]
-            found.update(n for n in names if n.startswith("maresim."))
-        elif isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names if alias.name.startswith("maresim."))
-    return found
+    """The top-level part (subpackage or module) of a dotted maresim module name; the package's front door
+    (``maresim/__init__.py``, which re-exports the API) stands on the line of ``api``."""
+    return module.split(".")[1] if "." in module else "api"
 
 
 def test_the_readme_lists_every_part_of_the_package():
@@ -54,15 +34,13 @@ def test_the_readme_lists_every_part_of_the_package():
 
 
 def test_no_module_imports_a_higher_layer():
+    """Every import counts: at module level, inside a function, under TYPE_CHECKING (tests/import_graph.py)."""
     order = layer_order()
     upward = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        if path.parent == PACKAGE and path.stem == "__init__":
+    for module, imports in import_graph().items():
+        if module == "maresim":
             continue  # the package's front door re-exports the API
-        own = part_of(".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts))
-        for target in imported_modules(path):
-            if target == "maresim.__version__":
-                continue
-            if order[part_of(target)] < order[own]:
-                upward.append(f"{path.relative_to(PACKAGE)} ({own}) imports {target}")
+        own = part_of(module)
+        upward += [f"{edge}: {part_of(edge.target)} is a layer above {own}" for edge in imports
+                   if order[part_of(edge.target)] < order[own]]
     assert not upward, "\n".join(upward)
