@@ -42,7 +42,7 @@ CONTROLLER_WIDTHS = {
 }
 #: Every leg's fields, and each mode's block (one slot each: modes, codes, metres, radians, m/s).
 COMMON_LEG_FIELDS = ("VERTICAL_MODE", "HORIZONTAL_MODE", "VERTICAL_THRUST", "HORIZONTAL_THRUST", "UNTIL_TIME",
-                     "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS")
+                     "UNTIL_DEPTH", "UNTIL_ARRIVED", "UNTIL_LAPS", "DATA_ADDRESS", "DATA_SIZE")
 MODE_FIELDS = {
     ("vertical", "velocity"): ("W_REF", "Q_REF"), ("vertical", "heave"): ("W_REF", "PITCH"),
     ("vertical", "depth"): ("DEPTH", "PITCH", "CONTROLLER"), ("vertical", "pitch"): ("PITCH",),
@@ -53,9 +53,9 @@ MODE_FIELDS = {
     ("horizontal", "goto"): ("SPEED", "TARGET_X", "TARGET_Y", "TOLERANCE"),
     ("horizontal", "external"): (),
     ("horizontal", "los"): ("SPEED", "START_X", "START_Y", "END_X", "END_Y", "LOOKAHEAD"),
-    # the points of a path: 128 (x, y) pairs in one field
-    ("horizontal", "waypoints"): {"SPEED": 1, "LAW": 1, "JOIN": 1, "COUNT": 1, "POINTS": 256},
-    ("horizontal", "rows"): {"SPEED": 1, "LAW": 1, "JOIN": 1, "COUNT": 1, "POINTS": 256},
+    # the points of a path are its leg data, not in the row
+    ("horizontal", "waypoints"): ("SPEED", "LAW", "JOIN"),
+    ("horizontal", "rows"): ("SPEED", "LAW", "JOIN"),
 }
 #: The leg memory: every leg's, the vertical modes' integrals, and each horizontal mode's own.
 COMMON_MEMORY_FIELDS = ("M_LEG_START", "M_START_DEPTH", "M_PHASE", "M_ARRIVED", "M_LAPS", "M_INT_Z", "M_INT_THETA",

@@ -5,6 +5,12 @@ block for its vertical mode, then a block for its horizontal mode. Each mode dec
 own block as a :class:`~maresim.layout.Layout` in its own module and its kernel reads
 ``leg[VERTICAL_BLOCK + FIELD]`` or ``leg[HORIZONTAL_BLOCK + FIELD]``, offsets the compiler folds. The
 leg memory (cleared when a leg starts) is split the same way.
+
+What varies in length from leg to leg (a waypoints leg's points) is not in the row: the legs' variable
+parts follow each other in one table, the leg data (packed once per mission), and a row holds where its
+leg's part starts there and how long it is (``DATA_ADDRESS``, ``DATA_SIZE``), as MuJoCo's mjModel keeps
+an address and a count per object into each of its shared arrays. A mode's kernel reads
+``leg_data[int(leg[DATA_ADDRESS]) + k]`` for k < ``leg[DATA_SIZE]``.
 """
 
 from __future__ import annotations
@@ -22,6 +28,8 @@ COMMON = Layout(
     UNTIL_DEPTH=1,  # m
     UNTIL_ARRIVED=1,  # 1 when set
     UNTIL_LAPS=1,
+    DATA_ADDRESS=1,  # where the leg's variable part starts in the leg data table (0 for a leg without one)
+    DATA_SIZE=1,  # how many floats of the leg data table are the leg's (0 for a leg without a variable part)
 )
 #: Slots of the vertical mode's block; its fields start at VERTICAL_BLOCK.
 VERTICAL_WIDTH = 4

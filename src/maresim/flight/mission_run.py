@@ -100,9 +100,10 @@ class MissionResult:
     supervisor: str
 
 
-def leg_row(leg: Leg) -> np.ndarray:
-    """One leg as a row of the leg table (NaN where the leg sets nothing)."""
-    return L.leg_row(leg.vertical, leg.horizontal, leg.until)
+def leg_tables(legs: list[Leg]) -> tuple[np.ndarray, np.ndarray]:
+    """The legs as the leg table (a row per leg, NaN where the leg sets nothing) and the leg data (the legs'
+    variable parts, e.g. a path's points, where each row's DATA_ADDRESS and DATA_SIZE point)."""
+    return L.leg_tables([(leg.vertical, leg.horizontal, leg.until) for leg in legs])
 
 
 def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
@@ -467,5 +468,5 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
 
 
 __all__ = ["CHUNK_SECONDS", "CSV_NAME", "DISPERSED_KEY", "FOLDER_KIND", "LOG_NAME", "LOG_RECORD_KEY", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",
-           "figure_pngs", "clear_run", "fly", "fly_streamed", "fly_to_folder", "leg_row", "run_id", "summary_of",
+           "figure_pngs", "clear_run", "fly", "fly_streamed", "fly_to_folder", "leg_tables", "run_id", "summary_of",
            "write_outputs"]

@@ -127,7 +127,7 @@ class Simulation:
     def __init__(self, loaded: LoadedMission, *, settings: PlantSettings | None = None,
                  log_rows: int | None = None) -> None:
         from ..mission.loading import check_whole_log_memory
-        from .mission_run import current_profile, fault_table, leg_row, loop_settings
+        from .mission_run import current_profile, fault_table, leg_tables, loop_settings
 
         if log_rows is None:  # the whole log in memory: a long mission streams instead (fly_to_folder)
             check_whole_log_memory(loaded)
@@ -139,7 +139,7 @@ class Simulation:
         nominal, plant = pack_vehicle(loaded.vehicle), pack_vehicle(loaded.plant_vehicle)
         self.max_force = max_force(plant)
         controller = pack_controller(loaded.vehicle, loaded.gains)
-        legs = np.array([leg_row(leg) for leg in mission.legs])
+        legs, leg_data = leg_tables(mission.legs)
         current = current_profile(mission, mission.max_time)
         start = mission.start
         ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
@@ -154,7 +154,8 @@ class Simulation:
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
         inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
-                               draws.instruments, draws.velocity, current.times, current.velocities, legs)
+                               draws.instruments, draws.velocity, current.times, current.velocities, legs,
+                               leg_data)
         self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop

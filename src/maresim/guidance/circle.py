@@ -87,7 +87,7 @@ publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel
-def circle_references(nav, leg, memory, current, dt, ctrl, external):
+def circle_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, d - r_c, phase) of a circle leg, and the laps flown since proximity.
 
     Laps are the signed angle about the centre, so that the jumps of an estimate back and forth cancel

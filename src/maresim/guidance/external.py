@@ -26,7 +26,7 @@ class HorizontalExternal:
 
 
 @inline_kernel
-def external_references(nav, leg, memory, current, dt, ctrl, external):
+def external_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     return external[E_U], external[E_R], np.nan, np.nan, NO_PHASE
 
 

@@ -136,7 +136,7 @@ publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel
-def goto_references(nav, leg, memory, current, dt, ctrl, external):
+def goto_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, distance, phase) of a go-to leg; arrived within its tolerance."""
     u_ref, rate, psi_ref, distance, phase, integral_x, integral_y, law, axis = goto_guidance(
         nav[0], nav[1], nav[5], leg[TARGET_X], leg[TARGET_Y], leg[SPEED], current[0], current[1], memory[M_PHASE],

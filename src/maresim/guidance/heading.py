@@ -45,7 +45,7 @@ publish(globals(), horizontal_fields(FIELDS))
 
 
 @inline_kernel
-def heading_references(nav, leg, memory, current, dt, ctrl, external):
+def heading_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     return leg[SPEED], heading_hold(nav[5], leg[HEADING], ctrl), leg[HEADING], np.nan, NO_PHASE
 
 

@@ -88,7 +88,7 @@ publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel
-def line_references(nav, leg, memory, current, dt, ctrl, external):
+def line_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a line leg; arrived once past the end's normal."""
     rate, psi_ref, cross, along, length, phase, integral = line_guidance(
         nav[0], nav[1], nav[5], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y], leg[SPEED], memory[M_PHASE],

@@ -51,7 +51,7 @@ def los_heading(psi_line, offset, lookahead):
 
 
 @inline_kernel
-def los_references(nav, leg, memory, current, dt, ctrl, external):
+def los_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_d, e_d, phase) of a LOS leg."""
     cross, along, length, psi_line = line_errors(nav[0], nav[1], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y])
     psi_ref = los_heading(psi_line, cross, leg[LOOKAHEAD])

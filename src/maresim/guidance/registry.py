@@ -1,7 +1,8 @@
 """The horizontal modes a leg may fly, one line each; a mode's code is its position here.
 
 Every entry is a :class:`~maresim.control.mode.Mode` declared in its own module. Its kernel has the
-argument order ``(nav, leg, memory, current, dt, ctrl, external)`` and returns
+argument order ``(nav, leg, leg_data, memory, current, dt, ctrl, external)`` (``leg_data``: the mission's
+leg data table, where a leg's row points to its variable part: maresim.control.leg_blocks) and returns
 ``(u_ref, r_ref, psi_ref, path_error, phase)`` (NaN where a mode has no such figure). To add a mode, write
 its module and add it below; the mission schema, the leg table, the loop's dispatch, the summary and the
 plan view follow.
@@ -32,7 +33,8 @@ BY_NAME = {mode.name: mode for mode in HORIZONTAL}
 #: What a leg without a horizontal part flies (u = r = 0).
 DEFAULT_HORIZONTAL = "velocity"
 
-#: ``horizontal_references(code, nav, leg, memory, current, dt, ctrl, external)``: the kernel of mode ``code``.
+#: ``horizontal_references(code, nav, leg, leg_data, memory, current, dt, ctrl, external)``: the kernel of mode
+#: ``code``.
 horizontal_references = generated_switch(
     "horizontal_references", tuple(mode.kernel for mode in HORIZONTAL),
-    ("nav", "leg", "memory", "current", "dt", "ctrl", "external"))
+    ("nav", "leg", "leg_data", "memory", "current", "dt", "ctrl", "external"))

@@ -24,7 +24,7 @@ from ..control.mode import Mode
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
-from .waypoints import Join, Law, pack_points, path_problems
+from .waypoints import Join, Law, pack_path, path_data, path_problems
 
 #: The turn between rows, a half circle, is flown as this many chords.
 TURN_CHORDS = 6
@@ -106,8 +106,8 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
     """Rows within MAX_ROWS, turns within the vehicle's turning ability, and the path's rules."""
     found = []
     if part.count > MAX_ROWS:
-        found.append(f"{key}.count = {part.count}: at most {MAX_ROWS} rows (two points each and {TURN_CHORDS - 1} "
-                     f"in each turn, {waypoints.MAX_POINTS} points in a leg)")
+        found.append(f"{key}.count = {part.count:,}: at most {MAX_ROWS:,} rows (two points each and {TURN_CHORDS - 1} "
+                     f"in each turn, at most {waypoints.MAX_POINTS:,} points in a leg: docs/missions.md)")
     elif gains is not None and part.u > 0.0:
         radius = part.u / gains.heading.max_r_ref
         if part.count > 1 and part.spacing < 2.0 * radius:
@@ -121,6 +121,7 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
 
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
-            gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law, part.join),
+            gains_section="ilos", pack=lambda part: pack_path(part.u, part.law, part.join),
+            data=lambda part: path_data(_points(part)),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
             draw=waypoints.draw_path, outline=waypoints.outline_path, problems=problems)

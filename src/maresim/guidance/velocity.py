@@ -30,7 +30,7 @@ publish(globals(), horizontal_fields(FIELDS))
 
 
 @inline_kernel
-def velocity_references(nav, leg, memory, current, dt, ctrl, external):
+def velocity_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     return leg[SPEED], leg[YAW_RATE], np.nan, np.nan, NO_PHASE
 
 

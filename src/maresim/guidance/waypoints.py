@@ -42,7 +42,7 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS_LOOKAHEAD, MAX_R_REF
 from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
-from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.leg_blocks import DATA_ADDRESS, DATA_SIZE, M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
 from ..layout import Layout, publish
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
@@ -55,8 +55,11 @@ from .switching import next_phase
 #: The laws a waypoints or rows leg may fly; the leg table stores the position in this tuple.
 LAWS = ("paper", "los", "ilos")
 PAPER, LOS, ILOS = range(3)
-#: The most points a leg may have: the leg table's row holds them all.
-MAX_POINTS = 128
+#: The most points a leg may have. The points are not in the leg's row but in the mission's leg data table
+#: (maresim.control.leg_blocks), so the compiled loop sets no bound; this one bounds the work done in Python
+#: per point (the loader's checks, the summary's figures per segment, the plan view) and the memory of a
+#: mission file's mistake (docs/missions.md).
+MAX_POINTS = 100_000
 #: The sharpest turn at a point (deg): at 180 deg the wheel-over distance R tan(dchi / 2) is infinite.
 MAX_TURN_DEG = 150.0
 #: How a leg joins its path (docs/missions.md); the leg table stores the position in this tuple.
@@ -81,7 +84,8 @@ class HorizontalWaypoints:
     join: Join = "first_point"
 
 
-FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, JOIN=1, COUNT=1, POINTS=2 * MAX_POINTS)  # m/s, codes, -, (x, y) m
+#: The leg's row: its speed and codes; its points are its part of the leg data table, (x, y) m each.
+FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, JOIN=1)  # m/s, codes
 #: FROM_X, FROM_Y: where the leg started (m), the start of its line to p0; STAGE: one of STARTING ... ON_PATH.
 MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1, FROM_X=1, FROM_Y=1, STAGE=1)
 publish(globals(), horizontal_fields(FIELDS))
@@ -89,8 +93,10 @@ publish(globals(), horizontal_memory(MEMORY))
 
 
 @inline_kernel
-def _point(leg, index):
-    return leg[POINTS + 2 * index], leg[POINTS + 2 * index + 1]
+def _point(leg, leg_data, index):
+    """Point ``index`` of the leg's path: its part of the leg data table is x0, y0, x1, y1, ..."""
+    address = int(leg[DATA_ADDRESS]) + 2 * index
+    return leg_data[address], leg_data[address + 1]
 
 
 @inline_kernel
@@ -123,17 +129,17 @@ def _switch(memory, segment, psi_old, psi_new, speed, law, ctrl):
 
 
 @inline_kernel
-def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
+def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a waypoints (or rows) leg."""
-    speed, law, last = leg[SPEED], int(leg[LAW]), int(leg[COUNT]) - 1
+    speed, law, last = leg[SPEED], int(leg[LAW]), int(leg[DATA_SIZE]) // 2 - 1
     if memory[STAGE] == STARTING:
-        px, py = _point(leg, 0)
+        px, py = _point(leg, leg_data, 0)
         far = np.hypot(nav[0] - px, nav[1] - py) > speed / ctrl[MAX_R_REF]
         memory[STAGE] = TO_FIRST_POINT if int(leg[JOIN]) == FIRST_POINT and far else ON_PATH
         memory[FROM_X], memory[FROM_Y] = nav[0], nav[1]
     segment = int(memory[SEGMENT])
-    x1, y1 = _point(leg, segment)
-    x2, y2 = _point(leg, segment + 1)
+    x1, y1 = _point(leg, leg_data, segment)
+    x2, y2 = _point(leg, leg_data, segment + 1)
     if memory[STAGE] == TO_FIRST_POINT:
         cross, along, length, psi_line = line_errors(nav[0], nav[1], memory[FROM_X], memory[FROM_Y], x1, y1)
         if along < length:  # fly the line from the start to p0
@@ -147,7 +153,7 @@ def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
     if memory[STAGE] != ON_PATH:
         pass
     elif segment + 1 < last:
-        x3, y3 = _point(leg, segment + 2)
+        x3, y3 = _point(leg, leg_data, segment + 2)
         ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x2, y3 - y2
         # the wheel-over distance R tan(|dchi| / 2), with tan(|dchi| / 2) = |a x b| / (|a| |b| + a.b) of the
         # segments a and b (no trigonometry each tick; the loader keeps |dchi| <= MAX_TURN_DEG)
@@ -176,11 +182,14 @@ def waypoints_references(nav, leg, memory, current, dt, ctrl, external):
     return speed, rate, psi_ref, cross, phase
 
 
-def pack_points(points, speed: float, law: str, join: str) -> dict:
-    """The leg-table fields of a path (the loader keeps it within MAX_POINTS): the points NaN-padded."""
-    slots = np.full(2 * MAX_POINTS, np.nan)
-    slots[:2 * len(points)] = np.asarray(points, dtype=float).ravel()
-    return {"SPEED": speed, "LAW": LAWS.index(law), "JOIN": JOINS.index(join), "COUNT": len(points), "POINTS": slots}
+def pack_path(speed: float, law: str, join: str) -> dict:
+    """The leg-table fields of a path (its points are its leg data: path_data)."""
+    return {"SPEED": speed, "LAW": LAWS.index(law), "JOIN": JOINS.index(join)}
+
+
+def path_data(points) -> np.ndarray:
+    """A path's part of the leg data table: x0, y0, x1, y1, ... (m; the loader keeps it within MAX_POINTS)."""
+    return np.asarray(points, dtype=float).reshape(-1)
 
 
 def path_error_of(x, y, geometry: dict):
@@ -220,8 +229,8 @@ def path_problems(key: str, points, speed: float, gains) -> list[str]:
     LINE_LENGTH, and each turn within the vehicle's turning ability (its wheel-over distances fit)."""
     points = [tuple(point) for point in points]
     if not 2 <= len(points) <= MAX_POINTS:
-        return [f"{key}: {len(points)} points; a path has 2 to {MAX_POINTS} (the leg table's row holds "
-                f"{MAX_POINTS})"]
+        return [f"{key}: {len(points):,} points; a path has 2 to {MAX_POINTS:,} "
+                f"(maresim.guidance.waypoints.MAX_POINTS, docs/missions.md)"]
     problems = [COORDINATE.problem(f"{key}[{i}][{j}]", value) for i, point in enumerate(points)
                 for j, value in enumerate(point)]
     problems = [problem for problem in problems if problem]
@@ -253,7 +262,7 @@ def path_problems(key: str, points, speed: float, gains) -> list[str]:
 
 MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=MEMORY, kernel=waypoints_references,
             guided=True, ends=("arrived",), metrics=("path", "segments"), gains_section="ilos",
-            pack=lambda part: pack_points(part.points, part.u, part.law, part.join),
+            pack=lambda part: pack_path(part.u, part.law, part.join), data=lambda part: path_data(part.points),
             geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law,
                                    "join": part.join},
             path_error=path_error_of, draw=draw_path, outline=outline_path,

@@ -97,10 +97,10 @@ def leg_is_over(t, state, leg, memory):
 
 
 @kernel
-def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, commands, external):
+def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, work, row, commands, external):
     """Thrust commands (4, before allocation) for one tick from the leg's vertical and horizontal modes
     (or the caller's thrusts for an external part with ``control = "thrust"``); fills the references of
-    ``row``."""
+    ``row``. ``leg_data`` is the mission's leg data table (the legs' variable parts)."""
     for i in range(C_U_REF, C_GUIDANCE_PHASE + 1):
         row[i] = np.nan
     cphi, sphi = np.cos(state[3]), np.sin(state[3])
@@ -123,8 +123,8 @@ def control_tick(t, state, leg, memory, current, dt, vehicle, ctrl, work, row, c
         commands[0], commands[1] = external[E_THRUST], external[E_THRUST + 1]
         row[C_GUIDANCE_PHASE], row[C_V_HORIZONTAL] = NO_PHASE, np.nan
         return
-    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[L.HORIZONTAL_MODE]), state, leg, memory,
-                                                                    current, dt, ctrl, external)
+    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[L.HORIZONTAL_MODE]), state, leg, leg_data,
+                                                                    memory, current, dt, ctrl, external)
     row[C_U_REF], row[C_R_REF], row[C_PSI_REF], row[C_CROSS_TRACK] = u_ref, r_ref, psi_ref, path_error
     row[C_GUIDANCE_PHASE] = phase
     row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref,
@@ -258,13 +258,14 @@ def _snapshot(run, state, t):
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities, legs) -> np.ndarray:
+                current_velocities, legs, leg_data) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
     calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
-    (offset, rows) per table, then the tables row-major, in the order of the arguments."""
+    (offset, rows) per table, then the tables row-major, in the order of the arguments. ``legs`` and
+    ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs)
+    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs, leg_data)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -277,6 +278,12 @@ def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velo
 def _table(tables, index, width):
     start, rows = int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1])
     return view(tables, start, (rows, width))
+
+
+@kernel
+def _vector(tables, index):
+    """Table ``index`` of the inputs when it is one-dimensional (its rows are its entries)."""
+    return view(tables, int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1]))
 
 
 @released_kernel
@@ -304,6 +311,7 @@ def run_ticks(first, count, inputs, run):
     current_times = view(inputs, int(inputs[TABLES_HEADER + 8]), int(inputs[TABLES_HEADER + 9]))  # table 4: times
     current_velocities = _table(inputs, 5, 3)
     legs = _table(inputs, 6, L.LEG_WIDTH)
+    leg_data = _vector(inputs, 7)
     state = view(run, R_STATE, STATE_SIZE)
     history_rows = int(settings[S_LATENCY_TICKS]) + 2
     history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
@@ -423,8 +431,8 @@ def run_ticks(first, count, inputs, run):
         for i in range(12):
             row[C_X + i] = state[i]
         if verdict == SAFE:
-            control_tick(t, nav, leg, memory, nav_current, period, vehicle, ctrl, control_work, row, commands,
-                         external)
+            control_tick(t, nav, leg, leg_data, memory, nav_current, period, vehicle, ctrl, control_work, row,
+                         commands, external)
         else:
             for i in range(C_U_REF, C_V_HORIZONTAL + 1):
                 row[i] = np.nan

@@ -1,7 +1,10 @@
-"""The legs of a mission as a float table the compiled loop reads: one row per leg, NaN where unset.
+"""The legs of a mission as the float tables the compiled loop reads: one row per leg, NaN where unset,
+and the leg data, the legs' variable-length parts one after the other.
 
 A row is the fields every leg has, then its vertical mode's block, then its horizontal mode's
-(:mod:`maresim.control.leg_blocks`); each mode packs its own block from its mission record.
+(:mod:`maresim.control.leg_blocks`); each mode packs its own block from its mission record, and a mode
+with a variable part (``Mode.data``: a path's points) has it in the leg data at the row's
+(DATA_ADDRESS, DATA_SIZE).
 """
 
 from __future__ import annotations
@@ -27,8 +30,21 @@ def _write_block(row: np.ndarray, start: int, layout, values: dict) -> None:
     row[start:start + layout.size] = block
 
 
-def leg_row(vertical, horizontal, until) -> np.ndarray:
-    """One leg as a row of the leg table from its mission records (a missing part is its default)."""
+def _horizontal_or_default(horizontal):
+    if horizontal is None:
+        return horizontal_registry.BY_NAME[horizontal_registry.DEFAULT_HORIZONTAL].record()
+    return horizontal
+
+
+def leg_data(horizontal) -> np.ndarray:
+    """The variable part of a leg (its horizontal mode's Mode.data; empty for a mode without one)."""
+    mode = horizontal_registry.BY_NAME[_horizontal_or_default(horizontal).mode]
+    return np.empty(0) if mode.data is None else np.asarray(mode.data(horizontal), dtype=float).reshape(-1)
+
+
+def leg_row(vertical, horizontal, until, data_address: int = 0) -> np.ndarray:
+    """One leg as a row of the leg table from its mission records (a missing part is its default), its variable
+    part (leg_data) at ``data_address`` of the leg data table."""
     row = np.full(LEG_WIDTH, np.nan)
     if vertical is None:
         name, values = DEFAULT_VERTICAL
@@ -37,8 +53,7 @@ def leg_row(vertical, horizontal, until) -> np.ndarray:
     _write_block(row, VERTICAL_BLOCK, vertical_modes.BY_NAME[name].fields, values)
     row[VERTICAL_MODE] = VERTICAL_CODES[name]
     row[VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
-    if horizontal is None:
-        horizontal = horizontal_registry.BY_NAME[horizontal_registry.DEFAULT_HORIZONTAL].record()
+    horizontal = _horizontal_or_default(horizontal)
     mode = horizontal_registry.BY_NAME[horizontal.mode]
     _write_block(row, HORIZONTAL_BLOCK, mode.fields, mode.pack(horizontal))
     row[HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
@@ -47,4 +62,17 @@ def leg_row(vertical, horizontal, until) -> np.ndarray:
     row[UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
     row[UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
     row[UNTIL_LAPS] = np.nan if until.laps is None else until.laps
+    row[DATA_ADDRESS], row[DATA_SIZE] = data_address, leg_data(horizontal).size
     return row
+
+
+def leg_tables(legs) -> tuple[np.ndarray, np.ndarray]:
+    """The leg table (a row per leg) and the leg data (each leg's variable part, in leg order) of the legs,
+    each given as its (vertical, horizontal, until) records: packed once per mission."""
+    rows, parts, address = [], [], 0
+    for vertical, horizontal, until in legs:
+        parts.append(leg_data(horizontal))
+        rows.append(leg_row(vertical, horizontal, until, address))
+        address += parts[-1].size
+    table = np.array(rows, dtype=float).reshape(len(rows), LEG_WIDTH)
+    return table, np.concatenate([np.empty(0), *parts])
