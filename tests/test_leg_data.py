@@ -4,15 +4,12 @@ Every check is on the true state against the points and rows computed here from 
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
-import pytest
 from scipy.spatial import cKDTree
 
 import maresim
-from maresim.errors import InputError
 from maresim.control.leg_blocks import DATA_ADDRESS, DATA_SIZE
 from maresim.flight.mission_run import leg_tables
 from maresim.guidance import waypoints as W
@@ -138,20 +135,3 @@ def test_a_200_row_survey_flies_its_first_rows_switching_where_they_start():
     assert {1, 2, 3, 4} <= set(switched), sorted(switched)
     for k in (1, 2, 3, 4):
         assert np.linalg.norm(switched[k] - _row_start(k)) <= RIGHT_AFTER_SWITCH, (k, switched[k])
-
-
-@pytest.mark.parametrize("horizontal, message", [
-    ({"mode": "waypoints", "points": [[0.1 * i, 0.0] for i in range(W.MAX_POINTS + 1)]},
-     "legs[1].horizontal.points: 100,001 points; a path has 2 to 100,000"),
-    ({"mode": "waypoints", "points": [[0.0, 0.0]]}, "legs[1].horizontal.points: 1 points; a path has 2 to 100,000"),
-    ({"mode": "rows", "origin": [0.0, 0.0], "heading_deg": 0.0, "length": 10.0, "spacing": 10.0, "count": 14_287},
-     "legs[1].horizontal.count = 14,287: at most 14,286 rows (two points each and 5 in each turn, at most 100,000 "
-     "points in a leg"),
-])
-def test_a_path_beyond_the_limits_is_refused_naming_the_key_and_range(horizontal, message):
-    """The limits that remain (docs/missions.md): 2 to 100,000 points a leg, and so 14,286 rows; refused with
-    the leg, key, value and range. Planted bug it catches: the rows limit left unchecked (the 14,287 rows are
-    refused only as 100,002 generated points, naming neither the count nor its range)."""
-    with pytest.raises(InputError) as caught:
-        maresim.load_mission(_two_legs(copy.deepcopy(horizontal), 100.0))
-    assert any(problem.startswith(message) for problem in caught.value.problems), caught.value.problems

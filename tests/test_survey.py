@@ -304,16 +304,17 @@ def test_the_yoyo_turns_end_at_the_bounds(pitch, u, current):
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda leg: leg["horizontal"].update(count=40),
-     "legs[0].horizontal.count = 40: at most 19 rows (two points each and 5 in each turn, 128 points in a leg)"),
+    (lambda leg: leg["horizontal"].update(count=14_287),
+     "legs[0].horizontal.count = 14,287: at most 14,286 rows (two points each and 5 in each turn, at most 100,000 "
+     "points in a leg"),
     (lambda leg: leg["horizontal"].update(spacing=5.0),
      "legs[0].horizontal.spacing = 5.0: must be at least 6.4 m (the turn between rows is a half circle of "
      "diameter spacing; its radius must be at least u / heading.max_r_ref = 3.2 m at u = 0.8 m/s: the vehicle's "
      "turning ability)"),
     (lambda leg: leg["horizontal"].update(law="pid"),
      "legs[0].horizontal.law = 'pid': must be one of 'paper', 'los' or 'ilos'"),
-    (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[float(i), 0.0] for i in range(130)]}),
-     "legs[0].horizontal.points: 130 points; a path has 2 to 128 (the leg table's row holds 128)"),
+    (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[float(i), 0.0] for i in range(100_001)]}),
+     "legs[0].horizontal.points: 100,001 points; a path has 2 to 100,000 (maresim.guidance.waypoints.MAX_POINTS"),
     (lambda leg: leg.update(horizontal={"mode": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0], [50.0, 3.0]]}),
      "legs[0].horizontal.points[2] = [50.0, 3.0]: the segment from legs[0].horizontal.points[1] is 3 m long; its "
      "turns need 3.2 m"),
