@@ -136,7 +136,8 @@ def test_view_is_the_reshaped_slice_and_writes_through():
 
 
 #: A short mission that goes through most of the loop's paths: positioning with latency and dropouts,
-#: a thruster fault, a leg ended by time and one cut short by max_time, a circle (laps), a goto.
+#: a thruster fault, legs ended by time and one cut short by max_time, a circle (laps), a waypoints leg (its
+#: points read from the leg data table), a goto.
 LOOP_PATHS = {
     "name": "loop-paths", "seed": 5, "max_time": 40.0,
     "start": {"position": [0.0, 0.0, 3.0], "attitude_deg": [0.0, 0.0, 20.0]},
@@ -145,7 +146,10 @@ LOOP_PATHS = {
     "faults": [{"kind": "thruster", "time": 25.0, "thruster": "port", "efficiency": 0.5}],
     "legs": [{"name": "circle", "vertical": {"mode": "depth", "depth": 4.0},
               "horizontal": {"mode": "circle", "center": [10.0, 0.0], "radius": 8.0, "u": 0.8},
-              "until": {"time": 20.0}},
+              "until": {"time": 15.0}},
+             {"name": "waypoints", "vertical": {"mode": "depth", "depth": 4.0},
+              "horizontal": {"mode": "waypoints", "points": [[10.0, -10.0], [20.0, -10.0], [20.0, 0.0]], "u": 0.8},
+              "until": {"time": 10.0}},
              {"name": "goto", "vertical": {"mode": "pitch", "pitch_deg": 5.0},
               "horizontal": {"mode": "goto", "target": [0.0, 20.0], "u": 0.8}}],
 }
