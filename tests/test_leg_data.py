@@ -71,9 +71,9 @@ def test_a_10000_point_waypoints_leg_flies_through_its_points_in_order():
     of closest approach increase point by point), and each leg ends at its last point.
 
     Planted bugs it catches: the address off by one leg (leg_tables counting a leg's address after adding its
-    own part: the short leg flies the spiral's first points and ends away from its last), and off by one point
-    (``_point`` reading from DATA_ADDRESS + 2: the short leg's last segment runs on to the spiral's first
-    point)."""
+    own part: the short leg flies the spiral's first points, the spiral reads past the table, and the run does
+    not complete), and off by one point (``_point`` reading from DATA_ADDRESS + 2: the short leg runs on to the
+    spiral's first point, 4.2 m from its own last)."""
     points = spiral(10_000)
     loaded = maresim.load_mission(_two_legs({"mode": "waypoints", "points": points}, 8_000.0))
     result = maresim.fly(loaded)
@@ -123,7 +123,7 @@ def test_a_200_row_survey_flies_its_first_rows_switching_where_they_start():
     """A 200-row survey after a 3-point leg, flown 320 s tick by tick: the guidance's segment passes to row k's
     (k = 1 .. 4: segment k (TURN_CHORDS + 1)) when the true position is within RIGHT_AFTER_SWITCH of row k's start
     from the keys. Planted bug it catches: the address one point off (``_point`` reading DATA_ADDRESS + 2: the
-    segment of row k is its start's predecessor's, the switch comes 40 m away, at the row's end)."""
+    guidance flies each segment's successor, and row 4 is not reached in the 320 s)."""
     simulation = maresim.Simulation(maresim.load_mission(_survey(320.0)))
     switched = {}
     while not simulation.done:

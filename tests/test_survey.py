@@ -326,7 +326,9 @@ def test_the_yoyo_turns_end_at_the_bounds(pitch, u, current):
      "legs[0].vertical.pitch_deg = 75.0: must be in (0, 60] deg"),
 ])
 def test_bad_survey_keys_are_refused_naming_the_leg_and_key(change, message):
-    """Each bad value is refused with its leg, key, value and the allowed range (compared by their start)."""
+    """Each bad value is refused with its leg, key, value and the allowed range (compared by their start).
+    Planted and caught: the rows limit left unchecked (14,287 rows refused only as 100,002 generated points,
+    naming neither the count nor its range)."""
     data = copy.deepcopy(SURVEY)
     change(data["legs"][0])
     with pytest.raises(InputError) as caught:

@@ -32,12 +32,12 @@ class Mode:
     pack: Callable[[Any], dict[str, Any]]
     kernel: Any
     memory: Layout | None = None
-    # the record -> its leg's variable-length part (floats) in the mission's leg data table, which the kernel
-    # reads at the row's DATA_ADDRESS, DATA_SIZE (maresim.control.leg_blocks); None: the row holds it all
-    data: Callable[[Any], Any] | None = None
     metrics: tuple[str, ...] = ()  # the families of FIGURES its legs report (maresim.report.metrics)
     gains_section: str | None = None  # the section of the gains file the kernel reads
     # horizontal modes
+    # the record -> its leg's variable-length part (floats) in the mission's leg data table, which the kernel
+    # reads at the row's DATA_ADDRESS, DATA_SIZE (maresim.control.leg_blocks); None: the row holds it all
+    data: Callable[[Any], Any] | None = None
     ranges: dict[str, Any] = dataclasses.field(default_factory=dict)  # plausible Range of a record's field
     guided: bool = False  # flies at a commanded u in (0, top speed]
     ends: tuple[str, ...] = ()  # end conditions it supports besides time and depth: "arrived", "laps"

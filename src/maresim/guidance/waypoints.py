@@ -57,8 +57,7 @@ LAWS = ("paper", "los", "ilos")
 PAPER, LOS, ILOS = range(3)
 #: The most points a leg may have. The points are not in the leg's row but in the mission's leg data table
 #: (maresim.control.leg_blocks), so the compiled loop sets no bound; this one bounds the work done in Python
-#: per point (the loader's checks, the summary's figures per segment, the plan view) and the memory of a
-#: mission file's mistake (docs/missions.md).
+#: per point (the loader's checks, the summary's figures per segment, the plan view; docs/missions.md).
 MAX_POINTS = 100_000
 #: The sharpest turn at a point (deg): at 180 deg the wheel-over distance R tan(dchi / 2) is infinite.
 MAX_TURN_DEG = 150.0

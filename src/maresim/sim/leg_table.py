@@ -38,13 +38,14 @@ def _horizontal_or_default(horizontal):
 
 def leg_data(horizontal) -> np.ndarray:
     """The variable part of a leg (its horizontal mode's Mode.data; empty for a mode without one)."""
-    mode = horizontal_registry.BY_NAME[_horizontal_or_default(horizontal).mode]
+    horizontal = _horizontal_or_default(horizontal)
+    mode = horizontal_registry.BY_NAME[horizontal.mode]
     return np.empty(0) if mode.data is None else np.asarray(mode.data(horizontal), dtype=float).reshape(-1)
 
 
-def leg_row(vertical, horizontal, until, data_address: int = 0) -> np.ndarray:
+def leg_row(vertical, horizontal, until, data_address: int = 0, data_size: int | None = None) -> np.ndarray:
     """One leg as a row of the leg table from its mission records (a missing part is its default), its variable
-    part (leg_data) at ``data_address`` of the leg data table."""
+    part (leg_data, of ``data_size`` floats: computed when not given) at ``data_address`` of the leg data table."""
     row = np.full(LEG_WIDTH, np.nan)
     if vertical is None:
         name, values = DEFAULT_VERTICAL
@@ -62,7 +63,8 @@ def leg_row(vertical, horizontal, until, data_address: int = 0) -> np.ndarray:
     row[UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
     row[UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
     row[UNTIL_LAPS] = np.nan if until.laps is None else until.laps
-    row[DATA_ADDRESS], row[DATA_SIZE] = data_address, leg_data(horizontal).size
+    row[DATA_ADDRESS] = data_address
+    row[DATA_SIZE] = leg_data(horizontal).size if data_size is None else data_size
     return row
 
 
@@ -72,7 +74,7 @@ def leg_tables(legs) -> tuple[np.ndarray, np.ndarray]:
     rows, parts, address = [], [], 0
     for vertical, horizontal, until in legs:
         parts.append(leg_data(horizontal))
-        rows.append(leg_row(vertical, horizontal, until, address))
+        rows.append(leg_row(vertical, horizontal, until, address, parts[-1].size))
         address += parts[-1].size
     table = np.array(rows, dtype=float).reshape(len(rows), LEG_WIDTH)
     return table, np.concatenate([np.empty(0), *parts])
