@@ -18,9 +18,10 @@ from ..sim.plant_settings import PlantSettings
 SAFE_ACTION_DURATION = 300.0
 
 
-def leg_row(leg: Leg) -> np.ndarray:
-    """One leg as a row of the leg table (NaN where the leg sets nothing)."""
-    return L.leg_row(leg.vertical, leg.horizontal, leg.until)
+def leg_tables(legs: list[Leg]) -> tuple[np.ndarray, np.ndarray]:
+    """The legs as the leg table (a row per leg, NaN where the leg sets nothing) and the leg data (the legs'
+    variable parts, e.g. a path's points, where each row's DATA_ADDRESS and DATA_SIZE point)."""
+    return L.leg_tables([(leg.vertical, leg.horizontal, leg.until) for leg in legs])
 
 
 def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:

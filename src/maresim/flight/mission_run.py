@@ -21,7 +21,7 @@ from ..output_folder import OutputFolder, same_file, using
 from ..sim.integrator import PlantSettings
 from ..sim.log import TickLog
 from .log_parts import LogPartWriter, StoredLog
-from .loop_inputs import current_profile, fault_table, leg_row, loop_settings  # noqa: F401  (offered here too)
+from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings  # noqa: F401  (offered here too)
 from .mission_result import (  # noqa: F401  (RUNNING_STATUS and flown_legs offered here too)
     CHUNK_SECONDS, RUNNING_STATUS, STATUS_NAMES, LegFigures, MissionResult, chunk_ticks, flown_legs, kept_rows,
     planned_legs, result_of,
@@ -258,5 +258,5 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
 
 
 __all__ = ["CHUNK_SECONDS", "CSV_NAME", "DISPERSED_KEY", "FOLDER_KIND", "LOG_NAME", "LOG_RECORD_KEY", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",
-           "figure_pngs", "clear_run", "fly", "fly_streamed", "fly_to_folder", "leg_row", "run_id", "summary_of",
+           "figure_pngs", "clear_run", "fly", "fly_streamed", "fly_to_folder", "leg_tables", "run_id", "summary_of",
            "write_outputs"]

@@ -36,7 +36,7 @@ from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
-from .loop_inputs import current_profile, fault_table, leg_row, loop_settings
+from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings
 from .mission_result import result_of
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
@@ -138,7 +138,7 @@ class Simulation:
         nominal, plant = pack_vehicle(loaded.vehicle), pack_vehicle(loaded.plant_vehicle)
         self.max_force = max_force(plant)
         controller = pack_controller(loaded.vehicle, loaded.gains)
-        legs = np.array([leg_row(leg) for leg in mission.legs])
+        legs, leg_data = leg_tables(mission.legs)
         current = current_profile(mission, mission.max_time)
         start = mission.start
         ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
@@ -153,7 +153,8 @@ class Simulation:
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
         inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
-                               draws.instruments, draws.velocity, current.times, current.velocities, legs)
+                               draws.instruments, draws.velocity, current.times, current.velocities, legs,
+                               leg_data)
         self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
