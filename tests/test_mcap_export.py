@@ -30,6 +30,8 @@ from maresim.errors import InputError
 from maresim.report import mcap_export
 from maresim.report.mcap_export import MCAP_NAME, enu_orientation, foxglove_layout, write_mcap
 
+import plan_from_toml
+
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 
@@ -432,14 +434,18 @@ def _sample_parts() -> dict:
 
 @pytest.mark.parametrize("name", sorted(_sample_parts()))
 def test_every_horizontal_mode_is_drawn_in_both_plans_or_in_neither(name):
-    """Every registered horizontal mode (the list above must name them all): a mode with a geometry is
-    drawn on the plan view (something beyond the path) and in /mission/plan, whose outline lies on the
-    path as the mode's own path error measures it (0 on a line, circle or path; a goto's ring at its
-    tolerance around its target); a mode without one is drawn in neither. Planted: the rows mode
-    declared without an outline (refused when the modes are declared); the circle's outline ignoring its
-    direction (caught by the file's plan test)."""
+    """Every registered horizontal mode (the list above must name them all) declares its plan: a mode with a
+    geometry draws every element of its one PlanGeometry in /mission/plan (a line strip per polyline and per
+    circle, a sphere per point, an arrow per direction arrow, a text per label beside the leg's name) and on
+    plan.png (a dashed or dotted line per polyline, a circle patch per circle, an arrow patch per arrow, an
+    annotation per label); the outline lies on the path as the mode's own path error measures it (0 on a
+    line, circle or path; a goto's ring at its tolerance around its target); a mode with NO_PLAN is drawn in
+    neither. Planted: the circles left out of the export's lines; the labels left out of plan.png; the rows
+    mode's plan without its labels (its figure then has no annotation)."""
     import pydantic
+    from matplotlib.patches import Circle, FancyArrowPatch
 
+    from maresim.guidance.plan_geometry import NO_PLAN
     from maresim.guidance.registry import BY_NAME, HORIZONTAL_MODES
     from maresim.report.mission_figures import plan_figure
     from maresim.sim.legs import LegInfo
@@ -450,27 +456,113 @@ def test_every_horizontal_mode_is_drawn_in_both_plans_or_in_neither(name):
     part = pydantic.TypeAdapter(mode.record).validate_python({"mode": name, **_sample_parts()[name]})
     geometry = mode.geometry(part) if mode.geometry is not None else {}
     primitives = mcap_export.plan_primitives(name, geometry, 4.0)
-    def artists(shape: dict) -> int:  # the lines and patches of the plan view of a leg of this geometry
-        leg = LegInfo(index=0, name=name, vertical_mode="depth", horizontal_mode=name, geometry=shape, until={},
-                      start_time=0.0, end_time=1.0, end_condition_met=True)
-        empty = TickLog(columns=("t", "leg", "x", "y", "x_est", "y_est"), data=np.zeros((0, 6)))
-        axis = plan_figure(empty, [leg], current=(0.0, 0.0, 0.0), title=name).axes[0]
-        return len(axis.lines) + len(axis.patches)
-
+    leg = LegInfo(index=0, name=name, vertical_mode="depth", horizontal_mode=name, geometry=geometry, until={},
+                  start_time=0.0, end_time=1.0, end_condition_met=True)
+    empty = TickLog(columns=("t", "leg", "x", "y", "x_est", "y_est"), data=np.zeros((0, 6)))
+    axis = plan_figure(empty, [leg], current=(0.0, 0.0, 0.0), title=name).axes[0]
+    drawn = [line for line in axis.lines if not line.get_label().startswith("0: ")]  # beside the leg's path
     if mode.geometry is None:
-        assert primitives is None and mode.draw is None and mode.outline is None
+        assert mode.plan is NO_PLAN and primitives is None
+        assert not drawn and not axis.patches and not axis.texts
         return
-    assert primitives is not None and primitives["lines"] and artists(geometry) > artists({})
+    plan = mode.plan(geometry)
+    assert len(primitives["lines"]) == len(plan.polylines) + len(plan.circles) >= 1
+    assert len(primitives["targets"]) == len(plan.points) and len(primitives["arrows"]) == len(plan.arrows)
+    assert [text for _, text in primitives["labels"]] == [label.text for label in plan.labels]
+    assert sum(line.get_linestyle() == "--" for line in drawn) == len(plan.polylines)
+    assert len(drawn) == len(plan.polylines) + len({point.kind for point in plan.points})  # a marker line a kind
+    assert sum(isinstance(patch, Circle) for patch in axis.patches) == len(plan.circles)
+    assert sum(isinstance(patch, FancyArrowPatch) for patch in axis.patches) == len(plan.arrows)
+    assert sorted(text.get_text() for text in axis.texts) == sorted(label.text for label in plan.labels)
+    assert (name == "rows") == bool(plan.labels)  # the rows are numbered; nothing else has a label yet
     for line in primitives["lines"]:
         line = np.asarray(line)
         assert np.all(line[:, 2] == -4.0)
         error = mode.path_error(line[:, 1], line[:, 0], geometry)  # ENU (east, north) back to (north, east)
         expected = geometry["tolerance"] if "hold" in mode.metrics else 0.0
         assert np.max(np.abs(error - expected)) < 1e-9
-    assert len(primitives["lines"][0]) >= 2
     if "hold" in mode.metrics:
         target, = primitives["targets"]
         assert (target[1], target[0]) == tuple(_sample_parts()[name]["target"])
+
+
+def _yaw(orientation) -> float:
+    """The ENU yaw (from east towards north) of a pose turned about z only."""
+    assert abs(orientation.x) < 1e-12 and abs(orientation.y) < 1e-12
+    return 2.0 * math.atan2(orientation.z, orientation.w)
+
+
+def _signed_area(points: np.ndarray, centre) -> float:
+    east, north = points[:, 0] - centre[0], points[:, 1] - centre[1]
+    return 0.5 * float(np.sum(east[:-1] * north[1:] - east[1:] * north[:-1]))
+
+
+@pytest.mark.parametrize("path", plan_from_toml.shipped_mission_files(),
+                         ids=lambda path: path.relative_to(plan_from_toml.SHIPPED).as_posix())
+def test_every_shipped_missions_plan_is_exported_as_its_file_gives_it(path, tmp_path):
+    """Each shipped mission, flown (logged at 10 Hz, which changes no leg) and exported: /mission/plan has an
+    entity exactly for each leg whose horizontal mode flies a planned path or point, labelled with its index
+    and name, with the coordinates of the mission file read here with tomllib ([defaults] merged as
+    docs/missions.md says; written in plan_from_toml.py): a line's ends and an arrow along it; a circle's ring
+    at its radius about its centre, closed, in its direction (signed area), its centre marked and its arrow
+    heading west at its northern point when ccw; a goto target and the ring of its tolerance (2 m by default);
+    a waypoints path through its points, each marked; a rows path through each row's ends in the order flown
+    with the half circles between, each row's first point labelled "row k"; a depth leg drawn at -depth.
+    Planted: the rows legs dropped from the export's plan; the waypoints drawn as (east, north); the circle's
+    ring ignoring its direction; the goto's default tolerance taken as 1 m."""
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    data["log"] = {"rate_hz": 10.0}
+    result = maresim.fly(maresim.load_mission(data))
+    assert result.status == "completed" and len(result.legs) == len(data["legs"])  # every leg flown
+    (log_time, _, update), = read_mcap(write_mcap(result, tmp_path / "plan.mcap"))["messages"]["/mission/plan"]
+    assert log_time == 0
+    entities = {entity.id: entity for entity in update.entities}
+    legs = plan_from_toml.mission_legs(path)
+    expected = {index: plan_from_toml.expected_plan(leg.get("horizontal")) for index, leg in enumerate(legs)}
+    assert sorted(entities) == sorted(f"leg-{index}" for index, plan in expected.items() if plan is not None)
+    for index, plan in expected.items():
+        if plan is None:
+            continue
+        leg, entity = legs[index], entities[f"leg-{index}"]
+        lines = [points3(line.points) for line in entity.lines]
+        spheres = positions([sphere.pose for sphere in entity.spheres])
+        depth = -lines[0][0, 2]
+        assert all(np.all(line[:, 2] == -depth) for line in lines) and np.all(spheres[:, 2] == -depth)
+        if leg["vertical"]["mode"] == "depth":
+            assert depth == leg["vertical"]["depth"]
+        texts = [(text.text, (text.pose.position.x, text.pose.position.y)) for text in entity.texts]
+        assert texts[0][0] == f"{index}: {leg['name']}"
+        def enu(points) -> np.ndarray:
+            points = np.asarray(points, float).reshape(-1, 2)
+            return ned_to_enu(points[:, 0], points[:, 1], np.full(len(points), depth))
+        if plan["rows"] is not None:
+            path_ne = lines[0][:, [1, 0]]
+            firsts = plan_from_toml.check_rows_path(path_ne, leg["horizontal"])
+            assert len(lines) == 1 and np.max(np.abs(spheres - lines[0])) < 1e-9  # every point of the path marked
+            assert texts[1:] == [(f"row {k}", (path_ne[i, 1], path_ne[i, 0])) for k, i in enumerate(firsts)]
+            continue
+        assert len(lines) == len(plan["paths"]) + len(plan["circles"])
+        for drawn, points in zip(lines, plan["paths"]):
+            assert drawn.shape == (len(points), 3) and np.max(np.abs(drawn - enu(points))) < 1e-9
+        for drawn, (centre, radius, direction) in zip(lines[len(plan["paths"]):], plan["circles"]):
+            (centre_enu,) = enu(centre)
+            assert len(drawn) > 36 and np.allclose(drawn[0], drawn[-1], atol=1e-9)
+            assert np.max(np.abs(np.hypot(*(drawn[:, :2] - centre_enu[:2]).T) - radius)) < 1e-9
+            if direction is not None:  # a 72-gon holds 0.99873 of the disc
+                sign = 1.0 if direction == "ccw" else -1.0
+                assert _signed_area(drawn, centre_enu) == pytest.approx(sign * math.pi * radius ** 2, rel=4e-3)
+        assert np.max(np.abs(spheres - enu(plan["points"]))) < 1e-9 and len(spheres) == len(plan["points"])
+        arrows = [(np.array([a.pose.position.x, a.pose.position.y]), _yaw(a.pose.orientation)) for a in entity.arrows]
+        for (start, end) in (points for points in plan["paths"] if len(points) == 2):
+            (tail, heading), = arrows
+            course = math.atan2(end[0] - start[0], end[1] - start[1])  # ENU yaw of the line
+            assert abs(math.remainder(heading - course, 2.0 * math.pi)) < 1e-9
+            across = -(tail[0] - start[1]) * math.sin(course) + (tail[1] - start[0]) * math.cos(course)
+            assert abs(across) < 1e-9  # on the line
+        for centre, radius, direction in (circle for circle in plan["circles"] if circle[2] is not None):
+            (tail, heading), = arrows
+            assert tail[1] > centre[0] and abs(math.remainder(heading - (math.pi if direction == "ccw" else 0.0),
+                                                              2.0 * math.pi)) < 1e-9
 
 
 def test_the_vehicle_has_a_body_of_its_length_and_diameter(flown_paths):

@@ -3,8 +3,9 @@
 A leg flies a vertical mode (:mod:`maresim.control.vertical_modes`) and a horizontal mode
 (:mod:`maresim.guidance.registry`). Each is one :class:`Mode`: its mission record, its fields in the leg
 table, its memory, its compiled kernel, the figures its legs report, and, for the horizontal modes, the
-geometry the report draws and measures. The mission schema, the leg table, the loop's dispatch, the
-summary and the plan view are derived from the registries; nothing else names a mode.
+geometry the report measures and the plan geometry both plan views draw (or NO_PLAN). The mission schema,
+the leg table, the loop's dispatch, the summary and the plan views are derived from the registries; nothing
+else names a mode.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any, Literal
 
+from ..guidance.plan_geometry import NoPlan, PlanGeometry
 from ..layout import Layout
 
 #: Who drives an external part: its velocity references (tracked by the paper's velocity controllers),
@@ -40,22 +42,25 @@ class Mode:
     ends: tuple[str, ...] = ()  # end conditions it supports besides time and depth: "arrived", "laps"
     geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)
     path_error: Callable[..., Any] | None = None  # (x, y, geometry) -> the true path error along a track
-    draw: Callable[..., None] | None = None  # (axis, geometry, color): the planned path on the plan view
-    # geometry -> {"lines": [[(x, y), ...], ...], "points": [(x, y), ...]}: the planned path as polylines and
-    # marked points (earth frame, metres), what the Foxglove export's /mission/plan draws
-    outline: Callable[[dict], dict] | None = None
+    # LegInfo.geometry -> maresim.guidance.plan_geometry.PlanGeometry: what both plan views (plan.png and the
+    # Foxglove export's /mission/plan) draw of a leg; NO_PLAN for a mode that has none. Every horizontal mode
+    # declares one or the other (maresim.guidance.registry refuses it otherwise)
+    plan: Callable[[dict], PlanGeometry] | NoPlan | None = None
     # (key, record, vehicle or None, gains or None) -> the problems of a part the types cannot state, each
     # "key.field = value: rule" (maresim.mission.loading calls it once the types pass)
     problems: Callable[..., list[str]] | None = None
 
 
     def __post_init__(self) -> None:
-        declared = {"geometry": self.geometry, "path_error": self.path_error, "draw": self.draw,
-                    "outline": self.outline}
+        declared = {"geometry": self.geometry, "path_error": self.path_error}
         if len({value is None for value in declared.values()}) > 1:
-            raise ValueError(f"mode {self.name}: a mode with a geometry declares its path error, plan-view drawing "
-                             f"and outline, one without none of them; it has "
-                             f"{', '.join(name for name, value in declared.items() if value is not None)}")
+            given = ", ".join(name for name, value in declared.items() if value is not None)
+            raise ValueError(f"mode {self.name}: a mode with a geometry declares its path error, one without "
+                             f"neither; it has {given}")
+        if self.plan is not None and (self.geometry is None) != isinstance(self.plan, NoPlan):
+            raise ValueError(f"mode {self.name}: a mode with a geometry declares its plan (a function giving a "
+                             f"PlanGeometry), one without it plan=NO_PLAN; it has geometry "
+                             f"{'none' if self.geometry is None else 'declared'} and plan = {self.plan!r}")
 
     @property
     def figures(self) -> tuple[str, ...]:
@@ -86,3 +91,13 @@ def registry_codes(modes: tuple[Mode, ...]) -> dict[str, int]:
     if len(set(names)) != len(names):
         raise ValueError(f"a mode name is registered twice: {names}")
     return {name: code for code, name in enumerate(names)}
+
+
+def check_plans(modes: tuple[Mode, ...]) -> None:
+    """ValueError naming every mode of a horizontal registry that declares no plan geometry: each declares
+    ``plan`` (what the plan views draw of its legs) or ``plan=NO_PLAN`` (none, on purpose), so that no mode is
+    missing from plan.png or from the Foxglove export's /mission/plan by omission."""
+    missing = [mode.name for mode in modes if mode.plan is None]
+    if missing:
+        raise ValueError(f"horizontal mode {', '.join(missing)}: declares no plan geometry; give its Mode "
+                         f"plan=<geometry -> PlanGeometry> or plan=NO_PLAN (maresim.guidance.plan_geometry)")

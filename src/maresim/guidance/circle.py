@@ -29,6 +29,8 @@ from ..validation import record as _record
 from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
 from .line import path_following_rate
+from .plan_geometry import Circle as PlanCircle
+from .plan_geometry import PlanGeometry, Point
 from .switching import next_phase
 
 #: The circle laws a leg may name (``law``); a leg table stores the position in this tuple.
@@ -112,40 +114,11 @@ def radial_error_of(x, y, geometry: dict):
     return np.hypot(x - geometry["center"][0], y - geometry["center"][1]) - geometry["radius"]
 
 
-def draw_circle(axis, geometry: dict, color, line_color) -> None:
-    """The circle dashed, its centre, and an arrow along it at its northern point in the leg's colour."""
-    from matplotlib.patches import Circle, FancyArrowPatch
-
-    (cx, cy), radius = geometry["center"], float(geometry["radius"])
-    axis.add_patch(Circle((cy, cx), radius, fill=False, linestyle="--", edgecolor=line_color, linewidth=1.0,
-                          zorder=2.5))
-    axis.plot([cy], [cx], marker="+", markersize=10, color=line_color, zorder=2.5)
-    half = 0.25  # on the map, ccw turns towards the west at the northern point
-    sense = -1.0 if geometry.get("direction", "ccw") == "cw" else 1.0
-    a, b = np.pi / 2 - sense * half, np.pi / 2 + sense * half
-    axis.add_patch(FancyArrowPatch((cy + radius * np.cos(a), cx + radius * np.sin(a)),
-                                   (cy + radius * np.cos(b), cx + radius * np.sin(b)),
-                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
-                                   edgecolor=line_color, linewidth=1.0, zorder=4,
-                                   connectionstyle=f"arc3,rad={-0.1 * sense}"))
-
-
-#: Chords of a circle's outline (a closed polyline of OUTLINE_CHORDS + 1 points).
-OUTLINE_CHORDS = 72
-
-
-def ring(center, radius: float, direction: str = "ccw") -> list[tuple[float, float]]:
-    """OUTLINE_CHORDS + 1 points (x north, y east) around a circle from its eastern point, closed, in its
-    direction (``ccw``: counter-clockwise on a north-up map, the angle from east towards north growing)."""
-    angle = np.linspace(0.0, 2.0 * np.pi, OUTLINE_CHORDS + 1) * (-1.0 if direction == "cw" else 1.0)
-    north, east = center[0] + radius * np.sin(angle), center[1] + radius * np.cos(angle)
-    return [(float(x), float(y)) for x, y in zip(north, east)]
-
-
-def outline_circle(geometry: dict) -> dict:
-    """The circle, in its direction, and its centre (Mode.outline)."""
-    return {"lines": [ring(geometry["center"], float(geometry["radius"]), geometry.get("direction", "ccw"))],
-            "points": [tuple(geometry["center"])]}
+def plan_of_circle(geometry: dict) -> PlanGeometry:
+    """The circle in its direction, and its centre (Mode.plan)."""
+    return PlanGeometry(circles=[PlanCircle(center=geometry["center"], radius=geometry["radius"],
+                                            direction=geometry.get("direction", "ccw"))],
+                        points=[Point(at=geometry["center"], kind="center")])
 
 
 MODE = Mode(name="circle", record=HorizontalCircle, fields=FIELDS, memory=MEMORY, kernel=circle_references,
@@ -154,4 +127,4 @@ MODE = Mode(name="circle", record=HorizontalCircle, fields=FIELDS, memory=MEMORY
                                "RADIUS": part.radius, "DIRECTION": CIRCLE_DIRECTIONS[part.direction],
                                "LAW": CIRCLE_LAWS.index(part.law)},
             geometry=lambda part: {"center": tuple(part.center), "radius": part.radius, "direction": part.direction},
-            path_error=radial_error_of, draw=draw_circle, outline=outline_circle)
+            path_error=radial_error_of, plan=plan_of_circle)

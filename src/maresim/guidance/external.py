@@ -14,6 +14,7 @@ from ..control.mode import ExternalControl, Mode
 from ..layout import Layout
 from ..validation import record as _record
 from . import NO_PHASE
+from .plan_geometry import NO_PLAN
 
 
 @_record
@@ -31,4 +32,4 @@ def external_references(nav, leg, memory, current, dt, ctrl, external):
 
 
 MODE = Mode(name="external", record=HorizontalExternal, fields=Layout("external leg"), kernel=external_references,
-            pack=lambda part: {})
+            pack=lambda part: {}, plan=NO_PLAN)

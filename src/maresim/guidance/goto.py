@@ -43,6 +43,7 @@ from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
+from .plan_geometry import Circle, PlanGeometry, Point
 from .switching import bounded_integral, next_phase
 
 
@@ -153,24 +154,11 @@ def distance_of(x, y, geometry: dict):
     return np.hypot(x - geometry["target"][0], y - geometry["target"][1])
 
 
-def draw_target(axis, geometry: dict, color, line_color) -> None:
-    """The target as a cross in the leg's colour inside its tolerance circle (dotted)."""
-    from matplotlib.patches import Circle
-
-    tx, ty = geometry["target"]
-    tolerance = float(geometry.get("tolerance", DEFAULT_TOLERANCE))
-    axis.plot([ty], [tx], marker="X", markersize=10, color=color, markeredgecolor=line_color,
-              linestyle="none", zorder=4)
-    axis.add_patch(Circle((ty, tx), tolerance, fill=False, linestyle=":", edgecolor=line_color, linewidth=1.2,
-                          zorder=2.5))
-
-
-def outline_target(geometry: dict) -> dict:
-    """The target and the circle of its tolerance (Mode.outline)."""
-    from .circle import ring
-
-    return {"lines": [ring(geometry["target"], float(geometry.get("tolerance", DEFAULT_TOLERANCE)))],
-            "points": [tuple(geometry["target"])]}
+def plan_of_target(geometry: dict) -> PlanGeometry:
+    """The target, and the circle of its tolerance (Mode.plan)."""
+    return PlanGeometry(circles=[Circle(center=geometry["target"],
+                                        radius=geometry.get("tolerance", DEFAULT_TOLERANCE))],
+                        points=[Point(at=geometry["target"], kind="target")])
 
 
 MODE = Mode(name="goto", record=HorizontalGoto, fields=FIELDS, memory=MEMORY, kernel=goto_references, guided=True,
@@ -178,4 +166,4 @@ MODE = Mode(name="goto", record=HorizontalGoto, fields=FIELDS, memory=MEMORY, ke
             pack=lambda part: {"SPEED": part.u, "TARGET_X": part.target[0], "TARGET_Y": part.target[1],
                                "TOLERANCE": part.tolerance},
             geometry=lambda part: {"target": tuple(part.target), "tolerance": part.tolerance},
-            path_error=distance_of, draw=draw_target, outline=outline_target)
+            path_error=distance_of, plan=plan_of_target)

@@ -18,6 +18,7 @@ from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is 
 from ..validation import Real
 from ..validation import record as _record
 from . import NO_PHASE
+from .plan_geometry import NO_PLAN
 
 
 @inline_kernel
@@ -51,4 +52,4 @@ def heading_references(nav, leg, memory, current, dt, ctrl, external):
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,
             gains_section="heading", ranges={"heading_deg": HEADING_RANGE},
-            pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)})
+            pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)}, plan=NO_PLAN)

@@ -29,6 +29,7 @@ from ..validation import Real, Vector2
 from ..validation import record as _record
 from . import APPROACH
 from .heading import heading_rate_reference
+from .plan_geometry import PlanGeometry, Point, Polyline
 from .switching import bounded_integral, next_phase
 
 
@@ -106,23 +107,10 @@ def cross_track_of(x, y, geometry: dict):
     return -(x - x1) * np.sin(heading) + (y - y1) * np.cos(heading)
 
 
-def draw_line(axis, geometry: dict, color, line_color) -> None:
-    """The line dashed, its start dotted, an arrow halfway along in the leg's colour (plan view: east right)."""
-    from matplotlib.patches import FancyArrowPatch
-
-    (x1, y1), (x2, y2) = geometry["start"], geometry["end"]
-    axis.plot([y1, y2], [x1, x2], linestyle="--", color=line_color, linewidth=1.0, zorder=2.5)
-    axis.plot([y1], [x1], marker="o", markersize=4, color=line_color, zorder=2.5)
-    head, tail = 0.6, 0.4
-    axis.add_patch(FancyArrowPatch((y1 + tail * (y2 - y1), x1 + tail * (x2 - x1)),
-                                   (y1 + head * (y2 - y1), x1 + head * (x2 - x1)),
-                                   arrowstyle="-|>", mutation_scale=20, facecolor=color,
-                                   edgecolor=line_color, linewidth=1.0, zorder=4))
-
-
-def outline_line(geometry: dict) -> dict:
-    """The line from its start to its end (Mode.outline)."""
-    return {"lines": [[tuple(geometry["start"]), tuple(geometry["end"])]], "points": []}
+def plan_of_line(geometry: dict) -> PlanGeometry:
+    """The line from its start to its end, its direction arrow halfway, its start marked (Mode.plan)."""
+    return PlanGeometry(polylines=[Polyline(points=(geometry["start"], geometry["end"]), arrow=True)],
+                        points=[Point(at=geometry["start"], kind="start")])
 
 
 MODE = Mode(name="line", record=HorizontalLine, fields=FIELDS, memory=MEMORY, kernel=line_references, guided=True,
@@ -130,4 +118,4 @@ MODE = Mode(name="line", record=HorizontalLine, fields=FIELDS, memory=MEMORY, ke
             pack=lambda part: {"SPEED": part.u, "START_X": part.start[0], "START_Y": part.start[1],
                                "END_X": part.end[0], "END_Y": part.end[1]},
             geometry=lambda part: {"start": tuple(part.start), "end": tuple(part.end)},
-            path_error=cross_track_of, draw=draw_line, outline=outline_line)
+            path_error=cross_track_of, plan=plan_of_line)

@@ -23,7 +23,7 @@ from ..layout import Layout, publish
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
-from .line import cross_track_of, draw_line, line_errors, outline_line
+from .line import cross_track_of, line_errors, plan_of_line
 from .switching import next_phase
 
 
@@ -68,4 +68,4 @@ MODE = Mode(name="los", record=HorizontalLos, fields=FIELDS, kernel=los_referenc
             pack=lambda part: {"SPEED": part.u, "START_X": part.start[0], "START_Y": part.start[1],
                                "END_X": part.end[0], "END_Y": part.end[1], "LOOKAHEAD": part.lookahead},
             geometry=lambda part: {"start": tuple(part.start), "end": tuple(part.end)},
-            path_error=cross_track_of, draw=draw_line, outline=outline_line)
+            path_error=cross_track_of, plan=plan_of_line)

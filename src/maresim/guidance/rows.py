@@ -14,6 +14,7 @@ one the rows span (``length`` by ``(count - 1) spacing``); the summary's ``cover
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Annotated, Literal
 
@@ -24,6 +25,7 @@ from ..control.mode import Mode
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
+from .plan_geometry import Label, PlanGeometry
 from .waypoints import Join, Law, pack_points, path_problems
 
 #: The turn between rows, a half circle, is flown as this many chords.
@@ -119,8 +121,17 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
     return [problem for problem in found if problem]
 
 
+def plan_of_rows(geometry: dict) -> PlanGeometry:
+    """The path of waypoints.plan_of_path through the generated points (the rows and the turns between
+    them), each row's first point labelled with its number, as the summary counts them (Mode.plan)."""
+    path = waypoints.plan_of_path(geometry)
+    points = geometry["points"]
+    return dataclasses.replace(path, labels=[Label(at=points[start], text=f"row {k}")
+                                             for k, start in enumerate(geometry["row_segments"])])
+
+
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
             gains_section="ilos", pack=lambda part: pack_points(_points(part), part.u, part.law, part.join),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
-            draw=waypoints.draw_path, outline=waypoints.outline_path, problems=problems)
+            plan=plan_of_rows, problems=problems)

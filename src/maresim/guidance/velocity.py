@@ -14,6 +14,7 @@ from ..layout import Layout, publish
 from ..validation import TURN_RATE, Real
 from ..validation import record as _record
 from . import NO_PHASE
+from .plan_geometry import NO_PLAN
 
 
 @_record
@@ -35,4 +36,4 @@ def velocity_references(nav, leg, memory, current, dt, ctrl, external):
 
 
 MODE = Mode(name="velocity", record=HorizontalVelocity, fields=FIELDS, kernel=velocity_references,
-            ranges={"r": TURN_RATE}, pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r})
+            ranges={"r": TURN_RATE}, pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r}, plan=NO_PLAN)

@@ -50,6 +50,7 @@ from ..validation import record as _record
 from .heading import heading_rate_reference
 from .line import line_errors, line_guidance
 from .los import los_heading
+from .plan_geometry import PlanGeometry, Point, Polyline
 from .switching import next_phase
 
 #: The laws a waypoints or rows leg may fly; the leg table stores the position in this tuple.
@@ -201,18 +202,12 @@ def path_error_of(x, y, geometry: dict):
     return signed
 
 
-def draw_path(axis, geometry: dict, color, line_color) -> None:
-    """The path dashed through its points (dotted markers), the first one larger (plan view: east right)."""
-    points = np.asarray(geometry["points"], dtype=float)
-    axis.plot(points[:, 1], points[:, 0], linestyle="--", color=line_color, linewidth=1.0, zorder=2.5)
-    axis.plot(points[:, 1], points[:, 0], linestyle="none", marker="o", markersize=3, color=color, zorder=4)
-    axis.plot(points[:1, 1], points[:1, 0], linestyle="none", marker="o", markersize=6, color=line_color, zorder=4)
-
-
-def outline_path(geometry: dict) -> dict:
-    """The path through its points, and the points (Mode.outline)."""
-    points = [tuple(map(float, point)) for point in geometry["points"]]
-    return {"lines": [points], "points": points}
+def plan_of_path(geometry: dict) -> PlanGeometry:
+    """The path through its points, its first point marked as its start and the others as waypoints
+    (Mode.plan)."""
+    points = geometry["points"]
+    return PlanGeometry(polylines=[Polyline(points=points)],
+                        points=[Point(at=point, kind="waypoint" if i else "start") for i, point in enumerate(points)])
 
 
 def path_problems(key: str, points, speed: float, gains) -> list[str]:
@@ -256,5 +251,5 @@ MODE = Mode(name="waypoints", record=HorizontalWaypoints, fields=FIELDS, memory=
             pack=lambda part: pack_points(part.points, part.u, part.law, part.join),
             geometry=lambda part: {"points": [list(point) for point in part.points], "law": part.law,
                                    "join": part.join},
-            path_error=path_error_of, draw=draw_path, outline=outline_path,
+            path_error=path_error_of, plan=plan_of_path,
             problems=lambda key, part, vehicle, gains: path_problems(f"{key}.points", part.points, part.u, gains))

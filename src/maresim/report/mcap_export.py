@@ -41,7 +41,7 @@ Places
 Channels (docs/foxglove.md): per tick ``/tf`` (FrameTransforms, world -> base_link), ``/vehicle/pose``
 (PoseInFrame), ``/vehicle/location`` (LocationFix, with an ``[origin]``) and JSON channels of log columns;
 per fix ``/navigation/fix`` and ``/navigation/fix_markers``; once, at the first tick, ``/mission/plan``
-(SceneUpdate: each leg's outline, as its mode declares it) and ``/vehicle/body`` (SceneUpdate: the hull).
+(SceneUpdate: each leg's plan geometry, as its mode declares it) and ``/vehicle/body`` (SceneUpdate: the hull).
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
+from ..guidance.registry import leg_plan
 from ..output_folder import OutputFolder, check_recorded, using, write_atomic
 
 #: The file an export writes into a run folder.
@@ -109,8 +109,12 @@ INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
 PLAN_COLOR = (0.2, 0.5, 1.0, 1.0)
 HULL_COLOR, BOW_COLOR = (1.0, 0.85, 0.1, 1.0), (1.0, 0.3, 0.1, 1.0)
 FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9)}
-#: Diameter of a fix marker and of a goto target (m).
+#: Diameter of a fix marker and of a plan's marked point (a goto target, a circle's centre, a waypoint; m).
 FIX_MARKER_SIZE, TARGET_SIZE = 0.6, 1.0
+#: A plan's direction arrow: the shaft's diameter (m; the head 2.5 times it) and the head's share of its length.
+ARROW_DIAMETER, ARROW_HEAD = 0.3, 0.3
+#: Font sizes (pixels) of a leg's name and of its plan's own labels (a row's number).
+LEG_LABEL_SIZE, NOTE_LABEL_SIZE = 14.0, 11.0
 
 _SQRT_HALF = math.sqrt(0.5)
 #: NED -> ENU (rotation by pi about (1, 1, 0)/sqrt 2) and FLU -> FRD (by pi about x), as (w, x, y, z).
@@ -500,6 +504,8 @@ class _Writer:
                 self.fix_markers.log(m.SceneUpdate(entities=[entity]), log_time=ns)
 
     def write_plan(self) -> None:
+        """/mission/plan: one SceneUpdate at the first tick, an entity per leg with a plan (plan_primitives), at
+        the leg's depth: its lines, its marked points as spheres, its direction arrows, its name and labels."""
         m = self.m
         entities = []
         for leg in self.run.legs:
@@ -512,16 +518,31 @@ class _Writer:
             spheres = [m.SpherePrimitive(pose=self.pose_of(p), size=m.Vector3(x=TARGET_SIZE, y=TARGET_SIZE,
                                                                               z=TARGET_SIZE),
                                          color=self.color(PLAN_COLOR)) for p in primitives["targets"]]
-            label = primitives["label_at"]
-            texts = [m.TextPrimitive(pose=self.pose_of((label[0], label[1], label[2] + 1.0)), billboard=True,
-                                     font_size=14.0, scale_invariant=True, color=self.color((1.0, 1.0, 1.0, 1.0)),
-                                     text=f"{leg['index']}: {leg['name']}")]
+            arrows = [self.arrow(tail, head) for tail, head in primitives["arrows"]]
+            texts = [self.text(primitives["label_at"], f"{leg['index']}: {leg['name']}", LEG_LABEL_SIZE)]
+            texts += [self.text(where, text, NOTE_LABEL_SIZE) for where, text in primitives["labels"]]
             entities.append(m.SceneEntity(
                 timestamp=self.stamp(int(self.times[0])), frame_id=WORLD_FRAME, id=f"leg-{leg['index']}",
                 metadata=[m.KeyValuePair(key="name", value=str(leg["name"])),
                           m.KeyValuePair(key="horizontal_mode", value=str(leg["horizontal_mode"]))],
-                lines=lines, spheres=spheres, texts=texts))
+                lines=lines, spheres=spheres, arrows=arrows, texts=texts))
         self.plan.log(m.SceneUpdate(entities=entities), log_time=int(self.times[0]))
+
+    def arrow(self, tail, head) -> Any:
+        """A plan's direction arrow from ``tail`` to ``head`` (ENU, at one depth), the last ARROW_HEAD of its
+        length the head: the pose's x axis turned about z (up) onto the arrow."""
+        east, north = float(head[0] - tail[0]), float(head[1] - tail[1])
+        length, yaw = math.hypot(east, north), 0.5 * math.atan2(north, east)  # yaw: the rotation's half angle
+        return self.m.ArrowPrimitive(pose=self.pose_of(tail, (math.cos(yaw), 0.0, 0.0, math.sin(yaw))),
+                                     shaft_length=(1.0 - ARROW_HEAD) * length, shaft_diameter=ARROW_DIAMETER,
+                                     head_length=ARROW_HEAD * length, head_diameter=2.5 * ARROW_DIAMETER,
+                                     color=self.color(PLAN_COLOR))
+
+    def text(self, where, text: str, size: float) -> Any:
+        """A label of the plan ``text``, 1 m above ``where`` (ENU), facing the camera at ``size`` pixels."""
+        return self.m.TextPrimitive(pose=self.pose_of((where[0], where[1], where[2] + 1.0)), billboard=True,
+                                    font_size=size, scale_invariant=True, color=self.color((1.0, 1.0, 1.0, 1.0)),
+                                    text=text)
 
     def write_body(self) -> None:
         """The hull in base_link, once, following the frame: the prolate spheroid of the vehicle's length and
@@ -558,25 +579,28 @@ class _Writer:
 
 
 def plan_primitives(horizontal_mode: str, geometry: Mapping[str, Any], depth: float) -> dict | None:
-    """A leg's outline as its horizontal mode declares it (maresim.control.mode.Mode.outline, from
-    LegInfo.geometry, NED metres), in ENU at ``depth`` (m, down): ``lines`` (point lists drawn as line
-    strips), ``targets`` (the points it marks: a goto target, a circle's centre, a path's waypoints) and
-    ``label_at``; None for a leg whose mode has no geometry, or whose geometry is empty."""
-    mode = HORIZONTAL_BY_NAME.get(horizontal_mode)
-    if mode is None:
-        raise InputError([f"a leg's horizontal_mode = {horizontal_mode!r}: not a mode of this maresim "
-                          f"({', '.join(HORIZONTAL_BY_NAME)})"])
-    if mode.outline is None or not geometry:
+    """A leg's plan geometry as its horizontal mode declares it (maresim.guidance.registry.leg_plan, from
+    LegInfo.geometry, NED metres; the plan.png draws the same), in ENU at ``depth`` (m, down): ``lines`` (point
+    lists drawn as line strips: the polylines, then the circles as closed rings of RING_CHORDS chords in their
+    direction), ``targets`` (the marked points), ``arrows`` ((tail, head) of each direction arrow), ``labels``
+    ((point, text) of each of its labels) and ``label_at`` (where the leg's name goes); None for a leg whose mode
+    has no plan (NO_PLAN), or whose geometry is empty."""
+    try:
+        plan = leg_plan(horizontal_mode, geometry)
+    except ValueError as exc:
+        raise InputError([f"a leg's {exc}"]) from None
+    if plan is None:
         return None
-    outline = mode.outline(dict(geometry))
 
     def at(points) -> np.ndarray:
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         return enu_position(points[:, 0], points[:, 1], np.full(len(points), depth))
 
-    lines = [at(line) for line in outline["lines"]]
-    targets = list(at(outline["points"])) if outline["points"] else []
-    return {"lines": lines, "targets": targets, "label_at": lines[0][0] if lines else targets[0]}
+    return {"lines": [at(line.points) for line in plan.polylines] + [at(circle.ring()) for circle in plan.circles],
+            "targets": list(at([point.at for point in plan.points])),
+            "arrows": [tuple(at(ends)) for ends in plan.arrows],
+            "labels": [(at([label.at])[0], label.text) for label in plan.labels],
+            "label_at": at([plan.anchor])[0]}
 
 
 def geodetic(origin: Mapping[str, float], north, east) -> tuple[np.ndarray, np.ndarray]:

@@ -4,8 +4,10 @@
 them):
 
 - ``plan.png``: the path in plan view (east to the right, north up, equal scale), coloured by leg, with
-  every leg's geometry drawn in the leg's colour (a line with its direction arrow, a circle with its
-  direction arrow, a goto target with its tolerance circle), start and end marked, and the current;
+  every leg's plan geometry as its horizontal mode declares it (``Mode.plan``,
+  maresim.guidance.plan_geometry: the same the Foxglove export's /mission/plan draws): its polylines and
+  circles dashed (a boundary such as a goto's tolerance dotted), their direction arrows in the leg's colour,
+  its marked points and labels; start and end marked, and the current;
 - ``depth_pitch.png``: depth against z_ref (the depth axis points down) and pitch against theta_ref (deg);
 - ``speeds.png``: u, w against u_ref, w_ref (m/s) and q, r against q_ref, r_ref (deg/s);
 - ``thrusts.png``: the applied thrust of each thruster, the commanded one dotted, its limits dashed;
@@ -45,7 +47,9 @@ from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
 from .figure_log import BINS, DERIVED_COLUMNS, SERIES_COLUMNS, FigureLog, FigureSummary, derived_series  # noqa: E402
+from ..guidance.plan_geometry import PlanGeometry  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
+from ..guidance.registry import leg_plan  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
 #: What the figures are drawn from: a whole tick log, or the bounded summary of one (maresim.report.figure_log).
@@ -67,6 +71,11 @@ MARGINS = {"left": 0.12, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, 
 PNG_COMPRESSION = 1
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
 GEOMETRY_COLOR = "0.15"
+#: How the plan view marks each kind of point of a plan (maresim.guidance.plan_geometry.POINT_KINDS), in the
+#: order drawn: marker, size (points), colour and edge colour (LEG_COLOR: the leg's).
+LEG_COLOR = "leg"
+POINT_STYLES = {"waypoint": ("o", 3, LEG_COLOR, LEG_COLOR), "center": ("+", 10, GEOMETRY_COLOR, GEOMETRY_COLOR),
+                "target": ("X", 10, LEG_COLOR, GEOMETRY_COLOR), "start": ("o", 5, GEOMETRY_COLOR, GEOMETRY_COLOR)}
 #: Leg names on the time plots: their top (axes fraction), the gap between two stacked (pixels), their gid.
 LEG_NAME_TOP, LEG_NAME_GAP, LEG_NAME_GID = 0.98, 3.0, "leg name"
 
@@ -258,6 +267,37 @@ def _draw_fixes(axis, views: FigureSummary) -> None:
                      label=f"fixes rejected ({views.fix_counts['rejected']}; shown within 30 m)", zorder=2)
 
 
+def _draw_plan(axis, plan: PlanGeometry, color) -> None:
+    """A leg's plan geometry (east right): polylines and direction circles dashed, boundaries dotted, in
+    GEOMETRY_COLOR; direction arrows filled with the leg's ``color``; points by POINT_STYLES; labels."""
+    from matplotlib.patches import Circle, FancyArrowPatch
+
+    def arrow(tail, head, **style) -> None:
+        axis.add_patch(FancyArrowPatch((tail[1], tail[0]), (head[1], head[0]), arrowstyle="-|>", mutation_scale=20,
+                                       facecolor=color, edgecolor=GEOMETRY_COLOR, linewidth=1.0, zorder=4, **style))
+
+    for line in plan.polylines:
+        north, east = np.asarray(line.points, dtype=float).T
+        axis.plot(east, north, linestyle="--", color=GEOMETRY_COLOR, linewidth=1.0, zorder=2.5)
+        if line.arrow:
+            arrow(*line.arrow_ends())
+    for circle in plan.circles:
+        path = circle.direction is not None
+        axis.add_patch(Circle(circle.center[::-1], circle.radius, fill=False, linestyle="--" if path else ":",
+                              edgecolor=GEOMETRY_COLOR, linewidth=1.0 if path else 1.2, zorder=2.5))
+        if path:  # the arrow bends with the circle
+            arrow(*circle.arrow_ends(), connectionstyle=f"arc3,rad={-0.1 * circle.sense}")
+    for kind, (marker, size, face, edge) in POINT_STYLES.items():
+        points = np.array([point.at for point in plan.points if point.kind == kind], dtype=float).reshape(-1, 2)
+        if points.size:
+            axis.plot(points[:, 1], points[:, 0], linestyle="none", marker=marker, markersize=size,
+                      color=color if face == LEG_COLOR else face, markeredgecolor=color if edge == LEG_COLOR else edge,
+                      zorder=4)
+    for label in plan.labels:
+        axis.annotate(label.text, xy=label.at[::-1], xytext=(4.0, 4.0), textcoords="offset points", fontsize=7,
+                      color=GEOMETRY_COLOR, zorder=4)
+
+
 def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                 title: str) -> Figure:
     """The plan view: path by leg, every leg's geometry, start, end and current."""
@@ -275,9 +315,9 @@ def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float,
         if rows.size and rows[-1] + 1 < len(log):
             rows = np.append(rows, rows[-1] + 1)  # join the next leg's first point: no gap in the path
         axis.plot(y[rows], x[rows], color=color, linewidth=1.8, label=_legend_label(leg), zorder=2)
-        draw = HORIZONTAL_BY_NAME[leg.horizontal_mode].draw
-        if draw is not None and leg.geometry:
-            draw(axis, leg.geometry, color, GEOMETRY_COLOR)
+        plan = leg_plan(leg.horizontal_mode, leg.geometry)
+        if plan is not None:
+            _draw_plan(axis, plan, color)
     _draw_fixes(axis, views)
     if len(log):
         axis.plot(y[0], x[0], "o", color="tab:green", markeredgecolor="black", markersize=9, label="start",
@@ -290,7 +330,7 @@ def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float,
         handles.append(current_handle)
         labels.append(current_handle.get_label())
     handles.append(Line2D([], [], color=GEOMETRY_COLOR, linestyle="--", linewidth=1.0))
-    labels.append("planned geometry (line, circle, goto tolerance)")
+    labels.append("planned geometry (dotted: a tolerance)")
     axis.set_xlabel("east y (m)")
     axis.set_ylabel("north x (m)")
     axis.set_title("plan view (north up)", fontsize=10)
