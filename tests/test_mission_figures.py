@@ -17,6 +17,8 @@ from maresim.report.mission_figures import (FIGURE_NAMES, LYAPUNOV_DECADES, LYAP
 from maresim.sim.log import TickLog
 from synthetic import NAN_UNLESS_SET, tick_log
 
+import plan_from_toml
+
 THRUSTERS = ("port", "starboard", "fore", "aft")
 MAX_FORCE = np.full(4, 21.5)
 CURRENT = (0.2, 0.3, 0.0)
@@ -183,6 +185,89 @@ def test_every_horizontal_mode_is_accepted(mode, tmp_path):
     assert sum(isinstance(patch, Circle) for patch in axis.patches) == expected_circles
     if mode == "goto":
         assert next(p for p in axis.patches if isinstance(p, Circle)).radius == 2.0
+
+
+def _plan_view_of(path):
+    """plan.png's axis for every leg of the mission file ``path`` as planned (no flight: an empty log)."""
+    from maresim.flight.mission_run import planned_legs
+    from maresim.mission.loading import load_mission
+
+    empty = TickLog(columns=("t", "leg", "x", "y", "x_est", "y_est"), data=np.zeros((0, 6)))
+    return plan_figure(empty, planned_legs(load_mission(path)), current=(0.0, 0.0, 0.0), title=path.stem).axes[0]
+
+
+@pytest.mark.parametrize("path", plan_from_toml.shipped_mission_files(),
+                         ids=lambda path: path.relative_to(plan_from_toml.SHIPPED).as_posix())
+def test_the_plan_view_draws_every_shipped_missions_plan_as_its_file_gives_it(path):
+    """plan.png of each shipped mission's legs, against the mission file read with tomllib (plan_from_toml.py):
+    a dashed line (x east, y north) through each line's ends and each waypoints path's points, one through
+    each rows path (each row's ends in the order flown, half circles between) with "row k" written at each
+    row's first point; a circle patch (centre (east, north)) for each circle and goto tolerance, dashed for a
+    path and dotted for a tolerance; each marked point drawn; nothing else dashed. Planted: the rows mode
+    dropped from plan.png; the polylines drawn as (north, east); the row labels at each row's last point."""
+    axis = _plan_view_of(path)
+    expected = [plan for plan in map(plan_from_toml.expected_plan, (leg.get("horizontal")
+                                                                   for leg in plan_from_toml.mission_legs(path)))
+                if plan is not None]
+    dashed = [np.column_stack([line.get_ydata(), line.get_xdata()]) for line in axis.lines
+              if line.get_linestyle() == "--"]  # (north, east)
+    paths = [np.asarray(points, float) for plan in expected for points in plan["paths"]]
+    rows = [plan for plan in expected if plan["rows"] is not None]
+    assert len(dashed) == len(paths) + len(rows)
+    for points in paths:
+        assert any(line.shape == points.shape and np.max(np.abs(line - points)) < 1e-9 for line in dashed), points
+    labels = sorted((text.get_text(), tuple(text.xy)) for text in axis.texts)
+    written = []
+    for plan, horizontal in zip(rows, (leg["horizontal"] for leg in plan_from_toml.mission_legs(path)
+                                       if leg.get("horizontal", {}).get("mode") == "rows")):
+        first = plan["rows"][0][0]
+        line = next(line for line in dashed if np.max(np.abs(line[0] - first)) < 1e-9)
+        starts = plan_from_toml.check_rows_path(line, horizontal)
+        written += [(f"row {k}", (line[i, 1], line[i, 0])) for k, i in enumerate(starts)]
+    assert labels == sorted(written)
+    circles = sorted((patch.center, patch.radius, patch.get_linestyle()) for patch in axis.patches
+                     if isinstance(patch, Circle))
+    assert circles == sorted(((float(c[1]), float(c[0])), float(r), "--" if direction else ":")
+                             for plan in expected for c, r, direction in plan["circles"])
+    marked = {(x, y) for line in axis.lines if line.get_linestyle() == "None"
+              for x, y in zip(line.get_xdata(), line.get_ydata())}
+    assert all((float(p[1]), float(p[0])) in marked for plan in expected for p in plan["points"])
+
+
+def test_a_horizontal_mode_without_a_plan_declaration_is_refused_when_registered():
+    """Every horizontal mode declares its plan or NO_PLAN: a registry holding one without (its Mode's ``plan``
+    unset) fails to import, naming the mode; a mode with a geometry cannot say NO_PLAN, nor one without a
+    geometry give a plan. Planted: the registry's check_plans call removed (the import passes); the
+    NO_PLAN consistency check of Mode removed."""
+    import dataclasses
+    import subprocess
+    import sys
+
+    from maresim.control.mode import check_plans
+    from maresim.guidance import heading, line
+    from maresim.guidance.plan_geometry import NO_PLAN
+
+    script = ("import dataclasses, importlib\n"
+              "import maresim.guidance.heading as heading, maresim.guidance.registry as registry\n"
+              "heading.MODE = dataclasses.replace(heading.MODE, plan=None)\n"
+              "importlib.reload(registry)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "horizontal mode heading: declares no plan geometry" in done.stderr, done.stderr
+    with pytest.raises(ValueError, match="line: declares no plan geometry"):
+        check_plans((heading.MODE, dataclasses.replace(line.MODE, plan=None)))
+    with pytest.raises(ValueError, match="mode line: a mode with a geometry declares its plan"):
+        dataclasses.replace(line.MODE, plan=NO_PLAN)
+    with pytest.raises(ValueError, match="mode heading: a mode with a geometry declares its plan"):
+        dataclasses.replace(heading.MODE, plan=line.MODE.plan)
+
+
+def test_every_kind_of_marked_point_has_a_style():
+    """plan.png styles each kind a plan may mark (plan_geometry.POINT_KINDS), so none is drawn by chance or
+    not at all. Planted: the "center" style removed."""
+    from maresim.guidance.plan_geometry import POINT_KINDS
+    from maresim.report.mission_figures import POINT_STYLES
+
+    assert sorted(POINT_STYLES) == sorted(POINT_KINDS)
 
 
 def test_depth_points_down_and_every_leg_is_marked_and_named(mission):
