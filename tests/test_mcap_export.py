@@ -509,7 +509,7 @@ def test_every_shipped_missions_plan_is_exported_as_its_file_gives_it(path, tmp_
     a waypoints path through its points, each marked; a rows path through each row's ends in the order flown
     with the half circles between, each row's first point labelled "row k"; a depth leg drawn at -depth.
     Planted: the rows legs dropped from the export's plan; the waypoints drawn as (east, north); the circle's
-    ring ignoring its direction; the goto's default tolerance taken as 1 m."""
+    ring drawn against its direction; the goto's default tolerance taken as 1 m."""
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     data["log"] = {"rate_hz": 10.0}
     result = maresim.fly(maresim.load_mission(data))
