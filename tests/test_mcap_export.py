@@ -445,7 +445,7 @@ def test_every_horizontal_mode_is_drawn_in_both_plans_or_in_neither(name):
     import pydantic
     from matplotlib.patches import Circle, FancyArrowPatch
 
-    from maresim.guidance.plan_geometry import NO_PLAN
+    from maresim.control.plan_geometry import NO_PLAN
     from maresim.guidance.registry import BY_NAME, HORIZONTAL_MODES
     from maresim.report.mission_figures import plan_figure
     from maresim.sim.legs import LegInfo

@@ -245,7 +245,7 @@ def test_a_horizontal_mode_without_a_plan_declaration_is_refused_when_registered
 
     from maresim.control.mode import check_plans
     from maresim.guidance import heading, line
-    from maresim.guidance.plan_geometry import NO_PLAN
+    from maresim.control.plan_geometry import NO_PLAN
 
     script = ("import dataclasses, importlib\n"
               "import maresim.guidance.heading as heading, maresim.guidance.registry as registry\n"
@@ -264,7 +264,7 @@ def test_a_horizontal_mode_without_a_plan_declaration_is_refused_when_registered
 def test_every_kind_of_marked_point_has_a_style():
     """plan.png styles each kind a plan may mark (plan_geometry.POINT_KINDS), so none is drawn by chance or
     not at all. Planted: the "center" style removed."""
-    from maresim.guidance.plan_geometry import POINT_KINDS
+    from maresim.control.plan_geometry import POINT_KINDS
     from maresim.report.mission_figures import POINT_STYLES
 
     assert sorted(POINT_STYLES) == sorted(POINT_KINDS)

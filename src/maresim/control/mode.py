@@ -14,7 +14,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any, Literal
 
-from ..guidance.plan_geometry import NoPlan, PlanGeometry
+from .plan_geometry import NoPlan, PlanGeometry
 from ..layout import Layout
 
 #: Who drives an external part: its velocity references (tracked by the paper's velocity controllers),
@@ -42,7 +42,7 @@ class Mode:
     ends: tuple[str, ...] = ()  # end conditions it supports besides time and depth: "arrived", "laps"
     geometry: Callable[[Any], dict] | None = None  # the record -> LegInfo.geometry (earth frame, metres)
     path_error: Callable[..., Any] | None = None  # (x, y, geometry) -> the true path error along a track
-    # LegInfo.geometry -> maresim.guidance.plan_geometry.PlanGeometry: what both plan views (plan.png and the
+    # LegInfo.geometry -> maresim.control.plan_geometry.PlanGeometry: what both plan views (plan.png and the
     # Foxglove export's /mission/plan) draw of a leg; NO_PLAN for a mode that has none. Every horizontal mode
     # declares one or the other (maresim.guidance.registry refuses it otherwise)
     plan: Callable[[dict], PlanGeometry] | NoPlan | None = None
@@ -100,4 +100,4 @@ def check_plans(modes: tuple[Mode, ...]) -> None:
     missing = [mode.name for mode in modes if mode.plan is None]
     if missing:
         raise ValueError(f"horizontal mode {', '.join(missing)}: declares no plan geometry; give its Mode "
-                         f"plan=<geometry -> PlanGeometry> or plan=NO_PLAN (maresim.guidance.plan_geometry)")
+                         f"plan=<geometry -> PlanGeometry> or plan=NO_PLAN (maresim.control.plan_geometry)")

@@ -20,6 +20,8 @@ from ..control.gains import CIRCLE as CIRCLE_GAINS
 from ..control.gains import MAX_R_REF, PATH_APPROACH, PATH_K_PSI, PATH_PROXIMITY, PATH_SPEED
 from ..control.leg_blocks import M_LAPS, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
+from ..control.plan_geometry import Circle as PlanCircle
+from ..control.plan_geometry import PlanGeometry, Point
 from ..control.velocity import clip
 from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
@@ -29,8 +31,6 @@ from ..validation import record as _record
 from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
 from .line import path_following_rate
-from .plan_geometry import Circle as PlanCircle
-from .plan_geometry import PlanGeometry, Point
 from .switching import next_phase
 
 #: The circle laws a leg may name (``law``); a leg table stores the position in this tuple.

@@ -11,10 +11,10 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.leg_blocks import E_R, E_U
 from ..control.mode import ExternalControl, Mode
+from ..control.plan_geometry import NO_PLAN
 from ..layout import Layout
 from ..validation import record as _record
 from . import NO_PHASE
-from .plan_geometry import NO_PLAN
 
 
 @_record

@@ -35,6 +35,7 @@ from ..control.gains import (
 )
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
+from ..control.plan_geometry import Circle, PlanGeometry, Point
 from ..control.velocity import clip
 from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
@@ -43,7 +44,6 @@ from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY
 from .heading import heading_rate_reference
-from .plan_geometry import Circle, PlanGeometry, Point
 from .switching import bounded_integral, next_phase
 
 

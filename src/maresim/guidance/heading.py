@@ -11,6 +11,7 @@ from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, MAX_R_REF
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
+from ..control.plan_geometry import NO_PLAN
 from ..control.velocity import clip
 from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
@@ -18,7 +19,6 @@ from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is 
 from ..validation import Real
 from ..validation import record as _record
 from . import NO_PHASE
-from .plan_geometry import NO_PLAN
 
 
 @inline_kernel

@@ -22,6 +22,7 @@ from ..control.gains import LINE as LINE_GAINS
 from ..control.gains import MAX_R_REF
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
+from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..control.velocity import clip
 from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
@@ -29,7 +30,6 @@ from ..validation import Real, Vector2
 from ..validation import record as _record
 from . import APPROACH
 from .heading import heading_rate_reference
-from .plan_geometry import PlanGeometry, Point, Polyline
 from .switching import bounded_integral, next_phase
 
 

@@ -3,7 +3,7 @@
 Every entry is a :class:`~maresim.control.mode.Mode` declared in its own module. Its kernel has the
 argument order ``(nav, leg, memory, current, dt, ctrl, external)`` and returns
 ``(u_ref, r_ref, psi_ref, path_error, phase)`` (NaN where a mode has no such figure). To add a mode, write
-its module (with its plan geometry, or ``plan=NO_PLAN``: maresim.guidance.plan_geometry) and add it below;
+its module (with its plan geometry, or ``plan=NO_PLAN``: maresim.control.plan_geometry) and add it below;
 the mission schema, the leg table, the loop's dispatch, the summary and both plan views follow.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from ..compiled import generated_switch
 from ..control.mode import check_plans, registry_codes
+from ..control.plan_geometry import NoPlan, PlanGeometry
 from . import circle, external, goto, heading, line, los, rows, velocity, waypoints
-from .plan_geometry import NoPlan, PlanGeometry
 
 HORIZONTAL = (
     velocity.MODE,

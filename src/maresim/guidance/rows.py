@@ -22,10 +22,10 @@ import numpy as np
 from pydantic import Field, Strict
 
 from ..control.mode import Mode
+from ..control.plan_geometry import Label, PlanGeometry
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
-from .plan_geometry import Label, PlanGeometry
 from .waypoints import Join, Law, pack_points, path_problems
 
 #: The turn between rows, a half circle, is flown as this many chords.

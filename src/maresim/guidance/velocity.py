@@ -10,11 +10,11 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
+from ..control.plan_geometry import NO_PLAN
 from ..layout import Layout, publish
 from ..validation import TURN_RATE, Real
 from ..validation import record as _record
 from . import NO_PHASE
-from .plan_geometry import NO_PLAN
 
 
 @_record

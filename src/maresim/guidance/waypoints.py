@@ -44,13 +44,13 @@ from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS
 from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
 from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
 from ..control.mode import Mode
+from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..layout import Layout, publish
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
 from .line import line_errors, line_guidance
 from .los import los_heading
-from .plan_geometry import PlanGeometry, Point, Polyline
 from .switching import next_phase
 
 #: The laws a waypoints or rows leg may fly; the leg table stores the position in this tuple.

@@ -5,7 +5,7 @@ them):
 
 - ``plan.png``: the path in plan view (east to the right, north up, equal scale), coloured by leg, with
   every leg's plan geometry as its horizontal mode declares it (``Mode.plan``,
-  maresim.guidance.plan_geometry: the same the Foxglove export's /mission/plan draws): its polylines and
+  maresim.control.plan_geometry: the same the Foxglove export's /mission/plan draws): its polylines and
   circles dashed (a boundary such as a goto's tolerance dotted), their direction arrows in the leg's colour,
   its marked points and labels; start and end marked, and the current;
 - ``depth_pitch.png``: depth against z_ref (the depth axis points down) and pitch against theta_ref (deg);
@@ -47,7 +47,7 @@ from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
 from .figure_log import BINS, DERIVED_COLUMNS, SERIES_COLUMNS, FigureLog, FigureSummary, derived_series  # noqa: E402
-from ..guidance.plan_geometry import PlanGeometry  # noqa: E402
+from ..control.plan_geometry import PlanGeometry  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
 from ..guidance.registry import leg_plan  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
@@ -71,7 +71,7 @@ MARGINS = {"left": 0.12, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, 
 PNG_COMPRESSION = 1
 #: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
 GEOMETRY_COLOR = "0.15"
-#: How the plan view marks each kind of point of a plan (maresim.guidance.plan_geometry.POINT_KINDS), in the
+#: How the plan view marks each kind of point of a plan (maresim.control.plan_geometry.POINT_KINDS), in the
 #: order drawn: marker, size (points), colour and edge colour (LEG_COLOR: the leg's).
 LEG_COLOR = "leg"
 POINT_STYLES = {"waypoint": ("o", 3, LEG_COLOR, LEG_COLOR), "center": ("+", 10, GEOMETRY_COLOR, GEOMETRY_COLOR),
@@ -330,7 +330,7 @@ def plan_figure(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float,
         handles.append(current_handle)
         labels.append(current_handle.get_label())
     handles.append(Line2D([], [], color=GEOMETRY_COLOR, linestyle="--", linewidth=1.0))
-    labels.append("planned geometry (dotted: a tolerance)")
+    labels.append("planned geometry")
     axis.set_xlabel("east y (m)")
     axis.set_ylabel("north x (m)")
     axis.set_title("plan view (north up)", fontsize=10)
