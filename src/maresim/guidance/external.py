@@ -11,6 +11,7 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.leg_blocks import E_R, E_U
 from ..control.mode import ExternalControl, Mode
+from ..control.plan_geometry import NO_PLAN
 from ..layout import Layout
 from ..validation import record as _record
 from . import NO_PHASE
@@ -31,4 +32,4 @@ def external_references(nav, leg, leg_data, memory, current, dt, ctrl, external)
 
 
 MODE = Mode(name="external", record=HorizontalExternal, fields=Layout("external leg"), kernel=external_references,
-            pack=lambda part: {})
+            pack=lambda part: {}, plan=NO_PLAN)

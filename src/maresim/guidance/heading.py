@@ -11,6 +11,7 @@ from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, MAX_R_REF
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
+from ..control.plan_geometry import NO_PLAN
 from ..control.velocity import clip
 from ..layout import Layout, publish
 from ..model.kinematics import wrap_angle
@@ -51,4 +52,4 @@ def heading_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,
             gains_section="heading", ranges={"heading_deg": HEADING_RANGE},
-            pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)})
+            pack=lambda part: {"SPEED": part.u, "HEADING": math.radians(part.heading_deg)}, plan=NO_PLAN)

@@ -14,6 +14,7 @@ one the rows span (``length`` by ``(count - 1) spacing``); the summary's ``cover
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Annotated, Literal
 
@@ -21,6 +22,7 @@ import numpy as np
 from pydantic import Field, Strict
 
 from ..control.mode import Mode
+from ..control.plan_geometry import Label, PlanGeometry
 from ..validation import Positive, Range, Real, Vector2
 from ..validation import record as _record
 from . import waypoints
@@ -119,9 +121,18 @@ def problems(key: str, part, vehicle, gains) -> list[str]:
     return [problem for problem in found if problem]
 
 
+def plan_of_rows(geometry: dict) -> PlanGeometry:
+    """The path of waypoints.plan_of_path through the generated points (the rows and the turns between
+    them), each row's first point labelled with its number, as the summary counts them (Mode.plan)."""
+    path = waypoints.plan_of_path(geometry)
+    points = geometry["points"]
+    return dataclasses.replace(path, labels=[Label(at=points[start], text=f"row {k}")
+                                             for k, start in enumerate(geometry["row_segments"])])
+
+
 MODE = Mode(name="rows", record=HorizontalRows, fields=waypoints.FIELDS, memory=waypoints.MEMORY,
             kernel=waypoints.MODE.kernel, guided=True, ends=("arrived",), metrics=("path", "rows", "survey"),
             gains_section="ilos", pack=lambda part: pack_path(part.u, part.law, part.join),
             data=lambda part: path_data(_points(part)),
             ranges={"swath": SWATH_RANGE}, geometry=geometry, path_error=waypoints.path_error_of,
-            draw=waypoints.draw_path, outline=waypoints.outline_path, problems=problems)
+            plan=plan_of_rows, problems=problems)

@@ -10,6 +10,7 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.leg_blocks import horizontal_fields
 from ..control.mode import Mode
+from ..control.plan_geometry import NO_PLAN
 from ..layout import Layout, publish
 from ..validation import TURN_RATE, Real
 from ..validation import record as _record
@@ -35,4 +36,4 @@ def velocity_references(nav, leg, leg_data, memory, current, dt, ctrl, external)
 
 
 MODE = Mode(name="velocity", record=HorizontalVelocity, fields=FIELDS, kernel=velocity_references,
-            ranges={"r": TURN_RATE}, pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r})
+            ranges={"r": TURN_RATE}, pack=lambda part: {"SPEED": part.u, "YAW_RATE": part.r}, plan=NO_PLAN)
