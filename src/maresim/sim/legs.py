@@ -24,7 +24,8 @@ class LegInfo:
     horizontal mode's ``geometry`` gives (maresim.guidance.registry), in the earth frame (x north, y
     east, metres): for a line ``{"start": (x, y), "end": (x, y)}``; for a circle ``{"center": (x, y),
     "radius": r, "direction": "ccw" | "cw"}`` (counter-clockwise as seen on a north-up map); for a goto
-    ``{"target": (x, y), "tolerance": d}``; ``{}`` for a mode without one. ``until`` is
+    ``{"target": (x, y), "tolerance": d}``; for waypoints ``{"points": [[x, y], ...], "law": ..., ...}``; for rows
+    the survey's keys and its points; ``{}`` for a mode without one. ``until`` is
     the leg's end conditions as given (``{"time": 300.0}``, ``{"laps": 3}``, ...). ``start_time`` and
     ``end_time`` are in seconds of the log's ``t``; ``end_condition_met`` is False when the leg was cut
     short (by ``max_time`` or a safety rule).
