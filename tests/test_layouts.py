@@ -16,6 +16,7 @@ from maresim.control import gains as G
 from maresim.control.gains import load_gains, pack_controller
 from maresim.layout import Layout
 from maresim.model import packed as P
+from maresim.navigation import contract
 from maresim.model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
 from maresim.sim import closed_loop as C
 from maresim.sim import leg_table as L
@@ -190,11 +191,11 @@ def test_leg_memory_tiles_its_blocks():
         assert B.HORIZONTAL_MEMORY_BLOCK + memory.size <= B.MEMORY_SIZE == C.MEMORY_SIZE
 
 
-@pytest.mark.parametrize("prefix, size_name", [("S_", "SETTINGS_SIZE")])
-def test_memory_and_settings_fields_tile_their_vectors(prefix, size_name):
-    """Catches two entries of the run settings in one slot."""
-    names = _declared(C, prefix)
-    _assert_tiles(_offsets(C, names), dict.fromkeys(names, 1), getattr(C, size_name))
+@pytest.mark.parametrize("module, prefix, layout", [(C, "S_", C.SETTINGS), (contract, "T_", contract.TUNING)])
+def test_settings_fields_tile_their_vectors(module, prefix, layout):
+    """Catches two entries of the run settings (or of the estimator's tuning within them) in one slot."""
+    names = _declared(module, prefix)
+    _assert_tiles(_offsets(module, names), {name: layout.widths.get(name, 1) for name in names}, layout.size)
 
 
 def test_log_columns_are_unique_and_blocks_contiguous():

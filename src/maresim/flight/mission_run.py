@@ -23,6 +23,8 @@ from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..mission.schema import Leg
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
+from ..navigation.contract import TUNING
+from ..navigation.registry import ESTIMATOR_CODES
 from ..output_folder import OutputFolder, same_file, using
 from ..sim.legs import LegInfo
 from ..sensing.draws import SensorDraws, sensor_streams
@@ -132,16 +134,19 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
     return C.SETTINGS.pack(
         S_STEP=settings.step, S_STEPS=settings.steps_per_tick, S_MAX_TIME=mission.max_time,
         S_PITCH_LIMIT=settings.pitch_limit, S_THRUST_SCALE=loaded.thrust_scale,
-        S_POSITIONING=float(positioning is not None),
-        S_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
-        S_GATE=estimator.gate, S_POSITION_NOISE=estimator.position_noise, S_CURRENT_NOISE=estimator.current_noise,
-        S_INITIAL_SIGMA=estimator.initial_sigma, S_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
+        S_POSITIONING=float(positioning is not None), S_ESTIMATOR=ESTIMATOR_CODES[estimator.kind],
+        S_TUNING=TUNING.pack(
+            T_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
+            T_GATE=estimator.gate, T_MAX_REJECTIONS=estimator.max_rejections,
+            T_POSITION_NOISE=estimator.position_noise, T_CURRENT_NOISE=estimator.current_noise,
+            T_INITIAL_SIGMA=estimator.initial_sigma, T_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
+            T_VELOCITY_SIGMA=velocity.sigma),
         S_LATENCY_TICKS=draws.latency_ticks, S_MAX_SIGMA=safety.max_position_sigma,
         S_MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
         S_ABORT_ON_FAULT=float(safety.on_fault == "abort"), S_SAFE_SURFACE=float(safety.action == "surface"),
-        S_VELOCITY_GROUND=float(velocity.reference == "ground"), S_VELOCITY_SIGMA=velocity.sigma,
+        S_VELOCITY_GROUND=float(velocity.reference == "ground"),
         S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
-        S_INITIAL_ERROR_Y=draws.initial_error[1], S_MAX_REJECTIONS=estimator.max_rejections,
+        S_INITIAL_ERROR_Y=draws.initial_error[1],
     )
 
 

@@ -53,11 +53,11 @@ class SimulationState(tuple):
 
     __slots__ = ()
 
-    def _covariance_sigma(self, diagonal: int) -> float:
+    def _covariance_sigma(self, axis: int) -> float:
         if len(self) == _TRUTH_END:
-            raise AttributeError(f"{'sigma_x' if diagonal == 0 else 'sigma_y'}: this mission has no [positioning]; "
+            raise AttributeError(f"{'sigma_x' if axis == 0 else 'sigma_y'}: this mission has no [positioning]; "
                                  f"its controllers read the true state")
-        return math.sqrt(self[_TRUTH_END + 4 + diagonal])
+        return math.sqrt(self[_TRUTH_END + 4 + axis])
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{name}={getattr(self, name):.4g}" for name in ("t", *STATE_FIELDS))
@@ -73,7 +73,8 @@ def _estimate_field(name: str, index: int) -> property:
     return property(read, doc=f"estimated {name}")
 
 
-#: Where the fields sit in a SimulationState: t, the true state, then the filter's state and covariance.
+#: Where the fields sit in a SimulationState: t, the true state, then the estimate (x, y, current x, current y)
+#: and its variances (x, y): closed_loop's R_SNAPSHOT.
 _TRUTH_END = 1 + len(STATE_FIELDS)
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
@@ -81,7 +82,7 @@ for _index, _name in enumerate(STATE_FIELDS):
 for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
     setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
-SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
+SimulationState.sigma_y = property(lambda self: self._covariance_sigma(1), doc="1-sigma of y_est (m)")
 _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)

@@ -18,6 +18,7 @@ from pydantic import AfterValidator, BeforeValidator, Field
 
 from ..control.vertical_modes import VERTICAL, VERTICAL_MODES  # noqa: F401  (VERTICAL_MODES re-exported)
 from ..guidance.registry import HORIZONTAL, HORIZONTAL_MODES  # noqa: F401  (HORIZONTAL_MODES re-exported)
+from ..navigation.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
 from ..sensing.records import (  # noqa: F401  (records of the mission file, owned by the sensors)
     AttitudeSensor, DepthSensor, NonNegative, OutageFault, Positioning, Probability, RateSensor, Sensors,
     VelocitySensor,
@@ -126,7 +127,8 @@ ThrusterName = Literal["port", "starboard", "fore", "aft"]
 
 @_record
 class Estimator:
-    """The Kalman filter between fixes (see maresim.navigation.kalman): tuning and gate.
+    """The position estimator between fixes: ``kind`` names it (maresim.navigation.registry; the Kalman filter of
+    maresim.navigation.kalman by default), the other keys are its tuning and gate.
 
     ``position_noise`` (m/s/sqrt(Hz)) and ``current_noise`` (m/s^2/sqrt(Hz)) are the process noise
     densities of the position and the current; ``initial_sigma`` (m) and ``initial_current_sigma``
@@ -134,6 +136,7 @@ class Estimator:
     and after ``max_rejections`` rejections in a row the next fix re-initialises the filter.
     """
 
+    kind: Literal[ESTIMATOR_NAMES] = DEFAULT_ESTIMATOR
     position_noise: Positive = 0.005
     current_noise: Positive = 0.0005
     initial_sigma: Positive = 2.0

@@ -1,10 +1,11 @@
-"""The estimator in the loop, around the Kalman filter of :mod:`maresim.navigation.kalman`: the acoustic
-fixes applied at their time of validity (the latency replay), the velocity sensor's aiding, the process
-model between fixes, and what the log shows of the estimate.
+"""The estimator in the loop, around the estimator a mission chose (:mod:`maresim.navigation.registry`): the
+acoustic fixes applied at their time of validity (the latency replay) with the rejections in a row, the
+velocity sensor's aiding, the process model between fixes, and what the log shows of the estimate. Every
+estimator's own kernels are called through the registry's dispatch on its ``code``.
 
-The kernels take the filter's state and covariance, the latency history (a row per tick of latency: the
-true position the fix measures, the filter before the tick, the water velocity it was predicted with) and
-the estimator's settings as numbers; the loop (maresim.sim.closed_loop) owns the vectors.
+The kernels take the estimator's state and covariance, the latency history (a row per tick of latency: the
+true position the fix measures, the estimate before the tick, the water velocity it was predicted with) and
+the estimator's tuning (TUNING); the loop (maresim.sim.closed_loop) owns the vectors.
 """
 
 from __future__ import annotations
@@ -16,14 +17,18 @@ from ..layout import Layout, publish
 from ..model.kinematics import body_to_earth
 from ..model.plant import state_derivative
 from ..sensing.draws import (
-    FIX_ACCEPTED, FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_OUTLIER_FLAG, FIX_REJECTED,
-    FIX_RESET, FIX_VALID_TICK,
+    FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_OUTLIER_FLAG, FIX_REJECTED, FIX_RESET,
+    FIX_VALID_TICK,
 )
-from .kalman import kf_predict, kf_reset, kf_update_current, kf_update_position
+from .contract import T_MAX_REJECTIONS
+from .registry import (
+    estimator_correct, estimator_correct_current, estimator_current, estimator_position,
+    estimator_position_variance, estimator_predict, estimator_reset,
+)
 
 #: What the log shows of the fixes of a tick (the last one of the tick), in the log's column order.
 FIX_LOG = Layout("fix log", F_X=1, F_Y=1, F_STATUS=1, F_INNOVATION=1, F_OUTLIER=1)
-#: What the log shows of the estimate, in the log's column order.
+#: What the log shows of the estimate, in the log's column order: every estimator's, from its accessors.
 ESTIMATE_LOG = Layout("estimate log", X_EST=1, Y_EST=1, VX_EST=1, VY_EST=1, CURRENT_X_EST=1, CURRENT_Y_EST=1,
                       SIGMA_X=1, SIGMA_Y=1)
 publish(globals(), FIX_LOG.offsets)
@@ -40,13 +45,46 @@ def water_velocity_earth(attitude_and_velocity):
     return north, east
 
 
+@inline_kernel
+def _save(slot, filter_state, covariance, history_state, history_cov):
+    """Row ``slot`` of the history := the estimate (state, then the covariance row-major)."""
+    for i in range(filter_state.shape[0]):
+        history_state[slot, i] = filter_state[i]
+    size = covariance.shape[0]
+    for i in range(size):
+        for j in range(size):
+            history_cov[slot, size * i + j] = covariance[i, j]
+
+
+@inline_kernel
+def _restore(slot, filter_state, covariance, history_state, history_cov):
+    """The estimate := row ``slot`` of the history."""
+    for i in range(filter_state.shape[0]):
+        filter_state[i] = history_state[slot, i]
+    size = covariance.shape[0]
+    for i in range(size):
+        for j in range(size):
+            covariance[i, j] = history_cov[slot, size * i + j]
+
+
+@inline_kernel
+def remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov):
+    """Keep the estimate before ``tick`` in the history if a fix describes this tick (a late fix rewinds to
+    it); the other rows are never read. ``next_valid``: the first fix not taken before ``tick`` (the fixes
+    are in the order they are taken); returns it for the next tick."""
+    while next_valid < fixes.shape[0] and fixes[next_valid, FIX_VALID_TICK] < tick:
+        next_valid += 1
+    if next_valid < fixes.shape[0] and fixes[next_valid, FIX_VALID_TICK] == tick:
+        _save(tick % history_state.shape[0], filter_state, covariance, history_state, history_cov)
+    return next_valid
+
+
 @kernel
-def apply_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, fix_sigma, gate, max_rejections, initial_current_sigma, position_noise,
-                current_noise, period, fix_log):
+def apply_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
+                history_cov, history_input, tuning, period, fix_log):
     """Apply every fix arriving at ``tick`` at its time of validity, replaying the predictions since then;
     the last one goes into ``fix_log`` (FIX_LOG). Returns (next fix, rejections in a row); after
-    ``max_rejections`` in a row the next fix re-initialises the filter (kf_reset)."""
+    ``max_rejections`` in a row the next fix re-initialises the estimator (its reset)."""
     size = history_state.shape[0]
     while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
         fix = fixes[next_fix]
@@ -59,19 +97,16 @@ def apply_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state, 
         fix_x = truth_history[slot, 0] + fix[FIX_NOISE_X]
         fix_y = truth_history[slot, 1] + fix[FIX_NOISE_Y]
         if valid < tick:  # rewind to the time of validity
-            filter_state[:] = history_state[slot]
-            covariance[:, :] = history_cov[slot]
-        accepted, innovation = kf_update_position(filter_state, covariance, fix_x, fix_y, fix_sigma, gate)
-        status = FIX_ACCEPTED if accepted else FIX_REJECTED
-        rejections = 0 if accepted else rejections + 1
-        if rejections > max_rejections:
-            kf_reset(filter_state, covariance, fix_x, fix_y, fix_sigma, initial_current_sigma)
+            _restore(slot, filter_state, covariance, history_state, history_cov)
+        status, innovation = estimator_correct(code, filter_state, covariance, fix_x, fix_y, tuning)
+        rejections = rejections + 1 if status == FIX_REJECTED else 0
+        if rejections > tuning[T_MAX_REJECTIONS]:
+            estimator_reset(code, filter_state, covariance, fix_x, fix_y, tuning)
             status, rejections = FIX_RESET, 0
         for past in range(valid, tick):  # replay the predictions since then
-            history_state[past % size] = filter_state
-            history_cov[past % size] = covariance
-            kf_predict(filter_state, covariance, history_input[past % size, 0], history_input[past % size, 1],
-                       period, position_noise, current_noise)
+            _save(past % size, filter_state, covariance, history_state, history_cov)
+            estimator_predict(code, filter_state, covariance, history_input[past % size, 0],
+                              history_input[past % size, 1], period, tuning)
         fix_log[F_X], fix_log[F_Y] = fix_x, fix_y
         fix_log[F_STATUS] = status
         fix_log[F_INNOVATION] = innovation
@@ -80,8 +115,8 @@ def apply_fixes(tick, fixes, next_fix, rejections, truth_history, filter_state, 
 
 
 @inline_kernel
-def apply_velocity_samples(tick, velocity_samples, next_velocity, state, nav, current, model_state, filter_state,
-                           covariance, ground_referenced, sigma):
+def apply_velocity_samples(code, tick, velocity_samples, next_velocity, state, nav, current, model_state,
+                           filter_state, covariance, ground_referenced, tuning):
     """The velocity sensor's samples due by ``tick`` (truth plus its drawn noise): ground-referenced, a
     measurement of the current; water-referenced, the body velocity through the water the model then
     uses. Returns the next sample's index."""
@@ -91,8 +126,9 @@ def apply_velocity_samples(tick, velocity_samples, next_velocity, state, nav, cu
         if ground_referenced:
             ground_north, ground_east = water_velocity_earth(state)
             water_north, water_east = water_velocity_earth(nav)
-            kf_update_current(filter_state, covariance, ground_north + current[0] + sample[1] - water_north,
-                              ground_east + current[1] + sample[2] - water_east, sigma)
+            estimator_correct_current(code, filter_state, covariance,
+                                      ground_north + current[0] + sample[1] - water_north,
+                                      ground_east + current[1] + sample[2] - water_east, tuning)
         else:
             model_state[6], model_state[7] = state[6] + sample[1], state[7] + sample[2]
             nav[6], nav[7] = model_state[6], model_state[7]
@@ -100,20 +136,30 @@ def apply_velocity_samples(tick, velocity_samples, next_velocity, state, nav, cu
 
 
 @inline_kernel
-def log_estimate(filter_state, covariance, water_north, water_east, estimate_log):
+def log_estimate(code, filter_state, covariance, water_north, water_east, estimate_log):
     """``estimate_log`` (ESTIMATE_LOG): position, ground velocity (water velocity + current), current, 1 sigma."""
-    estimate_log[X_EST], estimate_log[Y_EST] = filter_state[0], filter_state[1]
-    estimate_log[VX_EST], estimate_log[VY_EST] = water_north + filter_state[2], water_east + filter_state[3]
-    estimate_log[CURRENT_X_EST], estimate_log[CURRENT_Y_EST] = filter_state[2], filter_state[3]
-    estimate_log[SIGMA_X], estimate_log[SIGMA_Y] = np.sqrt(covariance[0, 0]), np.sqrt(covariance[1, 1])
+    x, y = estimator_position(code, filter_state)
+    current_x, current_y = estimator_current(code, filter_state)
+    variance_x, variance_y = estimator_position_variance(code, covariance)
+    estimate_log[X_EST], estimate_log[Y_EST] = x, y
+    estimate_log[VX_EST], estimate_log[VY_EST] = water_north + current_x, water_east + current_y
+    estimate_log[CURRENT_X_EST], estimate_log[CURRENT_Y_EST] = current_x, current_y
+    estimate_log[SIGMA_X], estimate_log[SIGMA_Y] = np.sqrt(variance_x), np.sqrt(variance_y)
 
 
 @inline_kernel
-def predict(t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times, zero_current, vehicle,
-            work, period, filter_state, covariance, water_north, water_east, position_noise, current_noise):
+def largest_position_variance(code, covariance):
+    """The larger of the variances of x and y (what the supervisor bounds)."""
+    variance_x, variance_y = estimator_position_variance(code, covariance)
+    return max(variance_x, variance_y)
+
+
+@inline_kernel
+def predict(code, t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times, zero_current,
+            vehicle, work, period, filter_state, covariance, water_north, water_east, tuning):
     """The process model between fixes: the estimator's own velocity through the water, one explicit Euler
     step of eq. (4) on the nominal model driven by the applied thrust and the measured attitude and rates
-    (the velocity's time constants are seconds, the control period 0.01 s), and the filter's prediction
+    (the velocity's time constants are seconds, the control period 0.01 s), and the estimator's prediction
     with the water velocity of this tick."""
     for i in range(6):
         model_state[i] = nav[i]
@@ -125,4 +171,4 @@ def predict(t, nav, applied, model_state, model_rate, unit_efficiency, zero_curr
                      model_rate)
     for i in range(6):
         model_state[6 + i] += period * model_rate[6 + i]
-    kf_predict(filter_state, covariance, water_north, water_east, period, position_noise, current_noise)
+    estimator_predict(code, filter_state, covariance, water_north, water_east, period, tuning)

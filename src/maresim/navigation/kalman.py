@@ -20,6 +20,8 @@ failed, a bad model) the estimate drifts, every fix then falls beyond the gate a
 back. So after ``max_rejections`` rejections in a row the filter is re-initialised on the next fix
 (:func:`kf_reset`): position from the fix, the current's uncertainty back to its initial value. Five
 wild fixes in a row happen about 3 times in 10 million at 5 % outliers.
+
+``ESTIMATOR`` declares it for the loop (:mod:`maresim.navigation.contract`), as the estimator ``kalman``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import inline_kernel
+from ..sensing.draws import FIX_ACCEPTED, FIX_REJECTED
+from .contract import (
+    T_CURRENT_NOISE, T_FIX_SIGMA, T_GATE, T_INITIAL_CURRENT_SIGMA, T_INITIAL_SIGMA, T_POSITION_NOISE, T_VELOCITY_SIGMA,
+    Estimator,
+)
 
 
 @inline_kernel
@@ -112,3 +119,55 @@ def kf_update_position(state, covariance, fix_x, fix_y, sigma, gate):
 def kf_update_current(state, covariance, current_x, current_y, sigma):
     """Update with a measurement of the current (ground velocity minus velocity through the water)."""
     return _update(state, covariance, 2, current_x - state[2], current_y - state[3], sigma * sigma, np.inf)
+
+
+# --- the estimator's kernels (maresim.navigation.contract) ----------------------------------------------
+
+
+@inline_kernel
+def _initialise(state, covariance, x, y, tuning):
+    kf_initialise(state, covariance, x, y, tuning[T_INITIAL_SIGMA], tuning[T_INITIAL_CURRENT_SIGMA])
+
+
+@inline_kernel
+def _predict(state, covariance, water_north, water_east, dt, tuning):
+    kf_predict(state, covariance, water_north, water_east, dt, tuning[T_POSITION_NOISE], tuning[T_CURRENT_NOISE])
+
+
+@inline_kernel
+def _correct(state, covariance, fix_x, fix_y, tuning):
+    accepted, innovation = kf_update_position(state, covariance, fix_x, fix_y, tuning[T_FIX_SIGMA], tuning[T_GATE])
+    return (FIX_ACCEPTED if accepted else FIX_REJECTED), innovation
+
+
+@inline_kernel
+def _correct_current(state, covariance, current_x, current_y, tuning):
+    kf_update_current(state, covariance, current_x, current_y, tuning[T_VELOCITY_SIGMA])
+
+
+@inline_kernel
+def _reset(state, covariance, fix_x, fix_y, tuning):
+    kf_reset(state, covariance, fix_x, fix_y, tuning[T_FIX_SIGMA], tuning[T_INITIAL_CURRENT_SIGMA])
+
+
+@inline_kernel
+def _position(state):
+    return state[0], state[1]
+
+
+@inline_kernel
+def _current(state):
+    return state[2], state[3]
+
+
+@inline_kernel
+def _position_variance(covariance):
+    return covariance[0, 0], covariance[1, 1]
+
+
+ESTIMATOR = Estimator(
+    name="kalman", description="a Kalman filter of the position and the current, corrected by every fix it accepts",
+    state_size=4, covariance_size=4, initialise=_initialise, predict=_predict, correct=_correct,
+    correct_current=_correct_current, reset=_reset, position=_position, current=_current,
+    position_variance=_position_variance,
+)

@@ -108,7 +108,8 @@ INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
 #: Colours (r, g, b, a) of the plan, of the hull and of the fixes by status.
 PLAN_COLOR = (0.2, 0.5, 1.0, 1.0)
 HULL_COLOR, BOW_COLOR = (1.0, 0.85, 0.1, 1.0), (1.0, 0.3, 0.1, 1.0)
-FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9)}
+FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9),
+              "unused": (0.6, 0.6, 0.6, 0.9)}
 #: Diameter of a fix marker and of a goto target (m).
 FIX_MARKER_SIZE, TARGET_SIZE = 0.6, 1.0
 

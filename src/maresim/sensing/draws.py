@@ -17,9 +17,10 @@ from .records import OutageFault, Positioning, Sensors
 STREAMS = ("positioning", "depth", "attitude", "rates", "velocity", "navigation", "current")
 
 # Fix status codes, as logged.
-FIX_NONE, FIX_ACCEPTED, FIX_REJECTED, FIX_LOST, FIX_RESET = 0, 1, 2, 3, 4
-#: "reset": the fix re-initialised the estimator after too many rejections in a row.
-FIX_STATUS_NAMES = ("none", "accepted", "rejected", "lost", "reset")
+FIX_NONE, FIX_ACCEPTED, FIX_REJECTED, FIX_LOST, FIX_RESET, FIX_UNUSED = 0, 1, 2, 3, 4, 5
+#: "reset": the fix re-initialised the estimator after too many rejections in a row; "unused": it arrived, and
+#: the estimator takes no fixes (dead reckoning).
+FIX_STATUS_NAMES = ("none", "accepted", "rejected", "lost", "reset", "unused")
 
 # Columns of the fix table.
 FIX_ARRIVAL_TICK, FIX_VALID_TICK, FIX_NOISE_X, FIX_NOISE_Y, FIX_LOST_FLAG, FIX_OUTLIER_FLAG = range(6)

@@ -27,10 +27,15 @@ from ..guidance.registry import HORIZONTAL_MODES, horizontal_references
 from ..model.current import current_at
 from ..model.packed import MAX_FORCE, TIME_CONSTANT, VEHICLE
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
+from ..navigation.contract import TUNING_SIZE
 from ..navigation.estimator import (
-    ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, log_estimate, predict, water_velocity_earth,
+    ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, largest_position_variance, log_estimate,
+    predict, remember, water_velocity_earth,
 )
-from ..navigation.kalman import kf_initialise
+from ..navigation.registry import (
+    COVARIANCE_CAPACITY, COVARIANCE_SIZES, STATE_CAPACITY, STATE_SIZES, estimator_current, estimator_initialise,
+    estimator_position, estimator_position_variance,
+)
 from ..sensing.instruments import measure
 from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
 from ..layout import Layout, columns_layout, publish
@@ -60,10 +65,11 @@ SURFACED_DEPTH = 0.3
 #: The run's settings vector (see maresim.flight.mission_run.loop_settings).
 SETTINGS = Layout(
     "settings", S_STEP=1, S_STEPS=1, S_MAX_TIME=1, S_PITCH_LIMIT=1, S_THRUST_SCALE=1,
-    S_POSITIONING=1, S_FIX_SIGMA=1, S_GATE=1, S_POSITION_NOISE=1, S_CURRENT_NOISE=1,
-    S_INITIAL_SIGMA=1, S_INITIAL_CURRENT_SIGMA=1, S_LATENCY_TICKS=1, S_MAX_SIGMA=1, S_MAX_DEPTH=1,
-    S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_VELOCITY_SIGMA=1, S_SAFE_DURATION=1,
-    S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1, S_MAX_REJECTIONS=1,
+    S_POSITIONING=1, S_ESTIMATOR=1,  # the estimator's code (maresim.navigation.registry)
+    S_TUNING=TUNING_SIZE,  # its tuning (maresim.navigation.contract.TUNING)
+    S_LATENCY_TICKS=1, S_MAX_SIGMA=1, S_MAX_DEPTH=1,
+    S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_SAFE_DURATION=1,
+    S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1,
 )
 publish(globals(), SETTINGS.offsets)
 SETTINGS_SIZE = SETTINGS.size
@@ -186,14 +192,18 @@ RUN = Layout(
     R_VERDICT=1,  # the supervisor's verdict (SAFE until an abort)
     R_ABORT_TIME=1,
     R_NEXT_FAULT=1, R_NEXT_FIX=1, R_REJECTIONS=1, R_NEXT_VELOCITY=1,
+    R_NEXT_VALID=1,  # the first fix not taken yet (maresim.navigation.estimator.remember)
     R_WATER_NORTH=1, R_WATER_EAST=1,  # the estimator's water velocity of the last prediction
     R_EXTERNAL=8,  # what the caller sets for external legs (EXTERNAL)
     R_MEMORY=MEMORY_SIZE, R_CURRENT=3, R_NAV_CURRENT=3, R_COMMANDS=4, R_APPLIED=4, R_SATURATED=4,
     R_NEXT_STATE=STATE_SIZE, R_NAV=STATE_SIZE, R_MODEL_STATE=STATE_SIZE, R_MODEL_RATE=STATE_SIZE,
-    R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4, R_FILTER=4, R_COVARIANCE=16,
+    R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4,
+    R_FILTER=STATE_CAPACITY, R_COVARIANCE=COVARIANCE_CAPACITY,  # the estimator's state and covariance
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
-    R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
+    # after each call: the next tick's time, the true state, the estimate (x, y, current x, current y), its
+    # variance (x, y)
+    R_SNAPSHOT=1 + 12 + 4 + 2,
     R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
 publish(globals(), RUN.offsets)
@@ -236,25 +246,31 @@ def start_run(state, settings, run, history, leg_times):
     run[R_STATUS], run[R_BAD_INDEX], run[R_VERDICT] = RUN_GOING, -1.0, SAFE
     for k in range(4):
         run[R_FAULT_EFFICIENCY + k], run[R_EFFICIENCY + k], run[R_UNIT_EFFICIENCY + k] = 1.0, 1.0, 1.0
-    covariance = run[R_COVARIANCE:R_COVARIANCE + 16].reshape((4, 4))
-    kf_initialise(run[R_FILTER:R_FILTER + 4], covariance, state[0] + settings[S_INITIAL_ERROR_X],
-                  state[1] + settings[S_INITIAL_ERROR_Y], settings[S_INITIAL_SIGMA],
-                  settings[S_INITIAL_CURRENT_SIGMA])
+    code = int(settings[S_ESTIMATOR])
+    size = COVARIANCE_SIZES[code]
+    estimator_initialise(code, run[R_FILTER:R_FILTER + STATE_SIZES[code]],
+                         run[R_COVARIANCE:R_COVARIANCE + size * size].reshape((size, size)),
+                         state[0] + settings[S_INITIAL_ERROR_X], state[1] + settings[S_INITIAL_ERROR_Y],
+                         settings[S_TUNING:S_TUNING + TUNING_SIZE])
     for i in range(12):
         run[R_MODEL_STATE + i] = state[i]
     start_leg(0.0, state, run[R_MEMORY:R_MEMORY + MEMORY_SIZE])
     leg_times[0, 0] = 0.0
-    _snapshot(run, state, 0.0)
+    _snapshot(run, state, 0.0, code)
 
 
 @kernel
-def _snapshot(run, state, t):
+def _snapshot(run, state, t, code):
     """R_SNAPSHOT: what Simulation.state shows, in one block (one read from Python)."""
     run[R_SNAPSHOT] = t
     for i in range(12):
         run[R_SNAPSHOT + 1 + i] = state[i]
-    for i in range(20):  # the filter's state and covariance follow each other in RUN
-        run[R_SNAPSHOT + 13 + i] = run[R_FILTER + i]
+    size = COVARIANCE_SIZES[code]
+    filter_state = run[R_FILTER:R_FILTER + STATE_SIZES[code]]
+    covariance = run[R_COVARIANCE:R_COVARIANCE + size * size].reshape((size, size))
+    run[R_SNAPSHOT + 13], run[R_SNAPSHOT + 14] = estimator_position(code, filter_state)
+    run[R_SNAPSHOT + 15], run[R_SNAPSHOT + 16] = estimator_current(code, filter_state)
+    run[R_SNAPSHOT + 17], run[R_SNAPSHOT + 18] = estimator_position_variance(code, covariance)
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
@@ -334,16 +350,18 @@ def run_ticks(first, count, inputs, run):
     efficiency = view(run, R_EFFICIENCY, 4)
     unit_efficiency = view(run, R_UNIT_EFFICIENCY, 4)
     external = view(run, R_EXTERNAL, 8)
-    filter_state = view(run, R_FILTER, 4)
-    covariance = view(run, R_COVARIANCE, (4, 4))
+    estimator = int(settings[S_ESTIMATOR])
+    tuning = view(settings, S_TUNING, TUNING_SIZE)
+    filter_state = view(run, R_FILTER, STATE_SIZES[estimator])
+    covariance = view(run, R_COVARIANCE, (COVARIANCE_SIZES[estimator], COVARIANCE_SIZES[estimator]))
     h = history.shape[0] // HISTORY_WIDTH
     truth_history = view(history, H_TRUTH * h, (h, 2))
-    history_state = view(history, H_STATE * h, (h, 4))
-    history_cov = view(history, H_COVARIANCE * h, (h, 4, 4))
+    history_state = view(history, H_STATE * h, (h, STATE_CAPACITY))
+    history_cov = view(history, H_COVARIANCE * h, (h, COVARIANCE_CAPACITY))
     history_input = view(history, H_INPUT * h, (h, 2))
     water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
     next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
-    rejections, next_velocity = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY])
+    rejections, next_velocity, next_valid = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY]), int(run[R_NEXT_VALID])
     verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
     status, rows, bad_index, stop_time = RUN_GOING, 0, -1, 0.0
     tick = int(run[R_TICK]) if first == FROM_WHERE_IT_IS else first
@@ -361,22 +379,20 @@ def run_ticks(first, count, inputs, run):
         measure(state, tick, instruments, nav)
         if positioning:
             truth_history[tick % h, 0], truth_history[tick % h, 1] = state[0], state[1]
-            history_state[tick % h] = filter_state
-            history_cov[tick % h] = covariance
+            next_valid = remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov)
             next_fix, rejections = apply_fixes(
-                tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, settings[S_FIX_SIGMA], settings[S_GATE], settings[S_MAX_REJECTIONS],
-                settings[S_INITIAL_CURRENT_SIGMA], settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE], period,
-                view(row, C_FIX_X, FIX_LOG_SIZE))
+                estimator, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
+                history_cov, history_input, tuning, period, view(row, C_FIX_X, FIX_LOG_SIZE))
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
-            next_velocity = apply_velocity_samples(tick, velocity_samples, next_velocity, state, nav, current,
-                                                   model_state, filter_state, covariance,
-                                                   settings[S_VELOCITY_GROUND] == 1.0, settings[S_VELOCITY_SIGMA])
-            nav[0], nav[1] = filter_state[0], filter_state[1]
-            nav_current[0], nav_current[1] = filter_state[2], filter_state[3]
+            next_velocity = apply_velocity_samples(estimator, tick, velocity_samples, next_velocity, state, nav,
+                                                   current, model_state, filter_state, covariance,
+                                                   settings[S_VELOCITY_GROUND] == 1.0, tuning)
+            nav[0], nav[1] = estimator_position(estimator, filter_state)
+            nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
             water_north, water_east = water_velocity_earth(nav)
-            log_estimate(filter_state, covariance, water_north, water_east, view(row, C_X_EST, ESTIMATE_LOG_SIZE))
+            log_estimate(estimator, filter_state, covariance, water_north, water_east,
+                         view(row, C_X_EST, ESTIMATE_LOG_SIZE))
         else:
             nav[0], nav[1] = state[0], state[1]
             for i in range(3):
@@ -386,7 +402,7 @@ def run_ticks(first, count, inputs, run):
         if verdict == SAFE:
             if nav[2] > settings[S_MAX_DEPTH]:
                 verdict = DEPTH_LIMIT
-            elif positioning and max(covariance[0, 0], covariance[1, 1]) > settings[S_MAX_SIGMA] ** 2:
+            elif positioning and largest_position_variance(estimator, covariance) > settings[S_MAX_SIGMA] ** 2:
                 verdict = UNCERTAIN
             elif fault_now and settings[S_ABORT_ON_FAULT] == 1.0:
                 verdict = THRUSTER_FAULT
@@ -455,15 +471,14 @@ def run_ticks(first, count, inputs, run):
             break
         if positioning:  # the estimator's process model and its prediction
             history_input[tick % h, 0], history_input[tick % h, 1] = water_north, water_east
-            predict(t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times, zero_current,
-                    vehicle, work, period, filter_state, covariance, water_north, water_east,
-                    settings[S_POSITION_NOISE], settings[S_CURRENT_NOISE])
+            predict(estimator, t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times,
+                    zero_current, vehicle, work, period, filter_state, covariance, water_north, water_east, tuning)
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
-    _snapshot(run, state, run[R_TICK] * period)
+    _snapshot(run, state, run[R_TICK] * period, estimator)
     run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
     run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
-    run[R_REJECTIONS], run[R_NEXT_VELOCITY] = rejections, next_velocity
+    run[R_REJECTIONS], run[R_NEXT_VELOCITY], run[R_NEXT_VALID] = rejections, next_velocity, next_valid
     run[R_VERDICT], run[R_ABORT_TIME], run[R_LEG] = verdict, abort_time, leg_index
     if status != RUN_GOING:
         run[R_STATUS], run[R_ROWS], run[R_BAD_INDEX], run[R_STOP_TIME] = status, rows, bad_index, stop_time

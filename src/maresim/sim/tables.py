@@ -4,6 +4,7 @@ history. Plain Python, so that sizing a run at validation does not load the comp
 from __future__ import annotations
 
 from ..layout import Layout
+from ..navigation.registry import COVARIANCE_CAPACITY, STATE_CAPACITY
 
 #: The log's columns, in order: one row per controller tick (SI units, radians; README "The main job").
 LOG_COLUMNS = (
@@ -20,7 +21,7 @@ LOG_COLUMNS = (
 LOG_WIDTH = len(LOG_COLUMNS)
 
 #: Columns of a row of the estimator's latency history (stored block by block: closed_loop.new_run):
-#: the true position at the tick, the filter's state and covariance before it, and the water velocity
-#: it was predicted with.
-HISTORY = Layout("history", H_TRUTH=2, H_STATE=4, H_COVARIANCE=16, H_INPUT=2)
+#: the true position at the tick, the estimator's state and covariance (row-major) before it, and the water
+#: velocity it was predicted with. The estimator's blocks are as large as the largest estimator's.
+HISTORY = Layout("history", H_TRUTH=2, H_STATE=STATE_CAPACITY, H_COVARIANCE=COVARIANCE_CAPACITY, H_INPUT=2)
 HISTORY_WIDTH = HISTORY.size
