@@ -220,13 +220,29 @@ horizontal = {{ mode = "goto", target = [100.0, 0.0], u = 0.6 }}
 """
 #: The endurance missions' lengths (s): the marginal speed is taken between the 600 s and 6,000 s runs.
 ENDURANCE_SECONDS = (600.0, 3600.0, 6000.0, 36000.0)
+#: The section the endurance mission flies with for the marginal speed with positioning: the paper's fixes.
+ENDURANCE_POSITIONING = "\n[positioning]\nrate_hz = 0.5\nsigma = 1.5\n"
 
 
-def endurance_mission(folder: Path, max_time: float) -> Path:
-    """The endurance mission of ``max_time`` seconds, written into ``folder``."""
-    path = Path(folder) / f"endurance-{max_time:.0f}.toml"
-    path.write_text(ENDURANCE_MISSION.format(max_time=max_time))
+def endurance_mission(folder: Path, max_time: float, positioning: bool = False) -> Path:
+    """The endurance mission of ``max_time`` seconds (on the paper's acoustic fixes with ``positioning``),
+    written into ``folder``."""
+    path = Path(folder) / f"endurance-{max_time:.0f}{'-positioning' if positioning else ''}.toml"
+    path.write_text(ENDURANCE_MISSION.format(max_time=max_time) + (ENDURANCE_POSITIONING if positioning else ""))
     return path
+
+
+def marginal_positioning_speed(folder: Path, repeats: int = 2) -> float:
+    """The marginal end-to-end speed with acoustic positioning: (6,000 - 600) / (wall of `maresim run` of the
+    endurance mission of 6,000 s on fixes - that of 600 s), each the best of ``repeats``, the two lengths
+    alternating so that both see the same load."""
+    best = {600.0: float("inf"), 6000.0: float("inf")}
+    for _ in range(repeats):
+        for seconds in best:
+            mission = endurance_mission(folder, seconds, positioning=True)
+            wall, _ = _timed_command(["run", str(mission), "--out", str(Path(folder) / "run-positioning")])
+            best[seconds] = min(best[seconds], wall)
+    return (6000.0 - 600.0) / (best[6000.0] - best[600.0])
 
 
 def _timed_command(arguments: list[str]) -> tuple[float, float]:
@@ -246,7 +262,8 @@ def _timed_command(arguments: list[str]) -> tuple[float, float]:
 
 def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str, float]:
     """``maresim run`` of the endurance mission at each of ENDURANCE_SECONDS (best wall of ``repeats``, its
-    peak RSS), the marginal end-to-end speed between 600 s and 6,000 s, and a sweep of ``sweep_runs`` runs of
+    peak RSS), the marginal end-to-end speed between 600 s and 6,000 s (on the true state, and on acoustic
+    fixes: :func:`marginal_positioning_speed`), and a sweep of ``sweep_runs`` runs of
     the 36,000 s mission on every core (wall, peak RSS of the largest worker; 0 runs: none)."""
     figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as folder:
@@ -259,6 +276,7 @@ def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str
             figures[f"endurance_{seconds:.0f}_log_mb"] = size / 1e6
         figures["endurance_marginal_real_time_factor"] = (6000.0 - 600.0) / (
             figures["endurance_6000_seconds"] - figures["endurance_600_seconds"])
+        figures["endurance_positioning_marginal_real_time_factor"] = marginal_positioning_speed(Path(folder), repeats)
         if sweep_runs:
             figures.update(_endurance_sweep(endurance_mission(Path(folder), 36000.0), Path(folder) / "sweep",
                                             sweep_runs))
@@ -308,6 +326,8 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
              f"{figures['endurance_36000_peak_mib'] - figures['endurance_3600_peak_mib']:+.0f} MiB", "<= 100 MB"),
             ("marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s)",
              f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
+            ("the same on acoustic positioning (the paper's 0.5 Hz, 1.5 m fixes)",
+             f"{figures['endurance_positioning_marginal_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
             ("`log.parquet` per hour of mission at 100 Hz (true state)",
              f"{figures['endurance_36000_log_mb'] / 10.0:.0f} MB", "(measured)"),
             (f"sweep of {figures['endurance_sweep_runs']:.0f} runs of the 10 h mission on every core "

@@ -573,6 +573,8 @@ def bench(
                        f"log {figures[f'endurance_{seconds}_log_mb']:.0f} MB")
         _echo(f"  marginal end-to-end speed (6,000 s run minus 600 s run): "
                    f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
+        _echo(f"  the same on acoustic positioning: "
+                   f"{figures['endurance_positioning_marginal_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
         _echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: "
                    f"{figures['endurance_sweep_seconds']:.0f} s wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
                    f"(target <= 500 MB)")

@@ -46,17 +46,26 @@ def state_derivative(t, state, saturated_thrust, efficiency, current_times, curr
     ``params`` is the packed vehicle (:mod:`maresim.model.packed`); ``work`` a (>= 4, 16) scratch array;
     ``saturated_thrust`` and ``efficiency`` are (4,).
     """
+    current = work[0][12:15]
+    cphi, sphi = np.cos(state[3]), np.sin(state[3])
+    cth, sth = np.cos(state[4]), np.sin(state[4])
+    cpsi, spsi = np.cos(state[5]), np.sin(state[5])
+    current_at(t, current_times, current_velocities, current)
+    pose_rate(cphi, sphi, cth, sth, cpsi, spsi, state[6:12], current, out[0:6])
+    velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, sth, work, out)
+
+
+@inline_kernel
+def velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, sth, work, out):
+    """out[6:12] = v_r_dot, eq. (4) solved for it, and out[12:16] = the thrust lag, from the roll's and the
+    pitch's cosines and sines: what :func:`state_derivative` computes besides the kinematics (it needs no
+    current: the velocity is relative to the water). ``work`` rows 0-3 are its scratch (row 0's [12:15] is
+    left alone)."""
     nu = state[6:12]
     forces = work[0]
     coriolis = work[1]
     damping = work[2]
     restoring = work[3]
-    current = forces[12:15]
-    cphi, sphi = np.cos(state[3]), np.sin(state[3])
-    cth, sth = np.cos(state[4]), np.sin(state[4])
-    cpsi, spsi = np.cos(state[5]), np.sin(state[5])
-    current_at(t, current_times, current_velocities, current)
-    pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu, current, out[0:6])
     thrust_response(state[12:16], saturated_thrust, params, out[12:16], forces[6:10])
     coriolis_vector(nu, params, coriolis)
     damping_vector(nu, params, damping)

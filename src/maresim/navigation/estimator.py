@@ -15,7 +15,7 @@ import numpy as np
 from ..compiled import inline_kernel, kernel
 from ..layout import Layout, publish
 from ..model.kinematics import body_to_earth
-from ..model.plant import state_derivative
+from ..model.plant import velocity_rate
 from ..sensing.draws import (
     FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_OUTLIER_FLAG, FIX_REJECTED, FIX_RESET,
     FIX_VALID_TICK,
@@ -36,12 +36,21 @@ publish(globals(), ESTIMATE_LOG.offsets)
 FIX_LOG_SIZE, ESTIMATE_LOG_SIZE = FIX_LOG.size, ESTIMATE_LOG.size  # as constants the loop compiles in
 
 
-@kernel
+@inline_kernel
+def water_velocity_and_attitude(attitude_and_velocity):
+    """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]; and
+    the cosines and sines of roll and pitch it was turned with, (cphi, sphi, ctheta, stheta) (the process
+    model's: :func:`predict`)."""
+    a = attitude_and_velocity
+    cphi, sphi, cth, sth = np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4])
+    north, east, _ = body_to_earth(cphi, sphi, cth, sth, np.cos(a[5]), np.sin(a[5]), a[6], a[7], a[8])
+    return north, east, (cphi, sphi, cth, sth)
+
+
+@inline_kernel
 def water_velocity_earth(attitude_and_velocity):
     """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]."""
-    a = attitude_and_velocity
-    north, east, _ = body_to_earth(np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4]), np.cos(a[5]),
-                                   np.sin(a[5]), a[6], a[7], a[8])
+    north, east, _ = water_velocity_and_attitude(attitude_and_velocity)
     return north, east
 
 
@@ -155,20 +164,21 @@ def largest_position_variance(code, covariance):
 
 
 @inline_kernel
-def predict(code, t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times, zero_current,
-            vehicle, work, period, filter_state, covariance, water_north, water_east, tuning):
+def predict(code, nav, applied, model_state, model_rate, unit_efficiency, vehicle, attitude, work, period,
+            filter_state, covariance, water_north, water_east, tuning):
     """The process model between fixes: the estimator's own velocity through the water, one explicit Euler
     step of eq. (4) on the nominal model driven by the applied thrust and the measured attitude and rates
     (the velocity's time constants are seconds, the control period 0.01 s), and the estimator's prediction
-    with the water velocity of this tick."""
+    with the water velocity of this tick. ``attitude``: the cosines and sines of the measured roll and pitch
+    (water_velocity_and_attitude)."""
     for i in range(6):
         model_state[i] = nav[i]
     for i in range(3, 6):
         model_state[6 + i] = nav[6 + i]
     for i in range(4):
         model_state[12 + i] = applied[i]
-    state_derivative(t, model_state, applied, unit_efficiency, zero_current_times, zero_current, vehicle, work,
-                     model_rate)
+    cphi, sphi, cth, sth = attitude
+    velocity_rate(model_state, applied, unit_efficiency, vehicle, cphi, sphi, cth, sth, work, model_rate)
     for i in range(6):
         model_state[6 + i] += period * model_rate[6 + i]
     estimator_predict(code, filter_state, covariance, water_north, water_east, period, tuning)

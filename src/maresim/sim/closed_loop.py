@@ -30,7 +30,7 @@ from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
 from ..navigation.contract import TUNING_SIZE
 from ..navigation.estimator import (
     ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, largest_position_variance, log_estimate,
-    predict, remember, water_velocity_earth,
+    predict, remember, water_velocity_and_attitude,
 )
 from ..navigation.registry import (
     COVARIANCE_CAPACITY, COVARIANCE_SIZES, STATE_CAPACITY, STATE_SIZES, estimator_current, estimator_initialise,
@@ -199,7 +199,6 @@ RUN = Layout(
     R_NEXT_STATE=STATE_SIZE, R_NAV=STATE_SIZE, R_MODEL_STATE=STATE_SIZE, R_MODEL_RATE=STATE_SIZE,
     R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4,
     R_FILTER=STATE_CAPACITY, R_COVARIANCE=COVARIANCE_CAPACITY,  # the estimator's state and covariance
-    R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
     # after each call: the next tick's time, the true state, the estimate (x, y, current x, current y), its
     # variance (x, y)
@@ -344,8 +343,6 @@ def run_ticks(first, count, inputs, run):
     nav = view(run, R_NAV, STATE_SIZE)
     model_state = view(run, R_MODEL_STATE, STATE_SIZE)
     model_rate = view(run, R_MODEL_RATE, STATE_SIZE)
-    zero_current_times = view(run, R_ZERO_CURRENT_TIMES, 1)
-    zero_current = view(run, R_ZERO_CURRENT, (1, 3))
     fault_efficiency = view(run, R_FAULT_EFFICIENCY, 4)
     efficiency = view(run, R_EFFICIENCY, 4)
     unit_efficiency = view(run, R_UNIT_EFFICIENCY, 4)
@@ -360,6 +357,7 @@ def run_ticks(first, count, inputs, run):
     history_cov = view(history, H_COVARIANCE * h, (h, COVARIANCE_CAPACITY))
     history_input = view(history, H_INPUT * h, (h, 2))
     water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
+    attitude = (1.0, 0.0, 1.0, 0.0)  # of the process model: set on every tick it predicts, before it does
     next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
     rejections, next_velocity, next_valid = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY]), int(run[R_NEXT_VALID])
     verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
@@ -390,7 +388,7 @@ def run_ticks(first, count, inputs, run):
                                                    settings[S_VELOCITY_GROUND] == 1.0, tuning)
             nav[0], nav[1] = estimator_position(estimator, filter_state)
             nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
-            water_north, water_east = water_velocity_earth(nav)
+            water_north, water_east, attitude = water_velocity_and_attitude(nav)
             log_estimate(estimator, filter_state, covariance, water_north, water_east,
                          view(row, C_X_EST, ESTIMATE_LOG_SIZE))
         else:
@@ -471,8 +469,8 @@ def run_ticks(first, count, inputs, run):
             break
         if positioning:  # the estimator's process model and its prediction
             history_input[tick % h, 0], history_input[tick % h, 1] = water_north, water_east
-            predict(estimator, t, nav, applied, model_state, model_rate, unit_efficiency, zero_current_times,
-                    zero_current, vehicle, work, period, filter_state, covariance, water_north, water_east, tuning)
+            predict(estimator, nav, applied, model_state, model_rate, unit_efficiency, vehicle, attitude, work,
+                    period, filter_state, covariance, water_north, water_east, tuning)
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
     _snapshot(run, state, run[R_TICK] * period, estimator)
