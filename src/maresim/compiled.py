@@ -105,9 +105,10 @@ def is_cached(dispatcher) -> bool:
         return False
 
 
-def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
+def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...], inline: bool = False):
     """A compiled ``name(code, *arguments)`` returning ``kernels[code](*arguments)``: the integer switch of
-    a registry, written out as ``if code == 0: ...`` so that the loop holds no function values.
+    a registry, written out as ``if code == 0: ...`` so that the loop holds no function values. ``inline``:
+    inlined into its callers (as inline_kernel), for switches of small kernels called on every tick.
 
     Its source is generated, so it has no file for numba's cache: it is compiled into its (cached) callers,
     whose freshness covers the registry's modules (COMPILED_SOURCES). A code outside the registry gets
@@ -120,7 +121,7 @@ def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
     lines.append(f"    return kernel_{len(kernels) - 1}({listed})")
     namespace = {f"kernel_{code}": function for code, function in enumerate(kernels)}
     exec(compile("\n".join(lines), f"<maresim switch {name}>", "exec"), namespace)
-    return njit(error_model="numpy")(namespace[name])
+    return njit(error_model="numpy", inline="always" if inline else "never")(namespace[name])
 
 
 def view(array, start, shape):

@@ -88,12 +88,23 @@ def remember(tick, fixes, next_valid, filter_state, covariance, history_state, h
     return next_valid
 
 
-@kernel
+@inline_kernel
 def apply_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
                 history_cov, history_input, tuning, period, fix_log):
     """Apply every fix arriving at ``tick`` at its time of validity, replaying the predictions since then;
     the last one goes into ``fix_log`` (FIX_LOG). Returns (next fix, rejections in a row); after
-    ``max_rejections`` in a row the next fix re-initialises the estimator (its reset)."""
+    ``max_rejections`` in a row the next fix re-initialises the estimator (its reset). A tick without a fix
+    (most of them) costs a comparison, not a call."""
+    if next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
+        return _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance,
+                                history_state, history_cov, history_input, tuning, period, fix_log)
+    return next_fix, rejections
+
+
+@kernel
+def _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance,
+                     history_state, history_cov, history_input, tuning, period, fix_log):
+    """apply_fixes on a tick some fix arrives at."""
     size = history_state.shape[0]
     while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
         fix = fixes[next_fix]

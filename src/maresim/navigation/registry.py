@@ -30,9 +30,10 @@ STATE_SIZES = tuple(estimator.state_size for estimator in ESTIMATORS)
 COVARIANCE_SIZES = tuple(estimator.covariance_size for estimator in ESTIMATORS)
 
 
-#: ``estimator_<kernel>(code, *arguments)``: the kernel of estimator ``code`` (maresim.navigation.contract).
+#: ``estimator_<kernel>(code, *arguments)``: the kernel of estimator ``code`` (maresim.navigation.contract),
+#: inlined into the loop (most are called on every tick, and are a few operations each).
 (estimator_initialise, estimator_predict, estimator_correct, estimator_correct_current, estimator_reset,
  estimator_position, estimator_current, estimator_position_variance) = (
     generated_switch(f"estimator_{kernel}", tuple(getattr(estimator, kernel) for estimator in ESTIMATORS),
-                     arguments)
+                     arguments, inline=True)
     for kernel, arguments in KERNELS.items())
