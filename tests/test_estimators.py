@@ -103,3 +103,12 @@ def test_an_unknown_estimator_is_refused_naming_the_known_ones():
     for name in ESTIMATOR_NAMES:
         assert name in message
 
+
+
+def test_the_documentation_names_every_estimator():
+    """docs/missions.md lists every registered estimator as a value of ``kind`` (planted: a registry line for an
+    estimator the page does not name)."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "missions.md").read_text()
+    section = text[text.index("### `[estimator]`"):]
+    row = next(line for line in section.splitlines() if line.startswith("| `kind`"))
+    assert [name for name in ESTIMATOR_NAMES if f'`"{name}"`' not in row] == []

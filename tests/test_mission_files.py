@@ -227,7 +227,7 @@ INVALID_ENVIRONMENT = [
     ("unknown_sensor", "[sensors.rates]", "[sensors.gyro]",
      "sensors.gyro: unknown key (allowed here: depth, attitude, rates, velocity)"),
     ("unknown_estimator_key", "gate = 4.0", 'gate = 4.0\nfilter = "ukf"',
-     "estimator.filter: unknown key (allowed here: position_noise, current_noise, initial_sigma, "
+     "estimator.filter: unknown key (allowed here: kind, position_noise, current_noise, initial_sigma, "
      "initial_current_sigma, gate, max_rejections)"),
     ("unknown_safety_key", "[safety]", "[safety]\nmin_altitude = 2.0",
      "safety.min_altitude: unknown key (allowed here: max_depth, max_position_sigma, on_fault, action)"),

@@ -264,9 +264,8 @@ def _snapshot(run, state, t, code):
     run[R_SNAPSHOT] = t
     for i in range(12):
         run[R_SNAPSHOT + 1 + i] = state[i]
-    size = COVARIANCE_SIZES[code]
-    filter_state = run[R_FILTER:R_FILTER + STATE_SIZES[code]]
-    covariance = run[R_COVARIANCE:R_COVARIANCE + size * size].reshape((size, size))
+    filter_state = view(run, R_FILTER, STATE_SIZES[code])
+    covariance = view(run, R_COVARIANCE, (COVARIANCE_SIZES[code], COVARIANCE_SIZES[code]))
     run[R_SNAPSHOT + 13], run[R_SNAPSHOT + 14] = estimator_position(code, filter_state)
     run[R_SNAPSHOT + 15], run[R_SNAPSHOT + 16] = estimator_current(code, filter_state)
     run[R_SNAPSHOT + 17], run[R_SNAPSHOT + 18] = estimator_position_variance(code, covariance)
