@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from maresim.compiled import COMPILED_SOURCES, PACKAGE, is_cached, kernel
-from test_layers import imported_modules
+from import_graph import import_graph, module_name
 
 def _covered(path: Path) -> bool:
     relative = path.relative_to(PACKAGE)
@@ -97,14 +97,14 @@ def test_is_cached_tells_a_compiled_kernel_from_a_stale_one(tmp_path):
 def test_every_module_compiled_code_reads_is_in_the_stamp():
     """Every module that defines a kernel, and every maresim module it imports, is hashed into the cache's
     stamp. Planted bug it catches: a kernel added to a part missing from COMPILED_SOURCES."""
-    missing = []
+    missing, graph = [], import_graph()
     for path in sorted(PACKAGE.rglob("*.py")):
         text = path.read_text(encoding="utf-8")
         if "@kernel" not in text and "@inline_kernel" not in text:
             continue
         if not _covered(path):
             missing.append(str(path.relative_to(PACKAGE)))
-        for module in imported_modules(path):
+        for module in {found.target for found in graph[module_name(path)]}:
             parts = module.split(".")[1:]
             target = PACKAGE.joinpath(*parts)
             target = target / "__init__.py" if target.is_dir() else target.with_suffix(".py")
