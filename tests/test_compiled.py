@@ -1,21 +1,19 @@
-"""The compiled kernels' on-disk cache is never stale: it is keyed by the source of every module
-compiled code can read, not only by the kernel's own file."""
+"""The compiled kernels' on-disk cache is never stale and not thrown away for nothing: its stamp follows the
+code of every module compiled code can read (not only the kernel's own file), and not their docstrings,
+comments, line numbers or the modules compiled code never reads. And the numba internals it stands on are
+checked by name, so that a numba upgrade that moves them fails here rather than silently running uncached."""
 
 from __future__ import annotations
 
+import inspect
 import os
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from maresim.compiled import COMPILED_SOURCES, PACKAGE, is_cached, kernel
-from test_layers import imported_modules
-
-def _covered(path: Path) -> bool:
-    relative = path.relative_to(PACKAGE)
-    return relative.parts[0] in COMPILED_SOURCES
-
+from maresim.compiled import PACKAGE, code_object_key, compiled_sources, is_cached, kernel, package_stamp
 
 PROBE = """
 import sys
@@ -24,15 +22,15 @@ from maresim.sim.probe_kernel import probe
 value = probe()
 print(value, sum(probe.stats.cache_hits.values()))
 """
+PROBE_KERNEL = "from ..compiled import kernel\nfrom .probe_constant import GAIN\n\n\n@kernel\ndef probe():\n    return GAIN\n"
 
 
 def _probe_package(tmp_path: Path) -> Path:
     """A copy of maresim with a kernel that reads a constant from another module."""
     copy = tmp_path / "src" / "maresim"
-    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", "*.json"))
     (copy / "sim" / "probe_constant.py").write_text("GAIN = 1.0\n")
-    (copy / "sim" / "probe_kernel.py").write_text(
-        "from ..compiled import kernel\nfrom .probe_constant import GAIN\n\n\n@kernel\ndef probe():\n    return GAIN\n")
+    (copy / "sim" / "probe_kernel.py").write_text(PROBE_KERNEL)
     return copy
 
 
@@ -43,27 +41,36 @@ def _run_probe(tmp_path: Path, **environment: str) -> str:
     return done.stdout.strip()
 
 
-def test_a_kernel_sees_a_constant_changed_in_another_module(tmp_path):
-    """Planted bug it catches: numba's own freshness stamp (the kernel's file alone), with which the third
-    process below loads the cached kernel compiled with the old constant and prints 1.0."""
+def test_a_kernel_sees_a_constant_changed_in_another_module_and_keeps_its_cache_through_comments(tmp_path):
+    """Through numba's own caching: a comment and a docstring added above the kernel, and to the module of
+    its constant, leave the kernel cached; the constant changed compiles it again. Planted bugs it catches:
+    numba's own freshness stamp (the kernel's file alone: the last process loads the kernel compiled with
+    the old constant and prints 1.0); numba's line-number file name (the comment moves the kernel to a new,
+    empty cache file: "1.0 0"); the stamp of the raw files ("1.0 0" after the comment)."""
     copy = _probe_package(tmp_path)
     cache = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     assert _run_probe(tmp_path, **cache) == "1.0 0"  # compiled
     assert _run_probe(tmp_path, **cache) == "1.0 1"  # loaded from the cache
+    (copy / "sim" / "probe_kernel.py").write_text(
+        '"""A probe."""\n# a comment\n\n\n' + PROBE_KERNEL.replace("    return", '    """The gain."""\n    return'))
+    (copy / "sim" / "probe_constant.py").write_text('"""The gain."""\n\n# a comment\nGAIN = 1.0  # one\n')
+    assert _run_probe(tmp_path, **cache) == "1.0 1"  # the same code: still loaded
     (copy / "sim" / "probe_constant.py").write_text("GAIN = 2.0\n")
     assert _run_probe(tmp_path, **cache) == "2.0 0"  # stale: compiled again
 
 
 def test_the_cache_goes_to_the_users_cache_folder_not_the_package(tmp_path):
     """Without NUMBA_CACHE_DIR the kernels are cached in the user's cache folder (XDG_CACHE_HOME), and nothing
-    is written into the installed package (which may be read-only). Planted bug it catches: numba's in-tree
-    locator first (the cache in src/maresim/**/__pycache__)."""
+    is written into the installed package (which may be read-only); the cache file is named by the kernel's
+    code key, not its line. Planted bug it catches: numba's in-tree locator first (the cache in
+    src/maresim/**/__pycache__)."""
     copy = _probe_package(tmp_path)
     user = {"HOME": str(tmp_path / "home"), "XDG_CACHE_HOME": str(tmp_path / "user-cache")}
     assert _run_probe(tmp_path, **user) == "1.0 0"
     assert _run_probe(tmp_path, **user) == "1.0 1"
-    assert not list(copy.rglob("*.nbi"))
-    assert list((tmp_path / "user-cache").rglob("probe_kernel.probe-*.nbi"))
+    assert not list(copy.rglob("*.nbi")) and not list(copy.rglob("*.json"))
+    assert [re.fullmatch(r"probe_kernel\.probe-[0-9a-f]{16}\.py\d+\.nbi", index.name) is not None
+            for index in (tmp_path / "user-cache").rglob("probe_kernel.probe-*.nbi")] == [True]
 
 
 def test_a_kernel_without_a_cache_folder_still_compiles_and_runs():
@@ -94,23 +101,183 @@ def test_is_cached_tells_a_compiled_kernel_from_a_stale_one(tmp_path):
     assert not is_cached(kernel(namespace["never"]))
 
 
+def _package_copy(tmp_path: Path) -> Path:
+    copy = tmp_path / "src" / "maresim"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", "*.json"))
+    return copy
+
+
+#: Edits of maresim's source that compiled code cannot see: (file, text found, its replacement).
+UNSEEN_EDITS = [
+    ("sim/closed_loop.py", "\nfrom __future__ import annotations\n",
+     "\n# a comment\n\n\nfrom __future__ import annotations  # and another\n"),
+    ("model/dynamics.py", "The force terms of eq. (4)", "The terms of eq. (4)"),  # the module's docstring
+    ("model/dynamics.py", '    """out = D_V(nu) nu;', '    """Damping: out = D_V(nu) nu;'),  # a kernel's
+    ("model/packed.py", "#: The vehicle vector: scalars", "#: The vehicle's vector: its scalars"),
+    ("report/metrics.py", "\nfrom __future__ import annotations\n", "\nfrom __future__ import annotations\nX = 1\n"),
+    ("mission/loading.py", "\nfrom __future__ import annotations\n", "\nfrom __future__ import annotations\nX = 1\n"),
+]
+#: Edits of what compiled code reads, each in another way: a layout field's width (every offset after it),
+#: a constant a kernel compiles in, the order of a registry (its mode codes), the Python function that
+#: works out the offsets (in a module with no kernel), a kernel's operator.
+SEEN_EDITS = [
+    ("model/packed.py", "    LIFT=2,", "    LIFT=3,"),
+    ("sim/closed_loop.py", "SURFACED_DEPTH = 0.3", "SURFACED_DEPTH = 0.4"),
+    ("guidance/registry.py", "    velocity.MODE,\n    heading.MODE,", "    heading.MODE,\n    velocity.MODE,"),
+    ("layout.py", "            offset += width", "            offset += width + 0"),
+    ("model/dynamics.py", "def submerged_fraction(depth, diameter):", "def submerged_fraction(depth, diameter, /):"),
+]
+
+
+def test_the_stamp_follows_what_compiled_code_reads_and_nothing_else(tmp_path):
+    """A docstring, a comment, blank lines in a compiled module, or a change in a module compiled code never
+    reads (a report module, the mission loader) leave the stamp as it was; a changed layout width, constant,
+    registry order or the function that computes the offsets changes it. Each edit is made alone, on a copy,
+    with the digests kept in a folder (so that the kept digests are shown to follow an edited file).
+    Planted bugs it catches: the digest of a syntax tree with its constants blanked (the width and the
+    constants pass unseen); digests kept by file name, not content (no edit is seen); the whole files hashed
+    (the comment changes it); every module hashed (the report's edit changes it)."""
+    copy = _package_copy(tmp_path)
+    digests = tmp_path / "digests"
+    digests.mkdir()
+    before = package_stamp(copy, str(digests))
+    assert package_stamp(copy) == before and (digests / "maresim-code-digests.json").exists()
+    for file, found, replacement in UNSEEN_EDITS + SEEN_EDITS:
+        path = copy / file
+        original = path.read_text()
+        assert original.count(found) == 1, (file, found)
+        path.write_text(original.replace(found, replacement))
+        try:
+            changed = package_stamp(copy, str(digests)) != before
+        finally:
+            path.write_text(original)
+        assert changed == ((file, found, replacement) in SEEN_EDITS), (file, found)
+    assert package_stamp(copy, str(digests)) == before
+
+
+def test_a_kernels_code_key_follows_its_code_not_its_place():
+    """code_object_key (the kernel's cache file name) is the same for the same function with comments,
+    blank lines and a docstring, and different for another constant or operator. Planted bugs it catches:
+    the key of the line number; the key of co_code alone (2.0 and 3.0 give the same bytecode)."""
+    def function(source: str):
+        namespace: dict = {}
+        exec(compile(source, "<probe>", "exec"), namespace)
+        return namespace["gain"]
+
+    plain = "def gain(x):\n    return 2.0 * x\n"
+    keys = {code_object_key(function(source)) for source in (
+        plain, "# a comment\n\n\n" + plain, plain.replace(":\n", ':\n    """The gain."""  # doubled\n', 1))}
+    assert len(keys) == 1
+    assert code_object_key(function(plain.replace("2.0", "3.0"))) not in keys
+    assert code_object_key(function(plain.replace("*", "+"))) not in keys
+
+
+def test_a_kernels_code_key_is_the_same_in_every_process():
+    """A set of strings among a kernel's constants is iterated in an order that changes with the process's
+    string hashing: the key sorts it. Planted bug it catches: repr of the set (another key, so another
+    cache file, in each process)."""
+    script = ("from maresim.compiled import code_object_key\n"
+              "def mode(name):\n    return name in {'alpha', 'beta', 'gamma', 'delta', 'epsilon'}\n"
+              "print(code_object_key(mode))\n")
+    keys = {subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout.strip() for seed in range(3)}
+    assert len(keys) == 1
+
+
 def test_every_module_compiled_code_reads_is_in_the_stamp():
-    """Every module that defines a kernel, and every maresim module it imports, is hashed into the cache's
-    stamp. Planted bug it catches: a kernel added to a part missing from COMPILED_SOURCES."""
-    missing = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        text = path.read_text(encoding="utf-8")
-        if "@kernel" not in text and "@inline_kernel" not in text:
+    """Every module that holds a compiled kernel once maresim is imported, and every maresim module, function
+    or class such a module holds, is among compiled_sources (which are found from the source, not from the
+    imported modules). Planted bugs it catches: a from-import's names not followed (``from . import
+    leg_table as L``); a module that defines kernels with numba's njit not counted as compiling."""
+    import importlib
+    import pkgutil
+    import types
+
+    from numba.core.dispatcher import Dispatcher
+
+    import maresim
+
+    covered = set(compiled_sources())
+    modules = [importlib.import_module(info.name)
+               for info in pkgutil.walk_packages(maresim.__path__, "maresim.")]
+    missing, kernels = [], 0
+    for module in modules:
+        held = vars(module)
+        defined = [value for value in held.values()
+                   if isinstance(value, Dispatcher) and value.py_func.__module__ == module.__name__]
+        if not defined:
             continue
-        if not _covered(path):
-            missing.append(str(path.relative_to(PACKAGE)))
-        for module in imported_modules(path):
-            parts = module.split(".")[1:]
-            target = PACKAGE.joinpath(*parts)
-            target = target / "__init__.py" if target.is_dir() else target.with_suffix(".py")
-            if target.exists() and not _covered(target):
-                missing.append(f"{path.relative_to(PACKAGE)} imports {module}")
-    assert not missing, missing
+        kernels += len(defined)
+        sources = {module}
+        for value in held.values():
+            value = value.py_func if isinstance(value, Dispatcher) else value
+            name = value.__name__ if isinstance(value, types.ModuleType) else getattr(value, "__module__", None)
+            if isinstance(name, str) and name.startswith("maresim") and name in sys.modules:
+                sources.add(sys.modules[name])
+        missing += [f"{module.__name__}: {source.__name__}" for source in sources
+                    if Path(source.__file__).resolve() not in covered]
+    assert kernels > 30 and not missing, missing
+
+
+#: The numba internals maresim.compiled uses (numba names them private: an upgrade may move them), and why.
+NUMBA_INTERNALS = "pyproject.toml pins numba to the versions tested; this one moved or changed"
+
+
+def test_numbas_cache_internals_are_where_maresim_expects_them():
+    """Each private numba API of maresim.compiled's cache, checked by name: the locator list of CacheImpl
+    (maresim's locators put first), the three locator classes and the methods maresim overrides or calls,
+    the file name built from get_disambiguator, and the index a dispatcher's cache loads (is_cached, which
+    answers False on any surprise, would otherwise say "not cached" for ever). Planted bug it catches:
+    a locator renamed (``_numba("UserWideLocator")``): the import fails, and this names it."""
+    from numba.core import caching
+
+    from numba.core.dispatcher import Dispatcher
+
+    from maresim import compiled
+    from maresim.model import kinematics
+
+    locators = getattr(getattr(caching, "CacheImpl", None), "_locator_classes", None)
+    assert isinstance(locators, list), f"numba.core.caching.CacheImpl._locator_classes is gone: {NUMBA_INTERNALS}"
+    assert locators[:3] == compiled._LOCATORS, "maresim's cache locators are not first in CacheImpl._locator_classes"
+    for name in ("UserProvidedCacheLocator", "UserWideCacheLocator", "InTreeCacheLocator"):
+        located = getattr(caching, name, None)
+        assert isinstance(located, type), f"numba.core.caching.{name} is gone: {NUMBA_INTERNALS}"
+        for method in ("from_function", "get_cache_path", "get_source_stamp", "get_disambiguator"):
+            assert callable(getattr(located, method, None)), f"numba.core.caching.{name}.{method} is gone: {NUMBA_INTERNALS}"
+        assert list(inspect.signature(located.__init__).parameters) == ["self", "py_func", "py_file"], \
+            f"numba.core.caching.{name}.__init__ takes other arguments: {NUMBA_INTERNALS}"
+    assert "get_disambiguator" in inspect.getsource(caching.CacheImpl.get_filename_base), \
+        f"numba.core.caching.CacheImpl.get_filename_base no longer names files by get_disambiguator: {NUMBA_INTERNALS}"
+    cached = [value for value in vars(kinematics).values() if isinstance(value, Dispatcher)]
+    assert cached, "maresim.model.kinematics has no kernel to check the cache of"
+    index = getattr(getattr(getattr(cached[0], "_cache", None), "_cache_file", None), "_load_index", None)
+    assert callable(index), f"Dispatcher._cache._cache_file._load_index (is_cached) is gone: {NUMBA_INTERNALS}"
+    assert isinstance(cached[0]._cache._impl.locator, tuple(compiled._LOCATORS)), \
+        "a maresim kernel's cache is not located by maresim's locators"
+    assert isinstance(index(), dict), f"Dispatcher._cache._cache_file._load_index returns no dict: {NUMBA_INTERNALS}"
+
+
+def test_numbas_code_generation_internals_are_where_view_expects_them():
+    """Each private numba API that compiled.view's code generation calls, checked by name and arguments:
+    make_array, populate_array (the keywords view passes), impl_ret_untracked, cgutils.pack_array and
+    get_null_value. Planted bug it catches: a keyword of populate_array renamed in this list of expected
+    names (``strides`` as ``stride``): this test names it, as it would a numba that renamed it."""
+    from numba.core import cgutils, imputils
+    from numba.np import arrayobj
+
+    expected = {
+        (arrayobj, "make_array"): ["array_type"],
+        (arrayobj, "populate_array"): ["array", "data", "shape", "strides", "itemsize", "meminfo", "parent"],
+        (imputils, "impl_ret_untracked"): ["ctx", "builder", "retty", "ret"],
+        (cgutils, "pack_array"): ["builder", "values"],
+        (cgutils, "get_null_value"): ["ltype"],
+    }
+    for (module, name), arguments in expected.items():
+        function = getattr(module, name, None)
+        assert callable(function), f"{module.__name__}.{name} is gone: {NUMBA_INTERNALS}"
+        parameters = list(inspect.signature(function).parameters)
+        assert all(argument in parameters for argument in arguments), \
+            f"{module.__name__}.{name} takes {parameters}, compiled.view passes {arguments}: {NUMBA_INTERNALS}"
 
 
 def test_view_is_the_reshaped_slice_and_writes_through():

@@ -18,10 +18,17 @@ offset, a mode code of the generated dispatch) changed in another module, and fl
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
+import json
 import math
+import os
+import re
+from collections.abc import Iterator
 from pathlib import Path
+from types import CodeType
+from typing import NamedTuple
 
 from numba import njit, types
 from numba.core import caching, cgutils
@@ -30,29 +37,183 @@ from numba.extending import intrinsic, overload
 from numba.np.arrayobj import make_array, populate_array
 
 PACKAGE = Path(__file__).resolve().parent
-#: The parts of maresim whose source compiled code reads: the layers from ``sim`` down (README,
-#: tests/test_layers.py) and the foundations they stand on. tests/test_compiled.py checks that every
-#: module defining a kernel, and everything it imports, is among them.
-COMPILED_SOURCES = ("model", "sensing", "navigation", "control", "guidance", "sim", "compiled.py", "layout.py",
-                    "errors.py", "validation.py", "output_folder.py")
+#: The names that make compiled code (maresim's kernel factories, numba's compiling decorators): a module that
+#: imports one of them from ``maresim.compiled`` or numba, or spells ``numba.<name>``, defines compiled code.
+COMPILING_NAMES = frozenset({
+    "kernel", "released_kernel", "inline_kernel", "generated_switch", "view", "njit", "jit", "generated_jit",
+    "vectorize", "guvectorize", "cfunc", "stencil", "overload", "overload_method", "overload_attribute",
+    "intrinsic", "register_jitable", "lower_builtin", "type_callable"})
+_SPELLED_COMPILING = re.compile(rb"\b(?:numba|compiled)\.(?:%s)\b" % "|".join(sorted(COMPILING_NAMES)).encode())
+#: The file, in a cache folder, of the code digests of maresim's files by their content (a cache of
+#: :func:`analyse_source`, so that a process does not parse the package to learn its stamp).
+DIGESTS_FILE = "maresim-code-digests.json"
 
 
-@functools.lru_cache(maxsize=1)
-def source_stamp() -> str:
-    """SHA-256 of the files of COMPILED_SOURCES (names and contents): the cache's freshness stamp."""
+class SourceAnalysis(NamedTuple):
+    """What the cache's stamp needs of one source file."""
+
+    digest: str  # SHA-256 of its syntax tree without docstrings (comments and line numbers are not in it)
+    compiling: bool  # it defines compiled code (COMPILING_NAMES)
+    imports: tuple[str, ...]  # the dotted maresim modules it imports, anywhere in it (functions included)
+
+
+def _statements(body: list) -> Iterator[ast.AST]:
+    for statement in body:
+        yield statement
+        for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+            inner = getattr(statement, field, None)
+            if isinstance(inner, list):
+                yield from _statements(inner)
+
+
+def _is_string_statement(statement: ast.AST) -> bool:
+    return isinstance(statement, ast.Expr) and isinstance(statement.value, ast.Constant) \
+        and isinstance(statement.value.value, str)
+
+
+def analyse_source(source: bytes, module: str, is_package: bool = False) -> SourceAnalysis:
+    """The :class:`SourceAnalysis` of the maresim ``module`` whose text is ``source``.
+
+    The digest is of the syntax tree with every string statement taken out (docstrings, attribute
+    docstrings: they compile to nothing), dumped without line numbers: a comment, a docstring or a blank
+    line leaves it as it is, any change to what the code does (a constant, a name, an operator) changes it.
+    A from-import counts its module, the names it takes (which may be modules) and the packages between.
+    """
+    tree = ast.parse(source)
+    package = module if is_package else module.rpartition(".")[0]
+    names, compiling = set(), bool(_SPELLED_COMPILING.search(source))
+    for node in [tree, *_statements(tree.body)]:
+        body = getattr(node, "body", None)
+        if isinstance(body, list):
+            body[:] = [statement for statement in body if not _is_string_statement(statement)]
+        if isinstance(node, ast.ImportFrom):
+            base = ".".join(package.split(".")[:len(package.split(".")) - node.level + 1]) if node.level else ""
+            imported = ".".join(part for part in (base, node.module) if part)
+            taken = {alias.name for alias in node.names}
+            if (imported == "maresim.compiled" or imported.split(".")[0] == "numba") and taken & COMPILING_NAMES:
+                compiling = True
+            names |= {imported} | {f"{imported}.{name}" for name in taken}
+        elif isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+    within = {".".join(name.split(".")[:end]) for name in names if name.split(".")[0] == "maresim"
+              for end in range(2, len(name.split(".")) + 1)}
+    digest = hashlib.sha256(ast.dump(tree).encode()).hexdigest()
+    return SourceAnalysis(digest, compiling, tuple(sorted(within)))
+
+
+def file_of(module: str, package: Path = PACKAGE) -> Path | None:
+    """The source file of the dotted maresim ``module`` in ``package`` (maresim's folder; a package's
+    ``__init__.py``), None if it has none."""
+    target = package.parent.joinpath(*module.split("."))
+    for file in (target / "__init__.py", target.with_suffix(".py")):
+        if file.is_file():
+            return file
+    return None
+
+
+def _analyses(package: Path, digests_folder: str | None) -> dict[Path, SourceAnalysis]:
+    """The analysis of every file of ``package`` (maresim's folder), from DIGESTS_FILE in ``digests_folder`` for the files whose
+    content it knows (keyed by the SHA-256 of their path and content), parsed for the others; the file is
+    rewritten when some were parsed (where it cannot be, nothing is kept)."""
+    known: dict = {}
+    memo = Path(digests_folder) / DIGESTS_FILE if digests_folder else None
+    if memo is not None:
+        try:
+            known = json.loads(memo.read_text())
+        except (OSError, ValueError):
+            known = {}
+    analyses, keys, parsed = {}, {}, False
+    for file in sorted(package.rglob("*.py")):
+        relative = file.relative_to(package.parent)
+        source = file.read_bytes()
+        key = hashlib.sha256(str(relative).encode() + b"\0" + source).hexdigest()
+        try:
+            digest, compiling, imports = known[key]
+            analyses[file] = SourceAnalysis(str(digest), bool(compiling), tuple(map(str, imports)))
+        except (KeyError, TypeError, ValueError):
+            module = ".".join(relative.with_suffix("").parts)
+            analyses[file] = analyse_source(source, module.removesuffix(".__init__"), file.name == "__init__.py")
+            parsed = True
+        keys[key] = analyses[file]
+    if memo is not None and parsed:
+        try:
+            written = memo.with_name(f"{memo.name}.{os.getpid()}.tmp")
+            written.write_text(json.dumps({key: list(analysis) for key, analysis in keys.items()}))
+            os.replace(written, memo)
+        except OSError:
+            pass
+    return analyses
+
+
+def compiled_sources(package: Path = PACKAGE, analyses: dict[Path, SourceAnalysis] | None = None) -> tuple[Path, ...]:
+    """The files of ``package`` (maresim's folder; their ``analyses``) that compiled code can read: every module that defines compiled code, every
+    maresim module those import, and so on. A kernel compiles in the module-level values it reads (a layout
+    offset, a mode code of a registry, a generated switch), and those are computed by the modules it imports."""
+    analyses = _analyses(package, None) if analyses is None else analyses
+    found: set[Path] = set()
+    pending = [file for file, analysis in analyses.items() if analysis.compiling]
+    while pending:
+        file = pending.pop()
+        if file not in found:
+            found.add(file)
+            pending.extend(filter(None, (file_of(module, package) for module in analyses[file].imports)))
+    return tuple(sorted(found))
+
+
+def package_stamp(package: Path, digests_folder: str | None = None) -> str:
+    """SHA-256 of the names and digests (:func:`analyse_source`) of the :func:`compiled_sources` of ``package``
+    (maresim's folder), the same whatever ``digests_folder`` (where the digests are kept, DIGESTS_FILE)."""
+    analyses = _analyses(package, digests_folder)
     digest = hashlib.sha256()
-    for part in COMPILED_SOURCES:
-        path = PACKAGE / part
-        for file in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
-            digest.update(str(file.relative_to(PACKAGE)).encode() + b"\0" + file.read_bytes() + b"\0")
+    for file in compiled_sources(package, analyses):
+        digest.update(f"{file.relative_to(package)}\0{analyses[file].digest}\0".encode())
     return digest.hexdigest()
 
 
+_STAMP: list[str] = []
+
+
+def source_stamp(digests_folder: str | None = None) -> str:
+    """maresim's :func:`package_stamp`, the cache's freshness stamp (worked out once a process)."""
+    if not _STAMP:
+        _STAMP.append(package_stamp(PACKAGE, digests_folder))
+    return _STAMP[0]
+
+
+def code_object_key(function) -> str:
+    """A digest of what ``function``'s compiled Python code does (its bytecode, names and constants, nested
+    code included), not of where it is: no line numbers, file name or docstring."""
+    def key(value):
+        if isinstance(value, CodeType):
+            return ("code", value.co_code, value.co_names, value.co_varnames, value.co_freevars, value.co_cellvars,
+                    value.co_flags, value.co_argcount, value.co_posonlyargcount, value.co_kwonlyargcount,
+                    value.co_exceptiontable, tuple(map(key, value.co_consts)))
+        if isinstance(value, (frozenset, set)):  # its order follows string hashing, which changes by process
+            return (type(value).__name__, tuple(sorted(map(repr, map(key, value)))))
+        if isinstance(value, tuple):
+            return ("tuple", tuple(map(key, value)))
+        return (type(value).__name__, repr(value))
+
+    code = function.__code__
+    if function.__doc__ is not None and code.co_consts and code.co_consts[0] == function.__doc__:
+        code = code.replace(co_consts=(None, *code.co_consts[1:]))
+    return hashlib.sha256(repr(key(code)).encode()).hexdigest()[:16]
+
+
 class _PackageStamp:
-    """A cache locator for maresim's own kernels whose freshness is :func:`source_stamp`."""
+    """A cache locator for maresim's own kernels whose freshness is :func:`source_stamp`, and whose files are
+    named by :func:`code_object_key` instead of numba's line number (so that a comment above a kernel does
+    not move it to a new, empty, cache file)."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._code_key = code_object_key(py_func)
 
     def get_source_stamp(self):
-        return source_stamp()
+        return source_stamp(self.get_cache_path())
+
+    def get_disambiguator(self):
+        return self._code_key
 
     @classmethod
     def from_function(cls, py_func, py_file):
