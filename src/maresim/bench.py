@@ -48,7 +48,8 @@ def _best_of(repeats: int, action) -> float:
 def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | str | bool]:
     """Measure the plant; returns the figures by name (times in seconds unless the name says otherwise).
 
-    ``cold`` adds ``cold_compile_seconds`` (:func:`cold_compile_seconds`, about a minute).
+    ``cold`` adds ``cold_compile_seconds`` and ``cold_compile_cpu_seconds`` (:func:`cold_compile_figures`,
+    about a minute).
     """
     warm = cache_is_warm()
     vehicle = load_vehicle("mares")
@@ -96,7 +97,7 @@ def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | st
         "run_command_seconds": run_command_seconds(),
     }
     if cold:
-        figures["cold_compile_seconds"] = cold_compile_seconds()
+        figures.update(cold_compile_figures())
     return figures
 
 
@@ -145,7 +146,15 @@ def run_command_seconds() -> float:
 
 
 def cold_compile_seconds() -> float:
-    """Wall time of importing maresim and flying the built-in tour once, with nothing compiled yet.
+    """Wall time of importing maresim and flying the built-in tour once, with nothing compiled yet
+    (:func:`cold_compile_figures`)."""
+    return cold_compile_figures()["cold_compile_seconds"]
+
+
+def cold_compile_figures() -> dict[str, float]:
+    """Wall time (``cold_compile_seconds``) and CPU time (``cold_compile_cpu_seconds``: user + system, which a
+    loaded machine does not inflate as it does the wall time) of importing maresim and flying the built-in
+    tour once, with nothing compiled yet.
 
     Timed inside a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (maresim's cache
     locator honours it, :mod:`maresim.compiled`), so every kernel of the closed loop is compiled; the
@@ -153,14 +162,15 @@ def cold_compile_seconds() -> float:
     cache was found elsewhere) and is refused rather than reported.
     """
     script = (
-        "import time\n"
+        "import resource, time\n"
         "start = time.perf_counter()\n"
         "import maresim\n"
         "from maresim.mission.loading import load_mission\n"
         "from maresim.missions import DEFAULT_MISSION\n"
         "from maresim.flight.mission_run import fly\n"
         "fly(load_mission(DEFAULT_MISSION))\n"
-        "print(time.perf_counter() - start)\n"
+        "usage = resource.getrusage(resource.RUSAGE_SELF)\n"
+        "print(time.perf_counter() - start, usage.ru_utime + usage.ru_stime)\n"
     )
     with tempfile.TemporaryDirectory(prefix="maresim-cold-cache-") as folder:
         environment = {**os.environ, "NUMBA_CACHE_DIR": folder}
@@ -168,7 +178,8 @@ def cold_compile_seconds() -> float:
                                 check=True).stdout
         if not any(Path(folder).rglob("*.nbi")):
             raise RuntimeError(f"the cold compile wrote no cache into NUMBA_CACHE_DIR={folder}: it was not cold")
-    return float(output.strip().splitlines()[-1])
+    wall, *cpu = (float(value) for value in output.strip().splitlines()[-1].split())
+    return {"cold_compile_seconds": wall, "cold_compile_cpu_seconds": cpu[0] if cpu else float("nan")}
 
 
 def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
