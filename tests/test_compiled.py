@@ -155,6 +155,28 @@ def test_the_stamp_follows_what_compiled_code_reads_and_nothing_else(tmp_path):
     assert package_stamp(copy, str(digests)) == before
 
 
+def test_kept_digests_that_do_not_fit_are_not_used(tmp_path):
+    """The digests kept in the cache folder are used only when the same analyser (compiled.py, the Python
+    version) wrote them and the file is whole: digests of another analyser, naming every file of the package
+    with one digest and no imports, and a truncated file, give the stamp worked out from the source. Planted
+    bug it catches: the kept digests used whoever wrote them (the stamp of the planted digests)."""
+    import hashlib
+    import json
+
+    copy = _package_copy(tmp_path)
+    before = package_stamp(copy)
+    digests = tmp_path / "digests"
+    digests.mkdir()
+    memo = digests / "maresim-code-digests.json"
+    keys = [hashlib.sha256(str(file.relative_to(copy.parent)).encode() + b"\0" + file.read_bytes()).hexdigest()
+            for file in copy.rglob("*.py")]
+    planted = {key: ["0" * 64, True, []] for key in keys}
+    memo.write_text(json.dumps({"analyser": "another", "files": planted}))
+    assert package_stamp(copy, str(digests)) == before
+    memo.write_text(json.dumps({"analyser": json.loads(memo.read_text())["analyser"], "files": planted})[:-40])
+    assert package_stamp(copy, str(digests)) == before
+
+
 def test_a_kernels_code_key_follows_its_code_not_its_place():
     """code_object_key (the kernel's cache file name) is the same for the same function with comments,
     blank lines and a docstring, and different for another constant or operator. Planted bugs it catches:

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import re
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from types import CodeType
@@ -111,16 +112,25 @@ def file_of(module: str, package: Path = PACKAGE) -> Path | None:
     return None
 
 
+@functools.lru_cache(maxsize=1)
+def _analyser() -> str:
+    """What the kept digests were worked out by: this file and the Python version (its syntax trees)."""
+    return hashlib.sha256(Path(__file__).read_bytes() + repr(sys.version_info[:2]).encode()).hexdigest()
+
+
 def _analyses(package: Path, digests_folder: str | None) -> dict[Path, SourceAnalysis]:
-    """The analysis of every file of ``package`` (maresim's folder), from DIGESTS_FILE in ``digests_folder`` for the files whose
-    content it knows (keyed by the SHA-256 of their path and content), parsed for the others; the file is
-    rewritten when some were parsed (where it cannot be, nothing is kept)."""
+    """The analysis of every file of ``package`` (maresim's folder): from DIGESTS_FILE in ``digests_folder`` for
+    the files whose content it knows (keyed by the SHA-256 of their path and content; the whole file only if the
+    same :func:`_analyser` wrote it), parsed for the others; the file is rewritten when some were parsed (where
+    it cannot be, nothing is kept)."""
     known: dict = {}
     memo = Path(digests_folder) / DIGESTS_FILE if digests_folder else None
+    analyser = _analyser()
     if memo is not None:
         try:
-            known = json.loads(memo.read_text())
-        except (OSError, ValueError):
+            kept = json.loads(memo.read_text())
+            known = kept["files"] if kept.get("analyser") == analyser else {}
+        except (OSError, ValueError, KeyError, AttributeError):
             known = {}
     analyses, keys, parsed = {}, {}, False
     for file in sorted(package.rglob("*.py")):
@@ -138,14 +148,16 @@ def _analyses(package: Path, digests_folder: str | None) -> dict[Path, SourceAna
     if memo is not None and parsed:
         try:
             written = memo.with_name(f"{memo.name}.{os.getpid()}.tmp")
-            written.write_text(json.dumps({key: list(analysis) for key, analysis in keys.items()}))
+            written.write_text(json.dumps({"analyser": analyser,
+                                           "files": {key: list(analysis) for key, analysis in keys.items()}}))
             os.replace(written, memo)
         except OSError:
             pass
     return analyses
 
 
-def compiled_sources(package: Path = PACKAGE, analyses: dict[Path, SourceAnalysis] | None = None) -> tuple[Path, ...]:
+def compiled_sources(package: Path = PACKAGE,
+                     analyses: dict[Path, SourceAnalysis] | None = None) -> tuple[Path, ...]:
     """The files of ``package`` (maresim's folder; their ``analyses``) that compiled code can read: every module that defines compiled code, every
     maresim module those import, and so on. A kernel compiles in the module-level values it reads (a layout
     offset, a mode code of a registry, a generated switch), and those are computed by the modules it imports."""
@@ -271,7 +283,7 @@ def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
     a registry, written out as ``if code == 0: ...`` so that the loop holds no function values.
 
     Its source is generated, so it has no file for numba's cache: it is compiled into its (cached) callers,
-    whose freshness covers the registry's modules (COMPILED_SOURCES). A code outside the registry gets
+    whose freshness covers the registry's modules (compiled_sources). A code outside the registry gets
     the last kernel's result; the mission loader never produces one.
     """
     listed = ", ".join(arguments)
