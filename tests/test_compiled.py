@@ -210,7 +210,7 @@ def test_every_module_compiled_code_reads_is_in_the_stamp():
     """Every module that holds a compiled kernel once maresim is imported, and every maresim module, function
     or class such a module holds, is among compiled_sources (which are found from the source, not from the
     imported modules). Planted bugs it catches: a from-import's names not followed (``from . import
-    leg_table as L``); a module that defines kernels with numba's njit not counted as compiling."""
+    leg_table as L``); ``kernel`` and ``inline_kernel`` missing from COMPILING_NAMES (their modules unseen)."""
     import importlib
     import pkgutil
     import types
@@ -250,7 +250,7 @@ def test_numbas_cache_internals_are_where_maresim_expects_them():
     (maresim's locators put first), the three locator classes and the methods maresim overrides or calls,
     the file name built from get_disambiguator, and the index a dispatcher's cache loads (is_cached, which
     answers False on any surprise, would otherwise say "not cached" for ever). Planted bug it catches:
-    a locator renamed (``_numba("UserWideLocator")``): the import fails, and this names it."""
+    maresim's locators put last in the list (numba's own in-tree locator would win)."""
     from numba.core import caching
 
     from numba.core.dispatcher import Dispatcher
@@ -300,6 +300,21 @@ def test_numbas_code_generation_internals_are_where_view_expects_them():
         parameters = list(inspect.signature(function).parameters)
         assert all(argument in parameters for argument in arguments), \
             f"{module.__name__}.{name} takes {parameters}, compiled.view passes {arguments}: {NUMBA_INTERNALS}"
+
+
+def test_a_generated_switch_runs_the_kernel_of_its_code_inline_or_not():
+    """generated_switch(code, ...) returns kernels[code](...) for every code, whether the kernel is an inline
+    kernel (called through a plain compiled copy) or a kernel, and the last kernel's result for a code past
+    the end. Planted bugs it catches: codes shifted by one; the copy of an inline kernel made of another."""
+    from maresim.compiled import generated_switch, inline_kernel
+
+    namespace: dict = {}
+    exec(compile("def double(x, y):\n    return 2.0 * x + y\n"
+                 "def triple(x, y):\n    return 3.0 * x + y\n"
+                 "def negate(x, y):\n    return -x + y\n", "<probe>", "exec"), namespace)
+    switch = generated_switch("probe_switch", (inline_kernel(namespace["double"]), kernel(namespace["triple"]),
+                                               inline_kernel(namespace["negate"])), ("x", "y"))
+    assert [switch(code, 5.0, 0.5) for code in range(4)] == [10.5, 15.5, -4.5, -4.5]
 
 
 def test_view_is_the_reshaped_slice_and_writes_through():

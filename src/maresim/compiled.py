@@ -278,6 +278,13 @@ def is_cached(dispatcher) -> bool:
         return False
 
 
+def _called(function):
+    """``function`` (a kernel) as a function its callers call: a plain compiled copy of an inline kernel."""
+    if function.targetoptions.get("inline") == "always":
+        return njit(error_model="numpy")(function.py_func)
+    return function
+
+
 def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
     """A compiled ``name(code, *arguments)`` returning ``kernels[code](*arguments)``: the integer switch of
     a registry, written out as ``if code == 0: ...`` so that the loop holds no function values.
@@ -285,13 +292,18 @@ def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...]):
     Its source is generated, so it has no file for numba's cache: it is compiled into its (cached) callers,
     whose freshness covers the registry's modules (compiled_sources). A code outside the registry gets
     the last kernel's result; the mission loader never produces one.
+
+    The switch calls its kernels, an inline kernel through a plain compiled copy of it, instead of holding
+    every kernel's body: numba's passes grow faster than the function they work on, and the two switches
+    of the closed loop took 24 s of CPU to compile with their modes inlined, 11 s with them called (on a
+    2-core EPYC; the tour flies within 2 % as fast: one more call a tick).
     """
     listed = ", ".join(arguments)
     lines = [f"def {name}(code, {listed}):"]
     for code in range(len(kernels) - 1):
         lines += [f"    if code == {code}:", f"        return kernel_{code}({listed})"]
     lines.append(f"    return kernel_{len(kernels) - 1}({listed})")
-    namespace = {f"kernel_{code}": function for code, function in enumerate(kernels)}
+    namespace = {f"kernel_{code}": _called(function) for code, function in enumerate(kernels)}
     exec(compile("\n".join(lines), f"<maresim switch {name}>", "exec"), namespace)
     return njit(error_model="numpy")(namespace[name])
 
