@@ -279,8 +279,9 @@ def is_cached(dispatcher) -> bool:
 
 
 def _called(function):
-    """``function`` (a kernel) as a function its callers call: a plain compiled copy of an inline kernel."""
-    if function.targetoptions.get("inline") == "always":
+    """``function`` (a kernel) as a function its callers call: a plain compiled copy of an inline kernel (the
+    function itself where compilation is off, NUMBA_DISABLE_JIT)."""
+    if getattr(function, "targetoptions", {}).get("inline") == "always":
         return njit(error_model="numpy")(function.py_func)
     return function
 
