@@ -102,14 +102,9 @@ def analyse_source(source: bytes, module: str, is_package: bool = False) -> Sour
     return SourceAnalysis(digest, compiling, tuple(sorted(within)))
 
 
-def file_of(module: str, package: Path = PACKAGE) -> Path | None:
-    """The source file of the dotted maresim ``module`` in ``package`` (maresim's folder; a package's
-    ``__init__.py``), None if it has none."""
-    target = package.parent.joinpath(*module.split("."))
-    for file in (target / "__init__.py", target.with_suffix(".py")):
-        if file.is_file():
-            return file
-    return None
+def module_of(file: Path, package: Path = PACKAGE) -> str:
+    """The dotted name of the module whose source is ``file`` in ``package`` (maresim's folder)."""
+    return ".".join(file.relative_to(package.parent).with_suffix("").parts).removesuffix(".__init__")
 
 
 @functools.lru_cache(maxsize=1)
@@ -141,8 +136,7 @@ def _analyses(package: Path, digests_folder: str | None) -> dict[Path, SourceAna
             digest, compiling, imports = known[key]
             analyses[file] = SourceAnalysis(str(digest), bool(compiling), tuple(map(str, imports)))
         except (KeyError, TypeError, ValueError):
-            module = ".".join(relative.with_suffix("").parts)
-            analyses[file] = analyse_source(source, module.removesuffix(".__init__"), file.name == "__init__.py")
+            analyses[file] = analyse_source(source, module_of(file, package), file.name == "__init__.py")
             parsed = True
         keys[key] = analyses[file]
     if memo is not None and parsed:
@@ -162,13 +156,14 @@ def compiled_sources(package: Path = PACKAGE,
     maresim module those import, and so on. A kernel compiles in the module-level values it reads (a layout
     offset, a mode code of a registry, a generated switch), and those are computed by the modules it imports."""
     analyses = _analyses(package, None) if analyses is None else analyses
+    files = {module_of(file, package): file for file in analyses}
     found: set[Path] = set()
     pending = [file for file, analysis in analyses.items() if analysis.compiling]
     while pending:
         file = pending.pop()
         if file not in found:
             found.add(file)
-            pending.extend(filter(None, (file_of(module, package) for module in analyses[file].imports)))
+            pending.extend(files[module] for module in analyses[file].imports if module in files)
     return tuple(sorted(found))
 
 
