@@ -11,9 +11,14 @@ with the alignment of its arrays) and symmetric manoeuvres stay symmetric (a fus
 receive array views (a row of a workspace, a slice of the state) use it: a view passed into a call
 that stays a call costs a reference count on every tick, which was most of the time of a plant step.
 
-The cache is kept fresh by the source of every module compiled code can read, not only the kernel's
+The cache is kept fresh by the code of every module compiled code can read, not only the kernel's
 own file: numba alone would reuse a cached closed loop after a constant it compiled in (a layout
-offset, a mode code of the generated dispatch) changed in another module, and fly the old code.
+offset, a mode code of the generated dispatch) changed in another module, and fly the old code. Those
+modules are found from the source (:func:`compiled_sources`: the modules that define compiled code and
+every maresim module they import), and each counts by its syntax tree without docstrings
+(:func:`analyse_source`), so that a comment, a docstring, or an edit of a module compiled code does not
+import (a report, the mission loader) keeps the cache; a kernel's cache file is named by its code
+(:func:`code_object_key`), not by its line, so that lines added above it keep it too.
 """
 
 from __future__ import annotations
