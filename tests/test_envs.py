@@ -99,8 +99,9 @@ def test_the_action_boxes_are_the_vehicle_file_limits(tmp_path):
 def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
     """The env and a maresim.Simulation of the same mission and seed, given the same actions by hand
     (set_references(u, r, w, q) / set_thrust), agree exactly at every step: x, y are the estimate (x_est, y_est,
-    which differ from the true x, y), then z, the attitude and the body velocities, then the line errors of the
-    estimated position (the line's geometry written here); info's true state is the truth.
+    which differ from the true x, y), then z, the attitude, the body velocities the controllers read and the rates,
+    then the line errors of the estimated position (the line's geometry written here); info's true state is the
+    truth.
 
     Planted and caught: the observation reading the true x, y instead of x_est, y_est; the line errors measured
     from the true x, y (the observation's x, y right, its cross-track the truth's); the references passed as
@@ -120,8 +121,9 @@ def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
         sim.step()
         observation, _, _, _, info = env.step(action)
         s = sim.state
-        assert observation[:12].tolist() == [s.x_est, s.y_est, s.z, s.phi, s.theta, s.psi, s.u, s.v, s.w, s.p, s.q,
-                                             s.r]
+        assert observation[:12].tolist() == list(s.measured)  # what the controllers read (observe="measured")
+        assert s.measured[:2] == (s.x_est, s.y_est)  # exact instruments: the rest but u, v, w (the model's) true
+        assert s.measured[2:6] + s.measured[9:] == (s.z, s.phi, s.theta, s.psi, s.p, s.q, s.r)
         assert info["true_state"] == {name: getattr(s, name) for name in TRUTH} and info["t"] == s.t
         offset = np.array([s.x_est, s.y_est]) - a
         cross = direction[0] * offset[1] - direction[1] * offset[0]
@@ -133,6 +135,47 @@ def test_the_observation_is_what_a_simulation_driven_by_hand_gives(kind):
     # the estimate is not the truth, so reading the truth would fail above (measured, seed 5: 3.19 m apart at
     # most, their cross-tracks 1.02 m)
     assert apart > 1.0 and cross_apart > 0.3
+
+
+#: Noise and bias on every instrument of [sensors] (each value its own, so that a component read from another fails).
+NOISY_SENSORS = {"sensors": {"depth": {"sigma": 0.05, "bias": 0.2}, "attitude": {"sigma_deg": 1.0, "bias_deg": 0.5},
+                             "rates": {"sigma_deg_s": 0.5, "bias_deg_s": -0.2}}}
+
+
+@pytest.mark.parametrize("observe", ["measured", "true"])
+def test_the_observation_is_what_the_controllers_read_or_the_truth_when_asked(observe):
+    """With noisy [sensors], observe="measured" (the default) gives at every step the x_meas ... r_meas the log
+    holds for the tick observed (the episode's log, read after it: the loop's own record of what its controllers
+    read), which is never the truth in depth; observe="true" gives the true x ... r of the log's row and of info.
+
+    Planted and caught: the env observing the true state (sim.state[1:13]) with observe="measured", and the
+    measured one with observe="true"; the snapshot measured at the tick before (its noise one row off)."""
+    env = make(mission=mission(max_time=2.0, **NOISY_SENSORS), **({} if observe == "measured" else {"observe": "true"}))
+    observation, info = env.reset(seed=4)
+    seen = [(info["t"], observation[:12].tolist(), info["true_state"])]
+    for action in actions("references", 400):
+        observation, _, terminated, truncated, info = env.step(action)
+        seen.append((info["t"], observation[:12].tolist(), info["true_state"]))
+        if terminated or truncated:
+            break
+    log = env.unwrapped.sim.result().log
+    assert len(seen) == len(log) + 1  # every tick observed, the last one twice (the tick that ends the run)
+    columns = [f"{name}_meas" for name in TRUTH] if observe == "measured" else list(TRUTH)
+    for t, observed, truth in seen:
+        row = log.iloc[round(t / CONTROL_PERIOD)]
+        assert row["t"] == pytest.approx(t, abs=1e-9)
+        assert observed == [row[name] for name in columns]
+        if observe == "measured":
+            assert observed[2] != truth["z"] and observed[2] == row["z_meas"] != row["z"]
+        else:
+            assert observed == [truth[name] for name in TRUTH]
+
+
+def test_an_unknown_observe_is_refused():
+    """observe must be "measured" or "true"; anything else is an InputError naming the value (not a silent
+    fallback to one of them)."""
+    with pytest.raises(InputError, match="observe = 'noisy': must be 'measured'"):
+        make(observe="noisy")
 
 
 def test_without_positioning_the_observation_is_the_true_state_and_the_line_errors_its_geometry():

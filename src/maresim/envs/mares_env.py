@@ -46,6 +46,9 @@ OBSERVATION_NAMES = tuple(name for name, _, _, _ in OBSERVATION)
 OBSERVATION_UNITS = {name: unit for name, unit, _, _ in OBSERVATION}
 #: The position of each component in the observation vector.
 OBSERVATION_INDEX = {name: index for index, name in enumerate(OBSERVATION_NAMES)}
+#: What the observation's x ... r are (``observe``): what the vehicle's controllers read (sim.state.measured), the
+#: default, or the true state (a privileged observation, not flyable on the vehicle).
+OBSERVE = ("measured", "true")
 #: The navigation state (sim.state's x ... r) and the path errors, the two parts of OBSERVATION_NAMES.
 NAVIGATION_NAMES = OBSERVATION_NAMES[:12]
 PATH_NAMES = OBSERVATION_NAMES[12:]
@@ -97,16 +100,21 @@ class MaresEnv(gymnasium.Env):
     An action outside the Box (or not 4 finite numbers) is refused with an InputError naming the component.
 
     Observation: a float64 vector of the 15 components of :data:`OBSERVATION`, whatever the options (docs/envs.md
-    has the table): 0 ``x``, 1 ``y`` (m, north and east): the Kalman estimate ``x_est, y_est`` when the mission has
-    ``[positioning]``, otherwise the true position; 2 ``z`` depth (m, positive down); 3-5 ``phi, theta, psi`` roll,
-    pitch, yaw (rad; yaw as integrated, not wrapped); 6-8 ``u, v, w`` body velocities through the water (m/s);
-    9-11 ``p, q, r`` body rates (rad/s); 12-14 the path errors from ``line = [[x1, y1], [x2, y2]]``, measured from
-    the navigation position and yaw: ``cross_track`` (m, positive to the right of the line looking from point 1 to
-    point 2, as the line guidance of the paper), ``along_track`` (m from point 1 towards point 2),
+    has the table): 0 ``x``, 1 ``y`` (m, north and east); 2 ``z`` depth (m, positive down); 3-5 ``phi, theta, psi``
+    roll, pitch, yaw (rad; yaw as integrated, not wrapped); 6-8 ``u, v, w`` body velocities through the water
+    (m/s); 9-11 ``p, q, r`` body rates (rad/s); 12-14 the path errors from ``line = [[x1, y1], [x2, y2]]``, measured
+    from the observed position and yaw: ``cross_track`` (m, positive to the right of the line looking from point 1
+    to point 2, as the line guidance of the paper), ``along_track`` (m from point 1 towards point 2),
     ``heading_error`` (rad, yaw minus the line's direction, wrapped to [-pi, pi)); all three 0 without a line.
     The Box is bounded where the physics bounds a component (pitch in [-pi/2, pi/2], the heading error in
-    [-pi, pi]) and unbounded elsewhere. Depth, attitude and velocities are the true ones: ``sim.state`` gives no
-    measured ones, so ``[sensors]`` noise does not reach the observation.
+    [-pi, pi]) and unbounded elsewhere.
+
+    ``observe``: what 0-11 are. ``"measured"`` (the default): what the paper's controllers read at that tick,
+    ``sim.state.measured``: x, y the Kalman estimate with ``[positioning]`` (else the true position), depth,
+    attitude and rates with the noise and bias of ``[sensors]``, u, v, w the estimator's model with
+    ``[positioning]`` (else the true ones): a policy trained on it can fly the vehicle; with neither
+    ``[positioning]`` nor noise or bias in ``[sensors]`` it is the true state, bit for bit. ``"true"``: the true state, a privileged observation
+    (for analysis or a teacher policy), which the vehicle cannot fly on.
 
     Reward: ``-(|cross_track| + effort_weight * sum((action / action_space.high)^2))`` per env step, from the
     observation after the step (no cross-track term without a ``line``); for ``thrust`` the effort term is
@@ -136,14 +144,18 @@ class MaresEnv(gymnasium.Env):
     def __init__(self, mission: str | os.PathLike[str] | Mapping[str, Any] | LoadedMission | None = None, *,
                  action: str = "references", line: Sequence[Sequence[float]] | None = None, frame_skip: int = 1,
                  reward: Reward | None = None, effort_weight: float = EFFORT_WEIGHT,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, observe: str = "measured") -> None:
         if not isinstance(action, str) or action not in ACTION_CONTROLS:
             raise InputError([f"action = {describe_value(action)}: must be one of 'references' (u, r, w, q) or "
                               f"'thrust' (port, starboard, fore, aft)"], source="MaresEnv")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise InputError([f"render_mode = {describe_value(render_mode)}: must be None or 'rgb_array' (a plan "
                               f"and depth view as an RGB array)"], source="MaresEnv")
+        if not isinstance(observe, str) or observe not in OBSERVE:
+            raise InputError([f"observe = {describe_value(observe)}: must be 'measured' (what the vehicle's "
+                              f"controllers read) or 'true' (the true state, not flyable)"], source="MaresEnv")
         self.action_kind = action
+        self.observe = observe
         self.loaded = mission if isinstance(mission, LoadedMission) else maresim.load_mission(
             open_water(action) if mission is None else mission)
         self.source = str(self.loaded.path) if self.loaded.path is not None else f"mission {self.loaded.mission.name!r}"
@@ -155,7 +167,6 @@ class MaresEnv(gymnasium.Env):
                              source="MaresEnv")
         self.reward_fn = reward
         self.line = None if line is None else _checked_line(line)
-        self.positioning = self.loaded.mission.positioning is not None
         self.render_mode = render_mode
         # an env step is frame_skip control periods of mission time: rendered in real time at this rate
         self.metadata = {**self.metadata,
@@ -240,9 +251,8 @@ class MaresEnv(gymnasium.Env):
             self._track.append((state.t, state.x, state.y, state.z))
 
     def _observation(self, state) -> np.ndarray:
-        navigation = list(state[1:13])  # sim.state is (t, x, ..., r, then the estimates with positioning)
-        if self.positioning:
-            navigation[0], navigation[1] = state.x_est, state.y_est
+        # sim.state is (t, x, ..., r, then what the controllers read, then the estimates with positioning)
+        navigation = list(state.measured if self.observe == "measured" else state[1:13])
         if self.line is not None:
             x1, y1, x2, y2 = self.line
             cross_track, along_track, _, psi_line = line_errors(navigation[0], navigation[1], x1, y1, x2, y2)

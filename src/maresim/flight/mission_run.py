@@ -32,6 +32,7 @@ from ..sim.closed_loop import ABORTED, COMPLETED, SUPERVISOR_NAMES, TIME_LIMIT
 from ..errors import InputError, SimulationError
 from ..sim.integrator import PlantSettings, stop_error
 from ..sim.log import TickLog
+from ..sim.tables import logs_measured
 
 if TYPE_CHECKING:
     from ..report.figure_log import FigureSummary
@@ -142,6 +143,7 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
         S_VELOCITY_GROUND=float(velocity.reference == "ground"), S_VELOCITY_SIGMA=velocity.sigma,
         S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
         S_INITIAL_ERROR_Y=draws.initial_error[1], S_MAX_REJECTIONS=estimator.max_rejections,
+        S_LOG_MEASURED=float(logs_measured(mission.sensors)),
     )
 
 

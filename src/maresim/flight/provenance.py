@@ -24,7 +24,8 @@ import tomli_w
 from .. import __version__
 from ..mission.loading import GAINS_INPUT, PLANT_INPUT, VEHICLE_INPUT, LoadedMission, toml_value
 from ..model.vehicle_file import gains_path_for
-from ..sim.log_units import LOG_UNITS
+from ..sim.log_units import units_of
+from ..sim.tables import log_columns
 
 #: The files of the mission as flown, by the role of the input each replaces.
 FLOWN_MISSION = "mission.toml"
@@ -55,11 +56,11 @@ def flown_files(loaded: LoadedMission) -> dict[str, bytes]:
 def provenance(loaded: LoadedMission) -> dict[str, Any]:
     """maresim's version, the seed, the numerical stack's versions, each input file's path and SHA-256 as it
     was loaded (the mission file too when the mission came from one; a Vehicle or Gains given in Python has
-    no path, and the SHA-256 of the file written for it), and the unit of every log column."""
+    no path, and the SHA-256 of the file written for it), and the unit of every column of its log."""
     return {
         "maresim": __version__, "seed": loaded.mission.seed, "python": platform.python_version(),
         "numpy": np.__version__, "numba": numba.__version__,
         "inputs": {role: {"path": str(file.path.resolve()) if file.path is not None else None, "sha256": file.sha256}
                    for role, file in loaded.inputs.items()},
-        "units": dict(LOG_UNITS),
+        "units": units_of(log_columns(loaded.mission.sensors)),
     }

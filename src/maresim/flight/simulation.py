@@ -36,9 +36,12 @@ from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
+from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
-STATE_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+STATE_FIELDS = STATE_COLUMNS
+#: What the controllers read, field by field (``z_meas``: the depth they read), named as the log's columns.
+MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
@@ -46,18 +49,30 @@ REFERENCE_SLOTS = {"u": C.E_U, "r": C.E_R, "w": C.E_W, "q": C.E_Q}
 
 
 class SimulationState(tuple):
-    """The state at time ``t``: the true pose and velocity (``x`` ... ``r``, SI units and radians) and,
-    with positioning on, the navigation estimate (``x_est``, ``y_est``, ``current_x_est``,
-    ``current_y_est``, ``sigma_x``, ``sigma_y``). A snapshot (a tuple of floats): later steps leave it as
-    it is. Asking for an estimate of a mission without positioning is an AttributeError."""
+    """The state at time ``t``: the true pose and velocity (``x`` ... ``r``, SI units and radians); what the
+    controllers read at ``t`` (``measured``, the 12 of them in the same order, or one by one ``x_meas`` ...
+    ``r_meas``: x, y the estimate with positioning, else the truth; depth, attitude and rates with the noise and
+    bias of [sensors]; u, v, w the estimator's model with positioning, else the truth); and, with positioning
+    on, the navigation estimate (``x_est``, ``y_est``, ``current_x_est``, ``current_y_est``, ``sigma_x``,
+    ``sigma_y``). A snapshot (a tuple of floats): later steps leave it as it is. Asking for an estimate of a
+    mission without positioning is an AttributeError.
+
+    ``measured`` is the row the log holds for tick ``t`` (its ``*_meas`` columns, logged when [sensors] adds
+    noise or bias), except that with positioning a fix or a velocity sample arriving at ``t`` corrects x, y
+    (and u, v) during the next step: the state shows the filter's prediction before it, as ``x_est`` does."""
 
     __slots__ = ()
 
     def _covariance_sigma(self, diagonal: int) -> float:
-        if len(self) == _TRUTH_END:
+        if len(self) == _MEASURED_END:
             raise AttributeError(f"{'sigma_x' if diagonal == 0 else 'sigma_y'}: this mission has no [positioning]; "
-                                 f"its controllers read the true state")
-        return math.sqrt(self[_TRUTH_END + 4 + diagonal])
+                                 f"its controllers read the true position")
+        return math.sqrt(self[_MEASURED_END + 4 + diagonal])
+
+    @property
+    def measured(self) -> tuple[float, ...]:
+        """What the controllers read at ``t``: x, y, z, phi, theta, psi, u, v, w, p, q, r (MEASURED_FIELDS)."""
+        return self[_TRUTH_END:_MEASURED_END]
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{name}={getattr(self, name):.4g}" for name in ("t", *STATE_FIELDS))
@@ -66,20 +81,26 @@ class SimulationState(tuple):
 
 def _estimate_field(name: str, index: int) -> property:
     def read(self: SimulationState) -> float:
-        if len(self) == _TRUTH_END:
-            raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true state")
+        if len(self) == _MEASURED_END:
+            raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true position")
         return self[index]
 
     return property(read, doc=f"estimated {name}")
 
 
-#: Where the fields sit in a SimulationState: t, the true state, then the filter's state and covariance.
+#: Where the fields sit in a SimulationState (R_SNAPSHOT): t, the true state, what the controllers read, then
+#: the filter's state and covariance (with positioning).
 _TRUTH_END = 1 + len(STATE_FIELDS)
+_MEASURED_END = _TRUTH_END + len(MEASURED_FIELDS)
+assert C.SNAPSHOT_MEASURED - C.R_SNAPSHOT == _TRUTH_END and C.SNAPSHOT_FILTER - C.R_SNAPSHOT == _MEASURED_END
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
     setattr(SimulationState, _name, property(operator.itemgetter(1 + _index), doc=f"true {_name}"))
+for _index, _name in enumerate(MEASURED_FIELDS):
+    setattr(SimulationState, _name, property(operator.itemgetter(_TRUTH_END + _index),
+                                             doc=f"{STATE_FIELDS[_index]} as the controllers read it"))
 for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
-    setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
+    setattr(SimulationState, _name, _estimate_field(_name, _MEASURED_END + _index))
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
 SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
 _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
@@ -150,6 +171,8 @@ class Simulation:
         buffer_rows = ticks if log_rows is None else max(1, min(int(log_rows), ticks))
         self._run, self._state, history, self._leg_times, self._log = C.new_run(settings_vector, len(mission.legs),
                                                                                 buffer_rows)
+        #: The log's columns: LOG_COLUMNS, and the measured ones when [sensors] adds noise (sim.tables.log_columns)
+        self.log_columns = log_columns(mission.sensors)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
@@ -161,8 +184,9 @@ class Simulation:
         self._words = memoryview(self._run)
         self._external = self._words[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
-        shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else 1 + len(STATE_FIELDS)
-        # R_SNAPSHOT, refreshed by every call of run_ticks, read as one tuple of floats
+        shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else _MEASURED_END
+        # R_SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
+        # none fills it for t = 0), read as one tuple of floats
         self._snapshot = functools.partial(struct.Struct(f"{shown}d").unpack_from, self._words.cast("B"),
                                            C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
@@ -300,7 +324,7 @@ class Simulation:
                 rows = int(run[C.R_ROWS]) - first
             finally:
                 self._release()
-            yield first, TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
+            yield first, TickLog(columns=self.log_columns, data=self._log[:rows], categories=C.LOG_CATEGORIES)
 
     def result(self):
         """What was flown, as :func:`maresim.flight.mission_run.fly` returns it (the same type and contents);
@@ -324,7 +348,8 @@ class Simulation:
 
     def _whole_log(self) -> TickLog:
         """Every tick flown so far, of a Simulation that holds its whole log (no ``log_rows``)."""
-        return TickLog(columns=C.LOG_COLUMNS, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
+        return TickLog(columns=self.log_columns, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
 
 
-__all__ = ["Simulation", "SimulationInUseError", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]
+__all__ = ["Simulation", "SimulationInUseError", "SimulationState", "STATE_FIELDS", "MEASURED_FIELDS",
+           "ESTIMATE_FIELDS"]

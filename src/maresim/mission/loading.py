@@ -180,24 +180,24 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
     """What a run allocates before it flies: (the mission key that drives it, its value, what, bytes),
     largest first.
 
-    The log buffer (a row of LOG_WIDTH floats per tick: the whole run with ``whole_log``, as ``fly`` and a
+    The log buffer (a row of its columns' floats per tick: the whole run with ``whole_log``, as ``fly`` and a
     Simulation hold it, else one chunk of STREAM_CHUNK_SECONDS, as a streamed run holds it) and the working
     copies its outputs take, the sensor tables of maresim.sensing.draws, the varying current's samples and
     the estimator's latency history. Sensor rates count up to the control rate (a higher one is refused on
     its own). Computed in floats, so that an absurd max_time gives an absurd figure, not an overflow.
     """
-    from ..sim.tables import HISTORY_WIDTH, LOG_WIDTH
+    from ..sim.tables import HISTORY_WIDTH, log_columns
 
     max_time = mission.max_time
+    width = len(log_columns(mission.sensors))
     ratio = max_time / control_period
     ticks = float(draws.tick_count(max_time, control_period)) if ratio < 1e18 else ratio
     rows = ticks if whole_log else min(ticks, math.ceil(STREAM_CHUNK_SECONDS / control_period))
     held = "the log" if whole_log else "the log's chunk"
-    parts = [("max_time", max_time, f"{held}: {rows:,.0f} rows of {LOG_WIDTH} columns, and {OUTPUT_COPIES} "
-              "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * rows * LOG_WIDTH * 8)]
+    parts = [("max_time", max_time, f"{held}: {rows:,.0f} rows of {width} columns, and {OUTPUT_COPIES} "
+              "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * rows * width * 8)]
     sensors = mission.sensors
-    if any((sensors.depth.sigma, sensors.depth.bias, sensors.attitude.sigma_deg, sensors.attitude.bias_deg,
-            sensors.rates.sigma_deg_s, sensors.rates.bias_deg_s)):
+    if not sensors.instruments_exact:
         parts.append(("max_time", max_time, "the instruments' noise", ticks * draws.INSTRUMENT_WIDTH * 8))
     if mission.current is not None and mission.current.variation is not None:
         parts.append(("max_time", max_time, "the varying current", (math.ceil(max_time) + 2.0) * CURRENT_WIDTH * 8))

@@ -98,9 +98,9 @@ def draw_fixes(positioning: Positioning, outages, duration: float, period: float
 
 def draw_instruments(sensors: Sensors, ticks: int, streams: dict[str, np.random.Generator]) -> np.ndarray:
     """Per-tick errors (noise + bias) of depth, attitude and rates; (0, 7) when all are exact."""
-    depth, attitude, rates = sensors.depth, sensors.attitude, sensors.rates
-    if not any((depth.sigma, depth.bias, attitude.sigma_deg, attitude.bias_deg, rates.sigma_deg_s, rates.bias_deg_s)):
+    if sensors.instruments_exact:
         return np.zeros((0, INSTRUMENT_WIDTH))
+    depth, attitude, rates = sensors.depth, sensors.attitude, sensors.rates
     table = np.zeros((ticks, INSTRUMENT_WIDTH))
     table[:, 0] = depth.bias + depth.sigma * streams["depth"].standard_normal(ticks)
     table[:, 1:4] = np.radians(attitude.bias_deg + attitude.sigma_deg * streams["attitude"].standard_normal((ticks, 3)))

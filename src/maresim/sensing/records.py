@@ -74,6 +74,13 @@ class Sensors:
     rates: RateSensor = RateSensor()
     velocity: VelocitySensor = VelocitySensor()
 
+    @property
+    def instruments_exact(self) -> bool:
+        """Whether depth, attitude and rates read the true state (no noise, no bias: the paper's case)."""
+        depth, attitude, rates = self.depth, self.attitude, self.rates
+        return not any((depth.sigma, depth.bias, attitude.sigma_deg, attitude.bias_deg, rates.sigma_deg_s,
+                        rates.bias_deg_s))
+
 
 @_record
 class OutageFault:

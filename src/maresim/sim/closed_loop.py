@@ -34,12 +34,13 @@ from ..navigation.kalman import kf_initialise
 from ..sensing.instruments import measure
 from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
 from ..layout import Layout, columns_layout, publish
-from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH  # noqa: F401  (re-exported)
+from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH  # noqa: F401
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
-#: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets.
-LOG_ROW = columns_layout("log", LOG_COLUMNS, "C_")
+#: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets; the measured columns
+#: (C_X_MEAS ...) follow LOG_COLUMNS in a run that logs them (S_LOG_MEASURED).
+LOG_ROW = columns_layout("log", LOG_COLUMNS + MEASURED_COLUMNS, "C_")
 publish(globals(), LOG_ROW.offsets)
 publish(globals(), HISTORY.offsets)
 
@@ -64,6 +65,7 @@ SETTINGS = Layout(
     S_INITIAL_SIGMA=1, S_INITIAL_CURRENT_SIGMA=1, S_LATENCY_TICKS=1, S_MAX_SIGMA=1, S_MAX_DEPTH=1,
     S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_VELOCITY_SIGMA=1, S_SAFE_DURATION=1,
     S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1, S_MAX_REJECTIONS=1,
+    S_LOG_MEASURED=1,  # 1: the log has MEASURED_COLUMNS after LOG_COLUMNS (maresim.sim.tables.logs_measured)
 )
 publish(globals(), SETTINGS.offsets)
 SETTINGS_SIZE = SETTINGS.size
@@ -193,7 +195,8 @@ RUN = Layout(
     R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4, R_FILTER=4, R_COVARIANCE=16,
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
-    R_SNAPSHOT=1 + 12 + 4 + 16,  # after each call: the next tick's time, true state, filter state, covariance
+    # after each call: the next tick's time, true state, what the controllers read at it, filter state, covariance
+    R_SNAPSHOT=1 + 12 + 12 + 4 + 16,
     R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
 publish(globals(), RUN.offsets)
@@ -210,19 +213,26 @@ PARAMS_SIZES = (VEHICLE_SIZE, VEHICLE_SIZE, CONTROLLER_SIZE, SETTINGS_SIZE)
 TABLES_HEADER = VEHICLE_SIZE + VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE
 
 
+@kernel
+def log_width(settings):
+    """Columns of a row of the run's log: LOG_COLUMNS, and MEASURED_COLUMNS with S_LOG_MEASURED."""
+    return LOG_WIDTH + MEASURED_WIDTH if settings[S_LOG_MEASURED] == 1.0 else LOG_WIDTH
+
+
 def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray, ...]:
     """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
     plant's state at R_STATE), then the latency history (a row per tick of latency, and two; stored column
     block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
-    NaN for a leg never started), then the log (``log_rows`` x LOG_WIDTH; the loop writes every column of
+    NaN for a leg never started), then the log (``log_rows`` x log_width; the loop writes every column of
     every row it keeps). Returned with its views of the state, the history, the legs' times and the log."""
     rows = int(settings[S_LATENCY_TICKS]) + 2
+    width = log_width(settings)
     log_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
-    run = np.zeros(log_start + log_rows * LOG_WIDTH)
+    run = np.zeros(log_start + log_rows * width)
     history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
     leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:log_start].reshape((legs, 3))
     leg_times[:] = np.nan
-    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, LOG_WIDTH))
+    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, width))
 
 
 @kernel
@@ -247,14 +257,41 @@ def start_run(state, settings, run, history, leg_times):
     _snapshot(run, state, 0.0)
 
 
+#: Where R_SNAPSHOT holds what the controllers read (see _snapshot_measured), and the filter's state.
+SNAPSHOT_MEASURED, SNAPSHOT_FILTER = R_SNAPSHOT + 13, R_SNAPSHOT + 25
+
+
 @kernel
 def _snapshot(run, state, t):
-    """R_SNAPSHOT: what Simulation.state shows, in one block (one read from Python)."""
+    """R_SNAPSHOT: what Simulation.state shows, in one block (one read from Python); its measured block is
+    _snapshot_measured's."""
     run[R_SNAPSHOT] = t
     for i in range(12):
         run[R_SNAPSHOT + 1 + i] = state[i]
     for i in range(20):  # the filter's state and covariance follow each other in RUN
-        run[R_SNAPSHOT + 13 + i] = run[R_FILTER + i]
+        run[SNAPSHOT_FILTER + i] = run[R_FILTER + i]
+
+
+@kernel
+def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
+    """R_SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
+    navigation state before that tick's fixes and velocity samples: instruments as measure() reads them, x, y
+    from the filter and u, v, w from the estimator's model with positioning, else the truth). A run that has
+    ended (not ``going``) flies no next tick: the block is what its last tick read (``nav``), as its last row."""
+    measured = view(run, SNAPSHOT_MEASURED, 12)
+    if not going:
+        for i in range(12):
+            measured[i] = nav[i]
+        return
+    measure(state, tick, instruments, measured)
+    if positioning:
+        measured[0], measured[1] = run[R_FILTER], run[R_FILTER + 1]
+        for i in range(3):
+            measured[6 + i] = run[R_MODEL_STATE + 6 + i]
+    else:
+        measured[0], measured[1] = state[0], state[1]
+        for i in range(3):
+            measured[6 + i] = state[6 + i]
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
@@ -311,7 +348,9 @@ def run_ticks(first, count, inputs, run):
     # the last leg's end when max_time came (no read of the view follows it), leaving that end NaN
     leg_times_at = RUN_SIZE + history_rows * HISTORY_WIDTH
     log_start = RUN_SIZE + history_rows * HISTORY_WIDTH + legs.shape[0] * 3
-    log = view(run, log_start, ((run.shape[0] - log_start) // LOG_WIDTH, LOG_WIDTH))
+    width = log_width(settings)
+    log = view(run, log_start, ((run.shape[0] - log_start) // width, width))
+    logs_measured = settings[S_LOG_MEASURED] == 1.0
     step, steps = settings[S_STEP], int(settings[S_STEPS])
     period = step * steps
     ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
@@ -382,6 +421,9 @@ def run_ticks(first, count, inputs, run):
             for i in range(3):
                 nav[6 + i] = state[6 + i]
                 nav_current[i] = current[i]
+        if logs_measured:  # what the controllers read this tick (the final row's too)
+            for i in range(12):
+                row[C_X_MEAS + i] = nav[i]
         # supervisor
         if verdict == SAFE:
             if nav[2] > settings[S_MAX_DEPTH]:
@@ -461,6 +503,7 @@ def run_ticks(first, count, inputs, run):
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
     _snapshot(run, state, run[R_TICK] * period)
+    _snapshot_measured(run, state, int(run[R_TICK]), instruments, positioning, nav, status == RUN_GOING)
     run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
     run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
     run[R_REJECTIONS], run[R_NEXT_VELOCITY] = rejections, next_velocity

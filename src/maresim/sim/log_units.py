@@ -1,4 +1,4 @@
-"""The unit of every column of the tick log (maresim.sim.closed_loop.LOG_COLUMNS), SI and radians.
+"""The unit of every column of the tick log (maresim.sim.tables.LOG_COLUMNS and MEASURED_COLUMNS), SI and radians.
 
 ``""`` marks a column without a unit: a leg index, a flag, or a categorical column (its labels are in
 maresim.sim.closed_loop.LOG_CATEGORIES); ``"1"`` a dimensionless number. The Lyapunov functions are
@@ -6,6 +6,8 @@ maresim.sim.closed_loop.LOG_CATEGORIES); ``"1"`` a dimensionless number. The Lya
 """
 
 from __future__ import annotations
+
+from .tables import MEASURED_COLUMNS, STATE_COLUMNS
 
 _COLUMNS_BY_UNIT = {
     "s": ("t",),
@@ -19,5 +21,11 @@ _COLUMNS_BY_UNIT = {
     "1": ("fix_innovation",),
     "": ("leg", "horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "fix_outlier", "supervisor"),
 }
-#: Column name -> unit.
+#: Column name -> unit; a measured column (MEASURED_COLUMNS, logged with noisy [sensors]) has its state's unit.
 LOG_UNITS: dict[str, str] = {name: unit for unit, names in _COLUMNS_BY_UNIT.items() for name in names}
+LOG_UNITS.update({measured: LOG_UNITS[name] for name, measured in zip(STATE_COLUMNS, MEASURED_COLUMNS)})
+
+
+def units_of(columns: tuple[str, ...]) -> dict[str, str]:
+    """The units of a log of ``columns``, in LOG_UNITS' order (a run's provenance lists its own columns)."""
+    return {name: unit for name, unit in LOG_UNITS.items() if name in columns}

@@ -3,12 +3,19 @@ history. Plain Python, so that sizing a run at validation does not load the comp
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..layout import Layout
 
+if TYPE_CHECKING:
+    from ..sensing.records import Sensors
+
+#: The plant's pose (NED) and velocity through the water, in the plant's order: the true state's columns.
+STATE_COLUMNS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 #: The log's columns, in order: one row per controller tick (SI units, radians; README "The main job").
 LOG_COLUMNS = (
     "t", "leg", "horizontal_mode", "vertical_mode",
-    "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+    *STATE_COLUMNS,
     "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
     "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
     "f_port", "f_starboard", "f_fore", "f_aft",
@@ -18,6 +25,24 @@ LOG_COLUMNS = (
     "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier", "supervisor",
 )
 LOG_WIDTH = len(LOG_COLUMNS)
+#: The navigation state the controllers read each tick, one column per column of STATE_COLUMNS (``z_meas`` is
+#: the depth they read): x, y the estimate with [positioning] (else the truth), depth, attitude and rates with
+#: the noise and bias of [sensors], u, v, w the estimator's model with [positioning] (else the truth). The log
+#: has them after LOG_COLUMNS only when [sensors] adds noise or bias (log_columns).
+MEASURED_COLUMNS = tuple(f"{name}_meas" for name in STATE_COLUMNS)
+MEASURED_WIDTH = len(MEASURED_COLUMNS)
+
+
+def logs_measured(sensors: Sensors) -> bool:
+    """Whether the log of a mission with these ``[sensors]`` has MEASURED_COLUMNS: when depth, attitude or
+    rates add noise or bias. Otherwise the controllers read the true z ... r, and x, y and u, v, w are the
+    truth or, with [positioning], the estimate the log already has (x_est, y_est): the log stays as it was."""
+    return not sensors.instruments_exact
+
+
+def log_columns(sensors: Sensors) -> tuple[str, ...]:
+    """The columns of the log of a mission with these ``[sensors]`` (see logs_measured)."""
+    return LOG_COLUMNS + MEASURED_COLUMNS if logs_measured(sensors) else LOG_COLUMNS
 
 #: Columns of a row of the estimator's latency history (stored block by block: closed_loop.new_run):
 #: the true position at the tick, the filter's state and covariance before it, and the water velocity
