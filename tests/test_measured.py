@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import maresim
-from maresim.flight.simulation import MEASURED_FIELDS, STATE_FIELDS
+from maresim.flight.simulation import STATE_FIELDS
+from maresim.sim import closed_loop
 from maresim.sim.tables import LOG_COLUMNS, MEASURED_COLUMNS
 
 
@@ -76,21 +77,31 @@ def test_without_noise_the_log_keeps_its_columns_and_the_state_reads_the_truth(s
     """Exact instruments (no [sensors], or only a velocity sensor, or positioning alone): the log has exactly
     its columns of before (no *_meas: the golden logs stay as they were), and at every tick Simulation.state's
     measured depth, attitude and rates are the true ones bit for bit; x, y are the truth, or the estimate
-    (x_est, y_est) with positioning; u, v, w the truth without positioning.
+    (x_est, y_est) with positioning; u, v, w the truth, or with positioning the estimator's model's.
 
     Planted and caught: the snapshot's x, y read from the filter without positioning (the filter starts at the
-    start and does not move); the columns logged whatever the sensors (63 columns)."""
-    states, result = stepped(mission(**sections))
-    assert tuple(result.log.columns) == LOG_COLUMNS
+    start and does not move); the columns logged whatever the sensors (63 columns); with positioning, the state's
+    u, v, w read from the truth (the loop's controllers read the estimator's model's, in the run vector)."""
+    sim = maresim.Simulation(mission(**sections))
     positioning = "positioning" in sections
-    for state in states:
+    states, model_apart = [], 0.0
+    while True:
+        state = sim.state
+        states.append(state)
         truth = dict(zip(STATE_FIELDS, state[1:13]))
-        measured = dict(zip(STATE_FIELDS, state.measured))
         expected = {**truth, **({"x": state.x_est, "y": state.y_est} if positioning else {})}
-        names = [name for name in STATE_FIELDS if not (positioning and name in ("u", "v", "w"))]
-        assert [measured[name] for name in names] == [expected[name] for name in names]
+        if positioning:  # the estimator's own velocity model, as the loop keeps it in the run for the next tick
+            model = sim._run[closed_loop.R_MODEL_STATE + 6:closed_loop.R_MODEL_STATE + 9].tolist()
+            expected.update(zip(("u", "v", "w"), model))
+            model_apart = max(model_apart, abs(model[0] - truth["u"]))
+        assert list(state.measured) == [expected[name] for name in STATE_FIELDS]
         assert [getattr(state, f"{name}_meas") for name in STATE_FIELDS] == list(state.measured)
+        if sim.done:
+            break
+        sim.step()
+    assert tuple(sim.result().log.columns) == LOG_COLUMNS
     assert states[-1].x > 10.0  # the vehicle moved: a snapshot frozen at the start would fail
+    assert model_apart > 1e-6 if positioning else model_apart == 0.0  # the model's u is not the true one
 
 
 @pytest.mark.parametrize("positioning", [False, True], ids=["true_position", "positioning"])

@@ -36,7 +36,7 @@ from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
-from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns
+from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns, logs_measured
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
 STATE_FIELDS = STATE_COLUMNS
@@ -64,15 +64,10 @@ class SimulationState(tuple):
     __slots__ = ()
 
     def _covariance_sigma(self, diagonal: int) -> float:
-        if len(self) == _MEASURED_END:
+        if len(self) < _ESTIMATE_END:
             raise AttributeError(f"{'sigma_x' if diagonal == 0 else 'sigma_y'}: this mission has no [positioning]; "
                                  f"its controllers read the true position")
-        return math.sqrt(self[_MEASURED_END + 4 + diagonal])
-
-    @property
-    def measured(self) -> tuple[float, ...]:
-        """What the controllers read at ``t``: x, y, z, phi, theta, psi, u, v, w, p, q, r (MEASURED_FIELDS)."""
-        return self[_TRUTH_END:_MEASURED_END]
+        return math.sqrt(self[_TRUTH_END + 4 + diagonal])
 
     def __repr__(self) -> str:
         fields = ", ".join(f"{name}={getattr(self, name):.4g}" for name in ("t", *STATE_FIELDS))
@@ -81,28 +76,68 @@ class SimulationState(tuple):
 
 def _estimate_field(name: str, index: int) -> property:
     def read(self: SimulationState) -> float:
-        if len(self) == _MEASURED_END:
+        if len(self) < _ESTIMATE_END:
             raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true position")
         return self[index]
 
     return property(read, doc=f"estimated {name}")
 
 
-#: Where the fields sit in a SimulationState (R_SNAPSHOT): t, the true state, what the controllers read, then
-#: the filter's state and covariance (with positioning).
+#: Where the fields sit in R_SNAPSHOT: t, the true state, the filter's state and covariance, what the
+#: controllers read (a SimulationState holds the part of it its mission needs: _STATE_READINGS).
 _TRUTH_END = 1 + len(STATE_FIELDS)
-_MEASURED_END = _TRUTH_END + len(MEASURED_FIELDS)
-assert C.SNAPSHOT_MEASURED - C.R_SNAPSHOT == _TRUTH_END and C.SNAPSHOT_FILTER - C.R_SNAPSHOT == _MEASURED_END
+_ESTIMATE_END = _TRUTH_END + 4 + 16
+assert C.SNAPSHOT_FILTER - C.R_SNAPSHOT == _TRUTH_END and C.SNAPSHOT_MEASURED - C.R_SNAPSHOT == _ESTIMATE_END
+_TRUTH_AT = tuple(range(1, _TRUTH_END))
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
     setattr(SimulationState, _name, property(operator.itemgetter(1 + _index), doc=f"true {_name}"))
-for _index, _name in enumerate(MEASURED_FIELDS):
-    setattr(SimulationState, _name, property(operator.itemgetter(_TRUTH_END + _index),
-                                             doc=f"{STATE_FIELDS[_index]} as the controllers read it"))
 for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
-    setattr(SimulationState, _name, _estimate_field(_name, _MEASURED_END + _index))
+    setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
 SimulationState.sigma_y = property(lambda self: self._covariance_sigma(5), doc="1-sigma of y_est (m)")
+
+
+def _measured_fields(cls: type, at: Sequence[int]) -> type:
+    """Give ``cls`` its ``measured`` and ``x_meas`` ... ``r_meas``, read at ``at`` (12 positions of the tuple)."""
+    cls.measured = property(operator.itemgetter(*at), doc="what the controllers read at t: x, y, z, phi, theta, "
+                                                          "psi, u, v, w, p, q, r (MEASURED_FIELDS)")
+    for name, field, index in zip(MEASURED_FIELDS, STATE_FIELDS, at):
+        setattr(cls, name, property(operator.itemgetter(index), doc=f"{field} as the controllers read it"))
+    return cls
+
+
+_measured_fields(SimulationState, _TRUTH_AT)  # exact instruments, no positioning: they read the truth
+
+
+def _state_reading(noisy: bool, positioning: bool) -> tuple[str, tuple[int, ...]]:
+    """How Simulation.state reads R_SNAPSHOT for a mission whose instruments are ``noisy`` (logs_measured) and
+    which has ``positioning``: a struct format whose pad bytes skip the slots the mission does not need (a float
+    read costs some 12 ns, and a user's loop reads the state every tick), and where the 12 values the controllers
+    read are in the tuple read."""
+    double = struct.calcsize("d")
+    if not noisy and not positioning:  # t and the truth, which is what the controllers read
+        return f"{_TRUTH_END}d", _TRUTH_AT
+    if not positioning:  # t, the truth, (not the filter), what the controllers read
+        return f"{_TRUTH_END}d{20 * double}x12d", tuple(range(_TRUTH_END, _TRUTH_END + 12))
+    if not noisy:  # t, the truth, the filter, and of the rest u, v, w (the model's): x, y are the filter's, the
+        # attitude, depth and rates the truth
+        return f"{_ESTIMATE_END}d{6 * double}x3d", (_TRUTH_END, _TRUTH_END + 1, *_TRUTH_AT[2:6], _ESTIMATE_END,
+                                                     _ESTIMATE_END + 1, _ESTIMATE_END + 2, *_TRUTH_AT[9:12])
+    return f"{_ESTIMATE_END + 12}d", tuple(range(_ESTIMATE_END, _ESTIMATE_END + 12))  # the whole block
+
+
+def _state_class(at: tuple[int, ...]) -> type:
+    if at == _TRUTH_AT:
+        return SimulationState
+    return _measured_fields(type("SimulationState", (SimulationState,), {"__slots__": ()}), at)
+
+
+#: (noisy instruments, positioning) -> (the struct format of R_SNAPSHOT, the class of the state read).
+_STATE_READINGS = {(noisy, positioning): (reading[0], _state_class(reading[1]))
+                   for noisy in (False, True) for positioning in (False, True)
+                   for reading in [_state_reading(noisy, positioning)]}
+assert C.RUN.widths["R_SNAPSHOT"] == _ESTIMATE_END + 12
 _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
@@ -184,10 +219,10 @@ class Simulation:
         self._words = memoryview(self._run)
         self._external = self._words[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
-        shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else _MEASURED_END
+        shown, self._state_class = _STATE_READINGS[logs_measured(mission.sensors), self._positioning]
         # R_SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
         # none fills it for t = 0), read as one tuple of floats
-        self._snapshot = functools.partial(struct.Struct(f"{shown}d").unpack_from, self._words.cast("B"),
+        self._snapshot = functools.partial(struct.Struct(shown).unpack_from, self._words.cast("B"),
                                            C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
@@ -238,7 +273,7 @@ class Simulation:
     @property
     def state(self) -> SimulationState:
         """A snapshot of the state at the next tick (see SimulationState)."""
-        return SimulationState(self._snapshot())
+        return self._state_class(self._snapshot())
 
     @property
     def rows(self) -> int:

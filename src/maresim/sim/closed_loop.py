@@ -195,8 +195,8 @@ RUN = Layout(
     R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4, R_FILTER=4, R_COVARIANCE=16,
     R_ZERO_CURRENT_TIMES=1, R_ZERO_CURRENT=3,
     R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
-    # after each call: the next tick's time, true state, what the controllers read at it, filter state, covariance
-    R_SNAPSHOT=1 + 12 + 12 + 4 + 16,
+    # after each call: the next tick's time, true state, filter state, covariance, what the controllers read at it
+    R_SNAPSHOT=1 + 12 + 4 + 16 + 12,
     R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
 )
 publish(globals(), RUN.offsets)
@@ -257,8 +257,8 @@ def start_run(state, settings, run, history, leg_times):
     _snapshot(run, state, 0.0)
 
 
-#: Where R_SNAPSHOT holds what the controllers read (see _snapshot_measured), and the filter's state.
-SNAPSHOT_MEASURED, SNAPSHOT_FILTER = R_SNAPSHOT + 13, R_SNAPSHOT + 25
+#: Where R_SNAPSHOT holds the filter's state (and covariance), and what the controllers read (_snapshot_measured).
+SNAPSHOT_FILTER, SNAPSHOT_MEASURED = R_SNAPSHOT + 13, R_SNAPSHOT + 33
 
 
 @kernel
@@ -503,7 +503,8 @@ def run_ticks(first, count, inputs, run):
         tick += 1
     run[R_TICK] = tick + 1 if status != RUN_GOING else tick
     _snapshot(run, state, run[R_TICK] * period)
-    _snapshot_measured(run, state, int(run[R_TICK]), instruments, positioning, nav, status == RUN_GOING)
+    if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read
+        _snapshot_measured(run, state, int(run[R_TICK]), instruments, positioning, nav, status == RUN_GOING)
     run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
     run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
     run[R_REJECTIONS], run[R_NEXT_VELOCITY] = rejections, next_velocity

@@ -35,8 +35,9 @@ MEASURED_WIDTH = len(MEASURED_COLUMNS)
 
 def logs_measured(sensors: Sensors) -> bool:
     """Whether the log of a mission with these ``[sensors]`` has MEASURED_COLUMNS: when depth, attitude or
-    rates add noise or bias. Otherwise the controllers read the true z ... r, and x, y and u, v, w are the
-    truth or, with [positioning], the estimate the log already has (x_est, y_est): the log stays as it was."""
+    rates add noise or bias. Otherwise the controllers read the true depth, attitude and rates, and the log
+    stays as it was (the golden logs): without [positioning] every column would repeat the truth, and with it
+    the x, y read are the log's x_est, y_est (their u, v, w, the estimator's model's, are in Simulation.state)."""
     return not sensors.instruments_exact
 
 
