@@ -53,7 +53,7 @@ def test_the_logged_measurements_carry_the_missions_noise_and_bias():
     velocity sensor) are the truth exactly. The columns have their state's units in the log's attrs.
 
     Planted and caught: the measured columns logged from the true state (no noise: mean 0, spread 0); the attitude's
-    noise applied in degrees (57 times the spread); the rates' bias taken for the attitude's (mean off by 29 sigma /
+    noise applied in degrees (57 times the spread); the rates' bias taken for the attitude's (mean off by 110 sigma /
     sqrt(n) of the attitude)."""
     log = maresim.fly(mission(max_time=120.0, sensors=NOISY)).log
     n = len(log)
