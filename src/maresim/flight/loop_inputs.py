@@ -15,6 +15,7 @@ from ..sensing.draws import SensorDraws, sensor_streams
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
 from ..sim.plant_settings import PlantSettings
+from ..sim.tables import logs_measured
 
 #: How long the safe action may last after an abort before the run ends (s).
 SAFE_ACTION_DURATION = 300.0
@@ -47,6 +48,7 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
         S_VELOCITY_GROUND=float(velocity.reference == "ground"),
         S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
         S_INITIAL_ERROR_Y=draws.initial_error[1],
+        S_LOG_MEASURED=float(logs_measured(mission.sensors)),
     )
 
 

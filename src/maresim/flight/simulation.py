@@ -36,11 +36,14 @@ from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
+from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns, logs_measured
 from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings
 from .mission_result import result_of
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
-STATE_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+STATE_FIELDS = STATE_COLUMNS
+#: What the controllers read, field by field (``z_meas``: the depth they read), named as the log's columns.
+MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
@@ -48,17 +51,24 @@ REFERENCE_SLOTS = {"u": C.E_U, "r": C.E_R, "w": C.E_W, "q": C.E_Q}
 
 
 class SimulationState(tuple):
-    """The state at time ``t``: the true pose and velocity (``x`` ... ``r``, SI units and radians) and,
-    with positioning on, the navigation estimate (``x_est``, ``y_est``, ``current_x_est``,
-    ``current_y_est``, ``sigma_x``, ``sigma_y``). A snapshot (a tuple of floats): later steps leave it as
-    it is. Asking for an estimate of a mission without positioning is an AttributeError."""
+    """The state at time ``t``: the true pose and velocity (``x`` ... ``r``, SI units and radians); what the
+    controllers read at ``t`` (``measured``, the 12 of them in the same order, or one by one ``x_meas`` ...
+    ``r_meas``: x, y the estimate with positioning, else the truth; depth, attitude and rates with the noise and
+    bias of [sensors]; u, v, w the estimator's model with positioning, else the truth); and, with positioning
+    on, the navigation estimate (``x_est``, ``y_est``, ``current_x_est``, ``current_y_est``, ``sigma_x``,
+    ``sigma_y``). A snapshot (a tuple of floats): later steps leave it as it is. Asking for an estimate of a
+    mission without positioning is an AttributeError.
+
+    ``measured`` is the row the log holds for tick ``t`` (its ``*_meas`` columns, logged when [sensors] adds
+    noise or bias), except that with positioning a fix or a velocity sample arriving at ``t`` corrects x, y
+    (and u, v) during the next step: the state shows the filter's prediction before it, as ``x_est`` does."""
 
     __slots__ = ()
 
     def _covariance_sigma(self, axis: int) -> float:
-        if len(self) == _TRUTH_END:
+        if len(self) < _ESTIMATE_END:
             raise AttributeError(f"{'sigma_x' if axis == 0 else 'sigma_y'}: this mission has no [positioning]; "
-                                 f"its controllers read the true state")
+                                 f"its controllers read the true position")
         return math.sqrt(self[_TRUTH_END + 4 + axis])
 
     def __repr__(self) -> str:
@@ -68,16 +78,20 @@ class SimulationState(tuple):
 
 def _estimate_field(name: str, index: int) -> property:
     def read(self: SimulationState) -> float:
-        if len(self) == _TRUTH_END:
-            raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true state")
+        if len(self) < _ESTIMATE_END:
+            raise AttributeError(f"{name}: this mission has no [positioning]; its controllers read the true position")
         return self[index]
 
     return property(read, doc=f"estimated {name}")
 
 
-#: Where the fields sit in a SimulationState: t, the true state, then the estimate (x, y, current x, current y)
-#: and its variances (x, y): closed_loop's R_SNAPSHOT.
+#: Where the fields sit in R_SNAPSHOT: t, the true state, the estimate (x, y, current x, current y) and its
+#: variances (x, y), what the controllers read (a SimulationState holds the part of it its mission needs:
+#: _STATE_READINGS).
 _TRUTH_END = 1 + len(STATE_FIELDS)
+_ESTIMATE_END = _TRUTH_END + 4 + 2
+assert C.SNAPSHOT_FILTER - C.R_SNAPSHOT == _TRUTH_END and C.SNAPSHOT_MEASURED - C.R_SNAPSHOT == _ESTIMATE_END
+_TRUTH_AT = tuple(range(1, _TRUTH_END))
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
     setattr(SimulationState, _name, property(operator.itemgetter(1 + _index), doc=f"true {_name}"))
@@ -85,6 +99,48 @@ for _index, _name in enumerate(ESTIMATE_FIELDS[:4]):
     setattr(SimulationState, _name, _estimate_field(_name, _TRUTH_END + _index))
 SimulationState.sigma_x = property(lambda self: self._covariance_sigma(0), doc="1-sigma of x_est (m)")
 SimulationState.sigma_y = property(lambda self: self._covariance_sigma(1), doc="1-sigma of y_est (m)")
+
+
+def _measured_fields(cls: type, at: Sequence[int]) -> type:
+    """Give ``cls`` its ``measured`` and ``x_meas`` ... ``r_meas``, read at ``at`` (12 positions of the tuple)."""
+    cls.measured = property(operator.itemgetter(*at), doc="what the controllers read at t: x, y, z, phi, theta, "
+                                                          "psi, u, v, w, p, q, r (MEASURED_FIELDS)")
+    for name, field, index in zip(MEASURED_FIELDS, STATE_FIELDS, at):
+        setattr(cls, name, property(operator.itemgetter(index), doc=f"{field} as the controllers read it"))
+    return cls
+
+
+_measured_fields(SimulationState, _TRUTH_AT)  # exact instruments, no positioning: they read the truth
+
+
+def _state_reading(noisy: bool, positioning: bool) -> tuple[str, tuple[int, ...]]:
+    """How Simulation.state reads R_SNAPSHOT for a mission whose instruments are ``noisy`` (logs_measured) and
+    which has ``positioning``: a struct format whose pad bytes skip the slots the mission does not need (a float
+    read costs some 12 ns, and a user's loop reads the state every tick), and where the 12 values the controllers
+    read are in the tuple read."""
+    double = struct.calcsize("d")
+    if not noisy and not positioning:  # t and the truth, which is what the controllers read
+        return f"{_TRUTH_END}d", _TRUTH_AT
+    if not positioning:  # t, the truth, (not the filter), what the controllers read
+        return f"{_TRUTH_END}d{(_ESTIMATE_END - _TRUTH_END) * double}x12d", tuple(range(_TRUTH_END, _TRUTH_END + 12))
+    if not noisy:  # t, the truth, the filter, and of the rest u, v, w (the model's): x, y are the filter's, the
+        # attitude, depth and rates the truth
+        return f"{_ESTIMATE_END}d{6 * double}x3d", (_TRUTH_END, _TRUTH_END + 1, *_TRUTH_AT[2:6], _ESTIMATE_END,
+                                                     _ESTIMATE_END + 1, _ESTIMATE_END + 2, *_TRUTH_AT[9:12])
+    return f"{_ESTIMATE_END + 12}d", tuple(range(_ESTIMATE_END, _ESTIMATE_END + 12))  # the whole block
+
+
+def _state_class(at: tuple[int, ...]) -> type:
+    if at == _TRUTH_AT:
+        return SimulationState
+    return _measured_fields(type("SimulationState", (SimulationState,), {"__slots__": ()}), at)
+
+
+#: (noisy instruments, positioning) -> (the struct format of R_SNAPSHOT, the class of the state read).
+_STATE_READINGS = {(noisy, positioning): (reading[0], _state_class(reading[1]))
+                   for noisy in (False, True) for positioning in (False, True)
+                   for reading in [_state_reading(noisy, positioning)]}
+assert C.RUN.widths["R_SNAPSHOT"] == _ESTIMATE_END + 12
 _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
@@ -150,6 +206,8 @@ class Simulation:
         buffer_rows = ticks if log_rows is None else max(1, min(int(log_rows), ticks))
         self._run, self._state, history, self._leg_times, self._log = C.new_run(settings_vector, len(mission.legs),
                                                                                 buffer_rows)
+        #: The log's columns: LOG_COLUMNS, and the measured ones when [sensors] adds noise (sim.tables.log_columns)
+        self.log_columns = log_columns(mission.sensors)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
@@ -162,9 +220,10 @@ class Simulation:
         self._words = memoryview(self._run)
         self._external = self._words[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
-        shown = C.RUN.widths["R_SNAPSHOT"] if self._positioning else 1 + len(STATE_FIELDS)
-        # R_SNAPSHOT, refreshed by every call of run_ticks, read as one tuple of floats
-        self._snapshot = functools.partial(struct.Struct(f"{shown}d").unpack_from, self._words.cast("B"),
+        shown, self._state_class = _STATE_READINGS[logs_measured(mission.sensors), self._positioning]
+        # R_SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
+        # none fills it for t = 0), read as one tuple of floats
+        self._snapshot = functools.partial(struct.Struct(shown).unpack_from, self._words.cast("B"),
                                            C.R_SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
@@ -215,7 +274,7 @@ class Simulation:
     @property
     def state(self) -> SimulationState:
         """A snapshot of the state at the next tick (see SimulationState)."""
-        return SimulationState(self._snapshot())
+        return self._state_class(self._snapshot())
 
     @property
     def rows(self) -> int:
@@ -301,7 +360,7 @@ class Simulation:
                 rows = int(run[C.R_ROWS]) - first
             finally:
                 self._release()
-            yield first, TickLog(columns=C.LOG_COLUMNS, data=self._log[:rows], categories=C.LOG_CATEGORIES)
+            yield first, TickLog(columns=self.log_columns, data=self._log[:rows], categories=C.LOG_CATEGORIES)
 
     def result(self):
         """What was flown, as :func:`maresim.flight.mission_run.fly` returns it (the same type and contents);
@@ -323,7 +382,8 @@ class Simulation:
 
     def _whole_log(self) -> TickLog:
         """Every tick flown so far, of a Simulation that holds its whole log (no ``log_rows``)."""
-        return TickLog(columns=C.LOG_COLUMNS, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
+        return TickLog(columns=self.log_columns, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)
 
 
-__all__ = ["Simulation", "SimulationInUseError", "SimulationState", "STATE_FIELDS", "ESTIMATE_FIELDS"]
+__all__ = ["Simulation", "SimulationInUseError", "SimulationState", "STATE_FIELDS", "MEASURED_FIELDS",
+           "ESTIMATE_FIELDS"]
