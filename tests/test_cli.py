@@ -151,7 +151,8 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
 
     endurance = {f"endurance_{seconds}_{what}": value for seconds in (600, 3600, 6000, 36000)
                  for what, value in (("seconds", seconds / 5000.0), ("peak_mib", 300.0), ("log_mb", seconds / 130.0))}
-    endurance.update(endurance_marginal_real_time_factor=5400.0, endurance_sweep_runs=20,
+    endurance.update(endurance_marginal_real_time_factor=5400.0, endurance_positioning_marginal_real_time_factor=3100.0,
+                     endurance_sweep_runs=20,
                      endurance_sweep_seconds=60.0, endurance_sweep_peak_mib_worker=210.0)
     ran = []
 
