@@ -17,8 +17,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/maresim run --out runs/tour
 
+# Two pytest-xdist workers (a machine of 2 cores), each given whole test files (--dist loadfile) so that a file's
+# module fixtures fly once; tests/conftest.py warms the numba cache before the workers start.
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/maresim bench

@@ -270,12 +270,15 @@ def _children(pid: int) -> set[int]:
 
 
 def _alive(pid: int) -> bool:
-    """Whether ``pid`` is a live process (a zombie has exited: only its exit status is left)."""
+    """Whether ``pid`` is a live process: one of its threads has not exited (a zombie has: only its exit status
+    is left). Its main thread alone is not enough: killed, it is a zombie while the other threads still exit,
+    holding the process's files (its folder's lock) until the last is gone."""
     try:
-        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+        states = [(task / "stat").read_text().rpartition(")")[2].split()[0]
+                  for task in Path(f"/proc/{pid}/task").iterdir()]
     except (FileNotFoundError, ProcessLookupError):
         return False
-    return state not in ("Z", "X")
+    return any(state not in ("Z", "X") for state in states)
 
 
 def test_a_sweep_never_starts_more_workers_than_runs(tmp_path):
