@@ -3,9 +3,12 @@ cache warmed once, before the first test, by two processes at once (the closed l
 
 from __future__ import annotations
 
+import fcntl
 import os
 import subprocess
 import sys
+import tempfile
+import threading
 
 import pytest
 
@@ -71,19 +74,71 @@ WARM_UP = {
 }
 
 
+#: The file the controller holds locked while the cache warms (the environment carries it to xdist's workers).
+WARM_LOCK = "MARESIM_TEST_WARM_LOCK"
+_warming: dict = {}
+
+
 def pytest_sessionstart(session):
-    """Warm the numba cache before any test runs: on a fresh clone (CI) compiling takes about a minute of CPU,
-    which one process would spend in whichever test flies first. Two processes compile the two halves side by
-    side; then every test (and every pytest-xdist worker, which starts after this hook of the controller) loads
-    the kernels from the cache instead of compiling them: no two workers compile the same kernel at once (numba
-    writes its index without a lock: two signatures of one kernel saved at once could lose one or swap their
-    files). On a warm cache this costs two interpreters' start (~2 s of CPU, side by side)."""
-    if hasattr(session.config, "workerinput") or session.config.option.collectonly:  # an xdist worker: warmed
+    """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
+    Two processes compile the two halves side by side (the controller's, before xdist starts its workers); the
+    tests start at once, and the first call of a kernel that is not compiled yet, in any test process, waits for
+    the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so no two processes
+    compile one kernel at once (numba writes its index without a lock: two signatures of one kernel saved at once
+    could lose one or swap their files), and the tests that fly nothing never wait. On a warm cache this costs
+    two interpreters' start (~2 s of CPU, side by side)."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: its controller is warming the cache
+        _wait_before_compiling(lambda: _wait_for_lock(os.environ[WARM_LOCK]))
         return
+    if session.config.option.collectonly:
+        return
+    lock = tempfile.NamedTemporaryFile(prefix="maresim-warm-", suffix=".lock")
+    fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+    os.environ[WARM_LOCK] = lock.name
     processes = {name: subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         text=True, env=os.environ.copy())
                  for name, code in WARM_UP.items()}
-    for name, process in processes.items():
-        output, _ = process.communicate()
-        if process.returncode != 0:
-            raise pytest.UsageError(f"tests/conftest.py: warming the numba cache ({name}) failed:\n{output}")
+    done = threading.Event()
+
+    def wait_and_unlock():
+        _warming["outputs"] = {name: (process.communicate()[0], process.returncode) for name, process in processes.items()}
+        fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+        done.set()
+
+    _warming.update(lock=lock, thread=threading.Thread(target=wait_and_unlock, name="numba-warm-up", daemon=True))
+    _warming["thread"].start()
+    _wait_before_compiling(done.wait)
+
+
+def _wait_for_lock(path: str) -> None:
+    with open(path) as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_SH)
+
+
+def _wait_before_compiling(wait) -> None:
+    """Make numba's first compile of a call (Dispatcher._compile_for_args) in this process ``wait()`` first."""
+    from numba.core.dispatcher import Dispatcher
+
+    compile_for_args = Dispatcher._compile_for_args
+    waited = threading.Event()
+
+    def waiting(self, *args, **kwargs):
+        if not waited.is_set():
+            wait()
+            waited.set()
+        return compile_for_args(self, *args, **kwargs)
+
+    Dispatcher._compile_for_args = waiting
+
+
+def pytest_sessionfinish(session):
+    """A warm-up that failed is said (the tests then compiled for themselves)."""
+    thread = _warming.get("thread")
+    if thread is None:
+        return
+    thread.join()
+    for name, (output, code) in _warming["outputs"].items():
+        if code != 0:
+            session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache ({name}) failed "
+                                                      f"(exit {code}):\n{output}", red=True)
+    _warming["lock"].close()
