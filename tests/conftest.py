@@ -98,16 +98,20 @@ def pytest_sessionstart(session):
     processes = {name: subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         text=True, env=os.environ.copy())
                  for name, code in WARM_UP.items()}
-    done = threading.Event()
+    finished = threading.Lock()
 
-    def wait_and_unlock():
-        _warming["outputs"] = {name: (process.communicate()[0], process.returncode) for name, process in processes.items()}
-        fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
-        done.set()
+    def finish():
+        with finished:
+            if "outputs" not in _warming:
+                _warming["outputs"] = {name: (process.communicate()[0], process.returncode)
+                                       for name, process in processes.items()}
+                fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
 
-    _warming.update(lock=lock, thread=threading.Thread(target=wait_and_unlock, name="numba-warm-up", daemon=True))
-    _warming["thread"].start()
-    _wait_before_compiling(done.wait)
+    _warming.update(lock=lock, finish=finish)
+    if session.config.pluginmanager.has_plugin("dsession"):  # the xdist controller: it runs no test, so a thread
+        threading.Thread(target=finish, name="numba-warm-up", daemon=True).start()  # unlocks as soon as it is done
+    else:  # the tests run in this process: no thread of ours among theirs (the CLI counts threads to pick a fork)
+        _wait_before_compiling(finish)
 
 
 def _wait_for_lock(path: str) -> None:
@@ -133,10 +137,10 @@ def _wait_before_compiling(wait) -> None:
 
 def pytest_sessionfinish(session):
     """A warm-up that failed is said (the tests then compiled for themselves)."""
-    thread = _warming.get("thread")
-    if thread is None:
+    finish = _warming.get("finish")
+    if finish is None:
         return
-    thread.join()
+    finish()
     for name, (output, code) in _warming["outputs"].items():
         if code != 0:
             session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache ({name}) failed "
