@@ -1,6 +1,14 @@
-"""Shared fixtures: the shipped vehicles and the idealised variants the invariance tests need."""
+"""Shared fixtures: the shipped vehicles and the idealised variants the invariance tests need; and the numba
+cache warmed once, before the first test, by two processes at once (the closed loop and the open loop)."""
 
 from __future__ import annotations
+
+import fcntl
+import os
+import subprocess
+import sys
+import tempfile
+import threading
 
 import pytest
 
@@ -41,3 +49,100 @@ def symmetric_mares():
 def conservative_mares():
     """MARES with D = 0 and g = 0: only inertia and Coriolis remain, so kinetic energy is conserved."""
     return load_vehicle("mares", overrides={**NO_RESTORING, **NO_DAMPING})
+
+
+#: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (the tour, as `maresim
+#: bench --cold` times it; ~75 s of CPU) and the open-loop plant (the benchmark's kernels; ~16 s). The two share
+#: rk4_step and advance_control_period, of one signature in the whole suite: both processes write the same entry
+#: then, each file replaced whole (numba writes a temporary and renames it), so either copy is a valid one.
+WARM_UP = {
+    "closed loop": "from maresim.flight.mission_run import fly\n"
+                   "from maresim.mission.loading import load_mission\n"
+                   "from maresim.missions import DEFAULT_MISSION\n"
+                   "fly(load_mission(DEFAULT_MISSION))\n",
+    "open loop": "import numpy as np\n"
+                 "from maresim.model.current import CurrentProfile\n"
+                 "from maresim.model.packed import pack_vehicle\n"
+                 "from maresim.model.plant import initial_state\n"
+                 "from maresim.model.vehicle_file import load_vehicle\n"
+                 "from maresim.sim.integrator import PlantSettings\n"
+                 "from maresim.sim.openloop import bare_plant_steps, piecewise_thrust, run_thrust_schedule\n"
+                 "params, settings, current = pack_vehicle(load_vehicle('mares')), PlantSettings(), CurrentProfile.constant()\n"
+                 "run_thrust_schedule(params, piecewise_thrust([(0.0, (3.0, 3.0, 1.0, 1.0))], 1.0, settings.control_period),"
+                 " settings=settings)\n"
+                 "bare_plant_steps(1, settings.step, initial_state(), np.ones(4), params, current.times, current.velocities)\n",
+}
+
+
+#: The file the controller holds locked while the cache warms (the environment carries it to xdist's workers).
+WARM_LOCK = "MARESIM_TEST_WARM_LOCK"
+_warming: dict = {}
+
+
+def pytest_sessionstart(session):
+    """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
+    Two processes compile the two halves side by side (the controller's, before xdist starts its workers); the
+    tests start at once, and the first call of a kernel that is not compiled yet, in any test process, waits for
+    the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so no two processes
+    compile one kernel at once (numba writes its index without a lock: two signatures of one kernel saved at once
+    could lose one or swap their files), and the tests that fly nothing never wait. On a warm cache this costs
+    two interpreters' start (~2 s of CPU, side by side)."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: its controller is warming the cache
+        _wait_before_compiling(lambda: _wait_for_lock(os.environ[WARM_LOCK]))
+        return
+    if session.config.option.collectonly:
+        return
+    lock = tempfile.NamedTemporaryFile(prefix="maresim-warm-", suffix=".lock")
+    fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+    os.environ[WARM_LOCK] = lock.name
+    processes = {name: subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        text=True, env=os.environ.copy())
+                 for name, code in WARM_UP.items()}
+    finished = threading.Lock()
+
+    def finish():
+        with finished:
+            if "outputs" not in _warming:
+                _warming["outputs"] = {name: (process.communicate()[0], process.returncode)
+                                       for name, process in processes.items()}
+                fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+
+    _warming.update(lock=lock, finish=finish)
+    if session.config.pluginmanager.has_plugin("dsession"):  # the xdist controller: it runs no test, so a thread
+        threading.Thread(target=finish, name="numba-warm-up", daemon=True).start()  # unlocks as soon as it is done
+    else:  # the tests run in this process: no thread of ours among theirs (the CLI counts threads to pick a fork)
+        _wait_before_compiling(finish)
+
+
+def _wait_for_lock(path: str) -> None:
+    with open(path) as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_SH)
+
+
+def _wait_before_compiling(wait) -> None:
+    """Make numba's first compile of a call (Dispatcher._compile_for_args) in this process ``wait()`` first."""
+    from numba.core.dispatcher import Dispatcher
+
+    compile_for_args = Dispatcher._compile_for_args
+    waited = threading.Event()
+
+    def waiting(self, *args, **kwargs):
+        if not waited.is_set():
+            wait()
+            waited.set()
+        return compile_for_args(self, *args, **kwargs)
+
+    Dispatcher._compile_for_args = waiting
+
+
+def pytest_sessionfinish(session):
+    """A warm-up that failed is said (the tests then compiled for themselves)."""
+    finish = _warming.get("finish")
+    if finish is None:
+        return
+    finish()
+    for name, (output, code) in _warming["outputs"].items():
+        if code != 0:
+            session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache ({name}) failed "
+                                                      f"(exit {code}):\n{output}", red=True)
+    _warming["lock"].close()
