@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import maresim
-from maresim.control.leg_blocks import DATA_ADDRESS, DATA_SIZE
+from maresim.control.leg_blocks import Leg
 from maresim.flight.mission_run import leg_tables
 from maresim.guidance import waypoints as W
 from maresim.guidance.rows import TURN_CHORDS
@@ -110,8 +110,8 @@ def test_a_200_row_survey_packs_every_row_after_the_first_leg():
     loaded = maresim.load_mission(_survey(100.0))
     table, data = leg_tables(loaded.mission.legs)
     first, survey = table
-    assert data[int(first[DATA_ADDRESS]):][:int(first[DATA_SIZE])].tolist() == np.ravel(SHORT).tolist()
-    points = data[int(survey[DATA_ADDRESS]):][:int(survey[DATA_SIZE])].reshape(-1, 2)
+    assert data[int(first[Leg.DATA_ADDRESS]):][:int(first[Leg.DATA_SIZE])].tolist() == np.ravel(SHORT).tolist()
+    points = data[int(survey[Leg.DATA_ADDRESS]):][:int(survey[Leg.DATA_SIZE])].reshape(-1, 2)
     assert len(points) == 2 * ROWS + (TURN_CHORDS - 1) * (ROWS - 1)
     for k in range(ROWS):
         start, end = _row_start(k), _row_start(k) + (LENGTH if k % 2 == 0 else -LENGTH) * np.array([1.0, 0.0])
@@ -128,7 +128,7 @@ def test_a_200_row_survey_flies_its_first_rows_switching_where_they_start():
     switched = {}
     while not simulation.done:
         simulation.step()
-        segment = int(simulation._run[C.R_MEMORY + W.SEGMENT])
+        segment = int(simulation._run[C.R_MEMORY + W.WaypointsMemory.SEGMENT])
         if simulation.leg == 1 and segment % (TURN_CHORDS + 1) == 0 and segment // (TURN_CHORDS + 1) not in switched:
             state = simulation.state
             switched[segment // (TURN_CHORDS + 1)] = np.array([state.x, state.y])

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from maresim.control.gains import load_gains, override_gains, pack_controller
-from maresim.control.leg_blocks import M_INT_Z
+from maresim.control.leg_blocks import Memory
 from maresim.control.velocity import horizontal_velocity_control
 from maresim.control.vertical_position import depth_reference
 from maresim.flight.mission_run import fly
@@ -133,7 +133,7 @@ def test_a_long_dive_leaves_the_depth_integral_at_zero_until_the_error_is_inside
         state = sim.state  # the state the tick's controllers read (exact sensors, no positioning)
         sim.step()
         errors.append((state.z - 20.0) / math.cos(state.theta))
-        integrals.append(sim._run[closed_loop.R_MEMORY + M_INT_Z])
+        integrals.append(sim._run[closed_loop.R_MEMORY + Memory.INT_Z])
     errors, integrals = np.array(errors[:-1]), np.array(integrals[:-1])  # the last tick only logs the end
     outside = np.abs(errors) > max_error
     assert outside.sum() >= 4000  # 4,769 ticks of saturation
@@ -162,23 +162,24 @@ def test_the_ilos_integral_starts_the_next_segment_as_the_current_across_it():
         state, before = sim.state, sim._run[memory].copy()
         sim.step()
         after = sim._run[memory]
-        if after[waypoints.SEGMENT] == 1.0:
+        if after[waypoints.WaypointsMemory.SEGMENT] == 1.0:
             break
-    assert after[waypoints.SEGMENT] == 1.0
+    assert after[waypoints.WaypointsMemory.SEGMENT] == 1.0
 
     def current_for(integral):  # u sin(beta), beta = atan(kappa y_int / Delta)
         return u * math.sin(math.atan(kappa * integral / lookahead))
 
-    assert current_for(before[waypoints.INT_PATH]) == pytest.approx(0.2, abs=1e-3)  # 0.2000
+    assert current_for(before[waypoints.WaypointsMemory.INT_PATH]) == pytest.approx(0.2, abs=1e-3)  # 0.2000
     # the transformation of docs/missions.md, then the switch's own tick of d(y_int)/dt on the new segment
-    across = current_for(before[waypoints.INT_PATH]) * math.cos(turn)
+    across = current_for(before[waypoints.WaypointsMemory.INT_PATH]) * math.cos(turn)
     carried = lookahead / kappa * math.tan(math.asin(across / u))
     x1, y1 = points[1]
     cross = -(state.x - x1) * math.sin(turn) + (state.y - y1) * math.cos(turn)
     offset = cross + kappa * carried
     expected = carried + PERIOD * lookahead * cross / (lookahead ** 2 + offset ** 2)
-    assert after[waypoints.INT_PATH] == pytest.approx(expected, rel=1e-9)
-    assert current_for(after[waypoints.INT_PATH]) == pytest.approx(0.2 * math.cos(turn), abs=1e-3)  # 0.1003
+    assert after[waypoints.WaypointsMemory.INT_PATH] == pytest.approx(expected, rel=1e-9)
+    assert current_for(after[waypoints.WaypointsMemory.INT_PATH]) == pytest.approx(0.2 * math.cos(turn),
+                                                                   abs=1e-3)  # 0.1003
 
 
 # --- 4. a thruster fault strikes the thruster the mission names ----------------------------------------

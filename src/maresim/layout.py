@@ -1,19 +1,63 @@
 """Declared layouts of the packed float vectors the compiled kernels read.
 
 The kernels read their parameters, memory and log rows as flat float64 arrays at compile-time
-offsets. A :class:`Layout` declares the fields of one such vector once, by name and width, in order;
-the offsets, the size and the names of the columns are generated from the declaration, so nobody
-types an offset. ``Layout.offsets`` gives module-level integer constants (numba reads those as
-compile-time constants), :meth:`Layout.pack` builds a vector and checks that every field is given
-exactly once with its width, and :meth:`Layout.view` reads one back by name.
+offsets. The fields of one such vector are declared once, by name and width, in order, as a
+:class:`Fields` class (an IntEnum written in the source, so editors and linters resolve
+``vehicle[VehicleParams.MASS]``): each member is written with its width and its value is its offset,
+generated from the declaration, so nobody types an offset. numba compiles an IntEnum member in as
+a constant: the machine code is that of a literal offset (tests/test_named_offsets.py). A
+:class:`Layout` (``Layout.of(name, fields)``) is the same declaration for Python: :meth:`Layout.pack`
+builds a vector and checks that every field is given exactly once with its width, and
+:meth:`Layout.view` reads one back by name.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from enum import IntEnum
 from typing import Any
 
 import numpy as np
+
+
+class Fields(IntEnum):
+    """The fields of a packed vector, in order, each member written with its width::
+
+        class VehicleParams(Fields):
+            MASS = 1  # kg
+            INERTIA = 9  # 3 x 3, row-major
+
+    A member's value is its offset: the widths of the members before it, from :meth:`block_start`
+    (0; a subclass for a block of a larger vector, such as a mode's fields in the leg row, returns
+    where its block starts, and from :meth:`block_width` how many slots the block has). The width
+    is ``member.width``. Why an IntEnum rather than a namedtuple: its members exist in the source
+    for linters, are ints in Python (numpy indexes with them) and numba folds them as constants.
+    """
+
+    width: int
+
+    def __new__(cls, width: int) -> Fields:
+        if not isinstance(width, int) or isinstance(width, bool) or width < 1:
+            raise ValueError(f"{cls.__name__}: every field needs a width >= 1, got {width!r}")
+        start = cls.block_start()
+        offset = start + sum(member.width for member in cls._member_map_.values())
+        room = cls.block_width()
+        if room is not None and offset + width > start + room:
+            raise ValueError(f"{cls.__name__}: its fields need more than the {room} slots of its block")
+        member = int.__new__(cls, offset)
+        member._value_ = offset
+        member.width = width
+        return member
+
+    @classmethod
+    def block_start(cls) -> int:
+        """Where the fields start in their vector (0: they are the vector)."""
+        return 0
+
+    @classmethod
+    def block_width(cls) -> int | None:
+        """How many slots the fields' block has (None: as many as they take)."""
+        return None
 
 
 class Layout:
@@ -34,6 +78,14 @@ class Layout:
             self.widths[field], self.offsets[field] = width, offset
             offset += width
         self.size = offset
+        self.fields: type[Fields] | None = None  # the declaration, for a layout made by Layout.of
+
+    @classmethod
+    def of(cls, name: str, fields: type[Fields]) -> Layout:
+        """The layout of the fields of ``fields`` (offsets from its block's start)."""
+        layout = cls(name, **{member.name: member.width for member in fields})
+        layout.fields = fields
+        return layout
 
     def __repr__(self) -> str:
         return f"Layout({self.name!r}, {self.size} slots, {len(self.widths)} fields)"

@@ -23,10 +23,10 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import generated_switch, inline_kernel
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..validation import Real
 from ..validation import record as _record
-from .leg_blocks import E_Q, E_W, M_INT_THETA, M_INT_Z, M_START_DEPTH, vertical_fields
+from .leg_blocks import External, Memory, VerticalFields
 from .mode import ExternalControl, Mode, registry_codes
 from . import yoyo
 from .vertical_position import (  # noqa: F401  (the track codes re-exported for the loop)
@@ -85,57 +85,72 @@ class VerticalExternal:
     control: ExternalControl = "velocity"
 
 
-# The modes' fields share one block; a name means the same slot in every mode that has it.
-VELOCITY_FIELDS = Layout("vertical velocity leg", Q_REF=1, W_REF=1)  # rad/s, m/s
-HEAVE_FIELDS = Layout("heave leg", PITCH=1, W_REF=1)  # rad, m/s
-DEPTH_FIELDS = Layout("depth leg", PITCH=1, DEPTH=1, CONTROLLER=1)  # rad, m (NaN: the depth the leg starts at)
-PITCH_FIELDS = Layout("pitch leg", PITCH=1)
+class VelocityLeg(VerticalFields):
+    """The vertical velocity leg's fields (rad/s, m/s)."""
+
+    Q_REF = 1
+    W_REF = 1
+
+
+class HeaveLeg(VerticalFields):
+    """The heave leg's fields (rad, m/s)."""
+
+    PITCH = 1
+    W_REF = 1
+
+
+class DepthLeg(VerticalFields):
+    """The depth leg's fields (rad, m: NaN for the depth the leg starts at, the controller's code)."""
+
+    PITCH = 1
+    DEPTH = 1
+    CONTROLLER = 1
+
+
+class PitchLeg(VerticalFields):
+    """The pitch leg's field (rad)."""
+
+    PITCH = 1
+
+
+VELOCITY_FIELDS = Layout.of("vertical velocity leg", VelocityLeg)
+HEAVE_FIELDS = Layout.of("heave leg", HeaveLeg)
+DEPTH_FIELDS = Layout.of("depth leg", DepthLeg)
+PITCH_FIELDS = Layout.of("pitch leg", PitchLeg)
 EXTERNAL_FIELDS = Layout("vertical external leg")
-
-
-def _one_block(*layouts: Layout) -> dict[str, int]:
-    merged: dict[str, int] = {}
-    for layout in layouts:
-        for name, offset in vertical_fields(layout).items():
-            if merged.setdefault(name, offset) != offset:
-                raise ValueError(f"{layout.name}: {name} at slot {offset}, elsewhere at {merged[name]}")
-    return merged
-
-
-publish(globals(), _one_block(VELOCITY_FIELDS, HEAVE_FIELDS, DEPTH_FIELDS, PITCH_FIELDS, EXTERNAL_FIELDS))
 
 
 @inline_kernel
 def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    return np.nan, np.nan, leg[W_REF], leg[Q_REF], TRACK_HEAVE_AND_PITCH, np.nan
+    return np.nan, np.nan, leg[VelocityLeg.W_REF], leg[VelocityLeg.Q_REF], TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def heave_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], leg[PITCH], memory[M_INT_THETA], dt, ctrl)
-    return np.nan, leg[PITCH], leg[W_REF], q_ref, TRACK_HEAVE_AND_PITCH, np.nan
+    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], leg[HeaveLeg.PITCH], memory[Memory.INT_THETA], dt, ctrl)
+    return np.nan, leg[HeaveLeg.PITCH], leg[HeaveLeg.W_REF], q_ref, TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def depth_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    z, theta, pitch = nav[2], nav[4], leg[PITCH]
-    depth = leg[DEPTH] if not np.isnan(leg[DEPTH]) else memory[M_START_DEPTH]
-    if leg[CONTROLLER] == BACKSTEPPING:
+    z, theta, pitch = nav[2], nav[4], leg[DepthLeg.PITCH]
+    depth = leg[DepthLeg.DEPTH] if not np.isnan(leg[DepthLeg.DEPTH]) else memory[Memory.START_DEPTH]
+    if leg[DepthLeg.CONTROLLER] == BACKSTEPPING:
         v = backstepping_thrust(nav[6:12], cphi, sphi, cth, sth, z, depth, theta, pitch, vehicle, ctrl, work, out)
         return depth, pitch, np.nan, np.nan, THRUST_SET, v
-    w_ref, memory[M_INT_Z] = depth_reference(z, depth, theta, pitch, memory[M_INT_Z], dt, ctrl)
-    q_ref, memory[M_INT_THETA] = pitch_reference(theta, pitch, memory[M_INT_THETA], dt, ctrl)
+    w_ref, memory[Memory.INT_Z] = depth_reference(z, depth, theta, pitch, memory[Memory.INT_Z], dt, ctrl)
+    q_ref, memory[Memory.INT_THETA] = pitch_reference(theta, pitch, memory[Memory.INT_THETA], dt, ctrl)
     return depth, pitch, w_ref, q_ref, TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def pitch_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    return pitch_only_thrust(leg[PITCH], nav, memory, dt, ctrl)
+    return pitch_only_thrust(leg[PitchLeg.PITCH], nav, memory, dt, ctrl)
 
 
 @inline_kernel
 def external_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    return np.nan, np.nan, external[E_W], external[E_Q], TRACK_HEAVE_AND_PITCH, np.nan
+    return np.nan, np.nan, external[External.W], external[External.Q], TRACK_HEAVE_AND_PITCH, np.nan
 
 
 def _pitch(part) -> float:

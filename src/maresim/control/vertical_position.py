@@ -17,7 +17,7 @@ from .gains import (
     BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
     PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q, PT_PRIORITY_ERROR,
 )
-from .leg_blocks import M_INT_THETA
+from .leg_blocks import Memory
 from .velocity import clip, reduced_model_thrust
 
 
@@ -62,7 +62,7 @@ TRACK_HEAVE_AND_PITCH, TRACK_PITCH, THRUST_SET = 0.0, 1.0, 2.0
 def pitch_only_thrust(theta_ref, nav, memory, dt, ctrl):
     """The pitch PI (eq. 35, 37) to ``theta_ref`` with the heave left free (its error out of eq. 12), as a
     vertical mode's result (maresim.control.vertical_modes)."""
-    q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], theta_ref, memory[M_INT_THETA], dt, ctrl)
+    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], theta_ref, memory[Memory.INT_THETA], dt, ctrl)
     return np.nan, theta_ref, np.nan, q_ref, TRACK_PITCH, np.nan
 
 

@@ -21,11 +21,11 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..validation import Range, Real
 from ..validation import record as _record
 from .gains import PT_MAX_Q, VV_K_E
-from .leg_blocks import M_VERTICAL_DIRECTION, vertical_fields
+from .leg_blocks import Memory, VerticalFields
 from .mode import Mode
 from .vertical_position import pitch_only_thrust
 
@@ -44,8 +44,15 @@ class VerticalYoyo:
     pitch_deg: Real
 
 
-FIELDS = Layout("yoyo leg", PITCH=1, DEPTH_MIN=1, DEPTH_MAX=1)  # rad (the magnitude), m, m
-publish(globals(), vertical_fields(FIELDS))
+class YoyoLeg(VerticalFields):
+    """The yo-yo leg's fields (rad: the magnitude, m, m)."""
+
+    PITCH = 1
+    DEPTH_MIN = 1
+    DEPTH_MAX = 1
+
+
+FIELDS = Layout.of("yoyo leg", YoyoLeg)
 
 
 @inline_kernel
@@ -74,8 +81,8 @@ def reversal_depth(nav, pitch_now, direction, max_rate, k_e):
 
 @inline_kernel
 def yoyo_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    z, shallow, deep = nav[2], leg[DEPTH_MIN], leg[DEPTH_MAX]
-    direction = memory[M_VERTICAL_DIRECTION]
+    z, shallow, deep = nav[2], leg[YoyoLeg.DEPTH_MIN], leg[YoyoLeg.DEPTH_MAX]
+    direction = memory[Memory.VERTICAL_DIRECTION]
     if direction == 0.0:
         direction = 1.0 if z <= 0.5 * (shallow + deep) else -1.0
     margin = reversal_depth(nav, nav[4], direction, ctrl[PT_MAX_Q], ctrl[VV_K_E])
@@ -83,8 +90,8 @@ def yoyo_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work,
         direction = -1.0
     elif direction < 0.0 and z <= shallow + margin:
         direction = 1.0
-    memory[M_VERTICAL_DIRECTION] = direction
-    return pitch_only_thrust(-direction * leg[PITCH], nav, memory, dt, ctrl)
+    memory[Memory.VERTICAL_DIRECTION] = direction
+    return pitch_only_thrust(-direction * leg[YoyoLeg.PITCH], nav, memory, dt, ctrl)
 
 
 def problems(key: str, part, vehicle, gains) -> list[str]:

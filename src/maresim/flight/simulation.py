@@ -47,7 +47,7 @@ MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
-REFERENCE_SLOTS = {"u": C.E_U, "r": C.E_R, "w": C.E_W, "q": C.E_Q}
+REFERENCE_SLOTS = {"u": C.External.U, "r": C.External.R, "w": C.External.W, "q": C.External.Q}
 
 
 class SimulationState(tuple):
@@ -141,7 +141,7 @@ _STATE_READINGS = {(noisy, positioning): (reading[0], _state_class(reading[1]))
                    for noisy in (False, True) for positioning in (False, True)
                    for reading in [_state_reading(noisy, positioning)]}
 assert C.RUN.widths["R_SNAPSHOT"] == _ESTIMATE_END + 12
-_E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.E_U, C.E_R, C.E_W, C.E_Q, C.E_THRUST
+_E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.External.U, C.External.R, C.External.W, C.External.Q, C.External.THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
 _R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS

@@ -18,12 +18,12 @@ import numpy as np
 from ..compiled import inline_kernel, kernel
 from ..control.gains import CIRCLE as CIRCLE_GAINS
 from ..control.gains import MAX_R_REF, PATH_APPROACH, PATH_K_PSI, PATH_PROXIMITY, PATH_SPEED
-from ..control.leg_blocks import M_LAPS, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import Circle as PlanCircle
 from ..control.plan_geometry import PlanGeometry, Point
 from ..control.velocity import clip
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..validation import RADIUS as RADIUS_RANGE  # the field RADIUS below is its slot
 from ..validation import Positive, Real, Vector2
@@ -81,11 +81,28 @@ class HorizontalCircle:
 
 #: The sign of each direction as the kernels read it (ccw is counter-clockwise on a north-up map).
 CIRCLE_DIRECTIONS = {"ccw": 1.0, "cw": -1.0}
-FIELDS = Layout("circle leg", SPEED=1, CENTER_X=1, CENTER_Y=1, RADIUS=1, DIRECTION=1, LAW=1)  # m/s, m, +-1, code
+class CircleLeg(HorizontalFields):
+    """The circle leg's fields (m/s, m, +-1, code)."""
+
+    SPEED = 1
+    CENTER_X = 1
+    CENTER_Y = 1
+    RADIUS = 1
+    DIRECTION = 1
+    LAW = 1
+
+
+FIELDS = Layout.of("circle leg", CircleLeg)
 #: The integral of e_d; whether proximity was reached (laps count from then); the last angle about the centre.
-MEMORY = Layout("circle memory", INT_PATH=1, PROXIMITY_REACHED=1, PREVIOUS_ANGLE=1)
-publish(globals(), horizontal_fields(FIELDS))
-publish(globals(), horizontal_memory(MEMORY))
+class CircleMemory(HorizontalMemory):
+    """The circle memory's fields."""
+
+    INT_PATH = 1
+    PROXIMITY_REACHED = 1
+    PREVIOUS_ANGLE = 1
+
+
+MEMORY = Layout.of("circle memory", CircleMemory)
 
 
 @inline_kernel
@@ -95,18 +112,18 @@ def circle_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     Laps are the signed angle about the centre, so that the jumps of an estimate back and forth cancel
     instead of adding up; the NED angle atan2(y, x) grows clockwise on a north-up map, so a ccw circle
     (direction +1) turns it down."""
-    direction = leg[DIRECTION]
+    direction = leg[CircleLeg.DIRECTION]
     rate, psi_ref, radial, phase, integral = circle_guidance(
-        nav[0], nav[1], nav[5], leg[CENTER_X], leg[CENTER_Y], leg[RADIUS], direction, leg[SPEED], int(leg[LAW]),
-        current[0], current[1], memory[M_PHASE], memory[INT_PATH], dt, ctrl)
-    memory[M_PHASE], memory[INT_PATH] = phase, integral
-    angle = np.arctan2(nav[1] - leg[CENTER_Y], nav[0] - leg[CENTER_X])
-    if memory[PROXIMITY_REACHED] == 1.0:
-        memory[M_LAPS] -= direction * wrap_angle(angle - memory[PREVIOUS_ANGLE]) / (2.0 * np.pi)
-        memory[PREVIOUS_ANGLE] = angle
+        nav[0], nav[1], nav[5], leg[CircleLeg.CENTER_X], leg[CircleLeg.CENTER_Y], leg[CircleLeg.RADIUS], direction,
+        leg[CircleLeg.SPEED], int(leg[CircleLeg.LAW]), current[0], current[1], memory[Memory.PHASE], memory[CircleMemory.INT_PATH], dt, ctrl)
+    memory[Memory.PHASE], memory[CircleMemory.INT_PATH] = phase, integral
+    angle = np.arctan2(nav[1] - leg[CircleLeg.CENTER_Y], nav[0] - leg[CircleLeg.CENTER_X])
+    if memory[CircleMemory.PROXIMITY_REACHED] == 1.0:
+        memory[Memory.LAPS] -= direction * wrap_angle(angle - memory[CircleMemory.PREVIOUS_ANGLE]) / (2.0 * np.pi)
+        memory[CircleMemory.PREVIOUS_ANGLE] = angle
     elif phase == PROXIMITY:
-        memory[PROXIMITY_REACHED], memory[PREVIOUS_ANGLE] = 1.0, angle
-    return leg[SPEED], rate, psi_ref, radial, phase
+        memory[CircleMemory.PROXIMITY_REACHED], memory[CircleMemory.PREVIOUS_ANGLE] = 1.0, angle
+    return leg[CircleLeg.SPEED], rate, psi_ref, radial, phase
 
 
 def radial_error_of(x, y, geometry: dict):

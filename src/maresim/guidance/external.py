@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.leg_blocks import E_R, E_U
+from ..control.leg_blocks import External
 from ..control.mode import ExternalControl, Mode
 from ..control.plan_geometry import NO_PLAN
 from ..layout import Layout
@@ -28,7 +28,7 @@ class HorizontalExternal:
 
 @inline_kernel
 def external_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
-    return external[E_U], external[E_R], np.nan, np.nan, NO_PHASE
+    return external[External.U], external[External.R], np.nan, np.nan, NO_PHASE
 
 
 MODE = Mode(name="external", record=HorizontalExternal, fields=Layout("external leg"), kernel=external_references,

@@ -33,11 +33,11 @@ from ..control.gains import (
     GH_K_P, GH_K_PSI, GH_STRONG, GH_TURN_SPEED, GH_WEAK, GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV,
     GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, MAX_R_REF,
 )
-from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import Circle, PlanGeometry, Point
 from ..control.velocity import clip
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..validation import TOLERANCE as TOLERANCE_RANGE  # the field TOLERANCE below is its slot
 from ..validation import Positive, Real, Vector2
@@ -128,24 +128,40 @@ class HorizontalGoto:
     tolerance: Positive = DEFAULT_TOLERANCE
 
 
-FIELDS = Layout("goto leg", SPEED=1, TARGET_X=1, TARGET_Y=1, TOLERANCE=1)  # m/s, m
+class GotoLeg(HorizontalFields):
+    """The goto leg's fields (m/s, m)."""
+
+    SPEED = 1
+    TARGET_X = 1
+    TARGET_Y = 1
+    TOLERANCE = 1
+
+
+FIELDS = Layout.of("goto leg", GotoLeg)
 #: Integrals of the body-frame position errors (m s); the hold law (PAPER_LAW or HOLD_LAW) and the body axis
 #: the weak-current law holds with (NOSE or TAIL).
-MEMORY = Layout("goto memory", INT_X=1, INT_Y=1, LAW=1, AXIS=1)
-publish(globals(), horizontal_fields(FIELDS))
-publish(globals(), horizontal_memory(MEMORY))
+class GotoMemory(HorizontalMemory):
+    """The goto memory's fields."""
+
+    INT_X = 1
+    INT_Y = 1
+    LAW = 1
+    AXIS = 1
+
+
+MEMORY = Layout.of("goto memory", GotoMemory)
 
 
 @inline_kernel
 def goto_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, distance, phase) of a go-to leg; arrived within its tolerance."""
     u_ref, rate, psi_ref, distance, phase, integral_x, integral_y, law, axis = goto_guidance(
-        nav[0], nav[1], nav[5], leg[TARGET_X], leg[TARGET_Y], leg[SPEED], current[0], current[1], memory[M_PHASE],
-        memory[INT_X], memory[INT_Y], memory[LAW], memory[AXIS], dt, ctrl)
-    memory[M_PHASE], memory[INT_X], memory[INT_Y] = phase, integral_x, integral_y
-    memory[LAW], memory[AXIS] = law, axis
-    if distance <= leg[TOLERANCE]:
-        memory[M_ARRIVED] = 1.0
+        nav[0], nav[1], nav[5], leg[GotoLeg.TARGET_X], leg[GotoLeg.TARGET_Y], leg[GotoLeg.SPEED], current[0], current[1],
+        memory[Memory.PHASE], memory[GotoMemory.INT_X], memory[GotoMemory.INT_Y], memory[GotoMemory.LAW], memory[GotoMemory.AXIS], dt, ctrl)
+    memory[Memory.PHASE], memory[GotoMemory.INT_X], memory[GotoMemory.INT_Y] = phase, integral_x, integral_y
+    memory[GotoMemory.LAW], memory[GotoMemory.AXIS] = law, axis
+    if distance <= leg[GotoLeg.TOLERANCE]:
+        memory[Memory.ARRIVED] = 1.0
     return u_ref, rate, psi_ref, distance, phase
 
 

@@ -9,11 +9,11 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, MAX_R_REF
-from ..control.leg_blocks import horizontal_fields
+from ..control.leg_blocks import HorizontalFields
 from ..control.mode import Mode
 from ..control.plan_geometry import NO_PLAN
 from ..control.velocity import clip
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is its slot
 from ..validation import Real
@@ -41,13 +41,20 @@ class HorizontalHeading:
     u: Real
 
 
-FIELDS = Layout("heading leg", SPEED=1, HEADING=1)  # m/s, rad
-publish(globals(), horizontal_fields(FIELDS))
+class HeadingLeg(HorizontalFields):
+    """The heading leg's fields (m/s, rad)."""
+
+    SPEED = 1
+    HEADING = 1
+
+
+FIELDS = Layout.of("heading leg", HeadingLeg)
 
 
 @inline_kernel
 def heading_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
-    return leg[SPEED], heading_hold(nav[5], leg[HEADING], ctrl), leg[HEADING], np.nan, NO_PHASE
+    heading = leg[HeadingLeg.HEADING]
+    return leg[HeadingLeg.SPEED], heading_hold(nav[5], heading, ctrl), heading, np.nan, NO_PHASE
 
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,

@@ -20,11 +20,11 @@ from ..control.gains import (
 )
 from ..control.gains import LINE as LINE_GAINS
 from ..control.gains import MAX_R_REF
-from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..control.velocity import clip
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..validation import Real, Vector2
 from ..validation import record as _record
@@ -82,22 +82,38 @@ class HorizontalLine:
     u: Real
 
 
-FIELDS = Layout("line leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1)  # m/s, m
-MEMORY = Layout("line memory", INT_PATH=1)  # the integral of e_d (m s)
-publish(globals(), horizontal_fields(FIELDS))
-publish(globals(), horizontal_memory(MEMORY))
+class LineLeg(HorizontalFields):
+    """The line leg's fields (m/s, m)."""
+
+    SPEED = 1
+    START_X = 1
+    START_Y = 1
+    END_X = 1
+    END_Y = 1
+
+
+FIELDS = Layout.of("line leg", LineLeg)
+
+
+class LineMemory(HorizontalMemory):
+    """The line memory's fields (the integral of e_d (m s))."""
+
+    INT_PATH = 1
+
+
+MEMORY = Layout.of("line memory", LineMemory)
 
 
 @inline_kernel
 def line_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a line leg; arrived once past the end's normal."""
     rate, psi_ref, cross, along, length, phase, integral = line_guidance(
-        nav[0], nav[1], nav[5], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y], leg[SPEED], memory[M_PHASE],
-        memory[INT_PATH], dt, ctrl)
-    memory[M_PHASE], memory[INT_PATH] = phase, integral
+        nav[0], nav[1], nav[5], leg[LineLeg.START_X], leg[LineLeg.START_Y], leg[LineLeg.END_X], leg[LineLeg.END_Y],
+        leg[LineLeg.SPEED], memory[Memory.PHASE], memory[LineMemory.INT_PATH], dt, ctrl)
+    memory[Memory.PHASE], memory[LineMemory.INT_PATH] = phase, integral
     if along >= length:
-        memory[M_ARRIVED] = 1.0
-    return leg[SPEED], rate, psi_ref, cross, phase
+        memory[Memory.ARRIVED] = 1.0
+    return leg[LineLeg.SPEED], rate, psi_ref, cross, phase
 
 
 def cross_track_of(x, y, geometry: dict):

@@ -17,9 +17,9 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, LINE, LOOKAHEAD_RANGE, PATH_APPROACH, PATH_PROXIMITY
-from ..control.leg_blocks import M_ARRIVED, M_PHASE, horizontal_fields
+from ..control.leg_blocks import HorizontalFields, Memory
 from ..control.mode import Mode
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -39,8 +39,18 @@ class HorizontalLos:
     lookahead: Positive = 5.0
 
 
-FIELDS = Layout("los leg", SPEED=1, START_X=1, START_Y=1, END_X=1, END_Y=1, LOOKAHEAD=1)  # m/s, m
-publish(globals(), horizontal_fields(FIELDS))
+class LosLeg(HorizontalFields):
+    """The los leg's fields (m/s, m)."""
+
+    SPEED = 1
+    START_X = 1
+    START_Y = 1
+    END_X = 1
+    END_Y = 1
+    LOOKAHEAD = 1
+
+
+FIELDS = Layout.of("los leg", LosLeg)
 
 
 @inline_kernel
@@ -53,14 +63,15 @@ def los_heading(psi_line, offset, lookahead):
 @inline_kernel
 def los_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_d, e_d, phase) of a LOS leg."""
-    cross, along, length, psi_line = line_errors(nav[0], nav[1], leg[START_X], leg[START_Y], leg[END_X], leg[END_Y])
-    psi_ref = los_heading(psi_line, cross, leg[LOOKAHEAD])
+    cross, along, length, psi_line = line_errors(nav[0], nav[1], leg[LosLeg.START_X], leg[LosLeg.START_Y],
+                                                 leg[LosLeg.END_X], leg[LosLeg.END_Y])
+    psi_ref = los_heading(psi_line, cross, leg[LosLeg.LOOKAHEAD])
     rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
-    phase = next_phase(memory[M_PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
-    memory[M_PHASE] = phase
+    phase = next_phase(memory[Memory.PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
+    memory[Memory.PHASE] = phase
     if along >= length:
-        memory[M_ARRIVED] = 1.0
-    return leg[SPEED], rate, psi_ref, cross, phase
+        memory[Memory.ARRIVED] = 1.0
+    return leg[LosLeg.SPEED], rate, psi_ref, cross, phase
 
 
 MODE = Mode(name="los", record=HorizontalLos, fields=FIELDS, kernel=los_references, guided=True,

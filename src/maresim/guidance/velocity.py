@@ -8,10 +8,10 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.leg_blocks import horizontal_fields
+from ..control.leg_blocks import HorizontalFields
 from ..control.mode import Mode
 from ..control.plan_geometry import NO_PLAN
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..validation import TURN_RATE, Real
 from ..validation import record as _record
 from . import NO_PHASE
@@ -26,13 +26,19 @@ class HorizontalVelocity:
     r: Real = 0.0
 
 
-FIELDS = Layout("velocity leg", SPEED=1, YAW_RATE=1)  # m/s, rad/s
-publish(globals(), horizontal_fields(FIELDS))
+class VelocityLeg(HorizontalFields):
+    """The velocity leg's fields (m/s, rad/s)."""
+
+    SPEED = 1
+    YAW_RATE = 1
+
+
+FIELDS = Layout.of("velocity leg", VelocityLeg)
 
 
 @inline_kernel
 def velocity_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
-    return leg[SPEED], leg[YAW_RATE], np.nan, np.nan, NO_PHASE
+    return leg[VelocityLeg.SPEED], leg[VelocityLeg.YAW_RATE], np.nan, np.nan, NO_PHASE
 
 
 MODE = Mode(name="velocity", record=HorizontalVelocity, fields=FIELDS, kernel=velocity_references,

@@ -42,10 +42,10 @@ import numpy as np
 from ..compiled import inline_kernel
 from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS_LOOKAHEAD, MAX_R_REF
 from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
-from ..control.leg_blocks import DATA_ADDRESS, DATA_SIZE, M_ARRIVED, M_PHASE, horizontal_fields, horizontal_memory
+from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Leg, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import PlanGeometry, Point, Polyline
-from ..layout import Layout, publish
+from ..layout import Layout
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -85,17 +85,35 @@ class HorizontalWaypoints:
 
 
 #: The leg's row: its speed and codes; its points are its part of the leg data table, (x, y) m each.
-FIELDS = Layout("waypoints leg", SPEED=1, LAW=1, JOIN=1)  # m/s, codes
+class WaypointsLeg(HorizontalFields):
+    """The waypoints leg's fields (m/s, codes)."""
+
+    SPEED = 1
+    LAW = 1
+    JOIN = 1
+
+
+FIELDS = Layout.of("waypoints leg", WaypointsLeg)
 #: FROM_X, FROM_Y: where the leg started (m), the start of its line to p0; STAGE: one of STARTING ... ON_PATH.
-MEMORY = Layout("waypoints memory", SEGMENT=1, INT_PATH=1, CURRENT_N=1, CURRENT_E=1, FROM_X=1, FROM_Y=1, STAGE=1)
-publish(globals(), horizontal_fields(FIELDS))
-publish(globals(), horizontal_memory(MEMORY))
+class WaypointsMemory(HorizontalMemory):
+    """The waypoints memory's fields."""
+
+    SEGMENT = 1
+    INT_PATH = 1
+    CURRENT_N = 1
+    CURRENT_E = 1
+    FROM_X = 1
+    FROM_Y = 1
+    STAGE = 1
+
+
+MEMORY = Layout.of("waypoints memory", WaypointsMemory)
 
 
 @inline_kernel
 def _point(leg, leg_data, index):
     """Point ``index`` of the leg's path: its part of the leg data table is x0, y0, x1, y1, ..."""
-    address = int(leg[DATA_ADDRESS]) + 2 * index
+    address = int(leg[Leg.DATA_ADDRESS]) + 2 * index
     return leg_data[address], leg_data[address + 1]
 
 
@@ -116,41 +134,45 @@ def _integral_for(current, speed, ctrl):
 @inline_kernel
 def _switch(memory, segment, psi_old, psi_new, speed, law, ctrl):
     """Move to ``segment``: the integral restarts (paper) or is carried through the current estimate (ilos)."""
-    memory[SEGMENT] = segment
+    memory[WaypointsMemory.SEGMENT] = segment
     if law != ILOS:
-        memory[INT_PATH] = 0.0
+        memory[WaypointsMemory.INT_PATH] = 0.0
         return
     n_old, e_old = -np.sin(psi_old), np.cos(psi_old)
-    across = _crab_current(memory[INT_PATH], speed, ctrl) - (memory[CURRENT_N] * n_old + memory[CURRENT_E] * e_old)
-    memory[CURRENT_N] += across * n_old
-    memory[CURRENT_E] += across * e_old
-    memory[INT_PATH] = _integral_for(-memory[CURRENT_N] * np.sin(psi_new) + memory[CURRENT_E] * np.cos(psi_new),
-                                     speed, ctrl)
+    across = _crab_current(memory[WaypointsMemory.INT_PATH], speed, ctrl) - (
+        memory[WaypointsMemory.CURRENT_N] * n_old + memory[WaypointsMemory.CURRENT_E] * e_old)
+    memory[WaypointsMemory.CURRENT_N] += across * n_old
+    memory[WaypointsMemory.CURRENT_E] += across * e_old
+    memory[WaypointsMemory.INT_PATH] = _integral_for(
+        -memory[WaypointsMemory.CURRENT_N] * np.sin(psi_new) + memory[WaypointsMemory.CURRENT_E] * np.cos(psi_new),
+        speed, ctrl)
 
 
 @inline_kernel
 def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a waypoints (or rows) leg."""
-    speed, law, last = leg[SPEED], int(leg[LAW]), int(leg[DATA_SIZE]) // 2 - 1
-    if memory[STAGE] == STARTING:
+    speed, law, last = leg[WaypointsLeg.SPEED], int(leg[WaypointsLeg.LAW]), int(leg[Leg.DATA_SIZE]) // 2 - 1
+    if memory[WaypointsMemory.STAGE] == STARTING:
         px, py = _point(leg, leg_data, 0)
         far = np.hypot(nav[0] - px, nav[1] - py) > speed / ctrl[MAX_R_REF]
-        memory[STAGE] = TO_FIRST_POINT if int(leg[JOIN]) == FIRST_POINT and far else ON_PATH
-        memory[FROM_X], memory[FROM_Y] = nav[0], nav[1]
-    segment = int(memory[SEGMENT])
+        to_first = int(leg[WaypointsLeg.JOIN]) == FIRST_POINT and far
+        memory[WaypointsMemory.STAGE] = TO_FIRST_POINT if to_first else ON_PATH
+        memory[WaypointsMemory.FROM_X], memory[WaypointsMemory.FROM_Y] = nav[0], nav[1]
+    segment = int(memory[WaypointsMemory.SEGMENT])
     x1, y1 = _point(leg, leg_data, segment)
     x2, y2 = _point(leg, leg_data, segment + 1)
-    if memory[STAGE] == TO_FIRST_POINT:
-        cross, along, length, psi_line = line_errors(nav[0], nav[1], memory[FROM_X], memory[FROM_Y], x1, y1)
+    if memory[WaypointsMemory.STAGE] == TO_FIRST_POINT:
+        cross, along, length, psi_line = line_errors(nav[0], nav[1], memory[WaypointsMemory.FROM_X],
+                                                     memory[WaypointsMemory.FROM_Y], x1, y1)
         if along < length:  # fly the line from the start to p0
-            x1, y1, x2, y2 = memory[FROM_X], memory[FROM_Y], x1, y1
+            x1, y1, x2, y2 = memory[WaypointsMemory.FROM_X], memory[WaypointsMemory.FROM_Y], x1, y1
         else:  # past p0's normal: onto p0 -> p1
-            memory[STAGE] = ON_PATH
+            memory[WaypointsMemory.STAGE] = ON_PATH
             _switch(memory, 0, psi_line, np.arctan2(y2 - y1, x2 - x1), speed, law, ctrl)
             cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
     else:
         cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
-    if memory[STAGE] != ON_PATH:
+    if memory[WaypointsMemory.STAGE] != ON_PATH:
         pass
     elif segment + 1 < last:
         x3, y3 = _point(leg, leg_data, segment + 2)
@@ -163,22 +185,23 @@ def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external
             x1, y1, x2, y2 = x2, y2, x3, y3
             cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
     elif along >= length:
-        memory[M_ARRIVED] = 1.0
+        memory[Memory.ARRIVED] = 1.0
     if law == PAPER:
         rate, psi_ref, cross, along, length, phase, integral = line_guidance(
-            nav[0], nav[1], nav[5], x1, y1, x2, y2, speed, memory[M_PHASE], memory[INT_PATH], dt, ctrl)
-        memory[INT_PATH] = integral
+            nav[0], nav[1], nav[5], x1, y1, x2, y2, speed, memory[Memory.PHASE], memory[WaypointsMemory.INT_PATH], dt,
+            ctrl)
+        memory[WaypointsMemory.INT_PATH] = integral
     else:
         if law == ILOS:
-            offset = cross + ctrl[ILOS_KAPPA] * memory[INT_PATH]
+            offset = cross + ctrl[ILOS_KAPPA] * memory[WaypointsMemory.INT_PATH]
             lookahead = ctrl[ILOS_LOOKAHEAD]
-            memory[INT_PATH] += dt * lookahead * cross / (lookahead * lookahead + offset * offset)
+            memory[WaypointsMemory.INT_PATH] += dt * lookahead * cross / (lookahead * lookahead + offset * offset)
         else:
             offset, lookahead = cross, ctrl[LOS_LOOKAHEAD]
         psi_ref = los_heading(psi_line, offset, lookahead)
         rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
-        phase = next_phase(memory[M_PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
-    memory[M_PHASE] = phase
+        phase = next_phase(memory[Memory.PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
+    memory[Memory.PHASE] = phase
     return speed, rate, psi_ref, cross, phase
 
 

@@ -15,9 +15,8 @@ import numpy as np
 from ..compiled import kernel, released_kernel, view
 from ..control.allocation import allocate_pair
 from ..control.gains import CONTROLLER_SIZE
-from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL and MEMORY_SIZE re-exported for Simulation)
-    E_Q, E_R, E_THRUST, E_U, E_W, EXTERNAL, M_ARRIVED, M_INT_THETA, M_LAPS, M_LEG_START, M_PHASE, M_START_DEPTH,
-    MEMORY_SIZE,
+from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL, External and MEMORY_SIZE re-exported for Simulation)
+    EXTERNAL, MEMORY_SIZE, External, Leg, Memory,
 )
 from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
 from ..control.vertical_modes import THRUST_SET, TRACK_HEAVE_AND_PITCH, VERTICAL_MODES, vertical_thrust
@@ -81,27 +80,27 @@ SETTINGS_SIZE = SETTINGS.size
 def start_leg(t, state, memory):
     for i in range(MEMORY_SIZE):
         memory[i] = 0.0
-    memory[M_PHASE] = APPROACH
-    memory[M_LEG_START] = t
-    memory[M_START_DEPTH] = state[2]
+    memory[Memory.PHASE] = APPROACH
+    memory[Memory.LEG_START] = t
+    memory[Memory.START_DEPTH] = state[2]
 
 
 @kernel
 def leg_is_over(t, state, leg, memory):
     """Whether any of the leg's end conditions holds (the first met ends the leg)."""
-    limit = leg[L.UNTIL_TIME]
-    if not np.isnan(limit) and t - memory[M_LEG_START] >= limit - 1e-9:
+    limit = leg[Leg.UNTIL_TIME]
+    if not np.isnan(limit) and t - memory[Memory.LEG_START] >= limit - 1e-9:
         return True
-    depth = leg[L.UNTIL_DEPTH]
+    depth = leg[Leg.UNTIL_DEPTH]
     if not np.isnan(depth):
-        if memory[M_START_DEPTH] <= depth and state[2] >= depth:
+        if memory[Memory.START_DEPTH] <= depth and state[2] >= depth:
             return True
-        if memory[M_START_DEPTH] > depth and state[2] <= depth:
+        if memory[Memory.START_DEPTH] > depth and state[2] <= depth:
             return True
-    if leg[L.UNTIL_ARRIVED] == 1.0 and memory[M_ARRIVED] == 1.0:
+    if leg[Leg.UNTIL_ARRIVED] == 1.0 and memory[Memory.ARRIVED] == 1.0:
         return True
-    laps = leg[L.UNTIL_LAPS]
-    return not np.isnan(laps) and memory[M_LAPS] >= laps
+    laps = leg[Leg.UNTIL_LAPS]
+    return not np.isnan(laps) and memory[Memory.LAPS] >= laps
 
 
 @kernel
@@ -114,11 +113,11 @@ def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, wo
     cphi, sphi = np.cos(state[3]), np.sin(state[3])
     cth, sth = np.cos(state[4]), np.sin(state[4])
     pair = work[6]
-    if leg[L.VERTICAL_THRUST] == 1.0:
-        commands[2], commands[3] = external[E_THRUST + 2], external[E_THRUST + 3]
+    if leg[Leg.VERTICAL_THRUST] == 1.0:
+        commands[2], commands[3] = external[External.THRUST + 2], external[External.THRUST + 3]
         row[C_V_VERTICAL] = np.nan
     else:
-        z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[L.VERTICAL_MODE]), state, leg, memory, dt,
+        z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[Leg.VERTICAL_MODE]), state, leg, memory, dt,
                                                                    vehicle, ctrl, cphi, sphi, cth, sth, work, pair,
                                                                    external)
         if track != THRUST_SET:  # the mode's references to the vertical velocity controller of eq. (12)
@@ -127,11 +126,11 @@ def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, wo
                                           heave, vehicle, ctrl, work, pair)
         row[C_Z_REF], row[C_THETA_REF], row[C_W_REF], row[C_Q_REF], row[C_V_VERTICAL] = z_ref, theta_ref, w_ref, q_ref, v
         commands[2], commands[3] = pair[0], pair[1]
-    if leg[L.HORIZONTAL_THRUST] == 1.0:
-        commands[0], commands[1] = external[E_THRUST], external[E_THRUST + 1]
+    if leg[Leg.HORIZONTAL_THRUST] == 1.0:
+        commands[0], commands[1] = external[External.THRUST], external[External.THRUST + 1]
         row[C_GUIDANCE_PHASE], row[C_V_HORIZONTAL] = NO_PHASE, np.nan
         return
-    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[L.HORIZONTAL_MODE]), state, leg, leg_data,
+    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[Leg.HORIZONTAL_MODE]), state, leg, leg_data,
                                                                     memory, current, dt, ctrl, external)
     row[C_U_REF], row[C_R_REF], row[C_PSI_REF], row[C_CROSS_TRACK] = u_ref, r_ref, psi_ref, path_error
     row[C_GUIDANCE_PHASE] = phase
@@ -156,7 +155,7 @@ def _log_final_state(row, t, leg_index, leg, state):
     for i in range(C_X_EST):
         row[i] = np.nan
     row[C_T], row[C_LEG] = t, leg_index
-    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
+    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
     row[C_GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
         row[C_X + i] = state[i]
@@ -171,7 +170,7 @@ def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands)
         cphi, sphi = np.cos(nav[3]), np.sin(nav[3])
         cth, sth = np.cos(nav[4]), np.sin(nav[4])
         pair = work[6]
-        q_ref, memory[M_INT_THETA] = pitch_reference(nav[4], 0.0, memory[M_INT_THETA], period, ctrl)
+        q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], 0.0, memory[Memory.INT_THETA], period, ctrl)
         vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, -0.3, q_ref, True, vehicle, ctrl, work,
                                   pair)
         commands[2], commands[3] = pair[0], pair[1]
@@ -457,7 +456,7 @@ def run_ticks(first, count, inputs, run):
             if verdict != SAFE:
                 abort_time = t
                 run[leg_times_at + 3 * leg_index + 1], run[leg_times_at + 3 * leg_index + 2] = t, 0.0
-                memory[M_INT_THETA] = 0.0
+                memory[Memory.INT_THETA] = 0.0
         elif nav[2] <= SURFACED_DEPTH or t - abort_time >= settings[S_SAFE_DURATION]:
             _log_final_state(row, t, leg_index, legs[leg_index], state)
             row[C_SUPERVISOR] = verdict
@@ -482,7 +481,7 @@ def run_ticks(first, count, inputs, run):
                 status, rows, stop_time = COMPLETED, tick + 1, t
                 break
         row[C_T], row[C_LEG] = t, leg_index
-        row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[L.HORIZONTAL_MODE], leg[L.VERTICAL_MODE]
+        row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
         row[C_SUPERVISOR] = verdict
         for i in range(12):
             row[C_X + i] = state[i]

@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.leg_blocks import COMMON, HORIZONTAL_BLOCK, VERTICAL_BLOCK, VERTICAL_WIDTH
+from ..control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK, VERTICAL_WIDTH, Leg
 from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL, VERTICAL_CODES
 from ..control import vertical_modes
 from ..guidance import registry as horizontal_registry
 from ..guidance.registry import HORIZONTAL, HORIZONTAL_CODES
-from ..layout import publish
 
-publish(globals(), COMMON.offsets)  # VERTICAL_MODE, ...: the column offsets, as constants the kernels compile in
 #: A row: every leg's fields, the vertical block, and the horizontal block as wide as the widest mode's.
 LEG_WIDTH = HORIZONTAL_BLOCK + max(mode.fields.size for mode in HORIZONTAL)
 assert VERTICAL_BLOCK + max(mode.fields.size for mode in VERTICAL) <= HORIZONTAL_BLOCK == VERTICAL_BLOCK + VERTICAL_WIDTH
@@ -52,19 +50,19 @@ def leg_row(vertical, horizontal, until, data_address: int = 0, data_size: int |
     else:
         name, values = vertical.mode, vertical_modes.BY_NAME[vertical.mode].pack(vertical)
     _write_block(row, VERTICAL_BLOCK, vertical_modes.BY_NAME[name].fields, values)
-    row[VERTICAL_MODE] = VERTICAL_CODES[name]
-    row[VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
+    row[Leg.VERTICAL_MODE] = VERTICAL_CODES[name]
+    row[Leg.VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
     horizontal = _horizontal_or_default(horizontal)
     mode = horizontal_registry.BY_NAME[horizontal.mode]
     _write_block(row, HORIZONTAL_BLOCK, mode.fields, mode.pack(horizontal))
-    row[HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
-    row[HORIZONTAL_THRUST] = float(getattr(horizontal, "control", None) == "thrust")
-    row[UNTIL_TIME] = np.nan if until.time is None else until.time
-    row[UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
-    row[UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
-    row[UNTIL_LAPS] = np.nan if until.laps is None else until.laps
-    row[DATA_ADDRESS] = data_address
-    row[DATA_SIZE] = leg_data(horizontal).size if data_size is None else data_size
+    row[Leg.HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
+    row[Leg.HORIZONTAL_THRUST] = float(getattr(horizontal, "control", None) == "thrust")
+    row[Leg.UNTIL_TIME] = np.nan if until.time is None else until.time
+    row[Leg.UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
+    row[Leg.UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
+    row[Leg.UNTIL_LAPS] = np.nan if until.laps is None else until.laps
+    row[Leg.DATA_ADDRESS] = data_address
+    row[Leg.DATA_SIZE] = leg_data(horizontal).size if data_size is None else data_size
     return row
 
 
