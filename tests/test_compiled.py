@@ -113,7 +113,7 @@ UNSEEN_EDITS = [
      "\n# a comment\n\n\nfrom __future__ import annotations  # and another\n"),
     ("model/dynamics.py", "The force terms of eq. (4)", "The terms of eq. (4)"),  # the module's docstring
     ("model/dynamics.py", '    """out = D_V(nu) nu;', '    """Damping: out = D_V(nu) nu;'),  # a kernel's
-    ("model/packed.py", "#: The vehicle vector: scalars", "#: The vehicle's vector: its scalars"),
+    ("model/packed.py", "    MASS = 1  # m (kg)", "    MASS = 1  # the mass m (kg)"),
     ("report/metrics.py", "\nfrom __future__ import annotations\n", "\nfrom __future__ import annotations\nX = 1\n"),
     ("mission/loading.py", "\nfrom __future__ import annotations\n", "\nfrom __future__ import annotations\nX = 1\n"),
 ]
@@ -121,10 +121,10 @@ UNSEEN_EDITS = [
 #: a constant a kernel compiles in, the order of a registry (its mode codes), the Python function that
 #: works out the offsets (in a module with no kernel), a kernel's operator.
 SEEN_EDITS = [
-    ("model/packed.py", "    LIFT=2,", "    LIFT=3,"),
+    ("model/packed.py", "    LIFT = 2  #", "    LIFT = 3  #"),
     ("sim/closed_loop.py", "SURFACED_DEPTH = 0.3", "SURFACED_DEPTH = 0.4"),
     ("guidance/registry.py", "    velocity.MODE,\n    heading.MODE,", "    heading.MODE,\n    velocity.MODE,"),
-    ("layout.py", "            offset += width", "            offset += width + 0"),
+    ("layout.py", "        offset = start + sum(", "        offset = start + 0 + sum("),
     ("model/dynamics.py", "def submerged_fraction(depth, diameter):", "def submerged_fraction(depth, diameter, /):"),
 ]
 

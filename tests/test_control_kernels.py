@@ -60,12 +60,12 @@ def test_heading_hold_turns_the_short_way_and_holds(start_deg, target_deg, expec
 
 
 def test_depth_loop_gives_way_to_a_large_pitch_error():
-    from maresim.control.gains import PT_PRIORITY_ERROR, load_gains, pack_controller
+    from maresim.control.gains import Gain, load_gains, pack_controller
     from maresim.control.vertical_position import depth_reference
     from maresim.model.vehicle_file import gains_path_for, load_vehicle, resolve_vehicle_path
 
     ctrl = pack_controller(load_vehicle("mares"), load_gains(gains_path_for(resolve_vehicle_path("mares"))))
-    assert ctrl[PT_PRIORITY_ERROR] == pytest.approx(np.radians(30.0))
+    assert ctrl[Gain.PT_PRIORITY_ERROR] == pytest.approx(np.radians(30.0))
     w_ref, integral = depth_reference(5.0, 10.0, np.radians(45.0), 0.0, 0.2, 0.01, ctrl)
     assert w_ref == 0.0 and integral == 0.2  # no heave demand, integral held
     w_ref, _ = depth_reference(5.0, 10.0, np.radians(20.0), 0.0, 0.0, 0.01, ctrl)

@@ -27,8 +27,7 @@ VEHICLE_WIDTHS = {
     "ALLOCATION": 24, "MAX_FORCE": 4, "TIME_CONSTANT": 4, "DIAMETER": 1,
 }
 #: A PathGains block: reference speed, K_psi, K_pd, K_id, integral bound, proximity, approach.
-PATH_WIDTHS = dict.fromkeys(("PATH_SPEED", "PATH_K_PSI", "PATH_K_PD", "PATH_K_ID", "PATH_MAX_INTEGRAL",
-                             "PATH_PROXIMITY", "PATH_APPROACH"), 1)
+PATH_WIDTHS = dict.fromkeys(("SPEED", "K_PSI", "K_PD", "K_ID", "MAX_INTEGRAL", "PROXIMITY", "APPROACH"), 1)
 _PATH_BLOCK = len(PATH_WIDTHS)
 CONTROLLER_WIDTHS = {
     "CONTROL_PERIOD": 1, "VV_K_E": 1, "VV_MAX_W": 1, "VV_MAX_Q": 1, "VH_K_E": 1, "VH_MAX_U": 1, "VH_MAX_R": 1,
@@ -67,24 +66,21 @@ HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXI
                             "rows": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E", "FROM_X", "FROM_Y", "STAGE")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
-    "C_X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
-    "C_F_PORT": ("f_port", "f_starboard", "f_fore", "f_aft"),
-    "C_F_PORT_CMD": ("f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
-    "C_CURRENT_X": ("current_x", "current_y"),
-    "C_X_EST": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
-    "C_FIX_X": ("fix_x", "fix_y"),
+    "X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
+    "F_PORT": ("f_port", "f_starboard", "f_fore", "f_aft"),
+    "F_PORT_CMD": ("f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
+    "CURRENT_X": ("current_x", "current_y"),
+    "X_EST": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
+    "FIX_X": ("fix_x", "fix_y"),
+    "X_MEAS": tuple(f"{name}_meas" for name in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")),
 }
+#: The plant's state, from the model (eq. 1-4): pose, velocity through the water, the thrusters' lagged thrusts.
+STATE_FIELDS = ("X", "Y", "Z", "PHI", "THETA", "PSI", "U", "V", "W", "P", "Q", "R",
+                "THRUST_PORT", "THRUST_STARBOARD", "THRUST_FORE", "THRUST_AFT")
 
 
 def _offsets(module, names) -> dict[str, int]:
     return {name: getattr(module, name) for name in names}
-
-
-def _declared(module, prefix: str = "", exclude: tuple[str, ...] = ()) -> set[str]:
-    """Upper-case integer constants of ``module`` starting with ``prefix``, less ``exclude``."""
-    return {name for name, value in vars(module).items()
-            if name.isupper() and name.startswith(prefix) and isinstance(value, int) and not isinstance(value, bool)
-            and name not in exclude}
 
 
 def _assert_tiles(offsets: dict[str, int], widths: dict[str, int], size: int) -> None:
@@ -100,8 +96,8 @@ def _assert_tiles(offsets: dict[str, int], widths: dict[str, int], size: int) ->
 
 def test_vehicle_vector_fields_tile_it():
     """Catches two vehicle parameters packed into one slot (one overwrites the other) or a gap."""
-    assert _declared(P, exclude=("SIZE",)) == set(VEHICLE_WIDTHS)
-    _assert_tiles(_offsets(P, VEHICLE_WIDTHS), VEHICLE_WIDTHS, P.SIZE)
+    assert {field.name for field in P.VehicleParams} == set(VEHICLE_WIDTHS)
+    _assert_tiles(_offsets(P.VehicleParams, VEHICLE_WIDTHS), VEHICLE_WIDTHS, P.SIZE)
 
 
 def test_controller_vector_fields_tile_it():
@@ -110,12 +106,10 @@ def test_controller_vector_fields_tile_it():
     Planted: a hand-numbered ``CIRCLE = LINE + 6`` left after the CONTROLLER layout (the circle block
     overlapping the line's) fails here and in test_controller_vector_holds_each_gain_at_its_offset.
     """
-    excluded = ("CONTROLLER_SIZE", *PATH_WIDTHS)
-    declared = {name for name in _declared(G, exclude=excluded) if not name.endswith(("_DOF", "_THRUSTERS"))}
-    assert declared == set(CONTROLLER_WIDTHS)
-    _assert_tiles(_offsets(G, CONTROLLER_WIDTHS), CONTROLLER_WIDTHS, G.CONTROLLER_SIZE)
-    assert _declared(G, "PATH_") == set(PATH_WIDTHS)
-    _assert_tiles(_offsets(G, PATH_WIDTHS), PATH_WIDTHS, _PATH_BLOCK)
+    assert {field.name for field in G.Gain} == set(CONTROLLER_WIDTHS)
+    _assert_tiles(_offsets(G.Gain, CONTROLLER_WIDTHS), CONTROLLER_WIDTHS, G.CONTROLLER_SIZE)
+    assert {field.name for field in G.PathGain} == set(PATH_WIDTHS)
+    _assert_tiles(_offsets(G.PathGain, PATH_WIDTHS), PATH_WIDTHS, _PATH_BLOCK)
     assert G.CONTROLLER.widths == CONTROLLER_WIDTHS and G.CONTROLLER.size == G.CONTROLLER_SIZE
     assert G.PATH.widths == PATH_WIDTHS and G.PATH.size == _PATH_BLOCK
 
@@ -191,19 +185,36 @@ def test_leg_memory_tiles_its_blocks():
         assert B.HORIZONTAL_MEMORY_BLOCK + memory.size <= B.MEMORY_SIZE == C.MEMORY_SIZE
 
 
-@pytest.mark.parametrize("module, prefix, layout", [(C, "S_", C.SETTINGS), (contract, "T_", contract.TUNING)])
-def test_settings_fields_tile_their_vectors(module, prefix, layout):
-    """Catches two entries of the run settings (or of the estimator's tuning within them) in one slot."""
-    names = _declared(module, prefix)
-    _assert_tiles(_offsets(module, names), {name: layout.widths.get(name, 1) for name in names}, layout.size)
+@pytest.mark.parametrize("fields, layout", [(C.Settings, C.SETTINGS), (contract.Tuning, contract.TUNING),
+                                            (C.Run, C.RUN)])
+def test_settings_fields_tile_their_vectors(fields, layout):
+    """Catches two entries of the run settings (or of the estimator's tuning within them, or of the run's vector)
+    in one slot."""
+    names = [field.name for field in fields]
+    assert names == list(layout.widths)
+    _assert_tiles(_offsets(fields, names), {name: layout.widths[name] for name in names}, layout.size)
+
+
+def test_the_plant_state_is_the_models_order():
+    """The plant's state layout holds the pose, the velocity through the water and the thrusts in the model's order
+    (eq. 1-4), the log's true state is its first 12 fields, and the plant's vector is as long. Planted bug it catches:
+    PHI and THETA swapped in State (the kernels would read the pitch as the roll)."""
+    from maresim.model.plant import STATE_SIZE
+    from maresim.model.state import State
+
+    assert [field.name for field in State] == list(STATE_FIELDS) and [int(field) for field in State] == list(range(16))
+    assert STATE_SIZE == len(STATE_FIELDS)
+    assert [name.upper() for name in C.LOG_COLUMNS[C.Column.X:C.Column.R + 1]] == list(STATE_FIELDS[:12])
 
 
 def test_log_columns_are_unique_and_blocks_contiguous():
     """Catches a column written at base + i that is not the i-th of its block (a value in the wrong column)."""
     assert len(set(C.LOG_COLUMNS)) == len(C.LOG_COLUMNS) == C.LOG_WIDTH
+    columns = C.LOG_COLUMNS + C.MEASURED_COLUMNS
+    assert [field.name.lower() for field in C.Column] == [name.lower() for name in columns]
     for base, names in LOG_BLOCKS.items():
-        start = getattr(C, base)
-        assert C.LOG_COLUMNS[start:start + len(names)] == names, base
+        start = C.Column[base]
+        assert columns[start:start + len(names)] == names, base
 
 
 class _Recorder(np.ndarray):
@@ -275,9 +286,8 @@ CONTROLLER_GAINS = {
     "GH_K_P": ("goto_hold", "K_p"), "GH_K_PSI": ("goto_hold", "K_psi"), "GH_TURN_SPEED": ("goto_hold", "turn_speed"),
 }
 PATH_KEYS = {
-    "PATH_SPEED": "reference_speed", "PATH_K_PSI": "K_psi", "PATH_K_PD": "K_pd", "PATH_K_ID": "K_id",
-    "PATH_MAX_INTEGRAL": "max_integral_term", "PATH_PROXIMITY": "proximity_distance",
-    "PATH_APPROACH": "approach_distance",
+    "SPEED": "reference_speed", "K_PSI": "K_psi", "K_PD": "K_pd", "K_ID": "K_id",
+    "MAX_INTEGRAL": "max_integral_term", "PROXIMITY": "proximity_distance", "APPROACH": "approach_distance",
 }
 
 
@@ -318,16 +328,16 @@ def test_controller_vector_holds_each_gain_at_its_offset(name):
         checked[offset:offset + value.size] += 1
 
     for constant, (section, key) in CONTROLLER_GAINS.items():
-        expect(getattr(G, constant), getattr(getattr(gains, section), key))
+        expect(G.Gain[constant], getattr(getattr(gains, section), key))
     for block, section in (("LINE", gains.line), ("CIRCLE", gains.circle)):
         for constant, key in PATH_KEYS.items():
-            expect(getattr(G, block) + getattr(G, constant), getattr(section, key))
-    expect(G.PT_PRIORITY_ERROR, np.radians(gains.pitch_pi.priority_error_deg))
+            expect(G.Gain[block] + G.PathGain[constant], getattr(section, key))
+    expect(G.Gain.PT_PRIORITY_ERROR, np.radians(gains.pitch_pi.priority_error_deg))
     vertical_mass, vertical_pinv = G.reduced_model(vehicle, (0, 2, 4), G.VERTICAL_THRUSTERS)
     horizontal_mass, horizontal_pinv = G.reduced_model(vehicle, (0, 1, 5), G.HORIZONTAL_THRUSTERS)
     for constant, matrix in (("M_VERTICAL", vertical_mass), ("M_HORIZONTAL", horizontal_mass),
                              ("PINV_VERTICAL", vertical_pinv), ("PINV_HORIZONTAL", horizontal_pinv)):
-        expect(getattr(G, constant), matrix)
+        expect(G.Gain[constant], matrix)
     assert np.all(checked == 1), np.flatnonzero(checked != 1)
 
 
@@ -349,21 +359,7 @@ def test_the_estimators_log_blocks_are_the_logs_columns():
     be the log's columns, in order. Planted bug it catches: sigma_x and sigma_y swapped in ESTIMATE_LOG."""
     from maresim.navigation.estimator import ESTIMATE_LOG, FIX_LOG
 
-    fix_columns = C.LOG_COLUMNS[C.C_FIX_X:C.C_FIX_X + FIX_LOG.size]
-    assert fix_columns == tuple(f"fix_{name[2:].lower()}" for name in FIX_LOG.widths)
-    assert C.LOG_COLUMNS[C.C_X_EST:C.C_X_EST + ESTIMATE_LOG.size] == tuple(name.lower() for name in ESTIMATE_LOG.widths)
-
-
-def test_publishing_offsets_never_replaces_a_name_the_module_holds():
-    """layout.publish refuses an offset whose name the module already uses for something else. Planted bug it
-    catches (it happened with globals().update): goto.py's TOLERANCE Range replaced by the TOLERANCE field's
-    offset, so the loader called .problem on an int."""
-    from maresim.layout import publish
-    from maresim.validation import TOLERANCE
-
-    namespace = {"TOLERANCE": TOLERANCE, "SPEED": 0}
-    publish(namespace, {"SPEED": 0, "TARGET_X": 1})  # the same value again is harmless
-    assert namespace["TARGET_X"] == 1
-    with pytest.raises(ValueError, match="TOLERANCE: this module already has TOLERANCE"):
-        publish(namespace, {"TOLERANCE": 3})
-    assert namespace["TOLERANCE"] is TOLERANCE
+    fix_columns = C.LOG_COLUMNS[C.Column.FIX_X:C.Column.FIX_X + FIX_LOG.size]
+    assert fix_columns == tuple(f"fix_{name.lower()}" for name in FIX_LOG.widths)
+    estimate_columns = C.LOG_COLUMNS[C.Column.X_EST:C.Column.X_EST + ESTIMATE_LOG.size]
+    assert estimate_columns == tuple(name.lower() for name in ESTIMATE_LOG.widths)

@@ -128,7 +128,7 @@ def test_a_200_row_survey_flies_its_first_rows_switching_where_they_start():
     switched = {}
     while not simulation.done:
         simulation.step()
-        segment = int(simulation._run[C.R_MEMORY + W.WaypointsMemory.SEGMENT])
+        segment = int(simulation._run[C.Run.MEMORY + W.WaypointsMemory.SEGMENT])
         if simulation.leg == 1 and segment % (TURN_CHORDS + 1) == 0 and segment // (TURN_CHORDS + 1) not in switched:
             state = simulation.state
             switched[segment // (TURN_CHORDS + 1)] = np.array([state.x, state.y])

@@ -91,7 +91,7 @@ def test_without_noise_the_log_keeps_its_columns_and_the_state_reads_the_truth(s
         truth = dict(zip(STATE_FIELDS, state[1:13]))
         expected = {**truth, **({"x": state.x_est, "y": state.y_est} if positioning else {})}
         if positioning:  # the estimator's own velocity model, as the loop keeps it in the run for the next tick
-            model = sim._run[closed_loop.R_MODEL_STATE + 6:closed_loop.R_MODEL_STATE + 9].tolist()
+            model = sim._run[closed_loop.Run.MODEL_STATE + 6:closed_loop.Run.MODEL_STATE + 9].tolist()
             expected.update(zip(("u", "v", "w"), model))
             model_apart = max(model_apart, abs(model[0] - truth["u"]))
         assert list(state.measured) == [expected[name] for name in STATE_FIELDS]

@@ -133,7 +133,7 @@ def test_a_long_dive_leaves_the_depth_integral_at_zero_until_the_error_is_inside
         state = sim.state  # the state the tick's controllers read (exact sensors, no positioning)
         sim.step()
         errors.append((state.z - 20.0) / math.cos(state.theta))
-        integrals.append(sim._run[closed_loop.R_MEMORY + Memory.INT_Z])
+        integrals.append(sim._run[closed_loop.Run.MEMORY + Memory.INT_Z])
     errors, integrals = np.array(errors[:-1]), np.array(integrals[:-1])  # the last tick only logs the end
     outside = np.abs(errors) > max_error
     assert outside.sum() >= 4000  # 4,769 ticks of saturation
@@ -157,7 +157,7 @@ def test_the_ilos_integral_starts_the_next_segment_as_the_current_across_it():
     points = [[0.0, 0.0], [120.0, 0.0], [120.0 + 120.0 * math.cos(turn), 120.0 * math.sin(turn)]]
     sim = Simulation(mission([hold(dict(mode="waypoints", points=points, u=u, law="ilos"), until=dict(arrived=True))],
                              max_time=200.0, current=dict(velocity=[0.0, 0.2, 0.0])))
-    memory = slice(closed_loop.R_MEMORY, closed_loop.R_MEMORY + closed_loop.MEMORY_SIZE)
+    memory = slice(closed_loop.Run.MEMORY, closed_loop.Run.MEMORY + closed_loop.MEMORY_SIZE)
     while not sim.done:
         state, before = sim.state, sim._run[memory].copy()
         sim.step()

@@ -57,7 +57,7 @@ def _assert_same_rows(stored, flown) -> None:
 def test_a_streamed_run_writes_the_log_and_summary_of_the_run_flown_in_memory(tmp_path):
     """The tour streamed to its folder (a part per CHUNK_SECONDS of mission) holds the rows of the tour flown
     in memory, bit for bit, and the same summary. Planted and caught: each chunk's last row dropped (as an
-    R_LOG_BASE one tick late would)."""
+    Run.LOG_BASE one tick late would)."""
     loaded = load_mission(TOUR)
     flown = fly(loaded)
     result, written = fly_to_folder(loaded, tmp_path / "run", plots=False)

@@ -330,7 +330,7 @@ def view(array, start, shape):
 
 def _view_signature(array, start, shape):
     if not (isinstance(array, types.Array) and array.ndim == 1 and array.layout == "C"
-            and isinstance(start, types.Integer)):
+            and isinstance(start, (types.Integer, types.IntEnumMember))):  # an offset: an int or a Fields member
         return None
     if isinstance(shape, types.Integer):
         return types.Array(array.dtype, 1, "C")(array, types.intp, types.intp)

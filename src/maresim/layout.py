@@ -119,19 +119,3 @@ class Layout:
             raise ValueError(f"layout {self.name}: a vector of {vector.shape[-1]} slots, the layout has {self.size}")
         return {field: (float(vector[self.offsets[field]]) if width == 1 else vector[self.slice(field)])
                 for field, width in self.widths.items()}
-
-
-def columns_layout(name: str, columns: tuple[str, ...], prefix: str) -> Layout:
-    """A layout of one slot per named column (a log row): field ``prefix + COLUMN`` for each column."""
-    return Layout(name, **{prefix + column.upper(): 1 for column in columns})
-
-
-def publish(namespace: dict[str, Any], offsets: Mapping[str, int]) -> None:
-    """Set each offset as a constant of the module whose ``globals()`` is ``namespace`` (numba compiles module
-    constants in). A name the module already holds with another value is a ValueError: an offset must not
-    silently replace an import or another layout's field of the same name."""
-    for name, offset in offsets.items():
-        if name in namespace and namespace[name] != offset:
-            raise ValueError(f"{name}: this module already has {name} = {namespace[name]!r}; the layout's offset "
-                             f"{offset} would replace it (rename the field or import the other under another name)")
-        namespace[name] = offset

@@ -21,7 +21,7 @@ from pydantic import Field
 from pydantic.dataclasses import dataclass
 
 from ..errors import InputError, describe_value
-from ..layout import Layout, publish
+from ..layout import Fields, Layout
 from ..model.vehicle import (
     HORIZONTAL_PAIR, THRUSTER_NAMES, VERTICAL_PAIR, Vehicle, mass_matrix, thrust_allocation_matrix,
 )
@@ -304,46 +304,74 @@ def scalar_gains() -> dict[str, dict[str, bool]]:
     return found
 
 
-#: A block of PathGains (line or circle following), at these offsets relative to the block's start.
-PATH = Layout(
-    "path gains",
-    PATH_SPEED=1,  # reference_speed (m/s), the speed the gains are scaled from (eq. 50)
-    PATH_K_PSI=1,  # K_psi (1/s)
-    PATH_K_PD=1,  # K_pd, on the cross-track error
-    PATH_K_ID=1,  # K_id, on its integral
-    PATH_MAX_INTEGRAL=1,  # bound of the integral term (rad/s)
-    PATH_PROXIMITY=1,  # proximity_distance (m): closer, the path law takes over
-    PATH_APPROACH=1,  # approach_distance (m): farther, the approach law again (hysteresis)
-)
-publish(globals(), PATH.offsets)  # PATH_SPEED, ...: relative offsets, as constants the kernels compile in
+class PathGain(Fields):
+    """A block of PathGains (line or circle following), at these offsets relative to the block's start."""
 
-#: The controller vector: the gains of the gains file (SI units, angles in rad) and the reduced nominal
-#: models of section III (matrices row-major).
-CONTROLLER = Layout(
-    "controller",
-    CONTROL_PERIOD=1,  # s
-    VV_K_E=1, VV_MAX_W=1, VV_MAX_Q=1,  # vertical velocity (eq. 5-13): k_e (1/s), error bounds (m/s, rad/s)
-    VH_K_E=1, VH_MAX_U=1, VH_MAX_R=1,  # horizontal velocity (eq. 14): k_e (1/s), error bounds (m/s, rad/s)
-    DZ_KP=1, DZ_KI=1, DZ_MAX_ERROR=1, DZ_MAX_W=1,  # depth PI: K_pz, K_iz, max error (m), max w_ref (m/s)
-    PT_KP=1, PT_KI=1, PT_MAX_ERROR=1, PT_MAX_Q=1,  # pitch PI: K_ptheta, K_itheta, max error (rad), max q_ref (rad/s)
-    BS_K_E=1, BS_K_ALPHA2=1,  # depth backstepping: k_e, k_alpha2
-    BS_DELTA=3,  # delta
-    BS_MAX_Z=1, BS_MAX_THETA=1,  # backstepping error bounds: depth (m), pitch (rad)
-    HEADING_K_PSI=1, MAX_R_REF=1,  # heading: K_psi (1/s), max r_ref (rad/s)
-    LINE=PATH.size,  # line following (eq. 39-45): a PATH block
-    CIRCLE=PATH.size,  # circle following (eq. 51-57): a PATH block
-    GOTO_K_PSI=1, GOTO_K_PX=1, GOTO_K_IX=1, GOTO_K_PV=1, GOTO_K_PY=1, GOTO_K_IY=1,  # go-to gains
-    GOTO_MAX_HOLD_SPEED=1,  # m/s
-    GOTO_PROXIMITY=1, GOTO_APPROACH=1,  # m (hysteresis)
-    M_VERTICAL=9, M_HORIZONTAL=9,  # reduced M of (u, w, q) and (u, v, r), 3 x 3
-    PINV_VERTICAL=6, PINV_HORIZONTAL=6,  # reduced P^+ (fore, aft) and (port, starboard), 2 x 3
-    PT_PRIORITY_ERROR=1,  # pitch_pi.priority_error_deg, in rad
-    GH_WEAK=1, GH_STRONG=1,  # goto_hold: current speeds of the switch between the laws (m/s, hysteresis)
-    GH_K_P=1, GH_K_PSI=1, GH_TURN_SPEED=1,  # goto_hold: K_p (1/s), K_psi (1/s), turn_speed (m/s)
-    LOS_LOOKAHEAD=1,  # m: los.lookahead (waypoints and rows legs)
-    ILOS_LOOKAHEAD=1, ILOS_KAPPA=1,  # m, m/s: ilos.lookahead, ilos.kappa
-)
-publish(globals(), CONTROLLER.offsets)  # CONTROL_PERIOD, ...: the offsets, as constants the kernels compile in
+    SPEED = 1  # reference_speed (m/s), the speed the gains are scaled from (eq. 50)
+    K_PSI = 1  # K_psi (1/s)
+    K_PD = 1  # K_pd, on the cross-track error
+    K_ID = 1  # K_id, on its integral
+    MAX_INTEGRAL = 1  # bound of the integral term (rad/s)
+    PROXIMITY = 1  # proximity_distance (m): closer, the path law takes over
+    APPROACH = 1  # approach_distance (m): farther, the approach law again (hysteresis)
+
+
+PATH = Layout.of("path gains", PathGain)
+
+
+class Gain(Fields):
+    """The controller vector: the gains of the gains file (SI units, angles in rad) and the reduced nominal
+    models of section III (matrices row-major)."""
+
+    CONTROL_PERIOD = 1  # s
+    VV_K_E = 1  # vertical velocity (eq. 5-13): k_e (1/s), error bounds (m/s, rad/s)
+    VV_MAX_W = 1
+    VV_MAX_Q = 1
+    VH_K_E = 1  # horizontal velocity (eq. 14): k_e (1/s), error bounds (m/s, rad/s)
+    VH_MAX_U = 1
+    VH_MAX_R = 1
+    DZ_KP = 1  # depth PI: K_pz, K_iz, max error (m), max w_ref (m/s)
+    DZ_KI = 1
+    DZ_MAX_ERROR = 1
+    DZ_MAX_W = 1
+    PT_KP = 1  # pitch PI: K_ptheta, K_itheta, max error (rad), max q_ref (rad/s)
+    PT_KI = 1
+    PT_MAX_ERROR = 1
+    PT_MAX_Q = 1
+    BS_K_E = 1  # depth backstepping: k_e, k_alpha2
+    BS_K_ALPHA2 = 1
+    BS_DELTA = 3  # delta
+    BS_MAX_Z = 1  # backstepping error bounds: depth (m), pitch (rad)
+    BS_MAX_THETA = 1
+    HEADING_K_PSI = 1  # heading: K_psi (1/s), max r_ref (rad/s)
+    MAX_R_REF = 1
+    LINE = PATH.size  # line following (eq. 39-45): a PATH block
+    CIRCLE = PATH.size  # circle following (eq. 51-57): a PATH block
+    GOTO_K_PSI = 1  # go-to gains
+    GOTO_K_PX = 1
+    GOTO_K_IX = 1
+    GOTO_K_PV = 1
+    GOTO_K_PY = 1
+    GOTO_K_IY = 1
+    GOTO_MAX_HOLD_SPEED = 1  # m/s
+    GOTO_PROXIMITY = 1  # m (hysteresis)
+    GOTO_APPROACH = 1
+    M_VERTICAL = 9  # reduced M of (u, w, q) and (u, v, r), 3 x 3
+    M_HORIZONTAL = 9
+    PINV_VERTICAL = 6  # reduced P^+ (fore, aft) and (port, starboard), 2 x 3
+    PINV_HORIZONTAL = 6
+    PT_PRIORITY_ERROR = 1  # pitch_pi.priority_error_deg, in rad
+    GH_WEAK = 1  # goto_hold: current speeds of the switch between the laws (m/s, hysteresis)
+    GH_STRONG = 1
+    GH_K_P = 1  # goto_hold: K_p (1/s), K_psi (1/s), turn_speed (m/s)
+    GH_K_PSI = 1
+    GH_TURN_SPEED = 1
+    LOS_LOOKAHEAD = 1  # m: los.lookahead (waypoints and rows legs)
+    ILOS_LOOKAHEAD = 1  # m, m/s: ilos.lookahead, ilos.kappa
+    ILOS_KAPPA = 1
+
+
+CONTROLLER = Layout.of("controller", Gain)
 CONTROLLER_SIZE = CONTROLLER.size
 
 
@@ -358,9 +386,8 @@ def reduced_model(vehicle: Vehicle, dof: tuple[int, ...], thrusters: tuple[int, 
 def pack_path(path: PathGains) -> np.ndarray:
     """A PATH block: the gains of line or circle following."""
     return PATH.pack(
-        PATH_SPEED=path.reference_speed, PATH_K_PSI=path.K_psi, PATH_K_PD=path.K_pd, PATH_K_ID=path.K_id,
-        PATH_MAX_INTEGRAL=path.max_integral_term, PATH_PROXIMITY=path.proximity_distance,
-        PATH_APPROACH=path.approach_distance,
+        SPEED=path.reference_speed, K_PSI=path.K_psi, K_PD=path.K_pd, K_ID=path.K_id,
+        MAX_INTEGRAL=path.max_integral_term, PROXIMITY=path.proximity_distance, APPROACH=path.approach_distance,
     )
 
 

@@ -15,9 +15,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..model.dynamics import coriolis_vector, damping_vector, restoring_vector
-from .gains import (
-    M_HORIZONTAL, M_VERTICAL, PINV_HORIZONTAL, PINV_VERTICAL, VH_K_E, VH_MAX_R, VH_MAX_U, VV_K_E, VV_MAX_Q, VV_MAX_W,
-)
+from .gains import Gain
 
 
 @inline_kernel
@@ -66,12 +64,13 @@ def vertical_velocity_control(depth, nu, cphi, sphi, cth, sth, w_ref, q_ref, con
     acceleration, extra = work[4], work[5]
     raw_w = nu[2] - w_ref if control_w else 0.0
     raw_q = nu[4] - q_ref
-    k_e = ctrl[VV_K_E]
+    k_e = ctrl[Gain.VV_K_E]
     acceleration[0] = 0.0
-    acceleration[1] = -k_e * clip(raw_w, ctrl[VV_MAX_W])
-    acceleration[2] = -k_e * clip(raw_q, ctrl[VV_MAX_Q])
+    acceleration[1] = -k_e * clip(raw_w, ctrl[Gain.VV_MAX_W])
+    acceleration[2] = -k_e * clip(raw_q, ctrl[Gain.VV_MAX_Q])
     extra[0], extra[1], extra[2] = 0.0, 0.0, 0.0
-    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
+    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, Gain.M_VERTICAL,
+                         Gain.PINV_VERTICAL,
                          vehicle, ctrl, work, out)
     return 0.5 * (raw_w * raw_w + raw_q * raw_q)
 
@@ -82,11 +81,12 @@ def horizontal_velocity_control(depth, nu, cphi, sphi, cth, sth, u_ref, r_ref, v
     acceleration, extra = work[4], work[5]
     raw_u = nu[0] - u_ref
     raw_r = nu[5] - r_ref
-    k_e = ctrl[VH_K_E]
-    acceleration[0] = -k_e * clip(raw_u, ctrl[VH_MAX_U])
+    k_e = ctrl[Gain.VH_K_E]
+    acceleration[0] = -k_e * clip(raw_u, ctrl[Gain.VH_MAX_U])
     acceleration[1] = 0.0
-    acceleration[2] = -k_e * clip(raw_r, ctrl[VH_MAX_R])
+    acceleration[2] = -k_e * clip(raw_r, ctrl[Gain.VH_MAX_R])
     extra[0], extra[1], extra[2] = 0.0, 0.0, 0.0
-    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 1, 5, acceleration, extra, M_HORIZONTAL, PINV_HORIZONTAL,
+    reduced_model_thrust(depth, nu, cphi, sphi, cth, sth, 0, 1, 5, acceleration, extra, Gain.M_HORIZONTAL,
+                         Gain.PINV_HORIZONTAL,
                          vehicle, ctrl, work, out)
     return 0.5 * (raw_u * raw_u + raw_r * raw_r)

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..compiled import generated_switch, inline_kernel
 from ..layout import Layout
+from ..model.state import State
 from ..validation import Real
 from ..validation import record as _record
 from .leg_blocks import External, Memory, VerticalFields
@@ -127,13 +128,14 @@ def velocity_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, w
 
 @inline_kernel
 def heave_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], leg[HeaveLeg.PITCH], memory[Memory.INT_THETA], dt, ctrl)
+    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[State.THETA], leg[HeaveLeg.PITCH], memory[Memory.INT_THETA],
+                                                      dt, ctrl)
     return np.nan, leg[HeaveLeg.PITCH], leg[HeaveLeg.W_REF], q_ref, TRACK_HEAVE_AND_PITCH, np.nan
 
 
 @inline_kernel
 def depth_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    z, theta, pitch = nav[2], nav[4], leg[DepthLeg.PITCH]
+    z, theta, pitch = nav[State.Z], nav[State.THETA], leg[DepthLeg.PITCH]
     depth = leg[DepthLeg.DEPTH] if not np.isnan(leg[DepthLeg.DEPTH]) else memory[Memory.START_DEPTH]
     if leg[DepthLeg.CONTROLLER] == BACKSTEPPING:
         v = backstepping_thrust(nav[6:12], cphi, sphi, cth, sth, z, depth, theta, pitch, vehicle, ctrl, work, out)

@@ -13,10 +13,8 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..model.kinematics import wrap_angle
-from .gains import (
-    BS_DELTA, BS_K_ALPHA2, BS_K_E, BS_MAX_THETA, BS_MAX_Z, DZ_KI, DZ_KP, DZ_MAX_ERROR, DZ_MAX_W, M_VERTICAL,
-    PINV_VERTICAL, PT_KI, PT_KP, PT_MAX_ERROR, PT_MAX_Q, PT_PRIORITY_ERROR,
-)
+from ..model.state import State
+from .gains import Gain
 from .leg_blocks import Memory
 from .velocity import clip, reduced_model_thrust
 
@@ -38,19 +36,21 @@ def depth_reference(z, z_ref, theta, theta_ref, integral, dt, ctrl):
     While the pitch error exceeds the gains' priority error, w_ref is 0 and the integral is held: the
     pitch comes first (an addition to the paper; a heave demand at high pitch feeds the Munk moment).
     """
-    if abs(wrap_angle(theta - theta_ref)) > ctrl[PT_PRIORITY_ERROR]:
+    if abs(wrap_angle(theta - theta_ref)) > ctrl[Gain.PT_PRIORITY_ERROR]:
         return 0.0, integral
     error = (z - z_ref) / np.cos(theta)
-    output, integral = pi_with_anti_windup(error, integral, ctrl[DZ_KP], ctrl[DZ_KI], ctrl[DZ_MAX_ERROR], dt)
-    return clip(output, ctrl[DZ_MAX_W]), integral
+    output, integral = pi_with_anti_windup(error, integral, ctrl[Gain.DZ_KP], ctrl[Gain.DZ_KI],
+                                           ctrl[Gain.DZ_MAX_ERROR], dt)
+    return clip(output, ctrl[Gain.DZ_MAX_W]), integral
 
 
 @inline_kernel
 def pitch_reference(theta, theta_ref, integral, dt, ctrl):
     """q_ref of eq. (37) from e_theta = theta - theta_ref (eq. 35, wrapped); returns (q_ref, new integral)."""
     error = wrap_angle(theta - theta_ref)
-    output, integral = pi_with_anti_windup(error, integral, ctrl[PT_KP], ctrl[PT_KI], ctrl[PT_MAX_ERROR], dt)
-    return clip(output, ctrl[PT_MAX_Q]), integral
+    output, integral = pi_with_anti_windup(error, integral, ctrl[Gain.PT_KP], ctrl[Gain.PT_KI],
+                                           ctrl[Gain.PT_MAX_ERROR], dt)
+    return clip(output, ctrl[Gain.PT_MAX_Q]), integral
 
 
 #: How a vertical mode's references reach the thrusters (the 5th of its results): tracked by the vertical
@@ -62,7 +62,7 @@ TRACK_HEAVE_AND_PITCH, TRACK_PITCH, THRUST_SET = 0.0, 1.0, 2.0
 def pitch_only_thrust(theta_ref, nav, memory, dt, ctrl):
     """The pitch PI (eq. 35, 37) to ``theta_ref`` with the heave left free (its error out of eq. 12), as a
     vertical mode's result (maresim.control.vertical_modes)."""
-    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], theta_ref, memory[Memory.INT_THETA], dt, ctrl)
+    q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[State.THETA], theta_ref, memory[Memory.INT_THETA], dt, ctrl)
     return np.nan, theta_ref, np.nan, q_ref, TRACK_PITCH, np.nan
 
 
@@ -81,18 +81,18 @@ def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, ve
     of (k_e + 1 / k_alpha2) e_max = 0.30 m/s (the mechanism in mares.gains.toml, [depth_backstepping]).
     """
     acceleration, extra = work[4], work[5]
-    k_e, k_alpha = ctrl[BS_K_E], ctrl[BS_K_ALPHA2]
+    k_e, k_alpha = ctrl[Gain.BS_K_E], ctrl[Gain.BS_K_ALPHA2]
     c, s = np.cos(theta), np.sin(theta)
     u, w, q = nu[0], nu[2], nu[4]
     raw_z, raw_theta = z - z_ref, wrap_angle(theta - theta_ref)
-    error_z = clip(raw_z, ctrl[BS_MAX_Z])
-    error_theta = clip(raw_theta, ctrl[BS_MAX_THETA])
+    error_z = clip(raw_z, ctrl[Gain.BS_MAX_Z])
+    error_theta = clip(raw_theta, ctrl[Gain.BS_MAX_THETA])
     e0, e1, e2 = -s * error_z, c * error_z, error_theta  # e = R^T (eta - eta_ref)
     x_dot = c * u + s * w  # eta_dot = R v_r
     z_dot = -s * u + c * w
     # the rates of the clipped errors: zero while clipped
-    error_z_dot = z_dot if abs(raw_z) < ctrl[BS_MAX_Z] else 0.0
-    error_theta_dot = q if abs(raw_theta) < ctrl[BS_MAX_THETA] else 0.0
+    error_z_dot = z_dot if abs(raw_z) < ctrl[Gain.BS_MAX_Z] else 0.0
+    error_theta_dot = q if abs(raw_theta) < ctrl[Gain.BS_MAX_THETA] else 0.0
     # R^T eta_ref_dot, with eta_ref_dot = [x_dot, 0, 0]
     r0, r1 = c * x_dot, s * x_dot
     # -S R^T eta_ref_dot + R^T eta_ref_ddot - k_e (-S e + R^T (d/dt of the clipped errors)),
@@ -102,17 +102,17 @@ def backstepping_thrust(nu, cphi, sphi, cth, sth, z, z_ref, theta, theta_ref, ve
     acceleration[1] = q * r0 + s * ref_ddot - k_e * (q * e0 + c * error_z_dot)
     acceleration[2] = -k_e * error_theta_dot
     # alpha_2 = v_r - R^T eta_ref_dot + k_e e - delta (eq. 26, 28)
-    a0 = u - r0 + k_e * e0 - ctrl[BS_DELTA]
-    a1 = w - r1 + k_e * e1 - ctrl[BS_DELTA + 1]
-    a2 = q + k_e * e2 - ctrl[BS_DELTA + 2]
+    a0 = u - r0 + k_e * e0 - ctrl[Gain.BS_DELTA]
+    a1 = w - r1 + k_e * e1 - ctrl[Gain.BS_DELTA + 1]
+    a2 = q + k_e * e2 - ctrl[Gain.BS_DELTA + 2]
     extra[0] = -e0 - k_alpha * a0
     extra[1] = -e1 - k_alpha * a1
     extra[2] = -e2 - k_alpha * a2
-    reduced_model_thrust(z, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, M_VERTICAL, PINV_VERTICAL,
+    reduced_model_thrust(z, nu, cphi, sphi, cth, sth, 0, 2, 4, acceleration, extra, Gain.M_VERTICAL, Gain.PINV_VERTICAL,
                          vehicle, ctrl, work, out)
     kinetic = 0.0
     alpha = (a0, a1, a2)
     for row in range(3):
         for col in range(3):
-            kinetic += alpha[row] * ctrl[M_VERTICAL + 3 * row + col] * alpha[col]
+            kinetic += alpha[row] * ctrl[Gain.M_VERTICAL + 3 * row + col] * alpha[col]
     return 0.5 * (e0 * e0 + e1 * e1 + e2 * e2) + 0.5 * kinetic

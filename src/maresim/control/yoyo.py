@@ -22,9 +22,10 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..layout import Layout
+from ..model.state import State
 from ..validation import Range, Real
 from ..validation import record as _record
-from .gains import PT_MAX_Q, VV_K_E
+from .gains import Gain
 from .leg_blocks import Memory, VerticalFields
 from .mode import Mode
 from .vertical_position import pitch_only_thrust
@@ -68,9 +69,9 @@ def reversal_depth(nav, pitch_now, direction, max_rate, k_e):
     Before that, q reaches q_max with the time constant 1 / k_e of the vertical velocity loop (eq. 12-13: its
     error decays as exp(-k_e t)), a lag over which the vehicle goes on at its present vertical speed: that
     speed / k_e more."""
-    u = abs(nav[6])
-    cth = np.cos(nav[4])
-    heave = direction * (nav[7] * np.sin(nav[3]) * cth + nav[8] * np.cos(nav[3]) * cth)
+    u = abs(nav[State.U])
+    cth = np.cos(nav[State.THETA])
+    heave = direction * (nav[State.V] * np.sin(nav[State.PHI]) * cth + nav[State.W] * np.cos(nav[State.PHI]) * cth)
     start = direction * pitch_now
     lag = max(heave - u * np.sin(start), 0.0) / k_e
     stop = np.arcsin(min(max(heave / u, -1.0), 1.0)) if u > 0.0 else np.sign(heave) * 0.5 * np.pi
@@ -81,11 +82,11 @@ def reversal_depth(nav, pitch_now, direction, max_rate, k_e):
 
 @inline_kernel
 def yoyo_thrust(nav, leg, memory, dt, vehicle, ctrl, cphi, sphi, cth, sth, work, out, external):
-    z, shallow, deep = nav[2], leg[YoyoLeg.DEPTH_MIN], leg[YoyoLeg.DEPTH_MAX]
+    z, shallow, deep = nav[State.Z], leg[YoyoLeg.DEPTH_MIN], leg[YoyoLeg.DEPTH_MAX]
     direction = memory[Memory.VERTICAL_DIRECTION]
     if direction == 0.0:
         direction = 1.0 if z <= 0.5 * (shallow + deep) else -1.0
-    margin = reversal_depth(nav, nav[4], direction, ctrl[PT_MAX_Q], ctrl[VV_K_E])
+    margin = reversal_depth(nav, nav[State.THETA], direction, ctrl[Gain.PT_MAX_Q], ctrl[Gain.VV_K_E])
     if direction > 0.0 and z >= deep - margin:
         direction = -1.0
     elif direction < 0.0 and z <= shallow + margin:

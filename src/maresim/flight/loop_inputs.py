@@ -33,22 +33,22 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
     positioning, estimator, safety = mission.positioning, mission.estimator, mission.safety
     velocity = mission.sensors.velocity
     return C.SETTINGS.pack(
-        S_STEP=settings.step, S_STEPS=settings.steps_per_tick, S_MAX_TIME=mission.max_time,
-        S_PITCH_LIMIT=settings.pitch_limit, S_THRUST_SCALE=loaded.thrust_scale,
-        S_POSITIONING=float(positioning is not None), S_ESTIMATOR=ESTIMATOR_CODES[estimator.kind],
-        S_TUNING=TUNING.pack(
-            T_FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
-            T_GATE=estimator.gate, T_MAX_REJECTIONS=estimator.max_rejections,
-            T_POSITION_NOISE=estimator.position_noise, T_CURRENT_NOISE=estimator.current_noise,
-            T_INITIAL_SIGMA=estimator.initial_sigma, T_INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
-            T_VELOCITY_SIGMA=velocity.sigma),
-        S_LATENCY_TICKS=draws.latency_ticks, S_MAX_SIGMA=safety.max_position_sigma,
-        S_MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
-        S_ABORT_ON_FAULT=float(safety.on_fault == "abort"), S_SAFE_SURFACE=float(safety.action == "surface"),
-        S_VELOCITY_GROUND=float(velocity.reference == "ground"),
-        S_SAFE_DURATION=SAFE_ACTION_DURATION, S_INITIAL_ERROR_X=draws.initial_error[0],
-        S_INITIAL_ERROR_Y=draws.initial_error[1],
-        S_LOG_MEASURED=float(logs_measured(mission.sensors)),
+        STEP=settings.step, STEPS=settings.steps_per_tick, MAX_TIME=mission.max_time,
+        PITCH_LIMIT=settings.pitch_limit, THRUST_SCALE=loaded.thrust_scale,
+        POSITIONING=float(positioning is not None), ESTIMATOR=ESTIMATOR_CODES[estimator.kind],
+        TUNING=TUNING.pack(
+            FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
+            GATE=estimator.gate, MAX_REJECTIONS=estimator.max_rejections,
+            POSITION_NOISE=estimator.position_noise, CURRENT_NOISE=estimator.current_noise,
+            INITIAL_SIGMA=estimator.initial_sigma, INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
+            VELOCITY_SIGMA=velocity.sigma),
+        LATENCY_TICKS=draws.latency_ticks, MAX_SIGMA=safety.max_position_sigma,
+        MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
+        ABORT_ON_FAULT=float(safety.on_fault == "abort"), SAFE_SURFACE=float(safety.action == "surface"),
+        VELOCITY_GROUND=float(velocity.reference == "ground"),
+        SAFE_DURATION=SAFE_ACTION_DURATION, INITIAL_ERROR_X=draws.initial_error[0],
+        INITIAL_ERROR_Y=draws.initial_error[1],
+        LOG_MEASURED=float(logs_measured(mission.sensors)),
     )
 
 

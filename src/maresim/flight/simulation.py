@@ -85,12 +85,12 @@ def _estimate_field(name: str, index: int) -> property:
     return property(read, doc=f"estimated {name}")
 
 
-#: Where the fields sit in R_SNAPSHOT: t, the true state, the estimate (x, y, current x, current y) and its
+#: Where the fields sit in Run.SNAPSHOT: t, the true state, the estimate (x, y, current x, current y) and its
 #: variances (x, y), what the controllers read (a SimulationState holds the part of it its mission needs:
 #: _STATE_READINGS).
 _TRUTH_END = 1 + len(STATE_FIELDS)
 _ESTIMATE_END = _TRUTH_END + 4 + 2
-assert C.SNAPSHOT_FILTER - C.R_SNAPSHOT == _TRUTH_END and C.SNAPSHOT_MEASURED - C.R_SNAPSHOT == _ESTIMATE_END
+assert C.SNAPSHOT_FILTER - C.Run.SNAPSHOT == _TRUTH_END and C.SNAPSHOT_MEASURED - C.Run.SNAPSHOT == _ESTIMATE_END
 _TRUTH_AT = tuple(range(1, _TRUTH_END))
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
@@ -114,7 +114,7 @@ _measured_fields(SimulationState, _TRUTH_AT)  # exact instruments, no positionin
 
 
 def _state_reading(noisy: bool, positioning: bool) -> tuple[str, tuple[int, ...]]:
-    """How Simulation.state reads R_SNAPSHOT for a mission whose instruments are ``noisy`` (logs_measured) and
+    """How Simulation.state reads Run.SNAPSHOT for a mission whose instruments are ``noisy`` (logs_measured) and
     which has ``positioning``: a struct format whose pad bytes skip the slots the mission does not need (a float
     read costs some 12 ns, and a user's loop reads the state every tick), and where the 12 values the controllers
     read are in the tuple read."""
@@ -136,15 +136,15 @@ def _state_class(at: tuple[int, ...]) -> type:
     return _measured_fields(type("SimulationState", (SimulationState,), {"__slots__": ()}), at)
 
 
-#: (noisy instruments, positioning) -> (the struct format of R_SNAPSHOT, the class of the state read).
+#: (noisy instruments, positioning) -> (the struct format of Run.SNAPSHOT, the class of the state read).
 _STATE_READINGS = {(noisy, positioning): (reading[0], _state_class(reading[1]))
                    for noisy in (False, True) for positioning in (False, True)
                    for reading in [_state_reading(noisy, positioning)]}
-assert C.RUN.widths["R_SNAPSHOT"] == _ESTIMATE_END + 12
+assert C.RUN.widths["SNAPSHOT"] == _ESTIMATE_END + 12
 _E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.External.U, C.External.R, C.External.W, C.External.Q, C.External.THRUST
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
-_R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = C.R_STATUS, C.R_TICK, C.RUN_GOING, C.FROM_WHERE_IT_IS
+_R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = int(C.Run.STATUS), int(C.Run.TICK), C.RUN_GOING, C.FROM_WHERE_IT_IS
 #: step()'s default: an int 1 is this very object in CPython (its small ints are cached), so the usual call is
 #: checked by identity; any other value (True, 1.0, a numpy int) takes the full check.
 _ONE = 1
@@ -218,13 +218,13 @@ class Simulation:
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
         self._words = memoryview(self._run)
-        self._external = self._words[C.R_EXTERNAL:C.R_EXTERNAL + C.EXTERNAL.size]
+        self._external = self._words[C.Run.EXTERNAL:C.Run.EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
         shown, self._state_class = _STATE_READINGS[logs_measured(mission.sensors), self._positioning]
-        # R_SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
+        # Run.SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
         # none fills it for t = 0), read as one tuple of floats
         self._snapshot = functools.partial(struct.Struct(shown).unpack_from, self._words.cast("B"),
-                                           C.R_SNAPSHOT * self._run.itemsize)
+                                           C.Run.SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
         self._run_ticks = _compiled_entry(C.run_ticks, self._args)
         # a token taken without waiting by every call that runs the compiled loop or reads its log: a second
@@ -269,7 +269,7 @@ class Simulation:
     @property
     def t(self) -> float:
         """The time of the next tick (s)."""
-        return float(self._run[C.R_TICK]) * self.control_period
+        return float(self._run[C.Run.TICK]) * self.control_period
 
     @property
     def state(self) -> SimulationState:
@@ -279,12 +279,12 @@ class Simulation:
     @property
     def rows(self) -> int:
         """Ticks flown and logged so far (the final state's row included once the run has ended)."""
-        return int(self._run[C.R_ROWS])
+        return int(self._run[C.Run.ROWS])
 
     @property
     def leg(self) -> int:
         """The index of the active leg."""
-        return int(self._run[C.R_LEG])
+        return int(self._run[C.Run.LEG])
 
     def set_references(self, *, u: float | None = None, r: float | None = None, w: float | None = None,
                        q: float | None = None) -> None:
@@ -354,10 +354,10 @@ class Simulation:
             if not self._acquire():
                 raise self._in_use()
             try:
-                first = int(run[C.R_TICK])
-                run[C.R_LOG_BASE] = first
+                first = int(run[C.Run.TICK])
+                run[C.Run.LOG_BASE] = first
                 self._run_ticks(C.FROM_WHERE_IT_IS, buffer_rows, *self._args)
-                rows = int(run[C.R_ROWS]) - first
+                rows = int(run[C.Run.ROWS]) - first
             finally:
                 self._release()
             yield first, TickLog(columns=self.log_columns, data=self._log[:rows], categories=C.LOG_CATEGORIES)
@@ -376,9 +376,9 @@ class Simulation:
     # the run as flown so far, for result_of
     def _flown(self) -> tuple[np.ndarray, int, int, float, int]:
         run = self._run
-        status = int(run[C.R_STATUS])
-        stop_time = run[C.R_STOP_TIME] if status != C.RUN_GOING else (self.rows - 1) * self.control_period
-        return self._leg_times, status, int(run[C.R_BAD_INDEX]), stop_time, int(run[C.R_VERDICT])
+        status = int(run[C.Run.STATUS])
+        stop_time = run[C.Run.STOP_TIME] if status != C.RUN_GOING else (self.rows - 1) * self.control_period
+        return self._leg_times, status, int(run[C.Run.BAD_INDEX]), stop_time, int(run[C.Run.VERDICT])
 
     def _whole_log(self) -> TickLog:
         """Every tick flown so far, of a Simulation that holds its whole log (no ``log_rows``)."""

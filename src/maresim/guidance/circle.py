@@ -16,8 +16,7 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel, kernel
-from ..control.gains import CIRCLE as CIRCLE_GAINS
-from ..control.gains import MAX_R_REF, PATH_APPROACH, PATH_K_PSI, PATH_PROXIMITY, PATH_SPEED
+from ..control.gains import Gain, PathGain
 from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import Circle as PlanCircle
@@ -25,6 +24,7 @@ from ..control.plan_geometry import PlanGeometry, Point
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..model.state import State
 from ..validation import RADIUS as RADIUS_RANGE  # the field RADIUS below is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
@@ -46,11 +46,11 @@ def circle_guidance(x, y, psi, xc, yc, radius, direction, speed, law, current_x,
     """One tick of circle following; returns (r_ref, psi_ref, radial error d - r_c, phase, integral)."""
     radial = np.hypot(xc - x, yc - y) - radius
     bearing = np.arctan2(yc - y, xc - x)
-    new_phase = next_phase(phase, radial, ctrl[CIRCLE_GAINS + PATH_PROXIMITY], ctrl[CIRCLE_GAINS + PATH_APPROACH])
-    ratio = speed / ctrl[CIRCLE_GAINS + PATH_SPEED]
+    new_phase = next_phase(phase, radial, ctrl[Gain.CIRCLE + PathGain.PROXIMITY], ctrl[Gain.CIRCLE + PathGain.APPROACH])
+    ratio = speed / ctrl[Gain.CIRCLE + PathGain.SPEED]
     if new_phase == APPROACH:
         psi_ref = bearing if radial > 0.0 else bearing + np.pi
-        rate = heading_rate_reference(psi, psi_ref, ratio * ctrl[CIRCLE_GAINS + PATH_K_PSI], ctrl)
+        rate = heading_rate_reference(psi, psi_ref, ratio * ctrl[Gain.CIRCLE + PathGain.K_PSI], ctrl)
         return rate, psi_ref, radial, new_phase, 0.0
     course = bearing + direction * 0.5 * np.pi
     psi_ref = course
@@ -63,8 +63,8 @@ def circle_guidance(x, y, psi, xc, yc, radius, direction, speed, law, current_x,
         psi_ref = course - np.arcsin(crab_sine)
         ground_speed = max(speed * np.sqrt(1.0 - crab_sine * crab_sine) + along, 0.0)
         feedforward = -direction * ground_speed / radius
-    rate, integral = path_following_rate(psi, psi_ref, direction * radial, speed, integral, dt, ctrl, CIRCLE_GAINS)
-    return clip(rate + feedforward, ctrl[MAX_R_REF]), psi_ref, radial, new_phase, integral
+    rate, integral = path_following_rate(psi, psi_ref, direction * radial, speed, integral, dt, ctrl, Gain.CIRCLE)
+    return clip(rate + feedforward, ctrl[Gain.MAX_R_REF]), psi_ref, radial, new_phase, integral
 
 
 @_record
@@ -114,10 +114,12 @@ def circle_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     (direction +1) turns it down."""
     direction = leg[CircleLeg.DIRECTION]
     rate, psi_ref, radial, phase, integral = circle_guidance(
-        nav[0], nav[1], nav[5], leg[CircleLeg.CENTER_X], leg[CircleLeg.CENTER_Y], leg[CircleLeg.RADIUS], direction,
-        leg[CircleLeg.SPEED], int(leg[CircleLeg.LAW]), current[0], current[1], memory[Memory.PHASE], memory[CircleMemory.INT_PATH], dt, ctrl)
+        nav[State.X], nav[State.Y], nav[State.PSI], leg[CircleLeg.CENTER_X], leg[CircleLeg.CENTER_Y],
+        leg[CircleLeg.RADIUS], direction,
+        leg[CircleLeg.SPEED], int(leg[CircleLeg.LAW]), current[0], current[1], memory[Memory.PHASE],
+        memory[CircleMemory.INT_PATH], dt, ctrl)
     memory[Memory.PHASE], memory[CircleMemory.INT_PATH] = phase, integral
-    angle = np.arctan2(nav[1] - leg[CircleLeg.CENTER_Y], nav[0] - leg[CircleLeg.CENTER_X])
+    angle = np.arctan2(nav[State.Y] - leg[CircleLeg.CENTER_Y], nav[State.X] - leg[CircleLeg.CENTER_X])
     if memory[CircleMemory.PROXIMITY_REACHED] == 1.0:
         memory[Memory.LAPS] -= direction * wrap_angle(angle - memory[CircleMemory.PREVIOUS_ANGLE]) / (2.0 * np.pi)
         memory[CircleMemory.PREVIOUS_ANGLE] = angle

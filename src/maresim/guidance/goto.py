@@ -29,16 +29,14 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel, kernel
-from ..control.gains import (
-    GH_K_P, GH_K_PSI, GH_STRONG, GH_TURN_SPEED, GH_WEAK, GOTO_APPROACH, GOTO_K_IX, GOTO_K_IY, GOTO_K_PSI, GOTO_K_PV,
-    GOTO_K_PX, GOTO_K_PY, GOTO_MAX_HOLD_SPEED, GOTO_PROXIMITY, MAX_R_REF,
-)
+from ..control.gains import Gain
 from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import Circle, PlanGeometry, Point
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..model.state import State
 from ..validation import TOLERANCE as TOLERANCE_RANGE  # the field TOLERANCE below is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
@@ -61,14 +59,14 @@ def next_law(law, current_speed, entering, ctrl):
     """The hold law of the next tick: by the midpoint of (weak_current, strong_current) until the tick before was
     in proximity (``entering``), else with next_phase's hysteresis between them."""
     if entering:
-        return HOLD_LAW if current_speed < 0.5 * (ctrl[GH_WEAK] + ctrl[GH_STRONG]) else PAPER_LAW
-    return next_phase(law, current_speed, ctrl[GH_WEAK], ctrl[GH_STRONG])
+        return HOLD_LAW if current_speed < 0.5 * (ctrl[Gain.GH_WEAK] + ctrl[Gain.GH_STRONG]) else PAPER_LAW
+    return next_phase(law, current_speed, ctrl[Gain.GH_WEAK], ctrl[Gain.GH_STRONG])
 
 
 @inline_kernel
 def weak_current_hold(psi, dx, dy, current_x, current_y, axis, ctrl):
     """(u_ref, r_ref, psi_ref, axis) of the weak-current hold law, (dx, dy) = p - p_ref; ``axis`` NOSE or TAIL."""
-    gain = ctrl[GH_K_P]
+    gain = ctrl[Gain.GH_K_P]
     want_x = -gain * dx - current_x  # the water velocity that gives the ground velocity -K_p (p - p_ref)
     want_y = -gain * dy - current_y
     bearing = np.arctan2(want_y, want_x)
@@ -76,12 +74,12 @@ def weak_current_hold(psi, dx, dy, current_x, current_y, axis, ctrl):
     if abs(error) > 0.5 * np.pi + AXIS_HYSTERESIS:
         axis = NOSE if axis == TAIL else TAIL
         error = wrap_angle(error - np.pi)
-    scale = min(1.0, np.hypot(want_x, want_y) / ctrl[GH_TURN_SPEED])
+    scale = min(1.0, np.hypot(want_x, want_y) / ctrl[Gain.GH_TURN_SPEED])
     # surge along the axis, weighted by cos^2(e_axis): the vehicle turns first and then goes, so that the sway a
     # turn at speed brings (m_u u r / Y_v) cannot carry the target round with the body
     alignment = np.cos(error)
-    u_ref = clip((np.cos(psi) * want_x + np.sin(psi) * want_y) * alignment * alignment, ctrl[GOTO_MAX_HOLD_SPEED])
-    r_ref = clip(-ctrl[GH_K_PSI] * scale * error, ctrl[MAX_R_REF])
+    u_ref = clip((np.cos(psi) * want_x + np.sin(psi) * want_y) * alignment * alignment, ctrl[Gain.GOTO_MAX_HOLD_SPEED])
+    r_ref = clip(-ctrl[Gain.GH_K_PSI] * scale * error, ctrl[Gain.MAX_R_REF])
     return u_ref, r_ref, wrap_angle(psi - error), axis
 
 
@@ -90,11 +88,11 @@ def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integra
     """One tick of go-to-and-hold; returns (u_ref, r_ref, psi_ref, distance, phase, integral_x, integral_y, law,
     axis)."""
     distance = np.hypot(xt - x, yt - y)
-    new_phase = next_phase(phase, distance, ctrl[GOTO_PROXIMITY], ctrl[GOTO_APPROACH])
+    new_phase = next_phase(phase, distance, ctrl[Gain.GOTO_PROXIMITY], ctrl[Gain.GOTO_APPROACH])
     law = next_law(law, np.hypot(current_x, current_y), phase != PROXIMITY, ctrl)
     if new_phase == APPROACH:
         psi_ref = np.arctan2(yt - y, xt - x)
-        rate = heading_rate_reference(psi, psi_ref, ctrl[GOTO_K_PSI], ctrl)
+        rate = heading_rate_reference(psi, psi_ref, ctrl[Gain.GOTO_K_PSI], ctrl)
         return speed, rate, psi_ref, distance, new_phase, 0.0, 0.0, law, NOSE
     dx, dy = x - xt, y - yt
     if law == HOLD_LAW:
@@ -104,12 +102,12 @@ def goto_guidance(x, y, psi, xt, yt, speed, current_x, current_y, phase, integra
     error_x = c * dx + s * dy
     error_y = -s * dx + c * dy
     current_across = -s * current_x + c * current_y
-    max_speed = ctrl[GOTO_MAX_HOLD_SPEED]
-    integral_x = bounded_integral(integral_x, error_x, dt, ctrl[GOTO_K_IX], max_speed)
-    integral_y = bounded_integral(integral_y, error_y, dt, ctrl[GOTO_K_IY], ctrl[MAX_R_REF])
-    u_ref = clip(-ctrl[GOTO_K_PX] * error_x - ctrl[GOTO_K_IX] * integral_x, max_speed)
-    r_ref = clip(-ctrl[GOTO_K_PV] * current_across - ctrl[GOTO_K_PY] * error_y - ctrl[GOTO_K_IY] * integral_y,
-                 ctrl[MAX_R_REF])
+    max_speed = ctrl[Gain.GOTO_MAX_HOLD_SPEED]
+    integral_x = bounded_integral(integral_x, error_x, dt, ctrl[Gain.GOTO_K_IX], max_speed)
+    integral_y = bounded_integral(integral_y, error_y, dt, ctrl[Gain.GOTO_K_IY], ctrl[Gain.MAX_R_REF])
+    u_ref = clip(-ctrl[Gain.GOTO_K_PX] * error_x - ctrl[Gain.GOTO_K_IX] * integral_x, max_speed)
+    r_ref = clip(-ctrl[Gain.GOTO_K_PV] * current_across - ctrl[Gain.GOTO_K_PY] * error_y
+                 - ctrl[Gain.GOTO_K_IY] * integral_y, ctrl[Gain.MAX_R_REF])
     psi_ref = np.arctan2(current_y, current_x) + np.pi
     return u_ref, r_ref, psi_ref, distance, new_phase, integral_x, integral_y, law, axis
 
@@ -156,8 +154,10 @@ MEMORY = Layout.of("goto memory", GotoMemory)
 def goto_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, distance, phase) of a go-to leg; arrived within its tolerance."""
     u_ref, rate, psi_ref, distance, phase, integral_x, integral_y, law, axis = goto_guidance(
-        nav[0], nav[1], nav[5], leg[GotoLeg.TARGET_X], leg[GotoLeg.TARGET_Y], leg[GotoLeg.SPEED], current[0], current[1],
-        memory[Memory.PHASE], memory[GotoMemory.INT_X], memory[GotoMemory.INT_Y], memory[GotoMemory.LAW], memory[GotoMemory.AXIS], dt, ctrl)
+        nav[State.X], nav[State.Y], nav[State.PSI], leg[GotoLeg.TARGET_X], leg[GotoLeg.TARGET_Y], leg[GotoLeg.SPEED],
+        current[0],
+        current[1], memory[Memory.PHASE], memory[GotoMemory.INT_X], memory[GotoMemory.INT_Y], memory[GotoMemory.LAW],
+        memory[GotoMemory.AXIS], dt, ctrl)
     memory[Memory.PHASE], memory[GotoMemory.INT_X], memory[GotoMemory.INT_Y] = phase, integral_x, integral_y
     memory[GotoMemory.LAW], memory[GotoMemory.AXIS] = law, axis
     if distance <= leg[GotoLeg.TOLERANCE]:

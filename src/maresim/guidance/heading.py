@@ -8,13 +8,14 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.gains import HEADING_K_PSI, MAX_R_REF
+from ..control.gains import Gain
 from ..control.leg_blocks import HorizontalFields
 from ..control.mode import Mode
 from ..control.plan_geometry import NO_PLAN
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..model.state import State
 from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is its slot
 from ..validation import Real
 from ..validation import record as _record
@@ -24,12 +25,12 @@ from . import NO_PHASE
 @inline_kernel
 def heading_rate_reference(psi, psi_ref, gain, ctrl):
     """r_ref = -gain wrap(psi - psi_ref), limited to the gains' max_r_ref."""
-    return clip(-gain * wrap_angle(psi - psi_ref), ctrl[MAX_R_REF])
+    return clip(-gain * wrap_angle(psi - psi_ref), ctrl[Gain.MAX_R_REF])
 
 
 @inline_kernel
 def heading_hold(psi, psi_ref, ctrl):
-    return heading_rate_reference(psi, psi_ref, ctrl[HEADING_K_PSI], ctrl)
+    return heading_rate_reference(psi, psi_ref, ctrl[Gain.HEADING_K_PSI], ctrl)
 
 
 @_record
@@ -54,7 +55,7 @@ FIELDS = Layout.of("heading leg", HeadingLeg)
 @inline_kernel
 def heading_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     heading = leg[HeadingLeg.HEADING]
-    return leg[HeadingLeg.SPEED], heading_hold(nav[5], heading, ctrl), heading, np.nan, NO_PHASE
+    return leg[HeadingLeg.SPEED], heading_hold(nav[State.PSI], heading, ctrl), heading, np.nan, NO_PHASE
 
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,

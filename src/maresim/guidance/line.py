@@ -15,17 +15,14 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel, kernel
-from ..control.gains import (
-    PATH_APPROACH, PATH_K_ID, PATH_K_PD, PATH_K_PSI, PATH_MAX_INTEGRAL, PATH_PROXIMITY, PATH_SPEED,
-)
-from ..control.gains import LINE as LINE_GAINS
-from ..control.gains import MAX_R_REF
+from ..control.gains import Gain, PathGain
 from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
+from ..model.state import State
 from ..validation import Real, Vector2
 from ..validation import record as _record
 from . import APPROACH
@@ -48,27 +45,28 @@ def path_following_rate(psi, psi_path, cross_track, speed, integral, dt, ctrl, b
 
     ``block`` is the offset of the gains block (line or circle).
     """
-    ratio = speed / ctrl[block + PATH_SPEED]
-    k_psi = ratio * ctrl[block + PATH_K_PSI]
-    k_pd = ratio * ctrl[block + PATH_K_PD]
-    k_id = ratio * ratio * ctrl[block + PATH_K_ID]
-    integral = bounded_integral(integral, cross_track, dt, k_id, ratio * ctrl[block + PATH_MAX_INTEGRAL])
+    ratio = speed / ctrl[block + PathGain.SPEED]
+    k_psi = ratio * ctrl[block + PathGain.K_PSI]
+    k_pd = ratio * ctrl[block + PathGain.K_PD]
+    k_id = ratio * ratio * ctrl[block + PathGain.K_ID]
+    integral = bounded_integral(integral, cross_track, dt, k_id, ratio * ctrl[block + PathGain.MAX_INTEGRAL])
     rate = -k_psi * wrap_angle(psi - psi_path) - k_pd * cross_track - k_id * integral
-    return clip(rate, ctrl[MAX_R_REF]), integral
+    return clip(rate, ctrl[Gain.MAX_R_REF]), integral
 
 
 @kernel
 def line_guidance(x, y, psi, x1, y1, x2, y2, speed, phase, integral, dt, ctrl):
     """One tick of line following; returns (r_ref, psi_ref, e_d, along, length, phase, integral)."""
     cross_track, along, length, psi_line = line_errors(x, y, x1, y1, x2, y2)
-    new_phase = next_phase(phase, cross_track, ctrl[LINE_GAINS + PATH_PROXIMITY], ctrl[LINE_GAINS + PATH_APPROACH])
-    ratio = speed / ctrl[LINE_GAINS + PATH_SPEED]
+    new_phase = next_phase(phase, cross_track, ctrl[Gain.LINE + PathGain.PROXIMITY],
+                           ctrl[Gain.LINE + PathGain.APPROACH])
+    ratio = speed / ctrl[Gain.LINE + PathGain.SPEED]
     if new_phase == APPROACH:
         integral = 0.0
         psi_ref = psi_line - np.sign(cross_track) * 0.5 * np.pi
-        from_heading = heading_rate_reference(psi, psi_ref, ratio * ctrl[LINE_GAINS + PATH_K_PSI], ctrl)
+        from_heading = heading_rate_reference(psi, psi_ref, ratio * ctrl[Gain.LINE + PathGain.K_PSI], ctrl)
         return from_heading, psi_ref, cross_track, along, length, new_phase, integral
-    rate, integral = path_following_rate(psi, psi_line, cross_track, speed, integral, dt, ctrl, LINE_GAINS)
+    rate, integral = path_following_rate(psi, psi_line, cross_track, speed, integral, dt, ctrl, Gain.LINE)
     return rate, psi_line, cross_track, along, length, new_phase, integral
 
 
@@ -108,7 +106,8 @@ MEMORY = Layout.of("line memory", LineMemory)
 def line_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a line leg; arrived once past the end's normal."""
     rate, psi_ref, cross, along, length, phase, integral = line_guidance(
-        nav[0], nav[1], nav[5], leg[LineLeg.START_X], leg[LineLeg.START_Y], leg[LineLeg.END_X], leg[LineLeg.END_Y],
+        nav[State.X], nav[State.Y], nav[State.PSI], leg[LineLeg.START_X], leg[LineLeg.START_Y], leg[LineLeg.END_X],
+        leg[LineLeg.END_Y],
         leg[LineLeg.SPEED], memory[Memory.PHASE], memory[LineMemory.INT_PATH], dt, ctrl)
     memory[Memory.PHASE], memory[LineMemory.INT_PATH] = phase, integral
     if along >= length:

@@ -16,10 +16,11 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.gains import HEADING_K_PSI, LINE, LOOKAHEAD_RANGE, PATH_APPROACH, PATH_PROXIMITY
+from ..control.gains import LOOKAHEAD_RANGE, Gain, PathGain
 from ..control.leg_blocks import HorizontalFields, Memory
 from ..control.mode import Mode
 from ..layout import Layout
+from ..model.state import State
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -63,11 +64,12 @@ def los_heading(psi_line, offset, lookahead):
 @inline_kernel
 def los_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_d, e_d, phase) of a LOS leg."""
-    cross, along, length, psi_line = line_errors(nav[0], nav[1], leg[LosLeg.START_X], leg[LosLeg.START_Y],
+    cross, along, length, psi_line = line_errors(nav[State.X], nav[State.Y], leg[LosLeg.START_X], leg[LosLeg.START_Y],
                                                  leg[LosLeg.END_X], leg[LosLeg.END_Y])
     psi_ref = los_heading(psi_line, cross, leg[LosLeg.LOOKAHEAD])
-    rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
-    phase = next_phase(memory[Memory.PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
+    rate = heading_rate_reference(nav[State.PSI], psi_ref, ctrl[Gain.HEADING_K_PSI], ctrl)
+    phase = next_phase(memory[Memory.PHASE], cross, ctrl[Gain.LINE + PathGain.PROXIMITY],
+                       ctrl[Gain.LINE + PathGain.APPROACH])
     memory[Memory.PHASE] = phase
     if along >= length:
         memory[Memory.ARRIVED] = 1.0

@@ -40,12 +40,12 @@ from typing import Literal
 import numpy as np
 
 from ..compiled import inline_kernel
-from ..control.gains import HEADING_K_PSI, ILOS_KAPPA, ILOS_LOOKAHEAD, LINE, LOS_LOOKAHEAD, MAX_R_REF
-from ..control.gains import PATH_APPROACH, PATH_PROXIMITY
+from ..control.gains import Gain, PathGain
 from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Leg, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..layout import Layout
+from ..model.state import State
 from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
@@ -120,7 +120,7 @@ def _point(leg, leg_data, index):
 @inline_kernel
 def _crab_current(y_int, speed, ctrl):
     """The current across a segment (m/s, to its right) that an ILOS integral y_int stands for."""
-    ratio = ctrl[ILOS_KAPPA] * y_int / ctrl[ILOS_LOOKAHEAD]
+    ratio = ctrl[Gain.ILOS_KAPPA] * y_int / ctrl[Gain.ILOS_LOOKAHEAD]
     return speed * ratio / np.sqrt(1.0 + ratio * ratio)
 
 
@@ -128,7 +128,7 @@ def _crab_current(y_int, speed, ctrl):
 def _integral_for(current, speed, ctrl):
     """The ILOS integral that holds the crab angle against ``current`` across a segment (inverse of the above)."""
     ratio = min(max(current / speed, -MAX_CURRENT_RATIO), MAX_CURRENT_RATIO)
-    return ctrl[ILOS_LOOKAHEAD] / ctrl[ILOS_KAPPA] * ratio / np.sqrt(1.0 - ratio * ratio)
+    return ctrl[Gain.ILOS_LOOKAHEAD] / ctrl[Gain.ILOS_KAPPA] * ratio / np.sqrt(1.0 - ratio * ratio)
 
 
 @inline_kernel
@@ -154,24 +154,24 @@ def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external
     speed, law, last = leg[WaypointsLeg.SPEED], int(leg[WaypointsLeg.LAW]), int(leg[Leg.DATA_SIZE]) // 2 - 1
     if memory[WaypointsMemory.STAGE] == STARTING:
         px, py = _point(leg, leg_data, 0)
-        far = np.hypot(nav[0] - px, nav[1] - py) > speed / ctrl[MAX_R_REF]
+        far = np.hypot(nav[State.X] - px, nav[State.Y] - py) > speed / ctrl[Gain.MAX_R_REF]
         to_first = int(leg[WaypointsLeg.JOIN]) == FIRST_POINT and far
         memory[WaypointsMemory.STAGE] = TO_FIRST_POINT if to_first else ON_PATH
-        memory[WaypointsMemory.FROM_X], memory[WaypointsMemory.FROM_Y] = nav[0], nav[1]
+        memory[WaypointsMemory.FROM_X], memory[WaypointsMemory.FROM_Y] = nav[State.X], nav[State.Y]
     segment = int(memory[WaypointsMemory.SEGMENT])
     x1, y1 = _point(leg, leg_data, segment)
     x2, y2 = _point(leg, leg_data, segment + 1)
     if memory[WaypointsMemory.STAGE] == TO_FIRST_POINT:
-        cross, along, length, psi_line = line_errors(nav[0], nav[1], memory[WaypointsMemory.FROM_X],
+        cross, along, length, psi_line = line_errors(nav[State.X], nav[State.Y], memory[WaypointsMemory.FROM_X],
                                                      memory[WaypointsMemory.FROM_Y], x1, y1)
         if along < length:  # fly the line from the start to p0
             x1, y1, x2, y2 = memory[WaypointsMemory.FROM_X], memory[WaypointsMemory.FROM_Y], x1, y1
         else:  # past p0's normal: onto p0 -> p1
             memory[WaypointsMemory.STAGE] = ON_PATH
             _switch(memory, 0, psi_line, np.arctan2(y2 - y1, x2 - x1), speed, law, ctrl)
-            cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+            cross, along, length, psi_line = line_errors(nav[State.X], nav[State.Y], x1, y1, x2, y2)
     else:
-        cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+        cross, along, length, psi_line = line_errors(nav[State.X], nav[State.Y], x1, y1, x2, y2)
     if memory[WaypointsMemory.STAGE] != ON_PATH:
         pass
     elif segment + 1 < last:
@@ -180,27 +180,29 @@ def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external
         # the wheel-over distance R tan(|dchi| / 2), with tan(|dchi| / 2) = |a x b| / (|a| |b| + a.b) of the
         # segments a and b (no trigonometry each tick; the loader keeps |dchi| <= MAX_TURN_DEG)
         half_turn = abs(ax * by - ay * bx) / (length * np.hypot(bx, by) + ax * bx + ay * by)
-        if along >= length - speed / ctrl[MAX_R_REF] * half_turn:
+        if along >= length - speed / ctrl[Gain.MAX_R_REF] * half_turn:
             _switch(memory, segment + 1, psi_line, np.arctan2(by, bx), speed, law, ctrl)
             x1, y1, x2, y2 = x2, y2, x3, y3
-            cross, along, length, psi_line = line_errors(nav[0], nav[1], x1, y1, x2, y2)
+            cross, along, length, psi_line = line_errors(nav[State.X], nav[State.Y], x1, y1, x2, y2)
     elif along >= length:
         memory[Memory.ARRIVED] = 1.0
     if law == PAPER:
         rate, psi_ref, cross, along, length, phase, integral = line_guidance(
-            nav[0], nav[1], nav[5], x1, y1, x2, y2, speed, memory[Memory.PHASE], memory[WaypointsMemory.INT_PATH], dt,
+            nav[State.X], nav[State.Y], nav[State.PSI], x1, y1, x2, y2, speed, memory[Memory.PHASE],
+            memory[WaypointsMemory.INT_PATH], dt,
             ctrl)
         memory[WaypointsMemory.INT_PATH] = integral
     else:
         if law == ILOS:
-            offset = cross + ctrl[ILOS_KAPPA] * memory[WaypointsMemory.INT_PATH]
-            lookahead = ctrl[ILOS_LOOKAHEAD]
+            offset = cross + ctrl[Gain.ILOS_KAPPA] * memory[WaypointsMemory.INT_PATH]
+            lookahead = ctrl[Gain.ILOS_LOOKAHEAD]
             memory[WaypointsMemory.INT_PATH] += dt * lookahead * cross / (lookahead * lookahead + offset * offset)
         else:
-            offset, lookahead = cross, ctrl[LOS_LOOKAHEAD]
+            offset, lookahead = cross, ctrl[Gain.LOS_LOOKAHEAD]
         psi_ref = los_heading(psi_line, offset, lookahead)
-        rate = heading_rate_reference(nav[5], psi_ref, ctrl[HEADING_K_PSI], ctrl)
-        phase = next_phase(memory[Memory.PHASE], cross, ctrl[LINE + PATH_PROXIMITY], ctrl[LINE + PATH_APPROACH])
+        rate = heading_rate_reference(nav[State.PSI], psi_ref, ctrl[Gain.HEADING_K_PSI], ctrl)
+        phase = next_phase(memory[Memory.PHASE], cross, ctrl[Gain.LINE + PathGain.PROXIMITY],
+                           ctrl[Gain.LINE + PathGain.APPROACH])
     memory[Memory.PHASE] = phase
     return speed, rate, psi_ref, cross, phase
 

@@ -20,10 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import inline_kernel
-from .packed import (
-    ADDED_MASS, BUOYANCY, CENTER_OF_BUOYANCY, CENTER_OF_GRAVITY, DIAMETER, INERTIA, LIFT, LINEAR_DAMPING, MASS,
-    QUADRATIC_DAMPING, WEIGHT,
-)
+from .packed import VehicleParams
 from .vehicle import skew
 
 
@@ -31,8 +28,9 @@ from .vehicle import skew
 def coriolis_vector(nu, params, out):
     """out = (C_RB(nu) + C_A(nu)) nu, at nu = ``nu[0:6]``."""
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
-    mass = params[MASS]
-    xg, yg, zg = params[CENTER_OF_GRAVITY], params[CENTER_OF_GRAVITY + 1], params[CENTER_OF_GRAVITY + 2]
+    mass = params[VehicleParams.MASS]
+    xg, yg, zg = (params[VehicleParams.CENTER_OF_GRAVITY], params[VehicleParams.CENTER_OF_GRAVITY + 1],
+                  params[VehicleParams.CENTER_OF_GRAVITY + 2])
     # omega x v, and omega x (r_g x omega)
     wv0 = q * w - r * v
     wv1 = r * u - p * w
@@ -44,16 +42,19 @@ def coriolis_vector(nu, params, out):
     wrw1 = r * rw0 - p * rw2
     wrw2 = p * rw1 - q * rw0
     # I omega
-    i0 = params[INERTIA + 0] * p + params[INERTIA + 1] * q + params[INERTIA + 2] * r
-    i1 = params[INERTIA + 3] * p + params[INERTIA + 4] * q + params[INERTIA + 5] * r
-    i2 = params[INERTIA + 6] * p + params[INERTIA + 7] * q + params[INERTIA + 8] * r
+    i0 = (params[VehicleParams.INERTIA + 0] * p + params[VehicleParams.INERTIA + 1] * q
+          + params[VehicleParams.INERTIA + 2] * r)
+    i1 = (params[VehicleParams.INERTIA + 3] * p + params[VehicleParams.INERTIA + 4] * q
+          + params[VehicleParams.INERTIA + 5] * r)
+    i2 = (params[VehicleParams.INERTIA + 6] * p + params[VehicleParams.INERTIA + 7] * q
+          + params[VehicleParams.INERTIA + 8] * r)
     # a = M_A nu, for the M_A of a vehicle file: diagonal plus the (v, r) and (w, q) couplings
-    a0 = params[ADDED_MASS + 0] * u
-    a1 = params[ADDED_MASS + 7] * v + params[ADDED_MASS + 11] * r
-    a2 = params[ADDED_MASS + 14] * w + params[ADDED_MASS + 16] * q
-    a3 = params[ADDED_MASS + 21] * p
-    a4 = params[ADDED_MASS + 26] * w + params[ADDED_MASS + 28] * q
-    a5 = params[ADDED_MASS + 31] * v + params[ADDED_MASS + 35] * r
+    a0 = params[VehicleParams.ADDED_MASS + 0] * u
+    a1 = params[VehicleParams.ADDED_MASS + 7] * v + params[VehicleParams.ADDED_MASS + 11] * r
+    a2 = params[VehicleParams.ADDED_MASS + 14] * w + params[VehicleParams.ADDED_MASS + 16] * q
+    a3 = params[VehicleParams.ADDED_MASS + 21] * p
+    a4 = params[VehicleParams.ADDED_MASS + 26] * w + params[VehicleParams.ADDED_MASS + 28] * q
+    a5 = params[VehicleParams.ADDED_MASS + 31] * v + params[VehicleParams.ADDED_MASS + 35] * r
     # rigid body: [m w x v - m w x (r_g x w) ; m r_g x (w x v) + w x (I w)]
     # added mass: [-a_lin x w ; -a_lin x v - a_ang x w], a_lin = (a0, a1, a2), a_ang = (a3, a4, a5)
     out[0] = mass * (wv0 - wrw0) - (a1 * r - a2 * q)
@@ -68,10 +69,11 @@ def coriolis_vector(nu, params, out):
 def damping_vector(nu, params, out):
     """out = D_V(nu) nu; every term is minus a non-positive derivative times a square, so nu^T out >= 0."""
     for i in range(6):
-        out[i] = -(params[LINEAR_DAMPING + i] + params[QUADRATIC_DAMPING + i] * abs(nu[i])) * nu[i]
+        out[i] = -(params[VehicleParams.LINEAR_DAMPING + i]
+                   + params[VehicleParams.QUADRATIC_DAMPING + i] * abs(nu[i])) * nu[i]
     speed = abs(nu[0])
-    out[1] -= params[LIFT] * speed * nu[1]
-    out[2] -= params[LIFT + 1] * speed * nu[2]
+    out[1] -= params[VehicleParams.LIFT] * speed * nu[1]
+    out[2] -= params[VehicleParams.LIFT + 1] * speed * nu[2]
 
 
 @inline_kernel
@@ -83,12 +85,12 @@ def submerged_fraction(depth, diameter):
 @inline_kernel
 def restoring_vector(depth, cphi, sphi, cth, sth, params, out):
     """out = g(eta) (Fossen 2021, eq. 4.6) from depth and the cosines and sines of roll and pitch; z is down."""
-    weight = params[WEIGHT]
-    buoyancy = params[BUOYANCY] * submerged_fraction(depth, params[DIAMETER])
+    weight = params[VehicleParams.WEIGHT]
+    buoyancy = params[VehicleParams.BUOYANCY] * submerged_fraction(depth, params[VehicleParams.DIAMETER])
     net = weight - buoyancy
-    mx = params[CENTER_OF_GRAVITY] * weight - params[CENTER_OF_BUOYANCY] * buoyancy
-    my = params[CENTER_OF_GRAVITY + 1] * weight - params[CENTER_OF_BUOYANCY + 1] * buoyancy
-    mz = params[CENTER_OF_GRAVITY + 2] * weight - params[CENTER_OF_BUOYANCY + 2] * buoyancy
+    mx = params[VehicleParams.CENTER_OF_GRAVITY] * weight - params[VehicleParams.CENTER_OF_BUOYANCY] * buoyancy
+    my = params[VehicleParams.CENTER_OF_GRAVITY + 1] * weight - params[VehicleParams.CENTER_OF_BUOYANCY + 1] * buoyancy
+    mz = params[VehicleParams.CENTER_OF_GRAVITY + 2] * weight - params[VehicleParams.CENTER_OF_BUOYANCY + 2] * buoyancy
     out[0] = net * sth
     out[1] = -net * cth * sphi
     out[2] = -net * cth * cphi

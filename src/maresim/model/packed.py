@@ -2,37 +2,39 @@
 
 Compiled code reads parameters from a single flat array: passing a tuple of arrays costs a reference
 count per member on every call, which dominated the plant step. The layout is declared once
-(:data:`VEHICLE`); its offsets are module constants the kernels compile in.
+(:class:`VehicleParams`); the kernels read ``vehicle[VehicleParams.MASS]``, offsets they compile in.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..layout import Layout, publish
+from ..layout import Fields, Layout
 from .vehicle import Vehicle, added_mass_matrix, mass_matrix, thrust_allocation_matrix
 
-#: The vehicle vector: scalars in SI units, vectors in body axes, matrices row-major, thrusters in the
-#: order port, starboard, fore, aft.
-VEHICLE = Layout(
-    "vehicle",
-    MASS=1,  # m (kg)
-    WEIGHT=1,  # W = m g (N)
-    BUOYANCY=1,  # B (N)
-    CENTER_OF_GRAVITY=3,  # r_g (m)
-    CENTER_OF_BUOYANCY=3,  # r_b (m)
-    INERTIA=9,  # I about the origin (3 x 3)
-    ADDED_MASS=36,  # M_A (6 x 6)
-    MASS_INVERSE=36,  # (M_RB + M_A)^-1 (6 x 6)
-    LINEAR_DAMPING=6,  # X_u ... N_r
-    QUADRATIC_DAMPING=6,  # X_u|u| ... N_r|r|
-    LIFT=2,  # Y_uv, Z_uw
-    ALLOCATION=24,  # P (6 x 4)
-    MAX_FORCE=4,  # per thruster (N)
-    TIME_CONSTANT=4,  # per thruster (s)
-    DIAMETER=1,  # hull diameter (m), for the surface
-)
-publish(globals(), VEHICLE.offsets)  # MASS, WEIGHT, ...: the offsets, as constants the kernels compile in
+
+class VehicleParams(Fields):
+    """The vehicle vector: scalars in SI units, vectors in body axes, matrices row-major, thrusters in the
+    order port, starboard, fore, aft."""
+
+    MASS = 1  # m (kg)
+    WEIGHT = 1  # W = m g (N)
+    BUOYANCY = 1  # B (N)
+    CENTER_OF_GRAVITY = 3  # r_g (m)
+    CENTER_OF_BUOYANCY = 3  # r_b (m)
+    INERTIA = 9  # I about the origin (3 x 3)
+    ADDED_MASS = 36  # M_A (6 x 6)
+    MASS_INVERSE = 36  # (M_RB + M_A)^-1 (6 x 6)
+    LINEAR_DAMPING = 6  # X_u ... N_r
+    QUADRATIC_DAMPING = 6  # X_u|u| ... N_r|r|
+    LIFT = 2  # Y_uv, Z_uw
+    ALLOCATION = 24  # P (6 x 4)
+    MAX_FORCE = 4  # per thruster (N)
+    TIME_CONSTANT = 4  # per thruster (s)
+    DIAMETER = 1  # hull diameter (m), for the surface
+
+
+VEHICLE = Layout.of("vehicle", VehicleParams)
 SIZE = VEHICLE.size
 
 

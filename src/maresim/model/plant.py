@@ -14,15 +14,11 @@ from ..compiled import inline_kernel, kernel
 from .current import current_at
 from .dynamics import coriolis_vector, damping_vector, restoring_vector
 from .kinematics import pose_rate
-from .packed import ALLOCATION, MASS_INVERSE, TIME_CONSTANT
+from .packed import VehicleParams
+from .state import STATE_NAMES, State  # noqa: F401  (STATE_NAMES re-exported)
 from .thrusters import thrust_response
 
-STATE_SIZE = 16
-STATE_NAMES = (
-    "x", "y", "z", "phi", "theta", "psi",
-    "u", "v", "w", "p", "q", "r",
-    "thrust_port", "thrust_starboard", "thrust_fore", "thrust_aft",
-)
+STATE_SIZE = len(State)
 STATE_DESCRIPTIONS = (
     "north position", "east position", "depth", "roll", "pitch", "yaw",
     "surge velocity", "sway velocity", "heave velocity", "roll rate", "pitch rate", "yaw rate",
@@ -47,9 +43,9 @@ def state_derivative(t, state, saturated_thrust, efficiency, current_times, curr
     ``saturated_thrust`` and ``efficiency`` are (4,).
     """
     current = work[0][12:15]
-    cphi, sphi = np.cos(state[3]), np.sin(state[3])
-    cth, sth = np.cos(state[4]), np.sin(state[4])
-    cpsi, spsi = np.cos(state[5]), np.sin(state[5])
+    cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
+    cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
+    cpsi, spsi = np.cos(state[State.PSI]), np.sin(state[State.PSI])
     current_at(t, current_times, current_velocities, current)
     pose_rate(cphi, sphi, cth, sth, cpsi, spsi, state[6:12], current, out[0:6])
     velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, sth, work, out)
@@ -69,16 +65,16 @@ def velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, 
     thrust_response(state[12:16], saturated_thrust, params, out[12:16], forces[6:10])
     coriolis_vector(nu, params, coriolis)
     damping_vector(nu, params, damping)
-    restoring_vector(state[2], cphi, sphi, cth, sth, params, restoring)
+    restoring_vector(state[State.Z], cphi, sphi, cth, sth, params, restoring)
     for row in range(6):
         tau = 0.0
         for k in range(4):
-            tau += params[ALLOCATION + 4 * row + k] * efficiency[k] * forces[6 + k]
+            tau += params[VehicleParams.ALLOCATION + 4 * row + k] * efficiency[k] * forces[6 + k]
         forces[row] = tau - coriolis[row] - damping[row] - restoring[row]
     for row in range(6):
         acc = 0.0
         for col in range(6):
-            acc += params[MASS_INVERSE + 6 * row + col] * forces[col]
+            acc += params[VehicleParams.MASS_INVERSE + 6 * row + col] * forces[col]
         out[6 + row] = acc
 
 
@@ -108,5 +104,5 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
     for i in range(STATE_SIZE):
         out[i] = state[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     for k in range(4):
-        if params[TIME_CONSTANT + k] <= 0.0:
+        if params[VehicleParams.TIME_CONSTANT + k] <= 0.0:
             out[12 + k] = saturated_thrust[k]

@@ -9,14 +9,14 @@ dead thruster. The allocation matrix P itself is built in :mod:`maresim.model.ve
 from __future__ import annotations
 
 from ..compiled import inline_kernel
-from .packed import MAX_FORCE, TIME_CONSTANT
+from .packed import VehicleParams
 
 
 @inline_kernel
 def saturate(commands, params, out):
     """out = commands clipped to [-max_force, max_force], thruster by thruster."""
     for i in range(4):
-        limit = params[MAX_FORCE + i]
+        limit = params[VehicleParams.MAX_FORCE + i]
         out[i] = min(max(commands[i], -limit), limit)
 
 
@@ -24,7 +24,7 @@ def saturate(commands, params, out):
 def thrust_response(thrust_state, saturated, params, rate_out, force_out):
     """Rate of the thrust state and the force it gives (before efficiency), thruster by thruster."""
     for i in range(4):
-        time_constant = params[TIME_CONSTANT + i]
+        time_constant = params[VehicleParams.TIME_CONSTANT + i]
         if time_constant > 0.0:
             rate_out[i] = (saturated[i] - thrust_state[i]) / time_constant
             force_out[i] = thrust_state[i]

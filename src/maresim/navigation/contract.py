@@ -31,15 +31,26 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from ..layout import Layout, publish
+from ..layout import Fields, Layout
 
-#: The estimator's tuning, one vector every kernel reads (maresim.flight.mission_run packs it from the
-#: mission's [positioning], [estimator] and [sensors.velocity]): the fix error (m, 1 sigma per axis), the gate
-#: and the rejections in a row before a reset, the process noise densities, the uncertainty at the start,
-#: the velocity sensor's error (m/s).
-TUNING = Layout("estimator tuning", T_FIX_SIGMA=1, T_GATE=1, T_MAX_REJECTIONS=1, T_POSITION_NOISE=1,
-                T_CURRENT_NOISE=1, T_INITIAL_SIGMA=1, T_INITIAL_CURRENT_SIGMA=1, T_VELOCITY_SIGMA=1)
-publish(globals(), TUNING.offsets)
+
+class Tuning(Fields):
+    """The estimator's tuning, one vector every kernel reads (maresim.flight.mission_run packs it from the
+    mission's [positioning], [estimator] and [sensors.velocity]): the fix error (m, 1 sigma per axis), the gate
+    and the rejections in a row before a reset, the process noise densities, the uncertainty at the start, the
+    velocity sensor's error (m/s)."""
+
+    FIX_SIGMA = 1
+    GATE = 1
+    MAX_REJECTIONS = 1
+    POSITION_NOISE = 1
+    CURRENT_NOISE = 1
+    INITIAL_SIGMA = 1
+    INITIAL_CURRENT_SIGMA = 1
+    VELOCITY_SIGMA = 1
+
+
+TUNING = Layout.of("estimator tuning", Tuning)
 TUNING_SIZE = TUNING.size
 
 #: The kernels an estimator declares and their arguments (the module's docstring says what each means).

@@ -18,13 +18,13 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_UNUSED
-from .contract import T_INITIAL_SIGMA, T_POSITION_NOISE, Estimator
+from .contract import Estimator, Tuning
 
 
 @inline_kernel
 def _initialise(state, covariance, x, y, tuning):
     state[0], state[1] = x, y
-    variance = tuning[T_INITIAL_SIGMA] * tuning[T_INITIAL_SIGMA]
+    variance = tuning[Tuning.INITIAL_SIGMA] * tuning[Tuning.INITIAL_SIGMA]
     covariance[0, 0], covariance[0, 1], covariance[1, 0], covariance[1, 1] = variance, 0.0, 0.0, variance
 
 
@@ -32,7 +32,7 @@ def _initialise(state, covariance, x, y, tuning):
 def _predict(state, covariance, water_north, water_east, dt, tuning):
     state[0] += dt * water_north
     state[1] += dt * water_east
-    growth = tuning[T_POSITION_NOISE] * tuning[T_POSITION_NOISE] * dt
+    growth = tuning[Tuning.POSITION_NOISE] * tuning[Tuning.POSITION_NOISE] * dt
     covariance[0, 0] += growth
     covariance[1, 1] += growth
 

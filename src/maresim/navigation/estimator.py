@@ -13,26 +13,47 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import inline_kernel, kernel
-from ..layout import Layout, publish
+from ..layout import Fields, Layout
 from ..model.kinematics import body_to_earth
 from ..model.plant import velocity_rate
 from ..sensing.draws import (
     FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_OUTLIER_FLAG, FIX_REJECTED, FIX_RESET,
     FIX_VALID_TICK,
 )
-from .contract import T_MAX_REJECTIONS
+from .contract import Tuning
 from .registry import (
     estimator_correct, estimator_correct_current, estimator_current, estimator_position,
     estimator_position_variance, estimator_predict, estimator_reset,
 )
 
-#: What the log shows of the fixes of a tick (the last one of the tick), in the log's column order.
-FIX_LOG = Layout("fix log", F_X=1, F_Y=1, F_STATUS=1, F_INNOVATION=1, F_OUTLIER=1)
-#: What the log shows of the estimate, in the log's column order: every estimator's, from its accessors.
-ESTIMATE_LOG = Layout("estimate log", X_EST=1, Y_EST=1, VX_EST=1, VY_EST=1, CURRENT_X_EST=1, CURRENT_Y_EST=1,
-                      SIGMA_X=1, SIGMA_Y=1)
-publish(globals(), FIX_LOG.offsets)
-publish(globals(), ESTIMATE_LOG.offsets)
+
+class FixLog(Fields):
+    """What the log shows of the fixes of a tick (the last one of the tick), in the log's column order."""
+
+    X = 1
+    Y = 1
+    STATUS = 1
+    INNOVATION = 1
+    OUTLIER = 1
+
+
+FIX_LOG = Layout.of("fix log", FixLog)
+
+
+class EstimateLog(Fields):
+    """What the log shows of the estimate, in the log's column order: every estimator's, from its accessors."""
+
+    X_EST = 1
+    Y_EST = 1
+    VX_EST = 1
+    VY_EST = 1
+    CURRENT_X_EST = 1
+    CURRENT_Y_EST = 1
+    SIGMA_X = 1
+    SIGMA_Y = 1
+
+
+ESTIMATE_LOG = Layout.of("estimate log", EstimateLog)
 FIX_LOG_SIZE, ESTIMATE_LOG_SIZE = FIX_LOG.size, ESTIMATE_LOG.size  # as constants the loop compiles in
 
 
@@ -110,7 +131,7 @@ def _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, fil
         fix = fixes[next_fix]
         next_fix += 1
         if fix[FIX_LOST_FLAG] == 1.0:
-            fix_log[F_STATUS] = FIX_LOST
+            fix_log[FixLog.STATUS] = FIX_LOST
             continue
         valid = int(fix[FIX_VALID_TICK])
         slot = valid % size
@@ -120,17 +141,17 @@ def _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, fil
             _restore(slot, filter_state, covariance, history_state, history_cov)
         status, innovation = estimator_correct(code, filter_state, covariance, fix_x, fix_y, tuning)
         rejections = rejections + 1 if status == FIX_REJECTED else 0
-        if rejections > tuning[T_MAX_REJECTIONS]:
+        if rejections > tuning[Tuning.MAX_REJECTIONS]:
             estimator_reset(code, filter_state, covariance, fix_x, fix_y, tuning)
             status, rejections = FIX_RESET, 0
         for past in range(valid, tick):  # replay the predictions since then
             _save(past % size, filter_state, covariance, history_state, history_cov)
             estimator_predict(code, filter_state, covariance, history_input[past % size, 0],
                               history_input[past % size, 1], period, tuning)
-        fix_log[F_X], fix_log[F_Y] = fix_x, fix_y
-        fix_log[F_STATUS] = status
-        fix_log[F_INNOVATION] = innovation
-        fix_log[F_OUTLIER] = fix[FIX_OUTLIER_FLAG]
+        fix_log[FixLog.X], fix_log[FixLog.Y] = fix_x, fix_y
+        fix_log[FixLog.STATUS] = status
+        fix_log[FixLog.INNOVATION] = innovation
+        fix_log[FixLog.OUTLIER] = fix[FIX_OUTLIER_FLAG]
     return next_fix, rejections
 
 
@@ -161,10 +182,10 @@ def log_estimate(code, filter_state, covariance, water_north, water_east, estima
     x, y = estimator_position(code, filter_state)
     current_x, current_y = estimator_current(code, filter_state)
     variance_x, variance_y = estimator_position_variance(code, covariance)
-    estimate_log[X_EST], estimate_log[Y_EST] = x, y
-    estimate_log[VX_EST], estimate_log[VY_EST] = water_north + current_x, water_east + current_y
-    estimate_log[CURRENT_X_EST], estimate_log[CURRENT_Y_EST] = current_x, current_y
-    estimate_log[SIGMA_X], estimate_log[SIGMA_Y] = np.sqrt(variance_x), np.sqrt(variance_y)
+    estimate_log[EstimateLog.X_EST], estimate_log[EstimateLog.Y_EST] = x, y
+    estimate_log[EstimateLog.VX_EST], estimate_log[EstimateLog.VY_EST] = water_north + current_x, water_east + current_y
+    estimate_log[EstimateLog.CURRENT_X_EST], estimate_log[EstimateLog.CURRENT_Y_EST] = current_x, current_y
+    estimate_log[EstimateLog.SIGMA_X], estimate_log[EstimateLog.SIGMA_Y] = np.sqrt(variance_x), np.sqrt(variance_y)
 
 
 @inline_kernel

@@ -30,10 +30,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_ACCEPTED, FIX_REJECTED
-from .contract import (
-    T_CURRENT_NOISE, T_FIX_SIGMA, T_GATE, T_INITIAL_CURRENT_SIGMA, T_INITIAL_SIGMA, T_POSITION_NOISE, T_VELOCITY_SIGMA,
-    Estimator,
-)
+from .contract import Estimator, Tuning
 
 
 @inline_kernel
@@ -126,28 +123,30 @@ def kf_update_current(state, covariance, current_x, current_y, sigma):
 
 @inline_kernel
 def _initialise(state, covariance, x, y, tuning):
-    kf_initialise(state, covariance, x, y, tuning[T_INITIAL_SIGMA], tuning[T_INITIAL_CURRENT_SIGMA])
+    kf_initialise(state, covariance, x, y, tuning[Tuning.INITIAL_SIGMA], tuning[Tuning.INITIAL_CURRENT_SIGMA])
 
 
 @inline_kernel
 def _predict(state, covariance, water_north, water_east, dt, tuning):
-    kf_predict(state, covariance, water_north, water_east, dt, tuning[T_POSITION_NOISE], tuning[T_CURRENT_NOISE])
+    kf_predict(state, covariance, water_north, water_east, dt, tuning[Tuning.POSITION_NOISE],
+               tuning[Tuning.CURRENT_NOISE])
 
 
 @inline_kernel
 def _correct(state, covariance, fix_x, fix_y, tuning):
-    accepted, innovation = kf_update_position(state, covariance, fix_x, fix_y, tuning[T_FIX_SIGMA], tuning[T_GATE])
+    accepted, innovation = kf_update_position(state, covariance, fix_x, fix_y, tuning[Tuning.FIX_SIGMA],
+                                              tuning[Tuning.GATE])
     return (FIX_ACCEPTED if accepted else FIX_REJECTED), innovation
 
 
 @inline_kernel
 def _correct_current(state, covariance, current_x, current_y, tuning):
-    kf_update_current(state, covariance, current_x, current_y, tuning[T_VELOCITY_SIGMA])
+    kf_update_current(state, covariance, current_x, current_y, tuning[Tuning.VELOCITY_SIGMA])
 
 
 @inline_kernel
 def _reset(state, covariance, fix_x, fix_y, tuning):
-    kf_reset(state, covariance, fix_x, fix_y, tuning[T_FIX_SIGMA], tuning[T_INITIAL_CURRENT_SIGMA])
+    kf_reset(state, covariance, fix_x, fix_y, tuning[Tuning.FIX_SIGMA], tuning[Tuning.INITIAL_CURRENT_SIGMA])
 
 
 @inline_kernel

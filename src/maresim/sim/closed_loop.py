@@ -24,8 +24,9 @@ from ..control.vertical_position import pitch_reference
 from ..guidance import APPROACH, NO_PHASE, PHASE_NAMES
 from ..guidance.registry import HORIZONTAL_MODES, horizontal_references
 from ..model.current import current_at
-from ..model.packed import MAX_FORCE, TIME_CONSTANT, VEHICLE
+from ..model.packed import VEHICLE, VehicleParams
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
+from ..model.state import State
 from ..navigation.contract import TUNING_SIZE
 from ..navigation.estimator import (
     ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, largest_position_variance, log_estimate,
@@ -37,16 +38,16 @@ from ..navigation.registry import (
 )
 from ..sensing.instruments import measure
 from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
-from ..layout import Layout, columns_layout, publish
-from .tables import HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH  # noqa: F401
+from ..layout import Fields, Layout
+from .tables import (  # noqa: F401  (the columns re-exported)
+    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, Column, History,
+)
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
-#: The log row, one slot per column: C_T, C_LEG, C_X, ... are the columns' offsets; the measured columns
-#: (C_X_MEAS ...) follow LOG_COLUMNS in a run that logs them (S_LOG_MEASURED).
-LOG_ROW = columns_layout("log", LOG_COLUMNS + MEASURED_COLUMNS, "C_")
-publish(globals(), LOG_ROW.offsets)
-publish(globals(), HISTORY.offsets)
+#: The log row, one slot per column (Column.T, Column.LEG, Column.X, ... are the columns' offsets); the measured
+#: columns (Column.X_MEAS ...) follow LOG_COLUMNS in a run that logs them (Settings.LOG_MEASURED).
+LOG_ROW = Layout.of("log", Column)
 
 # Why a run stopped, besides the integrator's codes.
 COMPLETED, TIME_LIMIT, ABORTED = 10, 11, 12
@@ -62,17 +63,31 @@ LOG_CATEGORIES = {
 #: After an abort the loop flies the safe action until the vehicle is this shallow (m), or SAFE_DURATION.
 SURFACED_DEPTH = 0.3
 
-#: The run's settings vector (see maresim.flight.mission_run.loop_settings).
-SETTINGS = Layout(
-    "settings", S_STEP=1, S_STEPS=1, S_MAX_TIME=1, S_PITCH_LIMIT=1, S_THRUST_SCALE=1,
-    S_POSITIONING=1, S_ESTIMATOR=1,  # the estimator's code (maresim.navigation.registry)
-    S_TUNING=TUNING_SIZE,  # its tuning (maresim.navigation.contract.TUNING)
-    S_LATENCY_TICKS=1, S_MAX_SIGMA=1, S_MAX_DEPTH=1,
-    S_ABORT_ON_FAULT=1, S_SAFE_SURFACE=1, S_VELOCITY_GROUND=1, S_SAFE_DURATION=1,
-    S_INITIAL_ERROR_X=1, S_INITIAL_ERROR_Y=1,
-    S_LOG_MEASURED=1,  # 1: the log has MEASURED_COLUMNS after LOG_COLUMNS (maresim.sim.tables.logs_measured)
-)
-publish(globals(), SETTINGS.offsets)
+
+class Settings(Fields):
+    """The run's settings vector (see maresim.flight.mission_run.loop_settings)."""
+
+    STEP = 1
+    STEPS = 1
+    MAX_TIME = 1
+    PITCH_LIMIT = 1
+    THRUST_SCALE = 1
+    POSITIONING = 1
+    ESTIMATOR = 1  # the estimator's code (maresim.navigation.registry)
+    TUNING = TUNING_SIZE  # its tuning (maresim.navigation.contract.TUNING)
+    LATENCY_TICKS = 1
+    MAX_SIGMA = 1
+    MAX_DEPTH = 1
+    ABORT_ON_FAULT = 1
+    SAFE_SURFACE = 1
+    VELOCITY_GROUND = 1
+    SAFE_DURATION = 1
+    INITIAL_ERROR_X = 1
+    INITIAL_ERROR_Y = 1
+    LOG_MEASURED = 1  # 1: the log has MEASURED_COLUMNS after LOG_COLUMNS (maresim.sim.tables.logs_measured)
+
+
+SETTINGS = Layout.of("settings", Settings)
 SETTINGS_SIZE = SETTINGS.size
 
 
@@ -82,7 +97,7 @@ def start_leg(t, state, memory):
         memory[i] = 0.0
     memory[Memory.PHASE] = APPROACH
     memory[Memory.LEG_START] = t
-    memory[Memory.START_DEPTH] = state[2]
+    memory[Memory.START_DEPTH] = state[State.Z]
 
 
 @kernel
@@ -93,9 +108,9 @@ def leg_is_over(t, state, leg, memory):
         return True
     depth = leg[Leg.UNTIL_DEPTH]
     if not np.isnan(depth):
-        if memory[Memory.START_DEPTH] <= depth and state[2] >= depth:
+        if memory[Memory.START_DEPTH] <= depth and state[State.Z] >= depth:
             return True
-        if memory[Memory.START_DEPTH] > depth and state[2] <= depth:
+        if memory[Memory.START_DEPTH] > depth and state[State.Z] <= depth:
             return True
     if leg[Leg.UNTIL_ARRIVED] == 1.0 and memory[Memory.ARRIVED] == 1.0:
         return True
@@ -108,33 +123,37 @@ def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, wo
     """Thrust commands (4, before allocation) for one tick from the leg's vertical and horizontal modes
     (or the caller's thrusts for an external part with ``control = "thrust"``); fills the references of
     ``row``. ``leg_data`` is the mission's leg data table (the legs' variable parts)."""
-    for i in range(C_U_REF, C_GUIDANCE_PHASE + 1):
+    for i in range(Column.U_REF, Column.GUIDANCE_PHASE + 1):
         row[i] = np.nan
-    cphi, sphi = np.cos(state[3]), np.sin(state[3])
-    cth, sth = np.cos(state[4]), np.sin(state[4])
+    cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
+    cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
     pair = work[6]
     if leg[Leg.VERTICAL_THRUST] == 1.0:
         commands[2], commands[3] = external[External.THRUST + 2], external[External.THRUST + 3]
-        row[C_V_VERTICAL] = np.nan
+        row[Column.V_VERTICAL] = np.nan
     else:
         z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[Leg.VERTICAL_MODE]), state, leg, memory, dt,
                                                                    vehicle, ctrl, cphi, sphi, cth, sth, work, pair,
                                                                    external)
         if track != THRUST_SET:  # the mode's references to the vertical velocity controller of eq. (12)
             heave = track == TRACK_HEAVE_AND_PITCH
-            v = vertical_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, w_ref if heave else 0.0, q_ref,
+            v = vertical_velocity_control(state[State.Z], state[6:12], cphi, sphi, cth, sth, w_ref if heave else 0.0,
+                                          q_ref,
                                           heave, vehicle, ctrl, work, pair)
-        row[C_Z_REF], row[C_THETA_REF], row[C_W_REF], row[C_Q_REF], row[C_V_VERTICAL] = z_ref, theta_ref, w_ref, q_ref, v
+        row[Column.Z_REF], row[Column.THETA_REF], row[Column.W_REF], row[Column.Q_REF] = z_ref, theta_ref, w_ref, q_ref
+        row[Column.V_VERTICAL] = v
         commands[2], commands[3] = pair[0], pair[1]
     if leg[Leg.HORIZONTAL_THRUST] == 1.0:
         commands[0], commands[1] = external[External.THRUST], external[External.THRUST + 1]
-        row[C_GUIDANCE_PHASE], row[C_V_HORIZONTAL] = NO_PHASE, np.nan
+        row[Column.GUIDANCE_PHASE], row[Column.V_HORIZONTAL] = NO_PHASE, np.nan
         return
-    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[Leg.HORIZONTAL_MODE]), state, leg, leg_data,
-                                                                    memory, current, dt, ctrl, external)
-    row[C_U_REF], row[C_R_REF], row[C_PSI_REF], row[C_CROSS_TRACK] = u_ref, r_ref, psi_ref, path_error
-    row[C_GUIDANCE_PHASE] = phase
-    row[C_V_HORIZONTAL] = horizontal_velocity_control(state[2], state[6:12], cphi, sphi, cth, sth, u_ref, r_ref,
+    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[Leg.HORIZONTAL_MODE]), state, leg,
+                                                                     leg_data, memory, current, dt, ctrl, external)
+    row[Column.U_REF], row[Column.R_REF], row[Column.PSI_REF] = u_ref, r_ref, psi_ref
+    row[Column.CROSS_TRACK] = path_error
+    row[Column.GUIDANCE_PHASE] = phase
+    row[Column.V_HORIZONTAL] = horizontal_velocity_control(state[State.Z], state[6:12], cphi, sphi, cth, sth, u_ref,
+                                                           r_ref,
                                                       vehicle, ctrl, work, pair)
     commands[0], commands[1] = pair[0], pair[1]
 
@@ -152,13 +171,13 @@ def _apply_faults(t, faults, next_fault, efficiency):
 
 @kernel
 def _log_final_state(row, t, leg_index, leg, state):
-    for i in range(C_X_EST):
+    for i in range(Column.X_EST):
         row[i] = np.nan
-    row[C_T], row[C_LEG] = t, leg_index
-    row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
-    row[C_GUIDANCE_PHASE] = NO_PHASE
+    row[Column.T], row[Column.LEG] = t, leg_index
+    row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
+    row[Column.GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
-        row[C_X + i] = state[i]
+        row[Column.X + i] = state[i]
 
 
 @kernel
@@ -166,52 +185,68 @@ def _safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands)
     """The safe action after an abort: all thrust off, or surface at 0.3 m/s with what still works."""
     for k in range(4):
         commands[k] = 0.0
-    if settings[S_SAFE_SURFACE] == 1.0:
-        cphi, sphi = np.cos(nav[3]), np.sin(nav[3])
-        cth, sth = np.cos(nav[4]), np.sin(nav[4])
+    if settings[Settings.SAFE_SURFACE] == 1.0:
+        cphi, sphi = np.cos(nav[State.PHI]), np.sin(nav[State.PHI])
+        cth, sth = np.cos(nav[State.THETA]), np.sin(nav[State.THETA])
         pair = work[6]
-        q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[4], 0.0, memory[Memory.INT_THETA], period, ctrl)
-        vertical_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, -0.3, q_ref, True, vehicle, ctrl, work,
+        q_ref, memory[Memory.INT_THETA] = pitch_reference(nav[State.THETA], 0.0, memory[Memory.INT_THETA], period, ctrl)
+        vertical_velocity_control(nav[State.Z], nav[6:12], cphi, sphi, cth, sth, -0.3, q_ref, True, vehicle, ctrl, work,
                                   pair)
         commands[2], commands[3] = pair[0], pair[1]
-        horizontal_velocity_control(nav[2], nav[6:12], cphi, sphi, cth, sth, 0.0, 0.0, vehicle, ctrl, work, pair)
+        horizontal_velocity_control(nav[State.Z], nav[6:12], cphi, sphi, cth, sth, 0.0, 0.0, vehicle, ctrl, work, pair)
         commands[0], commands[1] = pair[0], pair[1]
 
 
+class Run(Fields):
+    """What a run carries from one call of run_ticks to the next: where it is, how it stands, and every block's
+    memory. Python reads it through Simulation; the kernels through views."""
 
-#: What a run carries from one call of run_ticks to the next: where it is, how it stands, and every
-#: block's memory. Python reads it through Simulation; the kernels through views.
-RUN = Layout(
-    "run",
-    R_TICK=1,  # the next tick to fly
-    R_STATUS=1,  # RUNNING, then COMPLETED, TIME_LIMIT, ABORTED or an integrator code
-    R_ROWS=1,  # log rows written (since the run's start)
-    R_LOG_BASE=1,  # the tick of the log buffer's first row (0, or the first tick of a streamed chunk)
-    R_BAD_INDEX=1,  # the state index an integrator failure names (-1 otherwise)
-    R_STOP_TIME=1,  # when the run ended (s)
-    R_LEG=1,  # the active leg
-    R_VERDICT=1,  # the supervisor's verdict (SAFE until an abort)
-    R_ABORT_TIME=1,
-    R_NEXT_FAULT=1, R_NEXT_FIX=1, R_REJECTIONS=1, R_NEXT_VELOCITY=1,
-    R_NEXT_VALID=1,  # the first fix not taken yet (maresim.navigation.estimator.remember)
-    R_WATER_NORTH=1, R_WATER_EAST=1,  # the estimator's water velocity of the last prediction
-    R_EXTERNAL=8,  # what the caller sets for external legs (EXTERNAL)
-    R_MEMORY=MEMORY_SIZE, R_CURRENT=3, R_NAV_CURRENT=3, R_COMMANDS=4, R_APPLIED=4, R_SATURATED=4,
-    R_NEXT_STATE=STATE_SIZE, R_NAV=STATE_SIZE, R_MODEL_STATE=STATE_SIZE, R_MODEL_RATE=STATE_SIZE,
-    R_FAULT_EFFICIENCY=4, R_EFFICIENCY=4, R_UNIT_EFFICIENCY=4,
-    R_FILTER=STATE_CAPACITY, R_COVARIANCE=COVARIANCE_CAPACITY,  # the estimator's state and covariance
-    R_WORK=WORKSPACE_ROWS * STATE_SIZE, R_CONTROL_WORK=8 * 6,
+    TICK = 1  # the next tick to fly
+    STATUS = 1  # RUNNING, then COMPLETED, TIME_LIMIT, ABORTED or an integrator code
+    ROWS = 1  # log rows written (since the run's start)
+    LOG_BASE = 1  # the tick of the log buffer's first row (0, or the first tick of a streamed chunk)
+    BAD_INDEX = 1  # the state index an integrator failure names (-1 otherwise)
+    STOP_TIME = 1  # when the run ended (s)
+    LEG = 1  # the active leg
+    VERDICT = 1  # the supervisor's verdict (SAFE until an abort)
+    ABORT_TIME = 1
+    NEXT_FAULT = 1
+    NEXT_FIX = 1
+    REJECTIONS = 1
+    NEXT_VELOCITY = 1
+    NEXT_VALID = 1  # the first fix not taken yet (maresim.navigation.estimator.remember)
+    WATER_NORTH = 1  # the estimator's water velocity of the last prediction
+    WATER_EAST = 1
+    EXTERNAL = 8  # what the caller sets for external legs (EXTERNAL)
+    MEMORY = MEMORY_SIZE
+    CURRENT = 3
+    NAV_CURRENT = 3
+    COMMANDS = 4
+    APPLIED = 4
+    SATURATED = 4
+    NEXT_STATE = STATE_SIZE
+    NAV = STATE_SIZE
+    MODEL_STATE = STATE_SIZE
+    MODEL_RATE = STATE_SIZE
+    FAULT_EFFICIENCY = 4
+    EFFICIENCY = 4
+    UNIT_EFFICIENCY = 4
+    FILTER = STATE_CAPACITY  # the estimator's state and covariance
+    COVARIANCE = COVARIANCE_CAPACITY
+    WORK = WORKSPACE_ROWS * STATE_SIZE
+    CONTROL_WORK = 8 * 6
     # after each call: the next tick's time, the true state, the estimate (x, y, current x, current y), its
     # variance (x, y), what the controllers read at that tick
-    R_SNAPSHOT=1 + 12 + 4 + 2 + 12,
-    R_STATE=STATE_SIZE,  # the plant's state (last: start_run sets every slot before it)
-)
-publish(globals(), RUN.offsets)
+    SNAPSHOT = 1 + 12 + 4 + 2 + 12
+    STATE = STATE_SIZE  # the plant's state (last: start_run sets every slot before it)
+
+
+RUN = Layout.of("run", Run)
 #: Where the latency history starts in the vector of a run (new_run); the legs' times follow it.
 RUN_SIZE = RUN.size
-#: The run has not ended yet (R_STATUS).
+#: The run has not ended yet (Run.STATUS).
 RUN_GOING = RUNNING
-#: As ``first`` of run_ticks: the run's next tick (R_TICK).
+#: As ``first`` of run_ticks: the run's next tick (Run.TICK).
 FROM_WHERE_IT_IS = -1
 #: The parts of ``params`` (pack_inputs): the nominal and the plant vehicle, the gains, the settings.
 VEHICLE_SIZE = VEHICLE.size
@@ -222,64 +257,65 @@ TABLES_HEADER = VEHICLE_SIZE + VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE
 
 @kernel
 def log_width(settings):
-    """Columns of a row of the run's log: LOG_COLUMNS, and MEASURED_COLUMNS with S_LOG_MEASURED."""
-    return LOG_WIDTH + MEASURED_WIDTH if settings[S_LOG_MEASURED] == 1.0 else LOG_WIDTH
+    """Columns of a row of the run's log: LOG_COLUMNS, and MEASURED_COLUMNS with Settings.LOG_MEASURED."""
+    return LOG_WIDTH + MEASURED_WIDTH if settings[Settings.LOG_MEASURED] == 1.0 else LOG_WIDTH
 
 
 def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray, ...]:
     """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
-    plant's state at R_STATE), then the latency history (a row per tick of latency, and two; stored column
+    plant's state at Run.STATE), then the latency history (a row per tick of latency, and two; stored column
     block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
     NaN for a leg never started), then the log (``log_rows`` x log_width; the loop writes every column of
     every row it keeps). Returned with its views of the state, the history, the legs' times and the log."""
-    rows = int(settings[S_LATENCY_TICKS]) + 2
+    rows = int(settings[Settings.LATENCY_TICKS]) + 2
     width = log_width(settings)
     log_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
     run = np.zeros(log_start + log_rows * width)
     history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
     leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:log_start].reshape((legs, 3))
     leg_times[:] = np.nan
-    return run, run[R_STATE:R_STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, width))
+    return run, run[Run.STATE:Run.STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, width))
 
 
 @kernel
 def start_run(state, settings, run, history, leg_times):
     """Set ``run`` (and the history) for a run from ``state`` at t = 0: filter, model, first leg (the
     views as new_run returns them)."""
-    for i in range(R_STATE):
+    for i in range(Run.STATE):
         run[i] = 0.0
     for i in range(history.shape[0]):
         history[i] = 0.0
-    run[R_STATUS], run[R_BAD_INDEX], run[R_VERDICT] = RUN_GOING, -1.0, SAFE
+    run[Run.STATUS], run[Run.BAD_INDEX], run[Run.VERDICT] = RUN_GOING, -1.0, SAFE
     for k in range(4):
-        run[R_FAULT_EFFICIENCY + k], run[R_EFFICIENCY + k], run[R_UNIT_EFFICIENCY + k] = 1.0, 1.0, 1.0
-    code = int(settings[S_ESTIMATOR])
+        run[Run.FAULT_EFFICIENCY + k], run[Run.EFFICIENCY + k], run[Run.UNIT_EFFICIENCY + k] = 1.0, 1.0, 1.0
+    code = int(settings[Settings.ESTIMATOR])
     size = COVARIANCE_SIZES[code]
-    estimator_initialise(code, run[R_FILTER:R_FILTER + STATE_SIZES[code]],
-                         run[R_COVARIANCE:R_COVARIANCE + size * size].reshape((size, size)),
-                         state[0] + settings[S_INITIAL_ERROR_X], state[1] + settings[S_INITIAL_ERROR_Y],
-                         settings[S_TUNING:S_TUNING + TUNING_SIZE])
+    estimator_initialise(code, run[Run.FILTER:Run.FILTER + STATE_SIZES[code]],
+                         run[Run.COVARIANCE:Run.COVARIANCE + size * size].reshape((size, size)),
+                         state[State.X] + settings[Settings.INITIAL_ERROR_X],
+                         state[State.Y] + settings[Settings.INITIAL_ERROR_Y],
+                         settings[Settings.TUNING:Settings.TUNING + TUNING_SIZE])
     for i in range(12):
-        run[R_MODEL_STATE + i] = state[i]
-    start_leg(0.0, state, run[R_MEMORY:R_MEMORY + MEMORY_SIZE])
+        run[Run.MODEL_STATE + i] = state[i]
+    start_leg(0.0, state, run[Run.MEMORY:Run.MEMORY + MEMORY_SIZE])
     leg_times[0, 0] = 0.0
     _snapshot(run, state, 0.0, code)
 
 
-#: Where R_SNAPSHOT holds the estimate (x, y, current x, current y, then the variances of x and y), and what the
+#: Where Run.SNAPSHOT holds the estimate (x, y, current x, current y, then the variances of x and y), and what the
 #: controllers read (_snapshot_measured).
-SNAPSHOT_FILTER, SNAPSHOT_MEASURED = R_SNAPSHOT + 13, R_SNAPSHOT + 19
+SNAPSHOT_FILTER, SNAPSHOT_MEASURED = Run.SNAPSHOT + 13, Run.SNAPSHOT + 19
 
 
 @kernel
 def _snapshot(run, state, t, code):
-    """R_SNAPSHOT: what Simulation.state shows, in one block (one read from Python); its measured block is
+    """Run.SNAPSHOT: what Simulation.state shows, in one block (one read from Python); its measured block is
     _snapshot_measured's."""
-    run[R_SNAPSHOT] = t
+    run[Run.SNAPSHOT] = t
     for i in range(12):
-        run[R_SNAPSHOT + 1 + i] = state[i]
-    filter_state = view(run, R_FILTER, STATE_SIZES[code])
-    covariance = view(run, R_COVARIANCE, (COVARIANCE_SIZES[code], COVARIANCE_SIZES[code]))
+        run[Run.SNAPSHOT + 1 + i] = state[i]
+    filter_state = view(run, Run.FILTER, STATE_SIZES[code])
+    covariance = view(run, Run.COVARIANCE, (COVARIANCE_SIZES[code], COVARIANCE_SIZES[code]))
     run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1] = estimator_position(code, filter_state)
     run[SNAPSHOT_FILTER + 2], run[SNAPSHOT_FILTER + 3] = estimator_current(code, filter_state)
     run[SNAPSHOT_FILTER + 4], run[SNAPSHOT_FILTER + 5] = estimator_position_variance(code, covariance)
@@ -287,7 +323,7 @@ def _snapshot(run, state, t, code):
 
 @kernel
 def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
-    """R_SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
+    """Run.SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
     navigation state before that tick's fixes and velocity samples: instruments as measure() reads them, x, y
     the estimate and u, v, w from the estimator's model with positioning, else the truth). A run that has
     ended (not ``going``) flies no next tick: the block is what its last tick read (``nav``), as its last row.
@@ -301,9 +337,9 @@ def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
     if positioning:
         measured[0], measured[1] = run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1]
         for i in range(3):
-            measured[6 + i] = run[R_MODEL_STATE + 6 + i]
+            measured[6 + i] = run[Run.MODEL_STATE + 6 + i]
     else:
-        measured[0], measured[1] = state[0], state[1]
+        measured[0], measured[1] = state[State.X], state[State.Y]
         for i in range(3):
             measured[6 + i] = state[6 + i]
 
@@ -339,15 +375,15 @@ def _vector(tables, index):
 
 @released_kernel
 def run_ticks(first, count, inputs, run):
-    """Fly ticks ``first`` .. ``first + count - 1`` (from R_TICK with FROM_WHERE_IT_IS) of a run set up by
+    """Fly ticks ``first`` .. ``first + count - 1`` (from Run.TICK with FROM_WHERE_IT_IS) of a run set up by
     start_run, or fewer if it ends or the log buffer is full; ``inputs`` as pack_inputs makes them, ``run``
     as new_run (the plant's state, the latency history, the legs' times and the log are views of it).
 
-    Row k of the log buffer is tick ``R_LOG_BASE + k``: a buffer of every tick up to max_time (R_LOG_BASE
-    0), or a chunk of a streamed run whose caller moves R_LOG_BASE to R_TICK before each call.
+    Row k of the log buffer is tick ``Run.LOG_BASE + k``: a buffer of every tick up to max_time (Run.LOG_BASE
+    0), or a chunk of a streamed run whose caller moves Run.LOG_BASE to Run.TICK before each call.
     ``leg_times`` (legs x 3) receives each leg's start, end and whether its end condition was met (NaN for
-    legs never started). When the run ends, ``run[R_STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
-    the supervisor), or an integrator code (non-finite, pitch), with R_ROWS, R_STOP_TIME, R_BAD_INDEX.
+    legs never started). When the run ends, ``run[Run.STATUS]`` says how: COMPLETED (every leg ended by its condition), TIME_LIMIT, ABORTED (by
+    the supervisor), or an integrator code (non-finite, pitch), with Run.ROWS, Run.STOP_TIME, Run.BAD_INDEX.
     """
     # every view is made by compiled.view (no call out, no check of the shape): run_ticks is called every
     # control period by a Simulation stepped from Python, and numba's reshape cost ~30 ns a view
@@ -363,8 +399,8 @@ def run_ticks(first, count, inputs, run):
     current_velocities = _table(inputs, 5, 3)
     legs = _table(inputs, 6, L.LEG_WIDTH)
     leg_data = _vector(inputs, 7)
-    state = view(run, R_STATE, STATE_SIZE)
-    history_rows = int(settings[S_LATENCY_TICKS]) + 2
+    state = view(run, Run.STATE, STATE_SIZE)
+    history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
     history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
     # the legs' times are written into ``run`` itself, not through a borrowed view: numba dropped the store of
     # the last leg's end when max_time came (no read of the view follows it), leaving that end NaN
@@ -372,94 +408,95 @@ def run_ticks(first, count, inputs, run):
     log_start = RUN_SIZE + history_rows * HISTORY_WIDTH + legs.shape[0] * 3
     width = log_width(settings)
     log = view(run, log_start, ((run.shape[0] - log_start) // width, width))
-    logs_measured = settings[S_LOG_MEASURED] == 1.0
-    step, steps = settings[S_STEP], int(settings[S_STEPS])
+    logs_measured = settings[Settings.LOG_MEASURED] == 1.0
+    step, steps = settings[Settings.STEP], int(settings[Settings.STEPS])
     period = step * steps
-    ticks = int(np.floor(settings[S_MAX_TIME] / period + 1e-9))
-    positioning = settings[S_POSITIONING] == 1.0
-    work = view(run, R_WORK, (WORKSPACE_ROWS, STATE_SIZE))
-    control_work = view(run, R_CONTROL_WORK, (8, 6))
-    memory = view(run, R_MEMORY, MEMORY_SIZE)
-    current = view(run, R_CURRENT, 3)
-    nav_current = view(run, R_NAV_CURRENT, 3)
-    commands = view(run, R_COMMANDS, 4)
-    applied = view(run, R_APPLIED, 4)
-    saturated = view(run, R_SATURATED, 4)
-    next_state = view(run, R_NEXT_STATE, STATE_SIZE)
-    nav = view(run, R_NAV, STATE_SIZE)
-    model_state = view(run, R_MODEL_STATE, STATE_SIZE)
-    model_rate = view(run, R_MODEL_RATE, STATE_SIZE)
-    fault_efficiency = view(run, R_FAULT_EFFICIENCY, 4)
-    efficiency = view(run, R_EFFICIENCY, 4)
-    unit_efficiency = view(run, R_UNIT_EFFICIENCY, 4)
-    external = view(run, R_EXTERNAL, 8)
-    estimator = int(settings[S_ESTIMATOR])
-    tuning = view(settings, S_TUNING, TUNING_SIZE)
-    filter_state = view(run, R_FILTER, STATE_SIZES[estimator])
-    covariance = view(run, R_COVARIANCE, (COVARIANCE_SIZES[estimator], COVARIANCE_SIZES[estimator]))
+    ticks = int(np.floor(settings[Settings.MAX_TIME] / period + 1e-9))
+    positioning = settings[Settings.POSITIONING] == 1.0
+    work = view(run, Run.WORK, (WORKSPACE_ROWS, STATE_SIZE))
+    control_work = view(run, Run.CONTROL_WORK, (8, 6))
+    memory = view(run, Run.MEMORY, MEMORY_SIZE)
+    current = view(run, Run.CURRENT, 3)
+    nav_current = view(run, Run.NAV_CURRENT, 3)
+    commands = view(run, Run.COMMANDS, 4)
+    applied = view(run, Run.APPLIED, 4)
+    saturated = view(run, Run.SATURATED, 4)
+    next_state = view(run, Run.NEXT_STATE, STATE_SIZE)
+    nav = view(run, Run.NAV, STATE_SIZE)
+    model_state = view(run, Run.MODEL_STATE, STATE_SIZE)
+    model_rate = view(run, Run.MODEL_RATE, STATE_SIZE)
+    fault_efficiency = view(run, Run.FAULT_EFFICIENCY, 4)
+    efficiency = view(run, Run.EFFICIENCY, 4)
+    unit_efficiency = view(run, Run.UNIT_EFFICIENCY, 4)
+    external = view(run, Run.EXTERNAL, 8)
+    estimator = int(settings[Settings.ESTIMATOR])
+    tuning = view(settings, Settings.TUNING, TUNING_SIZE)
+    filter_state = view(run, Run.FILTER, STATE_SIZES[estimator])
+    covariance = view(run, Run.COVARIANCE, (COVARIANCE_SIZES[estimator], COVARIANCE_SIZES[estimator]))
     h = history.shape[0] // HISTORY_WIDTH
-    truth_history = view(history, H_TRUTH * h, (h, 2))
-    history_state = view(history, H_STATE * h, (h, STATE_CAPACITY))
-    history_cov = view(history, H_COVARIANCE * h, (h, COVARIANCE_CAPACITY))
-    history_input = view(history, H_INPUT * h, (h, 2))
-    water_north, water_east = run[R_WATER_NORTH], run[R_WATER_EAST]
+    truth_history = view(history, History.TRUTH * h, (h, 2))
+    history_state = view(history, History.STATE * h, (h, STATE_CAPACITY))
+    history_cov = view(history, History.COVARIANCE * h, (h, COVARIANCE_CAPACITY))
+    history_input = view(history, History.INPUT * h, (h, 2))
+    water_north, water_east = run[Run.WATER_NORTH], run[Run.WATER_EAST]
     attitude = (1.0, 0.0, 1.0, 0.0)  # of the process model: set on every tick it predicts, before it does
-    next_fault, next_fix = int(run[R_NEXT_FAULT]), int(run[R_NEXT_FIX])
-    rejections, next_velocity, next_valid = int(run[R_REJECTIONS]), int(run[R_NEXT_VELOCITY]), int(run[R_NEXT_VALID])
-    verdict, abort_time, leg_index = int(run[R_VERDICT]), run[R_ABORT_TIME], int(run[R_LEG])
+    next_fault, next_fix = int(run[Run.NEXT_FAULT]), int(run[Run.NEXT_FIX])
+    rejections, next_velocity, next_valid = (int(run[Run.REJECTIONS]), int(run[Run.NEXT_VELOCITY]),
+                                             int(run[Run.NEXT_VALID]))
+    verdict, abort_time, leg_index = int(run[Run.VERDICT]), run[Run.ABORT_TIME], int(run[Run.LEG])
     status, rows, bad_index, stop_time = RUN_GOING, 0, -1, 0.0
-    tick = int(run[R_TICK]) if first == FROM_WHERE_IT_IS else first
-    log_base = int(run[R_LOG_BASE])
+    tick = int(run[Run.TICK]) if first == FROM_WHERE_IT_IS else first
+    log_base = int(run[Run.LOG_BASE])
     last = min(tick + count, ticks + 1, log_base + log.shape[0])  # never past the log buffer's end
     while tick < last:
         t = tick * period
         row = log[tick - log_base]
-        for i in range(C_X_EST, LOG_WIDTH):
+        for i in range(Column.X_EST, LOG_WIDTH):
             row[i] = np.nan
-        row[C_FIX_STATUS] = FIX_NONE
+        row[Column.FIX_STATUS] = FIX_NONE
         current_at(t, current_times, current_velocities, current)
         next_fault, fault_now = _apply_faults(t, faults, next_fault, fault_efficiency)
         # navigation state: what the vehicle knows
         measure(state, tick, instruments, nav)
         if positioning:
-            truth_history[tick % h, 0], truth_history[tick % h, 1] = state[0], state[1]
+            truth_history[tick % h, 0], truth_history[tick % h, 1] = state[State.X], state[State.Y]
             next_valid = remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov)
             next_fix, rejections = apply_fixes(
                 estimator, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, tuning, period, view(row, C_FIX_X, FIX_LOG_SIZE))
+                history_cov, history_input, tuning, period, view(row, Column.FIX_X, FIX_LOG_SIZE))
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
             next_velocity = apply_velocity_samples(estimator, tick, velocity_samples, next_velocity, state, nav,
                                                    current, model_state, filter_state, covariance,
-                                                   settings[S_VELOCITY_GROUND] == 1.0, tuning)
-            nav[0], nav[1] = estimator_position(estimator, filter_state)
+                                                   settings[Settings.VELOCITY_GROUND] == 1.0, tuning)
+            nav[State.X], nav[State.Y] = estimator_position(estimator, filter_state)
             nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
             water_north, water_east, attitude = water_velocity_and_attitude(nav)
             log_estimate(estimator, filter_state, covariance, water_north, water_east,
-                         view(row, C_X_EST, ESTIMATE_LOG_SIZE))
+                         view(row, Column.X_EST, ESTIMATE_LOG_SIZE))
         else:
-            nav[0], nav[1] = state[0], state[1]
+            nav[State.X], nav[State.Y] = state[State.X], state[State.Y]
             for i in range(3):
                 nav[6 + i] = state[6 + i]
                 nav_current[i] = current[i]
         if logs_measured:  # what the controllers read this tick (the final row's too)
             for i in range(12):
-                row[C_X_MEAS + i] = nav[i]
+                row[Column.X_MEAS + i] = nav[i]
         # supervisor
         if verdict == SAFE:
-            if nav[2] > settings[S_MAX_DEPTH]:
+            if nav[State.Z] > settings[Settings.MAX_DEPTH]:
                 verdict = DEPTH_LIMIT
-            elif positioning and largest_position_variance(estimator, covariance) > settings[S_MAX_SIGMA] ** 2:
+            elif positioning and largest_position_variance(estimator, covariance) > settings[Settings.MAX_SIGMA] ** 2:
                 verdict = UNCERTAIN
-            elif fault_now and settings[S_ABORT_ON_FAULT] == 1.0:
+            elif fault_now and settings[Settings.ABORT_ON_FAULT] == 1.0:
                 verdict = THRUSTER_FAULT
             if verdict != SAFE:
                 abort_time = t
                 run[leg_times_at + 3 * leg_index + 1], run[leg_times_at + 3 * leg_index + 2] = t, 0.0
                 memory[Memory.INT_THETA] = 0.0
-        elif nav[2] <= SURFACED_DEPTH or t - abort_time >= settings[S_SAFE_DURATION]:
+        elif nav[State.Z] <= SURFACED_DEPTH or t - abort_time >= settings[Settings.SAFE_DURATION]:
             _log_final_state(row, t, leg_index, legs[leg_index], state)
-            row[C_SUPERVISOR] = verdict
+            row[Column.SUPERVISOR] = verdict
             status, rows, stop_time = ABORTED, tick + 1, t
             break
         leg = legs[leg_index]
@@ -470,7 +507,7 @@ def run_ticks(first, count, inputs, run):
                 leg_index += 1
                 if leg_index == legs.shape[0]:
                     _log_final_state(row, t, leg_index - 1, legs[leg_index - 1], state)
-                    row[C_SUPERVISOR] = SAFE
+                    row[Column.SUPERVISOR] = SAFE
                     finished = True
                     break
                 start_leg(t, nav, memory)
@@ -480,28 +517,29 @@ def run_ticks(first, count, inputs, run):
                 leg_index -= 1
                 status, rows, stop_time = COMPLETED, tick + 1, t
                 break
-        row[C_T], row[C_LEG] = t, leg_index
-        row[C_HORIZONTAL_MODE], row[C_VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
-        row[C_SUPERVISOR] = verdict
+        row[Column.T], row[Column.LEG] = t, leg_index
+        row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
+        row[Column.SUPERVISOR] = verdict
         for i in range(12):
-            row[C_X + i] = state[i]
+            row[Column.X + i] = state[i]
         if verdict == SAFE:
             control_tick(t, nav, leg, leg_data, memory, nav_current, period, vehicle, ctrl, control_work, row,
                          commands, external)
         else:
-            for i in range(C_U_REF, C_V_HORIZONTAL + 1):
+            for i in range(Column.U_REF, Column.V_HORIZONTAL + 1):
                 row[i] = np.nan
-            row[C_GUIDANCE_PHASE] = NO_PHASE
+            row[Column.GUIDANCE_PHASE] = NO_PHASE
             _safe_commands(nav, settings, memory, period, vehicle, ctrl, control_work, commands)
-        applied[0], applied[1] = allocate_pair(commands[0], commands[1], plant[MAX_FORCE])
-        applied[2], applied[3] = allocate_pair(commands[2], commands[3], plant[MAX_FORCE + 2])
+        applied[0], applied[1] = allocate_pair(commands[0], commands[1], plant[VehicleParams.MAX_FORCE])
+        applied[2], applied[3] = allocate_pair(commands[2], commands[3], plant[VehicleParams.MAX_FORCE + 2])
         for k in range(4):
-            efficiency[k] = settings[S_THRUST_SCALE] * fault_efficiency[k]
-            limit = plant[MAX_FORCE + k]
-            delivered = state[12 + k] if plant[TIME_CONSTANT + k] > 0.0 else min(max(applied[k], -limit), limit)
-            row[C_F_PORT + k] = efficiency[k] * delivered
-            row[C_F_PORT_CMD + k] = commands[k]
-        row[C_CURRENT_X], row[C_CURRENT_X + 1] = current[0], current[1]
+            efficiency[k] = settings[Settings.THRUST_SCALE] * fault_efficiency[k]
+            limit = plant[VehicleParams.MAX_FORCE + k]
+            lagged = plant[VehicleParams.TIME_CONSTANT + k] > 0.0
+            delivered = state[State.THRUST_PORT + k] if lagged else min(max(applied[k], -limit), limit)
+            row[Column.F_PORT + k] = efficiency[k] * delivered
+            row[Column.F_PORT_CMD + k] = commands[k]
+        row[Column.CURRENT_X], row[Column.CURRENT_X + 1] = current[0], current[1]
         if tick == ticks:
             if verdict != SAFE:  # max_time came during the safe action: still an abort, ended at abort_time
                 status = ABORTED
@@ -511,7 +549,8 @@ def run_ticks(first, count, inputs, run):
             rows, stop_time = ticks + 1, ticks * period
             break
         integrator, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
-                                                      current_velocities, plant, settings[S_PITCH_LIMIT], saturated,
+                                                      current_velocities, plant, settings[Settings.PITCH_LIMIT],
+                                                      saturated,
                                                       work, next_state)
         if integrator != RUNNING:
             status, rows, bad_index, stop_time = integrator, tick + 1, index, t + k * step
@@ -521,15 +560,15 @@ def run_ticks(first, count, inputs, run):
             predict(estimator, nav, applied, model_state, model_rate, unit_efficiency, vehicle, attitude, work,
                     period, filter_state, covariance, water_north, water_east, tuning)
         tick += 1
-    run[R_TICK] = tick + 1 if status != RUN_GOING else tick
-    _snapshot(run, state, run[R_TICK] * period, estimator)
+    run[Run.TICK] = tick + 1 if status != RUN_GOING else tick
+    _snapshot(run, state, run[Run.TICK] * period, estimator)
     if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read
-        _snapshot_measured(run, state, int(run[R_TICK]), instruments, positioning, nav, status == RUN_GOING)
-    run[R_WATER_NORTH], run[R_WATER_EAST] = water_north, water_east
-    run[R_NEXT_FAULT], run[R_NEXT_FIX] = next_fault, next_fix
-    run[R_REJECTIONS], run[R_NEXT_VELOCITY], run[R_NEXT_VALID] = rejections, next_velocity, next_valid
-    run[R_VERDICT], run[R_ABORT_TIME], run[R_LEG] = verdict, abort_time, leg_index
+        _snapshot_measured(run, state, int(run[Run.TICK]), instruments, positioning, nav, status == RUN_GOING)
+    run[Run.WATER_NORTH], run[Run.WATER_EAST] = water_north, water_east
+    run[Run.NEXT_FAULT], run[Run.NEXT_FIX] = next_fault, next_fix
+    run[Run.REJECTIONS], run[Run.NEXT_VELOCITY], run[Run.NEXT_VALID] = rejections, next_velocity, next_valid
+    run[Run.VERDICT], run[Run.ABORT_TIME], run[Run.LEG] = verdict, abort_time, leg_index
     if status != RUN_GOING:
-        run[R_STATUS], run[R_ROWS], run[R_BAD_INDEX], run[R_STOP_TIME] = status, rows, bad_index, stop_time
+        run[Run.STATUS], run[Run.ROWS], run[Run.BAD_INDEX], run[Run.STOP_TIME] = status, rows, bad_index, stop_time
     else:
-        run[R_ROWS] = tick
+        run[Run.ROWS] = tick

@@ -15,6 +15,7 @@ from ..compiled import kernel
 
 from ..errors import DivergedStateError, InputError, NonFiniteStateError, PitchSingularityError, SimulationError
 from ..model.plant import STATE_DESCRIPTIONS, STATE_NAMES, STATE_SIZE, rk4_step
+from ..model.state import State
 from ..model.thrusters import saturate
 from .plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings  # noqa: F401  (re-exported)
 
@@ -48,9 +49,9 @@ def advance_control_period(t, state, commands, efficiency, step, steps, current_
         for i in CAUSAL_ORDER:
             if not np.isfinite(next_state[i]):
                 return NON_FINITE, i, k
-        if abs(next_state[4]) > pitch_limit:
-            explained = 2.0 * (abs(state[10]) + abs(state[11])) * step + margin
-            if abs(next_state[4] - state[4]) > explained:
+        if abs(next_state[State.THETA]) > pitch_limit:
+            explained = 2.0 * (abs(state[State.Q]) + abs(state[State.R])) * step + margin
+            if abs(next_state[State.THETA] - state[State.THETA]) > explained:
                 fastest, change = 6, -1.0
                 for i in range(6, 12):
                     if abs(next_state[i] - state[i]) > change:

@@ -15,7 +15,7 @@ from ..compiled import kernel
 
 from ..errors import InputError
 from ..model.current import CurrentProfile
-from ..model.packed import MAX_FORCE, TIME_CONSTANT, pack_vehicle
+from ..model.packed import VehicleParams, pack_vehicle
 from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
 from ..model.vehicle import THRUSTER_NAMES, Vehicle
 from .integrator import FINISHED, RUNNING, PlantSettings, advance_control_period, stop_error
@@ -66,9 +66,9 @@ def _write_row(log, row, t, state, commands, efficiency, params):
     for i in range(STATE_SIZE):
         log[row, 1 + i] = state[i]
     for k in range(4):
-        limit = params[MAX_FORCE + k]
+        limit = params[VehicleParams.MAX_FORCE + k]
         log[row, FIRST_COMMAND + k] = commands[k]
-        force = state[12 + k] if params[TIME_CONSTANT + k] > 0.0 else min(max(commands[k], -limit), limit)
+        force = state[12 + k] if params[VehicleParams.TIME_CONSTANT + k] > 0.0 else min(max(commands[k], -limit), limit)
         log[row, FIRST_APPLIED + k] = efficiency[k] * force
 
 

@@ -5,32 +5,103 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..layout import Layout
+from ..layout import Fields, Layout
+from ..model.state import POSE_AND_VELOCITY
 from ..navigation.registry import COVARIANCE_CAPACITY, STATE_CAPACITY
 
 if TYPE_CHECKING:
     from ..sensing.records import Sensors
 
 #: The plant's pose (NED) and velocity through the water, in the plant's order: the true state's columns.
-STATE_COLUMNS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-#: The log's columns, in order: one row per controller tick (SI units, radians; README "The main job").
-LOG_COLUMNS = (
-    "t", "leg", "horizontal_mode", "vertical_mode",
-    *STATE_COLUMNS,
-    "u_ref", "w_ref", "q_ref", "r_ref", "psi_ref", "z_ref", "theta_ref",
-    "cross_track", "guidance_phase", "V_vertical", "V_horizontal",
-    "f_port", "f_starboard", "f_fore", "f_aft",
-    "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd",
-    "current_x", "current_y",
-    "x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y",
-    "fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier", "supervisor",
-)
+STATE_COLUMNS = POSE_AND_VELOCITY
+
+
+class Column(Fields):
+    """The log's columns, in order: one row per controller tick (SI units, radians; README "The main job").
+    A column's name is its field's in lower case (the Lyapunov functions keep the paper's V: ``V_vertical``).
+
+    After SUPERVISOR, the navigation state the controllers read each tick, one column per column of
+    STATE_COLUMNS (``z_meas`` is the depth they read): x, y the estimate with [positioning] (else the truth),
+    depth, attitude and rates with the noise and bias of [sensors], u, v, w the estimator's model with
+    [positioning] (else the truth). The log has them (MEASURED_COLUMNS) only when [sensors] adds noise or bias
+    (log_columns)."""
+
+    T = 1
+    LEG = 1
+    HORIZONTAL_MODE = 1
+    VERTICAL_MODE = 1
+    X = 1  # the true state: STATE_COLUMNS (a test checks them against maresim.model.state.State)
+    Y = 1
+    Z = 1
+    PHI = 1
+    THETA = 1
+    PSI = 1
+    U = 1
+    V = 1
+    W = 1
+    P = 1
+    Q = 1
+    R = 1
+    U_REF = 1
+    W_REF = 1
+    Q_REF = 1
+    R_REF = 1
+    PSI_REF = 1
+    Z_REF = 1
+    THETA_REF = 1
+    CROSS_TRACK = 1
+    GUIDANCE_PHASE = 1
+    V_VERTICAL = 1
+    V_HORIZONTAL = 1
+    F_PORT = 1
+    F_STARBOARD = 1
+    F_FORE = 1
+    F_AFT = 1
+    F_PORT_CMD = 1
+    F_STARBOARD_CMD = 1
+    F_FORE_CMD = 1
+    F_AFT_CMD = 1
+    CURRENT_X = 1
+    CURRENT_Y = 1
+    X_EST = 1
+    Y_EST = 1
+    VX_EST = 1
+    VY_EST = 1
+    CURRENT_X_EST = 1
+    CURRENT_Y_EST = 1
+    SIGMA_X = 1
+    SIGMA_Y = 1
+    FIX_X = 1
+    FIX_Y = 1
+    FIX_STATUS = 1
+    FIX_INNOVATION = 1
+    FIX_OUTLIER = 1
+    SUPERVISOR = 1
+    X_MEAS = 1  # the measured state: MEASURED_COLUMNS
+    Y_MEAS = 1
+    Z_MEAS = 1
+    PHI_MEAS = 1
+    THETA_MEAS = 1
+    PSI_MEAS = 1
+    U_MEAS = 1
+    V_MEAS = 1
+    W_MEAS = 1
+    P_MEAS = 1
+    Q_MEAS = 1
+    R_MEAS = 1
+
+
+def _column_name(field: Column) -> str:
+    lower = field.name.lower()
+    return "V" + lower[1:] if field in (Column.V_VERTICAL, Column.V_HORIZONTAL) else lower
+
+
+#: The log's columns, in order (Column up to SUPERVISOR).
+LOG_COLUMNS = tuple(_column_name(field) for field in Column if field < Column.X_MEAS)
 LOG_WIDTH = len(LOG_COLUMNS)
-#: The navigation state the controllers read each tick, one column per column of STATE_COLUMNS (``z_meas`` is
-#: the depth they read): x, y the estimate with [positioning] (else the truth), depth, attitude and rates with
-#: the noise and bias of [sensors], u, v, w the estimator's model with [positioning] (else the truth). The log
-#: has them after LOG_COLUMNS only when [sensors] adds noise or bias (log_columns).
-MEASURED_COLUMNS = tuple(f"{name}_meas" for name in STATE_COLUMNS)
+#: The columns of the navigation state the controllers read (Column from X_MEAS), after LOG_COLUMNS in a
+#: log that has them.
+MEASURED_COLUMNS = tuple(_column_name(field) for field in Column if field >= Column.X_MEAS)
 MEASURED_WIDTH = len(MEASURED_COLUMNS)
 
 
@@ -46,8 +117,17 @@ def log_columns(sensors: Sensors) -> tuple[str, ...]:
     """The columns of the log of a mission with these ``[sensors]`` (see logs_measured)."""
     return LOG_COLUMNS + MEASURED_COLUMNS if logs_measured(sensors) else LOG_COLUMNS
 
-#: Columns of a row of the estimator's latency history (stored block by block: closed_loop.new_run):
-#: the true position at the tick, the estimator's state and covariance (row-major) before it, and the water
-#: velocity it was predicted with. The estimator's blocks are as large as the largest estimator's.
-HISTORY = Layout("history", H_TRUTH=2, H_STATE=STATE_CAPACITY, H_COVARIANCE=COVARIANCE_CAPACITY, H_INPUT=2)
+
+class History(Fields):
+    """Columns of a row of the estimator's latency history (stored block by block: closed_loop.new_run): the true
+    position at the tick, the estimator's state and covariance (row-major) before it, and the water velocity it
+    was predicted with. The estimator's blocks are as large as the largest estimator's."""
+
+    TRUTH = 2
+    STATE = STATE_CAPACITY
+    COVARIANCE = COVARIANCE_CAPACITY
+    INPUT = 2
+
+
+HISTORY = Layout.of("history", History)
 HISTORY_WIDTH = HISTORY.size
