@@ -25,7 +25,7 @@ from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..model.state import State
-from ..validation import RADIUS as RADIUS_RANGE  # the field RADIUS below is its slot
+from ..validation import RADIUS as RADIUS_RANGE  # CircleLeg.RADIUS is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY

@@ -37,7 +37,7 @@ from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..model.state import State
-from ..validation import TOLERANCE as TOLERANCE_RANGE  # the field TOLERANCE below is its slot
+from ..validation import TOLERANCE as TOLERANCE_RANGE  # GotoLeg.TOLERANCE is its slot
 from ..validation import Positive, Real, Vector2
 from ..validation import record as _record
 from . import APPROACH, PROXIMITY

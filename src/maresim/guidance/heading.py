@@ -16,7 +16,7 @@ from ..control.velocity import clip
 from ..layout import Layout
 from ..model.kinematics import wrap_angle
 from ..model.state import State
-from ..validation import HEADING as HEADING_RANGE  # the field HEADING below is its slot
+from ..validation import HEADING as HEADING_RANGE  # HeadingLeg.HEADING is its slot
 from ..validation import Real
 from ..validation import record as _record
 from . import NO_PHASE
@@ -54,8 +54,8 @@ FIELDS = Layout.of("heading leg", HeadingLeg)
 
 @inline_kernel
 def heading_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
-    heading = leg[HeadingLeg.HEADING]
-    return leg[HeadingLeg.SPEED], heading_hold(nav[State.PSI], heading, ctrl), heading, np.nan, NO_PHASE
+    return (leg[HeadingLeg.SPEED], heading_hold(nav[State.PSI], leg[HeadingLeg.HEADING], ctrl),
+            leg[HeadingLeg.HEADING], np.nan, NO_PHASE)
 
 
 MODE = Mode(name="heading", record=HorizontalHeading, fields=FIELDS, kernel=heading_references, guided=True,
