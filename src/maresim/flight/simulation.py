@@ -47,7 +47,7 @@ MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
-REFERENCE_SLOTS = {"u": C.External.U, "r": C.External.R, "w": C.External.W, "q": C.External.Q}
+REFERENCE_SLOTS = {"u": int(C.External.U), "r": int(C.External.R), "w": int(C.External.W), "q": int(C.External.Q)}
 
 
 class SimulationState(tuple):
@@ -141,10 +141,14 @@ _STATE_READINGS = {(noisy, positioning): (reading[0], _state_class(reading[1]))
                    for noisy in (False, True) for positioning in (False, True)
                    for reading in [_state_reading(noisy, positioning)]}
 assert C.RUN.widths["SNAPSHOT"] == _ESTIMATE_END + 12
-_E_U, _E_R, _E_W, _E_Q, _E_THRUST = C.External.U, C.External.R, C.External.W, C.External.Q, C.External.THRUST
+_E_U, _E_R, _E_W, _E_Q, _E_THRUST = map(int, (C.External.U, C.External.R, C.External.W, C.External.Q,
+                                              C.External.THRUST))
 #: The types of a thrust taken without numpy's checks.
 _FLOATS = (float, np.float64)
 _R_STATUS, _R_TICK, _RUN_GOING, _FROM_WHERE_IT_IS = int(C.Run.STATUS), int(C.Run.TICK), C.RUN_GOING, C.FROM_WHERE_IT_IS
+#: Offsets as plain ints: numpy indexes faster with an int than with an IntEnum member (some 20 ns a read, and
+#: C.Run.ROWS costs an enum lookup, some 100 ns).
+_R_ROWS, _R_LEG = int(C.Run.ROWS), int(C.Run.LEG)
 #: step()'s default: an int 1 is this very object in CPython (its small ints are cached), so the usual call is
 #: checked by identity; any other value (True, 1.0, a numpy int) takes the full check.
 _ONE = 1
@@ -269,7 +273,7 @@ class Simulation:
     @property
     def t(self) -> float:
         """The time of the next tick (s)."""
-        return float(self._run[C.Run.TICK]) * self.control_period
+        return float(self._run[_R_TICK]) * self.control_period
 
     @property
     def state(self) -> SimulationState:
@@ -279,12 +283,12 @@ class Simulation:
     @property
     def rows(self) -> int:
         """Ticks flown and logged so far (the final state's row included once the run has ended)."""
-        return int(self._run[C.Run.ROWS])
+        return int(self._run[_R_ROWS])
 
     @property
     def leg(self) -> int:
         """The index of the active leg."""
-        return int(self._run[C.Run.LEG])
+        return int(self._run[_R_LEG])
 
     def set_references(self, *, u: float | None = None, r: float | None = None, w: float | None = None,
                        q: float | None = None) -> None:

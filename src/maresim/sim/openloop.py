@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..model.current import CurrentProfile
 from ..model.packed import VehicleParams, pack_vehicle
 from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
+from ..model.state import State
 from ..model.vehicle import THRUSTER_NAMES, Vehicle
 from .integrator import FINISHED, RUNNING, PlantSettings, advance_control_period, stop_error
 from .log import TickLog
@@ -68,7 +69,8 @@ def _write_row(log, row, t, state, commands, efficiency, params):
     for k in range(4):
         limit = params[VehicleParams.MAX_FORCE + k]
         log[row, FIRST_COMMAND + k] = commands[k]
-        force = state[12 + k] if params[VehicleParams.TIME_CONSTANT + k] > 0.0 else min(max(commands[k], -limit), limit)
+        lagged = params[VehicleParams.TIME_CONSTANT + k] > 0.0
+        force = state[State.THRUST_PORT + k] if lagged else min(max(commands[k], -limit), limit)
         log[row, FIRST_APPLIED + k] = efficiency[k] * force
 
 
