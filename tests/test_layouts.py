@@ -126,7 +126,7 @@ def test_every_leg_field_and_each_mode_block_tile_the_leg_row():
     mode's own fields tile its block, after them; every registered mode is listed here."""
     from maresim.control import leg_blocks as B
 
-    _assert_tiles(_offsets(B.Leg, COMMON_LEG_FIELDS), dict.fromkeys(COMMON_LEG_FIELDS, 1), B.VERTICAL_BLOCK)
+    _assert_tiles(_offsets(B.LegRow, COMMON_LEG_FIELDS), dict.fromkeys(COMMON_LEG_FIELDS, 1), B.VERTICAL_BLOCK)
     listed = {key for key in MODE_FIELDS}
     registered = {(part, name) for part in ("vertical", "horizontal") for name in _registered(part)}
     assert listed == registered, "every registered mode's fields are listed in MODE_FIELDS, from their meaning"
@@ -159,13 +159,13 @@ def test_a_leg_row_holds_each_field_of_its_modes_at_its_offset():
         "goto": {"SPEED": 0.7, "TARGET_X": 8.0, "TARGET_Y": 9.0, "TOLERANCE": 1.5},
     }
     depth = V.BY_NAME["depth"].record(depth=12.0, pitch_deg=3.0, controller="backstepping")
-    from maresim.control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK, Leg
+    from maresim.control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK, LegRow
 
     for name, record in records.items():
         row = L.leg_row(depth, record, Until(time=5.0))
         for field, value in expected[name].items():
             assert row[HORIZONTAL_BLOCK + R.BY_NAME[name].fields.offsets[field]] == value, (name, field)
-        assert row[Leg.HORIZONTAL_MODE] == R.HORIZONTAL_CODES[name] and row[Leg.UNTIL_TIME] == 5.0
+        assert row[LegRow.HORIZONTAL_MODE] == R.HORIZONTAL_CODES[name] and row[LegRow.UNTIL_TIME] == 5.0
         vertical = V.DEPTH_FIELDS.offsets
         assert row[VERTICAL_BLOCK + vertical["DEPTH"]] == 12.0
         assert row[VERTICAL_BLOCK + vertical["CONTROLLER"]] == 1.0

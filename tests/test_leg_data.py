@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import maresim
-from maresim.control.leg_blocks import Leg
+from maresim.control.leg_blocks import LegRow
 from maresim.flight.mission_run import leg_tables
 from maresim.guidance import waypoints as W
 from maresim.guidance.rows import TURN_CHORDS
@@ -110,8 +110,8 @@ def test_a_200_row_survey_packs_every_row_after_the_first_leg():
     loaded = maresim.load_mission(_survey(100.0))
     table, data = leg_tables(loaded.mission.legs)
     first, survey = table
-    assert data[int(first[Leg.DATA_ADDRESS]):][:int(first[Leg.DATA_SIZE])].tolist() == np.ravel(SHORT).tolist()
-    points = data[int(survey[Leg.DATA_ADDRESS]):][:int(survey[Leg.DATA_SIZE])].reshape(-1, 2)
+    assert data[int(first[LegRow.DATA_ADDRESS]):][:int(first[LegRow.DATA_SIZE])].tolist() == np.ravel(SHORT).tolist()
+    points = data[int(survey[LegRow.DATA_ADDRESS]):][:int(survey[LegRow.DATA_SIZE])].reshape(-1, 2)
     assert len(points) == 2 * ROWS + (TURN_CHORDS - 1) * (ROWS - 1)
     for k in range(ROWS):
         start, end = _row_start(k), _row_start(k) + (LENGTH if k % 2 == 0 else -LENGTH) * np.array([1.0, 0.0])

@@ -10,7 +10,7 @@ What varies in length from leg to leg (a waypoints leg's points) is not in the r
 parts follow each other in one table, the leg data (packed once per mission), and a row holds where its
 leg's part starts there and how long it is (``DATA_ADDRESS``, ``DATA_SIZE``), as MuJoCo's mjModel keeps
 an address and a count per object into each of its shared arrays. A mode's kernel reads
-``leg_data[int(leg[Leg.DATA_ADDRESS]) + k]`` for k < ``leg[Leg.DATA_SIZE]``.
+``leg_data[int(leg[LegRow.DATA_ADDRESS]) + k]`` for k < ``leg[LegRow.DATA_SIZE]``.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from __future__ import annotations
 from ..layout import Fields, Layout
 
 
-class Leg(Fields):
-    """The fields of every leg's row."""
+class LegRow(Fields):
+    """The fields of every leg's row (the leg table's; a mission's leg is maresim.mission.schema.Leg)."""
 
     VERTICAL_MODE = 1  # the vertical mode's code (its position in the vertical registry)
     HORIZONTAL_MODE = 1  # the horizontal mode's code
@@ -33,7 +33,7 @@ class Leg(Fields):
     DATA_SIZE = 1  # how many floats of the leg data table are the leg's (0 for a leg without a variable part)
 
 
-COMMON = Layout.of("leg", Leg)
+COMMON = Layout.of("leg", LegRow)
 #: Slots of the vertical mode's block; its fields start at VERTICAL_BLOCK.
 VERTICAL_WIDTH = 4
 VERTICAL_BLOCK = COMMON.size

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..control.gains import Gain, PathGain
-from ..control.leg_blocks import HorizontalFields, HorizontalMemory, Leg, Memory
+from ..control.leg_blocks import HorizontalFields, HorizontalMemory, LegRow, Memory
 from ..control.mode import Mode
 from ..control.plan_geometry import PlanGeometry, Point, Polyline
 from ..layout import Layout
@@ -113,7 +113,7 @@ MEMORY = Layout.of("waypoints memory", WaypointsMemory)
 @inline_kernel
 def _point(leg, leg_data, index):
     """Point ``index`` of the leg's path: its part of the leg data table is x0, y0, x1, y1, ..."""
-    address = int(leg[Leg.DATA_ADDRESS]) + 2 * index
+    address = int(leg[LegRow.DATA_ADDRESS]) + 2 * index
     return leg_data[address], leg_data[address + 1]
 
 
@@ -151,7 +151,7 @@ def _switch(memory, segment, psi_old, psi_new, speed, law, ctrl):
 @inline_kernel
 def waypoints_references(nav, leg, leg_data, memory, current, dt, ctrl, external):
     """(u_ref, r_ref, psi_ref, e_d, phase) of a waypoints (or rows) leg."""
-    speed, law, last = leg[WaypointsLeg.SPEED], int(leg[WaypointsLeg.LAW]), int(leg[Leg.DATA_SIZE]) // 2 - 1
+    speed, law, last = leg[WaypointsLeg.SPEED], int(leg[WaypointsLeg.LAW]), int(leg[LegRow.DATA_SIZE]) // 2 - 1
     if memory[WaypointsMemory.STAGE] == STARTING:
         px, py = _point(leg, leg_data, 0)
         far = np.hypot(nav[State.X] - px, nav[State.Y] - py) > speed / ctrl[Gain.MAX_R_REF]

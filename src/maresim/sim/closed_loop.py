@@ -16,7 +16,7 @@ from ..compiled import kernel, released_kernel, view
 from ..control.allocation import allocate_pair
 from ..control.gains import CONTROLLER_SIZE
 from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL, External and MEMORY_SIZE re-exported for Simulation)
-    EXTERNAL, MEMORY_SIZE, External, Leg, Memory,
+    EXTERNAL, MEMORY_SIZE, External, LegRow, Memory,
 )
 from ..control.velocity import horizontal_velocity_control, vertical_velocity_control
 from ..control.vertical_modes import THRUST_SET, TRACK_HEAVE_AND_PITCH, VERTICAL_MODES, vertical_thrust
@@ -103,18 +103,18 @@ def start_leg(t, state, memory):
 @kernel
 def leg_is_over(t, state, leg, memory):
     """Whether any of the leg's end conditions holds (the first met ends the leg)."""
-    limit = leg[Leg.UNTIL_TIME]
+    limit = leg[LegRow.UNTIL_TIME]
     if not np.isnan(limit) and t - memory[Memory.LEG_START] >= limit - 1e-9:
         return True
-    depth = leg[Leg.UNTIL_DEPTH]
+    depth = leg[LegRow.UNTIL_DEPTH]
     if not np.isnan(depth):
         if memory[Memory.START_DEPTH] <= depth and state[State.Z] >= depth:
             return True
         if memory[Memory.START_DEPTH] > depth and state[State.Z] <= depth:
             return True
-    if leg[Leg.UNTIL_ARRIVED] == 1.0 and memory[Memory.ARRIVED] == 1.0:
+    if leg[LegRow.UNTIL_ARRIVED] == 1.0 and memory[Memory.ARRIVED] == 1.0:
         return True
-    laps = leg[Leg.UNTIL_LAPS]
+    laps = leg[LegRow.UNTIL_LAPS]
     return not np.isnan(laps) and memory[Memory.LAPS] >= laps
 
 
@@ -128,12 +128,12 @@ def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, wo
     cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
     cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
     pair = work[6]
-    if leg[Leg.VERTICAL_THRUST] == 1.0:
+    if leg[LegRow.VERTICAL_THRUST] == 1.0:
         commands[2], commands[3] = external[External.THRUST + 2], external[External.THRUST + 3]
         row[Column.V_VERTICAL] = np.nan
     else:
-        z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[Leg.VERTICAL_MODE]), state, leg, memory, dt,
-                                                                   vehicle, ctrl, cphi, sphi, cth, sth, work, pair,
+        z_ref, theta_ref, w_ref, q_ref, track, v = vertical_thrust(int(leg[LegRow.VERTICAL_MODE]), state, leg, memory,
+                                                                   dt, vehicle, ctrl, cphi, sphi, cth, sth, work, pair,
                                                                    external)
         if track != THRUST_SET:  # the mode's references to the vertical velocity controller of eq. (12)
             heave = track == TRACK_HEAVE_AND_PITCH
@@ -143,11 +143,11 @@ def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, wo
         row[Column.Z_REF], row[Column.THETA_REF], row[Column.W_REF], row[Column.Q_REF] = z_ref, theta_ref, w_ref, q_ref
         row[Column.V_VERTICAL] = v
         commands[2], commands[3] = pair[0], pair[1]
-    if leg[Leg.HORIZONTAL_THRUST] == 1.0:
+    if leg[LegRow.HORIZONTAL_THRUST] == 1.0:
         commands[0], commands[1] = external[External.THRUST], external[External.THRUST + 1]
         row[Column.GUIDANCE_PHASE], row[Column.V_HORIZONTAL] = NO_PHASE, np.nan
         return
-    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[Leg.HORIZONTAL_MODE]), state, leg,
+    u_ref, r_ref, psi_ref, path_error, phase = horizontal_references(int(leg[LegRow.HORIZONTAL_MODE]), state, leg,
                                                                      leg_data, memory, current, dt, ctrl, external)
     row[Column.U_REF], row[Column.R_REF], row[Column.PSI_REF] = u_ref, r_ref, psi_ref
     row[Column.CROSS_TRACK] = path_error
@@ -174,7 +174,7 @@ def _log_final_state(row, t, leg_index, leg, state):
     for i in range(Column.X_EST):
         row[i] = np.nan
     row[Column.T], row[Column.LEG] = t, leg_index
-    row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
+    row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[LegRow.HORIZONTAL_MODE], leg[LegRow.VERTICAL_MODE]
     row[Column.GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
         row[Column.X + i] = state[i]
@@ -518,7 +518,7 @@ def run_ticks(first, count, inputs, run):
                 status, rows, stop_time = COMPLETED, tick + 1, t
                 break
         row[Column.T], row[Column.LEG] = t, leg_index
-        row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[Leg.HORIZONTAL_MODE], leg[Leg.VERTICAL_MODE]
+        row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[LegRow.HORIZONTAL_MODE], leg[LegRow.VERTICAL_MODE]
         row[Column.SUPERVISOR] = verdict
         for i in range(12):
             row[Column.X + i] = state[i]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK, VERTICAL_WIDTH, Leg
+from ..control.leg_blocks import HORIZONTAL_BLOCK, VERTICAL_BLOCK, VERTICAL_WIDTH, LegRow
 from ..control.vertical_modes import DEFAULT_VERTICAL, VERTICAL, VERTICAL_CODES
 from ..control import vertical_modes
 from ..guidance import registry as horizontal_registry
@@ -50,19 +50,19 @@ def leg_row(vertical, horizontal, until, data_address: int = 0, data_size: int |
     else:
         name, values = vertical.mode, vertical_modes.BY_NAME[vertical.mode].pack(vertical)
     _write_block(row, VERTICAL_BLOCK, vertical_modes.BY_NAME[name].fields, values)
-    row[Leg.VERTICAL_MODE] = VERTICAL_CODES[name]
-    row[Leg.VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
+    row[LegRow.VERTICAL_MODE] = VERTICAL_CODES[name]
+    row[LegRow.VERTICAL_THRUST] = float(getattr(vertical, "control", None) == "thrust")
     horizontal = _horizontal_or_default(horizontal)
     mode = horizontal_registry.BY_NAME[horizontal.mode]
     _write_block(row, HORIZONTAL_BLOCK, mode.fields, mode.pack(horizontal))
-    row[Leg.HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
-    row[Leg.HORIZONTAL_THRUST] = float(getattr(horizontal, "control", None) == "thrust")
-    row[Leg.UNTIL_TIME] = np.nan if until.time is None else until.time
-    row[Leg.UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
-    row[Leg.UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
-    row[Leg.UNTIL_LAPS] = np.nan if until.laps is None else until.laps
-    row[Leg.DATA_ADDRESS] = data_address
-    row[Leg.DATA_SIZE] = leg_data(horizontal).size if data_size is None else data_size
+    row[LegRow.HORIZONTAL_MODE] = HORIZONTAL_CODES[horizontal.mode]
+    row[LegRow.HORIZONTAL_THRUST] = float(getattr(horizontal, "control", None) == "thrust")
+    row[LegRow.UNTIL_TIME] = np.nan if until.time is None else until.time
+    row[LegRow.UNTIL_DEPTH] = np.nan if until.depth is None else until.depth
+    row[LegRow.UNTIL_ARRIVED] = 1.0 if until.arrived else np.nan
+    row[LegRow.UNTIL_LAPS] = np.nan if until.laps is None else until.laps
+    row[LegRow.DATA_ADDRESS] = data_address
+    row[LegRow.DATA_SIZE] = leg_data(horizontal).size if data_size is None else data_size
     return row
 
 
