@@ -389,3 +389,40 @@ def test_the_compiled_loop_does_what_its_python_source_says(tmp_path):
     assert np.array_equal(np.isnan(compiled), np.isnan(python)), np.flatnonzero(np.isnan(compiled) != np.isnan(python))
     both = ~np.isnan(compiled)
     assert np.allclose(compiled[both], python[both], rtol=1e-9, atol=1e-9)
+
+
+SAVER = """
+import sys
+from numba.core import caching
+import maresim.compiled  # noqa: F401  (numba's cache saves under maresim's lock from here on)
+folder, who, keys, start_file = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+cache = caching.IndexDataCacheFile(cache_path=folder, filename_base="probe", source_stamp="stamp")
+open(start_file + str(who), "w").close()
+import os, time
+while not all(os.path.exists(start_file + str(other)) for other in range(2)):
+    time.sleep(0.001)
+for key in range(keys):
+    cache.save((who, key), (who, key, "machine code" * 10))
+"""
+
+
+def test_two_processes_saving_one_kernels_signatures_each_keep_their_own(tmp_path):
+    """Two processes save 200 signatures each of one kernel into one cache at once (a sweep's workers compiling
+    on a cold cache): afterwards every signature loads its own data. numba alone picks data file names from an
+    unlocked read of the index: measured 2-5 signatures loading another's machine code and 7-18 lost, in each
+    of three tries. Planted: compiled.py's lock not installed (the save left as numba's) fails."""
+    from numba.core import caching
+
+    assert getattr(caching.IndexDataCacheFile.save, "maresim_locked", False), \
+        "numba.core.caching.IndexDataCacheFile.save is not maresim's locked save"
+    keys, start = 200, str(tmp_path / "started-")
+    (tmp_path / "cache").mkdir()  # numba's locator makes the folder before a cache file is used
+    savers = [subprocess.Popen([sys.executable, "-c", SAVER, str(tmp_path / "cache"), str(who), str(keys), start])
+              for who in range(2)]
+    assert [saver.wait(timeout=120) for saver in savers] == [0, 0]
+    cache = caching.IndexDataCacheFile(cache_path=str(tmp_path / "cache"), filename_base="probe",
+                                       source_stamp="stamp")
+    loaded = {(who, key): cache.load((who, key)) for who in range(2) for key in range(keys)}
+    lost = [key for key, data in loaded.items() if data is None]
+    crossed = [key for key, data in loaded.items() if data is not None and data[:2] != key]
+    assert not lost and not crossed, f"{len(lost)} signatures lost, {len(crossed)} loading another's data"

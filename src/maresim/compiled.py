@@ -245,6 +245,39 @@ _LOCATORS = [type(f"Maresim{name}", (_PackageStamp, _numba(name)), {})
              for name in ("UserProvidedCacheLocator", "UserWideCacheLocator", "InTreeCacheLocator")]
 _numba("CacheImpl")._locator_classes[:0] = _LOCATORS
 
+
+def _saved_under_lock(save):
+    """numba's ``IndexDataCacheFile.save`` under an exclusive lock of the index's folder entry.
+
+    numba reads the index, picks the first free data file name, writes the index, then the data, with no lock:
+    two processes compiling two signatures of one kernel at once (a sweep's workers on a cold cache) can both
+    pick ``name.1.nbc``, and the index can end up naming for one signature the other's machine code, which a
+    later process would load and run on the wrong argument types (measured: 2 processes saving 100 keys each,
+    2 to 5 keys loaded another key's data in each of three tries). Under the lock one save follows the other.
+    Where no lock can be taken (a file system without flock), the save goes ahead as numba's own.
+    """
+    import fcntl
+
+    @functools.wraps(save)
+    def locked(self, key, data):
+        try:
+            handle = open(self._index_path + ".lock", "a+b")
+        except OSError:
+            return save(self, key, data)
+        with handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX)
+            except OSError:
+                pass
+            return save(self, key, data)
+
+    locked.maresim_locked = True
+    return locked
+
+
+if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "maresim_locked", False):
+    caching.IndexDataCacheFile.save = _saved_under_lock(caching.IndexDataCacheFile.save)
+
 #: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold` on a 2-core AMD
 #: EPYC), for the message of the first run.
 COLD_COMPILE_SECONDS = 50.0
