@@ -66,13 +66,13 @@ HORIZONTAL_MEMORY_FIELDS = {"line": ("INT_PATH",), "circle": ("INT_PATH", "PROXI
                             "rows": ("SEGMENT", "INT_PATH", "CURRENT_N", "CURRENT_E", "FROM_X", "FROM_Y", "STAGE")}
 #: Blocks of log columns the loop writes as base + i: each must be contiguous in LOG_COLUMNS.
 LOG_BLOCKS = {
-    "X": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
+    "STATE": ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"),
     "F_PORT": ("f_port", "f_starboard", "f_fore", "f_aft"),
     "F_PORT_CMD": ("f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
     "CURRENT_X": ("current_x", "current_y"),
-    "X_EST": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
-    "FIX_X": ("fix_x", "fix_y"),
-    "X_MEAS": tuple(f"{name}_meas" for name in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")),
+    "ESTIMATE": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
+    "FIX": ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"),
+    "MEASURED": tuple(f"{name}_meas" for name in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")),
 }
 #: The plant's state, from the model (eq. 1-4): pose, velocity through the water, the thrusters' lagged thrusts.
 STATE_FIELDS = ("X", "Y", "Z", "PHI", "THETA", "PSI", "U", "V", "W", "P", "Q", "R",
@@ -204,14 +204,16 @@ def test_the_plant_state_is_the_models_order():
 
     assert [field.name for field in State] == list(STATE_FIELDS) and [int(field) for field in State] == list(range(16))
     assert STATE_SIZE == len(STATE_FIELDS)
-    assert [name.upper() for name in C.LOG_COLUMNS[C.Column.X:C.Column.R + 1]] == list(STATE_FIELDS[:12])
+    assert [name.upper() for name in C.LOG_COLUMNS[C.Column.STATE:C.Column.STATE + 12]] == list(STATE_FIELDS[:12])
 
 
 def test_log_columns_are_unique_and_blocks_contiguous():
     """Catches a column written at base + i that is not the i-th of its block (a value in the wrong column)."""
     assert len(set(C.LOG_COLUMNS)) == len(C.LOG_COLUMNS) == C.LOG_WIDTH
     columns = C.LOG_COLUMNS + C.MEASURED_COLUMNS
-    assert [field.name.lower() for field in C.Column] == [name.lower() for name in columns]
+    for field in C.Column:  # a field of one slot is its column, named as it is
+        if field.name not in LOG_BLOCKS:
+            assert columns[field].lower() == field.name.lower(), field
     for base, names in LOG_BLOCKS.items():
         start = C.Column[base]
         assert columns[start:start + len(names)] == names, base
@@ -356,10 +358,13 @@ def test_layout_pack_takes_every_field_once_at_its_width():
 
 def test_the_estimators_log_blocks_are_the_logs_columns():
     """The estimator writes the fixes and the estimate into blocks of a log row by its own layouts: they must
-    be the log's columns, in order. Planted bug it catches: sigma_x and sigma_y swapped in ESTIMATE_LOG."""
+    be the log's columns, in the order the docs give them (README "The main job"; the log's names are derived
+    from those layouts, so the order is checked against the documented one). Planted bug it catches: sigma_x
+    and sigma_y swapped in EstimateLog (the log would name the x variance sigma_y)."""
     from maresim.navigation.estimator import ESTIMATE_LOG, FIX_LOG
 
-    fix_columns = C.LOG_COLUMNS[C.Column.FIX_X:C.Column.FIX_X + FIX_LOG.size]
-    assert fix_columns == tuple(f"fix_{name.lower()}" for name in FIX_LOG.widths)
-    estimate_columns = C.LOG_COLUMNS[C.Column.X_EST:C.Column.X_EST + ESTIMATE_LOG.size]
-    assert estimate_columns == tuple(name.lower() for name in ESTIMATE_LOG.widths)
+    fix_columns = C.LOG_COLUMNS[C.Column.FIX:C.Column.FIX + FIX_LOG.size]
+    assert fix_columns == ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier")
+    estimate_columns = C.LOG_COLUMNS[C.Column.ESTIMATE:C.Column.ESTIMATE + ESTIMATE_LOG.size]
+    assert estimate_columns == ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x",
+                                "sigma_y")

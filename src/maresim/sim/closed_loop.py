@@ -29,7 +29,8 @@ from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
 from ..model.state import State
 from ..navigation.contract import TUNING_SIZE
 from ..navigation.estimator import (
-    ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, apply_fixes, apply_velocity_samples, largest_position_variance, log_estimate,
+    ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, FixLog, apply_fixes, apply_velocity_samples, largest_position_variance,
+    log_estimate,
     predict, remember, water_velocity_and_attitude,
 )
 from ..navigation.registry import (
@@ -45,8 +46,8 @@ from .tables import (  # noqa: F401  (the columns re-exported)
 from . import leg_table as L
 from .integrator import RUNNING, advance_control_period
 
-#: The log row, one slot per column (Column.T, Column.LEG, Column.X, ... are the columns' offsets); the measured
-#: columns (Column.X_MEAS ...) follow LOG_COLUMNS in a run that logs them (Settings.LOG_MEASURED).
+#: The log row, one slot per column (Column.T, Column.LEG, Column.STATE + State.X, ... are the columns' offsets); the measured
+#: columns (Column.MEASURED ...) follow LOG_COLUMNS in a run that logs them (Settings.LOG_MEASURED).
 LOG_ROW = Layout.of("log", Column)
 
 # Why a run stopped, besides the integrator's codes.
@@ -171,13 +172,13 @@ def _apply_faults(t, faults, next_fault, efficiency):
 
 @kernel
 def _log_final_state(row, t, leg_index, leg, state):
-    for i in range(Column.X_EST):
+    for i in range(Column.ESTIMATE):
         row[i] = np.nan
     row[Column.T], row[Column.LEG] = t, leg_index
     row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[LegRow.HORIZONTAL_MODE], leg[LegRow.VERTICAL_MODE]
     row[Column.GUIDANCE_PHASE] = NO_PHASE
     for i in range(12):
-        row[Column.X + i] = state[i]
+        row[Column.STATE + i] = state[i]
 
 
 @kernel
@@ -451,9 +452,9 @@ def run_ticks(first, count, inputs, run):
     while tick < last:
         t = tick * period
         row = log[tick - log_base]
-        for i in range(Column.X_EST, LOG_WIDTH):
+        for i in range(Column.ESTIMATE, LOG_WIDTH):
             row[i] = np.nan
-        row[Column.FIX_STATUS] = FIX_NONE
+        row[Column.FIX + FixLog.STATUS] = FIX_NONE
         current_at(t, current_times, current_velocities, current)
         next_fault, fault_now = _apply_faults(t, faults, next_fault, fault_efficiency)
         # navigation state: what the vehicle knows
@@ -463,7 +464,7 @@ def run_ticks(first, count, inputs, run):
             next_valid = remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov)
             next_fix, rejections = apply_fixes(
                 estimator, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, tuning, period, view(row, Column.FIX_X, FIX_LOG_SIZE))
+                history_cov, history_input, tuning, period, view(row, Column.FIX, FIX_LOG_SIZE))
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
             next_velocity = apply_velocity_samples(estimator, tick, velocity_samples, next_velocity, state, nav,
@@ -473,7 +474,7 @@ def run_ticks(first, count, inputs, run):
             nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
             water_north, water_east, attitude = water_velocity_and_attitude(nav)
             log_estimate(estimator, filter_state, covariance, water_north, water_east,
-                         view(row, Column.X_EST, ESTIMATE_LOG_SIZE))
+                         view(row, Column.ESTIMATE, ESTIMATE_LOG_SIZE))
         else:
             nav[State.X], nav[State.Y] = state[State.X], state[State.Y]
             for i in range(3):
@@ -481,7 +482,7 @@ def run_ticks(first, count, inputs, run):
                 nav_current[i] = current[i]
         if logs_measured:  # what the controllers read this tick (the final row's too)
             for i in range(12):
-                row[Column.X_MEAS + i] = nav[i]
+                row[Column.MEASURED + i] = nav[i]
         # supervisor
         if verdict == SAFE:
             if nav[State.Z] > settings[Settings.MAX_DEPTH]:
@@ -521,7 +522,7 @@ def run_ticks(first, count, inputs, run):
         row[Column.HORIZONTAL_MODE], row[Column.VERTICAL_MODE] = leg[LegRow.HORIZONTAL_MODE], leg[LegRow.VERTICAL_MODE]
         row[Column.SUPERVISOR] = verdict
         for i in range(12):
-            row[Column.X + i] = state[i]
+            row[Column.STATE + i] = state[i]
         if verdict == SAFE:
             control_tick(t, nav, leg, leg_data, memory, nav_current, period, vehicle, ctrl, control_work, row,
                          commands, external)

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from ..layout import Fields, Layout
 from ..model.state import POSE_AND_VELOCITY
+from ..navigation.estimator import EstimateLog, FixLog
 from ..navigation.registry import COVARIANCE_CAPACITY, STATE_CAPACITY
 
 if TYPE_CHECKING:
@@ -30,18 +31,7 @@ class Column(Fields):
     LEG = 1
     HORIZONTAL_MODE = 1
     VERTICAL_MODE = 1
-    X = 1  # the true state: STATE_COLUMNS (a test checks them against maresim.model.state.State)
-    Y = 1
-    Z = 1
-    PHI = 1
-    THETA = 1
-    PSI = 1
-    U = 1
-    V = 1
-    W = 1
-    P = 1
-    Q = 1
-    R = 1
+    STATE = len(STATE_COLUMNS)  # the true state: STATE_COLUMNS (x ... r, maresim.model.state.State)
     U_REF = 1
     W_REF = 1
     Q_REF = 1
@@ -63,45 +53,35 @@ class Column(Fields):
     F_AFT_CMD = 1
     CURRENT_X = 1
     CURRENT_Y = 1
-    X_EST = 1
-    Y_EST = 1
-    VX_EST = 1
-    VY_EST = 1
-    CURRENT_X_EST = 1
-    CURRENT_Y_EST = 1
-    SIGMA_X = 1
-    SIGMA_Y = 1
-    FIX_X = 1
-    FIX_Y = 1
-    FIX_STATUS = 1
-    FIX_INNOVATION = 1
-    FIX_OUTLIER = 1
+    ESTIMATE = len(EstimateLog)  # the estimate: EstimateLog's fields (x_est ... sigma_y)
+    FIX = len(FixLog)  # the tick's last fix: FixLog's fields, as fix_x ... fix_outlier
     SUPERVISOR = 1
-    X_MEAS = 1  # the measured state: MEASURED_COLUMNS
-    Y_MEAS = 1
-    Z_MEAS = 1
-    PHI_MEAS = 1
-    THETA_MEAS = 1
-    PSI_MEAS = 1
-    U_MEAS = 1
-    V_MEAS = 1
-    W_MEAS = 1
-    P_MEAS = 1
-    Q_MEAS = 1
-    R_MEAS = 1
+    MEASURED = len(STATE_COLUMNS)  # the measured state: MEASURED_COLUMNS (x_meas ... r_meas)
 
 
-def _column_name(field: Column) -> str:
+#: The columns of each block of Column wider than one slot, each declared where its block is.
+_BLOCK_COLUMNS = {
+    Column.STATE: STATE_COLUMNS,
+    Column.ESTIMATE: tuple(field.name.lower() for field in EstimateLog),
+    Column.FIX: tuple("fix_" + field.name.lower() for field in FixLog),
+    Column.MEASURED: tuple(name + "_meas" for name in STATE_COLUMNS),
+}
+
+
+def _column_names(field: Column) -> tuple[str, ...]:
+    """The names of the columns of ``field``: its block's, or its own in lower case (V_vertical keeps its V)."""
+    if field in _BLOCK_COLUMNS:
+        return _BLOCK_COLUMNS[field]
     lower = field.name.lower()
-    return "V" + lower[1:] if field in (Column.V_VERTICAL, Column.V_HORIZONTAL) else lower
+    return ("V" + lower[1:] if field in (Column.V_VERTICAL, Column.V_HORIZONTAL) else lower,)
 
 
 #: The log's columns, in order (Column up to SUPERVISOR).
-LOG_COLUMNS = tuple(_column_name(field) for field in Column if field < Column.X_MEAS)
+LOG_COLUMNS = tuple(name for field in Column if field < Column.MEASURED for name in _column_names(field))
 LOG_WIDTH = len(LOG_COLUMNS)
-#: The columns of the navigation state the controllers read (Column from X_MEAS), after LOG_COLUMNS in a
-#: log that has them.
-MEASURED_COLUMNS = tuple(_column_name(field) for field in Column if field >= Column.X_MEAS)
+#: The columns of the navigation state the controllers read (Column.MEASURED), after LOG_COLUMNS in a log that
+#: has them.
+MEASURED_COLUMNS = _column_names(Column.MEASURED)
 MEASURED_WIDTH = len(MEASURED_COLUMNS)
 
 
