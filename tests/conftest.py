@@ -53,8 +53,7 @@ def conservative_mares():
 
 #: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (the tour, as `maresim
 #: bench --cold` times it; ~75 s of CPU) and the open-loop plant (the benchmark's kernels; ~16 s). The two share
-#: rk4_step and advance_control_period, of one signature in the whole suite: both processes write the same entry
-#: then, each file replaced whole (numba writes a temporary and renames it), so either copy is a valid one.
+#: rk4_step and advance_control_period; maresim.compiled saves each entry under a lock, so either copy is valid.
 WARM_UP = {
     "closed loop": "from maresim.flight.mission_run import fly\n"
                    "from maresim.mission.loading import load_mission\n"
@@ -83,10 +82,10 @@ def pytest_sessionstart(session):
     """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
     Two processes compile the two halves side by side (the controller's, before xdist starts its workers); the
     tests start at once, and the first call of a kernel that is not compiled yet, in any test process, waits for
-    the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so no two processes
-    compile one kernel at once (numba writes its index without a lock: two signatures of one kernel saved at once
-    could lose one or swap their files), and the tests that fly nothing never wait. On a warm cache this costs
-    two interpreters' start (~2 s of CPU, side by side)."""
+    the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so the two workers do
+    not each spend the minute compiling the same kernels, and the tests that fly nothing never wait. (Compiling
+    at once would be safe: maresim.compiled saves numba's cache under a lock; this only saves the CPU.) On a
+    warm cache this costs two interpreters' start (~2 s of CPU, side by side)."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: its controller is warming the cache
         _wait_before_compiling(lambda: _wait_for_lock(os.environ[WARM_LOCK]))
         return
