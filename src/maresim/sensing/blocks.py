@@ -1,0 +1,23 @@
+"""The instruments' blocks of the control tick (maresim.sim.block): what the depth gauge, the attitude sensor and
+the rate gyros read (maresim.sensing.instruments.measure), and the log of everything the controllers read."""
+
+from __future__ import annotations
+
+from ..compiled import inline_kernel
+from ..sim.block import Block
+from ..sim.tables import Column, MEASURED_WIDTH
+from .instruments import measure
+
+
+@inline_kernel
+def log_measured(row, nav, logs_measured):
+    """The measured columns: the navigation state the controllers read this tick, in a log that has them."""
+    if logs_measured:
+        for i in range(MEASURED_WIDTH):
+            row[Column.MEASURED + i] = nav[i]
+
+
+INSTRUMENTS = Block(name="instruments", description="depth, attitude and rates as the instruments read them",
+                    tick=measure)
+MEASURED = Block(name="measured", description="what the controllers read, logged ([sensors] with noise)",
+                 tick=log_measured, columns=(Column.MEASURED,))

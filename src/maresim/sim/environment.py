@@ -1,0 +1,43 @@
+"""The environment block: the water's current at the tick's time (maresim.model.current) and the thruster faults
+that fall due (the mission's [[faults]] table: time, thruster, efficiency)."""
+
+from __future__ import annotations
+
+from ..compiled import inline_kernel, kernel
+from ..layout import Fields
+from ..model.current import current_at
+from .block import Block
+
+
+class EnvironmentState(Fields):
+    NEXT_FAULT = 1  # the first fault of the table not applied yet
+    FAULT_NOW = 1  # 1 when a fault was applied this tick (the supervisor's abort on a fault)
+
+
+@kernel
+def _apply_faults(t, faults, next_fault, efficiency):
+    """Apply the thruster faults (time, thruster, efficiency) due by t; returns (next index, any applied)."""
+    applied = False
+    while next_fault < faults.shape[0] and faults[next_fault, 0] <= t + 1e-9:
+        efficiency[int(faults[next_fault, 1])] = faults[next_fault, 2]
+        next_fault += 1
+        applied = True
+    return next_fault, applied
+
+
+@inline_kernel
+def start(fault_efficiency, efficiency, unit_efficiency):
+    for k in range(4):
+        fault_efficiency[k], efficiency[k], unit_efficiency[k] = 1.0, 1.0, 1.0
+
+
+@inline_kernel
+def tick(t, current_times, current_velocities, current, faults, fault_efficiency, environment):
+    current_at(t, current_times, current_velocities, current)
+    next_fault, applied = _apply_faults(t, faults, int(environment[EnvironmentState.NEXT_FAULT]), fault_efficiency)
+    environment[EnvironmentState.NEXT_FAULT] = next_fault
+    environment[EnvironmentState.FAULT_NOW] = 1.0 if applied else 0.0
+
+
+BLOCK = Block(name="environment", description="the current at t; the thruster faults due by t", tick=tick,
+              start=start, state=EnvironmentState)

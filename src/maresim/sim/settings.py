@@ -1,0 +1,34 @@
+"""The run's settings vector: what the loop's blocks read of the mission and the plant settings
+(packed by maresim.flight.loop_inputs.loop_settings)."""
+
+from __future__ import annotations
+
+from ..layout import Fields, Layout
+from ..navigation.contract import TUNING_SIZE
+
+
+class Settings(Fields):
+    """The run's settings vector (see maresim.flight.loop_inputs.loop_settings)."""
+
+    STEP = 1
+    STEPS = 1
+    MAX_TIME = 1
+    PITCH_LIMIT = 1
+    THRUST_SCALE = 1
+    POSITIONING = 1
+    ESTIMATOR = 1  # the estimator's code (maresim.navigation.registry)
+    TUNING = TUNING_SIZE  # its tuning (maresim.navigation.contract.TUNING)
+    LATENCY_TICKS = 1
+    MAX_SIGMA = 1
+    MAX_DEPTH = 1
+    ABORT_ON_FAULT = 1
+    SAFE_SURFACE = 1
+    VELOCITY_GROUND = 1
+    SAFE_DURATION = 1
+    INITIAL_ERROR_X = 1
+    INITIAL_ERROR_Y = 1
+    LOG_MEASURED = 1  # 1: the log has MEASURED_COLUMNS after LOG_COLUMNS (maresim.sim.tables.logs_measured)
+
+
+SETTINGS = Layout.of("settings", Settings)
+SETTINGS_SIZE = SETTINGS.size
