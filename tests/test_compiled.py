@@ -122,7 +122,7 @@ UNSEEN_EDITS = [
 #: works out the offsets (in a module with no kernel), a kernel's operator.
 SEEN_EDITS = [
     ("model/packed.py", "    LIFT = 2  #", "    LIFT = 3  #"),
-    ("sim/closed_loop.py", "SURFACED_DEPTH = 0.3", "SURFACED_DEPTH = 0.4"),
+    ("sim/supervisor.py", "SURFACED_DEPTH = 0.3", "SURFACED_DEPTH = 0.4"),
     ("guidance/registry.py", "    velocity.MODE,\n    heading.MODE,", "    heading.MODE,\n    velocity.MODE,"),
     ("layout.py", "        offset = start + sum(", "        offset = start + 0 + sum("),
     ("model/dynamics.py", "def submerged_fraction(depth, diameter):", "def submerged_fraction(depth, diameter, /):"),

@@ -8,8 +8,8 @@ and the estimation, the commands after the controllers).
 
 from __future__ import annotations
 
-from ..navigation import estimation
-from ..sensing import blocks as sensing
+from . import estimation
+from . import instruments as sensing
 from . import controllers, environment, leg_sequence, plant_block, supervisor, thrusters
 
 BLOCKS = (

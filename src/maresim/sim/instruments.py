@@ -4,9 +4,9 @@ the rate gyros read (maresim.sensing.instruments.measure), and the log of everyt
 from __future__ import annotations
 
 from ..compiled import inline_kernel
-from ..sim.block import Block
-from ..sim.tables import Column, MEASURED_WIDTH
-from .instruments import measure
+from .block import Block
+from .tables import Column, MEASURED_WIDTH
+from ..sensing.instruments import measure
 
 
 @inline_kernel

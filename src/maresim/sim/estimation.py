@@ -11,15 +11,15 @@ import numpy as np
 from ..compiled import inline_kernel, view
 from ..layout import Fields
 from ..model.state import State
-from ..sim.block import Block
-from ..sim.settings import Settings
-from ..sim.tables import Column
+from .block import Block
+from .settings import Settings
+from .tables import Column
 from ..sensing.draws import FIX_NONE
-from .estimator import (
+from ..navigation.estimator import (
     ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, FixLog, apply_fixes, apply_velocity_samples, log_estimate, predict, remember,
     water_velocity_and_attitude,
 )
-from .registry import estimator_current, estimator_initialise, estimator_position
+from ..navigation.registry import estimator_current, estimator_initialise, estimator_position
 
 
 class EstimationState(Fields):
