@@ -22,6 +22,7 @@ from maresim.mission import load_mission, mission_from_dict
 from maresim.mission import loading
 from maresim.mission.loading import memory_needed, validate_mission
 from maresim.sensing.draws import draw_sensors, tick_count
+from maresim.sensing.table import Sample
 from maresim.flight.mission_run import current_profile, fly
 from maresim.validation import MAX_FILE_BYTES, MAX_NESTING, read_toml
 
@@ -303,9 +304,9 @@ def test_the_memory_limit_comes_from_the_environment_or_the_argument(tmp_path, m
 
 
 def test_the_estimate_is_what_the_run_allocates(tmp_path):
-    """Against the arrays themselves: the fix, instrument and velocity tables the draws return, the current
-    profile, and the log of a run flown to max_time; the latency history counts (latency + 2) rows of 24
-    floats (maresim.sim.closed_loop). Every part of the estimate is checked, none left out."""
+    """Against the arrays themselves: the samples of the fixes, of the instruments and of the velocity sensor in
+    the samples table the draws return, the current profile, and the log of a run flown to max_time; the latency
+    history counts (latency + 2) rows of 24 floats (maresim.sim.closed_loop). Every part of the estimate is checked, none left out."""
     text = FAULTS_TEXT.replace("velocity = [0.1, 0.2, 0.0]", "velocity = [0.1, 0.2, 0.0]\nvariation = { "
                                "speed_sigma = 0.05, direction_sigma_deg = 10.0, time_constant = 60.0 }", 1)
     loaded = load_mission(written(tmp_path, text))
@@ -316,11 +317,11 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
     rows = tick_count(mission.max_time, 0.01)
     actual = {  # the log, and 4 copies for the outputs (measured: maresim run peaked at 4.5-5.5 times the flight's)
         "the log": 5 * rows * len(fly(loaded).log.columns) * 8,
-        "the instruments' noise": drawn.instruments.nbytes,
+        "the instruments' noise": sum(drawn.of(name).nbytes for name in ("depth", "attitude", "rates")),
         "the varying current": profile.times.nbytes + profile.velocities.nbytes,
-        "fixes": drawn.fixes.nbytes,
+        "fixes": drawn.of("positioning").nbytes,
         "the estimator's latency history": (round(mission.positioning.latency / 0.01) + 2) * 24 * 8,
-        "velocity samples": drawn.velocity.nbytes,
+        "velocity samples": drawn.of("velocity").nbytes,
     }
     estimate = {next(name for name in actual if name in what): size
                 for _, _, what, size in memory_needed(mission, 0.01, whole_log=True)}
@@ -356,7 +357,7 @@ def test_the_latency_history_is_never_longer_than_the_run():
     mission = validate_mission(data, "test")
     drawn = draw_sensors(mission, mission.max_time, 0.01)
     assert drawn.latency_ticks == tick_count(37.0, 0.01) == 3701
-    assert np.all(drawn.fixes[:, 0] > 3700)  # still after the last tick: none arrives
+    assert np.all(drawn.of("positioning")[:, Sample.ARRIVAL] > 3700)  # still after the last tick: none arrives
 
 
 def test_a_mission_of_too_many_legs_is_refused_before_its_legs_are_checked(monkeypatch):

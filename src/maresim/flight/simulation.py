@@ -215,9 +215,8 @@ class Simulation:
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
-        inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.fixes,
-                               draws.instruments, draws.velocity, current.times, current.velocities, legs,
-                               leg_data)
+        inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.sensors,
+                               draws.samples, current.times, current.velocities, legs, leg_data)
         self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop

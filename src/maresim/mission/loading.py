@@ -35,6 +35,8 @@ from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path, vehicle_from_dict
 from ..sensing import draws
+from ..sensing.registry import READINGS
+from ..sensing.table import SAMPLE_WIDTH
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (  # noqa: F401  (the mission's, declared with the limits; the modes check some)
     COORDINATE, HEADING, LINE_LENGTH, TURN_RATE,
@@ -183,8 +185,8 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
 
     The log buffer (a row of its columns' floats per tick: the whole run with ``whole_log``, as ``fly`` and a
     Simulation hold it, else one chunk of STREAM_CHUNK_SECONDS, as a streamed run holds it) and the working
-    copies its outputs take, the sensor tables of maresim.sensing.draws, the varying current's samples and
-    the estimator's latency history. Sensor rates count up to the control rate (a higher one is refused on
+    copies its outputs take, the sensors' samples (maresim.sensing.table: a row per sample, one per tick of each
+    instrument), the varying current's samples and the estimator's latency history. Sensor rates count up to the control rate (a higher one is refused on
     its own). Computed in floats, so that an absurd max_time gives an absurd figure, not an overflow.
     """
     from ..sim.tables import HISTORY_WIDTH, log_columns
@@ -199,13 +201,14 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
               "working copies of it while the outputs are written", (1 + OUTPUT_COPIES) * rows * width * 8)]
     sensors = mission.sensors
     if not sensors.instruments_exact:
-        parts.append(("max_time", max_time, "the instruments' noise", ticks * draws.INSTRUMENT_WIDTH * 8))
+        parts.append(("max_time", max_time, "the instruments' noise",
+                      ticks * len(READINGS) * SAMPLE_WIDTH * 8))
     if mission.current is not None and mission.current.variation is not None:
         parts.append(("max_time", max_time, "the varying current", (math.ceil(max_time) + 2.0) * CURRENT_WIDTH * 8))
     positioning = mission.positioning
     if positioning is not None:
         fixes = math.floor(max_time * min(positioning.rate_hz, 1.0 / control_period))
-        parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * draws.FIX_WIDTH * 8.0))
+        parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * SAMPLE_WIDTH * 8.0))
         latency = min(positioning.latency / control_period, ticks)
         parts.append(("positioning.latency", positioning.latency, "the estimator's latency history",
                       (round(latency) + 2.0) * HISTORY_WIDTH * 8))
@@ -213,7 +216,7 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
         rate = sensors.velocity.rate_hz
         samples = math.floor(max_time * min(rate, 1.0 / control_period))
         parts.append(("sensors.velocity.rate_hz", rate, f"{samples:,.0f} velocity samples",
-                      samples * draws.VELOCITY_WIDTH * 8.0))
+                      samples * SAMPLE_WIDTH * 8.0))
     return sorted(parts, key=lambda part: -part[3])
 
 

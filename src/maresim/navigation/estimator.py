@@ -1,7 +1,8 @@
 """The estimator in the loop, around the estimator a mission chose (:mod:`maresim.navigation.registry`): the
-acoustic fixes applied at their time of validity (the latency replay) with the rejections in a row, the
-velocity sensor's aiding, the process model between fixes, and what the log shows of the estimate. Every
-estimator's own kernels are called through the registry's dispatch on its ``code``.
+position fixes applied at their time of validity (the latency replay) with the rejections in a row, the
+velocity sensor's aiding (both read from the samples table, maresim.sensing.table, at their sensor's
+address), the process model between fixes, and what the log shows of the estimate. Every estimator's own
+kernels are called through the registry's dispatch on its ``code``.
 
 The kernels take the estimator's state and covariance, the latency history (a row per tick of latency: the
 true position the fix measures, the estimate before the tick, the water velocity it was predicted with) and
@@ -16,10 +17,9 @@ from ..compiled import inline_kernel, kernel
 from ..layout import Fields, Layout
 from ..model.kinematics import body_to_earth
 from ..model.plant import velocity_rate
-from ..sensing.draws import (
-    FIX_ARRIVAL_TICK, FIX_LOST, FIX_LOST_FLAG, FIX_NOISE_X, FIX_NOISE_Y, FIX_OUTLIER_FLAG, FIX_REJECTED, FIX_RESET,
-    FIX_VALID_TICK,
-)
+from ..sensing.draws import FIX_LOST, FIX_REJECTED, FIX_RESET
+from ..sensing.registry import FIX_SENSOR, VELOCITY_SENSOR
+from ..sensing.table import Sample, SensorRow, arrived
 from .contract import Tuning
 from .registry import (
     estimator_correct, estimator_correct_current, estimator_current, estimator_position,
@@ -98,45 +98,48 @@ def _restore(slot, filter_state, covariance, history_state, history_cov):
 
 
 @inline_kernel
-def remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov):
+def remember(tick, sensors, samples, next_valid, filter_state, covariance, history_state, history_cov):
     """Keep the estimate before ``tick`` in the history if a fix describes this tick (a late fix rewinds to
     it); the other rows are never read. ``next_valid``: the first fix not taken before ``tick`` (the fixes
     are in the order they are taken); returns it for the next tick."""
-    while next_valid < fixes.shape[0] and fixes[next_valid, FIX_VALID_TICK] < tick:
+    address, count = int(sensors[FIX_SENSOR, SensorRow.ADDRESS]), int(sensors[FIX_SENSOR, SensorRow.COUNT])
+    while next_valid < count and samples[address + next_valid, Sample.VALID] < tick:
         next_valid += 1
-    if next_valid < fixes.shape[0] and fixes[next_valid, FIX_VALID_TICK] == tick:
+    if next_valid < count and samples[address + next_valid, Sample.VALID] == tick:
         _save(tick % history_state.shape[0], filter_state, covariance, history_state, history_cov)
     return next_valid
 
 
 @inline_kernel
-def apply_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, tuning, period, fix_log):
+def apply_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state, covariance,
+                history_state, history_cov, history_input, tuning, period, fix_log):
     """Apply every fix arriving at ``tick`` at its time of validity, replaying the predictions since then;
     the last one goes into ``fix_log`` (FIX_LOG). Returns (next fix, rejections in a row); after
     ``max_rejections`` in a row the next fix re-initialises the estimator (its reset). A tick without a fix
     (most of them) costs a comparison, not a call."""
-    if next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
-        return _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance,
-                                history_state, history_cov, history_input, tuning, period, fix_log)
+    if arrived(sensors, samples, FIX_SENSOR, next_fix, tick) >= 0:
+        return _apply_due_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state,
+                                covariance, history_state, history_cov, history_input, tuning, period, fix_log)
     return next_fix, rejections
 
 
 @kernel
-def _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance,
+def _apply_due_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state, covariance,
                      history_state, history_cov, history_input, tuning, period, fix_log):
     """apply_fixes on a tick some fix arrives at."""
     size = history_state.shape[0]
-    while next_fix < fixes.shape[0] and fixes[next_fix, FIX_ARRIVAL_TICK] <= tick:
-        fix = fixes[next_fix]
+    row = arrived(sensors, samples, FIX_SENSOR, next_fix, tick)
+    while row >= 0:
+        fix = samples[row]
         next_fix += 1
-        if fix[FIX_LOST_FLAG] == 1.0:
+        row = arrived(sensors, samples, FIX_SENSOR, next_fix, tick)
+        if fix[Sample.LOST] == 1.0:
             fix_log[FixLog.STATUS] = FIX_LOST
             continue
-        valid = int(fix[FIX_VALID_TICK])
+        valid = int(fix[Sample.VALID])
         slot = valid % size
-        fix_x = truth_history[slot, 0] + fix[FIX_NOISE_X]
-        fix_y = truth_history[slot, 1] + fix[FIX_NOISE_Y]
+        fix_x = truth_history[slot, 0] + fix[Sample.VALUES]
+        fix_y = truth_history[slot, 1] + fix[Sample.VALUES + 1]
         if valid < tick:  # rewind to the time of validity
             _restore(slot, filter_state, covariance, history_state, history_cov)
         status, innovation = estimator_correct(code, filter_state, covariance, fix_x, fix_y, tuning)
@@ -151,28 +154,34 @@ def _apply_due_fixes(code, tick, fixes, next_fix, rejections, truth_history, fil
         fix_log[FixLog.X], fix_log[FixLog.Y] = fix_x, fix_y
         fix_log[FixLog.STATUS] = status
         fix_log[FixLog.INNOVATION] = innovation
-        fix_log[FixLog.OUTLIER] = fix[FIX_OUTLIER_FLAG]
+        fix_log[FixLog.OUTLIER] = fix[Sample.OUTLIER]
     return next_fix, rejections
 
 
 @inline_kernel
-def apply_velocity_samples(code, tick, velocity_samples, next_velocity, state, nav, current, model_state,
+def apply_velocity_samples(code, tick, sensors, samples, next_velocity, state, nav, current, model_state,
                            filter_state, covariance, ground_referenced, tuning):
-    """The velocity sensor's samples due by ``tick`` (truth plus its drawn noise): ground-referenced, a
-    measurement of the current; water-referenced, the body velocity through the water the model then
-    uses. Returns the next sample's index."""
-    while next_velocity < velocity_samples.shape[0] and velocity_samples[next_velocity, 0] <= tick:
-        sample = velocity_samples[next_velocity]
+    """The velocity sensor's samples arrived by ``tick`` (truth plus its drawn error; a lost one skipped):
+    ground-referenced, a measurement of the current; water-referenced, the body velocity through the water
+    (its MEASURES slots, u and v) the model then uses. Returns the next sample's index."""
+    row = arrived(sensors, samples, VELOCITY_SENSOR, next_velocity, tick)
+    while row >= 0:
+        sample = samples[row]
         next_velocity += 1
+        row = arrived(sensors, samples, VELOCITY_SENSOR, next_velocity, tick)
+        if sample[Sample.LOST] == 1.0:
+            continue
         if ground_referenced:
             ground_north, ground_east = water_velocity_earth(state)
             water_north, water_east = water_velocity_earth(nav)
             estimator_correct_current(code, filter_state, covariance,
-                                      ground_north + current[0] + sample[1] - water_north,
-                                      ground_east + current[1] + sample[2] - water_east, tuning)
+                                      ground_north + current[0] + sample[Sample.VALUES] - water_north,
+                                      ground_east + current[1] + sample[Sample.VALUES + 1] - water_east, tuning)
         else:
-            model_state[6], model_state[7] = state[6] + sample[1], state[7] + sample[2]
-            nav[6], nav[7] = model_state[6], model_state[7]
+            u = int(sensors[VELOCITY_SENSOR, SensorRow.MEASURES])
+            model_state[u] = state[u] + sample[Sample.VALUES]
+            model_state[u + 1] = state[u + 1] + sample[Sample.VALUES + 1]
+            nav[u], nav[u + 1] = model_state[u], model_state[u + 1]
     return next_velocity
 
 

@@ -1,21 +1,26 @@
-"""What the vehicle's own instruments read each control period: depth, attitude and rates, the true state
-plus the noise and bias drawn before the run (maresim.sensing.draws: one row per tick, none when exact)."""
+"""What the vehicle's own instruments read each control period (the sensors of role READING: depth, attitude
+and rates), the true state plus the error drawn before the run (maresim.sensing.table: one sample per tick,
+none when exact)."""
 
 from __future__ import annotations
 
 from ..compiled import kernel
-from ..model.state import State
+from .registry import READINGS
+from .table import Sample, SensorRow
 
 
 @kernel
-def measure(state, tick, instruments, nav):
-    """nav[2:6] and nav[9:12]: depth, attitude and rates as the instruments read them at ``tick``."""
-    nav[State.Z] = state[State.Z]
-    for i in range(3):
-        nav[State.PHI + i] = state[State.PHI + i]
-        nav[State.P + i] = state[State.P + i]
-    if instruments.shape[0] > 0:
-        nav[State.Z] += instruments[tick, 0]
-        for i in range(3):
-            nav[State.PHI + i] += instruments[tick, 1 + i]
-            nav[State.P + i] += instruments[tick, 4 + i]
+def measure(state, tick, sensors, samples, nav):
+    """nav's slots of each reading sensor (MEASURES, DIMENSION of them: depth, attitude and rates) as it reads
+    them at ``tick``: the true state, plus the sample's error; a lost sample leaves the last reading."""
+    for sensor in READINGS:
+        slot, dimension = int(sensors[sensor, SensorRow.MEASURES]), int(sensors[sensor, SensorRow.DIMENSION])
+        if sensors[sensor, SensorRow.COUNT] == 0.0:
+            for i in range(dimension):
+                nav[slot + i] = state[slot + i]
+            continue
+        row = int(sensors[sensor, SensorRow.ADDRESS]) + tick
+        if samples[row, Sample.LOST] == 1.0:
+            continue
+        for i in range(dimension):
+            nav[slot + i] = state[slot + i] + samples[row, Sample.VALUES + i]

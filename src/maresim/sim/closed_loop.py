@@ -38,7 +38,8 @@ from ..navigation.registry import (
     estimator_position, estimator_position_variance,
 )
 from ..sensing.instruments import measure
-from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
+from ..sensing.draws import FIX_NONE, FIX_STATUS_NAMES
+from ..sensing.table import SAMPLE_WIDTH, SENSOR_WIDTH
 from ..layout import Fields, Layout
 from .tables import (  # noqa: F401  (the columns re-exported)
     HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, Column, History,
@@ -323,7 +324,7 @@ def _snapshot(run, state, t, code):
 
 
 @kernel
-def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
+def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, going):
     """Run.SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
     navigation state before that tick's fixes and velocity samples: instruments as measure() reads them, x, y
     the estimate and u, v, w from the estimator's model with positioning, else the truth). A run that has
@@ -334,7 +335,7 @@ def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
         for i in range(12):
             measured[i] = nav[i]
         return
-    measure(state, tick, instruments, measured)
+    measure(state, tick, sensors, samples, measured)
     if positioning:
         measured[0], measured[1] = run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1]
         for i in range(3):
@@ -345,15 +346,16 @@ def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
             measured[6 + i] = state[6 + i]
 
 
-def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities, legs, leg_data) -> np.ndarray:
+def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, current_times, current_velocities, legs,
+                leg_data) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
     calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
     (offset, rows) per table, then the tables row-major, in the order of the arguments. ``legs`` and
-    ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once."""
+    ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once; ``sensors``
+    and ``samples`` the sensor table and the samples table (maresim.sensing.table)."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs, leg_data)
+    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -393,13 +395,12 @@ def run_ticks(first, count, inputs, run):
     ctrl = view(inputs, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
     settings = view(inputs, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
     faults = _table(inputs, 0, 3)
-    fixes = _table(inputs, 1, FIX_WIDTH)
-    instruments = _table(inputs, 2, INSTRUMENT_WIDTH)
-    velocity_samples = _table(inputs, 3, VELOCITY_WIDTH)
-    current_times = view(inputs, int(inputs[TABLES_HEADER + 8]), int(inputs[TABLES_HEADER + 9]))  # table 4: times
-    current_velocities = _table(inputs, 5, 3)
-    legs = _table(inputs, 6, L.LEG_WIDTH)
-    leg_data = _vector(inputs, 7)
+    sensors = _table(inputs, 1, SENSOR_WIDTH)
+    samples = _table(inputs, 2, SAMPLE_WIDTH)
+    current_times = _vector(inputs, 3)
+    current_velocities = _table(inputs, 4, 3)
+    legs = _table(inputs, 5, L.LEG_WIDTH)
+    leg_data = _vector(inputs, 6)
     state = view(run, Run.STATE, STATE_SIZE)
     history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
     history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
@@ -458,16 +459,17 @@ def run_ticks(first, count, inputs, run):
         current_at(t, current_times, current_velocities, current)
         next_fault, fault_now = _apply_faults(t, faults, next_fault, fault_efficiency)
         # navigation state: what the vehicle knows
-        measure(state, tick, instruments, nav)
+        measure(state, tick, sensors, samples, nav)
         if positioning:
             truth_history[tick % h, 0], truth_history[tick % h, 1] = state[State.X], state[State.Y]
-            next_valid = remember(tick, fixes, next_valid, filter_state, covariance, history_state, history_cov)
+            next_valid = remember(tick, sensors, samples, next_valid, filter_state, covariance, history_state,
+                                  history_cov)
             next_fix, rejections = apply_fixes(
-                estimator, tick, fixes, next_fix, rejections, truth_history, filter_state, covariance, history_state,
-                history_cov, history_input, tuning, period, view(row, Column.FIX, FIX_LOG_SIZE))
+                estimator, tick, sensors, samples, next_fix, rejections, truth_history, filter_state, covariance,
+                history_state, history_cov, history_input, tuning, period, view(row, Column.FIX, FIX_LOG_SIZE))
             for i in range(3):
                 nav[6 + i] = model_state[6 + i]
-            next_velocity = apply_velocity_samples(estimator, tick, velocity_samples, next_velocity, state, nav,
+            next_velocity = apply_velocity_samples(estimator, tick, sensors, samples, next_velocity, state, nav,
                                                    current, model_state, filter_state, covariance,
                                                    settings[Settings.VELOCITY_GROUND] == 1.0, tuning)
             nav[State.X], nav[State.Y] = estimator_position(estimator, filter_state)
@@ -564,7 +566,7 @@ def run_ticks(first, count, inputs, run):
     run[Run.TICK] = tick + 1 if status != RUN_GOING else tick
     _snapshot(run, state, run[Run.TICK] * period, estimator)
     if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read
-        _snapshot_measured(run, state, int(run[Run.TICK]), instruments, positioning, nav, status == RUN_GOING)
+        _snapshot_measured(run, state, int(run[Run.TICK]), sensors, samples, positioning, nav, status == RUN_GOING)
     run[Run.WATER_NORTH], run[Run.WATER_EAST] = water_north, water_east
     run[Run.NEXT_FAULT], run[Run.NEXT_FIX] = next_fault, next_fix
     run[Run.REJECTIONS], run[Run.NEXT_VELOCITY], run[Run.NEXT_VALID] = rejections, next_velocity, next_valid
