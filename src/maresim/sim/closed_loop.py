@@ -30,7 +30,8 @@ from ..navigation.registry import (
     estimator_position_variance,
 )
 from ..sensing.instruments import measure
-from ..sensing.draws import FIX_STATUS_NAMES, FIX_WIDTH, INSTRUMENT_WIDTH, VELOCITY_WIDTH
+from ..sensing.draws import FIX_STATUS_NAMES
+from ..sensing.table import SAMPLE_WIDTH, SENSOR_WIDTH
 from ..layout import Fields, Layout
 from .block import Loop, block_views, check_blocks, start_lines, state_offsets, tick_lines
 from .loop_blocks import BLOCKS
@@ -152,7 +153,7 @@ def _snapshot(run, state, t, code):
 
 
 @kernel
-def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
+def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, going):
     """Run.SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
     navigation state before that tick's fixes and velocity samples: instruments as measure() reads them, x, y
     the estimate and u, v, w from the estimator's model with positioning, else the truth). A run that has
@@ -163,7 +164,7 @@ def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
         for i in range(12):
             measured[i] = nav[i]
         return
-    measure(state, tick, instruments, measured)
+    measure(state, tick, sensors, samples, measured)
     if positioning:
         measured[0], measured[1] = run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1]
         for i in range(3):
@@ -174,15 +175,16 @@ def _snapshot_measured(run, state, tick, instruments, positioning, nav, going):
             measured[6 + i] = state[6 + i]
 
 
-def pack_inputs(vehicle, plant, ctrl, settings, faults, fixes, instruments, velocity_samples, current_times,
-                current_velocities, legs, leg_data) -> np.ndarray:
+def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, current_times, current_velocities, legs,
+                leg_data) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
     calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
     (offset, rows) per table, then the tables row-major, in the order of the arguments. ``legs`` and
-    ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once."""
+    ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once; ``sensors``
+    and ``samples`` the sensor table and the samples table (maresim.sensing.table)."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, fixes, instruments, velocity_samples, current_times, current_velocities, legs, leg_data)
+    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -218,13 +220,12 @@ plant = view(inputs, VEHICLE_SIZE, VEHICLE_SIZE)
 ctrl = view(inputs, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
 settings = view(inputs, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
 faults = _table(inputs, 0, 3)
-fixes = _table(inputs, 1, FIX_WIDTH)
-instruments = _table(inputs, 2, INSTRUMENT_WIDTH)
-velocity_samples = _table(inputs, 3, VELOCITY_WIDTH)
-current_times = _vector(inputs, 4)
-current_velocities = _table(inputs, 5, 3)
-legs = _table(inputs, 6, L.LEG_WIDTH)
-leg_data = _vector(inputs, 7)
+sensors = _table(inputs, 1, SENSOR_WIDTH)
+samples = _table(inputs, 2, SAMPLE_WIDTH)
+current_times = _vector(inputs, 3)
+current_velocities = _table(inputs, 4, 3)
+legs = _table(inputs, 5, L.LEG_WIDTH)
+leg_data = _vector(inputs, 6)
 state = view(run, Run.STATE, STATE_SIZE)
 history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
 history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
@@ -318,7 +319,7 @@ RUN_TICKS_SOURCE, _run_ticks = _generated("run_ticks", [
     "    run[Run.TICK] = tick + 1 if status != RUN_GOING else tick",
     "    _snapshot(run, state, run[Run.TICK] * period, estimator)",
     "    if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read",
-    "        _snapshot_measured(run, state, int(run[Run.TICK]), instruments, positioning, nav, status == RUN_GOING)",
+    "        _snapshot_measured(run, state, int(run[Run.TICK]), sensors, samples, positioning, nav, status == RUN_GOING)",
     "    if status != RUN_GOING:",
     "        run[Run.STATUS], run[Run.ROWS] = status, tick + 1",
     "    else:",

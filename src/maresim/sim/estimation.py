@@ -42,7 +42,7 @@ def start(state, settings, estimator, tuning, filter_state, covariance, model_st
 
 
 @inline_kernel
-def tick(tick, row, state, settings, positioning, estimator, tuning, period, fixes, velocity_samples,
+def tick(tick, row, state, settings, positioning, estimator, tuning, period, sensors, samples,
          truth_history, history_state, history_cov, history_input, filter_state, covariance, nav, nav_current,
          current, model_state, estimation):
     """Fixes and velocity samples due at ``tick`` into the estimate; x, y, u, v, w and the current the
@@ -58,17 +58,18 @@ def tick(tick, row, state, settings, positioning, estimator, tuning, period, fix
         return
     h = truth_history.shape[0]
     truth_history[tick % h, 0], truth_history[tick % h, 1] = state[State.X], state[State.Y]
-    estimation[EstimationState.NEXT_VALID] = remember(tick, fixes, int(estimation[EstimationState.NEXT_VALID]),
-                                                      filter_state, covariance, history_state, history_cov)
+    estimation[EstimationState.NEXT_VALID] = remember(
+        tick, sensors, samples, int(estimation[EstimationState.NEXT_VALID]), filter_state, covariance, history_state,
+        history_cov)
     next_fix, rejections = apply_fixes(
-        estimator, tick, fixes, int(estimation[EstimationState.NEXT_FIX]), int(estimation[EstimationState.REJECTIONS]),
+        estimator, tick, sensors, samples, int(estimation[EstimationState.NEXT_FIX]), int(estimation[EstimationState.REJECTIONS]),
         truth_history, filter_state, covariance, history_state, history_cov, history_input, tuning, period,
         view(row, Column.FIX, FIX_LOG_SIZE))
     estimation[EstimationState.NEXT_FIX], estimation[EstimationState.REJECTIONS] = next_fix, rejections
     for i in range(3):
         nav[6 + i] = model_state[6 + i]
     estimation[EstimationState.NEXT_VELOCITY] = apply_velocity_samples(
-        estimator, tick, velocity_samples, int(estimation[EstimationState.NEXT_VELOCITY]), state, nav, current,
+        estimator, tick, sensors, samples, int(estimation[EstimationState.NEXT_VELOCITY]), state, nav, current,
         model_state, filter_state, covariance, settings[Settings.VELOCITY_GROUND] == 1.0, tuning)
     nav[State.X], nav[State.Y] = estimator_position(estimator, filter_state)
     nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
