@@ -173,3 +173,89 @@ def test_an_enum_offset_compiles_to_the_machine_code_of_its_number():
     by_number = numba.njit(_by_number)
     assert by_name(*args) == by_number(*args) == (6 + 7 + 8 + 9) * 2
     assert _normalised_asm(by_name) == _normalised_asm(by_number)
+
+
+# --- The Python adapters read the plant state by name: no literal index of a state, log or leg vector. ---------
+
+#: The modules checked, and the names each may still index with a number (none is the plant state, the log or a
+#: leg row), with why.
+NAMED_ONLY = {
+    "linear.py": {},
+    "envs/mares_env.py": {
+        "listed": "the action's four components (ACTION_NAMES), compared with their bounds",
+        "low": "the action's lower bounds, in the order of ACTION_NAMES",
+        "high": "the action's upper bounds, in the order of ACTION_NAMES",
+        "points": "the line's two points",
+        "iloc": "the log's last row (a row, not a column)",
+        "north": "the rendered track's last sample (a row of the picture's track, not a column)",
+        "east": "the rendered track's last sample (a row of the picture's track, not a column)",
+    },
+}
+
+
+def _is_integer(node: ast.AST) -> bool:
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        node = node.operand
+    return isinstance(node, ast.Constant) and isinstance(node.value, int) and not isinstance(node.value, bool)
+
+
+def _literal_index(index: ast.AST) -> bool:
+    """Whether a subscript's index is, or has among its parts or slice bounds, an integer literal."""
+    for part in index.elts if isinstance(index, ast.Tuple) else [index]:
+        bounds = (part.lower, part.upper) if isinstance(part, ast.Slice) else (part,)
+        if any(bound is not None and _is_integer(bound) for bound in bounds):
+            return True
+    return False
+
+
+def literal_subscripts(source: str, allowed=()) -> list[tuple[int, str]]:
+    """(line, code) of every subscript of a name or attribute by an integer literal (``nav[5]``, ``state[6:12]``,
+    ``self.out[:12]``, ``track[:, 2]``) in ``source``, but of the names ``allowed``. A subscript of a call's
+    result (``np.linalg.lstsq(...)[0]``: an element of what it returns) is not a vector read."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Subscript) and _literal_index(node.slice):
+            value = node.value
+            name = value.id if isinstance(value, ast.Name) else value.attr if isinstance(value, ast.Attribute) else None
+            if name is not None and name not in allowed:
+                found.append((node.lineno, ast.unparse(node)))
+    return sorted(found)
+
+
+def test_the_scan_names_a_literal_index():
+    """The scanner itself: a number, a negative number, a slice bound and a tuple's part are found, on names and
+    attributes; named fields, variables and the allowed names are not."""
+    source = ("def f(nav, state, self, low, i):\n"
+              "    a = nav[5] + state[State.PSI] + state[i] + low[0]\n"
+              "    b = state[6:12] + self.out[:12] + state[POSE_AND_VELOCITY_SLOTS] + nav[-1]\n"
+              "    return track[:, 2], np.linalg.lstsq(a, b)[0]\n")
+    assert literal_subscripts(source, allowed={"low"}) == [
+        (2, "nav[5]"), (3, "nav[-1]"), (3, "self.out[:12]"), (3, "state[6:12]"), (4, "track[:, 2]")]
+
+
+def test_the_adapters_read_the_state_by_name():
+    """linear.py and envs/mares_env.py index no vector with a literal number, but those NAMED_ONLY allows (the
+    action, the line's points): the plant state by State (``state[State.W]``, POSE_AND_VELOCITY_SLOTS), a
+    SimulationState by TRUE_STATE. Planted bug it catches: ``navigation[5]`` put back for the heading in
+    MaresEnv._observation (found: ``envs/mares_env.py: [(..., 'navigation[5]')]``), and ``self.state[:12] = x``
+    in linear._Plant."""
+    found = {}
+    for module, allowed in NAMED_ONLY.items():
+        literal = literal_subscripts((PACKAGE / module).read_text(), allowed)
+        if literal:
+            found[module] = literal
+    assert not found, f"literal indices (name the field: maresim.model.state.State, TRUE_STATE, ...): {found}"
+
+
+def test_the_named_slots_are_the_plant_state_blocks():
+    """The slices the adapters read are the blocks of State: the pose and velocity x ... r, then the four thrusts,
+    and a SimulationState's true state is its fields x ... r. Planted bug it catches: TRUE_STATE = slice(0, 12)
+    (t read as x)."""
+    from maresim.flight.simulation import STATE_FIELDS, TRUE_STATE, SimulationState
+    from maresim.model.state import POSE_AND_VELOCITY, POSE_AND_VELOCITY_SLOTS, STATE_NAMES, THRUST_SLOTS
+
+    assert STATE_NAMES[POSE_AND_VELOCITY_SLOTS] == POSE_AND_VELOCITY == (
+        "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+    assert STATE_NAMES[THRUST_SLOTS] == ("thrust_port", "thrust_starboard", "thrust_fore", "thrust_aft")
+    snapshot = SimulationState(float(k) for k in range(1 + len(STATE_FIELDS)))
+    assert snapshot[TRUE_STATE] == tuple(getattr(snapshot, name) for name in POSE_AND_VELOCITY)

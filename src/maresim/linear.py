@@ -60,19 +60,20 @@ except ImportError as error:  # pragma: no cover - the [control] extra is missin
     raise ImportError('maresim.linear needs python-control: pip install "maresim[control]"') from error
 
 from .errors import InputError, describe_value
+from .layout import Fields, Layout
 from .model.packed import max_force, pack_vehicle
-from .model.plant import STATE_NAMES as PLANT_STATE_NAMES
 from .model.plant import STATE_SIZE, state_derivative
+from .model.state import POSE_AND_VELOCITY, POSE_AND_VELOCITY_SLOTS, THRUST_SLOTS, State
 from .model.vehicle import THRUSTER_NAMES, Vehicle
 from .validation import Range
 
 #: The states of the linear and nonlinear systems (the plant's first 12, without the thrust states).
-STATE_NAMES = PLANT_STATE_NAMES[:12]
+STATE_NAMES = POSE_AND_VELOCITY
 #: The inputs: the thrusts as delivered, named like the log's columns (N).
 INPUT_NAMES = tuple(f"f_{name}" for name in THRUSTER_NAMES)
 #: Indices of eq. (4)'s velocity derivatives and of the depth rate in the 12-state derivative.
-VELOCITY = slice(STATE_NAMES.index("u"), STATE_NAMES.index("r") + 1)
-DEPTH_RATE = STATE_NAMES.index("z")
+VELOCITY = slice(int(State.U), int(State.R) + 1)
+DEPTH_RATE = int(State.Z)
 #: Newton's stopping rule: the largest residual (m/s^2, rad/s^2, m/s) and the most iterations.
 RESIDUAL_TOLERANCE = 1e-12
 MAX_ITERATIONS = 30
@@ -87,11 +88,21 @@ PITCH = Range(-np.pi / 3, np.pi / 3, "rad", "+-60 deg, well away from the Euler-
 SUBMERGED = "fully submerged (one hull diameter down) and within the rated depth"
 
 
+class Unknowns(Fields):
+    """The unknowns of the trim's Newton iteration: the thrusts (N, in the order of INPUT_NAMES) and the heave
+    velocity w through the water (m/s)."""
+
+    THRUSTS = len(INPUT_NAMES)
+    W = 1
 
 
-def _state_field(name: str, doc: str) -> property:
-    """A read-only attribute of a Trim: its state's entry ``name`` (of STATE_NAMES)."""
-    index = STATE_NAMES.index(name)
+UNKNOWNS = Layout.of("trim unknowns", Unknowns)
+_UNKNOWN_THRUSTS = UNKNOWNS.slice("THRUSTS")
+
+
+def _state_field(field: State, doc: str) -> property:
+    """A read-only attribute of a Trim: its state's entry ``field``."""
+    index = int(field)
     return property(lambda self: self.state[index], doc=doc)
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -106,11 +117,11 @@ class Trim:
     current: tuple[float, float, float]
     residual: float
 
-    theta = _state_field("theta", "pitch of the trim (rad)")
-    u = _state_field("u", "surge through the water (m/s)")
-    w = _state_field("w", "heave through the water (m/s)")
-    depth = _state_field("z", "depth (m)")
-    heading = _state_field("psi", "heading (rad)")
+    theta = _state_field(State.THETA, "pitch of the trim (rad)")
+    u = _state_field(State.U, "surge through the water (m/s)")
+    w = _state_field(State.W, "heave through the water (m/s)")
+    depth = _state_field(State.Z, "depth (m)")
+    heading = _state_field(State.PSI, "heading (rad)")
 
     @property
     def state_vector(self) -> np.ndarray:
@@ -137,12 +148,12 @@ class _Plant:
         self.out = np.zeros(STATE_SIZE)
 
     def __call__(self, x: np.ndarray, thrust: np.ndarray) -> np.ndarray:
-        self.state[:12] = x
-        self.state[12:] = thrust  # the lag's state, read as the force by thrusters with a lag
+        self.state[POSE_AND_VELOCITY_SLOTS] = x
+        self.state[THRUST_SLOTS] = thrust  # the lag's state, read as the force by thrusters with a lag
         delivered = np.array(thrust, dtype=float)  # the force of thrusters without a lag
         state_derivative(0.0, self.state, delivered, self.efficiency, self.current_times, self.current_velocities,
                          self.params, self.work, self.out)
-        return self.out[:12].copy()
+        return self.out[POSE_AND_VELOCITY_SLOTS].copy()
 
 
 def _number(name: str, value, source: str) -> float:
@@ -197,16 +208,16 @@ def trim(vehicle: Vehicle, u: float = 1.0, depth: float = 10.0, current: Sequenc
     if problems:
         raise InputError(problems, source="trim")
     plant = _Plant(vehicle, current)
-    state = np.zeros(12)
-    state[2], state[4], state[5], state[6] = depth, pitch, heading, u
+    state = np.zeros(len(STATE_NAMES))
+    state[State.Z], state[State.THETA], state[State.PSI], state[State.U] = depth, pitch, heading, u
 
     def residual(unknowns: np.ndarray) -> np.ndarray:
         x = state.copy()
-        x[8] = unknowns[4]
-        rate = plant(x, unknowns[:4])
+        x[State.W] = unknowns[Unknowns.W]
+        rate = plant(x, unknowns[_UNKNOWN_THRUSTS])
         return np.concatenate([rate[VELOCITY], rate[DEPTH_RATE:DEPTH_RATE + 1]])
 
-    unknowns = np.zeros(5)  # the four thrusts and w
+    unknowns = np.zeros(UNKNOWNS.size)  # the four thrusts and w
     value = residual(unknowns)
     for _ in range(MAX_ITERATIONS):
         if np.abs(value).max() <= RESIDUAL_TOLERANCE:
@@ -220,13 +231,13 @@ def trim(vehicle: Vehicle, u: float = 1.0, depth: float = 10.0, current: Sequenc
                           f"(residual {worst:.3g} after {MAX_ITERATIONS} Newton iterations, allowed <= "
                           f"{TRIM_TOLERANCE:g}): no steady level flight with roll 0 exists for this vehicle there"],
                          source="trim")
-    thrusts = unknowns[:4]
+    thrusts = unknowns[_UNKNOWN_THRUSTS]
     over = [f"{name} thrust {force:.4g} N: beyond max_force {limit:g} N" for name, force, limit
             in zip(THRUSTER_NAMES, thrusts, plant.limits) if abs(force) > limit]
     if over:
         raise InputError([f"trim at u = {u!r} m/s, depth = {depth!r} m, pitch = {pitch!r} rad needs more thrust "
                           f"than the thrusters have ({'; '.join(over)})"], source="trim")
-    state[8] = unknowns[4]
+    state[State.W] = unknowns[Unknowns.W]
     return Trim(thrusts=tuple(float(f) for f in thrusts), state=tuple(float(s) for s in state), current=current,
                 residual=worst)
 
@@ -259,7 +270,8 @@ def linearize(vehicle: Vehicle, trim: Trim, *, step: float = LINEARIZATION_STEP,
     x0, f0 = trim.state_vector, trim.thrust_vector
     a = central_jacobian(lambda x: plant(x, f0), x0, step)
     b = central_jacobian(lambda f: plant(x0, f), f0, step)
-    return control.ss(a, b, np.eye(12), np.zeros((12, 4)), states=list(STATE_NAMES), inputs=list(INPUT_NAMES),
+    outputs = len(STATE_NAMES)  # y = x
+    return control.ss(a, b, np.eye(outputs), np.zeros((outputs, len(INPUT_NAMES))), states=list(STATE_NAMES), inputs=list(INPUT_NAMES),
                       outputs=list(STATE_NAMES), name=name or f"{vehicle.name}_linear")
 
 

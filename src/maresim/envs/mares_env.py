@@ -19,8 +19,10 @@ from gymnasium import spaces
 
 import maresim
 from maresim.errors import InputError, MaresimError, SimulationError, describe_value
+from maresim.flight.simulation import TRUE_STATE
 from maresim.guidance.line import line_errors
 from maresim.mission.loading import TURN_RATE, LoadedMission
+from maresim.model.state import POSE_AND_VELOCITY, State
 from maresim.validation import LINE_LENGTH
 
 #: The action kinds and, for each, the control an external part of the mission must have.
@@ -49,9 +51,13 @@ OBSERVATION_INDEX = {name: index for index, name in enumerate(OBSERVATION_NAMES)
 #: What the observation's x ... r are (``observe``): what the vehicle's controllers read (sim.state.measured), the
 #: default, or the true state (a privileged observation, not flyable on the vehicle).
 OBSERVE = ("measured", "true")
-#: The navigation state (sim.state's x ... r) and the path errors, the two parts of OBSERVATION_NAMES.
-NAVIGATION_NAMES = OBSERVATION_NAMES[:12]
-PATH_NAMES = OBSERVATION_NAMES[12:]
+#: The navigation state (sim.state's x ... r, the plant's pose and velocity, in its order) and the path errors,
+#: the two parts of OBSERVATION_NAMES.
+NAVIGATION_NAMES = OBSERVATION_NAMES[:len(POSE_AND_VELOCITY)]
+PATH_NAMES = OBSERVATION_NAMES[len(POSE_AND_VELOCITY):]
+#: The observation's x, y and psi (its first part is in the plant's order), as plain ints: an IntEnum member
+#: costs a lookup on every step.
+_X, _Y, _PSI = int(State.X), int(State.Y), int(State.PSI)
 CROSS_TRACK = OBSERVATION_INDEX["cross_track"]
 #: What render() draws, and the size of its image (pixels: height, width).
 RENDER_MODES = ("rgb_array",)
@@ -251,12 +257,11 @@ class MaresEnv(gymnasium.Env):
             self._track.append((state.t, state.x, state.y, state.z))
 
     def _observation(self, state) -> np.ndarray:
-        # sim.state is (t, x, ..., r, then what the controllers read, then the estimates with positioning)
-        navigation = list(state.measured if self.observe == "measured" else state[1:13])
+        navigation = list(state.measured if self.observe == "measured" else state[TRUE_STATE])
         if self.line is not None:
             x1, y1, x2, y2 = self.line
-            cross_track, along_track, _, psi_line = line_errors(navigation[0], navigation[1], x1, y1, x2, y2)
-            heading_error = (navigation[5] - psi_line + math.pi) % (2.0 * math.pi) - math.pi
+            cross_track, along_track, _, psi_line = line_errors(navigation[_X], navigation[_Y], x1, y1, x2, y2)
+            heading_error = (navigation[_PSI] - psi_line + math.pi) % (2.0 * math.pi) - math.pi
             navigation += (cross_track, along_track, heading_error)  # the line guidance's signs
         else:
             navigation += (0.0, 0.0, 0.0)
@@ -265,7 +270,7 @@ class MaresEnv(gymnasium.Env):
     def _info(self, state) -> dict:
         t = state.t if self._end_time is None else self._end_time
         return {"t": t, "status": self._status, "message": self._message, "leg": self.sim.leg,
-                "true_state": dict(zip(NAVIGATION_NAMES, state[1:13]))}  # sim.state is (t, x, ..., r, ...)
+                "true_state": dict(zip(NAVIGATION_NAMES, state[TRUE_STATE]))}
 
     def _checked_action(self, action) -> tuple[np.ndarray, list[float]]:
         """The action as an array and as a list of floats, once it is 4 numbers inside the Box."""
@@ -319,13 +324,14 @@ def _picture(track: np.ndarray, line) -> np.ndarray:
     if line is not None:
         x1, y1, x2, y2 = line
         plan.plot([y1, y2], [x1, x2], linestyle="--", color="grey", linewidth=1.0, label="line")
-    plan.plot(track[:, 2], track[:, 1], color="tab:blue", linewidth=1.2, label="true path")
-    plan.plot(track[-1:, 2], track[-1:, 1], "o", color="tab:blue")
+    t, north, east, down = track.T  # as _record appends them: t, x, y, z
+    plan.plot(east, north, color="tab:blue", linewidth=1.2, label="true path")
+    plan.plot(east[-1:], north[-1:], "o", color="tab:blue")
     plan.set_xlabel("east y (m)")
     plan.set_ylabel("north x (m)")
     plan.set_aspect("equal", adjustable="datalim")
     plan.set_title("plan view")
-    depth.plot(track[:, 0], track[:, 3], color="tab:blue", linewidth=1.2)
+    depth.plot(t, down, color="tab:blue", linewidth=1.2)
     depth.invert_yaxis()
     depth.set_xlabel("t (s)")
     depth.set_ylabel("depth z (m)")

@@ -32,6 +32,7 @@ from ..errors import InputError, MaresimError, describe_value
 from ..mission.loading import LoadedMission, check_whole_log_memory
 from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
+from ..model.state import State
 from ..sensing.draws import draw_sensors
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
@@ -91,7 +92,9 @@ def _estimate_field(name: str, index: int) -> property:
 _TRUTH_END = 1 + len(STATE_FIELDS)
 _ESTIMATE_END = _TRUTH_END + 4 + 2
 assert C.SNAPSHOT_FILTER - C.Run.SNAPSHOT == _TRUTH_END and C.SNAPSHOT_MEASURED - C.Run.SNAPSHOT == _ESTIMATE_END
-_TRUTH_AT = tuple(range(1, _TRUTH_END))
+#: Where a SimulationState holds the true state (x ... r, in the plant's order: ``state[TRUE_STATE]``).
+TRUE_STATE = slice(1, _TRUTH_END)
+_TRUTH_AT = tuple(range(TRUE_STATE.start, TRUE_STATE.stop))
 SimulationState.t = property(operator.itemgetter(0), doc="time (s)")
 for _index, _name in enumerate(STATE_FIELDS):
     setattr(SimulationState, _name, property(operator.itemgetter(1 + _index), doc=f"true {_name}"))
@@ -125,8 +128,9 @@ def _state_reading(noisy: bool, positioning: bool) -> tuple[str, tuple[int, ...]
         return f"{_TRUTH_END}d{(_ESTIMATE_END - _TRUTH_END) * double}x12d", tuple(range(_TRUTH_END, _TRUTH_END + 12))
     if not noisy:  # t, the truth, the filter, and of the rest u, v, w (the model's): x, y are the filter's, the
         # attitude, depth and rates the truth
-        return f"{_ESTIMATE_END}d{6 * double}x3d", (_TRUTH_END, _TRUTH_END + 1, *_TRUTH_AT[2:6], _ESTIMATE_END,
-                                                     _ESTIMATE_END + 1, _ESTIMATE_END + 2, *_TRUTH_AT[9:12])
+        return f"{_ESTIMATE_END}d{6 * double}x3d", (_TRUTH_END, _TRUTH_END + 1, *_TRUTH_AT[State.Z:State.PSI + 1],
+                                                     _ESTIMATE_END, _ESTIMATE_END + 1, _ESTIMATE_END + 2,
+                                                     *_TRUTH_AT[State.P:State.R + 1])
     return f"{_ESTIMATE_END + 12}d", tuple(range(_ESTIMATE_END, _ESTIMATE_END + 12))  # the whole block
 
 

@@ -33,3 +33,6 @@ class State(Fields):
 STATE_NAMES = tuple(field.name.lower() for field in State)
 #: The pose and velocity through the water (the first 12 slots; the log's true state).
 POSE_AND_VELOCITY = STATE_NAMES[:State.R + 1]
+#: Their slots in the state vector, and those of the thrusts after them.
+POSE_AND_VELOCITY_SLOTS = slice(int(State.X), int(State.R) + 1)
+THRUST_SLOTS = slice(int(State.THRUST_PORT), int(State.THRUST_AFT) + 1)
