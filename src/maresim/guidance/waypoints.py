@@ -50,6 +50,7 @@ from ..validation import COORDINATE, LINE_LENGTH, Real, Vector2
 from ..validation import record as _record
 from .heading import heading_rate_reference
 from .line import line_errors, line_guidance
+from .path_distance import PathDistance
 from .los import los_heading
 from .switching import next_phase
 
@@ -218,21 +219,9 @@ def path_data(points) -> np.ndarray:
 
 
 def path_error_of(x, y, geometry: dict):
-    """The signed distance of positions (x, y) to the nearest segment of the path (positive to its right)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    points = np.asarray(geometry["points"], dtype=float)
-    best = np.full(x.shape, np.inf)
-    signed = np.full(x.shape, np.nan)
-    for (x1, y1), (x2, y2) in zip(points[:-1], points[1:]):
-        length = math.hypot(x2 - x1, y2 - y1)
-        cx, cy = (x2 - x1) / length, (y2 - y1) / length
-        along = np.clip((x - x1) * cx + (y - y1) * cy, 0.0, length)
-        distance = np.hypot(x - (x1 + along * cx), y - (y1 + along * cy))
-        side = np.where(-(x - x1) * cy + (y - y1) * cx >= 0.0, 1.0, -1.0)
-        closer = distance < best
-        best = np.where(closer, distance, best)
-        signed = np.where(closer, side * distance, signed)
-    return signed
+    """The signed distance of positions (x, y) to the nearest segment of the path (positive to its right; the
+    first segment among equally near ones), searched in a tree of the segments (maresim.guidance.path_distance)."""
+    return PathDistance(geometry["points"]).signed(x, y)
 
 
 def plan_of_path(geometry: dict) -> PlanGeometry:

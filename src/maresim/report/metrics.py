@@ -92,6 +92,8 @@ HOLD_SETTLING_TIME = 60.0
 SATURATION_TOLERANCE = 1e-9
 #: The grid on which coverage samples the survey rectangle (m).
 COVERAGE_STEP = 0.5
+#: The ticks a waypoints or rows leg first looks through for the end of a segment (then twice as many, ...).
+FIRST_WINDOW = 256
 #: Coverage fixes its thinning stride from the median spacing of at least this many track samples (the
 #: first chunk or chunks of the leg that hold them, or the whole leg if it is shorter).
 COVERAGE_STRIDE_SAMPLES = 2048
@@ -126,7 +128,7 @@ def _checked_max_force(max_force) -> np.ndarray:
 
 def _clamped(log: TickLog, rows, max_force: np.ndarray) -> np.ndarray:
     """Per row of ``log[rows]``: whether any |f_<thruster>_cmd| exceeds its max_force (checked)."""
-    clamped = np.zeros(log.data[rows, 0].shape, dtype=bool)
+    clamped = np.zeros(log.t[rows].shape, dtype=bool)
     for name, limit in zip(THRUSTER_NAMES, max_force + SATURATION_TOLERANCE):
         clamped |= np.abs(log[f"f_{name}_cmd"][rows]) > limit
     return clamped
@@ -517,12 +519,7 @@ class _Segments:
         begin, last = 0, len(self.start) - 1
         while begin < t.size:
             segment = self.segment
-            end = t.size
-            if segment < last:
-                (px, py), (bx, by) = self.start[segment + 1], self.bisector[segment]
-                passed = np.flatnonzero((x[begin:] - px) * bx + (y[begin:] - py) * by >= 0.0)
-                if passed.size:
-                    end = begin + int(passed[0])
+            end = self._first_past(segment, x, y, begin) if segment < last else t.size
             self._add_segment(segment, t[begin:end], x[begin:end], y[begin:end])
             if end < t.size:
                 self.segment += 1
@@ -530,6 +527,20 @@ class _Segments:
                 if after is not None and after < len(self.turn_start):
                     self.turn_start[after] = float(t[end])
             begin = end
+
+    def _first_past(self, segment: int, x: np.ndarray, y: np.ndarray, begin: int) -> int:
+        """The first index from ``begin`` at which (x, y) is past the bisector at the end of ``segment`` (x.size
+        if none is), looked for in windows that double from FIRST_WINDOW: a segment costs about its own ticks,
+        not every tick left in the chunk (which made a leg of many segments quadratic)."""
+        (px, py), (bx, by) = self.start[segment + 1], self.bisector[segment]
+        window = FIRST_WINDOW
+        while begin < x.size:
+            stop = min(begin + window, x.size)
+            passed = np.flatnonzero((x[begin:stop] - px) * bx + (y[begin:stop] - py) * by >= 0.0)
+            if passed.size:
+                return begin + int(passed[0])
+            begin, window = stop, 2 * window
+        return x.size
 
     def _add_segment(self, segment: int, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         if t.size == 0:
