@@ -184,7 +184,7 @@ def _thrusts(found: list, imc_map: ImcMap, where: str) -> dict[str, tuple[np.nda
         beyond = np.flatnonzero(~(np.abs(values) <= 1.0))
         if beyond.size:
             k = int(beyond[0])
-            raise InputError([f"{THRUST_MESSAGE} id {thruster} ({channel}): value {values[k]!r} at time "
+            raise InputError([f"{THRUST_MESSAGE} id {thruster} ({channel}): value {float(values[k])!r} at time "
                               f"{mine[k].timestamp!r} s; expected an actuation from -1 to 1"], source=where)
         scale = imc_map.full_scale[thruster]
         samples[channel] = (_times(mine), values * scale, f"{THRUST_MESSAGE}[id={thruster}].value x {scale:g} N")

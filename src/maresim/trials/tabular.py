@@ -14,6 +14,9 @@ from ..sim.log_units import LOG_UNITS
 from .column_map import ColumnMap
 from .trial import TrialSource, checked_time, with_units
 
+#: The cells of a CSV that mean "not sampled at this time" (pandas' wider default, "n/a", "NULL", "None" ...,
+#: would hide a logger's error text as a missing sample).
+NOT_SAMPLED = ["", "nan", "NaN", "NAN"]
 #: Suffixes read as CSV and as Parquet.
 CSV_SUFFIXES, PARQUET_SUFFIXES = (".csv",), (".parquet", ".pq")
 
@@ -35,8 +38,6 @@ def read_table(path: Path, column_map: ColumnMap | None) -> tuple[pd.DataFrame, 
         data, columns = _mapped(raw, column_map, where, rows)
     else:
         data, columns = _named(raw, where, rows)
-    time_column = "t" if column_map is None else column_map.columns["t"].column
-    checked_time(data["t"].to_numpy(), where, time_column, rows)
     source = TrialSource(where, form, columns, column_map=None if column_map is None else column_map.origin)
     return with_units(data), source
 
@@ -57,7 +58,7 @@ def _raw_table(path: Path) -> tuple[pd.DataFrame, str, str]:
     suffix = path.suffix.lower()
     try:
         if suffix in CSV_SUFFIXES:
-            return pd.read_csv(path), "csv", "line"
+            return pd.read_csv(path, keep_default_na=False, na_values=NOT_SAMPLED), "csv", "line"
         import pyarrow.parquet as pq
 
         if RUN_METADATA.encode() in (pq.read_schema(path).metadata or {}):
@@ -85,7 +86,10 @@ def _mapped(raw: pd.DataFrame, column_map: ColumnMap, where: str, rows: str) -> 
         if entry.column not in raw.columns:
             raise InputError([f"column {entry.column!r} ({name} in {column_map.origin}) is not in the log; expected one "
                               f"of {_listed(raw.columns)}"], source=where)
-        data[name] = _numbers(raw[entry.column], entry.column, name, where, rows) * entry.factor
+        values = _numbers(raw[entry.column], entry.column, name, where, rows)
+        if name == "t":  # checked as the log has it, in its own unit
+            checked_time(values, where, entry.column, rows, entry.unit if entry.scale == 1.0 else "")
+        data[name] = values * entry.factor
     return pd.DataFrame(data), {name: column_map.columns[name].describe() for name in names}
 
 
@@ -105,6 +109,7 @@ def _named(raw: pd.DataFrame, where: str, rows: str) -> tuple[pd.DataFrame, dict
             data[name] = _labels(raw[name], name, LOG_CATEGORIES[name], where, rows)
         else:
             data[name] = _numbers(raw[name], name, name, where, rows)
+    checked_time(data["t"], where, "t", rows)
     return pd.DataFrame(data), {name: name for name in raw.columns}
 
 

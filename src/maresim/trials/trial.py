@@ -47,22 +47,24 @@ class Trial:
         return frame[frame[channel].notna()].reset_index(drop=True)
 
 
-def checked_time(t: np.ndarray, where: str, column: str, rows: str = "row") -> None:
-    """Refuse a time column (``column`` of the log ``where``) with a missing value or one that goes backwards,
-    naming the row (``rows`` ``line`` counts a CSV's lines, header 1) and the values."""
+def checked_time(t: np.ndarray, where: str, column: str, rows: str = "row", unit: str = "s") -> None:
+    """Refuse a time column (``column`` of the log ``where``, its values ``t`` in ``unit``) with a missing value
+    or one that goes backwards, naming the row (``rows`` ``line`` counts a CSV's lines, header 1) and the
+    values."""
     first = 2 if rows == "line" else 0
+    unit = f" {unit}" if unit else ""
     if len(t) == 0:
         raise InputError([f"column {column!r} (t): no rows; expected at least one sample"], source=where)
     missing = np.flatnonzero(~np.isfinite(t))
     if missing.size:
         k = int(missing[0])
-        raise InputError([f"column {column!r} (t): {rows} {k + first} = {describe_value(t[k])}; expected a finite "
+        raise InputError([f"column {column!r} (t): {rows} {k + first} = {describe_value(float(t[k]))}; expected a finite "
                           f"time at every row"], source=where)
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = int(back[0]) + 1
-        raise InputError([f"column {column!r} (t): {rows} {k + first} = {t[k]!r} s comes before {rows} "
-                          f"{k - 1 + first} = {t[k - 1]!r} s; expected times that never go backwards"], source=where)
+        raise InputError([f"column {column!r} (t): {rows} {k + first} = {float(t[k])!r}{unit} comes before "
+                          f"{rows} {k - 1 + first} = {float(t[k - 1])!r}{unit}; expected times that never go backwards"], source=where)
 
 
 def with_units(frame: pd.DataFrame) -> pd.DataFrame:
