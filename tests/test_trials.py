@@ -128,7 +128,11 @@ def test_each_sensor_keeps_its_own_samples(tmp_path):
 
 # --- LSTS IMC logs written by imcpy ---------------------------------------------------------------------------
 
-imcpy = pytest.importorskip("imcpy", reason="the imc extra (imcpy) is not installed")
+try:
+    import imcpy
+except ImportError:  # the imc extra is not installed: the IMC tests skip, the others run
+    imcpy = None
+needs_imc = pytest.mark.skipif(imcpy is None, reason="the imc extra (imcpy) is not installed")
 T0 = 1_700_000_000.0
 LAT0, LON0, HEIGHT0 = math.radians(41.18), math.radians(-8.70), 0.0
 THRUSTER_IDS = {0: "f_port_cmd", 1: "f_starboard_cmd", 2: "f_fore_cmd", 3: "f_aft_cmd"}
@@ -181,6 +185,7 @@ def write_lsf(path, messages) -> None:
     path.write_bytes(gzip.compress(data) if path.name.endswith(".gz") else data)
 
 
+@needs_imc
 @pytest.mark.parametrize("name", ["Data.lsf", "Data.lsf.gz"])
 def test_an_imc_log_written_by_imcpy_reads_to_the_messages_values(tmp_path, name):
     """Every channel at its own messages' times with the values put in them: EulerAngles, AngularVelocity
@@ -222,6 +227,7 @@ def test_an_imc_log_written_by_imcpy_reads_to_the_messages_values(tmp_path, name
     assert not np.any(data[["phi", "theta", "psi", "p", "q", "r", "z"]].to_numpy() == 9.0)
 
 
+@needs_imc
 def test_the_dvl_may_be_the_ground_velocity_and_estimated_state_fills_what_no_sensor_gives(tmp_path):
     """With dvl = "ground" the log's WaterVelocity is not read (no u, v, w from it); without EulerAngles the
     attitude comes from EstimatedState. Planted: the fallback read even where a sensor gives the channel."""
@@ -309,6 +315,7 @@ def test_a_table_without_a_map_must_be_named_as_maresims_log(tmp_path):
         read(tmp_path / "named.csv")
 
 
+@needs_imc
 def test_bad_imc_input_names_the_file_the_thruster_and_the_value(tmp_path):
     """A thruster id the log does not have, an actuation beyond 1, a message from two entities. Planted:
     ids of the map missing from the log skipped; the actuation's range not checked; entities merged."""
@@ -326,3 +333,54 @@ def test_bad_imc_input_names_the_file_the_thruster_and_the_value(tmp_path):
         read(tmp_path / "two.lsf")
     only = read(tmp_path / "two.lsf", {"imc": {"entities": {"Depth": 12}}})
     np.testing.assert_allclose(only.samples("z")["t"], [0.0])  # the chosen entity's one sample, t from it
+
+
+def test_an_imc_log_without_imcpy_names_the_extra(tmp_path, monkeypatch):
+    """Without imcpy an IMC log is refused with the extra to install, not an ImportError. Planted: the import
+    not caught in imc._messages."""
+    (tmp_path / "Data.lsf").write_bytes(b"")
+    monkeypatch.setitem(__import__("sys").modules, "imcpy", None)
+    with pytest.raises(InputError, match=r"Data\.lsf: reading an IMC log needs imcpy: pip install maresim\[imc\]"):
+        read(tmp_path / "Data.lsf")
+
+
+def test_the_errors_docs_trials_md_shows_are_the_ones_raised(tmp_path, monkeypatch):
+    """docs/trials.md cannot lie: each error of its "Bad input" block is raised, word for word (up to its
+    "..."), by the log and map it describes. Planted: a CSV's rows counted from 0 as a Parquet's (``"row"``
+    for ``"line"`` in tabular._raw_table): the first two lines differ."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "trials.md").read_text(encoding="utf-8")
+    shown = re.search(r"## Bad input.*?```\n(.*?)```", text, re.S).group(1).splitlines()
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sea").mkdir()
+    k = np.arange(10)
+    good = pd.DataFrame({"time_s": 0.025 * k, "pitch_deg": 1.0 * k, "yaw_rate": 0.5 * k, "thr_port_pct": 50.0})
+    columns = {"t": "time_s", "theta": {"column": "pitch_deg", "unit": "deg"}}
+
+    def error(change_log=None, change_map=None):
+        log, table = good.copy(), {"columns": dict(columns)}
+        (change_log or (lambda _: None))(log)
+        (change_map or (lambda _: None))(table["columns"])
+        log.to_csv("sea/dive3.csv", index=False)
+        import tomli_w
+
+        Path("sea/mares.columns.toml").write_text(tomli_w.dumps(table))
+        with pytest.raises(InputError) as caught:
+            read("sea/dive3.csv", "sea/mares.columns.toml")
+        return str(caught.value)
+
+    def backwards(log):
+        log.loc[5, "time_s"], log.loc[6, "time_s"] = 0.1, 0.05
+
+    def text_cell(log):
+        log["pitch_deg"] = log["pitch_deg"].astype(object)
+        log.loc[4, "pitch_deg"] = "n/a"
+
+    raised = [error(backwards), error(text_cell), error(change_map=lambda c: c.update(z="depth")),
+              error(change_map=lambda c: c.update(theta={"column": "pitch_deg", "unit": "grad"})),
+              error(change_map=lambda c: c.pop("t"))]
+    assert len(shown) == len(raised)
+    for doc, real in zip(shown, raised):
+        assert real.startswith(doc.removesuffix("...")) if doc.endswith("...") else real == doc, (doc, real)
