@@ -317,8 +317,10 @@ def test_a_table_without_a_map_must_be_named_as_maresims_log(tmp_path):
 
 @needs_imc
 def test_bad_imc_input_names_the_file_the_thruster_and_the_value(tmp_path):
-    """A thruster id the log does not have, an actuation beyond 1, a message from two entities. Planted:
-    ids of the map missing from the log skipped; the actuation's range not checked; entities merged."""
+    """A thruster id the log does not have, an actuation beyond 1, a message from two entities, bytes after
+    the messages that are not IMC. Planted: ids of the map missing from the log skipped; the actuation's
+    range not checked; entities merged; imcpy's warning of a bad sync number not turned into an error (the
+    messages before it read as the whole log)."""
     write_lsf(tmp_path / "Data.lsf", imc_messages())
     bad_id = {"imc": {"thrusters": {"7": "f_port_cmd"}, "full_scale": 40.0}}
     with pytest.raises(InputError, match=r"Data\.lsf: SetThrusterActuation id 7 \(f_port_cmd in .*\) is not in the "
@@ -331,6 +333,9 @@ def test_bad_imc_input_names_the_file_the_thruster_and_the_value(tmp_path):
     write_lsf(tmp_path / "two.lsf", [_message("Depth", 0.0, value=1.0), _message("Depth", 0.1, 12, value=1.0)])
     with pytest.raises(InputError, match=r"two\.lsf: Depth: published by 2 entities .*\[imc\] entities"):
         read(tmp_path / "two.lsf")
+    (tmp_path / "tail.lsf").write_bytes(imcpy.Packet.serialize(_message("Depth", 0.0, value=1.0)) + b"x" * 40)
+    with pytest.raises(InputError, match=r"tail\.lsf: not an IMC log past message 1: .*expected IMC messages"):
+        read(tmp_path / "tail.lsf")
     only = read(tmp_path / "two.lsf", {"imc": {"entities": {"Depth": 12}}})
     np.testing.assert_allclose(only.samples("z")["t"], [0.0])  # the chosen entity's one sample, t from it
 

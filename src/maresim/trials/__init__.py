@@ -29,6 +29,8 @@ def read(path: str | os.PathLike[str], columns: str | os.PathLike[str] | Mapping
     defaults to the file's (a run folder's name; an IMC log's folder for ``Data.lsf``). Bad input raises
     InputError, one line naming the file, the column, the value and what was expected."""
     path = Path(path)
+    if not path.exists():
+        raise InputError(["does not exist"], source=str(path))
     column_map = columns if isinstance(columns, ColumnMap) or columns is None else load_column_map(columns)
     if is_imc(path):
         if column_map is not None and column_map.columns:

@@ -183,7 +183,7 @@ def _imc(table: Any, origin: str) -> ImcMap:
                                                      for v in entities.values()):
         raise InputError([f"imc.entities = {describe_value(entities)}: expected a table message = entity id "
                           f"(src_ent)"], source=origin)
-    return ImcMap({k: v for k, v in thrusters.items()}, {k: float(per_id[k]) for k in thrusters}, dvl, dict(entities))
+    return ImcMap(dict(thrusters), {k: float(per_id[k]) for k in thrusters}, dvl, dict(entities))
 
 
 def _id_table(table: Any, key: str, origin: str) -> dict[int, Any]:

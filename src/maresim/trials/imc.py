@@ -126,9 +126,11 @@ def _messages(path: Path, imc_map: ImcMap) -> dict[str, list]:
             for message in LSFReader.read(raw, types=[getattr(imcpy, kind) for kind in kinds], use_index=False,
                                           save_index=False):
                 messages[type(message).__name__].append(message)
-        if caught:
+        broken = [w for w in caught if "synchronization" in str(w.message)]  # imcpy's word for a foreign byte
+        if broken:
             raise InputError([f"not an IMC log past message {sum(map(len, messages.values()))}: "
-                              f"{caught[0].message}"], source=str(path))
+                              f"{broken[0].message}; expected IMC messages (sync 0xFE54) to the end"],
+                             source=str(path))
     except InputError:
         raise
     except Exception as exc:  # OSError, gzip's errors, imcpy's for a log ending inside a message

@@ -25,7 +25,7 @@ class TrialSource:
     column_map: str | None = None
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Trial:
     """A vehicle's log read by :func:`maresim.trials.read`. ``data`` is a pandas DataFrame, one row per time
     of the log (column ``t``, s, never decreasing), with maresim's log column names in SI units and radians
