@@ -286,9 +286,10 @@ BAD_TABLES = {
 
 @pytest.mark.parametrize("case", list(BAD_TABLES))
 def test_bad_input_is_one_line_naming_file_column_value_and_expectation(tmp_path, case):
-    """Planted, one per case: the time check removed (checked_time not called: both time cases); the map's column looked up
-    without the check (a KeyError); pd.to_numeric(errors="coerce") without the check (the text read as NaN);
-    an unknown unit read as SI (UNITS.get(unit, (si, 1.0))); the unit's quantity not checked; t not required."""
+    """Planted, one per case: the time check removed (checked_time not called: both time cases); the map's
+    column looked up without the check (a KeyError); pd.to_numeric(errors="coerce") without the check (the
+    text read as NaN); an unknown unit not refused (a KeyError later); the unit's quantity not checked; t not
+    required (a KeyError)."""
     change_log, change_map, pieces = BAD_TABLES[case]
     path = _bad_csv(tmp_path, change_log)
     table = tomllib.loads(MAP_TOML)

@@ -161,7 +161,8 @@ def _imc(table: Any, origin: str) -> ImcMap:
             raise InputError([f"imc.thrusters.{thruster} = {describe_value(name)}: expected one of "
                               f"{', '.join(COMMAND_CHANNELS)} (SetThrusterActuation is a command)"], source=origin)
     if len(set(thrusters.values())) < len(thrusters):
-        raise InputError([f"imc.thrusters = {describe_value(thrusters)}: two thrusters fill one channel"], source=origin)
+        raise InputError([f"imc.thrusters = {describe_value(thrusters)}: two thrusters fill one channel"],
+                         source=origin)
     scale = table.get("full_scale")
     if thrusters and scale is None:
         raise InputError(["imc.full_scale: missing; expected the thrust (N) at actuation 1, one number or a table "
@@ -195,7 +196,8 @@ def _id_table(table: Any, key: str, origin: str) -> dict[int, Any]:
         try:
             thruster = int(text)
         except (TypeError, ValueError):
-            raise InputError([f"{key}.{text}: not a thruster id; expected a whole number 0-255"], source=origin) from None
+            raise InputError([f"{key}.{text}: not a thruster id; expected a whole number 0-255"],
+                             source=origin) from None
         if not 0 <= thruster <= 255:
             raise InputError([f"{key}.{text}: not a thruster id; expected a whole number 0-255"], source=origin)
         result[thruster] = value

@@ -84,8 +84,8 @@ def _mapped(raw: pd.DataFrame, column_map: ColumnMap, where: str, rows: str) -> 
     for name in names:
         entry = column_map.columns[name]
         if entry.column not in raw.columns:
-            raise InputError([f"column {entry.column!r} ({name} in {column_map.origin}) is not in the log; expected one "
-                              f"of {_listed(raw.columns)}"], source=where)
+            raise InputError([f"column {entry.column!r} ({name} in {column_map.origin}) is not in the log; expected "
+                              f"one of {_listed(raw.columns)}"], source=where)
         values = _numbers(raw[entry.column], entry.column, name, where, rows)
         if name == "t":  # checked as the log has it, in its own unit
             checked_time(values, where, entry.column, rows, entry.unit if entry.scale == 1.0 else "")

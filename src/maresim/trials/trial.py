@@ -58,13 +58,14 @@ def checked_time(t: np.ndarray, where: str, column: str, rows: str = "row", unit
     missing = np.flatnonzero(~np.isfinite(t))
     if missing.size:
         k = int(missing[0])
-        raise InputError([f"column {column!r} (t): {rows} {k + first} = {describe_value(float(t[k]))}; expected a finite "
-                          f"time at every row"], source=where)
+        raise InputError([f"column {column!r} (t): {rows} {k + first} = {describe_value(float(t[k]))}; expected a "
+                          f"finite time at every row"], source=where)
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = int(back[0]) + 1
         raise InputError([f"column {column!r} (t): {rows} {k + first} = {float(t[k])!r}{unit} comes before "
-                          f"{rows} {k - 1 + first} = {float(t[k - 1])!r}{unit}; expected times that never go backwards"], source=where)
+                          f"{rows} {k - 1 + first} = {float(t[k - 1])!r}{unit}; expected times that never go "
+                          f"backwards"], source=where)
 
 
 def with_units(frame: pd.DataFrame) -> pd.DataFrame:
