@@ -29,6 +29,8 @@ from maresim.errors import InputError
 from maresim.flight.log_parts import RUN_METADATA, DamagedLogError, StoredLog, part_files
 from maresim.flight.provenance import PARQUET_KEY
 
+from forked_cli import CliServer
+
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP_SHORT = ROOT / "tests" / "data" / "sweep_short_station.toml"
 runner = CliRunner()
@@ -66,10 +68,6 @@ def _mission(folder: Path, seed: int = 1, name: str = "mission.toml") -> Path:
     path = folder / name
     path.write_text(MISSION.replace("SEED", str(seed)))
     return path
-
-
-def _cli(*arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "maresim.cli", *arguments], capture_output=True, text=True)
 
 
 def _seeds_and_runs(folder: Path) -> tuple[set, set]:
@@ -201,11 +199,20 @@ def test_the_folder_holds_one_run_after_every_step_of_a_run_replacing_another(fl
     assert len({run for _, run in runs}) == 1 and {kind for kind, _ in runs} == {"part", "summary"}
 
 
-def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, tmp_path):
+@pytest.fixture(scope="module")
+def cli_server(flown):
+    """`maresim` processes forked from a server that has loaded the kernels MISSION flies (forked_cli.py)."""
+    server = CliServer.start(flown[2])
+    yield server
+    server.close()
+
+
+def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, cli_server, tmp_path):
     """`maresim run --seed 2` into a folder holding the whole run of seed 1, SIGKILLed at random times
     (seeded) within 40 ms of its first change to the folder (summary.json gone): after each kill the
     folder's files carry one seed and one run id, and the next run into it is whole. Planted: the old
-    log's parts removed after the new mission.toml was written (caught at some of the kills)."""
+    log's parts removed after the new mission.toml was written (caught at some of the kills). Each run is a
+    process forked from a warm server (forked_cli.py): it starts in milliseconds instead of 1-2 s of CPU."""
     run, _, mission = flown
     folder = tmp_path / "run"
     chance = random.Random(19)
@@ -213,8 +220,7 @@ def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, tmp_path):
         if folder.exists():
             shutil.rmtree(folder)
         _copy(run, folder)
-        process = subprocess.Popen([sys.executable, "-m", "maresim.cli", "run", str(mission), "--seed", "2",
-                                    "--out", str(folder)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        process = cli_server.popen("run", str(mission), "--seed", "2", "--out", str(folder))
         try:
             deadline = time.monotonic() + 300.0
             while (folder / "summary.json").exists() and process.poll() is None and time.monotonic() < deadline:
@@ -226,8 +232,8 @@ def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, tmp_path):
             process.wait()
         assert process.returncode == -signal.SIGKILL
         _one_run(folder)
-    again = _cli("run", str(mission), "--seed", "3", "--out", str(folder))
-    assert again.returncode == 0, again.stderr
+    code, _, stderr = cli_server.run("run", str(mission), "--seed", "3", "--out", str(folder))
+    assert code == 0, stderr
     seeds, _ = _seeds_and_runs(folder)
     assert {seed for _, seed in seeds} == {3} and len(seeds) == 3  # mission.toml, the parts, the summary
 
