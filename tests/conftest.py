@@ -51,6 +51,37 @@ def conservative_mares():
     return load_vehicle("mares", overrides={**NO_RESTORING, **NO_DAMPING})
 
 
+@pytest.fixture(scope="session")
+def station_sweep(tmp_path_factory, worker_id):
+    """The sweep of 20 runs (seed 11) of the paper's station mission on 2 jobs, which test_sweep.py and
+    test_sweep_hostile.py both compare sweeps against: swept once for the whole session, by the first xdist
+    worker that asks (under a lock), the others reading its folder. Returns (its SweepOutcome, its runs table);
+    the folder is the outcome's out_dir (read it, never write into it)."""
+    import pickle
+
+    import pyarrow.parquet as pq
+
+    from maresim.campaign.sweep import SweepPlan, run_sweep
+    from maresim.missions import PAPER_MISSIONS
+
+    def sweep(out):
+        return run_sweep(SweepPlan(mission_path=PAPER_MISSIONS / "station.toml", runs=20, seed=11), out, jobs=2)
+
+    if worker_id == "master":  # no xdist: nobody to share with
+        outcome = sweep(tmp_path_factory.mktemp("station-sweep"))
+        return outcome, pq.read_table(outcome.table_path)
+    shared = tmp_path_factory.getbasetemp().parent  # this session's folder, common to its workers
+    with open(shared / "station-sweep.lock", "a+b") as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+        record = shared / "station-sweep.pickle"
+        if record.exists():
+            outcome = pickle.loads(record.read_bytes())
+        else:
+            outcome = sweep(shared / "station-sweep")
+            record.write_bytes(pickle.dumps(outcome))
+    return outcome, pq.read_table(outcome.table_path)
+
+
 #: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (the tour, as `maresim
 #: bench --cold` times it; ~75 s of CPU) and the open-loop plant (the benchmark's kernels; ~16 s). The two share
 #: rk4_step and advance_control_period; maresim.compiled saves each entry under a lock, so either copy is valid.

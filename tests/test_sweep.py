@@ -24,10 +24,12 @@ SHORT = DATA / "sweep_short_station.toml"
 
 
 @pytest.fixture(scope="module")
-def local_sweep(tmp_path_factory):
-    out = tmp_path_factory.mktemp("local")
-    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), out, jobs=2)
-    return outcome, pq.read_table(out / "runs.parquet")
+def local_sweep(station_sweep):
+    """run_sweep(SweepPlan(STATION, runs=20, seed=11), jobs=2): (the outcome, runs.parquet), swept once a session
+    (tests/conftest.py, shared with test_sweep_hostile.py)."""
+    outcome, _ = station_sweep
+    assert outcome.table_path == outcome.out_dir / "runs.parquet"
+    return outcome, pq.read_table(outcome.out_dir / "runs.parquet")
 
 
 def test_local_sweep_writes_one_row_per_run(local_sweep):

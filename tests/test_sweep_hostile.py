@@ -298,11 +298,13 @@ def test_a_sweep_never_starts_more_workers_than_runs(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def station_whole(tmp_path_factory):
-    """The table of a whole sweep of 20 runs (seed 11) of experiment D, the sweep the signal tests cut."""
-    out = tmp_path_factory.mktemp("whole")
-    run_sweep(STATION_PLAN, out, jobs=2)
-    return pq.read_table(out / RUNS_FILE)
+def station_whole(station_sweep):
+    """The table of a whole sweep of 20 runs (seed 11) of experiment D on 2 jobs, the sweep the signal tests
+    cut: STATION_PLAN, swept once a session (tests/conftest.py, shared with test_sweep.py)."""
+    outcome, table = station_sweep
+    assert outcome.out_dir / RUNS_FILE == outcome.table_path
+    assert table.num_rows == STATION_PLAN.runs
+    return table
 
 
 STATION_PLAN = SweepPlan(mission_path=STATION, runs=20, seed=11)
