@@ -7,9 +7,15 @@ bit-for-bit the same from one process to the next (a reassociated loop may be ve
 with the alignment of its arrays) and symmetric manoeuvres stay symmetric (a fused multiply-add turns
 0.1 * f - 0.1 * f into a round-off residue that the open-loop yaw instability then grows).
 
-``inline_kernel`` is the same, inlined into its callers at numba's level. The small kernels that
-receive array views (a row of a workspace, a slice of the state) use it: a view passed into a call
+``inline_kernel`` is the same, inlined into its callers by LLVM (numba's ``forceinline``: the kernel is
+compiled once, on its own, and LLVM copies its machine-independent code into every caller). The small kernels
+that receive array views (a row of a workspace, a slice of the state) use it: a view passed into a call
 that stays a call costs a reference count on every tick, which was most of the time of a plant step.
+Not numba's own ``inline="always"``, which copies the kernel's numba IR into every call site and types,
+lowers and optimises each copy again: numba's passes grow faster than the function they work on, and
+the cold compile spent most of its time there (the RK4 step, holding four copies of the plant's
+derivative, took 37 s of CPU with them, under 3 s with LLVM's inlining; the whole cold compile 62 s, then
+about 30 s, on a 2-core EPYC), for code that runs no faster (LLVM inlines the same body).
 
 The cache is kept fresh by the code of every module compiled code can read, not only the kernel's
 own file: numba alone would reuse a cached closed loop after a constant it compiled in (a layout
@@ -296,10 +302,13 @@ def _compiler(**options):
     return decorate
 
 
-kernel = _compiler()
+# forceinline is inherited by what a kernel calls unless set: a plain kernel says False, so that it stays a call
+# whichever caller compiles it first.
+kernel = _compiler(forceinline=False)
 #: A kernel that releases the GIL while it runs, so that a thread (the streamed log's writer) works beside it.
-released_kernel = _compiler(nogil=True)
-inline_kernel = _compiler(inline="always")
+released_kernel = _compiler(nogil=True, forceinline=False)
+#: A kernel that LLVM inlines into every caller (the module's docstring says why not numba's inline="always").
+inline_kernel = _compiler(forceinline=True)
 
 
 def is_cached(dispatcher) -> bool:
@@ -311,36 +320,27 @@ def is_cached(dispatcher) -> bool:
         return False
 
 
-def _called(function):
-    """``function`` (a kernel) as a function its callers call: a plain compiled copy of an inline kernel (the
-    function itself where compilation is off, NUMBA_DISABLE_JIT)."""
-    if getattr(function, "targetoptions", {}).get("inline") == "always":
-        return njit(error_model="numpy")(function.py_func)
-    return function
-
-
 def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...], inline: bool = False):
     """A compiled ``name(code, *arguments)`` returning ``kernels[code](*arguments)``: the integer switch of
     a registry, written out as ``if code == 0: ...`` so that the loop holds no function values. ``inline``:
-    inlined into its callers (as inline_kernel), for switches of small kernels called on every tick.
+    inlined into its callers (as inline_kernel), for switches of small kernels called on every tick;
+    otherwise a function its callers call.
 
     Its source is generated, so it has no file for numba's cache: it is compiled into its (cached) callers,
     whose freshness covers the registry's modules (compiled_sources). A code outside the registry gets
     the last kernel's result; the mission loader never produces one.
 
-    Unless ``inline``, the switch calls its kernels, an inline kernel through a plain compiled copy of it,
-    instead of holding every kernel's body: numba's passes grow faster than the function they work on, and the two switches
-    of the closed loop took 24 s of CPU to compile with their modes inlined, 11 s with them called (on a
-    2-core EPYC; the tour flies within 2 % as fast: one more call a tick).
+    The switch calls its kernels as their callers would: an inline kernel's body is inlined into it by
+    LLVM, a plain kernel stays a call.
     """
     listed = ", ".join(arguments)
     lines = [f"def {name}(code, {listed}):"]
     for code in range(len(kernels) - 1):
         lines += [f"    if code == {code}:", f"        return kernel_{code}({listed})"]
     lines.append(f"    return kernel_{len(kernels) - 1}({listed})")
-    namespace = {f"kernel_{code}": function if inline else _called(function) for code, function in enumerate(kernels)}
+    namespace = {f"kernel_{code}": function for code, function in enumerate(kernels)}
     exec(compile("\n".join(lines), f"<maresim switch {name}>", "exec"), namespace)
-    return njit(error_model="numpy", inline="always" if inline else "never")(namespace[name])
+    return njit(error_model="numpy", forceinline=inline)(namespace[name])
 
 
 def view(array, start, shape):
