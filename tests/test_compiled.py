@@ -410,7 +410,8 @@ def test_two_processes_saving_one_kernels_signatures_each_keep_their_own(tmp_pat
     """Two processes save 200 signatures each of one kernel into one cache at once (a sweep's workers compiling
     on a cold cache): afterwards every signature loads its own data. numba alone picks data file names from an
     unlocked read of the index: measured 2-5 signatures loading another's machine code and 7-18 lost, in each
-    of three tries. Planted: compiled.py's lock not installed (the save left as numba's) fails."""
+    of three tries. Planted: compiled.py's lock not installed (the save left as numba's) fails. The lock is one
+    file of the folder, not one beside each index (planted: the lock file named after the index, as it was)."""
     from numba.core import caching
 
     assert getattr(caching.IndexDataCacheFile.save, "maresim_locked", False), \
@@ -426,3 +427,6 @@ def test_two_processes_saving_one_kernels_signatures_each_keep_their_own(tmp_pat
     lost = [key for key, data in loaded.items() if data is None]
     crossed = [key for key, data in loaded.items() if data is not None and data[:2] != key]
     assert not lost and not crossed, f"{len(lost)} signatures lost, {len(crossed)} loading another's data"
+    left = sorted(path.name for path in (tmp_path / "cache").iterdir()
+                  if not re.fullmatch(r"probe\.(nbi|\d+\.nbc)", path.name))  # all but the index and the data
+    assert left == ["maresim-cache-saves.lock"], left

@@ -59,6 +59,8 @@ _SPELLED_COMPILING = re.compile(rb"\b(?:numba|compiled)\.(?:%s)\b" % "|".join(so
 #: The file, in a cache folder, of the code digests of maresim's files by their content (a cache of
 #: :func:`analyse_source`, so that a process does not parse the package to learn its stamp).
 DIGESTS_FILE = "maresim-code-digests.json"
+#: The file, in a cache folder, whose lock numba's saves into that folder take (:func:`_saved_under_lock`).
+SAVE_LOCK_FILE = "maresim-cache-saves.lock"
 
 
 class SourceAnalysis(NamedTuple):
@@ -253,7 +255,9 @@ _numba("CacheImpl")._locator_classes[:0] = _LOCATORS
 
 
 def _saved_under_lock(save):
-    """numba's ``IndexDataCacheFile.save`` under an exclusive lock of the index's folder entry.
+    """numba's ``IndexDataCacheFile.save`` under an exclusive lock of the cache folder: of its SAVE_LOCK_FILE,
+    one file a folder however many kernels it caches (the index itself cannot be locked: numba replaces it
+    with a new file on every save, so two processes could each lock a different one).
 
     numba reads the index, picks the first free data file name, writes the index, then the data, with no lock:
     two processes compiling two signatures of one kernel at once (a sweep's workers on a cold cache) can both
@@ -267,7 +271,7 @@ def _saved_under_lock(save):
     @functools.wraps(save)
     def locked(self, key, data):
         try:
-            handle = open(self._index_path + ".lock", "a+b")
+            handle = open(os.path.join(os.path.dirname(self._index_path), SAVE_LOCK_FILE), "a+b")
         except OSError:
             return save(self, key, data)
         with handle:
