@@ -289,8 +289,9 @@ if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "mar
     caching.IndexDataCacheFile.save = _saved_under_lock(caching.IndexDataCacheFile.save)
 
 #: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold` on a 2-core AMD
-#: EPYC), for the message of the first run.
-COLD_COMPILE_SECONDS = 50.0
+#: EPYC: 41-49 s of CPU on a machine at load 11, where the code before inline_kernel's LLVM inlining took 74-79 s,
+#: and 62 s on a quiet one), for the message of the first run.
+COLD_COMPILE_SECONDS = 35.0
 _OPTIONS = dict(cache=True, error_model="numpy")
 
 
