@@ -292,7 +292,10 @@ if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "mar
 #: EPYC: 41-49 s of CPU on a machine at load 11, where the code before inline_kernel's LLVM inlining took 74-79 s,
 #: and 62 s on a quiet one), for the message of the first run.
 COLD_COMPILE_SECONDS = 35.0
-_OPTIONS = dict(cache=True, error_model="numpy")
+#: The options of every kernel. No C-callable wrapper (no_cfunc_wrapper): numba builds one for each function it
+#: compiles, for calls through a function pointer, which maresim never makes (its switches are written out,
+#: generated_switch); leaving them out saved about 5 s of a cold compile's 42 s of CPU.
+_OPTIONS = dict(error_model="numpy", no_cfunc_wrapper=True)
 
 
 def _compiler(**options):
@@ -300,9 +303,9 @@ def _compiler(**options):
     process compiles again, but still runs)."""
     def decorate(function):
         try:
-            return njit(**_OPTIONS, **options)(function)
+            return njit(cache=True, **_OPTIONS, **options)(function)
         except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-            return njit(error_model="numpy", **options)(function)
+            return njit(**_OPTIONS, **options)(function)
 
     return decorate
 
@@ -345,7 +348,7 @@ def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...], inli
     lines.append(f"    return kernel_{len(kernels) - 1}({listed})")
     namespace = {f"kernel_{code}": function for code, function in enumerate(kernels)}
     exec(compile("\n".join(lines), f"<maresim switch {name}>", "exec"), namespace)
-    return njit(error_model="numpy", forceinline=inline)(namespace[name])
+    return njit(**_OPTIONS, forceinline=inline)(namespace[name])
 
 
 def view(array, start, shape):
