@@ -288,10 +288,10 @@ def _saved_under_lock(save):
 if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "maresim_locked", False):
     caching.IndexDataCacheFile.save = _saved_under_lock(caching.IndexDataCacheFile.save)
 
-#: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold` on a 2-core AMD
-#: EPYC: 41-49 s of CPU on a machine at load 11, where the code before inline_kernel's LLVM inlining took 74-79 s,
-#: and 62 s on a quiet one), for the message of the first run.
-COLD_COMPILE_SECONDS = 35.0
+#: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold`'s figures on a 2-core
+#: AMD EPYC shared with other work: 32-36 s of wall and CPU, where the code before inline_kernel's LLVM inlining
+#: took 78 s in the same minutes and 62-66 s on a quieter machine), for the message of the first run.
+COLD_COMPILE_SECONDS = 30.0
 #: The options of every kernel. No C-callable wrapper (no_cfunc_wrapper): numba builds one for each function it
 #: compiles, for calls through a function pointer, which maresim never makes (its switches are written out,
 #: generated_switch); leaving them out saved about 5 s of a cold compile's 42 s of CPU.
