@@ -86,15 +86,28 @@ class FigureSummary:
 def derived_series(log: TickLog, legs: Sequence[LegInfo]) -> np.ndarray:
     """The DERIVED_COLUMNS of every row of ``log`` (rows x 3), from its true x, y and its estimate; the
     path error of a row is that of the leg of ``legs`` whose index its ``leg`` column holds."""
+    return _derived(log, legs).T
+
+
+def _derived(log: TickLog, legs: Sequence[LegInfo]) -> np.ndarray:
+    """derived_series as 3 x rows (a row per derived column, as FigureLog folds them)."""
     x, y, leg = log["x"], log["y"], log["leg"]
-    path_error = np.full(len(log), np.nan)
+    derived = np.empty((len(DERIVED_COLUMNS), len(log)))
+    path_error = derived[0]
+    path_error[:] = np.nan
     by_index = {info.index: info for info in legs}
-    for index in np.unique(leg[np.isfinite(leg)]) if by_index else ():  # the legs of these rows, not all legs
+    starts = np.flatnonzero(np.concatenate([[True], leg[1:] != leg[:-1]]))  # where each run of a leg begins
+    flown = leg[starts]
+    for index in np.unique(flown[np.isfinite(flown)]) if by_index else ():  # the legs of these rows, not all legs
         info = by_index.get(int(index))
         if info is not None:
             rows = np.flatnonzero(leg == index)
+            if rows[-1] - rows[0] + 1 == rows.size:  # one run of rows (a leg flies once): views, not copies
+                rows = slice(rows[0], rows[-1] + 1)
             path_error[rows] = leg_path_error(x[rows], y[rows], info, path_error[rows])
-    return np.column_stack([path_error, log["x_est"] - x, log["y_est"] - y])
+    np.subtract(log["x_est"], x, out=derived[1])
+    np.subtract(log["y_est"], y, out=derived[2])
+    return derived
 
 
 def _merge(a: tuple, b: tuple) -> tuple:
@@ -109,26 +122,34 @@ def _merge(a: tuple, b: tuple) -> tuple:
     return np.where(low_from_b, low_b, low_a), np.where(high_from_b, high_b, high_a), first
 
 
+def _extremes(block: np.ndarray) -> tuple:
+    """(low, high, low_first) of each bucket of ``block`` (columns x buckets x ticks; buckets x columns
+    each): whether the first tick of the minimum comes no later than the first tick of the maximum (True
+    for a bucket without a finite value, where neither is found)."""
+    low, high = np.fmin.reduce(block, axis=2), np.fmax.reduce(block, axis=2)
+    where_low = np.argmax(block == low[:, :, None], axis=2)
+    where_high = np.argmax(block == high[:, :, None], axis=2)
+    return low.T, high.T, (where_low <= where_high).T
+
+
 def _buckets(values: np.ndarray, first_row: int, width: int) -> tuple[np.ndarray, tuple]:
-    """The rows of ``values`` (ticks first_row, first_row + 1, ...) in buckets of ``width`` ticks: the
-    row where each bucket starts, and its (low, high, low_first): whether the first tick of the minimum
-    comes no later than the first tick of the maximum (True for a bucket without a finite value)."""
-    m = values.shape[0]
-    bucket = (first_row + np.arange(m)) // width
-    starts = np.flatnonzero(np.diff(bucket, prepend=-1))
-    low, high = np.fmin.reduceat(values, starts, axis=0), np.fmax.reduceat(values, starts, axis=0)
+    """The ticks of ``values`` (columns x ticks: ticks first_row, first_row + 1, ...) in buckets of ``width``
+    ticks: the tick where each bucket starts, and its (low, high, low_first) (buckets x columns; see
+    _extremes). A row per column, so that each bucket's ticks are contiguous (the reductions run along them)."""
+    n, m = values.shape
     if width == 1:
-        return starts, (low, high, np.ones(low.shape, dtype=np.bool_))
-    ends = np.append(starts[1:], m)
-    if len(starts) <= 16:  # wide buckets: a few long runs, each searched for its extremes where they are
-        where_low = np.array([np.argmax(values[a:b] == low[k], axis=0) for k, (a, b) in enumerate(zip(starts, ends))])
-        where_high = np.array([np.argmax(values[a:b] == high[k], axis=0) for k, (a, b) in enumerate(zip(starts, ends))])
-    else:
-        ticks, lengths = np.arange(m)[:, None], ends - starts
-        where_low = np.minimum.reduceat(np.where(values == np.repeat(low, lengths, axis=0), ticks, m), starts, axis=0)
-        where_high = np.minimum.reduceat(np.where(values == np.repeat(high, lengths, axis=0), ticks, m), starts,
-                                         axis=0)
-    return starts, (low, high, where_low <= where_high)
+        return np.arange(m), (values.T, values.T, np.ones((m, n), dtype=np.bool_))
+    head = min(m, -first_row % width)  # the ticks that end the bucket the chunk begins inside
+    whole = (m - head) // width
+    tail = head + whole * width
+    blocks = [(0, values[:, None, :head])] if head else []
+    if whole:
+        blocks.append((head, values[:, head:tail].reshape(n, whole, width)))
+    if tail < m:
+        blocks.append((tail, values[:, None, tail:]))
+    starts = np.concatenate([begin + block.shape[2] * np.arange(block.shape[1]) for begin, block in blocks])
+    extremes = [_extremes(block) for _, block in blocks]
+    return starts, tuple(np.concatenate(parts) for parts in zip(*extremes))
 
 
 #: The origin of the grid of the plan paths (m): far from any mission, so that no grid line but by chance
@@ -285,8 +306,11 @@ class FigureLog:
         width = _width(self.rows, self.limit)
         while self.width < width:
             self._double()
-        self._fold(np.column_stack([data[:, self._series_index], derived_series(chunk, self.legs)]), data[:, self._t],
-                   first)
+        series = np.empty((len(self.kept_columns), m))  # a row per column (see _buckets)
+        for row, column in enumerate(self._series_index):
+            series[row] = data[:, column]
+        series[len(self._series_index):] = _derived(chunk, self.legs)
+        self._fold(series, data[:, self._t], first)
         plan = data[:, self._plan_index]
         for path in self.paths:
             path.add(plan, first, self.last)
@@ -319,7 +343,7 @@ class FigureLog:
             self.boundary_order.append(first + i)
 
     def _fold(self, values: np.ndarray, t: np.ndarray, first: int) -> None:
-        """Fold the series ``values`` of ticks first, first + 1, ... into the buckets (the first one into
+        """Fold the series ``values`` (columns x ticks) of ticks first, first + 1, ... into the buckets (the first one into
         the last bucket kept when that one is not full)."""
         starts, (low, high, low_first) = _buckets(values, first, self.width)
         ends = np.append(starts[1:], len(t)) - 1
