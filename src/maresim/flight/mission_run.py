@@ -8,12 +8,16 @@ result is read off it (:mod:`maresim.flight.mission_result`).
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import logging
 import os
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import InputError, SimulationError
 from ..mission.loading import LoadedMission, log_every
@@ -82,6 +86,10 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     return {name: render_mission_figure(name, **inputs) for name in figure_names(inputs["log"])}
 
 
+#: Chunks flown and not yet taken by fly_streamed's consumer thread, at most (bounds the copies they hold).
+PENDING_CHUNKS = 2
+
+
 def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object] | None = None, figures: bool = True,
                  settings: PlantSettings | None = None, chunk_seconds: float = CHUNK_SECONDS) -> MissionResult:
     """Fly ``loaded`` to its end ``chunk_seconds`` of mission at a time, in memory that does not grow with
@@ -91,7 +99,11 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
     without ``figures`` (a sweep's run: 30 % of the time of the tour goes to the figure log) there is no
     figure log, and the result's ``log`` and ``figure_log`` are None. A run stopped by the integrator
     raises SimulationError with the result up to then as ``partial``, after every chunk flown went to
-    ``log_sink``."""
+    ``log_sink``.
+
+    Each chunk is copied out of the loop's buffer and taken (log_sink, figures) by one thread, in order,
+    while the compiled loop (which releases the GIL) flies the next one; at most PENDING_CHUNKS wait. An
+    error of log_sink or of the figures is raised here, at the next chunk or at the end."""
     from ..report.figure_log import FigureLog
     from ..report.metrics import LegFiguresAccumulator
 
@@ -102,13 +114,26 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
     figure_log = FigureLog(legs=planned_legs(loaded)) if figures else None
     logger.info("flying %s in chunks of %g s: %d legs, %d ticks at most", loaded.mission.name, chunk_seconds,
                 len(loaded.mission.legs), simulation.ticks)
-    for first, chunk in simulation.chunks():
-        if log_sink is not None:  # first: its writer thread works while the rest of the chunk is read
-            rows = kept_rows(first, len(chunk), every, simulation.done)
-            log_sink(TickLog(chunk.columns, chunk.data[rows], chunk.categories))
+
+    def take(first: int, chunk: TickLog, final: bool) -> None:
+        if log_sink is not None:
+            log_sink(TickLog(chunk.columns, chunk.data[kept_rows(first, len(chunk), every, final)], chunk.categories))
         accumulator.add(chunk)
         if figure_log is not None:
             figure_log.add(chunk)
+
+    pool = ThreadPoolExecutor(1, thread_name_prefix="maresim-chunks")
+    pending: collections.deque[Future] = collections.deque()
+    try:
+        for first, chunk in simulation.chunks():
+            while len(pending) >= PENDING_CHUNKS:
+                pending.popleft().result()
+            pending.append(pool.submit(take, first, TickLog(chunk.columns, np.array(chunk.data), chunk.categories),
+                                       simulation.done))
+        while pending:
+            pending.popleft().result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     drawn = figure_log.summary() if figure_log is not None else None
     return result_of(simulation, log=drawn.plan if drawn is not None else None, figure_log=drawn,
                      leg_figures=LegFigures(accumulator))
