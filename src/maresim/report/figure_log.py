@@ -96,8 +96,7 @@ def _derived(log: TickLog, legs: Sequence[LegInfo]) -> np.ndarray:
     path_error = derived[0]
     path_error[:] = np.nan
     by_index = {info.index: info for info in legs}
-    starts = np.flatnonzero(np.concatenate([[True], leg[1:] != leg[:-1]]))  # where each run of a leg begins
-    flown = leg[starts]
+    flown = leg[np.flatnonzero(np.concatenate([[True], leg[1:] != leg[:-1]]))] if leg.size else leg  # each run's leg
     for index in np.unique(flown[np.isfinite(flown)]) if by_index else ():  # the legs of these rows, not all legs
         info = by_index.get(int(index))
         if info is not None:
@@ -300,7 +299,7 @@ class FigureLog:
         m = len(chunk)
         if m == 0:
             return
-        data = np.ascontiguousarray(chunk.data, dtype=np.float64)
+        data = np.asarray(chunk.data, dtype=np.float64)
         first = self.rows
         self.rows += m
         width = _width(self.rows, self.limit)
