@@ -22,7 +22,9 @@ dictionary, then falls back to plain encoding), so only the categorical columns 
 kept for ``t`` alone (time filters still skip parts: 27 ms against 190 ms without); the float columns are
 BYTE_STREAM_SPLIT-encoded and LZ4-compressed, 40 % smaller than LZ4 alone for 10 % more time. The ten-hour
 log wrote in 3.1 s instead of 15.0 s, and took 1.21 GB instead of 2.18 GB. zstd (level 1) was 2 % smaller
-and 20 % slower; no compression 30 % faster and 2.5 times larger.
+and 20 % slower; no compression 30 % faster and 2.5 times larger. Every field is non-nullable
+(TickLog.to_arrow: a tick log has no nulls), so that no definition levels are written: a part of the
+51-column log of 30,000 rows encoded in 0.33 us a row instead of 0.50, the same size within 0.2 %.
 """
 
 from __future__ import annotations
@@ -96,12 +98,14 @@ class LogPartWriter:
         self._csv = None
         self._failed = False
 
-    def append(self, log: TickLog) -> None:
-        """Queue ``log``'s rows as the next part (they are copied: the caller may reuse its buffer)."""
+    def append(self, log: TickLog, *, copy: bool = True) -> None:
+        """Queue ``log``'s rows as the next part. They are copied (the caller may reuse its buffer), unless
+        ``copy`` is False: the caller hands the array over and never changes it (fly_streamed's chunks)."""
         if len(log) == 0:
             return
-        if log.data.shape[0] == 1 or log.data.shape[1] == 1:  # a column of it would be a view of the caller's buffer
-            log = TickLog(log.columns, np.array(log.data), log.categories)
+        if copy and (log.data.shape[0] == 1 or log.data.strides[0] == log.data.itemsize):
+            log = TickLog(log.columns, np.array(log.data), log.categories)  # its columns are contiguous: Arrow
+            # would wrap them, views of the caller's buffer
         table = log.to_arrow()
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **self.metadata})
         path = self.folder / PART_NAME.format(self.parts)

@@ -96,14 +96,16 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
     the mission: every tick of each chunk feeds the legs' figures and the bounded figure log, and the rows
     the log keeps (``[log] rate_hz``) go to ``log_sink`` as they are flown. The result's ``log`` is the figure
     log's plan rows (real rows, thinned by distance; a streamed run's log is where ``log_sink`` put it);
-    without ``figures`` (a sweep's run: 30 % of the time of the tour goes to the figure log) there is no
+    without ``figures`` (a sweep's run: the figure log takes 19 % of the CPU of the streamed tour) there is no
     figure log, and the result's ``log`` and ``figure_log`` are None. A run stopped by the integrator
     raises SimulationError with the result up to then as ``partial``, after every chunk flown went to
     ``log_sink``.
 
     Each chunk is copied out of the loop's buffer and taken (log_sink, figures) by one thread, in order,
-    while the compiled loop (which releases the GIL) flies the next one; at most PENDING_CHUNKS wait. An
-    error of log_sink or of the figures is raised here, at the next chunk or at the end."""
+    while the compiled loop (which releases the GIL) flies the next one; at most PENDING_CHUNKS wait. That
+    thread makes the copy column-major (each column contiguous: the figures read columns, and the log's
+    Arrow table wraps them without a copy), so what ``log_sink`` receives is its own: nothing changes it
+    afterwards. An error of log_sink or of the figures is raised here, at the next chunk or at the end."""
     from ..report.figure_log import FigureLog
     from ..report.metrics import LegFiguresAccumulator
 
@@ -116,6 +118,7 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
                 len(loaded.mission.legs), simulation.ticks)
 
     def take(first: int, chunk: TickLog, final: bool) -> None:
+        chunk = TickLog(chunk.columns, np.asfortranarray(chunk.data), chunk.categories)
         if log_sink is not None:
             log_sink(TickLog(chunk.columns, chunk.data[kept_rows(first, len(chunk), every, final)], chunk.categories))
         accumulator.add(chunk)
@@ -241,8 +244,10 @@ def fly_to_folder(loaded: LoadedMission, out_dir: Path | OutputFolder, *, csv: b
     integrator raises SimulationError after writing what was flown (summary.json with ``complete`` false);
     a run killed leaves every part written before (and no summary.json). ``dispersed`` (the values a
     sweep's dispersion drew for this run) is recorded in summary.json."""
-    return _write_outputs(loaded, out_dir, lambda writer: fly_streamed(loaded, log_sink=writer.append,
-                                                                       settings=settings),
+    def fill_log(writer: LogPartWriter) -> MissionResult:  # fly_streamed's chunks are the sink's own: not copied
+        return fly_streamed(loaded, log_sink=lambda chunk: writer.append(chunk, copy=False), settings=settings)
+
+    return _write_outputs(loaded, out_dir, fill_log,
                           csv=csv, plots=plots, render=render, dispersed=dispersed)
 
 

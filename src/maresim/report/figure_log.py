@@ -29,8 +29,10 @@ the same log in chunks of any size gives identical arrays (the cells of a grid a
 grid of half its spacing, so thinning the rows kept at the finer spacing gives those the coarser one
 would have kept; only a path that still crosses cells on most ticks at a spacing of 10,000 km is halved
 by count instead). The state is a few fixed arrays (about 2.4 MB with the default columns and bins, plus
-two rows per leg); ``add`` is numpy over the chunk, about 0.3 ms per thousand rows (3.6 million rows,
-ten hours at 100 Hz, in about 1 s), with nothing to compile.
+two rows per leg); ``add`` is numpy over the chunk, with nothing to compile: the series are folded a row
+per column, so that every reduction runs along contiguous ticks; about 0.35 ms of CPU per thousand rows of
+a column-major chunk, 0.4 ms of a row-major one (the 600,001 ticks of the 6,000 s endurance mission in
+chunks of 30,000: 0.2 s; 0.6-0.7 s when buckets were reduced over rows).
 
 ``summary()`` gives a ``FigureSummary`` (three small TickLogs and the fix counts: picklable, to be sent
 to a figure worker), which ``maresim.report.mission_figures`` draws as it draws a whole TickLog.

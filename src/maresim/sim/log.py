@@ -55,9 +55,14 @@ class TickLog:
         return np.asarray(self.categories[name], dtype=object)[self[name].astype(np.int64)]
 
     def to_arrow(self):
-        """The log as an Arrow table: float64 columns, categorical ones as dictionary arrays of their labels.
+        """The log as an Arrow table: float64 columns, categorical ones as dictionary arrays of their labels,
+        every field declared non-nullable (a tick log has no nulls; NaN is a value): Parquet then writes
+        no definition levels, which took a third of the time of writing a part (0.50 against 0.33 us a row
+        of the 51 columns).
 
-        Built from buffers: pyarrow's converters import pandas (half a second of a command's start-up)."""
+        Built from buffers: pyarrow's converters import pandas (half a second of a command's start-up). A
+        float column that is contiguous (one log row, or a column-major log) is wrapped, not copied: the
+        table is then a view of ``data``."""
         import pyarrow as pa
 
         rows = len(self)
@@ -70,7 +75,8 @@ class TickLog:
             else:
                 arrays.append(pa.Array.from_buffers(pa.float64(), rows, [None, pa.py_buffer(
                     np.ascontiguousarray(self.data[:, i]))]))
-        return pa.Table.from_arrays(arrays, names=list(self.columns))
+        return pa.Table.from_arrays(arrays, schema=pa.schema(
+            [pa.field(name, array.type, nullable=False) for name, array in zip(self.columns, arrays)]))
 
     def write_parquet(self, target: Path | BinaryIO, metadata: Mapping[str, str] | None = None) -> None:
         """Write the log as Parquet to a path or an open binary file (see maresim.output_folder), with
