@@ -7,7 +7,7 @@ import math
 from ..model.state import State
 from ..validation import Real
 from ..validation import record as _record
-from .contract import READING, NonNegative, SensorKind, Setup
+from .contract import READING, NonNegative, SensorKind, Setup, instrument_setup
 
 
 @_record
@@ -19,11 +19,9 @@ class AttitudeSensor:
 
 
 def configure(mission, duration: float, period: float) -> Setup | None:
-    """None when every instrument is exact; the error in degrees, turned into radians (the scale)."""
-    sensors = mission.sensors
-    if sensors.instruments_exact:
-        return None
-    return Setup(sigma=sensors.attitude.sigma_deg, bias=sensors.attitude.bias_deg, scale=math.pi / 180.0)
+    """The error in degrees, turned into radians (the scale)."""
+    attitude = mission.sensors.attitude
+    return instrument_setup(mission, attitude.sigma_deg, attitude.bias_deg, math.pi / 180.0)
 
 
 SENSOR = SensorKind(name="attitude", description="roll, pitch and yaw (rad)", record=AttitudeSensor,

@@ -67,6 +67,13 @@ class Setup:
     outages: tuple[tuple[float, float], ...] = ()
 
 
+def instrument_setup(mission, sigma: float, bias: float, scale: float = 1.0) -> Setup | None:
+    """The Setup of an instrument read every tick (depth, attitude, rates) with this error, in its mission units
+    times ``scale`` (SI): None when every instrument is exact (maresim.sensing.records.Sensors.instruments_exact:
+    the instruments are drawn all together, or not at all)."""
+    return None if mission.sensors.instruments_exact else Setup(sigma=sigma, bias=bias, scale=scale)
+
+
 @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
 class SensorKind:
     """One kind of sensor: ``name`` (its random stream's name too), the ``record`` of the mission file that sets

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..model.state import State
 from ..validation import Real
 from ..validation import record as _record
-from .contract import READING, NonNegative, SensorKind, Setup
+from .contract import READING, NonNegative, SensorKind, Setup, instrument_setup
 
 
 @_record
@@ -17,9 +17,8 @@ class DepthSensor:
 
 
 def configure(mission, duration: float, period: float) -> Setup | None:
-    """None when every instrument is exact (maresim.sensing.records.Sensors.instruments_exact)."""
-    sensors = mission.sensors
-    return None if sensors.instruments_exact else Setup(sigma=sensors.depth.sigma, bias=sensors.depth.bias)
+    """The error in metres."""
+    return instrument_setup(mission, mission.sensors.depth.sigma, mission.sensors.depth.bias)
 
 
 SENSOR = SensorKind(name="depth", description="depth (m)", record=DepthSensor, units=("m",), measures=State.Z,

@@ -7,7 +7,7 @@ import math
 from ..model.state import State
 from ..validation import Real
 from ..validation import record as _record
-from .contract import READING, NonNegative, SensorKind, Setup
+from .contract import READING, NonNegative, SensorKind, Setup, instrument_setup
 
 
 @_record
@@ -19,11 +19,9 @@ class RateSensor:
 
 
 def configure(mission, duration: float, period: float) -> Setup | None:
-    """None when every instrument is exact; the error in deg/s, turned into rad/s (the scale)."""
-    sensors = mission.sensors
-    if sensors.instruments_exact:
-        return None
-    return Setup(sigma=sensors.rates.sigma_deg_s, bias=sensors.rates.bias_deg_s, scale=math.pi / 180.0)
+    """The error in deg/s, turned into rad/s (the scale)."""
+    rates = mission.sensors.rates
+    return instrument_setup(mission, rates.sigma_deg_s, rates.bias_deg_s, math.pi / 180.0)
 
 
 SENSOR = SensorKind(name="rates", description="angular rates p, q, r (rad/s)", record=RateSensor,
