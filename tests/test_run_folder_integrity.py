@@ -211,7 +211,9 @@ def test_a_run_killed_in_its_first_milliseconds_leaves_one_run(flown, cli_server
     """`maresim run --seed 2` into a folder holding the whole run of seed 1, SIGKILLed at random times
     (seeded) within 40 ms of its first change to the folder (summary.json gone): after each kill the
     folder's files carry one seed and one run id, and the next run into it is whole. Planted: the old
-    log's parts removed after the new mission.toml was written (caught at some of the kills). Each run is a
+    log's parts left in place by clear_run (the new run's files beside them: caught). Not caught, and not
+    claimed: the old log removed just after the new mission.toml is written, a window of microseconds that
+    none of the 8 kills hits (checked on this file and on its version before forked_cli.py). Each run is a
     process forked from a warm server (forked_cli.py): it starts in milliseconds instead of 1-2 s of CPU."""
     run, _, mission = flown
     folder = tmp_path / "run"

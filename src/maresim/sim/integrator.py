@@ -80,13 +80,13 @@ def stop_error(status: int, index: int, time: float, last_state: np.ndarray, set
         name, what = STATE_NAMES[index], STATE_DESCRIPTIONS[index]
         return DivergedStateError(
             f"{head}: the state diverged: {name} ({what}) jumped from {last_state[index]:.6g} within one plant "
-            f"step of {settings.step:g} s and threw the pitch from {math.degrees(last_state[4]):.2f} deg past "
+            f"step of {settings.step:g} s and threw the pitch from {math.degrees(last_state[State.THETA]):.2f} deg past "
             f"+-{limit:g} deg (a vehicle whose mass or inertia is far too small for its forces does this). {kept}",
             time=time, partial=partial,
         )
     if status == PITCH_SINGULAR:
         return PitchSingularityError(
-            f"{head}: pitch left the range +-{limit:g} deg (last value {math.degrees(last_state[4]):.2f} deg), "
+            f"{head}: pitch left the range +-{limit:g} deg (last value {math.degrees(last_state[State.THETA]):.2f} deg), "
             f"where the zyx Euler-angle rates become singular (margin {settings.pitch_margin_deg:g} deg). {kept}",
             time=time, partial=partial,
         )
