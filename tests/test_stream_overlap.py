@@ -60,6 +60,37 @@ def test_an_error_of_the_sink_reaches_the_caller(tmp_path):
     assert 2 <= len(calls) <= 4  # the failing chunk, and at most PENDING_CHUNKS after it
 
 
+def test_a_run_interrupted_after_its_chunks_still_hands_every_chunk_flown_to_the_sink(tmp_path, monkeypatch):
+    """The loop interrupted (KeyboardInterrupt, as Ctrl-C) right after its third chunk, with a slow sink so that
+    chunks still wait for the thread: the interrupt reaches the caller, and the sink has received all three
+    chunks, the rows of the same mission flown in memory. Planted and caught: the pool shut down with its
+    waiting chunks cancelled (the sink had two chunks of three)."""
+    from maresim.flight.simulation import Simulation
+
+    loaded = load_mission(_mission(tmp_path, 1800.0))
+    whole = fly(loaded).log.data
+    real_chunks = Simulation.chunks
+
+    def interrupted(self):
+        for count, item in enumerate(real_chunks(self), 1):
+            yield item
+            if count == 3:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(Simulation, "chunks", interrupted)
+    kept: list[TickLog] = []
+
+    def slow_sink(chunk: TickLog) -> None:
+        threading.Event().wait(0.3)
+        kept.append(chunk)
+
+    with pytest.raises(KeyboardInterrupt):
+        fly_streamed(loaded, log_sink=slow_sink, figures=False)
+    assert len(kept) == 3
+    rows = np.concatenate([chunk.data for chunk in kept])
+    np.testing.assert_array_equal(rows, whole[:len(rows)])
+
+
 @pytest.mark.parametrize("order", ["F", "C1"])
 def test_rows_appended_are_written_as_they_were_when_appended(tmp_path, monkeypatch, order):
     """LogPartWriter.append copies what it is given: rows whose columns are contiguous (a column-major

@@ -127,16 +127,28 @@ def fly_streamed(loaded: LoadedMission, *, log_sink: Callable[[TickLog], object]
 
     pool = ThreadPoolExecutor(1, thread_name_prefix="maresim-chunks")
     pending: collections.deque[Future] = collections.deque()
+    taking_failed = False
+
+    def settle(future: Future) -> None:
+        nonlocal taking_failed
+        try:
+            future.result()
+        except BaseException:
+            taking_failed = True
+            raise
+
     try:
         for first, chunk in simulation.chunks():
             while len(pending) >= PENDING_CHUNKS:
-                pending.popleft().result()
+                settle(pending.popleft())
             pending.append(pool.submit(take, first, TickLog(chunk.columns, np.array(chunk.data), chunk.categories),
                                        simulation.done))
         while pending:
-            pending.popleft().result()
+            settle(pending.popleft())
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        # the loop stopped (an interrupt, an error) with chunks flown and not taken yet: they are still taken, so
+        # that what was flown reaches log_sink; after an error of the taking itself the rest is dropped
+        pool.shutdown(wait=True, cancel_futures=taking_failed)
     drawn = figure_log.summary() if figure_log is not None else None
     return result_of(simulation, log=drawn.plan if drawn is not None else None, figure_log=drawn,
                      leg_figures=LegFigures(accumulator))
