@@ -11,6 +11,8 @@ list; run_ticks and start_run are generated from it (RUN_TICKS_SOURCE is what co
 
 from __future__ import annotations
 
+import ast
+
 import numpy as np
 
 from ..compiled import kernel, released_kernel, view
@@ -268,12 +270,10 @@ LOOP_SIZE = len(Loop)
 
 
 def _bound_names(prologue: str) -> tuple[str, ...]:
-    """The names a prologue binds (the left of its top-level assignments)."""
-    names = []
-    for line in prologue.splitlines():
-        if " = " in line and not line.startswith(" ") and not line.startswith("run["):
-            names += [name.strip() for name in line.split(" = ")[0].split(",")]
-    return tuple(names)
+    """The names a prologue binds at its top level (the targets of its assignments, in order)."""
+    targets = [target for node in ast.parse(prologue).body if isinstance(node, ast.Assign) for target in node.targets]
+    return tuple(name.id for target in targets for name in (target.elts if isinstance(target, ast.Tuple) else (target,))
+                 if isinstance(name, ast.Name))
 
 
 _VECTOR_LINES = [f"{field.name.lower()} = view(run, Run.{field.name}, {field.width})" for field in _SHARED_VECTORS]
