@@ -18,6 +18,7 @@ from ..model.current import CurrentProfile
 from ..model.packed import VehicleParams, pack_vehicle
 from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
 from ..model.state import State
+from ..model.thrusters import saturate
 from ..model.vehicle import THRUSTER_NAMES, Vehicle
 from .integrator import FINISHED, RUNNING, PlantSettings, advance_control_period, stop_error
 from .log import TickLog
@@ -95,6 +96,47 @@ def _fly_schedule(state, commands, efficiency, step, steps, current_times, curre
             return tick + 2, status, index, stop_time
     _write_row(log, ticks, ticks * period, state, commands[ticks - 1], efficiency[ticks - 1], params)
     return ticks + 1, FINISHED, -1, ticks * period
+
+
+@kernel
+def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_time, commands, efficiency, step,
+                steps, current_times, current_velocities, vehicles, vehicle_of, pitch_limit, states, stops):
+    """Fly each window of a multiple-shooting replay (maresim.trials.replay), one after another.
+
+    Window ``w`` flies the packed vehicle ``vehicles[vehicle_of[w]]``. It starts at time ``start_time[w]``
+    from ``starts[w]`` (a full state vector), its thrust state carried over from the end of window ``w - 1``
+    where ``carry_thrust[w]`` (the thrusters' lag depends on the commands alone), else ``starts[w]``'s clipped
+    to each thruster's limit; it flies the commands of ticks ``first_tick[w]`` ... ``+ tick_count[w] - 1``
+    (held over each control period of ``steps`` plant steps, each thruster's force times ``efficiency``
+    (4,)). Its states at the ``tick_count[w] + 1`` tick times go into ``states`` rows ``first_row[w]`` on. A
+    window the integrator stops holds its last acceptable state to its end, and ``stops[w]`` = (status, state
+    index, time) says why (status RUNNING where it flew to its end); the next window flies on.
+    """
+    work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
+    saturated = np.zeros(4)
+    next_state = np.empty(STATE_SIZE)
+    state = np.empty(STATE_SIZE)
+    period = step * steps
+    for w in range(starts.shape[0]):
+        params = vehicles[vehicle_of[w]]
+        for i in range(State.THRUST_PORT):
+            state[i] = starts[w, i]
+        if not carry_thrust[w]:
+            saturate(starts[w, State.THRUST_PORT:], params, saturated)
+            for k in range(4):
+                state[State.THRUST_PORT + k] = saturated[k]
+        row = first_row[w]
+        states[row, :] = state
+        stops[w, 0], stops[w, 1], stops[w, 2] = RUNNING, -1.0, 0.0
+        for k in range(tick_count[w]):
+            t = start_time[w] + k * period
+            if stops[w, 0] == RUNNING:
+                status, index, j = advance_control_period(t, state, commands[first_tick[w] + k], efficiency, step,
+                                                          steps, current_times, current_velocities, params,
+                                                          pitch_limit, saturated, work, next_state)
+                if status != RUNNING:
+                    stops[w, 0], stops[w, 1], stops[w, 2] = status, index, t + j * step
+            states[row + k + 1, :] = state
 
 
 def run_thrust_schedule(
