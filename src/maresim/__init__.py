@@ -23,9 +23,11 @@ if TYPE_CHECKING:
     from .api import (
         FlightResult, Gains, Simulation, Vehicle, fly, load_gains, load_mission, load_vehicle, open_run, run,
     )
+    from .api import Comparison, compare
 
 _API = ("FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
-        "open_run", "run")
+        "open_run", "run",
+        "Comparison", "compare")
 
 
 def __getattr__(name: str) -> Any:

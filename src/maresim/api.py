@@ -29,6 +29,7 @@ from .sim.log_units import LOG_UNITS
 from .flight.log_parts import StoredLog, column_names
 from .flight.simulation import Simulation as _Simulation
 from .sim.log import TickLog
+from .trials.compare import Comparison, compare
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -453,4 +454,5 @@ def _frame(log) -> pd.DataFrame:
 
 
 __all__ = ["FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
-           "open_run", "run"]
+           "open_run", "run",
+           "Comparison", "compare"]

@@ -1,4 +1,4 @@
-"""The command line: run, export, validate, sweep, reproduce, openloop and bench. Thin: parse, call the library,
+"""The command line: run, export, validate, sweep, reproduce, openloop, bench and compare. Thin: parse, call the library,
 print, and choose the exit status."""
 
 from __future__ import annotations
@@ -587,6 +587,58 @@ def bench(
                    + (f" --sweep-runs {sweep_runs}" if sweep_runs else ""))
         write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
         _echo(f"wrote the benchmark table into {readme}")
+
+
+@app.command("compare")
+def compare_trials(
+    trials: list[Path] = typer.Argument(..., help="The trials' logs: maresim run folders or logs, CSV or Parquet "
+                                                  "files (with --columns), IMC logs (Data.lsf)."),
+    vehicle: str = typer.Option(..., "--vehicle", help="The vehicle compared: a built-in name or a vehicle file."),
+    columns: Path = typer.Option(None, "--columns", help="A column map (TOML) for the logs (docs/trials.md)."),
+    window: float = typer.Option(20.0, "--window", help="Restart from the measured state every S seconds."),
+    current: str = typer.Option(None, "--current", help="A constant current X,Y,Z (m/s, north, east, down); "
+                                                        "default: estimated from each trial's x, y."),
+    out: Path = typer.Option(Path("runs/compare"), "--out", help="Folder for compare.json and compare.png."),
+) -> None:
+    """Replay each trial's logged thrust through the vehicle (multiple shooting from the measured state) and
+    write the fit of every channel (compare.json) and the overlay (compare.png)."""
+    from .trials.compare import ALL_TRIALS, compare
+
+    try:
+        given = None
+        if current is not None:
+            try:
+                given = tuple(float(part) for part in current.split(","))
+            except ValueError:
+                given = ()
+            if len(given) != 3:
+                raise InputError([f"--current = {current!r}: expected three numbers X,Y,Z in m/s (north, east, down), "
+                                  f"e.g. 0.1,-0.2,0"])
+        comparison = compare(trials, vehicle, window=window, current=given, columns=columns)
+        written = comparison.save(out)
+    except InputError as exc:
+        _fail(exc, 2)
+    except (SimulationError, WriteError) as exc:
+        _fail(exc, 1)
+    units = comparison.figures.attrs["units"]
+    shown = comparison.figures if len(comparison.problem.trials) > 1 else \
+        comparison.figures[comparison.figures["trial"] != ALL_TRIALS]
+    width = max(len(str(name)) for name in shown["trial"])
+    _echo(f"{'trial':{width}s}  channel  {'rmse':>18s}  {'fit %':>8s}  samples")
+    for row in shown.itertuples():
+        fit = f"{row.fit_percent:8.2f}" if row.fit_percent == row.fit_percent else f"{'-':>8s}"
+        _echo(f"{_shown(row.trial):{width}s}  {row.channel:7s}  {row.rmse:12.4g} {units[row.channel]:5s}  {fit}  "
+              f"{row.samples}")
+    problem = comparison.problem
+    for name in problem.trials:
+        x, y, z = comparison.current[name]
+        how = "estimated" if problem.current is None else "given"
+        lacking = f"; not measured (start at 0): {', '.join(problem.missing[name])}" if problem.missing[name] else ""
+        _echo(f"{_shown(name)}: {problem.thrust_source[name]} thrust, {len(problem.window_starts[name])} windows of "
+              f"{problem.window:g} s, current {how} ({x:.3f}, {y:.3f}, {z:.3f}) m/s{lacking}")
+    for message in comparison.stopped:
+        _echo(f"stopped: {message}", err=True)
+    _echo(f"wrote {', '.join(path.name for path in written)} into {_shown(out)}")
 
 
 def main() -> None:

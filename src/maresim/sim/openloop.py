@@ -99,15 +99,16 @@ def _fly_schedule(state, commands, efficiency, step, steps, current_times, curre
 
 
 @kernel
-def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_time, commands, efficiency, step,
-                steps, current_times, current_velocities, vehicles, vehicle_of, pitch_limit, states, stops):
+def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_time, commands, efficiency, step_of,
+                steps_of, current_times, current_velocities, vehicles, vehicle_of, pitch_limit, states, stops):
     """Fly each window of a multiple-shooting replay (maresim.trials.replay), one after another.
 
-    Window ``w`` flies the packed vehicle ``vehicles[vehicle_of[w]]``. It starts at time ``start_time[w]``
+    Window ``w`` flies the packed vehicle ``vehicles[vehicle_of[w]]`` in control periods of ``steps_of[w]``
+    RK4 steps of ``step_of[w]`` seconds. It starts at time ``start_time[w]``
     from ``starts[w]`` (a full state vector), its thrust state carried over from the end of window ``w - 1``
     where ``carry_thrust[w]`` (the thrusters' lag depends on the commands alone), else ``starts[w]``'s clipped
     to each thruster's limit; it flies the commands of ticks ``first_tick[w]`` ... ``+ tick_count[w] - 1``
-    (held over each control period of ``steps`` plant steps, each thruster's force times ``efficiency``
+    (held over each control period, each thruster's force times ``efficiency``
     (4,)). Its states at the ``tick_count[w] + 1`` tick times go into ``states`` rows ``first_row[w]`` on. A
     window the integrator stops holds its last acceptable state to its end, and ``stops[w]`` = (status, state
     index, time) says why (status RUNNING where it flew to its end); the next window flies on.
@@ -116,9 +117,10 @@ def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_t
     saturated = np.zeros(4)
     next_state = np.empty(STATE_SIZE)
     state = np.empty(STATE_SIZE)
-    period = step * steps
     for w in range(starts.shape[0]):
         params = vehicles[vehicle_of[w]]
+        step, steps = step_of[w], steps_of[w]
+        period = step * steps
         for i in range(State.THRUST_PORT):
             state[i] = starts[w, i]
         if not carry_thrust[w]:

@@ -14,8 +14,8 @@ The rules, one by one (docs/trials.md, "Comparing with the model"):
   (then flown with the lag turned off: the log's force already went through it); each thruster's samples
   held from one to the next (its own times), from the time every thruster has a first sample to the last
   thrust sample;
-- control period: the median interval of the thrust samples (or ``control_period``), flown in RK4 steps of at
-  most maresim's plant step;
+- control period: the median interval of the trial's thrust samples (or ``control_period``), flown in RK4
+  steps of at most maresim's plant step, a whole number of them per period (``ReplayProblem.settings``);
 - the start state of a window: every state channel the trial has, interpolated (linearly, psi unwrapped) at
   the window's start from its own samples (held beyond its first and last); a channel the trial lacks starts
   at 0 and is not compared; the thrusters' state is carried from window to window (it depends on the
@@ -97,7 +97,7 @@ class ReplayProblem:
     thrust_source: dict[str, str]
     missing: dict[str, tuple[str, ...]]
     current: tuple[float, float, float] | None
-    settings: PlantSettings
+    settings: dict[str, PlantSettings]
     # the compiled call's inputs
     _starts: np.ndarray = dataclasses.field(repr=False)
     _carry: np.ndarray = dataclasses.field(repr=False)
@@ -108,6 +108,8 @@ class ReplayProblem:
     _commands: np.ndarray = dataclasses.field(repr=False)
     _window_trial: np.ndarray = dataclasses.field(repr=False)
     _vehicle_of: np.ndarray = dataclasses.field(repr=False)  # 1 where the window flies delivered thrust (no lag)
+    _step: np.ndarray = dataclasses.field(repr=False)  # each window's RK4 step (s) and steps per control period
+    _steps: np.ndarray = dataclasses.field(repr=False)
     # each measured sample: the state row before it, its weight on the next row, its state slot, its drift time
     _row: np.ndarray = dataclasses.field(repr=False)
     _weight: np.ndarray = dataclasses.field(repr=False)
@@ -118,8 +120,8 @@ class ReplayProblem:
     def of(cls, trials: Sequence[Trial], *, window: float = DEFAULT_WINDOW, current=None,
            control_period: float | None = None, channels: Sequence[str] | None = None) -> "ReplayProblem":
         """The replay of ``trials`` in windows of ``window`` s; ``current`` a constant (x, y, z) m/s or None
-        (estimated); ``control_period`` the hold of the thrust (default: the median interval of the trial's
-        thrust samples, each trial its own); ``channels`` those compared (default: every channel of
+        (estimated); ``control_period`` the hold of the thrust (default: each trial's own, the median interval of its
+        thrust samples); ``channels`` those compared (default: every channel of
         REPLAY_CHANNELS some trial has). Bad input raises InputError naming the trial, the key and the value."""
         trials = tuple(trials)
         if not trials:
@@ -147,14 +149,9 @@ class ReplayProblem:
             raise InputError([f"trials {', '.join(names)}: none has a channel to compare; expected some of "
                               f"{', '.join(REPLAY_CHANNELS)}"])
         builder = _Builder(channels, window)
-        periods = set()
         for trial in trials:
-            periods.add(builder.add(trial, control_period))
-        if len(periods) > 1:
-            shown = ", ".join(f"{name}: {period:g} s" for name, period in zip(names, builder.periods))
-            raise InputError([f"trials: their thrust is sampled at different periods ({shown}); expected one period "
-                              f"(control_period=...)"])
-        return builder.problem(trials, current, periods.pop())
+            builder.add(trial, control_period)
+        return builder.problem(current)
 
     def replay(self, params: np.ndarray, thrust_gain: np.ndarray | None = None, *, strict: bool = True) -> Replay:
         """Fly every window of every trial through the packed vehicle ``params`` (with ``thrust_gain``, (4,),
@@ -169,14 +166,13 @@ class ReplayProblem:
         if gain.shape != (4,):
             raise InputError([f"thrust_gain: shape {gain.shape}; expected one factor per thruster (4,): "
                               f"{', '.join(THRUSTER_NAMES)}"])
-        settings = self.settings
         flown = CurrentProfile.constant(self.current or (0.0, 0.0, 0.0))
         states = np.empty((int(self._first_row[-1] + self._tick_count[-1] + 1), _STATE_WIDTH))
         stops = np.empty((len(self._starts), 3))
         vehicles = np.stack([params, _without_lag(params)])
         fly_windows(self._starts, self._carry, self._first_tick, self._tick_count, self._first_row, self._start_time,
-                    self._commands, gain, settings.step, settings.steps_per_tick, flown.times, flown.velocities,
-                    vehicles, self._vehicle_of, settings.pitch_limit, states, stops)
+                    self._commands, gain, self._step, self._steps, flown.times, flown.velocities, vehicles,
+                    self._vehicle_of, PlantSettings().pitch_limit, states, stops)
         simulated = (1.0 - self._weight) * states[self._row, self._slot] \
             + self._weight * states[self._row + 1, self._slot]
         drift = np.zeros((len(self.trials), 3))
@@ -234,7 +230,7 @@ class ReplayProblem:
             number = int(np.sum(self._window_trial[:w] == self._window_trial[w]))
             status, index, time = int(stops[w, 0]), int(stops[w, 1]), float(stops[w, 2])
             last = states[self._first_row[w] + self._tick_count[w]]  # held from the stop to the window's end
-            error = stop_error(status, max(index, 0), time, last, self.settings)
+            error = stop_error(status, max(index, 0), time, last, self.settings[name])
             where = f"trial {name!r}, window {number} (from t = {self._start_time[w]:.3f} s)"
             if strict:
                 raise type(error)(f"{where}: {error}", time=time)
@@ -295,7 +291,7 @@ class _Builder:
 
     def __init__(self, channels: tuple[str, ...], window: float) -> None:
         self.channels, self.window = channels, window
-        self.periods: list[float] = []
+        self.settings: dict[str, PlantSettings] = {}
         self.names: list[str] = []
         self.starts, self.carry, self.first_tick, self.tick_count, self.first_row = [], [], [], [], []
         self.start_time, self.window_trial, self.commands = [], [], []
@@ -306,7 +302,7 @@ class _Builder:
         self.missing: dict[str, tuple[str, ...]] = {}
         self.ticks = self.rows = self.samples = 0
 
-    def add(self, trial: Trial, control_period: float | None) -> float:
+    def add(self, trial: Trial, control_period: float | None) -> None:
         where = f"trial {trial.name!r} ({trial.source.path})"
         source, columns = thrust_channels(trial)
         thrust = [trial.samples(name) for name in columns]
@@ -382,28 +378,31 @@ class _Builder:
             self.since.append(t - window_times[window])
         self.ticks += ticks
         self.names.append(trial.name)
-        self.periods.append(period)
+        self.settings[trial.name] = plant_settings(period)
         self.window_starts[trial.name] = window_times
         self.thrust_source[trial.name] = source
         self.missing[trial.name] = tuple(name for name in REPLAY_CHANNELS if name not in own)
-        return period
 
-    def problem(self, trials: tuple[Trial, ...], current, period: float) -> ReplayProblem:
+    def problem(self, current) -> ReplayProblem:
         def joined(parts, dtype=float):
             return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+        window_trial = joined(self.window_trial, np.int64)
+        settings = [self.settings[name] for name in self.names]
 
         return ReplayProblem(
             trials=tuple(self.names), channels=self.channels, measured=joined(self.measured),
             times=joined(self.times), blocks=self.blocks, window=float(self.window),
             window_starts=self.window_starts, thrust_source=self.thrust_source, missing=self.missing,
-            current=current, settings=plant_settings(period),
+            current=current, settings=self.settings,
             _starts=np.concatenate(self.starts), _carry=np.concatenate(self.carry),
             _first_tick=joined(self.first_tick, np.int64), _tick_count=joined(self.tick_count, np.int64),
             _first_row=np.asarray(self.first_row, np.int64), _start_time=joined(self.start_time),
             _commands=np.ascontiguousarray(np.concatenate(self.commands)),
-            _window_trial=joined(self.window_trial, np.int64),
-            _vehicle_of=np.array([self.thrust_source[self.names[t]] == DELIVERED
-                                  for t in joined(self.window_trial, np.int64)], dtype=np.int64),
+            _window_trial=window_trial,
+            _vehicle_of=np.array([self.thrust_source[self.names[t]] == DELIVERED for t in window_trial], np.int64),
+            _step=np.array([settings[t].step for t in window_trial]),
+            _steps=np.array([settings[t].steps_per_tick for t in window_trial], np.int64),
             _row=joined(self.row, np.int64), _weight=joined(self.weight), _slot=joined(self.slot, np.int64),
             _since_start=joined(self.since),
         )
