@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..model.state import POSE_AND_VELOCITY, STATE_NAMES
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import load_vehicle
 from .equation_error import Smoothed, first_estimate
@@ -39,6 +40,15 @@ from .uncertainty import Uncertainty, uncertainty_of
 _ZERO_SCALE = {"m": 0.01, "N": 1.0, "1": 1.0}
 #: Relative step of the Jacobian's central differences at the optimum (in units of each parameter's size).
 JACOBIAN_STEP = 1e-4
+#: The channels fitted by default: the state's but the position (x, y).
+FITTED_CHANNELS = tuple(name for name in POSE_AND_VELOCITY if name not in ("x", "y"))
+#: Step of a window start's offset in the Jacobian (in units of its channel's noise); iterations of a pass.
+START_STEP = 1e-2
+MAX_ITERATIONS = 30
+#: Relative tolerance of least_squares (ftol, xtol); Gauss-Newton iterations of the starts at one x, and the
+#: relative decrease of the cost below which they stop.
+TOLERANCE = 1e-6
+START_ITERATIONS, START_TOLERANCE = 4, 1e-6
 #: Passes of the output error: noise from the start's residuals, then from the first optimum's.
 PASSES = 2
 
@@ -110,29 +120,33 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
     lower, upper = bounds_for(parameters, base)
     scale = np.array([abs(value) if value != 0.0 else _ZERO_SCALE.get(entry.unit, 1.0)
                       for entry, value in zip(parameters, initial)])
+    if channels is None:
+        channels = _channels_of(trial_list)
     problem = ReplayProblem.of(trial_list, window=window, current=current, channels=channels)
-    model = _Model(problem, base, parameters, initial, scale)
+    model = _Model(problem, base, parameters, scale)
     smoothed = Smoothed(trial_list, base)
-    if len(smoothed):
-        guess = first_estimate(smoothed, base, parameters, initial, (lower, upper), scale)
-    else:
-        guess = initial.copy()
+    guess = first_estimate(smoothed, base, parameters, initial, (lower, upper), scale) if len(smoothed) \
+        else initial.copy()
     x_lower, x_upper = lower / scale, upper / scale
-    start_x = np.clip(guess / scale, x_lower, x_upper)
-    initial_x = initial / scale
+    initial_x, guess_x = initial / scale, np.clip(guess / scale, x_lower, x_upper)
+    noise = model.noise_of(model.difference(initial_x, model.offsets))
+    model.start_scale = noise.copy()  # a start's offset in units of its channel's noise (fixed from here on)
+    noise = model.noise_of(model.weighted(initial_x, noise) * noise[model.channel_of])
     # the better start of the two: the vehicle's values or the equation error's
-    costs = [float(np.sum(model.weighted(x, model.noise(initial_x)) ** 2)) for x in (initial_x, start_x)]
-    x = start_x if costs[1] <= costs[0] else initial_x
-    noise = model.noise(x)
+    x = min((guess_x, initial_x), key=lambda point: float(np.sum(model.weighted(point, noise) ** 2)))
     for _ in range(PASSES):
-        result = least_squares(model.weighted, x, args=(noise,), bounds=(x_lower, x_upper), method="trf",
-                               x_scale=1.0, diff_step=JACOBIAN_STEP * 10, max_nfev=60 * (len(names) + 1))
+        result = least_squares(model.weighted, x, jac=lambda point, sigma: model.jacobian(point, sigma, x_upper),
+                               args=(noise,), bounds=(x_lower, x_upper), method="trf", x_scale=1.0,
+                               ftol=TOLERANCE, xtol=TOLERANCE, max_nfev=MAX_ITERATIONS)
         x = result.x
-        noise = model.noise(x)
+        noise = model.noise_of(model.weighted(x, noise) * noise[model.channel_of])
     residual = model.weighted(x, noise)
-    jacobian = model.jacobian(x, noise, x_lower, x_upper)
+    jacobian = model.jacobian(x, noise, x_upper)
     estimate = x * scale
-    found = uncertainty_of(names, estimate, initial, scale, jacobian, residual, model.clusters)
+    found = uncertainty_of(names, estimate, initial, scale, jacobian, residual, model.window_of,
+                           nuisance=model.offsets.size)
+    fit_after = model.fits(x, noise)
+    fit_before = model.fits(initial_x, noise)
     values = dict(zip(names, estimate))
     identified = with_values(base, values, source=f"{base.name} identified")
     gains = {name: float(values[name]) for name in names if name.startswith("thrust_gain.")}
@@ -141,10 +155,21 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
         parameters=frame, flagged=found.flagged, correlation=pd.DataFrame(found.correlation, index=names,
                                                                           columns=names),
         condition=found.condition, weakest=found.weakest,
-        fit_before=model.fits(initial_x), fit_after=model.fits(x), vehicle=identified, initial_vehicle=base,
-        thrust_gain=gains, noise=dict(zip(problem.channels, model.channel_noise(noise))),
+        fit_before=fit_before, fit_after=fit_after, vehicle=identified, initial_vehicle=base,
+        thrust_gain=gains, noise=dict(zip(problem.channels, map(float, noise))),
         trials={trial.name: trial.source.path for trial in trial_list}, window=float(window),
         evaluations=model.evaluations, seconds=time.perf_counter() - clock, source=source)
+
+
+def _channels_of(trials: Sequence[Trial]) -> tuple[str, ...]:
+    """The channels fitted by default: every state channel the trials have but the position fixes (each window
+    fits its own start of every channel, and a fix every few seconds would only fit its start)."""
+    present = {name for trial in trials for name in trial.channels if trial.data[name].notna().any()}
+    chosen = tuple(name for name in FITTED_CHANNELS if name in present)
+    if not chosen:
+        raise InputError([f"trials {', '.join(trial.name for trial in trials)}: none has a channel to fit; expected "
+                          f"some of {', '.join(FITTED_CHANNELS)}"])
+    return chosen
 
 
 def _parameter_frame(parameters: Sequence[FreeParameter], initial, guess, estimate, found: Uncertainty) -> pd.DataFrame:
@@ -160,50 +185,61 @@ def _parameter_frame(parameters: Sequence[FreeParameter], initial, guess, estima
 
 
 class _Model:
-    """The output-error problem in the scaled parameters x = value / scale."""
+    """The output-error problem in the scaled parameters x = value / scale, with each window's start of every
+    fitted channel as a nuisance variable (true multiple shooting: the noise of a measured start is not read as
+    dynamics; a noisy start's error decays at the rate the damping sets, and fitting it would bias the damping).
+
+    The starts are projected out (variable projection): for given x, each window's starts (their offsets from
+    the measured start, in units of the channel's noise) are fitted by Gauss-Newton, window by window (a start
+    moves its own window's samples only, so one replay per channel gives every window's derivatives); the
+    residual at those starts is what least_squares sees, and its Jacobian is the parameters' columns with the
+    starts' projected out."""
 
     def __init__(self, problem: ReplayProblem, base: Vehicle, parameters: Sequence[FreeParameter],
-                 initial: np.ndarray, scale: np.ndarray) -> None:
+                 scale: np.ndarray) -> None:
         self.problem, self.base, self.scale = problem, base, scale
         self.names = [entry.name for entry in parameters]
+        self.count = len(self.names)
         self.channel_of = np.empty(len(problem.measured), np.int64)
-        self.clusters = np.empty(len(problem.measured), np.int64)
-        offset = 0
+        self.window_of = np.empty(len(problem.measured), np.int64)
+        first = dict(zip(problem.trials, np.cumsum([0] + [len(problem.window_starts[name])
+                                                          for name in problem.trials])))
         for (trial, channel), block in problem.blocks.items():
             self.channel_of[block] = problem.channels.index(channel)
             starts = problem.window_starts[trial]
             window = np.clip(np.searchsorted(starts, problem.times[block], side="left") - 1, 0, len(starts) - 1)
-            self.clusters[block] = offset + window
-            offset += len(starts)
+            self.window_of[block] = first[trial] + window
+        self.windows = int(sum(len(problem.window_starts[name]) for name in problem.trials))
+        self.slots = np.array([STATE_NAMES.index(channel) for channel in problem.channels])
+        self.start_scale = np.ones(len(self.slots))
+        self.offsets = np.zeros((self.windows, len(self.slots)))
         self.evaluations = 0
-        self._cache: tuple[bytes, np.ndarray] | None = None
+        self._packed: tuple[bytes, np.ndarray] | None = None
+        self._solved: dict[bytes, np.ndarray] = {}
 
     def values(self, x: np.ndarray) -> dict[str, float]:
         return dict(zip(self.names, np.asarray(x) * self.scale))
 
-    def difference(self, x: np.ndarray) -> np.ndarray:
-        """measured - simulated at x."""
+    def difference(self, x: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """measured - simulated at the parameters x and the starts' offsets."""
         key = np.asarray(x, float).tobytes()
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
         values = self.values(x)
-        try:
-            params = packed_with(self.base, values)
-        except InputError:  # a combination the vehicle file refuses (a mass matrix not positive definite)
-            return np.full(len(self.problem.measured), 1e3)
+        if self._packed is None or self._packed[0] != key:
+            try:
+                self._packed = (key, packed_with(self.base, values))
+            except InputError:  # a combination the vehicle file refuses (a mass matrix not positive definite)
+                return np.full(len(self.problem.measured), 1e3)
+        starts = self.problem._starts.copy()  # the measured starts, moved by the offsets fitted to them
+        starts[:, self.slots] += offsets * self.start_scale
+        shifted = dataclasses.replace(self.problem, _starts=starts)
         self.evaluations += 1
-        simulated = self.problem.replay(params, thrust_efficiency(values), strict=False).simulated
+        simulated = shifted.replay(self._packed[1], thrust_efficiency(values), strict=False).simulated
         difference = self.problem.difference(simulated)
         difference[~np.isfinite(difference)] = 1e3
-        self._cache = (key, difference)
         return difference
 
-    def channel_noise(self, noise: np.ndarray) -> np.ndarray:
-        return noise
-
-    def noise(self, x: np.ndarray) -> np.ndarray:
-        """Each channel's noise: the RMS of its residuals at x (a floor of 1e-9 of its spread)."""
-        difference = self.difference(x)
+    def noise_of(self, difference: np.ndarray) -> np.ndarray:
+        """Each channel's noise: the RMS of its residuals (a floor of 1e-9 of its spread)."""
         noise = np.empty(len(self.problem.channels))
         for k in range(len(noise)):
             chosen = difference[self.channel_of == k]
@@ -211,24 +247,76 @@ class _Model:
             noise[k] = max(float(np.sqrt(np.mean(chosen ** 2))) if chosen.size else 1.0, 1e-9 * max(spread, 1e-9))
         return noise
 
+    def start_derivatives(self, x: np.ndarray, offsets: np.ndarray, base: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """(samples x channels): each weighted residual's derivative with respect to its window's start of each
+        channel (one replay per channel: every window's start moved at once)."""
+        derivative = np.empty((len(base), len(self.slots)))
+        for c in range(len(self.slots)):
+            moved = offsets.copy()
+            moved[:, c] += START_STEP
+            derivative[:, c] = (self.difference(x, moved) / noise[self.channel_of] - base) / START_STEP
+        return derivative
+
+    def _normal(self, derivative: np.ndarray, other: np.ndarray) -> np.ndarray:
+        """Per window, sum over its samples of derivative_i outer other_i: (windows, channels, other's width)."""
+        out = np.zeros((self.windows, derivative.shape[1], other.shape[1]))
+        np.add.at(out, self.window_of, derivative[:, :, None] * other[:, None, :])
+        return out
+
+    def _solve(self, derivative: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """Per window, the least-squares solution of derivative . a = right (a window lacking a channel's samples
+        leaves that start where it is)."""
+        normal = self._normal(derivative, derivative)
+        normal += np.eye(derivative.shape[1]) * (1e-9 * np.maximum(np.trace(normal, axis1=1, axis2=2), 1e-300)
+                                                 )[:, None, None]
+        return np.linalg.solve(normal, self._normal(derivative, right))
+
+    def fitted_starts(self, x: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The starts' offsets that fit the trials best at x (Gauss-Newton from the last ones), and the weighted
+        residual there."""
+        key = np.asarray(x, float).tobytes() + noise.tobytes()
+        offsets = self._solved.get(key, self.offsets)
+        residual = self.difference(x, offsets) / noise[self.channel_of]
+        if key in self._solved:
+            return offsets, residual
+        cost = float(residual @ residual)
+        for _ in range(START_ITERATIONS):
+            derivative = self.start_derivatives(x, offsets, residual, noise)
+            step = self._solve(derivative, -residual[:, None])[:, :, 0]
+            trial = offsets + step
+            moved = self.difference(x, trial) / noise[self.channel_of]
+            moved_cost = float(moved @ moved)
+            if moved_cost >= cost:
+                break
+            offsets, residual, improvement = trial, moved, (cost - moved_cost) / max(cost, 1e-300)
+            cost = moved_cost
+            if improvement < START_TOLERANCE:
+                break
+        self._solved = {key: offsets}
+        self.offsets = offsets
+        return offsets, residual
+
     def weighted(self, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        return self.difference(x) / noise[self.channel_of]
+        return self.fitted_starts(x, noise)[1]
 
-    def jacobian(self, x: np.ndarray, noise: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-        """d(weighted residual)/dx by central differences (one-sided against a bound)."""
-        columns = []
-        for k in range(len(x)):
+    def jacobian(self, x: np.ndarray, noise: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """d(weighted residual)/dx with the starts projected out: each parameter by a forward difference
+        (backward at its upper bound) at the fitted starts, minus what refitting the starts takes up."""
+        offsets, base = self.fitted_starts(x, noise)
+        columns = np.empty((len(base), self.count))
+        for k in range(self.count):
             step = JACOBIAN_STEP * max(abs(x[k]), 1.0)
-            up, down = x.copy(), x.copy()
-            up[k] = min(x[k] + step, upper[k])
-            down[k] = max(x[k] - step, lower[k])
-            # the simulated samples are measured - difference: the derivative of the residual is minus theirs
-            columns.append((self.weighted(up, noise) - self.weighted(down, noise)) / (up[k] - down[k]))
-        return -np.column_stack(columns)
+            moved = x.copy()
+            moved[k] = x[k] + step if x[k] + step <= upper[k] else x[k] - step
+            columns[:, k] = (self.difference(moved, offsets) / noise[self.channel_of] - base) / (moved[k] - x[k])
+        derivative = self.start_derivatives(x, offsets, base, noise)
+        taken = self._solve(derivative, columns)  # (windows, channels, parameters)
+        return columns - np.einsum("ic,icp->ip", derivative, taken[self.window_of])
 
-    def fits(self, x: np.ndarray) -> dict[str, Any]:
-        """Per trial and channel: RMSE and fit % = 100 (1 - |y - y_sim| / |y - mean(y)|), as compare.json."""
-        difference = self.difference(x)
+    def fits(self, x: np.ndarray, noise: np.ndarray) -> dict[str, Any]:
+        """Per trial and channel at x (its starts fitted): RMSE and fit % = 100 (1 - |y - y_sim| / |y - mean(y)|),
+        as compare.json."""
+        difference = self.fitted_starts(x, noise)[1] * noise[self.channel_of]
         result: dict[str, Any] = {"trials": {}}
         for (trial, channel), block in self.problem.blocks.items():
             measured = self.problem.measured[block]

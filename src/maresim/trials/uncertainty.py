@@ -55,9 +55,9 @@ class Uncertainty:
 
 
 def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarray, scale: np.ndarray,
-                   jacobian: np.ndarray, residual: np.ndarray, clusters: np.ndarray) -> Uncertainty:
-    """The uncertainty of ``estimate`` (module docstring); ``jacobian`` is with respect to estimate / scale,
-    ``clusters`` the window of each residual."""
+                   jacobian: np.ndarray, residual: np.ndarray, clusters: np.ndarray, nuisance: int = 0) -> Uncertainty:
+    """The uncertainty of ``estimate`` (module docstring); ``jacobian`` is with respect to estimate / scale
+    (the nuisance variables, ``nuisance`` of them, projected out), ``clusters`` the window of each residual."""
     from scipy.stats import t as student
 
     samples, count = jacobian.shape
@@ -75,9 +75,9 @@ def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarr
         scaled = inverse @ meat @ inverse
         dof, method = len(windows) - 1, f"sandwich over {len(windows)} windows"
     else:
-        variance = float(residual @ residual) / max(samples - count, 1)
+        variance = float(residual @ residual) / max(samples - count - nuisance, 1)
         scaled = variance * inverse
-        dof, method = max(samples - count, 1), "plain (residual variance x F^-1)"
+        dof, method = max(samples - count - nuisance, 1), "plain (residual variance x F^-1)"
     covariance = scaled * np.outer(scale, scale)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     std[unseen] = math.inf
