@@ -24,10 +24,11 @@ if TYPE_CHECKING:
         FlightResult, Gains, Simulation, Vehicle, fly, load_gains, load_mission, load_vehicle, open_run, run,
     )
     from .api import Comparison, compare
+    from .api import Identification, identify
 
 _API = ("FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
         "open_run", "run",
-        "Comparison", "compare")
+        "Comparison", "compare", "Identification", "identify")
 
 
 def __getattr__(name: str) -> Any:

@@ -30,6 +30,7 @@ from .flight.log_parts import StoredLog, column_names
 from .flight.simulation import Simulation as _Simulation
 from .sim.log import TickLog
 from .trials.compare import Comparison, compare
+from .trials.identify import Identification, identify
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -455,4 +456,4 @@ def _frame(log) -> pd.DataFrame:
 
 __all__ = ["FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
            "open_run", "run",
-           "Comparison", "compare"]
+           "Comparison", "compare", "Identification", "identify"]

@@ -1,4 +1,4 @@
-"""The command line: run, export, validate, sweep, reproduce, openloop, bench and compare. Thin: parse, call the library,
+"""The command line: run, export, validate, sweep, reproduce, openloop, bench, compare and identify. Thin: parse, call the library,
 print, and choose the exit status."""
 
 from __future__ import annotations
@@ -639,6 +639,59 @@ def compare_trials(
     for message in comparison.stopped:
         _echo(f"stopped: {message}", err=True)
     _echo(f"wrote {', '.join(path.name for path in written)} into {_shown(out)}")
+
+
+@app.command("identify")
+def identify_coefficients(
+    trials: list[Path] = typer.Argument(..., help="The trials' logs: maresim run folders or logs, CSV or Parquet "
+                                                  "files (with --columns), IMC logs (Data.lsf)."),
+    vehicle: str = typer.Option(..., "--vehicle", help="The initial vehicle: a built-in name or a vehicle file."),
+    free: str = typer.Option(..., "--free", help="The coefficients to identify, comma-separated, by the vehicle "
+                                                 "file's keys: X_u,X_uu,... or damping.linear.X_u, net_buoyancy, z_g, "
+                                                 "thrust_gain.horizontal, thrust_gain.vertical (docs/trials.md)."),
+    columns: Path = typer.Option(None, "--columns", help="A column map (TOML) for the logs (docs/trials.md)."),
+    window: float = typer.Option(2.0, "--window", help="Multiple-shooting windows of S seconds (each one's start "
+                                                      "state fitted)."),
+    current: str = typer.Option(None, "--current", help="A constant current X,Y,Z (m/s, north, east, down); "
+                                                        "default: estimated from each trial's x, y."),
+    out: Path = typer.Option(Path("runs/identify"), "--out", help="Folder for vehicle.toml, identify.json and "
+                                                                  "identify.png."),
+) -> None:
+    """Identify the free coefficients of the vehicle from the trials (equation error, then output error by
+    multiple shooting), with their 95 % intervals and what the trials cannot determine; write the identified
+    vehicle file, identify.json and identify.png."""
+    from .trials.identify import identify
+
+    try:
+        given = None
+        if current is not None:
+            try:
+                given = tuple(float(part) for part in current.split(","))
+            except ValueError:
+                given = ()
+            if len(given) != 3:
+                raise InputError([f"--current = {current!r}: expected three numbers X,Y,Z in m/s (north, east, down), "
+                                  f"e.g. 0.1,-0.2,0"])
+        names = [name.strip() for name in free.split(",") if name.strip()]
+        found = identify(trials, vehicle, names, window=window, columns=columns, current=given)
+        written = found.save(out)
+    except InputError as exc:
+        _fail(exc, 2)
+    except (SimulationError, WriteError) as exc:
+        _fail(exc, 1)
+    frame = found.parameters
+    width = max(len(name) for name in frame.index)
+    _echo(f"{'parameter':{width}s}  {'initial':>11s}  {'estimate':>11s}  {'95 % interval':>25s}  unit")
+    for name, row in frame.iterrows():
+        flag = "  FLAGGED" if row.flagged else ""
+        _echo(f"{name:{width}s}  {row.initial:11.5g}  {row.estimate:11.5g}  "
+              f"[{row.ci95_low:11.5g}, {row.ci95_high:11.5g}]  {row.unit}{flag}")
+    for group in found.flagged:
+        combos = "; ".join(f"{item['combination']} = {item['estimate']:.4g} +- {item['std']:.2g}"
+                           for item in group["determined"]) or "no combination of them"
+        _echo(f"flagged {', '.join(group['parameters'])}: {group['why']}; the trials determine {combos}")
+    _echo(f"condition number of the normalised information matrix: {found.condition:.3g}")
+    _echo(f"wrote {', '.join(_shown(path) for path in written)} ({found.seconds:.1f} s, {found.evaluations} replays)")
 
 
 def main() -> None:

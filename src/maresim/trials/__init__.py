@@ -3,15 +3,18 @@
 ``maresim.trials.read(path, columns=None)`` reads maresim's run folders and logs, any CSV or Parquet file
 (named as maresim's log, or through a column map: :mod:`.column_map`) and LSTS IMC logs (:mod:`.imc`), and
 returns a :class:`Trial`. ``maresim.trials.compare(trials, vehicle)`` replays trials through a vehicle and
-gives how well each channel fits (:mod:`.compare`, on the multiple-shooting replay of :mod:`.replay`).
+gives how well each channel fits (:mod:`.compare`, on the multiple-shooting replay of :mod:`.replay`);
+``maresim.trials.identify(trials, vehicle, free)`` identifies the free coefficients with their uncertainty and
+what the trials cannot determine (:mod:`.identify`).
 """
 
 from __future__ import annotations
 
 from .column_map import ColumnMap, load_column_map
 from .compare import Comparison, compare
+from .identify import Identification, identify
 from .reading import read
 from .trial import Trial, TrialSource
 
 __all__ = ["ColumnMap", "Trial", "TrialSource", "load_column_map", "read",
-           "Comparison", "compare"]
+           "Comparison", "compare", "Identification", "identify"]

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from pathlib import Path
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -29,13 +30,17 @@ import pandas as pd
 from ..errors import InputError
 from ..model.state import POSE_AND_VELOCITY, STATE_NAMES
 from ..model.vehicle import Vehicle
-from ..model.vehicle_file import load_vehicle
+from ..model.vehicle_file import resolve_vehicle_path
+from .compare import channel_figures, read_trials, vehicle_of
 from .equation_error import Smoothed, first_estimate
 from .parameters import FreeParameter, bounds_for, free_parameters, packed_with, thrust_efficiency, with_values
-from .replay import DEFAULT_WINDOW, ReplayProblem
+from .replay import ReplayProblem
 from .trial import Trial
 from .uncertainty import Uncertainty, uncertainty_of
 
+#: The default multiple-shooting window (s): short, because a finless hull is open-loop unstable in pitch and
+#: yaw at speed (a start's error grows several-fold within seconds), and each window's start is fitted anyway.
+IDENTIFY_WINDOW = 2.0
 #: The size a parameter is measured in when its value is 0 (its unit's typical magnitude on an AUV).
 _ZERO_SCALE = {"m": 0.01, "N": 1.0, "1": 1.0}
 #: Relative step of the Jacobian's central differences at the optimum (in units of each parameter's size).
@@ -77,6 +82,7 @@ class Identification:
     noise: dict[str, float]
     trials: dict[str, str]
     window: float
+    method: str
     evaluations: int
     seconds: float
     source: str | None = None
@@ -88,7 +94,7 @@ class Identification:
 
         return identification_json(self)
 
-    def save(self, out_dir: str | os.PathLike[str]) -> list[os.PathLike[str]]:
+    def save(self, out_dir: str | os.PathLike[str]) -> list[Path]:
         """Write ``vehicle.toml`` (with ``vehicle.gains.toml`` beside it when the initial vehicle has a gains
         file), ``identify.json`` and ``identify.png`` into ``out_dir``; returns the paths written."""
         from .identify_output import save_identification
@@ -98,7 +104,7 @@ class Identification:
 
 def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os.PathLike[str],
              vehicle: Vehicle | str | os.PathLike[str] = "mares", free: Sequence[str] | str = (), *,
-             window: float = DEFAULT_WINDOW, columns: Any = None, current: Sequence[float] | None = None,
+             window: float = IDENTIFY_WINDOW, columns: Any = None, current: Sequence[float] | None = None,
              channels: Sequence[str] | None = None) -> Identification:
     """Identify the ``free`` coefficients of ``vehicle`` (a built-in's name, a vehicle file, or a Vehicle) from
     ``trials`` (Trials, or paths read with :func:`maresim.trials.read` and the column map ``columns``).
@@ -114,7 +120,7 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
     clock = time.perf_counter()
     parameters = free_parameters(free)
     base, source = _vehicle_of(vehicle)
-    trial_list = _trials_of(trials, columns)
+    trial_list = list(read_trials(trials, columns))
     names = [entry.name for entry in parameters]
     initial = np.array([entry.value_in(base) for entry in parameters])
     lower, upper = bounds_for(parameters, base)
@@ -158,7 +164,7 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
         fit_before=fit_before, fit_after=fit_after, vehicle=identified, initial_vehicle=base,
         thrust_gain=gains, noise=dict(zip(problem.channels, map(float, noise))),
         trials={trial.name: trial.source.path for trial in trial_list}, window=float(window),
-        evaluations=model.evaluations, seconds=time.perf_counter() - clock, source=source)
+        method=found.method, evaluations=model.evaluations, seconds=time.perf_counter() - clock, source=source)
 
 
 def _channels_of(trials: Sequence[Trial]) -> tuple[str, ...]:
@@ -320,31 +326,15 @@ class _Model:
         result: dict[str, Any] = {"trials": {}}
         for (trial, channel), block in self.problem.blocks.items():
             measured = self.problem.measured[block]
-            error = difference[block]
-            spread = float(np.linalg.norm(measured - measured.mean()))
-            fit = 100.0 * (1.0 - float(np.linalg.norm(error)) / spread) if spread > 0 else math.nan
+            rmse, fit = channel_figures(measured, measured - difference[block], channel)
             result["trials"].setdefault(trial, {"channels": {}})["channels"][channel] = {
-                "rmse": float(np.sqrt(np.mean(error ** 2))), "fit_percent": fit}
+                "rmse": rmse, "fit_percent": fit}
         return result
 
 
 def _vehicle_of(vehicle: Vehicle | str | os.PathLike[str]) -> tuple[Vehicle, str | None]:
+    """The vehicle and its file (None for a Vehicle given in Python)."""
+    loaded = vehicle_of(vehicle)
     if isinstance(vehicle, Vehicle):
-        return vehicle, None
-    if isinstance(vehicle, (str, os.PathLike)):
-        from ..model.vehicle_file import resolve_vehicle_path
-
-        return load_vehicle(vehicle if isinstance(vehicle, str) else os.fspath(vehicle)), \
-            str(resolve_vehicle_path(vehicle if isinstance(vehicle, str) else os.fspath(vehicle)))
-    raise InputError([f"vehicle = {vehicle!r}: expected a built-in vehicle's name, a vehicle file or a Vehicle"])
-
-
-def _trials_of(trials, columns) -> list[Trial]:
-    from . import read
-
-    if isinstance(trials, (Trial, str, os.PathLike)):
-        trials = [trials]
-    result = [trial if isinstance(trial, Trial) else read(trial, columns) for trial in trials]
-    if not result:
-        raise InputError(["trials: none given; expected at least one trial"])
-    return result
+        return loaded, None
+    return loaded, str(resolve_vehicle_path(vehicle if isinstance(vehicle, str) else Path(vehicle)))
