@@ -1,5 +1,5 @@
-"""The command line: run, export, validate, sweep, reproduce, openloop and bench. Thin: parse, call the library,
-print, and choose the exit status."""
+"""The command line: run, export, validate, sweep, reproduce, openloop, bench and trials design. Thin: parse, call
+the library, print, and choose the exit status."""
 
 from __future__ import annotations
 
@@ -587,6 +587,31 @@ def bench(
                    + (f" --sweep-runs {sweep_runs}" if sweep_runs else ""))
         write_readme_table(readme, markdown_table(figures, sweep, command, datetime.date.today().isoformat()))
         _echo(f"wrote the benchmark table into {readme}")
+
+
+trials_app = typer.Typer(help="Sea trials: the manoeuvres worth flying to identify a vehicle (docs/trials.md).",
+                         no_args_is_help=True)
+app.add_typer(trials_app, name="trials")
+
+
+@trials_app.command("design")
+def trials_design(
+    out: Path = typer.Option(..., "--out", help="Folder for the mission files, design.json and README.md."),
+    vehicle: str = typer.Option("mares", "--vehicle", help="A built-in vehicle name or a vehicle file."),
+) -> None:
+    """Write the manoeuvre missions that make VEHICLE's coefficients identifiable (surge steps, yaw zig-zag,
+    hovering heave and pitch steps, heave at speed), each with what it identifies and how long it takes."""
+    from .trials.design import DESIGN_JSON, design_trials
+
+    try:
+        designs = design_trials(vehicle, out)
+    except InputError as exc:
+        _fail(exc, 2)
+    for design in designs:
+        _echo(f"{_shown(out / (design.name + '.toml'))}: {design.duration:.0f} s, identifies "
+              f"{', '.join(design.identifies)}")
+    total = sum(design.duration for design in designs)
+    _echo(f"wrote {len(designs)} trials ({total:.0f} s in all) and {DESIGN_JSON} into {_shown(out)}")
 
 
 def main() -> None:

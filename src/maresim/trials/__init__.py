@@ -2,7 +2,8 @@
 
 ``maresim.trials.read(path, columns=None)`` reads maresim's run folders and logs, any CSV or Parquet file
 (named as maresim's log, or through a column map: :mod:`.column_map`) and LSTS IMC logs (:mod:`.imc`), and
-returns a :class:`Trial`. Comparing trials with the model and identifying its coefficients come next.
+returns a :class:`Trial`. :func:`design_trials` (:mod:`.design`) writes the manoeuvre missions worth flying to
+identify a vehicle. Comparing trials with the model and identifying its coefficients come next.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 from ..errors import InputError
 from ..flight.run_folder import CSV_NAME, LOG_NAME
 from .column_map import ColumnMap, load_column_map
+from .design import TrialDesign, design_trials
 from .imc import is_imc, read_imc
 from .tabular import is_table, read_table
 from .trial import Trial, TrialSource
@@ -55,4 +57,4 @@ def _default_name(path: Path) -> str:
     return path.resolve().parent.name if stem == "Data" and is_imc(path) else stem
 
 
-__all__ = ["ColumnMap", "Trial", "TrialSource", "load_column_map", "read"]
+__all__ = ["ColumnMap", "Trial", "TrialDesign", "TrialSource", "design_trials", "load_column_map", "read"]

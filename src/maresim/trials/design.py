@@ -14,7 +14,8 @@ trial              manoeuvre (modes)                                            
                    (vertical ``heave``, horizontal ``velocity`` u = r = 0)             net_buoyancy
 ``pitch_steps``    hovering pitch steps at a held depth (vertical ``depth`` with       M_q, M_qq, M_qdot,
                    ``pitch_deg``)                                                      center_of_gravity (z)
-``heave_at_speed`` heave steps at 0.7 of the top speed (``heave`` with ``velocity``)   Z_uw, Z_w, Z_ww
+``heave_at_speed`` heave steps at 0.7 of the top speed, or slower where the pitch      Z_uw, Z_w, Z_ww
+                   could not be held (``heave`` with ``velocity``)
 =================  ==================================================================  ===========================
 
 Eq. (4)'s rows decouple along these lines at small roll (the paper's section II): surge from the stern pair's
@@ -52,7 +53,7 @@ DESIGN_JSON, README_NAME = "design.json", "README.md"
 SURGE_FRACTIONS = (0.2, 0.375, 0.55, 0.725, 0.9, 0.55, 0.0)
 #: The zig-zag's speed (fraction of the top speed), its heading steps (deg) and their number.
 ZIGZAG_SPEED, ZIGZAG_HEADING_DEG, ZIGZAG_STEPS = 0.6, 20.0, 8
-#: The heave at speed's surge speed (fraction of the top speed).
+#: The heave at speed's surge speed (fraction of the top speed; less for a vehicle that cannot hold its pitch).
 HEAVE_AT_SPEED = 0.7
 #: Heave steps as fractions of the heave amplitude, in order (up and down, so that the depth comes back).
 HEAVE_FRACTIONS = (0.0, 0.5, -0.5, 1.0, -1.0, 0.0)
@@ -130,7 +131,12 @@ def design_trials(vehicle: str | os.PathLike[str] = "mares", out_dir: str | os.P
     path = resolve_vehicle_path(name if name in builtin_vehicles() else Path(name))
     target = None if out_dir is None else _checked_out_dir(Path(out_dir))
     model = load_vehicle(path)
-    gains = load_gains(gains_path_for(path))
+    gains_path = gains_path_for(path)
+    if not gains_path.exists():
+        raise InputError([f"vehicle {name!r}: the controller gains file is missing: looked for {gains_path} (every "
+                          f"vehicle file needs its <vehicle>.gains.toml beside it: the trials are flown by its "
+                          f"controllers)"], source="design_trials")
+    gains = load_gains(gains_path)
     reference = name if name in builtin_vehicles() else str(path.resolve())
     designs = [build(reference, model, gains, time_scale) for build in _DESIGNS]
     if target is not None:
@@ -140,8 +146,8 @@ def design_trials(vehicle: str | os.PathLike[str] = "mares", out_dir: str | os.P
 
 def _checked_out_dir(target: Path) -> Path:
     if target.exists() and not target.is_dir():
-        raise InputError([f"--out {str(target)!r} is a file; expected a folder (new, or one to add the trials to)"],
-                         source="maresim trials design")
+        raise InputError(["is a file; expected a folder for the trials' missions (a new one, or one to write them "
+                          "into)"], source=str(target))
     return target
 
 
@@ -242,12 +248,25 @@ def heave_amplitude(model: Vehicle) -> float:
     return round(min(w, MAX_HEAVE, 0.25 * model.limits.top_speed), 3)
 
 
+def spare_moment(model: Vehicle) -> float:
+    """The pitch moment (N m) a manoeuvre may ask of the vertical pair: THRUST_SHARE of what each thruster has
+    left after its share of the net buoyancy, times its arm."""
+    vertical = [t for t in model.thrusters if t.name in VERTICAL_PAIR]
+    share = abs(model.rigid_body.net_buoyancy) / len(vertical)
+    return THRUST_SHARE * sum(max(t.max_force - share, 0.0) * abs(t.position[0]) for t in vertical)
+
+
+def heave_speed(model: Vehicle, w: float) -> float:
+    """The surge speed (m/s) of the heave at speed: HEAVE_AT_SPEED of the top speed, or less where the Munk
+    moment (Z_wdot - X_udot) u w of eq. (4)'s C_A at the heave ``w`` would take more than the spare moment."""
+    munk = abs(model.added_mass.Z_wdot - model.added_mass.X_udot) * w
+    return round(min(HEAVE_AT_SPEED * model.limits.top_speed, spare_moment(model) / munk if munk else math.inf), 3)
+
+
 def pitch_amplitude(model: Vehicle) -> float:
     """The hovering pitch (deg) whose restoring moment W z_g sin(theta) takes at most THRUST_SHARE of the moment
     the vertical pair has left after the net buoyancy (at most MAX_PITCH_DEG); InputError below MIN_PITCH_DEG."""
-    vertical = [t for t in model.thrusters if t.name in VERTICAL_PAIR]
-    share = abs(model.rigid_body.net_buoyancy) / len(vertical)
-    moment = THRUST_SHARE * sum(max(t.max_force - share, 0.0) * abs(t.position[0]) for t in vertical)
+    moment = spare_moment(model)
     lever = model.rigid_body.weight * (model.rigid_body.center_of_gravity[2] - model.rigid_body.center_of_buoyancy[2])
     ratio = moment / abs(lever) if lever else math.inf
     pitch = MAX_PITCH_DEG if ratio >= math.sin(math.radians(MAX_PITCH_DEG)) else math.degrees(math.asin(ratio))
@@ -285,7 +304,8 @@ def pitch_steps(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -
 
 
 def heave_at_speed(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -> TrialDesign:
-    w, u = heave_amplitude(model), _speed(model, HEAVE_AT_SPEED)
+    w = heave_amplitude(model)
+    u = heave_speed(model, w)
     hold = HEAVE_HOLD * time_scale
     legs = [_leg("run_up", {"mode": "depth", "depth": _depth(model)}, {"mode": "velocity", "u": u, "r": 0.0},
                  _surge_hold(model, u) * time_scale)]
