@@ -103,8 +103,8 @@ _COEFFICIENTS = {
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class SyntheticFlight:
-    """One designed trial flown: the ``trial`` (measured, at the sensors' rates), the ``truth`` (t, the true
-    state, the commands and the delivered thrusts at every tick), the true ``start`` state (16, thrusts
+    """One designed trial flown: the ``trial`` (measured, at the sensors' rates), the ``truth`` (t, the leg's
+    index, the true state, the commands (allocated) and the delivered thrusts at every tick), the true ``start`` state (16, thrusts
     included), the true ``plant`` and its ``thrust_scale``, the ``design`` and the ``mission`` dict flown."""
 
     trial: Trial
@@ -187,7 +187,7 @@ def _fly(design: TrialDesign, plant: Vehicle, plant_key: tuple, thrust_scale: fl
         raise RuntimeError(f"{design.name}: the flight ended {flown.status}: {flown.message}")
     log = flown.log.copy()
     log[list(COMMANDS)] = allocated(log[list(COMMANDS)].to_numpy(), plant)
-    truth = log[["t", *STATE, *COMMANDS, "f_port", "f_starboard", "f_fore", "f_aft"]].copy()
+    truth = log[["t", "leg", *STATE, *COMMANDS, "f_port", "f_starboard", "f_fore", "f_aft"]].copy()
     start_spec = design.mission["start"]
     start = initial_state(position=start_spec["position"], attitude=np.radians(start_spec["attitude_deg"]),
                           velocity=start_spec["velocity"])

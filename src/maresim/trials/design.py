@@ -6,8 +6,9 @@ gains) and returns them as :class:`TrialDesign` records, each a mission file of 
 =================  ==================================================================  ===========================
 trial              manoeuvre (modes)                                                   identifies (vehicle keys)
 =================  ==================================================================  ===========================
-``surge_steps``    steps of u_ref from 0.2 to 0.9 of the top speed and back to rest,   X_u, X_uu, X_udot
-                   at a held depth (horizontal ``velocity``, vertical ``depth``)
+``surge_steps``    steps of u_ref from 0.2 to 0.8 of the top speed and back to rest,   X_u, X_uu, X_udot
+                   at a held heading and depth (``heading``, the stop ``velocity``;
+                   vertical ``depth``)
 ``yaw_zigzag``     heading steps of +-20 deg at 0.6 of the top speed (``heading``)     N_r, N_rr, N_rdot (Y_v,
                                                                                        Y_vv, Y_uv weakly)
 ``heave_steps``    hovering heave steps up and down with the pitch held level          Z_w, Z_ww, Z_wdot,
@@ -49,8 +50,10 @@ from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle,
 #: The file of the designs' summary written beside the missions (and its README).
 DESIGN_JSON, README_NAME = "design.json", "README.md"
 
-#: The surge steps' speeds as fractions of the top speed, up and then down (the last leg coasts to rest).
-SURGE_FRACTIONS = (0.2, 0.375, 0.55, 0.725, 0.9, 0.55, 0.0)
+#: The surge steps' speeds as fractions of the top speed, up and then down (the last leg brakes to rest). Not up
+#: to the top speed: there the allocation gives the stern pair's common mode up to keep its differential (yaw),
+#: and a plant less damped than the model runs away in yaw at the top step.
+SURGE_FRACTIONS = (0.2, 0.35, 0.5, 0.65, 0.8, 0.5, 0.0)
 #: The zig-zag's speed (fraction of the top speed), its heading steps (deg) and their number.
 ZIGZAG_SPEED, ZIGZAG_HEADING_DEG, ZIGZAG_STEPS = 0.6, 20.0, 8
 #: The heave at speed's surge speed (fraction of the top speed; less for a vehicle that cannot hold its pitch).
@@ -210,7 +213,8 @@ def _surge_hold(model: Vehicle, u: float) -> float:
 def surge_steps(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -> TrialDesign:
     hold = _surge_hold(model, SURGE_FRACTIONS[0] * model.limits.top_speed) * time_scale
     depth = {"mode": "depth", "depth": _depth(model)}
-    legs = [_leg(f"u{index}", depth, {"mode": "velocity", "u": _speed(model, fraction), "r": 0.0}, hold)
+    legs = [_leg(f"u{index}", depth, {"mode": "heading", "heading_deg": 0.0, "u": _speed(model, fraction)}
+                 if fraction > 0 else {"mode": "velocity", "u": 0.0, "r": 0.0}, hold)
             for index, fraction in enumerate(SURGE_FRACTIONS)]
     mission, duration = _mission("surge_steps", vehicle, model, legs)
     speeds = ", ".join(f"{_speed(model, f):g}" for f in SURGE_FRACTIONS)
