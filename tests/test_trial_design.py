@@ -82,11 +82,13 @@ def test_every_written_mission_validates_flies_and_takes_what_it_says(tmp_path, 
 
 
 def test_the_factory_flies_the_written_files(written, flights):
-    """The trials the factory flies are the missions `maresim trials design` writes (the same text).
-    Planted: the factory flying its own copy of a design with another speed (u0 at 0.3 m/s)."""
+    """The missions the factory flies are those `maresim trials design` writes, but for the seed and the
+    [sensors] it adds. Planted: the factory flying its own copy with another speed (the first leg's u at 0.3 m/s)."""
     _, files = written
     for name, flight in flights.items():
-        assert flight.design.toml() == files[name][1]
+        flown = {key: value for key, value in flight.mission.items() if key not in ("seed", "sensors")}
+        assert flown == {key: value for key, value in files[name][0].items() if key != "seed"}, name
+        assert set(flight.mission) - set(files[name][0]) == {"sensors"}
 
 
 def test_surge_steps_span_distinct_steady_speeds(written, flights):
@@ -130,18 +132,23 @@ def test_the_zigzag_swings_the_yaw_rate_both_ways(written, flights):
 
 
 def test_hover_steps_hover_and_reach_their_references(written, flights):
-    """Heave and pitch steps are flown at rest: the true |u| stays below 0.05 m/s; each heave step's true w
-    settles within 0.06 m/s of the file's w (the plant's damping is not the model's), each pitch step's
-    pitch within 1 deg of the file's pitch_deg, and the depth within 0.1 m of the file's while pitching.
-    Planted: the hover legs at u = 0.3 m/s; the heave steps' pitch_deg at 10 deg (w swings by 0.1 m/s
-    as the pitch loop and the heave fight)."""
+    """Heave and pitch steps are flown at rest: the true |u| stays below 0.05 m/s. Each heave step's true w
+    settles within 0.01 m/s of the file's w on the nominal plant (measured 3e-10: the controller's model is
+    the plant), and on the true plant with the file's sign at 0.5-1.5 of it (measured 0.97-1.15); each pitch
+    step's pitch within 0.5 deg of the file's pitch_deg (measured 0.18 deg), and the depth within 0.1 m of the
+    file's while pitching (measured 0.024 m). Planted: the hover legs at u = 0.3 m/s; the heave amplitude not
+    bounded by the vertical pair (0.6 m/s, whose drag alone is more than the pair's 43 N)."""
     heave, pitch = (written[1][name][0] for name in ("heave_steps", "pitch_steps"))
     for name in ("heave_steps", "pitch_steps"):
         assert flights[name].truth["u"].abs().max() < 0.05
     heave_refs = np.array([leg["vertical"]["w"] for leg in heave["legs"]])
-    assert np.abs(leg_means(flights["heave_steps"], "w", 2.0) - heave_refs).max() < 0.06
+    nominal = synthetic_flights(["heave_steps"], plant_scale={}, noise=False)[0]
+    assert np.abs(leg_means(nominal, "w", 2.0) - heave_refs).max() < 0.01
+    moving = heave_refs != 0
+    ratio = leg_means(flights["heave_steps"], "w", 2.0)[moving] / heave_refs[moving]
+    assert np.all((ratio > 0.5) & (ratio < 1.5)), ratio
     pitch_refs = np.array([leg["vertical"]["pitch_deg"] for leg in pitch["legs"]])
-    assert np.abs(np.degrees(leg_means(flights["pitch_steps"], "theta", 2.0)) - pitch_refs).max() < 1.0
+    assert np.abs(np.degrees(leg_means(flights["pitch_steps"], "theta", 2.0)) - pitch_refs).max() < 0.5
     depth = pitch["legs"][0]["vertical"]["depth"]
     assert (flights["pitch_steps"].truth["z"] - depth).abs().max() < 0.1
 
