@@ -230,9 +230,9 @@ def test_the_commands_replayed_through_the_true_plant_reproduce_the_flight(fligh
     """The trial's commands flown open loop (run_thrust_schedule) through the true plant from the true start
     give the flown true state to 1e-9 at every tick, over the whole of every trial: the trials hold everything
     identification needs. Through the nominal plant the same commands drift off by far more than the sensors'
-    noise (the plant differs). Planted: the controllers' commands before the allocation (heave_steps saturates
-    its vertical pair: 4 mm off after 36 s, 0.3 m by the end); the trial flown at the vehicle's 100 Hz with
-    its commands logged at 50 Hz (every other one missing)."""
+    noise (the plant differs). Planted: the controllers' commands before the allocation (the surge steps'
+    top step saturates the stern pair: x 73 m off by the end); the trial flown at the vehicle's 100 Hz with
+    its commands logged at 50 Hz (every other one missing: x 102 m off)."""
     for name, flight in flights.items():
         replayed = replay(flight)
         for channel in STATE:
@@ -289,7 +289,7 @@ def test_cli_writes_the_trials(tmp_path):
 
 def test_cli_refuses_bad_input_clearly(tmp_path):
     """An unknown vehicle, --out a file and a vehicle file without its gains file: exit 2 and one line naming
-    it. Planted: no check of --out (NotADirectoryError: a traceback and exit 1)."""
+    it. Planted: no check of --out (the message is then a bare "cannot write the trials there: File exists")."""
     result = runner.invoke(app, ["trials", "design", "--out", str(tmp_path), "--vehicle", "nautilus"])
     assert result.exit_code == 2
     assert "maresim: unknown vehicle 'nautilus': not a built-in vehicle (mares, remus100) and no such file" in result.output
