@@ -168,6 +168,24 @@ def test_heave_at_speed_crosses_surge_and_heave(written, flights):
             assert (rows["u"] * rows["w"]).abs().max() > 0.6 * u_file * abs(w_file)
 
 
+#: The largest Cramer-Rao relative std each trial may leave on a coefficient it claims: about 3 x the largest measured
+#: (surge 3.4e-4 on X_u, zig-zag 0.012 on Y_v, heave 0.079 on Z_w, pitch 0.032 on M_qq, heave at speed 0.0043 on Z_w).
+CRAMER_RAO_BOUNDS = {"surge_steps": 0.001, "yaw_zigzag": 0.04, "heave_steps": 0.15, "pitch_steps": 0.1,
+                     "heave_at_speed": 0.015}
+
+
+def test_each_trial_determines_what_it_claims(written, flights):
+    """The coefficients a trial's file says it identifies (its "# Identifies:" line) are determined by its own
+    measurements: the Cramer-Rao bound (trial_factory.cramer_rao: the stated channels, rates and noise, 5 s
+    multiple-shooting windows) of each is below the trial's bound in CRAMER_RAO_BOUNDS, relative to its true
+    value. Planted: the surge steps all at half the top speed (X_u 0.070: the linear and quadratic terms then
+    seen only as their sum at one speed); the heave steps at one amplitude (Z_w 0.215)."""
+    for name, flight in flights.items():
+        claimed = re.search(r"^# Identifies: ([^.]*)\.", written[1][name][1], re.M).group(1).split(", ")
+        std, _ = trial_factory.cramer_rao(flight, claimed)
+        assert std.max() < CRAMER_RAO_BOUNDS[name], (name, dict(zip(claimed, std)))
+
+
 def test_the_true_plant_is_the_scaled_file():
     """true_plant's coefficients are mares.toml's (read here) times TRUE_SCALE's factors, 20-50 % off; a
     coefficient's own factor replaces its group's. Planted: the quadratic factor applied to the linear group."""
@@ -180,9 +198,11 @@ def test_the_true_plant_is_the_scaled_file():
     assert plant.rigid_body.net_buoyancy == pytest.approx(MARES["rigid_body"]["net_buoyancy"] * TRUE_SCALE["buoyancy"])
     assert plant.damping.lift.Z_uw == pytest.approx(file_damping["lift"]["Z_uw"] * TRUE_SCALE["lift"])
     assert all(0.2 - 1e-12 <= abs(factor - 1) <= 0.5 + 1e-12 for factor in TRUE_SCALE.values())
-    one = true_plant({"linear_damping": 1.3, "X_u": 2.0})
+    one = true_plant({"linear_damping": 1.3, "X_u": 2.0, "center_of_gravity": 1.5})
     assert one.damping.linear.X_u == pytest.approx(2.0 * file_damping["linear"]["X_u"])
     assert one.damping.linear.N_r == pytest.approx(1.3 * file_damping["linear"]["N_r"])
+    assert one.rigid_body.center_of_gravity[2] == pytest.approx(1.5 * MARES["rigid_body"]["center_of_gravity"][2])
+    assert trial_factory.coefficient(one, "Y_uv") == file_damping["lift"]["Y_uv"]
 
 
 def test_each_channel_has_its_stated_rate(flights):

@@ -9,14 +9,16 @@ API (what the tests of compare and identify use):
   ``truth`` (the true state and thrusts at every 50 Hz tick), the true ``start`` state, the true ``plant``
   (a Vehicle), its ``thrust_scale``, the ``design`` and the ``mission`` flown.
 - ``true_plant(plant_scale=None, vehicle="mares") -> Vehicle``: the plant the trials fly (TRUE_SCALE by default):
-  read the true value of any coefficient from it (``true_plant().damping.linear.X_u``).
+  read the true value of any coefficient from it (``true_plant().damping.linear.X_u``, or
+  ``coefficient(true_plant(), "X_u")``; ``with_coefficient(vehicle, name, value)`` sets one).
 - ``replay(flight) -> TickLog``: the flight's commands flown open loop through its true plant from its true start
   (maresim.sim.openloop.run_thrust_schedule); reproduces ``flight.truth`` to rounding.
 
 ``designs``: None (all of ``design_trials(vehicle)``), or names of them, or TrialDesign records (then
 ``duration_scale`` must be 1: their times are theirs). ``plant_scale``: {key: factor} where a key is a ``[plant]
 scale`` group (``linear_damping``, ``added_mass``, ..., ``thrust``) or one coefficient's vehicle-file name
-(``X_u``, ``Z_wdot``, ``Y_uv``, ``net_buoyancy``, ``mass``): a coefficient's factor replaces its group's for it.
+(COEFFICIENTS: ``X_u``, ``Z_wdot``, ``Y_uv``, ``net_buoyancy``, ``mass``, ``center_of_gravity`` for z_g): a
+coefficient's factor replaces its group's for it.
 None means TRUE_SCALE; ``{}`` the nominal vehicle. ``duration_scale`` scales every step's time (shorter trials
 for cheap tests). ``noise=False``: exact sensors (same rates).
 
@@ -90,15 +92,41 @@ FROM_MISSION_SENSORS = ("z", "phi", "theta", "psi", "p", "q", "r")
 #: Each channel's (rate Hz, sigma).
 CHANNEL_SENSORS = {channel: spec for channels, spec in SENSORS.items() for channel in channels}
 
-#: The vehicle-file coefficients a plant_scale may name one by one, by the vehicle's section (and group).
-_COEFFICIENTS = {
-    **{name: ("added_mass", None, "added_mass") for name in AddedMass.__dataclass_fields__},
-    **{name: ("damping", "linear", "linear_damping") for name in LinearDamping.__dataclass_fields__},
-    **{name: ("damping", "quadratic", "quadratic_damping") for name in QuadraticDamping.__dataclass_fields__},
-    **{name: ("damping", "lift", "lift") for name in BodyLift.__dataclass_fields__},
-    "net_buoyancy": ("rigid_body", None, "buoyancy"),
-    "mass": ("rigid_body", None, "mass"),
-}
+#: The vehicle file's tables of coefficients a plant_scale (and coefficient, with_coefficient) may name one by one:
+#: (section, table), with ``center_of_gravity`` its height z_g and ``net_buoyancy``, ``mass`` the rigid body's.
+_TABLES = (("added_mass", None), ("damping", "linear"), ("damping", "quadratic"), ("damping", "lift"))
+COEFFICIENTS = (*AddedMass.__dataclass_fields__, *LinearDamping.__dataclass_fields__,
+                *QuadraticDamping.__dataclass_fields__, *BodyLift.__dataclass_fields__, "net_buoyancy", "mass",
+                "center_of_gravity")
+
+
+def _slot(data: dict[str, Any], name: str) -> tuple[Any, Any]:
+    """The container and key of coefficient ``name`` in a vehicle's dict (dataclasses.asdict)."""
+    body = data["rigid_body"]
+    if name == "center_of_gravity":
+        body[name] = list(body[name])
+        return body[name], 2
+    if name in ("net_buoyancy", "mass"):
+        return body, name
+    for section, table in _TABLES:
+        entries = data[section] if table is None else data[section][table]
+        if name in entries:
+            return entries, name
+    raise KeyError(f"{name!r}: not a coefficient of a vehicle file; expected one of {COEFFICIENTS}")
+
+
+def coefficient(vehicle: Vehicle, name: str) -> float:
+    """The value of the vehicle file's coefficient ``name`` (X_u, Z_wdot, net_buoyancy, center_of_gravity: z_g)."""
+    entries, key = _slot(dataclasses.asdict(vehicle), name)
+    return float(entries[key])
+
+
+def with_coefficient(vehicle: Vehicle, name: str, value: float) -> Vehicle:
+    """``vehicle`` with its coefficient ``name`` set to ``value`` (validated as a vehicle file)."""
+    data = dataclasses.asdict(vehicle)
+    entries, key = _slot(data, name)
+    entries[key] = value
+    return vehicle_from_dict(data, source=f"{vehicle.name} with {name} = {value!r}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -119,24 +147,15 @@ class SyntheticFlight:
 def true_plant(plant_scale: Mapping[str, float] | None = None, vehicle: str = "mares") -> Vehicle:
     """The vehicle the trials' water is: ``vehicle`` with ``plant_scale`` applied (module docstring)."""
     scale = dict(TRUE_SCALE if plant_scale is None else plant_scale)
-    unknown = sorted(set(scale) - set(SCALE_GROUPS) - set(_COEFFICIENTS))
+    unknown = sorted(set(scale) - set(SCALE_GROUPS) - set(COEFFICIENTS))
     if unknown:
-        raise KeyError(f"plant_scale: unknown keys {unknown}: groups {SCALE_GROUPS} or coefficients "
-                       f"{sorted(_COEFFICIENTS)}")
+        raise KeyError(f"plant_scale: unknown keys {unknown}: groups {SCALE_GROUPS} or coefficients {COEFFICIENTS}")
     nominal = load_vehicle(vehicle)
-    groups = {key: value for key, value in scale.items() if key in SCALE_GROUPS}
-    plant = scaled_vehicle(nominal, groups)
-    single = {key: value for key, value in scale.items() if key in _COEFFICIENTS}
-    if not single:
-        return plant
-    data, nominal_data = dataclasses.asdict(plant), dataclasses.asdict(nominal)
-    for key, factor in single.items():
-        section, group, _ = _COEFFICIENTS[key]
-        into, base = data[section], nominal_data[section]
-        if group is not None:
-            into, base = into[group], base[group]
-        into[key] = base[key] * factor
-    return vehicle_from_dict(data, source=f"{plant.name} with {single}")
+    plant = scaled_vehicle(nominal, {key: value for key, value in scale.items() if key in SCALE_GROUPS})
+    for key, factor in scale.items():
+        if key in COEFFICIENTS:
+            plant = with_coefficient(plant, key, coefficient(nominal, key) * factor)
+    return plant
 
 
 def _thrust_scale(plant_scale: Mapping[str, float] | None) -> float:
@@ -272,5 +291,56 @@ def replay(flight: SyntheticFlight) -> TickLog:
                                efficiency=np.full_like(commands, flight.thrust_scale))
 
 
-__all__ = ["CHANNEL_SENSORS", "COMMANDS", "CONTROL_PERIOD", "FROM_MISSION_SENSORS", "SENSORS", "STATE", "TRUE_SCALE", "SyntheticFlight",
-           "allocated", "replay", "synthetic_flights", "synthetic_trials", "true_plant"]
+#: The multiple-shooting window of cramer_rao (s): open loop, the zig-zag and the heave at speed diverge in yaw and
+#: pitch (the Munk moment) within 10-20 s of a 1 % change of a coefficient, so the windows are short.
+WINDOW = 5.0
+
+
+def windowed_replay(flight: SyntheticFlight, plant: Vehicle | None = None, window: float = WINDOW) -> dict[str, np.ndarray]:
+    """The flight's commands flown open loop through ``plant`` (default its true plant) in windows of ``window``
+    seconds, each from the true state at its start (multiple shooting): {state channel: values at every tick}."""
+    plant = flight.plant if plant is None else plant
+    truth = flight.truth
+    commands = truth[list(COMMANDS)].to_numpy()[:-1]
+    states = truth[list(STATE)].to_numpy()
+    thrusts = truth[["f_port", "f_starboard", "f_fore", "f_aft"]].to_numpy() / flight.thrust_scale
+    settings = PlantSettings.for_control_period(CONTROL_PERIOD)
+    ticks = int(round(window / CONTROL_PERIOD))
+    out = np.empty((len(commands) + 1, len(STATE)))
+    for first in range(0, len(commands), ticks):
+        last = min(first + ticks, len(commands))
+        start = flight.start if first == 0 else np.concatenate([states[first], thrusts[first]])
+        log = run_thrust_schedule(plant, commands[first:last], start=start, settings=settings,
+                                  efficiency=np.full((last - first, 4), flight.thrust_scale))
+        out[first:last + 1] = np.column_stack([log[channel] for channel in STATE])
+    return {channel: out[:, index] for index, channel in enumerate(STATE)}
+
+
+def cramer_rao(flight: SyntheticFlight, names: Iterable[str], *, window: float = WINDOW, step: float = 0.01
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The Cramer-Rao bound of the coefficients ``names`` of the flight's true plant from its trial: relative
+    standard deviations (std / |value|) and their correlation matrix, from the Fisher information of the
+    channels at their rates and noise (SENSORS), the outputs' sensitivities by central differences of
+    ``step`` (relative) through windowed_replay. A lower bound on what output-error identification over the
+    same windows (started from the true states) can reach."""
+    names = list(names)
+    ticks = np.rint(flight.truth["t"].to_numpy() / CONTROL_PERIOD).astype(np.int64)
+    columns = []
+    for name in names:
+        value = coefficient(flight.plant, name)
+        plus, minus = (windowed_replay(flight, with_coefficient(flight.plant, name, value * (1 + sign * step)))
+                       for sign in (1, -1))
+        column = []
+        for channel, (rate, sigma) in CHANNEL_SENSORS.items():
+            sampled = ticks % int(round(1.0 / (rate * CONTROL_PERIOD))) == 0
+            column.append((plus[channel][sampled] - minus[channel][sampled]) / (2 * step * sigma))
+        columns.append(np.concatenate(column))
+    sensitivity = np.column_stack(columns)
+    covariance = np.linalg.inv(sensitivity.T @ sensitivity)
+    std = np.sqrt(np.diag(covariance))
+    return std, covariance / np.outer(std, std)
+
+
+__all__ = ["CHANNEL_SENSORS", "COEFFICIENTS", "COMMANDS", "CONTROL_PERIOD", "FROM_MISSION_SENSORS", "SENSORS", "STATE",
+           "TRUE_SCALE", "WINDOW", "SyntheticFlight", "allocated", "coefficient", "cramer_rao", "replay",
+           "synthetic_flights", "synthetic_trials", "true_plant", "windowed_replay", "with_coefficient"]
