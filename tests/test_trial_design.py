@@ -186,6 +186,18 @@ def test_each_trial_determines_what_it_claims(written, flights):
         assert std.max() < CRAMER_RAO_BOUNDS[name], (name, dict(zip(claimed, std)))
 
 
+def test_a_trial_at_one_steady_speed_cannot_separate_the_surge_damping(flights):
+    """trial_factory.steady_surge started at the speed the true plant settles at leaves X_u and X_uu correlated
+    beyond 0.9999 with a Cramer-Rao std above 100 % of X_u (measured 0.99999996, 539 %): the pair identify must
+    flag; the surge steps separate them (std below 0.1 %, correlation below 0.999: measured 0.032 %, -0.993).
+    Planted: the steady trial started at rest (its transient separates them: std 6 %)."""
+    steady = synthetic_flights([trial_factory.steady_surge(start_speed=0.9363)])[0]
+    std, correlation = trial_factory.cramer_rao(steady, ["X_u", "X_uu"])
+    assert abs(correlation[0, 1]) > 0.9999 and std[0] > 1.0, (std, correlation)
+    std, correlation = trial_factory.cramer_rao(flights["surge_steps"], ["X_u", "X_uu"])
+    assert abs(correlation[0, 1]) < 0.999 and std.max() < 1e-3, (std, correlation)
+
+
 def test_the_true_plant_is_the_scaled_file():
     """true_plant's coefficients are mares.toml's (read here) times TRUE_SCALE's factors, 20-50 % off; a
     coefficient's own factor replaces its group's. Planted: the quadratic factor applied to the linear group."""

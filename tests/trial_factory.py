@@ -15,7 +15,8 @@ API (what the tests of compare and identify use):
   (maresim.sim.openloop.run_thrust_schedule); reproduces ``flight.truth`` to rounding.
 
 ``designs``: None (all of ``design_trials(vehicle)``), or names of them, or TrialDesign records (then
-``duration_scale`` must be 1: their times are theirs). ``plant_scale``: {key: factor} where a key is a ``[plant]
+``duration_scale`` must be 1: their times are theirs), such as ``steady_surge()``, a trial at one speed that
+cannot separate X_u from X_uu (for the test that identify flags the pair). ``plant_scale``: {key: factor} where a key is a ``[plant]
 scale`` group (``linear_damping``, ``added_mass``, ..., ``thrust``) or one coefficient's vehicle-file name
 (COEFFICIENTS: ``X_u``, ``Z_wdot``, ``Y_uv``, ``net_buoyancy``, ``mass``, ``center_of_gravity`` for z_g): a
 coefficient's factor replaces its group's for it.
@@ -175,6 +176,22 @@ def _designs(designs, vehicle: str, duration_scale: float) -> list[TrialDesign]:
     if unknown:
         raise KeyError(f"designs: unknown {unknown}; the designs are {sorted(every)}")
     return [every[name] for name in names]
+
+
+def steady_surge(speed: float = 0.8, duration: float = 60.0, vehicle: str = "mares", *,
+                 start_speed: float | None = None) -> TrialDesign:
+    """A trial that cannot separate the linear from the quadratic surge damping: ``duration`` s with u_ref =
+    ``speed`` (m/s) on a held heading and depth, started at ``start_speed`` (default ``speed``); only the steady
+    drag X_u u + X_uu u|u| at one speed is determined, and what the transient from ``start_speed`` to the speed
+    the plant settles at adds. The true plant (TRUE_SCALE) settles at 0.9363 m/s for u_ref = 0.8 (its
+    controller's model is the nominal one): start it there for no transient at all."""
+    base = next(design for design in design_trials(vehicle) if design.name == "surge_steps")
+    legs = [{"name": "steady", "vertical": base.mission["legs"][0]["vertical"],
+             "horizontal": {"mode": "heading", "heading_deg": 0.0, "u": speed}, "until": {"time": duration}}]
+    mission = {**base.mission, "name": "steady_surge", "max_time": duration + 5.0, "legs": legs,
+               "start": {**base.mission["start"], "velocity": [speed if start_speed is None else start_speed, 0.0, 0.0]}}
+    return TrialDesign("steady_surge", f"surge held at u = {speed:g} m/s from the start", ("X_u u + X_uu u|u|",),
+                       "X_u and X_uu not apart.", duration, mission)
 
 
 def _derived_seed(seed: int, name: str, stream: int) -> int:
@@ -343,4 +360,4 @@ def cramer_rao(flight: SyntheticFlight, names: Iterable[str], *, window: float =
 
 __all__ = ["CHANNEL_SENSORS", "COEFFICIENTS", "COMMANDS", "CONTROL_PERIOD", "FROM_MISSION_SENSORS", "SENSORS", "STATE",
            "TRUE_SCALE", "WINDOW", "SyntheticFlight", "allocated", "coefficient", "cramer_rao", "replay",
-           "synthetic_flights", "synthetic_trials", "true_plant", "windowed_replay", "with_coefficient"]
+           "steady_surge", "synthetic_flights", "synthetic_trials", "true_plant", "windowed_replay", "with_coefficient"]
