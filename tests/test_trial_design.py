@@ -280,6 +280,21 @@ def test_the_commands_replayed_through_the_true_plant_reproduce_the_flight(fligh
     assert np.abs(nominal["u"] - surge.truth["u"].to_numpy()).max() > 20 * CHANNEL_SENSORS["u"][1]
 
 
+def test_the_replay_holds_for_lagged_thrusters_and_a_thrust_gain():
+    """REMUS 100 (thrusters with a 0.1 s lag) against a plant delivering 0.85 of its thrust: the whole-trial and
+    the 5 s windowed replays (each window from the true state, its thrusts' lag states from the delivered
+    thrust) reproduce the flown state to 1e-9. Planted: the windows started with the lag states at zero, and
+    the thrust gain left out of the replay's efficiency (each: the replay loses the pitch, past 89 deg within
+    11 s)."""
+    for flight in synthetic_flights(vehicle="remus100", plant_scale={"thrust": 0.85}, duration_scale=0.3,
+                                    noise=False):
+        assert flight.thrust_scale == 0.85
+        whole, windows = replay(flight), trial_factory.windowed_replay(flight)
+        for channel in STATE:
+            assert np.abs(whole[channel] - flight.truth[channel].to_numpy()).max() < 1e-9, (flight.design.name, channel)
+            assert np.abs(windows[channel] - flight.truth[channel].to_numpy()).max() < 1e-9, (flight.design.name, channel)
+
+
 def test_the_same_seed_gives_the_same_trials():
     """Flown again (the cache emptied) with the same seed the trials are equal, value for value; another seed
     gives other noise but the same commands' shape. Planted: the DVL's generator unseeded
