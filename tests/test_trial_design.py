@@ -324,14 +324,18 @@ runner = CliRunner()
 
 
 def test_cli_writes_the_trials(tmp_path):
-    """`maresim trials design --out DIR` writes the five missions, design.json and README.md, and says so.
-    Planted: the command writing nothing (design_trials called without the folder)."""
+    """`maresim trials design --out DIR` writes the five missions, design.json and README.md, and says so; `maresim
+    validate` accepts each mission. Planted: the command writing nothing (design_trials called without the
+    folder)."""
     result = runner.invoke(app, ["trials", "design", "--out", str(tmp_path / "t")])
     assert result.exit_code == 0, result.output
     names = sorted(path.name for path in (tmp_path / "t").iterdir())
     assert names == sorted(["README.md", "design.json", "heave_at_speed.toml", "heave_steps.toml", "pitch_steps.toml",
                             "surge_steps.toml", "yaw_zigzag.toml"])
     assert re.search(r"wrote 5 trials \(544 s in all\) and design.json into", result.output)
+    for path in (tmp_path / "t").glob("*.toml"):
+        checked = runner.invoke(app, ["validate", str(path)])
+        assert checked.exit_code == 0 and "valid (" in checked.output, checked.output
 
 
 def test_cli_refuses_bad_input_clearly(tmp_path):
