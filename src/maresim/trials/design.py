@@ -19,8 +19,8 @@ trial              manoeuvre (modes)                                            
                    could not be held (``heave`` with ``velocity``)
 =================  ==================================================================  ===========================
 
-Eq. (4)'s rows decouple along these lines at small roll (the paper's section II): surge from the stern pair's
-sum, yaw from its difference, heave and pitch from the vertical pair. A steady speed gives one point of the
+Eq. (4)'s rows decouple along the thruster pairs of the paper's section III at small roll: surge from the stern
+pair's sum, yaw from its difference, heave and pitch from the vertical pair. A steady speed gives one point of the
 damping curve d(u) = -(X_u u + X_uu u|u|); several speeds separate the linear from the quadratic term, and the
 accelerations between them the added mass. A thruster pair's delivered-thrust gain is determined only together
 with the damping of its axes (a thrust gain g and damping scaled by g fly the same at steady state; the
