@@ -95,7 +95,7 @@ def test_surge_steps_span_distinct_steady_speeds(written, flights):
     """The true surge speed settles at each step: on the nominal plant within 0.02 m/s of the file's u (the
     controller's model is the plant's); on the true plant (damping off by 30 %) at 5 distinct levels at least
     0.1 m/s apart, from below a quarter of the top speed (mares.toml) to above three quarters, and back to rest.
-    Planted: the steps held 2 s (not settled: the last-second speeds change by 0.1 m/s); every step at the same
+    Planted: the steps held 2 s (not settled: 0.42 m/s off the file's u on the nominal plant); every step at the same
     fraction of the top speed (one level); the speeds written as fractions (u = 0.2 ... 0.8: the span misses
     three quarters of the top speed)."""
     mission = written[1]["surge_steps"][0]
@@ -114,9 +114,10 @@ def test_surge_steps_span_distinct_steady_speeds(written, flights):
 
 def test_the_zigzag_swings_the_yaw_rate_both_ways(written, flights):
     """The true yaw rate changes sign at every heading step of the file (its sign follows each step's heading
-    from the one before), peaking above 0.08 rad/s each way (measured 0.14 on the first, half-size, step, 0.25 on the others), while the heading swings to at least 0.6 of the
-    file's step on each side and the speed holds. Planted: every step to +20 deg (the rate changes sign once);
-    the steps +-2 deg (peaks of 0.03 rad/s)."""
+    from the one before), peaking above 0.08 rad/s each way (measured 0.14 on the first, half-size, step, 0.25
+    on the others), while the heading swings to at least 0.6 of the file's step on each side (measured 0.78) and
+    the speed holds. Planted: every step to +20 deg (the rate changes sign once); the steps +-2 deg (peaks of
+    0.014 rad/s)."""
     mission = written[1]["yaw_zigzag"][0]
     headings = np.array([leg["horizontal"]["heading_deg"] for leg in mission["legs"]])
     flight = flights["yaw_zigzag"]
@@ -292,7 +293,8 @@ def test_the_replay_holds_for_lagged_thrusters_and_a_thrust_gain():
         whole, windows = replay(flight), trial_factory.windowed_replay(flight)
         for channel in STATE:
             assert np.abs(whole[channel] - flight.truth[channel].to_numpy()).max() < 1e-9, (flight.design.name, channel)
-            assert np.abs(windows[channel] - flight.truth[channel].to_numpy()).max() < 1e-9, (flight.design.name, channel)
+            error = np.abs(windows[channel] - flight.truth[channel].to_numpy()).max()
+            assert error < 1e-9, (flight.design.name, channel, error)
 
 
 def test_the_same_seed_gives_the_same_trials():
@@ -343,7 +345,8 @@ def test_cli_refuses_bad_input_clearly(tmp_path):
     it. Planted: no check of --out (the message is then a bare "cannot write the trials there: File exists")."""
     result = runner.invoke(app, ["trials", "design", "--out", str(tmp_path), "--vehicle", "nautilus"])
     assert result.exit_code == 2
-    assert "maresim: unknown vehicle 'nautilus': not a built-in vehicle (mares, remus100) and no such file" in result.output
+    assert ("maresim: unknown vehicle 'nautilus': not a built-in vehicle (mares, remus100) and no such file"
+            in result.output)
     afile = tmp_path / "afile"
     afile.write_text("x", encoding="utf-8")
     result = runner.invoke(app, ["trials", "design", "--out", str(afile)])

@@ -12,16 +12,21 @@ API (what the tests of compare and identify use):
   read the true value of any coefficient from it (``true_plant().damping.linear.X_u``, or
   ``coefficient(true_plant(), "X_u")``; ``with_coefficient(vehicle, name, value)`` sets one).
 - ``replay(flight) -> TickLog``: the flight's commands flown open loop through its true plant from its true start
-  (maresim.sim.openloop.run_thrust_schedule); reproduces ``flight.truth`` to rounding.
+  (maresim.sim.openloop.run_thrust_schedule); reproduces ``flight.truth`` exactly (the tests check 1e-9).
+- ``windowed_replay(flight, plant=None, window=5.0)``: the same in windows, each from the true state (multiple
+  shooting); ``cramer_rao(flight, names)``: the Cramer-Rao bound of coefficients from the trial (relative std,
+  correlation), a lower bound for identify's intervals.
 
 ``designs``: None (all of ``design_trials(vehicle)``), or names of them, or TrialDesign records (then
 ``duration_scale`` must be 1: their times are theirs), such as ``steady_surge()``, a trial at one speed that
-cannot separate X_u from X_uu (for the test that identify flags the pair). ``plant_scale``: {key: factor} where a key is a ``[plant]
-scale`` group (``linear_damping``, ``added_mass``, ..., ``thrust``) or one coefficient's vehicle-file name
-(COEFFICIENTS: ``X_u``, ``Z_wdot``, ``Y_uv``, ``net_buoyancy``, ``mass``, ``center_of_gravity`` for z_g): a
-coefficient's factor replaces its group's for it.
-None means TRUE_SCALE; ``{}`` the nominal vehicle. ``duration_scale`` scales every step's time (shorter trials
-for cheap tests). ``noise=False``: exact sensors (same rates).
+cannot separate X_u from X_uu (for the test that identify flags the pair).
+
+``plant_scale``: {key: factor}, a key a ``[plant] scale`` group (``linear_damping``, ``added_mass``, ...,
+``thrust``) or a coefficient's vehicle-file name (COEFFICIENTS: ``X_u``, ``Z_wdot``, ``Y_uv``, ``net_buoyancy``,
+``mass``, ``center_of_gravity`` for z_g), whose factor replaces its group's for it. None means TRUE_SCALE (made
+for MARES: REMUS 100's vertical pair cannot hold 1.4 times its buoyancy), ``{}`` the nominal vehicle.
+``duration_scale`` scales every step's time (shorter trials for cheap tests). ``noise=False``: exact sensors,
+the same rates.
 
 Channels, rates and noise (Gaussian, zero mean; SENSORS):
 
@@ -133,8 +138,8 @@ def with_coefficient(vehicle: Vehicle, name: str, value: float) -> Vehicle:
 @dataclasses.dataclass(frozen=True, eq=False)
 class SyntheticFlight:
     """One designed trial flown: the ``trial`` (measured, at the sensors' rates), the ``truth`` (t, the leg's
-    index, the true state, the commands (allocated) and the delivered thrusts at every tick), the true ``start`` state (16, thrusts
-    included), the true ``plant`` and its ``thrust_scale``, the ``design`` and the ``mission`` dict flown."""
+    index, the true state, the commands (allocated) and the delivered thrusts at every tick), the true ``start``
+    state (16, thrusts included), the true ``plant`` and its ``thrust_scale``, the ``design`` and the ``mission`` dict flown."""
 
     trial: Trial
     truth: pd.DataFrame
@@ -150,7 +155,8 @@ def true_plant(plant_scale: Mapping[str, float] | None = None, vehicle: str = "m
     scale = dict(TRUE_SCALE if plant_scale is None else plant_scale)
     unknown = sorted(set(scale) - set(SCALE_GROUPS) - set(COEFFICIENTS))
     if unknown:
-        raise KeyError(f"plant_scale: unknown keys {unknown}: groups {SCALE_GROUPS} or coefficients {COEFFICIENTS}")
+        raise KeyError(f"plant_scale: unknown keys {unknown}: groups {SCALE_GROUPS} or coefficients "
+                       f"{COEFFICIENTS}")
     nominal = load_vehicle(vehicle)
     plant = scaled_vehicle(nominal, {key: value for key, value in scale.items() if key in SCALE_GROUPS})
     for key, factor in scale.items():
@@ -189,7 +195,8 @@ def steady_surge(speed: float = 0.8, duration: float = 60.0, vehicle: str = "mar
     legs = [{"name": "steady", "vertical": base.mission["legs"][0]["vertical"],
              "horizontal": {"mode": "heading", "heading_deg": 0.0, "u": speed}, "until": {"time": duration}}]
     mission = {**base.mission, "name": "steady_surge", "max_time": duration + 5.0, "legs": legs,
-               "start": {**base.mission["start"], "velocity": [speed if start_speed is None else start_speed, 0.0, 0.0]}}
+               "start": {**base.mission["start"],
+                         "velocity": [speed if start_speed is None else start_speed, 0.0, 0.0]}}
     return TrialDesign("steady_surge", f"surge held at u = {speed:g} m/s from the start", ("X_u u + X_uu u|u|",),
                        "X_u and X_uu not apart.", duration, mission)
 
@@ -313,7 +320,8 @@ def replay(flight: SyntheticFlight) -> TickLog:
 WINDOW = 5.0
 
 
-def windowed_replay(flight: SyntheticFlight, plant: Vehicle | None = None, window: float = WINDOW) -> dict[str, np.ndarray]:
+def windowed_replay(flight: SyntheticFlight, plant: Vehicle | None = None,
+                    window: float = WINDOW) -> dict[str, np.ndarray]:
     """The flight's commands flown open loop through ``plant`` (default its true plant) in windows of ``window``
     seconds, each from the true state at its start (multiple shooting): {state channel: values at every tick}."""
     plant = flight.plant if plant is None else plant
