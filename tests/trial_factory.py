@@ -139,7 +139,8 @@ def with_coefficient(vehicle: Vehicle, name: str, value: float) -> Vehicle:
 class SyntheticFlight:
     """One designed trial flown: the ``trial`` (measured, at the sensors' rates), the ``truth`` (t, the leg's
     index, the true state, the commands (allocated) and the delivered thrusts at every tick), the true ``start``
-    state (16, thrusts included), the true ``plant`` and its ``thrust_scale``, the ``design`` and the ``mission`` dict flown."""
+    state (16, thrusts included), the true ``plant`` and its ``thrust_scale``, the ``design`` and the ``mission``
+    dict flown."""
 
     trial: Trial
     truth: pd.DataFrame
