@@ -180,11 +180,16 @@ def test_each_trial_determines_what_it_claims(written, flights):
     measurements: the Cramer-Rao bound (trial_factory.cramer_rao: the stated channels, rates and noise, 5 s
     multiple-shooting windows) of each is below the trial's bound in CRAMER_RAO_BOUNDS, relative to its true
     value. Planted: the surge steps all at half the top speed (X_u 0.070: the linear and quadratic terms then
-    seen only as their sum at one speed); the heave steps at one amplitude (Z_w 0.215)."""
+    seen only as their sum at one speed); the heave steps at one amplitude (Z_w 0.215). Shorter windows leave less:
+    X_u's bound from 2 s windows is above 10 times the 5 s one's. Planted: cramer_rao not passing its window on
+    (the same bound for both)."""
     for name, flight in flights.items():
         claimed = re.search(r"^# Identifies: ([^.]*)\.", written[1][name][1], re.M).group(1).split(", ")
         std, _ = trial_factory.cramer_rao(flight, claimed)
         assert std.max() < CRAMER_RAO_BOUNDS[name], (name, dict(zip(claimed, std)))
+    shorter, _ = trial_factory.cramer_rao(flights["surge_steps"], ["X_u"], window=2.0)
+    longer, _ = trial_factory.cramer_rao(flights["surge_steps"], ["X_u"], window=5.0)
+    assert shorter[0] > 10 * longer[0]  # shorter arcs, less of the drag's effect on x: 2.1 % against 0.034 %
 
 
 def test_a_trial_at_one_steady_speed_cannot_separate_the_surge_damping(flights):

@@ -354,7 +354,7 @@ def cramer_rao(flight: SyntheticFlight, names: Iterable[str], *, window: float =
     columns = []
     for name in names:
         value = coefficient(flight.plant, name)
-        plus, minus = (windowed_replay(flight, with_coefficient(flight.plant, name, value * (1 + sign * step)))
+        plus, minus = (windowed_replay(flight, with_coefficient(flight.plant, name, value * (1 + sign * step)), window)
                        for sign in (1, -1))
         column = []
         for channel, (rate, sigma) in CHANNEL_SENSORS.items():
