@@ -5,16 +5,18 @@
 returns a :class:`Trial`. ``maresim.trials.compare(trials, vehicle)`` replays trials through a vehicle and
 gives how well each channel fits (:mod:`.compare`, on the multiple-shooting replay of :mod:`.replay`);
 ``maresim.trials.identify(trials, vehicle, free)`` identifies the free coefficients with their uncertainty and
-what the trials cannot determine (:mod:`.identify`).
+what the trials cannot determine (:mod:`.identify`). :func:`design_trials` (:mod:`.design`) writes the
+manoeuvre missions worth flying to identify a vehicle.
 """
 
 from __future__ import annotations
 
 from .column_map import ColumnMap, load_column_map
 from .compare import Comparison, compare
+from .design import TrialDesign, design_trials
 from .identify import Identification, identify
 from .reading import read
 from .trial import Trial, TrialSource
 
-__all__ = ["ColumnMap", "Trial", "TrialSource", "load_column_map", "read",
+__all__ = ["ColumnMap", "Trial", "TrialDesign", "TrialSource", "design_trials", "load_column_map", "read",
            "Comparison", "compare", "Identification", "identify"]
