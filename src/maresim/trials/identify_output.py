@@ -1,4 +1,4 @@
-"""What ``maresim identify`` writes: ``vehicle.toml`` (a complete vehicle file with the identified values, each
+"""What ``maresim identify`` writes (of a :class:`maresim.trials.identify.Identification`, which imports this): ``vehicle.toml`` (a complete vehicle file with the identified values, each
 with its interval and the trials in a comment), ``identify.json`` and ``identify.png`` (docs/trials.md)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import tomli_w
 
@@ -17,9 +17,6 @@ from ..mission.loading import toml_value
 from ..model.vehicle_file import gains_path_for
 from ..output_folder import OutputFolder, using
 from ..version import __version__
-
-if TYPE_CHECKING:
-    from .identify import Identification
 
 #: The files Identification.save writes (the gains file only when the initial vehicle has one).
 VEHICLE_NAME, JSON_NAME, FIGURE_NAME = "vehicle.toml", "identify.json", "identify.png"
@@ -30,7 +27,7 @@ def _number(value: float) -> float | None:
     return float(value) if value is not None and math.isfinite(value) else None
 
 
-def identification_json(found: Identification) -> dict[str, Any]:
+def identification_json(found: Any) -> dict[str, Any]:
     """identify.json's structure (NaN and infinite values as null)."""
     frame = found.parameters
     names = list(frame.index)
@@ -66,7 +63,7 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def vehicle_text(found: Identification) -> str:
+def vehicle_text(found: Any) -> str:
     """The identified vehicle as a vehicle file: every key, each identified value with its interval, the
     trials and, for a flagged one, what the trials do determine in a comment."""
     frame = found.parameters
@@ -106,7 +103,7 @@ def vehicle_text(found: Identification) -> str:
     return "".join(f"# {line}\n" for line in header) + "\n" + "\n".join(lines) + "\n"
 
 
-def save_identification(found: Identification, out_dir: str | os.PathLike[str] | OutputFolder) -> list[Path]:
+def save_identification(found: Any, out_dir: str | os.PathLike[str] | OutputFolder) -> list[Path]:
     """Write vehicle.toml (and vehicle.gains.toml, the initial vehicle's gains, when it has a file), identify.json
     and identify.png into ``out_dir`` (created, locked while written; each file atomically)."""
     from ..report.identify_figure import plot_identification
