@@ -527,6 +527,8 @@ def bench(
                               "fresh process with an empty numba cache (about a minute)."),
     endurance: bool = typer.Option(False, "--endurance", help="Also time maresim run of 600 s to 10 h missions and a "
                                    "sweep of 20 ten-hour runs (about three minutes)."),
+    identify: bool = typer.Option(False, "--identify", help="Also time maresim identify of 8 coefficients from 10 "
+                                  "minutes of trials at 50 Hz (about a minute)."),
 ) -> None:
     """Time the compiled plant, the closed loop, maresim run and (optionally) the cold compile and a sweep;
     print the figures."""
@@ -578,6 +580,15 @@ def bench(
         _echo(f"sweep of {figures['endurance_sweep_runs']:.0f} ten-hour runs: "
                    f"{figures['endurance_sweep_seconds']:.0f} s wall, peak RSS {figures['endurance_sweep_peak_mib_worker']:.0f} MiB largest worker   "
                    f"(target <= 500 MB)")
+    if identify:
+        from .bench import IDENTIFY_FREE, identify_benchmark
+
+        found = identify_benchmark()
+        _echo(f"maresim identify of {len(IDENTIFY_FREE)} coefficients from {found['identify_trial_seconds']:.0f} s of "
+              f"trials at 50 Hz ({found['identify_samples']:,.0f} samples): {found['identify_seconds']:.1f} s wall, "
+              f"{found['identify_cpu_seconds']:.1f} s CPU, {found['identify_replays']:.0f} replays   (target <= 60 s "
+              f"on 2 cores); largest error {found['identify_largest_error']:.1%}, "
+              f"{found['identify_flagged']:.0f} flagged")
     if readme is not None:
         import datetime
 

@@ -14,7 +14,9 @@ the scaled parameters at the optimum:
 - the flags (docs/trials.md): a parameter is **undetermined** when its standard error exceeds
   ``FLAG_RELATIVE_STD`` of its size (the larger of |estimate| and |initial value|), or when no trial excites
   it (a zero column of J, or a direction F does not see); a parameter whose correlation with an undetermined
-  one exceeds ``FLAG_CORRELATION`` in magnitude is flagged with it (it is known only together with it). Each
+  one exceeds ``FLAG_CORRELATION`` in magnitude is flagged with it (it is known only together with it); and the
+  parameters of a weak direction of the normalised information matrix (eigenvalue below ``WEAK_EIGENVALUE``,
+  components from ``WEAK_COMPONENT``) are flagged together, however small their standard errors. Each
   group of flagged parameters comes with the combinations of them the trials do determine: the eigenvectors of
   their covariance (in units of each one's size) whose standard error is within ``FLAG_RELATIVE_STD``, written
   in the parameters' own units (``X_u + 1.02 X_uu``: from a trial at one speed u0 the damping X_u + X_uu |u0|).
@@ -33,6 +35,10 @@ import numpy as np
 FLAG_RELATIVE_STD = 0.25
 #: A correlation with a flagged parameter beyond this flags a parameter with it.
 FLAG_CORRELATION = 0.95
+#: An eigenvalue of the normalised information matrix below this is a weak direction: the parameters with a
+#: component of at least WEAK_COMPONENT in it are flagged together (a combination of them is known at least
+#: 30 times less well than each would be alone: a correlation of 0.999 between two).
+WEAK_EIGENVALUE, WEAK_COMPONENT = 1e-3, 0.3
 #: Eigenvalues of F below this fraction of the largest are directions the trials do not see at all.
 NULL_TOLERANCE = 1e-12
 #: Windows per free parameter below which the plain covariance replaces the windows' sandwich.
@@ -89,7 +95,10 @@ def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarr
     np.fill_diagonal(correlation, 1.0)
     half_width = float(student.ppf(0.975, dof)) * std
     condition, weakest = _weakest(names, information)
-    flagged = _flags(names, estimate, covariance, relative, correlation, unseen, size, half_width / np.maximum(std, 1e-300))
+    weak = [{names.index(name) for name, component in direction["direction"].items() if abs(component) >= WEAK_COMPONENT}
+            for direction in weakest if direction["eigenvalue"] < WEAK_EIGENVALUE]
+    flagged = _flags(names, estimate, covariance, relative, correlation, unseen, size,
+                     half_width / np.maximum(std, 1e-300), weak)
     return Uncertainty(std, half_width, relative, covariance, correlation, condition, weakest, flagged, method)
 
 
@@ -111,12 +120,12 @@ def _weakest(names: Sequence[str], information: np.ndarray) -> tuple[float, list
     return condition, weakest
 
 
-def _flags(names, estimate, covariance, relative, correlation, unseen, size, quantile) -> list[dict[str, Any]]:
+def _flags(names, estimate, covariance, relative, correlation, unseen, size, quantile, weak) -> list[dict[str, Any]]:
     undetermined = (relative > FLAG_RELATIVE_STD) | unseen
     groups: list[set[int]] = []
-    for i in np.flatnonzero(undetermined):
-        group = {int(i)} | {int(j) for j in range(len(names)) if j != i and np.isfinite(correlation[i, j])
-                            and abs(correlation[i, j]) > FLAG_CORRELATION}
+    candidates = [{int(i)} | {int(j) for j in range(len(names)) if j != i and np.isfinite(correlation[i, j])
+                              and abs(correlation[i, j]) > FLAG_CORRELATION} for i in np.flatnonzero(undetermined)]
+    for group in candidates + [set(direction) for direction in weak if direction]:
         merged = [g for g in groups if g & group]
         for g in merged:
             groups.remove(g)
@@ -133,10 +142,10 @@ def _flags(names, estimate, covariance, relative, correlation, unseen, size, qua
                 reasons.append(f"{names[i]}: standard error {relative[i]:.0%} of its size "
                                f"(flagged above {FLAG_RELATIVE_STD:.0%})")
             else:
-                partners = [names[j] for j in members if j != i and np.isfinite(correlation[i, j])
-                            and abs(correlation[i, j]) > FLAG_CORRELATION]
-                reasons.append(f"{names[i]}: correlation {max(abs(correlation[i, names.index(p)]) for p in partners):.3f}"
-                               f" with {', '.join(partners)}")
+                partners = [j for j in members if j != i and np.isfinite(correlation[i, j])]
+                strongest = max(partners, key=lambda j: abs(correlation[i, j]), default=None)
+                reasons.append(f"{names[i]}: in a weak direction of the information matrix" if strongest is None else
+                               f"{names[i]}: correlation {correlation[i, strongest]:.4f} with {names[strongest]}")
         result.append({"parameters": [names[i] for i in members], "why": "; ".join(reasons),
                        "determined": _determined(names, members, estimate, covariance, unseen, size,
                                                  float(quantile[members[0]]))})
@@ -155,7 +164,7 @@ def _determined(names, members, estimate, covariance, unseen, size, quantile) ->
         if not (variances[k] <= FLAG_RELATIVE_STD ** 2 and len(seen) > 1):
             continue
         coefficients = vectors[:, k] / size[seen]  # in the parameters' own units
-        lead = int(np.argmax(np.abs(vectors[:, k]) >= COMPONENT_SHOWN))
+        lead = int(np.argmax(np.abs(vectors[:, k]) > 1e-3))  # the first parameter in it has coefficient 1
         coefficients = coefficients / coefficients[lead]
         coefficients[np.abs(vectors[:, k]) < 1e-3] = 0.0
         value = float(coefficients @ estimate[seen])

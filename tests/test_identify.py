@@ -1,0 +1,152 @@
+"""maresim identify (issue 21, section 3): coefficients from synthetic trials flown closed loop against a plant
+20-50 % off the nominal MARES (tests/trial_factory.py), checked against that plant's true values.
+
+The in-suite coverage is the surge subsystem on one short trial (its DVL noise redrawn per seed); the figure for
+the whole identification is measured by ``tests/identify_coverage.py`` (its numbers in docs/trials.md).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import maresim
+from maresim.cli import app
+from maresim.errors import InputError
+from maresim.model.vehicle_file import load_vehicle
+from maresim.trials import Trial, compare, identify
+from maresim.trials.parameters import PARAMETERS, free_parameters
+from trial_factory import CHANNEL_SENSORS, coefficient, steady_surge, synthetic_flights, true_plant
+
+#: The plant of the surge tests: the nominal MARES with its surge coefficients 30-40 % off.
+SURGE_PLANT = {"X_u": 1.3, "X_uu": 0.7, "X_udot": 1.4}
+SURGE_FREE = ["X_u", "X_uu", "X_udot"]
+#: Seeds of the in-suite coverage, and the band its 95 % intervals measured (48-50 of 50 on both X_u and X_uu).
+COVERAGE_SEEDS = 50
+COVERAGE_BAND = (0.88, 1.0)
+
+
+def _truth(plant_scale, names):
+    plant = true_plant(plant_scale)
+    return np.array([coefficient(plant, name) for name in names])
+
+
+@pytest.fixture(scope="module")
+def surge_identified():
+    flight = synthetic_flights(["surge_steps"], plant_scale=SURGE_PLANT, seed=4, duration_scale=0.5)[0]
+    return flight, identify([flight.trial], "mares", SURGE_FREE)
+
+
+def test_recovery_intervals_hold_the_truth_and_the_fit_rises(surge_identified):
+    """Surge steps against a plant 30-40 % off: every coefficient identify does not flag has its 95 % interval
+    around the true value, and the fit of u rises above the nominal vehicle's. Planted bugs seen failing: the
+    window starts not fitted (START_ITERATIONS = 0: X_u's interval misses the truth), and the thrust gain
+    applied twice in the replay."""
+    _, found = surge_identified
+    frame = found.parameters
+    truth = _truth(SURGE_PLANT, SURGE_FREE)
+    determined = ~frame["flagged"].to_numpy()
+    assert determined[:2].all(), found.flagged  # X_u and X_uu are determined by surge steps
+    inside = (frame["ci95_low"].to_numpy() <= truth) & (truth <= frame["ci95_high"].to_numpy())
+    assert inside[determined].all(), frame
+    initial = np.array([coefficient(load_vehicle("mares"), name) for name in SURGE_FREE])
+    assert np.all(np.abs(frame["estimate"].to_numpy() - truth)[:2] < 0.5 * np.abs(initial - truth)[:2])
+    before = found.fit_before["trials"]["surge_steps"]["channels"]["u"]["fit_percent"]
+    after = found.fit_after["trials"]["surge_steps"]["channels"]["u"]["fit_percent"]
+    assert after > before + 5.0, (before, after)
+
+
+def test_a_single_speed_cannot_separate_linear_from_quadratic_surge_damping():
+    """A trial held at one speed determines only X_u + X_uu |u0|: both are flagged, in one group, with that
+    combination (its coefficient on X_uu the speed flown, its interval holding the true combination). Planted
+    bugs seen failing: the correlation rule dropped (X_uu, precise relative to its size, not flagged), and the
+    combination taken from the largest-variance eigenvector."""
+    flight = synthetic_flights([steady_surge(0.8, 30.0)], plant_scale=SURGE_PLANT, seed=1)[0]
+    found = identify([flight.trial], "mares", ["X_u", "X_uu"], channels=["u"])
+    groups = [group for group in found.flagged if {"X_u", "X_uu"} <= set(group["parameters"])]
+    assert groups, found.flagged
+    assert found.parameters["flagged"].all()
+    combination = groups[0]["determined"][0]
+    speed = float(flight.trial.samples("u")["u"].abs().mean())
+    assert combination["coefficients"]["X_u"] == 1.0
+    assert combination["coefficients"]["X_uu"] == pytest.approx(speed, rel=0.1)
+    x_u, x_uu = _truth(SURGE_PLANT, ["X_u", "X_uu"])
+    true_value = x_u + combination["coefficients"]["X_uu"] * x_uu
+    assert combination["ci95"][0] <= true_value <= combination["ci95"][1], combination
+    assert combination["combination"].startswith("X_u + ") and "X_uu" in combination["combination"]
+
+
+def test_coverage_of_the_surge_intervals_over_noise_seeds():
+    """Over 50 seeds of DVL noise on one surge-steps flight, the 95 % intervals of X_u and X_uu hold the true
+    values in the band measured (48-50 of 50). Planted bug seen failing: the window starts' columns not
+    projected out of the Jacobian (intervals too narrow: X_u held in about 60 %)."""
+    plant = {"X_u": 1.3, "X_uu": 0.7}
+    names = ["X_u", "X_uu"]
+    flight = synthetic_flights(["surge_steps"], plant_scale=plant, noise=False, duration_scale=0.35)[0]
+    truth = _truth(plant, names)
+    sigma = CHANNEL_SENSORS["u"][1]
+    held = np.zeros(len(names))
+    for seed in range(COVERAGE_SEEDS):
+        data = flight.trial.data.copy()
+        sampled = data["u"].notna()
+        data.loc[sampled, "u"] += np.random.default_rng(seed).normal(0.0, sigma, int(sampled.sum()))
+        data.attrs["units"] = dict(flight.trial.data.attrs["units"])
+        frame = identify([Trial("surge", data, flight.trial.source)], "mares", names, channels=["u"]).parameters
+        held += (frame["ci95_low"].to_numpy() <= truth) & (truth <= frame["ci95_high"].to_numpy())
+    coverage = held / COVERAGE_SEEDS
+    assert np.all((COVERAGE_BAND[0] <= coverage) & (coverage <= COVERAGE_BAND[1])), coverage
+
+
+def test_held_out_trial_fits_better_with_the_identified_vehicle(surge_identified):
+    """Identified on surge steps, a trial not used (the surge held at 0.8 m/s) fits better with the identified
+    vehicle than with the nominal one. Planted bug seen failing: Identification.vehicle built from the initial
+    values."""
+    _, found = surge_identified
+    held_out = synthetic_flights([steady_surge(0.8, 30.0)], plant_scale=SURGE_PLANT, seed=5)[0].trial
+    nominal = compare([held_out], "mares", window=2.0).figures
+    identified = compare([held_out], found.vehicle, window=2.0).figures
+
+    def fit(figures):
+        return float(figures[(figures["trial"] == held_out.name) & (figures["channel"] == "u")]["fit_percent"].iloc[0])
+
+    assert fit(identified) > fit(nominal) + 5.0, (fit(nominal), fit(identified))
+
+
+def test_the_written_vehicle_file_loads_and_flies_with_the_identified_numbers(surge_identified, tmp_path):
+    """vehicle.toml holds identify.json's estimates (read back by load_vehicle), each with its interval in a
+    comment, and flies at once as a mission's vehicle and as its [plant]. Planted bug seen failing: the file
+    written from the initial vehicle."""
+    flight, found = surge_identified
+    found.save(tmp_path)
+    written = json.loads((tmp_path / "identify.json").read_text())
+    assert set(written) >= {"parameters", "flagged", "correlation", "condition", "fit_before", "fit_after"}
+    loaded = load_vehicle(tmp_path / "vehicle.toml")
+    for name in SURGE_FREE:
+        assert coefficient(loaded, name) == written["parameters"][name]["estimate"]
+        assert set(written["parameters"][name]) >= {"initial", "estimate", "std", "ci95"}
+    text = (tmp_path / "vehicle.toml").read_text()
+    assert f"95 % {found.parameters.loc['X_u', 'ci95_low']:.4g}" in text and "trials surge_steps" in text
+    assert (tmp_path / "identify.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    mission = {**flight.mission, "max_time": 3.0}
+    as_vehicle = maresim.fly(mission, vehicle=tmp_path / "vehicle.toml")
+    as_plant = maresim.fly(mission, plant=tmp_path / "vehicle.toml")
+    assert as_vehicle.status == as_plant.status == "completed"
+    assert len(as_vehicle.log) > 100 and len(as_plant.log) > 100
+
+
+def test_parameters_by_short_name_or_key_path_and_unknown_ones_refused():
+    """X_u and damping.linear.X_u are one parameter; z_g is the CG's z; an unknown name is refused naming the
+    allowed ones, by identify and by the command line (status 2). Planted bug seen failing: the key paths not
+    accepted."""
+    assert free_parameters(["X_u", "damping.quadratic.X_uu", "rigid_body.center_of_gravity[2]"]) == \
+        (PARAMETERS["X_u"], PARAMETERS["X_uu"], PARAMETERS["z_g"])
+    assert coefficient(load_vehicle("mares"), "center_of_gravity") == PARAMETERS["z_g"].value_in(load_vehicle("mares"))
+    with pytest.raises(InputError, match=r"'X_q' is not a parameter identify can free; allowed .*X_u, Y_v"):
+        free_parameters(["X_q"])
+    with pytest.raises(InputError, match="freed twice"):
+        free_parameters(["X_u", "damping.linear.X_u"])
+    result = CliRunner().invoke(app, ["identify", "nowhere.csv", "--vehicle", "mares", "--free", "X_q"])
+    assert result.exit_code == 2 and "'X_q' is not a parameter identify can free" in result.output
