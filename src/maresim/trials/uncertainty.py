@@ -18,7 +18,8 @@ the scaled parameters at the optimum:
   parameters of a weak direction of the normalised information matrix (eigenvalue below ``WEAK_EIGENVALUE``,
   components from ``WEAK_COMPONENT``) are flagged together, however small their standard errors. Each
   group of flagged parameters comes with the combinations of them the trials do determine: the eigenvectors of
-  their covariance (in units of each one's size) whose standard error is within ``FLAG_RELATIVE_STD``, written
+  their covariance (in units of each one's size) whose standard error is within ``FLAG_RELATIVE_STD`` and within
+  ``DETERMINED_RATIO`` of the worst combination's, written
   in the parameters' own units (``X_u + 1.02 X_uu``: from a trial at one speed u0 the damping X_u + X_uu |u0|).
 """
 
@@ -39,6 +40,9 @@ FLAG_CORRELATION = 0.95
 #: component of at least WEAK_COMPONENT in it are flagged together (a combination of them is known at least
 #: 30 times less well than each would be alone: a correlation of 0.999 between two).
 WEAK_EIGENVALUE, WEAK_COMPONENT = 1e-3, 0.3
+#: A combination of a flagged group is determined when its standard error is also within this fraction of the
+#: group's worst combination's (the weak direction itself is never listed as determined).
+DETERMINED_RATIO = 0.1
 #: Eigenvalues of F below this fraction of the largest are directions the trials do not see at all.
 NULL_TOLERANCE = 1e-12
 #: Windows per free parameter below which the plain covariance replaces the windows' sandwich.
@@ -161,7 +165,8 @@ def _determined(names, members, estimate, covariance, unseen, size, quantile) ->
     variances, vectors = np.linalg.eigh(block)
     combinations = []
     for k in range(len(seen)):
-        if not (variances[k] <= FLAG_RELATIVE_STD ** 2 and len(seen) > 1):
+        if not (len(seen) > 1 and variances[k] <= FLAG_RELATIVE_STD ** 2
+                and variances[k] <= DETERMINED_RATIO ** 2 * variances[-1]):
             continue
         coefficients = vectors[:, k] / size[seen]  # in the parameters' own units
         lead = int(np.argmax(np.abs(vectors[:, k]) > 1e-3))  # the first parameter in it has coefficient 1
