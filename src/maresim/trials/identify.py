@@ -7,8 +7,8 @@
    started from the measured state (multiple shooting, :class:`.replay.ReplayProblem`), the misfit of every
    measured sample divided by its channel's noise, minimised by ``scipy.optimize.least_squares`` within the
    parameters' sign bounds (:mod:`.parameters`), each parameter in units of its size. The noise of each
-   channel is the RMS of its residuals: estimated at the start, then again at the first optimum, and the fit
-   run once more.
+   channel is the RMS of its residuals: estimated at the start, then again at the optimum, and the fit run once
+   more where it moved by more than NOISE_TOLERANCE.
 3. Uncertainty (:mod:`.uncertainty`): the covariance from the Jacobian at the optimum and the residuals,
    standard errors, 95 % intervals, the correlation matrix, the condition number of the information matrix
    and its weakest directions; what the trials cannot determine is flagged by name, with the combination they
@@ -53,8 +53,10 @@ MAX_ITERATIONS = 30
 #: Relative tolerance of least_squares (ftol, xtol); Gauss-Newton iterations of the starts at one x, and the
 #: relative decrease of the cost below which they stop.
 TOLERANCE = 1e-6
-START_ITERATIONS, START_TOLERANCE = 4, 1e-6
-#: Passes of the output error: noise from the start's residuals, then from the first optimum's.
+START_ITERATIONS, START_TOLERANCE = 3, 1e-6
+#: A pass whose channels' noise moved by less than this fraction is the last.
+NOISE_TOLERANCE = 0.1
+#: Passes of the output error (at most): noise from the start's residuals, then from the first optimum's.
 PASSES = 2
 
 
@@ -140,12 +142,17 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
     noise = model.noise_of(model.weighted(initial_x, noise) * noise[model.channel_of])
     # the better start of the two: the vehicle's values or the equation error's
     x = min((guess_x, initial_x), key=lambda point: float(np.sum(model.weighted(point, noise) ** 2)))
+    noise = model.noise_of(model.weighted(x, noise) * noise[model.channel_of])
     for _ in range(PASSES):
         result = least_squares(model.weighted, x, jac=lambda point, sigma: model.jacobian(point, sigma, x_upper),
                                args=(noise,), bounds=(x_lower, x_upper), method="trf", x_scale=1.0,
                                ftol=TOLERANCE, xtol=TOLERANCE, max_nfev=MAX_ITERATIONS)
         x = result.x
-        noise = model.noise_of(model.weighted(x, noise) * noise[model.channel_of])
+        found_noise = model.noise_of(model.weighted(x, noise) * noise[model.channel_of])
+        settled = bool(np.all(np.abs(found_noise / noise - 1.0) < NOISE_TOLERANCE))
+        noise = found_noise
+        if settled:  # the weights the fit used are the noise it leaves: no need for another pass
+            break
     residual = model.weighted(x, noise)
     jacobian = model.jacobian(x, noise, x_upper)
     estimate = x * scale
@@ -197,7 +204,8 @@ class _Model:
 
     The starts are projected out (variable projection): for given x, each window's starts (their offsets from
     the measured start, in units of the channel's noise) are fitted by Gauss-Newton, window by window (a start
-    moves its own window's samples only, so one replay per channel gives every window's derivatives); the
+    moves its own window's samples only, so one replay per channel gives every window's derivatives, and those
+    of the last Jacobian serve until the next: they hardly move with x); the
     residual at those starts is what least_squares sees, and its Jacobian is the parameters' columns with the
     starts' projected out."""
 
@@ -222,6 +230,9 @@ class _Model:
         self.evaluations = 0
         self._packed: tuple[bytes, np.ndarray] | None = None
         self._solved: dict[bytes, np.ndarray] = {}
+        self._start_derivative: tuple[bytes, np.ndarray] | None = None
+        self._order = np.argsort(self.window_of, kind="stable")  # the samples window by window
+        self._bounds = np.searchsorted(self.window_of[self._order], np.arange(self.windows + 1))
 
     def values(self, x: np.ndarray) -> dict[str, float]:
         return dict(zip(self.names, np.asarray(x) * self.scale))
@@ -266,7 +277,10 @@ class _Model:
     def _normal(self, derivative: np.ndarray, other: np.ndarray) -> np.ndarray:
         """Per window, sum over its samples of derivative_i outer other_i: (windows, channels, other's width)."""
         out = np.zeros((self.windows, derivative.shape[1], other.shape[1]))
-        np.add.at(out, self.window_of, derivative[:, :, None] * other[:, None, :])
+        first, second = derivative[self._order], other[self._order]
+        for w in range(self.windows):
+            rows = slice(self._bounds[w], self._bounds[w + 1])
+            out[w] = first[rows].T @ second[rows]
         return out
 
     def _solve(self, derivative: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -287,7 +301,10 @@ class _Model:
             return offsets, residual
         cost = float(residual @ residual)
         for _ in range(START_ITERATIONS):
-            derivative = self.start_derivatives(x, offsets, residual, noise)
+            # the starts' derivatives from the last Jacobian where there is one (they hardly move with x)
+            if self._start_derivative is None or self._start_derivative[0] != noise.tobytes():
+                self._start_derivative = (noise.tobytes(), self.start_derivatives(x, offsets, residual, noise))
+            derivative = self._start_derivative[1]
             step = self._solve(derivative, -residual[:, None])[:, :, 0]
             trial = offsets + step
             moved = self.difference(x, trial) / noise[self.channel_of]
@@ -316,6 +333,7 @@ class _Model:
             moved[k] = x[k] + step if x[k] + step <= upper[k] else x[k] - step
             columns[:, k] = (self.difference(moved, offsets) / noise[self.channel_of] - base) / (moved[k] - x[k])
         derivative = self.start_derivatives(x, offsets, base, noise)
+        self._start_derivative = (noise.tobytes(), derivative)
         taken = self._solve(derivative, columns)  # (windows, channels, parameters)
         return columns - np.einsum("ic,icp->ip", derivative, taken[self.window_of])
 
