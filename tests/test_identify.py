@@ -24,9 +24,10 @@ from trial_factory import CHANNEL_SENSORS, coefficient, steady_surge, synthetic_
 #: The plant of the surge tests: the nominal MARES with its surge coefficients 30-40 % off.
 SURGE_PLANT = {"X_u": 1.3, "X_uu": 0.7, "X_udot": 1.4}
 SURGE_FREE = ["X_u", "X_uu", "X_udot"]
-#: Seeds of the in-suite coverage, and the band its 95 % intervals measured (48-50 of 50 on both X_u and X_uu).
+#: Seeds of the in-suite coverage, and the issue's band, which its 95 % intervals were measured in (X_u 47 and
+#: X_uu 46 of 50; the seeds are fixed, so the figure is reproduced exactly).
 COVERAGE_SEEDS = 50
-COVERAGE_BAND = (0.88, 1.0)
+COVERAGE_BAND = (0.90, 0.99)
 
 
 def _truth(plant_scale, names):
@@ -82,7 +83,7 @@ def test_a_single_speed_cannot_separate_linear_from_quadratic_surge_damping():
 
 def test_coverage_of_the_surge_intervals_over_noise_seeds():
     """Over 50 seeds of DVL noise on one surge-steps flight, the 95 % intervals of X_u and X_uu hold the true
-    values in the band measured (COVERAGE_BAND). Planted bug seen failing: the window starts' columns not
+    values in 90-99 % of seeds (measured: 94 % and 92 %). Planted bug seen failing: the window starts' columns not
     projected out of the Jacobian (intervals too narrow: held in 68 % and 66 %)."""
     plant = {"X_u": 1.3, "X_uu": 0.7}
     names = ["X_u", "X_uu"]
