@@ -372,14 +372,14 @@ def write_readme_table(readme: Path, table: str) -> None:
 
 #: The coefficients of the identification benchmark (issue 21: 8 coefficients from 10 minutes at 50 Hz).
 IDENTIFY_FREE = ("X_u", "X_uu", "X_udot", "N_r", "N_rr", "Z_w", "Z_ww", "M_q")
-#: The plant the benchmark's trials fly against: those coefficients 20-40 % off the nominal MARES.
-IDENTIFY_PLANT = {"linear_damping": 1.3, "quadratic_damping": 0.7}
+#: The factor on each of those coefficients in the plant the benchmark's trials fly against (20-40 % off).
+IDENTIFY_FACTORS = (1.3, 0.7, 1.2, 1.4, 0.7, 1.3, 0.8, 1.4)
 
 
 def identify_benchmark(time_scale: float = 1.1) -> dict[str, float]:
     """Time maresim identify of IDENTIFY_FREE from the designed trials (maresim trials design, each step held
-    ``time_scale`` times its time: about 600 s in all) flown closed loop at 50 Hz against a plant whose damping
-    is 30 % off; the trials are the runs' logs (every state channel at 50 Hz, the thrust commands after the
+    ``time_scale`` times its time: about 600 s in all) flown closed loop at 50 Hz against a plant whose
+    IDENTIFY_FREE are IDENTIFY_FACTORS times the nominal MARES's; the trials are the runs' logs (every state channel at 50 Hz, the thrust commands after the
     allocation). Returns the wall and CPU seconds of identify alone, the trials' seconds and samples, the
     replays flown and the largest |estimate / truth - 1|."""
     import pandas as pd
@@ -388,14 +388,15 @@ def identify_benchmark(time_scale: float = 1.1) -> dict[str, float]:
     from .control.allocation import allocate_pair
     from .model.state import POSE_AND_VELOCITY
     from .trials import Trial, TrialSource, design_trials, identify
-    from .trials.parameters import PARAMETERS
+    from .trials.parameters import PARAMETERS, with_values
 
     vehicle = load_vehicle("mares")
+    truth = np.array([PARAMETERS[name].value_in(vehicle) for name in IDENTIFY_FREE]) * np.array(IDENTIFY_FACTORS)
+    plant = with_values(vehicle, dict(zip(IDENTIFY_FREE, truth)), source="benchmark plant")
     trials = []
     commands = [f"f_{name}_cmd" for name in ("port", "starboard", "fore", "aft")]
     for design in design_trials("mares", time_scale=time_scale):
-        mission = {**design.mission, "plant": {"scale": IDENTIFY_PLANT}}
-        log = fly(mission, gains={"loop": {"control_period": 0.02}}).log
+        log = fly(design.mission, plant=plant, gains={"loop": {"control_period": 0.02}}).log
         frame = log[["t", *POSE_AND_VELOCITY, *commands]].copy()
         thrust = frame[commands].to_numpy()
         for first in (0, 2):  # the commands as the allocation sent them to the thrusters
@@ -408,10 +409,6 @@ def identify_benchmark(time_scale: float = 1.1) -> dict[str, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     found = identify(trials, vehicle, list(IDENTIFY_FREE))
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    from .model.perturbation import scaled_vehicle
-
-    plant = scaled_vehicle(vehicle, IDENTIFY_PLANT)
-    truth = np.array([PARAMETERS[name].value_in(plant) for name in IDENTIFY_FREE])
     error = np.abs(found.parameters["estimate"].to_numpy() / truth - 1.0)
     return {"identify_seconds": wall, "identify_cpu_seconds": cpu,
             "identify_trial_seconds": float(sum(trial.data["t"].iloc[-1] - trial.data["t"].iloc[0] for trial in trials)),
