@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from ..compiled import kernel
 
+from ..control.allocation import allocate_pair
 from ..errors import InputError
 from ..model.current import CurrentProfile
 from ..model.packed import VehicleParams, pack_vehicle
@@ -108,13 +109,16 @@ def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_t
     from ``starts[w]`` (a full state vector), its thrust state carried over from the end of window ``w - 1``
     where ``carry_thrust[w]`` (the thrusters' lag depends on the commands alone), else ``starts[w]``'s clipped
     to each thruster's limit; it flies the commands of ticks ``first_tick[w]`` ... ``+ tick_count[w] - 1``
-    (held over each control period, each thruster's force times ``efficiency``
+    (held over each control period; each pair brought within its limits by maresim's allocation, which keeps
+    its differential mode, as the closed loop's thrusters block does: commands within the limits pass
+    unchanged; each thruster's force times ``efficiency``
     (4,)). Its states at the ``tick_count[w] + 1`` tick times go into ``states`` rows ``first_row[w]`` on. A
     window the integrator stops holds its last acceptable state to its end, and ``stops[w]`` = (status, state
     index, time) says why (status RUNNING where it flew to its end); the next window flies on.
     """
     work = np.zeros((WORKSPACE_ROWS, STATE_SIZE))
     saturated = np.zeros(4)
+    applied = np.zeros(4)
     next_state = np.empty(STATE_SIZE)
     state = np.empty(STATE_SIZE)
     for w in range(starts.shape[0]):
@@ -133,9 +137,12 @@ def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_t
         for k in range(tick_count[w]):
             t = start_time[w] + k * period
             if stops[w, 0] == RUNNING:
-                status, index, j = advance_control_period(t, state, commands[first_tick[w] + k], efficiency, step,
-                                                          steps, current_times, current_velocities, params,
-                                                          pitch_limit, saturated, work, next_state)
+                command = commands[first_tick[w] + k]
+                applied[0], applied[1] = allocate_pair(command[0], command[1], params[VehicleParams.MAX_FORCE])
+                applied[2], applied[3] = allocate_pair(command[2], command[3], params[VehicleParams.MAX_FORCE + 2])
+                status, index, j = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
+                                                          current_velocities, params, pitch_limit, saturated, work,
+                                                          next_state)
                 if status != RUNNING:
                     stops[w, 0], stops[w, 1], stops[w, 2] = status, index, t + j * step
             states[row + k + 1, :] = state
