@@ -319,7 +319,7 @@ class _Builder:
         per_window = max(1, int(round(self.window / period)))
         if ticks < per_window:
             raise InputError([f"{where}: its thrust spans {ticks * period:g} s (t = {begin:g} ... {end:g} s at "
-                              f"{period:g} s); expected at least one window of {self.window:g} s (a shorter window=)"])
+                              f"{period:g} s); expected at least one window of {self.window:g} s (or a shorter window)"])
         tick_times = begin + np.arange(ticks) * period
         commands = np.empty((ticks, 4))
         for k, frame in enumerate(thrust):
