@@ -23,7 +23,7 @@ from maresim.model.plant import initial_state
 from maresim.model.state import STATE_NAMES
 from maresim.model.vehicle_file import load_vehicle
 from maresim.sim.integrator import PlantSettings
-from maresim.sim.openloop import COMMAND_COLUMNS, piecewise_thrust, run_thrust_schedule
+from maresim.sim.openloop import APPLIED_COLUMNS, COMMAND_COLUMNS, piecewise_thrust, run_thrust_schedule
 from maresim.trials import Trial, TrialSource, compare, read
 from maresim.trials.replay import REPLAY_CHANNELS, ReplayProblem
 
@@ -207,3 +207,25 @@ def test_the_command_writes_compare_json_and_png(flown, tmp_path):
     bad = runner.invoke(app, ["compare", str(flown["approach"]), "--vehicle", "mares", "--current", "0.1,x",
                               "--out", str(tmp_path / "bad")])
     assert bad.exit_code == 2 and "--current = '0.1,x': expected three numbers X,Y,Z" in bad.output
+
+
+def test_the_thrusters_lag_applies_across_restarts_and_a_delivered_thrust_is_flown_as_delivered():
+    """MARES with a 0.5 s lag on every thruster, flown open loop on thrust steps (one 0.1 s before the restart at
+    10 s, one 0.05 s before the one at 20 s: the lag's state is mid-way there): replayed from its commands
+    through that vehicle, every channel fits (measured: 100 - fit at most 1.3e-13 %, bound 1e-9); from its
+    delivered thrust alone (thrust "delivered", flown without the lag, held between the 50 Hz samples) within
+    1 % (measured 99.09 % at worst). Planted: the lag's state restarted from the command at each window instead
+    of carried (x's fit 92 %); the delivered thrust flown through the lag again (x's fit 91 %)."""
+    lagged = load_vehicle("mares", overrides={f"thrusters[{k}].time_constant": 0.5 for k in range(4)})
+    settings = PlantSettings(step=0.01, control_period=0.02)
+    commands = piecewise_thrust([(0.0, (3.0, 3.0, 1.0, 1.0)), (9.9, (20.0, 10.0, -2.0, 1.0)),
+                                 (19.95, (3.0, 5.0, 2.0, 2.0))], 30.0, settings.control_period)
+    log = run_thrust_schedule(pack_vehicle(lagged), commands, start=initial_state(position=(0.0, 0.0, 5.0)),
+                              settings=settings)
+    data = pd.DataFrame({name: log[name] for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS, *APPLIED_COLUMNS)})
+    source = TrialSource(path="synthetic", format="csv", columns={})
+    commanded = compare(Trial("lag", data, source), lagged, window=10.0)
+    assert (100.0 - commanded.figures["fit_percent"]).max() < 1e-9, commanded.figures
+    delivered = compare(Trial("lag", data.drop(columns=list(COMMAND_COLUMNS)), source), lagged, window=10.0)
+    assert delivered.problem.thrust_source == {"lag": "delivered"}
+    assert (delivered.figures["fit_percent"] > 99.0).all(), delivered.figures
