@@ -212,7 +212,7 @@ def test_the_command_writes_compare_json_and_png(flown, tmp_path):
 def test_the_thrusters_lag_applies_across_restarts_and_a_delivered_thrust_is_flown_as_delivered():
     """MARES with a 0.5 s lag on every thruster, flown open loop on thrust steps (one 0.1 s before the restart at
     10 s, one 0.05 s before the one at 20 s: the lag's state is mid-way there): replayed from its commands
-    through that vehicle, every channel fits (measured: 100 - fit at most 1.3e-13 %, bound 1e-9); from its
+    through that vehicle, every channel fits (measured: 100 - fit at most 1.3e-13 %, bound 5e-13); from its
     delivered thrust alone (thrust "delivered", flown without the lag, held between the 50 Hz samples) within
     1 % (measured 99.09 % at worst). Planted: the lag's state restarted from the command at each window instead
     of carried (x's fit 92 %); the delivered thrust flown through the lag again (x's fit 91 %)."""
@@ -225,7 +225,7 @@ def test_the_thrusters_lag_applies_across_restarts_and_a_delivered_thrust_is_flo
     data = pd.DataFrame({name: log[name] for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS, *APPLIED_COLUMNS)})
     source = TrialSource(path="synthetic", format="csv", columns={})
     commanded = compare(Trial("lag", data, source), lagged, window=10.0)
-    assert (100.0 - commanded.figures["fit_percent"]).max() < 1e-9, commanded.figures
+    assert (100.0 - commanded.figures["fit_percent"]).max() < 5e-13, commanded.figures
     delivered = compare(Trial("lag", data.drop(columns=list(COMMAND_COLUMNS)), source), lagged, window=10.0)
     assert delivered.problem.thrust_source == {"lag": "delivered"}
     assert (delivered.figures["fit_percent"] > 99.0).all(), delivered.figures
