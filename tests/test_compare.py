@@ -122,7 +122,7 @@ def open_loop_trial():
                                 settings.control_period)
     log = run_thrust_schedule(pack_vehicle(load_vehicle("mares")), commands,
                               start=initial_state(position=(0.0, 0.0, 5.0)), settings=settings)
-    data = pd.DataFrame({name: log[name] for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS)}).drop(columns=["x", "y"])
+    data = pd.DataFrame({name: log[name] for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS) if name not in ("x", "y")})
     data.loc[np.arange(len(data)) % 10 != 5, "u"] = np.nan
     return Trial("steps", data, TrialSource(path="synthetic", format="csv", columns={})), log, commands, settings
 
@@ -134,7 +134,8 @@ def test_each_window_restarts_from_the_measured_state_at_its_start():
     first window ended 0.09 m/s off. A trial without x or y: both not compared, listed as missing. Planted: a
     window started from the end of the one before (0.09 m/s); from the measurements 0.02 s early (3.3e-3)."""
     trial, log, commands, settings = open_loop_trial()
-    heavy = load_vehicle("mares", overrides={"damping.quadratic.X_uu": 1.5 * load_vehicle("mares").damping.quadratic.X_uu})
+    scaled = 1.5 * load_vehicle("mares").damping.quadratic.X_uu
+    heavy = load_vehicle("mares", overrides={"damping.quadratic.X_uu": scaled})
     problem = ReplayProblem.of([trial], window=20.0)
     assert problem.missing == {"steps": ("x", "y")} and problem.channels == REPLAY_CHANNELS[2:]
     np.testing.assert_allclose(problem.window_starts["steps"], [0.0, 20.0])

@@ -1,5 +1,5 @@
-"""The command line: run, export, validate, sweep, reproduce, openloop, bench and compare. Thin: parse, call the library,
-print, and choose the exit status."""
+"""The command line: run, export, validate, sweep, reproduce, openloop, bench and compare. Thin: parse, call the
+library, print, and choose the exit status."""
 
 from __future__ import annotations
 

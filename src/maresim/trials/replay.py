@@ -151,6 +151,9 @@ class ReplayProblem:
         builder = _Builder(channels, window)
         for trial in trials:
             builder.add(trial, control_period)
+        if not builder.samples:
+            raise InputError([f"trials {', '.join(names)}: no sample of {', '.join(channels)} within their thrust's "
+                              f"span; expected some of those channels measured while the thrust was logged"])
         return builder.problem(current)
 
     def replay(self, params: np.ndarray, thrust_gain: np.ndarray | None = None, *, strict: bool = True) -> Replay:
@@ -319,7 +322,8 @@ class _Builder:
         per_window = max(1, int(round(self.window / period)))
         if ticks < per_window:
             raise InputError([f"{where}: its thrust spans {ticks * period:g} s (t = {begin:g} ... {end:g} s at "
-                              f"{period:g} s); expected at least one window of {self.window:g} s (or a shorter window)"])
+                              f"{period:g} s); expected at least one window of {self.window:g} s (or a shorter "
+                              f"window)"])
         tick_times = begin + np.arange(ticks) * period
         commands = np.empty((ticks, 4))
         for k, frame in enumerate(thrust):
