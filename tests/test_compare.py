@@ -122,7 +122,8 @@ def open_loop_trial():
                                 settings.control_period)
     log = run_thrust_schedule(pack_vehicle(load_vehicle("mares")), commands,
                               start=initial_state(position=(0.0, 0.0, 5.0)), settings=settings)
-    data = pd.DataFrame({name: log[name] for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS) if name not in ("x", "y")})
+    kept = [name for name in ("t", *REPLAY_CHANNELS, *COMMAND_COLUMNS) if name not in ("x", "y")]
+    data = pd.DataFrame({name: log[name] for name in kept})
     data.loc[np.arange(len(data)) % 10 != 5, "u"] = np.nan
     return Trial("steps", data, TrialSource(path="synthetic", format="csv", columns={})), log, commands, settings
 
