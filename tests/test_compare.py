@@ -231,3 +231,25 @@ def test_the_thrusters_lag_applies_across_restarts_and_a_delivered_thrust_is_flo
     delivered = compare(Trial("lag", data.drop(columns=list(COMMAND_COLUMNS)), source), lagged, window=10.0)
     assert delivered.problem.thrust_source == {"lag": "delivered"}
     assert (delivered.figures["fit_percent"] > 99.0).all(), delivered.figures
+
+
+def test_the_figures_over_all_trials_are_those_of_every_sample_together():
+    """Two trials (the open-loop run, and its first 30 s) against MARES with X_u|u| x 1.5: each channel's "all"
+    RMSE is the root of the sample-weighted mean of the trials' squared RMSEs, and its fit is the formula's over
+    the samples of both (computed here from the series, one mean). Planted: "all" as the mean of the trials'
+    figures (u's RMSE 1.2 % off)."""
+    trial, *_ = open_loop_trial()
+    shorter = Trial("first", trial.data[trial.data.t <= 30.0].reset_index(drop=True), trial.source)
+    scaled = 1.5 * load_vehicle("mares").damping.quadratic.X_uu
+    comparison = compare([trial, shorter], load_vehicle("mares", overrides={"damping.quadratic.X_uu": scaled}))
+    figures, series = comparison.figures, comparison.series
+    for channel in ("u", "z", "theta"):
+        rows = figures[figures.channel == channel].set_index("trial")
+        weighted = (rows.loc[["steps", "first"], "rmse"] ** 2 * rows.loc[["steps", "first"], "samples"]).sum()
+        assert rows.loc["all", "samples"] == rows.loc["steps", "samples"] + rows.loc["first", "samples"]
+        assert rows.loc["all", "rmse"] == pytest.approx(math.sqrt(weighted / rows.loc["all", "samples"]), rel=1e-12)
+        both = series[series.channel == channel]
+        fit = 100 * (1 - np.linalg.norm(both.measured - both.simulated)
+                     / np.linalg.norm(both.measured - both.measured.mean()))
+        assert rows.loc["all", "fit_percent"] == pytest.approx(fit, rel=1e-12)
+        assert rows.loc["steps", "fit_percent"] != pytest.approx(rows.loc["first", "fit_percent"], rel=1e-3)

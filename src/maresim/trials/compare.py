@@ -7,7 +7,7 @@ every ``window`` seconds) and gives, per trial and channel and over all trials, 
     rmse = sqrt(mean((y - y_sim)^2))            fit % = 100 (1 - |y - y_sim| / |y - mean(y)|)
 
 (2-norms over the channel's samples; psi's difference wrapped to (-pi, pi], its spread about its mean taken on
-the unwrapped heading). ``Comparison.save(out_dir)`` writes ``compare.json`` and ``compare.png``.
+each trial's unwrapped heading). ``Comparison.save(out_dir)`` writes ``compare.json`` and ``compare.png``.
 """
 
 from __future__ import annotations
@@ -43,19 +43,22 @@ FIGURE_COLUMNS = ("trial", "channel", "rmse", "fit_percent", "samples")
 TrialInput = Trial | str | os.PathLike[str]
 
 
-def channel_figures(measured: np.ndarray, simulated: np.ndarray, channel: str) -> tuple[float, float]:
-    """(RMSE, fit %) of one channel's samples: fit % = 100 (1 - |y - y_sim| / |y - mean(y)|), 2-norms; psi's
-    difference wrapped to (-pi, pi] and its spread taken on the unwrapped heading. Fit is NaN for a constant
-    channel (no spread to explain), both NaN without samples."""
-    if measured.size == 0:
-        return math.nan, math.nan
+def channel_figures(pairs: Sequence[tuple[np.ndarray, np.ndarray]], channel: str) -> tuple[float, float]:
+    """(RMSE, fit %) of one channel over the samples of each (measured, simulated) pair (a trial each): fit % =
+    100 (1 - |y - y_sim| / |y - mean(y)|), 2-norms over all the samples, one mean; psi's difference wrapped to
+    (-pi, pi] and its spread taken on each trial's unwrapped heading. Fit is NaN for a constant channel (no
+    spread to explain), both NaN without samples."""
     if channel in WRAPPED_CHANNELS:
-        misfit = wrapped_difference(measured, simulated)
-        measured = np.unwrap(measured)
+        misfit = [wrapped_difference(measured, simulated) for measured, simulated in pairs]
+        values = [np.unwrap(measured) for measured, _ in pairs]
     else:
-        misfit = measured - simulated
+        misfit = [measured - simulated for measured, simulated in pairs]
+        values = [measured for measured, _ in pairs]
+    misfit, values = np.concatenate(misfit), np.concatenate(values)
+    if values.size == 0:
+        return math.nan, math.nan
     rmse = float(np.sqrt(np.mean(misfit ** 2)))
-    spread = float(np.linalg.norm(measured - measured.mean()))
+    spread = float(np.linalg.norm(values - values.mean()))
     fit = 100.0 * (1.0 - float(np.linalg.norm(misfit)) / spread) if spread > 0.0 else math.nan
     return rmse, fit
 
@@ -164,7 +167,7 @@ def compare(trials: TrialInput | Sequence[TrialInput], vehicle: Vehicle | str | 
             if block is None:
                 continue
             measured, simulated = problem.measured[block], replay.simulated[block]
-            rows.append((name, channel, *channel_figures(measured, simulated, channel), int(measured.size)))
+            rows.append((name, channel, *channel_figures([(measured, simulated)], channel), int(measured.size)))
             parts.append(pd.DataFrame({"trial": name, "channel": channel, "t": problem.times[block],
                                        "measured": measured, "simulated": simulated}))
     series = pd.concat(parts, ignore_index=True)
@@ -172,9 +175,8 @@ def compare(trials: TrialInput | Sequence[TrialInput], vehicle: Vehicle | str | 
         chosen = [(problem.measured[block], replay.simulated[block]) for (name, each), block in problem.blocks.items()
                   if each == channel]
         if chosen:
-            measured = np.concatenate([pair[0] for pair in chosen])
-            simulated = np.concatenate([pair[1] for pair in chosen])
-            rows.append((ALL_TRIALS, channel, *channel_figures(measured, simulated, channel), int(measured.size)))
+            samples = sum(len(measured) for measured, _ in chosen)
+            rows.append((ALL_TRIALS, channel, *channel_figures(chosen, channel), samples))
     figures = pd.DataFrame(rows, columns=list(FIGURE_COLUMNS))
     figures.attrs["units"] = {channel: LOG_UNITS[channel] for channel in problem.channels}
     currents = {name: tuple(float(value) for value in replay.current[index])
