@@ -31,7 +31,7 @@ from ..output_folder import OutputFolder, using
 from ..sim.log_units import LOG_UNITS
 from .column_map import ColumnMap
 from .reading import read
-from .replay import DEFAULT_WINDOW, WRAPPED_CHANNELS, ReplayProblem, wrapped_difference
+from .replay import DEFAULT_WINDOW, WRAPPED_CHANNELS, Replay, ReplayProblem, wrapped_difference
 from .trial import Trial
 
 #: The files Comparison.save writes.
@@ -159,7 +159,12 @@ def compare(trials: TrialInput | Sequence[TrialInput], vehicle: Vehicle | str | 
     read_in = read_trials(trials, columns)
     loaded = vehicle_of(vehicle)
     problem = ReplayProblem.of(read_in, window=window, current=current)
-    replay = problem.replay(pack_vehicle(loaded), strict=False)
+    return comparison_of(problem, problem.replay(pack_vehicle(loaded), strict=False), loaded.name)
+
+
+def comparison_of(problem: ReplayProblem, replay: Replay, vehicle: str) -> Comparison:
+    """The Comparison of one ``replay`` of ``problem`` (its figures and series), ``vehicle`` the name it
+    flew (an identification's fits before and after are two of these)."""
     rows, parts = [], []
     for name in problem.trials:
         for channel in problem.channels:
@@ -181,5 +186,5 @@ def compare(trials: TrialInput | Sequence[TrialInput], vehicle: Vehicle | str | 
     figures.attrs["units"] = {channel: LOG_UNITS[channel] for channel in problem.channels}
     currents = {name: tuple(float(value) for value in replay.current[index])
                 for index, name in enumerate(problem.trials)}
-    return Comparison(figures=figures, series=series, problem=problem, current=currents, vehicle=loaded.name,
+    return Comparison(figures=figures, series=series, problem=problem, current=currents, vehicle=vehicle,
                       stopped=replay.stopped)
