@@ -23,10 +23,11 @@ def plot_identification(found: Any, file: BinaryIO | str) -> None:
     for trial, entry in found.fit_after["trials"].items():
         for channel, figures in entry["channels"].items():
             first = found.fit_before["trials"][trial]["channels"][channel]["fit_percent"]
-            if figures["fit_percent"] is None or not math.isfinite(figures["fit_percent"]):
+            if figures["fit_percent"] is None:  # a constant channel: no spread to explain
                 continue
+            first = _LOWEST_FIT if first is None else first
             labels.append(f"{trial}: {channel}")
-            before.append(max(first, _LOWEST_FIT) if math.isfinite(first) else _LOWEST_FIT)
+            before.append(max(first, _LOWEST_FIT))
             after.append(max(figures["fit_percent"], _LOWEST_FIT))
     frame = found.parameters
     figure, (fits, intervals) = plt.subplots(1, 2, figsize=(13, max(4.0, 0.28 * max(len(labels), len(frame)) + 1.5)))

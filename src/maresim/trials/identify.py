@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..model.state import POSE_AND_VELOCITY, STATE_NAMES
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import resolve_vehicle_path
-from .compare import channel_figures, read_trials, vehicle_of
+from .compare import ALL_TRIALS, channel_figures, read_trials, vehicle_of
 from .equation_error import Smoothed, first_estimate
 from .parameters import FreeParameter, bounds_for, free_parameters, packed_with, thrust_efficiency, with_values
 from .replay import ReplayProblem
@@ -338,16 +338,29 @@ class _Model:
         return columns - np.einsum("ic,icp->ip", derivative, taken[self.window_of])
 
     def fits(self, x: np.ndarray, noise: np.ndarray) -> dict[str, Any]:
-        """Per trial and channel at x (its starts fitted): RMSE and fit % = 100 (1 - |y - y_sim| / |y - mean(y)|),
-        as compare.json."""
+        """Per trial and channel, and over all trials, at x (its starts fitted): RMSE and fit % = 100 (1 -
+        |y - y_sim| / |y - mean(y)|) and the samples, as compare.json (NaN as None)."""
         difference = self.fitted_starts(x, noise)[1] * noise[self.channel_of]
-        result: dict[str, Any] = {"trials": {}}
+        pairs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        result: dict[str, Any] = {"trials": {}, ALL_TRIALS: {"channels": {}}}
+
+        def figures(chosen: list[tuple[np.ndarray, np.ndarray]], channel: str) -> dict[str, Any]:
+            rmse, fit = channel_figures(chosen, channel)
+            return {"rmse": _finite(rmse), "fit_percent": _finite(fit),
+                    "samples": int(sum(len(measured) for measured, _ in chosen))}
+
         for (trial, channel), block in self.problem.blocks.items():
             measured = self.problem.measured[block]
-            rmse, fit = channel_figures(measured, measured - difference[block], channel)
-            result["trials"].setdefault(trial, {"channels": {}})["channels"][channel] = {
-                "rmse": rmse, "fit_percent": fit}
+            pair = (measured, measured - difference[block])
+            pairs.setdefault(channel, []).append(pair)
+            result["trials"].setdefault(trial, {"channels": {}})["channels"][channel] = figures([pair], channel)
+        for channel, chosen in pairs.items():
+            result[ALL_TRIALS]["channels"][channel] = figures(chosen, channel)
         return result
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 def _vehicle_of(vehicle: Vehicle | str | os.PathLike[str]) -> tuple[Vehicle, str | None]:
