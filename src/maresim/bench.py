@@ -379,8 +379,8 @@ IDENTIFY_FACTORS = (1.3, 0.7, 1.2, 1.4, 0.7, 1.3, 0.8, 1.4)
 def identify_benchmark(time_scale: float = 1.1) -> dict[str, float]:
     """Time maresim identify of IDENTIFY_FREE from the designed trials (maresim trials design, each step held
     ``time_scale`` times its time: about 600 s in all) flown closed loop at 50 Hz against a plant whose
-    IDENTIFY_FREE are IDENTIFY_FACTORS times the nominal MARES's; the trials are the runs' logs (every state channel at 50 Hz, the thrust commands after the
-    allocation). Returns the wall and CPU seconds of identify alone, the trials' seconds and samples, the
+    IDENTIFY_FREE are IDENTIFY_FACTORS times the nominal MARES's; the trials are the runs' logs (every state
+    channel at 50 Hz, the thrust commands after the allocation). Returns the wall and CPU seconds of identify alone, the trials' seconds and samples, the
     replays flown and the largest |estimate / truth - 1|."""
     import pandas as pd
 
@@ -411,7 +411,9 @@ def identify_benchmark(time_scale: float = 1.1) -> dict[str, float]:
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     error = np.abs(found.parameters["estimate"].to_numpy() / truth - 1.0)
     return {"identify_seconds": wall, "identify_cpu_seconds": cpu,
-            "identify_trial_seconds": float(sum(trial.data["t"].iloc[-1] - trial.data["t"].iloc[0] for trial in trials)),
-            "identify_samples": float(sum(int(trial.data[list(POSE_AND_VELOCITY)].notna().sum().sum()) for trial in trials)),
+            "identify_trial_seconds": float(sum(trial.data["t"].iloc[-1] - trial.data["t"].iloc[0]
+                                                for trial in trials)),
+            "identify_samples": float(sum(int(trial.data[list(POSE_AND_VELOCITY)].notna().sum().sum())
+                                          for trial in trials)),
             "identify_replays": float(found.evaluations), "identify_largest_error": float(error.max()),
             "identify_flagged": float(int(found.parameters["flagged"].sum()))}

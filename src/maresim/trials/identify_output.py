@@ -1,5 +1,6 @@
-"""What ``maresim identify`` writes (of a :class:`maresim.trials.identify.Identification`, which imports this): ``vehicle.toml`` (a complete vehicle file with the identified values, each
-with its interval and the trials in a comment), ``identify.json`` and ``identify.png`` (docs/trials.md)."""
+"""What ``maresim identify`` writes of a :class:`maresim.trials.identify.Identification` (which imports this):
+``vehicle.toml`` (a complete vehicle file with the identified values, each with its interval and the trials in a
+comment), ``identify.json`` and ``identify.png`` (docs/trials.md)."""
 
 from __future__ import annotations
 
@@ -81,10 +82,13 @@ def vehicle_text(found: Any) -> str:
         if name in determined:
             combos = "; ".join(f"{item['combination']} = {item['estimate']:.4g} +- {item['std']:.2g}"
                                for item in determined[name]["determined"]) or "no combination"
-            text = f"NOT DETERMINED by the trials (flagged: {determined[name]['why']}); they determine {combos}. " + text
+            text = (f"NOT DETERMINED by the trials (flagged: {determined[name]['why']}); they determine {combos}. "
+                    + text)
         key = re.sub(r"\[\d+\]$", "", row.key)
-        comments[key] = (comments[key] + "; " if key in comments else "") + (f"{name}: {text}" if key != row.key else text)
-    header = [f"A vehicle identified by maresim identify (maresim {__version__}) from {found.source or found.initial_vehicle.name}",
+        text = f"{name}: {text}" if key != row.key else text
+        comments[key] = (comments[key] + "; " if key in comments else "") + text
+    origin = found.source or found.initial_vehicle.name
+    header = [f"A vehicle identified by maresim identify (maresim {__version__}) from {origin}",
               f"and the trials {trials} ({found.window:g} s multiple-shooting windows). identify.json beside",
               "this file has the intervals, the correlations and the flags."]
     for name, gain in found.thrust_gain.items():

@@ -99,8 +99,8 @@ def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarr
     np.fill_diagonal(correlation, 1.0)
     half_width = float(student.ppf(0.975, dof)) * std
     condition, weakest = _weakest(names, information)
-    weak = [{names.index(name) for name, component in direction["direction"].items() if abs(component) >= WEAK_COMPONENT}
-            for direction in weakest if direction["eigenvalue"] < WEAK_EIGENVALUE]
+    weak = [{names.index(name) for name, component in direction["direction"].items()
+             if abs(component) >= WEAK_COMPONENT} for direction in weakest if direction["eigenvalue"] < WEAK_EIGENVALUE]
     flagged = _flags(names, estimate, covariance, relative, correlation, unseen, size,
                      half_width / np.maximum(std, 1e-300), weak)
     return Uncertainty(std, half_width, relative, covariance, correlation, condition, weakest, flagged, method)
