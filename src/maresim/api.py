@@ -29,8 +29,8 @@ from .sim.log_units import LOG_UNITS
 from .flight.log_parts import StoredLog, column_names
 from .flight.simulation import Simulation as _Simulation
 from .sim.log import TickLog
-from .trials.compare import Comparison, compare
-from .trials.identify import Identification, identify
+from .trials.comparison import Comparison, compare
+from .trials.identification import Identification, identify
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -613,7 +613,7 @@ def compare_trials(
 ) -> None:
     """Replay each trial's logged thrust through the vehicle (multiple shooting from the measured state) and
     write the fit of every channel (compare.json) and the overlay (compare.png)."""
-    from .trials.compare import ALL_TRIALS, compare
+    from .trials.comparison import ALL_TRIALS, compare
 
     try:
         given = None
@@ -671,7 +671,7 @@ def identify_coefficients(
     """Identify the free coefficients of the vehicle from the trials (equation error, then output error by
     multiple shooting), with their 95 % intervals and what the trials cannot determine; write the identified
     vehicle file, identify.json and identify.png."""
-    from .trials.identify import identify
+    from .trials.identification import identify
 
     try:
         given = None

@@ -3,18 +3,18 @@
 ``maresim.trials.read(path, columns=None)`` reads maresim's run folders and logs, any CSV or Parquet file
 (named as maresim's log, or through a column map: :mod:`.column_map`) and LSTS IMC logs (:mod:`.imc`), and
 returns a :class:`Trial`. ``maresim.trials.compare(trials, vehicle)`` replays trials through a vehicle and
-gives how well each channel fits (:mod:`.compare`, on the multiple-shooting replay of :mod:`.replay`);
+gives how well each channel fits (:mod:`.comparison`, on the multiple-shooting replay of :mod:`.replay`);
 ``maresim.trials.identify(trials, vehicle, free)`` identifies the free coefficients with their uncertainty and
-what the trials cannot determine (:mod:`.identify`). :func:`design_trials` (:mod:`.design`) writes the
+what the trials cannot determine (:mod:`.identification`). :func:`design_trials` (:mod:`.design`) writes the
 manoeuvre missions worth flying to identify a vehicle.
 """
 
 from __future__ import annotations
 
 from .column_map import ColumnMap, load_column_map
-from .compare import Comparison, compare
+from .comparison import Comparison, compare
 from .design import TrialDesign, design_trials
-from .identify import Identification, identify
+from .identification import Identification, identify
 from .reading import read
 from .trial import Trial, TrialSource
 

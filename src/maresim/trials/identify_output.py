@@ -1,4 +1,4 @@
-"""What ``maresim identify`` writes of a :class:`maresim.trials.identify.Identification` (which imports this):
+"""What ``maresim identify`` writes of a :class:`maresim.trials.identification.Identification` (which imports this):
 ``vehicle.toml`` (a complete vehicle file with the identified values, each with its interval and the trials in a
 comment), ``identify.json`` and ``identify.png`` (docs/trials.md)."""
 

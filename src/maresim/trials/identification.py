@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..model.state import POSE_AND_VELOCITY, STATE_NAMES
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import resolve_vehicle_path
-from .compare import ALL_TRIALS, channel_figures, read_trials, vehicle_of
+from .comparison import ALL_TRIALS, channel_figures, read_trials, vehicle_of
 from .equation_error import Smoothed, first_estimate
 from .parameters import FreeParameter, bounds_for, free_parameters, packed_with, thrust_efficiency, with_values
 from .replay import ReplayProblem
