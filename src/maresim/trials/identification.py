@@ -246,9 +246,9 @@ class _Model:
                 self._packed = (key, packed_with(self.base, values))
             except InputError:  # a combination the vehicle file refuses (a mass matrix not positive definite)
                 return np.full(len(self.problem.measured), 1e3)
-        starts = self.problem._starts.copy()  # the measured starts, moved by the offsets fitted to them
+        starts = self.problem.starts  # the measured starts, moved by the offsets fitted to them
         starts[:, self.slots] += offsets * self.start_scale
-        shifted = dataclasses.replace(self.problem, _starts=starts)
+        shifted = self.problem.with_starts(starts)
         self.evaluations += 1
         simulated = shifted.replay(self._packed[1], thrust_efficiency(values), strict=False).simulated
         difference = self.problem.difference(simulated)

@@ -191,6 +191,18 @@ class ReplayProblem:
         stopped = self._stops(stops, states, strict)
         return Replay(simulated=simulated, current=drift, stopped=stopped)
 
+    @property
+    def starts(self) -> np.ndarray:
+        """Each window's start state (windows x 16, trial by trial, in the order of ``window_starts``): a copy."""
+        return self._starts.copy()
+
+    def with_starts(self, starts: np.ndarray) -> "ReplayProblem":
+        """The same problem with other window start states (shape as :attr:`starts`), for a fit that moves them."""
+        starts = np.ascontiguousarray(starts, dtype=float)
+        if starts.shape != self._starts.shape:
+            raise ValueError(f"starts: shape {starts.shape}: must be {self._starts.shape}")
+        return dataclasses.replace(self, _starts=starts)
+
     def simulate(self, params: np.ndarray) -> np.ndarray:
         """The simulated samples of the packed vehicle ``params``, in the order of :attr:`measured`."""
         return self.replay(params).simulated
