@@ -600,6 +600,20 @@ def bench(
         _echo(f"wrote the benchmark table into {readme}")
 
 
+def _current_option(current: str | None) -> tuple[float, float, float] | None:
+    """The constant current of --current X,Y,Z (m/s, north, east, down), or None (estimated) where not given."""
+    if current is None:
+        return None
+    try:
+        given = tuple(float(part) for part in current.split(","))
+    except ValueError:
+        given = ()
+    if len(given) != 3:
+        raise InputError([f"--current = {current!r}: expected three numbers X,Y,Z in m/s (north, east, down), "
+                          f"e.g. 0.1,-0.2,0"])
+    return given
+
+
 @app.command("compare")
 def compare_trials(
     trials: list[Path] = typer.Argument(..., help="The trials' logs: maresim run folders or logs, CSV or Parquet "
@@ -616,15 +630,7 @@ def compare_trials(
     from .trials.comparison import ALL_TRIALS, compare
 
     try:
-        given = None
-        if current is not None:
-            try:
-                given = tuple(float(part) for part in current.split(","))
-            except ValueError:
-                given = ()
-            if len(given) != 3:
-                raise InputError([f"--current = {current!r}: expected three numbers X,Y,Z in m/s (north, east, down), "
-                                  f"e.g. 0.1,-0.2,0"])
+        given = _current_option(current)
         comparison = compare(trials, vehicle, window=window, current=given, columns=columns)
         written = comparison.save(out)
     except InputError as exc:
@@ -674,15 +680,7 @@ def identify_coefficients(
     from .trials.identification import identify
 
     try:
-        given = None
-        if current is not None:
-            try:
-                given = tuple(float(part) for part in current.split(","))
-            except ValueError:
-                given = ()
-            if len(given) != 3:
-                raise InputError([f"--current = {current!r}: expected three numbers X,Y,Z in m/s (north, east, down), "
-                                  f"e.g. 0.1,-0.2,0"])
+        given = _current_option(current)
         names = [name.strip() for name in free.split(",") if name.strip()]
         found = identify(trials, vehicle, names, window=window, columns=columns, current=given)
         written = found.save(out)
