@@ -84,12 +84,13 @@ def test_every_log_column_has_a_unit():
         "z_meas": "m", "theta_meas": "rad", "w_meas": "m/s", "q_meas": "rad/s"}
 
 
-def test_the_log_is_the_saved_parquet_with_labels_and_units(flown, tmp_path):
+def test_the_log_is_the_saved_parquet_with_labels_and_units(flown, saved_line):
     """r.log equals log.parquet as pandas reads it back (values, column order, categorical labels), has a
-    unit for every column, and its categoricals hold the mission file's modes (a line leg held at depth)."""
-    flown.save(tmp_path)
+    unit for every column, and its categoricals hold the mission file's modes (a line leg held at depth).
+    The folder is the session's saved_line (tests/conftest.py): the same file flown and saved once."""
+    folder, _ = saved_line
     log = flown.log
-    saved = pd.read_parquet(tmp_path / "log.parquet")
+    saved = pd.read_parquet(folder / "log.parquet")
     assert list(log.columns) == list(saved.columns)
     for name in log.columns:
         if isinstance(log[name].dtype, pd.CategoricalDtype):
@@ -102,20 +103,21 @@ def test_the_log_is_the_saved_parquet_with_labels_and_units(flown, tmp_path):
     assert log.t.iloc[1] - log.t.iloc[0] == pytest.approx(0.01)  # the gains file's control period
 
 
-def test_save_writes_what_maresim_run_writes(flown, tmp_path):
+def test_save_writes_what_maresim_run_writes(flown, saved_line, tmp_path):
     """r.save(folder) writes the same files as `maresim run` of the same mission, with the same log and
-    summary bytes; r.summary is summary.json without the folder's complete and files; status agrees."""
-    flown.save(tmp_path / "api")
+    summary bytes; r.summary is summary.json without the folder's complete and files; status agrees. The
+    saved folder is the session's saved_line (tests/conftest.py): the same file flown and saved once."""
+    api, _ = saved_line
     result = runner.invoke(app, ["run", str(LINE), "--out", str(tmp_path / "cli")])
     assert result.exit_code == 0, result.output
-    api_files = sorted(p.name for p in (tmp_path / "api").iterdir() if not p.name.startswith("."))
+    api_files = sorted(p.name for p in api.iterdir() if not p.name.startswith("."))
     cli_files = sorted(p.name for p in (tmp_path / "cli").iterdir() if not p.name.startswith("."))
     assert api_files == cli_files and len(api_files) == 11  # the mission as flown and its 2 inputs, 6 figures
     parts = sorted(p.name for p in (tmp_path / "cli" / "log.parquet").iterdir())
-    assert parts == sorted(p.name for p in (tmp_path / "api" / "log.parquet").iterdir()) and parts
+    assert parts == sorted(p.name for p in (api / "log.parquet").iterdir()) and parts
     for name in ("summary.json", *(f"log.parquet/{part}" for part in parts)):
-        assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
-    saved = json.loads((tmp_path / "api" / "summary.json").read_text())
+        assert (api / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    saved = json.loads((api / "summary.json").read_text())
     assert saved.pop("complete") is True
     assert sorted(saved.pop("files")) == [name for name in api_files if name != "summary.json"]
     assert saved.pop("log")["rows"] == len(flown.log)  # the record of the folder's log (maresim.flight.log_parts)

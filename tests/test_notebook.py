@@ -159,12 +159,13 @@ def test_a_log_read_from_one_part_can_be_changed(tmp_path):
     assert whole.x.iloc[0] == 5.0
 
 
-def test_the_figures_listed_and_drawn_are_those_the_run_writes(tour, tmp_path):
+def test_the_figures_listed_and_drawn_are_those_the_run_writes(tour, saved_line):
     """repr() and plot() name the figures `maresim run` writes for that run: the tour (on [positioning]) has
-    estimate.png, the paper's line on the true state does not, and plot("estimate") there is refused.
+    estimate.png, the paper's line on the true state does not, and plot("estimate") there is refused. What
+    save writes for the line is the session's saved_line (tests/conftest.py: that file flown and saved once).
     Planted and caught: the reprs and plot() listing every figure of FIGURE_NAMES (estimate on a true-state run)."""
     line = maresim.fly("paper/line")
-    written = {path.name.removesuffix(".png") for path in line.save(tmp_path / "line") if path.suffix == ".png"}
+    written = {path.name.removesuffix(".png") for path in saved_line[1] if path.suffix == ".png"}
     assert "estimate" not in written and "estimate" not in repr(line) and "estimate" not in line._repr_html_()
     assert set(line.plot()) == written
     with pytest.raises(InputError, match="name = 'estimate': no such figure"):
