@@ -42,6 +42,13 @@ def saved(tmp_path_factory):
     return {"result": result, "folder": folder, "rows": len(pd.read_parquet(folder / "log.parquet"))}
 
 
+@pytest.fixture(scope="module")
+def saved_messages(saved, tmp_path_factory):
+    """The messages of the export of a copy of the saved folder (in one part), which two tests compare others
+    against: exported and decoded once."""
+    return _messages(write_mcap(_copy(saved, tmp_path_factory.mktemp("export-whole") / "whole")))
+
+
 def _copy(saved, where: Path) -> Path:
     return Path(shutil.copytree(saved["folder"], where))
 
@@ -52,12 +59,12 @@ def _messages(path: Path) -> dict:
             read["messages"].items()}
 
 
-def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(saved, tmp_path, monkeypatch):
+def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(saved, saved_messages, tmp_path,
+                                                                          monkeypatch):
     """With parts of 997 rows, no part handed to the writer is longer, they cover every row of log.parquet
     once, and every topic holds the same messages as the export in one part; a flight's result, sliced, too.
     Planted: parts() yielding the whole log at once (a part of 6,001 rows); the fix markers' ids counted
     from each part's first row (fix-0 twice: the messages differ)."""
-    whole = write_mcap(_copy(saved, tmp_path / "whole"))
     monkeypatch.setattr(mcap_export, "EXPORT_ROWS", SMALL_PART)
     sizes = []
     original = mcap_export._Writer.write_ticks
@@ -69,7 +76,7 @@ def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(save
     monkeypatch.setattr(mcap_export._Writer, "write_ticks", spy)
     parted = write_mcap(_copy(saved, tmp_path / "parted"))
     assert max(sizes) <= SMALL_PART and sum(sizes) == saved["rows"] and len(sizes) > 1
-    expected = _messages(whole)
+    expected = saved_messages  # the export of the folder in one part
     assert _messages(parted) == expected
     sizes.clear()
     sliced = write_mcap(saved["result"], tmp_path / "sliced.mcap")
@@ -77,7 +84,8 @@ def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(save
     assert _messages(sliced) == expected
 
 
-def test_a_run_streamed_to_its_folder_is_exported_from_its_parts_as_the_folder_is(saved, tmp_path, monkeypatch):
+def test_a_run_streamed_to_its_folder_is_exported_from_its_parts_as_the_folder_is(saved_messages, tmp_path,
+                                                                               monkeypatch):
     """``maresim run --mcap`` exports the streamed run's result, whose log is its log.parquet: the file holds
     the messages of the folder's export, and the log reaches the writer part by part, never read whole (a
     spy on StoredLog.read: only the PLAN_COLUMNS). Planted: the result's log read whole (StoredLog.read of
@@ -96,7 +104,7 @@ def test_a_run_streamed_to_its_folder_is_exported_from_its_parts_as_the_folder_i
     monkeypatch.setattr(StoredLog, "read", spy)
     exported = write_mcap(streamed.run, tmp_path / "streamed.mcap")
     assert asked == [list(mcap_export.PLAN_COLUMNS)]
-    assert _messages(exported) == _messages(write_mcap(_copy(saved, tmp_path / "saved")))
+    assert _messages(exported) == saved_messages
 
 
 @pytest.mark.parametrize("case", ["no part", "no rows", "a column missing"])

@@ -102,13 +102,14 @@ class JsonDecoderFactory(McapDecoderFactory):
         return json.loads if message_encoding == "json" else None
 
 
-def read_mcap(path: Path) -> dict:
-    """{topic: [(log_time, publish_time, decoded message)]}, the channels' encodings, schemas and metadata."""
+def read_mcap(path: Path, topics: list[str] | None = None) -> dict:
+    """{topic: [(log_time, publish_time, decoded message)]}, the channels' encodings, schemas and metadata;
+    the messages of ``topics`` only when given (decoding every tick of a file is most of the time taken)."""
     messages = defaultdict(list)
     with open(path, "rb") as file:
         reader = make_reader(file, decoder_factories=[ProtobufDecoderFactory(), JsonDecoderFactory()])
         summary = reader.get_summary()
-        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics, log_time_order=True):
             messages[channel.topic].append((message.log_time, message.publish_time, decoded))
         metadata = {record.name: record.metadata for record in reader.iter_metadata()}
     channels = {channel.topic: (channel.message_encoding, summary.schemas[channel.schema_id])
@@ -514,7 +515,8 @@ def test_every_shipped_missions_plan_is_exported_as_its_file_gives_it(path, tmp_
     data["log"] = {"rate_hz": 10.0}
     result = maresim.fly(maresim.load_mission(data))
     assert result.status == "completed" and len(result.legs) == len(data["legs"])  # every leg flown
-    (log_time, _, update), = read_mcap(write_mcap(result, tmp_path / "plan.mcap"))["messages"]["/mission/plan"]
+    plan = read_mcap(write_mcap(result, tmp_path / "plan.mcap"), topics=["/mission/plan"])  # the one topic looked at
+    (log_time, _, update), = plan["messages"]["/mission/plan"]
     assert log_time == 0
     entities = {entity.id: entity for entity in update.entities}
     legs = plan_from_toml.mission_legs(path)
