@@ -51,13 +51,13 @@ def conservative_mares():
     return load_vehicle("mares", overrides={**NO_RESTORING, **NO_DAMPING})
 
 
-def once_a_session(tmp_path_factory, worker_id, name: str, make):
+def once_a_session(tmp_path_factory, name: str, make):
     """``make(folder)`` run once for the whole session into a new folder ``name``, by the first xdist worker that
     asks (under a lock), the others reading its folder: returns what ``make`` returned (pickled for the others).
     The folder is shared: the tests read it, never write into it (a test that changes it copies it first)."""
     import pickle
 
-    if worker_id == "master":  # no xdist: nobody to share with
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:  # no xdist workers: nobody to share with
         return make(tmp_path_factory.mktemp(name))
     shared = tmp_path_factory.getbasetemp().parent  # this session's folder, common to its workers
     with open(shared / f"{name}.lock", "a+b") as lock:
@@ -71,7 +71,7 @@ def once_a_session(tmp_path_factory, worker_id, name: str, make):
 
 
 @pytest.fixture(scope="session")
-def station_sweep(tmp_path_factory, worker_id):
+def station_sweep(tmp_path_factory):
     """The sweep of 20 runs (seed 11) of the paper's station mission on 2 jobs, which test_sweep.py and
     test_sweep_hostile.py both compare sweeps against: swept once for the whole session (once_a_session).
     Returns (its SweepOutcome, its runs table); the folder is the outcome's out_dir (read it, never write into it)."""
@@ -83,12 +83,12 @@ def station_sweep(tmp_path_factory, worker_id):
     def sweep(out):
         return run_sweep(SweepPlan(mission_path=PAPER_MISSIONS / "station.toml", runs=20, seed=11), out, jobs=2)
 
-    outcome = once_a_session(tmp_path_factory, worker_id, "station-sweep", sweep)
+    outcome = once_a_session(tmp_path_factory, "station-sweep", sweep)
     return outcome, pq.read_table(outcome.table_path)
 
 
 @pytest.fixture(scope="session")
-def saved_line(tmp_path_factory, worker_id):
+def saved_line(tmp_path_factory):
     """The paper's line mission (missions/paper/line.toml, its own seed) flown by ``maresim.fly`` and written by
     ``FlightResult.save`` once for the whole session (once_a_session): what test_api.py and test_notebook.py
     compare their own flight of that file and the command's folder against (the flight is deterministic: the
@@ -100,7 +100,7 @@ def saved_line(tmp_path_factory, worker_id):
     def save(folder):
         return folder, maresim.fly(maresim.load_mission(PAPER_MISSIONS / "line.toml")).save(folder)
 
-    return once_a_session(tmp_path_factory, worker_id, "saved-line", save)
+    return once_a_session(tmp_path_factory, "saved-line", save)
 
 
 #: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (the tour, as `maresim
