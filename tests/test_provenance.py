@@ -52,6 +52,15 @@ def _mission_folder(tmp_path: Path) -> Path:
     return folder / "mission.toml"
 
 
+def _save_reflight(result, folder: Path) -> None:
+    """What ``result.save(folder)`` writes, less the figures: for a re-flight of a folder's mission.toml, whose
+    log (checked here bit for bit) and so whose figures are those of the first flight, drawn by its own save
+    in the same test (a set of figures is ~2-3 s of CPU)."""
+    from maresim.flight.mission_run import write_outputs
+
+    write_outputs(result.run, folder, plots=False)
+
+
 def _same_log_bits(first: Path, second: Path) -> bool:
     """Whether two log.parquet files hold the same columns, the floats bit for bit (NaN included)."""
     a, b = pd.read_parquet(first), pd.read_parquet(second)
@@ -73,7 +82,7 @@ def test_the_mission_as_flown_flies_the_same_log_bit_for_bit(tmp_path):
     for name in ("mission.toml", "vehicle.toml", "vehicle.gains.toml", "plant.toml"):
         assert (run / name).is_file(), name
     again = maresim.fly(maresim.load_mission(run / "mission.toml"))
-    again.save(tmp_path / "again")
+    _save_reflight(again, tmp_path / "again")
     assert len(first.log) > 1000
     assert _same_log_bits(run / "log.parquet", tmp_path / "again" / "log.parquet")
     plain = maresim.fly(maresim.load_mission(_mission_folder(tmp_path / "plain_inputs")))
@@ -140,7 +149,7 @@ def test_the_record_is_of_the_files_as_loaded_not_as_they_are_at_the_end(tmp_pat
     assert recorded["plant vehicle"]["sha256"] == hashlib.sha256(loaded_bytes).hexdigest()
     assert recorded["mission"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     again = maresim.fly(maresim.load_mission(tmp_path / "run" / "mission.toml"))
-    again.save(tmp_path / "again")
+    _save_reflight(again, tmp_path / "again")
     assert _same_log_bits(tmp_path / "run" / "log.parquet", tmp_path / "again" / "log.parquet")
 
 
