@@ -114,6 +114,34 @@ def test_every_figure_is_written_as_a_png(mission, tmp_path):
         assert width >= 800 and height >= 500
 
 
+def test_a_figure_is_drawn_the_same_with_collection_paused_and_collection_is_left_as_found(mission):
+    """render_mission_figure pauses automatic garbage collection while it draws (a saving of CPU only): the PNG
+    is the one savefig writes of the same figure drawn with collection on, and collection is on after it when
+    it was on before, off when it was off. Planted: the pause's finally left out (collection stays off after
+    a figure: the first check fails); collection turned on unconditionally (a caller's gc.disable undone: the
+    second fails)."""
+    import gc
+    import io
+
+    from maresim.report.mission_figures import DPI, PNG_COMPRESSION, mission_figure, render_mission_figure
+
+    log, legs = mission
+    figure = {"current": CURRENT, "max_force": MAX_FORCE, "title": "tour"}
+    assert gc.isenabled()
+    paused = render_mission_figure("depth_pitch.png", log, legs, **figure)
+    assert gc.isenabled()
+    drawn = io.BytesIO()
+    mission_figure("depth_pitch.png", log, legs, **figure).savefig(drawn, dpi=DPI, format="png",
+                                                                   pil_kwargs={"compress_level": PNG_COMPRESSION})
+    assert paused == drawn.getvalue() and paused[:8] == PNG_SIGNATURE
+    gc.disable()
+    try:
+        render_mission_figure("depth_pitch.png", log, legs, **figure)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
 def test_the_plan_view_draws_every_legs_geometry(mission):
     log, legs = mission
     axis = plan_figure(log, legs, current=CURRENT, title="tour").axes[0]

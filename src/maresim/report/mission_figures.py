@@ -29,8 +29,10 @@ another process): the figures look the same from either.
 
 from __future__ import annotations
 
+import gc
 import io
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import matplotlib
@@ -628,11 +630,29 @@ def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current
 
 
 def render_mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], **figure) -> bytes:
-    """The PNG of the figure ``name``, drawn here (keyword arguments as for :func:`mission_figure`)."""
+    """The PNG of the figure ``name``, drawn here (keyword arguments as for :func:`mission_figure`), with
+    Python's automatic garbage collection paused while it is built and drawn (``_collection_paused``)."""
     buffer = io.BytesIO()
-    mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png",
-                                                      pil_kwargs={"compress_level": PNG_COMPRESSION})
+    with _collection_paused():
+        mission_figure(name, log, legs, **figure).savefig(buffer, dpi=DPI, format="png",
+                                                          pil_kwargs={"compress_level": PNG_COMPRESSION})
     return buffer.getvalue()
+
+
+@contextmanager
+def _collection_paused():
+    """No automatic garbage collection inside (it resumes after, if it was on): building and drawing a figure
+    makes tens of thousands of matplotlib objects, whose allocations set off collections (about 940 for the
+    tour's seven figures, 8 of them of every object of the process: numba's, pandas'...). Measured with
+    gc.callbacks: 0.24 s of the 2.6 s of CPU of the tour's figures spent collecting, 0.10 s paused (about 40
+    collections). The figure's objects are freed by the next collection after it."""
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_on:
+            gc.enable()
 
 
 def write_mission_figures(log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
