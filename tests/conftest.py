@@ -130,6 +130,21 @@ WARM_LOCK = "MARESIM_TEST_WARM_LOCK"
 _warming: dict = {}
 
 
+#: The test processes' first-generation threshold of the garbage collector (Python's default: 700 allocations).
+#: The tests make millions of short-lived objects (decoded MCAP messages, DataFrames, matplotlib artists) in a
+#: process holding numba, pandas and matplotlib: measured with gc.callbacks on test_mcap_export.py and
+#: test_api.py, 4.2 s of their 57 s of CPU was collecting, 1.8 s with this threshold (5 full collections
+#: instead of 18). Memory only waits longer for a collection; no test measures a test process's own memory.
+GC_THRESHOLD = 50_000
+
+
+def pytest_configure(config):
+    """Collect garbage less often in the test processes (GC_THRESHOLD); a process a test starts keeps Python's."""
+    import gc
+
+    gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
+
+
 def pytest_sessionstart(session):
     """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
     Two processes compile the two halves side by side (the controller's, before xdist starts its workers); the
