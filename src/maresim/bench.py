@@ -151,10 +151,13 @@ def cold_compile_seconds() -> float:
     return cold_compile_figures()["cold_compile_seconds"]
 
 
-def cold_compile_figures() -> dict[str, float]:
-    """Wall time (``cold_compile_seconds``) and CPU time (``cold_compile_cpu_seconds``: user + system, which a
-    loaded machine does not inflate as it does the wall time) of importing maresim and flying the built-in
-    tour once, with nothing compiled yet.
+def cold_compile_figures(processes: int | None = None) -> dict[str, float]:
+    """Wall time (``cold_compile_seconds``) and CPU time (``cold_compile_cpu_seconds``: user + system of the
+    process and of its compile helper, which a loaded machine does not inflate as it does the wall time) of
+    importing maresim and flying the built-in tour once, with nothing compiled yet, as the CLI's first run does
+    it: the closed loop compiled by :func:`maresim.sim.parallel_compile.compile_closed_loop` (two processes on a
+    machine with two cores; ``processes`` sets MARESIM_COMPILE_PROCESSES: 1 is the one-process compile of a
+    library call of fly on a cold cache), then the flight.
 
     Timed inside a fresh process whose ``NUMBA_CACHE_DIR`` is a new empty folder (maresim's cache
     locator honours it, :mod:`maresim.compiled`), so every kernel of the closed loop is compiled; the
@@ -168,12 +171,18 @@ def cold_compile_figures() -> dict[str, float]:
         "from maresim.mission.loading import load_mission\n"
         "from maresim.missions import DEFAULT_MISSION\n"
         "from maresim.flight.mission_run import fly\n"
+        "from maresim.sim.parallel_compile import compile_closed_loop\n"
+        "compile_closed_loop()\n"
         "fly(load_mission(DEFAULT_MISSION))\n"
-        "usage = resource.getrusage(resource.RUSAGE_SELF)\n"
-        "print(time.perf_counter() - start, usage.ru_utime + usage.ru_stime)\n"
+        "usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]\n"
+        "print(time.perf_counter() - start, sum(part.ru_utime + part.ru_stime for part in usage))\n"
     )
     with tempfile.TemporaryDirectory(prefix="maresim-cold-cache-") as folder:
         environment = {**os.environ, "NUMBA_CACHE_DIR": folder}
+        if processes is not None:
+            from .sim.parallel_compile import PROCESSES_VARIABLE
+
+            environment[PROCESSES_VARIABLE] = str(processes)
         output = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True,
                                 check=True).stdout
         if not any(Path(folder).rglob("*.nbi")):

@@ -470,13 +470,19 @@ def copy_missions(folder: Path = typer.Argument(..., help="Where to copy them (a
 
 
 def _say_if_compiling() -> None:
-    """Tell the user, before a flight, that the kernels are about to be compiled (the first run only)."""
+    """Tell the user, before a flight, that the kernels are about to be compiled (the first run only), and compile
+    the closed loop then, in two processes where the machine has two cores (maresim.sim.parallel_compile)."""
     from .compiled import COLD_COMPILE_SECONDS, is_cached
     from .sim.closed_loop import run_ticks
+    from .sim.parallel_compile import compile_closed_loop
 
     if not is_cached(run_ticks):
         _echo(f"compiling maresim's kernels for this machine, once (about {COLD_COMPILE_SECONDS:.0f} s on a 2-core "
               f"machine; later runs load them in under a second) ...", err=True)
+        try:
+            compile_closed_loop()
+        except InputError as exc:  # MARESIM_COMPILE_PROCESSES is not a number of processes
+            _fail(exc, 2)
 
 
 @app.command()

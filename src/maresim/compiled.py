@@ -44,7 +44,11 @@ from typing import NamedTuple
 
 from numba import njit, types
 from numba.core import caching, cgutils
+from numba.core.compiler import CompilerBase, DefaultPassBuilder, Flags, compile_extra
+from numba.core.compiler_lock import global_compiler_lock
+from numba.core.compiler_machinery import FunctionPass, PassManager, register_pass
 from numba.core.imputils import impl_ret_untracked
+from numba.core.registry import cpu_target
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import make_array, populate_array
 
@@ -326,6 +330,59 @@ def is_cached(dispatcher) -> bool:
         return bool(dispatcher._cache._cache_file._load_index())
     except Exception:  # noqa: BLE001 (numba's private caching objects: any surprise means "not known cached")
         return False
+
+
+class _Typed(FunctionPass):
+    """The last pass of type_only's pipeline: typing is done (the compile's result is the type map)."""
+
+    _name = "maresim_typed"
+
+    def __init__(self):
+        FunctionPass.__init__(self)
+
+    def run_pass(self, state):
+        state.cr = state.typemap
+        return False
+
+
+register_pass(mutates_CFG=False, analysis_only=True)(_Typed)
+
+
+class _TypingOnly(CompilerBase):
+    """numba's nopython pipeline up to and with its typed passes, without lowering."""
+
+    def define_pipelines(self):
+        pipeline = PassManager("maresim typing only")
+        for part in (DefaultPassBuilder.define_untyped_pipeline(self.state),
+                     DefaultPassBuilder.define_typed_pipeline(self.state)):
+            pipeline.passes.extend(part.passes)
+        pipeline.add_pass(_Typed, "typing done")
+        pipeline.finalize()
+        return [pipeline]
+
+
+def type_only(function, argument_types: tuple) -> None:
+    """Type the Python ``function`` as a kernel for ``argument_types`` (numba types), without compiling it.
+
+    Typing a call of a kernel compiles that kernel for the call's argument types (numba compiles what it calls
+    while it types), and caches it: this compiles, into the cache, every kernel ``function`` calls, as a kernel
+    calling them in the same way would, at the cost of typing ``function`` alone (its own lowering and machine
+    code, a closed loop's prologue: about 2 s, are left out). maresim.sim.parallel_compile's helper uses it.
+    """
+    target = cpu_target
+    flags = Flags()
+    target.options.parse_as_flags(flags, {"nopython": True, **_OPTIONS})
+    with global_compiler_lock:
+        target.typing_context.refresh()
+        target.target_context.refresh()
+        compile_extra(target.typing_context, target.target_context, function, args=tuple(argument_types),
+                      return_type=None, flags=flags, locals={}, pipeline_class=_TypingOnly)
+
+
+def can_cache(dispatcher) -> bool:
+    """Whether ``dispatcher`` (a kernel) has an on-disk cache (numba found a folder it can write for it)."""
+    cache = getattr(dispatcher, "_cache", None)
+    return cache is not None and type(cache).__name__ != "NullCache"
 
 
 def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...], inline: bool = False):

@@ -299,32 +299,54 @@ def _generated(name: str, lines: list[str], namespace: dict):
     return source, scope[name]
 
 
+def _loop_lines(name: str, tick_calls: list[str], snapshot: bool = True) -> list[str]:
+    """The lines of ``name(first, count, inputs, run)``, the loop of run_ticks with ``tick_calls`` as its tick: the
+    prologue's views, then each tick the calls, then the run's snapshot (unless not ``snapshot``) and how it
+    stands."""
+    return [
+        f"def {name}(first, count, inputs, run):",
+        *_indented(_TICK_PROLOGUE.splitlines()),
+        *_indented(_VECTOR_LINES),
+        *block_views(BLOCKS, BLOCK_OFFSETS, "    "),
+        "    status = RUN_GOING",
+        "    tick = int(run[Run.TICK]) if first == FROM_WHERE_IT_IS else first",
+        "    log_base = int(run[Run.LOG_BASE])",
+        "    last = min(tick + count, ticks + 1, log_base + log.shape[0])  # never past the log buffer's end",
+        "    while tick < last:",
+        "        t = tick * period",
+        "        row = log[tick - log_base]",
+        *tick_calls,
+        "        tick += 1",
+        "    run[Run.TICK] = tick + 1 if status != RUN_GOING else tick",
+        *(["    _snapshot(run, state, run[Run.TICK] * period, estimator)",
+           "    if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read",
+           "        _snapshot_measured(run, state, int(run[Run.TICK]), sensors, samples, positioning, nav, "
+           "status == RUN_GOING)"] if snapshot else []),
+        "    if status != RUN_GOING:",
+        "        run[Run.STATUS], run[Run.ROWS] = status, tick + 1",
+        "    else:",
+        "        run[Run.ROWS] = tick",
+    ]
+
+
 _tick_calls, _tick_kernels = tick_lines(BLOCKS, " " * 8)
 _start_calls, _start_kernels = start_lines(BLOCKS, " " * 4)
 #: The source of run_ticks as it compiles: the prologue's views, then each tick the blocks in their order.
-RUN_TICKS_SOURCE, _run_ticks = _generated("run_ticks", [
-    "def run_ticks(first, count, inputs, run):",
-    *_indented(_TICK_PROLOGUE.splitlines()),
-    *_indented(_VECTOR_LINES),
-    *block_views(BLOCKS, BLOCK_OFFSETS, "    "),
-    "    status = RUN_GOING",
-    "    tick = int(run[Run.TICK]) if first == FROM_WHERE_IT_IS else first",
-    "    log_base = int(run[Run.LOG_BASE])",
-    "    last = min(tick + count, ticks + 1, log_base + log.shape[0])  # never past the log buffer's end",
-    "    while tick < last:",
-    "        t = tick * period",
-    "        row = log[tick - log_base]",
-    *_tick_calls,
-    "        tick += 1",
-    "    run[Run.TICK] = tick + 1 if status != RUN_GOING else tick",
-    "    _snapshot(run, state, run[Run.TICK] * period, estimator)",
-    "    if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read",
-    "        _snapshot_measured(run, state, int(run[Run.TICK]), sensors, samples, positioning, nav, status == RUN_GOING)",
-    "    if status != RUN_GOING:",
-    "        run[Run.STATUS], run[Run.ROWS] = status, tick + 1",
-    "    else:",
-    "        run[Run.ROWS] = tick",
-], _tick_kernels)
+RUN_TICKS_SOURCE, _run_ticks = _generated("run_ticks", _loop_lines("run_ticks", _tick_calls), _tick_kernels)
+
+
+def partial_loop(names: tuple[str, ...], snapshot: bool):
+    """The Python function of run_ticks's loop with only the blocks ``names`` (of BLOCKS) in its tick, in their
+    order, and its snapshot of the run at the end if ``snapshot``: typed as run_ticks is, it calls their kernels
+    with the types run_ticks gives them (maresim.sim.parallel_compile compiles them so, in two processes). Not for
+    flying: the other blocks are left out."""
+    unknown = sorted(set(names) - {block.name for block in BLOCKS})
+    if unknown:
+        raise ValueError(f"partial_loop: {unknown} are not blocks of the loop ({', '.join(b.name for b in BLOCKS)})")
+    calls, kernels = tick_lines(tuple(block for block in BLOCKS if block.name in names), " " * 8)
+    return _generated("partial_loop", _loop_lines("partial_loop", calls, snapshot), kernels)[1]
+
+
 #: The source of start_run as it compiles: the run vector cleared, then each block's start kernel.
 START_RUN_SOURCE, _start_run = _generated("start_run", [
     "def start_run(state, settings, run, history, leg_times):",
