@@ -319,8 +319,32 @@ def _compiler(**options):
 kernel = _compiler(forceinline=False)
 #: A kernel that releases the GIL while it runs, so that a thread (the streamed log's writer) works beside it.
 released_kernel = _compiler(nogil=True, forceinline=False)
-#: A kernel that LLVM inlines into every caller (the module's docstring says why not numba's inline="always").
-inline_kernel = _compiler(forceinline=True)
+
+
+def _typed_without_literals(decorate):
+    """``decorate`` (a kernel factory) whose kernels are compiled once for the types of their arguments where
+    compiled code calls them, not once more for every constant a caller passes: numba types a constant argument
+    as a literal (``Literal[int](2)``) and compiles a version of the kernel for each, which for a kernel LLVM
+    inlines into its callers buys nothing (the constant folds there all the same) and costs a compile each
+    (some ten of them in the closed loop)."""
+    def decorated(function):
+        dispatcher = decorate(function)
+        typed = getattr(dispatcher, "get_call_template", None)
+        if typed is None:  # NUMBA_DISABLE_JIT: the plain Python function
+            return dispatcher
+
+        def get_call_template(args, kws):
+            return typed(tuple(map(types.unliteral, args)), {key: types.unliteral(value) for key, value in kws.items()})
+
+        dispatcher.get_call_template = get_call_template
+        return dispatcher
+
+    return decorated
+
+
+#: A kernel that LLVM inlines into every caller (the module's docstring says why not numba's inline="always"),
+#: compiled once for its argument types (_typed_without_literals).
+inline_kernel = _typed_without_literals(_compiler(forceinline=True))
 
 
 def is_cached(dispatcher) -> bool:

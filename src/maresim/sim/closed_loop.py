@@ -15,7 +15,7 @@ import ast
 
 import numpy as np
 
-from ..compiled import kernel, released_kernel, view
+from ..compiled import inline_kernel, kernel, released_kernel, view
 from ..control.gains import CONTROLLER_SIZE
 from ..control.leg_blocks import (  # noqa: F401  (EXTERNAL, External and MEMORY_SIZE re-exported for Simulation)
     EXTERNAL, MEMORY_SIZE, External,
@@ -195,13 +195,14 @@ def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, curren
                            *(np.ascontiguousarray(t, dtype=float).ravel() for t in tables)])
 
 
-@kernel
+@inline_kernel
 def _table(tables, index, width):
+    """Table ``index`` of the inputs, ``width`` columns wide (a view, as _vector's: both inlined into the loop)."""
     start, rows = int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1])
     return view(tables, start, (rows, width))
 
 
-@kernel
+@inline_kernel
 def _vector(tables, index):
     """Table ``index`` of the inputs when it is one-dimensional (its rows are its entries)."""
     return view(tables, int(tables[TABLES_HEADER + 2 * index]), int(tables[TABLES_HEADER + 2 * index + 1]))
