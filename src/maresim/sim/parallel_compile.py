@@ -38,8 +38,9 @@ logger = logging.getLogger(__name__)
 #: The blocks whose kernels the helper compiles (the controllers' modes are about half of a cold compile, and
 #: share few kernels with the others: each shared kernel is compiled by both); this process compiles the other
 #: blocks' (the plant's, the estimator's and its prediction, which share the plant's model and the filters),
-#: the run's snapshot and start_run.
-HELPER_BLOCKS = ("leg_sequence", "controllers", "thrusters")
+#: the run's snapshot and start_run, then run_ticks. Measured on 2 loaded cores: 16 s of CPU here before the
+#: wait, 18 s in the helper (its start-up included), 4 s for run_ticks after it.
+HELPER_BLOCKS = ("environment", "supervisor", "leg_sequence", "controllers", "thrusters")
 #: The environment variable that sets how many processes compile the closed loop (1: no helper).
 PROCESSES_VARIABLE = "MARESIM_COMPILE_PROCESSES"
 #: How long this process waits for the helper, as a multiple of the time its own part took (the two parts are
