@@ -44,7 +44,11 @@ from typing import NamedTuple
 
 from numba import njit, types
 from numba.core import caching, cgutils
+from numba.core.compiler import CompilerBase, DefaultPassBuilder, Flags, compile_extra
+from numba.core.compiler_lock import global_compiler_lock
+from numba.core.compiler_machinery import FunctionPass, PassManager, register_pass
 from numba.core.imputils import impl_ret_untracked
+from numba.core.registry import cpu_target
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import make_array, populate_array
 
@@ -288,10 +292,13 @@ def _saved_under_lock(save):
 if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "maresim_locked", False):
     caching.IndexDataCacheFile.save = _saved_under_lock(caching.IndexDataCacheFile.save)
 
-#: About how long compiling every kernel takes on an empty cache (s; `maresim bench --cold`'s figures on a 2-core
-#: AMD EPYC shared with other work: 32-36 s of wall and CPU, where the code before inline_kernel's LLVM inlining
-#: took 78 s in the same minutes and 62-66 s on a quieter machine), for the message of the first run.
-COLD_COMPILE_SECONDS = 30.0
+#: About how long compiling every kernel takes on an empty cache, as the first `maresim run` does it, in two
+#: processes (maresim.sim.parallel_compile), on an otherwise idle 2-core machine (s), for that run's message.
+#: Estimated from `maresim bench --cold` on a 2-core AMD EPYC shared with other work (load 3 to 5): 36-43 s of
+#: CPU in both processes, of which this process's 21 s (the helper's part runs beside it), 37-52 s of wall with no
+#: core to spare; one process 36-40 s of CPU. Before the helper and the inline kernels' single version, 32 s of
+#: wall on a quieter machine, and 44-50 s of CPU in the same minutes as the figures above.
+COLD_COMPILE_SECONDS = 20.0
 #: The options of every kernel. No C-callable wrapper (no_cfunc_wrapper): numba builds one for each function it
 #: compiles, for calls through a function pointer, which maresim never makes (its switches are written out,
 #: generated_switch); leaving them out saved about 5 s of a cold compile's 42 s of CPU.
@@ -315,8 +322,32 @@ def _compiler(**options):
 kernel = _compiler(forceinline=False)
 #: A kernel that releases the GIL while it runs, so that a thread (the streamed log's writer) works beside it.
 released_kernel = _compiler(nogil=True, forceinline=False)
-#: A kernel that LLVM inlines into every caller (the module's docstring says why not numba's inline="always").
-inline_kernel = _compiler(forceinline=True)
+
+
+def _typed_without_literals(decorate):
+    """``decorate`` (a kernel factory) whose kernels are compiled once for the types of their arguments where
+    compiled code calls them, not once more for every constant a caller passes: numba types a constant argument
+    as a literal (``Literal[int](2)``) and compiles a version of the kernel for each, which for a kernel LLVM
+    inlines into its callers buys nothing (the constant folds there all the same) and costs a compile each
+    (some ten of them in the closed loop)."""
+    def decorated(function):
+        dispatcher = decorate(function)
+        typed = getattr(dispatcher, "get_call_template", None)
+        if typed is None:  # NUMBA_DISABLE_JIT: the plain Python function
+            return dispatcher
+
+        def get_call_template(args, kws):
+            return typed(tuple(map(types.unliteral, args)), {key: types.unliteral(value) for key, value in kws.items()})
+
+        dispatcher.get_call_template = get_call_template
+        return dispatcher
+
+    return decorated
+
+
+#: A kernel that LLVM inlines into every caller (the module's docstring says why not numba's inline="always"),
+#: compiled once for its argument types (_typed_without_literals).
+inline_kernel = _typed_without_literals(_compiler(forceinline=True))
 
 
 def is_cached(dispatcher) -> bool:
@@ -326,6 +357,59 @@ def is_cached(dispatcher) -> bool:
         return bool(dispatcher._cache._cache_file._load_index())
     except Exception:  # noqa: BLE001 (numba's private caching objects: any surprise means "not known cached")
         return False
+
+
+class _Typed(FunctionPass):
+    """The last pass of type_only's pipeline: typing is done (the compile's result is the type map)."""
+
+    _name = "maresim_typed"
+
+    def __init__(self):
+        FunctionPass.__init__(self)
+
+    def run_pass(self, state):
+        state.cr = state.typemap
+        return False
+
+
+register_pass(mutates_CFG=False, analysis_only=True)(_Typed)
+
+
+class _TypingOnly(CompilerBase):
+    """numba's nopython pipeline up to and with its typed passes, without lowering."""
+
+    def define_pipelines(self):
+        pipeline = PassManager("maresim typing only")
+        for part in (DefaultPassBuilder.define_untyped_pipeline(self.state),
+                     DefaultPassBuilder.define_typed_pipeline(self.state)):
+            pipeline.passes.extend(part.passes)
+        pipeline.add_pass(_Typed, "typing done")
+        pipeline.finalize()
+        return [pipeline]
+
+
+def type_only(function, argument_types: tuple) -> None:
+    """Type the Python ``function`` as a kernel for ``argument_types`` (numba types), without compiling it.
+
+    Typing a call of a kernel compiles that kernel for the call's argument types (numba compiles what it calls
+    while it types), and caches it: this compiles, into the cache, every kernel ``function`` calls, as a kernel
+    calling them in the same way would, at the cost of typing ``function`` alone (its own lowering and machine
+    code, a closed loop's prologue: about 2 s, are left out). maresim.sim.parallel_compile's helper uses it.
+    """
+    target = cpu_target
+    flags = Flags()
+    target.options.parse_as_flags(flags, {"nopython": True, **_OPTIONS})
+    with global_compiler_lock:
+        target.typing_context.refresh()
+        target.target_context.refresh()
+        compile_extra(target.typing_context, target.target_context, function, args=tuple(argument_types),
+                      return_type=None, flags=flags, locals={}, pipeline_class=_TypingOnly)
+
+
+def can_cache(dispatcher) -> bool:
+    """Whether ``dispatcher`` (a kernel) has an on-disk cache (numba found a folder it can write for it)."""
+    cache = getattr(dispatcher, "_cache", None)
+    return cache is not None and type(cache).__name__ != "NullCache"
 
 
 def generated_switch(name: str, kernels: tuple, arguments: tuple[str, ...], inline: bool = False):
