@@ -322,7 +322,7 @@ def test_the_version_is_pyprojects():
 
 def test_py_typed_is_shipped_and_extras_are_declared():
     """py.typed is in the package and its package data; pandas is a dependency; Dask is the extra `dask`,
-    scipy a test dependency; `all` gathers every adapter's extra; `make test` installs every extra (the test
+    scipy the extra `identify` and a test dependency; `all` gathers every adapter's extra; `make test` installs every extra (the test
     one and `all`) and reinstalls when pyproject.toml changes."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert (ROOT / "src" / "maresim" / "py.typed").is_file()
@@ -331,6 +331,7 @@ def test_py_typed_is_shipped_and_extras_are_declared():
     assert "pandas" in names and "scipy" not in names and "dask" not in names
     extras = project["project"]["optional-dependencies"]
     assert any(r.startswith("dask[distributed]") for r in extras["dask"]) and any(r.startswith("scipy") for r in extras["test"])
+    assert any(r.startswith("scipy") for r in extras["identify"])
     makefile = (ROOT / "Makefile").read_text()
     (installed,) = re.findall(r'pip install --quiet -e "\.\[([\w,]+)\]"', makefile)
     (gathered,) = extras["all"]

@@ -117,7 +117,10 @@ def identify(trials: Sequence[Trial | str | os.PathLike[str]] | Trial | str | os
     listing the allowed ones)."""
     import time
 
-    from scipy.optimize import least_squares
+    try:
+        from scipy.optimize import least_squares
+    except ImportError:
+        raise InputError(["identifying coefficients needs scipy: pip install maresim[identify]"]) from None
 
     clock = time.perf_counter()
     parameters = free_parameters(free)
