@@ -55,7 +55,8 @@ def plot_identification(found: Any, file: BinaryIO | str) -> None:
                                 in zip(frame.index, frame["flagged"])], fontsize=8)
     intervals.invert_yaxis()
     intervals.set_xlabel("estimate / initial value, with its 95 % interval")
-    intervals.legend(loc="lower right", fontsize=8)
+    # above the axes, outside the data: inside, it hid the last parameter's interval
+    intervals.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False, borderaxespad=0.2)
     intervals.grid(axis="x", alpha=0.3)
     figure.suptitle(f"maresim identify: {', '.join(found.trials)} ({found.window:g} s windows)", fontsize=10)
     figure.tight_layout()

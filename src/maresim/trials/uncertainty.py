@@ -78,16 +78,24 @@ def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarr
     inverse = (vectors[:, seen] / eigenvalues[seen]) @ vectors[:, seen].T
     unseen = np.sum(vectors[:, ~seen] ** 2, axis=1) > 1e-9  # a parameter with a part in a direction not seen
     windows = np.unique(clusters)
+    window_dof = None
     if len(windows) >= MINIMUM_WINDOWS * count:
-        scores = np.zeros((len(windows), count))
-        np.add.at(scores, np.searchsorted(windows, clusters), jacobian * residual[:, None])
-        meat = scores.T @ scores * len(windows) / (len(windows) - 1)
-        scaled = inverse @ meat @ inverse
-        dof, method = len(windows) - 1, f"sandwich over {len(windows)} windows"
+        scaled, window_information = _window_sandwich(jacobian, residual, np.searchsorted(windows, clusters),
+                                                      len(windows), eigenvalues[seen], vectors[:, seen])
+        window_share = np.einsum("ij,wjk,kl->wil", inverse, window_information, inverse)
+
+        def window_dof(direction: np.ndarray) -> float:
+            """Satterthwaite's degrees of freedom of a direction's sandwich variance: its windows' shares."""
+            share = np.einsum("i,wij,j->w", direction, window_share, direction)
+            total = float(np.sum(share ** 2))
+            return float(np.clip(np.sum(share) ** 2 / total, 1.0, len(windows) - 1)) if total > 0 else 1.0
+
+        dof = np.array([window_dof(np.eye(count)[k]) for k in range(count)])
+        method = f"sandwich over {len(windows)} windows (CR2, Satterthwaite degrees of freedom)"
     else:
         variance = float(residual @ residual) / max(samples - count - nuisance, 1)
         scaled = variance * inverse
-        dof, method = max(samples - count - nuisance, 1), "plain (residual variance x F^-1)"
+        dof, method = np.full(count, max(samples - count - nuisance, 1)), "plain (residual variance x F^-1)"
     covariance = scaled * np.outer(scale, scale)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     std[unseen] = math.inf
@@ -97,13 +105,43 @@ def uncertainty_of(names: Sequence[str], estimate: np.ndarray, initial: np.ndarr
         correlation = covariance / np.outer(std, std)
     correlation[~np.isfinite(correlation)] = np.nan
     np.fill_diagonal(correlation, 1.0)
-    half_width = float(student.ppf(0.975, dof)) * std
+    half_width = student.ppf(0.975, dof) * std
+
+    def quantile_of(combination: np.ndarray) -> float:
+        """Student's 97.5 % quantile for a combination of the parameters (in their own units)."""
+        return float(student.ppf(0.975, dof[0] if window_dof is None else window_dof(combination * scale)))
     condition, weakest = _weakest(names, information)
     weak = [{names.index(name) for name, component in direction["direction"].items()
              if abs(component) >= WEAK_COMPONENT} for direction in weakest if direction["eigenvalue"] < WEAK_EIGENVALUE]
     flagged = _flags(names, estimate, covariance, relative, correlation, unseen, size,
-                     half_width / np.maximum(std, 1e-300), weak)
+                     quantile_of, weak)
     return Uncertainty(std, half_width, relative, covariance, correlation, condition, weakest, flagged, method)
+
+
+def _window_sandwich(jacobian: np.ndarray, residual: np.ndarray, window: np.ndarray, windows: int,
+                     eigenvalues: np.ndarray, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sandwich covariance over windows with each window's score corrected for its leverage (CR2, Bell and
+    McCaffrey 2002): F^-1 S_w, S_w = F^1/2 (I - F^-1/2 F_w F^-1/2)^-1/2 F^-1/2 J_w^T r_w, summed as outer
+    products (F_w = J_w^T J_w: a window that carries much of a direction's information has its residuals in that
+    direction taken up by the fit, and its plain score would understate the variance); and the F_w, (windows,
+    p, p). ``eigenvalues``, ``vectors``: F's, of the directions seen."""
+    count = jacobian.shape[1]
+    information = np.zeros((windows, count, count))
+    scores = np.zeros((windows, count))
+    order = np.argsort(window, kind="stable")
+    bounds = np.searchsorted(window[order], np.arange(windows + 1))
+    for w in range(windows):
+        rows = order[bounds[w]:bounds[w + 1]]
+        information[w] = jacobian[rows].T @ jacobian[rows]
+        scores[w] = jacobian[rows].T @ residual[rows]
+    root = vectors / np.sqrt(eigenvalues)  # F^-1/2 restricted to the directions seen, in their coordinates
+    meat = np.zeros((count, count))
+    for w in range(windows):
+        leverage, basis = np.linalg.eigh(root.T @ information[w] @ root)
+        shrink = np.maximum(1.0 - leverage, 1e-12) ** -0.5
+        adjusted = root @ (basis * shrink) @ basis.T @ (root.T @ scores[w])  # F^-1 S_w
+        meat += np.outer(adjusted, adjusted)
+    return meat, information
 
 
 def _weakest(names: Sequence[str], information: np.ndarray) -> tuple[float, list[dict[str, Any]]]:
@@ -124,7 +162,7 @@ def _weakest(names: Sequence[str], information: np.ndarray) -> tuple[float, list
     return condition, weakest
 
 
-def _flags(names, estimate, covariance, relative, correlation, unseen, size, quantile, weak) -> list[dict[str, Any]]:
+def _flags(names, estimate, covariance, relative, correlation, unseen, size, quantile_of, weak) -> list[dict[str, Any]]:
     undetermined = (relative > FLAG_RELATIVE_STD) | unseen
     groups: list[set[int]] = []
     candidates = [{int(i)} | {int(j) for j in range(len(names)) if j != i and np.isfinite(correlation[i, j])
@@ -152,11 +190,11 @@ def _flags(names, estimate, covariance, relative, correlation, unseen, size, qua
                                f"{names[i]}: correlation {correlation[i, strongest]:.4f} with {names[strongest]}")
         result.append({"parameters": [names[i] for i in members], "why": "; ".join(reasons),
                        "determined": _determined(names, members, estimate, covariance, unseen, size,
-                                                 float(quantile[members[0]]))})
+                                                 quantile_of)})
     return result
 
 
-def _determined(names, members, estimate, covariance, unseen, size, quantile) -> list[dict[str, Any]]:
+def _determined(names, members, estimate, covariance, unseen, size, quantile_of) -> list[dict[str, Any]]:
     """The combinations of ``members`` whose standard error is within FLAG_RELATIVE_STD (in units of size)."""
     seen = [i for i in members if not unseen[i]]
     if not seen:
@@ -174,6 +212,9 @@ def _determined(names, members, estimate, covariance, unseen, size, quantile) ->
         coefficients[np.abs(vectors[:, k]) < 1e-3] = 0.0
         value = float(coefficients @ estimate[seen])
         std = float(math.sqrt(max(coefficients @ covariance[np.ix_(seen, seen)] @ coefficients, 0.0)))
+        whole = np.zeros(len(names))
+        whole[seen] = coefficients
+        quantile = quantile_of(whole)
         combinations.append({
             "combination": _written(coefficients, [names[i] for i in seen]),
             "coefficients": {names[i]: float(c) for i, c in zip(seen, coefficients) if c != 0.0},
