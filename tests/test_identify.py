@@ -24,6 +24,10 @@ from trial_factory import CHANNEL_SENSORS, coefficient, steady_surge, synthetic_
 #: The plant of the surge tests: the nominal MARES with its surge coefficients 30-40 % off.
 SURGE_PLANT = {"X_u": 1.3, "X_uu": 0.7, "X_udot": 1.4}
 SURGE_FREE = ["X_u", "X_uu", "X_udot"]
+#: The plants of the heave and pitch tests: the designed trials' coefficients 30-40 % off (and in heave the
+#: thrusters delivering 80 % of their commands).
+HEAVE_PLANT = {"Z_w": 1.3, "Z_ww": 0.7, "net_buoyancy": 1.4, "thrust": 0.8}
+PITCH_PLANT = {"M_q": 1.3, "M_qq": 0.7, "center_of_gravity": 0.7}
 #: Seeds of the in-suite coverage, and the issue's band, which its 95 % intervals were measured in (X_u 47 and
 #: X_uu 46 of 50; the seeds are fixed, so the figure is reproduced exactly).
 COVERAGE_SEEDS = 50
@@ -152,3 +156,53 @@ def test_parameters_by_short_name_or_key_path_and_unknown_ones_refused():
         free_parameters(["X_u", "damping.linear.X_u"])
     result = CliRunner().invoke(app, ["identify", "nowhere.csv", "--vehicle", "mares", "--free", "X_q"])
     assert result.exit_code == 2 and "'X_q' is not a parameter identify can free" in result.output
+
+
+def _true_values(plant_scale, names):
+    """The true plant's value of each free parameter (z_g its CG's height; a thrust gain the plant's thrust scale)."""
+    plant = true_plant(plant_scale)
+    return np.array([plant_scale.get("thrust", 1.0) if name.startswith("thrust_gain.") else
+                     coefficient(plant, "center_of_gravity" if name == "z_g" else name) for name in names])
+
+
+def _identified_from(design, plant_scale, free, duration_scale=1.0):
+    flight = synthetic_flights([design], plant_scale=plant_scale, seed=0, duration_scale=duration_scale)[0]
+    found = identify([flight.trial], "mares", free)
+    frame = found.parameters
+    truth = _true_values(plant_scale, free)
+    inside = (frame["ci95_low"].to_numpy() <= truth) & (truth <= frame["ci95_high"].to_numpy())
+    return found, truth, inside
+
+
+def test_heave_steps_identify_the_net_buoyancy_and_the_vertical_thrust_gain_with_the_heave_damping():
+    """The designed heave steps (72 s) against a plant with Z_w x1.3, Z_ww x0.7, net_buoyancy x1.4 and its
+    thrusters delivering 80 % of their commands, Z_w, Z_ww, net_buoyancy and thrust_gain.vertical free: at steady
+    state a gain and the buoyancy and damping scaled by it fly alike, but the transients (the rigid body's mass
+    fixed) separate them, and all four are determined (not flagged), each 95 % interval holding the true value
+    (measured 0.36, 0.25, 0.21, 0.14 standard errors off; the gain's standard error 2 %); the equation error's
+    first estimate of the buoyancy is within 4 % (measured 1.2 %). Planted bugs seen failing: with_values writing
+    -net_buoyancy (W - B); the equation error's vehicle without the buoyancy set (Smoothed.row_errors: its
+    column zero, the first estimate stays at the initial 3.0 N, 29 % off); the vertical gain applied to the horizontal pair
+    (THRUST_GAINS' pairs swapped: no trial of heave excites it, flagged)."""
+    free = ["Z_w", "Z_ww", "net_buoyancy", "thrust_gain.vertical"]
+    found, truth, inside = _identified_from("heave_steps", HEAVE_PLANT, free)
+    frame = found.parameters
+    assert not frame["flagged"].any(), found.flagged
+    assert inside.all(), frame
+    assert frame.loc["net_buoyancy", "first_estimate"] == pytest.approx(truth[2], rel=0.04)
+    assert found.thrust_gain == {"thrust_gain.vertical": frame.loc["thrust_gain.vertical", "estimate"]}
+
+
+def test_pitch_steps_identify_the_cg_height_with_the_pitch_damping():
+    """The designed pitch steps at half their times (45 s) against a plant with M_q x1.3, M_qq x0.7 and the CG's
+    height x0.7 (z_g 0.014 m for 0.02 m): all three determined, each 95 % interval holding the true value
+    (measured 0.49, 0.75, 1.27 standard errors off), and the equation error's first
+    z_g within 3 % (measured 1 %). Planted bugs seen failing: the
+    sign of the restoring moment's z_g term flipped in the equation error (z_g's first estimate negative); z_g set
+    as the CG's x by with_values (center_of_gravity[0]: the pitch trials do not see it, flagged)."""
+    free = ["M_q", "M_qq", "z_g"]
+    found, truth, inside = _identified_from("pitch_steps", PITCH_PLANT, free, duration_scale=0.5)
+    frame = found.parameters
+    assert not frame["flagged"].any(), found.flagged
+    assert inside.all(), frame
+    assert frame.loc["z_g", "first_estimate"] == pytest.approx(truth[2], rel=0.03)
