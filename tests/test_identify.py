@@ -182,8 +182,8 @@ def test_heave_steps_identify_the_net_buoyancy_and_the_vertical_thrust_gain_with
     (measured 0.36, 0.25, 0.21, 0.14 standard errors off; the gain's standard error 2 %); the equation error's
     first estimate of the buoyancy is within 4 % (measured 1.2 %). Planted bugs seen failing: with_values writing
     -net_buoyancy (W - B); the equation error's vehicle without the buoyancy set (Smoothed.row_errors: its
-    column zero, the first estimate stays at the initial 3.0 N, 29 % off); the vertical gain applied to the horizontal pair
-    (THRUST_GAINS' pairs swapped: no trial of heave excites it, flagged)."""
+    column zero, the first estimate stays at the initial 3.0 N, 29 % off); the vertical gain applied to the
+    horizontal pair (THRUST_GAINS' pairs swapped: no trial of heave excites it, flagged)."""
     free = ["Z_w", "Z_ww", "net_buoyancy", "thrust_gain.vertical"]
     found, truth, inside = _identified_from("heave_steps", HEAVE_PLANT, free)
     frame = found.parameters
@@ -206,3 +206,30 @@ def test_pitch_steps_identify_the_cg_height_with_the_pitch_damping():
     assert not frame["flagged"].any(), found.flagged
     assert inside.all(), frame
     assert frame.loc["z_g", "first_estimate"] == pytest.approx(truth[2], rel=0.03)
+
+
+def test_intervals_hold_a_parameter_whose_information_sits_in_few_windows():
+    """The windows' sandwich on a linear model (closed form: the truth known, the noise white): of 30 windows,
+    one parameter is seen by all, the other only by 3 (as X_udot is by the few steps of the surge trials, 40 % of
+    its information in one window). Over 300 noise draws each 95 % interval holds the truth in 90-99.5 % of
+    them (measured 95.7 % and 98.7 %: Satterthwaite's t at 3 windows errs wide). Planted bug seen failing: the
+    sandwich uncorrected for the windows' leverage, with Student's t at the windows' G - 1 degrees of freedom (the
+    previous estimate: the second held in 54 % of 500)."""
+    from maresim.trials.uncertainty import uncertainty_of
+
+    rng = np.random.default_rng(0)
+    windows, per_window = 30, 20
+    clusters = np.repeat(np.arange(windows), per_window)
+    jacobian = np.zeros((windows * per_window, 2))
+    jacobian[:, 0] = rng.normal(size=len(jacobian))
+    jacobian[clusters < 3, 1] = rng.normal(size=3 * per_window) * np.repeat([3.0, 1.0, 0.5], per_window)
+    truth = np.array([1.0, 2.0])
+    held = np.zeros(2)
+    draws = 300
+    for _ in range(draws):
+        measured = jacobian @ truth + rng.normal(size=len(jacobian))
+        estimate = np.linalg.lstsq(jacobian, measured, rcond=None)[0]
+        found = uncertainty_of(["seen_by_all", "seen_by_three"], estimate, truth, np.ones(2), jacobian,
+                               measured - jacobian @ estimate, clusters)
+        held += np.abs(estimate - truth) <= found.half_width
+    assert np.all((0.90 <= held / draws) & (held / draws <= 0.995)), held / draws
