@@ -3,12 +3,14 @@
 From the Jacobian J of the weighted residuals r (each sample's misfit over its channel's noise) with respect to
 the scaled parameters at the optimum:
 
-- the information matrix F = J^T J; the covariance is the sandwich F^-1 B F^-1 with B the sum, over the
-  multiple-shooting windows, of the outer products of each window's J_w^T r_w (times G / (G - 1) for G
-  windows): the residuals of one window are correlated (a window starts from a noisy measured state, whose
-  error the whole window carries), those of two windows are not. Where fewer windows than ``MINIMUM_WINDOWS``
-  per parameter, the plain s^2 F^-1 (s^2 = r^T r / (N - p)) is used. The intervals are estimate +- t s.e.
-  with Student's t at the windows' (or the samples') degrees of freedom;
+- the information matrix F = J^T J; the covariance is the sandwich over the multiple-shooting windows (the
+  residuals of one window are correlated: a window starts from a noisy measured state, whose error the whole
+  window carries; those of two windows are not), each window's score J_w^T r_w corrected for its leverage
+  (CR2, Bell and McCaffrey 2002: :func:`_window_sandwich`). Where fewer windows than ``MINIMUM_WINDOWS`` per
+  parameter, the plain s^2 F^-1 (s^2 = r^T r / (N - p)) is used. The intervals are estimate +- t s.e. with
+  Student's t at Satterthwaite's degrees of freedom of each variance, (sum_w a_w)^2 / sum_w a_w^2, a_w the
+  share of window w (F^-1 F_w F^-1) in it (at most G - 1): a parameter that few windows see gets a wide t
+  (or at the samples' degrees of freedom for the plain covariance);
 - the correlation matrix, and the condition number and weakest directions (eigenvectors of the smallest
   eigenvalues) of the normalised information matrix D^-1/2 F D^-1/2, D = diag(F);
 - the flags (docs/trials.md): a parameter is **undetermined** when its standard error exceeds
