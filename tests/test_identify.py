@@ -29,7 +29,7 @@ SURGE_FREE = ["X_u", "X_uu", "X_udot"]
 HEAVE_PLANT = {"Z_w": 1.3, "Z_ww": 0.7, "net_buoyancy": 1.4, "thrust": 0.8}
 PITCH_PLANT = {"M_q": 1.3, "M_qq": 0.7, "center_of_gravity": 0.7}
 #: Seeds of the in-suite coverage, and the issue's band, which its 95 % intervals were measured in (X_u 47 and
-#: X_uu 46 of 50; the seeds are fixed, so the figure is reproduced exactly).
+#: X_uu 47 of 50 with the CR2 sandwich, 47 and 46 before; the seeds are fixed, so the figure is reproduced exactly).
 COVERAGE_SEEDS = 50
 COVERAGE_BAND = (0.90, 0.99)
 
@@ -87,7 +87,7 @@ def test_a_single_speed_cannot_separate_linear_from_quadratic_surge_damping():
 
 def test_coverage_of_the_surge_intervals_over_noise_seeds():
     """Over 50 seeds of DVL noise on one surge-steps flight, the 95 % intervals of X_u and X_uu hold the true
-    values in 90-99 % of seeds (measured: 94 % and 92 %). Planted bug seen failing: the window starts' columns not
+    values in 90-99 % of seeds (measured: 94 % and 94 %). Planted bug seen failing: the window starts' columns not
     projected out of the Jacobian (intervals too narrow: held in 68 % and 66 %)."""
     plant = {"X_u": 1.3, "X_uu": 0.7}
     names = ["X_u", "X_uu"]
