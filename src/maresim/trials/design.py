@@ -22,9 +22,10 @@ trial              manoeuvre (modes)                                            
 Eq. (4)'s rows decouple along the thruster pairs of the paper's section III at small roll: surge from the stern
 pair's sum, yaw from its difference, heave and pitch from the vertical pair. A steady speed gives one point of the
 damping curve d(u) = -(X_u u + X_uu u|u|); several speeds separate the linear from the quadratic term, and the
-accelerations between them the added mass. A thruster pair's delivered-thrust gain is determined only together
-with the damping of its axes (a thrust gain g and damping scaled by g fly the same at steady state; the
-transients separate them only through the mass, which the file's rigid body fixes).
+accelerations between them the added mass. A thruster pair's delivered-thrust gain is confounded with the damping
+of its axes at steady state (a gain g and damping scaled by g fly the same there); the transients separate them
+through the mass, which the file's rigid body fixes, so a gain is determined with its axes' damping (and the
+buoyancy), but not with the axis's added mass free as well (docs/trials.md, "How well it does").
 
 No mode of maresim commands a raw thrust from a mission file (``external`` legs hold it at zero in ``fly``), so
 every manoeuvre is a step of a controller's reference: the vehicle's own controllers fly it, as at sea.
@@ -220,7 +221,8 @@ def surge_steps(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -
     speeds = ", ".join(f"{_speed(model, f):g}" for f in SURGE_FRACTIONS)
     return TrialDesign("surge_steps", f"surge steps u_ref = {speeds} m/s at {_depth(model):g} m, {hold:g} s each",
                        ("X_u", "X_uu", "X_udot"),
-                       "The stern pair's thrust gain only together with the surge damping.", duration, mission)
+                       "The stern pair's thrust gain with the surge damping, not with X_udot free as well.",
+                       duration, mission)
 
 
 def yaw_zigzag(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -> TrialDesign:
@@ -290,7 +292,7 @@ def heave_steps(vehicle: str, model: Vehicle, gains: Gains, time_scale: float) -
     mission, duration = _mission("heave_steps", vehicle, model, legs)
     return TrialDesign("heave_steps", f"hovering heave steps w_ref = +-{w / 2:g}, +-{w:g} m/s, pitch held level, "
                        f"{hold:g} s each", ("Z_w", "Z_ww", "Z_wdot", "net_buoyancy"),
-                       "The vertical pair's thrust gain only together with the heave damping and the buoyancy.",
+                       "The vertical pair's thrust gain with the heave damping and the buoyancy.",
                        duration, mission)
 
 

@@ -8,8 +8,8 @@ parameter's ``rows``) are one linear least-squares problem, solved within the pa
 (scipy's ``lsq_linear``), each row weighted by the spread of its own equation error (estimated once at the
 vehicle's values, then once more at the solution).
 
-The measured channels are smoothed and differentiated on each channel's own samples (:func:`.equation_terms.local_fit`, a
-Savitzky-Golay filter of the first order for samples at any times): at each time of a 10 Hz grid, from the
+The measured channels are smoothed and differentiated on each channel's own samples
+(:func:`.equation_terms.local_fit`, a Savitzky-Golay filter of the first order for samples at any times): at each time of a 10 Hz grid, from the
 channel's samples within ``SMOOTHING_HALF_WIDTH`` seconds, the value is their mean weighted by a parabola
 and the derivative the slope of the straight line fitted to them, which is the derivative averaged by the
 same parabola. The thrust (the commands saturated at each
