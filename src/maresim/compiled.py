@@ -294,11 +294,9 @@ if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "mar
 
 #: About how long compiling every kernel takes on an empty cache, as the first `maresim run` does it, in two
 #: processes (maresim.sim.parallel_compile), on an otherwise idle 2-core machine (s), for that run's message.
-#: Estimated from `maresim bench --cold` on a 2-core AMD EPYC shared with other work (load 3 to 5): 36-43 s of
-#: CPU in both processes, of which this process's 21 s (the helper's part runs beside it), 37-52 s of wall with no
-#: core to spare; one process 36-40 s of CPU. Before the helper and the inline kernels' single version, 32 s of
-#: wall on a quieter machine, and 44-50 s of CPU in the same minutes as the figures above.
-COLD_COMPILE_SECONDS = 20.0
+#: Measured by `maresim bench --cold` on an idle 2-core AMD EPYC (2026-12-24): 22.0 and 23.7 s of wall, 38-40 s
+#: of CPU in both processes (one process before: 34-37 s).
+COLD_COMPILE_SECONDS = 23.0
 #: The options of every kernel. No C-callable wrapper (no_cfunc_wrapper): numba builds one for each function it
 #: compiles, for calls through a function pointer, which maresim never makes (its switches are written out,
 #: generated_switch); leaving them out saved about 5 s of a cold compile's 42 s of CPU.
