@@ -17,6 +17,7 @@ import maresim
 from maresim.cli import app
 from maresim.errors import InputError
 from maresim.model.vehicle_file import load_vehicle
+from maresim.output_folder import LOCK_NAME
 from maresim.trials import Trial, compare, identify
 from maresim.trials.parameters import PARAMETERS, free_parameters
 from trial_factory import CHANNEL_SENSORS, coefficient, steady_surge, synthetic_flights, true_plant
@@ -233,3 +234,23 @@ def test_intervals_hold_a_parameter_whose_information_sits_in_few_windows():
                                measured - jacobian @ estimate, clusters)
         held += np.abs(estimate - truth) <= found.half_width
     assert np.all((0.90 <= held / draws) & (held / draws <= 0.995)), held / draws
+
+
+def test_saving_into_the_folder_of_its_own_vehicle_file_is_refused_and_replaces_nothing(surge_identified, tmp_path):
+    """An identification read from DIR/vehicle.toml and saved into DIR (or into DIR reached by a symlink) is
+    refused naming the file, and the user's vehicle file keeps its bytes: nothing is written. Planted bug seen
+    failing: save_identification without refuse_replacing_inputs (the user's file replaced by the identified
+    one, its comments gone)."""
+    import dataclasses
+
+    _, found = surge_identified
+    own = tmp_path / "sea"
+    own.mkdir()
+    (own / "vehicle.toml").write_text("# our vehicle, with our comments\n")
+    (tmp_path / "link").symlink_to(own)
+    mine = dataclasses.replace(found, source=str(own / "vehicle.toml"))
+    for folder in (own, tmp_path / "link"):
+        with pytest.raises(InputError, match="vehicle.toml is the vehicle file this identification reads"):
+            mine.save(folder)
+        assert (own / "vehicle.toml").read_text() == "# our vehicle, with our comments\n"
+        assert sorted(path.name for path in own.iterdir()) == [LOCK_NAME, "vehicle.toml"]  # the folder's lock only

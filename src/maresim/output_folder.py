@@ -29,7 +29,7 @@ import hashlib
 import os
 import secrets
 import shutil
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import BinaryIO
 
@@ -299,6 +299,18 @@ def folder_kind(folder: str | os.PathLike) -> str | None:
         return None
 
 
+def refuse_replacing_inputs(folder: "OutputFolder", names: Iterable[str],
+                            inputs: Mapping[str, str | os.PathLike | None], doer: str = "run") -> None:
+    """InputError when a file ``folder`` is about to write (``names``) is one of the inputs (``inputs``: role ->
+    path) that the ``doer`` reads, by identity (``--out`` the input's own folder, a symlink or a hard link)."""
+    for role, path in inputs.items():
+        for name in names:
+            if path is not None and same_file(path, folder.file(name)):
+                raise InputError([f"its {name} is the {role} file this {doer} reads ({path}): a {doer} never "
+                                  f"replaces its own input; choose another output folder, or use a copy of the "
+                                  f"file"], source=f"output folder {folder.path}")
+
+
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
     """Whether ``a`` and ``b`` are the same file or folder (device and inode), by whatever path
     (a symlink, a bind mount, ``..``); False when either does not exist."""
@@ -397,5 +409,5 @@ def remove_leftovers(folder: Path) -> None:
 
 
 __all__ = ["KIND_MAX", "LOCK_NAME", "NAME_MAX", "OutputFolder", "WriteError", "check_folder_name",
-           "check_not_root_or_home", "check_recorded", "file_sha256", "folder_kind", "remove_leftovers", "same_file",
+           "check_not_root_or_home", "check_recorded", "file_sha256", "folder_kind", "refuse_replacing_inputs", "remove_leftovers", "same_file",
            "using", "write_atomic", "write_recorded"]

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import InputError, SimulationError
 from ..mission.loading import LoadedMission, log_every
-from ..output_folder import OutputFolder, same_file, using
+from ..output_folder import OutputFolder, refuse_replacing_inputs, same_file, using
 from ..sim.integrator import PlantSettings
 from ..sim.log import TickLog
 from .log_parts import LogPartWriter, StoredLog
@@ -169,12 +169,7 @@ def run_id(files: Mapping[str, bytes], origin: Mapping) -> str:
 def _refuse_overwriting_inputs(folder: OutputFolder, loaded: LoadedMission, names: tuple[str, ...]) -> None:
     """InputError when a file the run would replace in ``folder`` is one of the mission's inputs (by identity:
     ``maresim run DIR/mission.toml --out DIR``, or through a symlink or a hard link)."""
-    for role, file in loaded.inputs.items():
-        for name in names:
-            if file.path is not None and same_file(file.path, folder.file(name)):
-                raise InputError([f"its {name} is the {role} file this run reads ({file.path}): a run never "
-                                  f"replaces its own input; choose another output folder, or fly a copy of "
-                                  f"the file"], source=f"output folder {folder.path}")
+    refuse_replacing_inputs(folder, names, {role: file.path for role, file in loaded.inputs.items()})
 
 
 def clear_run(folder: OutputFolder) -> None:

@@ -16,7 +16,7 @@ import tomli_w
 
 from ..mission.loading import toml_value
 from ..model.vehicle_file import gains_path_for
-from ..output_folder import OutputFolder, using
+from ..output_folder import OutputFolder, refuse_replacing_inputs, using
 from ..version import __version__
 
 #: The files Identification.save writes (the gains file only when the initial vehicle has one).
@@ -114,6 +114,8 @@ def save_identification(found: Any, out_dir: str | os.PathLike[str] | OutputFold
 
     text = json.dumps(_clean(identification_json(found)), indent=2, allow_nan=False) + "\n"
     with using(out_dir) as folder:
+        inputs = {"vehicle": found.source, **{f"trial {name!r}": path for name, path in found.trials.items()}}
+        refuse_replacing_inputs(folder, (VEHICLE_NAME, GAINS_NAME, JSON_NAME, FIGURE_NAME), inputs, "identification")
         written = [folder.write_text(VEHICLE_NAME, vehicle_text(found))]
         if found.source is not None and gains_path_for(Path(found.source)).is_file():
             written.append(folder.write_bytes(GAINS_NAME, gains_path_for(Path(found.source)).read_bytes()))
