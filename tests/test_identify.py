@@ -159,6 +159,19 @@ def test_parameters_by_short_name_or_key_path_and_unknown_ones_refused():
     assert result.exit_code == 2 and "'X_q' is not a parameter identify can free" in result.output
 
 
+def test_a_pairs_thrust_gain_is_refused_with_the_added_mass_of_an_axis_it_drives():
+    """thrust_gain.horizontal with X_udot or N_rdot, thrust_gain.vertical with Z_wdot or M_qdot are refused, naming
+    both (the surge steps with X_u, X_uu, X_udot and the stern gain gave the gain 1.28 for a true 0.8, about 11
+    standard errors off, nothing flagged: docs/trials.md); a gain with another pair's added mass, or with its axes'
+    damping, is accepted. Planted bug seen failing: the check left out (the combination accepted)."""
+    for gain, mass in (("thrust_gain.horizontal", "X_udot"), ("thrust_gain.horizontal", "N_rdot"),
+                       ("thrust_gain.vertical", "Z_wdot"), ("thrust_gain.vertical", "M_qdot")):
+        with pytest.raises(InputError, match=rf"{gain} and {mass} cannot be freed together"):
+            free_parameters(["X_u", mass, gain])
+    assert len(free_parameters(["X_u", "X_uu", "Z_wdot", "thrust_gain.horizontal"])) == 4
+    assert len(free_parameters(["Z_w", "Z_ww", "net_buoyancy", "thrust_gain.vertical", "X_udot"])) == 5
+
+
 def _true_values(plant_scale, names):
     """The true plant's value of each free parameter (z_g its CG's height; a thrust gain the plant's thrust scale)."""
     plant = true_plant(plant_scale)

@@ -109,9 +109,28 @@ def free_parameters(names: Iterable[str], source: str = "free") -> tuple[FreePar
             chosen.append(entry)
     if not names:
         problems.append(f"no parameter to free; allowed: {', '.join(PARAMETERS)}")
+    problems.extend(_confounded(chosen))
     if problems:
         raise InputError(problems, source=source)
     return tuple(chosen)
+
+
+def _confounded(chosen: Sequence[FreeParameter]) -> list[str]:
+    """A thrust gain freed with an added mass of an axis its pair drives: refused. The gain g, the axis's
+    damping and its inertia (m - X_udot) scale together (g f = (m - X_udot) u_dot + d(u) is the same motion as
+    f = ((m - X_udot) / g) u_dot + d(u) / g), only the small Munk moment tells them apart, and the fit can land
+    on a wrong answer with narrow intervals (measured: the surge steps with X_u, X_uu, X_udot and the stern
+    pair's gain, the gain 1.28 for a true 0.8, about 11 standard errors off, nothing flagged)."""
+    problems = []
+    for gain in (entry for entry in chosen if entry.name in THRUST_GAINS):
+        for mass in (entry for entry in chosen if entry.key is not None and entry.key.startswith("added_mass.")
+                     and set(entry.rows) & set(gain.rows)):
+            problems.append(f"{gain.name} and {mass.name} cannot be freed together: the pair's gain, its axes' "
+                            f"damping and the added mass {mass.name} scale together (only the small Munk moment "
+                            f"separates them), so the trials cannot tell them apart; free one of them (keep "
+                            f"{mass.name} at the vehicle file's value, or measure the gain apart, e.g. by a bollard "
+                            f"pull, and fly it as [plant] scale.thrust)")
+    return problems
 
 
 def bounds_for(parameters: Sequence[FreeParameter], vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
