@@ -6,12 +6,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..mission.loading import LoadedMission
-from ..mission.schema import Leg
+from ..mission.schema import Leg, Positioning
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
 from ..navigation.contract import TUNING
 from ..navigation.registry import ESTIMATOR_CODES
 from ..sensing.draws import SensorDraws, sensor_streams
+from ..sensing.lbl import LblPositioning
+from ..sensing.registry import RANGE_SENSOR
+from ..sensing.table import SensorRow
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
 from ..sim.plant_settings import PlantSettings
@@ -35,9 +38,9 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
     return C.SETTINGS.pack(
         STEP=settings.step, STEPS=settings.steps_per_tick, MAX_TIME=mission.max_time,
         PITCH_LIMIT=settings.pitch_limit, THRUST_SCALE=loaded.thrust_scale,
-        POSITIONING=float(positioning is not None), ESTIMATOR=ESTIMATOR_CODES[estimator.kind],
+        POSITIONING=float(positioning is not None), ESTIMATOR=ESTIMATOR_CODES[mission.estimator_kind],
         TUNING=TUNING.pack(
-            FIX_SIGMA=0.0 if positioning is None else max(positioning.sigma, 1e-6),  # read only with positioning
+            FIX_SIGMA=max(positioning.sigma, 1e-6) if isinstance(positioning, Positioning) else 0.0,  # read with fixes
             GATE=estimator.gate, MAX_REJECTIONS=estimator.max_rejections,
             POSITION_NOISE=estimator.position_noise, CURRENT_NOISE=estimator.current_noise,
             INITIAL_SIGMA=estimator.initial_sigma, INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
@@ -49,7 +52,16 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
         SAFE_DURATION=SAFE_ACTION_DURATION, INITIAL_ERROR_X=draws.initial_error[0],
         INITIAL_ERROR_Y=draws.initial_error[1],
         LOG_MEASURED=float(logs_measured(mission.sensors)),
+        PINGS=draws.sensors[RANGE_SENSOR, SensorRow.COUNT], **_lbl_settings(positioning),
     )
+
+
+def _lbl_settings(positioning) -> dict[str, float]:
+    """What the ranging block reads of an LBL [positioning] (zeros without: it reads nothing then)."""
+    if not isinstance(positioning, LblPositioning):
+        return {"MAX_RANGE": 0.0, "ASSUMED_SOUND_SPEED": 0.0, "RANGE_SIGMA": 0.0}
+    return {"MAX_RANGE": positioning.max_range, "ASSUMED_SOUND_SPEED": positioning.assumed_speed,
+            "RANGE_SIGMA": max(positioning.range_sigma, 1e-6)}
 
 
 def current_profile(mission, duration: float) -> CurrentProfile:

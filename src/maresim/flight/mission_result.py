@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -74,6 +74,7 @@ class MissionResult:
     leg_figures: LegFigures
     duration: float
     supervisor: str
+    ranges: Any = None  # the LBL ranges (maresim.flight.ranges.ranges_frame), None without LBL
 
 
 def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
@@ -147,9 +148,11 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
     duration = (rows - 1) * simulation.control_period if rows else 0.0
     supervisor = SUPERVISOR_NAMES[verdict] if rows else SUPERVISOR_NAMES[0]
 
+    ranges = simulation.ranges
+
     def result(status_name: str, message: str | None = None) -> MissionResult:
         return MissionResult(loaded, log, flown, status_name, message, current_velocity, simulation.max_force,
-                             figure_log, leg_figures, duration, supervisor)
+                             figure_log, leg_figures, duration, supervisor, ranges)
 
     if status == C.RUN_GOING:
         return result(RUNNING_STATUS)

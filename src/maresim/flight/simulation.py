@@ -34,6 +34,8 @@ from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..model.state import State
 from ..sensing.draws import draw_sensors
+from ..sensing.lbl import LblPositioning, beacon_table, water_profile
+from .ranges import ranges_frame
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
@@ -209,18 +211,19 @@ class Simulation:
         ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
         draws = draw_sensors(mission, mission.max_time, self.control_period)
         settings_vector = loop_settings(loaded, self.plant_settings, draws)
-        # the state, the history, the legs' times and the log are views of the run vector
+        # the state, the history, the legs' times, the LBL interrogations and the log are views of the run vector
         # the log buffer holds every tick, or log_rows of them for a run flown in chunks (chunks())
         buffer_rows = ticks if log_rows is None else max(1, min(int(log_rows), ticks))
-        self._run, self._state, history, self._leg_times, self._log = C.new_run(settings_vector, len(mission.legs),
-                                                                                buffer_rows)
+        self._run, self._state, history, self._leg_times, self._pings, self._log = C.new_run(
+            settings_vector, len(mission.legs), buffer_rows)
         #: The log's columns: LOG_COLUMNS, and the measured ones when [sensors] adds noise (sim.tables.log_columns)
         self.log_columns = log_columns(mission.sensors)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
         inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.sensors,
-                               draws.samples, current.times, current.velocities, legs, leg_data)
+                               draws.samples, current.times, current.velocities, legs, leg_data,
+                               beacon_table(mission.positioning), water_profile(mission.positioning))
         self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
@@ -379,6 +382,15 @@ class Simulation:
             return result_of(self)
         finally:
             self._release()
+
+    @property
+    def ranges(self):
+        """The LBL ranges so far, a row per interrogation made (maresim.flight.ranges.ranges_frame: a pandas
+        DataFrame); None for a mission without LBL."""
+        positioning = self.loaded.mission.positioning
+        if not isinstance(positioning, LblPositioning):
+            return None
+        return ranges_frame(self._pings, int(self._run[C.Run.NEXT_PING]), positioning)
 
     # the run as flown so far, for result_of
     def _flown(self) -> tuple[np.ndarray, int, int, float, int]:

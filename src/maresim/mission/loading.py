@@ -23,6 +23,7 @@ from pathlib import Path
 from types import UnionType
 from typing import Annotated, Any
 
+import numpy as np
 import tomli_w
 from pydantic import TypeAdapter, ValidationError
 
@@ -35,19 +36,21 @@ from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path, vehicle_from_dict
 from ..sensing import draws
+from ..sensing.lbl import LblPositioning, emission_times
 from ..sensing.registry import READINGS
 from ..sensing.table import SAMPLE_WIDTH
+from ..sim.tables import PING_WIDTH
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (  # noqa: F401  (the mission's, declared with the limits; the modes check some)
     COORDINATE, HEADING, LINE_LENGTH, TURN_RATE,
 )
 from ..validation import (
-    DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml, validate_into,
+    DEPTH_LIMIT, DISTANCE_LIMIT, SPEED_LIMIT, Range, apply_overrides, describe_error, format_key_path, read_toml, validate_into,
 )
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME
 from ..guidance.registry import DEFAULT_HORIZONTAL, HORIZONTAL
 from ..version import __version__
-from .schema import REQUIREMENT_METRICS, Leg, Mission
+from .schema import REQUIREMENT_METRICS, Leg, Mission, Positioning
 
 #: Horizontal modes that fly at a commanded forward speed u in (0, top speed].
 GUIDED_MODES = tuple(mode.name for mode in HORIZONTAL if mode.guided)
@@ -206,7 +209,11 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
     if mission.current is not None and mission.current.variation is not None:
         parts.append(("max_time", max_time, "the varying current", (math.ceil(max_time) + 2.0) * CURRENT_WIDTH * 8))
     positioning = mission.positioning
-    if positioning is not None:
+    if isinstance(positioning, LblPositioning):
+        pings = emission_times(positioning, max_time)[0].size
+        parts.append(("positioning.ping_period", positioning.ping_period, f"{pings:,.0f} interrogations",
+                      pings * (SAMPLE_WIDTH + PING_WIDTH) * 8.0))
+    elif positioning is not None:
         fixes = math.floor(max_time * min(positioning.rate_hz, 1.0 / control_period))
         parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * SAMPLE_WIDTH * 8.0))
         latency = min(positioning.latency / control_period, ticks)
@@ -705,6 +712,10 @@ LONGITUDE = Range(-180.0, 180.0, "deg", "once around the Earth, east positive")
 START_SPEED = Range(-SPEED_LIMIT, SPEED_LIMIT, "m/s", "no AUV is faster through the water")
 FIX_SIGMA = Range(0.0, 1000.0, "m", "acoustic positioning off by more than 1 km is no positioning")
 OUTLIER_SIZE = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
+MISSION_DISTANCE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within the 100 km of a mission")
+BEACON_DEPTH = Range(-100.0, DEPTH_LIMIT, "m", "from a mast 100 m above the surface to the deepest ocean")
+RANGE_LIMIT = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
+SOUND_SPEED = Range(1300.0, 1800.0, "m/s", "the speed of sound in fresh and sea water, cold to hot")
 SENSOR_ERRORS = (  # (key, plausible range) of each sensor's noise and bias
     ("sensors.depth.sigma", Range(0.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
     ("sensors.depth.bias", Range(-100.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
@@ -778,6 +789,61 @@ def _log_rate_problem(rate: float | None, gains: Gains | None) -> str | None:
     return problem
 
 
+def _fix_problems(positioning: Positioning, max_time: float, gains: Gains | None) -> list[str | None]:
+    """The position fixes' outliers, rate, error and latency."""
+    problems: list[str | None] = []
+    low, high = positioning.outlier_size
+    if not 0.0 < low <= high:
+        problems.append(f"positioning.outlier_size = [{low!r}, {high!r}]: must be [min, max] with 0 < min <= max (m)")
+    else:
+        problems.append(OUTLIER_SIZE.problem("positioning.outlier_size[1]", high))
+    problems.append(_sample_rate_problem("positioning.rate_hz", positioning.rate_hz, gains))
+    problems.append(FIX_SIGMA.problem("positioning.sigma", positioning.sigma))
+    if positioning.latency >= max_time:
+        problems.append(f"positioning.latency = {positioning.latency!r}: must be < max_time = {max_time!r} s "
+                        f"(no fix would arrive before the end)")
+    return problems
+
+
+def _lbl_problems(positioning: LblPositioning, gains: Gains | None) -> list[str | None]:
+    """The beacons (names unique, within the mission's distances and the ocean's depth), the ranges' error, the
+    reflected paths, the ping period (at least a control period per interrogation), the sound speeds."""
+    problems: list[str | None] = []
+    names = [beacon.name for beacon in positioning.beacons]
+    for index, beacon in enumerate(positioning.beacons):
+        key = f"positioning.beacons[{index}]"
+        if names.index(beacon.name) != index:
+            problems.append(f"{key}.name = {beacon.name!r}: the name of positioning.beacons[{names.index(beacon.name)}]"
+                            f" too; each beacon's name must be its own (ranges are logged by it)")
+        x, y, z = beacon.position
+        problems.append(MISSION_DISTANCE.problem(f"{key}.position[0]", x))
+        problems.append(MISSION_DISTANCE.problem(f"{key}.position[1]", y))
+        problems.append(BEACON_DEPTH.problem(f"{key}.position[2]", z))
+        if beacon.turnaround >= positioning.ping_period:
+            problems.append(f"{key}.turnaround = {beacon.turnaround!r}: must be < positioning.ping_period = "
+                            f"{positioning.ping_period!r} s (a beacon replies within its ping cycle)")
+    problems.append(FIX_SIGMA.problem("positioning.range_sigma", positioning.range_sigma))
+    problems.append(RANGE_LIMIT.problem("positioning.max_range", positioning.max_range))
+    low, high = positioning.multipath.extra_path
+    if not 0.0 < low <= high:
+        problems.append(f"positioning.multipath.extra_path = [{low!r}, {high!r}]: must be [min, max] with "
+                        f"0 < min <= max (m)")
+    else:
+        problems.append(OUTLIER_SIZE.problem("positioning.multipath.extra_path[1]", high))
+    interrogations = len(positioning.beacons) if positioning.schedule == "sequential" else 1
+    if gains is not None and positioning.ping_period / interrogations < gains.loop.control_period:
+        problems.append(f"positioning.ping_period = {positioning.ping_period!r}: must be at least "
+                        f"{interrogations * gains.loop.control_period:g} s (a control period of "
+                        f"{gains.loop.control_period:g} s per interrogation, {interrogations} a cycle)")
+    speeds = np.atleast_2d(np.asarray(positioning.sound_speed, dtype=float))[:, -1]
+    for index, speed in enumerate(speeds):
+        key = "positioning.sound_speed" + (f"[{index}][1]" if np.ndim(positioning.sound_speed) else "")
+        problems.append(SOUND_SPEED.problem(key, float(speed)))
+    if positioning.assumed_sound_speed is not None:
+        problems.append(SOUND_SPEED.problem("positioning.assumed_sound_speed", positioning.assumed_sound_speed))
+    return problems
+
+
 def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | None) -> list[str | None]:
     """The current, positioning windows, rates and errors, the sensors, the safety depth, and faults within
     the mission.
@@ -806,16 +872,10 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gain
                 problems.append(f"{key} = [{start!r}, {end!r}]: must start at 0 s or later")
             elif start >= max_time:
                 problems.append(f"{key} = [{start!r}, {end!r}]: must start before max_time = {max_time!r} s")
-        low, high = positioning.outlier_size
-        if not 0.0 < low <= high:
-            problems.append(f"positioning.outlier_size = [{low!r}, {high!r}]: must be [min, max] with 0 < min <= max (m)")
+        if isinstance(positioning, LblPositioning):
+            problems.extend(_lbl_problems(positioning, gains))
         else:
-            problems.append(OUTLIER_SIZE.problem("positioning.outlier_size[1]", high))
-        problems.append(_sample_rate_problem("positioning.rate_hz", positioning.rate_hz, gains))
-        problems.append(FIX_SIGMA.problem("positioning.sigma", positioning.sigma))
-        if positioning.latency >= max_time:
-            problems.append(f"positioning.latency = {positioning.latency!r}: must be < max_time = {max_time!r} s "
-                            f"(no fix would arrive before the end)")
+            problems.extend(_fix_problems(positioning, max_time, gains))
     problems.append(_sample_rate_problem("sensors.velocity.rate_hz", mission.sensors.velocity.rate_hz, gains))
     problems.append(_log_rate_problem(mission.log.rate_hz, gains))
     problems.extend(allowed.problem(key, _attribute(mission, key)) for key, allowed in SENSOR_ERRORS)

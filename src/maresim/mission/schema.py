@@ -14,15 +14,16 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AfterValidator, BeforeValidator, Field
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag
 
 from ..control.vertical_modes import VERTICAL, VERTICAL_MODES  # noqa: F401  (VERTICAL_MODES re-exported)
 from ..guidance.registry import HORIZONTAL, HORIZONTAL_MODES  # noqa: F401  (HORIZONTAL_MODES re-exported)
-from ..navigation.registry import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
+from ..navigation.registry import DEFAULT_ESTIMATOR, DEFAULT_RANGE_ESTIMATOR, ESTIMATOR_NAMES
 from ..sensing.records import (  # noqa: F401  (records of the mission file, owned by the sensors)
     AttitudeSensor, DepthSensor, NonNegative, OutageFault, Positioning, Probability, RateSensor, Sensors,
     VelocitySensor,
 )
+from ..sensing.lbl import LblPositioning
 from ..validation import Flag, Positive, Real, Text, Vector2, Vector3
 from ..validation import not_blank as _not_blank
 from ..validation import record as _record
@@ -136,7 +137,7 @@ class Estimator:
     and after ``max_rejections`` rejections in a row the next fix re-initialises the filter.
     """
 
-    kind: Literal[ESTIMATOR_NAMES] = DEFAULT_ESTIMATOR
+    kind: Literal[ESTIMATOR_NAMES] | None = None
     position_noise: Positive = 0.005
     current_noise: Positive = 0.0005
     initial_sigma: Positive = 2.0
@@ -231,6 +232,16 @@ class Leg:
     until: Until = Until()
 
 
+def _positioning_kind(value: Any) -> str:
+    """The ``kind`` of a [positioning] table (``"fix"`` when it does not say)."""
+    return value.get("kind", "fix") if isinstance(value, dict) else getattr(value, "kind", "fix")
+
+
+#: ``[positioning]``: position fixes (the paper's, the default kind) or LBL ranges (maresim.sensing.lbl).
+AnyPositioning = Annotated[Union[Annotated[Positioning, Tag("fix")], Annotated[LblPositioning, Tag("lbl")]],
+                           Discriminator(_positioning_kind)]
+
+
 @_record
 class Mission:
     """A whole mission file."""
@@ -243,7 +254,7 @@ class Mission:
     origin: Origin | None = None
     current: Current | None = None
     plant: Plant | None = None
-    positioning: Positioning | None = None
+    positioning: AnyPositioning | None = None
     sensors: Sensors = Sensors()
     estimator: Estimator = Estimator()
     safety: Safety = Safety()
@@ -254,3 +265,11 @@ class Mission:
     #: maresim.mission.loading (maresim.control.gains.override_gains).
     gains: dict[str, dict[str, Any]] = Field(default_factory=dict)
     legs: tuple[Leg, ...]
+
+    @property
+    def estimator_kind(self) -> str:
+        """The estimator that flies: ``[estimator] kind``, else the default for the positioning's measurements
+        (maresim.navigation.registry: a filter of ranges with LBL, the Kalman filter of fixes otherwise)."""
+        if self.estimator.kind is not None:
+            return self.estimator.kind
+        return DEFAULT_RANGE_ESTIMATOR if isinstance(self.positioning, LblPositioning) else DEFAULT_ESTIMATOR

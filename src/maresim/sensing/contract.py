@@ -14,6 +14,8 @@ The roles, that is the loop's three paths, each written once for every sensor of
 - POSITION_FIX: a horizontal position (x, y) valid at its sample's tick and applied by the estimator when it
   arrives, ``delay`` ticks later (the latency replay of :func:`maresim.navigation.estimator.apply_fixes`).
 - VELOCITY: body velocity (u, v) (:func:`maresim.navigation.estimator.apply_velocity_samples`).
+- RANGE: an interrogation of an acoustic beacon, whose reply the loop solves for (maresim.sim.ranging): its samples
+  hold the range's drawn error and a reflected path's extra length, a kind's own ``draw`` makes them.
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ NonNegative = Annotated[Real, Field(ge=0.0)]
 Probability = Annotated[Real, Field(ge=0.0, lt=1.0)]
 
 #: The roles (see the module's docstring).
-READING, POSITION_FIX, VELOCITY = 0, 1, 2
-ROLE_NAMES = ("reading", "position fix", "velocity")
+READING, POSITION_FIX, VELOCITY, RANGE = 0, 1, 2, 3
+ROLE_NAMES = ("reading", "position fix", "velocity", "range")
 #: A sensor's rate when it is read on every control tick (its first sample at tick 0, one per tick).
 EVERY_TICK = 0.0
 
@@ -65,6 +67,7 @@ class Setup:
     outlier_probability: float = 0.0
     outlier_size: tuple[float, float] = (0.0, 0.0)
     outages: tuple[tuple[float, float], ...] = ()
+    count: int | None = None
 
 
 def instrument_setup(mission, sigma: float, bias: float, scale: float = 1.0) -> Setup | None:
@@ -89,6 +92,7 @@ class SensorKind:
     role: int
     biased: bool
     configure: Callable[[Any, float, float], Setup | None]
+    draw: Callable | None = None
 
     @property
     def dimension(self) -> int:
@@ -97,7 +101,7 @@ class SensorKind:
     def __post_init__(self) -> None:
         if not self.units:
             raise ValueError(f"sensor {self.name}: a sample has at least one value (its units)")
-        if self.role not in (READING, POSITION_FIX, VELOCITY):
+        if self.role not in (READING, POSITION_FIX, VELOCITY, RANGE):
             raise ValueError(f"sensor {self.name}: role {self.role!r} is not one of {ROLE_NAMES}")
         if self.role != READING and self.dimension != 2:
             raise ValueError(f"sensor {self.name}: a {ROLE_NAMES[self.role]} has 2 values, it declares "

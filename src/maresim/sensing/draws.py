@@ -22,10 +22,12 @@ FIRST_STREAMS = ("positioning", "depth", "attitude", "rates", "velocity", "navig
 STREAMS = FIRST_STREAMS + tuple(sensor.name for sensor in SENSORS if sensor.name not in FIRST_STREAMS)
 
 # Fix status codes, as logged.
-FIX_NONE, FIX_ACCEPTED, FIX_REJECTED, FIX_LOST, FIX_RESET, FIX_UNUSED = 0, 1, 2, 3, 4, 5
-#: "reset": the fix re-initialised the estimator after too many rejections in a row; "unused": it arrived, and
-#: the estimator takes no fixes (dead reckoning).
-FIX_STATUS_NAMES = ("none", "accepted", "rejected", "lost", "reset", "unused")
+FIX_NONE, FIX_ACCEPTED, FIX_REJECTED, FIX_LOST, FIX_RESET, FIX_UNUSED, FIX_BEYOND_RANGE = 0, 1, 2, 3, 4, 5, 6
+#: "reset": the fix re-initialised the estimator after too many rejections in a row (for a range: it was accepted
+#: once the position's uncertainty was reopened); "unused": it arrived, and the estimator takes none (dead
+#: reckoning); "beyond_range": an LBL beacon beyond max_range at the interrogation never replied. The LBL ranges
+#: (maresim.sim.ranging) take the same codes, "none" for a reply still travelling.
+FIX_STATUS_NAMES = ("none", "accepted", "rejected", "lost", "reset", "unused", "beyond_range")
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -58,8 +60,11 @@ def draw_sensors(mission, duration: float, period: float) -> SensorDraws:
     samples = np.zeros((int(sensors[:, SensorRow.COUNT].sum()), SAMPLE_WIDTH))
     for code, sensor in enumerate(SENSORS):
         start = int(sensors[code, SensorRow.ADDRESS])
-        draw_samples(sensors[code], outages[code], period, streams[sensor.name],
-                     samples[start:start + int(sensors[code, SensorRow.COUNT])])
+        own = samples[start:start + int(sensors[code, SensorRow.COUNT])]
+        if sensor.draw is not None:
+            sensor.draw(mission, sensors[code], outages[code], period, streams[sensor.name], own)
+        else:
+            draw_samples(sensors[code], outages[code], period, streams[sensor.name], own)
     initial_error = (0.0, 0.0)
     if mission.positioning is not None:
         first_x, first_y = streams["navigation"].standard_normal(2) * mission.estimator.initial_sigma

@@ -18,9 +18,10 @@ class Positioning:
     A fix describes the position ``latency`` s before it arrives. ``dropout`` is the probability that
     a fix is lost; ``outages`` are [start, end] windows (s) with no fixes; a fix is wild with
     probability ``outlier_probability``, off by a distance drawn uniformly in ``outlier_size`` (m)
-    in a random direction.
+    in a random direction. ``kind = "fix"`` is the default (``"lbl"``: maresim.sensing.lbl).
     """
 
+    kind: Literal["fix"] = "fix"
     rate_hz: Positive = 0.5
     sigma: NonNegative = 1.5
     latency: NonNegative = 0.0
@@ -39,17 +40,21 @@ class OutageFault:
     end: Positive
 
 
-def configure(mission, duration: float, period: float) -> Setup | None:
-    """The mission's ``[positioning]``, its outages those of the section and of the mission's faults."""
-    positioning = mission.positioning
-    if positioning is None:
-        return None
-    outages = tuple(positioning.outages) + tuple(
+def outages(mission) -> tuple[tuple[float, float], ...]:
+    """The windows (s) of the mission's ``[positioning]`` outages and of its ``positioning_outage`` faults."""
+    return tuple(mission.positioning.outages) + tuple(
         (fault.start, fault.end) for fault in mission.faults if isinstance(fault, OutageFault))
+
+
+def configure(mission, duration: float, period: float) -> Setup | None:
+    """The mission's ``[positioning]`` of position fixes, its outages those of the section and of the faults."""
+    positioning = mission.positioning
+    if not isinstance(positioning, Positioning):
+        return None
     return Setup(sigma=positioning.sigma, delay_ticks=delay_ticks(positioning.latency, duration, period),
                  rate_hz=positioning.rate_hz, dropout=positioning.dropout,
                  outlier_probability=positioning.outlier_probability, outlier_size=tuple(positioning.outlier_size),
-                 outages=outages)
+                 outages=outages(mission))
 
 
 SENSOR = SensorKind(name="positioning", description="acoustic fixes of the horizontal position (x, y)",

@@ -9,8 +9,8 @@ maresim.sensing.draws.STREAMS).
 
 from __future__ import annotations
 
-from . import attitude, depth, positioning, rates, velocity
-from .contract import POSITION_FIX, READING, VELOCITY
+from . import attitude, depth, lbl, positioning, rates, velocity
+from .contract import POSITION_FIX, RANGE, READING, VELOCITY
 
 SENSORS = (
     positioning.SENSOR,
@@ -18,6 +18,7 @@ SENSORS = (
     attitude.SENSOR,
     rates.SENSOR,
     velocity.SENSOR,
+    lbl.SENSOR,
 )
 
 #: {name: code}, unique names checked.
@@ -30,9 +31,10 @@ MAX_DIMENSION = max(sensor.dimension for sensor in SENSORS)
 READINGS = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == READING)
 _FIXES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == POSITION_FIX)
 _VELOCITIES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == VELOCITY)
+_RANGES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == RANGE)
 # The loop keeps one cursor for the fixes and one for the velocity samples (Run.NEXT_FIX, Run.NEXT_VALID,
 # Run.NEXT_VELOCITY): one sensor of each of those roles until it keeps one per sensor.
-if len(_FIXES) != 1 or len(_VELOCITIES) != 1:
-    raise ValueError(f"the loop takes one position-fix sensor and one velocity sensor; registered: {_FIXES} and "
-                     f"{_VELOCITIES}")
-(FIX_SENSOR,), (VELOCITY_SENSOR,) = _FIXES, _VELOCITIES
+if len(_FIXES) != 1 or len(_VELOCITIES) != 1 or len(_RANGES) != 1:
+    raise ValueError(f"the loop takes one position-fix sensor, one velocity sensor and one ranging sensor; "
+                     f"registered: {_FIXES}, {_VELOCITIES} and {_RANGES}")
+(FIX_SENSOR,), (VELOCITY_SENSOR,), (RANGE_SENSOR,) = _FIXES, _VELOCITIES, _RANGES

@@ -59,7 +59,9 @@ SENSOR_WIDTH, SAMPLE_WIDTH = SENSOR_ROW.size, SAMPLE.size
 
 def sample_count(setup: Setup, duration: float, period: float) -> int:
     """Samples of a sensor in ``duration`` s: one per tick (EVERY_TICK), else at its rate, the first one period
-    after the start."""
+    after the start; a kind with its own schedule gives its count."""
+    if setup.count is not None:
+        return setup.count
     if setup.rate_hz == EVERY_TICK:
         return tick_count(duration, period)
     return int(math.floor(duration * setup.rate_hz))

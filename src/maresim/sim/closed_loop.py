@@ -41,7 +41,7 @@ from .run_status import ABORTED, COMPLETED, RUN_GOING, TIME_LIMIT  # noqa: F401 
 from .settings import SETTINGS, SETTINGS_SIZE, Settings  # noqa: F401  (re-exported)
 from .supervisor import SUPERVISOR_NAMES, SURFACED_DEPTH  # noqa: F401  (re-exported)
 from .tables import (  # noqa: F401  (the columns re-exported)
-    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, Column, History,
+    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, PING_WIDTH, Column, History,
 )
 from . import leg_table as L
 
@@ -124,15 +124,19 @@ def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray,
     plant's state at Run.STATE), then the latency history (a row per tick of latency, and two; stored column
     block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
     NaN for a leg never started), then the log (``log_rows`` x log_width; the loop writes every column of
-    every row it keeps). Returned with its views of the state, the history, the legs' times and the log."""
+    every row it keeps), after the ping table (Settings.PINGS rows of PING_WIDTH: the LBL interrogations, none
+    without). Returned with its views of the state, the history, the legs' times, the ping table and the log."""
     rows = int(settings[Settings.LATENCY_TICKS]) + 2
     width = log_width(settings)
-    log_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
+    pings_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
+    pings = int(settings[Settings.PINGS])
+    log_start = pings_start + pings * PING_WIDTH
     run = np.zeros(log_start + log_rows * width)
     history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
-    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:log_start].reshape((legs, 3))
+    leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:pings_start].reshape((legs, 3))
     leg_times[:] = np.nan
-    return run, run[Run.STATE:Run.STATE + STATE_SIZE], history, leg_times, run[log_start:].reshape((log_rows, width))
+    return (run, run[Run.STATE:Run.STATE + STATE_SIZE], history, leg_times,
+            run[pings_start:log_start].reshape((pings, PING_WIDTH)), run[log_start:].reshape((log_rows, width)))
 
 
 #: Where Run.SNAPSHOT holds the estimate (x, y, current x, current y, then the variances of x and y), and what the
@@ -178,15 +182,16 @@ def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, goi
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, current_times, current_velocities, legs,
-                leg_data) -> np.ndarray:
+                leg_data, beacons, sound_profile) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
     calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
     (offset, rows) per table, then the tables row-major, in the order of the arguments. ``legs`` and
     ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once; ``sensors``
-    and ``samples`` the sensor table and the samples table (maresim.sensing.table)."""
+    and ``samples`` the sensor table and the samples table (maresim.sensing.table); ``beacons`` and
+    ``sound_profile`` the LBL beacons and the water's sound speed (maresim.sensing.lbl)."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data)
+    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data, beacons, sound_profile)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -229,11 +234,15 @@ current_times = _vector(inputs, 3)
 current_velocities = _table(inputs, 4, 3)
 legs = _table(inputs, 5, L.LEG_WIDTH)
 leg_data = _vector(inputs, 6)
+beacons = _table(inputs, 7, 4)
+sound_profile = _table(inputs, 8, 2)
 state = view(run, Run.STATE, STATE_SIZE)
 history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
 history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
 leg_times_at = RUN_SIZE + history_rows * HISTORY_WIDTH
-log_start = leg_times_at + legs.shape[0] * 3
+pings_at = leg_times_at + legs.shape[0] * 3
+pings = view(run, pings_at, (int(settings[Settings.PINGS]), PING_WIDTH))
+log_start = pings_at + pings.shape[0] * PING_WIDTH
 width = log_width(settings)
 log = view(run, log_start, ((run.shape[0] - log_start) // width, width))
 logs_measured = settings[Settings.LOG_MEASURED] == 1.0

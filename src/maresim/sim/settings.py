@@ -28,6 +28,10 @@ class Settings(Fields):
     INITIAL_ERROR_X = 1
     INITIAL_ERROR_Y = 1
     LOG_MEASURED = 1  # 1: the log has MEASURED_COLUMNS after LOG_COLUMNS (maresim.sim.tables.logs_measured)
+    PINGS = 1  # rows of the ping table (the LBL interrogations: maresim.sim.ranging)
+    MAX_RANGE = 1  # m: no reply from a beacon farther at the interrogation
+    ASSUMED_SOUND_SPEED = 1  # m/s: the speed the vehicle turns a round trip into a range with
+    RANGE_SIGMA = 1  # m: a range's error (1 sigma), as the estimator weighs it
 
 
 SETTINGS = Layout.of("settings", Settings)
