@@ -22,6 +22,14 @@ matrix, ``tuning`` the TUNING vector, positions in metres north and east, veloci
   (a ground-referenced velocity sensor: ground velocity minus velocity through the water).
 - ``reset(state, covariance, fix_x, fix_y, tuning)``: re-initialise on a fix, after ``max_rejections``
   rejections in a row.
+- ``correct_range(state, covariance, measurement, tuning)`` -> (status, normalised innovation, predicted range):
+  one acoustic range to a seabed beacon (``measurement`` a RANGE_MEASUREMENT vector), applied with the state at
+  the reply's reception (the caller rewinds to it, as for a fix); status FIX_ACCEPTED, FIX_REJECTED (counted in a
+  row as for fixes) or FIX_UNUSED (an estimator that takes no ranges: then the innovation is 0 and the predicted
+  range NaN).
+- ``reopen(state, covariance, tuning)``: after too many ranges rejected in a row, the position's uncertainty back
+  to the initial one (``initial_sigma``, its correlations cleared), the estimate kept; the caller then offers the
+  same range again (logged FIX_RESET if accepted). An estimator that takes no ranges does nothing.
 - ``position(state)`` -> (x, y); ``current(state)`` -> (north, east) of the current it estimates;
   ``position_variance(covariance)`` -> (variance of x, variance of y).
 """
@@ -31,14 +39,21 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import numpy as np
+
+from ..compiled import inline_kernel
 from ..layout import Fields, Layout
+from ..sensing.draws import FIX_UNUSED
 
 
 class Tuning(Fields):
     """The estimator's tuning, one vector every kernel reads (maresim.flight.mission_run packs it from the
     mission's [positioning], [estimator] and [sensors.velocity]): the fix error (m, 1 sigma per axis), the gate
     and the rejections in a row before a reset, the process noise densities, the uncertainty at the start, the
-    velocity sensor's error (m/s)."""
+    velocity sensor's error (m/s); for acoustic ranges (an estimator that takes them,
+    :mod:`maresim.navigation.range_ekf`), the gate on the normalised innovation and its floor, of
+    sqrt(RANGE_GATE_FLOOR^2 + (RANGE_GATE_SLOPE r)^2) m at the predicted range r (a floor on the innovation's
+    standard deviation the gate is applied to, as DUNE's range-dependent rejection constants)."""
 
     FIX_SIGMA = 1
     GATE = 1
@@ -48,10 +63,42 @@ class Tuning(Fields):
     INITIAL_SIGMA = 1
     INITIAL_CURRENT_SIGMA = 1
     VELOCITY_SIGMA = 1
+    RANGE_GATE = 1
+    RANGE_GATE_FLOOR = 1
+    RANGE_GATE_SLOPE = 1
 
 
 TUNING = Layout.of("estimator tuning", Tuning)
 TUNING_SIZE = TUNING.size
+#: The range gate's tuning by default (the mission's [estimator] keys range_gate, range_gate_floor and
+#: range_gate_slope take their defaults from here): 3 standard deviations (a good range is refused 27 times in
+#: 10,000), floored at 1 m and 0.2 % of the range (a 3 m/s error of the assumed sound speed).
+RANGE_TUNING_DEFAULTS = {"RANGE_GATE": 3.0, "RANGE_GATE_FLOOR": 1.0, "RANGE_GATE_SLOPE": 0.002}
+
+
+class RangeMeasurement(Fields):
+    """One acoustic range to a seabed beacon as the estimator takes it (RANGE_MEASUREMENT), positions in metres
+    north, east, down:
+
+    - RANGE: the measured range, the assumed sound speed times (two-way travel time - turnaround) / 2;
+    - BEACON: the beacon's position (x, y, z);
+    - DEPTH, EMIT_DEPTH: the vehicle's depth, as measured, at the reply's reception and at the interrogation;
+    - DISPLACEMENT: the estimate's own horizontal displacement from the interrogation to the reception,
+      x_est(t_r) - x_est(t_e) (from the estimator's history), so that the range is predicted from the state at
+      the reception alone;
+    - SIGMA: the range's standard deviation (m).
+    """
+
+    RANGE = 1
+    BEACON = 3
+    DEPTH = 1
+    EMIT_DEPTH = 1
+    DISPLACEMENT = 2
+    SIGMA = 1
+
+
+RANGE_MEASUREMENT = Layout.of("range measurement", RangeMeasurement)
+RANGE_MEASUREMENT_SIZE = RANGE_MEASUREMENT.size
 
 #: The kernels an estimator declares and their arguments (the module's docstring says what each means).
 KERNELS = {
@@ -60,10 +107,23 @@ KERNELS = {
     "correct": ("state", "covariance", "fix_x", "fix_y", "tuning"),
     "correct_current": ("state", "covariance", "current_x", "current_y", "tuning"),
     "reset": ("state", "covariance", "fix_x", "fix_y", "tuning"),
+    "correct_range": ("state", "covariance", "measurement", "tuning"),
+    "reopen": ("state", "covariance", "tuning"),
     "position": ("state",),
     "current": ("state",),
     "position_variance": ("covariance",),
 }
+
+
+@inline_kernel
+def ignore_range(state, covariance, measurement, tuning):
+    """``correct_range`` of an estimator that takes no ranges: FIX_UNUSED, no innovation, no predicted range."""
+    return FIX_UNUSED, 0.0, np.nan
+
+
+@inline_kernel
+def nothing_to_reopen(state, covariance, tuning):
+    """``reopen`` of an estimator that takes no ranges (never called: none is ever rejected)."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
@@ -80,6 +140,8 @@ class Estimator:
     correct: Any
     correct_current: Any
     reset: Any
+    correct_range: Any
+    reopen: Any
     position: Any
     current: Any
     position_variance: Any

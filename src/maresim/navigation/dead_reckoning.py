@@ -18,7 +18,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_UNUSED
-from .contract import Estimator, Tuning
+from .contract import Estimator, Tuning, ignore_range, nothing_to_reopen
 
 
 @inline_kernel
@@ -71,6 +71,6 @@ ESTIMATOR = Estimator(
     name="dead_reckoning", description="the model's velocity through the water integrated, in still water; "
     "takes no fixes, and its uncertainty grows by the process noise",
     state_size=2, covariance_size=2, initialise=_initialise, predict=_predict, correct=_correct,
-    correct_current=_correct_current, reset=_reset, position=_position, current=_current,
-    position_variance=_position_variance,
+    correct_current=_correct_current, reset=_reset, correct_range=ignore_range, reopen=nothing_to_reopen,
+    position=_position, current=_current, position_variance=_position_variance,
 )

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_ACCEPTED, FIX_REJECTED
-from .contract import Estimator, Tuning
+from .contract import Estimator, Tuning, ignore_range, nothing_to_reopen
 
 
 @inline_kernel
@@ -167,6 +167,6 @@ def _position_variance(covariance):
 ESTIMATOR = Estimator(
     name="kalman", description="a Kalman filter of the position and the current, corrected by every fix it accepts",
     state_size=4, covariance_size=4, initialise=_initialise, predict=_predict, correct=_correct,
-    correct_current=_correct_current, reset=_reset, position=_position, current=_current,
-    position_variance=_position_variance,
+    correct_current=_correct_current, reset=_reset, correct_range=ignore_range, reopen=nothing_to_reopen,
+    position=_position, current=_current, position_variance=_position_variance,
 )

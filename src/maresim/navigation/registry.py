@@ -8,12 +8,13 @@ its module and add it below; the mission schema, the run vector's sizes and the 
 from __future__ import annotations
 
 from ..compiled import generated_switch
-from . import dead_reckoning, kalman
+from . import dead_reckoning, kalman, range_ekf
 from .contract import KERNELS
 
 ESTIMATORS = (
     kalman.ESTIMATOR,
     dead_reckoning.ESTIMATOR,
+    range_ekf.ESTIMATOR,
 )
 
 #: {name: code}, unique names checked; the names in code order.
@@ -33,7 +34,7 @@ COVARIANCE_SIZES = tuple(estimator.covariance_size for estimator in ESTIMATORS)
 #: ``estimator_<kernel>(code, *arguments)``: the kernel of estimator ``code`` (maresim.navigation.contract),
 #: inlined into the loop (most are called on every tick, and are a few operations each).
 (estimator_initialise, estimator_predict, estimator_correct, estimator_correct_current, estimator_reset,
- estimator_position, estimator_current, estimator_position_variance) = (
+ estimator_correct_range, estimator_reopen, estimator_position, estimator_current, estimator_position_variance) = (
     generated_switch(f"estimator_{kernel}", tuple(getattr(estimator, kernel) for estimator in ESTIMATORS),
                      arguments, inline=True)
     for kernel, arguments in KERNELS.items())
