@@ -9,7 +9,7 @@ from ..mission.loading import LoadedMission
 from ..mission.schema import Leg, Positioning
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
-from ..navigation.contract import RANGE_TUNING_DEFAULTS, TUNING
+from ..navigation.contract import TUNING
 from ..navigation.registry import ESTIMATOR_CODES
 from ..sensing.draws import SensorDraws, sensor_streams
 from ..sensing.lbl import LblPositioning
@@ -44,7 +44,8 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
             GATE=estimator.gate, MAX_REJECTIONS=estimator.max_rejections,
             POSITION_NOISE=estimator.position_noise, CURRENT_NOISE=estimator.current_noise,
             INITIAL_SIGMA=estimator.initial_sigma, INITIAL_CURRENT_SIGMA=estimator.initial_current_sigma,
-            VELOCITY_SIGMA=velocity.sigma, **RANGE_TUNING_DEFAULTS),  # the lead: [estimator] range_gate keys
+            VELOCITY_SIGMA=velocity.sigma, RANGE_GATE=estimator.range_gate,
+            RANGE_GATE_FLOOR=estimator.range_gate_floor, RANGE_GATE_SLOPE=estimator.range_gate_slope),
         LATENCY_TICKS=draws.latency_ticks, MAX_SIGMA=safety.max_position_sigma,
         MAX_DEPTH=safety.max_depth if safety.max_depth is not None else loaded.vehicle.limits.rated_depth,
         ABORT_ON_FAULT=float(safety.on_fault == "abort"), SAFE_SURFACE=float(safety.action == "surface"),

@@ -35,6 +35,8 @@ from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
 from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path, vehicle_from_dict
+from ..navigation.contract import MEASUREMENT_KINDS
+from ..navigation.registry import TAKES
 from ..sensing import draws
 from ..sensing.lbl import LblPositioning, emission_times
 from ..sensing.registry import READINGS
@@ -872,6 +874,11 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gain
                 problems.append(f"{key} = [{start!r}, {end!r}]: must start at 0 s or later")
             elif start >= max_time:
                 problems.append(f"{key} = [{start!r}, {end!r}]: must start before max_time = {max_time!r} s")
+        takes, measurements = TAKES[mission.estimator_kind], MEASUREMENT_KINDS[positioning.kind]
+        if takes and measurements not in takes:
+            problems.append(f"estimator.kind = {mission.estimator_kind!r}: takes {' and '.join(takes)}, not the "
+                            f"{measurements} of [positioning] kind = {positioning.kind!r} (estimators that take them: "
+                            f"{', '.join(name for name, kinds in TAKES.items() if measurements in kinds)})")
         if isinstance(positioning, LblPositioning):
             problems.extend(_lbl_problems(positioning, gains))
         else:

@@ -18,6 +18,7 @@ from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag
 
 from ..control.vertical_modes import VERTICAL, VERTICAL_MODES  # noqa: F401  (VERTICAL_MODES re-exported)
 from ..guidance.registry import HORIZONTAL, HORIZONTAL_MODES  # noqa: F401  (HORIZONTAL_MODES re-exported)
+from ..navigation.contract import RANGE_TUNING_DEFAULTS
 from ..navigation.registry import DEFAULT_ESTIMATOR, DEFAULT_RANGE_ESTIMATOR, ESTIMATOR_NAMES
 from ..sensing.records import (  # noqa: F401  (records of the mission file, owned by the sensors)
     AttitudeSensor, DepthSensor, NonNegative, OutageFault, Positioning, Probability, RateSensor, Sensors,
@@ -134,7 +135,10 @@ class Estimator:
     ``position_noise`` (m/s/sqrt(Hz)) and ``current_noise`` (m/s^2/sqrt(Hz)) are the process noise
     densities of the position and the current; ``initial_sigma`` (m) and ``initial_current_sigma``
     (m/s) the uncertainty at the start; a fix whose normalised innovation exceeds ``gate`` is rejected,
-    and after ``max_rejections`` rejections in a row the next fix re-initialises the filter.
+    and after ``max_rejections`` rejections in a row the next fix re-initialises the filter. With LBL ranges
+    (maresim.navigation.range_ekf) a range is rejected when its innovation exceeds ``range_gate`` standard
+    deviations, the deviation floored at sqrt(range_gate_floor^2 + (range_gate_slope r)^2) m at the range r.
+    ``kind`` by default: the Kalman filter of fixes, or with LBL the filter of ranges (Mission.estimator_kind).
     """
 
     kind: Literal[ESTIMATOR_NAMES] | None = None
@@ -144,6 +148,9 @@ class Estimator:
     initial_current_sigma: Positive = 0.3
     gate: Positive = 4.0
     max_rejections: Annotated[WholeNumber, Field(ge=1)] = 5
+    range_gate: Positive = RANGE_TUNING_DEFAULTS["RANGE_GATE"]
+    range_gate_floor: NonNegative = RANGE_TUNING_DEFAULTS["RANGE_GATE_FLOOR"]
+    range_gate_slope: NonNegative = RANGE_TUNING_DEFAULTS["RANGE_GATE_SLOPE"]
 
 
 @_record

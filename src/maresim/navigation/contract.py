@@ -100,6 +100,9 @@ class RangeMeasurement(Fields):
 RANGE_MEASUREMENT = Layout.of("range measurement", RangeMeasurement)
 RANGE_MEASUREMENT_SIZE = RANGE_MEASUREMENT.size
 
+#: What an estimator may take: the position fixes of [positioning] kind = "fix", the ranges of kind = "lbl".
+MEASUREMENT_KINDS = {"fix": "fixes", "lbl": "ranges"}
+
 #: The kernels an estimator declares and their arguments (the module's docstring says what each means).
 KERNELS = {
     "initialise": ("state", "covariance", "x", "y", "tuning"),
@@ -129,10 +132,12 @@ def nothing_to_reopen(state, covariance, tuning):
 @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
 class Estimator:
     """One estimator: its name in the mission file (``[estimator] kind``), the sizes of its state and of its
-    (square) covariance, and its kernels (see the module's docstring for their arguments)."""
+    (square) covariance, its kernels (see the module's docstring for their arguments), and the measurements it
+    ``takes`` (MEASUREMENT_KINDS: a mission's positioning must give one of them, unless it takes none)."""
 
     name: str
     description: str  # one line, for the docs and the error naming the known estimators
+    takes: tuple[str, ...]
     state_size: int
     covariance_size: int
     initialise: Any
@@ -147,6 +152,9 @@ class Estimator:
     position_variance: Any
 
     def __post_init__(self) -> None:
+        unknown = sorted(set(self.takes) - set(MEASUREMENT_KINDS.values()))
+        if unknown:
+            raise ValueError(f"estimator {self.name}: it takes {unknown}, not among {sorted(MEASUREMENT_KINDS.values())}")
         if self.state_size < 2 or self.covariance_size < 2:
             raise ValueError(f"estimator {self.name}: its state and covariance hold at least the position (2); "
                              f"it declares {self.state_size} and {self.covariance_size}")

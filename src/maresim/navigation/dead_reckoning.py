@@ -68,7 +68,8 @@ def _position_variance(covariance):
 
 
 ESTIMATOR = Estimator(
-    name="dead_reckoning", description="the model's velocity through the water integrated, in still water; "
+    name="dead_reckoning", takes=(),
+    description="the model's velocity through the water integrated, in still water; "
     "takes no fixes, and its uncertainty grows by the process noise",
     state_size=2, covariance_size=2, initialise=_initialise, predict=_predict, correct=_correct,
     correct_current=_correct_current, reset=_reset, correct_range=ignore_range, reopen=nothing_to_reopen,

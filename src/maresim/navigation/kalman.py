@@ -165,7 +165,8 @@ def _position_variance(covariance):
 
 
 ESTIMATOR = Estimator(
-    name="kalman", description="a Kalman filter of the position and the current, corrected by every fix it accepts",
+    name="kalman", takes=("fixes",),
+    description="a Kalman filter of the position and the current, corrected by every fix it accepts",
     state_size=4, covariance_size=4, initialise=_initialise, predict=_predict, correct=_correct,
     correct_current=_correct_current, reset=_reset, correct_range=ignore_range, reopen=nothing_to_reopen,
     position=_position, current=_current, position_variance=_position_variance,

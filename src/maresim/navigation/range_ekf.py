@@ -130,7 +130,7 @@ def _reopen(state, covariance, tuning):
 
 
 ESTIMATOR = dataclasses.replace(
-    kalman.ESTIMATOR, name="range_ekf",
+    kalman.ESTIMATOR, name="range_ekf", takes=("fixes", "ranges"),
     description="the Kalman filter of the position and the current, corrected by the acoustic ranges to seabed "
     "beacons it accepts (an EKF) and by the fixes it accepts",
     correct_range=_correct_range, reopen=_reopen,

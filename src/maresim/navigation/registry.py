@@ -23,6 +23,10 @@ if len(ESTIMATOR_CODES) != len(ESTIMATORS):
     raise ValueError(f"an estimator name is registered twice: {[estimator.name for estimator in ESTIMATORS]}")
 ESTIMATOR_NAMES = tuple(ESTIMATOR_CODES)
 DEFAULT_ESTIMATOR = ESTIMATOR_NAMES[0]
+#: The default with the ranges of LBL: the first estimator that takes them.
+DEFAULT_RANGE_ESTIMATOR = next(estimator.name for estimator in ESTIMATORS if "ranges" in estimator.takes)
+#: {name: the measurements it takes} (maresim.navigation.contract.MEASUREMENT_KINDS).
+TAKES = {estimator.name: estimator.takes for estimator in ESTIMATORS}
 #: The slots the run vector keeps for an estimator's state and covariance (the largest estimator's).
 STATE_CAPACITY = max(estimator.state_size for estimator in ESTIMATORS)
 COVARIANCE_CAPACITY = max(estimator.covariance_size for estimator in ESTIMATORS) ** 2
