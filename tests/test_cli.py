@@ -89,7 +89,7 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
 
     figures = {"machine": "test machine", "rk4_step_microseconds": 0.8, "open_loop_600s_seconds": 0.049,
                "tour_simulated_seconds": 582.0, "tour_real_time_factor": 4200.0, "interpreted_real_time_factor": 30.0,
-               "step_loop_real_time_factor": 1500.0, "run_command_seconds": 2.9}
+               "step_loop_real_time_factor": 1500.0, "run_command_seconds": 2.9, "lbl_tour_real_time_factor": 3900.0}
     readme = tmp_path / "README.md"
     readme.write_text(f"before\n{README_START}\nold\n{README_END}\nafter\n")
     table = markdown_table(figures, {"sweep_runs": 1000, "sweep_seconds": 99.0, "sweep_peak_mib_main": 300.0,
@@ -98,6 +98,7 @@ def test_benchmark_table_replaces_only_its_block(tmp_path):
     text = readme.read_text()
     assert text.startswith("before\n") and text.endswith("\nafter\n") and "old" not in text
     assert "| closed loop, default mission (582 s, acoustic positioning on) | 4,200 x real time | >= 5,000 x |" in text
+    assert "| the same tour on LBL ranges (3 beacons, 2 s cycles, 5 % of replies lost, 5 % reflected) | 3,900 x " in text
     assert "| sweep of 1,000 runs of the default mission | 99 s | <= 120 s for 1,000 |" in text
     assert ("| the same run stepped from Python (`Simulation`: state, set_references, step each tick) | 1,500 x real "
             "time | >= 2,000 x |") in text
@@ -143,7 +144,7 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
                "open_loop_real_time_factor": 12000.0, "tour_simulated_seconds": 582.0,
                "tour_closed_loop_seconds": 0.12, "tour_real_time_factor": 4200.0, "tour_positioning": True,
                "step_loop_real_time_factor": 1500.0, "interpreted_real_time_factor": 30.0,
-               "run_command_seconds": 2.9}
+               "run_command_seconds": 2.9, "lbl_tour_real_time_factor": 3900.0}
 
     def fake_benchmarks(repeats, cold=False):
         asked.append(cold)
@@ -164,6 +165,7 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
     monkeypatch.setattr(bench, "run_endurance_benchmarks", fake_endurance)
     plain = runner.invoke(app, ["bench", "--repeats", "1"])
     assert plain.exit_code == 0 and "cold compile" not in plain.output
+    assert "the same tour on LBL ranges" in plain.output and "3,900 x real time" in plain.output
     cold = runner.invoke(app, ["bench", "--repeats", "1", "--cold"])
     assert cold.exit_code == 0, cold.output
     assert "cold compile (first run, empty cache: import maresim, fly the tour once): 47.0 s wall" in cold.output

@@ -78,6 +78,9 @@ def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | st
     tour = load_mission(DEFAULT_MISSION)
     flown = fly(tour)
     tour_seconds = _best_of(repeats, lambda: fly(tour))
+    lbl_tour = lbl_variant(DEFAULT_MISSION)
+    lbl_flown = fly(lbl_tour)
+    lbl_seconds = _best_of(repeats, lambda: fly(lbl_tour))
     step_seconds = _best_of(repeats, lambda: step_loop(tour))
     interpreted = interpreted_real_time_factor()
     figures: dict[str, float | str | bool] = {
@@ -92,6 +95,7 @@ def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | st
         "tour_closed_loop_seconds": tour_seconds,
         "tour_real_time_factor": float(flown.log.t[-1]) / tour_seconds,
         "tour_positioning": tour.mission.positioning is not None,
+        "lbl_tour_real_time_factor": float(lbl_flown.log.t[-1]) / lbl_seconds,
         "step_loop_real_time_factor": float(flown.log.t[-1]) / step_seconds,
         "interpreted_real_time_factor": interpreted,
         "run_command_seconds": run_command_seconds(),
@@ -99,6 +103,27 @@ def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | st
     if cold:
         figures.update(cold_compile_figures())
     return figures
+
+
+#: The LBL positioning the tour flies with for ``lbl_tour_real_time_factor``: three beacons around its area, a
+#: 2 s cycle, 5 % lost replies and 5 % reflected ones.
+LBL_TOUR_POSITIONING = {
+    "kind": "lbl", "ping_period": 2.0, "range_sigma": 0.3, "dropout": 0.05,
+    "multipath": {"probability": 0.05, "extra_path": [2.0, 30.0]},
+    "beacons": [{"name": "A", "position": [-20.0, -20.0, 30.0], "turnaround": 0.02},
+                {"name": "B", "position": [160.0, -20.0, 30.0]}, {"name": "C", "position": [70.0, 90.0, 30.0]}],
+}
+
+
+def lbl_variant(path: Path):
+    """The mission file ``path`` with its [positioning] replaced by LBL_TOUR_POSITIONING (its estimator the default
+    one for ranges), loaded."""
+    from .mission.loading import mission_from_dict
+    from .validation import read_toml
+
+    data = read_toml(path)
+    data["positioning"] = LBL_TOUR_POSITIONING
+    return mission_from_dict(data, source=f"{path} with LBL", base_dir=Path(path).parent)
 
 
 def step_loop(loaded) -> None:
@@ -331,6 +356,8 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
         ("600 s open-loop run (60,000 plant steps)", f"{figures['open_loop_600s_seconds'] * 1e3:.1f} ms", "<= 50 ms"),
         (f"closed loop, default mission ({figures['tour_simulated_seconds']:.0f} s, acoustic positioning on)",
          f"{figures['tour_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
+        ("the same tour on LBL ranges (3 beacons, 2 s cycles, 5 % of replies lost, 5 % reflected)",
+         f"{figures['lbl_tour_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
         ("the same run stepped from Python (`Simulation`: state, set_references, step each tick)",
          f"{figures['step_loop_real_time_factor']:,.0f} x real time", ">= 2,000 x"),
         ("the same loop interpreted (numba off)", f"{figures['interpreted_real_time_factor']:,.0f} x real time",

@@ -557,6 +557,8 @@ def bench(
                f"   (target >= 5,000 x)")
     _echo(f"  the same run stepped from Python (Simulation: state, set_references, step each tick): "
                f"{figures['step_loop_real_time_factor']:,.0f} x real time   (target >= 2,000 x)")
+    _echo(f"  the same tour on LBL ranges (3 beacons, 2 s cycles, 5 % of replies lost and 5 % reflected): "
+          f"{figures['lbl_tour_real_time_factor']:,.0f} x real time   (target >= 5,000 x)")
     ratio = figures["tour_real_time_factor"] / figures["interpreted_real_time_factor"]
     _echo(f"  the same loop interpreted (numba off, plain numpy): {figures['interpreted_real_time_factor']:,.0f} x "
                f"real time; compiled / interpreted = {ratio:,.0f}")

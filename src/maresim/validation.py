@@ -451,6 +451,9 @@ def describe_error(error: dict[str, Any], root: type) -> str:
         rule = f"must be <= {ctx['le']}"
     elif kind == "literal_error":
         rule = f"must be one of {ctx.get('expected')}"
+    elif kind == "too_short":
+        least = ctx.get("min_length")
+        rule = f"must have at least {least} {'entry' if least == 1 else 'entries'}"
     else:
         rule = _PYDANTIC_RULES.get(kind, error["msg"])
     return f"{key} = {describe_value(error.get('input'))}: {rule}"

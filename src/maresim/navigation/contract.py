@@ -72,8 +72,10 @@ TUNING = Layout.of("estimator tuning", Tuning)
 TUNING_SIZE = TUNING.size
 #: The range gate's tuning by default (the mission's [estimator] keys range_gate, range_gate_floor and
 #: range_gate_slope take their defaults from here): 3 standard deviations (a good range is refused 27 times in
-#: 10,000), floored at 1 m and 0.2 % of the range (a 3 m/s error of the assumed sound speed).
-RANGE_TUNING_DEFAULTS = {"RANGE_GATE": 3.0, "RANGE_GATE_FLOOR": 1.0, "RANGE_GATE_SLOPE": 0.002}
+#: 10,000), floored at 0.2 % of the range (a 3 m/s error of the assumed sound speed) and no more: a floor of 1 m
+#: let a reflected reply (3.3 m long) in while the filter converged, and the filter then locked onto the mirror
+#: image of two beacons, refusing the third for good (tests/test_lbl.py, 1 seed in 8).
+RANGE_TUNING_DEFAULTS = {"RANGE_GATE": 3.0, "RANGE_GATE_FLOOR": 0.0, "RANGE_GATE_SLOPE": 0.002}
 
 
 class RangeMeasurement(Fields):

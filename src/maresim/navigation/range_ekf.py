@@ -120,13 +120,18 @@ def _correct_range(state, covariance, measurement, tuning):
 
 @inline_kernel
 def _reopen(state, covariance, tuning):
-    """The position's variance back to INITIAL_SIGMA^2 and its correlations cleared; the estimate, and the
-    current's own covariance, kept."""
-    variance = tuning[Tuning.INITIAL_SIGMA] * tuning[Tuning.INITIAL_SIGMA]
+    """The covariance back to the start's (INITIAL_SIGMA^2 on the position, INITIAL_CURRENT_SIGMA^2 on the current,
+    no correlations), the estimate kept: a filter that rejects a beacon's every range has usually been misled in
+    its current too (it drifts by it between ranges), so reopening the position alone would only let it drift
+    away again (measured: a current 0.7 m/s off after a reflected reply accepted during convergence)."""
+    position_variance = tuning[Tuning.INITIAL_SIGMA] * tuning[Tuning.INITIAL_SIGMA]
+    current_variance = tuning[Tuning.INITIAL_CURRENT_SIGMA] * tuning[Tuning.INITIAL_CURRENT_SIGMA]
+    for i in range(4):
+        for j in range(4):
+            covariance[i, j] = 0.0
     for axis in range(2):
-        for other in range(4):
-            covariance[axis, other] = covariance[other, axis] = 0.0
-        covariance[axis, axis] = variance
+        covariance[axis, axis] = position_variance
+        covariance[axis + 2, axis + 2] = current_variance
 
 
 ESTIMATOR = dataclasses.replace(

@@ -64,7 +64,7 @@ class LblPositioning:
     turnaround, with a Gaussian error ``range_sigma`` (m); a reply is lost with probability ``dropout``, when the
     beacon is beyond ``max_range`` (m) at the interrogation, or inside a positioning outage."""
 
-    kind: Literal["lbl"]
+    kind: Literal["lbl"] = "lbl"
     beacons: Annotated[tuple[Beacon, ...], Field(min_length=1)]
     ping_period: Positive = 2.0
     schedule: Literal[SCHEDULES] = "sequential"

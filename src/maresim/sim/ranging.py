@@ -7,8 +7,9 @@ extra length later, travelled at the direct path's mean speed), and reaches the 
 instant is solved on the vehicle's true path, a line over each tick (maresim.sensing.travel_time). The vehicle
 turns the round trip into a range with the sound speed it assumes, plus the drawn error, and the estimator takes
 it at the tick it arrives (its ``correct_range``), with the horizontal displacement since the interrogation that
-its own velocity estimate gives; after ``max_rejections`` ranges rejected in a row, the estimator reopens its
-position's uncertainty and the range is offered again. Every interrogation is a row of the run's ping table
+its own velocity estimate gives; after ``max_rejections`` ranges of one beacon rejected in a row, the estimator
+reopens its uncertainty and the range is offered again (counted per beacon: a filter misled in its current
+drifts away from the beacons across its track while one along it keeps being accepted). Every interrogation is a row of the run's ping table
 (maresim.sim.tables.Ping), the run's ranges once it has flown. A mission without LBL costs a comparison a tick.
 """
 
@@ -36,7 +37,6 @@ class RangingState(Fields):
     PREVIOUS = 3  # the vehicle's true x, y, z at the last tick (its path to this tick is a line)
     NEXT_PING = 1  # the first interrogation not made yet
     FIRST_OPEN = 1  # the first interrogation whose reply may still come
-    RANGE_REJECTIONS = 1  # ranges rejected in a row
     MEASUREMENT = RANGE_MEASUREMENT_SIZE  # the range offered to the estimator (RangeMeasurement)
 
 
@@ -71,10 +71,29 @@ def _interrogate(ping, sample, beacon, t, state, nav, settings, sound_profile):
     ping[Ping.STATUS] = FIX_NONE
 
 
+@inline_kernel
+def _rejected_in_a_row(pings, k, beacon_count):
+    """How many of the latest ranges of ping ``k``'s beacon were rejected in a row, ``k``'s own included (its
+    earlier interrogations are every ``beacon_count`` rows back; a lost reply neither breaks nor extends the row)."""
+    count = 0
+    row = k
+    while row >= 0:
+        status = pings[row, Ping.STATUS]
+        if status == FIX_REJECTED:
+            count += 1
+        elif status != FIX_LOST and status != FIX_BEYOND_RANGE:
+            break
+        row -= beacon_count
+    return count
+
+
 @kernel
-def _offer(ping, beacon, t, nav, settings, estimator, filter_state, covariance, tuning, estimation, ranging):
-    """The range of ``ping`` into the estimator (its correct_range), reopened and offered again after too many
-    rejections in a row; its status, prediction and normalised innovation into the ping's row."""
+def _offer(pings, k, beacon, beacon_count, t, nav, settings, estimator, filter_state, covariance, tuning,
+           estimation, ranging):
+    """The range of ping ``k`` into the estimator (its correct_range); when it is its beacon's ``max_rejections``
+    + 1-th rejected in a row, the estimator's uncertainty is reopened and the range offered again (a reset if
+    then accepted). Its status, prediction and normalised innovation into the ping's row."""
+    ping = pings[k]
     measurement = ranging[RangingState.MEASUREMENT:RangingState.MEASUREMENT + RANGE_MEASUREMENT_SIZE]
     measurement[RangeMeasurement.RANGE] = ping[Ping.RANGE]
     for i in range(3):
@@ -87,14 +106,13 @@ def _offer(ping, beacon, t, nav, settings, estimator, filter_state, covariance, 
     measurement[RangeMeasurement.DISPLACEMENT + 1] = elapsed * (estimation[EstimationState.WATER_EAST] + current_y)
     measurement[RangeMeasurement.SIGMA] = settings[Settings.RANGE_SIGMA]
     status, innovation, predicted = estimator_correct_range(estimator, filter_state, covariance, measurement, tuning)
-    rejections = ranging[RangingState.RANGE_REJECTIONS] + 1.0 if status == FIX_REJECTED else 0.0
-    if rejections > tuning[Tuning.MAX_REJECTIONS]:
+    ping[Ping.STATUS] = status
+    if status == FIX_REJECTED and _rejected_in_a_row(pings, k, beacon_count) > tuning[Tuning.MAX_REJECTIONS]:
         estimator_reopen(estimator, filter_state, covariance, tuning)
         status, innovation, predicted = estimator_correct_range(estimator, filter_state, covariance, measurement,
                                                                 tuning)
         if status == FIX_ACCEPTED:
-            status, rejections = FIX_RESET, 0.0
-    ranging[RangingState.RANGE_REJECTIONS] = rejections
+            status = FIX_RESET
     ping[Ping.STATUS], ping[Ping.INNOVATION], ping[Ping.PREDICTED] = status, innovation, predicted
 
 
@@ -130,7 +148,8 @@ def _ranging_tick(tick, t, period, state, nav, sensors, samples, beacons, sound_
         round_trip = received - ping[Ping.EMIT_TIME] - beacon[3]
         ping[Ping.RANGE] = 0.5 * settings[Settings.ASSUMED_SOUND_SPEED] * round_trip + samples[address + k,
                                                                                              Sample.VALUES]
-        _offer(ping, beacon, t, nav, settings, estimator, filter_state, covariance, tuning, estimation, ranging)
+        _offer(pings, k, beacon, beacon_count, t, nav, settings, estimator, filter_state, covariance, tuning,
+               estimation, ranging)
     while first_open < next_ping and pings[first_open, Ping.STATUS] != FIX_NONE:
         first_open += 1
     ranging[RangingState.FIRST_OPEN] = first_open
