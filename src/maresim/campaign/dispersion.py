@@ -517,6 +517,10 @@ def check_against(dispersion: Dispersion, loaded: LoadedMission) -> None:
         if path.startswith("positioning.") and loaded.mission.positioning is None:
             problems.append(f"{key}: the mission {mission_source} has no [positioning] section "
                             "(add one there, or remove this parameter)")
+        elif path == "positioning.sigma" and loaded.mission.positioning.kind != "fix":
+            problems.append(f"{key}: the mission {mission_source} flies on [positioning] kind = "
+                            f"{loaded.mission.positioning.kind!r}, which has no fixes to disperse the error of "
+                            "(remove this parameter)")
         elif path.startswith("plant."):
             parts, why_not = _plant_parts(path)
             if parts is None:  # not from load_dispersion, which refuses such paths
