@@ -220,7 +220,7 @@ INVALID = [
 # The same, with the text replaced in valid_faults.toml: positioning, sensors, estimator, safety, faults.
 INVALID_ENVIRONMENT = [
     ("unknown_positioning_key", "[positioning]", "[positioning]\nfrequency_hz = 0.5",
-     "positioning.frequency_hz: unknown key (allowed here: rate_hz, sigma, latency, dropout, outages, "
+     "positioning.frequency_hz: unknown key (allowed here: kind, rate_hz, sigma, latency, dropout, outages, "
      "outlier_probability, outlier_size)"),
     ("unknown_depth_sensor_key", "[sensors.depth]", "[sensors.depth]\noffset = 0.1",
      "sensors.depth.offset: unknown key (allowed here: sigma, bias)"),
