@@ -470,7 +470,10 @@ def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
     """
     error = np.hypot(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask])
     status = log.labels("fix_status")[mask]
-    figures: dict = {"estimation_error_rms": _rms(error[np.isfinite(error)])}
+    finite = error[np.isfinite(error)]
+    figures: dict = {"estimation_error_rms": _rms(finite),
+                     "estimation_error_max": float(np.max(finite)) if finite.size else None,
+                     "estimation_error_within_own_95_fraction": _within_own_95(log, mask)}
     accepted, rejected, lost = status == "accepted", status == "rejected", status == "lost"
     reset = status == "reset"
     outlier = log["fix_outlier"][mask] == 1.0
@@ -485,6 +488,20 @@ def navigation_figures(log: TickLog, mask: np.ndarray) -> dict:
         "good_fixes_rejected_fraction": _fraction(rejected & ~outlier, received & ~outlier),
     })
     return figures
+
+
+def _within_own_95(log: TickLog, mask: np.ndarray) -> float | None:
+    """The fraction of the leg's ticks with a finite error and sigmas whose error is inside the ellipse
+    (e_x / sigma_x)^2 + (e_y / sigma_y)^2 <= 5.991 (chi-square, 2 dof, 95 %), tick by tick (issue 22)."""
+    inside, judged = 0, 0
+    for ex, ey, sx, sy in zip(log["x_est"][mask] - log["x"][mask], log["y_est"][mask] - log["y"][mask],
+                              log["sigma_x"][mask], log["sigma_y"][mask]):
+        if not all(math.isfinite(value) for value in (ex, ey, sx, sy)):
+            continue
+        judged += 1
+        ratios = [0.0 if e == 0.0 else (math.inf if s == 0.0 else e / s) for e, s in ((ex, sx), (ey, sy))]
+        inside += ratios[0] ** 2 + ratios[1] ** 2 <= -2.0 * math.log(0.05)
+    return inside / judged if judged else None
 
 
 def _fraction(part: np.ndarray, whole: np.ndarray) -> float | None:

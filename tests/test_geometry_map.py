@@ -56,14 +56,18 @@ def test_hdop_equals_the_ranges_jacobian_everywhere():
 
 
 def test_hdop_is_infinite_on_a_two_beacon_baseline_and_grows_towards_it():
-    """Two beacons: on the line through them (between them and beyond) the gradients are parallel and
-    the HDOP infinite; off it it falls as 1 / distance (doubling the distance about halves it), and it is
-    infinite everywhere with one beacon. Planted: the singular test left out (finite values of
-    about 1e8 on the line: failed); ``<=`` the tolerance written ``>=`` (finite points infinite: failed)."""
-    pair = TRIANGLE[:2]
-    on_line = horizontal_dop(pair, np.array([-50.0, 0.0, 100.0, 150.0, 299.0, 420.0]), 0.0, 5.0)
-    assert np.all(np.isinf(on_line))
-    near = horizontal_dop(pair, 150.0, np.array([1.0, 2.0, 4.0]), 5.0)
+    """Two beacons on a slanted baseline: on the line through them (between them and beyond) the gradients
+    are parallel and the HDOP infinite; off it it falls as 1 / distance (doubling the distance about
+    halves it), and it is infinite everywhere with one beacon or none. Planted: the singular test left
+    out (NaN, inf and 1e8 on the line, from round-off: failed); ``>`` the tolerance written ``<`` (finite
+    points infinite: failed)."""
+    pair = np.array([[0.0, 0.0, 30.0], [300.0, 200.0, 30.0]])
+    along = np.array([-0.25, 0.0, 0.1, 1.0 / 3.0, 0.5, 0.9, 1.4])
+    on_line = horizontal_dop(pair, 300.0 * along, 200.0 * along, 5.0)
+    assert np.all(np.isposinf(on_line))
+    normal = np.array([-200.0, 300.0]) / np.hypot(200.0, 300.0)
+    offsets = np.array([1.0, 2.0, 4.0])
+    near = horizontal_dop(pair, 150.0 + offsets * normal[0], 100.0 + offsets * normal[1], 5.0)
     assert np.all(np.isfinite(near)) and near[0] > near[1] > near[2]
     assert near[0] / near[1] == pytest.approx(2.0, rel=0.01) and near[1] / near[2] == pytest.approx(2.0, rel=0.01)
     assert np.all(np.isinf(horizontal_dop(TRIANGLE[:1], np.array([0.0, 10.0, 100.0]), 50.0, 5.0)))

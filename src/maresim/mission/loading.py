@@ -71,9 +71,12 @@ MODE_FIGURES = tuple(
     if (names := tuple(mode.name for mode in registry if family in mode.metrics))
 )
 #: The figures every leg of a mission with a ``[positioning]`` section adds (it flies on estimates).
-POSITIONING_FIGURES = ("estimation_error_rms", "fixes_received", "fixes_lost", "estimator_resets",
+POSITIONING_FIGURES = ("estimation_error_rms", "estimation_error_max", "estimation_error_within_own_95_fraction",
+                       "fixes_received", "fixes_lost", "estimator_resets",
                        "fixes_accepted_fraction", "outliers_received", "outliers_rejected_fraction",
                        "good_fixes_rejected_fraction")
+#: The figures every leg of a run with acoustic ranges adds (maresim.report.metrics.range_figures).
+RANGE_FIGURES = ("ranges_received", "ranges_rejected", "ranges_lost")
 
 
 def leg_modes(leg: Leg) -> tuple[str, str]:
@@ -82,14 +85,15 @@ def leg_modes(leg: Leg) -> tuple[str, str]:
     return vertical, DEFAULT_HORIZONTAL_MODE if leg.horizontal is None else leg.horizontal.mode
 
 
-def leg_entries(vertical_mode: str, horizontal_mode: str, positioning: bool) -> tuple[str, ...]:
-    """The entries of the summary of a leg flying these modes, in a mission with or without positioning."""
+def leg_entries(vertical_mode: str, horizontal_mode: str, positioning: bool, ranges: bool = False) -> tuple[str, ...]:
+    """The entries of the summary of a leg flying these modes, in a mission with or without positioning, and
+    with or without acoustic ranges."""
     modes = {"vertical": vertical_mode, "horizontal": horizontal_mode}
     entries = list(EVERY_LEG_ENTRIES)
     for part, part_modes, figures in MODE_FIGURES:
         if modes[part] in part_modes:
             entries.extend(figure for figure in figures if figure not in entries)
-    return tuple(entries) + (POSITIONING_FIGURES if positioning else ())
+    return tuple(entries) + (POSITIONING_FIGURES if positioning else ()) + (RANGE_FIGURES if ranges else ())
 
 
 def _reported_by(figure: str) -> str:

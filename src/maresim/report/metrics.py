@@ -51,6 +51,16 @@ goto legs, with d the horizontal distance from the vehicle to the target
     ``time_to_proximity``; ``hold_rms``, ``hold_p95`` (95th percentile, linear interpolation) and
     ``hold_max`` of d over the ticks from ``HOLD_SETTLING_TIME`` after the first proximity tick.
     Heading figures are not computed here.
+legs flown on an estimate (a mission with [positioning]), with e = (x_est - x, y_est - y) the true error of
+the estimate, over every tick of the leg with a finite one (see ``_Navigation``)
+    ``estimation_error_rms``, ``estimation_error_max`` of |e|; ``estimation_error_within_own_95_fraction``:
+    the fraction of those ticks (with finite sigmas) at which (e_x / sigma_x)^2 + (e_y / sigma_y)^2 <=
+    ``CHI2_2DOF_95`` (the filter's own 95 % region: the log has no cross-covariance); the fixes' counts
+    and fractions.
+legs of a run with a table of acoustic ranges (``figures(..., ranges=...)``: ``range_figures``), by each
+range's emission time ``t_emit`` in [start_time, end_time) ([start_time, end_time] for the last leg)
+    ``ranges_received`` (every status but "lost" and "beyond_range"), ``ranges_rejected`` ("rejected"),
+    ``ranges_lost`` ("lost" and "beyond_range").
 
 Streaming: the figures are accumulated block by block of rows (``LegFiguresAccumulator``), so that a run
 may feed its log in consecutive chunks in time order with memory independent of its length: nothing per
@@ -62,7 +72,9 @@ chunk. The rows of a leg are those whose ``leg`` column equals its index. The se
 the ``time_to_*`` figures subtract the start time of the legs as flown. Sums of squares are added chunk
 by chunk, so a chunked run equals the whole-log one to rounding (about 1e-15 relative); counts, maxima,
 first times, settling times, the segment each tick belongs to, the turns and laps do not depend on the
-chunking at all. The definitions are stated for users in docs/missions.md ("The summary's figures").
+chunking at all. The ranges table is not streamed: it is counted whole, when the figures are asked for
+(its rows are per ping, not per tick). The definitions are stated for users in docs/missions.md ("The
+summary's figures of a path", "The summary's figures of navigation").
 """
 
 from __future__ import annotations
@@ -97,6 +109,13 @@ FIRST_WINDOW = 256
 #: Coverage fixes its thinning stride from the median spacing of at least this many track samples (the
 #: first chunk or chunks of the leg that hold them, or the whole leg if it is shorter).
 COVERAGE_STRIDE_SAMPLES = 2048
+#: The 95 % quantile of the chi-square distribution of 2 degrees of freedom, -2 ln 0.05 = 5.991: the
+#: filter's own 95 % region of a horizontal error (estimation_error_within_own_95_fraction).
+CHI2_2DOF_95 = -2.0 * math.log(0.05)
+#: The status of an acoustic range (the ranges table's ``status``; range_figures), and those of a range
+#: whose reply never reached the vehicle.
+RANGE_STATUSES = ("accepted", "rejected", "reset", "lost", "beyond_range")
+RANGES_LOST_STATUSES = ("lost", "beyond_range")
 
 
 def _number(value) -> float | None:
@@ -605,8 +624,13 @@ class _PathError:
 
 
 class _Navigation:
-    """Estimator and positioning figures of a leg: the RMS of the true estimation error, and the fixes.
+    """Estimator and positioning figures of a leg: the true estimation error, how often it lies within the
+    filter's own 95 % region, and the fixes.
 
+    The error is e = (x_est - x, y_est - y), its size |e| (``estimation_error_rms``, ``estimation_error_max``).
+    ``estimation_error_within_own_95_fraction`` is the fraction of the ticks with a finite error and sigmas
+    at which (e_x / sigma_x)^2 + (e_y / sigma_y)^2 <= CHI2_2DOF_95 (the log has no cross-covariance: the
+    region is the ellipse of the axes' variances; a zero sigma holds only a zero error).
     ``fixes_accepted_fraction`` is over the fixes received (accepted, rejected, or resetting the filter
     after too many rejections: ``estimator_resets``); lost fixes are counted apart.
     ``outliers_rejected_fraction`` is over the wild fixes received, and ``good_fixes_rejected_fraction``
@@ -615,6 +639,7 @@ class _Navigation:
 
     def __init__(self) -> None:
         self.error = _Moments()
+        self.judged, self.within = 0, 0  # ticks with a finite error and sigmas; those inside the 95 % region
         self.labels: tuple[str, ...] = ()
         self.pairs = np.zeros(0, dtype=np.intp)  # rows per (status code k, outlier o), at 2 k + o
 
@@ -622,12 +647,23 @@ class _Navigation:
         """``x``, ``y``, ``x_est``: the chunk's columns of ``log[rows]``; x_est None when it has no finite
         entry (the error has none then)."""
         if x_est is not None:
-            error = np.hypot(x_est - x, log["y_est"][rows] - y)
-            self.error.add(_finite(error)[0])
+            ex, ey = x_est - x, log["y_est"][rows] - y
+            self.error.add(_finite(np.hypot(ex, ey))[0])
+            self._add_within(ex, ey, log["sigma_x"][rows], log["sigma_y"][rows])
         self.labels = log.categories.get("fix_status", ())
         pairs = np.bincount((2.0 * log["fix_status"][rows] + (log["fix_outlier"][rows] == 1.0)).astype(np.intp),
                             minlength=2 * len(self.labels))[:2 * len(self.labels)]
         self.pairs = pairs if self.pairs.size == 0 else self.pairs + pairs
+
+    def _add_within(self, ex: np.ndarray, ey: np.ndarray, sigma_x: np.ndarray, sigma_y: np.ndarray) -> None:
+        good = np.isfinite(ex) & np.isfinite(ey) & np.isfinite(sigma_x) & np.isfinite(sigma_y)
+        if not good.all():
+            ex, ey, sigma_x, sigma_y = ex[good], ey[good], sigma_x[good], sigma_y[good]
+        with np.errstate(divide="ignore", invalid="ignore"):  # e / 0 is inf (outside), 0 / 0 is taken as 0
+            ratio_x = np.where(ex == 0.0, 0.0, ex / sigma_x)
+            ratio_y = np.where(ey == 0.0, 0.0, ey / sigma_y)
+        self.judged += ex.size
+        self.within += int(np.count_nonzero(ratio_x * ratio_x + ratio_y * ratio_y <= CHI2_2DOF_95))
 
     def _count(self, statuses: tuple[str, ...], outlier: tuple[int, ...] = (0, 1)) -> int:
         return sum(int(self.pairs[2 * self.labels.index(label) + o])
@@ -638,6 +674,8 @@ class _Navigation:
         outliers, good = self._count(received, (1,)), self._count(received, (0,))
         return {
             "estimation_error_rms": self.error.rms,
+            "estimation_error_max": self.error.max_abs,
+            "estimation_error_within_own_95_fraction": _fraction(self.within, self.judged),
             "fixes_received": outliers + good,
             "fixes_lost": self._count(("lost",)),
             "estimator_resets": self._count(("reset",)),
@@ -646,6 +684,34 @@ class _Navigation:
             "outliers_rejected_fraction": _fraction(self._count(("rejected",), (1,)), outliers),
             "good_fixes_rejected_fraction": _fraction(self._count(("rejected",), (0,)), good),
         }
+
+
+def range_figures(ranges, start: float, end: float, *, closed: bool = False) -> dict:
+    """``ranges_received``, ``ranges_rejected``, ``ranges_lost`` of the acoustic ranges interrogated in a leg:
+    the rows of ``ranges`` (one per range: a pandas DataFrame, or a mapping of columns, with at least
+    ``t_emit`` (s) and ``status``, one of RANGE_STATUSES) whose ``t_emit`` is in [start, end), or [start, end]
+    when ``closed`` (the run's last leg). Received: every status but RANGES_LOST_STATUSES (a reply that
+    arrived, whatever the filter did with it); rejected: ``"rejected"``; lost: RANGES_LOST_STATUSES (no
+    reply, or the beacon beyond range). ValueError for a missing column, a non-finite ``t_emit`` or an
+    unknown status, naming the row."""
+    for column in ("t_emit", "status"):
+        if column not in ranges:
+            raise ValueError(f"the ranges table has no column {column!r}: it needs t_emit (s) and status")
+    t_emit = np.asarray(ranges["t_emit"], dtype=float)
+    status = np.asarray(ranges["status"], dtype=object).astype(str)
+    bad = np.flatnonzero(~np.isfinite(t_emit))
+    if bad.size:
+        raise ValueError(f"ranges row {int(bad[0])}: t_emit = {float(t_emit[bad[0]])!r}: must be finite (s)")
+    unknown = np.flatnonzero(~np.isin(status, RANGE_STATUSES))
+    if unknown.size:
+        raise ValueError(f"ranges row {int(unknown[0])}: status = {str(status[unknown[0]])!r}: must be one of "
+                         f"{', '.join(RANGE_STATUSES)}")
+    inside = (t_emit >= start) & ((t_emit <= end) if closed else (t_emit < end))
+    status = status[inside]
+    lost = int(np.count_nonzero(np.isin(status, RANGES_LOST_STATUSES)))
+    return {"ranges_received": int(status.size) - lost,
+            "ranges_rejected": int(np.count_nonzero(status == "rejected")),
+            "ranges_lost": lost}
 
 
 def _fraction(part: int, whole: int) -> float | None:
@@ -757,7 +823,9 @@ class _LegFigures:
         if self.truth is None or not self.estimated:  # else only the true error counts
             self.logged.add(t, logged, reached, hold_from)
 
-    def figures(self, leg: LegInfo) -> dict:
+    def figures(self, leg: LegInfo, ranges=None, closed: bool = False) -> dict:
+        """The leg's figures; with ``ranges`` (the run's ranges table) its range_figures (``closed``: the
+        run's last leg, whose end time counts)."""
         start = float(leg.start_time)
         figures: dict = {
             "name": leg.name,
@@ -799,6 +867,8 @@ class _LegFigures:
                             "points": [list(point) for point in leg.geometry["points"]]})
         if self.estimated:
             figures.update(self.navigation.figures())
+        if ranges is not None:
+            figures.update(range_figures(ranges, start, float(leg.end_time), closed=closed))
         return figures
 
     def _overshoot(self) -> float | None:
@@ -869,9 +939,14 @@ class LegFiguresAccumulator:
             if figures is not None:
                 figures.add(chunk, slice(int(begin), int(end)))
 
-    def figures(self, legs_as_flown: Sequence[LegInfo]) -> list[dict]:
-        """The JSON-ready figures of each leg of ``legs_as_flown`` (with their real start and end times)."""
-        return [to_json_ready(self._for(leg).figures(leg)) for leg in legs_as_flown]
+    def figures(self, legs_as_flown: Sequence[LegInfo], ranges=None) -> list[dict]:
+        """The JSON-ready figures of each leg of ``legs_as_flown`` (with their real start and end times, in
+        the order flown); with ``ranges``, the run's table of acoustic ranges (range_figures: a pandas
+        DataFrame, one row per range interrogated), each leg's range counts too (the last leg's end time
+        included in it)."""
+        last = len(legs_as_flown) - 1
+        return [to_json_ready(self._for(leg).figures(leg, ranges, closed=number == last))
+                for number, leg in enumerate(legs_as_flown)]
 
     def _for(self, leg: LegInfo) -> _LegFigures:
         try:
@@ -881,11 +956,12 @@ class LegFiguresAccumulator:
                              f"{sorted(self._legs)}") from None
 
 
-def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
-    """The accuracy figures of one leg (see the module docstring for their definitions), JSON-ready."""
+def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray, ranges=None) -> dict:
+    """The accuracy figures of one leg (see the module docstring for their definitions), JSON-ready; with
+    ``ranges`` (range_figures), the ranges emitted from its start to its end (both included)."""
     accumulator = LegFiguresAccumulator([leg], max_force, max_rows=len(log))
     accumulator.add(log)
-    return accumulator.figures([leg])[0]
+    return accumulator.figures([leg], ranges)[0]
 
 
 def to_json_ready(value):
@@ -923,9 +999,9 @@ def summary_document(leg_figures: Sequence[dict], legs: Sequence[LegInfo], extra
 
 
 def mission_summary(log: TickLog, legs: Sequence[LegInfo], max_force: np.ndarray,
-                    extra: dict | None = None) -> dict:
+                    extra: dict | None = None, ranges=None) -> dict:
     """The summary document (:func:`summary_document`) of the legs' figures (leg_metrics) computed on ``log``
-    fed whole."""
+    fed whole (and on the run's ``ranges`` table, if given: range_figures)."""
     accumulator = LegFiguresAccumulator(legs, max_force, max_rows=len(log))
     accumulator.add(log)
-    return summary_document(accumulator.figures(legs), legs, extra)
+    return summary_document(accumulator.figures(legs, ranges), legs, extra)
