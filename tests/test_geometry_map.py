@@ -173,16 +173,24 @@ def _leg(index: int, mode: str, geometry: dict) -> LegInfo:
 
 def test_geometry_figure_of_a_run_draws_its_legs_plans_and_log():
     """From a log and legs: the line leg's plan (start, end of its geometry) and a circle's ring, the log's
-    x, y and x_est, y_est. Planted: the estimate drawn from x, y (failed)."""
+    x, y and x_est, y_est, at the log's median depth. Planted: the estimate drawn from x, y (failed); the
+    mean depth instead of the median (5.75 m: failed)."""
     n = 20
     x, y = np.linspace(0.0, 100.0, n), np.full(n, 30.0)
-    log = tick_log(n, {"t": np.arange(n) * 1.0, "leg": 0.0, "x": x, "y": y, "x_est": x + 1.0, "y_est": y - 1.0})
+    z = np.where(np.arange(n) < 15, 7.0, 2.0)
+    log = tick_log(n, {"t": np.arange(n) * 1.0, "leg": 0.0, "x": x, "y": y, "z": z, "x_est": x + 1.0,
+                       "y_est": y - 1.0})
     legs = [_leg(0, "line", {"start": (0.0, 30.0), "end": (100.0, 30.0)}),
             _leg(1, "circle", {"center": (50.0, 60.0), "radius": 10.0, "direction": "ccw"})]
     paths = planned_paths(legs)
     np.testing.assert_allclose(paths[0], [[0.0, 30.0], [100.0, 30.0]])
     np.testing.assert_allclose(np.hypot(paths[1][:, 0] - 50.0, paths[1][:, 1] - 60.0), 10.0)
-    figure = geometry_figure(log, legs, beacons=TRIANGLE, names="ABC", depth=5.0, title="run")
+    figure = geometry_figure(log, legs, beacons=TRIANGLE, names="ABC", title="run")
     lines = {line.get_label(): line for line in figure.axes[0].get_lines()}
     np.testing.assert_allclose(lines["estimated track"].get_ydata(), x + 1.0)
     np.testing.assert_allclose(lines["flown (true) track"].get_xdata(), y)
+    image = figure.axes[0].images[0]  # at the median depth of the log, 7 m
+    west, east, south, north = image.get_extent()
+    rows, columns = image.get_array().shape
+    centre = (south + (north - south) * 0.5 / rows, west + (east - west) * 0.5 / columns)
+    assert image.get_array()[0, 0] == pytest.approx(np.clip(jacobian_hdop(TRIANGLE, *centre, 7.0), *HDOP_RANGE))

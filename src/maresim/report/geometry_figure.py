@@ -168,11 +168,19 @@ def planned_paths(legs: Sequence[LegInfo]) -> list[np.ndarray]:
     return paths
 
 
-def geometry_figure(log: Drawable, legs: Sequence[LegInfo], *, beacons, names: Sequence[str], depth: float,
-                    title: str) -> Figure:
+def geometry_figure(log: Drawable, legs: Sequence[LegInfo], *, beacons, names: Sequence[str],
+                    depth: float | None = None, title: str) -> Figure:
     """geometry_map_figure of a run: its legs' planned paths (planned_paths), the true track x, y and the
-    estimate x_est, y_est of ``log`` (a TickLog or the figure log's summary: its plan rows)."""
-    plan = _views(log).plan
+    estimate x_est, y_est of ``log`` (a TickLog or the figure log's summary: its plan rows), at ``depth``
+    (m), by default the median of the log's true depth z (its time series: a summary's bucket extremes)."""
+    views = _views(log)
+    if depth is None:
+        z = np.asarray(views.series["z"], dtype=float)
+        z = z[np.isfinite(z)]
+        if z.size == 0:
+            raise ValueError("the log has no finite depth z to draw the geometry map at: give depth=")
+        depth = float(np.median(z))
+    plan = views.plan
     track = np.column_stack([plan["x"], plan["y"]])
     estimate = np.column_stack([plan["x_est"], plan["y_est"]]) if "x_est" in plan.columns else None
     if estimate is not None and not np.isfinite(estimate).any():

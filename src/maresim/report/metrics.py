@@ -57,7 +57,7 @@ the estimate, over every tick of the leg with a finite one (see ``_Navigation``)
     the fraction of those ticks (with finite sigmas) at which (e_x / sigma_x)^2 + (e_y / sigma_y)^2 <=
     ``CHI2_2DOF_95`` (the filter's own 95 % region: the log has no cross-covariance); the fixes' counts
     and fractions.
-legs of a run with a table of acoustic ranges (``figures(..., ranges=...)``: ``range_figures``), by each
+legs of a run with a table of acoustic ranges (``figures(..., ranges=...)``: ``range_columns``, ``range_figures``), by each
 range's emission time ``t_emit`` in [start_time, end_time) ([start_time, end_time] for the last leg)
     ``ranges_received`` (every status but "lost" and "beyond_range"), ``ranges_rejected`` ("rejected"),
     ``ranges_lost`` ("lost" and "beyond_range").
@@ -686,14 +686,10 @@ class _Navigation:
         }
 
 
-def range_figures(ranges, start: float, end: float, *, closed: bool = False) -> dict:
-    """``ranges_received``, ``ranges_rejected``, ``ranges_lost`` of the acoustic ranges interrogated in a leg:
-    the rows of ``ranges`` (one per range: a pandas DataFrame, or a mapping of columns, with at least
-    ``t_emit`` (s) and ``status``, one of RANGE_STATUSES) whose ``t_emit`` is in [start, end), or [start, end]
-    when ``closed`` (the run's last leg). Received: every status but RANGES_LOST_STATUSES (a reply that
-    arrived, whatever the filter did with it); rejected: ``"rejected"``; lost: RANGES_LOST_STATUSES (no
-    reply, or the beacon beyond range). ValueError for a missing column, a non-finite ``t_emit`` or an
-    unknown status, naming the row."""
+def range_columns(ranges) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_emit, status)`` of the run's table of acoustic ranges (one row per range interrogated: a pandas
+    DataFrame, or a mapping of columns, with at least ``t_emit`` (s) and ``status``, one of RANGE_STATUSES),
+    checked: ValueError for a missing column, a non-finite ``t_emit`` or an unknown status, naming the row."""
     for column in ("t_emit", "status"):
         if column not in ranges:
             raise ValueError(f"the ranges table has no column {column!r}: it needs t_emit (s) and status")
@@ -706,6 +702,15 @@ def range_figures(ranges, start: float, end: float, *, closed: bool = False) -> 
     if unknown.size:
         raise ValueError(f"ranges row {int(unknown[0])}: status = {str(status[unknown[0]])!r}: must be one of "
                          f"{', '.join(RANGE_STATUSES)}")
+    return t_emit, status
+
+
+def range_figures(columns: tuple[np.ndarray, np.ndarray], start: float, end: float, *, closed: bool = False) -> dict:
+    """``ranges_received``, ``ranges_rejected``, ``ranges_lost`` of the ranges of ``columns`` (range_columns)
+    whose ``t_emit`` is in [start, end), or [start, end] when ``closed`` (the run's last leg). Received: every
+    status but RANGES_LOST_STATUSES (a reply arrived, whatever the filter did with it); rejected:
+    ``"rejected"``; lost: RANGES_LOST_STATUSES (no reply, or the beacon beyond range)."""
+    t_emit, status = columns
     inside = (t_emit >= start) & ((t_emit <= end) if closed else (t_emit < end))
     status = status[inside]
     lost = int(np.count_nonzero(np.isin(status, RANGES_LOST_STATUSES)))
@@ -823,8 +828,9 @@ class _LegFigures:
         if self.truth is None or not self.estimated:  # else only the true error counts
             self.logged.add(t, logged, reached, hold_from)
 
-    def figures(self, leg: LegInfo, ranges=None, closed: bool = False) -> dict:
-        """The leg's figures; with ``ranges`` (the run's ranges table) its range_figures (``closed``: the
+    def figures(self, leg: LegInfo, ranges: tuple[np.ndarray, np.ndarray] | None = None,
+                closed: bool = False) -> dict:
+        """The leg's figures; with ``ranges`` (the run's range_columns) its range_figures (``closed``: the
         run's last leg, whose end time counts)."""
         start = float(leg.start_time)
         figures: dict = {
@@ -945,7 +951,8 @@ class LegFiguresAccumulator:
         DataFrame, one row per range interrogated), each leg's range counts too (the last leg's end time
         included in it)."""
         last = len(legs_as_flown) - 1
-        return [to_json_ready(self._for(leg).figures(leg, ranges, closed=number == last))
+        columns = range_columns(ranges) if ranges is not None else None
+        return [to_json_ready(self._for(leg).figures(leg, columns, closed=number == last))
                 for number, leg in enumerate(legs_as_flown)]
 
     def _for(self, leg: LegInfo) -> _LegFigures:
