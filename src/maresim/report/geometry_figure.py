@@ -2,8 +2,8 @@
 mission area (maresim.navigation.dilution), with the beacons, the planned path and the flown track.
 
 A plan view as ``plan.png`` draws it (north x up, east y right, equal scale). The HDOP is drawn as a colour
-map on a logarithmic scale clipped to HDOP_RANGE (1 to 10: a point on the line through two beacons, where
-it is infinite, has the colour of 10), with contour lines at HDOP_CONTOURS; over it the beacons (labelled
+map on a logarithmic scale clipped to HDOP_RANGE (1 to 10: where it is infinite, on the line through the
+beacons when only two see the vehicle, it has the colour of 10), with contour lines at HDOP_CONTOURS; over it the beacons (labelled
 triangles), each leg's planned path (dashed, from the leg's plan geometry: maresim.control.plan_geometry),
 the true track (solid) and the estimate's track (dotted). The map is computed at one depth (the HDOP
 depends on it through the slant of the ranges).
