@@ -11,7 +11,7 @@ import pytest
 
 from maresim.navigation.dilution import horizontal_dop
 from maresim.report.geometry_figure import (
-    GEOMETRY_NAME, HDOP_RANGE, geometry_figure, geometry_grid, geometry_map_figure, map_extent, planned_paths,
+    GEOMETRY_NAME, GRID_CELLS, HDOP_RANGE, MARGIN_FRACTION, MARGIN_MIN, geometry_figure, geometry_grid, geometry_map_figure, map_extent, planned_paths,
     write_geometry_figure,
 )
 from maresim.sim.legs import LegInfo
@@ -121,8 +121,12 @@ def test_the_colour_on_a_baseline_is_the_clip_maximum():
     top colour, not the 'bad' (blank) one. Planted: inf made NaN before drawing (blank: failed); the colour
     scale's top set to 100 instead of the clip (failed)."""
     pair = np.array([[0.0, 0.0, 30.0], [0.0, 200.0, 30.0]])  # an east-west baseline: a row of the image
-    # a path 20.5 m south: the map's south edge at -40.5 m and 1 m cells put a row of centres on north = 0
-    figure = geometry_map_figure(pair, ["A", "B"], depth=5.0, planned=[[(-20.5, 0.0), (-20.5, 200.0)]])
+    # a path south of the baseline, placed so that the map's south edge (the path less the margin) and its square
+    # cells (GRID_CELLS along the east span, the longer) put a row of centres on north = 0
+    margin = max(MARGIN_FRACTION * 200.0, MARGIN_MIN)
+    cell = (200.0 + 2.0 * margin) / GRID_CELLS
+    south_path = margin - (np.ceil(margin / cell) + 0.5) * cell
+    figure = geometry_map_figure(pair, ["A", "B"], depth=5.0, planned=[[(south_path, 0.0), (south_path, 200.0)]])
     _, image = _image(figure)
     west, east, south, north = image.get_extent()
     rows, columns = image.get_array().shape

@@ -162,7 +162,7 @@ def test_no_ranges_table_no_range_figures_and_an_empty_one_counts_zero():
 
 
 @pytest.mark.parametrize("column, value, message", [
-    ("status", "dropped", r"ranges row 3: status = 'dropped': must be one of accepted, rejected"),
+    ("status", "dropped", r"ranges row 3: status = 'dropped': must be one of travelling, accepted, rejected"),
     ("t_emit", np.nan, r"ranges row 3: t_emit = nan: must be finite"),
 ])
 def test_a_bad_ranges_table_is_refused_naming_the_row(column, value, message):

@@ -28,6 +28,7 @@ from .flight import mission_run
 from .sim.log_units import LOG_UNITS
 from .flight.log_parts import StoredLog, column_names
 from .flight.simulation import Simulation as _Simulation
+from .sensing.lbl import LblPositioning
 from .sim.log import TickLog
 from .trials.comparison import Comparison, compare
 from .trials.identification import Identification, identify
@@ -314,7 +315,8 @@ class FlightResult:
         """The figures this run writes (the estimate's only when it flew on [positioning])."""
         from .report.mission_figures import figure_names_for
 
-        return figure_names_for(self.mission.mission.positioning is not None)
+        positioning = self.mission.mission.positioning
+        return figure_names_for(positioning is not None, isinstance(positioning, LblPositioning))
 
     def _drawable(self) -> mission_run.MissionResult:
         """The run with what its figures are drawn from (a reopened run's: its stored log, summarised)."""

@@ -203,7 +203,7 @@ class _FigureWorker:
         from .flight.mission_run import figure_inputs
 
         inputs = figure_inputs(result)
-        names = figure_names(inputs["log"])
+        names = figure_names(inputs["log"], ranged=inputs["beacons"] is not None)
         left, sent, lock = list(names), {}, threading.Lock()
 
         def feed(_done=None) -> None:  # runs here first, then in the pool's thread as each figure comes back

@@ -44,14 +44,15 @@ class LegFigures:
             self._log = None
         self.accumulator = accumulator
 
-    def figures(self, legs: list[LegInfo]) -> list[dict]:
-        """Each flown leg's figures (maresim.report.metrics), JSON-ready. A log held whole is fed in the chunks
-        a streamed run flies (CHUNK_SECONDS from t = 0), so that both give the same figures to the last bit."""
+    def figures(self, legs: list[LegInfo], ranges=None) -> list[dict]:
+        """Each flown leg's figures (maresim.report.metrics), JSON-ready, with its LBL ``ranges`` counted (the
+        run's ranges table, None without LBL). A log held whole is fed in the chunks a streamed run flies
+        (CHUNK_SECONDS from t = 0), so that both give the same figures to the last bit."""
         if self._log is not None:
             for chunk in self._log.chunks(self._chunk_rows):
                 self.accumulator.add(chunk)
             self._log = None
-        return self.accumulator.figures(legs)
+        return self.accumulator.figures(legs, ranges)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

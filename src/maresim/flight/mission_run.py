@@ -33,6 +33,7 @@ from .mission_result import (  # noqa: F401  (RUNNING_STATUS and flown_legs offe
 from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
 from .run_folder import CSV_NAME, DISPERSED_KEY, FOLDER_KIND, LOG_NAME, LOG_RECORD_KEY, RANGES_NAME, SUMMARY_NAME
 from .simulation import Simulation
+from ..sensing.lbl import LblPositioning
 
 logger = logging.getLogger(__name__)
 
@@ -62,7 +63,7 @@ def summary_of(result: MissionResult) -> dict:
         "hull": {"length": result.mission.vehicle.vehicle.length,  # the body drawn in log.mcap
                  "diameter": result.mission.vehicle.vehicle.diameter},
     }
-    return summary_document(result.leg_figures.figures(result.legs), result.legs, extra)
+    return summary_document(result.leg_figures.figures(result.legs, result.ranges), result.legs, extra)
 
 
 def figure_inputs(result: MissionResult) -> dict:
@@ -73,9 +74,13 @@ def figure_inputs(result: MissionResult) -> dict:
     drawn = result.figure_log
     if isinstance(drawn, TickLog):
         drawn = summarize(drawn, chunk_ticks(result.mission.gains.loop.control_period), legs=result.legs)
+    positioning = result.mission.mission.positioning
+    ranged = isinstance(positioning, LblPositioning)
     return {"log": drawn, "legs": result.legs, "current": result.current, "max_force": result.max_force,
             "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}",
-            "requirements": dict(result.mission.mission.requirements)}
+            "requirements": dict(result.mission.mission.requirements),
+            "beacons": [beacon.position for beacon in positioning.beacons] if ranged else None,
+            "beacon_names": tuple(beacon.name for beacon in positioning.beacons) if ranged else ()}
 
 
 def figure_pngs(result: MissionResult) -> dict[str, bytes]:
@@ -83,7 +88,8 @@ def figure_pngs(result: MissionResult) -> dict[str, bytes]:
     from ..report.mission_figures import figure_names, render_mission_figure
 
     inputs = figure_inputs(result)
-    return {name: render_mission_figure(name, **inputs) for name in figure_names(inputs["log"])}
+    return {name: render_mission_figure(name, **inputs)
+            for name in figure_names(inputs["log"], ranged=inputs["beacons"] is not None)}
 
 
 #: Chunks flown and not yet taken by fly_streamed's consumer thread, at most (bounds the copies they hold).

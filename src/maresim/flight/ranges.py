@@ -14,6 +14,12 @@ RANGE_COLUMNS = ("beacon", "t_emit", "t_receive", "range", "true_range", "predic
                  "x_emit", "y_emit", "z_emit", "x_receive", "y_receive", "z_receive")
 #: A reply still travelling when the run ended (the code "none" of the fix statuses).
 TRAVELLING = "travelling"
+#: The statuses of a range (the table's ``status``), by their code of maresim.sensing.draws.FIX_STATUS_NAMES.
+RANGE_STATUSES = (TRAVELLING, *FIX_STATUS_NAMES[1:])
+#: Those of a reply that reached the vehicle (whatever the estimator made of it), and of one that never will.
+RANGES_RECEIVED = ("accepted", "rejected", "reset", "unused")
+RANGES_LOST = ("lost", "beyond_range")
+assert set(RANGES_RECEIVED) | set(RANGES_LOST) | {TRAVELLING} == set(RANGE_STATUSES)
 
 
 def ranges_frame(pings: np.ndarray, made: int, positioning) -> pd.DataFrame:
@@ -31,7 +37,7 @@ def ranges_frame(pings: np.ndarray, made: int, positioning) -> pd.DataFrame:
     where = beacons[index]
     true_range = 0.5 * (np.linalg.norm(emitted - where, axis=1) + np.linalg.norm(received - where, axis=1))
     names = np.array([beacon.name for beacon in positioning.beacons], dtype=object)
-    labels = np.array((TRAVELLING, *FIX_STATUS_NAMES[1:]), dtype=object)
+    labels = np.array(RANGE_STATUSES, dtype=object)
     return pd.DataFrame({
         "beacon": names[index], "t_emit": rows[:, Ping.EMIT_TIME], "t_receive": rows[:, Ping.RECEIVE_TIME],
         "range": rows[:, Ping.RANGE], "true_range": true_range, "predicted": rows[:, Ping.PREDICTED],

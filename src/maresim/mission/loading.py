@@ -120,7 +120,8 @@ def _legs_text(legs: typing.Sequence[Leg], shown: int = 5) -> str:
 def _requirement_problems(mission: Mission) -> list[str]:
     """Requirements of unknown figures, and of figures no leg reports (they would pass every run)."""
     reported = {entry for leg in mission.legs
-                for entry in leg_entries(*leg_modes(leg), positioning=mission.positioning is not None)}
+                for entry in leg_entries(*leg_modes(leg), positioning=mission.positioning is not None,
+                            ranges=isinstance(mission.positioning, LblPositioning))}
     problems = []
     for name, bound in mission.requirements.items():
         if name not in REQUIREMENT_METRICS:

@@ -27,10 +27,10 @@ from ..guidance.registry import leg_plan
 from ..navigation.dilution import checked_beacons, horizontal_dop
 from ..output_folder import OutputFolder, using
 from ..sim.legs import LegInfo
-from .mission_figures import DPI, GEOMETRY_COLOR, PNG_COMPRESSION, Drawable, _figure, _views
+from .mission_figures import DPI, GEOMETRY_COLOR, GEOMETRY_FIGURE, PNG_COMPRESSION, Drawable, _figure, _views
 
-#: The figure's file name in a run's folder.
-GEOMETRY_NAME = "geometry.png"
+#: The figure's file name in a run's folder (one of the run's figures: maresim.report.mission_figures).
+GEOMETRY_NAME = GEOMETRY_FIGURE
 #: The colour scale's range of HDOP (log scale): smaller values have the colour of the first, larger ones
 #: (and inf) that of the second.
 HDOP_RANGE = (1.0, 10.0)
@@ -38,8 +38,9 @@ HDOP_RANGE = (1.0, 10.0)
 HDOP_CONTOURS = (1.5, 2.0, 5.0)
 #: The map's cells along its longer side.
 GRID_CELLS = 240
-#: Margin of the map around the beacons and paths: this fraction of the larger span, at least MARGIN_MIN (m).
-MARGIN_FRACTION, MARGIN_MIN = 0.1, 20.0
+#: Margin of the map around the beacons and paths: this fraction of the larger span, at least MARGIN_MIN (m): wide
+#: enough to show the geometry worsening beyond the beacons (the HDOP doubles about a span outside them).
+MARGIN_FRACTION, MARGIN_MIN = 0.35, 20.0
 #: The labelled values of the colour bar.
 COLORBAR_TICKS = (1.0, 1.5, 2.0, 3.0, 5.0, 10.0)
 #: The map's height and its width's range (inches), before the margins.
@@ -135,7 +136,7 @@ def geometry_map_figure(beacons, names: Sequence[str], *, depth: float, planned:
     axis.set_aspect("equal", adjustable="box")
     axis.set_xlabel("east y (m)")
     axis.set_ylabel("north x (m)")
-    axis.set_title(f"horizontal dilution of precision (HDOP) at {depth:g} m depth\n"
+    axis.set_title(f"horizontal dilution of precision (HDOP) at {depth:.1f} m depth\n"
                    "position error ~ HDOP x range sigma", fontsize=10)
     axis.legend([*handles, *drawn], [handles[0].get_label(), *labels], loc="upper left",
                 bbox_to_anchor=(0.0, -0.08), fontsize=8, ncols=3, borderaxespad=0.0)

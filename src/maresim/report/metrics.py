@@ -59,7 +59,7 @@ the estimate, over every tick of the leg with a finite one (see ``_Navigation``)
     and fractions.
 legs of a run with a table of acoustic ranges (``figures(..., ranges=...)``: ``range_columns``, ``range_figures``), by each
 range's emission time ``t_emit`` in [start_time, end_time) ([start_time, end_time] for the last leg)
-    ``ranges_received`` (every status but "lost" and "beyond_range"), ``ranges_rejected`` ("rejected"),
+    ``ranges_received`` (accepted, rejected, reset or unused: a reply arrived), ``ranges_rejected`` ("rejected"),
     ``ranges_lost`` ("lost" and "beyond_range").
 
 Streaming: the figures are accumulated block by block of rows (``LegFiguresAccumulator``), so that a run
@@ -86,6 +86,7 @@ import numpy as np
 
 from ..model.vehicle import THRUSTER_NAMES
 
+from ..flight.ranges import RANGE_STATUSES, RANGES_LOST, RANGES_RECEIVED
 from ..sim.log import TickLog
 from ..control.mode import FIGURES
 from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME
@@ -112,10 +113,6 @@ COVERAGE_STRIDE_SAMPLES = 2048
 #: The 95 % quantile of the chi-square distribution of 2 degrees of freedom, -2 ln 0.05 = 5.991: the
 #: filter's own 95 % region of a horizontal error (estimation_error_within_own_95_fraction).
 CHI2_2DOF_95 = -2.0 * math.log(0.05)
-#: The status of an acoustic range (the ranges table's ``status``; range_figures), and those of a range
-#: whose reply never reached the vehicle.
-RANGE_STATUSES = ("accepted", "rejected", "reset", "lost", "beyond_range")
-RANGES_LOST_STATUSES = ("lost", "beyond_range")
 
 
 def _number(value) -> float | None:
@@ -707,14 +704,14 @@ def range_columns(ranges) -> tuple[np.ndarray, np.ndarray]:
 
 def range_figures(columns: tuple[np.ndarray, np.ndarray], start: float, end: float, *, closed: bool = False) -> dict:
     """``ranges_received``, ``ranges_rejected``, ``ranges_lost`` of the ranges of ``columns`` (range_columns)
-    whose ``t_emit`` is in [start, end), or [start, end] when ``closed`` (the run's last leg). Received: every
-    status but RANGES_LOST_STATUSES (a reply arrived, whatever the filter did with it); rejected:
-    ``"rejected"``; lost: RANGES_LOST_STATUSES (no reply, or the beacon beyond range)."""
+    whose ``t_emit`` is in [start, end), or [start, end] when ``closed`` (the run's last leg). Received:
+    RANGES_RECEIVED (a reply arrived, whatever the filter did with it); rejected: ``"rejected"``; lost:
+    RANGES_LOST (no reply, or the beacon beyond range); a reply still travelling at the end is neither."""
     t_emit, status = columns
     inside = (t_emit >= start) & ((t_emit <= end) if closed else (t_emit < end))
     status = status[inside]
-    lost = int(np.count_nonzero(np.isin(status, RANGES_LOST_STATUSES)))
-    return {"ranges_received": int(status.size) - lost,
+    lost = int(np.count_nonzero(np.isin(status, RANGES_LOST)))
+    return {"ranges_received": int(np.count_nonzero(np.isin(status, RANGES_RECEIVED))),
             "ranges_rejected": int(np.count_nonzero(status == "rejected")),
             "ranges_lost": lost}
 

@@ -601,29 +601,41 @@ _BUILDERS = {
     "estimate.png": lambda log, legs, current, max_force, title, requirements: estimate_figure(log, legs,
                                                                                               title=title),
 }
+#: The map of the beacons' geometry a run on LBL ranges writes (maresim.report.geometry_figure).
+GEOMETRY_FIGURE = "geometry.png"
 #: Every figure a run may write; ``figure_names`` gives those of one run.
-FIGURE_NAMES = tuple(_BUILDERS)
+FIGURE_NAMES = (*_BUILDERS, GEOMETRY_FIGURE)
 #: The figures only a run flown on acoustic positioning writes (its log has an estimate).
 POSITIONING_FIGURES = ("estimate.png",)
 
 
-def figure_names(log: Drawable) -> tuple[str, ...]:
+def figure_names(log: Drawable, ranged: bool = False) -> tuple[str, ...]:
     """The figures of a run, in FIGURE_NAMES' order: every one, but POSITIONING_FIGURES only when the log
-    has an estimate (a finite x_est)."""
+    has an estimate (a finite x_est), and GEOMETRY_FIGURE only for a run on LBL ranges (``ranged``)."""
     if isinstance(log, FigureLog):
         log = log.summary()
     plan = log.plan if isinstance(log, FigureSummary) else log
-    return figure_names_for("x_est" in plan.columns and bool(np.any(np.isfinite(plan["x_est"]))))
+    return figure_names_for("x_est" in plan.columns and bool(np.any(np.isfinite(plan["x_est"]))), ranged)
 
 
-def figure_names_for(estimated: bool) -> tuple[str, ...]:
-    """The figures of a run flown on an estimate (``estimated``: with [positioning]) or on the true state."""
-    return tuple(name for name in FIGURE_NAMES if estimated or name not in POSITIONING_FIGURES)
+def figure_names_for(estimated: bool, ranged: bool = False) -> tuple[str, ...]:
+    """The figures of a run flown on an estimate (``estimated``: with [positioning]) or on the true state, on LBL
+    ranges (``ranged``: with beacons) or not."""
+    return tuple(name for name in FIGURE_NAMES if (estimated or name not in POSITIONING_FIGURES)
+                 and (ranged or name != GEOMETRY_FIGURE))
 
 
 def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
-                   max_force: np.ndarray, title: str, requirements: Mapping[str, float] | None = None) -> Figure:
-    """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`)."""
+                   max_force: np.ndarray, title: str, requirements: Mapping[str, float] | None = None,
+                   beacons: Sequence[Sequence[float]] | None = None, beacon_names: Sequence[str] = ()) -> Figure:
+    """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`; ``beacons``
+    (x, y, z) and ``beacon_names`` those of an LBL [positioning], for GEOMETRY_FIGURE)."""
+    if name == GEOMETRY_FIGURE:
+        from .geometry_figure import geometry_figure
+
+        if beacons is None:
+            raise ValueError(f"{GEOMETRY_FIGURE} maps the beacons of an LBL [positioning]; this run has none")
+        return geometry_figure(log, legs, beacons=np.asarray(beacons, dtype=float), names=beacon_names, title=title)
     if name not in _BUILDERS:
         raise ValueError(f"no mission figure {name!r}; the figures are {', '.join(FIGURE_NAMES)}")
     return _BUILDERS[name](log, legs, current, max_force, title, requirements)
