@@ -27,9 +27,11 @@ matrix, ``tuning`` the TUNING vector, positions in metres north and east, veloci
   the reply's reception (the caller rewinds to it, as for a fix); status FIX_ACCEPTED, FIX_REJECTED (counted in a
   row as for fixes) or FIX_UNUSED (an estimator that takes no ranges: then the innovation is 0 and the predicted
   range NaN).
-- ``reopen(state, covariance, tuning)``: after too many ranges rejected in a row, the position's uncertainty back
-  to the initial one (``initial_sigma``, its correlations cleared), the estimate kept; the caller then offers the
-  same range again (logged FIX_RESET if accepted). An estimator that takes no ranges does nothing.
+- ``reopen(state, covariance, tuning)``: after too many ranges rejected in a row (of one beacon), the position's
+  uncertainty opened again: its variances increased by ``initial_sigma``^2 (about the initial uncertainty for a
+  filter that was confident, wider for one reopened again), its correlations cleared, the estimate kept; the
+  caller then offers the same range again (logged FIX_RESET if accepted). An estimator that takes no ranges
+  does nothing.
 - ``position(state)`` -> (x, y); ``current(state)`` -> (north, east) of the current it estimates;
   ``position_variance(covariance)`` -> (variance of x, variance of y).
 """
@@ -72,7 +74,8 @@ TUNING = Layout.of("estimator tuning", Tuning)
 TUNING_SIZE = TUNING.size
 #: The range gate's tuning by default (the mission's [estimator] keys range_gate, range_gate_floor and
 #: range_gate_slope take their defaults from here): 3 standard deviations (a good range is refused 27 times in
-#: 10,000), floored at 1 m and 0.2 % of the range (a 3 m/s error of the assumed sound speed).
+#: 10,000 where the floor does not hold it), floored at sqrt(1 m^2 + (0.002 r)^2) (0.002: a 3 m/s error of the
+#: assumed sound speed); maresim.navigation.range_ekf says why and what was measured.
 RANGE_TUNING_DEFAULTS = {"RANGE_GATE": 3.0, "RANGE_GATE_FLOOR": 1.0, "RANGE_GATE_SLOPE": 0.002}
 
 

@@ -20,17 +20,27 @@ The gate (after DUNE's, Navigation/AUV/Navigation through DUNE::Navigation::Basi
 Leonard and Bellingham, "Outlier rejection for autonomous acoustic navigation", ICRA 1996). DUNE rejects a range
 when nu^2 / (H P H^T + max(k, H P H^T)) reaches a threshold (6 in its AUV configuration), with k = k_0 + k_1 r^2
 (10 m^2 and 0.001 there) at the expected range r: the measurement's own variance does not enter, a variance
-floor growing with the range does. Here the range's own variance does enter (S, above), and the floor is on the
-standard deviation the gate is applied to: a range is rejected when
+floor growing with the range does; nothing in it depends on the time. Here the range's own variance does enter
+(S, above), and the floor is on the standard deviation the gate is applied to: a range is rejected when
 
     |nu| > RANGE_GATE * max(sqrt(S), sqrt(RANGE_GATE_FLOOR^2 + (RANGE_GATE_SLOPE r)^2)),
 
-r = h(s). Without the floor, a filter that has grown confident (S of a few tenths of a metre squared after a
-minute of ranges) would refuse the ranges of a beacon whose error is larger than it knows: a sound-speed error
-(c_err / c of the range: 3 m/s is 0.6 m at 300 m), a beacon surveyed a metre off. A reflected path is always
-longer, by metres; the floor is well below the 2-30 m a multipath reply adds. After MAX_REJECTIONS ranges
-rejected in a row the caller calls :func:`reopen` (the position's variance back to INITIAL_SIGMA^2, the estimate
-kept) and offers the range again: a filter that has drifted is not locked out for good.
+r = h(s). The floor is for what the filter does not know of: a sound-speed error (c_err / c of the range: 3 m/s
+is 0.6 m at 300 m, the slope's 0.002), a beacon surveyed off, and an outlier it took while it was uncertain (a
+multipath of a few metres at the start passes any gate): without it, the filter that took one is confident and
+wrong, refuses the beacon's good ranges ever after, and follows the others into a wrong current. A reflected
+path is always longer, by metres (the issue's 2-30 m); with the defaults (3, 1 m, 0.002) the gate takes the
+multipath shorter than about 3 m. As measured by tests/test_range_ekf.py (5 % multipath of 1-15 m, three beacons,
+100 runs): the position RMS 1.13 times the clean one (5.3 times without the gate); without the floor 1.03 times,
+but at the start (multipath from the first ping, the current not known yet) 3 runs in 200 were lost without it
+or with a floor of 0.5 m, 1 in 200 with the default.
+
+After MAX_REJECTIONS rejections in a row the caller calls :func:`reopen`: the position's variances increased by
+INITIAL_SIGMA^2, their correlations cleared, the estimate kept; then it offers the range again. Count the
+rejections in a row by beacon: a filter that has lost one beacon's ranges while another's still agree (the
+common failure: the error along the one beacon's direction) never has MAX_REJECTIONS in a row over all ranges.
+A reopen that does not take the range is followed, MAX_REJECTIONS later, by another one, wider: a filter whose
+error is more than RANGE_GATE * INITIAL_SIGMA (1 % of starts from the prior, at 3 and 2 m) comes back.
 
 The mirror ambiguity of two beacons. The ranges to two beacons A and B are the same from a position and from its
 mirror image in the vertical plane through A and B: a range pair fixes the position up to that reflection, and
@@ -38,12 +48,12 @@ the EKF, which linearises at its estimate, stays on the side its estimate is on 
 the plane on either side; nothing pulls it across). Whether the innovations can tell the wrong side depends on
 the motion: the mirror image of the true track moves with the mirrored velocity, the estimate with the velocity
 the process model gives it (through the water, plus the current estimate). Along the baseline the two are the
-same, and the wrong side is not detected at all (the ranges are exactly as predicted: tests/test_range_ekf.py
-measures the normalised innovations of a filter started on the mirror side of a track parallel to the baseline
-consistent, and its error twice the distance to the baseline). Across the baseline the perpendicular component
-differs by twice its value: the filter can absorb a perpendicular speed of up to about its current's
-uncertainty as a wrong current estimate, and beyond that the ranges are rejected (the same test measures it).
-With a third beacon off the baseline the ambiguity is gone.
+same, and the wrong side is not detected at all. Across it they differ by twice the speed across, and the filter
+takes the difference into its current estimate: measured (tests/test_range_ekf.py, started 100 m on the wrong
+side), along the baseline and at 0.5 m/s across it no range rejected, the normalised innovations' mean square
+0.93 and 1.01 (a consistent filter's 1), the estimate the mirror image of the track; at 2 m/s across, half the
+ranges rejected. So the innovations do not detect it at a vehicle's speeds; a third beacon off the baseline
+removes it.
 
 ``ESTIMATOR`` declares it for the loop (:mod:`maresim.navigation.contract`), as the estimator ``range_ekf``.
 """
@@ -120,14 +130,15 @@ def _correct_range(state, covariance, measurement, tuning):
 
 @inline_kernel
 def _reopen(state, covariance, tuning):
-    """The position's variance back to INITIAL_SIGMA^2 and its correlations cleared; the estimate, and the
-    current's own covariance, kept."""
-    variance = tuning[Tuning.INITIAL_SIGMA] * tuning[Tuning.INITIAL_SIGMA]
+    """The position's variances increased by INITIAL_SIGMA^2 (from a confident filter: back to about the initial
+    uncertainty; reopened again, wider each time) and its correlations cleared; the estimate, and the current's
+    own covariance, kept."""
+    added = tuning[Tuning.INITIAL_SIGMA] * tuning[Tuning.INITIAL_SIGMA]
     for axis in range(2):
+        variance = covariance[axis, axis]
         for other in range(4):
             covariance[axis, other] = covariance[other, axis] = 0.0
-        covariance[axis, axis] = variance
-
+        covariance[axis, axis] = variance + added
 
 ESTIMATOR = dataclasses.replace(
     kalman.ESTIMATOR, name="range_ekf",
