@@ -52,8 +52,8 @@ same, and the wrong side is not detected at all. Across it they differ by twice 
 takes the difference into its current estimate: measured (tests/test_range_ekf.py, started 100 m on the wrong
 side), along the baseline and at 0.5 m/s across it no range rejected, the normalised innovations' mean square
 0.93 and 1.01 (a consistent filter's 1; 1.23 at 1 m/s, none rejected either), the estimate the mirror image of
-the track; at 2 m/s across, half the ranges rejected. So the innovations do not detect it at a vehicle's speeds; a third beacon off the baseline
-removes it.
+the track; at 2 m/s across, half the ranges rejected. So the innovations do not detect it at a vehicle's
+speeds; a third beacon off the baseline removes it.
 
 ``ESTIMATOR`` declares it for the loop (:mod:`maresim.navigation.contract`), as the estimator ``range_ekf``.
 """
