@@ -27,9 +27,11 @@ matrix, ``tuning`` the TUNING vector, positions in metres north and east, veloci
   the reply's reception (the caller rewinds to it, as for a fix); status FIX_ACCEPTED, FIX_REJECTED (counted in a
   row as for fixes) or FIX_UNUSED (an estimator that takes no ranges: then the innovation is 0 and the predicted
   range NaN).
-- ``reopen(state, covariance, tuning)``: after too many ranges rejected in a row, the position's uncertainty back
-  to the initial one (``initial_sigma``, its correlations cleared), the estimate kept; the caller then offers the
-  same range again (logged FIX_RESET if accepted). An estimator that takes no ranges does nothing.
+- ``reopen(state, covariance, tuning)``: after too many ranges rejected in a row (of one beacon), the position's
+  uncertainty opened again: its variances increased by ``initial_sigma``^2 (about the initial uncertainty for a
+  filter that was confident, wider for one reopened again), its correlations cleared, the estimate kept; the
+  caller then offers the same range again (logged FIX_RESET if accepted). An estimator that takes no ranges
+  does nothing.
 - ``position(state)`` -> (x, y); ``current(state)`` -> (north, east) of the current it estimates;
   ``position_variance(covariance)`` -> (variance of x, variance of y).
 """
