@@ -25,18 +25,19 @@ floor growing with the range does; nothing in it depends on the time. Here the r
 
     |nu| > RANGE_GATE * max(sqrt(S), sqrt(RANGE_GATE_FLOOR^2 + (RANGE_GATE_SLOPE r)^2)),
 
-r = h(s). The floor is for what the filter does not know of: a sound-speed error (c_err / c of the range: 3 m/s
-is 0.6 m at 300 m, the slope's 0.002), a beacon surveyed off, and an outlier it took while it was uncertain (a
-multipath of a few metres at the start passes any gate): without it, the filter that took one is confident and
-wrong, refuses the beacon's good ranges ever after, and follows the others into a wrong current. A reflected
-path is always longer, by metres (the issue's 2-30 m); with the defaults (3, 1 m, 0.002) the gate takes the
-multipath shorter than about 3 m. As measured by tests/test_range_ekf.py (5 % multipath of 1-15 m, three beacons,
-100 runs): the position RMS 1.13 times the clean one (5.3 times without the gate); without the floor 1.03 times,
-but at the start (multipath from the first ping, the current not known yet) 3 runs in 200 were lost without it
-or with a floor of 0.5 m, 1 in 200 with the default.
+r = h(s). The floor is for what the filter does not know of, a sound-speed error above all (c_err / c of the
+range: 3 m/s is 0.6 m at 300 m, the slope's 0.002, the default). A reflected path is always longer, by metres
+(the issue's 2-30 m). A constant part of the floor (RANGE_GATE_FLOOR, DUNE's k_0) is 0 by default: flown in the
+loop (tests/test_lbl.py, 5 % multipath of 2-30 m path, 16 seeds), a floor of 1 m let a 3 m reflected reply in
+while the filter converged from its 2 m start, and in 7 seeds of 16 the position RMS was over 1.2 times the clean
+one, in one (seed 8) the filter locked onto the mirror image of two beacons, 400 m off; without it every seed
+held within 1.12 times. The filter's own recovery is its reopening (below), not a wide gate. As measured by
+tests/test_range_ekf.py in its own Python-driven simulation (100 runs, multipath from 60 s): the position RMS
+1.13 times the clean one with a 1 m floor, 1.03 without (5.3 times without the gate); with multipath from the
+first ping it lost 3 runs in 200 without the floor, 1 with it: an outlier taken before the current is known.
 
 After MAX_REJECTIONS rejections in a row the caller calls :func:`reopen`: the position's variances increased by
-INITIAL_SIGMA^2, their correlations cleared, the estimate kept; then it offers the range again. Count the
+INITIAL_SIGMA^2, the current's by INITIAL_CURRENT_SIGMA^2, every correlation cleared, the estimate kept; then it offers the range again. Count the
 rejections in a row by beacon: a filter that has lost one beacon's ranges while another's still agree (the
 common failure: the error along the one beacon's direction) never has MAX_REJECTIONS in a row over all ranges.
 A reopen that does not take the range is followed, MAX_REJECTIONS later, by another one, wider: a filter whose
