@@ -228,7 +228,7 @@ INVALID_ENVIRONMENT = [
      "sensors.gyro: unknown key (allowed here: depth, attitude, rates, velocity)"),
     ("unknown_estimator_key", "gate = 4.0", 'gate = 4.0\nfilter = "ukf"',
      "estimator.filter: unknown key (allowed here: kind, position_noise, current_noise, initial_sigma, "
-     "initial_current_sigma, gate, max_rejections)"),
+     "initial_current_sigma, gate, max_rejections, range_gate, range_gate_floor, range_gate_slope)"),
     ("unknown_safety_key", "[safety]", "[safety]\nmin_altitude = 2.0",
      "safety.min_altitude: unknown key (allowed here: max_depth, max_position_sigma, on_fault, action)"),
     ("rate_hz_not_a_number", "rate_hz = 0.5 ", 'rate_hz = "fast" ',
@@ -479,7 +479,8 @@ def test_the_faults_example_loads_with_its_values():
         velocity=VelocitySensor(enabled=True, reference="ground", rate_hz=2.0, sigma=0.03),
     )
     assert mission.estimator == Estimator(
-        position_noise=0.05, current_noise=0.002, initial_sigma=3.0, initial_current_sigma=0.3, gate=4.0
+        kind="kalman", position_noise=0.05, current_noise=0.002, initial_sigma=3.0, initial_current_sigma=0.3,
+        gate=4.0
     )
     assert mission.safety == Safety(max_depth=30.0, max_position_sigma=15.0, on_fault="abort", action="surface")
     thruster, outage = mission.faults

@@ -134,7 +134,7 @@ class _SavedFigures:
     def __init__(self, figures: list[dict]) -> None:
         self._figures = figures
 
-    def figures(self, legs) -> list[dict]:
+    def figures(self, legs, ranges=None) -> list[dict]:
         return self._figures
 
 

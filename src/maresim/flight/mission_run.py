@@ -183,11 +183,11 @@ def clear_run(folder: OutputFolder) -> None:
     folder no longer says complete), then the log (moved aside in one rename, then removed), then the rest;
     a process killed at any point leaves the files of that one run, or fewer, never two runs' files."""
     from ..report.mcap_export import MCAP_NAME
-    from ..report.mission_figures import FIGURE_NAMES
+    from ..report.mission_figures import ALL_FIGURE_NAMES
 
     folder.remove((SUMMARY_NAME,))
     folder.discard(LOG_NAME)
-    folder.remove((CSV_NAME, RANGES_NAME, MCAP_NAME, *FIGURE_NAMES, *PROVENANCE_FILES))
+    folder.remove((CSV_NAME, RANGES_NAME, MCAP_NAME, *ALL_FIGURE_NAMES, *PROVENANCE_FILES))
 
 
 def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
@@ -196,19 +196,19 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
     """The outputs of a run into ``out_dir``: ``fill_log(writer)`` writes the log through ``writer`` (a
     LogPartWriter) and returns the result; see write_outputs."""
     from ..report.mcap_export import MCAP_NAME
-    from ..report.mission_figures import FIGURE_NAMES
+    from ..report.mission_figures import ALL_FIGURE_NAMES
 
     origin = provenance(loaded)
     files = flown_files(loaded)
     run = run_id(files, origin)
     with using(out_dir) as folder:
         folder.claim(FOLDER_KIND)
-        taken = [name for name in (SUMMARY_NAME, *([CSV_NAME] if csv else ()), *(FIGURE_NAMES if plots else ()),
+        taken = [name for name in (SUMMARY_NAME, *([CSV_NAME] if csv else ()), *(ALL_FIGURE_NAMES if plots else ()),
                                    *PROVENANCE_FILES, RANGES_NAME) if folder.file(name).is_dir()]
         if taken:  # refused before anything is removed or flown: the run's end would fail on it, losing summary.json
             raise InputError([f"{', '.join(taken)}: a folder where this run writes a file; move it away or "
                               f"choose another output folder"], source=os.fspath(folder.path))
-        _refuse_overwriting_inputs(folder, loaded, (SUMMARY_NAME, CSV_NAME, MCAP_NAME, *FIGURE_NAMES,
+        _refuse_overwriting_inputs(folder, loaded, (SUMMARY_NAME, CSV_NAME, MCAP_NAME, *ALL_FIGURE_NAMES,
                                                      *PROVENANCE_FILES, RANGES_NAME))
         clear_run(folder)
         written = [folder.write_bytes(name, content) for name, content in files.items()]

@@ -6,20 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..sensing.draws import FIX_STATUS_NAMES
-from ..sim.tables import Ping
+from ..sim.tables import RANGE_STATUSES, Ping
 
 #: The columns of the ranges table, in order (docs/missions.md, "The ranges").
 RANGE_COLUMNS = ("beacon", "t_emit", "t_receive", "range", "true_range", "predicted", "innovation", "status",
                  "x_emit", "y_emit", "z_emit", "x_receive", "y_receive", "z_receive")
-#: A reply still travelling when the run ended (the code "none" of the fix statuses).
-TRAVELLING = "travelling"
-#: The statuses of a range (the table's ``status``), by their code of maresim.sensing.draws.FIX_STATUS_NAMES.
-RANGE_STATUSES = (TRAVELLING, *FIX_STATUS_NAMES[1:])
-#: Those of a reply that reached the vehicle (whatever the estimator made of it), and of one that never will.
-RANGES_RECEIVED = ("accepted", "rejected", "reset", "unused")
-RANGES_LOST = ("lost", "beyond_range")
-assert set(RANGES_RECEIVED) | set(RANGES_LOST) | {TRAVELLING} == set(RANGE_STATUSES)
 
 
 def ranges_frame(pings: np.ndarray, made: int, positioning) -> pd.DataFrame:

@@ -27,7 +27,8 @@ from ..guidance.registry import leg_plan
 from ..navigation.dilution import checked_beacons, horizontal_dop
 from ..output_folder import OutputFolder, using
 from ..sim.legs import LegInfo
-from .mission_figures import DPI, GEOMETRY_COLOR, GEOMETRY_FIGURE, PNG_COMPRESSION, Drawable, _figure, _views
+from .figure_base import DPI, GEOMETRY_COLOR, GEOMETRY_FIGURE, PNG_COMPRESSION, Drawable
+from .figure_base import figure_views as _views, titled_figure as _figure
 
 #: The figure's file name in a run's folder (one of the run's figures: maresim.report.mission_figures).
 GEOMETRY_NAME = GEOMETRY_FIGURE

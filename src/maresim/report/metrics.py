@@ -86,7 +86,7 @@ import numpy as np
 
 from ..model.vehicle import THRUSTER_NAMES
 
-from ..flight.ranges import RANGE_STATUSES, RANGES_LOST, RANGES_RECEIVED
+from ..sim.tables import RANGE_STATUSES, RANGES_LOST, RANGES_RECEIVED
 from ..sim.log import TickLog
 from ..control.mode import FIGURES
 from ..control.vertical_modes import BY_NAME as VERTICAL_BY_NAME

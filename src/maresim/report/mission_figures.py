@@ -39,7 +39,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import NullLocator  # noqa: E402
@@ -48,17 +47,17 @@ from matplotlib.transforms import blended_transform_factory, offset_copy  # noqa
 from ..model.vehicle import THRUSTER_NAMES  # noqa: E402
 from ..output_folder import OutputFolder, using  # noqa: E402
 from ..sim.log import TickLog  # noqa: E402
-from .figure_log import BINS, DERIVED_COLUMNS, SERIES_COLUMNS, FigureLog, FigureSummary, derived_series  # noqa: E402
+from .figure_log import BINS, FigureLog, FigureSummary  # noqa: E402
+from .figure_base import (  # noqa: E402,F401  (Drawable, DPI, PNG_COMPRESSION, GEOMETRY_COLOR re-exported)
+    DPI, GEOMETRY_COLOR, GEOMETRY_FIGURE, PNG_COMPRESSION, Drawable, figure_views as _views, titled_figure as _figure,
+)
 from ..control.plan_geometry import PlanGeometry  # noqa: E402
 from ..guidance.registry import BY_NAME as HORIZONTAL_BY_NAME  # noqa: E402
 from ..guidance.registry import leg_plan  # noqa: E402
 from ..sim.legs import LegInfo, leg_mask  # noqa: E402
 
-#: What the figures are drawn from: a whole tick log, or the bounded summary of one (maresim.report.figure_log).
-Drawable = TickLog | FigureSummary | FigureLog
 #: Values of V at or below this are drawn at it, so that V = 0 keeps its place on the log axis.
 LYAPUNOV_FLOOR = 1e-12
-DPI = 110
 #: Time series longer than twice this are drawn through ``envelope`` (a 100 Hz log of an hour has 360,000
 #: ticks, far more than a figure has pixels); the figure log's BINS: one number for how finely the time plots
 #: are drawn, whole log or summary.
@@ -69,10 +68,6 @@ ENVELOPE_BINS = BINS
 #: legend. Fixed margins and measured labels instead of constrained layout, which found them in a
 #: layout pass over every artist that cost as much as drawing the figure.
 MARGINS = {"left": 0.12, "bottom": 0.5, "top": 0.62, "gap": 0.14, "title": 0.2, "right": 0.1}
-#: zlib level of the PNGs (1: fastest; the figures are mostly flat colour, so it costs little size).
-PNG_COMPRESSION = 1
-#: The colour of planned geometry (lines, circles, tolerance circles) on the plan view.
-GEOMETRY_COLOR = "0.15"
 #: How the plan view marks each kind of point of a plan (maresim.control.plan_geometry.POINT_KINDS), in the
 #: order drawn: marker, size (points), colour and edge colour (LEG_COLOR: the leg's).
 LEG_COLOR = "leg"
@@ -103,29 +98,6 @@ def envelope(t: np.ndarray, values: np.ndarray, bins: int = ENVELOPE_BINS) -> tu
     keep = np.concatenate([base[~empty] + lowest[~empty], base[~empty] + highest[~empty], base[empty]])
     keep = np.unique(keep[keep < n])
     return t[keep], values[keep]
-
-
-def _views(log: Drawable, legs: Sequence[LegInfo] = ()) -> FigureSummary:
-    """What the figures draw from ``log``: a whole TickLog is its own plan and fixes, and its series
-    columns with the DERIVED_COLUMNS of figure_log computed from it (the path error from ``legs``); a
-    FigureLog (maresim.report.figure_log) gives its bounded summary, whose derived series are those of
-    the legs it was given."""
-    if isinstance(log, FigureLog):
-        log = log.summary()
-    if isinstance(log, FigureSummary):
-        return log
-    fixes = np.isfinite(log["fix_x"]) if "fix_x" in log.columns else np.zeros(len(log), dtype=bool)
-    counts = {}
-    if np.any(fixes):
-        labels = log.categories["fix_status"]
-        codes = np.bincount(log["fix_status"][fixes].astype(np.int64), minlength=len(labels))
-        counts = {labels[code]: int(count) for code, count in enumerate(codes) if count}
-    names = ("t", *(name for name in SERIES_COLUMNS if name in log.columns))
-    series = TickLog(columns=(*names, *DERIVED_COLUMNS),
-                     data=np.column_stack([*(log[name] for name in names), derived_series(log, legs)]),
-                     categories={name: labels for name, labels in log.categories.items() if name in names})
-    return FigureSummary(series=series, plan=log, fixes=log, fix_counts=counts, rows=len(log),
-                         path_legs=tuple(leg.index for leg in legs))
 
 
 def _plot_series(axis, t: np.ndarray, values: np.ndarray, **style):
@@ -192,15 +164,6 @@ def _finish_time_axis(axis, ylabel: str, title: str | None = None) -> None:
     axis.grid(True, alpha=0.3)
     if axis.get_legend_handles_labels()[0]:
         axis.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, borderaxespad=0.0)
-
-
-def _figure(width: float, height: float, title: str) -> Figure:
-    """A figure titled ``title`` at the PNG's DPI on its own Agg canvas, so that its renderer (made once for
-    measuring the legends) is the one savefig draws with."""
-    figure = Figure(figsize=(width, height), dpi=DPI)
-    FigureCanvasAgg(figure)
-    figure.suptitle(title, y=1.0 - 0.08 / height, va="top")
-    return figure
 
 
 def _place(figure: Figure, axes) -> None:
@@ -601,10 +564,10 @@ _BUILDERS = {
     "estimate.png": lambda log, legs, current, max_force, title, requirements: estimate_figure(log, legs,
                                                                                               title=title),
 }
-#: The map of the beacons' geometry a run on LBL ranges writes (maresim.report.geometry_figure).
-GEOMETRY_FIGURE = "geometry.png"
-#: Every figure a run may write; ``figure_names`` gives those of one run.
-FIGURE_NAMES = (*_BUILDERS, GEOMETRY_FIGURE)
+#: The figures of a run (``figure_names`` gives those of one run), and with the map of a run on LBL ranges every
+#: figure a run may write (those an output folder claims and clears).
+FIGURE_NAMES = tuple(_BUILDERS)
+ALL_FIGURE_NAMES = (*FIGURE_NAMES, GEOMETRY_FIGURE)
 #: The figures only a run flown on acoustic positioning writes (its log has an estimate).
 POSITIONING_FIGURES = ("estimate.png",)
 
@@ -621,8 +584,8 @@ def figure_names(log: Drawable, ranged: bool = False) -> tuple[str, ...]:
 def figure_names_for(estimated: bool, ranged: bool = False) -> tuple[str, ...]:
     """The figures of a run flown on an estimate (``estimated``: with [positioning]) or on the true state, on LBL
     ranges (``ranged``: with beacons) or not."""
-    return tuple(name for name in FIGURE_NAMES if (estimated or name not in POSITIONING_FIGURES)
-                 and (ranged or name != GEOMETRY_FIGURE))
+    return tuple(name for name in FIGURE_NAMES if estimated or name not in POSITIONING_FIGURES) + (
+        (GEOMETRY_FIGURE,) if ranged else ())
 
 
 def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],

@@ -14,7 +14,7 @@ import numpy as np
 
 from .contract import tick_count  # noqa: F401  (re-exported: the run's ticks)
 from .registry import FIX_SENSOR, SENSOR_CODES, SENSORS
-from .table import SAMPLE_WIDTH, SensorRow, draw_samples, sensor_table
+from .table import SAMPLE_WIDTH, Sample, SensorRow, draw_samples, sensor_table
 
 #: The streams spawned before the sensor registry existed, in their spawn order (never reordered: a seed's draws
 #: would change); a sensor registered since gets its stream after them.
@@ -62,7 +62,9 @@ def draw_sensors(mission, duration: float, period: float) -> SensorDraws:
         start = int(sensors[code, SensorRow.ADDRESS])
         own = samples[start:start + int(sensors[code, SensorRow.COUNT])]
         if sensor.draw is not None:
-            sensor.draw(mission, sensors[code], outages[code], period, streams[sensor.name], own)
+            for column, values in sensor.draw(mission, len(own), outages[code], period, streams[sensor.name]).items():
+                start = Sample[column]
+                own[:, start:start + (values.shape[1] if values.ndim == 2 else 1)] = values.reshape(len(own), -1)
         else:
             draw_samples(sensors[code], outages[code], period, streams[sensor.name], own)
     initial_error = (0.0, 0.0)

@@ -111,30 +111,28 @@ def configure(mission, duration: float, period: float) -> Setup | None:
                  count=emission_times(positioning, duration)[0].size, outages=outages(mission))
 
 
-def draw(mission, row: np.ndarray, outages, period: float, rng: np.random.Generator, samples: np.ndarray) -> None:
-    """The interrogations' samples (maresim.sensing.table.Sample): VALID the emission tick, LOST, OUTLIER (a
-    reflected reply), VALUES the range's error (m) and the extra path (m, 0 for a direct reply); ARRIVAL is the
-    emission tick too (the reply's arrival is solved in the loop). Drawn in this order: the Gaussian errors, then,
-    only if replies can be lost or reflected, whether each is lost, whether each is reflected, the extra paths."""
-    from .table import Sample, SensorRow
-
-    count = int(row[SensorRow.COUNT])
+def draw(mission, count: int, outages, period: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The ``count`` interrogations' samples, by column of the samples table (maresim.sensing.table.Sample):
+    VALID the emission tick, LOST, OUTLIER (a reflected reply), VALUES the range's error (m) and the extra path (m,
+    0 for a direct reply); ARRIVAL is the emission tick too (the reply's arrival is solved in the loop). Drawn in
+    this order: the Gaussian errors, then, only if replies can be lost or reflected, whether each is lost,
+    whether each is reflected, the extra paths. None without LBL (``count`` 0)."""
     if count == 0:
-        return
-    times, _ = emission_times(mission.positioning, mission.max_time)
-    ticks = np.round(times[:count] / period)
-    samples[:, Sample.VALUES] = row[SensorRow.SIGMA] * rng.standard_normal(count)
-    dropout, multipath = row[SensorRow.DROPOUT], row[SensorRow.OUTLIER_PROBABILITY]
-    if dropout > 0.0 or multipath > 0.0:
-        samples[:, Sample.LOST] = rng.random(count) < dropout
-        reflected = rng.random(count) < multipath
-        extra = rng.uniform(row[SensorRow.OUTLIER_SIZE], row[SensorRow.OUTLIER_SIZE + 1], count)
-        samples[:, Sample.OUTLIER] = reflected
-        samples[:, Sample.VALUES + 1] = np.where(reflected, extra, 0.0)
+        return {}
+    positioning = mission.positioning
+    times = emission_times(positioning, mission.max_time)[0][:count]
+    ticks = np.round(times / period)
+    error = positioning.range_sigma * rng.standard_normal(count)
+    lost, reflected, extra = np.zeros(count), np.zeros(count, dtype=bool), np.zeros(count)
+    multipath = positioning.multipath
+    if positioning.dropout > 0.0 or multipath.probability > 0.0:
+        lost = (rng.random(count) < positioning.dropout).astype(float)
+        reflected = rng.random(count) < multipath.probability
+        extra = np.where(reflected, rng.uniform(*multipath.extra_path, count), 0.0)
     for start, end in outages:
-        samples[(times[:count] >= start) & (times[:count] < end), Sample.LOST] = 1.0
-    samples[:, Sample.VALID] = ticks
-    samples[:, Sample.ARRIVAL] = ticks
+        lost[(times >= start) & (times < end)] = 1.0
+    return {"VALID": ticks, "ARRIVAL": ticks, "LOST": lost, "OUTLIER": reflected.astype(float),
+            "VALUES": np.column_stack([error, extra])}
 
 
 SENSOR = SensorKind(name="ranges", description="two-way travel-time ranges to LBL beacons (error, extra path)",

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from ..layout import Fields, Layout
 from ..model.state import POSE_AND_VELOCITY
 from ..navigation.estimator import EstimateLog, FixLog
+from ..sensing.draws import FIX_STATUS_NAMES
 from ..navigation.registry import COVARIANCE_CAPACITY, STATE_CAPACITY
 
 if TYPE_CHECKING:
@@ -135,3 +136,12 @@ class Ping(Fields):
 
 PING = Layout.of("ping table", Ping)
 PING_WIDTH = PING.size
+
+#: A reply still travelling when the run ended (the code "none" of the fix statuses, FIX_STATUS_NAMES).
+TRAVELLING = "travelling"
+#: The statuses of a range (the ranges table's ``status``), by their code of the ping table's STATUS.
+RANGE_STATUSES = (TRAVELLING, *FIX_STATUS_NAMES[1:])
+#: Those of a reply that reached the vehicle (whatever the estimator made of it), and of one that never will.
+RANGES_RECEIVED = ("accepted", "rejected", "reset", "unused")
+RANGES_LOST = ("lost", "beyond_range")
+assert set(RANGES_RECEIVED) | set(RANGES_LOST) | {TRAVELLING} == set(RANGE_STATUSES)
