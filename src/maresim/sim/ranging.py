@@ -24,9 +24,8 @@ from ..navigation.contract import RANGE_MEASUREMENT_SIZE, RangeMeasurement, Tuni
 from ..navigation.registry import estimator_correct_range, estimator_current, estimator_reopen
 from ..sensing.draws import FIX_ACCEPTED, FIX_BEYOND_RANGE, FIX_LOST, FIX_NONE, FIX_REJECTED, FIX_RESET
 from ..sensing.registry import RANGE_SENSOR
-from ..sensing.sound_speed import travel_time
 from ..sensing.table import Sample, SensorRow
-from ..sensing.travel_time import reception_time
+from ..sensing.travel_time import reception_time, reply_leave_time, two_way_range
 from .block import Block
 from .estimation import EstimationState
 from .settings import Settings
@@ -65,9 +64,10 @@ def _interrogate(ping, sample, beacon, t, state, nav, settings, sound_profile):
     if distance > settings[Settings.MAX_RANGE]:
         ping[Ping.STATUS] = FIX_BEYOND_RANGE
         return
-    outbound = travel_time(emitted, beacon, sound_profile)
-    reflected = sample[Sample.VALUES + 1] * outbound / distance if distance > 0.0 else 0.0
-    ping[Ping.REPLY_LEAVES] = t + outbound + beacon[3] + reflected
+    leaves = reply_leave_time(emitted, t, beacon, beacon[3], sound_profile)
+    # a reflected reply's extra path, at the direct path's mean speed (distance over its travel time)
+    reflected = sample[Sample.VALUES + 1] * (leaves - t - beacon[3]) / distance if distance > 0.0 else 0.0
+    ping[Ping.REPLY_LEAVES] = leaves + reflected
     ping[Ping.STATUS] = FIX_NONE
 
 
@@ -145,9 +145,9 @@ def _ranging_tick(tick, t, period, state, nav, sensors, samples, beacons, sound_
         for i in range(3):
             ping[Ping.RECEIVE_TRUE + i] = previous[i] + fraction * (here[i] - previous[i])
         ping[Ping.RECEIVE_TIME] = received
-        round_trip = received - ping[Ping.EMIT_TIME] - beacon[3]
-        ping[Ping.RANGE] = 0.5 * settings[Settings.ASSUMED_SOUND_SPEED] * round_trip + samples[address + k,
-                                                                                             Sample.VALUES]
+        ping[Ping.RANGE] = (two_way_range(ping[Ping.EMIT_TIME], received, beacon[3],
+                                          settings[Settings.ASSUMED_SOUND_SPEED])
+                            + samples[address + k, Sample.VALUES])
         _offer(pings, k, beacon, beacon_count, t, nav, settings, estimator, filter_state, covariance, tuning,
                estimation, ranging)
     while first_open < next_ping and pings[first_open, Ping.STATUS] != FIX_NONE:
