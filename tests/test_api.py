@@ -126,6 +126,36 @@ def test_save_writes_what_maresim_run_writes(flown, saved_line, tmp_path):
     assert [leg.name for leg in flown.legs] == [leg["name"] for leg in line_data()["legs"]]
 
 
+def test_without_plots_a_run_writes_every_file_but_the_figures_the_same(flown, saved_line, tmp_path, monkeypatch):
+    """`maresim run --no-plots` and r.save(folder, plots=False) write the saved_line folder (the same file,
+    saved with its figures) without its figures: the same other files, byte for byte (the log's parts, the
+    mission as flown and its inputs), and the same summary.json but for its list of files, which names no
+    figure; the command starts no figure worker. Planted bugs seen failing: the flag not passed on (the figures
+    written); the worker started all the same."""
+    from maresim import cli
+    from maresim.report.mission_figures import FIGURE_NAMES
+
+    api, _ = saved_line
+    monkeypatch.setattr(cli, "_figure_worker_start_method", lambda threads: pytest.fail("a figure worker started"))
+    result = runner.invoke(app, ["run", str(LINE), "--no-plots", "--out", str(tmp_path / "cli")])
+    assert result.exit_code == 0, result.output
+    flown.save(tmp_path / "save", plots=False)
+    kept = sorted(p.relative_to(api).as_posix() for p in api.rglob("*") if p.is_file()
+                  and not p.name.startswith(".") and p.name not in FIGURE_NAMES)
+    drawn = sorted(p.name for p in api.iterdir() if p.name in FIGURE_NAMES)
+    assert len(drawn) == 6 and "summary.json" in kept and any(name.startswith("log.parquet/") for name in kept)
+    expected = json.loads((api / "summary.json").read_text())
+    expected["files"] = [name for name in expected["files"] if name not in FIGURE_NAMES]
+    for folder in (tmp_path / "cli", tmp_path / "save"):
+        written = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()
+                         and not p.name.startswith("."))
+        assert written == kept, folder
+        for name in kept:
+            if name != "summary.json":
+                assert (folder / name).read_bytes() == (api / name).read_bytes(), (folder, name)
+        assert json.loads((folder / "summary.json").read_text()) == expected, folder
+
+
 FLIP = """name = "flip"
 seed = 1
 max_time = 30.0

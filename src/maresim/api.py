@@ -79,8 +79,8 @@ def run(mission: MissionInput, out: str | os.PathLike[str] | OutputFolder, *, ve
     as it is flown (``log.parquet``, a folder of parts), so memory does not grow with the mission, and a
     killed run leaves what it flew. The result's log is read from the folder when asked
     (:meth:`FlightResult.read_log`, :meth:`FlightResult.log_chunks`). ``vehicle``, ``plant``, ``seed`` and
-    ``gains`` as for :func:`fly`; a run the integrator stops raises SimulationError after writing what was
-    flown."""
+    ``gains`` as for :func:`fly`; ``plots=False`` draws no figures (``maresim run --no-plots``: every other
+    file the same). A run the integrator stops raises SimulationError after writing what was flown."""
     loaded = _prepared(mission, "run()", vehicle=vehicle, plant=plant, seed=seed, gains=gains)
     target = _checked_folder("out", out, "run()")
     return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
@@ -380,11 +380,13 @@ class FlightResult:
                 f"<p>figures: {escape(', '.join(map(_figure_key, self._figure_names())))} (r.plot(name))</p>")
 
 
-    def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False) -> list[Path]:
+    def save(self, folder: str | os.PathLike[str] | OutputFolder, *, csv: bool = False,
+             plots: bool = True) -> list[Path]:
         """Write into ``folder`` what ``maresim run`` writes (log.parquet, the figures, summary.json last;
-        log.csv with ``csv``; no figures for a failed run, as the command); return the files written."""
+        log.csv with ``csv``; no figures without ``plots``, as ``maresim run --no-plots``, nor for a failed
+        run, as the command); return the files written."""
         target = _checked_folder("folder", folder, "save")
-        plots = self.status != "failed"
+        plots = plots and self.status != "failed"
         return mission_run.write_outputs(self._drawable() if plots else self.run, target, csv=csv, plots=plots)
 
 

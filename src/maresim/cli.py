@@ -168,8 +168,11 @@ class _FigureWorker:
     The worker is started before the flight (a fork where _figure_worker_start_method finds that safe, else a
     forkserver or spawned process), so that its start-up overlaps the flight;
     the inputs are sent once, then one figure at a time, so that neither process waits for a figure queued to the other. What the worker cannot deliver (it did not
-    start, it died) is drawn here: a figure is never lost.
+    start, it died) is drawn here: a figure is never lost. Not ``wanted`` (a run without figures), none is started.
     """
+
+    def __init__(self, *, wanted: bool = True) -> None:
+        self.wanted = wanted
 
     def __enter__(self) -> _FigureWorker:
         import multiprocessing
@@ -178,7 +181,7 @@ class _FigureWorker:
 
         self.pool = None
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        if cores < 2:
+        if cores < 2 or not self.wanted:
             return self  # one core: a second process would only add its start-up
         method = _figure_worker_start_method(threading.active_count())
         from .processes import worker_start
@@ -254,8 +257,10 @@ def run(
     disperse: Path = typer.Option(None, "--disperse", help="With --sweep-run: the sweep's dispersion file."),
     verbose: bool = typer.Option(False, "--verbose", help="Show the library's log messages."),
     mcap: bool = typer.Option(False, "--mcap", help="Also write log.mcap for Foxglove (docs/foxglove.md)."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the figures (--no-plots: none, every other "
+                                                                "file the same; about 90 % of a short run's CPU)."),
 ) -> None:
-    """Fly a mission and write log.parquet, the plots and summary.json (last, with "complete")."""
+    """Fly a mission and write log.parquet, the plots (unless --no-plots) and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
     from .missions import DEFAULT_MISSION, resolve_mission
     from .report.mcap_export import require_foxglove, write_mcap
@@ -291,11 +296,12 @@ def run(
         _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name
     _say_if_compiling()
-    stages = _Stages(["flying and writing the log, then the plots and the summary"])
+    stages = _Stages([f"flying and writing the log, then {'the plots and ' if plots else ''}the summary"])
     try:
-        with OutputFolder(out_dir) as folder, _FigureWorker() as worker:
+        with OutputFolder(out_dir) as folder, _FigureWorker(wanted=plots) as worker:
             try:
-                result, written = fly_to_folder(loaded, folder, csv=csv, render=worker.render, dispersed=dispersed)
+                result, written = fly_to_folder(loaded, folder, csv=csv, plots=plots, render=worker.render,
+                                                dispersed=dispersed)
             except SimulationError as exc:
                 stages.close()
                 if exc.partial is None:
