@@ -244,7 +244,8 @@ def test_the_mission_table_the_cli_file_and_fly_give_the_same_override(tmp_path)
     mission.write_text(LINE.read_text().replace("max_time = 1000.0", "max_time = 120.0"))
     gains = tmp_path / "gains.toml"
     gains.write_text("[line]\nK_pd = 0.3\n")
-    result = runner.invoke(app, ["run", str(mission), "--gains", str(gains), "--out", str(tmp_path / "out")])
+    result = runner.invoke(app, ["run", str(mission), "--gains", str(gains), "--out", str(tmp_path / "out"),
+                                 "--no-plots"])
     assert result.exit_code == 0, result.output
     np.testing.assert_array_equal(pd.read_parquet(tmp_path / "out" / "log.parquet").y.to_numpy(),
                                   by_fly.log.y.to_numpy())

@@ -75,7 +75,7 @@ def test_run_aborted_by_a_fault_exits_3_and_keeps_the_log(tmp_path):
                         '[[legs]]', 1)
     mission = tmp_path / "fault.toml"
     mission.write_text(text)
-    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "out")])
+    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "out"), "--no-plots"])
     assert result.exit_code == 3
     assert "maresim: aborted by the supervisor at t = 150.00 s: thruster fault" in result.output
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())

@@ -38,7 +38,7 @@ def saved(tmp_path_factory):
     """60 s on acoustic fixes (0.5 Hz), flown in memory and saved as a run folder."""
     folder = tmp_path_factory.mktemp("export") / "run"
     result = maresim.fly(open_water("references", max_time=60.0, positioning=True))
-    result.save(folder)
+    result.save(folder, plots=False)  # the export reads the log and summary.json, never a figure
     return {"result": result, "folder": folder, "rows": len(pd.read_parquet(folder / "log.parquet"))}
 
 

@@ -149,7 +149,7 @@ def flown(tmp_path_factory):
     mission_file.write_text(MISSION)
     result = maresim.fly(maresim.load_mission(mission_file))
     assert result.status == "completed"
-    result.save(folder)
+    result.save(folder, plots=False)  # the export reads the log and summary.json, never a figure
     path = write_mcap(folder)
     log = pd.read_parquet(folder / "log.parquet")
     statuses = set(log.fix_status.astype(str))
@@ -386,7 +386,7 @@ def flown_paths(tmp_path_factory):
     folder = tmp_path_factory.mktemp("mcap-paths") / "run"
     result = maresim.fly(maresim.load_mission(tomllib.loads(PATHS_MISSION)))
     assert result.status == "completed"
-    result.save(folder)
+    result.save(folder, plots=False)
     path = write_mcap(folder)
     return {"read": read_mcap(path), "log": pd.read_parquet(folder / "log.parquet"),
             "mission": tomllib.loads(PATHS_MISSION), "folder": folder, "result": result}
@@ -739,7 +739,7 @@ def test_run_with_mcap_writes_it_beside_the_log_and_a_run_without_removes_a_stal
     rows = len(pd.read_parquet(out / "log.parquet"))
     assert rows == 2001 and read_mcap(out / MCAP_NAME)["counts"]["/vehicle/pose"] == rows
     assert "wrote 13 files" in result.output  # the 3 of the mission as flown, the log, 7 figures, the summary, log.mcap
-    result = runner.invoke(app, ["run", str(mission), "--out", str(out)])
+    result = runner.invoke(app, ["run", str(mission), "--out", str(out), "--no-plots"])
     assert result.exit_code == 0, result.output
     assert not (out / MCAP_NAME).exists()
 

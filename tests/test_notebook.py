@@ -34,7 +34,7 @@ def tour():
 def folder(tmp_path_factory):
     """The line mission (697 s: three parts of the log) streamed into a folder."""
     out = tmp_path_factory.mktemp("notebook") / "line"
-    maresim.run(LINE, out, seed=2)
+    maresim.run(LINE, out, seed=2, plots=False)  # the tests draw what they look at from its log
     return out
 
 

@@ -297,4 +297,4 @@ def test_an_abort_stays_an_abort_when_max_time_ends_the_safe_action(tmp_path):
     assert log.t[-1] == pytest.approx(120.0) and log["z"][-1] > 0.3  # max_time came before the surface
     path = tmp_path / "too_deep.toml"
     path.write_text(TOO_DEEP)
-    assert CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "out")]).exit_code == 3
+    assert CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"]).exit_code == 3

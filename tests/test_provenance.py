@@ -52,15 +52,6 @@ def _mission_folder(tmp_path: Path) -> Path:
     return folder / "mission.toml"
 
 
-def _save_reflight(result, folder: Path) -> None:
-    """What ``result.save(folder)`` writes, less the figures: for a re-flight of a folder's mission.toml, whose
-    log (checked here bit for bit) and so whose figures are those of the first flight, drawn by its own save
-    in the same test (a set of figures is ~2-3 s of CPU)."""
-    from maresim.flight.mission_run import write_outputs
-
-    write_outputs(result.run, folder, plots=False)
-
-
 def _same_log_bits(first: Path, second: Path) -> bool:
     """Whether two log.parquet files hold the same columns, the floats bit for bit (NaN included)."""
     a, b = pd.read_parquet(first), pd.read_parquet(second)
@@ -78,11 +69,11 @@ def test_the_mission_as_flown_flies_the_same_log_bit_for_bit(tmp_path):
     log differs), the run's seed not written (the fixes differ), the plant's vehicle not copied (refused)."""
     first = maresim.fly(maresim.load_mission(_mission_folder(tmp_path)), seed=9, gains={"line": {"K_pd": 0.25}})
     run = tmp_path / "run"
-    first.save(run)
+    first.save(run, plots=False)  # what the provenance is checked in: the files beside the log, not the figures
     for name in ("mission.toml", "vehicle.toml", "vehicle.gains.toml", "plant.toml"):
         assert (run / name).is_file(), name
     again = maresim.fly(maresim.load_mission(run / "mission.toml"))
-    _save_reflight(again, tmp_path / "again")
+    again.save(tmp_path / "again", plots=False)
     assert len(first.log) > 1000
     assert _same_log_bits(run / "log.parquet", tmp_path / "again" / "log.parquet")
     plain = maresim.fly(maresim.load_mission(_mission_folder(tmp_path / "plain_inputs")))
@@ -95,7 +86,7 @@ def test_the_recorded_provenance_is_that_of_the_inputs_and_libraries(tmp_path):
     copies' names instead of the files read, or recording the mission's seed instead of the run's."""
     path = _mission_folder(tmp_path)
     result = maresim.fly(maresim.load_mission(path), seed=12)
-    result.save(tmp_path / "run")
+    result.save(tmp_path / "run", plots=False)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     recorded = summary["provenance"]
     parts = sorted((tmp_path / "run" / "log.parquet").iterdir())
@@ -143,13 +134,13 @@ def test_the_record_is_of_the_files_as_loaded_not_as_they_are_at_the_end(tmp_pat
     loaded_bytes = plant_file.read_bytes()
     result = maresim.fly(maresim.load_mission(path))
     plant_file.write_text(loaded_bytes.decode().replace("[", "# edited after the flight\n[", 1))
-    result.save(tmp_path / "run")
+    result.save(tmp_path / "run", plots=False)
     assert (tmp_path / "run" / "plant.toml").read_bytes() == loaded_bytes
     recorded = json.loads((tmp_path / "run" / "summary.json").read_text())["provenance"]["inputs"]
     assert recorded["plant vehicle"]["sha256"] == hashlib.sha256(loaded_bytes).hexdigest()
     assert recorded["mission"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     again = maresim.fly(maresim.load_mission(tmp_path / "run" / "mission.toml"))
-    _save_reflight(again, tmp_path / "again")
+    again.save(tmp_path / "again", plots=False)
     assert _same_log_bits(tmp_path / "run" / "log.parquet", tmp_path / "again" / "log.parquet")
 
 

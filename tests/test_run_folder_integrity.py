@@ -305,11 +305,13 @@ def test_a_sweep_run_folder_with_dispersed_plant_coefficients_replays_bit_for_bi
                           '"plant.rigid_body.mass" = { distribution = "uniform", low = 1.05, high = 1.1 }\n'
                           '"current.speed" = { distribution = "uniform", low = 0.0, high = 0.3 }\n')
     first = runner.invoke(app, ["run", str(SWEEP_SHORT), "--sweep-run", "1", "--runs", "4", "--seed", "5",
-                                "--disperse", str(dispersion), "--out", str(tmp_path / "swept"), "--csv"])
+                                "--disperse", str(dispersion), "--out", str(tmp_path / "swept"), "--csv",
+                                "--no-plots"])
     assert first.exit_code == 0, first.output
-    replay = runner.invoke(app, ["run", str(tmp_path / "swept" / "mission.toml"), "--out", str(tmp_path / "replay")])
+    replay = runner.invoke(app, ["run", str(tmp_path / "swept" / "mission.toml"), "--out", str(tmp_path / "replay"),
+                                 "--no-plots"])
     assert replay.exit_code == 0, replay.output
-    nominal = runner.invoke(app, ["run", str(SWEEP_SHORT), "--out", str(tmp_path / "nominal")])
+    nominal = runner.invoke(app, ["run", str(SWEEP_SHORT), "--out", str(tmp_path / "nominal"), "--no-plots"])
     assert nominal.exit_code == 0, nominal.output
     swept, replayed, undispersed = (pq.read_table(tmp_path / name / "log.parquet")
                                     for name in ("swept", "replay", "nominal"))
@@ -424,13 +426,13 @@ def test_a_result_saved_mid_run_says_incomplete_and_is_not_exported(flown, tmp_p
     _, _, mission = flown
     simulation = maresim.Simulation(mission)
     simulation.step(1000)
-    simulation.result().save(tmp_path / "mid")
+    simulation.result().save(tmp_path / "mid", plots=False)
     summary = json.loads((tmp_path / "mid" / "summary.json").read_text())
     assert summary["status"] == "running" and summary["complete"] is False
     result = runner.invoke(app, ["export", str(tmp_path / "mid")])
     assert result.exit_code == 2 and "still flying" in result.output, result.output
     simulation.run()
-    simulation.result().save(tmp_path / "end")
+    simulation.result().save(tmp_path / "end", plots=False)
     assert json.loads((tmp_path / "end" / "summary.json").read_text())["complete"] is True
 
 

@@ -75,5 +75,5 @@ def test_the_first_run_says_it_compiles(tmp_path, monkeypatch, cached):
     monkeypatch.setattr(maresim.compiled, "is_cached", lambda dispatcher: cached)
     mission = tmp_path / "short.toml"
     mission.write_text((FOLDER / "paper" / "vertical.toml").read_text().replace("max_time = ", "max_time = 5.0 #"))
-    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "run")])
+    result = runner.invoke(app, ["run", str(mission), "--out", str(tmp_path / "run"), "--no-plots"])
     assert ("compiling maresim's kernels" in result.output) is (not cached)

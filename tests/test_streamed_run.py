@@ -140,7 +140,7 @@ def test_a_killed_run_leaves_a_readable_log_of_every_chunk_written(tmp_path):
     _assert_same_rows(table, flown.log)
     assert [p.name for p in out.iterdir() if p.name.endswith(".tmp")]  # the CSV being written when killed
     rerun = subprocess.run([sys.executable, "-m", "maresim.cli", "run", str(_long(tmp_path, 30.0, name="short.toml")),
-                            "--out", str(out)], capture_output=True, text=True)
+                            "--out", str(out), "--no-plots"], capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stderr
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [".maresim.lock"]
 

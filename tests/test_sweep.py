@@ -131,7 +131,7 @@ def test_cli_sweep_run_alone_equals_its_row(local_sweep, tmp_path):
     from maresim.cli import app
 
     result = CliRunner().invoke(app, ["run", str(STATION), "--sweep-run", "3", "--runs", "20", "--seed", "11",
-                                      "--out", str(tmp_path)])
+                                      "--out", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
     alone = json.loads((tmp_path / "summary.json").read_text())["legs"][0]
     row = local_sweep[1].slice(3, 1).to_pylist()[0]

@@ -57,7 +57,7 @@ def test_the_tour_is_listed_as_tour_and_flown_by_that_name_or_its_files(tmp_path
     names = {line.split()[0]: line.split()[1] for line in listed.output.splitlines()}
     assert "tour" in names and "default" not in names and names["tour"] == str(DEFAULT_MISSION)
     assert resolve_mission("tour") == resolve_mission("default") == resolve_mission("tour.toml") == DEFAULT_MISSION
-    flown = runner.invoke(app, ["run", "tour", "--out", str(tmp_path / "tour")])
+    flown = runner.invoke(app, ["run", "tour", "--out", str(tmp_path / "tour"), "--no-plots"])
     assert flown.exit_code == 0, flown.output
     assert "tour: completed" in flown.output and (tmp_path / "tour" / "summary.json").exists()
 

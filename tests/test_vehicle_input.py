@@ -159,7 +159,7 @@ def test_a_python_vehicle_run_is_reflown_from_its_folder_bit_for_bit(heavy, tmp_
     assert maresim.load_vehicle(folder / "plant.toml") == plant
     assert maresim.load_gains(folder / "vehicle.gains.toml") == gains
     assert first.summary["provenance"]["inputs"]["vehicle"]["path"] is None
-    outcome = runner.invoke(app, ["run", str(folder / "mission.toml"), "--out", str(tmp_path / "again")])
+    outcome = runner.invoke(app, ["run", str(folder / "mission.toml"), "--out", str(tmp_path / "again"), "--no-plots"])
     assert outcome.exit_code == 0, outcome.output
     a, b = pd.read_parquet(folder / "log.parquet"), pd.read_parquet(tmp_path / "again" / "log.parquet")
     assert list(a.columns) == list(b.columns) and len(a) == len(b) == 6001
@@ -180,7 +180,8 @@ def test_maresim_run_vehicle_flies_a_vehicle_file_without_its_own_gains(tmp_path
     import tomli_w
 
     mission.write_text(tomli_w.dumps(DRIFT))
-    outcome = runner.invoke(app, ["run", str(mission), "--vehicle", str(vehicle), "--out", str(tmp_path / "run")])
+    outcome = runner.invoke(app, ["run", str(mission), "--vehicle", str(vehicle), "--out", str(tmp_path / "run"),
+                                  "--no-plots"])
     assert outcome.exit_code == 0, outcome.output
     run = tmp_path / "run"
     assert (run / "vehicle.toml").read_bytes() == vehicle.read_bytes()
