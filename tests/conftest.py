@@ -3,6 +3,7 @@ cache warmed once, before the first test, by two processes at once (the closed l
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import subprocess
@@ -12,7 +13,10 @@ import threading
 
 import pytest
 
+from maresim.compiled import PACKAGE
 from maresim.model.vehicle_file import load_vehicle
+
+import cold_compile
 
 DAMPING_KEYS = {
     "linear": ("X_u", "Y_v", "Z_w", "K_p", "M_q", "N_r"),
@@ -103,14 +107,12 @@ def saved_line(tmp_path_factory):
     return once_a_session(tmp_path_factory, "saved-line", save)
 
 
-#: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (the tour, as `maresim
-#: bench --cold` times it; ~75 s of CPU) and the open-loop plant (the benchmark's kernels; ~16 s). The two share
-#: rk4_step and advance_control_period; maresim.compiled saves each entry under a lock, so either copy is valid.
+#: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (cold_compile.WARM_UP:
+#: on a cold cache the compile test_cold_compile.py checks, in two processes, then the tour; ~40 s of CPU) and
+#: the open-loop plant (the benchmark's kernels; ~16 s). The two share rk4_step and advance_control_period;
+#: maresim.compiled saves each entry under a lock, so either copy is valid.
 WARM_UP = {
-    "closed loop": "from maresim.flight.mission_run import fly\n"
-                   "from maresim.mission.loading import load_mission\n"
-                   "from maresim.missions import DEFAULT_MISSION\n"
-                   "fly(load_mission(DEFAULT_MISSION))\n",
+    "closed loop": cold_compile.WARM_UP,
     "open loop": "import numpy as np\n"
                  "from maresim.model.current import CurrentProfile\n"
                  "from maresim.model.packed import pack_vehicle\n"
@@ -127,7 +129,33 @@ WARM_UP = {
 
 #: The file the controller holds locked while the cache warms (the environment carries it to xdist's workers).
 WARM_LOCK = "MARESIM_TEST_WARM_LOCK"
+#: The file where the closed loop's warm-up writes what its cold compile printed, when it found the cache cold.
+COLD_RECORD = "MARESIM_TEST_COLD_COMPILE"
 _warming: dict = {}
+
+
+def _warm_up_arguments(name: str) -> tuple[list[str], dict]:
+    """The command-line arguments and the environment of the warm-up ``name``: the closed loop's is run on this
+    copy of maresim by sys.path alone (cold_compile.COMPILE, as test_cold_compile.py runs it: no PYTHONPATH)."""
+    if name != "closed loop":
+        return [], os.environ.copy()
+    environment = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    return [str(PACKAGE.parent), os.environ[COLD_RECORD]], environment
+
+
+@pytest.fixture(scope="session")
+def warm_up_cold_compile():
+    """What the warm-up's cold compile printed (cold_compile.COMPILE, split in words), waited for, when the
+    warm-up found the cache cold and compiled the closed loop from nothing, as test_cold_compile.py would into
+    a cache of its own; None when the cache was warm (or nothing was warmed, as under --collect-only)."""
+    record = os.environ.get(COLD_RECORD)
+    if record is None:
+        return None
+    if "finish" in _warming:  # the tests run in this process, the warm-up's controller
+        _warming["finish"]()
+    else:  # an xdist worker: its controller unlocks once the warm-up ended
+        _wait_for_lock(os.environ[WARM_LOCK])
+    return open(record).read().split() if os.path.exists(record) else None
 
 
 #: The test processes' first-generation threshold of the garbage collector (Python's default: 700 allocations).
@@ -161,9 +189,12 @@ def pytest_sessionstart(session):
     lock = tempfile.NamedTemporaryFile(prefix="maresim-warm-", suffix=".lock")
     fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
     os.environ[WARM_LOCK] = lock.name
-    processes = {name: subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        text=True, env=os.environ.copy())
-                 for name, code in WARM_UP.items()}
+    os.environ[COLD_RECORD] = lock.name + ".cold-compile"
+    processes = {}
+    for name, code in WARM_UP.items():
+        arguments, environment = _warm_up_arguments(name)
+        processes[name] = subprocess.Popen([sys.executable, "-c", code, *arguments], stdout=subprocess.PIPE,
+                                           stderr=subprocess.STDOUT, text=True, env=environment)
     finished = threading.Lock()
 
     def finish():
@@ -212,3 +243,5 @@ def pytest_sessionfinish(session):
             session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache ({name}) failed "
                                                       f"(exit {code}):\n{output}", red=True)
     _warming["lock"].close()
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(os.environ[COLD_RECORD])

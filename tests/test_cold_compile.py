@@ -19,17 +19,10 @@ from maresim.errors import InputError
 from maresim.sim import closed_loop as C
 from maresim.sim import parallel_compile as P
 
+from cold_compile import COMPILE
+
 TESTS = Path(__file__).parent
 
-COMPILE = """
-import sys
-sys.path.insert(0, sys.argv[1])
-from maresim.sim import controllers, estimation, parallel_compile
-helped = parallel_compile.compile_closed_loop(processes=2)
-for kernel in (controllers.BLOCK.tick, estimation.ESTIMATION.tick):
-    print(sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))
-print(helped)
-"""
 FLY = """
 import json, sys
 sys.path[:0] = sys.argv[1:3]
@@ -44,7 +37,7 @@ for kernel in (C.start_run, C.run_ticks):
 """
 
 
-def test_two_processes_leave_a_cache_the_flight_loads_whole_and_flies_as_golden(tmp_path):
+def test_two_processes_leave_a_cache_the_flight_loads_whole_and_flies_as_golden(tmp_path, warm_up_cold_compile):
     """On an empty cache, compile_closed_loop(processes=2) has its helper compile the controllers' block: this
     process loads that block's tick kernel from the cache (a hit, no miss) and compiles the estimation's (a miss);
     a second process then flies the default mission loading start_run and run_ticks (hits, no misses: nothing
@@ -52,12 +45,18 @@ def test_two_processes_leave_a_cache_the_flight_loads_whole_and_flies_as_golden(
     argument types (A-layout vectors: it fails, and the controllers' tick is compiled here, a miss); the
     controllers left in this process's part too (a miss: compiled twice); start_run compiled for the wrong types
     (the flight compiles it again: a miss); the helper importing another copy of maresim than this one (its cache
-    entries are stale here, a miss: the copy run by sys.path, not PYTHONPATH, as here)."""
+    entries are stale here, a miss: the copy run by sys.path, not PYTHONPATH, as here).
+
+    On a fresh clone the session's warm-up has just done that compile into the cache it found cold (conftest's
+    warm_up_cold_compile: cold_compile.COMPILE, run the same way): its counts are read, and the flight loads
+    that cache; on a warm cache the compile is made here, into an empty cache of its own."""
     source = str(PACKAGE.parent)  # this copy of maresim, by sys.path alone (the helper must import the same)
-    environment = {**{key: value for key, value in os.environ.items() if key != "PYTHONPATH"},
-                   "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    compiled = subprocess.run([sys.executable, "-c", COMPILE, source], capture_output=True, text=True,
-                              env=environment, check=True).stdout.split()
+    environment = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    compiled = warm_up_cold_compile
+    if compiled is None:
+        environment["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
+        compiled = subprocess.run([sys.executable, "-c", COMPILE, source], capture_output=True, text=True,
+                                  env=environment, check=True).stdout.split()
     assert compiled == ["1", "0", "0", "1", "True"], compiled
     flown = subprocess.run([sys.executable, "-c", FLY, source, str(TESTS)], capture_output=True, text=True,
                            env=environment, check=True).stdout.split()
