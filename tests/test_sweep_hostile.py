@@ -48,6 +48,29 @@ def short_sweep(tmp_path_factory):
     return out, pq.read_table(out / RUNS_FILE), dispersion
 
 
+def test_a_sweep_without_plots_writes_every_other_file_the_same(short_sweep, tmp_path):
+    """`maresim sweep --no-plots` of short_sweep's plan: the folder short_sweep wrote (with its plots) less its
+    plots, every file byte for byte (runs.parquet, sweep.json, the plan, the paths, the mission as flown).
+    Planted bug seen failing: the flag not passed on to run_sweep (the plots written)."""
+    from maresim.campaign.summary import SWEEP_FIGURES
+
+    out, _, dispersion = short_sweep
+    result = _sweep(str(SHORT), "--runs", "6", "--seed", "3", "--disperse", str(dispersion), "--jobs", "1",
+                    "--no-plots", "--out", str(tmp_path / "bare"))
+    assert result.exit_code == 0, result.output
+
+    def files(folder: Path) -> list[str]:
+        return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()
+                      and not p.name.startswith("."))
+
+    drawn = [name for name in files(out) if name in SWEEP_FIGURES]
+    kept = [name for name in files(out) if name not in SWEEP_FIGURES]
+    assert sorted(drawn) == sorted(SWEEP_FIGURES) and {"runs.parquet", "sweep.json"} <= set(kept)
+    assert files(tmp_path / "bare") == kept
+    for name in kept:
+        assert (tmp_path / "bare" / name).read_bytes() == (out / name).read_bytes(), name
+
+
 # --- --resume of another plan ----------------------------------------------------------------------
 
 

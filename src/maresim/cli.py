@@ -353,8 +353,10 @@ def sweep(
     scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local' to start one."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>-sweep)."),
     resume: bool = typer.Option(False, "--resume", help="Complete an interrupted sweep: fly only the missing runs."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the plots (--no-plots: none, every other file "
+                                                                "the same)."),
 ) -> None:
-    """Fly a Monte Carlo sweep; write runs.parquet, sweep.json and the plots. SIGTERM stops it (exit 143),
+    """Fly a Monte Carlo sweep; write runs.parquet, sweep.json and the plots (unless --no-plots). SIGTERM stops it (exit 143),
     keeping what was written for --resume."""
     import json
     import signal
@@ -378,7 +380,7 @@ def sweep(
             plan = sweep_plan(path, runs, seed, disperse)
             out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-sweep"
             outcome = run_sweep(plan, out_dir, jobs=jobs, scheduler=scheduler, resume=resume,
-                                progress=bar.update if bar else None)
+                                progress=bar.update if bar else None, plots=plots)
         finally:
             if handled:
                 signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)

@@ -86,8 +86,10 @@ def passes(table, requirements: dict[str, float], flown: tuple[str, ...]) -> np.
     return judge(table, requirements, flown)[0]
 
 
-def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | OutputFolder) -> Path:
-    """Write sweep.json and the plots for the merged runs table (judged: it has the ``passed`` column)."""
+def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | OutputFolder, *,
+                        plots: bool = True) -> Path:
+    """Write sweep.json and the plots (without ``plots``: none) for the merged runs table (judged: it has the
+    ``passed`` column)."""
     requirements = dict(loaded.mission.requirements)
     status = table.column("status").to_pylist()
     passed = np.asarray(table.column("passed").to_pylist(), dtype=bool)
@@ -113,6 +115,8 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | Outp
         summary["grid"] = {path: list(points) for path, points in grid}
     with using(out_dir) as folder:
         path = folder.write_text(SUMMARY_FILE, json.dumps(summary, indent=2, allow_nan=False))
+        if not plots:
+            return path
         write_sweep_figures(table, requirements, passed, folder)
         figure = envelope_figure(table, requirements, passed, grid) if 1 <= len(grid) <= 2 else None
         if figure is not None:
@@ -122,6 +126,9 @@ def write_sweep_summary(table, loaded: LoadedMission, plan, out_dir: Path | Outp
 
 #: The envelope map of a grid sweep (one or two grid parameters).
 ENVELOPE_FILE = "envelope.png"
+#: The plots of every sweep (write_sweep_figures): each required figure's histogram, each against the dispersed
+#: values, the first runs' paths.
+SWEEP_FIGURES = ("distributions.png", "pass_fail.png", "paths.png")
 
 
 def _per_point(values: np.ndarray, coordinates: list[np.ndarray], grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -292,8 +299,7 @@ def write_sweep_figures(table, requirements: dict[str, float], passed: np.ndarra
     with using(out_dir) as folder:
         paths_folder = folder.path / PATHS_FOLDER
         paths = sorted(paths_folder.glob("path-*.npy")) if paths_folder.is_dir() else []
-        figures = {"distributions.png": distributions_figure(table, requirements),
-                   "pass_fail.png": pass_fail_figure(table, requirements, passed),
-                   "paths.png": paths_figure(paths)}
+        figures = dict(zip(SWEEP_FIGURES, (distributions_figure(table, requirements),
+                                           pass_fail_figure(table, requirements, passed), paths_figure(paths))))
         return [folder.write(name, lambda file, figure=figure: figure.savefig(file, format="png", dpi=100))
                 for name, figure in figures.items() if figure is not None]

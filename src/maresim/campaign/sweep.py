@@ -522,8 +522,9 @@ class SweepOutcome:
 
 def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None = None, scheduler: str | None = None,
               resume: bool = False, progress: Callable[[int, int], None] | None = None,
-              handshake_timeout: float = HANDSHAKE_TIMEOUT) -> SweepOutcome:
-    """Fly every run of ``plan`` not yet done and write runs.parquet, sweep.json and the plots.
+              handshake_timeout: float = HANDSHAKE_TIMEOUT, plots: bool = True) -> SweepOutcome:
+    """Fly every run of ``plan`` not yet done and write runs.parquet, sweep.json and the plots (none without
+    ``plots``: ``maresim sweep --no-plots``, every other file the same).
 
     ``progress(done, total)`` is called before the first run and after each part is on disk (a hook:
     an exception it raises stops the sweep there, keeping the parts). Whatever ends the sweep early
@@ -581,6 +582,6 @@ def run_sweep(plan: SweepPlan, out_dir: Path | OutputFolder, *, jobs: int | None
         finally:
             source.close()  # now, not when the traceback lets go of this frame: the workers end here
         table = merge_parts(folder, base, dispersed)
-        write_sweep_summary(table, base, plan, folder)
+        write_sweep_summary(table, base, plan, folder, plots=plots)
         return SweepOutcome(out_dir=folder.path, runs=table.num_rows, computed=finished, failed=failed,
                             table_path=folder.path / RUNS_FILE)
