@@ -47,7 +47,7 @@ def test_grid_sweep_flies_the_cartesian_product(tmp_path):
     assert (tmp_path / "out" / "envelope.png").stat().st_size > 10_000
     # run 7 alone (maresim run --sweep-run 7 --runs 2: --runs per point, as the sweep's) flies its row's point
     result = CliRunner().invoke(app, ["run", str(SHORT), "--sweep-run", "7", "--runs", "2", "--seed", "5",
-                                      "--disperse", str(dispersion), "--out", str(tmp_path / "alone")])
+                                      "--disperse", str(dispersion), "--out", str(tmp_path / "alone"), "--no-plots"])
     assert result.exit_code == 0, result.output
     alone = json.loads((tmp_path / "alone" / "summary.json").read_text())["legs"][0]
     row = table[table["index"] == 7].iloc[0]

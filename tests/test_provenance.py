@@ -114,7 +114,8 @@ def test_a_sweep_folder_holds_its_base_mission_as_flown(tmp_path):
     record the versions. Planted bug it catches: the dispersion copied from another file."""
     dispersion = ROOT / "tests" / "data" / "sweep_pitched_away.dispersion.toml"
     mission = ROOT / "tests" / "data" / "sweep_short_station.toml"
-    run_sweep(SweepPlan(mission_path=mission, runs=2, seed=3, dispersion_path=dispersion), tmp_path / "sweep", jobs=1)
+    run_sweep(SweepPlan(mission_path=mission, runs=2, seed=3, dispersion_path=dispersion), tmp_path / "sweep", jobs=1,
+              plots=False)
     folder = tmp_path / "sweep"
     assert (folder / "dispersion.toml").read_bytes() == dispersion.read_bytes()
     flown = maresim.load_mission(folder / "mission.toml")

@@ -251,7 +251,8 @@ def test_a_sweep_into_a_runs_folder_and_a_run_into_a_sweeps_are_refused(flown, t
     run_folder = _copy(run, tmp_path / "run")
     maresim.run(mission, run_folder, plots=False)  # a run's folder as maresim writes it (its kind recorded)
     sweep_folder = tmp_path / "sweep"
-    made = runner.invoke(app, ["sweep", str(SWEEP_SHORT), "--runs", "2", "--jobs", "1", "--out", str(sweep_folder)])
+    made = runner.invoke(app, ["sweep", str(SWEEP_SHORT), "--runs", "2", "--jobs", "1", "--out", str(sweep_folder),
+                               "--no-plots"])
     assert made.exit_code == 0, made.output
 
     def snapshot(folder: Path) -> dict[str, bytes]:

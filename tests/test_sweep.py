@@ -44,7 +44,7 @@ def test_local_sweep_writes_one_row_per_run(local_sweep):
 
 
 def test_dask_local_cluster_gives_the_same_table(local_sweep, tmp_path):
-    run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), tmp_path, scheduler="local")
+    run_sweep(SweepPlan(mission_path=STATION, runs=20, seed=11), tmp_path, scheduler="local", plots=False)
     assert pq.read_table(tmp_path / "runs.parquet").equals(local_sweep[1])
 
 
@@ -95,7 +95,8 @@ def test_killed_sweep_resumes_to_the_same_table(local_sweep, tmp_path):
     assert len(parts) == 1
     first = pq.read_table(parts[0]).num_rows
     assert 1 <= first < runs
-    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=runs, seed=seed), killed, jobs=2, resume=True)
+    outcome = run_sweep(SweepPlan(mission_path=STATION, runs=runs, seed=seed), killed, jobs=2, resume=True,
+                        plots=False)
     assert outcome.computed == runs - first  # only the missing runs were flown
     assert pq.read_table(killed / "runs.parquet").equals(local_sweep[1])
 
@@ -112,7 +113,7 @@ def test_runs_made_to_fail_are_recorded_with_their_reasons(tmp_path):
     dispersion.write_text('[parameters]\n"thrusters.port.efficiency" = { distribution = "choice", '
                           'values = [1.0, 0.0], weights = [0.5, 0.5] }\n')
     outcome = run_sweep(SweepPlan(mission_path=mission, runs=12, seed=2, dispersion_path=dispersion),
-                        tmp_path / "out", jobs=2)
+                        tmp_path / "out", jobs=2, plots=False)
     table = pq.read_table(tmp_path / "out" / "runs.parquet").to_pylist()
     dead = [row for row in table if row["dispersed.thrusters.port.efficiency"] == 0.0]
     alive = [row for row in table if row["dispersed.thrusters.port.efficiency"] == 1.0]
@@ -285,7 +286,8 @@ def test_the_documentation_names_every_column_of_runs_parquet(tmp_path):
     dispersion = tmp_path / "two.toml"
     dispersion.write_text('[parameters]\n"current.speed" = { distribution = "uniform", low = 0.0, high = 0.2 }\n'
                           '"plant.thrusters[0].max_force" = { distribution = "uniform", low = 0.9, high = 1.1 }\n')
-    run_sweep(SweepPlan(mission_path=SHORT, runs=2, seed=1, dispersion_path=dispersion), tmp_path / "out", jobs=1)
+    run_sweep(SweepPlan(mission_path=SHORT, runs=2, seed=1, dispersion_path=dispersion), tmp_path / "out", jobs=1,
+              plots=False)
     columns = pq.read_table(tmp_path / "out" / "runs.parquet").column_names
     text = (Path(__file__).parents[1] / "docs" / "campaigns.md").read_text()
     results = text[text.index("## Results"):]

@@ -119,7 +119,7 @@ def test_resume_of_the_same_plan_from_a_copied_file_is_accepted(short_sweep, tmp
     mission = tmp_path / "moved.toml"
     mission.write_bytes(SHORT.read_bytes())
     result = _sweep(str(mission), "--runs", "6", "--seed", "3", "--disperse", str(dispersion), "--out", str(copy),
-                    "--resume", "--jobs", "1")
+                    "--resume", "--jobs", "1", "--no-plots")
     assert result.exit_code == 0, result.output
     assert "(0 flown now" in result.output
     assert pq.read_table(copy / RUNS_FILE).equals(table)
@@ -149,11 +149,11 @@ def test_a_merge_killed_before_removing_its_parts_resumes(short_sweep, tmp_path)
         if done == total:
             shutil.copytree(out / PARTS_FOLDER, kept)
 
-    run_sweep(plan, out, jobs=2, progress=keep_the_parts)
+    run_sweep(plan, out, jobs=2, progress=keep_the_parts, plots=False)
     assert not (out / PARTS_FOLDER).exists() and len(list(kept.glob("part-*.parquet"))) >= 2
     shutil.copytree(kept, out / PARTS_FOLDER)
     (out / "sweep.json").unlink()  # the merge was killed before the summary
-    outcome = run_sweep(plan, out, jobs=1, resume=True)
+    outcome = run_sweep(plan, out, jobs=1, resume=True, plots=False)
     assert outcome.computed == 0
     assert pq.read_table(out / RUNS_FILE).equals(table)
     assert not (out / PARTS_FOLDER).exists() and (out / "sweep.json").exists()
@@ -313,7 +313,8 @@ def test_a_sweep_never_starts_more_workers_than_runs(tmp_path):
         if done:
             seen.append(_children(os.getpid()) - before)
 
-    run_sweep(SweepPlan(mission_path=SHORT, runs=2, seed=1), tmp_path / "out", jobs=4, progress=count_workers)
+    run_sweep(SweepPlan(mission_path=SHORT, runs=2, seed=1), tmp_path / "out", jobs=4, progress=count_workers,
+              plots=False)
     assert seen and all(1 <= len(workers) <= 2 for workers in seen)
 
 
@@ -361,7 +362,7 @@ def test_sigterm_stops_the_workers_keeps_the_parts_and_exits_143(station_whole, 
     assert stderr == f"maresim: sweep stopped by SIGTERM; the runs written so far are kept in {out}: --resume flies the rest\n"
     kept = completed_indices(out)
     assert 1 <= len(kept) < 20 and not (out / RUNS_FILE).exists()
-    outcome = run_sweep(STATION_PLAN, out, jobs=2, resume=True)
+    outcome = run_sweep(STATION_PLAN, out, jobs=2, resume=True, plots=False)
     assert outcome.computed == 20 - len(kept)
     assert pq.read_table(out / RUNS_FILE).equals(station_whole)
 
@@ -381,7 +382,7 @@ def test_a_sigkilled_sweep_leaves_no_worker_holding_its_folder(station_whole, tm
         assert time.monotonic() < deadline, f"workers {sorted(pid for pid in workers if _alive(pid))} outlived the sweep"
         time.sleep(0.02)
     assert len(workers) == 2
-    run_sweep(STATION_PLAN, out, jobs=2, resume=True)
+    run_sweep(STATION_PLAN, out, jobs=2, resume=True, plots=False)
     assert pq.read_table(out / RUNS_FILE).equals(station_whole)
 
 

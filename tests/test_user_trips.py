@@ -83,6 +83,7 @@ def test_the_dispersed_columns_keep_the_dispersion_files_order(tmp_path):
     in_file = list(tomllib.loads(dispersion.read_text())["parameters"])
     assert in_file != sorted(in_file)
     short = Path(__file__).parent / "data" / "sweep_short_station.toml"
-    run_sweep(SweepPlan(mission_path=short, runs=2, seed=1, dispersion_path=dispersion), tmp_path / "out", jobs=1)
+    run_sweep(SweepPlan(mission_path=short, runs=2, seed=1, dispersion_path=dispersion), tmp_path / "out", jobs=1,
+              plots=False)
     columns = pq.read_table(tmp_path / "out" / "runs.parquet").column_names
     assert [name for name in columns if name.startswith("dispersed.")] == [f"dispersed.{path}" for path in in_file]
