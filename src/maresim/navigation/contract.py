@@ -75,8 +75,8 @@ TUNING_SIZE = TUNING.size
 #: The range gate's tuning by default (the mission's [estimator] keys range_gate, range_gate_floor and
 #: range_gate_slope take their defaults from here): 3 standard deviations (a good range is refused 27 times in
 #: 10,000), floored at 0.2 % of the range (a 3 m/s error of the assumed sound speed) and no more: a floor of 1 m
-#: let a reflected reply (3.3 m long) in while the filter converged, and the filter then locked onto the mirror
-#: image of two beacons, refusing the third for good (tests/test_lbl.py, 1 seed in 8).
+#: let a reflected reply (3.3 m long) in while the filter converged: over 16 seeds of tests/test_lbl.py's line,
+#: 7 ended above 1.2 times the clean error, one locked onto the mirror image of two beacons (400 m off).
 RANGE_TUNING_DEFAULTS = {"RANGE_GATE": 3.0, "RANGE_GATE_FLOOR": 0.0, "RANGE_GATE_SLOPE": 0.002}
 
 
@@ -87,9 +87,9 @@ class RangeMeasurement(Fields):
     - RANGE: the measured range, the assumed sound speed times (two-way travel time - turnaround) / 2;
     - BEACON: the beacon's position (x, y, z);
     - DEPTH, EMIT_DEPTH: the vehicle's depth, as measured, at the reply's reception and at the interrogation;
-    - DISPLACEMENT: the estimate's own horizontal displacement from the interrogation to the reception,
-      x_est(t_r) - x_est(t_e) (from the estimator's history), so that the range is predicted from the state at
-      the reception alone;
+    - DISPLACEMENT: the estimate's own horizontal displacement from the interrogation to the reception (the loop,
+      maresim.sim.ranging, gives its velocity over the ground, water velocity plus current, times the time
+      between them), so that the range is predicted from the state at the reception alone;
     - SIGMA: the range's standard deviation (m).
     """
 
