@@ -251,3 +251,17 @@ def test_the_range_filter_is_consistent_over_monte_carlo_runs():
     low, high = stats.chi2.ppf([0.025, 0.975], every.size) / every.size
     assert low <= every.mean() <= high, every.mean()
     assert 0.9 <= np.mean(inside) <= 0.99, np.mean(inside)
+
+
+def test_the_estimate_figure_counts_the_ranges_of_a_run_on_lbl(noisy):
+    """estimate.png of a run on LBL counts its ranges by status in its title (the ranges table's counts), not
+    "fixes: none". Planted: the range counts not passed to the figure (its title said "fixes: none")."""
+    from maresim.flight.mission_run import figure_inputs
+    from maresim.report.mission_figures import mission_figure
+
+    figure = mission_figure("estimate.png", **figure_inputs(noisy))
+    title = figure.axes[0].get_title()
+    counts = noisy.ranges.status.value_counts()
+    assert "fixes" not in title and "ranges: " in title
+    for status in ("accepted", "rejected", "lost"):
+        assert f"{int(counts[status]):,} {status}" in title, title

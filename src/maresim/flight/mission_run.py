@@ -34,6 +34,7 @@ from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
 from .run_folder import CSV_NAME, DISPERSED_KEY, FOLDER_KIND, LOG_NAME, LOG_RECORD_KEY, RANGES_NAME, SUMMARY_NAME
 from .simulation import Simulation
 from ..sensing.lbl import LblPositioning
+from ..sim.tables import RANGE_STATUSES
 
 logger = logging.getLogger(__name__)
 
@@ -80,7 +81,16 @@ def figure_inputs(result: MissionResult) -> dict:
             "title": f"{result.mission.mission.name}: {result.mission.vehicle.name}, {result.status}",
             "requirements": dict(result.mission.mission.requirements),
             "beacons": [beacon.position for beacon in positioning.beacons] if ranged else None,
-            "beacon_names": tuple(beacon.name for beacon in positioning.beacons) if ranged else ()}
+            "beacon_names": tuple(beacon.name for beacon in positioning.beacons) if ranged else (),
+            "range_counts": _range_counts(result.ranges)}
+
+
+def _range_counts(ranges) -> dict[str, int] | None:
+    """{status: count} of a run's LBL ranges, in RANGE_STATUSES' order; None without them."""
+    if ranges is None:
+        return None
+    counts = ranges["status"].value_counts()
+    return {status: int(counts.get(status, 0)) for status in RANGE_STATUSES}
 
 
 def figure_pngs(result: MissionResult) -> dict[str, bytes]:

@@ -523,10 +523,12 @@ def path_error_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str,
 SIGMA_BAND = 2.0
 
 
-def estimate_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Figure:
+def estimate_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str,
+                    range_counts: Mapping[str, int] | None = None) -> Figure:
     """The estimate's true error x_est - x (north) and y_est - y (east) (m) against the filter's own
     +-SIGMA_BAND sigma band (sigma_x, sigma_y, shaded): an error that leaves the band often means the
-    filter is overconfident."""
+    filter is overconfident. Its title counts the fixes by status, or for a run on LBL the ranges
+    (``range_counts``: {status: count} of the run's ranges table)."""
     views = _views(log, legs)
     log = views.series
     figure, axes = _new_figure(2, 7.5, title)
@@ -541,9 +543,10 @@ def estimate_figure(log: Drawable, legs: Sequence[LegInfo], *, title: str) -> Fi
         axis.axhline(0.0, color="0.3", linewidth=0.8)
         _mark_legs(axis, legs, names=number == 0)
         _finish_time_axis(axis, f"{name} error (m)")
-    fixes = ", ".join(f"{count} {status}" for status, count in views.fix_counts.items()) or "none"
+    measured, counts = ("fixes", views.fix_counts) if range_counts is None else ("ranges", range_counts)
+    listed = ", ".join(f"{count:,} {status}" for status, count in counts.items() if count) or "none"
     axes[0].set_title(f"error of the position estimate (true state) against its {SIGMA_BAND:g} sigma band; "
-                      f"fixes: {fixes}", fontsize=10)
+                      f"{measured}: {listed}", fontsize=10)
     _place(figure, figure.axes)
     return figure
 
@@ -590,9 +593,13 @@ def figure_names_for(estimated: bool, ranged: bool = False) -> tuple[str, ...]:
 
 def mission_figure(name: str, log: Drawable, legs: Sequence[LegInfo], *, current: tuple[float, float, float],
                    max_force: np.ndarray, title: str, requirements: Mapping[str, float] | None = None,
-                   beacons: Sequence[Sequence[float]] | None = None, beacon_names: Sequence[str] = ()) -> Figure:
+                   beacons: Sequence[Sequence[float]] | None = None, beacon_names: Sequence[str] = (),
+                   range_counts: Mapping[str, int] | None = None) -> Figure:
     """The figure ``name`` of ``FIGURE_NAMES`` (arguments as for :func:`write_mission_figures`; ``beacons``
-    (x, y, z) and ``beacon_names`` those of an LBL [positioning], for GEOMETRY_FIGURE)."""
+    (x, y, z) and ``beacon_names`` those of an LBL [positioning], for GEOMETRY_FIGURE, and ``range_counts`` its
+    ranges by status, which estimate.png counts instead of fixes)."""
+    if name == "estimate.png" and range_counts is not None:
+        return estimate_figure(log, legs, title=title, range_counts=range_counts)
     if name == GEOMETRY_FIGURE:
         from .geometry_figure import geometry_figure
 
