@@ -265,3 +265,19 @@ def test_the_estimate_figure_counts_the_ranges_of_a_run_on_lbl(noisy):
     assert "fixes" not in title and "ranges: " in title
     for status in ("accepted", "rejected", "lost"):
         assert f"{int(counts[status]):,} {status}" in title, title
+
+
+def test_a_reopened_run_has_its_ranges(noisy, tmp_path):
+    """maresim.open_run of a run on LBL gives its ranges (read from ranges.csv) equal to the flown ones, to the
+    bit, and its estimate figure counts them. Planted: open_run leaving the ranges out (None; the figure said
+    "fixes: none"); ranges.csv written with rounded floats."""
+    import pandas as pd
+
+    from maresim import open_run
+    from maresim.flight.mission_run import write_outputs
+
+    write_outputs(noisy, tmp_path / "run", plots=False)
+    reopened = open_run(tmp_path / "run")
+    pd.testing.assert_frame_equal(reopened.ranges, noisy.ranges, check_exact=True)
+    title = reopened.plot("estimate").axes[0].get_title()
+    assert f"{int((noisy.ranges.status == 'accepted').sum()):,} accepted" in title, title

@@ -87,6 +87,13 @@ def run(mission: MissionInput, out: str | os.PathLike[str] | OutputFolder, *, ve
     return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
 
 
+def _saved_ranges(path: Path) -> pd.DataFrame | None:
+    """A run folder's ranges.csv as the ranges table (None for a run without LBL, which writes none)."""
+    import pandas as pd
+
+    return pd.read_csv(path) if path.exists() else None
+
+
 def open_run(folder: str | os.PathLike[str]) -> FlightResult:
     """The run written into ``folder`` (by ``maresim run``, :func:`run` or :meth:`FlightResult.save`) as a
     FlightResult: its summary and status from ``summary.json``, its mission as flown from ``mission.toml``
@@ -120,7 +127,7 @@ def open_run(folder: str | os.PathLike[str]) -> FlightResult:
             loaded, StoredLog(log_path, run=saved[mission_run.LOG_RECORD_KEY]["run"],
                               record=saved[mission_run.LOG_RECORD_KEY]), legs, saved["status"], saved.get("message"), tuple(saved["current"]),
             max_force(pack_vehicle(loaded.plant_vehicle)), None, _SavedFigures(saved["legs"]), float(saved["duration"]),
-            saved["supervisor"])
+            saved["supervisor"], _saved_ranges(root / mission_run.RANGES_NAME))
     except (KeyError, IndexError, TypeError, ValueError) as exc:
         raise InputError([f"{summary_path.name}: not the summary of a run of its mission.toml ({exc!r})"],
                          source=str(root)) from None
@@ -245,6 +252,12 @@ class FlightResult:
     def legs(self) -> list[LegInfo]:
         """The legs flown, in order, with their times and whether their end condition was met."""
         return self.run.legs
+
+    @property
+    def ranges(self) -> pd.DataFrame | None:
+        """The LBL ranges, one row per interrogation (the columns of ranges.csv: docs/missions.md, "The ranges");
+        None for a run without LBL. A reopened run's are read from its ranges.csv."""
+        return self.run.ranges
 
     @functools.cached_property
     def log(self) -> pd.DataFrame:
