@@ -281,3 +281,18 @@ def test_a_reopened_run_has_its_ranges(noisy, tmp_path):
     pd.testing.assert_frame_equal(reopened.ranges, noisy.ranges, check_exact=True)
     title = reopened.plot("estimate").axes[0].get_title()
     assert f"{int((noisy.ranges.status == 'accepted').sum()):,} accepted" in title, title
+
+
+def test_the_assumed_speed_of_a_profile_times_its_depths_right():
+    """Without assumed_sound_speed, the vehicle converts with the profile's own mean in travel time: depth span
+    over the integral of 1/c(z) (scipy's quadrature of the linear profile), 1,495.0 m/s here, not the mean of its
+    points (1,498.3). Planted: the points' plain mean (the docstring once said weighted and the code was not)."""
+    from scipy import integrate
+
+    from maresim.sensing.lbl import LblPositioning
+
+    profile = [[0.0, 1510.0], [50.0, 1495.0], [200.0, 1490.0]]
+    positioning = LblPositioning(beacons=({"name": "A", "position": [0.0, 0.0, 30.0]},), sound_speed=profile)
+    speed = lambda z: np.interp(z, [p[0] for p in profile], [p[1] for p in profile])  # noqa: E731
+    travel, _ = integrate.quad(lambda z: 1.0 / speed(z), 0.0, 200.0, points=[50.0])
+    assert positioning.assumed_speed == pytest.approx(200.0 / travel, rel=1e-12)

@@ -21,7 +21,7 @@ from ..validation import Positive, Text, Vector2, Vector3
 from ..validation import record as _record
 from .contract import RANGE, NonNegative, Probability, SensorKind, Setup
 from .positioning import outages
-from .sound_speed import sound_profile
+from .sound_speed import mean_slowness, sound_profile
 
 #: The ping schedules: beacon j of a cycle of B is interrogated j * ping_period / B after the cycle's start
 #: ("sequential"), or every beacon at the cycle's start ("simultaneous": each replies on its own channel).
@@ -78,12 +78,13 @@ class LblPositioning:
 
     @property
     def assumed_speed(self) -> float:
-        """The speed the vehicle converts travel times with: ``assumed_sound_speed``, or the water's (the mean of
-        a profile's speeds weighted by depth when the water has a profile)."""
+        """The speed the vehicle converts travel times with: ``assumed_sound_speed``, or the water's; for a profile,
+        its mean over the profile's depths in travel time (1 / the mean slowness from its first depth to its last:
+        maresim.sensing.sound_speed.mean_slowness), the one speed that times a vertical path through it right."""
         if self.assumed_sound_speed is not None:
             return float(self.assumed_sound_speed)
         profile = sound_profile(self.sound_speed)
-        return float(profile[0, 1]) if profile.shape[0] == 1 else float(np.mean(profile[:, 1]))
+        return 1.0 / float(mean_slowness(profile, profile[0, 0], profile[-1, 0]))
 
 
 def emission_times(positioning: LblPositioning, duration: float) -> tuple[np.ndarray, np.ndarray]:

@@ -72,19 +72,20 @@ def _interrogate(ping, sample, beacon, t, state, nav, settings, sound_profile):
 
 
 @inline_kernel
-def _rejected_in_a_row(pings, k, beacon_count):
-    """How many of the latest ranges of ping ``k``'s beacon were rejected in a row, ``k``'s own included (its
-    earlier interrogations are every ``beacon_count`` rows back; a lost reply neither breaks nor extends the row)."""
+def _rejected_in_a_row(pings, k, beacon_count, enough):
+    """Whether the latest ranges of ping ``k``'s beacon, ``k``'s own included, were rejected more than ``enough``
+    times in a row (its earlier interrogations are every ``beacon_count`` rows back; a lost reply neither breaks
+    nor extends the row). It looks back no further than that, whatever the run's length."""
     count = 0
     row = k
-    while row >= 0:
+    while row >= 0 and count <= enough:
         status = pings[row, Ping.STATUS]
         if status == FIX_REJECTED:
             count += 1
         elif status != FIX_LOST and status != FIX_BEYOND_RANGE:
             break
         row -= beacon_count
-    return count
+    return count > enough
 
 
 @kernel
@@ -107,7 +108,7 @@ def _offer(pings, k, beacon, beacon_count, t, nav, settings, estimator, filter_s
     measurement[RangeMeasurement.SIGMA] = settings[Settings.RANGE_SIGMA]
     status, innovation, predicted = estimator_correct_range(estimator, filter_state, covariance, measurement, tuning)
     ping[Ping.STATUS] = status
-    if status == FIX_REJECTED and _rejected_in_a_row(pings, k, beacon_count) > tuning[Tuning.MAX_REJECTIONS]:
+    if status == FIX_REJECTED and _rejected_in_a_row(pings, k, beacon_count, tuning[Tuning.MAX_REJECTIONS]):
         estimator_reopen(estimator, filter_state, covariance, tuning)
         status, innovation, predicted = estimator_correct_range(estimator, filter_state, covariance, measurement,
                                                                 tuning)

@@ -117,14 +117,13 @@ HISTORY_WIDTH = HISTORY.size
 class Ping(Fields):
     """Columns of a row of the run's table of LBL interrogations (one row per interrogation, in the order of the
     samples of the ranging sensor; written by maresim.sim.ranging, read back as the run's ranges): where the
-    vehicle was (true) and where it thought it was at the interrogation, what it measured there, when the
+    vehicle was (true) at the interrogation, what it measured there, when the
     beacon's reply left and reached it, the range it measured, what the estimator made of it."""
 
     STATUS = 1  # a code of maresim.sensing.draws.FIX_STATUS_NAMES ("none" while the reply travels)
     BEACON = 1  # the beacon's index in [positioning] beacons
     EMIT_TIME = 1  # s
     EMIT_TRUE = 3  # the vehicle's true x, y, z at the interrogation (m)
-    EMIT_ESTIMATE = 2  # the estimate's x, y then
     EMIT_DEPTH = 1  # the depth it measured then (m)
     REPLY_LEAVES = 1  # when the reply left the beacon (s; later by a reflected path's extra length)
     RECEIVE_TIME = 1  # when it reached the vehicle (s; NaN for none)
