@@ -199,7 +199,7 @@ def test_the_gate_keeps_reflected_replies_out(seed):
     ({"assumed_sound_speed": 2000.0}, ["positioning.assumed_sound_speed", "2000", "1,800"]),
     ({"multipath": {"probability": 0.1, "extra_path": [30.0, 2.0]}}, ["positioning.multipath.extra_path", "min <= max"]),
     ({"beacons": []}, ["positioning.beacons = []", "at least 1 entry"]),
-    ({"kind": "usbl"}, ["positioning.kind = 'usbl'", "'fix', 'lbl'"]),
+    ({"kind": "sonar"}, ["positioning.kind = 'sonar'", "'fix', 'lbl', 'usbl'"]),
     ({"ping_period": 0.02}, ["positioning.ping_period", "0.02", "0.03"]),
     ({"schedule": "round_robin"}, ["positioning.schedule", "round_robin"]),
 ])

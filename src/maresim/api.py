@@ -87,8 +87,9 @@ def run(mission: MissionInput, out: str | os.PathLike[str] | OutputFolder, *, ve
     return _flight(lambda: mission_run.fly_to_folder(loaded, target, csv=csv, plots=plots)[0])
 
 
-def _saved_ranges(path: Path) -> pd.DataFrame | None:
-    """A run folder's ranges.csv as the ranges table (None for a run without LBL, which writes none)."""
+def _saved_table(path: Path) -> pd.DataFrame | None:
+    """A run folder's ranges.csv or usbl_fixes.csv as its table (None for a run without LBL or USBL, which writes
+    none)."""
     import pandas as pd
 
     return pd.read_csv(path) if path.exists() else None
@@ -127,7 +128,8 @@ def open_run(folder: str | os.PathLike[str]) -> FlightResult:
             loaded, StoredLog(log_path, run=saved[mission_run.LOG_RECORD_KEY]["run"],
                               record=saved[mission_run.LOG_RECORD_KEY]), legs, saved["status"], saved.get("message"), tuple(saved["current"]),
             max_force(pack_vehicle(loaded.plant_vehicle)), None, _SavedFigures(saved["legs"]), float(saved["duration"]),
-            saved["supervisor"], _saved_ranges(root / mission_run.RANGES_NAME))
+            saved["supervisor"], _saved_table(root / mission_run.RANGES_NAME),
+            _saved_table(root / mission_run.USBL_FIXES_NAME))
     except (KeyError, IndexError, TypeError, ValueError) as exc:
         raise InputError([f"{summary_path.name}: not the summary of a run of its mission.toml ({exc!r})"],
                          source=str(root)) from None
@@ -258,6 +260,12 @@ class FlightResult:
         """The LBL ranges, one row per interrogation (the columns of ranges.csv: docs/missions.md, "The ranges");
         None for a run without LBL. A reopened run's are read from its ranges.csv."""
         return self.run.ranges
+
+    @property
+    def usbl_fixes(self) -> pd.DataFrame | None:
+        """The USBL fixes, one row per interrogation (the columns of usbl_fixes.csv: docs/missions.md, "The USBL
+        fixes"); None for a run without USBL. A reopened run's are read from its usbl_fixes.csv."""
+        return self.run.usbl_fixes
 
     @functools.cached_property
     def log(self) -> pd.DataFrame:

@@ -3,6 +3,8 @@ current, the thruster faults), packed by :class:`maresim.flight.simulation.Simul
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..mission.loading import LoadedMission
@@ -12,8 +14,9 @@ from ..model.vehicle import THRUSTER_NAMES
 from ..navigation.contract import TUNING
 from ..navigation.registry import ESTIMATOR_CODES
 from ..sensing.draws import SensorDraws, sensor_streams
-from ..sensing.lbl import LblPositioning
-from ..sensing.registry import RANGE_SENSOR
+from ..sensing.acoustic import AcousticPositioning
+from ..sensing.registry import RANGE_SENSOR, USBL_SENSOR
+from ..sensing.usbl import UsblPositioning, transceiver_row
 from ..sensing.table import SensorRow
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
@@ -53,16 +56,27 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
         SAFE_DURATION=SAFE_ACTION_DURATION, INITIAL_ERROR_X=draws.initial_error[0],
         INITIAL_ERROR_Y=draws.initial_error[1],
         LOG_MEASURED=float(logs_measured(mission.sensors)),
-        PINGS=draws.sensors[RANGE_SENSOR, SensorRow.COUNT], **_lbl_settings(positioning),
+        PINGS=draws.sensors[RANGE_SENSOR, SensorRow.COUNT], USBL_PINGS=draws.sensors[USBL_SENSOR, SensorRow.COUNT],
+        **_acoustic_settings(positioning), **_usbl_settings(positioning),
     )
 
 
-def _lbl_settings(positioning) -> dict[str, float]:
-    """What the ranging block reads of an LBL [positioning] (zeros without: it reads nothing then)."""
-    if not isinstance(positioning, LblPositioning):
+def _acoustic_settings(positioning) -> dict[str, float]:
+    """What the ranging and USBL blocks read of an acoustic [positioning] (zeros without: they read nothing)."""
+    if not isinstance(positioning, AcousticPositioning):
         return {"MAX_RANGE": 0.0, "ASSUMED_SOUND_SPEED": 0.0, "RANGE_SIGMA": 0.0}
     return {"MAX_RANGE": positioning.max_range, "ASSUMED_SOUND_SPEED": positioning.assumed_speed,
             "RANGE_SIGMA": max(positioning.range_sigma, 1e-6)}
+
+
+def _usbl_settings(positioning) -> dict[str, float]:
+    """What the USBL block reads of a USBL [positioning] besides (zeros without)."""
+    usbl = isinstance(positioning, UsblPositioning)
+    return {"TRANSCEIVER": transceiver_row(positioning),
+            "TURNAROUND": positioning.turnaround if usbl else 0.0,
+            "BEARING_SIGMA": math.radians(positioning.bearing_sigma_deg) if usbl else 0.0,
+            "ELEVATION_SIGMA": math.radians(positioning.elevation_sigma_deg) if usbl else 0.0,
+            "FIX_DELAY": positioning.delay if usbl else 0.0}
 
 
 def current_profile(mission, duration: float) -> CurrentProfile:

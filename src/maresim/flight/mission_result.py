@@ -76,6 +76,7 @@ class MissionResult:
     duration: float
     supervisor: str
     ranges: Any = None  # the LBL ranges (maresim.flight.ranges.ranges_frame), None without LBL
+    usbl_fixes: Any = None  # the USBL fixes (maresim.flight.usbl_fixes.usbl_fixes_frame), None without USBL
 
 
 def _leg_info(index: int, leg: Leg, times: np.ndarray) -> LegInfo:
@@ -149,11 +150,11 @@ def result_of(simulation, *, log: TickLog | None = None, figure_log: TickLog | N
     duration = (rows - 1) * simulation.control_period if rows else 0.0
     supervisor = SUPERVISOR_NAMES[verdict] if rows else SUPERVISOR_NAMES[0]
 
-    ranges = simulation.ranges
+    ranges, usbl_fixes = simulation.ranges, simulation.usbl_fixes
 
     def result(status_name: str, message: str | None = None) -> MissionResult:
         return MissionResult(loaded, log, flown, status_name, message, current_velocity, simulation.max_force,
-                             figure_log, leg_figures, duration, supervisor, ranges)
+                             figure_log, leg_figures, duration, supervisor, ranges, usbl_fixes)
 
     if status == C.RUN_GOING:
         return result(RUNNING_STATUS)

@@ -31,7 +31,9 @@ from .mission_result import (  # noqa: F401  (RUNNING_STATUS and flown_legs offe
     planned_legs, result_of,
 )
 from .provenance import PARQUET_KEY, PROVENANCE_FILES, flown_files, provenance
-from .run_folder import CSV_NAME, DISPERSED_KEY, FOLDER_KIND, LOG_NAME, LOG_RECORD_KEY, RANGES_NAME, SUMMARY_NAME
+from .run_folder import (
+    CSV_NAME, DISPERSED_KEY, FOLDER_KIND, LOG_NAME, LOG_RECORD_KEY, RANGES_NAME, SUMMARY_NAME, USBL_FIXES_NAME,
+)
 from .simulation import Simulation
 from ..sensing.lbl import LblPositioning
 from ..sim.tables import RANGE_STATUSES
@@ -197,7 +199,7 @@ def clear_run(folder: OutputFolder) -> None:
 
     folder.remove((SUMMARY_NAME,))
     folder.discard(LOG_NAME)
-    folder.remove((CSV_NAME, RANGES_NAME, MCAP_NAME, *ALL_FIGURE_NAMES, *PROVENANCE_FILES))
+    folder.remove((CSV_NAME, RANGES_NAME, USBL_FIXES_NAME, MCAP_NAME, *ALL_FIGURE_NAMES, *PROVENANCE_FILES))
 
 
 def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
@@ -214,12 +216,12 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
     with using(out_dir) as folder:
         folder.claim(FOLDER_KIND)
         taken = [name for name in (SUMMARY_NAME, *([CSV_NAME] if csv else ()), *(ALL_FIGURE_NAMES if plots else ()),
-                                   *PROVENANCE_FILES, RANGES_NAME) if folder.file(name).is_dir()]
+                                   *PROVENANCE_FILES, RANGES_NAME, USBL_FIXES_NAME) if folder.file(name).is_dir()]
         if taken:  # refused before anything is removed or flown: the run's end would fail on it, losing summary.json
             raise InputError([f"{', '.join(taken)}: a folder where this run writes a file; move it away or "
                               f"choose another output folder"], source=os.fspath(folder.path))
         _refuse_overwriting_inputs(folder, loaded, (SUMMARY_NAME, CSV_NAME, MCAP_NAME, *ALL_FIGURE_NAMES,
-                                                     *PROVENANCE_FILES, RANGES_NAME))
+                                                     *PROVENANCE_FILES, RANGES_NAME, USBL_FIXES_NAME))
         clear_run(folder)
         written = [folder.write_bytes(name, content) for name, content in files.items()]
         log_folder = folder.subfolder(LOG_NAME)
@@ -235,6 +237,8 @@ def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log
                 written.append(folder.file(CSV_NAME))
             if result.ranges is not None:
                 written.append(folder.write_text(RANGES_NAME, result.ranges.to_csv(index=False)))
+            if result.usbl_fixes is not None:
+                written.append(folder.write_text(USBL_FIXES_NAME, result.usbl_fixes.to_csv(index=False)))
             if plots and result.status != "failed":
                 pngs = render(result)
                 written.extend(folder.write_bytes(name, png) for name, png in pngs.items())

@@ -9,6 +9,8 @@ from __future__ import annotations
 LOG_NAME, CSV_NAME, SUMMARY_NAME = "log.parquet", "log.csv", "summary.json"
 #: The LBL ranges of a run that has them (maresim.flight.ranges), one row per interrogation.
 RANGES_NAME = "ranges.csv"
+#: The USBL fixes of a run that has them (maresim.flight.usbl_fixes), one row per interrogation.
+USBL_FIXES_NAME = "usbl_fixes.csv"
 #: summary.json's record of the log (its run's id, rows and parts: maresim.flight.log_parts), and of the
 #: values a sweep's dispersion drew for the run (maresim run --sweep-run).
 LOG_RECORD_KEY, DISPERSED_KEY = "log", "dispersed"

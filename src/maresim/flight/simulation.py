@@ -34,8 +34,11 @@ from ..model.packed import max_force, pack_vehicle
 from ..model.plant import initial_state
 from ..model.state import State
 from ..sensing.draws import draw_sensors
-from ..sensing.lbl import LblPositioning, beacon_table, water_profile
+from ..sensing.acoustic import water_profile
+from ..sensing.lbl import LblPositioning, beacon_table
+from ..sensing.usbl import UsblPositioning
 from .ranges import ranges_frame
+from .usbl_fixes import usbl_fixes_frame
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
@@ -211,10 +214,10 @@ class Simulation:
         ticks = int(math.floor(mission.max_time / self.control_period + 1e-9)) + 1
         draws = draw_sensors(mission, mission.max_time, self.control_period)
         settings_vector = loop_settings(loaded, self.plant_settings, draws)
-        # the state, the history, the legs' times, the LBL interrogations and the log are views of the run vector
-        # the log buffer holds every tick, or log_rows of them for a run flown in chunks (chunks())
+        # the state, the history, the legs' times, the LBL and USBL interrogations and the log are views of the run
+        # vector; the log buffer holds every tick, or log_rows of them for a run flown in chunks (chunks())
         buffer_rows = ticks if log_rows is None else max(1, min(int(log_rows), ticks))
-        self._run, self._state, history, self._leg_times, self._pings, self._log = C.new_run(
+        self._run, self._state, history, self._leg_times, self._pings, self._usbl_pings, self._log = C.new_run(
             settings_vector, len(mission.legs), buffer_rows)
         #: The log's columns: LOG_COLUMNS, and the measured ones when [sensors] adds noise (sim.tables.log_columns)
         self.log_columns = log_columns(mission.sensors)
@@ -391,6 +394,16 @@ class Simulation:
         if not isinstance(positioning, LblPositioning):
             return None
         return ranges_frame(self._pings, int(self._run[C.Run.NEXT_PING]), positioning)
+
+    @property
+    def usbl_fixes(self):
+        """The USBL fixes so far, a row per interrogation made (maresim.flight.usbl_fixes.usbl_fixes_frame: a
+        pandas DataFrame); None for a mission without USBL."""
+        positioning = self.loaded.mission.positioning
+        if not isinstance(positioning, UsblPositioning):
+            return None
+        return usbl_fixes_frame(self._usbl_pings, int(self._run[C.Run.NEXT_INTERROGATION]), positioning,
+                                self.control_period)
 
     # the run as flown so far, for result_of
     def _flown(self) -> tuple[np.ndarray, int, int, float, int]:

@@ -38,10 +38,12 @@ from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle,
 from ..navigation.contract import MEASUREMENT_KINDS
 from ..navigation.registry import TAKES
 from ..sensing import draws
+from ..sensing.acoustic import AcousticPositioning
 from ..sensing.lbl import LblPositioning, emission_times
+from ..sensing.usbl import UsblPositioning, interrogation_times
 from ..sensing.registry import READINGS
 from ..sensing.table import SAMPLE_WIDTH
-from ..sim.tables import PING_WIDTH
+from ..sim.tables import PING_WIDTH, USBL_PING_WIDTH
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
 from ..validation import (  # noqa: F401  (the mission's, declared with the limits; the modes check some)
     COORDINATE, HEADING, LINE_LENGTH, TURN_RATE,
@@ -220,6 +222,10 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
         pings = emission_times(positioning, max_time)[0].size
         parts.append(("positioning.ping_period", positioning.ping_period, f"{pings:,.0f} interrogations",
                       pings * (SAMPLE_WIDTH + PING_WIDTH) * 8.0))
+    elif isinstance(positioning, UsblPositioning):
+        pings = interrogation_times(positioning, max_time).size
+        parts.append(("positioning.ping_period", positioning.ping_period, f"{pings:,.0f} interrogations",
+                      pings * (SAMPLE_WIDTH + USBL_PING_WIDTH) * 8.0))
     elif positioning is not None:
         fixes = math.floor(max_time * min(positioning.rate_hz, 1.0 / control_period))
         parts.append(("positioning.rate_hz", positioning.rate_hz, f"{fixes:,.0f} fixes", fixes * SAMPLE_WIDTH * 8.0))
@@ -723,6 +729,8 @@ MISSION_DISTANCE = Range(-DISTANCE_LIMIT, DISTANCE_LIMIT, "m", "within the 100 k
 BEACON_DEPTH = Range(-100.0, DEPTH_LIMIT, "m", "from a mast 100 m above the surface to the deepest ocean")
 RANGE_LIMIT = Range(0.0, DISTANCE_LIMIT, "m", "within the 100 km of a mission", low_open=True)
 SOUND_SPEED = Range(1300.0, 1800.0, "m/s", "the speed of sound in fresh and sea water, cold to hot")
+TRANSCEIVER_SPEED = Range(0.0, 10.0, "m/s", "a survey ship tows or tracks at a few knots; 10 m/s is 19 knots")
+ANGLE_SIGMA = Range(0.0, 30.0, "deg", "a USBL head off by more than 30 deg gives no fix")
 SENSOR_ERRORS = (  # (key, plausible range) of each sensor's noise and bias
     ("sensors.depth.sigma", Range(0.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
     ("sensors.depth.bias", Range(-100.0, 100.0, "m", "a depth gauge off by more than 100 m is broken")),
@@ -829,6 +837,17 @@ def _lbl_problems(positioning: LblPositioning, gains: Gains | None) -> list[str 
         if beacon.turnaround >= positioning.ping_period:
             problems.append(f"{key}.turnaround = {beacon.turnaround!r}: must be < positioning.ping_period = "
                             f"{positioning.ping_period!r} s (a beacon replies within its ping cycle)")
+    interrogations = len(positioning.beacons) if positioning.schedule == "sequential" else 1
+    if gains is not None and positioning.ping_period / interrogations < gains.loop.control_period:
+        problems.append(f"positioning.ping_period = {positioning.ping_period!r}: must be at least "
+                        f"{interrogations * gains.loop.control_period:g} s (a control period of "
+                        f"{gains.loop.control_period:g} s per interrogation, {interrogations} a cycle)")
+    return problems + _acoustic_problems(positioning)
+
+
+def _acoustic_problems(positioning: AcousticPositioning) -> list[str | None]:
+    """What LBL and USBL share: the range's error, the largest range, the reflected paths, the sound speeds."""
+    problems: list[str | None] = []
     problems.append(FIX_SIGMA.problem("positioning.range_sigma", positioning.range_sigma))
     problems.append(RANGE_LIMIT.problem("positioning.max_range", positioning.max_range))
     low, high = positioning.multipath.extra_path
@@ -837,11 +856,6 @@ def _lbl_problems(positioning: LblPositioning, gains: Gains | None) -> list[str 
                         f"0 < min <= max (m)")
     else:
         problems.append(OUTLIER_SIZE.problem("positioning.multipath.extra_path[1]", high))
-    interrogations = len(positioning.beacons) if positioning.schedule == "sequential" else 1
-    if gains is not None and positioning.ping_period / interrogations < gains.loop.control_period:
-        problems.append(f"positioning.ping_period = {positioning.ping_period!r}: must be at least "
-                        f"{interrogations * gains.loop.control_period:g} s (a control period of "
-                        f"{gains.loop.control_period:g} s per interrogation, {interrogations} a cycle)")
     speeds = np.atleast_2d(np.asarray(positioning.sound_speed, dtype=float))[:, -1]
     for index, speed in enumerate(speeds):
         key = "positioning.sound_speed" + (f"[{index}][1]" if np.ndim(positioning.sound_speed) else "")
@@ -849,6 +863,40 @@ def _lbl_problems(positioning: LblPositioning, gains: Gains | None) -> list[str 
     if positioning.assumed_sound_speed is not None:
         problems.append(SOUND_SPEED.problem("positioning.assumed_sound_speed", positioning.assumed_sound_speed))
     return problems
+
+
+def _usbl_problems(positioning: UsblPositioning, max_time: float, gains: Gains | None) -> list[str | None]:
+    """The transceiver (within the mission's distances, from a mast to the deepest ocean, slower than a ship),
+    the angles' errors, the ping period (at least a control period, longer than a round trip at the largest range:
+    a transceiver waits for the reply before it interrogates again), the turnaround and the delay."""
+    problems: list[str | None] = []
+    x, y, z = positioning.transceiver.position
+    problems.append(MISSION_DISTANCE.problem("positioning.transceiver.position[0]", x))
+    problems.append(MISSION_DISTANCE.problem("positioning.transceiver.position[1]", y))
+    problems.append(BEACON_DEPTH.problem("positioning.transceiver.position[2]", z))
+    speed = math.hypot(*positioning.transceiver.velocity)
+    if speed not in TRANSCEIVER_SPEED:
+        problems.append(f"positioning.transceiver.velocity = {list(positioning.transceiver.velocity)}: its speed "
+                        f"{speed:.6g} m/s must be in {TRANSCEIVER_SPEED} ({TRANSCEIVER_SPEED.why})")
+    problems.append(ANGLE_SIGMA.problem("positioning.bearing_sigma_deg", positioning.bearing_sigma_deg))
+    problems.append(ANGLE_SIGMA.problem("positioning.elevation_sigma_deg", positioning.elevation_sigma_deg))
+    round_trip = 2.0 * positioning.max_range / _slowest_sound(positioning) + positioning.turnaround
+    if positioning.ping_period <= round_trip:
+        problems.append(f"positioning.ping_period = {positioning.ping_period!r}: must be longer than the round trip "
+                        f"to positioning.max_range = {positioning.max_range!r} m and back, {round_trip:.4g} s "
+                        f"(with the turnaround; a transceiver listens for one reply at a time)")
+    elif gains is not None and positioning.ping_period < gains.loop.control_period:
+        problems.append(f"positioning.ping_period = {positioning.ping_period!r}: must be at least a control period "
+                        f"of {gains.loop.control_period:g} s")
+    if positioning.delay >= max_time:
+        problems.append(f"positioning.delay = {positioning.delay!r}: must be < max_time = {max_time!r} s (no fix "
+                        f"would arrive before the end)")
+    return problems + _acoustic_problems(positioning)
+
+
+def _slowest_sound(positioning: AcousticPositioning) -> float:
+    """The slowest speed of sound in the water of ``positioning`` (m/s)."""
+    return float(np.min(np.atleast_2d(np.asarray(positioning.sound_speed, dtype=float))[:, -1]))
 
 
 def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | None) -> list[str | None]:
@@ -886,6 +934,8 @@ def _environment_problems(mission: Mission, vehicle: Vehicle | None, gains: Gain
                             f"{', '.join(name for name, kinds in TAKES.items() if measurements in kinds)})")
         if isinstance(positioning, LblPositioning):
             problems.extend(_lbl_problems(positioning, gains))
+        elif isinstance(positioning, UsblPositioning):
+            problems.extend(_usbl_problems(positioning, max_time, gains))
         else:
             problems.extend(_fix_problems(positioning, max_time, gains))
     problems.append(_sample_rate_problem("sensors.velocity.rate_hz", mission.sensors.velocity.rate_hz, gains))

@@ -25,6 +25,7 @@ from ..sensing.records import (  # noqa: F401  (records of the mission file, own
     VelocitySensor,
 )
 from ..sensing.lbl import LblPositioning
+from ..sensing.usbl import UsblPositioning
 from ..validation import Flag, Positive, Real, Text, Vector2, Vector3
 from ..validation import not_blank as _not_blank
 from ..validation import record as _record
@@ -244,9 +245,10 @@ def _positioning_kind(value: Any) -> str:
     return value.get("kind", "fix") if isinstance(value, dict) else getattr(value, "kind", "fix")
 
 
-#: ``[positioning]``: position fixes (the paper's, the default kind) or LBL ranges (maresim.sensing.lbl).
-AnyPositioning = Annotated[Union[Annotated[Positioning, Tag("fix")], Annotated[LblPositioning, Tag("lbl")]],
-                           Discriminator(_positioning_kind)]
+#: ``[positioning]``: position fixes (the paper's, the default kind), LBL ranges (maresim.sensing.lbl) or USBL
+#: fixes (maresim.sensing.usbl).
+AnyPositioning = Annotated[Union[Annotated[Positioning, Tag("fix")], Annotated[LblPositioning, Tag("lbl")],
+                                 Annotated[UsblPositioning, Tag("usbl")]], Discriminator(_positioning_kind)]
 
 
 @_record

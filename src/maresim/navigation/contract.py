@@ -14,14 +14,15 @@ matrix, ``tuning`` the TUNING vector, positions in metres north and east, veloci
 - ``initialise(state, covariance, x, y, tuning)``: at the start, at the position (x, y).
 - ``predict(state, covariance, water_north, water_east, dt, tuning)``: one step of ``dt`` s with the
   velocity through the water of the process model.
-- ``correct(state, covariance, fix_x, fix_y, tuning)`` -> (status, normalised innovation): an acoustic fix
-  of the position, applied with the state at the fix's own time (the caller rewinds to it and replays the
+- ``correct(state, covariance, fix, tuning)`` -> (status, normalised innovation): an acoustic fix of the
+  position (``fix`` a FIX_MEASUREMENT vector: where, and its own error covariance), applied with the state at the
+  fix's own time (the caller rewinds to it and replays the
   predictions after it); status FIX_ACCEPTED, FIX_REJECTED (the caller counts them in a row) or
   FIX_UNUSED (an estimator that takes no fixes).
 - ``correct_current(state, covariance, current_x, current_y, tuning)``: a measurement of the current
   (a ground-referenced velocity sensor: ground velocity minus velocity through the water).
-- ``reset(state, covariance, fix_x, fix_y, tuning)``: re-initialise on a fix, after ``max_rejections``
-  rejections in a row.
+- ``reset(state, covariance, fix, tuning)``: re-initialise on a fix, after ``max_rejections`` rejections in
+  a row.
 - ``correct_range(state, covariance, measurement, tuning)`` -> (status, normalised innovation, predicted range):
   one acoustic range to a seabed beacon (``measurement`` a RANGE_MEASUREMENT vector), applied with the state at
   the reply's reception (the caller rewinds to it, as for a fix); status FIX_ACCEPTED, FIX_REJECTED (counted in a
@@ -104,16 +105,33 @@ class RangeMeasurement(Fields):
 RANGE_MEASUREMENT = Layout.of("range measurement", RangeMeasurement)
 RANGE_MEASUREMENT_SIZE = RANGE_MEASUREMENT.size
 
-#: What an estimator may take: the position fixes of [positioning] kind = "fix", the ranges of kind = "lbl".
-MEASUREMENT_KINDS = {"fix": "fixes", "lbl": "ranges"}
+class FixMeasurement(Fields):
+    """One horizontal position fix as the estimator takes it (FIX_MEASUREMENT): where (x north, y east; m) and
+    the covariance of its error (m^2): the fixes of [positioning] kind = "fix" have sigma^2 on both axes and no
+    correlation; a USBL fix has the ellipse its transceiver's range and angle errors give at its range
+    (maresim.sensing.usbl.fix_covariance)."""
+
+    X = 1
+    Y = 1
+    VARIANCE_X = 1
+    COVARIANCE_XY = 1
+    VARIANCE_Y = 1
+
+
+FIX_MEASUREMENT = Layout.of("fix measurement", FixMeasurement)
+FIX_MEASUREMENT_SIZE = FIX_MEASUREMENT.size
+
+#: What an estimator may take: the position fixes of [positioning] kind = "fix" and "usbl", the ranges of
+#: kind = "lbl".
+MEASUREMENT_KINDS = {"fix": "fixes", "lbl": "ranges", "usbl": "fixes"}
 
 #: The kernels an estimator declares and their arguments (the module's docstring says what each means).
 KERNELS = {
     "initialise": ("state", "covariance", "x", "y", "tuning"),
     "predict": ("state", "covariance", "water_north", "water_east", "dt", "tuning"),
-    "correct": ("state", "covariance", "fix_x", "fix_y", "tuning"),
+    "correct": ("state", "covariance", "fix", "tuning"),
     "correct_current": ("state", "covariance", "current_x", "current_y", "tuning"),
-    "reset": ("state", "covariance", "fix_x", "fix_y", "tuning"),
+    "reset": ("state", "covariance", "fix", "tuning"),
     "correct_range": ("state", "covariance", "measurement", "tuning"),
     "reopen": ("state", "covariance", "tuning"),
     "position": ("state",),

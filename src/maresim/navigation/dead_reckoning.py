@@ -38,7 +38,7 @@ def _predict(state, covariance, water_north, water_east, dt, tuning):
 
 
 @inline_kernel
-def _correct(state, covariance, fix_x, fix_y, tuning):
+def _correct(state, covariance, fix, tuning):
     return FIX_UNUSED, np.nan
 
 
@@ -48,7 +48,7 @@ def _correct_current(state, covariance, current_x, current_y, tuning):
 
 
 @inline_kernel
-def _reset(state, covariance, fix_x, fix_y, tuning):
+def _reset(state, covariance, fix, tuning):
     pass  # never called: no fix is ever rejected
 
 

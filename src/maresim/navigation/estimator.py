@@ -20,7 +20,7 @@ from ..model.plant import velocity_rate
 from ..sensing.draws import FIX_LOST, FIX_REJECTED, FIX_RESET
 from ..sensing.registry import FIX_SENSOR, VELOCITY_SENSOR
 from ..sensing.table import Sample, SensorRow, arrived
-from .contract import Tuning
+from .contract import FixMeasurement, Tuning
 from .registry import (
     estimator_correct, estimator_correct_current, estimator_current, estimator_position,
     estimator_position_variance, estimator_predict, estimator_reset,
@@ -76,7 +76,7 @@ def water_velocity_earth(attitude_and_velocity):
 
 
 @inline_kernel
-def _save(slot, filter_state, covariance, history_state, history_cov):
+def save_estimate(slot, filter_state, covariance, history_state, history_cov):
     """Row ``slot`` of the history := the estimate (state, then the covariance row-major)."""
     for i in range(filter_state.shape[0]):
         history_state[slot, i] = filter_state[i]
@@ -106,56 +106,75 @@ def remember(tick, sensors, samples, next_valid, filter_state, covariance, histo
     while next_valid < count and samples[address + next_valid, Sample.VALID] < tick:
         next_valid += 1
     if next_valid < count and samples[address + next_valid, Sample.VALID] == tick:
-        _save(tick % history_state.shape[0], filter_state, covariance, history_state, history_cov)
+        save_estimate(tick % history_state.shape[0], filter_state, covariance, history_state, history_cov)
     return next_valid
 
 
 @inline_kernel
 def apply_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state, covariance,
-                history_state, history_cov, history_input, tuning, period, fix_log):
-    """Apply every fix arriving at ``tick`` at its time of validity, replaying the predictions since then;
-    the last one goes into ``fix_log`` (FIX_LOG). Returns (next fix, rejections in a row); after
-    ``max_rejections`` in a row the next fix re-initialises the estimator (its reset). A tick without a fix
+                history_state, history_cov, history_input, tuning, period, fix, fix_log):
+    """Apply every fix of the position-fix sensor arriving at ``tick`` at its time of validity (take_fix): the
+    true position then plus the sample's drawn error, of variance FIX_SIGMA^2 per axis; ``fix`` is the scratch
+    FIX_MEASUREMENT vector they are offered in. Returns (next fix, rejections in a row). A tick without a fix
     (most of them) costs a comparison, not a call."""
     if arrived(sensors, samples, FIX_SENSOR, next_fix, tick) >= 0:
         return _apply_due_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state,
-                                covariance, history_state, history_cov, history_input, tuning, period, fix_log)
+                                covariance, history_state, history_cov, history_input, tuning, period, fix, fix_log)
     return next_fix, rejections
 
 
 @kernel
 def _apply_due_fixes(code, tick, sensors, samples, next_fix, rejections, truth_history, filter_state, covariance,
-                     history_state, history_cov, history_input, tuning, period, fix_log):
+                     history_state, history_cov, history_input, tuning, period, fix, fix_log):
     """apply_fixes on a tick some fix arrives at."""
     size = history_state.shape[0]
     row = arrived(sensors, samples, FIX_SENSOR, next_fix, tick)
     while row >= 0:
-        fix = samples[row]
+        sample = samples[row]
         next_fix += 1
         row = arrived(sensors, samples, FIX_SENSOR, next_fix, tick)
-        if fix[Sample.LOST] == 1.0:
+        if sample[Sample.LOST] == 1.0:
             fix_log[FixLog.STATUS] = FIX_LOST
             continue
-        valid = int(fix[Sample.VALID])
+        valid = int(sample[Sample.VALID])
         slot = valid % size
-        fix_x = truth_history[slot, 0] + fix[Sample.VALUES]
-        fix_y = truth_history[slot, 1] + fix[Sample.VALUES + 1]
-        if valid < tick:  # rewind to the time of validity
-            _restore(slot, filter_state, covariance, history_state, history_cov)
-        status, innovation = estimator_correct(code, filter_state, covariance, fix_x, fix_y, tuning)
-        rejections = rejections + 1 if status == FIX_REJECTED else 0
-        if rejections > tuning[Tuning.MAX_REJECTIONS]:
-            estimator_reset(code, filter_state, covariance, fix_x, fix_y, tuning)
-            status, rejections = FIX_RESET, 0
-        for past in range(valid, tick):  # replay the predictions since then
-            _save(past % size, filter_state, covariance, history_state, history_cov)
-            estimator_predict(code, filter_state, covariance, history_input[past % size, 0],
-                              history_input[past % size, 1], period, tuning)
-        fix_log[FixLog.X], fix_log[FixLog.Y] = fix_x, fix_y
-        fix_log[FixLog.STATUS] = status
-        fix_log[FixLog.INNOVATION] = innovation
-        fix_log[FixLog.OUTLIER] = fix[Sample.OUTLIER]
+        fix[FixMeasurement.X] = truth_history[slot, 0] + sample[Sample.VALUES]
+        fix[FixMeasurement.Y] = truth_history[slot, 1] + sample[Sample.VALUES + 1]
+        variance = tuning[Tuning.FIX_SIGMA] * tuning[Tuning.FIX_SIGMA]
+        fix[FixMeasurement.VARIANCE_X] = fix[FixMeasurement.VARIANCE_Y] = variance
+        fix[FixMeasurement.COVARIANCE_XY] = 0.0
+        _, _, rejections = take_fix(code, tick, valid, fix, sample[Sample.OUTLIER], rejections, filter_state,
+                                    covariance, history_state, history_cov, history_input, tuning, period, fix_log)
     return next_fix, rejections
+
+
+@inline_kernel
+def take_fix(code, tick, valid, fix, outlier, rejections, filter_state, covariance, history_state, history_cov,
+             history_input, tuning, period, fix_log):
+    """One fix (a FIX_MEASUREMENT) arriving at ``tick``, applied at its time of validity, tick ``valid``: the
+    estimate rewound to the one kept in the history then, corrected (after ``max_rejections`` rejections in a
+    row, re-initialised on it: its reset), and the predictions since replayed, each estimate kept again (the one
+    of ``tick`` too: a fix valid now, kept before this one came, would rewind to an estimate without it). Into
+    ``fix_log`` (FIX_LOG). Returns (status, normalised innovation, rejections in a row)."""
+    size = history_state.shape[0]
+    if valid < tick:  # rewind to the time of validity
+        _restore(valid % size, filter_state, covariance, history_state, history_cov)
+    status, innovation = estimator_correct(code, filter_state, covariance, fix, tuning)
+    rejections = rejections + 1 if status == FIX_REJECTED else 0
+    if rejections > tuning[Tuning.MAX_REJECTIONS]:
+        estimator_reset(code, filter_state, covariance, fix, tuning)
+        status, rejections = FIX_RESET, 0
+    for past in range(valid, tick):  # replay the predictions since then
+        save_estimate(past % size, filter_state, covariance, history_state, history_cov)
+        estimator_predict(code, filter_state, covariance, history_input[past % size, 0],
+                          history_input[past % size, 1], period, tuning)
+    if valid < tick:
+        save_estimate(tick % size, filter_state, covariance, history_state, history_cov)
+    fix_log[FixLog.X], fix_log[FixLog.Y] = fix[FixMeasurement.X], fix[FixMeasurement.Y]
+    fix_log[FixLog.STATUS] = status
+    fix_log[FixLog.INNOVATION] = innovation
+    fix_log[FixLog.OUTLIER] = outlier
+    return status, innovation, rejections
 
 
 @inline_kernel

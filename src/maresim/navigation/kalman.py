@@ -30,7 +30,7 @@ import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_ACCEPTED, FIX_REJECTED
-from .contract import Estimator, Tuning, ignore_range, nothing_to_reopen
+from .contract import Estimator, FixMeasurement, Tuning, ignore_range, nothing_to_reopen
 
 
 @inline_kernel
@@ -44,14 +44,15 @@ def kf_initialise(state, covariance, x, y, position_sigma, current_sigma):
 
 
 @inline_kernel
-def kf_reset(state, covariance, fix_x, fix_y, fix_sigma, current_sigma):
-    """Re-initialise on a fix: position from it (variance fix_sigma^2), the current estimate kept but its
-    variance back to current_sigma^2, no correlations."""
-    state[0], state[1] = fix_x, fix_y
+def kf_reset(state, covariance, fix, current_sigma):
+    """Re-initialise on a fix (a FIX_MEASUREMENT): position from it, with its covariance, the current estimate
+    kept but its variance back to current_sigma^2, no other correlation."""
+    state[0], state[1] = fix[FixMeasurement.X], fix[FixMeasurement.Y]
     for i in range(4):
         for j in range(4):
             covariance[i, j] = 0.0
-    covariance[0, 0] = covariance[1, 1] = fix_sigma * fix_sigma
+    covariance[0, 0], covariance[1, 1] = fix[FixMeasurement.VARIANCE_X], fix[FixMeasurement.VARIANCE_Y]
+    covariance[0, 1] = covariance[1, 0] = fix[FixMeasurement.COVARIANCE_XY]
     covariance[2, 2] = covariance[3, 3] = current_sigma * current_sigma
 
 
@@ -76,11 +77,12 @@ def kf_predict(state, covariance, water_x, water_y, dt, position_noise, current_
 
 
 @inline_kernel
-def _update(state, covariance, first, innovation_x, innovation_y, variance, gate):
-    """Update with a measurement of state[first:first+2]; returns (accepted, normalised innovation)."""
-    a = covariance[first, first] + variance
-    b = covariance[first, first + 1]
-    d = covariance[first + 1, first + 1] + variance
+def _update(state, covariance, first, innovation_x, innovation_y, variance_x, covariance_xy, variance_y, gate):
+    """Update with a measurement of state[first:first+2] whose error has the covariance [[variance_x,
+    covariance_xy], [covariance_xy, variance_y]]; returns (accepted, normalised innovation)."""
+    a = covariance[first, first] + variance_x
+    b = covariance[first, first + 1] + covariance_xy
+    d = covariance[first + 1, first + 1] + variance_y
     determinant = a * d - b * b
     inv_a, inv_b, inv_d = d / determinant, -b / determinant, a / determinant
     distance = np.sqrt(innovation_x * (inv_a * innovation_x + inv_b * innovation_y)
@@ -94,7 +96,10 @@ def _update(state, covariance, first, innovation_x, innovation_y, variance, gate
         gain[i, 1] = p0 * inv_b + p1 * inv_d
     for i in range(4):
         state[i] += gain[i, 0] * innovation_x + gain[i, 1] * innovation_y
-    # Joseph form: P <- (I - K H) P (I - K H)^T + K R K^T, with H selecting [first, first + 1]
+    # Joseph form: P <- (I - K H) P (I - K H)^T + K R K^T, with H selecting [first, first + 1]. K R K^T is
+    # summed as its part of equal variances (variance_y I) and the rest, which is zero for a measurement of
+    # equal variances and no correlation: such a one is computed to the bit as it was before R had a shape.
+    excess = variance_x - variance_y
     reduced = np.empty((4, 4))
     for i in range(4):
         for j in range(4):
@@ -102,20 +107,26 @@ def _update(state, covariance, first, innovation_x, innovation_y, variance, gate
     for i in range(4):
         for j in range(4):
             covariance[i, j] = (reduced[i, j] - reduced[i, first] * gain[j, 0] - reduced[i, first + 1] * gain[j, 1]
-                                + variance * (gain[i, 0] * gain[j, 0] + gain[i, 1] * gain[j, 1]))
+                                + variance_y * (gain[i, 0] * gain[j, 0] + gain[i, 1] * gain[j, 1])
+                                + (excess * gain[i, 0] * gain[j, 0]
+                                   + covariance_xy * (gain[i, 0] * gain[j, 1] + gain[i, 1] * gain[j, 0])))
     return True, distance
 
 
 @inline_kernel
-def kf_update_position(state, covariance, fix_x, fix_y, sigma, gate):
-    """Update with an acoustic fix (sigma per axis); returns (accepted, normalised innovation)."""
-    return _update(state, covariance, 0, fix_x - state[0], fix_y - state[1], sigma * sigma, gate)
+def kf_update_position(state, covariance, fix, gate):
+    """Update with an acoustic fix (a FIX_MEASUREMENT: where, and its error covariance); returns (accepted,
+    normalised innovation)."""
+    return _update(state, covariance, 0, fix[FixMeasurement.X] - state[0], fix[FixMeasurement.Y] - state[1],
+                   fix[FixMeasurement.VARIANCE_X], fix[FixMeasurement.COVARIANCE_XY], fix[FixMeasurement.VARIANCE_Y],
+                   gate)
 
 
 @inline_kernel
 def kf_update_current(state, covariance, current_x, current_y, sigma):
     """Update with a measurement of the current (ground velocity minus velocity through the water)."""
-    return _update(state, covariance, 2, current_x - state[2], current_y - state[3], sigma * sigma, np.inf)
+    variance = sigma * sigma
+    return _update(state, covariance, 2, current_x - state[2], current_y - state[3], variance, 0.0, variance, np.inf)
 
 
 # --- the estimator's kernels (maresim.navigation.contract) ----------------------------------------------
@@ -133,9 +144,8 @@ def _predict(state, covariance, water_north, water_east, dt, tuning):
 
 
 @inline_kernel
-def _correct(state, covariance, fix_x, fix_y, tuning):
-    accepted, innovation = kf_update_position(state, covariance, fix_x, fix_y, tuning[Tuning.FIX_SIGMA],
-                                              tuning[Tuning.GATE])
+def _correct(state, covariance, fix, tuning):
+    accepted, innovation = kf_update_position(state, covariance, fix, tuning[Tuning.GATE])
     return (FIX_ACCEPTED if accepted else FIX_REJECTED), innovation
 
 
@@ -145,8 +155,8 @@ def _correct_current(state, covariance, current_x, current_y, tuning):
 
 
 @inline_kernel
-def _reset(state, covariance, fix_x, fix_y, tuning):
-    kf_reset(state, covariance, fix_x, fix_y, tuning[Tuning.FIX_SIGMA], tuning[Tuning.INITIAL_CURRENT_SIGMA])
+def _reset(state, covariance, fix, tuning):
+    kf_reset(state, covariance, fix, tuning[Tuning.INITIAL_CURRENT_SIGMA])
 
 
 @inline_kernel

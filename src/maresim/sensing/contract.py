@@ -16,6 +16,9 @@ The roles, that is the loop's three paths, each written once for every sensor of
 - VELOCITY: body velocity (u, v) (:func:`maresim.navigation.estimator.apply_velocity_samples`).
 - RANGE: an interrogation of an acoustic beacon, whose reply the loop solves for (maresim.sim.ranging): its samples
   hold the range's drawn error and a reflected path's extra length, a kind's own ``draw`` makes them.
+- ACOUSTIC_FIX: an interrogation of the vehicle from a USBL transceiver, whose reply the loop solves for and turns
+  into a position fix (maresim.sim.usbl): its samples hold the errors of the range and of the two angles, and a
+  reflected path's extra length.
 """
 
 from __future__ import annotations
@@ -33,8 +36,11 @@ NonNegative = Annotated[Real, Field(ge=0.0)]
 Probability = Annotated[Real, Field(ge=0.0, lt=1.0)]
 
 #: The roles (see the module's docstring).
-READING, POSITION_FIX, VELOCITY, RANGE = 0, 1, 2, 3
-ROLE_NAMES = ("reading", "position fix", "velocity", "range")
+READING, POSITION_FIX, VELOCITY, RANGE, ACOUSTIC_FIX = 0, 1, 2, 3, 4
+ROLE_NAMES = ("reading", "position fix", "velocity", "range", "acoustic fix")
+#: The values of a sample of each role but READING (whose sensor declares its own): x, y; u, v; a range's error
+#: and extra path; a USBL fix's range, bearing and elevation errors and extra path.
+ROLE_DIMENSIONS = {POSITION_FIX: 2, VELOCITY: 2, RANGE: 2, ACOUSTIC_FIX: 4}
 #: A sensor's rate when it is read on every control tick (its first sample at tick 0, one per tick).
 EVERY_TICK = 0.0
 
@@ -101,8 +107,8 @@ class SensorKind:
     def __post_init__(self) -> None:
         if not self.units:
             raise ValueError(f"sensor {self.name}: a sample has at least one value (its units)")
-        if self.role not in (READING, POSITION_FIX, VELOCITY, RANGE):
+        if self.role not in range(len(ROLE_NAMES)):
             raise ValueError(f"sensor {self.name}: role {self.role!r} is not one of {ROLE_NAMES}")
-        if self.role != READING and self.dimension != 2:
-            raise ValueError(f"sensor {self.name}: a {ROLE_NAMES[self.role]} has 2 values, it declares "
-                             f"{self.dimension}")
+        if self.role != READING and self.dimension != ROLE_DIMENSIONS[self.role]:
+            raise ValueError(f"sensor {self.name}: a {ROLE_NAMES[self.role]} has {ROLE_DIMENSIONS[self.role]} "
+                             f"values, it declares {self.dimension}")

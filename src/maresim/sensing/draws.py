@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from .contract import tick_count  # noqa: F401  (re-exported: the run's ticks)
-from .registry import FIX_SENSOR, SENSOR_CODES, SENSORS
+from .registry import FIX_SENSOR, SENSOR_CODES, SENSORS, USBL_SENSOR
 from .table import SAMPLE_WIDTH, Sample, SensorRow, draw_samples, sensor_table
 
 #: The streams spawned before the sensor registry existed, in their spawn order (never reordered: a seed's draws
@@ -37,7 +37,7 @@ class SensorDraws:
 
     sensors: np.ndarray  # (len(SENSORS), SENSOR_WIDTH)
     samples: np.ndarray  # (samples, SAMPLE_WIDTH)
-    latency_ticks: int  # the position fixes' delay: the rows of the estimator's history, less two
+    latency_ticks: int  # the longest delay of a fix (position fixes or USBL's): the estimator's history rows less 2
     initial_error: tuple[float, float]  # error of the estimator's initial position (the start fix), m
 
     def of(self, name: str) -> np.ndarray:
@@ -71,5 +71,6 @@ def draw_sensors(mission, duration: float, period: float) -> SensorDraws:
     if mission.positioning is not None:
         first_x, first_y = streams["navigation"].standard_normal(2) * mission.estimator.initial_sigma
         initial_error = (float(first_x), float(first_y))
-    return SensorDraws(sensors=sensors, samples=samples, latency_ticks=int(sensors[FIX_SENSOR, SensorRow.DELAY]),
+    latency_ticks = int(max(sensors[FIX_SENSOR, SensorRow.DELAY], sensors[USBL_SENSOR, SensorRow.DELAY]))
+    return SensorDraws(sensors=sensors, samples=samples, latency_ticks=latency_ticks,
                        initial_error=initial_error)

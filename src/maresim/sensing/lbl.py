@@ -14,14 +14,14 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import AfterValidator, Field
+from pydantic import Field
 
 from ..model.state import State
-from ..validation import Positive, Text, Vector2, Vector3
+from ..validation import Positive, Text, Vector3
 from ..validation import record as _record
-from .contract import RANGE, NonNegative, Probability, SensorKind, Setup
+from .acoustic import AcousticPositioning, draw_replies
+from .contract import RANGE, NonNegative, SensorKind, Setup
 from .positioning import outages
-from .sound_speed import mean_slowness, sound_profile
 
 #: The ping schedules: beacon j of a cycle of B is interrogated j * ping_period / B after the cycle's start
 #: ("sequential"), or every beacon at the cycle's start ("simultaneous": each replies on its own channel).
@@ -39,26 +39,9 @@ class Beacon:
 
 
 @_record
-class Multipath:
-    """Late replies: with ``probability``, a reply reaches the vehicle by a reflected path longer than the direct
-    one by a length uniform in ``extra_path`` = [min, max] (m), so that its range reads half of it long."""
-
-    probability: Probability = 0.0
-    extra_path: Vector2 = (2.0, 30.0)
-
-
-def _checked_profile(value):
-    sound_profile(value)  # raises ValueError with the pair and the value at fault
-    return value
-
-
-#: A speed of sound (m/s), or a profile [[depth, speed], ...] in increasing depth.
-SoundSpeed = Annotated[Positive | tuple[Vector2, ...], AfterValidator(_checked_profile)]
-
-
-@_record
-class LblPositioning:
-    """Long-baseline positioning: ranges to ``beacons`` every ``ping_period`` s (see the module's docstring).
+class LblPositioning(AcousticPositioning):
+    """Long-baseline positioning: ranges to ``beacons`` every ``ping_period`` s (see the module's docstring), in
+    the water and with the errors of :class:`~maresim.sensing.acoustic.AcousticPositioning`.
 
     A range is ``assumed_sound_speed`` (default: the water's) times half the travel time less the beacon's
     turnaround, with a Gaussian error ``range_sigma`` (m); a reply is lost with probability ``dropout``, when the
@@ -69,22 +52,6 @@ class LblPositioning:
     ping_period: Positive = 2.0
     schedule: Literal[SCHEDULES] = "sequential"
     range_sigma: NonNegative = 0.3
-    dropout: Probability = 0.0
-    multipath: Multipath = Multipath()
-    max_range: Positive = 1000.0
-    sound_speed: SoundSpeed = 1500.0
-    assumed_sound_speed: Positive | None = None
-    outages: tuple[Vector2, ...] = ()
-
-    @property
-    def assumed_speed(self) -> float:
-        """The speed the vehicle converts travel times with: ``assumed_sound_speed``, or the water's; for a profile,
-        its mean over the profile's depths in travel time (1 / the mean slowness from its first depth to its last:
-        maresim.sensing.sound_speed.mean_slowness), the one speed that times a vertical path through it right."""
-        if self.assumed_sound_speed is not None:
-            return float(self.assumed_sound_speed)
-        profile = sound_profile(self.sound_speed)
-        return 1.0 / float(mean_slowness(profile, profile[0, 0], profile[-1, 0]))
 
 
 def emission_times(positioning: LblPositioning, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,15 +91,8 @@ def draw(mission, count: int, outages, period: float, rng: np.random.Generator) 
     times = emission_times(positioning, mission.max_time)[0][:count]
     ticks = np.round(times / period)
     error = positioning.range_sigma * rng.standard_normal(count)
-    lost, reflected, extra = np.zeros(count), np.zeros(count, dtype=bool), np.zeros(count)
-    multipath = positioning.multipath
-    if positioning.dropout > 0.0 or multipath.probability > 0.0:
-        lost = (rng.random(count) < positioning.dropout).astype(float)
-        reflected = rng.random(count) < multipath.probability
-        extra = np.where(reflected, rng.uniform(*multipath.extra_path, count), 0.0)
-    for start, end in outages:
-        lost[(times >= start) & (times < end)] = 1.0
-    return {"VALID": ticks, "ARRIVAL": ticks, "LOST": lost, "OUTLIER": reflected.astype(float),
+    lost, reflected, extra = draw_replies(positioning, times, outages, rng)
+    return {"VALID": ticks, "ARRIVAL": ticks, "LOST": lost, "OUTLIER": reflected,
             "VALUES": np.column_stack([error, extra])}
 
 
@@ -146,8 +106,3 @@ def beacon_table(positioning) -> np.ndarray:
     if not isinstance(positioning, LblPositioning):
         return np.zeros((0, 4))
     return np.array([(*beacon.position, beacon.turnaround) for beacon in positioning.beacons], dtype=float)
-
-
-def water_profile(positioning) -> np.ndarray:
-    """The water's sound speed profile as the loop reads it ([[depth, speed]]; 1500 m/s without LBL)."""
-    return sound_profile(positioning.sound_speed if isinstance(positioning, LblPositioning) else 1500.0)

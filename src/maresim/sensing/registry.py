@@ -9,8 +9,8 @@ maresim.sensing.draws.STREAMS).
 
 from __future__ import annotations
 
-from . import attitude, depth, lbl, positioning, rates, velocity
-from .contract import POSITION_FIX, RANGE, READING, VELOCITY
+from . import attitude, depth, lbl, positioning, rates, usbl, velocity
+from .contract import ACOUSTIC_FIX, POSITION_FIX, RANGE, READING, VELOCITY
 
 SENSORS = (
     positioning.SENSOR,
@@ -19,6 +19,7 @@ SENSORS = (
     rates.SENSOR,
     velocity.SENSOR,
     lbl.SENSOR,
+    usbl.SENSOR,
 )
 
 #: {name: code}, unique names checked.
@@ -32,9 +33,10 @@ READINGS = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == R
 _FIXES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == POSITION_FIX)
 _VELOCITIES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == VELOCITY)
 _RANGES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == RANGE)
+_ACOUSTIC_FIXES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == ACOUSTIC_FIX)
 # The loop keeps one cursor for the fixes and one for the velocity samples (Run.NEXT_FIX, Run.NEXT_VALID,
 # Run.NEXT_VELOCITY): one sensor of each of those roles until it keeps one per sensor.
-if len(_FIXES) != 1 or len(_VELOCITIES) != 1 or len(_RANGES) != 1:
-    raise ValueError(f"the loop takes one position-fix sensor, one velocity sensor and one ranging sensor; "
-                     f"registered: {_FIXES}, {_VELOCITIES} and {_RANGES}")
-(FIX_SENSOR,), (VELOCITY_SENSOR,), (RANGE_SENSOR,) = _FIXES, _VELOCITIES, _RANGES
+if len(_FIXES) != 1 or len(_VELOCITIES) != 1 or len(_RANGES) != 1 or len(_ACOUSTIC_FIXES) != 1:
+    raise ValueError(f"the loop takes one position-fix sensor, one velocity sensor, one ranging sensor and one "
+                     f"USBL sensor; registered: {_FIXES}, {_VELOCITIES}, {_RANGES} and {_ACOUSTIC_FIXES}")
+(FIX_SENSOR,), (VELOCITY_SENSOR,), (RANGE_SENSOR,), (USBL_SENSOR,) = _FIXES, _VELOCITIES, _RANGES, _ACOUSTIC_FIXES

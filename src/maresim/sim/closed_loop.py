@@ -41,7 +41,8 @@ from .run_status import ABORTED, COMPLETED, RUN_GOING, TIME_LIMIT  # noqa: F401 
 from .settings import SETTINGS, SETTINGS_SIZE, Settings  # noqa: F401  (re-exported)
 from .supervisor import SUPERVISOR_NAMES, SURFACED_DEPTH  # noqa: F401  (re-exported)
 from .tables import (  # noqa: F401  (the columns re-exported)
-    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, PING_WIDTH, Column, History,
+    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, PING_WIDTH, USBL_PING_WIDTH, Column,
+    History,
 )
 from . import leg_table as L
 
@@ -123,20 +124,24 @@ def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray,
     """The vector a run carries from one call of run_ticks to the next (one array to unbox a call): RUN (the
     plant's state at Run.STATE), then the latency history (a row per tick of latency, and two; stored column
     block by column block, HISTORY, so that each block is a contiguous table), then the legs' times (legs x 3,
-    NaN for a leg never started), then the log (``log_rows`` x log_width; the loop writes every column of
-    every row it keeps), after the ping table (Settings.PINGS rows of PING_WIDTH: the LBL interrogations, none
-    without). Returned with its views of the state, the history, the legs' times, the ping table and the log."""
+    NaN for a leg never started), then the ping table (Settings.PINGS rows of PING_WIDTH: the LBL
+    interrogations, none without) and the USBL ping table (Settings.USBL_PINGS rows of USBL_PING_WIDTH), then the
+    log (``log_rows`` x log_width; the loop writes every column of every row it keeps). Returned with its views
+    of the state, the history, the legs' times, the ping table, the USBL ping table and the log."""
     rows = int(settings[Settings.LATENCY_TICKS]) + 2
     width = log_width(settings)
     pings_start = RUN_SIZE + rows * HISTORY_WIDTH + legs * 3
-    pings = int(settings[Settings.PINGS])
-    log_start = pings_start + pings * PING_WIDTH
+    pings, usbl_pings = int(settings[Settings.PINGS]), int(settings[Settings.USBL_PINGS])
+    usbl_start = pings_start + pings * PING_WIDTH
+    log_start = usbl_start + usbl_pings * USBL_PING_WIDTH
     run = np.zeros(log_start + log_rows * width)
     history = run[RUN_SIZE:RUN_SIZE + rows * HISTORY_WIDTH]
     leg_times = run[RUN_SIZE + rows * HISTORY_WIDTH:pings_start].reshape((legs, 3))
     leg_times[:] = np.nan
     return (run, run[Run.STATE:Run.STATE + STATE_SIZE], history, leg_times,
-            run[pings_start:log_start].reshape((pings, PING_WIDTH)), run[log_start:].reshape((log_rows, width)))
+            run[pings_start:usbl_start].reshape((pings, PING_WIDTH)),
+            run[usbl_start:log_start].reshape((usbl_pings, USBL_PING_WIDTH)),
+            run[log_start:].reshape((log_rows, width)))
 
 
 #: Where Run.SNAPSHOT holds the estimate (x, y, current x, current y, then the variances of x and y), and what the
@@ -242,7 +247,9 @@ history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
 leg_times_at = RUN_SIZE + history_rows * HISTORY_WIDTH
 pings_at = leg_times_at + legs.shape[0] * 3
 pings = view(run, pings_at, (int(settings[Settings.PINGS]), PING_WIDTH))
-log_start = pings_at + pings.shape[0] * PING_WIDTH
+usbl_pings_at = pings_at + pings.shape[0] * PING_WIDTH
+usbl_pings = view(run, usbl_pings_at, (int(settings[Settings.USBL_PINGS]), USBL_PING_WIDTH))
+log_start = usbl_pings_at + usbl_pings.shape[0] * USBL_PING_WIDTH
 width = log_width(settings)
 log = view(run, log_start, ((run.shape[0] - log_start) // width, width))
 logs_measured = settings[Settings.LOG_MEASURED] == 1.0

@@ -12,6 +12,7 @@ from ..compiled import inline_kernel, view
 from ..layout import Fields
 from ..model.state import State
 from .block import Block
+from .usbl import apply_usbl_fixes
 from .settings import Settings
 from .tables import Column
 from ..sensing.draws import FIX_NONE
@@ -19,6 +20,7 @@ from ..navigation.estimator import (
     ESTIMATE_LOG_SIZE, FIX_LOG_SIZE, FixLog, apply_fixes, apply_velocity_samples, log_estimate, predict, remember,
     water_velocity_and_attitude,
 )
+from ..navigation.contract import FIX_MEASUREMENT_SIZE
 from ..navigation.registry import estimator_current, estimator_initialise, estimator_position
 
 
@@ -27,6 +29,7 @@ class EstimationState(Fields):
     REJECTIONS = 1  # fixes rejected in a row
     NEXT_VELOCITY = 1  # the first velocity sample not applied yet
     NEXT_VALID = 1  # the first fix not taken yet (maresim.navigation.estimator.remember)
+    FIX_MEASUREMENT = FIX_MEASUREMENT_SIZE  # the fix offered to the estimator (FixMeasurement)
     WATER_NORTH = 1  # the velocity through the water of the tick's process model (earth frame)
     WATER_EAST = 1
     ATTITUDE = 4  # the cosines and sines of roll and pitch it was turned with (cphi, sphi, ctheta, stheta)
@@ -42,10 +45,11 @@ def start(state, settings, estimator, tuning, filter_state, covariance, model_st
 
 
 @inline_kernel
-def tick(tick, row, state, settings, positioning, estimator, tuning, period, sensors, samples,
+def tick(tick, row, state, settings, positioning, estimator, tuning, period, sensors, samples, usbl_pings,
          truth_history, history_state, history_cov, history_input, filter_state, covariance, nav, nav_current,
          current, model_state, estimation):
-    """Fixes and velocity samples due at ``tick`` into the estimate; x, y, u, v, w and the current the
+    """Fixes (of the position-fix sensor, or USBL's: a mission has one or the other, and their cursor is NEXT_FIX)
+    and velocity samples due at ``tick`` into the estimate; x, y, u, v, w and the current the
     controllers read into ``nav`` and ``nav_current``; the estimate and the tick's fix logged."""
     for i in range(Column.ESTIMATE, Column.SUPERVISOR):
         row[i] = np.nan
@@ -64,6 +68,10 @@ def tick(tick, row, state, settings, positioning, estimator, tuning, period, sen
     next_fix, rejections = apply_fixes(
         estimator, tick, sensors, samples, int(estimation[EstimationState.NEXT_FIX]), int(estimation[EstimationState.REJECTIONS]),
         truth_history, filter_state, covariance, history_state, history_cov, history_input, tuning, period,
+        view(estimation, EstimationState.FIX_MEASUREMENT, FIX_MEASUREMENT_SIZE), view(row, Column.FIX, FIX_LOG_SIZE))
+    next_fix, rejections = apply_usbl_fixes(
+        estimator, tick, usbl_pings, next_fix, rejections, filter_state, covariance, history_state, history_cov,
+        history_input, tuning, period, view(estimation, EstimationState.FIX_MEASUREMENT, FIX_MEASUREMENT_SIZE),
         view(row, Column.FIX, FIX_LOG_SIZE))
     estimation[EstimationState.NEXT_FIX], estimation[EstimationState.REJECTIONS] = next_fix, rejections
     for i in range(3):

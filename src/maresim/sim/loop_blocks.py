@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from . import estimation
 from . import instruments as sensing
-from . import controllers, environment, leg_sequence, plant_block, ranging, supervisor, thrusters
+from . import controllers, environment, leg_sequence, plant_block, ranging, supervisor, thrusters, usbl
 
 BLOCKS = (
     environment.BLOCK,  # the current at t, the thruster faults due
     sensing.INSTRUMENTS,  # depth, attitude, rates as read
     ranging.BLOCK,  # LBL interrogations and replies; the ranges into the estimate
+    usbl.BLOCK,  # USBL interrogations, replies and the transceiver's fixes
     estimation.ESTIMATION,  # fixes and velocity samples: the position, velocity and current read
     sensing.MEASURED,  # what the controllers read, logged
     supervisor.BLOCK,  # the [safety] limits

@@ -58,7 +58,7 @@ def loop_types() -> tuple:
 def start_types() -> tuple:
     """start_run's argument types as a Simulation calls it: the views new_run returns and a settings vector."""
     settings = np.zeros(C.SETTINGS_SIZE)
-    run, state, history, leg_times, _, _ = C.new_run(settings, 1, 1)
+    run, state, history, leg_times, *_ = C.new_run(settings, 1, 1)
     return tuple(typeof(value) for value in (state, settings, run, history, leg_times))
 
 

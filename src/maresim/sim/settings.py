@@ -31,7 +31,13 @@ class Settings(Fields):
     PINGS = 1  # rows of the ping table (the LBL interrogations: maresim.sim.ranging)
     MAX_RANGE = 1  # m: no reply from a beacon farther at the interrogation
     ASSUMED_SOUND_SPEED = 1  # m/s: the speed the vehicle turns a round trip into a range with
-    RANGE_SIGMA = 1  # m: a range's error (1 sigma), as the estimator weighs it
+    RANGE_SIGMA = 1  # m: a range's error (1 sigma), as the estimator weighs it (LBL) or the transceiver (USBL)
+    USBL_PINGS = 1  # rows of the USBL ping table (maresim.sim.usbl)
+    TRANSCEIVER = 5  # the USBL transceiver: x, y, z at t = 0, velocity north, east (maresim.sensing.usbl)
+    TURNAROUND = 1  # s: the vehicle's transponder's, from an interrogation to its reply
+    BEARING_SIGMA = 1  # rad: the USBL bearing's error (1 sigma)
+    ELEVATION_SIGMA = 1  # rad: the USBL elevation's error
+    FIX_DELAY = 1  # s: from the reply's reception at the transceiver to the fix's at the vehicle
 
 
 SETTINGS = Layout.of("settings", Settings)

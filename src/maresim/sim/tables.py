@@ -136,6 +136,36 @@ class Ping(Fields):
 PING = Layout.of("ping table", Ping)
 PING_WIDTH = PING.size
 
+class UsblPing(Fields):
+    """Columns of a row of the run's table of USBL interrogations (one row per interrogation, in the order of the
+    samples of the USBL sensor; written by maresim.sim.usbl, read back as the run's USBL fixes): where the vehicle
+    was (true) at the interrogation, when it heard it and replied and where it then was, when the transceiver
+    heard the reply, what it measured, the fix it computed with its covariance, the ticks the fix describes and
+    reaches the vehicle at, and what the estimator made of it."""
+
+    STATUS = 1  # a code of maresim.sensing.draws.FIX_STATUS_NAMES ("none" until the fix is applied)
+    READY = 1  # 1 once the fix is computed, or known lost: ARRIVAL_TICK is set
+    EMIT_TIME = 1  # s
+    EMIT_TRUE = 3  # the vehicle's true x, y, z at the interrogation (m)
+    EMIT_TRANSCEIVER = 3  # the transceiver's x, y, z then (m)
+    REFLECTED = 1  # 1: the reply took a reflected path
+    VEHICLE_RECEIVES = 1  # when the interrogation reached the vehicle (s)
+    REPLY_LEAVES = 1  # when the vehicle's reply left (s): a turnaround later
+    REPLY_TRUE = 3  # the vehicle's true x, y, z then: what the fix describes
+    RECEIVE_TIME = 1  # when the reply reached the transceiver (s; later by a reflected path's extra length)
+    RANGE = 1  # the slant range measured (m)
+    BEARING = 1  # the bearing measured (rad, from north toward east)
+    ELEVATION = 1  # the elevation measured (rad, below the horizontal)
+    FIX = 3  # the fix's x, y, z (m)
+    FIX_COVARIANCE = 3  # its horizontal covariance: variance x, covariance xy, variance y (m^2)
+    VALID_TICK = 1  # the tick the fix describes (the reply's)
+    ARRIVAL_TICK = 1  # the tick it reaches the vehicle at: the reply's reception plus the delay
+    INNOVATION = 1  # normalised innovation
+
+
+USBL_PING = Layout.of("USBL ping table", UsblPing)
+USBL_PING_WIDTH = USBL_PING.size
+
 #: A reply still travelling when the run ended (the code "none" of the fix statuses, FIX_STATUS_NAMES).
 TRAVELLING = "travelling"
 #: The statuses of a range (the ranges table's ``status``), by their code of the ping table's STATUS.
