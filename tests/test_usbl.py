@@ -54,10 +54,15 @@ NOISY = {"range_sigma": 0.2, "bearing_sigma_deg": 1.0, "elevation_sigma_deg": 1.
          "multipath": {"probability": 0.05, "extra_path": [2.0, 20.0]}}
 
 
+#: The noisy run's delay: a fix's arrival falls on the next fix's tick of validity while the reply takes 1 - 0.93 s
+#: (105 m, passed at about 60 s), so that the replay must keep the estimate of that tick again (test_the_filter_...).
+NOISY_DELAY = 0.93
+
+
 @pytest.fixture(scope="module")
 def noisy():
     """300 s with the issue's errors, dropout and reflected replies."""
-    return fly_usbl(positioning=NOISY)
+    return fly_usbl(positioning={**NOISY, "delay": NOISY_DELAY})
 
 
 @pytest.fixture(scope="module")
@@ -161,11 +166,11 @@ def test_errors_losses_and_reflections_match_the_configuration(noisy):
 
 
 def test_a_fix_reaches_the_vehicle_its_delay_after_the_reply_reaches_the_transceiver(noisy):
-    """The fix arrives at the first control tick at or after reception + delay (0.8 s), and the log's fix on that
-    tick is the table's. Planted: the delay counted from the interrogation."""
+    """The fix arrives at the first control tick at or after reception + delay, and the log's fix on that tick is
+    the table's. Planted: the delay counted from the interrogation."""
     fixes = _solved(noisy.usbl_fixes)
     wait = fixes["t_arrival"].to_numpy() - fixes["t_receive"].to_numpy()
-    assert np.all((wait >= 0.8 - 1e-9) & (wait < 0.8 + PERIOD + 1e-9)), (wait.min(), wait.max())
+    assert np.all((wait >= NOISY_DELAY - 1e-9) & (wait < NOISY_DELAY + PERIOD + 1e-9)), (wait.min(), wait.max())
     log = noisy.log
     rows = np.rint(fixes["t_arrival"].to_numpy() / PERIOD).astype(int)
     np.testing.assert_allclose(log["fix_x"][rows], fixes["fix_x"], rtol=0, atol=0)
@@ -206,6 +211,10 @@ def test_the_filter_takes_each_fix_at_its_time_of_validity_as_a_kalman_filter_wr
     status is that filter's. Planted: the fix applied at its arrival; the estimate of a fix's valid tick not kept
     again after another fix's replay (the fix of the tick the later one rewinds to lost); the covariance taken as
     isotropic."""
+    fixes = _solved(noisy.usbl_fixes)
+    valid = np.ceil(fixes["t_reply"].to_numpy() / PERIOD - 1e-9).astype(int)
+    arrival = np.rint(fixes["t_arrival"].to_numpy() / PERIOD).astype(int)
+    assert len(np.intersect1d(valid, arrival)) >= 5  # the replay keeps a tick's estimate again (NOISY_DELAY)
     estimates, statuses = _replayed_kalman(noisy)
     np.testing.assert_allclose(estimates, np.column_stack([noisy.log["x_est"], noisy.log["y_est"]]), atol=1e-6)
     assert statuses == list(_solved(noisy.usbl_fixes)["status"])

@@ -11,7 +11,7 @@ from pydantic import AfterValidator
 
 from ..validation import Positive, Vector2
 from ..validation import record as _record
-from .contract import Probability
+from .contract import Probability, Setup
 from .sound_speed import mean_slowness, sound_profile
 
 
@@ -80,3 +80,13 @@ def draw_replies(positioning: AcousticPositioning, times: np.ndarray, outages, r
     for start, end in outages:
         lost[(times >= start) & (times < end)] = 1.0
     return lost, reflected.astype(float), extra
+
+
+def acoustic_setup(positioning: AcousticPositioning, count: int, outages, delay_ticks: int = 0) -> Setup:
+    """The Setup of an acoustic sensor's row of the sensor table: ``count`` interrogations, a range error of
+    ``range_sigma``, the replies lost (``dropout``, ``outages``) and reflected (``multipath``), and the fixes'
+    ``delay_ticks`` (for the latency history)."""
+    multipath = positioning.multipath
+    return Setup(sigma=positioning.range_sigma, dropout=positioning.dropout,
+                 outlier_probability=multipath.probability, outlier_size=tuple(multipath.extra_path),
+                 count=count, outages=outages, delay_ticks=delay_ticks)

@@ -19,7 +19,7 @@ from pydantic import Field
 from ..model.state import State
 from ..validation import Positive, Text, Vector3
 from ..validation import record as _record
-from .acoustic import AcousticPositioning, draw_replies
+from .acoustic import AcousticPositioning, acoustic_setup, draw_replies
 from .contract import RANGE, NonNegative, SensorKind, Setup
 from .positioning import outages
 
@@ -73,10 +73,7 @@ def configure(mission, duration: float, period: float) -> Setup | None:
     positioning = mission.positioning
     if not isinstance(positioning, LblPositioning):
         return None
-    multipath = positioning.multipath
-    return Setup(sigma=positioning.range_sigma, dropout=positioning.dropout,
-                 outlier_probability=multipath.probability, outlier_size=tuple(multipath.extra_path),
-                 count=emission_times(positioning, duration)[0].size, outages=outages(mission))
+    return acoustic_setup(positioning, emission_times(positioning, duration)[0].size, outages(mission))
 
 
 def draw(mission, count: int, outages, period: float, rng: np.random.Generator) -> dict[str, np.ndarray]:

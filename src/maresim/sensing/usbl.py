@@ -21,7 +21,7 @@ from ..compiled import inline_kernel
 from ..model.state import State
 from ..validation import Positive, Vector2, Vector3
 from ..validation import record as _record
-from .acoustic import AcousticPositioning, draw_replies
+from .acoustic import AcousticPositioning, acoustic_setup, draw_replies
 from .contract import ACOUSTIC_FIX, NonNegative, SensorKind, Setup, tick_count
 from .positioning import outages
 from .sound_speed import sound_profile
@@ -70,11 +70,8 @@ def configure(mission, duration: float, period: float) -> Setup | None:
     positioning = mission.positioning
     if not isinstance(positioning, UsblPositioning):
         return None
-    multipath = positioning.multipath
-    return Setup(sigma=positioning.range_sigma, dropout=positioning.dropout,
-                 outlier_probability=multipath.probability, outlier_size=tuple(multipath.extra_path),
-                 count=interrogation_times(positioning, duration).size, outages=outages(mission),
-                 delay_ticks=min(math.ceil(latest_fix(positioning) / period) + 1, tick_count(duration, period)))
+    return acoustic_setup(positioning, interrogation_times(positioning, duration).size, outages(mission),
+                          min(math.ceil(latest_fix(positioning) / period) + 1, tick_count(duration, period)))
 
 
 #: The farthest a vehicle (and a transceiver on a ship) may move during an interrogation's round trip, beyond
