@@ -98,7 +98,8 @@ def test_each_fix_describes_the_true_track_at_the_reply(noisy):
 def test_both_legs_meet_the_acoustic_condition_on_the_moving_transceiver(exact):
     """Outward: from the transceiver at the interrogation to the vehicle where it hears it (a turnaround before
     its reply); back: from the vehicle at its reply to the transceiver where it then is, c dt = distance each,
-    to a micrometre. Planted: the transceiver taken where it was when the reply left (its motion ignored)."""
+    to a micrometre. Planted: the reply's reception solved with the transceiver held where it was when the reply
+    left (its motion ignored)."""
     fixes = _solved(exact.usbl_fixes)
     emit, reply, receive = (fixes[name].to_numpy() for name in ("t_emit", "t_reply", "t_receive"))
     heard = reply - TURNAROUND
@@ -113,7 +114,8 @@ def test_both_legs_meet_the_acoustic_condition_on_the_moving_transceiver(exact):
 def test_an_exact_fix_is_the_mean_range_along_the_true_direction(exact):
     """Without error, the transceiver's fix is the point at half the round trip's path in the direction the reply
     came from: its error is (outward - back) / 2 along that direction (the vehicle moved during the round trip),
-    to a micrometre. Planted: the range computed without the turnaround subtracted."""
+    to a micrometre. Planted: the range computed without the turnaround subtracted; the fix computed from where the
+    transceiver was when the reply left, not where it heard it."""
     fixes = _solved(exact.usbl_fixes)
     emit, reply, receive = (fixes[name].to_numpy() for name in ("t_emit", "t_reply", "t_receive"))
     head, where = _transceiver(receive), _track(exact.log, reply)
