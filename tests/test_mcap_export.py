@@ -761,26 +761,45 @@ def test_the_layout_ships_in_the_package():
     assert shipped.read_text() == foxglove_layout()
 
 
-def test_the_shipped_layout_shows_channels_the_export_writes(flown):
-    """docs/foxglove_layout.json is foxglove_layout(); its 3D panel is on the world frame and every topic
-    and plotted field it names is a channel (and a field of its JSON schema) of an exported file.
-    Planted: a plot of /control/thrust.f_port (misspelt topic), the 3D panel on base_link."""
+#: The topics of a run on LBL only (tests/test_mcap_navigation.py checks the layout's against an LBL run's export).
+LBL_TOPICS = {"/navigation/beacons", "/navigation/ranges", "/navigation/range_lines"}
+
+
+def layout_panels() -> list[dict]:
+    """The panels of docs/foxglove_layout.json, which must be foxglove_layout()."""
     text = (ROOT / "docs" / "foxglove_layout.json").read_text()
     assert text == foxglove_layout()
-    layout = json.loads(text)
-    channels = flown["read"]["channels"]
-    panels, stack = [], [layout["content"]]
+    panels, stack = [], [json.loads(text)["content"]]
     while stack:
         node = stack.pop()
         if node.get("type") == "panel":
             panels.append(node)
         stack.extend(item["content"] for item in node.get("items", []))
+    return panels
+
+
+def check_layout_channels(channels: dict, skipped: set[str] = frozenset()) -> tuple[set[str], list[str]]:
+    """Every topic of the layout's 3D panel and every plotted field is a channel (and a field of its JSON
+    schema) of an exported file with ``channels``, but those of ``skipped``; returns (3D topics, plotted paths)."""
+    panels = layout_panels()
     three_d = [p for p in panels if p["panelType"] == "ThreeDee"]
     assert len(three_d) == 1 and three_d[0]["config"]["fixedFrame"] == "world"
-    assert set(three_d[0]["config"]["topics"]) <= set(channels)
+    topics = set(three_d[0]["config"]["topics"])
+    assert topics - skipped <= set(channels)
     plotted = [series["value"] for p in panels if p["panelType"] == "Plot" for series in p["config"]["paths"]]
-    assert len(plotted) >= 10 and any(".z_ref" in path for path in plotted) and any("f_port" in path for path in plotted)
     for path in plotted:
         topic, field = path.split(".", 1)
+        if topic in skipped:
+            continue
         encoding, schema = channels[topic]
         assert encoding == "json" and field in json.loads(schema.data)["properties"], path
+    return topics, plotted
+
+
+def test_the_shipped_layout_shows_channels_the_export_writes(flown):
+    """docs/foxglove_layout.json is foxglove_layout(); its 3D panel is on the world frame and every topic
+    and plotted field it names is a channel (and a field of its JSON schema) of an exported file (the LBL
+    ones: tests/test_mcap_navigation.py). Planted: a plot of /control/thrust.f_port (misspelt topic), the 3D
+    panel on base_link."""
+    _, plotted = check_layout_channels(flown["read"]["channels"], skipped=LBL_TOPICS)
+    assert len(plotted) >= 10 and any(".z_ref" in path for path in plotted) and any("f_port" in path for path in plotted)

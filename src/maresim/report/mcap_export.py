@@ -1,5 +1,5 @@
-"""A run's log as an MCAP file for Foxglove: the vehicle in 3D, the planned legs, the estimate and
-the fixes, and the references, thrusts and modes as plottable channels.
+"""A run's log as an MCAP file for Foxglove: the vehicle in 3D, the planned legs, the estimate, the fixes
+and the LBL beacons and ranges, and the references, thrusts and modes as plottable channels.
 
 ``write_mcap(run, path)`` reads a run (a run folder holding ``log.parquet`` and ``summary.json``, or the
 result of a flight: an object with ``log`` and ``legs``) and writes ``log.mcap`` with foxglove-sdk's
@@ -42,6 +42,9 @@ Channels (docs/foxglove.md): per tick ``/tf`` (FrameTransforms, world -> base_li
 (PoseInFrame), ``/vehicle/location`` (LocationFix, with an ``[origin]``) and JSON channels of log columns;
 per fix ``/navigation/fix`` and ``/navigation/fix_markers``; once, at the first tick, ``/mission/plan``
 (SceneUpdate: each leg's plan geometry, as its mode declares it) and ``/vehicle/body`` (SceneUpdate: the hull).
+A run on LBL (``[positioning] kind = "lbl"``) adds, once, ``/navigation/beacons`` (SceneUpdate: the beacons and
+their names), and per range received (a row of its ranges table whose reply reached the vehicle), at its reception
+time, ``/navigation/ranges`` (JSON) and ``/navigation/range_lines`` (SceneUpdate: the vehicle to the beacon).
 """
 
 from __future__ import annotations
@@ -68,6 +71,9 @@ MCAP_NAME = "log.mcap"
 #: The files of a run folder an export reads, summary.json's record of the log and the status of a run still
 #: flying (the names of maresim.flight.mission_run and log_parts).
 LOG_FILE, SUMMARY_FILE, LOG_RECORD, RUNNING_STATUS = "log.parquet", "summary.json", "log", "running"
+#: Those it reads for a run on LBL: its ranges table and the mission as flown, which places the beacons (the names
+#: of maresim.flight.run_folder and provenance).
+RANGES_FILE, MISSION_FILE = "ranges.csv", "mission.toml"
 #: Foxglove frame ids.
 WORLD_FRAME, BODY_FRAME = "world", "base_link"
 #: The formats of ``maresim export --format``.
@@ -92,9 +98,17 @@ ESTIMATE_CHANNEL = ("/navigation/estimate",
                     ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"))
 #: Written at each tick a fix arrived or was lost (fix_status not "none").
 FIX_CHANNEL = ("/navigation/fix", ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"))
+#: Written at each reception of an LBL range, in the order of reception: columns of the run's ranges table
+#: (maresim.flight.ranges.RANGE_COLUMNS; docs/missions.md, "The ranges"), ``t`` its reception time.
+RANGE_CHANNEL = ("/navigation/ranges", ("beacon", "t_emit", "range", "true_range", "predicted", "innovation", "status"))
+#: The columns of the ranges table a range is placed by: its reception's time and the vehicle's true position then.
+RANGE_RECEPTION = ("t_receive", "x_receive", "y_receive", "z_receive")
+#: The units of the numbers of RANGE_CHANNEL (the innovation, normalised, has none).
+RANGE_UNITS = {"t_emit": "s", "range": "m", "true_range": "m", "predicted": "m"}
 POSE_TOPIC, TF_TOPIC, ESTIMATE_POSE_TOPIC = "/vehicle/pose", "/tf", "/navigation/estimate_pose"
 PLAN_TOPIC, FIX_MARKERS_TOPIC = "/mission/plan", "/navigation/fix_markers"
 BODY_TOPIC, LOCATION_TOPIC = "/vehicle/body", "/vehicle/location"
+BEACONS_TOPIC, RANGE_LINES_TOPIC = "/navigation/beacons", "/navigation/range_lines"
 #: The Foxglove layout shipped in the package (docs/foxglove_layout.json is this file).
 LAYOUT_FILE = "foxglove_layout.json"
 #: WGS 84: the semi-major axis (m) and the first eccentricity squared.
@@ -104,14 +118,19 @@ WGS84_A, WGS84_E2 = 6_378_137.0, 6.694379990141e-3
 PLAN_COLUMNS = ("t", "leg", "z_ref", "z", "x_est")
 #: Columns written as their labels (strings), and those written as integers or booleans.
 LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
+#: The ranges table's columns of labels (a beacon's name, a range's status).
+RANGE_LABEL_COLUMNS = ("beacon", "status")
 INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
-#: Colours (r, g, b, a) of the plan, of the hull and of the fixes by status.
-PLAN_COLOR = (0.2, 0.5, 1.0, 1.0)
+#: Colours (r, g, b, a) of the plan, of the hull, of the beacons and of the fixes and ranges by status.
+PLAN_COLOR, BEACON_COLOR = (0.2, 0.5, 1.0, 1.0), (0.9, 0.3, 0.9, 1.0)
 HULL_COLOR, BOW_COLOR = (1.0, 0.85, 0.1, 1.0), (1.0, 0.3, 0.1, 1.0)
 FIX_COLORS = {"accepted": (0.1, 0.8, 0.2, 0.9), "rejected": (0.9, 0.1, 0.1, 0.9), "reset": (1.0, 0.6, 0.0, 0.9),
               "unused": (0.6, 0.6, 0.6, 0.9)}
-#: Diameter of a fix marker and of a plan's marked point (a goto target, a circle's centre, a waypoint; m).
-FIX_MARKER_SIZE, TARGET_SIZE = 0.6, 1.0
+#: Diameter of a fix marker, of a plan's marked point (a goto target, a circle's centre, a waypoint) and of a
+#: beacon (m); a range line's thickness (m).
+FIX_MARKER_SIZE, TARGET_SIZE, BEACON_SIZE, RANGE_LINE_THICKNESS = 0.6, 1.0, 1.5, 0.1
+#: How long a range's line stays drawn after its reception (s), unless the next range to its beacon replaces it.
+RANGE_LINE_LIFETIME = 2.0
 #: A plan's direction arrow: the shaft's diameter (m; the head 2.5 times it) and the head's share of its length.
 ARROW_DIAMETER, ARROW_HEAD = 0.3, 0.3
 #: Font sizes (pixels) of a leg's name and of its plan's own labels (a row's number).
@@ -162,18 +181,23 @@ class _Run:
     """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry.
 
     ``columns`` are the whole run's: every column (a flight's result in memory), or those of PLAN_COLUMNS (a run
-    folder, or a result streamed to one, whose ``batches`` reads every column part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time."""
+    folder, or a result streamed to one, whose ``batches`` reads every column part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time.
+    A run on LBL has its ``beacons`` and its ``ranges`` received (:func:`_received_ranges`); the parts have none."""
 
     def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
                  metadata: Mapping[str, str], hull: Mapping[str, float],
                  origin: Mapping[str, float] | None = None,
-                 batches: Callable[[], Iterator[dict]] | None = None) -> None:
+                 batches: Callable[[], Iterator[dict]] | None = None,
+                 beacons: Sequence[tuple[str, tuple[float, float, float]]] | None = None,
+                 ranges: Mapping[str, np.ndarray] | None = None) -> None:
         self.columns = columns
         self.legs = legs  # each: index, name, horizontal_mode, geometry
         self.metadata = metadata
         self.hull = hull  # the vehicle's length and diameter (m)
         self.origin = origin  # the mission's [origin] (latitude, longitude; deg), or None
         self.batches = batches  # a run folder's: the log's columns part by part, in time order
+        self.beacons = beacons  # LBL: each beacon's name and position (NED, m), in [positioning] beacons' order
+        self.ranges = ranges  # LBL: the ranges received, in the order of their reception
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -276,9 +300,77 @@ def read_run(folder: str | os.PathLike) -> _Run:
 
     legs = [{"index": leg["index"], "name": leg["name"], "horizontal_mode": leg["horizontal_mode"],
              "geometry": shape} for leg, shape in zip(legs, geometry)]
+    beacons = ranges = None
+    if RANGES_FILE in summary["files"]:  # a run on LBL
+        beacons, ranges = _folder_ranges(folder)
     return _Run(_arrow_columns(table), legs,
                 _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")),
-                hull=hull, origin=origin, batches=batches)
+                hull=hull, origin=origin, batches=batches, beacons=beacons, ranges=ranges)
+
+
+def _folder_ranges(folder: Path) -> tuple[list[tuple[str, tuple[float, float, float]]], dict[str, np.ndarray]]:
+    """The beacons (from the folder's mission as flown) and the ranges received (its ranges.csv) of a run folder
+    on LBL; InputError naming the folder and the file missing or at fault."""
+    from ..mission.loading import load_mission
+
+    if not (folder / MISSION_FILE).is_file():
+        raise _refuse(folder, f"has no {MISSION_FILE}, the mission as flown, which places the beacons of its "
+                              f"{RANGES_FILE}")
+    try:
+        positioning = load_mission(folder / MISSION_FILE).mission.positioning
+    except InputError as exc:
+        raise _refuse(folder, f"{MISSION_FILE} (the mission as flown, which places the beacons of its {RANGES_FILE}) "
+                              f"is not a valid mission: {exc}") from None
+    if not getattr(positioning, "beacons", None):
+        raise _refuse(folder, f"has a {RANGES_FILE} but its {MISSION_FILE} has no beacons ([positioning] kind = "
+                              f"\"lbl\")")
+    import pandas as pd
+
+    try:  # labels as written (a beacon named "7" or "NA" stays a name); an empty field is NaN
+        table = pd.read_csv(folder / RANGES_FILE, dtype={name: str for name in RANGE_LABEL_COLUMNS},
+                            keep_default_na=False, na_values=[""])
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # pandas' parser errors are ValueErrors
+        raise _refuse(folder, f"{RANGES_FILE} cannot be read: {exc}") from None
+    beacons = _beacons(positioning)
+    return beacons, _received_ranges(table, [name for name, _ in beacons], f"run folder {os.fspath(folder)}",
+                                    RANGES_FILE)
+
+
+def _beacons(positioning) -> list[tuple[str, tuple[float, float, float]]]:
+    """The beacons of an LBL ``[positioning]`` (maresim.sensing.lbl.LblPositioning): (name, NED position)."""
+    return [(str(beacon.name), tuple(float(v) for v in beacon.position)) for beacon in positioning.beacons]
+
+
+def _received_ranges(table, beacon_names: Sequence[str], source: str, name: str) -> dict[str, np.ndarray]:
+    """The ranges of a run's ranges ``table`` (maresim.flight.ranges: one row per interrogation; a DataFrame, or
+    ranges.csv read back) whose reply reached the vehicle (status one of RANGES_RECEIVED), in the order of their
+    reception: the columns of RANGE_CHANNEL and RANGE_RECEPTION as numpy arrays (labels as objects), and ``t``
+    the reception time. InputError (``source``, the table's ``name``) for a table without those columns, a status
+    not of RANGE_STATUSES, a beacon not of ``beacon_names``, or a range received without its time or place."""
+    from ..sim.tables import RANGE_STATUSES, RANGES_RECEIVED
+
+    def refuse(problem: str) -> InputError:
+        return InputError([f"{name} {problem}"], source=source)
+
+    wanted = (*RANGE_CHANNEL[1], *RANGE_RECEPTION)
+    missing = [column for column in wanted if column not in table.columns]
+    if missing:
+        raise refuse(f"has no column {', '.join(missing)}: not the ranges table of a maresim run")
+    labels = {column: table[column].astype(str).to_numpy(dtype=object) for column in RANGE_LABEL_COLUMNS}
+    for column, allowed in (("status", RANGE_STATUSES), ("beacon", beacon_names)):
+        unknown = np.flatnonzero(~np.isin(labels[column], np.asarray(allowed, dtype=object)))
+        if unknown.size:
+            raise refuse(f"row {int(unknown[0]) + 1}: {column} {labels[column][unknown[0]]!r} is not one of "
+                         f"{', '.join(map(str, allowed))}")
+    received = np.flatnonzero(np.isin(labels["status"], RANGES_RECEIVED))
+    columns = {column: (labels[column] if column in labels else table[column].to_numpy(dtype=float))[received]
+               for column in wanted}
+    unplaced = received[~np.all([np.isfinite(columns[column]) for column in RANGE_RECEPTION], axis=0)]
+    if unplaced.size:
+        raise refuse(f"row {int(unplaced[0]) + 1}: a range received ({labels['status'][unplaced[0]]}) without its "
+                     f"reception's time and position ({', '.join(RANGE_RECEPTION)})")
+    order = np.argsort(columns["t_receive"], kind="stable")
+    return {"t": columns["t_receive"][order], **{column: values[order] for column, values in columns.items()}}
 
 
 def _needed_columns() -> tuple[str, ...]:
@@ -325,10 +417,14 @@ def _from_result(result) -> _Run:
     status = getattr(result, "status", None)
     loaded = result.mission
     origin = loaded.mission.origin
+    beacons = ranges = None
+    if getattr(result, "ranges", None) is not None:  # a run on LBL
+        beacons = _beacons(loaded.mission.positioning)
+        ranges = _received_ranges(result.ranges, [name for name, _ in beacons], "the flight's result", "ranges")
     return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"),
                 hull={"length": loaded.vehicle.vehicle.length, "diameter": loaded.vehicle.vehicle.diameter},
                 origin=None if origin is None else {"latitude": origin.latitude, "longitude": origin.longitude},
-                batches=batches)
+                batches=batches, beacons=beacons, ranges=ranges)
 
 
 def _tick_columns(log) -> dict[str, np.ndarray]:
@@ -351,7 +447,7 @@ def _tokens(name: str, values):
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    if name in LABEL_COLUMNS:
+    if name in LABEL_COLUMNS or name in RANGE_LABEL_COLUMNS:
         labels = np.asarray(values, dtype=object).astype(str)
         known, codes = np.unique(labels, return_inverse=True)
         return pc.take(pa.array([json.dumps(str(label)) for label in known]), pa.array(codes.ravel()))
@@ -365,9 +461,10 @@ def _tokens(name: str, values):
     return pc.if_else(pc.is_finite(numbers), text, "null")
 
 
-def json_messages(run: _Run, columns: Sequence[str], rows: np.ndarray | None = None) -> list[bytes]:
-    """The JSON message of each row (all, or those of ``rows``): ``{"t": t, column: value, ...}``,
-    assembled column by column in Arrow."""
+def json_messages(run: _Run | Mapping[str, np.ndarray], columns: Sequence[str],
+                  rows: np.ndarray | slice | None = None) -> list[bytes]:
+    """The JSON message of each row of ``run`` (a log, or the ranges received) (all, or those of ``rows``):
+    ``{"t": t, column: value, ...}``, assembled column by column in Arrow."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
@@ -380,22 +477,26 @@ def json_messages(run: _Run, columns: Sequence[str], rows: np.ndarray | None = N
     return pc.cast(pc.binary_join_element_wise(*pieces, "}", ""), pa.binary()).to_pylist()
 
 
-def _json_schema(topic: str, columns: Sequence[str]) -> dict:
-    """The JSON schema of a channel of log columns, titled ``maresim`` + the topic (``maresim.control.thrusts``),
-    each property described by its unit (maresim.sim.log_units)."""
+def _json_schema(topic: str, columns: Sequence[str], units: Mapping[str, str] | None = None,
+                 time: str = "mission time") -> dict:
+    """The JSON schema of a channel of log columns (or of the ranges table's, with their ``units``), titled
+    ``maresim`` + the topic (``maresim.control.thrusts``), each property described by its unit
+    (maresim.sim.log_units), ``t`` by ``time``."""
     from ..sim.log_units import LOG_UNITS
 
+    units = LOG_UNITS if units is None else units
+
     def kind(name: str) -> dict:
-        if name in LABEL_COLUMNS:
+        if name in LABEL_COLUMNS or name in RANGE_LABEL_COLUMNS:
             return {"type": "string"}
         if name in INTEGER_COLUMNS:
             return {"type": "integer"}
         if name in BOOLEAN_COLUMNS:
             return {"type": ["boolean", "null"]}
-        return {"type": ["number", "null"], "description": f"unit: {LOG_UNITS.get(name) or '1'}"}
+        return {"type": ["number", "null"], "description": f"unit: {units.get(name) or '1'}"}
 
     return {"title": "maresim" + topic.replace("/", "."), "type": "object",
-            "properties": {"t": {"type": "number", "description": "mission time, unit: s"},
+            "properties": {"t": {"type": "number", "description": f"{time}, unit: s"},
                            **{name: kind(name) for name in columns}},
             "required": ["t", *columns]}
 
@@ -427,6 +528,17 @@ class _Writer:
         self.location = (fc.LocationFixChannel(LOCATION_TOPIC, context=self.context) if run.origin is not None
                          else None)
         self.fix_markers = fc.SceneUpdateChannel(FIX_MARKERS_TOPIC, context=self.context)
+        ranged = run.beacons is not None  # a run on LBL
+        self.beacon_markers = fc.SceneUpdateChannel(BEACONS_TOPIC, context=self.context) if ranged else None
+        self.range_json = (foxglove.Channel(RANGE_CHANNEL[0], schema=_json_schema(
+            *RANGE_CHANNEL, units=RANGE_UNITS, time="the reply's reception (mission time)"), context=self.context)
+            if ranged else None)
+        self.range_lines = fc.SceneUpdateChannel(RANGE_LINES_TOPIC, context=self.context) if ranged else None
+        self.ranges_written = 0  # the ranges received written so far (they are written with the part they fall in)
+        if ranged:  # each beacon's index by its name and its position in world; each range's log time (ns)
+            self.beacon_index = {name: k for k, (name, _) in enumerate(run.beacons)}
+            self.beacon_at = enu_position(*np.transpose([position for _, position in run.beacons]))
+            self.range_times = np.rint(run.ranges["t"] * 1e9).astype(np.int64)
 
     def stamp(self, ns: int):
         return self.m.Timestamp(int(ns // 1_000_000_000), int(ns % 1_000_000_000))
@@ -449,10 +561,13 @@ class _Writer:
             return
         self.write_plan()
         self.write_body()
+        self.write_beacons()
         for first, part in self.run.parts():
             self.write_ticks(part, self.times[first:first + len(part)])
             self.write_fixes(part, first)
+            self.write_ranges(int(self.times[first + len(part) - 1]))
             check()
+        self.write_ranges(None)
 
     def write_ticks(self, run: _Run, times: np.ndarray) -> None:
         """Every per-tick message of ``run`` (a part of the log; ``times`` its log times, ns)."""
@@ -503,6 +618,48 @@ class _Writer:
                     metadata=[m.KeyValuePair(key="status", value=str(status[k]))],
                     spheres=[m.SpherePrimitive(pose=self.pose_of(where[k]), size=size, color=self.color(rgba))])
                 self.fix_markers.log(m.SceneUpdate(entities=[entity]), log_time=ns)
+
+    def write_beacons(self) -> None:
+        """/navigation/beacons: one SceneUpdate at the first tick, an entity ``beacon-<index>`` per beacon of an
+        LBL run (in [positioning] beacons' order), in world: a sphere at the beacon and its name above it."""
+        if self.beacon_markers is None:
+            return
+        m, ns = self.m, int(self.times[0])
+        size = m.Vector3(x=BEACON_SIZE, y=BEACON_SIZE, z=BEACON_SIZE)
+        entities = []
+        for index, ((name, _), where) in enumerate(zip(self.run.beacons, self.beacon_at)):
+            entities.append(m.SceneEntity(
+                timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id=f"beacon-{index}",
+                metadata=[m.KeyValuePair(key="name", value=name)],
+                spheres=[m.SpherePrimitive(pose=self.pose_of(where), size=size, color=self.color(BEACON_COLOR))],
+                texts=[self.text(where, name, LEG_LABEL_SIZE)]))
+        self.beacon_markers.log(m.SceneUpdate(entities=entities), log_time=ns)
+
+    def write_ranges(self, until: int | None) -> None:
+        """The ranges received up to log time ``until`` (ns; None: all that are left) not yet written, each at its
+        reception: its /navigation/ranges message and, on /navigation/range_lines, a line from the vehicle's true
+        position then to the beacon, coloured by its status (entity ``range-<beacon index>``: it replaces the
+        previous range's to that beacon and is removed after RANGE_LINE_LIFETIME)."""
+        if self.range_json is None or self.ranges_written == len(self.range_times):
+            return
+        m, ranges, times = self.m, self.run.ranges, self.range_times
+        end = len(times) if until is None else int(np.searchsorted(times, until, side="right"))
+        rows = slice(self.ranges_written, end)
+        vehicle = enu_position(*(ranges[name][rows] for name in RANGE_RECEPTION[1:]))
+        shown = round(RANGE_LINE_LIFETIME * 1e9)
+        lifetime = m.Duration(sec=shown // 1_000_000_000, nsec=shown % 1_000_000_000)
+        for k, text in enumerate(json_messages(ranges, RANGE_CHANNEL[1], rows), start=rows.start):
+            ns, name, status = int(times[k]), str(ranges["beacon"][k]), str(ranges["status"][k])
+            beacon = self.beacon_index[name]
+            self.range_json.log(text, log_time=ns)
+            line = m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=RANGE_LINE_THICKNESS,
+                                   points=[self.point(vehicle[k - rows.start]), self.point(self.beacon_at[beacon])],
+                                   color=self.color(FIX_COLORS.get(status, FIX_COLORS["reset"])))
+            self.range_lines.log(m.SceneUpdate(entities=[m.SceneEntity(
+                timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id=f"range-{beacon}", lifetime=lifetime,
+                metadata=[m.KeyValuePair(key="beacon", value=name), m.KeyValuePair(key="status", value=status)],
+                lines=[line])]), log_time=ns)
+        self.ranges_written = end
 
     def write_plan(self) -> None:
         """/mission/plan: one SceneUpdate at the first tick, an entity per leg with a plan (plan_primitives), at
@@ -573,7 +730,7 @@ class _Writer:
         return 0.0
 
     def close(self) -> None:
-        optional = (self.estimate_pose, self.location)
+        optional = (self.estimate_pose, self.location, self.beacon_markers, self.range_json, self.range_lines)
         for channel in (*(c for c, _ in self.tick_json.values()), self.fix_json, self.tf, self.pose, self.plan,
                         self.body, self.fix_markers, *(channel for channel in optional if channel is not None)):
             channel.close()
@@ -758,8 +915,9 @@ def shipped_layout() -> Path:
 
 def foxglove_layout() -> str:
     """The Foxglove layout of docs/foxglove_layout.json, as JSON: a 3D panel on ``world`` following
-    ``base_link`` over a map following ``/vehicle/location`` (with an ``[origin]``), beside plots of depth,
-    references, thrusts and modes (the topics of this module)."""
+    ``base_link`` (with the LBL beacons and ranges of a run that has them) over a map following
+    ``/vehicle/location`` (with an ``[origin]``), beside plots of depth, references, thrusts, modes and the LBL
+    ranges' normalised innovations (the topics of this module)."""
     import foxglove.layouts as fl
 
     def plot(title: str, series: Sequence[tuple[str, str]]) -> Any:
@@ -772,7 +930,9 @@ def foxglove_layout() -> str:
                 ESTIMATE_POSE_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow", color="#ffa500"),
                 PLAN_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
                 BODY_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-                FIX_MARKERS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
+                FIX_MARKERS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                BEACONS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                RANGE_LINES_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
     world_map = fl.MapPanel(title="map (a mission with [origin])", config=fl.MapConfig(
         follow_topic=LOCATION_TOPIC, zoom_level=19))
     plots = [
@@ -786,6 +946,7 @@ def foxglove_layout() -> str:
                              ("/control/thrusts.f_fore", "fore"), ("/control/thrusts.f_aft", "aft")]),
         plot("cross-track (m) and leg", [("/control/references.cross_track", "cross_track"),
                                          ("/control/modes.leg", "leg")]),
+        plot("LBL ranges: normalised innovation", [(f"{RANGE_CHANNEL[0]}.innovation", "innovation")]),
     ]
     layout = fl.Layout(content=fl.SplitContainer(direction="row", items=[
         fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="column", items=[
