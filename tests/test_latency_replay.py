@@ -17,18 +17,20 @@ PERIOD = 0.01  # the shipped gains' control period (s)
 
 
 def test_a_fix_valid_when_a_late_one_arrives_keeps_it():
-    """With a latency of a whole number of fix periods (4 s at 0.5 Hz), a fix becomes valid on the very tick an
-    earlier one arrives: the estimate kept for it must include the one that arrived, or the later
-    fix rewinds to an estimate without it. The loop's estimate equals the filter written apart at every tick, to
-    a micrometre. Planted: the tick's estimate not kept again after the replay (the error then 0.05-0.3 m)."""
+    """With a latency of one fix period (2 s at 0.5 Hz), a fix becomes valid on the very tick the one before it
+    arrives: the estimate kept for it must include the one that arrived, or it rewinds to an estimate without
+    it (with a longer latency the replay of a fix in between covers that tick again). The loop's estimate
+    equals the filter written apart at every tick, to a micrometre (measured 3e-12 m). Planted: the tick's
+    estimate not kept again after the replay (0.93 m off; the estimate's error RMS after 60 s on seeds 1-3 then
+    0.55-0.57 m against 0.36-0.46 m: main's behaviour before this test)."""
     data = tomllib.loads((PAPER_MISSIONS / "line.toml").read_text())
     data.update(seed=3, max_time=200.0)
-    data["positioning"] = {"rate_hz": 0.5, "sigma": 1.5, "latency": 4.0}
+    data["positioning"] = {"rate_hz": 0.5, "sigma": 1.5, "latency": 2.0}
     run = fly(mission_from_dict(data, source="line.toml", base_dir=PAPER_MISSIONS))
     log = run.log
     status = log.labels("fix_status")
     rows = np.flatnonzero((status == "accepted") | (status == "rejected"))
-    latency = int(round(4.0 / PERIOD))
+    latency = int(round(2.0 / PERIOD))
     sigma = 1.5
     estimates, statuses = kalman_replay(log, run.mission.mission.estimator, PERIOD, rows - latency, rows,
                                         np.column_stack([log["fix_x"][rows], log["fix_y"][rows]]),
