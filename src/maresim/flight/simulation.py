@@ -39,6 +39,7 @@ from .ranges import ranges_frame
 from ..sim import closed_loop as C
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
+from ..sim.supervisor import REQUESTED_VERDICTS, SupervisorState, request_abort
 from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns, logs_measured
 from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings
 from .mission_result import result_of
@@ -158,6 +159,8 @@ _R_ROWS, _R_LEG = int(C.Run.ROWS), int(C.Run.LEG)
 #: step()'s default: an int 1 is this very object in CPython (its small ints are cached), so the usual call is
 #: checked by identity; any other value (True, 1.0, a numpy int) takes the full check.
 _ONE = 1
+#: The supervisor block's state in the run vector (maresim.sim.supervisor.SupervisorState).
+_SUPERVISOR = slice(int(C.Run.VERDICT), int(C.Run.VERDICT) + sum(field.width for field in SupervisorState))
 
 
 _FLOAT_MAX = sys.float_info.max
@@ -328,6 +331,19 @@ class Simulation:
             values = array.tolist()
         external = self._external
         external[_E_THRUST], external[_E_THRUST + 1], external[_E_THRUST + 2], external[_E_THRUST + 3] = values
+
+    def abort(self, reason: str = "deadman") -> bool:
+        """Ask the supervisor for an abort from outside the loop (a link's deadman: maresim.link). The next step
+        logs ``reason`` in the supervisor column, ends the leg unmet and flies the mission's safe action, as a
+        breach of its [safety] limits does; the run ends "aborted". ``reason`` is one of REQUESTED_VERDICTS'
+        names. False (nothing changed) when the run has ended or an abort is already under way."""
+        verdict = REQUESTED_VERDICTS.get(reason) if isinstance(reason, str) else None
+        if verdict is None:
+            raise InputError([f"reason = {describe_value(reason)}: must be one of {sorted(REQUESTED_VERDICTS)} (the "
+                              f"verdicts an abort asked from outside the loop carries)"], source=f"{self._name()}.abort")
+        if self.done:
+            return False
+        return request_abort(self._run[_SUPERVISOR], verdict)
 
     def step(self, ticks: int = 1) -> None:
         """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call. Called while another
