@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 from ..mission.loading import LoadedMission
 from ..validation import TURN_RATE
@@ -24,20 +25,19 @@ class CommandBounds:
     """The largest magnitude of each reference (u, w: the vehicle's top speed, m/s; r, q: TURN_RATE, rad/s) and
     of each thrust (its thruster's max_force, N), from the nominal vehicle (the one the controllers know)."""
 
-    references: dict[str, float]
+    references: tuple[float, float, float, float]  # in REFERENCES' order
     thrust: tuple[float, float, float, float]
 
     @classmethod
     def of(cls, loaded: LoadedMission) -> CommandBounds:
         speed, rate = loaded.vehicle.limits.top_speed, TURN_RATE.high
-        return cls({"u": speed, "r": rate, "w": speed, "q": rate},
-                   tuple(thruster.max_force for thruster in loaded.vehicle.thrusters_in_order()))
+        return cls((speed, rate, speed, rate), tuple(thruster.max_force for thruster in loaded.vehicle.thrusters_in_order()))
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
-class Command:
+class Command(NamedTuple):
     """A command accepted by the link: ``stamp`` (mission time it arrived at), ``due`` (when it reaches the
-    plant: stamp plus the link's delay), its references (None: not set, the held one stays) and thrusts."""
+    plant: stamp plus the link's delay), its references (None: not set, the held one stays) and thrusts. A
+    NamedTuple: a link makes one per command, and a frozen dataclass costs several times more to make."""
 
     stamp: float
     due: float
@@ -61,24 +61,30 @@ def _float(value) -> float:
         return math.inf
 
 
-def judge(bounds: CommandBounds, references: dict, thrust) -> tuple[tuple | None, tuple | None, str | None, str]:
-    """(references in REFERENCES' order, thrusts, None, "") for a command within ``bounds``; else
-    (None, None, the refusal of REFUSALS, a message naming the value and the allowed range)."""
-    judged = []
-    for name in REFERENCES:
-        value = references.get(name)
-        if value is None:
-            judged.append(None)
-            continue
-        if not _real(value):
-            return None, None, MALFORMED, f"{name} = {value!r}: must be a number"
-        value = _float(value)
-        if not math.isfinite(value):
-            return None, None, NOT_FINITE, f"{name} = {value!r}: must be finite"
-        limit = bounds.references[name]
-        if abs(value) > limit:
-            return None, None, OUT_OF_RANGE, f"{name} = {value!r}: must be in [{-limit:g}, {limit:g}]"
-        judged.append(value)
+def judge(bounds: CommandBounds, references: tuple, thrust) -> tuple[tuple | None, tuple | None, str | None, str]:
+    """(references, thrusts, None, "") for a command within ``bounds`` (``references`` u, r, w, q, each None when
+    not given); else (None, None, the refusal of REFUSALS, a message naming the value and the allowed range)."""
+    judged = references
+    for value, limit in zip(references, bounds.references):
+        # the usual command, floats within the bounds, takes one test a value (NaN fails the comparisons)
+        if value is not None and not (type(value) is float and -limit <= value <= limit):
+            judged = None
+            break
+    if judged is None:
+        judged = []
+        for name, value, limit in zip(REFERENCES, references, bounds.references):
+            if value is None:
+                judged.append(None)
+                continue
+            if not _real(value):
+                return None, None, MALFORMED, f"{name} = {value!r}: must be a number"
+            value = _float(value)
+            if not math.isfinite(value):
+                return None, None, NOT_FINITE, f"{name} = {value!r}: must be finite"
+            if abs(value) > limit:
+                return None, None, OUT_OF_RANGE, f"{name} = {value!r}: must be in [{-limit:g}, {limit:g}]"
+            judged.append(value)
+        judged = tuple(judged)
     thrusts = None
     if thrust is not None:
         try:
@@ -95,6 +101,6 @@ def judge(bounds: CommandBounds, references: dict, thrust) -> tuple[tuple | None
                 return None, None, OUT_OF_RANGE, (f"thrust[{index}] = {value!r} N: must be in [{-limit:g}, {limit:g}] "
                                                   f"(the thruster's max_force)")
         thrusts = tuple(values)
-    if thrusts is None and all(value is None for value in judged):
+    if thrusts is None and judged.count(None) == 4:
         return None, None, MALFORMED, "a command of nothing: give references (u, r, w, q) and/or thrust"
-    return tuple(judged), thrusts, None, ""
+    return judged, thrusts, None, ""

@@ -105,7 +105,7 @@ class Link:
             if self.simulation.done:
                 counters.after_end += 1
                 return False
-            references, thrusts, refusal, message = judge(self.bounds, {"u": u, "r": r, "w": w, "q": q}, thrust)
+            references, thrusts, refusal, message = judge(self.bounds, (u, r, w, q), thrust)
             stamp = self.now()
             if refusal is not None:
                 counters.refused[refusal] += 1
@@ -145,15 +145,18 @@ class Link:
             self.counters.applied += len(due)
             self._stamp = due[-1].stamp
             self.deadman.heard(t)
-        tripped = self.deadman.trips(t, simulation.leg in self._external_legs)
+        deadman = self.deadman
+        # the leg is read only when the silence has lasted the deadman's time (NaN before the first command)
+        tripped = t - deadman.last_heard >= deadman.timeout - 1e-9 and deadman.trips(
+            t, simulation.leg in self._external_legs)
         if tripped:
             self._trip(t)
-        at, age, applied, late, deadman = self._append
+        at, age, applied, late, mark = self._append
         at(t)
         age(t - self._stamp)
         applied(len(due))
         late(lateness)
-        deadman(1.0 if tripped else 0.0)
+        mark(1.0 if tripped else 0.0)
         self._ticks += 1
         simulation.step()
 
