@@ -169,3 +169,18 @@ def test_a_mission_without_external_legs_and_an_ended_run_are_refused():
         link.advance()
     with pytest.raises(MaresimError, match="trigger of a lock-stepped link"):
         Link(Simulation(reference_mission()), clock="realtime").advance()
+
+
+def test_the_example_of_docs_sil_md_runs():
+    """docs/sil.md's python block flies as written: the client's heading law holds its heading, one command a tick, all
+    applied (planted bug it caught: the docs calling link.step(), which the link does not have)."""
+    from pathlib import Path
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "sil.md").read_text()
+    namespace: dict = {}
+    for block in re.findall(r"```python\n(.*?)```", text, re.S):
+        exec(compile(block, "docs/sil.md", "exec"), namespace)
+    link, result = namespace["link"], namespace["result"]
+    assert result.status == "time_limit" and link.counters.applied == link.counters.received == len(link.log)
+    assert abs(np.asarray(result.log["psi"])[-1]) < 0.01
