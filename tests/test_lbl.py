@@ -27,7 +27,7 @@ PERIOD = 0.01  # the shipped gains' control period (s)
 
 
 def lbl_data(positioning: dict | None = None, max_time: float = 300.0, estimator: dict | None = None,
-             seed: int = 7, current=(0.1, 0.15, 0.0)) -> dict:
+             seed: int = 7, current=(0.1, 0.15, 0.0), sensors: dict | None = None) -> dict:
     """A line at 5 m depth, 1 m/s, across the three beacons' area, on LBL ranges."""
     data = {
         "name": "lbl", "vehicle": "mares", "seed": seed, "max_time": max_time,
@@ -39,6 +39,8 @@ def lbl_data(positioning: dict | None = None, max_time: float = 300.0, estimator
     }
     if estimator is not None:
         data["estimator"] = estimator
+    if sensors is not None:
+        data["sensors"] = sensors
     return data
 
 
@@ -296,3 +298,26 @@ def test_the_assumed_speed_of_a_profile_times_its_depths_right():
     speed = lambda z: np.interp(z, [p[0] for p in profile], [p[1] for p in profile])  # noqa: E731
     travel, _ = integrate.quad(lambda z: 1.0 / speed(z), 0.0, 200.0, points=[50.0])
     assert positioning.assumed_speed == pytest.approx(200.0 / travel, rel=1e-12)
+
+
+def test_the_range_filter_predicts_with_the_measured_depth_of_a_biased_gauge():
+    """With a depth gauge 3 m off, each range is predicted from the filter's own estimate before it (the last
+    tick's estimate predicted one period on), its own displacement since the interrogation, and the depths the
+    gauge read at the interrogation and at the reception: recomputed from the log and the mission's beacons, to a
+    nanometre. Planted: the true depth at the interrogation read instead of the measured one."""
+    result = fly_lbl(max_time=120.0, sensors={"depth": {"sigma": 0.0, "bias": 3.0}})
+    log, ranges = result.log, result.ranges
+    taken = ranges[ranges["status"].isin(["accepted", "rejected"])]
+    rows = np.ceil(taken["t_receive"].to_numpy() / PERIOD - 1e-9).astype(int)  # the tick it is offered at
+    assert len(np.unique(rows)) == len(rows) >= 100  # one range a tick: the estimate before it is the last tick's
+    emitted = np.rint(taken["t_emit"].to_numpy() / PERIOD).astype(int)
+    before = rows - 1
+    velocity = np.column_stack([log["vx_est"][before], log["vy_est"][before]])
+    x = log["x_est"][before] + PERIOD * velocity[:, 0]
+    y = log["y_est"][before] + PERIOD * velocity[:, 1]
+    moved = (rows * PERIOD - taken["t_emit"].to_numpy())[:, None] * velocity
+    beacons = np.array([b["position"] for b in BEACONS])[[["A", "B", "C"].index(name) for name in taken["beacon"]]]
+    out = np.linalg.norm(np.column_stack([x - moved[:, 0], y - moved[:, 1], log["z_meas"][emitted]]) - beacons, axis=1)
+    back = np.linalg.norm(np.column_stack([x, y, log["z_meas"][rows]]) - beacons, axis=1)
+    assert np.allclose(log["z_meas"][rows] - log["z"][rows], 3.0)
+    np.testing.assert_allclose(taken["predicted"], 0.5 * (out + back), rtol=0, atol=1e-9)
