@@ -166,11 +166,54 @@ def warm_up_cold_compile():
 GC_THRESHOLD = 50_000
 
 
+#: The test files that load no compiled kernel in their own process (measured: no first call of a kernel in any of
+#: their tests), heaviest first: they are handed out first, to run while the warm-up compiles (pytest_sessionstart),
+#: when a file that flies would only wait for it. Measured on a fresh clone (2 cores): the warm-up takes ~70 s of
+#: wall for ~60 s of CPU, most of a core left; test_mission_figures.py is ~25 s of CPU, test_figure_log.py ~12 s.
+BESIDE_THE_WARM_UP = ("test_mission_figures.py", "test_figure_log.py", "test_dispersion.py", "test_import_cycles.py")
+#: The files of more than ~15 s each on a fresh clone (2 cores, --durations), heaviest first: handed out next, so
+#: that the last files handed out are short ones and neither worker is left running a long file alone at the end.
+#: test_compiled.py leads them: its first tests only start processes of their own (compiling into caches of their own).
+HEAVY_FIRST = ("test_compiled.py", "test_api.py", "test_cli.py", "test_mcap_export.py", "test_identify.py",
+               "test_metrics_stream.py", "test_sweep_hostile.py", "test_sweep.py", "test_golden_logs.py",
+               "test_range_ekf.py", "test_streamed_run.py", "test_envelope_control.py")
+
+
 def pytest_configure(config):
-    """Collect garbage less often in the test processes (GC_THRESHOLD); a process a test starts keeps Python's."""
+    """Collect garbage less often in the test processes (GC_THRESHOLD); a process a test starts keeps Python's.
+    pytest-xdist hands the files out in the order of pytest_collection_modifyitems (not by their numbers of tests)."""
     import gc
 
     gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def schedule_rank(file: str, tests: int) -> tuple:
+    """Where the test file named ``file`` (of ``tests`` tests) comes in the run: BESIDE_THE_WARM_UP, then
+    HEAVY_FIRST, each in its order, then the others by their numbers of tests, most first (xdist's own order)."""
+    for tier, names in enumerate((BESIDE_THE_WARM_UP, HEAVY_FIRST)):
+        if file in names:
+            return tier, names.index(file)
+    return 2, -tests
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The tests ordered by file as schedule_rank says, each file's in its own order (every xdist worker collects
+    the same order: the controller checks that they agree). A file named there that is gone is an error."""
+    import collections
+    from pathlib import Path
+
+    gone = [name for name in BESIDE_THE_WARM_UP + HEAVY_FIRST if not (Path(__file__).parent / name).is_file()]
+    if gone:
+        raise pytest.UsageError(f"tests/conftest.py: BESIDE_THE_WARM_UP or HEAVY_FIRST names {', '.join(gone)}: "
+                                "no such test file in tests/")
+
+    by_file: dict[str, list] = collections.defaultdict(list)
+    for item in items:
+        by_file[item.nodeid.split("::")[0]].append(item)
+    ranked = sorted(by_file, key=lambda path: schedule_rank(path.rpartition("/")[2], len(by_file[path])))
+    items[:] = [item for path in ranked for item in by_file[path]]
 
 
 def pytest_sessionstart(session):
