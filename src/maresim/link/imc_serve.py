@@ -1,0 +1,216 @@
+"""``maresim serve MISSION --imc plant``: IMC over UDP on a link, maresim the physics of a DUNE vehicle
+(docs/sil.md, "IMC over UDP"). One thread, one socket (maresim.link.udp_transport), the plant codec
+(maresim.link.imc_plant) and the link's clock (maresim.link.link).
+
+The lockstep trigger: a complete set of the four thruster ids (SetThrusterActuation 0-3, in any order, a later one
+of an id replacing an earlier) since the last tick is one command; the plant then advances one control period and
+the SimulatedState of the new tick goes back. A client is sent the current SimulatedState when it is first heard,
+so that it has a state to answer. On a paced clock (realtime, scaled) each tick is the link's, and its
+SimulatedState goes out as it is flown (at the control rate).
+
+Where it sends: to every address an IMC message came from (the clients, at most MAX_CLIENTS, the one heard least
+recently replaced) and to each static peer. Heartbeat every second and Announce every ANNOUNCE_PERIOD s of wall
+time (and both at once to a new client). It ends when the run does (its legs, max_time, an abort), when no client
+message has come for ``idle`` s after the first (the client stopped), when none came within ``wait`` s, or on
+``stop()``; whatever the client did, ``serve_imc`` then writes the run folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from ..errors import InputError, describe_value
+from ..flight.simulation import Simulation
+from ..mission.loading import LoadedMission
+from ..output_folder import OutputFolder, using
+from .command_queue import DEFAULT_CAPACITY
+from .imc_plant import DEFAULT_SYSTEM_ID, PlantCodec, imc_version, require_thrust_legs
+from .link import Link
+from .udp_transport import UdpEndpoint, parse_peer
+
+#: The port maresim listens on by default (DUNE's own is 6002, Neptus' 6001).
+DEFAULT_PORT = 6100
+#: Wall seconds between Heartbeats and between Announces.
+HEARTBEAT_PERIOD, ANNOUNCE_PERIOD = 1.0, 10.0
+#: Wall seconds without a client message, after the first, that end a serve by default.
+DEFAULT_IDLE = 10.0
+#: Clients kept as destinations; datagrams read before the clock is looked at again.
+MAX_CLIENTS, BATCH = 16, 256
+#: The IMC modes of `maresim serve`, and the one built.
+IMC_MODES, BUILT_MODES = ("plant", "vehicle"), ("plant",)
+#: Why a serve ended (ImcPlantServer.ended).
+ENDINGS = ("done", "idle", "no client", "stopped", "interrupted")
+#: The file of the serve's own record in the run folder, beside what maresim run writes.
+SERVE_NAME = "serve.json"
+
+
+def _seconds(name: str, value, *, allow_none: bool) -> float | None:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0.0):
+        raise InputError([f"{name} = {describe_value(value)}: must be a number of seconds > 0"
+                          + (" (or None: wait for ever)" if allow_none else "")], source="maresim serve")
+    return float(value)
+
+
+class ImcPlantServer:
+    """``loaded`` (a mission with thrust legs) served as IMC's plant on ``host``:``port`` (0: the OS chooses;
+    ``address`` says where), on a Link of ``clock``/``rate`` with ``latency``, ``jitter``, ``deadman``,
+    ``queue`` (maresim.link.Link). Sends to the clients heard and to ``peers`` (HOST:PORT texts or pairs)."""
+
+    def __init__(self, loaded: LoadedMission, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT,
+                 clock: str = "lockstep", rate: float = 1.0, peers: Iterable = (), latency: float = 0.0,
+                 jitter: float = 0.0, deadman: float | None = None, queue: int = DEFAULT_CAPACITY,
+                 idle: float = DEFAULT_IDLE, wait: float | None = None, system_id: int = DEFAULT_SYSTEM_ID,
+                 epoch: float | None = None) -> None:
+        require_thrust_legs(loaded)
+        self.idle, self.wait = _seconds("idle", idle, allow_none=False), _seconds("wait", wait, allow_none=True)
+        self.peers = tuple(parse_peer(peer) if isinstance(peer, str) else tuple(peer) for peer in peers)
+        self.link = Link(Simulation(loaded), clock=clock, rate=rate, deadman=deadman, latency=latency,
+                         jitter=jitter, queue=queue)
+        self.codec = PlantCodec(self.link, system_id=system_id, epoch=time.time() if epoch is None else epoch)
+        self.endpoint = UdpEndpoint(host, port)
+        self.address = self.endpoint.address
+        self.clients: dict[tuple[str, int], float] = {}  # address -> wall time last heard
+        self.ended: str | None = None
+        self._stopping = False
+
+    def __enter__(self) -> ImcPlantServer:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.endpoint.close()
+
+    def stop(self) -> None:
+        """End serve() within a second (safe from another thread or a signal handler)."""
+        self._stopping = True
+
+    def destinations(self) -> list[tuple[str, int]]:
+        return list(dict.fromkeys((*self.clients, *self.peers)))
+
+    def _heard(self, source: tuple[str, int], now: float) -> bool:
+        """Keep ``source`` as a client; True when it is new."""
+        clients = self.clients
+        new = source not in clients
+        if new and len(clients) >= MAX_CLIENTS:
+            del clients[min(clients, key=clients.get)]
+        clients[source] = now
+        return new
+
+    def _greet(self, destinations) -> None:
+        codec, send = self.codec, self.endpoint.send
+        send(codec.announce(self.address), destinations)
+        send(codec.heartbeat(), destinations)
+
+    def serve(self) -> ImcPlantServer:
+        """Serve until the run ends, the client stops (``idle``), none comes (``wait``) or stop(); ``ended`` says
+        which (ENDINGS)."""
+        link, codec, endpoint = self.link, self.codec, self.endpoint
+        lockstep = not link.clock.paced
+        send, state = endpoint.send, codec.simulated_state
+        clock = time.monotonic
+        started = clock()
+        last_heard = math.nan
+        next_heartbeat, heartbeats = started, 0
+        if not lockstep:
+            link.start()
+        while True:
+            if link.done:
+                self.ended = "done"
+                break
+            if self._stopping:
+                self.ended = "stopped"
+                break
+            now = clock()
+            if last_heard != last_heard:  # no client yet
+                if self.wait is not None and now - started >= self.wait:
+                    self.ended = "no client"
+                    break
+                give_up = started + self.wait if self.wait is not None else math.inf
+            else:
+                if now - last_heard >= self.idle:
+                    self.ended = "idle"
+                    break
+                give_up = last_heard + self.idle
+            if now >= next_heartbeat:
+                destinations = self.destinations()
+                if heartbeats % round(ANNOUNCE_PERIOD / HEARTBEAT_PERIOD) == 0:
+                    send(codec.announce(self.address), destinations)
+                send(codec.heartbeat(), destinations)
+                heartbeats += 1
+                next_heartbeat += HEARTBEAT_PERIOD
+                if next_heartbeat <= now:  # a stall of more than a period: the next one a period from now
+                    next_heartbeat = now + HEARTBEAT_PERIOD
+            timeout = min(next_heartbeat, give_up) - now
+            if not lockstep:
+                timeout = min(timeout, link.seconds_to_next_tick())
+            for data, source in endpoint.receive(max(0.0, timeout), BATCH):
+                message = codec.decode(data)
+                if message is None:
+                    continue
+                heard = last_heard = clock()
+                if self._heard(source, heard):
+                    self._greet((source,))
+                    if lockstep:
+                        send(state(), (source,))
+                if codec.handle(message) and not link.done:
+                    link.advance()
+                    send(state(), self.destinations())
+            if not lockstep and not link.done and link.seconds_to_next_tick() == 0.0:
+                link.tick()
+                send(state(), self.destinations())
+        return self
+
+    def record(self) -> dict:
+        """What the serve was and what it counted (serve.json)."""
+        link = self.link
+        return {"imc": {"mode": "plant", "version": imc_version(), "system_id": self.codec.system_id},
+                "address": list(self.address), "peers": [list(peer) for peer in self.peers],
+                "clock": link.clock.kind, "rate": link.clock.rate, "ended": self.ended,
+                "link": link.counters.as_dict(), "codec": self.codec.counters.as_dict(),
+                "sent": self.endpoint.sent, "send_errors": self.endpoint.send_errors,
+                "events": [{"t": e.t, "kind": e.kind, "message": e.message} for e in link.log.events]}
+
+
+@dataclasses.dataclass(frozen=True)
+class ServeOutcome:
+    """A serve as it ended: ``server`` (its link, codec, counters, ``ended``), the run's ``result`` (as
+    maresim.fly returns it) and the files written."""
+
+    server: ImcPlantServer
+    result: object
+    written: list[Path]
+
+
+def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode: str = "plant",
+              on_ready: Callable[[tuple[str, int]], None] | None = None, csv: bool = False, plots: bool = True,
+              **options) -> ServeOutcome:
+    """Serve ``loaded`` over IMC (``mode`` "plant": ImcPlantServer with ``options``), calling ``on_ready(address)``
+    once listening, until it ends (ImcPlantServer.serve; Ctrl-C too: ``ended`` "interrupted"); then write
+    ``out_dir`` as ``maresim run`` does (maresim.flight.mission_run.write_outputs: the log, the figures with
+    ``plots``, summary.json, whose ``complete`` is false for a run the client left unfinished) and SERVE_NAME
+    (ImcPlantServer.record)."""
+    from ..flight.mission_run import write_outputs
+
+    if mode not in IMC_MODES:
+        raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"], source="maresim serve")
+    if mode not in BUILT_MODES:
+        raise InputError([f"imc = {mode!r}: not built yet (issue 23, section 2); use --imc plant"],
+                         source="maresim serve")
+    with ImcPlantServer(loaded, **options) as server:
+        if on_ready is not None:
+            on_ready(server.address)
+        try:
+            server.serve()
+        except KeyboardInterrupt:
+            server.ended = "interrupted"
+    result = server.link.result()
+    with using(out_dir) as folder:
+        written = write_outputs(result, folder, csv=csv, plots=plots and result.status != "failed")
+        written.append(folder.write_text(SERVE_NAME, json.dumps(server.record(), indent=2, allow_nan=False)))
+    return ServeOutcome(server, result, written)
