@@ -144,7 +144,7 @@ def thrust_mission(max_time: float = 1.0, **sections):
     from maresim.mission.loading import mission_from_dict
 
     data = {"name": "imc", "seed": 1, "max_time": max_time, "origin": {"latitude": ORIGIN[0], "longitude": ORIGIN[1]},
-            "start": {"position": [2.0, -3.0, 5.0], "attitude_deg": [0.0, 0.0, 170.0]},
+            "start": {"position": [2.0, -3.0, 5.0], "attitude_deg": [0.0, 0.0, 350.0]},
             "current": {"velocity": [0.1, -0.05, 0.0]},
             "legs": [{"name": "client", "vertical": {"mode": "external", "control": "thrust"},
                       "horizontal": {"mode": "external", "control": "thrust"}}], **sections}
@@ -215,8 +215,8 @@ def test_the_handshake_announces_the_service_and_the_first_state():
     """A client's first Heartbeat brings Announce (its imc+udp service at the port the OS chose, the mission's
     origin in radians, maresim's system id), a Heartbeat and the SimulatedState of t = 0 (the mission's start).
 
-    Planted bugs it caught: no greeting to a new client (the client times out waiting for Announce); the
-    origin's latitude and longitude swapped in Announce."""
+    Planted bugs it caught: no greeting to a new client (the client times out waiting for the first state); the
+    origin's latitude and longitude swapped in Announce; psi sent unwrapped (6.11 rad for the start at 350 deg)."""
     loaded = thrust_mission()
     server, out = served(loaded, "roundtrip", 0)
     shake = out["handshake"]
@@ -226,7 +226,7 @@ def test_the_handshake_announces_the_service_and_the_first_state():
     start = loaded.mission.start
     initial = out["initial"]
     assert [initial["x"], initial["y"], initial["z"]] == [float(value) for value in start.position]
-    assert initial["psi"] == pytest.approx(math.radians(start.attitude_deg[2]), abs=1e-6)
+    assert initial["psi"] == pytest.approx(math.remainder(math.radians(start.attitude_deg[2]), 2 * math.pi), abs=1e-6)
 
 
 def test_lock_stepped_round_trips_are_the_in_process_flight():
@@ -236,7 +236,7 @@ def test_lock_stepped_round_trips_are_the_in_process_flight():
     the mission's; the run ends 'done' at max_time and its log is the in-process log bit for bit.
 
     Planted bugs it caught: thruster ids 0 and 1 swapped (port <-> starboard: the states part within 0.02 s);
-    the latitude's sign flipped; psi sent unwrapped (170 deg + turning)."""
+    the latitude's sign flipped; psi sent unwrapped (the start at 350 deg)."""
     import numpy as np
 
     loaded = thrust_mission(max_time=1.0)
@@ -264,8 +264,9 @@ def test_bad_input_is_counted_and_the_plant_goes_on():
     by the link (not finite, out of range) and advance the plant on the thrusts held (zero); the valid sets
     after them fly as in process, bit for bit.
 
-    Planted bugs it caught: decode() catching nothing (the server's thread dies at "hello": the client times
-    out); the unknown id counted as a bad CRC; a refused set's thrusts applied (the log differs)."""
+    Planted bugs it caught: decode() catching ValueError only (imcpy raises RuntimeError: the server's thread
+    dies at "hello", the client times out); the unknown id counted as a bad CRC; a refused set's thrusts applied
+    clipped to [-1, 1] (the log differs)."""
     import numpy as np
 
     loaded = thrust_mission(max_time=0.2)

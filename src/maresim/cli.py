@@ -1,4 +1,4 @@
-"""The command line: run, export, validate, sweep, reproduce, openloop, bench, compare, identify and trials design.
+"""The command line: run, serve, export, validate, sweep, reproduce, openloop, bench, compare, identify and trials design.
 Thin: parse, call the library, print, and choose the exit status."""
 
 from __future__ import annotations
@@ -321,6 +321,62 @@ def run(
     for leg in result.legs:
         ended = "end condition met" if leg.end_condition_met else "not finished"
         _echo(f"  leg {leg.index} {_shown(repr(leg.name))}: {leg.start_time:.1f}-{leg.end_time:.1f} s, {ended}")
+    if result.status == "aborted":
+        _fail(result.message or "the mission was aborted by the supervisor", 3)
+
+
+@app.command()
+def serve(
+    mission: Path = typer.Argument(..., help="A mission file (or a shipped mission's name) with a leg whose external "
+                                             "part has control = \"thrust\"."),
+    imc: str = typer.Option(..., "--imc", help="plant: maresim is the physics of a DUNE vehicle (SetThrusterActuation "
+                                               "in, SimulatedState out); vehicle: not built yet."),
+    port: int = typer.Option(6100, "--port", help="UDP port to listen on (0: one the OS chooses)."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
+    clock: str = typer.Option("lockstep", "--clock", help="lockstep (a set of the 4 thrusts advances a control "
+                                                          "period), realtime or scaled."),
+    rate: float = typer.Option(1.0, "--rate", help="With --clock scaled: mission seconds per wall second."),
+    peer: list[str] = typer.Option([], "--peer", help="HOST:PORT also sent every message (repeatable), as DUNE's "
+                                                      "static destinations."),
+    latency: float = typer.Option(0.0, "--latency", help="Delay of every command (s)."),
+    jitter: float = typer.Option(0.0, "--jitter", help="Extra delay, uniform in [0, jitter) s, from the mission's seed."),
+    deadman: float = typer.Option(None, "--deadman", help="Seconds without a command that abort the mission "
+                                                          "(default 1 on a paced clock, none in lockstep)."),
+    idle: float = typer.Option(10.0, "--idle", help="Wall seconds without a client message, after the first, that "
+                                                    "end the serve."),
+    wait: float = typer.Option(None, "--wait", help="Wall seconds to wait for a first client (default: for ever)."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the figures at the end."),
+) -> None:
+    """Serve a mission over IMC (UDP) to a vehicle's own software (docs/sil.md); at the end (the run's, the client's
+    silence, Ctrl-C) write the run folder as maresim run does, and serve.json."""
+    from .link.imc_serve import serve_imc
+    from .mission.loading import load_mission
+    from .missions import resolve_mission
+
+    def ready(address) -> None:
+        _echo(f"{_shown(loaded.mission.name)}: IMC {imc} on udp://{address[0]}:{address[1]} ({clock} clock); "
+              f"Ctrl-C ends it")
+
+    try:
+        loaded = load_mission(resolve_mission(mission))
+        out_dir = out or Path("runs") / loaded.mission.name
+        _say_if_compiling()
+        with OutputFolder(out_dir) as folder:
+            outcome = serve_imc(loaded, folder, mode=imc, on_ready=ready, plots=plots, host=host, port=port,
+                                clock=clock, rate=rate, peers=peer, latency=latency, jitter=jitter,
+                                deadman=deadman, idle=idle, wait=wait)
+    except InputError as exc:
+        _fail(exc, 2)
+    except (SimulationError, WriteError) as exc:
+        _fail(exc, 1)
+    server, result = outcome.server, outcome.result
+    counts = server.codec.counters
+    _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.duration:.2f} s, the serve ended "
+          f"({server.ended}); {counts.messages['SetThrusterActuation']} SetThrusterActuation, "
+          f"{sum(counts.garbage.values())} garbage datagrams, "
+          f"{server.link.counters.garbage} commands refused; wrote {len(outcome.written)} files into "
+          f"{_shown(out_dir)}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
 

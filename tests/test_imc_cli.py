@@ -1,0 +1,88 @@
+"""``maresim serve MISSION --imc plant``: the command end to end (the client of test_imc_plant in another process)
+writes the run folder as maresim run does, with serve.json; a mission without thrust legs and the mode not built
+exit 2 with the reason, before listening."""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+
+import pyarrow.parquet as pq
+from typer.testing import CliRunner
+
+from maresim.cli import app
+from test_imc_plant import ORIGIN, run_client
+
+runner = CliRunner()
+
+MISSION = f"""
+name = "plant"
+seed = 1
+max_time = 0.5
+[origin]
+latitude = {ORIGIN[0]}
+longitude = {ORIGIN[1]}
+[start]
+position = [0.0, 0.0, 5.0]
+attitude_deg = [0.0, 0.0, 0.0]
+[[legs]]
+name = "dune"
+vertical = {{ mode = "external", control = "thrust" }}
+horizontal = {{ mode = "external", control = "thrust" }}
+"""
+
+
+def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, monkeypatch):
+    """The client sends a set of four thrusts per state to the port the command printed; the mission (0.5 s) ends
+    at max_time with the 51st set (the tick at t = 0.5 s), and the folder holds log.parquet with a row per tick
+    (51), summary.json (complete) and serve.json (ended "done", 51 sets). Planted bug it caught: the result
+    taken before the serve (the run of t = 0 alone, complete false)."""
+    mission = tmp_path / "plant.toml"
+    mission.write_text(MISSION)
+    printed = threading.Event()
+    lines: list[str] = []
+    import maresim.cli as cli
+
+    echo = cli._echo
+
+    def watched(text, *, err=False):  # the port the OS chose, as the command prints it
+        lines.append(text)
+        if "udp://" in text:
+            printed.set()
+        echo(text, err=err)
+
+    monkeypatch.setattr(cli, "_echo", watched)
+    out: dict = {}
+    thread = threading.Thread(target=lambda: out.setdefault("result", runner.invoke(app, [
+        "serve", str(mission), "--imc", "plant", "--port", "0", "--out", str(tmp_path / "run"), "--no-plots",
+        "--wait", "60"])))
+    thread.start()
+    assert printed.wait(120), lines
+    port = int(re.search(r"udp://127\.0\.0\.1:(\d+)", lines[-1]).group(1))
+    run_client(port, "roundtrip", 51)
+    thread.join(60)
+    result = out["result"]
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["complete"] is True and summary["status"] == "time_limit"
+    rows = sum(pq.read_metadata(part).num_rows for part in (tmp_path / "run" / "log.parquet").glob("*.parquet"))
+    assert rows == 51
+    record = json.loads((tmp_path / "run" / "serve.json").read_text())
+    assert record["ended"] == "done" and record["codec"]["sets"] == 51 and record["imc"]["version"]
+
+
+def test_serve_refuses_a_mission_without_thrust_legs_and_the_vehicle_mode(tmp_path):
+    """Exit 2 with the reason, no file written. Planted bug it caught: serve_imc's check of the modes built
+    removed (the vehicle mode served as plant: exit 0 after the wait)."""
+    mission = tmp_path / "velocity.toml"
+    mission.write_text(MISSION.replace(', control = "thrust"', ""))
+    result = runner.invoke(app, ["serve", str(mission), "--imc", "plant", "--port", "0", "--out", str(tmp_path / "a")])
+    assert result.exit_code == 2
+    assert 'no leg has an external part with control = "thrust"' in result.output
+    thrust = tmp_path / "thrust.toml"
+    thrust.write_text(MISSION)
+    result = runner.invoke(app, ["serve", str(thrust), "--imc", "vehicle", "--port", "0", "--out", str(tmp_path / "b"),
+                                 "--wait", "1", "--no-plots"])
+    assert result.exit_code == 2
+    assert "not built yet" in result.output
