@@ -112,6 +112,22 @@ def client_main(port: int, scenario: str, sets: int) -> dict:
         out["states"].append(client.state())
         client.actuate([0.1, 1.5, 0.1, 0.1])  # refused whole: out of range
         out["states"].append(client.state())
+    if scenario == "bench":  # a client that answers at once: four datagrams ready, the state only read for its kind
+        imc = client.imc
+        packets = []
+        for thruster, value in enumerate(fractions_of(1)):
+            message = imc.SetThrusterActuation()
+            message.id, message.value, message.src, message.dst = thruster, value, CLIENT_ID, 0xFFFF
+            packets.append(imc.Packet.serialize(message))
+        send, receive, server, deserialize = client.sock.sendto, client.sock.recv, client.server, imc.Packet.deserialize
+        started = time.perf_counter()
+        for _ in range(sets):
+            for packet in packets:
+                send(packet, server)
+            while deserialize(receive(65535)).msg_name != "SimulatedState":
+                pass
+        out["loop"] = time.perf_counter() - started
+        return out
     for k in range(sets):
         order = tuple((k + i) % 4 for i in range(4))  # any order of the ids makes a set
         client.actuate(fractions_of(k), order)
@@ -128,13 +144,12 @@ def bench_main(sets: int) -> None:
         thread = threading.Thread(target=server.serve)
         thread.start()
         started = time.perf_counter()
-        child = run_client(server.address[1], "roundtrip", sets)
+        child = run_client(server.address[1], "bench", sets)
         elapsed = time.perf_counter() - started
         server.stop()
         thread.join()
-    print(f"{sets} lock-stepped round trips (4 SetThrusterActuation in, 1 SimulatedState out) in {elapsed:.2f} s "
-          f"including the client's start: {sets / elapsed:,.0f}/s; the client's own timing: "
-          f"{child['rate']:,.0f}/s")
+    print(f"{sets} lock-stepped round trips (4 SetThrusterActuation in, 1 SimulatedState out): "
+          f"{sets / child['loop']:,.0f}/s in the client's loop ({elapsed:.2f} s with the client's start)")
 
 
 # --- the tests --------------------------------------------------------------------------------------------------
