@@ -93,6 +93,11 @@ class Client:
 def client_main(port: int, scenario: str, sets: int) -> dict:
     client = Client(port)
     out = {"handshake": client.handshake(), "initial": client.state(), "states": []}
+    if scenario == "paced":  # one set, then silence: the states keep coming at the link's ticks
+        client.actuate(fractions_of(0))
+        for _ in range(sets):
+            out["states"].append(client.state())
+        return out
     if scenario == "garbage":
         imc = client.imc
         good = bytearray(imc.Packet.serialize(imc.Heartbeat()))
@@ -302,6 +307,40 @@ def test_bad_input_is_counted_and_the_plant_goes_on():
     origin_rad = (math.radians(ORIGIN[0]), math.radians(ORIGIN[1]))
     for got, state in zip([out["initial"], *out["states"]], states):
         assert_state_matches(got, state, origin_rad)
+
+
+def test_on_the_realtime_clock_a_silent_client_meets_the_deadman():
+    """Realtime: the states come at the link's ticks without a client's trigger; one set of thrusts reaches the
+    plant at the tick after it arrives and holds; then the client is silent and the deadman (0.2 s) asks for the
+    mission's safe action 20 ticks after the last command reached the plant (the log's supervisor column says
+    "deadman"). Every SimulatedState received is the run log's row of its time (float32).
+
+    Planted bugs it caught: a paced actuation given to the link with the other thrusters at zero instead of held
+    (the log's thrusts after the set differ from the set's); the states sent only on a lockstep trigger (the
+    client times out)."""
+    import numpy as np
+
+    loaded = thrust_mission(max_time=3.0)
+    server, out = served(loaded, "paced", 60, clock="realtime", deadman=0.2)
+    assert server.ended == "stopped"  # by the test, once the client had its 60 states
+    log = server.link.result().log
+    t = np.asarray(log["t"])
+    limits = [thruster.max_force for thruster in loaded.vehicle.thrusters_in_order()]
+    assert server.link.counters.applied == 4  # the set's four actuations, each a command with the others held
+    last = np.flatnonzero(server.link.log["applied"])[-1]
+    wanted = [float(np.float32(f)) * limit for f, limit in zip(fractions_of(0), limits)]
+    names = [f"f_{name}_cmd" for name in ("port", "starboard", "fore", "aft")]
+    held = [np.asarray(log[name])[last + 1] for name in names]
+    assert held == pytest.approx(wanted, rel=1e-12)
+    tripped = np.flatnonzero(server.link.log["deadman"])
+    assert list(tripped) == [last + 20]
+    supervisor = np.asarray(log["supervisor"])
+    assert supervisor[last + 19] == 0 and supervisor[last + 20] == log.categories["supervisor"].index("deadman")
+    rows = {round(time, 6): index for index, time in enumerate(t)}
+    for got in out["states"]:
+        row = rows[round(got["timestamp"] - server.codec.epoch, 2)]
+        for name in ("x", "y", "z", "u", "w", "r"):
+            assert got[name] == float(np.float32(np.asarray(log[name])[row])), name
 
 
 def test_a_mission_without_thrust_legs_is_refused():
