@@ -93,6 +93,26 @@ class Client:
 def client_main(port: int, scenario: str, sets: int) -> dict:
     client = Client(port)
     out = {"handshake": client.handshake(), "initial": client.state(), "states": []}
+    if scenario == "burst":  # many senders (more than the clients kept), then 10,000 actuations at once
+        others = []
+        for _ in range(40):
+            other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            other.bind(("127.0.0.1", 0))
+            message = client.imc.Heartbeat()
+            message.src = CLIENT_ID + 1
+            other.sendto(client.imc.Packet.serialize(message), client.server)
+            others.append(other)
+        for k in range(10000):
+            message = client.imc.SetThrusterActuation()
+            message.id, message.value = k % 4, 0.5 * math.sin(k)
+            client.send(message)
+        time.sleep(1.0)  # the burst read (or dropped by the OS), then the last set
+        client.actuate(fractions_of(0))
+        for _ in range(sets):
+            out["states"].append(client.state())
+        for other in others:
+            other.close()
+        return out
     if scenario == "paced":  # one set, then silence: the states keep coming at the link's ticks
         client.actuate(fractions_of(0))
         for _ in range(sets):
@@ -341,6 +361,29 @@ def test_on_the_realtime_clock_a_silent_client_meets_the_deadman():
         row = rows[round(got["timestamp"] - server.codec.epoch, 2)]
         for name in ("x", "y", "z", "u", "w", "r"):
             assert got[name] == float(np.float32(np.asarray(log[name])[row])), name
+
+
+def test_a_burst_and_many_senders_are_bounded_and_the_newest_set_flies():
+    """On the realtime clock, 40 senders besides the client (16 kept as clients, the least recently heard
+    replaced) and a burst of 10,000 actuations: every actuation read is a link command, none waits past the
+    queue's bound, the server keeps answering, and the set sent after the burst is the one that holds.
+
+    Planted bug it caught: the clients not bounded (41 kept)."""
+    import numpy as np
+
+    from maresim.link.imc_serve import MAX_CLIENTS
+
+    loaded = thrust_mission(max_time=30.0)
+    server, out = served(loaded, "burst", 30, clock="realtime", deadman=math.inf)
+    assert len(server.clients) == MAX_CLIENTS
+    read = server.codec.counters.messages["SetThrusterActuation"]
+    assert 4 < read <= 10004 and server.link.counters.received == read
+    assert len(server.link.queue) <= server.link.queue.capacity
+    log = server.link.result().log
+    limits = [thruster.max_force for thruster in loaded.vehicle.thrusters_in_order()]
+    wanted = [float(np.float32(f)) * limit for f, limit in zip(fractions_of(0), limits)]
+    held = [np.asarray(log[f"f_{name}_cmd"])[-1] for name in ("port", "starboard", "fore", "aft")]
+    assert held == pytest.approx(wanted, rel=1e-12)
 
 
 def test_a_mission_without_thrust_legs_is_refused():

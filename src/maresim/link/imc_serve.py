@@ -154,13 +154,14 @@ class ImcPlantServer:
                 if message is None:
                     continue
                 heard = last_heard = clock()
-                if self._heard(source, heard):
+                new = self._heard(source, heard)
+                if new:
                     self._greet((source,))
-                    if lockstep:
-                        send(state(), (source,))
                 if codec.handle(message) and not link.done:
                     link.advance()
                     send(state(), self.destinations())
+                elif new and lockstep:  # a state to answer (a set's own state goes back above)
+                    send(state(), (source,))
             if not lockstep and not link.done and link.seconds_to_next_tick() == 0.0:
                 link.tick()
                 send(state(), self.destinations())
