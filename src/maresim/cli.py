@@ -1,5 +1,5 @@
-"""The command line: run, serve, export, validate, sweep, reproduce, openloop, bench, compare, identify and trials design.
-Thin: parse, call the library, print, and choose the exit status."""
+"""The command line: run, serve, export, validate, sweep, reproduce, openloop, bench, compare, identify and trials
+design. Thin: parse, call the library, print, and choose the exit status."""
 
 from __future__ import annotations
 
@@ -339,7 +339,8 @@ def serve(
     peer: list[str] = typer.Option([], "--peer", help="HOST:PORT also sent every message (repeatable), as DUNE's "
                                                       "static destinations."),
     latency: float = typer.Option(0.0, "--latency", help="Delay of every command (s)."),
-    jitter: float = typer.Option(0.0, "--jitter", help="Extra delay, uniform in [0, jitter) s, from the mission's seed."),
+    jitter: float = typer.Option(0.0, "--jitter", help="Extra delay, uniform in [0, jitter) s, from the mission's "
+                                                        "seed."),
     deadman: float = typer.Option(None, "--deadman", help="Seconds without a command that abort the mission "
                                                           "(default 1 on a paced clock, none in lockstep)."),
     idle: float = typer.Option(10.0, "--idle", help="Wall seconds without a client message, after the first, that "

@@ -77,7 +77,8 @@ def require_thrust_legs(loaded) -> tuple[int, ...]:
         raise InputError(['legs: no leg has an external part with control = "thrust", so the thrusts of IMC\'s '
                           'SetThrusterActuation would reach nothing; give a leg horizontal = { mode = "external", '
                           'control = "thrust" } (port, starboard) and/or vertical = { mode = "external", control = '
-                          '"thrust" } (fore, aft)'], source=f"maresim serve --imc plant: mission {loaded.mission.name!r}")
+                          '"thrust" } (fore, aft)'],
+                         source=f"maresim serve --imc plant: mission {loaded.mission.name!r}")
     return legs
 
 

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from ..errors import InputError, describe_value
+from ..errors import InputError, SimulationError, describe_value
 from ..flight.simulation import Simulation
 from ..mission.loading import LoadedMission
 from ..output_folder import OutputFolder, using
@@ -195,11 +195,12 @@ def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode
     once listening, until it ends (ImcPlantServer.serve; Ctrl-C too: ``ended`` "interrupted"); then write
     ``out_dir`` as ``maresim run`` does (maresim.flight.mission_run.write_outputs: the log, the figures with
     ``plots``, summary.json, whose ``complete`` is false for a run the client left unfinished) and SERVE_NAME
-    (ImcPlantServer.record)."""
+    (ImcPlantServer.record). A run the integrator stopped is written as flown, then its SimulationError raised."""
     from ..flight.mission_run import write_outputs
 
     if mode not in IMC_MODES:
-        raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"], source="maresim serve")
+        raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"],
+                         source="maresim serve")
     if mode not in BUILT_MODES:
         raise InputError([f"imc = {mode!r}: not built yet (issue 23, section 2); use --imc plant"],
                          source="maresim serve")
@@ -210,8 +211,16 @@ def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode
             server.serve()
         except KeyboardInterrupt:
             server.ended = "interrupted"
-    result = server.link.result()
+    failure = None
+    try:
+        result = server.link.result()
+    except SimulationError as exc:  # the integrator stopped: what was flown is written, then the error raised
+        if exc.partial is None:
+            raise
+        result, failure = exc.partial, exc
     with using(out_dir) as folder:
         written = write_outputs(result, folder, csv=csv, plots=plots and result.status != "failed")
         written.append(folder.write_text(SERVE_NAME, json.dumps(server.record(), indent=2, allow_nan=False)))
+    if failure is not None:
+        raise failure
     return ServeOutcome(server, result, written)
