@@ -269,6 +269,34 @@ def test_the_handshake_announces_the_service_and_the_first_state():
     assert initial["psi"] == pytest.approx(math.remainder(math.radians(start.attitude_deg[2]), 2 * math.pi), abs=1e-6)
 
 
+def test_a_peer_given_is_sent_everything_without_asking():
+    """A --peer (a socket that never sends) gets the Announce and Heartbeat of the start and the SimulatedState of
+    every tick the client's sets advance, the same states as the client's. Planted bug it caught: destinations()
+    without the peers."""
+    import imcpy
+
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", 0))
+    peer.settimeout(WAIT)
+    try:
+        server, out = served(thrust_mission(), "roundtrip", 10, peers=[f"127.0.0.1:{peer.getsockname()[1]}"])
+        names, states = [], []
+        peer.settimeout(0.5)
+        while True:
+            try:
+                message = imcpy.Packet.deserialize(peer.recv(65535))
+            except socket.timeout:
+                break
+            names.append(message.msg_name)
+            if message.msg_name == "SimulatedState":
+                states.append((message.x, message.y, message.psi))
+    finally:
+        peer.close()
+    assert names[:2] == ["Announce", "Heartbeat"]
+    assert states == [(s["x"], s["y"], s["psi"]) for s in out["states"]]
+    assert len(states) == 10
+
+
 def test_lock_stepped_round_trips_are_the_in_process_flight():
     """Each complete set of four SetThrusterActuation (ids in a rotating order) advances the plant one control
     period and brings back the SimulatedState of the new tick: every field the in-process Simulation's state
