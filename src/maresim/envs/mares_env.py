@@ -21,7 +21,8 @@ import maresim
 from maresim.errors import InputError, MaresimError, SimulationError, describe_value
 from maresim.flight.simulation import TRUE_STATE
 from maresim.guidance.line import line_errors
-from maresim.mission.loading import TURN_RATE, LoadedMission
+from maresim.link.commands import CommandBounds
+from maresim.mission.loading import LoadedMission
 from maresim.model.state import POSE_AND_VELOCITY, State
 from maresim.validation import LINE_LENGTH
 
@@ -342,12 +343,10 @@ def _picture(track: np.ndarray, line) -> np.ndarray:
 
 
 def _action_high(loaded: LoadedMission, action: str) -> np.ndarray:
-    """The upper bounds of the action (the lower ones are their negatives), from the nominal vehicle."""
-    vehicle = loaded.vehicle
-    if action == "references":
-        speed, rate = vehicle.limits.top_speed, TURN_RATE.high
-        return np.array([speed, rate, speed, rate], dtype=np.float64)
-    return np.array([thruster.max_force for thruster in vehicle.thrusters_in_order()], dtype=np.float64)
+    """The upper bounds of the action (the lower ones are their negatives): the bounds of a command of the link
+    (maresim.link.commands.CommandBounds, from the nominal vehicle)."""
+    bounds = CommandBounds.of(loaded)
+    return np.array(bounds.references if action == "references" else bounds.thrust, dtype=np.float64)
 
 
 def _check_external_parts(loaded: LoadedMission, action: str, source: str) -> None:
