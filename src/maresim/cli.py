@@ -241,6 +241,34 @@ class _FigureWorker:
         return {name: pngs[name] for name in names}
 
 
+def with_live_port(args: list[str]) -> list[str]:
+    """``args`` with the default port after a ``--live`` given without one (at the end, or before another option):
+    ``--live [PORT]``, which typer's parser cannot say."""
+    from .link.live import DEFAULT_PORT
+
+    args = list(args)
+    for i in range(len(args) - 1, -1, -1):
+        if args[i] == "--live" and (i + 1 == len(args) or args[i + 1].startswith("-")):
+            args.insert(i + 1, str(DEFAULT_PORT))
+    return args
+
+
+def _live_port(live: str | None, rate: float | None) -> int | None:
+    """``--live [PORT]``'s port (None without it), checked with ``--rate`` (maresim.link.live.check_live)."""
+    if live is None:
+        if rate is not None:
+            raise InputError([f"--rate {rate:g}: belongs to --live (a run without it flies as fast as it can)"])
+        return None
+    from .link.live import check_live
+
+    try:
+        port = int(live)
+    except ValueError:
+        port = live
+    check_live(port, 1.0 if rate is None else rate)
+    return port
+
+
 @app.command()
 def run(
     mission: Path = typer.Argument(None, help="A mission file (TOML) or a shipped mission's name (maresim missions); "
@@ -259,6 +287,10 @@ def run(
     mcap: bool = typer.Option(False, "--mcap", help="Also write log.mcap for Foxglove (docs/foxglove.md)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the figures (--no-plots: none, every other "
                                                                 "file the same; about 90 % of a short run's CPU)."),
+    live: str = typer.Option(None, "--live", metavar="[PORT]",
+                             help="Also serve the flight to Foxglove (ws://127.0.0.1:PORT, default 8765; 0: a port "
+                                  "the OS chooses) while it flies, paced to real time (docs/foxglove.md)."),
+    rate: float = typer.Option(None, "--rate", help="With --live: mission seconds per wall second (default 1)."),
 ) -> None:
     """Fly a mission and write log.parquet, the plots (unless --no-plots) and summary.json (last, with "complete")."""
     from .mission.loading import load_mission, overridden
@@ -269,8 +301,11 @@ def run(
 
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING)
     try:
+        live_port = _live_port(live, rate)
+        if live_port is not None and sweep_run is not None:
+            raise InputError(["--live does not combine with --sweep-run (fly the run alone, then open its log.mcap)"])
         mission = resolve_mission(mission) if mission is not None else None
-        if mcap:
+        if mcap or live_port is not None:
             require_foxglove()
         if sweep_run is not None:
             from .campaign.sweep import sweep_plan, sweep_run as flown_alone
@@ -300,8 +335,19 @@ def run(
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker(wanted=plots) as worker:
             try:
-                result, written = fly_to_folder(loaded, folder, csv=csv, plots=plots, render=worker.render,
-                                                dispersed=dispersed)
+                if live_port is not None:
+                    from .link.live import fly_live
+
+                    def ready(port: int) -> None:
+                        _echo(f"{_shown(loaded.mission.name)}: live in Foxglove at ws://127.0.0.1:{port} "
+                              f"(x{rate or 1:g} real time)")
+
+                    flown = fly_live(loaded, folder, port=live_port, rate=1.0 if rate is None else rate, csv=csv,
+                                     plots=plots, render=worker.render, on_ready=ready)
+                    result, written = flown.result, flown.written
+                else:
+                    result, written = fly_to_folder(loaded, folder, csv=csv, plots=plots, render=worker.render,
+                                                    dispersed=dispersed)
             except SimulationError as exc:
                 stages.close()
                 if exc.partial is None:
@@ -806,7 +852,7 @@ def main() -> None:
     (0.3 s of a 2.7 s run): by then every file is written and closed, the workers are joined, and the log
     handlers and standard streams are flushed here. An unexpected exception keeps its traceback."""
     try:
-        app()
+        app(args=with_live_port(sys.argv[1:]))
         code = 0
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)

@@ -1,0 +1,167 @@
+"""A flight shown live in Foxglove: ``maresim run MISSION --live [PORT]`` (docs/foxglove.md).
+
+:func:`fly_live` flies a mission into its run folder as ``maresim run`` does (the flight layer's streamed run,
+a chunk of mission time at a time) and serves, over the Foxglove WebSocket protocol (foxglove-sdk's server,
+``pip install "maresim[mcap]"``), the messages of the MCAP export (maresim.report.mcap_export: the same
+topics, schemas and builders) of each row the log keeps, when its mission time comes up on the wall clock
+times ``rate``: row k at ``t0_wall + (t_k - t_0) / rate``. The flight runs ahead of the wall clock by at most
+the flight layer's pending chunks, so that memory stays bounded. Stamps are mission time, as in the file.
+
+The plan (``/mission/plan``) and the hull (``/vehicle/body``) are published again at each chunk, so that a
+client that connects late still draws them; a leg is drawn at the depth of its ticks in the first chunk (the
+surface, for a leg not flown yet). The LBL beacons and ranges are in the file only (``maresim run --mcap``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import InputError
+from ..flight.mission_result import MissionResult, planned_legs
+from ..flight.mission_run import _write_outputs, figure_pngs, fly_streamed
+from ..mission.loading import LoadedMission
+from ..output_folder import OutputFolder
+from ..report.mcap_export import _from_result, _Run, _tick_columns, _Writer, require_foxglove
+from ..sim.integrator import PlantSettings
+from ..sim.log import TickLog
+
+DEFAULT_PORT = 8765  # Foxglove's own default for a WebSocket connection
+DEFAULT_HOST = "127.0.0.1"
+MAX_PORT = 65535
+
+
+@dataclass
+class LiveRun:
+    """What :func:`fly_live` did: the result and files of the run (as fly_to_folder's), the port it served on,
+    the rows published (each a message on every per-tick topic) and the largest lateness of a row behind its
+    wall-clock time (s)."""
+
+    result: MissionResult
+    written: list[Path]
+    port: int
+    rows: int
+    late: float
+
+
+def check_live(port, rate) -> None:
+    """InputError naming each bad argument of ``--live PORT`` and ``--rate K``, the value and what is allowed."""
+    problems = []
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= MAX_PORT:
+        problems.append(f"--live {port!r}: not a port; allowed: an integer in [0, {MAX_PORT}] (0: one the OS "
+                        f"chooses; default {DEFAULT_PORT})")
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
+        problems.append(f"--rate {rate!r}: allowed: a finite number > 0 (mission seconds per wall second)")
+    if problems:
+        raise InputError(problems)
+
+
+class _Publisher:
+    """The export's channels on a foxglove Context served by a WebSocket server, fed the log's chunks in order."""
+
+    def __init__(self, loaded: LoadedMission, *, host: str, port: int, rate: float,
+                 on_ready: Callable[[int], object] | None, clock: Callable[[], float],
+                 sleep: Callable[[float], object]) -> None:
+        self.loaded, self.host, self.port, self.rate = loaded, host, port, rate
+        self.on_ready, self.clock, self.sleep = on_ready, clock, sleep
+        self.writer: _Writer | None = None
+        self.server = None
+        self.rows, self.late = 0, 0.0
+        self.start: tuple[float, float] | None = None  # (wall time, mission time) of the first row
+
+    def open(self, chunk: TickLog) -> None:
+        """The channels (from the first chunk: which topics the run has), then the server on their context."""
+        import foxglove
+
+        flight = SimpleNamespace(log=chunk, legs=planned_legs(self.loaded), mission=self.loaded, status="running",
+                                 ranges=None)
+        self.writer = _Writer(_from_result(flight))
+        self.server = foxglove.start_server(name=f"maresim {self.loaded.mission.name}", host=self.host,
+                                            port=self.port, context=self.writer.context)
+        self.port = self.server.port  # the one the OS chose, for port 0
+        if self.on_ready is not None:
+            self.on_ready(self.server.port)
+
+    def publish(self, chunk: TickLog) -> None:
+        """Every row of ``chunk`` when its mission time comes up on the wall clock (times the rate)."""
+        if not len(chunk):
+            return
+        if self.writer is None:
+            self.open(chunk)
+            whole = self.writer.times
+        else:
+            whole = np.concatenate([self.writer.times, np.rint(np.asarray(chunk["t"], float) * 1e9).astype(np.int64)])
+        writer, first = self.writer, len(whole) - len(chunk)
+        writer.times = whole  # write_fixes finds a row's log time at its index in the whole log
+        columns = _tick_columns(chunk)
+        t = np.asarray(columns["t"], float)
+        if self.start is None:
+            self.start = (self.clock(), float(t[0]))
+        due = self.start[0] + (t - self.start[1]) / self.rate  # each row's wall-clock time
+        writer.write_plan()
+        writer.write_body()
+        k = 0
+        while k < len(t):
+            now = self.clock()
+            if due[k] > now:
+                self.sleep(due[k] - now)
+                now = self.clock()
+            end = max(k + 1, int(np.searchsorted(due, now, side="right")))
+            part = self.part(columns, k, end)
+            writer.write_ticks(part, whole[first + k:first + end])
+            writer.write_fixes(part, first + k)
+            self.late = max(self.late, now - float(due[k]))
+            self.rows += end - k
+            k = end
+
+    def part(self, columns: Mapping[str, np.ndarray], start: int, end: int) -> _Run:
+        run = self.writer.run
+        return _Run({name: values[start:end] for name, values in columns.items()}, run.legs, run.metadata, run.hull,
+                    run.origin)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+        if self.server is not None:
+            self.server.stop()
+
+
+def fly_live(loaded: LoadedMission, out_dir: Path | OutputFolder, *, port: int = DEFAULT_PORT,
+             host: str = DEFAULT_HOST, rate: float = 1.0, csv: bool = False, plots: bool = True,
+             render: Callable[[MissionResult], Mapping[str, bytes]] = figure_pngs,
+             settings: PlantSettings | None = None, on_ready: Callable[[int], object] | None = None,
+             clock: Callable[[], float] = time.monotonic,
+             sleep: Callable[[float], object] = time.sleep) -> LiveRun:
+    """Fly ``loaded`` into ``out_dir`` (what fly_to_folder writes) while serving it to Foxglove on ``host:port``
+    (port 0: one the OS chooses), paced to ``rate`` mission seconds per wall second (see the module).
+
+    ``on_ready(port)`` is called once the server listens (after the first chunk is flown, before its first
+    message is published); the pacing starts when it returns. The server stops when the run ends, whatever
+    ended it. InputError for a bad port or rate, or without foxglove-sdk; a run stopped by the integrator
+    raises SimulationError after writing what was flown, as fly_to_folder does."""
+    check_live(port, rate)
+    require_foxglove()
+    publisher = _Publisher(loaded, host=host, port=port, rate=float(rate), on_ready=on_ready, clock=clock,
+                           sleep=sleep)
+
+    def take(log_writer, chunk: TickLog) -> None:
+        log_writer.append(chunk, copy=False)  # the run's folder first: a failed publish leaves it whole
+        publisher.publish(chunk)
+
+    def fill_log(log_writer) -> MissionResult:
+        return fly_streamed(loaded, log_sink=lambda chunk: take(log_writer, chunk), settings=settings)
+
+    try:
+        result, written = _write_outputs(loaded, out_dir, fill_log, csv=csv, plots=plots, render=render)
+    finally:
+        publisher.close()
+    return LiveRun(result, written, publisher.port, publisher.rows, publisher.late)
+
+
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "LiveRun", "check_live", "fly_live"]
