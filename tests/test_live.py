@@ -34,6 +34,7 @@ from maresim.mission.loading import load_mission  # noqa: E402
 
 LINE = Path(__file__).resolve().parents[1] / "src" / "maresim" / "missions" / "paper" / "line.toml"
 RATE = 150.0  # the line's 697 s of mission in under 5 s of wall clock
+LOG_HZ = 10  # the rows served: 7,000 (1,500 a second at RATE; unpaced, they all go in about 0.5 s)
 WANTED = ("/vehicle/pose", "/mission/plan")
 
 
@@ -90,6 +91,8 @@ class Client(threading.Thread):
 def watched(tmp_path_factory):
     """The line flown live at RATE into a folder, watched by a Client: (client, the live run, the folder)."""
     folder = tmp_path_factory.mktemp("live")
+    mission = folder.parent / "line_10hz.toml"
+    mission.write_text(LINE.read_text() + f"\n[log]\nrate_hz = {LOG_HZ}\n")
     clients = []
 
     def ready(port: int) -> None:
@@ -98,7 +101,7 @@ def watched(tmp_path_factory):
         clients.append(client)
         assert client.subscribed.wait(30), "the client did not subscribe"
 
-    flown = fly_live(load_mission(LINE), folder, port=0, rate=RATE, plots=False, on_ready=ready)
+    flown = fly_live(load_mission(mission), folder, port=0, rate=RATE, plots=False, on_ready=ready)
     clients[0].join(30)
     assert clients[0].error is None, clients[0].error
     return clients[0], flown, folder
@@ -113,7 +116,7 @@ def test_the_poses_served_are_the_true_state_at_their_time(watched):
     client, _, folder = watched
     log = maresim.open_run(folder).log.set_index(np.rint(maresim.open_run(folder).log["t"] * 1e9).astype(np.int64))
     poses = [(ns, message) for topic, ns, message, _ in client.received if topic == "/vehicle/pose"]
-    assert len(poses) > 1000, len(poses)
+    assert len(poses) > 0.9 * 697 * LOG_HZ, len(poses)
     stamps = np.array([m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos for _, m in poses])
     assert np.array_equal(stamps, [ns for ns, _ in poses])
     assert np.all(np.diff(stamps) > 0), "poses out of order"
@@ -131,7 +134,7 @@ def test_the_poses_served_are_the_true_state_at_their_time(watched):
 
 def test_the_flight_is_paced_to_the_rate(watched):
     """The poses arrive over the wall time their mission time takes at RATE (measured: 1.0 of it; margin: at
-    least half), not in a burst.
+    least half), not in a burst (unpaced: about a tenth).
 
     Planted bug it catches: ``due`` without ``/ self.rate``'s pacing (every row due at once)."""
     client = watched[0]
@@ -161,12 +164,13 @@ def test_the_plan_and_the_run_folder(watched):
 
 @pytest.mark.parametrize(("args", "said"), [
     (["--live", "abc"], "--live 'abc': not a port; allowed: an integer in [0, 65535]"),
-    (["--live", "70000"], "--live 70000: not a port"),
+    (["--live", "70000", "--rate", "1e6"], "--live 70000: not a port"),
     (["--live", "--rate", "0"], "--rate 0.0: allowed: a finite number > 0"),
     (["--rate", "5"], "--rate 5: belongs to --live"),
 ])
 def test_bad_live_arguments_are_refused_before_flying(tmp_path, args, said):
-    """Planted bug it catches: check_live's range test removed (the CLI would fly, then fail to bind)."""
+    """Planted bug it catches: check_live's range test removed (port 70000: the CLI flies, then fails to bind;
+    at --rate 1e6, so that the planted bug fails the test instead of flying the line for 697 s)."""
     out = tmp_path / "out"
     result = CliRunner().invoke(app, with_live_port(["run", str(LINE), "--no-plots", "--out", str(out), *args]))
     assert result.exit_code == 2, result.output
