@@ -244,9 +244,11 @@ class _FigureWorker:
 def with_live_port(args: list[str]) -> list[str]:
     """``args`` with the default port after a ``--live`` given without one (at the end, or before another option):
     ``--live [PORT]``, which typer's parser cannot say."""
+    args = list(args)
+    if "--live" not in args:  # the live module (and the flight under it) only for a live run
+        return args
     from .link.live import DEFAULT_PORT
 
-    args = list(args)
     for i in range(len(args) - 1, -1, -1):
         if args[i] == "--live" and (i + 1 == len(args) or args[i + 1].startswith("-")):
             args.insert(i + 1, str(DEFAULT_PORT))
