@@ -1,4 +1,5 @@
-"""``maresim run --live``: a Foxglove WebSocket client (websockets, in a thread) watching a flight while it flies.
+"""``maresim run --live``: a Foxglove WebSocket client (websockets, in a process of its own) watching a flight while
+it flies.
 
 The client speaks the protocol itself (foxglove.sdk.v1: the server's ``advertise``, the client's ``subscribe``,
 binary ``messageData`` frames of opcode 1, subscription id, log time and payload) and decodes the payload with
@@ -11,7 +12,7 @@ import base64
 import json
 import math
 import struct
-import threading
+import multiprocessing
 import time
 import tomllib
 from pathlib import Path
@@ -25,7 +26,7 @@ from maresim.cli import app, with_live_port
 from maresim.errors import InputError
 
 pytest.importorskip("foxglove")
-websockets_sync = pytest.importorskip("websockets.sync.client")
+pytest.importorskip("websockets.sync.client")
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # noqa: E402
 
@@ -47,44 +48,68 @@ def message_class(channel: dict):
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
 
 
-class Client(threading.Thread):
-    """Connects, subscribes to WANTED once advertised (``subscribed`` is set then), and keeps every message
-    (topic, log time ns, decoded message, wall time received) until the server goes away."""
+def watch(port: int, subscribed, out) -> None:
+    """The client, in a process of its own: connects, subscribes to WANTED once advertised (``subscribed`` is set
+    then), and keeps every message (topic, log time ns, payload bytes, wall time received: CLOCK_MONOTONIC, the
+    same in every process) until the server goes away; then puts ("done", topics, the advertised channels by
+    topic, the messages) on ``out``, or ("error", text)."""
+    from websockets.sync.client import connect
+    from websockets.exceptions import ConnectionClosed
 
-    def __init__(self, port: int) -> None:
-        super().__init__(daemon=True)
-        self.port, self.subscribed, self.error = port, threading.Event(), None
-        self.topics: set[str] = set()
-        self.received: list[tuple[str, int, object, float]] = []
-
-    def run(self) -> None:
-        try:
-            with websockets_sync.connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"],
-                                         open_timeout=10, max_size=None) as ws:
-                by_subscription = {}
+    topics, channels, received, by_subscription = set(), {}, [], {}
+    try:
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10,
+                     max_size=None) as ws:
+            try:
                 for frame in ws:
                     if isinstance(frame, str):
                         op = json.loads(frame)
                         if op["op"] != "advertise":
                             continue
-                        self.topics |= {channel["topic"] for channel in op["channels"]}
+                        topics |= {channel["topic"] for channel in op["channels"]}
                         chosen = [c for c in op["channels"] if c["topic"] in WANTED]
                         for channel in chosen:
-                            by_subscription[channel["id"]] = (channel["topic"], message_class(channel))
+                            by_subscription[channel["id"]] = channel["topic"]
+                            channels[channel["topic"]] = {key: channel[key] for key in ("schema", "schemaName")}
                         ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                             {"id": c["id"], "channelId": c["id"]} for c in chosen]}))
-                        if {topic for topic, _ in by_subscription.values()} == set(WANTED):
-                            self.subscribed.set()
+                        if set(by_subscription.values()) == set(WANTED):
+                            subscribed.set()
                         continue
                     opcode, subscription, log_time = struct.unpack_from("<BIQ", frame)
                     if opcode == 1:
-                        topic, kind = by_subscription[subscription]
-                        self.received.append((topic, log_time, kind.FromString(frame[13:]), time.monotonic()))
-        except websockets_sync.ConnectionClosed:
-            pass
-        except Exception as exc:  # noqa: BLE001  (reported by the test)
-            self.error = exc
-            self.subscribed.set()
+                        received.append((by_subscription[subscription], log_time, bytes(frame[13:]),
+                                         time.monotonic()))
+            except ConnectionClosed:
+                pass
+    except Exception as exc:  # noqa: BLE001  (reported by the test)
+        out.put(("error", repr(exc)))
+        subscribed.set()
+        return
+    out.put(("done", topics, channels, received))
+
+
+class Client:
+    """The watching process (``watch``) and, once it is done, what it saw: ``topics``, ``received`` (topic, log
+    time ns, decoded message, wall time), ``error``."""
+
+    def __init__(self, port: int) -> None:
+        context = multiprocessing.get_context("spawn")  # a fresh interpreter: no fork of the server's threads
+        self.subscribed, self._out = context.Event(), context.Queue()
+        self._process = context.Process(target=watch, args=(port, self.subscribed, self._out), daemon=True)
+        self._process.start()
+        self.topics, self.received, self.error = set(), [], None
+
+    def join(self, timeout: float) -> None:
+        """Wait for the process's report (read before joining: a large one would block the process), decode it."""
+        report = self._out.get(timeout=timeout)
+        self._process.join(timeout)
+        if report[0] == "error":
+            self.error = report[1]
+            return
+        _, self.topics, channels, raw = report
+        kinds = {topic: message_class(channel) for topic, channel in channels.items()}
+        self.received = [(topic, ns, kinds[topic].FromString(payload), wall) for topic, ns, payload, wall in raw]
 
 
 @pytest.fixture(scope="module")
@@ -97,12 +122,11 @@ def watched(tmp_path_factory):
 
     def ready(port: int) -> None:
         client = Client(port)
-        client.start()
         clients.append(client)
-        assert client.subscribed.wait(30), "the client did not subscribe"
+        assert client.subscribed.wait(60), "the client did not subscribe"
 
     flown = fly_live(load_mission(mission), folder, port=0, rate=RATE, plots=False, on_ready=ready)
-    clients[0].join(30)
+    clients[0].join(60)
     assert clients[0].error is None, clients[0].error
     return clients[0], flown, folder
 
