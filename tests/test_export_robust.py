@@ -67,13 +67,13 @@ def test_the_export_reads_the_log_a_part_at_a_time_and_writes_the_same_file(save
     from each part's first row (fix-0 twice: the messages differ)."""
     monkeypatch.setattr(mcap_export, "EXPORT_ROWS", SMALL_PART)
     sizes = []
-    original = mcap_export._Writer.write_ticks
+    original = mcap_export.McapWriter.write_ticks
 
     def spy(self, run, times):
         sizes.append(len(run))
         return original(self, run, times)
 
-    monkeypatch.setattr(mcap_export._Writer, "write_ticks", spy)
+    monkeypatch.setattr(mcap_export.McapWriter, "write_ticks", spy)
     parted = write_mcap(_copy(saved, tmp_path / "parted"))
     assert max(sizes) <= SMALL_PART and sum(sizes) == saved["rows"] and len(sizes) > 1
     expected = saved_messages  # the export of the folder in one part

@@ -698,7 +698,7 @@ def test_a_failed_export_keeps_the_previous_file_and_leaves_no_half_file(flown, 
     folder = _copy_run(flown, tmp_path / "run")
     write_mcap(folder)
     before = (folder / MCAP_NAME).read_bytes()
-    original = mcap_export._Writer.write_plan
+    original = mcap_export.McapWriter.write_plan
 
     def broken(self):
         original(self)
@@ -706,7 +706,7 @@ def test_a_failed_export_keeps_the_previous_file_and_leaves_no_half_file(flown, 
             self.pose.log(self.m.PoseInFrame(frame_id="world"), log_time=int(self.times[k]))
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(mcap_export._Writer, "write_plan", broken)
+    monkeypatch.setattr(mcap_export.McapWriter, "write_plan", broken)
     result = runner.invoke(app, ["export", str(folder)])
     assert result.exit_code == 1
     assert result.output.strip() == f"maresim: could not write {folder / MCAP_NAME}: No space left on device"

@@ -202,7 +202,7 @@ def clear_run(folder: OutputFolder) -> None:
     folder.remove((CSV_NAME, RANGES_NAME, USBL_FIXES_NAME, MCAP_NAME, *ALL_FIGURE_NAMES, *PROVENANCE_FILES))
 
 
-def _write_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
+def write_streamed_outputs(loaded: LoadedMission, out_dir: Path | OutputFolder, fill_log: Callable[..., MissionResult], *,
                    csv: bool, plots: bool, render: Callable[[MissionResult], Mapping[str, bytes]],
                    dispersed: Mapping[str, float] | None = None) -> tuple[MissionResult, list[Path]]:
     """The outputs of a run into ``out_dir``: ``fill_log(writer)`` writes the log through ``writer`` (a
@@ -276,7 +276,7 @@ def fly_to_folder(loaded: LoadedMission, out_dir: Path | OutputFolder, *, csv: b
     def fill_log(writer: LogPartWriter) -> MissionResult:  # fly_streamed's chunks are the sink's own: not copied
         return fly_streamed(loaded, log_sink=lambda chunk: writer.append(chunk, copy=False), settings=settings)
 
-    return _write_outputs(loaded, out_dir, fill_log,
+    return write_streamed_outputs(loaded, out_dir, fill_log,
                           csv=csv, plots=plots, render=render, dispersed=dispersed)
 
 
@@ -313,7 +313,7 @@ def write_outputs(result: MissionResult, out_dir: Path | OutputFolder, *, csv: b
             writer.append(chunk)
         return result
 
-    return _write_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]
+    return write_streamed_outputs(result.mission, out_dir, fill_log, csv=csv, plots=plots, render=render)[1]
 
 
 __all__ = ["CHUNK_SECONDS", "CSV_NAME", "DISPERSED_KEY", "FOLDER_KIND", "LOG_NAME", "LOG_RECORD_KEY", "LegFigures", "MissionResult", "SUMMARY_NAME", "figure_inputs",

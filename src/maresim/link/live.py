@@ -25,10 +25,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..flight.mission_result import MissionResult, planned_legs
-from ..flight.mission_run import _write_outputs, figure_pngs, fly_streamed
+from ..flight.mission_run import write_streamed_outputs, figure_pngs, fly_streamed
 from ..mission.loading import LoadedMission
 from ..output_folder import OutputFolder
-from ..report.mcap_export import _from_result, _Run, _tick_columns, _Writer, require_foxglove
+from ..report.mcap_export import run_of_result, ExportedRun, tick_columns, McapWriter, require_foxglove
 from ..sim.integrator import PlantSettings
 from ..sim.log import TickLog
 
@@ -70,7 +70,7 @@ class _Publisher:
                  sleep: Callable[[float], object]) -> None:
         self.loaded, self.host, self.port, self.rate = loaded, host, port, rate
         self.on_ready, self.clock, self.sleep = on_ready, clock, sleep
-        self.writer: _Writer | None = None
+        self.writer: McapWriter | None = None
         self.server = None
         self.rows, self.late = 0, 0.0
         self.start: tuple[float, float] | None = None  # (wall time, mission time) of the first row
@@ -81,7 +81,7 @@ class _Publisher:
 
         flight = SimpleNamespace(log=chunk, legs=planned_legs(self.loaded), mission=self.loaded, status="running",
                                  ranges=None)
-        self.writer = _Writer(_from_result(flight))
+        self.writer = McapWriter(run_of_result(flight))
         self.server = foxglove.start_server(name=f"maresim {self.loaded.mission.name}", host=self.host,
                                             port=self.port, context=self.writer.context)
         self.port = self.server.port  # the one the OS chose, for port 0
@@ -99,7 +99,7 @@ class _Publisher:
             whole = np.concatenate([self.writer.times, np.rint(np.asarray(chunk["t"], float) * 1e9).astype(np.int64)])
         writer, first = self.writer, len(whole) - len(chunk)
         writer.times = whole  # write_fixes finds a row's log time at its index in the whole log
-        columns = _tick_columns(chunk)
+        columns = tick_columns(chunk)
         t = np.asarray(columns["t"], float)
         if self.start is None:
             self.start = (self.clock(), float(t[0]))
@@ -120,9 +120,9 @@ class _Publisher:
             self.rows += end - k
             k = end
 
-    def part(self, columns: Mapping[str, np.ndarray], start: int, end: int) -> _Run:
+    def part(self, columns: Mapping[str, np.ndarray], start: int, end: int) -> ExportedRun:
         run = self.writer.run
-        return _Run({name: values[start:end] for name, values in columns.items()}, run.legs, run.metadata, run.hull,
+        return ExportedRun({name: values[start:end] for name, values in columns.items()}, run.legs, run.metadata, run.hull,
                     run.origin)
 
     def close(self) -> None:
@@ -158,7 +158,7 @@ def fly_live(loaded: LoadedMission, out_dir: Path | OutputFolder, *, port: int =
         return fly_streamed(loaded, log_sink=lambda chunk: take(log_writer, chunk), settings=settings)
 
     try:
-        result, written = _write_outputs(loaded, out_dir, fill_log, csv=csv, plots=plots, render=render)
+        result, written = write_streamed_outputs(loaded, out_dir, fill_log, csv=csv, plots=plots, render=render)
     finally:
         publisher.close()
     return LiveRun(result, written, publisher.port, publisher.rows, publisher.late)

@@ -114,7 +114,7 @@ LAYOUT_FILE = "foxglove_layout.json"
 #: WGS 84: the semi-major axis (m) and the first eccentricity squared.
 WGS84_A, WGS84_E2 = 6_378_137.0, 6.694379990141e-3
 #: The columns a run folder's log is read whole for, before the parts: the run's time span, whether it flew on
-#: fixes, and the depth each leg's geometry is drawn at (_Writer.leg_depth).
+#: fixes, and the depth each leg's geometry is drawn at (McapWriter.leg_depth).
 PLAN_COLUMNS = ("t", "leg", "z_ref", "z", "x_est")
 #: Columns written as their labels (strings), and those written as integers or booleans.
 LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
@@ -177,7 +177,7 @@ def enu_orientation(phi, theta, psi) -> np.ndarray:
 
 # --- reading a run --------------------------------------------------------------------------------
 
-class _Run:
+class ExportedRun:
     """What an export reads: the log's columns (labels for categorical ones) and the legs' geometry.
 
     ``columns`` are the whole run's: every column (a flight's result in memory), or those of PLAN_COLUMNS (a run
@@ -205,17 +205,17 @@ class _Run:
     def __len__(self) -> int:
         return len(self.columns["t"])
 
-    def parts(self) -> Iterator[tuple[int, _Run]]:
-        """(first row, the rows from there as a _Run of every column): EXPORT_ROWS rows at most a part (a run
+    def parts(self) -> Iterator[tuple[int, ExportedRun]]:
+        """(first row, the rows from there as a ExportedRun of every column): EXPORT_ROWS rows at most a part (a run
         streamed to its folder and exported as a result, ``maresim run --mcap``: a part of its log.parquet)."""
         first = 0
         if self.batches is None:  # the whole log is in memory: slices of it
             for first in range(0, len(self), EXPORT_ROWS):
-                yield first, _Run({name: values[first:first + EXPORT_ROWS] for name, values in self.columns.items()},
+                yield first, ExportedRun({name: values[first:first + EXPORT_ROWS] for name, values in self.columns.items()},
                                   self.legs, self.metadata, self.hull, self.origin)
             return
         for columns in self.batches():
-            part = _Run(columns, self.legs, self.metadata, self.hull, self.origin)
+            part = ExportedRun(columns, self.legs, self.metadata, self.hull, self.origin)
             yield first, part
             first += len(part)
 
@@ -224,7 +224,7 @@ def _refuse(source: Path, problem: str) -> InputError:
     return InputError([problem], source=f"run folder {os.fspath(source)}")
 
 
-def read_run(folder: str | os.PathLike) -> _Run:
+def read_run(folder: str | os.PathLike) -> ExportedRun:
     """A run folder's log and legs; InputError naming the folder and what is missing or incomplete."""
     folder = Path(folder)
     if not folder.is_dir():
@@ -303,7 +303,7 @@ def read_run(folder: str | os.PathLike) -> _Run:
     beacons = ranges = None
     if RANGES_FILE in summary["files"]:  # a run on LBL
         beacons, ranges = _folder_ranges(folder)
-    return _Run(_arrow_columns(table), legs,
+    return ExportedRun(_arrow_columns(table), legs,
                 _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")),
                 hull=hull, origin=origin, batches=batches, beacons=beacons, ranges=ranges)
 
@@ -398,15 +398,15 @@ def _metadata(mission, status, complete) -> dict[str, str]:
             "time": "log_time = round(t * 1e9) ns of mission time, from an epoch of 0"}
 
 
-def _from_result(result) -> _Run:
-    """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a _Run."""
+def run_of_result(result) -> ExportedRun:
+    """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a ExportedRun."""
     log = result.log
     columns, batches = {}, None
     if callable(getattr(log, "read", None)):  # a StoredLog (a run streamed to its folder): read part by part
-        columns = _tick_columns(log.read([name for name in PLAN_COLUMNS if name in log.columns]))
-        batches = lambda: (_tick_columns(chunk) for chunk in log.chunks())  # noqa: E731
+        columns = tick_columns(log.read([name for name in PLAN_COLUMNS if name in log.columns]))
+        batches = lambda: (tick_columns(chunk) for chunk in log.chunks())  # noqa: E731
     elif hasattr(log, "categories"):  # a TickLog
-        columns = _tick_columns(log)
+        columns = tick_columns(log)
     else:  # a pandas DataFrame with categorical columns
         for name in log.columns:
             values = log[name]
@@ -421,13 +421,13 @@ def _from_result(result) -> _Run:
     if getattr(result, "ranges", None) is not None:  # a run on LBL
         beacons = _beacons(loaded.mission.positioning)
         ranges = _received_ranges(result.ranges, [name for name, _ in beacons], "the flight's result", "ranges")
-    return _Run(columns, legs, _metadata(_mission_name(result), status, status != "failed"),
+    return ExportedRun(columns, legs, _metadata(_mission_name(result), status, status != "failed"),
                 hull={"length": loaded.vehicle.vehicle.length, "diameter": loaded.vehicle.vehicle.diameter},
                 origin=None if origin is None else {"latitude": origin.latitude, "longitude": origin.longitude},
                 batches=batches, beacons=beacons, ranges=ranges)
 
 
-def _tick_columns(log) -> dict[str, np.ndarray]:
+def tick_columns(log) -> dict[str, np.ndarray]:
     """A TickLog's columns: labels (objects) for categorical ones, else floats."""
     return {name: log.labels(name) if name in log.categories else np.asarray(log[name], float)
             for name in log.columns}
@@ -461,7 +461,7 @@ def _tokens(name: str, values):
     return pc.if_else(pc.is_finite(numbers), text, "null")
 
 
-def json_messages(run: _Run | Mapping[str, np.ndarray], columns: Sequence[str],
+def json_messages(run: ExportedRun | Mapping[str, np.ndarray], columns: Sequence[str],
                   rows: np.ndarray | slice | None = None) -> list[bytes]:
     """The JSON message of each row of ``run`` (a log, or the ranges received) (all, or those of ``rows``):
     ``{"t": t, column: value, ...}``, assembled column by column in Arrow."""
@@ -501,10 +501,11 @@ def _json_schema(topic: str, columns: Sequence[str], units: Mapping[str, str] | 
             "required": ["t", *columns]}
 
 
-class _Writer:
-    """The channels of one export, bound to a fresh foxglove Context (nothing leaks into the global one)."""
+class McapWriter:
+    """The channels of one export, bound to a fresh foxglove Context (nothing leaks into the global one); the live
+    view (maresim.link.live) publishes through one too."""
 
-    def __init__(self, run: _Run) -> None:
+    def __init__(self, run: ExportedRun) -> None:
         import foxglove
         from foxglove import channels as fc
         from foxglove import messages as fm
@@ -569,7 +570,7 @@ class _Writer:
             check()
         self.write_ranges(None)
 
-    def write_ticks(self, run: _Run, times: np.ndarray) -> None:
+    def write_ticks(self, run: ExportedRun, times: np.ndarray) -> None:
         """Every per-tick message of ``run`` (a part of the log; ``times`` its log times, ns)."""
         m = self.m
         positions = enu_position(run["x"], run["y"], run["z"])
@@ -599,7 +600,7 @@ class _Writer:
             for channel, texts in messages:
                 channel.log(texts[k], log_time=ns)
 
-    def write_fixes(self, run: _Run, first: int) -> None:
+    def write_fixes(self, run: ExportedRun, first: int) -> None:
         """The fixes of ``run``, the part of the log from row ``first``."""
         m = self.m
         if "fix_status" not in run.columns:
@@ -816,7 +817,7 @@ def write_mcap(run, path: str | os.PathLike | OutputFolder | None = None) -> Pat
     elif path is None:
         raise TypeError("write_mcap(result) needs the path to write")
     else:
-        source = _from_result(run)
+        source = run_of_result(run)
     if not isinstance(path, OutputFolder) and Path(path).is_dir():
         path = OutputFolder(path)
     if isinstance(path, OutputFolder):
@@ -875,7 +876,7 @@ class _SdkLog(logging.Handler):
             self.first = record.getMessage()
 
 
-def _write(run: _Run, file) -> None:
+def _write(run: ExportedRun, file) -> None:
     """Write ``run`` into ``file``; a failed write raises its OSError (write_atomic makes it a WriteError), the
     SDK's own errors an OSError naming them."""
     import foxglove
@@ -883,7 +884,7 @@ def _write(run: _Run, file) -> None:
     sink, held, sdk_logger = _Sink(file), _SdkLog(), logging.getLogger("foxglove")
     sdk_logger.addHandler(held)
     propagate, sdk_logger.propagate = sdk_logger.propagate, False
-    writer = _Writer(run)
+    writer = McapWriter(run)
     try:
         mcap = foxglove.open_mcap(sink, context=writer.context)
         try:
