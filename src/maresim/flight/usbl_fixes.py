@@ -30,19 +30,18 @@ def usbl_fixes_frame(pings: np.ndarray, made: int, positioning: UsblPositioning,
     received = np.where(solved, rows[:, UsblPing.RECEIVE_TIME], np.nan)
     transceiver = positioning.transceiver
     labels = np.array(RANGE_STATUSES, dtype=object)
-    column = {name: rows[:, UsblPing[name.upper()]] for name in ("range", "innovation")}
     return pd.DataFrame({
         "t_emit": rows[:, UsblPing.EMIT_TIME], "t_reply": np.where(solved, rows[:, UsblPing.REPLY_LEAVES], np.nan),
         "t_receive": received, "t_arrival": np.where(solved, rows[:, UsblPing.ARRIVAL_TICK] * period, np.nan),
         "status": labels[rows[:, UsblPing.STATUS].astype(int)], "reflected": rows[:, UsblPing.REFLECTED] == 1.0,
-        "range": column["range"], "bearing_deg": np.degrees(rows[:, UsblPing.BEARING]),
+        "range": rows[:, UsblPing.RANGE], "bearing_deg": np.degrees(rows[:, UsblPing.BEARING]),
         "elevation_deg": np.degrees(rows[:, UsblPing.ELEVATION]),
         **{f"fix_{axis}": np.where(solved, rows[:, UsblPing.FIX + i], np.nan) for i, axis in enumerate("xyz")},
         **{f"{axis}_true": np.where(solved, rows[:, UsblPing.REPLY_TRUE + i], np.nan)
            for i, axis in enumerate("xyz")},
         **{name: np.where(solved, rows[:, UsblPing.FIX_COVARIANCE + i], np.nan)
            for i, name in enumerate(("var_x", "cov_xy", "var_y"))},
-        "innovation": column["innovation"],
+        "innovation": rows[:, UsblPing.INNOVATION],
         "x_transceiver": transceiver.position[0] + received * transceiver.velocity[0],
         "y_transceiver": transceiver.position[1] + received * transceiver.velocity[1],
         "z_transceiver": np.where(solved, transceiver.position[2], np.nan),
