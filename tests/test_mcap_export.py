@@ -763,6 +763,7 @@ def test_the_layout_ships_in_the_package():
 
 #: The topics of a run on LBL only (tests/test_mcap_navigation.py checks the layout's against an LBL run's export).
 LBL_TOPICS = {"/navigation/beacons", "/navigation/ranges", "/navigation/range_lines"}
+USBL_TOPICS = {"/navigation/usbl", "/navigation/usbl_scene"}
 
 
 def layout_panels() -> list[dict]:
@@ -801,5 +802,5 @@ def test_the_shipped_layout_shows_channels_the_export_writes(flown):
     and plotted field it names is a channel (and a field of its JSON schema) of an exported file (the LBL
     ones: tests/test_mcap_navigation.py). Planted: a plot of /control/thrust.f_port (misspelt topic), the 3D
     panel on base_link."""
-    _, plotted = check_layout_channels(flown["read"]["channels"], skipped=LBL_TOPICS)
+    _, plotted = check_layout_channels(flown["read"]["channels"], skipped=LBL_TOPICS | USBL_TOPICS)
     assert len(plotted) >= 10 and any(".z_ref" in path for path in plotted) and any("f_port" in path for path in plotted)

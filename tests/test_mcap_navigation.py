@@ -216,7 +216,8 @@ def test_the_layout_shows_the_navigation_of_a_run_on_lbl(lbl):
     left out of the 3D panel."""
     channels = lbl["read"]["channels"]
     assert LBL_TOPICS <= set(channels)
-    topics, plotted = check_layout_channels(channels, skipped={"/navigation/fix_markers"})  # LBL has no fixes
+    # an LBL run has no fixes and no USBL
+    topics, plotted = check_layout_channels(channels, skipped={"/navigation/fix_markers", "/navigation/usbl_scene"})
     assert {"/navigation/beacons", "/navigation/range_lines"} <= topics
     assert "/navigation/ranges.innovation" in plotted
 

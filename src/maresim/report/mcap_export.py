@@ -45,6 +45,9 @@ per fix ``/navigation/fix`` and ``/navigation/fix_markers``; once, at the first 
 A run on LBL (``[positioning] kind = "lbl"``) adds, once, ``/navigation/beacons`` (SceneUpdate: the beacons and
 their names), and per range received (a row of its ranges table whose reply reached the vehicle), at its reception
 time, ``/navigation/ranges`` (JSON) and ``/navigation/range_lines`` (SceneUpdate: the vehicle to the beacon).
+A run on USBL (``kind = "usbl"``) adds, per fix the transceiver solved, at its computation, ``/navigation/usbl``
+(JSON) and ``/navigation/usbl_scene`` (SceneUpdate: the transceiver, the fix's ellipse, the line from the head to
+the fix; maresim.report.mcap_usbl).
 """
 
 from __future__ import annotations
@@ -65,6 +68,10 @@ import numpy as np
 from ..errors import InputError
 from ..guidance.registry import leg_plan
 from ..output_folder import OutputFolder, check_recorded, using, write_atomic
+from .mcap_usbl import (
+    ELLIPSE_POINTS, TRANSCEIVER_COLOR, TRANSCEIVER_SIZE, USBL_BOOLEAN_COLUMNS, USBL_CHANNEL, USBL_FIXES_FILE, USBL_LINE_THICKNESS,
+    USBL_RECEPTION, USBL_SCENE_TOPIC, USBL_UNITS, ellipse_outline, ellipse_scale, solved_fixes,
+)
 
 #: The file an export writes into a run folder.
 MCAP_NAME = "log.mcap"
@@ -120,7 +127,7 @@ PLAN_COLUMNS = ("t", "leg", "z_ref", "z", "x_est")
 LABEL_COLUMNS = ("horizontal_mode", "vertical_mode", "guidance_phase", "fix_status", "supervisor")
 #: The ranges table's columns of labels (a beacon's name, a range's status).
 RANGE_LABEL_COLUMNS = ("beacon", "status")
-INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier",)
+INTEGER_COLUMNS, BOOLEAN_COLUMNS = ("leg",), ("fix_outlier", *USBL_BOOLEAN_COLUMNS)
 #: Colours (r, g, b, a) of the plan, of the hull, of the beacons and of the fixes and ranges by status.
 PLAN_COLOR, BEACON_COLOR = (0.2, 0.5, 1.0, 1.0), (0.9, 0.3, 0.9, 1.0)
 HULL_COLOR, BOW_COLOR = (1.0, 0.85, 0.1, 1.0), (1.0, 0.3, 0.1, 1.0)
@@ -182,14 +189,16 @@ class ExportedRun:
 
     ``columns`` are the whole run's: every column (a flight's result in memory), or those of PLAN_COLUMNS (a run
     folder, or a result streamed to one, whose ``batches`` reads every column part by part); :meth:`parts` gives every column EXPORT_ROWS rows at a time.
-    A run on LBL has its ``beacons`` and its ``ranges`` received (:func:`_received_ranges`); the parts have none."""
+    A run on LBL has its ``beacons`` and its ``ranges`` received (:func:`_received_ranges`), a run on USBL its
+    ``usbl_fixes`` solved (:func:`maresim.report.mcap_usbl.solved_fixes`); the parts have none."""
 
     def __init__(self, columns: Mapping[str, np.ndarray], legs: Sequence[Mapping[str, Any]],
                  metadata: Mapping[str, str], hull: Mapping[str, float],
                  origin: Mapping[str, float] | None = None,
                  batches: Callable[[], Iterator[dict]] | None = None,
                  beacons: Sequence[tuple[str, tuple[float, float, float]]] | None = None,
-                 ranges: Mapping[str, np.ndarray] | None = None) -> None:
+                 ranges: Mapping[str, np.ndarray] | None = None,
+                 usbl_fixes: Mapping[str, np.ndarray] | None = None) -> None:
         self.columns = columns
         self.legs = legs  # each: index, name, horizontal_mode, geometry
         self.metadata = metadata
@@ -198,6 +207,7 @@ class ExportedRun:
         self.batches = batches  # a run folder's: the log's columns part by part, in time order
         self.beacons = beacons  # LBL: each beacon's name and position (NED, m), in [positioning] beacons' order
         self.ranges = ranges  # LBL: the ranges received, in the order of their reception
+        self.usbl_fixes = usbl_fixes  # USBL: the fixes solved (mcap_usbl.solved_fixes), in the order of computation
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -300,12 +310,25 @@ def read_run(folder: str | os.PathLike) -> ExportedRun:
 
     legs = [{"index": leg["index"], "name": leg["name"], "horizontal_mode": leg["horizontal_mode"],
              "geometry": shape} for leg, shape in zip(legs, geometry)]
-    beacons = ranges = None
+    beacons = ranges = usbl = None
     if RANGES_FILE in summary["files"]:  # a run on LBL
         beacons, ranges = _folder_ranges(folder)
+    if USBL_FIXES_FILE in summary["files"]:  # a run on USBL
+        usbl = _folder_usbl_fixes(folder)
     return ExportedRun(_arrow_columns(table), legs,
                 _metadata(summary.get("mission"), summary.get("status"), summary.get("complete")),
-                hull=hull, origin=origin, batches=batches, beacons=beacons, ranges=ranges)
+                hull=hull, origin=origin, batches=batches, beacons=beacons, ranges=ranges, usbl_fixes=usbl)
+
+
+def _folder_usbl_fixes(folder: Path) -> dict[str, np.ndarray]:
+    """The fixes solved of a run folder on USBL (its usbl_fixes.csv); InputError naming the folder and the file."""
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(folder / USBL_FIXES_FILE, dtype={"status": str}, keep_default_na=False, na_values=[""])
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # pandas' parser errors are ValueErrors
+        raise _refuse(folder, f"{USBL_FIXES_FILE} cannot be read: {exc}") from None
+    return solved_fixes(table, f"run folder {os.fspath(folder)}", USBL_FIXES_FILE)
 
 
 def _folder_ranges(folder: Path) -> tuple[list[tuple[str, tuple[float, float, float]]], dict[str, np.ndarray]]:
@@ -417,14 +440,16 @@ def run_of_result(result) -> ExportedRun:
     status = getattr(result, "status", None)
     loaded = result.mission
     origin = loaded.mission.origin
-    beacons = ranges = None
+    beacons = ranges = usbl = None
     if getattr(result, "ranges", None) is not None:  # a run on LBL
         beacons = _beacons(loaded.mission.positioning)
         ranges = _received_ranges(result.ranges, [name for name, _ in beacons], "the flight's result", "ranges")
+    if getattr(result, "usbl_fixes", None) is not None:  # a run on USBL
+        usbl = solved_fixes(result.usbl_fixes, "the flight's result", "usbl_fixes")
     return ExportedRun(columns, legs, _metadata(_mission_name(result), status, status != "failed"),
                 hull={"length": loaded.vehicle.vehicle.length, "diameter": loaded.vehicle.vehicle.diameter},
                 origin=None if origin is None else {"latitude": origin.latitude, "longitude": origin.longitude},
-                batches=batches, beacons=beacons, ranges=ranges)
+                batches=batches, beacons=beacons, ranges=ranges, usbl_fixes=usbl)
 
 
 def tick_columns(log) -> dict[str, np.ndarray]:
@@ -540,6 +565,13 @@ class McapWriter:
             self.beacon_index = {name: k for k, (name, _) in enumerate(run.beacons)}
             self.beacon_at = enu_position(*np.transpose([position for _, position in run.beacons]))
             self.range_times = np.rint(run.ranges["t"] * 1e9).astype(np.int64)
+        usbl = run.usbl_fixes is not None  # a run on USBL: each fix's log time (ns), the ellipse's c
+        self.usbl_json = (foxglove.Channel(USBL_CHANNEL[0], schema=_json_schema(
+            *USBL_CHANNEL, units=USBL_UNITS, time="the fix's computation at the transceiver (mission time)"),
+            context=self.context) if usbl else None)
+        self.usbl_scene = fc.SceneUpdateChannel(USBL_SCENE_TOPIC, context=self.context) if usbl else None
+        self.usbl_times = np.rint(run.usbl_fixes["t"] * 1e9).astype(np.int64) if usbl else np.zeros(0, np.int64)
+        self.usbl_written, self.usbl_scale = 0, ellipse_scale()
 
     def stamp(self, ns: int):
         return self.m.Timestamp(int(ns // 1_000_000_000), int(ns % 1_000_000_000))
@@ -567,8 +599,10 @@ class McapWriter:
             self.write_ticks(part, self.times[first:first + len(part)])
             self.write_fixes(part, first)
             self.write_ranges(int(self.times[first + len(part) - 1]))
+            self.write_usbl_fixes(int(self.times[first + len(part) - 1]))
             check()
         self.write_ranges(None)
+        self.write_usbl_fixes(None)
 
     def write_ticks(self, run: ExportedRun, times: np.ndarray) -> None:
         """Every per-tick message of ``run`` (a part of the log; ``times`` its log times, ns)."""
@@ -661,6 +695,40 @@ class McapWriter:
                 metadata=[m.KeyValuePair(key="beacon", value=name), m.KeyValuePair(key="status", value=status)],
                 lines=[line])]), log_time=ns)
         self.ranges_written = end
+
+    def write_usbl_fixes(self, until: int | None) -> None:
+        """The USBL fixes computed up to log time ``until`` (ns; None: all that are left) not yet written, each at
+        its computation: its /navigation/usbl message and, on /navigation/usbl_scene, the transceiver's sphere
+        (entity ``usbl-transceiver``) and the fix's ellipse at its depth with the line from the head to the fix,
+        coloured by its status (entity ``usbl-fix``); each replaces the previous fix's."""
+        if self.usbl_json is None or self.usbl_written == len(self.usbl_times):
+            return
+        m, fixes, times = self.m, self.run.usbl_fixes, self.usbl_times
+        end = len(times) if until is None else int(np.searchsorted(times, until, side="right"))
+        rows = slice(self.usbl_written, end)
+        heads = enu_position(*(fixes[name][rows] for name in USBL_RECEPTION[1:]))
+        at = enu_position(fixes["fix_x"][rows], fixes["fix_y"][rows], fixes["fix_z"][rows])
+        size = m.Vector3(x=TRANSCEIVER_SIZE, y=TRANSCEIVER_SIZE, z=TRANSCEIVER_SIZE)
+        for k, text in enumerate(json_messages(fixes, USBL_CHANNEL[1], rows), start=rows.start):
+            ns, status, i = int(times[k]), str(fixes["status"][k]), k - rows.start
+            outline = ellipse_outline((fixes["fix_x"][k], fixes["fix_y"][k]),
+                                      (fixes["var_x"][k], fixes["cov_xy"][k], fixes["var_y"][k]), self.usbl_scale)
+            ring = enu_position(outline[:, 0], outline[:, 1], np.full(ELLIPSE_POINTS + 1, fixes["fix_z"][k]))
+            colour = self.color(FIX_COLORS.get(status, FIX_COLORS["reset"]))
+
+            def line(points) -> Any:
+                return m.LinePrimitive(type=m.LinePrimitiveLineType.LineStrip, thickness=USBL_LINE_THICKNESS,
+                                       points=[self.point(p) for p in points], color=colour)
+
+            self.usbl_json.log(text, log_time=ns)
+            self.usbl_scene.log(m.SceneUpdate(entities=[
+                m.SceneEntity(timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id="usbl-transceiver",
+                              spheres=[m.SpherePrimitive(pose=self.pose_of(heads[i]), size=size,
+                                                         color=self.color(TRANSCEIVER_COLOR))]),
+                m.SceneEntity(timestamp=self.stamp(ns), frame_id=WORLD_FRAME, id="usbl-fix",
+                              metadata=[m.KeyValuePair(key="status", value=status)],
+                              lines=[line(ring), line((heads[i], at[i]))])]), log_time=ns)
+        self.usbl_written = end
 
     def write_plan(self) -> None:
         """/mission/plan: one SceneUpdate at the first tick, an entity per leg with a plan (plan_primitives), at
@@ -916,7 +984,7 @@ def shipped_layout() -> Path:
 
 def foxglove_layout() -> str:
     """The Foxglove layout of docs/foxglove_layout.json, as JSON: a 3D panel on ``world`` following
-    ``base_link`` (with the LBL beacons and ranges of a run that has them) over a map following
+    ``base_link`` (with the LBL beacons and ranges, or the USBL transceiver and fixes, of a run that has them) over a map following
     ``/vehicle/location`` (with an ``[origin]``), beside plots of depth, references, thrusts, modes and the LBL
     ranges' normalised innovations (the topics of this module)."""
     import foxglove.layouts as fl
@@ -933,7 +1001,8 @@ def foxglove_layout() -> str:
                 BODY_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
                 FIX_MARKERS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
                 BEACONS_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-                RANGE_LINES_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
+                RANGE_LINES_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                USBL_SCENE_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)}))
     world_map = fl.MapPanel(title="map (a mission with [origin])", config=fl.MapConfig(
         follow_topic=LOCATION_TOPIC, zoom_level=19))
     plots = [
