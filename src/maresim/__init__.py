@@ -25,10 +25,13 @@ if TYPE_CHECKING:
     )
     from .api import Comparison, compare
     from .api import Identification, identify
+    from .campaign.tune import TuneResult, tune
 
 _API = ("FlightResult", "Gains", "Simulation", "Vehicle", "fly", "load_gains", "load_mission", "load_vehicle",
         "open_run", "run",
         "Comparison", "compare", "Identification", "identify")
+#: Names imported from their own modules on first use (not through maresim.api).
+_LAZY = {"tune": "maresim.campaign.tune", "TuneResult": "maresim.campaign.tune"}
 
 
 def __getattr__(name: str) -> Any:
@@ -36,11 +39,15 @@ def __getattr__(name: str) -> Any:
         from . import api
 
         return getattr(api, name)
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'maresim' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_API])
+    return sorted([*globals(), *_API, *_LAZY])
 
 
-__all__ = ["__version__", *_API]
+__all__ = ["__version__", *_API, *_LAZY]

@@ -1,4 +1,4 @@
-"""The command line: run, serve, export, validate, sweep, reproduce, openloop, bench, compare, identify and trials
+"""The command line: run, serve, export, validate, sweep, tune, reproduce, openloop, bench, compare, identify and trials
 design. Thin: parse, call the library, print, and choose the exit status."""
 
 from __future__ import annotations
@@ -847,6 +847,71 @@ def trials_design(
               f"{', '.join(design.identifies)}")
     total = sum(design.duration for design in designs)
     _echo(f"wrote {len(designs)} trials ({total:.0f} s in all) and {DESIGN_JSON} into {_shown(out)}")
+
+
+@app.command()
+def tune(
+    mission: Path = typer.Argument(..., help="A mission file (TOML) or a shipped mission's name."),
+    free: list[str] = typer.Option(..., "--free", help="A gain to tune, section.key=low:high (line.K_pd=0.02:0.5), "
+                                                       "or a section's name (each of its gains from a quarter to four "
+                                                       "times its value); repeat it, or separate them by commas."),
+    disperse: Path = typer.Option(None, "--disperse", help="Dispersion file (TOML): the conditions to tune over."),
+    objective: str = typer.Option(None, "--objective", help="'requirements' (default: the worst decile of the runs' "
+                                                            "requirement figures over their bounds), or NAME:STAT "
+                                                            "(cross_track_rms:p90; STAT p90, max, mean or decile)."),
+    trials: int = typer.Option(30, "--trials", help="Trials in all (a tuning resumed in --out flies the rest)."),
+    runs: int = typer.Option(20, "--runs", help="Runs per trial (the same seeds for every trial)."),
+    held_out_runs: int = typer.Option(None, "--held-out-runs", help="Runs on fresh seeds judging the best gains "
+                                                                     "(default: --runs)."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>-tune)."),
+    seed: int = typer.Option(0, "--seed", help="The tuning's seed: the trials', held-out and sampler's seeds."),
+    effort_weight: float = typer.Option(0.1, "--effort-weight", help="Weight of the effort term (mean saturated "
+                                                                      "fraction) in the objective."),
+    jobs: int = typer.Option(None, "--jobs", help="Local worker processes of each trial's sweep (default: every core)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local'."),
+) -> None:
+    """Tune gains against the mission's requirements over a Monte Carlo campaign (optuna, CMA-ES); write
+    gains.toml, tune.json, tune.png and study.db (a tuning stopped, SIGTERM exits 143, resumes in the same --out)."""
+    import signal
+    import threading
+
+    from .campaign.tune import TuneStopped, tune as tune_gains
+    from .errors import MaresimError
+    from .mission.loading import load_mission
+    from .missions import resolve_mission
+
+    def stop(signum, frame) -> NoReturn:
+        raise TuneStopped(f"stopped by {signal.Signals(signum).name}")
+
+    def report(done: int, total: int, flying: int | None) -> None:
+        if flying is not None:
+            _echo(f"trial {flying} ({done} of {total} done)", err=True)
+
+    out_dir = out
+    try:
+        path = resolve_mission(mission)
+        out_dir = out or Path("runs") / f"{load_mission(path).mission.name}-tune"
+        handled = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, stop) if handled else None
+        try:
+            result = tune_gains(path, free=free, out=out_dir, disperse=disperse, objective=objective, trials=trials,
+                                runs=runs, seed=seed, effort_weight=effort_weight, workers=jobs, scheduler=scheduler,
+                                held_out_runs=held_out_runs, progress=report)
+        finally:
+            if handled:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+    except InputError as exc:
+        _fail(exc, 2)
+    except TuneStopped as exc:
+        _fail(f"tuning {exc}; the trials so far are kept in {out_dir}/study.db: the same command resumes it", 143)
+    except MaresimError as exc:
+        _fail(exc, 1)
+    best = ", ".join(f"{name} = {value:.4g}" for name, value in result.best.items())
+    gap = result.record["gap"]["relative"]
+    _echo(f"best of {result.trials['complete']} trials: {best}; objective {result.objective}: "
+          f"{result.tuning['value']:.4g} on the tuning seeds, {result.held_out['value']:.4g} on held-out seeds "
+          f"(gap {'n/a' if gap is None else f'{100 * gap:+.1f} %'}), shipped gains {result.shipped['value']:.4g}")
+    _echo(f"wrote gains.toml, tune.json, tune.png and study.db into {_shown(out_dir)} ({result.wall_time:.0f} s)")
 
 
 def main() -> None:
