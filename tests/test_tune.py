@@ -58,12 +58,14 @@ def _files(tmp_path: Path, k_pd: float | None) -> tuple[Path, Path]:
 
 
 def _worst_decile_of_sweep(tmp_path: Path, k_pd: float | None, runs: int, sweep_seed: int, name: str) -> float:
-    """The worst decile of cross_track_rms over a sweep flown here, computed from its runs table."""
+    """The worst decile of cross_track_rms over a sweep flown here, computed from its runs table (a run that did
+    not complete its line counts as infinitely bad)."""
     mission, dispersion = _files(tmp_path, k_pd)
     run_sweep(sweep_plan(mission, runs, sweep_seed, dispersion), tmp_path / name, jobs=1, plots=False)
     table = pq.read_table(tmp_path / name / "runs.parquet")
-    assert set(table.column("status").to_pylist()) == {"completed"}
-    values = np.sort(np.asarray(table.column("leg0.cross_track_rms").to_pylist(), dtype=float))
+    completed = np.asarray(table.column("status").to_pylist()) == "completed"
+    figures = np.asarray(table.column("leg0.cross_track_rms").to_pylist(), dtype=float)
+    values = np.sort(np.where(completed & np.isfinite(figures), figures, np.inf))
     return float(values[-math.ceil(runs / 10):].mean())
 
 
@@ -88,9 +90,8 @@ def detuned(tmp_path_factory):
 
 
 def test_tuning_recovers_detuned_gains_to_within_20_percent_of_the_shipped_ones(detuned):
-    """Planted: the objective's sign flipped (maximised): the tuning keeps K_pd far from the shipped value and its
-    held-out worst decile is several times the shipped gains'; the log scale applied to spans under a decade
-    only (K_pd searched linearly over 0.01:1): still recovered, so test_the_scale_rule guards that bug."""
+    """Planted: the objective's sign flipped (maximised): the tuning drives K_pd to its lower bound, its held-out
+    runs no longer reach the end of the line in 200 s, and the figure flown here is infinite."""
     folder, result = detuned
     tuned = load_gains(folder / "tune" / "gains.toml")  # the complete gains file, loaded as a vehicle's gains
     held_seed = _held_out_sweep_seed(3)
@@ -135,6 +136,7 @@ def test_the_scale_rule():
 
 
 def test_the_study_searches_the_wide_gain_on_a_log_scale(detuned):
+    """Read from study.db. Planted: the scale rule reversed: fails."""
     folder, _ = detuned
     study = optuna.load_study(study_name="maresim-tune", storage=f"sqlite:///{folder / 'tune' / 'study.db'}")
     distribution = study.trials[1].distributions["line.K_pd"]
