@@ -206,3 +206,32 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, free, objective, expected):
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(expected), result.output
     assert not (tmp_path / "out" / "study.db").exists()
+
+
+def test_a_folder_holding_another_plan_is_refused(detuned):
+    """Planted: the plan check skipped: the study would mix trials of 9 runs with those of 10 (the call then flies)."""
+    folder, _ = detuned
+    mission, dispersion = _files(folder, SHIPPED_K_PD / 5)
+    from maresim.errors import InputError
+
+    with pytest.raises(InputError) as caught:
+        tune(mission, free=["line.K_pd=0.01:1"], disperse=dispersion, out=folder / "tune", trials=10, runs=9, seed=3,
+             held_out_runs=10, workers=1)
+    assert caught.value.problems == ["runs: this tuning was started with 10, now 9"]
+
+
+@pytest.mark.parametrize("mission, name", [("station", "station_weak_current"), ("station", "station_strong_current"),
+                                           ("line", "line_model_error")])
+def test_the_shipped_tuning_dispersions_fit_their_missions_and_commands(mission, name):
+    """Each file's header command names gains and bounds the gains file accepts (parse_free refuses otherwise)."""
+    import re
+
+    from maresim.campaign.dispersion import check_against, example_path, load_dispersion
+    from maresim.mission.loading import load_mission
+    from maresim.missions import resolve_mission
+
+    path = example_path().parent / f"{name}.dispersion.toml"
+    loaded = load_mission(resolve_mission(f"paper/{mission}"))
+    check_against(load_dispersion(path), loaded)
+    free = re.findall(r"--free (\S+)", path.read_text())
+    assert free and len(parse_free(free, loaded.gains)) == len(free)
