@@ -235,3 +235,23 @@ def test_the_shipped_tuning_dispersions_fit_their_missions_and_commands(mission,
     check_against(load_dispersion(path), loaded)
     free = re.findall(r"--free (\S+)", path.read_text())
     assert free and len(parse_free(free, loaded.gains)) == len(free)
+
+
+def test_the_command_is_one_call_of_the_library(tmp_path):
+    """maresim tune writes the four outputs and says the held-out figure; its gains.toml flies with --gains."""
+    mission, dispersion = _files(tmp_path, SHIPPED_K_PD / 5)
+    out = tmp_path / "out"
+    result = _cli(str(mission), "--free", "line.K_pd=0.01:1", "--disperse", str(dispersion), "--trials", "2",
+                  "--runs", "2", "--jobs", "1", "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "on held-out seeds" in result.output and "shipped gains" in result.output
+    assert {path.name for path in out.iterdir()} >= {"gains.toml", "tune.json", "tune.png", "study.db"}
+    from typer.testing import CliRunner
+
+    from maresim.cli import app
+
+    flown = CliRunner().invoke(app, ["run", str(mission), "--gains", str(out / "gains.toml"), "--no-plots",
+                                     "--out", str(tmp_path / "run")])
+    assert flown.exit_code == 0, flown.output
+    assert tomllib.loads((tmp_path / "run" / "mission.toml").read_text())["gains"]["line"]["K_pd"] == \
+        load_gains(out / "gains.toml").line.K_pd
