@@ -22,6 +22,7 @@ stopped. A trial left running (killed mid-sweep) is flown again with its recorde
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -183,9 +184,11 @@ class _Study:
     workers: int | None
     scheduler: str | None
 
-    @property
-    def storage(self) -> str:
-        return f"sqlite:///{self.folder.path / STUDY_FILE}"
+    @functools.cached_property
+    def storage(self):
+        """The study's storage, study.db (optuna's public RDBStorage: the trials' user attributes are set on it by
+        trial id)."""
+        return self.optuna.storages.RDBStorage(f"sqlite:///{self.folder.path / STUDY_FILE}")
 
     def study(self, number: int):
         """The study with the sampler of trial ``number``, built from that trial's own seed."""
@@ -204,7 +207,7 @@ class _Study:
     def fly_trial(self, study, trial_id: int, number: int, params: dict[str, float]) -> None:
         """Fly trial ``number`` with ``params`` and tell the study its value (or why it has none)."""
         state = self.optuna.trial.TrialState
-        storage = study._storage  # noqa: SLF001 (user attributes of a trial by id: optuna's storage API)
+        storage = self.storage
         try:
             loaded = load_mission(self.path, gains=overrides_of(self.free, params))
         except InputError as exc:  # the free gains together break a rule of the gains file (hysteresis, ...)
