@@ -72,9 +72,10 @@ def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, mon
     assert record["ended"] == "done" and record["codec"]["sets"] == 51 and record["imc"]["version"]
 
 
-def test_serve_refuses_a_mission_without_thrust_legs_and_the_vehicle_mode(tmp_path):
-    """Exit 2 with the reason, no file written. Planted bug it caught: serve_imc's check of the modes built
-    removed (the vehicle mode served as plant: exit 0 after the wait)."""
+def test_serve_refuses_a_mission_without_thrust_legs_an_unknown_mode_and_a_vehicle_latency(tmp_path):
+    """Exit 2 with the reason. Planted bugs it caught: serve_imc's check of the modes removed (an
+    unknown mode served as vehicle: exit 0 after the wait); vehicle mode's refusal of --latency removed (a latency
+    silently not applied: its commands are legs, not the link's references)."""
     mission = tmp_path / "velocity.toml"
     mission.write_text(MISSION.replace(', control = "thrust"', ""))
     result = runner.invoke(app, ["serve", str(mission), "--imc", "plant", "--port", "0", "--out", str(tmp_path / "a")])
@@ -82,7 +83,11 @@ def test_serve_refuses_a_mission_without_thrust_legs_and_the_vehicle_mode(tmp_pa
     assert 'no leg has an external part with control = "thrust"' in result.output
     thrust = tmp_path / "thrust.toml"
     thrust.write_text(MISSION)
-    result = runner.invoke(app, ["serve", str(thrust), "--imc", "vehicle", "--port", "0", "--out", str(tmp_path / "b"),
+    result = runner.invoke(app, ["serve", str(thrust), "--imc", "dune", "--port", "0", "--out", str(tmp_path / "b"),
                                  "--wait", "1", "--no-plots"])
     assert result.exit_code == 2
-    assert "not built yet" in result.output
+    assert "must be one of plant, vehicle" in result.output
+    result = runner.invoke(app, ["serve", str(thrust), "--imc", "vehicle", "--port", "0", "--out", str(tmp_path / "c"),
+                                 "--wait", "1", "--no-plots", "--latency", "0.1"])
+    assert result.exit_code == 2
+    assert "latency = 0.1: vehicle mode takes none" in result.output

@@ -162,10 +162,10 @@ def client_main(port: int, scenario: str, sets: int) -> dict:
 
 def bench_main(sets: int) -> None:
     """Lock-step round trips per second over UDP with this file's client, answering at once."""
-    from maresim.link.imc_serve import ImcPlantServer
+    from maresim.link.imc_serve import ImcServer
 
     loaded = thrust_mission(max_time=sets * 0.01 + 1.0)
-    with ImcPlantServer(loaded, port=0, wait=30.0, idle=5.0) as server:
+    with ImcServer(loaded, port=0, wait=30.0, idle=5.0) as server:
         thread = threading.Thread(target=server.serve)
         thread.start()
         started = time.perf_counter()
@@ -191,10 +191,12 @@ def thrust_mission(max_time: float = 1.0, **sections):
     return mission_from_dict(data, source="imc", base_dir=None)
 
 
-def run_client(port: int, scenario: str, sets: int) -> dict:
+def run_client(port: int, scenario: str, sets: int, script: str = __file__) -> dict:
+    """The client of ``script`` (this file, or another test's that imports this one's Client) in a process of its
+    own: ``python SCRIPT client PORT SCENARIO SETS``, its output the JSON it prints."""
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     started = time.perf_counter()
-    done = subprocess.run([sys.executable, os.path.abspath(__file__), "client", str(port), scenario, str(sets)],
+    done = subprocess.run([sys.executable, os.path.abspath(script), "client", str(port), scenario, str(sets)],
                           capture_output=True, text=True, timeout=120, env=environment)
     assert done.returncode == 0, done.stderr
     out = json.loads(done.stdout)
@@ -203,15 +205,15 @@ def run_client(port: int, scenario: str, sets: int) -> dict:
     return out
 
 
-def served(loaded, scenario: str, sets: int, **options):
-    """The server in this process (a thread), the client in another; (server, client's output)."""
-    from maresim.link.imc_serve import ImcPlantServer
+def served(loaded, scenario: str, sets: int, script: str = __file__, **options):
+    """The server in this process (a thread), the client of ``script`` in another; (server, client's output)."""
+    from maresim.link.imc_serve import ImcServer
 
-    server = ImcPlantServer(loaded, port=0, wait=60.0, idle=30.0, **options)
+    server = ImcServer(loaded, port=0, wait=60.0, idle=30.0, **options)
     thread = threading.Thread(target=server.serve, daemon=True)
     thread.start()
     try:
-        out = run_client(server.address[1], scenario, sets)
+        out = run_client(server.address[1], scenario, sets, script)
     finally:
         server.stop()
         thread.join(timeout=10.0)
@@ -418,7 +420,7 @@ def test_a_mission_without_thrust_legs_is_refused():
     """Plant mode needs a leg with an external part of control = "thrust"; a mission of velocity references only is
     refused with the reason. Planted bug it caught: require_thrust_legs accepting any external part."""
     from maresim.errors import InputError
-    from maresim.link.imc_serve import ImcPlantServer
+    from maresim.link.imc_serve import ImcServer
     from maresim.mission.loading import mission_from_dict
 
     loaded = mission_from_dict({
@@ -426,7 +428,7 @@ def test_a_mission_without_thrust_legs_is_refused():
         "start": {"position": [0.0, 0.0, 5.0], "attitude_deg": [0.0, 0.0, 0.0]},
         "legs": [{"name": "client", "horizontal": {"mode": "external"}}]}, source="velocity", base_dir=None)
     with pytest.raises(InputError, match='control = "thrust"'):
-        ImcPlantServer(loaded, port=0)
+        ImcServer(loaded, port=0)
 
 
 if __name__ == "__main__":

@@ -378,7 +378,9 @@ def serve(
     mission: Path = typer.Argument(..., help="A mission file (or a shipped mission's name) with a leg whose external "
                                              "part has control = \"thrust\"."),
     imc: str = typer.Option(..., "--imc", help="plant: maresim is the physics of a DUNE vehicle (SetThrusterActuation "
-                                               "in, SimulatedState out); vehicle: not built yet."),
+                                               "in, SimulatedState out); vehicle: maresim's controllers fly, "
+                                               "commanded as a DUNE vehicle (Desired*, PlanControl in; "
+                                               "EstimatedState out)."),
     port: int = typer.Option(6100, "--port", help="UDP port to listen on (0: one the OS chooses)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     clock: str = typer.Option("lockstep", "--clock", help="lockstep (a set of the 4 thrusts advances a control "
@@ -421,8 +423,10 @@ def serve(
         _fail(exc, 1)
     server, result = outcome.server, outcome.result
     counts = server.codec.counters
+    consumed = (f"{counts.messages['SetThrusterActuation']} SetThrusterActuation" if imc == "plant" else
+                f"{sum(counts.messages.values())} IMC messages, {server.commander.counters.plans} plans")
     _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.duration:.2f} s, the serve ended "
-          f"({server.ended}); {counts.messages['SetThrusterActuation']} SetThrusterActuation, "
+          f"({server.ended}); {consumed}, "
           f"{sum(counts.garbage.values())} garbage datagrams, "
           f"{server.link.counters.garbage} commands refused; wrote {len(outcome.written)} files into "
           f"{_shown(out_dir)}")

@@ -18,6 +18,7 @@ vector at once would corrupt it: the compiled call releases the GIL).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import operator
@@ -40,6 +41,8 @@ from ..sensing.usbl import UsblPositioning
 from .ranges import ranges_frame
 from .usbl_fixes import usbl_fixes_frame
 from ..sim import closed_loop as C
+from ..control.leg_blocks import LegRow
+from ..sim.leg_table import LEG_WIDTH, leg_row
 from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
 from ..sim.supervisor import REQUESTED_VERDICTS, SupervisorState, request_abort
@@ -54,6 +57,8 @@ MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
+#: The leg table's place among the run's input tables (maresim.sim.closed_loop.pack_inputs' order).
+_LEGS_TABLE = 5
 REFERENCE_SLOTS = {"u": int(C.External.U), "r": int(C.External.R), "w": int(C.External.W), "q": int(C.External.Q)}
 
 
@@ -231,6 +236,7 @@ class Simulation:
                                draws.samples, current.times, current.velocities, legs, leg_data,
                                beacon_table(mission.positioning), water_profile(mission.positioning))
         self._args = (inputs, self._run)
+        assert np.array_equal(self._leg_table(), legs, equal_nan=True), "_LEGS_TABLE is not pack_inputs' leg table"
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
         self._words = memoryview(self._run)
@@ -347,6 +353,49 @@ class Simulation:
         if self.done:
             return False
         return request_abort(self._run[_SUPERVISOR], verdict)
+
+    # --- the legs ahead, rewritten mid-run (maresim.link.vehicle: a vehicle commanded as DUNE's is) ------------
+    def _leg_table(self) -> np.ndarray:
+        """The leg table inside the run's inputs (a view: what the compiled loop reads at every tick)."""
+        inputs = self._args[0]
+        start = int(inputs[C.TABLES_HEADER + 2 * _LEGS_TABLE])
+        rows = int(inputs[C.TABLES_HEADER + 2 * _LEGS_TABLE + 1])
+        return inputs[start:start + rows * LEG_WIDTH].reshape(rows, LEG_WIDTH)
+
+    def write_leg(self, index: int, leg) -> None:
+        """Make leg ``index`` of the run ``leg`` (a mission Leg record, of a mode without variable data: no path
+        points), read by the loop from the next tick on. A leg after the active one starts as any leg does (its
+        memory cleared) when the legs before it end; the active leg itself may be rewritten with the same modes
+        only (a new setpoint: its memory, e.g. an integral, kept; one ended by end_leg stays ended). ``loaded``'s legs follow, so that the result
+        names what was flown. The number of legs is the mission's (a run cannot grow)."""
+        legs, active = self._leg_table(), self.leg
+        if isinstance(index, bool) or not isinstance(index, int) or not active <= index < legs.shape[0]:
+            raise InputError([f"index = {describe_value(index)}: must be a leg in [{active}, {legs.shape[0] - 1}] "
+                              f"(the active leg or one after it)"], source=f"{self._name()}.write_leg")
+        if self.done:
+            raise MaresimError("the simulation has ended; read sim.result()")
+        row = leg_row(leg.vertical, leg.horizontal, leg.until, 0, None)
+        if row[LegRow.DATA_SIZE] != 0:
+            raise InputError([f"leg {leg.name!r}: its horizontal mode {leg.horizontal.mode!r} has variable data (points), "
+                              f"which a leg written mid-run cannot have"], source=f"{self._name()}.write_leg")
+        if index == active and (row[LegRow.HORIZONTAL_MODE] != legs[index, LegRow.HORIZONTAL_MODE]
+                                or row[LegRow.VERTICAL_MODE] != legs[index, LegRow.VERTICAL_MODE]):
+            raise InputError([f"leg {index} is active: it may be rewritten with its own modes only (a new setpoint); "
+                              f"write the next leg and end_leg() instead"], source=f"{self._name()}.write_leg")
+        row[LegRow.DATA_ADDRESS] = legs[index, LegRow.DATA_ADDRESS]
+        if index == active and legs[index, LegRow.UNTIL_TIME] == 0.0:
+            row[LegRow.UNTIL_TIME] = 0.0  # ended by end_leg: it stays ended
+        legs[index] = row
+        mission = self.loaded.mission
+        records = list(mission.legs)
+        records[index] = leg
+        self.loaded = dataclasses.replace(self.loaded, mission=dataclasses.replace(mission, legs=tuple(records)))
+
+    def end_leg(self) -> None:
+        """End the active leg at the next tick, as if its end condition were met (the next leg starts then)."""
+        if self.done:
+            raise MaresimError("the simulation has ended; read sim.result()")
+        self._leg_table()[self.leg, LegRow.UNTIL_TIME] = 0.0
 
     def step(self, ticks: int = 1) -> None:
         """Fly ``ticks`` control periods (fewer if the run ends), in one compiled call. Called while another

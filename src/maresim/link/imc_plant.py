@@ -109,35 +109,21 @@ def wrapped(angle: float) -> float:
     return math.remainder(angle, 2.0 * math.pi)
 
 
-class PlantCodec:
-    """Translates IMC for ``link`` (a Link over a mission with thrust legs: require_thrust_legs).
-
-    ``consume(data)`` reads a datagram (``decode``, then ``handle``) and hands its thrusts to the link; it returns
-    True when a complete set of
-    the four thruster ids has arrived since the last set (the lockstep trigger: the caller advances the link one
-    control period and sends ``simulated_state()``). On a lockstep link a set is one command; on a paced one each
-    actuation is a command at once (the other thrusters held), applied at the next tick."""
+class ImcCodec:
+    """What every IMC codec of a link does: reads datagrams (``decode``: garbage counted by reason), addresses and
+    stamps its messages (from ``system_id``, ``epoch`` + mission time), and makes Heartbeat and Announce. A mode's
+    codec (PlantCodec, maresim.link.imc_vehicle.VehicleCodec) adds ``handle(message)``, what it consumes."""
 
     def __init__(self, link: Link, *, system_id: int = DEFAULT_SYSTEM_ID, epoch: float = 0.0) -> None:
         self._imc = imc = imcpy_module()
         self.link = link
         loaded = link.simulation.loaded
-        require_thrust_legs(loaded)
         self.system_id, self.epoch = system_id, float(epoch)
         origin = loaded.mission.origin
         self.origin_rad = (math.radians(origin.latitude), math.radians(origin.longitude)) if origin is not None \
             else (0.0, 0.0)
-        self.max_force = link.bounds.thrust
         self.counters = ImcCounters()
-        self._lockstep = not link.clock.paced
-        self._held = [0.0, 0.0, 0.0, 0.0]  # the fractions in effect (a Simulation's thrusts start at zero)
-        self._pending: list[float | None] = [None, None, None, None]  # this set's, lockstep
-        self._current = current_profile(loaded.mission, loaded.mission.max_time)
-        self._current_now = np.zeros(3)
         self._deserialize, self._serialize = imc.Packet.deserialize, imc.Packet.serialize
-        self._actuation = imc.SetThrusterActuation
-        self._state = imc.SimulatedState()
-        self._address(self._state)
 
     def _address(self, message) -> None:
         message.src, message.src_ent = self.system_id, 0
@@ -146,7 +132,17 @@ class PlantCodec:
     def _event(self, kind: str, message: str) -> None:
         self.link.log.events.append(LinkEvent(self.link.simulation.t, kind, message))
 
-    # --- in ------------------------------------------------------------------------------------------------
+    def _ignored(self, message, consumed: str) -> None:
+        """A message this mode does not consume: this system's own come back (``own``), others counted by name and
+        logged once a type."""
+        counters, name = self.counters, message.msg_name
+        if message.src == self.system_id:
+            counters.own += 1
+            return
+        if not counters.ignored[name]:
+            self._event("ignored", f"{name}: {consumed} (counted, logged once)")
+        counters.ignored[name] += 1
+
     def decode(self, data: bytes):
         """The message of one datagram, or None (counted by reason and logged) for one that is not IMC."""
         counters = self.counters
@@ -161,10 +157,58 @@ class PlantCodec:
             return None
 
     def consume(self, data: bytes) -> bool:
-        """Read a datagram (decode) and act on it (handle); True when it completes a set of the four thrusts."""
+        """Read a datagram (decode) and act on it (handle); True when it is the lockstep trigger."""
         message = self.decode(data)
         return message is not None and self.handle(message)
 
+    def handle(self, message) -> bool:  # pragma: no cover - each mode's own
+        raise NotImplementedError
+
+    def heartbeat(self) -> bytes:
+        message = self._imc.Heartbeat()
+        self._address(message)
+        message.timestamp = self.epoch + self.link.simulation.t
+        return self._serialize(message)
+
+    def announce(self, address: tuple[str, int]) -> bytes:
+        """Announce: this system (a UUV named after the mission) at the origin, with its ``imc+udp`` service at
+        ``address`` (where it listens)."""
+        message = self._imc.Announce()
+        self._address(message)
+        message.timestamp = self.epoch + self.link.simulation.t
+        message.sys_name = f"maresim-{self.link.simulation.loaded.mission.name}"
+        message.sys_type, message.owner = UUV, BROADCAST_ID
+        message.lat, message.lon = self.origin_rad
+        message.height = 0.0
+        host, port = address
+        message.services = f"imc+udp://{host}:{port}/"
+        return self._serialize(message)
+
+
+class PlantCodec(ImcCodec):
+    """Translates IMC for ``link`` (a Link over a mission with thrust legs: require_thrust_legs).
+
+    ``consume(data)`` reads a datagram (``decode``, then ``handle``) and hands its thrusts to the link; it returns
+    True when a complete set of the four thruster ids has arrived since the last set (the lockstep trigger: the
+    caller advances the link one control period and sends ``simulated_state()``). On a lockstep link a set is one
+    command; on a paced one each actuation is a command at once (the other thrusters held), applied at the next
+    tick."""
+
+    def __init__(self, link: Link, *, system_id: int = DEFAULT_SYSTEM_ID, epoch: float = 0.0) -> None:
+        require_thrust_legs(link.simulation.loaded)
+        super().__init__(link, system_id=system_id, epoch=epoch)
+        loaded = link.simulation.loaded
+        self.max_force = link.bounds.thrust
+        self._lockstep = not link.clock.paced
+        self._held = [0.0, 0.0, 0.0, 0.0]  # the fractions in effect (a Simulation's thrusts start at zero)
+        self._pending: list[float | None] = [None, None, None, None]  # this set's, lockstep
+        self._current = current_profile(loaded.mission, loaded.mission.max_time)
+        self._current_now = np.zeros(3)
+        self._actuation = self._imc.SetThrusterActuation
+        self._state = self._imc.SimulatedState()
+        self._address(self._state)
+
+    # --- in ------------------------------------------------------------------------------------------------
     def handle(self, message) -> bool:
         """Act on a decoded message: a SetThrusterActuation's thrust to the link (see the class); others counted.
         True when it completes a set of the four thrusts (the lockstep trigger)."""
@@ -172,13 +216,7 @@ class PlantCodec:
         name = message.msg_name
         counters.messages[name] += 1
         if type(message) is not self._actuation:
-            if message.src == self.system_id:
-                counters.own += 1
-            else:
-                if not counters.ignored[name]:
-                    self._event("ignored", f"{name}: plant mode consumes SetThrusterActuation only (counted, "
-                                           f"logged once)")
-                counters.ignored[name] += 1
+            self._ignored(message, "plant mode consumes SetThrusterActuation only")
             return False
         thruster = int(message.id)
         if not 0 <= thruster < len(THRUSTER_NAMES):
@@ -220,24 +258,4 @@ class PlantCodec:
         current_at(s.t, self._current.times, self._current.velocities, current)
         message.svx, message.svy, message.svz = float(current[0]), float(current[1]), float(current[2])
         self.counters.states += 1
-        return self._serialize(message)
-
-    def heartbeat(self) -> bytes:
-        message = self._imc.Heartbeat()
-        self._address(message)
-        message.timestamp = self.epoch + self.link.simulation.t
-        return self._serialize(message)
-
-    def announce(self, address: tuple[str, int]) -> bytes:
-        """Announce: this system (a UUV named after the mission) at the origin, with its ``imc+udp`` service at
-        ``address`` (where it listens)."""
-        message = self._imc.Announce()
-        self._address(message)
-        message.timestamp = self.epoch + self.link.simulation.t
-        message.sys_name = f"maresim-{self.link.simulation.loaded.mission.name}"
-        message.sys_type, message.owner = UUV, BROADCAST_ID
-        message.lat, message.lon = self.origin_rad
-        message.height = 0.0
-        host, port = address
-        message.services = f"imc+udp://{host}:{port}/"
         return self._serialize(message)

@@ -1,12 +1,16 @@
-"""``maresim serve MISSION --imc plant``: IMC over UDP on a link, maresim the physics of a DUNE vehicle
-(docs/sil.md, "IMC over UDP"). One thread, one socket (maresim.link.udp_transport), the plant codec
-(maresim.link.imc_plant) and the link's clock (maresim.link.link).
+"""``maresim serve MISSION --imc plant|vehicle``: IMC over UDP on a link (docs/sil.md, "IMC over UDP"). One
+thread, one socket (maresim.link.udp_transport), a mode's codec and the link's clock (maresim.link.link): plant
+mode (maresim.link.imc_plant), maresim the physics of a DUNE vehicle; vehicle mode (maresim.link.imc_vehicle),
+maresim's own controllers commanded as a DUNE vehicle is.
 
 The lockstep trigger: a complete set of the four thruster ids (SetThrusterActuation 0-3, in any order, a later one
 of an id replacing an earlier) since the last tick is one command; the plant then advances one control period and
-the SimulatedState of the new tick goes back. A client is sent the current SimulatedState when it is first heard,
-so that it has a state to answer. On a paced clock (realtime, scaled) each tick is the link's, and its
-SimulatedState goes out as it is flown (at the control rate).
+the SimulatedState of the new tick goes back. In vehicle mode, a client's Heartbeat advances the plant one
+EstimatedState period (VehicleCodec.trigger_ticks control periods) and the EstimatedState, VehicleState and
+PlanControlState of the new tick go back. A client is sent the current state when it is first heard, so that it
+has a state to answer. On a paced clock (realtime, scaled) each tick is the link's, and its state goes out as it is
+flown (plant: every tick; vehicle: the EstimatedState every trigger_ticks ticks, 20 Hz, the VehicleState and
+PlanControlState with each Heartbeat and after each plan request).
 
 Where it sends: to every address an IMC message came from (the clients, at most MAX_CLIENTS, the one heard least
 recently replaced) and to each static peer. Heartbeat every second and Announce every ANNOUNCE_PERIOD s of wall
@@ -41,9 +45,9 @@ HEARTBEAT_PERIOD, ANNOUNCE_PERIOD = 1.0, 10.0
 DEFAULT_IDLE = 10.0
 #: Clients kept as destinations; datagrams read before the clock is looked at again.
 MAX_CLIENTS, BATCH = 16, 256
-#: The IMC modes of `maresim serve`, and the one built.
-IMC_MODES, BUILT_MODES = ("plant", "vehicle"), ("plant",)
-#: Why a serve ended (ImcPlantServer.ended).
+#: The IMC modes of `maresim serve`.
+IMC_MODES = ("plant", "vehicle")
+#: Why a serve ended (ImcServer.ended).
 ENDINGS = ("done", "idle", "no client", "stopped", "interrupted")
 #: The file of the serve's own record in the run folder, beside what maresim run writes.
 SERVE_NAME = "serve.json"
@@ -58,29 +62,60 @@ def _seconds(name: str, value, *, allow_none: bool) -> float | None:
     return float(value)
 
 
-class ImcPlantServer:
-    """``loaded`` (a mission with thrust legs) served as IMC's plant on ``host``:``port`` (0: the OS chooses;
-    ``address`` says where), on a Link of ``clock``/``rate`` with ``latency``, ``jitter``, ``deadman``,
-    ``queue`` (maresim.link.Link). Sends to the clients heard and to ``peers`` (HOST:PORT texts or pairs)."""
+class ImcServer:
+    """``loaded`` served over IMC on ``host``:``port`` (0: the OS chooses; ``address`` says where), in ``mode``
+    "plant" (a mission with thrust legs; PlantCodec) or "vehicle" (maresim.link.vehicle's legs; VehicleCodec), on a
+    Link of ``clock``/``rate`` with ``latency``, ``jitter``, ``deadman``, ``queue`` (maresim.link.Link; plant mode
+    only: vehicle mode refuses a latency, jitter or deadman, its commands are legs, not references). Sends to the
+    clients heard and to ``peers`` (HOST:PORT texts or pairs)."""
 
-    def __init__(self, loaded: LoadedMission, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT,
-                 clock: str = "lockstep", rate: float = 1.0, peers: Iterable = (), latency: float = 0.0,
-                 jitter: float = 0.0, deadman: float | None = None, queue: int = DEFAULT_CAPACITY,
-                 idle: float = DEFAULT_IDLE, wait: float | None = None, system_id: int = DEFAULT_SYSTEM_ID,
-                 epoch: float | None = None) -> None:
-        require_thrust_legs(loaded)
+    def __init__(self, loaded: LoadedMission, *, mode: str = "plant", host: str = "127.0.0.1",
+                 port: int = DEFAULT_PORT, clock: str = "lockstep", rate: float = 1.0, peers: Iterable = (),
+                 latency: float = 0.0, jitter: float = 0.0, deadman: float | None = None,
+                 queue: int = DEFAULT_CAPACITY, idle: float = DEFAULT_IDLE, wait: float | None = None,
+                 system_id: int = DEFAULT_SYSTEM_ID, epoch: float | None = None) -> None:
+        if mode not in IMC_MODES:
+            raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"],
+                             source="maresim serve")
+        self.mode = mode
+        epoch = time.time() if epoch is None else epoch
+        if mode == "plant":
+            require_thrust_legs(loaded)
+        else:
+            given = {"latency": latency, "jitter": jitter} | ({"deadman": deadman} if deadman is not None else {})
+            bad = [f"{name} = {value!r}: vehicle mode takes none (its client sets legs, not references; "
+                   f"leave --{name} out)" for name, value in given.items() if value]
+            if bad:
+                raise InputError(bad, source="maresim serve --imc vehicle")
         self.idle, self.wait = _seconds("idle", idle, allow_none=False), _seconds("wait", wait, allow_none=True)
         self.peers = tuple(parse_peer(peer) if isinstance(peer, str) else tuple(peer) for peer in peers)
-        self.link = Link(Simulation(loaded), clock=clock, rate=rate, deadman=deadman, latency=latency,
-                         jitter=jitter, queue=queue)
-        self.codec = PlantCodec(self.link, system_id=system_id, epoch=time.time() if epoch is None else epoch)
+        if mode == "plant":
+            self.commander = None
+            self.link = Link(Simulation(loaded), clock=clock, rate=rate, deadman=deadman, latency=latency,
+                             jitter=jitter, queue=queue)
+            self.codec = PlantCodec(self.link, system_id=system_id, epoch=epoch)
+            self._trigger_ticks, self._every = 1, 1
+            self._states = self._tick_states = lambda: [self.codec.simulated_state()]
+            self._periodic = lambda: []
+        else:
+            from .imc_vehicle import VehicleCodec
+            from .vehicle import VehicleCommander
+
+            self.commander = VehicleCommander(loaded)
+            self.link = Link(self.commander.simulation, clock=clock, rate=rate, deadman=math.inf, queue=queue,
+                             external=False)
+            self.codec = VehicleCodec(self.link, self.commander, system_id=system_id, epoch=epoch)
+            self._trigger_ticks = self._every = self.codec.trigger_ticks
+            self._states = self.codec.state_messages
+            self._tick_states = lambda: [self.codec.estimated_state()]
+            self._periodic = lambda: [self.codec.vehicle_state(), self.codec.plan_control_state()]
         self.endpoint = UdpEndpoint(host, port)
         self.address = self.endpoint.address
         self.clients: dict[tuple[str, int], float] = {}  # address -> wall time last heard
         self.ended: str | None = None
         self._stopping = False
 
-    def __enter__(self) -> ImcPlantServer:
+    def __enter__(self) -> ImcServer:
         return self
 
     def __exit__(self, *exc_info) -> None:
@@ -107,12 +142,13 @@ class ImcPlantServer:
         send(codec.announce(self.address), destinations)
         send(codec.heartbeat(), destinations)
 
-    def serve(self) -> ImcPlantServer:
+    def serve(self) -> ImcServer:
         """Serve until the run ends, the client stops (``idle``), none comes (``wait``) or stop(); ``ended`` says
         which (ENDINGS)."""
         link, codec, endpoint = self.link, self.codec, self.endpoint
         lockstep = not link.clock.paced
-        send, state = endpoint.send, codec.simulated_state
+        send, states, trigger_ticks, every = endpoint.send, self._states, self._trigger_ticks, self._every
+        outbox = getattr(codec, "outbox", None)
         clock = time.monotonic
         started = clock()
         last_heard = math.nan
@@ -142,6 +178,8 @@ class ImcPlantServer:
                 if heartbeats % round(ANNOUNCE_PERIOD / HEARTBEAT_PERIOD) == 0:
                     send(codec.announce(self.address), destinations)
                 send(codec.heartbeat(), destinations)
+                for data in self._periodic():
+                    send(data, destinations)
                 heartbeats += 1
                 next_heartbeat += HEARTBEAT_PERIOD
                 if next_heartbeat <= now:  # a stall of more than a period: the next one a period from now
@@ -157,20 +195,38 @@ class ImcPlantServer:
                 new = self._heard(source, heard)
                 if new:
                     self._greet((source,))
-                if codec.handle(message) and not link.done:
-                    link.advance()
-                    send(state(), self.destinations())
-                elif new and lockstep:  # a state to answer (a set's own state goes back above)
-                    send(state(), (source,))
+                triggered = codec.handle(message)
+                if outbox:
+                    destinations = self.destinations()
+                    for data in outbox:
+                        send(data, destinations)
+                    outbox.clear()
+                if new and self.commander is not None:
+                    triggered = False  # vehicle mode: a new console's first Heartbeat is its greeting, not a tick
+                if triggered and lockstep and not link.done:
+                    link.advance(trigger_ticks)
+                    for data in states():
+                        send(data, self.destinations())
+                elif new and lockstep:  # a state to answer (a trigger's own state goes back above)
+                    for data in states():
+                        send(data, (source,))
             if not lockstep and not link.done and link.seconds_to_next_tick() == 0.0:
                 link.tick()
-                send(state(), self.destinations())
+                if every == 1 or link.simulation.rows % every == 0:
+                    for data in self._tick_states():
+                        send(data, self.destinations())
         return self
+
+    def result(self):
+        """The run as flown (vehicle mode: its legs those the client wrote, maresim.link.vehicle)."""
+        return self.link.result() if self.commander is None else self.commander.result()
 
     def record(self) -> dict:
         """What the serve was and what it counted (serve.json)."""
         link = self.link
-        return {"imc": {"mode": "plant", "version": imc_version(), "system_id": self.codec.system_id},
+        vehicle = {} if self.commander is None else {"vehicle": self.commander.counters.as_dict(),
+                                                      "refused_by_message": dict(self.codec.refusals)}
+        return {"imc": {"mode": self.mode, "version": imc_version(), "system_id": self.codec.system_id}, **vehicle,
                 "address": list(self.address), "peers": [list(peer) for peer in self.peers],
                 "clock": link.clock.kind, "rate": link.clock.rate, "ended": self.ended,
                 "link": link.counters.as_dict(), "codec": self.codec.counters.as_dict(),
@@ -183,7 +239,7 @@ class ServeOutcome:
     """A serve as it ended: ``server`` (its link, codec, counters, ``ended``), the run's ``result`` (as
     maresim.fly returns it) and the files written."""
 
-    server: ImcPlantServer
+    server: ImcServer
     result: object
     written: list[Path]
 
@@ -191,20 +247,14 @@ class ServeOutcome:
 def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode: str = "plant",
               on_ready: Callable[[tuple[str, int]], None] | None = None, csv: bool = False, plots: bool = True,
               **options) -> ServeOutcome:
-    """Serve ``loaded`` over IMC (``mode`` "plant": ImcPlantServer with ``options``), calling ``on_ready(address)``
-    once listening, until it ends (ImcPlantServer.serve; Ctrl-C too: ``ended`` "interrupted"); then write
+    """Serve ``loaded`` over IMC (ImcServer in ``mode`` with ``options``), calling ``on_ready(address)``
+    once listening, until it ends (ImcServer.serve; Ctrl-C too: ``ended`` "interrupted"); then write
     ``out_dir`` as ``maresim run`` does (maresim.flight.mission_run.write_outputs: the log, the figures with
     ``plots``, summary.json, whose ``complete`` is false for a run the client left unfinished) and SERVE_NAME
-    (ImcPlantServer.record). A run the integrator stopped is written as flown, then its SimulationError raised."""
+    (ImcServer.record). A run the integrator stopped is written as flown, then its SimulationError raised."""
     from ..flight.mission_run import write_outputs
 
-    if mode not in IMC_MODES:
-        raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"],
-                         source="maresim serve")
-    if mode not in BUILT_MODES:
-        raise InputError([f"imc = {mode!r}: not built yet (issue 23, section 2); use --imc plant"],
-                         source="maresim serve")
-    with ImcPlantServer(loaded, **options) as server:
+    with ImcServer(loaded, mode=mode, **options) as server:
         if on_ready is not None:
             on_ready(server.address)
         try:
@@ -213,7 +263,7 @@ def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode
             server.ended = "interrupted"
     failure = None
     try:
-        result = server.link.result()
+        result = server.result()
     except SimulationError as exc:  # the integrator stopped: what was flown is written, then the error raised
         if exc.partial is None:
             raise

@@ -43,11 +43,12 @@ class Link:
     second), its commands delayed by ``latency`` plus a jitter in [0, ``jitter``) s drawn from the mission's seed,
     at most ``queue`` of them waiting; ``deadman`` s without a command on an external leg aborts the mission
     (None: 1 s on a paced clock, none in lockstep; math.inf: none). ``time_source`` is the wall clock of a paced
-    link (``now()``, ``sleep(s)``; WallTime by default)."""
+    link (``now()``, ``sleep(s)``; WallTime by default). ``external=False`` is for a run flown by its own legs
+    whose client rewrites them (maresim.link.vehicle): no external leg needed, and the deadman watches none."""
 
     def __init__(self, simulation: Simulation, *, clock: str = "lockstep", rate: float = 1.0,
                  deadman: float | None = None, latency: float = 0.0, jitter: float = 0.0,
-                 queue: int = DEFAULT_CAPACITY, time_source: TimeSource | None = None) -> None:
+                 queue: int = DEFAULT_CAPACITY, time_source: TimeSource | None = None, external: bool = True) -> None:
         if not isinstance(simulation, Simulation):
             raise InputError([f"simulation = {describe_value(simulation)}: must be a maresim.Simulation"],
                              source="Link")
@@ -62,7 +63,7 @@ class Link:
         self.bounds = CommandBounds.of(simulation.loaded)
         self.counters = LinkCounters()
         self.log = LinkLog()
-        self._external_legs = external_legs(simulation)
+        self._external_legs = external_legs(simulation) if external else frozenset()
         self._pacer = Pacer(self.clock.rate, simulation.control_period, time_source or WallTime()) \
             if self.clock.paced else None
         self._ticks = 0  # ticks this link has flown

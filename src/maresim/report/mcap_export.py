@@ -777,6 +777,17 @@ def geodetic(origin: Mapping[str, float], north, east) -> tuple[np.ndarray, np.n
     return latitude, (lon0 + shift + 180.0) % 360.0 - 180.0
 
 
+
+def ned_offsets(origin: Mapping[str, float], latitude: float, longitude: float) -> tuple[float, float]:
+    """(north, east) in m of the point at ``latitude``, ``longitude`` (deg) from ``origin``: the inverse of
+    ``geodetic`` (the same tangent plane), so that a point sent as geodetic comes back to its offsets."""
+    lat0 = math.radians(origin["latitude"])
+    meridian = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * math.sin(lat0) ** 2) ** 1.5
+    phi = math.radians(latitude)
+    parallel = WGS84_A / math.sqrt(1.0 - WGS84_E2 * math.sin(phi) ** 2) * math.cos(phi)
+    shift = (longitude - origin["longitude"] + 180.0) % 360.0 - 180.0
+    return math.radians(latitude - origin["latitude"]) * meridian, math.radians(shift) * parallel
+
 # --- the file -------------------------------------------------------------------------------------
 
 def require_foxglove() -> None:
@@ -958,5 +969,5 @@ def foxglove_layout() -> str:
     return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
 
 
-__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic",
+__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic", "ned_offsets",
            "json_messages", "plan_primitives", "read_run", "require_foxglove", "shipped_layout", "write_mcap"]
