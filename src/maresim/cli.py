@@ -398,6 +398,9 @@ def serve(
     wait: float = typer.Option(None, "--wait", help="Wall seconds to wait for a first client (default: for ever)."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the figures at the end."),
+    live: str = typer.Option(None, "--live", metavar="[PORT]",
+                             help="Also show the served flight in Foxglove as it flies (ws://127.0.0.1:PORT, default "
+                                  "8765; 0: a port the OS chooses)."),
 ) -> None:
     """Serve a mission over IMC (UDP) to a vehicle's own software (docs/sil.md); at the end (the run's, the client's
     silence, Ctrl-C) write the run folder as maresim run does, and serve.json."""
@@ -409,12 +412,17 @@ def serve(
         _echo(f"{_shown(loaded.mission.name)}: IMC {imc} on udp://{address[0]}:{address[1]} ({clock} clock); "
               f"Ctrl-C ends it")
 
+    def live_ready(live_port: int) -> None:
+        _echo(f"{_shown(loaded.mission.name)}: live in Foxglove at ws://127.0.0.1:{live_port}")
+
     try:
+        live_port = _live_port(live, None)
         loaded = load_mission(resolve_mission(mission))
         out_dir = out or Path("runs") / loaded.mission.name
         _say_if_compiling()
         with OutputFolder(out_dir) as folder:
             outcome = serve_imc(loaded, folder, mode=imc, on_ready=ready, plots=plots, host=host, port=port,
+                                live_port=live_port, on_live=live_ready,
                                 clock=clock, rate=rate, peers=peer, latency=latency, jitter=jitter,
                                 deadman=deadman, idle=idle, wait=wait)
     except InputError as exc:

@@ -477,6 +477,11 @@ class Simulation:
         stop_time = run[C.Run.STOP_TIME] if status != C.RUN_GOING else (self.rows - 1) * self.control_period
         return self._leg_times, status, int(run[C.Run.BAD_INDEX]), stop_time, int(run[C.Run.VERDICT])
 
+    def logged(self, start: int = 0) -> TickLog:
+        """The ticks logged so far from row ``start`` on, every tick (a view of the log buffer, valid until the next
+        step), of a Simulation that holds its whole log (no ``log_rows``): what a live view publishes as it flies."""
+        return TickLog(columns=self.log_columns, data=self._log[start:self.rows], categories=C.LOG_CATEGORIES)
+
     def _whole_log(self) -> TickLog:
         """Every tick flown so far, of a Simulation that holds its whole log (no ``log_rows``)."""
         return TickLog(columns=self.log_columns, data=self._log[:self.rows], categories=C.LOG_CATEGORIES)

@@ -47,6 +47,8 @@ DEFAULT_IDLE = 10.0
 MAX_CLIENTS, BATCH = 16, 256
 #: The IMC modes of `maresim serve`.
 IMC_MODES = ("plant", "vehicle")
+#: Wall seconds between two feeds of a live view (serve --live).
+LIVE_PERIOD = 0.1
 #: Why a serve ended (ImcServer.ended).
 ENDINGS = ("done", "idle", "no client", "stopped", "interrupted")
 #: The file of the serve's own record in the run folder, beside what maresim run writes.
@@ -73,7 +75,7 @@ class ImcServer:
                  port: int = DEFAULT_PORT, clock: str = "lockstep", rate: float = 1.0, peers: Iterable = (),
                  latency: float = 0.0, jitter: float = 0.0, deadman: float | None = None,
                  queue: int = DEFAULT_CAPACITY, idle: float = DEFAULT_IDLE, wait: float | None = None,
-                 system_id: int = DEFAULT_SYSTEM_ID, epoch: float | None = None) -> None:
+                 system_id: int = DEFAULT_SYSTEM_ID, epoch: float | None = None, live=None) -> None:
         if mode not in IMC_MODES:
             raise InputError([f"imc = {describe_value(mode)}: must be one of {', '.join(IMC_MODES)}"],
                              source="maresim serve")
@@ -109,6 +111,8 @@ class ImcServer:
             self._states = self.codec.state_messages
             self._tick_states = lambda: [self.codec.estimated_state()]
             self._periodic = lambda: [self.codec.vehicle_state(), self.codec.plan_control_state()]
+        #: A maresim.link.live.LiveView fed the rows flown every LIVE_PERIOD s of wall time (serve --live), or None.
+        self.live = live
         self.endpoint = UdpEndpoint(host, port)
         self.address = self.endpoint.address
         self.clients: dict[tuple[str, int], float] = {}  # address -> wall time last heard
@@ -155,7 +159,14 @@ class ImcServer:
         next_heartbeat, heartbeats = started, 0
         if not lockstep:
             link.start()
+        next_live = started
         while True:
+            if self.live is not None and clock() >= next_live:
+                before = clock()
+                self.feed_live()
+                next_live = clock() + LIVE_PERIOD
+                spent = next_live - LIVE_PERIOD - before  # the live view's own time (its start) is no silence
+                started, last_heard = started + spent, last_heard + spent
             if link.done:
                 self.ended = "done"
                 break
@@ -184,7 +195,7 @@ class ImcServer:
                 next_heartbeat += HEARTBEAT_PERIOD
                 if next_heartbeat <= now:  # a stall of more than a period: the next one a period from now
                     next_heartbeat = now + HEARTBEAT_PERIOD
-            timeout = min(next_heartbeat, give_up) - now
+            timeout = min(next_heartbeat, give_up, next_live if self.live is not None else math.inf) - now
             if not lockstep:
                 timeout = min(timeout, link.seconds_to_next_tick())
             for data, source in endpoint.receive(max(0.0, timeout), BATCH):
@@ -217,6 +228,10 @@ class ImcServer:
                         send(data, self.destinations())
         return self
 
+    def feed_live(self, last: bool = False) -> None:
+        """The rows flown since the last feed to the live view (vehicle mode: with the legs written so far)."""
+        self.live.feed(self.link.simulation, None if self.commander is None else self.commander.written(), last)
+
     def result(self):
         """The run as flown (vehicle mode: its legs those the client wrote, maresim.link.vehicle)."""
         return self.link.result() if self.commander is None else self.commander.result()
@@ -246,21 +261,35 @@ class ServeOutcome:
 
 def serve_imc(loaded: LoadedMission, out_dir: str | Path | OutputFolder, *, mode: str = "plant",
               on_ready: Callable[[tuple[str, int]], None] | None = None, csv: bool = False, plots: bool = True,
+              live_port: int | None = None, on_live: Callable[[int], object] | None = None,
               **options) -> ServeOutcome:
     """Serve ``loaded`` over IMC (ImcServer in ``mode`` with ``options``), calling ``on_ready(address)``
-    once listening, until it ends (ImcServer.serve; Ctrl-C too: ``ended`` "interrupted"); then write
+    once listening, until it ends (ImcServer.serve; Ctrl-C too: ``ended`` "interrupted"), with ``live_port`` the
+    flight shown live in Foxglove as it flies (maresim.link.live.LiveView; ``on_live(port)`` once it listens, at
+    the first rows); then write
     ``out_dir`` as ``maresim run`` does (maresim.flight.mission_run.write_outputs: the log, the figures with
     ``plots``, summary.json, whose ``complete`` is false for a run the client left unfinished) and SERVE_NAME
     (ImcServer.record). A run the integrator stopped is written as flown, then its SimulationError raised."""
     from ..flight.mission_run import write_outputs
 
-    with ImcServer(loaded, mode=mode, **options) as server:
-        if on_ready is not None:
-            on_ready(server.address)
-        try:
-            server.serve()
-        except KeyboardInterrupt:
-            server.ended = "interrupted"
+    live = None
+    if live_port is not None:  # the live view of the run served (maresim.link.live; checks the port first)
+        from .live import LiveView
+
+        live = LiveView(loaded, port=live_port, on_ready=on_live)
+    try:
+        with ImcServer(loaded, mode=mode, live=live, **options) as server:
+            if on_ready is not None:
+                on_ready(server.address)
+            try:
+                server.serve()
+            except KeyboardInterrupt:
+                server.ended = "interrupted"
+            if live is not None:
+                server.feed_live(last=True)  # the last rows
+    finally:
+        if live is not None:
+            live.close()
     failure = None
     try:
         result = server.result()

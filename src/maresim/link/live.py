@@ -24,11 +24,12 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..errors import InputError
-from ..flight.mission_result import MissionResult, planned_legs
+from ..flight.mission_result import MissionResult, kept_rows, planned_legs
 from ..flight.mission_run import write_streamed_outputs, figure_pngs, fly_streamed
-from ..mission.loading import LoadedMission
+from ..mission.loading import LoadedMission, log_every
 from ..output_folder import OutputFolder
-from ..report.mcap_export import run_of_result, ExportedRun, tick_columns, McapWriter, require_foxglove
+from ..report.mcap_export import (ExportedRun, McapWriter, leg_entries, require_foxglove, run_of_result,
+                                  tick_columns)
 from ..sim.integrator import PlantSettings
 from ..sim.log import TickLog
 
@@ -164,4 +165,64 @@ def fly_live(loaded: LoadedMission, out_dir: Path | OutputFolder, *, port: int =
     return LiveRun(result, written, publisher.port, publisher.rows, publisher.late)
 
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "LiveRun", "check_live", "fly_live"]
+class LiveView:
+    """A run flown by another loop (a serve's link: ``maresim serve --live``) shown live over the same server, topics
+    and schemas as fly_live's. ``feed(simulation)`` publishes at once the rows logged since the last call (one
+    every ``log.rate_hz`` of the mission, as the log keeps them; the serve's own clock paces them), and the plan
+    again when the legs have changed (vehicle mode writes them mid-run). The server starts at the first rows;
+    ``on_ready(port)`` then."""
+
+    def __init__(self, loaded: LoadedMission, *, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                 on_ready: Callable[[int], object] | None = None) -> None:
+        check_live(port, 1.0)
+        require_foxglove()
+        self.publisher = _Publisher(loaded, host=host, port=port, rate=math.inf, on_ready=on_ready,
+                                    clock=time.monotonic, sleep=time.sleep)
+        self.fed = 0  # rows of the simulation's log looked at
+        self._published = -1  # the last of them published
+        self._legs = None
+
+    def feed(self, simulation, loaded: LoadedMission | None = None, last: bool = False) -> None:
+        """Publish ``simulation``'s rows logged since the last call; ``loaded``: the mission whose legs are drawn
+        (the simulation's by default); ``last``: the final feed (its last row published, as the log keeps it)."""
+        loaded = loaded or simulation.loaded
+        rows = simulation.rows
+        final = simulation.done or last
+        start = self.fed
+        if final and rows and self._published < rows - 1:
+            start = min(start, rows - 1)  # the last row, kept by the log whatever the rate
+        if rows <= start:
+            return
+        every = log_every(loaded.mission.log.rate_hz, simulation.control_period)
+        chunk = simulation.logged(start)
+        kept = np.asarray(range(len(chunk)))[kept_rows(start, len(chunk), every, final)]
+        kept = kept[start + kept > self._published]
+        if not len(kept):
+            self.fed = rows
+            return
+        chunk = TickLog(chunk.columns, chunk.data[kept], chunk.categories)
+        self._published = start + int(kept[-1])
+        self.fed = rows
+        publisher = self.publisher
+        publisher.loaded = loaded
+        if loaded.mission.legs != self._legs and publisher.writer is not None:
+            run = publisher.writer.run
+            publisher.writer.run = ExportedRun(run.columns, leg_entries(planned_legs(loaded)), run.metadata,
+                                               run.hull, run.origin, beacons=run.beacons, ranges=run.ranges)
+        self._legs = loaded.mission.legs
+        publisher.publish(chunk)
+
+    @property
+    def port(self) -> int:
+        return self.publisher.port
+
+    @property
+    def rows(self) -> int:
+        """Rows published."""
+        return self.publisher.rows
+
+    def close(self) -> None:
+        self.publisher.close()
+
+
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "LiveRun", "LiveView", "check_live", "fly_live"]

@@ -288,13 +288,18 @@ class VehicleCommander:
             return None
         return self.plan.legs.get(self.simulation.leg)
 
+    def written(self) -> LoadedMission:
+        """The run's mission with the legs written so far (the slots never written left out)."""
+        slotted = self.simulation.loaded
+        count = max(self._written, self.simulation.leg + 1)
+        return dataclasses.replace(slotted, mission=dataclasses.replace(slotted.mission,
+                                                                        legs=slotted.mission.legs[:count]))
+
     def result(self):
         """The run as flown, its legs those written (the slots never written left out)."""
         simulation = self.simulation
         slotted = simulation.loaded
-        written = max(self._written, simulation.leg + 1)
-        simulation.loaded = dataclasses.replace(slotted, mission=dataclasses.replace(
-            slotted.mission, legs=slotted.mission.legs[:written]))
+        simulation.loaded = self.written()
         try:
             return simulation.result()
         finally:

@@ -990,7 +990,11 @@ def _leg_problems(key: str, leg: Leg, vehicle: Vehicle | None, gains: Gains | No
             problems.append(TURN_RATE.problem(f"{key}.vertical.q", vertical.q))
     mode = horizontal.mode if horizontal is not None else None
     if horizontal is not None and vehicle is not None:
-        if mode in GUIDED_MODES and not 0.0 < horizontal.u <= top:
+        if mode == "heading" and not 0.0 <= horizontal.u <= top:
+            # a heading held at 0 m/s turns on the spot (the holds of vehicle mode: maresim.link.vehicle)
+            problems.append(f"{key}.horizontal.u = {horizontal.u!r}: must be in [0, {top:g}] m/s (up to the top "
+                            f"speed of {vehicle.name}; 0 turns on the spot)")
+        elif mode in GUIDED_MODES and mode != "heading" and not 0.0 < horizontal.u <= top:
             problems.append(
                 f"{key}.horizontal.u = {horizontal.u!r}: must be in (0, {top:g}] m/s "
                 f"(above 0, up to the top speed of {vehicle.name})"

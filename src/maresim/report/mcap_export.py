@@ -398,6 +398,12 @@ def _metadata(mission, status, complete) -> dict[str, str]:
             "time": "log_time = round(t * 1e9) ns of mission time, from an epoch of 0"}
 
 
+def leg_entries(legs) -> list[dict]:
+    """The legs (LegInfo) as an ExportedRun holds them: index, name, horizontal mode, geometry (plain JSON)."""
+    return [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
+             "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in legs]
+
+
 def run_of_result(result) -> ExportedRun:
     """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a ExportedRun."""
     log = result.log
@@ -412,8 +418,7 @@ def run_of_result(result) -> ExportedRun:
             values = log[name]
             columns[name] = (values.astype(str).to_numpy(dtype=object) if name in LABEL_COLUMNS
                              else values.to_numpy(dtype=float))
-    legs = [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
-             "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in result.legs]
+    legs = leg_entries(result.legs)
     status = getattr(result, "status", None)
     loaded = result.mission
     origin = loaded.mission.origin
@@ -969,5 +974,5 @@ def foxglove_layout() -> str:
     return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
 
 
-__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic", "ned_offsets",
+__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic", "leg_entries", "ned_offsets",
            "json_messages", "plan_primitives", "read_run", "require_foxglove", "shipped_layout", "write_mcap"]
