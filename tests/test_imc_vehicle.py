@@ -315,6 +315,27 @@ def test_bad_commands_and_plans_are_refused_counted_and_answered():
     assert server.commander.counters.setpoints == 0 and server.commander.counters.plans == 0
 
 
+
+def test_a_plan_that_does_not_fit_in_the_run_and_a_mode_change_of_the_active_leg_are_refused():
+    """In process: a commander of 4 legs takes a Goto (a leg and a hold after it) but not then a StationKeeping (two
+    legs and a hold: "no legs left", counted, nothing written); Simulation.write_leg refuses to change the active
+    leg's modes (its memory would be another mode's). Planted bug it caught: the slots left counted from the first
+    slot rather than the active leg's next (the StationKeeping accepted, written past the table's end)."""
+    from maresim.errors import InputError
+    from maresim.link.vehicle import Maneuver, PlanRefused, VehicleCommander
+
+    commander = VehicleCommander(vehicle_mission(max_time=5.0), slots=4)
+    commander.start_plan("one", [Maneuver("goto", "g", 5.0, 5.0, 1.0, 0.5)])
+    commander.simulation.step(2)
+    assert commander.simulation.leg == 1
+    with pytest.raises(PlanRefused, match="do not fit in the 2 legs left"):
+        commander.start_plan("two", [Maneuver("station_keeping", "s", 5.0, 5.0, 1.0, 0.5, radius=2.0)])
+    assert commander.counters.refused["no legs left"] == 1 and commander.plan.plan_id == "one"
+    hold = commander.simulation.loaded.mission.legs[0]
+    with pytest.raises(InputError, match="may be rewritten with its own modes only"):
+        commander.simulation.write_leg(1, hold)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "client":
         started = time.perf_counter()

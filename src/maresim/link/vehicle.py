@@ -33,7 +33,7 @@ from ..mission.loading import LoadedMission
 from ..mission.schema import Leg, Until
 
 #: The legs of a vehicle-mode run (every setpoint hold, plan maneuver and stop takes one or two of them).
-SLOTS = 256
+SLOTS = 1024
 #: The radius of a Goto, which carries none (m: the goto leg's default tolerance).
 GOTO_RADIUS = 2.0
 #: What a plan's maneuver may be, and the legs each takes.
@@ -112,6 +112,7 @@ class VehicleCommander:
         self._holds = {0}  # the slots written as holds
         self._written = 1  # slots 0 .. _written - 1 have been written
         self._reference: int | None = None  # the slot of a FollowReference leg
+        self._plan_id = ""  # the plan being read (its legs' names)
 
     # --- setpoints -------------------------------------------------------------------------------------------
     def _hold_leg(self, name: str) -> Leg:
