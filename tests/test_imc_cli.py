@@ -1,6 +1,6 @@
-"""``maresim serve MISSION --imc plant``: the command end to end (the client of test_imc_plant in another process)
-writes the run folder as maresim run does, with serve.json; a mission without thrust legs and the mode not built
-exit 2 with the reason, before listening."""
+"""``maresim serve MISSION --imc plant|vehicle``: the command end to end (the clients of test_imc_plant and
+test_imc_vehicle in another process) writes the run folder as maresim run does, with serve.json; a mission without
+thrust legs in plant mode, an unknown mode and a latency in vehicle mode exit 2 with the reason."""
 
 from __future__ import annotations
 
@@ -70,6 +70,48 @@ def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, mon
     assert rows == 51
     record = json.loads((tmp_path / "run" / "serve.json").read_text())
     assert record["ended"] == "done" and record["codec"]["sets"] == 51 and record["imc"]["version"]
+
+
+def test_serve_vehicle_flies_a_console_and_writes_the_run_folder(tmp_path, monkeypatch):
+    """--imc vehicle: test_imc_vehicle's console holds setpoints for 40 triggers (2 s: 200 ticks) and stops; the
+    serve ends idle, the folder holds the log of the 200 ticks flown, summary.json (incomplete) and serve.json (mode
+    vehicle, 3 setpoints), and the command says what it consumed. Planted bug it caught: the CLI's --imc not passed
+    on to serve_imc (plant mode served: the console's setpoints ignored)."""
+    from pathlib import Path
+
+    mission = tmp_path / "vehicle.toml"
+    mission.write_text(MISSION.replace("max_time = 0.5", "max_time = 60.0"))
+    printed = threading.Event()
+    lines: list[str] = []
+    import maresim.cli as cli
+
+    echo = cli._echo
+
+    def watched(text, *, err=False):
+        lines.append(text)
+        if "udp://" in text:
+            printed.set()
+        echo(text, err=err)
+
+    monkeypatch.setattr(cli, "_echo", watched)
+    out: dict = {}
+    thread = threading.Thread(target=lambda: out.setdefault("result", runner.invoke(app, [
+        "serve", str(mission), "--imc", "vehicle", "--port", "0", "--out", str(tmp_path / "run"), "--no-plots",
+        "--wait", "60", "--idle", "1"])))
+    thread.start()
+    assert printed.wait(120), lines
+    port = int(re.search(r"udp://127\.0\.0\.1:(\d+)", lines[-1]).group(1))
+    run_client(port, "setpoints", 40, script=str(Path(__file__).with_name("test_imc_vehicle.py")))
+    thread.join(60)
+    result = out["result"]
+    assert result.exit_code == 0, result.output
+    assert "IMC messages, 0 plans" in result.output
+    rows = sum(pq.read_metadata(part).num_rows for part in (tmp_path / "run" / "log.parquet").glob("*.parquet"))
+    assert rows == 200
+    record = json.loads((tmp_path / "run" / "serve.json").read_text())
+    assert record["ended"] == "idle" and record["imc"]["mode"] == "vehicle" and record["vehicle"]["setpoints"] == 3
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["complete"] is False
 
 
 def test_serve_refuses_a_mission_without_thrust_legs_an_unknown_mode_and_a_vehicle_latency(tmp_path):
