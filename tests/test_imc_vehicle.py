@@ -142,6 +142,16 @@ def client_main(port: int, scenario: str, triggers: int) -> dict:
         console.send(reference)
         out["states"].append(console.trigger())
         out["states"].append(console.trigger())
+    elif scenario == "burst":  # 10,000 DesiredZ at once, then (after a second) the one that holds
+        z = imc.DesiredZ()
+        z.z_units = imc.ZUnits.DEPTH
+        for k in range(10000):
+            z.value = float(k % 7)
+            console.send(z)
+        time.sleep(1.0)
+        z.value = 3.0
+        console.send(z)
+        out["states"] = [console.trigger() for _ in range(triggers)]
     elif scenario == "bad":
         console.raw(b"not imc at all")
         for value, units in ((math.nan, imc.ZUnits.DEPTH), (500.0, imc.ZUnits.DEPTH), (2.0, imc.ZUnits.ALTITUDE)):
@@ -314,6 +324,18 @@ def test_bad_commands_and_plans_are_refused_counted_and_answered():
     assert server.link.simulation.state.z == pytest.approx(0.5, abs=0.1)
     assert server.commander.counters.setpoints == 0 and server.commander.counters.plans == 0
 
+
+
+def test_a_burst_of_10000_setpoints_is_taken_and_the_newest_holds():
+    """10,000 DesiredZ in one burst (the OS may drop some), then DesiredZ 3 m: no crash or hang, every one read is
+    a setpoint, and the true depth goes to the newest (3 m). Planted bug it caught: only the first setpoint written
+    into the hold (the later ones counted, not flown: the depth stays at the burst's first, 0 m)."""
+    loaded = vehicle_mission(max_time=60.0)
+    server, out = serve_vehicle(loaded, "burst", 400)
+    assert len(out["states"]) == 400
+    read = server.codec.counters.messages["DesiredZ"]
+    assert 1 < read <= 10001 and server.commander.counters.setpoints == read
+    assert server.link.simulation.state.z == pytest.approx(3.0, abs=0.15)
 
 
 def test_a_plan_that_does_not_fit_in_the_run_and_a_mode_change_of_the_active_leg_are_refused():

@@ -210,7 +210,7 @@ class Simulation:
             check_whole_log_memory(loaded)
         mission = loaded.mission
         control_period = loaded.gains.loop.control_period
-        self.loaded = loaded
+        self._loaded, self._leg_records = loaded, None  # leg_records: the legs as written, before loaded is rebuilt
         self.plant_settings = settings or PlantSettings.for_control_period(control_period)
         self.control_period = self.plant_settings.control_period
         nominal, plant = pack_vehicle(loaded.vehicle), pack_vehicle(loaded.plant_vehicle)
@@ -386,10 +386,27 @@ class Simulation:
         if index == active and legs[index, LegRow.UNTIL_TIME] == 0.0:
             row[LegRow.UNTIL_TIME] = 0.0  # ended by end_leg: it stays ended
         legs[index] = row
-        mission = self.loaded.mission
-        records = list(mission.legs)
-        records[index] = leg
-        self.loaded = dataclasses.replace(self.loaded, mission=dataclasses.replace(mission, legs=tuple(records)))
+        if self._leg_records is None:
+            self._leg_records = list(self._loaded.mission.legs)
+        self._leg_records[index] = leg  # loaded follows when next read (a mission rebuilt costs more than a row)
+
+    @property
+    def loaded(self) -> LoadedMission:
+        """The mission flown (its legs as write_leg left them)."""
+        if self._leg_records is not None:
+            mission = self._loaded.mission
+            self._loaded = dataclasses.replace(self._loaded, mission=dataclasses.replace(
+                mission, legs=tuple(self._leg_records)))
+            self._leg_records = None
+        return self._loaded
+
+    @loaded.setter
+    def loaded(self, loaded: LoadedMission) -> None:
+        self._loaded, self._leg_records = loaded, None
+
+    def leg_record(self, index: int):
+        """Leg ``index`` of the mission flown (as write_leg left it), without rebuilding ``loaded``."""
+        return self._leg_records[index] if self._leg_records is not None else self._loaded.mission.legs[index]
 
     def end_leg(self) -> None:
         """End the active leg at the next tick, as if its end condition were met (the next leg starts then)."""

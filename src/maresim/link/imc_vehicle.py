@@ -56,6 +56,7 @@ class VehicleCodec(ImcCodec):
         #: Control periods per EstimatedState (5 at 20 Hz with the shipped 10 ms period).
         self.trigger_ticks = max(1, round(1.0 / (STATE_RATE * link.simulation.control_period)))
         self.outbox: list[bytes] = []
+        self._positioning = link.simulation.loaded.mission.positioning is not None
         self.refusals: dict[str, int] = dict.fromkeys(("DesiredZ", "DesiredHeading", "DesiredSpeed", "PlanControl",
                                                        "Reference"), 0)
         self._plan_names: dict[str, str] = {}  # a maneuver's id -> its IMC message name
@@ -225,7 +226,7 @@ class VehicleCodec(ImcCodec):
         message.phi, message.theta, message.psi = wrapped(phi), wrapped(theta), wrapped(psi)
         message.u, message.v, message.w = u, v, w
         velocity = rotation_matrix(phi, theta, psi) @ np.array([u, v, w])
-        if self.link.simulation.loaded.mission.positioning is not None:
+        if self._positioning:
             velocity[0] += s.current_x_est
             velocity[1] += s.current_y_est
         message.vx, message.vy, message.vz = (float(value) for value in velocity)

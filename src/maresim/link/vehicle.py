@@ -106,6 +106,7 @@ class VehicleCommander:
         slotted = dataclasses.replace(mission, legs=tuple(dataclasses.replace(hold, name=f"hold {i}")
                                                           for i in range(slots)))
         self.simulation = Simulation(dataclasses.replace(loaded, mission=slotted))
+        self.slots = slots
         self.counters = VehicleCounters()
         self.plan: _Plan | None = None  # the newest plan started (running or ended)
         self.external = False  # whether a client has set a setpoint (DUNE's EXTERNAL mode)
@@ -146,7 +147,7 @@ class VehicleCommander:
         active = simulation.leg
         for slot in (active, self.plan.hold if self.plan is not None else None):
             if slot is not None and slot in self._holds and slot >= active and not simulation.done:
-                simulation.write_leg(slot, self._hold_leg(simulation.loaded.mission.legs[slot].name))
+                simulation.write_leg(slot, self._hold_leg(simulation.leg_record(slot).name))
 
     def set_depth(self, depth) -> None:
         """Hold ``depth`` (m, in [0, the safety's max_depth or the vehicle's rated depth])."""
@@ -202,10 +203,9 @@ class VehicleCommander:
                 legs.append(leg)
                 owners.append(maneuver)
         first = self._first_free()
-        if first + len(legs) + 1 > len(self.simulation.loaded.mission.legs):
+        if first + len(legs) + 1 > self.slots:
             self._refuse("no legs left", f"plan {plan_id!r}: its {len(legs)} legs and a hold do not fit in the "
-                                         f"{len(self.simulation.loaded.mission.legs) - first} legs left of this run "
-                                         f"(a run has {len(self.simulation.loaded.mission.legs)})")
+                                         f"{self.slots - first} legs left of this run (a run has {self.slots})")
         self._holds = {slot for slot in self._holds if slot < first}  # the legs ahead are replaced
         for offset, leg in enumerate(legs):
             self.simulation.write_leg(first + offset, leg)
@@ -233,7 +233,7 @@ class VehicleCommander:
             self._refuse("not running", "stop: no plan is executing")
         slot = self._first_free()
         self._holds = {held for held in self._holds if held < slot}
-        if slot >= len(self.simulation.loaded.mission.legs):
+        if slot >= self.slots:
             self._refuse("no legs left", "stop: no leg left in this run for the hold")
         self._write_hold(slot)
         self.plan.outcome = "failure"
@@ -251,7 +251,7 @@ class VehicleCommander:
         simulation = self.simulation
         if slot is None or simulation.leg > slot or self.plan_state() != "executing":
             self._refuse("not running", "reference: no follow_reference maneuver is executing")
-        leg = simulation.loaded.mission.legs[slot]
+        leg = simulation.leg_record(slot)
         goto = leg.horizontal
         north = goto.target[0] if north is None else self._checked("reference north", north, -1e6, 1e6, "m")
         east = goto.target[1] if east is None else self._checked("reference east", east, -1e6, 1e6, "m")
@@ -268,7 +268,7 @@ class VehicleCommander:
             if simulation.leg == slot:
                 simulation.end_leg()
             else:  # not begun yet (the leg before it ends at the next tick): it ends as it begins
-                simulation.write_leg(slot, dataclasses.replace(simulation.loaded.mission.legs[slot],
+                simulation.write_leg(slot, dataclasses.replace(simulation.leg_record(slot),
                                                                until=Until(time=simulation.control_period)))
 
     # --- what runs -------------------------------------------------------------------------------------------
