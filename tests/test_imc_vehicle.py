@@ -168,6 +168,12 @@ def client_main(port: int, scenario: str, triggers: int) -> dict:
         nan_goto = console.goto(*GOTO)
         nan_goto.lat = math.nan
         deep = console.goto(*GOTO, z=1000.0)
+        empty = imc.PlanManeuver()  # a maneuver without its data
+        empty.maneuver_id = "void"
+        spec = imc.PlanSpecification()
+        spec.plan_id, spec.start_man_id = "void", "void"
+        spec.maneuvers.append(empty)
+        out["void"] = console.request(imc.PlanControl.OperationEnum.START, "void", spec, 7)
         replies = [console.start("loiter", [("a", loiter)], 1), console.start("nan", [("a", nan_goto)], 2),
                    console.start("deep", [("a", deep)], 3),
                    console.start("fast", [("a", console.goto(*GOTO, speed=9.0))], 4),
@@ -302,7 +308,8 @@ def test_a_paced_serve_publishes_the_estimate_at_20_hz_of_mission_time():
 def test_bad_commands_and_plans_are_refused_counted_and_answered():
     """Garbage, DesiredZ NaN / 500 m / in altitude, DesiredSpeed in RPM, DesiredHeading infinite, plans of a Loiter,
     a Goto with a NaN latitude, one 1000 m deep, one at 9 m/s, a STOP with no plan, a GET, a Reference with no
-    FollowReference: each counted by its reason, every plan request answered FAILURE with the reason; the vehicle
+    FollowReference, a plan whose maneuver has no data: each counted by its reason, every plan request answered FAILURE
+    with the reason; the vehicle
     still serves (triggers answered), holding the start. Planted bugs it caught: the depth range unchecked (the
     500 m setpoint flown); a refused plan not answered (the console times out)."""
     loaded = vehicle_mission(max_time=10.0)
@@ -315,9 +322,10 @@ def test_bad_commands_and_plans_are_refused_counted_and_answered():
     assert "depth = 1000 m: must be in [0, 100] m" in replies[2]["info"]
     assert "speed = 9 m/s" in replies[3]["info"]
     assert "no plan is executing" in replies[4]["info"]
+    assert out["void"]["type"] == 2 and "malformed" in out["void"]["info"], out["void"]
     refused = server.commander.counters.refused
-    assert refused == {"unknown maneuver": 1, "not finite": 3, "out of range": 3, "bad plan": 3,
-                       "no legs left": 0, "not running": 2}, refused
+    assert refused == {"unknown maneuver": 1, "not finite": 3, "out of range": 3, "bad plan": 4,
+                       "no legs left": 0, "not running": 2, "ended": 0}, refused
     assert server.codec.counters.garbage["malformed"] + server.codec.counters.garbage["too short"] \
         + server.codec.counters.garbage["wrong sync"] == 1
     assert len(out["states"]) == 20 and not server.link.done
@@ -341,7 +349,8 @@ def test_a_burst_of_10000_setpoints_is_taken_and_the_newest_holds():
 def test_a_plan_that_does_not_fit_in_the_run_and_a_mode_change_of_the_active_leg_are_refused():
     """In process: a commander of 4 legs takes a Goto (a leg and a hold after it) but not then a StationKeeping (two
     legs and a hold: "no legs left", counted, nothing written); Simulation.write_leg refuses to change the active
-    leg's modes (its memory would be another mode's). Planted bug it caught: the slots left counted from the first
+    leg's modes (its memory would be another mode's); once the run has ended every command is refused ("ended").
+    Planted bug it caught: the slots left counted from the first
     slot rather than the active leg's next (the StationKeeping accepted, written past the table's end)."""
     from maresim.errors import InputError
     from maresim.link.vehicle import Maneuver, PlanRefused, VehicleCommander
@@ -356,6 +365,12 @@ def test_a_plan_that_does_not_fit_in_the_run_and_a_mode_change_of_the_active_leg
     hold = commander.simulation.loaded.mission.legs[0]
     with pytest.raises(InputError, match="may be rewritten with its own modes only"):
         commander.simulation.write_leg(1, hold)
+    commander.simulation.run()  # to max_time: then every command is refused, "ended", never raised otherwise
+    for command in (lambda: commander.set_depth(2.0), commander.stop_plan,
+                    lambda: commander.start_plan("late", [Maneuver("goto", "g", 1.0, 1.0, 1.0, 0.5)])):
+        with pytest.raises(PlanRefused, match="the run has ended"):
+            command()
+    assert commander.counters.refused["ended"] == 3
 
 
 if __name__ == "__main__":

@@ -79,7 +79,12 @@ class VehicleCodec(ImcCodec):
             self._ignored(message, f"vehicle mode consumes {', '.join(CONSUMED)}")
             return False
         try:
-            handler(message)
+            try:
+                handler(message)
+            except PlanRefused:
+                raise
+            except (AttributeError, TypeError, ValueError, OverflowError) as exc:  # a field absent or of a wrong kind
+                raise PlanRefused("bad plan", f"malformed ({type(exc).__name__}: {exc})") from None
         except PlanRefused as refused:
             if not refused.counted:
                 self.commander.counters.refused[refused.reason] += 1

@@ -39,7 +39,7 @@ GOTO_RADIUS = 2.0
 #: What a plan's maneuver may be, and the legs each takes.
 MANEUVERS = ("goto", "station_keeping", "follow_reference")
 #: A refused plan's reasons (VehicleCounters.refused's keys).
-REFUSALS = ("unknown maneuver", "not finite", "out of range", "bad plan", "no legs left", "not running")
+REFUSALS = ("unknown maneuver", "not finite", "out of range", "bad plan", "no legs left", "not running", "ended")
 
 
 class PlanRefused(InputError):
@@ -134,7 +134,12 @@ class VehicleCommander:
         self.counters.refused[reason] += 1
         raise PlanRefused(reason, message, counted=True)
 
+    def _going(self, what: str) -> None:
+        if self.simulation.done:
+            self._refuse("ended", f"{what}: the run has ended")
+
     def _setpoint(self, **value) -> None:
+        self._going("setpoint")
         for name, number in value.items():
             setattr(self, name, number)
         self.counters.setpoints += 1
@@ -192,6 +197,7 @@ class VehicleCommander:
         changed) for a plan that is empty, has a maneuver not of MANEUVERS or a value not finite or out of
         range, or does not fit in the slots left."""
         self._plan_id = plan_id
+        self._going(f"plan {plan_id!r}")
         if not maneuvers:
             self._refuse("bad plan", f"plan {plan_id!r}: no maneuver")
         if any(m.kind == "follow_reference" for m in maneuvers[:-1]):
@@ -229,6 +235,7 @@ class VehicleCommander:
     def stop_plan(self) -> None:
         """End the running plan at the next tick (its outcome "failure", as a plan stopped before its end) and
         hold the setpoints; PlanRefused ("not running") when none runs."""
+        self._going("stop")
         if self.plan_state() != "executing":
             self._refuse("not running", "stop: no plan is executing")
         slot = self._first_free()
@@ -247,6 +254,7 @@ class VehicleCommander:
         """A new reference for a running follow_reference maneuver: the point (north, east; m), depth (m), speed
         (m/s), each None to keep; ``done`` ends the maneuver (the plan's hold follows). PlanRefused ("not
         running") when no follow_reference runs."""
+        self._going("reference")
         slot = self._reference
         simulation = self.simulation
         if slot is None or simulation.leg > slot or self.plan_state() != "executing":
