@@ -161,7 +161,8 @@ def main(seconds: float) -> None:
         if base is None:
             base = (overshoot, settling, z)
         n = min(len(z), len(base[2]))
-        print(f"    {name:38s} overshoot {1e3 * overshoot:.1f} mm ({100 * overshoot / (TARGET_DEPTH - START_DEPTH):.2f} "
+        share = 100 * overshoot / (TARGET_DEPTH - START_DEPTH)
+        print(f"    {name:38s} overshoot {1e3 * overshoot:.1f} mm ({share:.2f} "
               f"%), settling (5 %) {settling:.2f} s; vs in process: overshoot {1e3 * (overshoot - base[0]):+.1f} mm, "
               f"settling {settling - base[1]:+.2f} s, largest depth difference "
               f"{1e3 * np.max(np.abs(z[:n] - base[2][:n])):.1f} mm")

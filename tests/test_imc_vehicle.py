@@ -309,8 +309,9 @@ def test_bad_commands_and_plans_are_refused_counted_and_answered():
     """Garbage, DesiredZ NaN / 500 m / in altitude, DesiredSpeed in RPM, DesiredHeading infinite, plans of a Loiter,
     a Goto with a NaN latitude, one 1000 m deep, one at 9 m/s, a STOP with no plan, a GET, a Reference with no
     FollowReference, a plan whose maneuver has no data: each counted by its reason, every plan request answered
-    FAILURE with the reason; the vehicle still serves (triggers answered), holding the start. Planted bugs it caught: the depth range unchecked (the
-    500 m setpoint flown); a refused plan not answered (the console times out)."""
+    FAILURE with the reason; the vehicle still serves (triggers answered), holding the start. Planted bugs it
+    caught: the depth range unchecked (the 500 m setpoint flown); a refused plan not answered (the console times
+    out)."""
     loaded = vehicle_mission(max_time=10.0)
     server, out = serve_vehicle(loaded, "bad", 20)
     replies = out["replies"]

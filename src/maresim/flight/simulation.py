@@ -366,8 +366,8 @@ class Simulation:
         """Make leg ``index`` of the run ``leg`` (a mission Leg record, of a mode without variable data: no path
         points), read by the loop from the next tick on. A leg after the active one starts as any leg does (its
         memory cleared) when the legs before it end; the active leg itself may be rewritten with the same modes
-        only (a new setpoint: its memory, e.g. an integral, kept; one ended by end_leg stays ended). ``loaded``'s legs follow, so that the result
-        names what was flown. The number of legs is the mission's (a run cannot grow)."""
+        only (a new setpoint: its memory, e.g. an integral, kept; one ended by end_leg stays ended). ``loaded``'s
+        legs follow, so that the result names what was flown. The number of legs is the mission's (a run cannot grow)."""
         legs, active = self._leg_table(), self.leg
         if isinstance(index, bool) or not isinstance(index, int) or not active <= index < legs.shape[0]:
             raise InputError([f"index = {describe_value(index)}: must be a leg in [{active}, {legs.shape[0] - 1}] "
@@ -376,8 +376,8 @@ class Simulation:
             raise MaresimError("the simulation has ended; read sim.result()")
         row = leg_row(leg.vertical, leg.horizontal, leg.until, 0, None)
         if row[LegRow.DATA_SIZE] != 0:
-            raise InputError([f"leg {leg.name!r}: its horizontal mode {leg.horizontal.mode!r} has variable data (points), "
-                              f"which a leg written mid-run cannot have"], source=f"{self._name()}.write_leg")
+            raise InputError([f"leg {leg.name!r}: its horizontal mode {leg.horizontal.mode!r} has variable data "
+                              f"(points), which a leg written mid-run cannot have"], source=f"{self._name()}.write_leg")
         if index == active and (row[LegRow.HORIZONTAL_MODE] != legs[index, LegRow.HORIZONTAL_MODE]
                                 or row[LegRow.VERTICAL_MODE] != legs[index, LegRow.VERTICAL_MODE]):
             raise InputError([f"leg {index} is active: it may be rewritten with its own modes only (a new setpoint); "

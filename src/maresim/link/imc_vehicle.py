@@ -96,7 +96,8 @@ class VehicleCodec(ImcCodec):
 
     def _desired_z(self, message) -> None:
         if int(message.z_units) != _DEPTH_UNITS:
-            raise PlanRefused("bad plan", f"z_units = {int(message.z_units)}: vehicle mode takes DEPTH ({_DEPTH_UNITS})")
+            raise PlanRefused("bad plan", f"z_units = {int(message.z_units)}: vehicle mode takes DEPTH "
+                                          f"({_DEPTH_UNITS})")
         self.commander.set_depth(float(message.value))
 
     def _desired_heading(self, message) -> None:
@@ -181,8 +182,9 @@ class VehicleCodec(ImcCodec):
             self.commander.stop_plan()
             self._reply(message, ok=True, info="plan stopped")
         else:
-            raise PlanRefused("bad plan", f"op = {op}: vehicle mode takes START ({int(imc.PlanControl.OperationEnum.START)}) "
-                                          f"and STOP ({int(imc.PlanControl.OperationEnum.STOP)})")
+            operations = imc.PlanControl.OperationEnum
+            raise PlanRefused("bad plan", f"op = {op}: vehicle mode takes START ({int(operations.START)}) and STOP "
+                                          f"({int(operations.STOP)})")
 
     def _follow_reference(self, message) -> None:
         self._plan_names = {}
