@@ -431,13 +431,15 @@ def serve(
         _fail(exc, 1)
     server, result = outcome.server, outcome.result
     counts = server.codec.counters
-    consumed = (f"{counts.messages['SetThrusterActuation']} SetThrusterActuation" if imc == "plant" else
-                f"{sum(counts.messages.values())} IMC messages, {server.commander.counters.plans} plans")
+    if imc == "plant":
+        consumed, refused = f"{counts.messages['SetThrusterActuation']} SetThrusterActuation", server.link.counters.garbage
+    else:
+        vehicle = server.commander.counters
+        consumed = f"{sum(counts.messages.values())} IMC messages, {vehicle.plans} plans"
+        refused = sum(vehicle.refused.values())
     _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.duration:.2f} s, the serve ended "
-          f"({server.ended}); {consumed}, "
-          f"{sum(counts.garbage.values())} garbage datagrams, "
-          f"{server.link.counters.garbage} commands refused; wrote {len(outcome.written)} files into "
-          f"{_shown(out_dir)}")
+          f"({server.ended}); {consumed}, {sum(counts.garbage.values())} garbage datagrams, {refused} commands "
+          f"refused; wrote {len(outcome.written)} files into {_shown(out_dir)}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
 
