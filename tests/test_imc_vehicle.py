@@ -233,6 +233,20 @@ def test_setpoints_are_held_and_the_estimate_published():
     assert server.commander.counters.setpoints == 3
 
 
+def test_the_estimated_state_is_the_estimate_the_controllers_read():
+    """With [positioning] (fixes of 2 m sigma) and noisy depth, the EstimatedState's x, y, z are the navigation's
+    estimate and the measured depth (Simulation.state.measured, to fp32), not the truth they differ from. Planted
+    bug it caught: the true state published (x, y off the estimate by the filter's error)."""
+    loaded = vehicle_mission(max_time=20.0, positioning={"rate_hz": 1.0, "sigma": 2.0},
+                             sensors={"depth": {"sigma": 0.05}})
+    server, out = serve_vehicle(loaded, "setpoints", 200)
+    state = server.link.simulation.state
+    x, y, z = state.measured[:3]
+    last = out["states"][-1]
+    assert (last["x"], last["y"], last["z"]) == (float(np.float32(x)), float(np.float32(y)), float(np.float32(z)))
+    assert math.hypot(x - state.x, y - state.y) > 0.05  # the estimate is not the truth here
+
+
 def test_a_plan_of_a_goto_and_a_station_keeping_is_flown_end_to_end():
     """PlanControl START of a Goto (30 m N, 20 m W, 3 m deep) then a StationKeeping at 40 m N, 15 m W (radius 3 m,
     20 s), in a 0.11 m/s current: the reply is SUCCESS; on the true state the vehicle comes within the Goto's 2 m
