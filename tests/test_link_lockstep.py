@@ -172,8 +172,9 @@ def test_a_mission_without_external_legs_and_an_ended_run_are_refused():
 
 
 def test_the_example_of_docs_sil_md_runs():
-    """docs/sil.md's python block flies as written: the client's heading law holds its heading, one command a tick, all
-    applied (planted bug it caught: the docs calling link.step(), which the link does not have)."""
+    """docs/sil.md's python blocks fly as written: the client's heading law holds its heading, one command a tick, all
+    applied (planted bug it caught: the docs calling link.step(), which the link does not have); the vehicle mode's
+    commander flies its plan to the station (within its 3 m radius, 5 m with the drift of the hold after it)."""
     from pathlib import Path
     import re
 
@@ -184,3 +185,6 @@ def test_the_example_of_docs_sil_md_runs():
     link, result = namespace["link"], namespace["result"]
     assert result.status == "time_limit" and link.counters.applied == link.counters.received == len(link.log)
     assert abs(np.asarray(result.log["psi"])[-1]) < 0.01
+    vehicle = namespace["vehicle"]  # section 3's VehicleCommander: its plan flown to its end
+    assert vehicle.plan.outcome == "success" and math.hypot(vehicle.simulation.state.x - 40.0,
+                                                            vehicle.simulation.state.y + 15.0) < 5.0
