@@ -378,7 +378,9 @@ def serve(
     mission: Path = typer.Argument(..., help="A mission file (or a shipped mission's name) with a leg whose external "
                                              "part has control = \"thrust\"."),
     imc: str = typer.Option(..., "--imc", help="plant: maresim is the physics of a DUNE vehicle (SetThrusterActuation "
-                                               "in, SimulatedState out); vehicle: not built yet."),
+                                               "in, SimulatedState out); vehicle: maresim's controllers fly, "
+                                               "commanded as a DUNE vehicle (Desired*, PlanControl in; "
+                                               "EstimatedState out)."),
     port: int = typer.Option(6100, "--port", help="UDP port to listen on (0: one the OS chooses)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     clock: str = typer.Option("lockstep", "--clock", help="lockstep (a set of the 4 thrusts advances a control "
@@ -396,6 +398,9 @@ def serve(
     wait: float = typer.Option(None, "--wait", help="Wall seconds to wait for a first client (default: for ever)."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Draw the figures at the end."),
+    live: str = typer.Option(None, "--live", metavar="[PORT]",
+                             help="Also show the served flight in Foxglove as it flies (ws://127.0.0.1:PORT, default "
+                                  "8765; 0: a port the OS chooses)."),
 ) -> None:
     """Serve a mission over IMC (UDP) to a vehicle's own software (docs/sil.md); at the end (the run's, the client's
     silence, Ctrl-C) write the run folder as maresim run does, and serve.json."""
@@ -407,12 +412,17 @@ def serve(
         _echo(f"{_shown(loaded.mission.name)}: IMC {imc} on udp://{address[0]}:{address[1]} ({clock} clock); "
               f"Ctrl-C ends it")
 
+    def live_ready(live_port: int) -> None:
+        _echo(f"{_shown(loaded.mission.name)}: live in Foxglove at ws://127.0.0.1:{live_port}")
+
     try:
+        live_port = _live_port(live, None)
         loaded = load_mission(resolve_mission(mission))
         out_dir = out or Path("runs") / loaded.mission.name
         _say_if_compiling()
         with OutputFolder(out_dir) as folder:
             outcome = serve_imc(loaded, folder, mode=imc, on_ready=ready, plots=plots, host=host, port=port,
+                                live_port=live_port, on_live=live_ready,
                                 clock=clock, rate=rate, peers=peer, latency=latency, jitter=jitter,
                                 deadman=deadman, idle=idle, wait=wait)
     except InputError as exc:
@@ -421,11 +431,15 @@ def serve(
         _fail(exc, 1)
     server, result = outcome.server, outcome.result
     counts = server.codec.counters
+    if imc == "plant":
+        consumed, refused = f"{counts.messages['SetThrusterActuation']} SetThrusterActuation", server.link.counters.garbage
+    else:
+        vehicle = server.commander.counters
+        consumed = f"{sum(counts.messages.values())} IMC messages, {vehicle.plans} plans"
+        refused = sum(vehicle.refused.values())
     _echo(f"{_shown(loaded.mission.name)}: {result.status} at t = {result.duration:.2f} s, the serve ended "
-          f"({server.ended}); {counts.messages['SetThrusterActuation']} SetThrusterActuation, "
-          f"{sum(counts.garbage.values())} garbage datagrams, "
-          f"{server.link.counters.garbage} commands refused; wrote {len(outcome.written)} files into "
-          f"{_shown(out_dir)}")
+          f"({server.ended}); {consumed}, {sum(counts.garbage.values())} garbage datagrams, {refused} commands "
+          f"refused; wrote {len(outcome.written)} files into {_shown(out_dir)}")
     if result.status == "aborted":
         _fail(result.message or "the mission was aborted by the supervisor", 3)
 

@@ -421,6 +421,12 @@ def _metadata(mission, status, complete) -> dict[str, str]:
             "time": "log_time = round(t * 1e9) ns of mission time, from an epoch of 0"}
 
 
+def leg_entries(legs) -> list[dict]:
+    """The legs (LegInfo) as an ExportedRun holds them: index, name, horizontal mode, geometry (plain JSON)."""
+    return [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
+             "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in legs]
+
+
 def run_of_result(result) -> ExportedRun:
     """A flight's result (maresim.fly's FlightResult or the flight layer's MissionResult) as a ExportedRun."""
     log = result.log
@@ -435,8 +441,7 @@ def run_of_result(result) -> ExportedRun:
             values = log[name]
             columns[name] = (values.astype(str).to_numpy(dtype=object) if name in LABEL_COLUMNS
                              else values.to_numpy(dtype=float))
-    legs = [{"index": leg.index, "name": leg.name, "horizontal_mode": leg.horizontal_mode,
-             "geometry": json.loads(json.dumps(dict(leg.geometry)))} for leg in result.legs]
+    legs = leg_entries(result.legs)
     status = getattr(result, "status", None)
     loaded = result.mission
     origin = loaded.mission.origin
@@ -845,6 +850,17 @@ def geodetic(origin: Mapping[str, float], north, east) -> tuple[np.ndarray, np.n
     return latitude, (lon0 + shift + 180.0) % 360.0 - 180.0
 
 
+
+def ned_offsets(origin: Mapping[str, float], latitude: float, longitude: float) -> tuple[float, float]:
+    """(north, east) in m of the point at ``latitude``, ``longitude`` (deg) from ``origin``: the inverse of
+    ``geodetic`` (the same tangent plane), so that a point sent as geodetic comes back to its offsets."""
+    lat0 = math.radians(origin["latitude"])
+    meridian = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * math.sin(lat0) ** 2) ** 1.5
+    phi = math.radians(latitude)
+    parallel = WGS84_A / math.sqrt(1.0 - WGS84_E2 * math.sin(phi) ** 2) * math.cos(phi)
+    shift = (longitude - origin["longitude"] + 180.0) % 360.0 - 180.0
+    return math.radians(latitude - origin["latitude"]) * meridian, math.radians(shift) * parallel
+
 # --- the file -------------------------------------------------------------------------------------
 
 def require_foxglove() -> None:
@@ -1027,5 +1043,5 @@ def foxglove_layout() -> str:
     return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
 
 
-__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic",
+__all__ = ["FORMATS", "MCAP_NAME", "enu_orientation", "enu_position", "export_run", "foxglove_layout", "geodetic", "leg_entries", "ned_offsets",
            "json_messages", "plan_primitives", "read_run", "require_foxglove", "shipped_layout", "write_mcap"]
