@@ -20,7 +20,8 @@ always
     ``duration`` (end - start, s), ``end_condition_met``, ``ticks`` (rows of the log in the leg) and
     ``saturated_fraction``: the fraction of the leg's ticks in which at least one thruster's commanded
     force exceeds its ``max_force`` by more than ``SATURATION_TOLERANCE`` in absolute value (the applied
-    force was clamped).
+    force was clamped); ``thrust_effort``: the RMS of the applied thrusts over their max_force, over the
+    leg's ticks and the four thrusters.
 depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
     ``depth_rms``, ``depth_max_abs`` over the ticks from ``SETTLING_TIME`` after the leg's start;
     ``depth_overshoot``: the largest excursion beyond z_ref on the far side from where the leg started,
@@ -118,6 +119,14 @@ def wrap_angles(angle: np.ndarray) -> np.ndarray:
 def _code(log: TickLog, column: str, label: str, default: tuple[str, ...]) -> int:
     labels = log.categories.get(column, default)
     return labels.index(label) if label in labels else default.index(label)
+
+
+def thrust_effort(log: TickLog, mask: np.ndarray, max_force: np.ndarray) -> float | None:
+    """sqrt of the mean over the ticks of ``mask`` of the mean over the thrusters of (f / max_force)^2."""
+    squares = [np.square(log[f"f_{name}"][mask] / limit) for name, limit in zip(THRUSTER_NAMES, max_force)]
+    finite = [values[np.isfinite(values)] for values in squares]
+    terms = sum(values.size for values in finite)
+    return math.sqrt(sum(float(np.sum(values)) for values in finite) / terms) if terms else None
 
 
 def saturated_fraction(log: TickLog, mask: np.ndarray, max_force: np.ndarray) -> float | None:
@@ -365,6 +374,7 @@ def leg_metrics(log: TickLog, leg: LegInfo, max_force: np.ndarray) -> dict:
         "end_condition_met": bool(leg.end_condition_met),
         "ticks": int(np.count_nonzero(mask)),
         "saturated_fraction": saturated_fraction(log, mask, max_force),
+        "thrust_effort": thrust_effort(log, mask, max_force),
     }
     t = log.t[mask]
     families = (*VERTICAL_BY_NAME[leg.vertical_mode].metrics, *HORIZONTAL_BY_NAME[leg.horizontal_mode].metrics)

@@ -67,6 +67,24 @@ def test_saturated_fraction_counts_ticks_with_any_command_beyond_its_limit():
     assert figures["saturated_fraction"] == pytest.approx(90 / 200, abs=1e-15)
 
 
+def test_thrust_effort_is_the_rms_of_the_applied_thrusts_over_their_limits():
+    """Port at its limit for half the leg, fore at -half its own (10 N) limit all the leg, the others idle:
+    effort = sqrt((0.5 * 1^2 + 1 * 0.5^2) / 4) = sqrt(0.1875), by the closed form; the commanded thrusts
+    (beyond the limit) do not count, nor a last row of NaN thrusts (as a run's final state logs). Planted bugs
+    seen failing: the commands read instead of the applied thrusts; one max_force for all four; the mean of
+    |f| / max instead of the RMS; NaN thrusts not left out."""
+    n = 200
+    t = DT * np.arange(n + 1)
+    port, fore = np.zeros(n + 1), np.full(n + 1, -5.0)
+    port[:100] = 21.5
+    port[n] = fore[n] = np.nan
+    log = make_log(t, f_port=port, f_fore=fore, f_starboard=np.r_[np.zeros(n), np.nan],
+                   f_aft=np.r_[np.zeros(n), np.nan], f_port_cmd=3.0 * port, f_starboard_cmd=40.0)
+    limits = np.array([21.5, 21.5, 10.0, 21.5])
+    assert leg_metrics(log, make_leg(t), limits)["thrust_effort"] == pytest.approx(math.sqrt(0.1875), abs=1e-15)
+    assert leg_metrics(make_log(t), make_leg(t), limits)["thrust_effort"] == 0.0
+
+
 def test_saturation_uses_each_thrusters_own_limit():
     t = DT * np.arange(10)
     log = make_log(t, f_fore_cmd=15.0)
@@ -378,7 +396,7 @@ def test_a_leg_with_no_ticks_has_only_undefined_figures():
     figures = leg_metrics(log, leg, MAX_FORCE)
     assert figures["ticks"] == 0 and figures["duration"] == 0.0
     undefined = {key for key, value in figures.items() if value is None}
-    assert undefined == {"saturated_fraction", "depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth",
+    assert undefined == {"saturated_fraction", "thrust_effort", "depth_rms", "depth_max_abs", "depth_overshoot", "time_to_depth",
                          "time_to_depth_settled", "pitch_rms", "pitch_max_abs", "pitch_rms_deg",
                          "pitch_max_abs_deg", "time_to_proximity", "radial_rms", "radial_max",
                          "proximity_fraction", "laps"}

@@ -213,7 +213,7 @@ INVALID = [
      "requirements.cross_trak_rms = 1.0: unknown figure; allowed: depth_rms, depth_max_abs, depth_overshoot, "
      "time_to_depth, time_to_depth_settled, pitch_rms, pitch_max_abs, pitch_rms_deg, pitch_max_abs_deg, "
      "time_to_converge, cross_track_rms, cross_track_max, turn_overshoot_max, time_to_proximity, radial_rms, radial_max, hold_rms, "
-     "hold_p95, hold_max, saturated_fraction, estimation_error_rms, good_fixes_rejected_fraction"),
+     "hold_p95, hold_max, saturated_fraction, thrust_effort, estimation_error_rms, good_fixes_rejected_fraction"),
 ]
 
 

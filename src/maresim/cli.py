@@ -879,8 +879,8 @@ def tune(
                                                                      "(default: --runs)."),
     out: Path = typer.Option(None, "--out", help="Output folder (default: runs/<mission name>-tune)."),
     seed: int = typer.Option(0, "--seed", help="The tuning's seed: the trials', held-out and sampler's seeds."),
-    effort_weight: float = typer.Option(0.1, "--effort-weight", help="Weight of the effort term (mean saturated "
-                                                                      "fraction) in the objective."),
+    effort_weight: float = typer.Option(0.1, "--effort-weight", help="Weight of the effort term (the mean thrust "
+                                                                      "effort, RMS thrust over the limits)."),
     jobs: int = typer.Option(None, "--jobs", help="Local worker processes of each trial's sweep (default: every core)."),
     scheduler: str = typer.Option(None, "--scheduler", help="A Dask scheduler (tcp://HOST:PORT), or 'local'."),
 ) -> None:

@@ -5,9 +5,9 @@ worst leg's figure divided by the requirement's bound (1.0 is exactly at the bou
 not flown to its end, or without a required figure, scores ``FAILED_RUN_SCORE``. The objective is the mean
 of the worst decile of those scores (the worst ``ceil(runs / 10)`` runs: the conditional value at risk at
 90 %, which every run past the 90th percentile moves, unlike the percentile itself) plus ``effort_weight``
-times the mean over the runs of the worst leg's ``saturated_fraction`` (the fraction of ticks with a
-thruster commanded beyond its force; 1.0 for a run not flown to its end): the gains file's own rule, "no
-long stretches of saturation".
+times the mean over the runs of the worst leg's ``thrust_effort`` (the RMS of the applied thrusts over
+their limits, maresim.report.metrics: 0 idle, 1 every thruster at its limit throughout; 1.0 for a run not
+flown to its end).
 
 ``NAME:STAT`` (``cross_track_rms:p90``): the statistic STAT (``p90``, ``max``, ``mean``, ``decile``: the
 worst decile's mean) over the runs of the worst leg's figure NAME, plus the same effort term. A run not
@@ -35,7 +35,7 @@ FAILED_RUN_SCORE = 10.0
 #: The share of the runs whose mean is the worst decile.
 DECILE = 0.1
 #: The figure of the effort term, and the statistics a figure objective may name.
-EFFORT_FIGURE = "saturated_fraction"
+EFFORT_FIGURE = "thrust_effort"
 STATISTICS = ("p90", "max", "mean", "decile")
 
 
@@ -126,7 +126,7 @@ def run_scores(table, loaded: LoadedMission) -> np.ndarray:
 
 
 def effort(table, loaded: LoadedMission) -> float:
-    """The mean over the runs of the worst leg's saturated fraction (1 for a run not flown to its end)."""
+    """The mean over the runs of the worst leg's thrust effort (1 for a run not flown to its end)."""
     values = worst(table, EFFORT_FIGURE)
     return float(np.mean(np.where(_flown(table, loaded) & np.isfinite(values), values, 1.0)))
 

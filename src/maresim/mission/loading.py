@@ -68,7 +68,7 @@ DEFAULT_VERTICAL_MODE, DEFAULT_HORIZONTAL_MODE = DEFAULT_VERTICAL[0], DEFAULT_HO
 
 #: Entries of every leg's summary (maresim.report.metrics.leg_metrics).
 EVERY_LEG_ENTRIES = ("name", "index", "vertical_mode", "horizontal_mode", "start_time", "end_time", "duration",
-                     "end_condition_met", "ticks", "saturated_fraction")
+                     "end_condition_met", "ticks", "saturated_fraction", "thrust_effort")
 #: The figures a leg adds by what it flies: (the part of the leg, its modes, the figures), from the
 #: families of figures the registries' modes declare.
 MODE_FIGURES = tuple(

@@ -204,7 +204,7 @@ REQUIREMENT_METRICS = (
     "pitch_rms", "pitch_max_abs", "pitch_rms_deg", "pitch_max_abs_deg",
     "time_to_converge", "cross_track_rms", "cross_track_max", "turn_overshoot_max", "time_to_proximity",
     "radial_rms", "radial_max", "hold_rms", "hold_p95", "hold_max",
-    "saturated_fraction", "estimation_error_rms", "good_fixes_rejected_fraction",
+    "saturated_fraction", "thrust_effort", "estimation_error_rms", "good_fixes_rejected_fraction",
 )
 
 

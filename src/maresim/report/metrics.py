@@ -13,7 +13,9 @@ always
     ``duration`` (end - start, s), ``end_condition_met``, ``ticks`` (rows of the log in the leg) and
     ``saturated_fraction``: the fraction of the leg's ticks in which at least one thruster's commanded
     force exceeds its ``max_force`` by more than ``SATURATION_TOLERANCE`` in absolute value (the applied
-    force was clamped).
+    force was clamped); ``thrust_effort``: the RMS of the applied thrusts, each over its thruster's
+    ``max_force``, over the leg's ticks and the four thrusters, sqrt(mean_t mean_i (f_i / max_force_i)^2)
+    (0: no thrust; 1: every thruster at its limit all the time; NaN thrusts left out).
 depth legs (``vertical_mode == "depth"``), with the error e = z - z_ref
     ``depth_rms``, ``depth_max_abs`` over the ticks from ``SETTLING_TIME`` after the leg's start;
     ``depth_overshoot``: the largest excursion beyond z_ref on the far side from where the leg started,
@@ -148,6 +150,17 @@ def _clamped(log: TickLog, rows, max_force: np.ndarray) -> np.ndarray:
     for name, limit in zip(THRUSTER_NAMES, max_force + SATURATION_TOLERANCE):
         clamped |= np.abs(log[f"f_{name}_cmd"][rows]) > limit
     return clamped
+
+
+def _effort_square(log: TickLog, rows, max_force: np.ndarray) -> tuple[float, int]:
+    """The sum over the rows of ``log[rows]`` and the thrusters of (f_<thruster> / max_force)^2 (applied thrusts),
+    and the count of its terms (NaN thrusts, as on a run's last row, left out)."""
+    square, count = 0.0, 0
+    for name, limit in zip(THRUSTER_NAMES, max_force):
+        shares = log[f"f_{name}"][rows] / limit
+        shares = shares[np.isfinite(shares)]
+        square, count = square + float(np.sum(np.square(shares))), count + shares.size
+    return square, count
 
 
 def _finite(*columns: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -735,6 +748,7 @@ class _LegFigures:
         self.depth, self.pitch = "depth" in families, "pitch" in families
         self.path = next((family for family in families if family in _PATH_FAMILIES), None)
         self.rows, self.clamped, self.start = 0, 0, math.nan
+        self.effort_square, self.effort_terms = 0.0, 0
         self.estimated = False
         self.navigation = _Navigation()
         if self.depth:
@@ -768,6 +782,8 @@ class _LegFigures:
             self.start = float(t[0])
         self.rows += t.size
         self.clamped += int(np.count_nonzero(_clamped(log, rows, self.max_force)))
+        square, terms = _effort_square(log, rows, self.max_force)
+        self.effort_square, self.effort_terms = self.effort_square + square, self.effort_terms + terms
         x, y, x_est = log["x"][rows], log["y"][rows], log["x_est"][rows]
         estimated = bool(np.isfinite(x_est).any())
         self.estimated = self.estimated or estimated
@@ -841,6 +857,7 @@ class _LegFigures:
             "end_condition_met": bool(leg.end_condition_met),
             "ticks": self.rows,
             "saturated_fraction": self.clamped / self.rows if self.rows else None,
+            "thrust_effort": math.sqrt(self.effort_square / self.effort_terms) if self.effort_terms else None,
         }
         if self.depth:
             figures.update({
