@@ -11,6 +11,7 @@ from ..mission.loading import LoadedMission
 from ..mission.schema import Leg, Positioning
 from ..model.current import CurrentProfile
 from ..model.vehicle import THRUSTER_NAMES
+from ..model.waves import draw_components, waves_rng
 from ..navigation.contract import TUNING
 from ..navigation.registry import ESTIMATOR_CODES
 from ..sensing.draws import SensorDraws, sensor_streams
@@ -55,7 +56,7 @@ def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorD
         VELOCITY_GROUND=float(velocity.reference == "ground"),
         SAFE_DURATION=SAFE_ACTION_DURATION, INITIAL_ERROR_X=draws.initial_error[0],
         INITIAL_ERROR_Y=draws.initial_error[1],
-        LOG_MEASURED=float(logs_measured(mission.sensors)),
+        LOG_MEASURED=float(logs_measured(mission.sensors, mission.waves)), WAVES=float(mission.waves is not None),
         PINGS=draws.sensors[RANGE_SENSOR, SensorRow.COUNT], USBL_PINGS=draws.sensors[USBL_SENSOR, SensorRow.COUNT],
         **_acoustic_settings(positioning), **_usbl_settings(positioning),
     )
@@ -91,6 +92,12 @@ def current_profile(mission, duration: float) -> CurrentProfile:
         direction_sigma_deg=variation.direction_sigma_deg, time_constant=variation.time_constant,
         duration=duration, rng=sensor_streams(mission.seed)["current"],
     )
+
+
+def wave_table(mission) -> np.ndarray:
+    """The mission's [waves] as the wave table (maresim.model.waves.draw_components; no rows in calm water), drawn
+    from the waves' own stream of its seed."""
+    return draw_components(mission.waves, waves_rng(mission.seed))
 
 
 def fault_table(mission) -> np.ndarray:

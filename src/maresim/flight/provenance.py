@@ -62,5 +62,5 @@ def provenance(loaded: LoadedMission) -> dict[str, Any]:
         "numpy": np.__version__, "numba": numba.__version__,
         "inputs": {role: {"path": str(file.path.resolve()) if file.path is not None else None, "sha256": file.sha256}
                    for role, file in loaded.inputs.items()},
-        "units": units_of(log_columns(loaded.mission.sensors)),
+        "units": units_of(log_columns(loaded.mission.sensors, loaded.mission.waves)),
     }

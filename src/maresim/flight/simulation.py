@@ -44,7 +44,7 @@ from ..sim.log import TickLog
 from ..sim.plant_settings import PlantSettings
 from ..sim.supervisor import REQUESTED_VERDICTS, SupervisorState, request_abort
 from ..sim.tables import MEASURED_COLUMNS, STATE_COLUMNS, log_columns, logs_measured
-from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings
+from .loop_inputs import current_profile, fault_table, leg_tables, loop_settings, wave_table
 from .mission_result import result_of
 
 #: The true state's named fields, in the plant's order (pose in NED, velocity through the water).
@@ -223,20 +223,21 @@ class Simulation:
         self._run, self._state, history, self._leg_times, self._pings, self._usbl_pings, self._log = C.new_run(
             settings_vector, len(mission.legs), buffer_rows)
         #: The log's columns: LOG_COLUMNS, and the measured ones when [sensors] adds noise (sim.tables.log_columns)
-        self.log_columns = log_columns(mission.sensors)
+        self.log_columns = log_columns(mission.sensors, mission.waves)
         self._state[:] = initial_state(position=start.position, attitude=np.radians(start.attitude_deg),
                                        velocity=start.velocity)
         C.start_run(self._state, settings_vector, self._run, history, self._leg_times)
         inputs = C.pack_inputs(nominal, plant, controller, settings_vector, fault_table(mission), draws.sensors,
                                draws.samples, current.times, current.velocities, legs, leg_data,
-                               beacon_table(mission.positioning), water_profile(mission.positioning))
+                               beacon_table(mission.positioning), water_profile(mission.positioning),
+                               waves=wave_table(mission))
         self._args = (inputs, self._run)
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
         self._words = memoryview(self._run)
         self._external = self._words[C.Run.EXTERNAL:C.Run.EXTERNAL + C.EXTERNAL.size]
         self._positioning = mission.positioning is not None
-        shown, self._state_class = _STATE_READINGS[logs_measured(mission.sensors), self._positioning]
+        shown, self._state_class = _STATE_READINGS[logs_measured(mission.sensors, mission.waves), self._positioning]
         # Run.SNAPSHOT, refreshed by every call of run_ticks (its measured block too: _compiled_entry's call of
         # none fills it for t = 0), read as one tuple of floats
         self._snapshot = functools.partial(struct.Struct(shown).unpack_from, self._words.cast("B"),

@@ -34,6 +34,7 @@ from ..control.gains import GAINS_KEY, Gains, gains_problems, load_gains, merged
 from ..errors import InputError, describe_value
 from ..model.perturbation import scaled_vehicle
 from ..model.vehicle import Vehicle
+from ..model.waves import wave_problems
 from ..model.vehicle_file import builtin_vehicles, gains_path_for, load_vehicle, resolve_vehicle_path, vehicle_from_dict
 from ..navigation.contract import MEASUREMENT_KINDS
 from ..navigation.registry import TAKES
@@ -204,7 +205,7 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
     from ..sim.tables import HISTORY_WIDTH, log_columns
 
     max_time = mission.max_time
-    width = len(log_columns(mission.sensors))
+    width = len(log_columns(mission.sensors, mission.waves))
     ratio = max_time / control_period
     ticks = float(draws.tick_count(max_time, control_period)) if ratio < 1e18 else ratio
     rows = ticks if whole_log else min(ticks, math.ceil(STREAM_CHUNK_SECONDS / control_period))
@@ -769,6 +770,7 @@ def mission_problems(mission: Mission, vehicle: Vehicle | None, gains: Gains | N
         problems.extend(_leg_problems(f"legs[{index}]", leg, vehicle, gains))
     problems.extend(_environment_problems(mission, vehicle, gains))
     problems.extend(_requirement_problems(mission))
+    problems.extend(wave_problems(mission.waves))
     return [problem for problem in problems if problem]
 
 

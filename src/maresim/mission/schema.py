@@ -26,6 +26,7 @@ from ..sensing.records import (  # noqa: F401  (records of the mission file, own
 )
 from ..sensing.lbl import LblPositioning
 from ..sensing.usbl import UsblPositioning
+from ..model.waves import Waves  # noqa: F401  ([waves], owned by the sea's module)
 from ..validation import Flag, Positive, Real, Text, Vector2, Vector3
 from ..validation import not_blank as _not_blank
 from ..validation import record as _record
@@ -262,6 +263,7 @@ class Mission:
     start: Start
     origin: Origin | None = None
     current: Current | None = None
+    waves: Waves | None = None
     plant: Plant | None = None
     positioning: AnyPositioning | None = None
     sensors: Sensors = Sensors()

@@ -77,6 +77,15 @@ def pose_rate(cphi, sphi, cth, sth, cpsi, spsi, nu_r, current, out):
 
 
 @inline_kernel
+def earth_to_body(cphi, sphi, cth, sth, cpsi, spsi, north, east, down):
+    """J^T (north, east, down): an earth-frame vector in the body frame, from the attitude's cosines and sines."""
+    u = cpsi * cth * north + spsi * cth * east - sth * down
+    v = (-spsi * cphi + cpsi * sth * sphi) * north + (cpsi * cphi + sphi * sth * spsi) * east + cth * sphi * down
+    w = (spsi * sphi + cpsi * cphi * sth) * north + (-cpsi * sphi + sth * spsi * cphi) * east + cth * cphi * down
+    return u, v, w
+
+
+@inline_kernel
 def wrap_angle(angle: float) -> float:
     """Wrap an angle to (-pi, pi]."""
     wrapped = np.fmod(angle + np.pi, 2.0 * np.pi)

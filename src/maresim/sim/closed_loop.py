@@ -41,9 +41,10 @@ from .run_status import ABORTED, COMPLETED, RUN_GOING, TIME_LIMIT  # noqa: F401 
 from .settings import SETTINGS, SETTINGS_SIZE, Settings  # noqa: F401  (re-exported)
 from .supervisor import SUPERVISOR_NAMES, SURFACED_DEPTH  # noqa: F401  (re-exported)
 from .tables import (  # noqa: F401  (the columns re-exported)
-    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, PING_WIDTH, USBL_PING_WIDTH, Column,
-    History,
+    HISTORY, HISTORY_WIDTH, LOG_COLUMNS, LOG_WIDTH, MEASURED_COLUMNS, MEASURED_WIDTH, PING_WIDTH, USBL_PING_WIDTH,
+    WAVE_COLUMNS, WAVE_WIDTH, Column, History,
 )
+from ..model.waves import COMPONENT_WIDTH, NO_WAVES, SEA_SIZE, refresh_sea, sea_velocity
 from . import leg_table as L
 
 #: The log row, one slot per column (Column.T, Column.LEG, Column.STATE + State.X, ... are the columns' offsets); the measured
@@ -63,6 +64,8 @@ class Shared(Fields):
     EXTERNAL = 8  # what the caller sets for external legs (EXTERNAL)
     MEMORY = MEMORY_SIZE  # the active leg's memory (maresim.control.leg_blocks.Memory)
     CURRENT = 3  # the true current at t
+    SEA = SEA_SIZE  # the waves' last sample (maresim.model.waves.SeaSample)
+    WAVE = 4  # the wave velocity at the vehicle at t (NED) and the pressure head of the waves (m)
     NAV_CURRENT = 3  # the current the controllers read
     COMMANDS = 4  # the controllers' thrust commands
     APPLIED = 4  # after allocation
@@ -116,8 +119,10 @@ TABLES_HEADER = VEHICLE_SIZE + VEHICLE_SIZE + CONTROLLER_SIZE + SETTINGS_SIZE
 
 @kernel
 def log_width(settings):
-    """Columns of a row of the run's log: LOG_COLUMNS, and MEASURED_COLUMNS with Settings.LOG_MEASURED."""
-    return LOG_WIDTH + MEASURED_WIDTH if settings[Settings.LOG_MEASURED] == 1.0 else LOG_WIDTH
+    """Columns of a row of the run's log: LOG_COLUMNS, MEASURED_COLUMNS with Settings.LOG_MEASURED, and WAVE_COLUMNS
+    with Settings.WAVES (which logs the measured ones too)."""
+    width = LOG_WIDTH + MEASURED_WIDTH if settings[Settings.LOG_MEASURED] == 1.0 else LOG_WIDTH
+    return width + WAVE_WIDTH if settings[Settings.WAVES] == 1.0 else width
 
 
 def new_run(settings: np.ndarray, legs: int, log_rows: int) -> tuple[np.ndarray, ...]:
@@ -164,18 +169,24 @@ def _snapshot(run, state, t, code):
 
 
 @kernel
-def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, going):
+def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, going, waves, sea, wave, work, period):
     """Run.SNAPSHOT's measured block: what the controllers will read at ``tick``, the next one (the loop's
     navigation state before that tick's fixes and velocity samples: instruments as measure() reads them, x, y
     the estimate and u, v, w from the estimator's model with positioning, else the truth). A run that has
     ended (not ``going``) flies no next tick: the block is what its last tick read (``nav``), as its last row.
-    Called after _snapshot (it reads the estimate _snapshot wrote)."""
+    Called after _snapshot (it reads the estimate _snapshot wrote). In waves, the depth read is the pressure depth at
+    the next tick (``wave`` then holds the sea there, as the next tick's environment will find it)."""
     measured = view(run, SNAPSHOT_MEASURED, 12)
     if not going:
         for i in range(12):
             measured[i] = nav[i]
         return
-    measure(state, tick, sensors, samples, measured)
+    if waves.shape[0] > 0:
+        t = tick * period
+        refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
+        wave[3] = sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, wave[0:3], work[1][9:12],
+                               work[2][6:15])
+    measure(state, tick, sensors, samples, wave, measured)
     if positioning:
         measured[0], measured[1] = run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1]
         for i in range(3):
@@ -187,16 +198,18 @@ def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, goi
 
 
 def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, current_times, current_velocities, legs,
-                leg_data, beacons, sound_profile) -> np.ndarray:
+                leg_data, beacons, sound_profile, waves=NO_WAVES) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
     calls it every control period): the vehicles, gains and settings (PARAMS_SIZES), then a header of
     (offset, rows) per table, then the tables row-major, in the order of the arguments. ``legs`` and
     ``leg_data`` are the leg table and the leg data (maresim.sim.leg_table.leg_tables), each packed once; ``sensors``
     and ``samples`` the sensor table and the samples table (maresim.sensing.table); ``beacons`` and
-    ``sound_profile`` the LBL beacons and the water's sound speed (maresim.sensing.lbl)."""
+    ``sound_profile`` the LBL beacons and the water's sound speed (maresim.sensing.lbl); ``waves`` the wave table
+    (maresim.model.waves.draw_components; none by default: calm water)."""
     parts = (vehicle, plant, ctrl, settings)
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
-    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data, beacons, sound_profile)
+    tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data, beacons, sound_profile,
+              waves)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -241,6 +254,7 @@ legs = _table(inputs, 5, L.LEG_WIDTH)
 leg_data = _vector(inputs, 6)
 beacons = _table(inputs, 7, 4)
 sound_profile = _table(inputs, 8, 2)
+waves = _table(inputs, 9, COMPONENT_WIDTH)
 state = view(run, Run.STATE, STATE_SIZE)
 history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
 history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
@@ -338,7 +352,7 @@ def _loop_lines(name: str, tick_calls: list[str], snapshot: bool = True) -> list
         *(["    _snapshot(run, state, run[Run.TICK] * period, estimator)",
            "    if logs_measured or positioning:  # else they read the true state, which Simulation.state shows as read",
            "        _snapshot_measured(run, state, int(run[Run.TICK]), sensors, samples, positioning, nav, "
-           "status == RUN_GOING)"] if snapshot else []),
+           "status == RUN_GOING, waves, sea, wave, work, period)"] if snapshot else []),
         "    if status != RUN_GOING:",
         "        run[Run.STATUS], run[Run.ROWS] = status, tick + 1",
         "    else:",

@@ -1,12 +1,16 @@
-"""The environment block: the water's current at the tick's time (maresim.model.current) and the thruster faults
-that fall due (the mission's [[faults]] table: time, thruster, efficiency)."""
+"""The environment block: the water's current at the tick's time (maresim.model.current), the waves at the vehicle
+(maresim.model.waves: their velocity, logged, and their pressure head, which the depth gauge reads) and the
+thruster faults that fall due (the mission's [[faults]] table: time, thruster, efficiency)."""
 
 from __future__ import annotations
 
 from ..compiled import inline_kernel, kernel
 from ..layout import Fields
 from ..model.current import current_at
+from ..model.state import State
+from ..model.waves import refresh_sea, sea_velocity
 from .block import Block
+from .tables import Column
 
 
 class EnvironmentState(Fields):
@@ -32,12 +36,19 @@ def start(fault_efficiency, efficiency, unit_efficiency):
 
 
 @inline_kernel
-def tick(t, current_times, current_velocities, current, faults, fault_efficiency, environment):
+def tick(t, current_times, current_velocities, current, faults, fault_efficiency, environment, state, waves, sea, wave,
+         work, row):
     current_at(t, current_times, current_velocities, current)
+    if waves.shape[0] > 0:
+        refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
+        wave[3] = sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, wave[0:3], work[1][9:12],
+                               work[2][6:15])
+        for i in range(3):
+            row[Column.WAVE + i] = wave[i]
     next_fault, applied = _apply_faults(t, faults, int(environment[EnvironmentState.NEXT_FAULT]), fault_efficiency)
     environment[EnvironmentState.NEXT_FAULT] = next_fault
     environment[EnvironmentState.FAULT_NOW] = 1.0 if applied else 0.0
 
 
-BLOCK = Block(name="environment", description="the current at t; the thruster faults due by t", tick=tick,
-              start=start, state=EnvironmentState)
+BLOCK = Block(name="environment", description="the current and the waves at t; the thruster faults due by t",
+              tick=tick, start=start, state=EnvironmentState, columns=(Column.WAVE,))

@@ -30,9 +30,10 @@ CAUSAL_ORDER = np.r_[12:STATE_SIZE, 6:12, 0:6]
 
 
 @kernel
-def advance_control_period(t, state, commands, efficiency, step, steps, current_times, current_velocities,
-                           params, pitch_limit, saturated, work, next_state):
-    """Advance ``state`` in place by ``steps`` RK4 steps with the command held.
+def advance_control_period(t, state, commands, efficiency, step, steps, current_times, current_velocities, waves,
+                           sea, params, pitch_limit, saturated, work, next_state):
+    """Advance ``state`` in place by ``steps`` RK4 steps with the command held, in the sea of ``waves`` (the wave
+    table, maresim.model.waves; NO_WAVES for calm water) sampled in ``sea``.
 
     Returns (status, index, k): (RUNNING, -1, steps) on success; otherwise, with the number k of the
     failed step, NON_FINITE with the first non-finite state index in CAUSAL_ORDER; DIVERGED with the
@@ -44,8 +45,8 @@ def advance_control_period(t, state, commands, efficiency, step, steps, current_
     n = state.shape[0]
     margin = 0.5 * np.pi - pitch_limit
     for k in range(steps):
-        rk4_step(t + k * step, step, state, saturated, efficiency, current_times, current_velocities, params,
-                 work, next_state)
+        rk4_step(t + k * step, step, state, saturated, efficiency, current_times, current_velocities, waves, sea,
+                 params, work, next_state)
         for i in CAUSAL_ORDER:
             if not np.isfinite(next_state[i]):
                 return NON_FINITE, i, k

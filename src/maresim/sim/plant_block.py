@@ -15,7 +15,7 @@ from .tables import Column
 
 @inline_kernel
 def tick(t, tick, ticks, row, state, current, applied, efficiency, step, steps, period, current_times,
-         current_velocities, plant, settings, saturated, work, next_state, run, leg_times_at, supervisor,
+         current_velocities, waves, sea, plant, settings, saturated, work, next_state, run, leg_times_at, supervisor,
          leg_sequence, loop):
     """TIME_LIMIT (or ABORTED, during the safe action) at the last tick; an integrator code if the plant fails;
     else RUN_GOING, with the state advanced to the next tick."""
@@ -30,8 +30,8 @@ def tick(t, tick, ticks, row, state, current, applied, efficiency, step, steps, 
         loop[Loop.STOP_TIME] = ticks * period
         return TIME_LIMIT
     integrator, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
-                                                  current_velocities, plant, settings[Settings.PITCH_LIMIT],
-                                                  saturated, work, next_state)
+                                                  current_velocities, waves, sea, plant,
+                                                  settings[Settings.PITCH_LIMIT], saturated, work, next_state)
     if integrator != RUNNING:
         loop[Loop.BAD_INDEX], loop[Loop.STOP_TIME] = index, t + k * step
         return integrator

@@ -38,6 +38,7 @@ class Settings(Fields):
     BEARING_SIGMA = 1  # rad: the USBL bearing's error (1 sigma)
     ELEVATION_SIGMA = 1  # rad: the USBL elevation's error
     FIX_DELAY = 1  # s: from the reply's reception at the transceiver to the fix's at the vehicle
+    WAVES = 1  # 1: the mission has [waves]: the log has WAVE_COLUMNS after MEASURED_COLUMNS (maresim.sim.tables)
 
 
 SETTINGS = Layout.of("settings", Settings)

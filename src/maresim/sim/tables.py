@@ -58,6 +58,7 @@ class Column(Fields):
     FIX = len(FixLog)  # the tick's last fix: FixLog's fields, as fix_x ... fix_outlier
     SUPERVISOR = 1
     MEASURED = len(STATE_COLUMNS)  # the measured state: MEASURED_COLUMNS (x_meas ... r_meas)
+    WAVE = 3  # the wave velocity at the vehicle (NED, m/s): WAVE_COLUMNS, in a log of a mission with [waves]
 
 
 #: The columns of each block of Column wider than one slot, each declared where its block is.
@@ -66,6 +67,7 @@ _BLOCK_COLUMNS = {
     Column.ESTIMATE: tuple(field.name.lower() for field in EstimateLog),
     Column.FIX: tuple("fix_" + field.name.lower() for field in FixLog),
     Column.MEASURED: tuple(name + "_meas" for name in STATE_COLUMNS),
+    Column.WAVE: ("wave_u", "wave_v", "wave_w"),
 }
 
 
@@ -84,19 +86,25 @@ LOG_WIDTH = len(LOG_COLUMNS)
 #: has them.
 MEASURED_COLUMNS = _column_names(Column.MEASURED)
 MEASURED_WIDTH = len(MEASURED_COLUMNS)
+#: The wave velocity at the vehicle (Column.WAVE), after MEASURED_COLUMNS in the log of a mission with [waves].
+WAVE_COLUMNS = _column_names(Column.WAVE)
+WAVE_WIDTH = len(WAVE_COLUMNS)
 
 
-def logs_measured(sensors: Sensors) -> bool:
-    """Whether the log of a mission with these ``[sensors]`` has MEASURED_COLUMNS: when depth, attitude or
-    rates add noise or bias. Otherwise the controllers read the true depth, attitude and rates, and the log
-    stays as it was (the golden logs): without [positioning] every column would repeat the truth, and with it
-    the x, y read are the log's x_est, y_est (their u, v, w, the estimator's model's, are in Simulation.state)."""
-    return not sensors.instruments_exact
+def logs_measured(sensors: Sensors, waves=None) -> bool:
+    """Whether the log of a mission with these ``[sensors]`` (and ``[waves]``) has MEASURED_COLUMNS: when depth,
+    attitude or rates add noise or bias, or the sea's pressure moves the depth read. Otherwise the controllers
+    read the true depth, attitude and rates, and the log stays as it was (the golden logs): without
+    [positioning] every column would repeat the truth, and with it the x, y read are the log's x_est, y_est
+    (their u, v, w, the estimator's model's, are in Simulation.state)."""
+    return waves is not None or not sensors.instruments_exact
 
 
-def log_columns(sensors: Sensors) -> tuple[str, ...]:
-    """The columns of the log of a mission with these ``[sensors]`` (see logs_measured)."""
-    return LOG_COLUMNS + MEASURED_COLUMNS if logs_measured(sensors) else LOG_COLUMNS
+def log_columns(sensors: Sensors, waves=None) -> tuple[str, ...]:
+    """The columns of the log of a mission with these ``[sensors]`` and ``[waves]`` (see logs_measured; with
+    waves, WAVE_COLUMNS last)."""
+    columns = LOG_COLUMNS + MEASURED_COLUMNS if logs_measured(sensors, waves) else LOG_COLUMNS
+    return columns + WAVE_COLUMNS if waves is not None else columns
 
 
 class History(Fields):
