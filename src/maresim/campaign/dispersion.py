@@ -204,6 +204,11 @@ _FIXED: dict[str, _Range] = {
     "start.x": _ANY,
     "start.y": _ANY,
     "start.heading_deg": _ANY,
+    "waves.significant_height": _Range(low=0.0, low_closed=False, unit="m",
+                                       why="the sea's significant height (a mission without [waves] gets the default "
+                                           "sea state with it)"),
+    "legs.depth": _Range(low=0.0, low_closed=False, unit="m",
+                         why="every leg's depth: the depth modes' target and until.depth"),
 }
 _EFFICIENCY = _Range(low=0.0, high=1.0, why="the fraction of its force the thruster delivers")
 _POSITIVE_FACTOR = _Range(low=0.0, low_closed=False, relative=True,
@@ -237,7 +242,8 @@ PARAMETER_FORMS = (
     "current.speed, current.direction_deg, "
     "plant.<section>.<key> for the sections rigid_body (mass, net_buoyancy), added_mass, damping.linear, "
     "damping.quadratic and damping.lift, plant.thrusters[<i>].max_force, plant.thrusters[<i>].time_constant, "
-    "positioning.sigma, positioning.dropout, start.x, start.y, start.heading_deg, "
+    "positioning.sigma, positioning.dropout, start.x, start.y, start.heading_deg, waves.significant_height, "
+    "legs.depth, "
     f"thrusters.<{'|'.join(THRUSTER_NAMES)}>.efficiency, "
     f"{GAINS_KEY}.<section>.<key> for the numbers of the gains file but loop.control_period"
 )
@@ -623,6 +629,14 @@ def apply(loaded: LoadedMission, values: dict[str, float]) -> LoadedMission:
     position[1] += values.get("start.y", 0.0)
     attitude[2] += values.get("start.heading_deg", 0.0)
     start["position"], start["attitude_deg"] = position, attitude
+    if "waves.significant_height" in values:  # a mission without [waves]: the default sea state (model.waves.Waves)
+        data["waves"] = {**(data.get("waves") or {}), "significant_height": values["waves.significant_height"]}
+    if "legs.depth" in values:
+        for leg in data["legs"]:
+            if isinstance(leg.get("vertical"), dict) and "depth" in leg["vertical"]:
+                leg["vertical"]["depth"] = values["legs.depth"]
+            if isinstance(leg.get("until"), dict) and leg["until"].get("depth") is not None:
+                leg["until"]["depth"] = values["legs.depth"]
     faults = list(data["faults"])
     for path, value in values.items():
         pieces = path.split(".")
