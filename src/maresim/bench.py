@@ -9,6 +9,7 @@ tour once in a fresh process whose numba cache is an empty folder.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -100,8 +101,35 @@ def run_benchmarks(repeats: int = 5, cold: bool = False) -> dict[str, float | st
         "interpreted_real_time_factor": interpreted,
         "run_command_seconds": run_command_seconds(),
     }
+    figures.update(waves_figures(repeats))
     if cold:
         figures.update(cold_compile_figures())
+    return figures
+
+
+def waves_figures(repeats: int = 5) -> dict[str, float]:
+    """The compiled loop (Simulation.run, the set-up apart) of the paper's depth experiment (missions/paper/
+    vertical.toml, 100 Hz) in calm water and in the sea state of maresim.report.sea_state (64 components), as
+    times real time on this machine: ``vertical_calm_real_time_factor``, ``vertical_waves_real_time_factor``."""
+    import tomllib
+
+    from .flight.simulation import Simulation
+    from .mission.loading import load_mission
+    from .missions import PAPER_MISSIONS
+    from .report.sea_state import SEA_STATE
+
+    data = tomllib.loads((PAPER_MISSIONS / "vertical.toml").read_text(encoding="utf-8"))
+    figures = {}
+    for name, waves in (("calm", None), ("waves", SEA_STATE)):
+        loaded = load_mission({**data, **({"waves": dict(waves)} if waves else {})})
+        Simulation(loaded).run()  # compiled (or loaded) once
+        best = math.inf
+        for _ in range(repeats):
+            simulation = Simulation(loaded)
+            began = time.perf_counter()
+            simulation.run()
+            best = min(best, time.perf_counter() - began)
+        figures[f"vertical_{name}_real_time_factor"] = simulation.t / best
     return figures
 
 
@@ -364,6 +392,13 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
          "(reference)"),
         ("`maresim run` of the default mission, plots included", f"{figures['run_command_seconds']:.2f} s", "<= 2 s"),
     ]
+    if "vertical_waves_real_time_factor" in figures:
+        rows += [
+            ("compiled loop, the paper's depth experiment (100 Hz), calm water",
+             f"{figures['vertical_calm_real_time_factor']:,.0f} x real time", "(reference)"),
+            ("the same in waves (JONSWAP, 64 components: docs/missions.md, [waves])",
+             f"{figures['vertical_waves_real_time_factor']:,.0f} x real time", ">= 3,000 x"),
+        ]
     if "endurance_36000_seconds" in figures:
         rows += [
             ("`maresim run` of a 36,000 s (10 h) mission, true state, plots included",

@@ -677,6 +677,10 @@ def bench(
                f"real time; compiled / interpreted = {ratio:,.0f}")
     _echo(f"maresim run of the default mission, plots included: {figures['run_command_seconds']:.2f} s wall"
                f"   (target <= 2 s)")
+    if "vertical_waves_real_time_factor" in figures:
+        _echo(f"compiled loop, paper depth experiment at 100 Hz: calm {figures['vertical_calm_real_time_factor']:,.0f} x, "
+              f"in waves (64 components) {figures['vertical_waves_real_time_factor']:,.0f} x real time"
+              f"   (target >= 3,000 x)")
     if cold:
         _echo(f"cold compile (first run, empty cache: import maresim, fly the tour once): "
                    f"{figures['cold_compile_seconds']:.1f} s wall   (target <= 20 % above before)")

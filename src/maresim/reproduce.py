@@ -41,6 +41,7 @@ from .report import experiments as ex  # noqa: E402
 from .report.html_report import Image, Section, Table, write_html  # noqa: E402
 from .report.metrics import CONVERGENCE_DISTANCE, circle_laps  # noqa: E402
 from .report.mission_figures import envelope  # noqa: E402
+from .report.sea_state import SEA_STATE, depth_keeping, sea_state_figure, sea_state_label  # noqa: E402
 
 #: The acoustic positioning of section IV, added to every mission of the positioning variant.
 PAPER_POSITIONING = {"rate_hz": 0.5, "sigma": 1.5}
@@ -65,7 +66,10 @@ PAPER_FILES = {
     "line_u1.00": "line_speeds/line_u1.00.toml",
     "circle": "circle.toml",
     "station": "station.toml",
+    "vertical_waves": "vertical.toml",
 }
+#: The missions flown in a sea state (their [waves]): experiment A again in the sea of report.sea_state.
+IN_WAVES = {"vertical_waves": SEA_STATE}
 LINE_SPEEDS = {"line_u0.50": 0.50, "line_u0.75": 0.75, "line_u1.00": 1.00}
 #: Fig. 17: by this distance travelled (m) every speed has joined the line (about 60 m in).
 ON_THE_LINE = 100.0
@@ -110,6 +114,8 @@ def paper_mission(key: str, *, positioning: bool) -> LoadedMission:
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     if positioning:
         data["positioning"] = dict(PAPER_POSITIONING)
+    if key in IN_WAVES:
+        data["waves"] = dict(IN_WAVES[key])
     return mission_from_dict(data, source=str(path), base_dir=path.parent)
 
 
@@ -265,6 +271,11 @@ def vertical_figure(flights: Flights) -> Figure:
     _finish(pitch, "t (s)", "pitch \u03b8 (deg)", "fig. 14: pitch (grey lines: the leg switches)",
             legend="lower left")
     return figure
+
+
+def vertical_waves_figure(flights: Flights) -> Figure:
+    """Experiment A in calm water and in the sea state (the true-state runs): measured depth and pitch."""
+    return sea_state_figure(flights["vertical", "true_state"], flights["vertical_waves", "true_state"])
 
 
 def line_plan_figure(flights: Flights) -> Figure:
@@ -488,6 +499,16 @@ def vertical_table(flights: Flights) -> Table:
         _row("thrust saturated after the dive (fraction of ticks)",
              lambda v: ex.saturated_fraction(runs[v], runs[v].log.t >= runs[v].legs[1].start_time), 3),
     ]
+    calm = {variant: depth_keeping(flights["vertical", variant]) for variant in VARIANTS}
+    waves = {variant: depth_keeping(flights["vertical_waves", variant]) for variant in VARIANTS}
+    sea = sea_state_label()
+    rows += [
+        _row("calm water: measured depth error RMS after the dive (m)", lambda v: calm[v]["measured_depth_rms"], 4),
+        _row(f"in waves ({sea}): measured depth error RMS (m)", lambda v: waves[v]["measured_depth_rms"], 4),
+        _row("in waves: true depth error RMS (m)", lambda v: waves[v]["true_depth_rms"], 4),
+        _row("calm water: pitch error RMS, steps settled (deg)", lambda v: calm[v]["pitch_rms_deg"], 3),
+        _row("in waves: pitch error RMS, steps settled (deg)", lambda v: waves[v]["pitch_rms_deg"], 3),
+    ]
     return _table("Experiment A: measured figures (figs. 13-14)", rows)
 
 
@@ -630,10 +651,19 @@ EXPERIMENTS = (
          "this experiment: the two variants should lie on top of each other. Our pitch steps are 0, +10, -10, "
          "+10 and 0 degrees, 30 s each; the paper does not give its sequence.",
          "The time to reach the depth is the end of the dive leg; the depth figures are measured against "
-         "z_ref after it; a pitch step counts as settled once the error stays within 0.5 degrees."),
+         "z_ref after it; a pitch step counts as settled once the error stays within 0.5 degrees.",
+         "The paper puts the extra noise of its sea trial's depth and pitch down to waves and wind near the surface, "
+         "which its model leaves out. The second figure flies the experiment again in a sea state (JONSWAP, "
+         "Hs = 0.5 m, Tp = 4 s, going north-east, spread cos^2s with s = 2; 64 components drawn from the seed): "
+         "the depth gauge reads the pressure, so the controllers hold the pressure depth and the vehicle heaves "
+         "with the waves' pressure field; the last rows of the table give the depth and pitch RMS of each."),
         (("fig13_14_depth_pitch.png", vertical_figure,
           "Depth (top, axis pointing down) and pitch (bottom) against time; dotted: the references. "
-          "Blue: true state; orange dashed: acoustic positioning."),),
+          "Blue: true state; orange dashed: acoustic positioning."),
+         ("fig13_14_waves.png", vertical_waves_figure,
+          "The same experiment (true state) in calm water (blue) and in waves (red; docs/missions.md, [waves]): "
+          "the depth the pressure gauge reads, which the controllers hold, and the true depth (orange), which "
+          "follows the waves' pressure; the pitch below. The legends give the RMS errors after the dive.")),
         vertical_table,
     ),
     _Experiment(
@@ -799,5 +829,6 @@ __all__ = [
     "VARIANT_LABELS", "circle_plan_figure", "circle_table", "fly_experiments", "line_plan_figure",
     "line_speed_figure", "line_speeds_figure", "line_speeds_table", "line_table", "paper_mission", "reproduce",
     "station_plan_figure", "station_table", "station_time_figure", "vertical_figure", "vertical_table",
+    "vertical_waves_figure",
     "write_report",
 ]
