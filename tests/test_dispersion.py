@@ -59,6 +59,7 @@ INVALID = [
      "plant.<section>.<key> for the sections rigid_body (mass, net_buoyancy), added_mass, damping.linear, "
      "damping.quadratic and damping.lift, plant.thrusters[<i>].max_force, plant.thrusters[<i>].time_constant, "
      "positioning.sigma, positioning.dropout, start.x, start.y, start.heading_deg, "
+     "waves.significant_height, legs.depth, "
      "thrusters.<port|starboard|fore|aft>.efficiency, "
      "gains.<section>.<key> for the numbers of the gains file but loop.control_period)"),
     ("unknown_top_level_key",

@@ -259,3 +259,24 @@ def test_unknown_wave_key_and_spectrum_refused():
         load_mission(_paper_with_waves({"height": 1.0}, max_time=1.0))
     with pytest.raises(InputError, match="spectrum"):
         load_mission(_paper_with_waves({"spectrum": "bretschneider"}, max_time=1.0))
+
+
+def test_sweep_axes_set_the_sea_height_and_every_depth():
+    """The envelope's axes (maresim.campaign.dispersion): ``waves.significant_height`` gives a mission without
+    [waves] the default sea with that height (and replaces a mission's own), ``legs.depth`` sets every depth
+    mode's target and until.depth, against the paper mission file's legs. Planted: until.depth left alone (the
+    dive ends at 1.5 m; fails)."""
+    from maresim.campaign.dispersion import apply
+
+    loaded = load_mission(_paper_with_waves(None, max_time=10.0))
+    swept = apply(loaded, {"waves.significant_height": 0.8, "legs.depth": 3.0}).mission
+    assert swept.waves == Waves(significant_height=0.8)
+    file_legs = tomllib.loads(PAPER.read_text())["legs"]
+    for leg, written in zip(swept.legs, file_legs):
+        if "depth" in written.get("vertical", {}):
+            assert leg.vertical.depth == 3.0
+        if "depth" in written.get("until", {}):
+            assert leg.until.depth == 3.0
+    again = apply(load_mission(_paper_with_waves({"peak_period": 6.0}, max_time=10.0)),
+                  {"waves.significant_height": 1.2}).mission
+    assert (again.waves.significant_height, again.waves.peak_period) == (1.2, 6.0)
