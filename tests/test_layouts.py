@@ -73,6 +73,7 @@ LOG_BLOCKS = {
     "ESTIMATE": ("x_est", "y_est", "vx_est", "vy_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y"),
     "FIX": ("fix_x", "fix_y", "fix_status", "fix_innovation", "fix_outlier"),
     "MEASURED": tuple(f"{name}_meas" for name in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")),
+    "WAVE": ("wave_u", "wave_v", "wave_w"),
 }
 #: The plant's state, from the model (eq. 1-4): pose, velocity through the water, the thrusters' lagged thrusts.
 STATE_FIELDS = ("X", "Y", "Z", "PHI", "THETA", "PSI", "U", "V", "W", "P", "Q", "R",
@@ -210,7 +211,7 @@ def test_the_plant_state_is_the_models_order():
 def test_log_columns_are_unique_and_blocks_contiguous():
     """Catches a column written at base + i that is not the i-th of its block (a value in the wrong column)."""
     assert len(set(C.LOG_COLUMNS)) == len(C.LOG_COLUMNS) == C.LOG_WIDTH
-    columns = C.LOG_COLUMNS + C.MEASURED_COLUMNS
+    columns = C.LOG_COLUMNS + C.MEASURED_COLUMNS + C.WAVE_COLUMNS
     for field in C.Column:  # a field of one slot is its column, named as it is
         if field.name not in LOG_BLOCKS:
             assert columns[field].lower() == field.name.lower(), field

@@ -55,7 +55,7 @@ runner = CliRunner()
 # "{dir}" in a message stands for the folder of the mission file.
 INVALID = [
     ("unknown_top_level_key", "seed = 1 ", 'seed = 1\ncolour = "red" ',
-     "colour: unknown key (allowed here: name, vehicle, seed, max_time, start, origin, current, plant, positioning, sensors, estimator, safety, log, faults, requirements, gains, legs)"),
+     "colour: unknown key (allowed here: name, vehicle, seed, max_time, start, origin, current, waves, plant, positioning, sensors, estimator, safety, log, faults, requirements, gains, legs)"),
     ("unknown_key_in_leg", 'name = "circle"', 'name = "circle"\nspeed = 3',
      "legs[2].speed: unknown key (allowed here: name, vertical, horizontal, until)"),
     ("unknown_key_in_horizontal_part", "radius = 5.0", "radius = 5.0, speed = 1",

@@ -1,4 +1,4 @@
-"""The unit of every column of the tick log (maresim.sim.tables.LOG_COLUMNS and MEASURED_COLUMNS), SI and radians.
+"""The unit of every column of the tick log (maresim.sim.tables.LOG_COLUMNS, MEASURED_COLUMNS and WAVE_COLUMNS), SI and radians.
 
 ``""`` marks a column without a unit: a leg index, a flag, or a categorical column (its labels are in
 maresim.sim.closed_loop.LOG_CATEGORIES); ``"1"`` a dimensionless number. The Lyapunov functions are
@@ -7,14 +7,14 @@ maresim.sim.closed_loop.LOG_CATEGORIES); ``"1"`` a dimensionless number. The Lya
 
 from __future__ import annotations
 
-from .tables import MEASURED_COLUMNS, STATE_COLUMNS
+from .tables import MEASURED_COLUMNS, STATE_COLUMNS, WAVE_COLUMNS
 
 _COLUMNS_BY_UNIT = {
     "s": ("t",),
     "m": ("x", "y", "z", "z_ref", "cross_track", "x_est", "y_est", "sigma_x", "sigma_y", "fix_x", "fix_y"),
     "rad": ("phi", "theta", "psi", "psi_ref", "theta_ref"),
     "m/s": ("u", "v", "w", "u_ref", "w_ref", "current_x", "current_y", "vx_est", "vy_est", "current_x_est",
-            "current_y_est"),
+            "current_y_est", *WAVE_COLUMNS),
     "rad/s": ("p", "q", "r", "q_ref", "r_ref"),
     "N": ("f_port", "f_starboard", "f_fore", "f_aft", "f_port_cmd", "f_starboard_cmd", "f_fore_cmd", "f_aft_cmd"),
     "mixed": ("V_vertical", "V_horizontal"),
