@@ -22,7 +22,7 @@ from .packed import VehicleParams
 from .state import STATE_NAMES, State  # noqa: F401  (STATE_NAMES re-exported)
 from .thrusters import thrust_response
 from .vehicle import GRAVITY
-from .waves import NO_WAVES, SEA_SIZE, refresh_sea, sea_velocity
+from .waves import refresh_sea, sea_velocity
 
 STATE_SIZE = len(State)
 STATE_DESCRIPTIONS = (
@@ -30,8 +30,6 @@ STATE_DESCRIPTIONS = (
     "surge velocity", "sway velocity", "heave velocity", "roll rate", "pitch rate", "yaw rate",
     "port thrust", "starboard thrust", "fore thrust", "aft thrust",
 )
-#: The sea sample of calm water (never read: NO_WAVES has no component).
-_NO_SEA = np.zeros(SEA_SIZE)
 #: Rows of the workspace that :func:`rk4_step` needs: four stages, a stage state and force scratch.
 WORKSPACE_ROWS = 10
 
@@ -49,8 +47,21 @@ def state_derivative(t, state, saturated_thrust, efficiency, current_times, curr
     ``params`` is the packed vehicle (:mod:`maresim.model.packed`); ``work`` a (>= 4, 16) scratch array;
     ``saturated_thrust`` and ``efficiency`` are (4,).
     """
-    sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, NO_WAVES, _NO_SEA,
-                   params, work, out)
+    cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
+    cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
+    cpsi, spsi = np.cos(state[State.PSI]), np.sin(state[State.PSI])
+    _derivative_at(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, cphi, sphi,
+                   cth, sth, cpsi, spsi, work, out)
+
+
+@inline_kernel
+def _derivative_at(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, cphi, sphi,
+                   cth, sth, cpsi, spsi, work, out):
+    """:func:`state_derivative` from the attitude's cosines and sines."""
+    current = work[0][12:15]
+    current_at(t, current_times, current_velocities, current)
+    pose_rate(cphi, sphi, cth, sth, cpsi, spsi, state[6:12], current, out[0:6])
+    velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, sth, work, out)
 
 
 @inline_kernel
@@ -81,22 +92,23 @@ def velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, 
 
 
 @inline_kernel
-def sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params,
-                   work, out):
-    """out = d(state)/dt: eq. (4) solved for v_r_dot, the kinematics, and the thrust lag, in the sea of ``waves``
-    (the wave table; NO_WAVES: calm water, where nothing of the waves is computed) sampled in ``sea``
-    (maresim.model.waves.SeaSample, refreshed by the caller): the wave velocity added to the current in the
-    kinematics and :func:`wave_forces` to eq. (4). ``work`` rows 0-3 are its scratch (rows 1-3 [6:16] the
-    waves')."""
-    current = work[0][12:15]
+def sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, sea, params, work, out):
+    """:func:`state_derivative` in the waves sampled in ``sea`` (maresim.model.waves.SeaSample, refreshed by the
+    caller): the wave velocity added to the current in the kinematics and :func:`wave_forces` to eq. (4).
+    ``work`` rows 0-3 are its scratch (rows 1-3 [6:16] the waves')."""
     cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
     cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
     cpsi, spsi = np.cos(state[State.PSI]), np.sin(state[State.PSI])
-    current_at(t, current_times, current_velocities, current)
-    pose_rate(cphi, sphi, cth, sth, cpsi, spsi, state[6:12], current, out[0:6])
-    velocity_rate(state, saturated_thrust, efficiency, params, cphi, sphi, cth, sth, work, out)
-    if waves.shape[0] == 0:
-        return
+    _derivative_at(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, cphi, sphi,
+                   cth, sth, cpsi, spsi, work, out)
+    add_wave_terms(t, state, sea, params, cphi, sphi, cth, sth, cpsi, spsi, work, out)
+
+
+@inline_kernel
+def add_wave_terms(t, state, sea, params, cphi, sphi, cth, sth, cpsi, spsi, work, out):
+    """The waves' part of :func:`sea_derivative`: the wave velocity (the expansion about ``sea``) added to the
+    position's rate, and (M_RB + M_A)^-1 tau_w (:func:`wave_forces`) to v_r_dot; ``work`` rows 1-3 [6:16] its
+    scratch."""
     velocity, acceleration, gradient, tau_w = work[1][6:9], work[1][9:12], work[2][6:15], work[3][6:12]
     sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, velocity, acceleration, gradient)
     for j in range(3):
@@ -156,36 +168,70 @@ def wave_forces(state, cphi, sphi, cth, sth, cpsi, spsi, pose_rate_out, velocity
                      + params[VehicleParams.ADDED_MASS + 6 * row + 2] * y2)
 
 
-@kernel
-def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params, work,
-             out):
-    """Classical fourth-order Runge-Kutta step of length h from (t, state) into ``out``.
+@inline_kernel
+def _stage(state, rate, factor, stage):
+    """stage = state + factor * rate (an RK4 stage's state)."""
+    for i in range(STATE_SIZE):
+        stage[i] = state[i] + factor * rate[i]
 
-    ``work`` is a (WORKSPACE_ROWS, 16) scratch array; ``waves`` the wave table (NO_WAVES: calm) and ``sea`` its
-    sample (maresim.model.waves.SEA_SIZE), refreshed at the step's start when old. Thrusters without lag are set
-    to their saturated command at the end of the step, so the state always holds the thrust in effect.
-    """
-    k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
-    scratch = work[0:4]
-    if waves.shape[0] > 0:
-        refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
-    sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params,
-                   scratch, k1)
-    for i in range(STATE_SIZE):
-        stage[i] = state[i] + 0.5 * h * k1[i]
-    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, waves, sea,
-                   params, scratch, k2)
-    for i in range(STATE_SIZE):
-        stage[i] = state[i] + 0.5 * h * k2[i]
-    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, waves, sea,
-                   params, scratch, k3)
-    for i in range(STATE_SIZE):
-        stage[i] = state[i] + h * k3[i]
-    sea_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params,
-                   scratch, k4)
+
+@inline_kernel
+def _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out):
+    """out = state + h/6 (k1 + 2 k2 + 2 k3 + k4); thrusters without lag at their saturated command."""
     sixth = h / 6.0
     for i in range(STATE_SIZE):
         out[i] = state[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     for k in range(4):
         if params[VehicleParams.TIME_CONSTANT + k] <= 0.0:
             out[12 + k] = saturated_thrust[k]
+
+
+@inline_kernel
+def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params, work,
+             out):
+    """Classical fourth-order Runge-Kutta step of length h from (t, state) into ``out``.
+
+    ``work`` is a (WORKSPACE_ROWS, 16) scratch array; ``waves`` the wave table (none: calm water) and ``sea`` its
+    sample (maresim.model.waves.SEA_SIZE). Thrusters without lag are set to their saturated command at the end of
+    the step, so the state always holds the thrust in effect. In waves the step is :func:`rk4_step_in_waves`'s
+    (a call: the calm step's code is what it was, operation for operation). Inlined into its callers: a call
+    would take a reference count on each of its arrays every step, two more with the waves' (8 % of a calm step).
+    """
+    if waves.shape[0] > 0:
+        rk4_step_in_waves(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea,
+                          params, work, out)
+        return
+    k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
+    scratch = work[0:4]
+    state_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, scratch, k1)
+    _stage(state, k1, 0.5 * h, stage)
+    state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
+                     scratch, k2)
+    _stage(state, k2, 0.5 * h, stage)
+    state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
+                     scratch, k3)
+    _stage(state, k3, h, stage)
+    state_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
+                     scratch, k4)
+    _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out)
+
+
+@kernel
+def rk4_step_in_waves(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea,
+                      params, work, out):
+    """:func:`rk4_step` in the sea of ``waves``: the sea sampled again at the step's start when old
+    (maresim.model.waves.refresh_sea), each stage's derivative :func:`sea_derivative`."""
+    refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
+    k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
+    scratch = work[0:4]
+    sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, sea, params, scratch, k1)
+    _stage(state, k1, 0.5 * h, stage)
+    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
+                   scratch, k2)
+    _stage(state, k2, 0.5 * h, stage)
+    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
+                   scratch, k3)
+    _stage(state, k3, h, stage)
+    sea_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
+                   scratch, k4)
+    _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out)

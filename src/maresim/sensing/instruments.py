@@ -4,32 +4,47 @@ none when exact)."""
 
 from __future__ import annotations
 
-from ..compiled import kernel
+from ..compiled import inline_kernel, kernel
 from ..model.state import State
-from .registry import READINGS
+from .registry import READINGS, SENSOR_CODES
 from .table import Sample, SensorRow
 
 
 @kernel
-def measure(state, tick, sensors, samples, wave, nav):
+def measure(state, tick, sensors, samples, nav):
     """nav's slots of each reading sensor (MEASURES, DIMENSION of them: depth, attitude and rates) as it reads
-    them at ``tick``: the true state, plus the sample's error; a lost sample leaves the last reading. The depth
-    gauge reads the pressure: the depth plus the waves' pressure head ``wave[3]`` (m; exactly 0 in calm water,
-    where nothing is added)."""
-    head = wave[3]
+    them at ``tick``: the true state, plus the sample's error; a lost sample leaves the last reading."""
     for sensor in READINGS:
         slot, dimension = int(sensors[sensor, SensorRow.MEASURES]), int(sensors[sensor, SensorRow.DIMENSION])
         if sensors[sensor, SensorRow.COUNT] == 0.0:
             for i in range(dimension):
                 nav[slot + i] = state[slot + i]
-                if slot + i == State.Z and head != 0.0:
-                    nav[slot + i] += head
             continue
         row = int(sensors[sensor, SensorRow.ADDRESS]) + tick
         if samples[row, Sample.LOST] == 1.0:
             continue
         for i in range(dimension):
-            if slot + i == State.Z and head != 0.0:
-                nav[slot + i] = (state[slot + i] + head) + samples[row, Sample.VALUES + i]
-            else:
-                nav[slot + i] = state[slot + i] + samples[row, Sample.VALUES + i]
+            nav[slot + i] = state[slot + i] + samples[row, Sample.VALUES + i]
+
+
+#: The depth gauge's code (the sensor that reads the pressure).
+DEPTH_GAUGE = SENSOR_CODES["depth"]
+
+
+@inline_kernel
+def add_pressure_head(tick, sensors, samples, head, nav):
+    """The depth gauge reads the pressure: nav's depth plus the waves' pressure head ``head`` (m) at ``tick``, when
+    it read this tick (a lost sample leaves the last reading, which had its own); nothing in calm water (0)."""
+    if head == 0.0:
+        return
+    if (sensors[DEPTH_GAUGE, SensorRow.COUNT] == 0.0
+            or samples[int(sensors[DEPTH_GAUGE, SensorRow.ADDRESS]) + tick, Sample.LOST] != 1.0):
+        nav[State.Z] += head
+
+
+@inline_kernel
+def read_instruments(state, tick, sensors, samples, wave, nav):
+    """What the instruments read at ``tick`` (:func:`measure`), the depth gauge the pressure depth (``wave[3]``, the
+    waves' pressure head; maresim.sim.environment)."""
+    measure(state, tick, sensors, samples, nav)
+    add_pressure_head(tick, sensors, samples, wave[3], nav)

@@ -31,7 +31,7 @@ from ..navigation.registry import (
     COVARIANCE_CAPACITY, COVARIANCE_SIZES, STATE_CAPACITY, STATE_SIZES, estimator_current, estimator_position,
     estimator_position_variance,
 )
-from ..sensing.instruments import measure
+from ..sensing.instruments import read_instruments
 from ..sensing.draws import FIX_STATUS_NAMES
 from ..sensing.table import SAMPLE_WIDTH, SENSOR_WIDTH
 from ..layout import Fields, Layout
@@ -186,7 +186,7 @@ def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, goi
         refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
         wave[3] = sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, wave[0:3], work[1][9:12],
                                work[2][6:15])
-    measure(state, tick, sensors, samples, wave, measured)
+    read_instruments(state, tick, sensors, samples, wave, measured)
     if positioning:
         measured[0], measured[1] = run[SNAPSHOT_FILTER], run[SNAPSHOT_FILTER + 1]
         for i in range(3):

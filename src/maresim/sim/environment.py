@@ -29,6 +29,17 @@ def _apply_faults(t, faults, next_fault, efficiency):
     return next_fault, applied
 
 
+@kernel
+def _waves_at(t, state, waves, sea, wave, work, row):
+    """``wave`` = the wave velocity at the vehicle (NED) and the pressure head at t (the sea sampled again when
+    old), the velocity logged."""
+    refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
+    wave[3] = sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, wave[0:3], work[1][9:12],
+                           work[2][6:15])
+    for i in range(3):
+        row[Column.WAVE + i] = wave[i]
+
+
 @inline_kernel
 def start(fault_efficiency, efficiency, unit_efficiency):
     for k in range(4):
@@ -39,12 +50,8 @@ def start(fault_efficiency, efficiency, unit_efficiency):
 def tick(t, current_times, current_velocities, current, faults, fault_efficiency, environment, state, waves, sea, wave,
          work, row):
     current_at(t, current_times, current_velocities, current)
-    if waves.shape[0] > 0:
-        refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
-        wave[3] = sea_velocity(t, state[State.X], state[State.Y], state[State.Z], sea, wave[0:3], work[1][9:12],
-                               work[2][6:15])
-        for i in range(3):
-            row[Column.WAVE + i] = wave[i]
+    if waves.shape[0] > 0:  # a call, not inlined: calm water's tick stays as it was
+        _waves_at(t, state, waves, sea, wave, work, row)
     next_fault, applied = _apply_faults(t, faults, int(environment[EnvironmentState.NEXT_FAULT]), fault_efficiency)
     environment[EnvironmentState.NEXT_FAULT] = next_fault
     environment[EnvironmentState.FAULT_NOW] = 1.0 if applied else 0.0

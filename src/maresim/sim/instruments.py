@@ -1,12 +1,12 @@
 """The instruments' blocks of the control tick (maresim.sim.block): what the depth gauge, the attitude sensor and
-the rate gyros read (maresim.sensing.instruments.measure), and the log of everything the controllers read."""
+the rate gyros read (maresim.sensing.instruments.read_instruments: the depth gauge the pressure depth), and the log of everything the controllers read."""
 
 from __future__ import annotations
 
 from ..compiled import inline_kernel
 from .block import Block
 from .tables import Column, MEASURED_WIDTH
-from ..sensing.instruments import measure
+from ..sensing.instruments import read_instruments
 
 
 @inline_kernel
@@ -18,6 +18,6 @@ def log_measured(row, nav, logs_measured):
 
 
 INSTRUMENTS = Block(name="instruments", description="depth, attitude and rates as the instruments read them",
-                    tick=measure)
+                    tick=read_instruments)
 MEASURED = Block(name="measured", description="what the controllers read, logged ([sensors] with noise)",
                  tick=log_measured, columns=(Column.MEASURED,))

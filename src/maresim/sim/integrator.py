@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ..compiled import kernel
+from ..compiled import inline_kernel
 
 from ..errors import DivergedStateError, InputError, NonFiniteStateError, PitchSingularityError, SimulationError
 from ..model.plant import STATE_DESCRIPTIONS, STATE_NAMES, STATE_SIZE, rk4_step
@@ -29,7 +29,7 @@ CAUSAL_ORDER = np.r_[12:STATE_SIZE, 6:12, 0:6]
 
 
 
-@kernel
+@inline_kernel
 def advance_control_period(t, state, commands, efficiency, step, steps, current_times, current_velocities, waves,
                            sea, params, pitch_limit, saturated, work, next_state):
     """Advance ``state`` in place by ``steps`` RK4 steps with the command held, in the sea of ``waves`` (the wave
@@ -40,6 +40,8 @@ def advance_control_period(t, state, commands, efficiency, step, steps, current_
     velocity that changed most, when the pitch left its range in a jump that the rates at the start of
     the step cannot explain (more than twice |q| + |r| times the step, plus the margin); or
     PITCH_SINGULAR with 4. ``state`` then holds the last acceptable state, at time ``t + k * step``.
+    Inlined into its callers (the plant block, the open-loop runs): a call would take a reference count on each of
+    its arrays every control period, the waves' two among them.
     """
     saturate(commands, params, saturated)
     n = state.shape[0]
