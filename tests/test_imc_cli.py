@@ -33,17 +33,13 @@ horizontal = {{ mode = "external", control = "thrust" }}
 """
 
 
-def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, monkeypatch):
-    """The client sends a set of four thrusts per state to the port the command printed; the mission (0.5 s) ends
-    at max_time with the 51st set (the tick at t = 0.5 s), and the folder holds log.parquet with a row per tick
-    (51), summary.json (complete) and serve.json (ended "done", 51 sets). Planted bug it caught: the result
-    taken before the serve (the run of t = 0 alone, complete false)."""
-    mission = tmp_path / "plant.toml"
-    mission.write_text(MISSION)
-    printed = threading.Event()
-    lines: list[str] = []
+def serve_with_client(monkeypatch, arguments: list[str], client):
+    """``maresim serve ARGUMENTS --port 0 --no-plots`` in a thread, ``client(port)`` run once the command has
+    printed the port the OS chose; the command's result once it has ended."""
     import maresim.cli as cli
 
+    printed = threading.Event()
+    lines: list[str] = []
     echo = cli._echo
 
     def watched(text, *, err=False):  # the port the OS chose, as the command prints it
@@ -54,15 +50,24 @@ def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, mon
 
     monkeypatch.setattr(cli, "_echo", watched)
     out: dict = {}
-    thread = threading.Thread(target=lambda: out.setdefault("result", runner.invoke(app, [
-        "serve", str(mission), "--imc", "plant", "--port", "0", "--out", str(tmp_path / "run"), "--no-plots",
-        "--wait", "60"])))
+    thread = threading.Thread(target=lambda: out.setdefault("result", runner.invoke(
+        app, ["serve", *arguments, "--port", "0", "--no-plots"])))
     thread.start()
     assert printed.wait(120), lines
-    port = int(re.search(r"udp://127\.0\.0\.1:(\d+)", lines[-1]).group(1))
-    run_client(port, "roundtrip", 51)
+    client(int(re.search(r"udp://127\.0\.0\.1:(\d+)", lines[-1]).group(1)))
     thread.join(60)
-    result = out["result"]
+    return out["result"]
+
+
+def test_serve_flies_a_client_to_the_end_and_writes_the_run_folder(tmp_path, monkeypatch):
+    """The client sends a set of four thrusts per state to the port the command printed; the mission (0.5 s) ends
+    at max_time with the 51st set (the tick at t = 0.5 s), and the folder holds log.parquet with a row per tick
+    (51), summary.json (complete) and serve.json (ended "done", 51 sets). Planted bug it caught: the result
+    taken before the serve (the run of t = 0 alone, complete false)."""
+    mission = tmp_path / "plant.toml"
+    mission.write_text(MISSION)
+    result = serve_with_client(monkeypatch, [str(mission), "--imc", "plant", "--out", str(tmp_path / "run"),
+                                             "--wait", "60"], lambda port: run_client(port, "roundtrip", 51))
     assert result.exit_code == 0, result.output
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["complete"] is True and summary["status"] == "time_limit"
@@ -81,29 +86,10 @@ def test_serve_vehicle_flies_a_console_and_writes_the_run_folder(tmp_path, monke
 
     mission = tmp_path / "vehicle.toml"
     mission.write_text(MISSION.replace("max_time = 0.5", "max_time = 60.0"))
-    printed = threading.Event()
-    lines: list[str] = []
-    import maresim.cli as cli
-
-    echo = cli._echo
-
-    def watched(text, *, err=False):
-        lines.append(text)
-        if "udp://" in text:
-            printed.set()
-        echo(text, err=err)
-
-    monkeypatch.setattr(cli, "_echo", watched)
-    out: dict = {}
-    thread = threading.Thread(target=lambda: out.setdefault("result", runner.invoke(app, [
-        "serve", str(mission), "--imc", "vehicle", "--port", "0", "--out", str(tmp_path / "run"), "--no-plots",
-        "--wait", "60", "--idle", "1"])))
-    thread.start()
-    assert printed.wait(120), lines
-    port = int(re.search(r"udp://127\.0\.0\.1:(\d+)", lines[-1]).group(1))
-    run_client(port, "setpoints", 40, script=str(Path(__file__).with_name("test_imc_vehicle.py")))
-    thread.join(60)
-    result = out["result"]
+    console = str(Path(__file__).with_name("test_imc_vehicle.py"))
+    result = serve_with_client(monkeypatch, [str(mission), "--imc", "vehicle", "--out", str(tmp_path / "run"),
+                                             "--wait", "60", "--idle", "1"],
+                               lambda port: run_client(port, "setpoints", 40, script=console))
     assert result.exit_code == 0, result.output
     assert "IMC messages, 0 plans" in result.output
     rows = sum(pq.read_metadata(part).num_rows for part in (tmp_path / "run" / "log.parquet").glob("*.parquet"))
