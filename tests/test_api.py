@@ -72,12 +72,14 @@ def test_the_readme_points_to_the_api_page():
 
 
 def test_every_log_column_has_a_unit():
-    """The units table covers exactly the log's columns, the measured ones included (a column added without a
-    unit, or a unit left for a column that is gone, fails), with the SI units of the README for a sample of them."""
-    from maresim.sim.closed_loop import LOG_COLUMNS, MEASURED_COLUMNS
+    """The units table covers exactly the log's columns, the measured and the wave ones included (a column added
+    without a unit, or a unit left for a column that is gone, fails), with the SI units of the README for a sample of
+    them."""
+    from maresim.sim.closed_loop import LOG_COLUMNS, MEASURED_COLUMNS, WAVE_COLUMNS
     from maresim.sim.log_units import LOG_UNITS
 
-    assert sorted(LOG_UNITS) == sorted(LOG_COLUMNS + MEASURED_COLUMNS)
+    assert sorted(LOG_UNITS) == sorted(LOG_COLUMNS + MEASURED_COLUMNS + WAVE_COLUMNS)
+    assert {name: LOG_UNITS[name] for name in WAVE_COLUMNS} == {"wave_u": "m/s", "wave_v": "m/s", "wave_w": "m/s"}
     assert {name: LOG_UNITS[name] for name in ("t", "z", "psi", "u", "r", "f_port", "current_y", "sigma_x")} == {
         "t": "s", "z": "m", "psi": "rad", "u": "m/s", "r": "rad/s", "f_port": "N", "current_y": "m/s", "sigma_x": "m"}
     assert {name: LOG_UNITS[name] for name in ("z_meas", "theta_meas", "w_meas", "q_meas")} == {
