@@ -57,8 +57,6 @@ MEASURED_FIELDS = MEASURED_COLUMNS
 #: The estimator's named fields (positioning on), and where each is read from the run vector.
 ESTIMATE_FIELDS = ("x_est", "y_est", "current_x_est", "current_y_est", "sigma_x", "sigma_y")
 #: The references an external part takes, by name, and their slot in the run's external block.
-#: The leg table's place among the run's input tables (maresim.sim.closed_loop.pack_inputs' order).
-_LEGS_TABLE = 5
 REFERENCE_SLOTS = {"u": int(C.External.U), "r": int(C.External.R), "w": int(C.External.W), "q": int(C.External.Q)}
 
 
@@ -237,7 +235,7 @@ class Simulation:
                                beacon_table(mission.positioning), water_profile(mission.positioning),
                                waves=wave_table(mission))
         self._args = (inputs, self._run)
-        assert np.array_equal(self._leg_table(), legs, equal_nan=True), "_LEGS_TABLE is not pack_inputs' leg table"
+        assert np.array_equal(self._leg_table(), legs, equal_nan=True), "INPUT_TABLE['legs'] is not the leg table"
         # Python reads and writes the run vector through a memoryview: a scalar read or write is about half the
         # cost of numpy's indexing, and this runs every tick of a user's loop
         self._words = memoryview(self._run)
@@ -358,9 +356,8 @@ class Simulation:
     # --- the legs ahead, rewritten mid-run (maresim.link.vehicle: a vehicle commanded as DUNE's is) ------------
     def _leg_table(self) -> np.ndarray:
         """The leg table inside the run's inputs (a view: what the compiled loop reads at every tick)."""
-        inputs = self._args[0]
-        start = int(inputs[C.TABLES_HEADER + 2 * _LEGS_TABLE])
-        rows = int(inputs[C.TABLES_HEADER + 2 * _LEGS_TABLE + 1])
+        inputs, header = self._args[0], C.TABLES_HEADER + 2 * C.INPUT_TABLE["legs"]
+        start, rows = int(inputs[header]), int(inputs[header + 1])
         return inputs[start:start + rows * LEG_WIDTH].reshape(rows, LEG_WIDTH)
 
     def write_leg(self, index: int, leg) -> None:

@@ -197,6 +197,15 @@ def _snapshot_measured(run, state, tick, sensors, samples, positioning, nav, goi
             measured[6 + i] = state[6 + i]
 
 
+#: The tables of a run's inputs, in pack_inputs' order: each its name (what run_ticks's prologue binds it to) and the
+#: width of its rows as the prologue reads it (None: a vector, one entry a row).
+INPUT_TABLES = (("faults", "3"), ("sensors", "SENSOR_WIDTH"), ("samples", "SAMPLE_WIDTH"), ("current_times", None),
+                ("current_velocities", "3"), ("legs", "L.LEG_WIDTH"), ("leg_data", None), ("beacons", "4"),
+                ("sound_profile", "2"), ("waves", "COMPONENT_WIDTH"))
+#: Each input table's index, by its name (its (offset, rows) is entry TABLES_HEADER + 2 index of the inputs).
+INPUT_TABLE = {name: k for k, (name, _) in enumerate(INPUT_TABLES)}
+
+
 def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, current_times, current_velocities, legs,
                 leg_data, beacons, sound_profile, waves=NO_WAVES) -> np.ndarray:
     """The constant inputs of a run as one vector (one array to unbox a call of run_ticks: Simulation.step
@@ -210,6 +219,7 @@ def pack_inputs(vehicle, plant, ctrl, settings, faults, sensors, samples, curren
     assert [part.size for part in parts] == [PARAMS_SIZES[k] for k in range(4)]
     tables = (faults, sensors, samples, current_times, current_velocities, legs, leg_data, beacons, sound_profile,
               waves)
+    assert len(tables) == len(INPUT_TABLES)
     header, offset = [], TABLES_HEADER + 2 * len(tables)
     for table in tables:
         header += [offset, table.shape[0]]
@@ -245,16 +255,8 @@ vehicle = view(inputs, 0, VEHICLE_SIZE)
 plant = view(inputs, VEHICLE_SIZE, VEHICLE_SIZE)
 ctrl = view(inputs, 2 * VEHICLE_SIZE, CONTROLLER_SIZE)
 settings = view(inputs, 2 * VEHICLE_SIZE + CONTROLLER_SIZE, SETTINGS_SIZE)
-faults = _table(inputs, 0, 3)
-sensors = _table(inputs, 1, SENSOR_WIDTH)
-samples = _table(inputs, 2, SAMPLE_WIDTH)
-current_times = _vector(inputs, 3)
-current_velocities = _table(inputs, 4, 3)
-legs = _table(inputs, 5, L.LEG_WIDTH)
-leg_data = _vector(inputs, 6)
-beacons = _table(inputs, 7, 4)
-sound_profile = _table(inputs, 8, 2)
-waves = _table(inputs, 9, COMPONENT_WIDTH)
+""" + "".join(f"{name} = _vector(inputs, {k})\n" if width is None else f"{name} = _table(inputs, {k}, {width})\n"
+              for k, (name, width) in enumerate(INPUT_TABLES)) + """\
 state = view(run, Run.STATE, STATE_SIZE)
 history_rows = int(settings[Settings.LATENCY_TICKS]) + 2
 history = view(run, RUN_SIZE, history_rows * HISTORY_WIDTH)
