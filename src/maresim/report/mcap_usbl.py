@@ -34,8 +34,8 @@ USBL_CHANNEL = ("/navigation/usbl", ("t_emit", "t_reply", "t_arrival", "status",
 USBL_SCENE_TOPIC = "/navigation/usbl_scene"
 #: The columns a fix is placed by: its computation's time and where the transceiver then was (NED, m).
 USBL_RECEPTION = ("t_receive", "x_transceiver", "y_transceiver", "z_transceiver")
-#: The table's columns of labels, and of booleans.
-USBL_LABEL_COLUMNS, USBL_BOOLEAN_COLUMNS = ("status",), ("reflected",)
+#: The table's columns of booleans (its one column of labels is ``status``).
+USBL_BOOLEAN_COLUMNS = ("reflected",)
 USBL_UNITS = {"t_emit": "s", "t_reply": "s", "t_arrival": "s", "range": "m", "bearing_deg": "deg",
               "elevation_deg": "deg", "fix_x": "m", "fix_y": "m", "fix_z": "m", "var_x": "m^2", "cov_xy": "m^2",
               "var_y": "m^2"}
@@ -84,7 +84,7 @@ def solved_fixes(table, source: str, name: str) -> dict[str, np.ndarray]:
     solved = np.flatnonzero(np.isfinite(table["fix_x"].to_numpy(dtype=float)))
 
     def column(key: str) -> np.ndarray:
-        if key in USBL_LABEL_COLUMNS:
+        if key == "status":  # the table's one column of labels, read above
             return status[solved]
         values = table[key].to_numpy()[solved]
         if key in USBL_BOOLEAN_COLUMNS:
