@@ -8,13 +8,14 @@ its module and add it below; the mission schema, the run vector's sizes and the 
 from __future__ import annotations
 
 from ..compiled import generated_switch
-from . import dead_reckoning, kalman, range_ekf
+from . import alpha_beta, dead_reckoning, kalman, range_ekf
 from .contract import KERNELS
 
 ESTIMATORS = (
     kalman.ESTIMATOR,
     dead_reckoning.ESTIMATOR,
     range_ekf.ESTIMATOR,
+    alpha_beta.ESTIMATOR,
 )
 
 #: {name: code}, unique names checked; the names in code order.
