@@ -9,7 +9,7 @@ maresim.sensing.draws.STREAMS).
 
 from __future__ import annotations
 
-from . import attitude, depth, lbl, positioning, rates, usbl, velocity
+from . import attitude, depth, heading, lbl, positioning, rates, usbl, velocity
 from .contract import ACOUSTIC_FIX, POSITION_FIX, RANGE, READING, VELOCITY
 
 SENSORS = (
@@ -20,6 +20,7 @@ SENSORS = (
     velocity.SENSOR,
     lbl.SENSOR,
     usbl.SENSOR,
+    heading.SENSOR,
 )
 
 #: {name: code}, unique names checked.
@@ -30,6 +31,18 @@ if len(SENSOR_CODES) != len(SENSORS):
 MAX_DIMENSION = max(sensor.dimension for sensor in SENSORS)
 #: The codes of the sensors of each role, as the loop's paths loop over them (compiled in as constants).
 READINGS = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == READING)
+
+
+def _slots(code: int) -> set[int]:
+    return set(range(SENSORS[code].measures, SENSORS[code].measures + SENSORS[code].dimension))
+
+
+#: The reading sensors whose slots a reading sensor registered before them measures too (the heading sensor's
+#: yaw, within the attitude's): read after the others when they fly, and reading nothing when they do not (the
+#: earlier sensor's reading stands); FIRST_READINGS are the others, each slot of the instruments in one of them.
+OVER_READINGS = tuple(code for code in READINGS if any(_slots(code) & _slots(other) for other in READINGS
+                                                       if other < code))
+FIRST_READINGS = tuple(code for code in READINGS if code not in OVER_READINGS)
 _FIXES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == POSITION_FIX)
 _VELOCITIES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == VELOCITY)
 _RANGES = tuple(code for code, sensor in enumerate(SENSORS) if sensor.role == RANGE)
