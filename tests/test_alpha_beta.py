@@ -78,7 +78,7 @@ def test_gains_are_the_textbooks(index):
 def test_error_variance_is_the_noise_reduction_ratio(still):
     """The estimate's error against the truth right after each fix has the variance of a fixed-gain alpha-beta
     filter driven by white fix noise (the closed form of the module's docstring), pooled over both axes
-    (measured 0.97 times it; planted: the velocity gain beta without the division by T gives 2.5 times it)."""
+    (measured 0.97 times it; planted: the velocity gain beta without the division by T gives 2.34 times it)."""
     log = still.log
     rows = after_fixes(log, 200.0)
     assert rows.sum() > 900
@@ -109,8 +109,9 @@ def steady_state_after_fix(index: float) -> np.ndarray:
 def test_reported_sigma_is_its_gains_steady_state(still):
     """sigma_x and sigma_y logged right after a fix are the steady state of its fixed gains under the Kalman
     filter's model (solved above), and never below the Kalman filter's on the same mission (planted: the
-    update P <- (1 - alpha) P, the Kalman form that holds only for the optimal gain, is 20 % off; the index
-    with T^2 instead of T^(3/2), 5 % off)."""
+    update P <- (1 - alpha) P, the Kalman form that holds only for the optimal gain, is 2.0 % off; the index
+    with T^2 instead of T^(3/2), 3.3 % off; measured within 2e-8 of it, and 1.3050 m against the Kalman
+    filter's 1.3049 m)."""
     log = still.log
     rows = after_fixes(log, 3000.0)
     expected = np.sqrt(steady_state_after_fix(1.0)[0, 0])

@@ -306,7 +306,8 @@ def test_the_memory_limit_comes_from_the_environment_or_the_argument(tmp_path, m
 def test_the_estimate_is_what_the_run_allocates(tmp_path):
     """Against the arrays themselves: the samples of the fixes, of the instruments and of the velocity sensor in
     the samples table the draws return, the current profile, and the log of a run flown to max_time; the latency
-    history counts (latency + 2) rows of 24 floats (maresim.sim.closed_loop). Every part of the estimate is checked, none left out."""
+    history counts (latency + 2) rows of 2 + 6 + 16 + 2 floats (maresim.sim.closed_loop: the true position, the
+    largest estimator state, alpha_beta's, and covariance, the Kalman filter's, and the water velocity). Every part of the estimate is checked, none left out."""
     text = FAULTS_TEXT.replace("velocity = [0.1, 0.2, 0.0]", "velocity = [0.1, 0.2, 0.0]\nvariation = { "
                                "speed_sigma = 0.05, direction_sigma_deg = 10.0, time_constant = 60.0 }", 1)
     loaded = load_mission(written(tmp_path, text))
@@ -320,7 +321,7 @@ def test_the_estimate_is_what_the_run_allocates(tmp_path):
         "the instruments' noise": sum(drawn.of(name).nbytes for name in ("depth", "attitude", "rates")),
         "the varying current": profile.times.nbytes + profile.velocities.nbytes,
         "fixes": drawn.of("positioning").nbytes,
-        "the estimator's latency history": (round(mission.positioning.latency / 0.01) + 2) * 24 * 8,
+        "the estimator's latency history": (round(mission.positioning.latency / 0.01) + 2) * 26 * 8,
         "velocity samples": drawn.of("velocity").nbytes,
     }
     estimate = {next(name for name in actual if name in what): size

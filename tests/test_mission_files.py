@@ -225,7 +225,7 @@ INVALID_ENVIRONMENT = [
     ("unknown_depth_sensor_key", "[sensors.depth]", "[sensors.depth]\noffset = 0.1",
      "sensors.depth.offset: unknown key (allowed here: sigma, bias)"),
     ("unknown_sensor", "[sensors.rates]", "[sensors.gyro]",
-     "sensors.gyro: unknown key (allowed here: depth, attitude, rates, velocity)"),
+     "sensors.gyro: unknown key (allowed here: depth, attitude, rates, velocity, heading)"),
     ("unknown_estimator_key", "gate = 4.0", 'gate = 4.0\nfilter = "ukf"',
      "estimator.filter: unknown key (allowed here: kind, position_noise, current_noise, initial_sigma, "
      "initial_current_sigma, gate, max_rejections, range_gate, range_gate_floor, range_gate_slope)"),

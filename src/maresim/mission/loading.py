@@ -42,7 +42,7 @@ from ..sensing import draws
 from ..sensing.acoustic import AcousticPositioning
 from ..sensing.lbl import LblPositioning, emission_times
 from ..sensing.usbl import UsblPositioning, interrogation_times
-from ..sensing.registry import READINGS
+from ..sensing.registry import READINGS, SENSORS
 from ..sensing.table import SAMPLE_WIDTH
 from ..sim.tables import PING_WIDTH, USBL_PING_WIDTH
 from ..sim.plant_settings import PITCH_MARGIN_DEG, PLANT_STEP, PlantSettings
@@ -215,7 +215,8 @@ def memory_needed(mission: Mission, control_period: float, *, whole_log: bool = 
     sensors = mission.sensors
     if not sensors.instruments_exact:
         parts.append(("max_time", max_time, "the instruments' noise",
-                      ticks * len(READINGS) * SAMPLE_WIDTH * 8))
+                      ticks * sum(SENSORS[code].configure(mission, max_time, control_period) is not None
+                                  for code in READINGS) * SAMPLE_WIDTH * 8))
     if mission.current is not None and mission.current.variation is not None:
         parts.append(("max_time", max_time, "the varying current", (math.ceil(max_time) + 2.0) * CURRENT_WIDTH * 8))
     positioning = mission.positioning
