@@ -45,7 +45,8 @@ def test_its_stream_comes_after_every_other():
 def test_the_yaw_read_has_the_missions_noise_and_bias_and_only_the_yaw():
     """Over 60 s (n = 6,001 ticks) psi_meas - psi has the mission's bias within 6 sigma / sqrt(n) and its sigma
     within 6 %, 6.6 times the spread of a sample sigma (measured 0.3 sigma / sqrt(n) and 0.3 %); roll and pitch keep the attitude sensor's sigma (planted:
-    the heading written over roll, 10 times the attitude's spread; its degrees taken for radians, 57 times)."""
+    the heading measuring roll instead of yaw: the yaw's bias 0, 77 sigma / sqrt(n) off; its degrees taken for
+    radians: 57 times the bias)."""
     log = flight(60.0, attitude={"sigma_deg": ATTITUDE_SIGMA_DEG},
                  heading={"sigma_deg": HEADING_SIGMA_DEG, "bias_deg": HEADING_BIAS_DEG})
     n, yaw = len(log), error_deg(log, "psi")
@@ -70,7 +71,8 @@ def test_dropout_and_outliers_come_from_the_sensor_table():
     within 4 sigma of a binomial over n = 6,000 ticks: measured 0.05 sigma); a wild one is off by a size in the mission's
     outlier_size_deg (a reading of |error| > 15 deg, against a 1 deg noise, is one), at outlier_probability of
     the readings that were not lost, within 4 sigma (measured 0.85 sigma, sizes 20.005 to 39.73 deg; planted: the outlier sizes left in degrees and scaled as
-    radians never land in [20, 40] deg; a dropout that reads the truth instead of holding: no repeats)."""
+    radians never land in [20, 40] deg; the attitude sensor still writing the yaw while the heading flies: a lost
+    reading falls back to the attitude's yaw, and none repeats)."""
     dropout, wild, sizes = 0.3, 0.05, (20.0, 40.0)
     log = flight(60.0, heading={"sigma_deg": 1.0, "dropout": dropout, "outlier_probability": wild,
                                 "outlier_size_deg": list(sizes)})
