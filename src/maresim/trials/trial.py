@@ -43,8 +43,9 @@ class Trial:
 
     def samples(self, channel: str) -> pd.DataFrame:
         """The times ``channel`` was sampled and its values there (its NaN rows dropped), as ``t`` and it."""
-        frame = self.data[["t", channel]]
-        return frame[frame[channel].notna()].reset_index(drop=True)
+        values = self.data[channel]
+        kept = values.notna().to_numpy()
+        return pd.DataFrame({"t": self.data["t"].to_numpy()[kept], channel: values.to_numpy()[kept]})
 
 
 def checked_time(t: np.ndarray, where: str, column: str, rows: str = "row", unit: str = "s") -> None:
