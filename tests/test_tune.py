@@ -147,9 +147,12 @@ def test_a_stopped_tuning_resumes_to_the_same_trials_as_one_never_stopped(tmp_pa
     """Stopped after 3 trials (then trials=6 again), and stopped in the middle of trial 4's sweep (a progress hook
     raising), both reach the trials (gains and values) of an uninterrupted tuning, read from the studies. Planted:
     one sampler kept for every trial (its generator advances, and restarts on a resume): the gains differ; a trial
-    left running marked failed instead of flown again: the trial numbers shift and the gains differ."""
+    left running marked failed instead of flown again: the trial numbers shift and the gains differ. Each of the
+    four conclusions flies one held-out run (held_out_runs=1): what is compared is the trials and the best gains,
+    which the held-out runs never feed (they are flown after the search, on seeds of their own)."""
     mission, dispersion = _files(tmp_path, SHIPPED_K_PD / 5)
-    common = dict(free=["line.K_pd=0.01:1", "line.K_psi=0.2:0.9"], disperse=dispersion, runs=8, seed=5, workers=1)
+    common = dict(free=["line.K_pd=0.01:1", "line.K_psi=0.2:0.9"], disperse=dispersion, runs=8, seed=5, workers=1,
+                  held_out_runs=1)
     whole = tune(mission, out=tmp_path / "whole", trials=6, **common)
     tune(mission, out=tmp_path / "stopped", trials=3, **common)
     again = tune(mission, out=tmp_path / "stopped", trials=6, **common)
