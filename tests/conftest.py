@@ -174,9 +174,14 @@ BESIDE_THE_WARM_UP = ("test_mission_figures.py", "test_figure_log.py", "test_dis
 #: The files of more than ~15 s each on a fresh clone (2 cores, --durations), heaviest first: handed out next, so
 #: that the last files handed out are short ones and neither worker is left running a long file alone at the end.
 #: test_compiled.py leads them: its first tests only start processes of their own (compiling into caches of their own).
-HEAVY_FIRST = ("test_compiled.py", "test_api.py", "test_cli.py", "test_mcap_export.py", "test_identify.py",
-               "test_metrics_stream.py", "test_sweep_hostile.py", "test_sweep.py", "test_golden_logs.py",
-               "test_range_ekf.py", "test_streamed_run.py", "test_envelope_control.py")
+#: test_cold_compile.py follows it: on a fresh clone it only reads the warm-up's compile (and waits for it), but on a
+#: warm cache it compiles the closed loop into a cache of its own (~70 s of CPU in two processes, measured under load),
+#: the longest file there: handed out among the last (by its 11 tests), it ran alone at the end.
+#: test_tune.py (~20 s of CPU) and test_reproduce.py (~15 s) were handed out in the last third too.
+HEAVY_FIRST = ("test_compiled.py", "test_cold_compile.py", "test_api.py", "test_cli.py", "test_mcap_export.py",
+               "test_identify.py", "test_metrics_stream.py", "test_tune.py", "test_sweep_hostile.py", "test_sweep.py",
+               "test_golden_logs.py", "test_range_ekf.py", "test_streamed_run.py", "test_envelope_control.py",
+               "test_reproduce.py")
 
 
 def pytest_configure(config):
