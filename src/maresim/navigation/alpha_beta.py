@@ -37,11 +37,14 @@ after ``max_rejections`` in a row is the Kalman filter's (position from the fix,
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..compiled import inline_kernel
 from ..sensing.draws import FIX_ACCEPTED, FIX_REJECTED
-from .contract import Estimator, FixMeasurement, Tuning, ignore_range, nothing_to_reopen
+from . import kalman
+from .contract import FixMeasurement, Tuning
 from .kalman import kf_initialise, kf_predict, kf_reset
 
 #: The state's slots after the Kalman filter's four: the time since the last fix, and since the last current
@@ -145,26 +148,12 @@ def _reset(state, covariance, fix, tuning):
     state[SINCE_FIX] = 0.0
 
 
-@inline_kernel
-def _position(state):
-    return state[0], state[1]
-
-
-@inline_kernel
-def _current(state):
-    return state[2], state[3]
-
-
-@inline_kernel
-def _position_variance(covariance):
-    return covariance[0, 0], covariance[1, 1]
-
-
-ESTIMATOR = Estimator(
-    name="alpha_beta", takes=("fixes",),
+#: The Kalman filter's declaration with its own gains: its first four slots are the Kalman filter's state, so
+#: the position, the current and the position's variance are read as the Kalman filter's.
+ESTIMATOR = dataclasses.replace(
+    kalman.ESTIMATOR, name="alpha_beta",
     description="a fixed-gain alpha-beta tracker of the position and the current (the steady-state gains of "
     "its tracking index), the Kalman filter's cheap baseline",
-    state_size=6, covariance_size=4, initialise=_initialise, predict=_predict, correct=_correct,
-    correct_current=_correct_current, reset=_reset, correct_range=ignore_range, reopen=nothing_to_reopen,
-    position=_position, current=_current, position_variance=_position_variance,
+    state_size=6, initialise=_initialise, predict=_predict, correct=_correct, correct_current=_correct_current,
+    reset=_reset,
 )
