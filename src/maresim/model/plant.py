@@ -196,24 +196,22 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
     the step, so the state always holds the thrust in effect. In waves the step is :func:`rk4_step_in_waves`'s
     (a call: the calm step's code is what it was, operation for operation). Inlined into its callers: a call
     would take a reference count on each of its arrays every step, two more with the waves' (8 % of a calm step).
+    The four stages are one loop over one inlined copy of the derivative (rows 4-7 of ``work`` are k1-k4), the
+    same operations in the same order as four copies: the closed loop's code per tick outgrew the instruction
+    cache, and a quarter of the plant's machine code is that much less to fetch (and to compile).
     """
     if waves.shape[0] > 0:
         rk4_step_in_waves(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea,
                           params, work, out)
         return
-    k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
+    stage = work[8]
     scratch = work[0:4]
-    state_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, params, scratch, k1)
-    _stage(state, k1, 0.5 * h, stage)
-    state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
-                     scratch, k2)
-    _stage(state, k2, 0.5 * h, stage)
-    state_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
-                     scratch, k3)
-    _stage(state, k3, h, stage)
-    state_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, params,
-                     scratch, k4)
-    _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out)
+    for k in range(4):  # a loop, not four copies of the derivative: a quarter of the machine code to fetch
+        if k > 0:
+            _stage(state, work[3 + k], h if k == 3 else 0.5 * h, stage)
+        state_derivative(t if k == 0 else (t + h if k == 3 else t + 0.5 * h), state if k == 0 else stage,
+                         saturated_thrust, efficiency, current_times, current_velocities, params, scratch, work[4 + k])
+    _combine(state, h, work[4], work[5], work[6], work[7], saturated_thrust, params, out)
 
 
 @kernel
@@ -222,16 +220,12 @@ def rk4_step_in_waves(t, h, state, saturated_thrust, efficiency, current_times, 
     """:func:`rk4_step` in the sea of ``waves``: the sea sampled again at the step's start when old
     (maresim.model.waves.refresh_sea), each stage's derivative :func:`sea_derivative`."""
     refresh_sea(t, state[State.X], state[State.Y], state[State.Z], waves, sea)
-    k1, k2, k3, k4, stage = work[4], work[5], work[6], work[7], work[8]
+    stage = work[8]
     scratch = work[0:4]
-    sea_derivative(t, state, saturated_thrust, efficiency, current_times, current_velocities, sea, params, scratch, k1)
-    _stage(state, k1, 0.5 * h, stage)
-    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
-                   scratch, k2)
-    _stage(state, k2, 0.5 * h, stage)
-    sea_derivative(t + 0.5 * h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
-                   scratch, k3)
-    _stage(state, k3, h, stage)
-    sea_derivative(t + h, stage, saturated_thrust, efficiency, current_times, current_velocities, sea, params,
-                   scratch, k4)
-    _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out)
+    for k in range(4):  # as rk4_step's: one copy of the derivative
+        if k > 0:
+            _stage(state, work[3 + k], h if k == 3 else 0.5 * h, stage)
+        sea_derivative(t if k == 0 else (t + h if k == 3 else t + 0.5 * h), state if k == 0 else stage,
+                       saturated_thrust, efficiency, current_times, current_velocities, sea, params, scratch,
+                       work[4 + k])
+    _combine(state, h, work[4], work[5], work[6], work[7], saturated_thrust, params, out)
