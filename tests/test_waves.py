@@ -20,6 +20,7 @@ from maresim.flight.mission_run import fly
 from maresim.flight.simulation import Simulation
 from maresim.mission.loading import load_mission
 from maresim.model.packed import pack_vehicle
+from maresim.model.kinematics import ATTITUDE_MEMO_SIZE
 from maresim.model.plant import WORKSPACE_ROWS, STATE_SIZE, initial_state, rk4_step
 from maresim.model.vehicle_file import load_vehicle
 from maresim.model.waves import (
@@ -165,7 +166,7 @@ def test_held_vehicle_heave_force_is_froude_krylov_plus_added_mass():
         z = [state[2]]
         for step in range(2):
             rk4_step(t0 + step * h, h, state, np.zeros(4), np.ones(4), np.zeros(1), np.zeros((1, 3)), waves_table,
-                     sea, params, work, out)
+                     sea, params, work, out, np.full(ATTITUDE_MEMO_SIZE, np.nan))
             state = out.copy()
             z.append(state[2])
         return (z[2] - 2 * z[1] + z[0]) / h ** 2

@@ -92,3 +92,30 @@ def wrap_angle(angle: float) -> float:
     if wrapped <= 0.0:
         wrapped += 2.0 * np.pi
     return wrapped - np.pi
+
+
+#: The slots of an attitude memo (:func:`cos_sin`): the roll's, the pitch's and the yaw's angle, cosine and sine.
+ATTITUDE_MEMO_SIZE = 9
+ROLL_SLOT, PITCH_SLOT, YAW_SLOT = 0, 1, 2
+
+
+@inline_kernel
+def clear_attitude_memo(memo):
+    """A memo that knows no angle (NaN equals none)."""
+    for i in range(ATTITUDE_MEMO_SIZE):
+        memo[i] = np.nan
+
+
+@inline_kernel
+def cos_sin(memo, slot, angle):
+    """(cos, sin) of ``angle``: those the memo keeps in ``slot`` (angle, cosine, sine) when it was that angle, bit
+    for bit (-0.0 is not 0.0: their sines differ), else computed and kept. The same function of the same
+    argument: what the loop's blocks read of one attitude within a tick (the estimate, the controllers and the
+    plant's first stage read the same angles when the instruments are exact) is computed once."""
+    at = 3 * slot
+    kept = memo[at]
+    if angle == kept and (angle != 0.0 or np.copysign(1.0, angle) == np.copysign(1.0, kept)):
+        return memo[at + 1], memo[at + 2]
+    c, s = np.cos(angle), np.sin(angle)
+    memo[at], memo[at + 1], memo[at + 2] = angle, c, s
+    return c, s

@@ -17,7 +17,7 @@ from ..compiled import inline_kernel, kernel
 
 from .current import current_at
 from .dynamics import coriolis_vector, damping_vector, restoring_vector, submerged_fraction
-from .kinematics import earth_to_body, pose_rate
+from .kinematics import PITCH_SLOT, ROLL_SLOT, YAW_SLOT, cos_sin, earth_to_body, pose_rate
 from .packed import VehicleParams
 from .state import STATE_NAMES, State  # noqa: F401  (STATE_NAMES re-exported)
 from .thrusters import thrust_response
@@ -188,11 +188,12 @@ def _combine(state, h, k1, k2, k3, k4, saturated_thrust, params, out):
 
 @inline_kernel
 def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_velocities, waves, sea, params, work,
-             out):
+             out, memo):
     """Classical fourth-order Runge-Kutta step of length h from (t, state) into ``out``.
 
     ``work`` is a (WORKSPACE_ROWS, 16) scratch array; ``waves`` the wave table (none: calm water) and ``sea`` its
-    sample (maresim.model.waves.SEA_SIZE). Thrusters without lag are set to their saturated command at the end of
+    sample (maresim.model.waves.SEA_SIZE); ``memo`` an attitude memo (maresim.model.kinematics.cos_sin; the calm
+    step's first stage reads its angles through it). Thrusters without lag are set to their saturated command at the end of
     the step, so the state always holds the thrust in effect. In waves the step is :func:`rk4_step_in_waves`'s
     (a call: the calm step's code is what it was, operation for operation). Inlined into its callers: a call
     would take a reference count on each of its arrays every step, two more with the waves' (8 % of a calm step).
@@ -207,10 +208,19 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
     stage = work[8]
     scratch = work[0:4]
     for k in range(4):  # a loop, not four copies of the derivative: a quarter of the machine code to fetch
-        if k > 0:
+        if k == 0:  # the attitude at the step's start: the memo's when the tick's blocks read the same angles
+            at, stage_t = state, t
+            cphi, sphi = cos_sin(memo, ROLL_SLOT, state[State.PHI])
+            cth, sth = cos_sin(memo, PITCH_SLOT, state[State.THETA])
+            cpsi, spsi = cos_sin(memo, YAW_SLOT, state[State.PSI])
+        else:
             _stage(state, work[3 + k], h if k == 3 else 0.5 * h, stage)
-        state_derivative(t if k == 0 else (t + h if k == 3 else t + 0.5 * h), state if k == 0 else stage,
-                         saturated_thrust, efficiency, current_times, current_velocities, params, scratch, work[4 + k])
+            at, stage_t = stage, t + h if k == 3 else t + 0.5 * h
+            cphi, sphi = np.cos(stage[State.PHI]), np.sin(stage[State.PHI])
+            cth, sth = np.cos(stage[State.THETA]), np.sin(stage[State.THETA])
+            cpsi, spsi = np.cos(stage[State.PSI]), np.sin(stage[State.PSI])
+        _derivative_at(stage_t, at, saturated_thrust, efficiency, current_times, current_velocities, params, cphi, sphi,
+                       cth, sth, cpsi, spsi, scratch, work[4 + k])
     _combine(state, h, work[4], work[5], work[6], work[7], saturated_thrust, params, out)
 
 

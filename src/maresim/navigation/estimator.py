@@ -15,7 +15,7 @@ import numpy as np
 
 from ..compiled import inline_kernel, kernel
 from ..layout import Fields, Layout
-from ..model.kinematics import body_to_earth
+from ..model.kinematics import PITCH_SLOT, ROLL_SLOT, YAW_SLOT, body_to_earth, cos_sin
 from ..model.plant import velocity_rate
 from ..sensing.draws import FIX_LOST, FIX_REJECTED, FIX_RESET
 from ..sensing.registry import FIX_SENSOR, VELOCITY_SENSOR
@@ -58,20 +58,25 @@ FIX_LOG_SIZE, ESTIMATE_LOG_SIZE = FIX_LOG.size, ESTIMATE_LOG.size  # as constant
 
 
 @inline_kernel
-def water_velocity_and_attitude(attitude_and_velocity):
+def water_velocity_and_attitude(attitude_and_velocity, memo):
     """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]; and
     the cosines and sines of roll and pitch it was turned with, (cphi, sphi, ctheta, stheta) (the process
-    model's: :func:`predict`)."""
+    model's: :func:`predict`). The cosines and sines through the attitude memo ``memo``
+    (maresim.model.kinematics.cos_sin: the controllers and the plant read them from it)."""
     a = attitude_and_velocity
-    cphi, sphi, cth, sth = np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4])
-    north, east, _ = body_to_earth(cphi, sphi, cth, sth, np.cos(a[5]), np.sin(a[5]), a[6], a[7], a[8])
+    cphi, sphi = cos_sin(memo, ROLL_SLOT, a[3])
+    cth, sth = cos_sin(memo, PITCH_SLOT, a[4])
+    cpsi, spsi = cos_sin(memo, YAW_SLOT, a[5])
+    north, east, _ = body_to_earth(cphi, sphi, cth, sth, cpsi, spsi, a[6], a[7], a[8])
     return north, east, (cphi, sphi, cth, sth)
 
 
 @inline_kernel
 def water_velocity_earth(attitude_and_velocity):
     """(north, east) of the velocity through the water: body velocity [6:9] turned by the attitude [3:6]."""
-    north, east, _ = water_velocity_and_attitude(attitude_and_velocity)
+    a = attitude_and_velocity
+    cphi, sphi, cth, sth = np.cos(a[3]), np.sin(a[3]), np.cos(a[4]), np.sin(a[4])
+    north, east, _ = body_to_earth(cphi, sphi, cth, sth, np.cos(a[5]), np.sin(a[5]), a[6], a[7], a[8])
     return north, east
 
 

@@ -4,13 +4,13 @@ none when exact)."""
 
 from __future__ import annotations
 
-from ..compiled import inline_kernel, kernel
+from ..compiled import inline_kernel
 from ..model.state import State
 from .registry import READINGS, SENSOR_CODES
 from .table import Sample, SensorRow
 
 
-@kernel
+@inline_kernel
 def measure(state, tick, sensors, samples, nav):
     """nav's slots of each reading sensor (MEASURES, DIMENSION of them: depth, attitude and rates) as it reads
     them at ``tick``: the true state, plus the sample's error; a lost sample leaves the last reading."""

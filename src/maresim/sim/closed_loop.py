@@ -25,6 +25,7 @@ from ..guidance.registry import HORIZONTAL_MODES
 from ..control.vertical_modes import VERTICAL_MODES
 from ..model.packed import VEHICLE
 from ..model.plant import STATE_SIZE, WORKSPACE_ROWS
+from ..model.kinematics import ATTITUDE_MEMO_SIZE
 from ..model.state import State
 from ..navigation.contract import TUNING_SIZE
 from ..navigation.registry import (
@@ -81,6 +82,7 @@ class Shared(Fields):
     COVARIANCE = COVARIANCE_CAPACITY
     WORK = WORKSPACE_ROWS * STATE_SIZE
     CONTROL_WORK = 8 * 6
+    ATTITUDE_MEMO = ATTITUDE_MEMO_SIZE  # the tick's attitude cosines and sines (maresim.model.kinematics.cos_sin)
     # after each call: the next tick's time, the true state, the estimate (x, y, current x, current y), its
     # variance (x, y), what the controllers read at that tick
     SNAPSHOT = 1 + 12 + 4 + 2 + 12

@@ -14,6 +14,7 @@ from ..control.vertical_modes import THRUST_SET, TRACK_HEAVE_AND_PITCH, vertical
 from ..control.vertical_position import pitch_reference
 from ..guidance import NO_PHASE
 from ..guidance.registry import horizontal_references
+from ..model.kinematics import PITCH_SLOT, ROLL_SLOT, cos_sin
 from ..model.state import State
 from .block import Block
 from .leg_sequence import LegSequenceState
@@ -22,15 +23,16 @@ from .supervisor import SAFE, SupervisorState
 from .tables import Column
 
 
-@kernel
-def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, work, row, commands, external):
+@inline_kernel
+def control_tick(t, state, leg, leg_data, memory, current, dt, vehicle, ctrl, work, row, commands, external, memo):
     """Thrust commands (4, before allocation) for one tick from the leg's vertical and horizontal modes
     (or the caller's thrusts for an external part with ``control = "thrust"``); fills the references of
-    ``row``. ``leg_data`` is the mission's leg data table (the legs' variable parts)."""
+    ``row``. ``leg_data`` is the mission's leg data table (the legs' variable parts); ``memo`` the attitude memo
+    (maresim.model.kinematics.cos_sin)."""
     for i in range(Column.U_REF, Column.GUIDANCE_PHASE + 1):
         row[i] = np.nan
-    cphi, sphi = np.cos(state[State.PHI]), np.sin(state[State.PHI])
-    cth, sth = np.cos(state[State.THETA]), np.sin(state[State.THETA])
+    cphi, sphi = cos_sin(memo, ROLL_SLOT, state[State.PHI])
+    cth, sth = cos_sin(memo, PITCH_SLOT, state[State.THETA])
     pair = work[6]
     if leg[LegRow.VERTICAL_THRUST] == 1.0:
         commands[2], commands[3] = external[External.THRUST + 2], external[External.THRUST + 3]
@@ -81,10 +83,10 @@ def safe_commands(nav, settings, memory, period, vehicle, ctrl, work, commands):
 
 @inline_kernel
 def tick(t, row, nav, legs, leg_data, memory, nav_current, period, vehicle, ctrl, settings, control_work, commands,
-         external, supervisor, leg_sequence):
+         external, attitude_memo, supervisor, leg_sequence):
     if supervisor[SupervisorState.VERDICT] == SAFE:
         control_tick(t, nav, legs[int(leg_sequence[LegSequenceState.LEG])], leg_data, memory, nav_current, period,
-                     vehicle, ctrl, control_work, row, commands, external)
+                     vehicle, ctrl, control_work, row, commands, external, attitude_memo)
     else:
         for i in range(Column.U_REF, Column.V_HORIZONTAL + 1):
             row[i] = np.nan

@@ -47,7 +47,7 @@ def start(state, settings, estimator, tuning, filter_state, covariance, model_st
 @inline_kernel
 def tick(tick, row, state, settings, positioning, estimator, tuning, period, sensors, samples, usbl_pings,
          truth_history, history_state, history_cov, history_input, filter_state, covariance, nav, nav_current,
-         current, model_state, estimation):
+         current, model_state, attitude_memo, estimation):
     """Fixes (of the position-fix sensor, or USBL's: a mission has one or the other, and their cursor is NEXT_FIX)
     and velocity samples due at ``tick`` into the estimate; x, y, u, v, w and the current the
     controllers read into ``nav`` and ``nav_current``; the estimate and the tick's fix logged."""
@@ -81,7 +81,7 @@ def tick(tick, row, state, settings, positioning, estimator, tuning, period, sen
         model_state, filter_state, covariance, settings[Settings.VELOCITY_GROUND] == 1.0, tuning)
     nav[State.X], nav[State.Y] = estimator_position(estimator, filter_state)
     nav_current[0], nav_current[1] = estimator_current(estimator, filter_state)
-    water_north, water_east, attitude = water_velocity_and_attitude(nav)
+    water_north, water_east, attitude = water_velocity_and_attitude(nav, attitude_memo)
     estimation[EstimationState.WATER_NORTH], estimation[EstimationState.WATER_EAST] = water_north, water_east
     for i in range(4):
         estimation[EstimationState.ATTITUDE + i] = attitude[i]

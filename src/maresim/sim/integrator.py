@@ -31,9 +31,10 @@ CAUSAL_ORDER = np.r_[12:STATE_SIZE, 6:12, 0:6]
 
 @inline_kernel
 def advance_control_period(t, state, commands, efficiency, step, steps, current_times, current_velocities, waves,
-                           sea, params, pitch_limit, saturated, work, next_state):
+                           sea, params, pitch_limit, saturated, work, next_state, memo):
     """Advance ``state`` in place by ``steps`` RK4 steps with the command held, in the sea of ``waves`` (the wave
-    table, maresim.model.waves; NO_WAVES for calm water) sampled in ``sea``.
+    table, maresim.model.waves; NO_WAVES for calm water) sampled in ``sea``; ``memo`` the attitude memo of
+    rk4_step.
 
     Returns (status, index, k): (RUNNING, -1, steps) on success; otherwise, with the number k of the
     failed step, NON_FINITE with the first non-finite state index in CAUSAL_ORDER; DIVERGED with the
@@ -48,7 +49,7 @@ def advance_control_period(t, state, commands, efficiency, step, steps, current_
     margin = 0.5 * np.pi - pitch_limit
     for k in range(steps):
         rk4_step(t + k * step, step, state, saturated, efficiency, current_times, current_velocities, waves, sea,
-                 params, work, next_state)
+                 params, work, next_state, memo)
         for i in CAUSAL_ORDER:
             if not np.isfinite(next_state[i]):
                 return NON_FINITE, i, k

@@ -31,7 +31,7 @@ def start_leg(t, state, memory):
     memory[Memory.START_DEPTH] = state[State.Z]
 
 
-@kernel
+@inline_kernel
 def leg_is_over(t, state, leg, memory):
     """Whether any of the leg's end conditions holds (the first met ends the leg)."""
     limit = leg[LegRow.UNTIL_TIME]

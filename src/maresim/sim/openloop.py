@@ -16,6 +16,7 @@ from ..compiled import kernel
 from ..control.allocation import allocate_pair
 from ..errors import InputError
 from ..model.current import CurrentProfile
+from ..model.kinematics import ATTITUDE_MEMO_SIZE
 from ..model.packed import VehicleParams, pack_vehicle
 from ..model.waves import COMPONENT_WIDTH, SEA_SIZE
 from ..model.plant import STATE_NAMES, STATE_SIZE, WORKSPACE_ROWS, initial_state, rk4_step
@@ -86,13 +87,14 @@ def _fly_schedule(state, commands, efficiency, step, steps, current_times, curre
     saturated = np.zeros(4)
     next_state = np.empty(STATE_SIZE)
     waves, sea = np.zeros((0, COMPONENT_WIDTH)), np.zeros(SEA_SIZE)  # calm water
+    memo = np.full(ATTITUDE_MEMO_SIZE, np.nan)  # the attitude memo of rk4_step
     period = step * steps
     for tick in range(ticks):
         t = tick * period
         _write_row(log, tick, t, state, commands[tick], efficiency[tick], params)
         status, index, k = advance_control_period(t, state, commands[tick], efficiency[tick], step, steps,
                                                   current_times, current_velocities, waves, sea, params,
-                                                  pitch_limit, saturated, work, next_state)
+                                                  pitch_limit, saturated, work, next_state, memo)
         if status != RUNNING:
             stop_time = t + k * step
             _write_row(log, tick + 1, stop_time, state, commands[tick], efficiency[tick], params)
@@ -124,6 +126,7 @@ def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_t
     next_state = np.empty(STATE_SIZE)
     state = np.empty(STATE_SIZE)
     waves, sea = np.zeros((0, COMPONENT_WIDTH)), np.zeros(SEA_SIZE)  # calm water
+    memo = np.full(ATTITUDE_MEMO_SIZE, np.nan)  # the attitude memo of rk4_step
     for w in range(starts.shape[0]):
         params = vehicles[vehicle_of[w]]
         step, steps = step_of[w], steps_of[w]
@@ -145,7 +148,7 @@ def fly_windows(starts, carry_thrust, first_tick, tick_count, first_row, start_t
                 applied[2], applied[3] = allocate_pair(command[2], command[3], params[VehicleParams.MAX_FORCE + 2])
                 status, index, j = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
                                                           current_velocities, waves, sea, params, pitch_limit,
-                                                          saturated, work, next_state)
+                                                          saturated, work, next_state, memo)
                 if status != RUNNING:
                     stops[w, 0], stops[w, 1], stops[w, 2] = status, index, t + j * step
             states[row + k + 1, :] = state
@@ -194,8 +197,9 @@ def bare_plant_steps(steps, h, state, thrust, params, current_times, current_vel
     efficiency = np.ones(4)
     next_state = np.empty(STATE_SIZE)
     waves, sea = np.zeros((0, COMPONENT_WIDTH)), np.zeros(SEA_SIZE)  # calm water
+    memo = np.full(ATTITUDE_MEMO_SIZE, np.nan)  # the attitude memo of rk4_step
     for k in range(steps):
         rk4_step(k * h, h, state, thrust, efficiency, current_times, current_velocities, waves, sea, params, work,
-                 next_state)
+                 next_state, memo)
         state[:] = next_state
     return state

@@ -4,6 +4,7 @@ control period with the thrust held (maresim.sim.integrator: RK4 steps of the mo
 from __future__ import annotations
 
 from ..compiled import inline_kernel
+from ..model.kinematics import clear_attitude_memo
 from .block import Block, Loop
 from .integrator import RUNNING, advance_control_period
 from .leg_sequence import LegSequenceState
@@ -15,8 +16,8 @@ from .tables import Column
 
 @inline_kernel
 def tick(t, tick, ticks, row, state, current, applied, efficiency, step, steps, period, current_times,
-         current_velocities, waves, sea, plant, settings, saturated, work, next_state, run, leg_times_at, supervisor,
-         leg_sequence, loop):
+         current_velocities, waves, sea, plant, settings, saturated, work, next_state, attitude_memo, run, leg_times_at,
+         supervisor, leg_sequence, loop):
     """TIME_LIMIT (or ABORTED, during the safe action) at the last tick; an integrator code if the plant fails;
     else RUN_GOING, with the state advanced to the next tick."""
     for i in range(12):
@@ -31,12 +32,20 @@ def tick(t, tick, ticks, row, state, current, applied, efficiency, step, steps, 
         return TIME_LIMIT
     integrator, index, k = advance_control_period(t, state, applied, efficiency, step, steps, current_times,
                                                   current_velocities, waves, sea, plant,
-                                                  settings[Settings.PITCH_LIMIT], saturated, work, next_state)
+                                                  settings[Settings.PITCH_LIMIT], saturated, work, next_state,
+                                                  attitude_memo)
     if integrator != RUNNING:
         loop[Loop.BAD_INDEX], loop[Loop.STOP_TIME] = index, t + k * step
         return integrator
     return RUN_GOING
 
 
+@inline_kernel
+def start(attitude_memo):
+    """The attitude memo the estimate, the controllers and the plant share (maresim.model.kinematics.cos_sin),
+    knowing no angle yet."""
+    clear_attitude_memo(attitude_memo)
+
+
 BLOCK = Block(name="plant", description="the true state logged; the time limit; the plant one control period on",
-              tick=tick, columns=(Column.STATE, Column.CURRENT_X, Column.CURRENT_Y), ends_run=True)
+              tick=tick, start=start, columns=(Column.STATE, Column.CURRENT_X, Column.CURRENT_Y), ends_run=True)
