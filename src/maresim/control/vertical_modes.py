@@ -179,7 +179,10 @@ BY_NAME = {mode.name: mode for mode in VERTICAL}
 #: What a leg without a vertical part flies: hold the depth it starts at, level, with the PI controller.
 DEFAULT_VERTICAL = ("depth", {"DEPTH": math.nan, "PITCH": 0.0, "CONTROLLER": float(DEPTH_CONTROLLERS.index("pi"))})
 
-#: ``vertical_thrust(code, nav, leg, memory, ...)``: the kernel of vertical mode ``code``.
+#: ``vertical_thrust(code, nav, leg, memory, ...)``: the kernel of vertical mode ``code``. Inlined into the controllers'
+#: tick (only the active mode's code runs): as a call it took and dropped a reference on each of its eight arrays
+#: every tick, and the loop's tick ran 18 % slower (the endurance mission on fixes, 0.85 against 1.04 us).
 vertical_thrust = generated_switch(
     "vertical_thrust", tuple(mode.kernel for mode in VERTICAL),
-    ("nav", "leg", "memory", "dt", "vehicle", "ctrl", "cphi", "sphi", "cth", "sth", "work", "out", "external"))
+    ("nav", "leg", "memory", "dt", "vehicle", "ctrl", "cphi", "sphi", "cth", "sth", "work", "out", "external"),
+    inline=True)

@@ -49,7 +49,7 @@ def leg_plan(horizontal_mode: str, geometry) -> PlanGeometry | None:
 DEFAULT_HORIZONTAL = "velocity"
 
 #: ``horizontal_references(code, nav, leg, leg_data, memory, current, dt, ctrl, external)``: the kernel of mode
-#: ``code``.
+#: ``code``; inlined into the controllers' tick, as vertical_thrust is (maresim.control.vertical_modes).
 horizontal_references = generated_switch(
     "horizontal_references", tuple(mode.kernel for mode in HORIZONTAL),
-    ("nav", "leg", "leg_data", "memory", "current", "dt", "ctrl", "external"))
+    ("nav", "leg", "leg_data", "memory", "current", "dt", "ctrl", "external"), inline=True)
