@@ -193,8 +193,8 @@ def rk4_step(t, h, state, saturated_thrust, efficiency, current_times, current_v
 
     ``work`` is a (WORKSPACE_ROWS, 16) scratch array; ``waves`` the wave table (none: calm water) and ``sea`` its
     sample (maresim.model.waves.SEA_SIZE); ``memo`` an attitude memo (maresim.model.kinematics.cos_sin; the calm
-    step's first stage reads its angles through it). Thrusters without lag are set to their saturated command at the end of
-    the step, so the state always holds the thrust in effect. In waves the step is :func:`rk4_step_in_waves`'s
+    step's first stage reads its angles through it). Thrusters without lag are set to their saturated command at
+    the end of the step, so the state always holds the thrust in effect. In waves the step is :func:`rk4_step_in_waves`'s
     (a call: the calm step's code is what it was, operation for operation). Inlined into its callers: a call
     would take a reference count on each of its arrays every step, two more with the waves' (8 % of a calm step).
     The four stages are one loop over one inlined copy of the derivative (rows 4-7 of ``work`` are k1-k4), the
