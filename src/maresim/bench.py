@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -305,17 +306,25 @@ def endurance_mission(folder: Path, max_time: float, positioning: bool = False) 
     return path
 
 
-def marginal_positioning_speed(folder: Path, repeats: int = 2) -> float:
-    """The marginal end-to-end speed with acoustic positioning: (6,000 - 600) / (wall of `maresim run` of the
-    endurance mission of 6,000 s on fixes - that of 600 s), each the best of ``repeats``, the two lengths
-    alternating so that both see the same load."""
-    best = {600.0: float("inf"), 6000.0: float("inf")}
-    for _ in range(repeats):
-        for seconds in best:
-            mission = endurance_mission(folder, seconds, positioning=True)
-            wall, _ = _timed_command(["run", str(mission), "--out", str(Path(folder) / "run-positioning")])
-            best[seconds] = min(best[seconds], wall)
-    return (6000.0 - 600.0) / (best[6000.0] - best[600.0])
+#: How many pairs of runs (600 s then 6,000 s, one after the other) the marginal speed is taken over. The figure
+#: is the difference of two walls of about 3.5 and 4.5 s that each vary by a second from run to run on a quiet
+#: 2-core machine (the figure worker's start, the host): the difference of the best of each length read 3,366 to
+#: 47,682 x over four sets of 6 pairs of one code, the median of the pairs' differences 5,668 to 8,457 x.
+MARGINAL_PAIRS = 6
+
+
+def marginal_speed(folder: Path, positioning: bool, pairs: int = MARGINAL_PAIRS) -> float:
+    """The marginal end-to-end speed of `maresim run` (on the true state, or on the paper's acoustic fixes with
+    ``positioning``): (6,000 - 600) / the median over ``pairs`` pairs of (the wall of the endurance mission of
+    6,000 s - that of 600 s run just before it), so that the two runs of a pair see the same load; NaN when that
+    median is not positive (the noise larger than the flight: not measured)."""
+    differences = []
+    for _ in range(pairs):
+        short, long = (_timed_command(["run", str(endurance_mission(folder, seconds, positioning=positioning)),
+                                       "--out", str(Path(folder) / "run-marginal")])[0] for seconds in (600.0, 6000.0))
+        differences.append(long - short)
+    median = statistics.median(differences)
+    return (6000.0 - 600.0) / median if median > 0.0 else float("nan")
 
 
 def _timed_command(arguments: list[str]) -> tuple[float, float]:
@@ -336,7 +345,7 @@ def _timed_command(arguments: list[str]) -> tuple[float, float]:
 def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str, float]:
     """``maresim run`` of the endurance mission at each of ENDURANCE_SECONDS (best wall of ``repeats``, its
     peak RSS), the marginal end-to-end speed between 600 s and 6,000 s (on the true state, and on acoustic
-    fixes: :func:`marginal_positioning_speed`), and a sweep of ``sweep_runs`` runs of
+    fixes: :func:`marginal_speed`), and a sweep of ``sweep_runs`` runs of
     the 36,000 s mission on every core (wall, peak RSS of the largest worker; 0 runs: none)."""
     figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as folder:
@@ -347,9 +356,8 @@ def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str
             figures[f"endurance_{seconds:.0f}_peak_mib"] = max(peak for _, peak in runs)
             size = sum(part.stat().st_size for part in (Path(folder) / "run" / "log.parquet").iterdir())
             figures[f"endurance_{seconds:.0f}_log_mb"] = size / 1e6
-        figures["endurance_marginal_real_time_factor"] = (6000.0 - 600.0) / (
-            figures["endurance_6000_seconds"] - figures["endurance_600_seconds"])
-        figures["endurance_positioning_marginal_real_time_factor"] = marginal_positioning_speed(Path(folder), repeats)
+        figures["endurance_marginal_real_time_factor"] = marginal_speed(Path(folder), positioning=False)
+        figures["endurance_positioning_marginal_real_time_factor"] = marginal_speed(Path(folder), positioning=True)
         if sweep_runs:
             figures.update(_endurance_sweep(endurance_mission(Path(folder), 36000.0), Path(folder) / "sweep",
                                             sweep_runs))
