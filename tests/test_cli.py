@@ -177,7 +177,7 @@ def test_bench_measures_the_cold_compile_with_cold_or_readme(monkeypatch, tmp_pa
     assert "`maresim bench --repeats 1 --cold --endurance`" in text
     assert "| cold compile (first run, empty cache) | 47.0 s |" in text
     assert "| `maresim run` of a 36,000 s (10 h) mission, true state, plots included | 7.2 s, peak RSS 300 MiB |" in text
-    assert "| marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s) | 5,400 x real time |" in text
+    assert "| marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s, median of 6 pairs) | 5,400 x real time |" in text
 
 
 # --- the output folder, the terminal and the pipe -------------------------------------------------------

@@ -414,7 +414,7 @@ def markdown_table(figures: dict, sweep: dict | None, command: str, date: str) -
              "<= 12 s, <= 400 MB"),
             ("peak RSS of that run minus that of the same mission of 3,600 s",
              f"{figures['endurance_36000_peak_mib'] - figures['endurance_3600_peak_mib']:+.0f} MiB", "<= 100 MB"),
-            ("marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s)",
+            (f"marginal end-to-end speed (`maresim run` of 6,000 s minus 600 s, median of {MARGINAL_PAIRS} pairs)",
              f"{figures['endurance_marginal_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
             ("the same on acoustic positioning (the paper's 0.5 Hz, 1.5 m fixes)",
              f"{figures['endurance_positioning_marginal_real_time_factor']:,.0f} x real time", ">= 5,000 x"),
