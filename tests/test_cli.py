@@ -519,3 +519,28 @@ def test_the_figure_worker_is_no_fork_of_a_process_that_has_drawn():
     fresh = subprocess.run([sys.executable, "-c", "from maresim import cli; print(cli._figure_worker_start_method(1))"],
                            capture_output=True, text=True, check=True)
     assert fresh.stdout.strip() == ("fork" if sys.platform == "linux" else cli._figure_worker_start_method(1))
+
+
+def test_the_marginal_speed_is_the_median_of_each_pairs_difference(monkeypatch, tmp_path):
+    """bench.marginal_speed on walls given in place of runs: the pairs (600 s, 6,000 s) of 3.0/4.0, 5.0/5.5 and
+    3.2/4.1 s differ by 1.0, 0.5 and 0.9 s, so 5,400 / 0.9 = 6,000 x; each pair flies the 600 s mission first, on
+    fixes only when asked; a median that is not positive is NaN, not a speed. Planted bugs it catches, each seen to
+    fail: the mean of the differences (6,750 x); the pair flown the other way round (a negative median, NaN); the
+    positioning flag not passed on (fixes flown for the true state). The statistic before it, the best wall of
+    each length, reads 5,400 / 1.0 = 5,400 x here."""
+    import math
+
+    from maresim import bench
+
+    walls = iter([3.0, 4.0, 5.0, 5.5, 3.2, 4.1, 4.0, 3.0])
+    flown = []
+
+    def timed(arguments):
+        flown.append(Path(arguments[1]).name)
+        return next(walls), 0.0
+
+    monkeypatch.setattr(bench, "_timed_command", timed)
+    assert bench.marginal_speed(tmp_path, positioning=True, pairs=3) == pytest.approx(6000.0, rel=1e-12)
+    assert flown == ["endurance-600-positioning.toml", "endurance-6000-positioning.toml"] * 3
+    assert math.isnan(bench.marginal_speed(tmp_path, positioning=False, pairs=1))
+    assert flown[-2:] == ["endurance-600.toml", "endurance-6000.toml"]
