@@ -112,3 +112,49 @@ def test_the_generated_loop_views_each_block_state_where_the_run_layout_puts_it(
         if block.state is not None:
             members = list(block.state)
             assert views[block.name] == (C.Run[members[0].name], sum(member.width for member in members))
+
+
+#: The optional blocks each [positioning] kind of a mission file needs (no kind: fixes of the position, or none).
+_BLOCKS_OF_KIND = {None: (), "lbl": ("ranging",), "usbl": ("usbl", "usbl_fixes")}
+
+
+@pytest.mark.parametrize("name", ["default", "survey_lbl", "survey_usbl"])
+def test_a_run_flies_the_loop_compiled_for_the_acoustic_positioning_its_mission_file_has(monkeypatch, name):
+    """The loop a Simulation asks for (run_ticks_of), and what the CLI compiles before it (loop_blocks_of), hold
+    the optional blocks the mission file's [positioning] kind needs, read from the file: none for the tour, the
+    LBL ranging for survey_lbl, USBL and its fixes for survey_usbl. Planted bugs it catches: needed_blocks keeping
+    every optional block (the tour's first run would compile LBL's and USBL's kernels again: the figure of the
+    cold compile), or reading the count of the wrong sensor row (the LBL survey without its ranges; its golden
+    log fails too); the Simulation flying run_ticks whatever its sensors."""
+    import tomllib
+
+    from maresim.flight.loop_inputs import loop_blocks_of
+    from maresim.flight.simulation import Simulation
+    from maresim.mission.loading import load_mission
+    from maresim.missions import FOLDER
+
+    path = FOLDER / f"{name}.toml"
+    expected = _BLOCKS_OF_KIND[tomllib.loads(path.read_text()).get("positioning", {}).get("kind")]
+    asked, compiled = [], C.run_ticks_of
+    monkeypatch.setattr(C, "run_ticks_of", lambda optional=(): asked.append(tuple(optional)) or compiled(optional))
+    loaded = load_mission(path)
+    Simulation(loaded)
+    assert asked == [expected]
+    assert loop_blocks_of(loaded) == expected
+
+
+def test_each_loop_calls_the_ticks_of_its_blocks_and_no_other():
+    """The loop of a set of optional blocks calls every block without a sensor and the ones named, in the order
+    of BLOCKS; the tour's (run_ticks) calls none of the optional blocks' ticks; a name that is not an optional
+    block is refused, naming the optional blocks. Planted bugs it catches: loop_blocks keeping every block (the
+    tour's loop with LBL's kernels in it); the names' order followed instead of BLOCKS's (two compiled loops, and
+    two cache entries, for one set of blocks)."""
+    everyone = [block.name for block in BLOCKS]
+    for optional in ((), ("ranging",), ("usbl_fixes", "usbl"), C.OPTIONAL_BLOCKS):
+        called = [name[:-len("_tick")] for name in _calls_in_loop(C.loop_source(optional)) if name.endswith("_tick")]
+        kept = [name for name in everyone if name not in C.OPTIONAL_BLOCKS or name in optional]
+        assert called == kept, optional
+    assert set(C.OPTIONAL_BLOCKS) == {"ranging", "usbl", "usbl_fixes"}
+    assert C.run_ticks_of(("usbl_fixes", "usbl")) is C.run_ticks_of(("usbl", "usbl_fixes"))
+    with pytest.raises(ValueError, match=r"\['lbl'\] are not optional blocks of the loop \(ranging, usbl, usbl_fixes\)"):
+        C.run_ticks_of(("lbl",))

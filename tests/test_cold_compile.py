@@ -72,9 +72,11 @@ class _Compiles:
         monkeypatch.setattr(P, "can_cache", lambda kernel: True)
         monkeypatch.setattr(P, "_cores", lambda: 2)
         monkeypatch.setattr(P, "compile_blocks", own or (lambda names, snapshot=False: self.calls.append(names)))
-        for name in ("start_run", "run_ticks"):
-            monkeypatch.setattr(C, name, type("Kernel", (), {"compile": lambda _, types, name=name:
-                                                              self.calls.append(name)})())
+        kernels = {name: type("Kernel", (), {"compile": lambda _, types, name=name: self.calls.append(name)})()
+                   for name in ("start_run", "run_ticks")}
+        monkeypatch.setattr(C, "start_run", kernels["start_run"])
+        monkeypatch.setattr(C, "run_ticks_of", lambda optional=(): self.loops.append(optional) or kernels["run_ticks"])
+        self.loops = []
 
 
 def _helper(monkeypatch, code: str) -> None:
@@ -90,9 +92,24 @@ def test_a_failing_helper_leaves_its_part_to_run_ticks_and_says_why(monkeypatch,
     _helper(monkeypatch, "import sys; print('numba could not write', file=sys.stderr); sys.exit(3)")
     with caplog.at_level(logging.WARNING, logger=P.__name__):
         assert P.compile_closed_loop(processes=2) is False
-    own = tuple(block.name for block in C.BLOCKS if block.name not in P.HELPER_BLOCKS)
+    own = tuple(block.name for block in C.loop_blocks(()) if block.name not in P.HELPER_BLOCKS)
     assert compiles.calls == [own, "start_run", "run_ticks"]
     assert "exit status 3" in caplog.text and "numba could not write" in caplog.text
+
+
+def test_the_loop_compiled_is_the_one_of_the_optional_blocks_asked(monkeypatch):
+    """compile_closed_loop(optional=("ranging",)) types the ranging block in this process's part, next to the
+    blocks of every loop (and no other optional block), and compiles the loop of run_ticks_of(("ranging",)): what
+    an LBL mission's first run flies. Planted bugs it catches: the optional blocks not passed on to
+    run_ticks_of (the tour's loop compiled for an LBL mission, which then compiles its own in one process);
+    this process's part taken from every block (USBL's kernels typed for an LBL mission)."""
+    compiles = _Compiles(monkeypatch)
+    _helper(monkeypatch, "")
+    P.compile_closed_loop(processes=2, optional=("ranging",))
+    assert compiles.loops == [("ranging",)]
+    own = compiles.calls[0]
+    assert "ranging" in own and not {"usbl", "usbl_fixes"} & set(own)
+    assert set(own) | set(P.HELPER_BLOCKS) == {block.name for block in C.loop_blocks(("ranging",))}
 
 
 def test_a_helper_that_cannot_start_is_left_out(monkeypatch, tmp_path):

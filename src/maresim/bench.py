@@ -33,9 +33,10 @@ from .sim.openloop import piecewise_thrust, run_thrust_schedule
 
 def cache_is_warm() -> bool:
     """Whether numba's on-disk cache already holds the benchmarked kernels (checked before the first call)."""
-    from .sim.closed_loop import run_ticks
+    from .sim.closed_loop import run_ticks, run_ticks_of
 
-    return all(is_cached(kernel) for kernel in (openloop._fly_schedule, openloop.bare_plant_steps, run_ticks))
+    return all(is_cached(kernel) for kernel in (openloop._fly_schedule, openloop.bare_plant_steps, run_ticks,
+                                                run_ticks_of(("ranging",))))
 
 
 def _best_of(repeats: int, action) -> float:

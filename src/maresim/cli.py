@@ -332,7 +332,7 @@ def run(
     except InputError as exc:
         _fail(exc, 2)
     out_dir = out or Path("runs") / loaded.mission.name
-    _say_if_compiling()
+    _say_if_compiling(loaded)
     stages = _Stages([f"flying and writing the log, then {'the plots and ' if plots else ''}the summary"])
     try:
         with OutputFolder(out_dir) as folder, _FigureWorker(wanted=plots) as worker:
@@ -419,7 +419,7 @@ def serve(
         live_port = _live_port(live, None)
         loaded = load_mission(resolve_mission(mission))
         out_dir = out or Path("runs") / loaded.mission.name
-        _say_if_compiling()
+        _say_if_compiling(loaded)
         with OutputFolder(out_dir) as folder:
             outcome = serve_imc(loaded, folder, mode=imc, on_ready=ready, plots=plots, host=host, port=port,
                                 live_port=live_port, on_live=live_ready,
@@ -596,18 +596,21 @@ def copy_missions(folder: Path = typer.Argument(..., help="Where to copy them (a
     _echo(f"copied {len(copied)} missions into {_shown(folder)}")
 
 
-def _say_if_compiling() -> None:
-    """Tell the user, before a flight, that the kernels are about to be compiled (the first run only), and compile
-    the closed loop then, in two processes where the machine has two cores (maresim.sim.parallel_compile)."""
+def _say_if_compiling(loaded) -> None:
+    """Tell the user, before the flight of ``loaded``, that the kernels are about to be compiled (the first run of
+    its kind only), and compile the closed loop it flies then, in two processes where the machine has two cores
+    (maresim.sim.parallel_compile)."""
     from .compiled import COLD_COMPILE_SECONDS, is_cached
-    from .sim.closed_loop import run_ticks
+    from .flight.loop_inputs import loop_blocks_of
+    from .sim.closed_loop import run_ticks_of
     from .sim.parallel_compile import compile_closed_loop
 
-    if not is_cached(run_ticks):
+    optional = loop_blocks_of(loaded)
+    if not is_cached(run_ticks_of(optional)):
         _echo(f"compiling maresim's kernels for this machine, once (about {COLD_COMPILE_SECONDS:.0f} s on a 2-core "
               f"machine; later runs load them in under a second) ...", err=True)
         try:
-            compile_closed_loop()
+            compile_closed_loop(optional=optional)
         except InputError as exc:  # MARESIM_COMPILE_PROCESSES is not a number of processes
             _fail(exc, 2)
 

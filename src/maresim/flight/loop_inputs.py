@@ -18,7 +18,7 @@ from ..sensing.draws import SensorDraws, sensor_streams
 from ..sensing.acoustic import AcousticPositioning
 from ..sensing.registry import RANGE_SENSOR, USBL_SENSOR
 from ..sensing.usbl import UsblPositioning, transceiver_row
-from ..sensing.table import SensorRow
+from ..sensing.table import SensorRow, sensor_table
 from ..sim import closed_loop as C
 from ..sim import leg_table as L
 from ..sim.plant_settings import PlantSettings
@@ -32,6 +32,14 @@ def leg_tables(legs: list[Leg]) -> tuple[np.ndarray, np.ndarray]:
     """The legs as the leg table (a row per leg, NaN where the leg sets nothing) and the leg data (the legs'
     variable parts, e.g. a path's points, where each row's DATA_ADDRESS and DATA_SIZE point)."""
     return L.leg_tables([(leg.vertical, leg.horizontal, leg.until) for leg in legs])
+
+
+def loop_blocks_of(loaded: LoadedMission) -> tuple[str, ...]:
+    """The optional blocks of the closed loop that ``loaded`` flies with the default plant settings
+    (closed_loop.needed_blocks of its sensor table, as its Simulation finds them): what to compile for it."""
+    mission = loaded.mission
+    period = PlantSettings.for_control_period(loaded.gains.loop.control_period).control_period
+    return C.needed_blocks(sensor_table(mission, mission.max_time, period)[0])
 
 
 def loop_settings(loaded: LoadedMission, settings: PlantSettings, draws: SensorDraws) -> np.ndarray:

@@ -247,7 +247,8 @@ class Simulation:
         self._snapshot = functools.partial(struct.Struct(shown).unpack_from, self._words.cast("B"),
                                            C.Run.SNAPSHOT * self._run.itemsize)
         self.ticks = ticks
-        self._run_ticks = _compiled_entry(C.run_ticks, self._args)
+        # the loop compiled for what this run uses (an LBL or USBL block only when it has one)
+        self._run_ticks = _compiled_entry(C.run_ticks_of(C.needed_blocks(draws.sensors)), self._args)
         # a token taken without waiting by every call that runs the compiled loop or reads its log: a second
         # thread finds none and is refused (SimulationInUseError), never interleaved. list.pop and list.append
         # are atomic (one C call each, under the GIL or the list's own lock) and cost less than a

@@ -41,7 +41,10 @@ class Block:
     """One block of the control tick: its name (also its state view's, in its kernels' parameters), a line
     for the docs, its ``tick`` kernel (called once a tick, in the loop's order), an optional ``start`` kernel
     (called by start_run, in the same order), its ``state`` (None: it keeps nothing between ticks), the log
-    columns it writes (maresim.sim.tables.Column members), and whether its tick can end the run."""
+    columns it writes (maresim.sim.tables.Column members), whether its tick can end the run, and the ``sensor``
+    (its row of the sensor table, maresim.sensing.registry) whose samples it works on, if any: its tick does
+    nothing in a run whose table holds none of them, and the loop compiled for such a run leaves it out (None: a
+    block of every run's loop)."""
 
     name: str
     description: str
@@ -50,6 +53,7 @@ class Block:
     state: type[Fields] | None = None
     columns: tuple = ()
     ends_run: bool = False
+    sensor: int | None = None
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier() or self.name != self.name.lower():

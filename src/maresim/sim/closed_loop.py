@@ -12,6 +12,7 @@ list; run_ticks and start_run are generated from it (RUN_TICKS_SOURCE is what co
 from __future__ import annotations
 
 import ast
+import functools
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from ..navigation.registry import (
 )
 from ..sensing.instruments import read_instruments
 from ..sensing.draws import FIX_STATUS_NAMES
-from ..sensing.table import SAMPLE_WIDTH, SENSOR_WIDTH
+from ..sensing.table import SAMPLE_WIDTH, SENSOR_WIDTH, SensorRow
 from ..layout import Fields, Layout
 from .block import Loop, block_views, check_blocks, start_lines, state_offsets, tick_lines
 from .loop_blocks import BLOCKS
@@ -364,10 +365,55 @@ def _loop_lines(name: str, tick_calls: list[str], snapshot: bool = True) -> list
     ]
 
 
-_tick_calls, _tick_kernels = tick_lines(BLOCKS, " " * 8)
+#: The blocks a run's loop may leave out (compiling what a mission uses): each works on one sensor's samples
+#: (Block.sensor) and does nothing in a run without them. The others are in every run's loop.
+OPTIONAL_BLOCKS = tuple(block.name for block in BLOCKS if block.sensor is not None)
+
+
+def needed_blocks(sensors: np.ndarray) -> tuple[str, ...]:
+    """The optional blocks (OPTIONAL_BLOCKS, in their order) a run's loop needs: those whose sensor has samples
+    in the run's sensor table ``sensors`` (maresim.sensing.table)."""
+    return tuple(block.name for block in BLOCKS
+                 if block.sensor is not None and sensors[block.sensor, SensorRow.COUNT] > 0)
+
+
+def loop_blocks(optional: tuple[str, ...] = ()) -> tuple:
+    """The blocks of the loop with the optional blocks ``optional``: every block of BLOCKS without a sensor, and
+    those named, in BLOCKS's order."""
+    unknown = sorted(set(optional) - set(OPTIONAL_BLOCKS))
+    if unknown:
+        raise ValueError(f"{unknown} are not optional blocks of the loop ({', '.join(OPTIONAL_BLOCKS)})")
+    return tuple(block for block in BLOCKS if block.sensor is None or block.name in optional)
+
+
+@functools.cache
+def _loop(optional: tuple[str, ...]) -> tuple[str, object]:
+    calls, kernels = tick_lines(loop_blocks(optional), " " * 8)
+    source, function = _generated("run_ticks", _loop_lines("run_ticks", calls), kernels)
+    return source, released_kernel(function)
+
+
+def _normalised(optional) -> tuple[str, ...]:
+    chosen = set(optional)
+    loop_blocks(tuple(chosen))  # refuses a name that is not an optional block's
+    return tuple(name for name in OPTIONAL_BLOCKS if name in chosen)
+
+
+def run_ticks_of(optional=()):
+    """The compiled loop (as run_ticks) of a run that needs the optional blocks ``optional`` (needed_blocks),
+    one dispatcher, and one cache entry, for each set of them."""
+    return _loop(_normalised(optional))[1]
+
+
+def loop_source(optional=()) -> str:
+    """The source that compiles into run_ticks_of(``optional``)."""
+    return _loop(_normalised(optional))[0]
+
+
 _start_calls, _start_kernels = start_lines(BLOCKS, " " * 4)
-#: The source of run_ticks as it compiles: the prologue's views, then each tick the blocks in their order.
-RUN_TICKS_SOURCE, _run_ticks = _generated("run_ticks", _loop_lines("run_ticks", _tick_calls), _tick_kernels)
+#: The source of the loop with every block, as it compiles: the prologue's views, then each tick the blocks in
+#: their order (a run's loop leaves out the optional blocks it does not need: loop_source).
+RUN_TICKS_SOURCE = loop_source(OPTIONAL_BLOCKS)
 
 
 def partial_loop(names: tuple[str, ...], snapshot: bool):
@@ -392,7 +438,8 @@ START_RUN_SOURCE, _start_run = _generated("start_run", [
     "    _snapshot(run, state, 0.0, estimator)",
 ], _start_kernels)
 
-#: ``run_ticks(first, count, inputs, run)``: fly ticks ``first`` .. ``first + count - 1`` (from Run.TICK with
+#: ``run_ticks(first, count, inputs, run)``: the loop of a run without the optional blocks (run_ticks_of gives the
+#: others; they are called alike): fly ticks ``first`` .. ``first + count - 1`` (from Run.TICK with
 #: FROM_WHERE_IT_IS) of a run set up by start_run, or fewer if it ends or the log buffer is full; ``inputs`` as
 #: pack_inputs makes them, ``run`` as new_run (the plant's state, the latency history, the legs' times and the log
 #: are views of it). Row k of the log buffer is tick ``Run.LOG_BASE + k``: a buffer of every tick up to max_time
@@ -404,7 +451,7 @@ START_RUN_SOURCE, _start_run = _generated("start_run", [
 #: supervisor), or an integrator code (non-finite, pitch), with Run.ROWS, Run.STOP_TIME, Run.BAD_INDEX. Every view
 #: is made by compiled.view (no call out, no check of the shape): run_ticks is called every control period by a
 #: Simulation stepped from Python, and numba's reshape cost ~30 ns a view.
-run_ticks = released_kernel(_run_ticks)
+run_ticks = run_ticks_of(())
 #: ``start_run(state, settings, run, history, leg_times)``: set ``run`` (and the history) for a run from ``state``
 #: at t = 0 (the views as new_run returns them): each block's start.
 start_run = kernel(_start_run)

@@ -1,8 +1,9 @@
-"""The estimator's two blocks of the control tick (maresim.sim.block): ``estimation`` at the start of a tick,
-which takes the fixes and velocity samples that arrive (the latency replay of maresim.navigation.estimator) and
-sets the position, the water velocity and the current the controllers read; and ``prediction`` at its end, the
+"""The estimator's three blocks of the control tick (maresim.sim.block): ``estimation`` at the start of a tick,
+which takes the position fixes that arrive (the latency replay of maresim.navigation.estimator); ``navigation``
+after every fix of the tick (USBL's come between: maresim.sim.usbl), which takes the velocity samples and sets
+the position, the water velocity and the current the controllers read; and ``prediction`` at its end, the
 process model's step once the tick's thrust is known. Without [positioning] the controllers read the true
-position, velocity and current, and neither block does more."""
+position, velocity and current, and none of them does more."""
 
 from __future__ import annotations
 
@@ -12,7 +13,6 @@ from ..compiled import inline_kernel, view
 from ..layout import Fields
 from ..model.state import State
 from .block import Block
-from .usbl import apply_usbl_fixes
 from .settings import Settings
 from .tables import Column
 from ..sensing.draws import FIX_NONE
@@ -45,12 +45,12 @@ def start(state, settings, estimator, tuning, filter_state, covariance, model_st
 
 
 @inline_kernel
-def tick(tick, row, state, settings, positioning, estimator, tuning, period, sensors, samples, usbl_pings,
-         truth_history, history_state, history_cov, history_input, filter_state, covariance, nav, nav_current,
-         current, model_state, attitude_memo, estimation):
-    """Fixes (of the position-fix sensor, or USBL's: a mission has one or the other, and their cursor is NEXT_FIX)
-    and velocity samples due at ``tick`` into the estimate; x, y, u, v, w and the current the
-    controllers read into ``nav`` and ``nav_current``; the estimate and the tick's fix logged."""
+def tick(tick, row, state, positioning, estimator, tuning, period, sensors, samples, truth_history, history_state,
+         history_cov, history_input, filter_state, covariance, nav, nav_current, current, estimation):
+    """The fixes of the position-fix sensor due at ``tick`` into the estimate (their cursor is NEXT_FIX, which
+    USBL's fixes share: a mission has one or the other); the tick's estimate and fix columns cleared. Without
+    [positioning] the controllers read the true position, velocity and current (into ``nav`` and
+    ``nav_current``)."""
     for i in range(Column.ESTIMATE, Column.SUPERVISOR):
         row[i] = np.nan
     row[Column.FIX + FixLog.STATUS] = FIX_NONE
@@ -69,11 +69,17 @@ def tick(tick, row, state, settings, positioning, estimator, tuning, period, sen
         estimator, tick, sensors, samples, int(estimation[EstimationState.NEXT_FIX]), int(estimation[EstimationState.REJECTIONS]),
         truth_history, filter_state, covariance, history_state, history_cov, history_input, tuning, period,
         view(estimation, EstimationState.FIX_MEASUREMENT, FIX_MEASUREMENT_SIZE), view(row, Column.FIX, FIX_LOG_SIZE))
-    next_fix, rejections = apply_usbl_fixes(
-        estimator, tick, usbl_pings, next_fix, rejections, filter_state, covariance, history_state, history_cov,
-        history_input, tuning, period, view(estimation, EstimationState.FIX_MEASUREMENT, FIX_MEASUREMENT_SIZE),
-        view(row, Column.FIX, FIX_LOG_SIZE))
     estimation[EstimationState.NEXT_FIX], estimation[EstimationState.REJECTIONS] = next_fix, rejections
+
+
+@inline_kernel
+def navigation_tick(tick, row, settings, positioning, estimator, tuning, sensors, samples, state, filter_state,
+                    covariance, nav, nav_current, current, model_state, attitude_memo, estimation):
+    """After the tick's fixes (estimation's, then USBL's): the velocity samples due at ``tick`` into the estimate;
+    x, y, u, v, w and the current the controllers read into ``nav`` and ``nav_current``; the estimate logged.
+    Without [positioning] the estimation block has set them from the truth."""
+    if not positioning:
+        return
     for i in range(3):
         nav[6 + i] = model_state[6 + i]
     estimation[EstimationState.NEXT_VELOCITY] = apply_velocity_samples(
@@ -105,8 +111,10 @@ def prediction_tick(tick, positioning, estimator, tuning, period, vehicle, nav, 
             filter_state, covariance, water_north, water_east, tuning)
 
 
-ESTIMATION = Block(name="estimation", description="fixes and velocity samples into the estimate: the position, "
-                   "velocity and current the controllers read", tick=tick, start=start, state=EstimationState,
+ESTIMATION = Block(name="estimation", description="the position fixes into the estimate (the truth read "
+                   "without positioning)", tick=tick, start=start, state=EstimationState,
                    columns=(Column.ESTIMATE, Column.FIX))
+NAVIGATION = Block(name="navigation", description="velocity samples into the estimate: the position, velocity and "
+                   "current the controllers read", tick=navigation_tick)
 PREDICTION = Block(name="prediction", description="the estimator's process model one control period ahead",
                    tick=prediction_tick)

@@ -17,7 +17,9 @@ BLOCKS = (
     sensing.INSTRUMENTS,  # depth, attitude, rates as read
     ranging.BLOCK,  # LBL interrogations and replies; the ranges into the estimate
     usbl.BLOCK,  # USBL interrogations, replies and the transceiver's fixes
-    estimation.ESTIMATION,  # fixes and velocity samples: the position, velocity and current read
+    estimation.ESTIMATION,  # the position fixes into the estimate
+    usbl.FIXES,  # the USBL fixes into the estimate
+    estimation.NAVIGATION,  # velocity samples: the position, velocity and current read
     sensing.MEASURED,  # what the controllers read, logged
     supervisor.BLOCK,  # the [safety] limits
     leg_sequence.BLOCK,  # the legs' end conditions, the next leg; the run's end

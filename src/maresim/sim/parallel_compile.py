@@ -5,7 +5,9 @@ some 30 to 45 s of one core's time. :func:`compile_closed_loop` gives about half
 process: a fresh interpreter (``python -m maresim.sim.parallel_compile``, never a fork) types a loop of the
 blocks of HELPER_BLOCKS alone (:func:`maresim.sim.closed_loop.partial_loop`), which compiles their kernels, with
 the types run_ticks gives them, into the on-disk cache, while this process does the same for the other blocks
-and compiles start_run. This process then waits for the helper and compiles run_ticks: numba looks for each
+and compiles start_run. This process then waits for the helper and compiles the run's loop (run_ticks, or the
+loop of run_ticks_of with the optional blocks the mission needs: an LBL or USBL block only for a mission that has
+one, closed_loop.needed_blocks): numba looks for each
 kernel run_ticks calls in the cache before it compiles it, so it loads the helper's kernels from there (with
 their LLVM code as the helper compiled it, which is what this process would have compiled: the machine code of
 run_ticks, and every flight, is the same).
@@ -119,18 +121,20 @@ def _wait_for(helper: subprocess.Popen, timeout: float, log) -> bool:
     return True
 
 
-def compile_closed_loop(processes: int | None = None) -> bool:
-    """Compile run_ticks and start_run into the cache (nothing if they are cached), with a helper process for
+def compile_closed_loop(processes: int | None = None, optional: tuple[str, ...] = ()) -> bool:
+    """Compile the loop of a run needing the optional blocks ``optional`` (closed_loop.run_ticks_of; none:
+    run_ticks) and start_run into the cache (nothing if they are cached), with a helper process for
     HELPER_BLOCKS's kernels when ``processes`` (default: PROCESSES_VARIABLE's, 2) is 2 or more and the machine
     has two cores. Whether a helper compiled its part (False: everything was compiled, or loaded, here)."""
-    if is_cached(C.run_ticks) and is_cached(C.start_run):
+    run_ticks = C.run_ticks_of(optional)
+    if is_cached(run_ticks) and is_cached(C.start_run):
         return False
     processes = requested_processes() if processes is None else processes
-    own = tuple(block.name for block in C.BLOCKS if block.name not in HELPER_BLOCKS)
+    own = tuple(block.name for block in C.loop_blocks(optional) if block.name not in HELPER_BLOCKS)
     helped = False
     with tempfile.TemporaryFile() as log:
         helper = _start_helper(HELPER_BLOCKS, log) \
-            if processes >= 2 and _cores() >= 2 and can_cache(C.run_ticks) else None
+            if processes >= 2 and _cores() >= 2 and can_cache(run_ticks) else None
         try:
             started = time.perf_counter()
             try:
@@ -145,7 +149,7 @@ def compile_closed_loop(processes: int | None = None) -> bool:
             if helper is not None and helper.poll() is None:  # this process was interrupted: the helper goes too
                 helper.kill()
                 helper.wait()
-    C.run_ticks.compile(loop_types())
+    run_ticks.compile(loop_types())
     return helped
 
 

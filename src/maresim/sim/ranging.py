@@ -168,4 +168,4 @@ def tick(tick, t, period, state, nav, sensors, samples, beacons, sound_profile, 
 
 
 BLOCK = Block(name="ranging", description="LBL interrogations, their replies solved for, the ranges into the "
-              "estimator", tick=tick, start=start, state=RangingState)
+              "estimator", tick=tick, start=start, state=RangingState, sensor=RANGE_SENSOR)

@@ -1,6 +1,7 @@
 """The USBL block of the control tick (maresim.sim.block): the interrogations of ``[positioning] kind = "usbl"``
-made, the vehicle's replies solved for, the fix the transceiver computes, and (:func:`apply_usbl_fixes`, called by
-the estimation block) each fix handed to the estimator when the modem brings it.
+made, the vehicle's replies solved for, the fix the transceiver computes; and the ``usbl_fixes`` block, after the
+estimation block's position fixes, which hands each fix to the estimator when the modem brings it
+(:func:`apply_usbl_fixes`).
 
 An interrogation leaves the transceiver where it is at its tick (maresim.sensing.usbl.transceiver_at) and reaches
 the vehicle where it is then: the instant is solved on the vehicle's true path, a line over each tick
@@ -14,18 +15,18 @@ the tick the reply left in (within a control period of it: 1 cm at 1 m/s), whose
 history now, and reaches the vehicle ``delay`` s after the reply reached the transceiver: the estimator rewinds to
 it and replays the predictions since (maresim.navigation.estimator.take_fix, as for the position fixes). Every
 interrogation is a row of the run's USBL ping table (maresim.sim.tables.UsblPing), the run's USBL fixes once it
-has flown. A mission without USBL costs a comparison a tick.
+has flown. A mission without USBL flies a loop without either block (Block.sensor).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import inline_kernel, kernel
+from ..compiled import inline_kernel, kernel, view
 from ..layout import Fields
 from ..model.state import State
-from ..navigation.contract import FixMeasurement
-from ..navigation.estimator import FixLog, save_estimate, take_fix
+from ..navigation.contract import FIX_MEASUREMENT_SIZE, FixMeasurement
+from ..navigation.estimator import FIX_LOG_SIZE, FixLog, save_estimate, take_fix
 from ..sensing.draws import FIX_BEYOND_RANGE, FIX_LOST, FIX_NONE
 from ..sensing.registry import USBL_SENSOR
 from ..sensing.sound_speed import travel_time
@@ -33,8 +34,9 @@ from ..sensing.table import Sample, SensorRow
 from ..sensing.travel_time import reception_time, two_way_range, usbl_direction, usbl_point
 from ..sensing.usbl import fix_covariance, transceiver_at
 from .block import Block
+from .estimation import EstimationState
 from .settings import Settings
-from .tables import UsblPing
+from .tables import Column, UsblPing
 
 #: Added to a fix's variances (m^2): a transceiver without error still gives the filter a measurement it can
 #: invert (as the fixes' sigma is floored at 1e-6 m).
@@ -195,5 +197,22 @@ def apply_usbl_fixes(code, tick, usbl_pings, next_fix, rejections, filter_state,
     return next_fix, rejections
 
 
+@inline_kernel
+def fixes_tick(tick, row, positioning, estimator, tuning, period, usbl_pings, filter_state, covariance,
+               history_state, history_cov, history_input, estimation):
+    """usbl_fixes's tick: the USBL fixes arriving at ``tick`` into the estimate (apply_usbl_fixes), after the
+    position fixes, on the estimation block's cursor (NEXT_FIX, REJECTIONS) and into its fix columns."""
+    if not positioning:
+        return
+    next_fix, rejections = apply_usbl_fixes(
+        estimator, tick, usbl_pings, int(estimation[EstimationState.NEXT_FIX]),
+        int(estimation[EstimationState.REJECTIONS]), filter_state, covariance, history_state, history_cov,
+        history_input, tuning, period, view(estimation, EstimationState.FIX_MEASUREMENT, FIX_MEASUREMENT_SIZE),
+        view(row, Column.FIX, FIX_LOG_SIZE))
+    estimation[EstimationState.NEXT_FIX], estimation[EstimationState.REJECTIONS] = next_fix, rejections
+
+
 BLOCK = Block(name="usbl", description="USBL interrogations, the vehicle's replies solved for, the transceiver's "
-              "fixes", tick=tick, start=start, state=UsblState)
+              "fixes", tick=tick, start=start, state=UsblState, sensor=USBL_SENSOR)
+FIXES = Block(name="usbl_fixes", description="the USBL fixes the modem brings into the estimate", tick=fixes_tick,
+              sensor=USBL_SENSOR)
