@@ -294,8 +294,8 @@ if sys.platform != "win32" and not getattr(caching.IndexDataCacheFile.save, "mar
 
 #: About how long compiling every kernel takes on an empty cache, as the first `maresim run` does it, in two
 #: processes (maresim.sim.parallel_compile), on an otherwise idle 2-core machine (s), for that run's message.
-#: Measured by `maresim bench --cold` on an idle 2-core AMD EPYC (2026-12-24): 22.0 and 23.7 s of wall, 38-40 s
-#: of CPU in both processes (one process before: 34-37 s).
+#: Measured by `maresim bench --cold` on an idle 2-core AMD EPYC (2026-12-25, the tour's loop, without the LBL and
+#: USBL blocks): 23.2-23.7 s of wall, 40 s of CPU in both processes (37 s with those blocks compiled too).
 COLD_COMPILE_SECONDS = 23.0
 #: The options of every kernel. No C-callable wrapper (no_cfunc_wrapper): numba builds one for each function it
 #: compiles, for calls through a function pointer, which maresim never makes (its switches are written out,

@@ -3,11 +3,11 @@
 numba compiles one kernel at a time in a process (its compiler lock), and the closed loop's cold compile is
 some 30 to 45 s of one core's time. :func:`compile_closed_loop` gives about half of it to a second, short-lived
 process: a fresh interpreter (``python -m maresim.sim.parallel_compile``, never a fork) types a loop of the
-blocks of HELPER_BLOCKS alone (:func:`maresim.sim.closed_loop.partial_loop`), which compiles their kernels, with
-the types run_ticks gives them, into the on-disk cache, while this process does the same for the other blocks
-and compiles start_run. This process then waits for the helper and compiles the run's loop (run_ticks, or the
-loop of run_ticks_of with the optional blocks the mission needs: an LBL or USBL block only for a mission that has
-one, closed_loop.needed_blocks): numba looks for each
+blocks of HELPER_BLOCKS alone, with the run's snapshot (:func:`maresim.sim.closed_loop.partial_loop`), which
+compiles their kernels, with the types run_ticks gives them, into the on-disk cache, while this process does the
+same for the other blocks and compiles start_run. This process then waits for the helper and compiles the run's
+loop (run_ticks, or the loop of run_ticks_of with the optional blocks the mission needs: an LBL or USBL block only
+for a mission that has one, closed_loop.needed_blocks): numba looks for each
 kernel run_ticks calls in the cache before it compiles it, so it loads the helper's kernels from there (with
 their LLVM code as the helper compiled it, which is what this process would have compiled: the machine code of
 run_ticks, and every flight, is the same).
@@ -37,12 +37,14 @@ from . import closed_loop as C
 
 logger = logging.getLogger(__name__)
 
-#: The blocks whose kernels the helper compiles (the controllers' modes are about half of a cold compile, and
-#: share few kernels with the others: each shared kernel is compiled by both); this process compiles the other
-#: blocks' (the plant's, the estimator's and its prediction, which share the plant's model and the filters),
-#: the run's snapshot and start_run, then run_ticks. Measured on 2 loaded cores: 16 s of CPU here before the
-#: wait, 18 s in the helper (its start-up included), 4 s for run_ticks after it.
-HELPER_BLOCKS = ("environment", "supervisor", "leg_sequence", "controllers", "thrusters")
+#: The blocks whose kernels the helper compiles, with the run's snapshot (which reads the instruments as they
+#: do): the controllers' modes, about half of a cold compile, and the instruments, which share few kernels with
+#: the others (each shared kernel is compiled by both). This process compiles the other blocks' (the plant's,
+#: the estimator's and its prediction, which share the plant's model and the filters, and those of the optional
+#: blocks a mission needs) and start_run, then the run's loop. Measured on 2 quiet cores for the tour's loop: 18 s
+#: of CPU here before the wait (16.6 s of wall), 17.7 s in the helper (its start-up included), 3.7 s for the loop
+#: after it; with the instruments and the snapshot here, 20.9 s here and the helper waited for by nobody.
+HELPER_BLOCKS = ("environment", "instruments", "measured", "supervisor", "leg_sequence", "controllers", "thrusters")
 #: The environment variable that sets how many processes compile the closed loop (1: no helper).
 PROCESSES_VARIABLE = "MARESIM_COMPILE_PROCESSES"
 #: How long this process waits for the helper, as a multiple of the time its own part took (the two parts are
@@ -138,7 +140,7 @@ def compile_closed_loop(processes: int | None = None, optional: tuple[str, ...] 
         try:
             started = time.perf_counter()
             try:
-                compile_blocks(own, snapshot=True)
+                compile_blocks(own)
             except Exception as exc:  # noqa: BLE001 (numba's typing alone: run_ticks compiles these blocks anyway)
                 logger.warning("typing the closed loop's blocks failed (%s): run_ticks compiles them", exc)
             C.start_run.compile(start_types())
@@ -160,7 +162,7 @@ def main(argv: list[str]) -> int:
     if len(argv) < 2 or argv[0] != "--parent":
         raise SystemExit("usage: python -m maresim.sim.parallel_compile --parent PID BLOCK ...")
     worker_start(int(argv[1]))
-    compile_blocks(tuple(argv[2:]))
+    compile_blocks(tuple(argv[2:]), snapshot=True)
     return 0
 
 
