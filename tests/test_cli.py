@@ -189,6 +189,7 @@ import subprocess  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from test_output_folder import SHORT_MISSION, HeldLock  # noqa: E402
@@ -544,3 +545,21 @@ def test_the_marginal_speed_is_the_median_of_each_pairs_difference(monkeypatch, 
     assert flown == ["endurance-600-positioning.toml", "endurance-6000-positioning.toml"] * 3
     assert math.isnan(bench.marginal_speed(tmp_path, positioning=False, pairs=1))
     assert flown[-2:] == ["endurance-600.toml", "endurance-6000.toml"]
+
+
+def test_a_measured_command_reads_its_own_peak_memory_not_that_of_the_process_measuring_it():
+    """bench.measured_command's peak RSS is the command's: a child that fills 60 MiB reads 60 MiB and a little
+    (the interpreter), though this process holds 400 MiB more when it starts it; its output comes back, and a
+    command that fails is a RuntimeError with what it said. Planted bug it catches: the command started straight
+    from this process and measured with os.wait4 (Linux counts the parent's 400 MiB into the child's peak: it read
+    410 MiB for a 600 s run of 355 MiB in the README's table)."""
+    from maresim import bench
+
+    held = np.ones(400 * 2**20 // 8)  # this process 400 MiB larger (resident: written)
+    fill = "import numpy; a = numpy.ones(60 * 2**20 // 8); print('filled', a.sum() == a.size)"
+    output, wall, peak = bench.measured_command([sys.executable, "-c", fill])
+    assert held.sum() == held.size
+    assert output == "filled True" and wall > 0.0
+    assert 60.0 < peak < 60.0 + 150.0  # the interpreter and numpy: about 85 MiB in all here
+    with pytest.raises(RuntimeError, match="no_such_module"):
+        bench.measured_command([sys.executable, "-c", "import no_such_module"])

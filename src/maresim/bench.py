@@ -247,19 +247,63 @@ def cold_compile_figures(processes: int | None = None) -> dict[str, float]:
 
 
 def run_sweep_benchmark(runs: int, jobs: int | None = None) -> dict[str, float]:
-    """Wall time and peak memory of a sweep of ``runs`` runs of the default mission on every core."""
-    import resource
-
-    from .campaign.sweep import SweepPlan, run_sweep
+    """Wall time and peak memory of a sweep of ``runs`` runs of the default mission on every core
+    (:func:`_measured_sweep`)."""
     from .missions import DEFAULT_MISSION
 
     with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        run_sweep(SweepPlan(mission_path=DEFAULT_MISSION, runs=runs, seed=1), Path(folder), jobs=jobs)
-        wall = time.perf_counter() - start
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    return {"sweep_runs": runs, "sweep_seconds": wall, "sweep_peak_mib_main": own, "sweep_peak_mib_worker": workers}
+        wall, main, worker = _measured_sweep(DEFAULT_MISSION, Path(folder), runs, jobs)
+    return {"sweep_runs": runs, "sweep_seconds": wall, "sweep_peak_mib_main": main, "sweep_peak_mib_worker": worker}
+
+
+#: A fresh, small process that runs the command of its arguments as its child and prints the child's output,
+#: then its wall time (s) and peak RSS (MiB: os.wait4's, the largest process of the child's tree, as
+#: /usr/bin/time's %M). Linux counts into a process's peak RSS the size of its parent's memory when it execs (it
+#: keeps the larger), so a command started by the benchmark's own process, grown by the benchmarks it ran, read
+#: that size (a 600 s run read 410 MiB for its own 355 MiB): started from this process, it reads its own.
+_MEASURING_PARENT = """
+import resource, subprocess, sys, time
+start = time.perf_counter()
+child = subprocess.Popen(sys.argv[1:], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+output, errors = child.communicate()
+wall = time.perf_counter() - start
+sys.stdout.write(output.decode())
+if child.returncode != 0:
+    sys.stderr.write(errors.decode()[-2000:])
+    sys.exit(1)
+print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)
+"""
+
+
+def measured_command(command: list[str]) -> tuple[str, float, float]:
+    """``command``'s standard output, wall time (s) and peak RSS (MiB, the largest process of its tree), the
+    command run as the child of a fresh, small process (_MEASURING_PARENT), not of this one. A command that fails
+    raises RuntimeError with the end of what it wrote on its standard error."""
+    done = subprocess.run([sys.executable, "-c", _MEASURING_PARENT, *command], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed: {done.stderr[-2000:]}")
+    *output, last = done.stdout.rstrip("\n").split("\n")
+    wall, peak = (float(value) for value in last.split())
+    return "\n".join(output), wall, peak
+
+
+def _measured_sweep(mission: Path, out: Path, runs: int, jobs: int | None = None) -> tuple[float, float, float]:
+    """A sweep of ``runs`` runs of ``mission`` on ``jobs`` processes (every core by default) into ``out``, in a
+    process of its own (measured_command: its children are the sweep's workers alone): its wall time and the peak
+    RSS (MiB) of its main process and of its largest worker."""
+    script = (
+        "import resource, sys, time\n"
+        "from pathlib import Path\n"
+        "from maresim.campaign.sweep import SweepPlan, run_sweep\n"
+        "start = time.perf_counter()\n"
+        f"run_sweep(SweepPlan(mission_path=Path({str(mission)!r}), runs={runs}, seed=1), Path({str(out)!r}), "
+        f"jobs={jobs!r})\n"
+        "print(time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,\n"
+        "      resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
+    )
+    output, _, _ = measured_command([sys.executable, "-c", script])
+    wall, main, worker = (float(value) for value in output.strip().splitlines()[-1].split())
+    return wall, main, worker
 
 
 #: The endurance benchmarks' mission (issue 12): a line, a circle, then a hold to max_time, on the true state.
@@ -330,17 +374,9 @@ def marginal_speed(folder: Path, positioning: bool, pairs: int = MARGINAL_PAIRS)
 
 def _timed_command(arguments: list[str]) -> tuple[float, float]:
     """Wall time (s) and peak RSS (MiB; the largest process of the command's tree, as /usr/bin/time's %M) of
-    running ``python -m maresim.cli`` with ``arguments``."""
-    start = time.perf_counter()
-    process = subprocess.Popen([sys.executable, "-m", "maresim.cli", *arguments], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(process.pid, 0)
-    wall = time.perf_counter() - start
-    process.returncode = os.waitstatus_to_exitcode(status)
-    if process.returncode != 0:
-        raise RuntimeError(f"maresim {' '.join(arguments)} failed: {process.stderr.read().decode()[-2000:]}")
-    process.stderr.close()
-    return wall, usage.ru_maxrss / 1024.0
+    running ``python -m maresim.cli`` with ``arguments`` (measured_command)."""
+    _, wall, peak = measured_command([sys.executable, "-m", "maresim.cli", *arguments])
+    return wall, peak
 
 
 def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str, float]:
@@ -366,19 +402,9 @@ def run_endurance_benchmarks(repeats: int = 2, sweep_runs: int = 20) -> dict[str
 
 
 def _endurance_sweep(mission: Path, out: Path, runs: int) -> dict[str, float]:
-    """A sweep of ``runs`` runs of ``mission`` on every core, in a fresh process (so that its children are the
-    sweep's workers alone): wall time and the peak RSS of the main process and of the largest worker."""
-    script = (
-        "import resource, sys, time\n"
-        "from pathlib import Path\n"
-        "from maresim.campaign.sweep import SweepPlan, run_sweep\n"
-        "start = time.perf_counter()\n"
-        f"run_sweep(SweepPlan(mission_path=Path({str(mission)!r}), runs={runs}, seed=1), Path({str(out)!r}))\n"
-        "print(time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,\n"
-        "      resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
-    )
-    output = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
-    wall, main, worker = (float(value) for value in output.strip().splitlines()[-1].split())
+    """A sweep of ``runs`` runs of ``mission`` on every core (_measured_sweep): wall time and the peak RSS of
+    the main process and of the largest worker."""
+    wall, main, worker = _measured_sweep(mission, out, runs)
     return {"endurance_sweep_runs": runs, "endurance_sweep_seconds": wall, "endurance_sweep_peak_mib_main": main,
             "endurance_sweep_peak_mib_worker": worker}
 
