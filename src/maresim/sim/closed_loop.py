@@ -6,7 +6,9 @@ instruments read, the fixes into the estimate, the supervisor's verdict, the leg
 guidance and vertical controller and the velocity controllers of eq. (12) (thrust commands), the allocation
 within the limits, the plant one control period on with the command held, the estimator's prediction. The run
 vector (Run) is the loop's own slots, the signals the blocks share, and each block's state, laid out from the
-list; run_ticks and start_run are generated from it (RUN_TICKS_SOURCE is what compiles).
+list; run_ticks and start_run are generated from it (RUN_TICKS_SOURCE is the loop of every block). A run flies
+the loop of the blocks it uses: the optional ones (a sensor's, Block.sensor: LBL's, USBL's) only when its sensor
+table has their samples (needed_blocks, run_ticks_of: one compiled loop for each set of them).
 """
 
 from __future__ import annotations
