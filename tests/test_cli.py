@@ -550,7 +550,8 @@ def test_the_marginal_speed_is_the_median_of_each_pairs_difference(monkeypatch, 
 def test_a_measured_command_reads_its_own_peak_memory_not_that_of_the_process_measuring_it():
     """bench.measured_command's peak RSS is the command's: a child that fills 60 MiB reads 60 MiB and a little
     (the interpreter), though this process holds 400 MiB more when it starts it; its output comes back, and a
-    command that fails is a RuntimeError with what it said. Planted bug it catches: the command started straight
+    command that fails is a RuntimeError naming it (a script by its first line), with what it said and its exit
+    status. Planted bug it catches: the command started straight
     from this process and measured with os.wait4 (Linux counts the parent's 400 MiB into the child's peak: it read
     410 MiB for a 600 s run of 355 MiB in the README's table)."""
     from maresim import bench
@@ -561,5 +562,7 @@ def test_a_measured_command_reads_its_own_peak_memory_not_that_of_the_process_me
     assert held.sum() == held.size
     assert output == "filled True" and wall > 0.0
     assert 60.0 < peak < 60.0 + 150.0  # the interpreter and numpy: about 85 MiB in all here
-    with pytest.raises(RuntimeError, match="no_such_module"):
+    with pytest.raises(RuntimeError, match=r"(?s)-c import no_such_module failed: .*no_such_module.*exit status 1$"):
         bench.measured_command([sys.executable, "-c", "import no_such_module"])
+    with pytest.raises(RuntimeError, match=r"-c import sys \.\.\. failed: exit status 3$"):
+        bench.measured_command([sys.executable, "-c", "import sys\nsys.exit(3)"])

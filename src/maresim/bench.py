@@ -270,7 +270,7 @@ wall = time.perf_counter() - start
 sys.stdout.write(output.decode())
 if child.returncode != 0:
     sys.stderr.write(errors.decode()[-2000:])
-    sys.exit(1)
+    sys.exit(f"exit status {child.returncode}")
 print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)
 """
 
@@ -278,10 +278,12 @@ print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)
 def measured_command(command: list[str]) -> tuple[str, float, float]:
     """``command``'s standard output, wall time (s) and peak RSS (MiB, the largest process of its tree), the
     command run as the child of a fresh, small process (_MEASURING_PARENT), not of this one. A command that fails
-    raises RuntimeError with the end of what it wrote on its standard error."""
+    raises RuntimeError naming it (a script given with -c by its first line), its exit status and the end of what
+    it wrote on its standard error."""
     done = subprocess.run([sys.executable, "-c", _MEASURING_PARENT, *command], capture_output=True, text=True)
     if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed: {done.stderr[-2000:]}")
+        shown = " ".join(part.strip().splitlines()[0] + (" ..." if "\n" in part.strip() else "") for part in command)
+        raise RuntimeError(f"{shown} failed: {done.stderr.strip()[-2000:]}")
     *output, last = done.stdout.rstrip("\n").split("\n")
     wall, peak = (float(value) for value in last.split())
     return "\n".join(output), wall, peak
