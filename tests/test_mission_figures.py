@@ -196,19 +196,43 @@ def test_no_current_no_current_arrow(mission):
     assert not any("current" in text.get_text() for text in axis.texts)
 
 
-@pytest.mark.parametrize("mode", HORIZONTAL_MODES)
-def test_every_horizontal_mode_is_accepted(mode, tmp_path):
-    geometry = {"line": {"start": (0.0, 0.0), "end": (0.0, 30.0)},
-                "circle": {"center": (5.0, 5.0), "radius": 3.0, "direction": "ccw"},
-                "goto": {"target": (10.0, -4.0)}}.get(mode, {})  # goto without tolerance: the default 2 m
-    t = np.arange(0.0, 30.0, 0.5)
-    log = _log({"t": t, "x": np.sin(t), "y": t, "z": 1.0, "V_vertical": 0.5, "V_horizontal": 0.2}, t.size)
-    leg = LegInfo(index=0, name=mode, vertical_mode="depth", horizontal_mode=mode, geometry=geometry,
-                  until={}, start_time=0.0, end_time=float(t[-1]), end_condition_met=True)
-    paths = write_mission_figures(log, [leg], current=(0.0, 0.5, 0.0), max_force=MAX_FORCE, title=mode,
-                                  out_dir=tmp_path)
+#: A geometry of each horizontal mode that has one (goto without tolerance: the default 2 m).
+MODE_GEOMETRY = {"line": {"start": (0.0, 0.0), "end": (0.0, 30.0)},
+                 "circle": {"center": (5.0, 5.0), "radius": 3.0, "direction": "ccw"},
+                 "goto": {"target": (10.0, -4.0)}}
+MODE_LEG_SECONDS = 30.0
+
+
+def _mode_leg(index: int, mode: str) -> LegInfo:
+    start = index * MODE_LEG_SECONDS
+    return LegInfo(index=index, name=mode, vertical_mode="depth", horizontal_mode=mode,
+                   geometry=MODE_GEOMETRY.get(mode, {}), until={}, start_time=start,
+                   end_time=start + MODE_LEG_SECONDS - DT, end_condition_met=True)
+
+
+def _mode_log(legs: int) -> TickLog:
+    t = np.arange(0.0, legs * MODE_LEG_SECONDS, DT)
+    return _log({"t": t, "leg": np.floor(t / MODE_LEG_SECONDS), "x": np.sin(t), "y": t % MODE_LEG_SECONDS, "z": 1.0,
+                 "V_vertical": 0.5, "V_horizontal": 0.2}, t.size)
+
+
+def test_every_figure_draws_a_leg_of_every_horizontal_mode(tmp_path):
+    """write_mission_figures of one log holding a leg of each horizontal mode (drawn once, so that every figure
+    meets every mode in one set of PNGs) writes every figure as a PNG. Planted bug it catches: a mode left out of
+    the plan geometry or path error dispatch (a KeyError for that mode's leg)."""
+    legs = [_mode_leg(index, mode) for index, mode in enumerate(HORIZONTAL_MODES)]
+    paths = write_mission_figures(_mode_log(len(legs)), legs, current=(0.0, 0.5, 0.0), max_force=MAX_FORCE,
+                                  title="every mode", out_dir=tmp_path)
+    assert [path.name for path in paths] == list(figure_names(_mode_log(1)))
     assert all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
-    axis = plan_figure(log, [leg], current=(0.0, 0.5, 0.0), title=mode).axes[0]
+
+
+@pytest.mark.parametrize("mode", HORIZONTAL_MODES)
+def test_every_horizontal_mode_draws_its_plan(mode):
+    """The plan view of a leg of each horizontal mode: a circle for the circle leg and for the goto leg, whose
+    radius is the default 2 m tolerance; none for the others. Planted bug it catches: the goto tolerance drawn
+    from a missing key as 0 (radius 0)."""
+    axis = plan_figure(_mode_log(1), [_mode_leg(0, mode)], current=(0.0, 0.5, 0.0), title=mode).axes[0]
     expected_circles = {"circle": 1, "goto": 1}.get(mode, 0)
     assert sum(isinstance(patch, Circle) for patch in axis.patches) == expected_circles
     if mode == "goto":
