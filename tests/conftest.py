@@ -1,5 +1,5 @@
 """Shared fixtures: the shipped vehicles and the idealised variants the invariance tests need; and the numba
-cache warmed once, before the first test, by two processes at once (the closed loop and the open loop)."""
+cache warmed once, as the first tests start, by one process (the closed loop, then the open loop)."""
 
 from __future__ import annotations
 
@@ -107,24 +107,24 @@ def saved_line(tmp_path_factory):
     return once_a_session(tmp_path_factory, "saved-line", save)
 
 
-#: What compiles maresim's kernels, in two halves flown by a process each: the closed loop (cold_compile.WARM_UP:
-#: on a cold cache the compile test_cold_compile.py checks, in two processes, then the tour; ~40 s of CPU) and
-#: the open-loop plant (the benchmark's kernels; ~16 s). The two share rk4_step and advance_control_period;
-#: maresim.compiled saves each entry under a lock, so either copy is valid.
-WARM_UP = {
-    "closed loop": cold_compile.WARM_UP,
-    "open loop": "import numpy as np\n"
-                 "from maresim.model.current import CurrentProfile\n"
-                 "from maresim.model.packed import pack_vehicle\n"
-                 "from maresim.model.plant import initial_state\n"
-                 "from maresim.model.vehicle_file import load_vehicle\n"
-                 "from maresim.sim.integrator import PlantSettings\n"
-                 "from maresim.sim.openloop import bare_plant_steps, piecewise_thrust, run_thrust_schedule\n"
-                 "params, settings, current = pack_vehicle(load_vehicle('mares')), PlantSettings(), CurrentProfile.constant()\n"
-                 "run_thrust_schedule(params, piecewise_thrust([(0.0, (3.0, 3.0, 1.0, 1.0))], 1.0, settings.control_period),"
-                 " settings=settings)\n"
-                 "bare_plant_steps(1, settings.step, initial_state(), np.ones(4), params, current.times, current.velocities)\n",
-}
+#: The open-loop plant (the benchmark's kernels), flown after the closed loop in the warm-up's process.
+OPEN_LOOP = ("import numpy as np\n"
+             "from maresim.model.current import CurrentProfile\n"
+             "from maresim.model.packed import pack_vehicle\n"
+             "from maresim.model.plant import initial_state\n"
+             "from maresim.model.vehicle_file import load_vehicle\n"
+             "from maresim.sim.integrator import PlantSettings\n"
+             "from maresim.sim.openloop import bare_plant_steps, piecewise_thrust, run_thrust_schedule\n"
+             "params, settings, current = pack_vehicle(load_vehicle('mares')), PlantSettings(), CurrentProfile.constant()\n"
+             "run_thrust_schedule(params, piecewise_thrust([(0.0, (3.0, 3.0, 1.0, 1.0))], 1.0, settings.control_period),"
+             " settings=settings)\n"
+             "bare_plant_steps(1, settings.step, initial_state(), np.ones(4), params, current.times, current.velocities)\n")
+#: What compiles maresim's kernels, in one process: the closed loop (cold_compile.WARM_UP: on a cold cache the
+#: compile test_cold_compile.py checks, in two processes, then the tour), then the open-loop plant (OPEN_LOOP),
+#: which then finds in memory the kernels the two share (rk4_step, advance_control_period). Measured on an empty
+#: cache, 2 idle cores: 50-54 s of CPU and 32-34 s of wall, against 59 s and 34-35 s with the open loop in a
+#: process of its own beside the closed loop (which compiled those kernels a second time).
+WARM_UP = cold_compile.WARM_UP + OPEN_LOOP
 
 
 #: The file the controller holds locked while the cache warms (the environment carries it to xdist's workers).
@@ -134,11 +134,9 @@ COLD_RECORD = "MARESIM_TEST_COLD_COMPILE"
 _warming: dict = {}
 
 
-def _warm_up_arguments(name: str) -> tuple[list[str], dict]:
-    """The command-line arguments and the environment of the warm-up ``name``: the closed loop's is run on this
-    copy of maresim by sys.path alone (cold_compile.COMPILE, as test_cold_compile.py runs it: no PYTHONPATH)."""
-    if name != "closed loop":
-        return [], os.environ.copy()
+def _warm_up_arguments() -> tuple[list[str], dict]:
+    """The command-line arguments and the environment of the warm-up: it runs this copy of maresim by sys.path
+    alone (cold_compile.COMPILE, as test_cold_compile.py runs it: no PYTHONPATH), and writes its record."""
     environment = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     return [str(PACKAGE.parent), os.environ[COLD_RECORD]], environment
 
@@ -168,8 +166,9 @@ GC_THRESHOLD = 50_000
 
 #: The test files that load no compiled kernel in their own process (measured: no first call of a kernel in any of
 #: their tests), heaviest first: they are handed out first, to run while the warm-up compiles (pytest_sessionstart),
-#: when a file that flies would only wait for it. Measured on a fresh clone (2 cores): the warm-up takes ~70 s of
-#: wall for ~60 s of CPU, most of a core left; test_mission_figures.py is ~25 s of CPU, test_figure_log.py ~12 s.
+#: when a file that flies would only wait for it. Measured on a fresh clone (2 cores): the warm-up takes 32-34 s of
+#: wall for 50-54 s of CPU on idle cores (~78 s of CPU among the tests); test_mission_figures.py ~15 s of CPU,
+#: test_figure_log.py ~12 s.
 BESIDE_THE_WARM_UP = ("test_mission_figures.py", "test_figure_log.py", "test_dispersion.py", "test_import_cycles.py")
 #: The files of more than ~15 s each on a fresh clone (2 cores, --durations), heaviest first: handed out next, so
 #: that the last files handed out are short ones and neither worker is left running a long file alone at the end.
@@ -223,12 +222,12 @@ def pytest_collection_modifyitems(session, config, items):
 
 def pytest_sessionstart(session):
     """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
-    Two processes compile the two halves side by side (the controller's, before xdist starts its workers); the
-    tests start at once, and the first call of a kernel that is not compiled yet, in any test process, waits for
+    One process (the controller's, started before xdist starts its workers) compiles the closed loop, with a helper
+    of its own, then the open loop (WARM_UP); the tests start at once, and the first call of a kernel that is not compiled yet, in any test process, waits for
     the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so the two workers do
     not each spend the minute compiling the same kernels, and the tests that fly nothing never wait. (Compiling
     at once would be safe: maresim.compiled saves numba's cache under a lock; this only saves the CPU.) On a
-    warm cache this costs two interpreters' start (~2 s of CPU, side by side)."""
+    warm cache this costs one interpreter's start and its loads from the cache (~2 s of CPU)."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: its controller is warming the cache
         _wait_before_compiling(lambda: _wait_for_lock(os.environ[WARM_LOCK]))
         return
@@ -238,18 +237,15 @@ def pytest_sessionstart(session):
     fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
     os.environ[WARM_LOCK] = lock.name
     os.environ[COLD_RECORD] = lock.name + ".cold-compile"
-    processes = {}
-    for name, code in WARM_UP.items():
-        arguments, environment = _warm_up_arguments(name)
-        processes[name] = subprocess.Popen([sys.executable, "-c", code, *arguments], stdout=subprocess.PIPE,
-                                           stderr=subprocess.STDOUT, text=True, env=environment)
+    arguments, environment = _warm_up_arguments()
+    process = subprocess.Popen([sys.executable, "-c", WARM_UP, *arguments], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True, env=environment)
     finished = threading.Lock()
 
     def finish():
         with finished:
-            if "outputs" not in _warming:
-                _warming["outputs"] = {name: (process.communicate()[0], process.returncode)
-                                       for name, process in processes.items()}
+            if "output" not in _warming:
+                _warming["output"] = process.communicate()[0], process.returncode
                 fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
 
     _warming.update(lock=lock, finish=finish)
@@ -286,10 +282,10 @@ def pytest_sessionfinish(session):
     if finish is None:
         return
     finish()
-    for name, (output, code) in _warming["outputs"].items():
-        if code != 0:
-            session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache ({name}) failed "
-                                                      f"(exit {code}):\n{output}", red=True)
+    output, code = _warming["output"]
+    if code != 0:
+        session.config.get_terminal_writer().line(f"tests/conftest.py: warming the numba cache failed (exit {code}):"
+                                                  f"\n{output}", red=True)
     _warming["lock"].close()
     with contextlib.suppress(FileNotFoundError):
         os.remove(os.environ[COLD_RECORD])
