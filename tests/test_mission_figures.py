@@ -218,12 +218,13 @@ def _mode_log(legs: int) -> TickLog:
 
 def test_every_figure_draws_a_leg_of_every_horizontal_mode(tmp_path):
     """write_mission_figures of one log holding a leg of each horizontal mode (drawn once, so that every figure
-    meets every mode in one set of PNGs) writes every figure as a PNG. Planted bug it catches: a mode left out of
-    the plan geometry or path error dispatch (a KeyError for that mode's leg)."""
+    meets every mode in one set of PNGs) writes every figure as a PNG. Planted bug it catches: the rows mode left
+    out of the path error's lookup of the modes (a KeyError for that leg)."""
     legs = [_mode_leg(index, mode) for index, mode in enumerate(HORIZONTAL_MODES)]
-    paths = write_mission_figures(_mode_log(len(legs)), legs, current=(0.0, 0.5, 0.0), max_force=MAX_FORCE,
-                                  title="every mode", out_dir=tmp_path)
-    assert [path.name for path in paths] == list(figure_names(_mode_log(1)))
+    log = _mode_log(len(legs))
+    paths = write_mission_figures(log, legs, current=(0.0, 0.5, 0.0), max_force=MAX_FORCE, title="every mode",
+                                  out_dir=tmp_path)
+    assert [path.name for path in paths] == list(figure_names(log))
     assert all(path.read_bytes()[:8] == PNG_SIGNATURE for path in paths)
 
 
