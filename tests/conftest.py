@@ -224,10 +224,11 @@ def pytest_sessionstart(session):
     """Warm the numba cache while the first tests run: on a fresh clone (CI) compiling takes about a minute of CPU.
     One process (the controller's, started before xdist starts its workers) compiles the closed loop, with a helper
     of its own, then the open loop (WARM_UP); the tests start at once, and the first call of a kernel that is not
-    compiled yet, in any test process, waits for the warm-up and then loads from the cache: no test compiles what the warm-up compiles, so the two workers do
-    not each spend the minute compiling the same kernels, and the tests that fly nothing never wait. (Compiling
-    at once would be safe: maresim.compiled saves numba's cache under a lock; this only saves the CPU.) On a
-    warm cache this costs one interpreter's start and its loads from the cache (~2 s of CPU)."""
+    compiled yet, in any test process, waits for the warm-up and then loads from the cache: no test compiles what
+    the warm-up compiles, so the two workers do not each spend the minute compiling the same kernels, and the tests
+    that fly nothing never wait. (Compiling at once would be safe: maresim.compiled saves numba's cache under a
+    lock; this only saves the CPU.) On a warm cache this costs one interpreter's start and its loads from the cache
+    (~2 s of CPU)."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: its controller is warming the cache
         _wait_before_compiling(lambda: _wait_for_lock(os.environ[WARM_LOCK]))
         return
